@@ -1,0 +1,1 @@
+//! hilc CLI library
