@@ -26,12 +26,15 @@ impl Dim {
     pub const INERTIA: Dim = Dim([2, 1, 0]);
     pub const FREQUENCY: Dim = Dim([0, 0, -1]);
 
+    /// The product's dimension. Exponents saturate at ±127, far beyond any
+    /// physical quantity, so no input can overflow them.
     pub fn mul(self, o: Dim) -> Dim {
-        Dim([self.0[0] + o.0[0], self.0[1] + o.0[1], self.0[2] + o.0[2]])
+        Dim([0, 1, 2].map(|k| self.0[k].saturating_add(o.0[k])))
     }
 
+    /// The quotient's dimension (saturating like [`Dim::mul`]).
     pub fn div(self, o: Dim) -> Dim {
-        Dim([self.0[0] - o.0[0], self.0[1] - o.0[1], self.0[2] - o.0[2]])
+        Dim([0, 1, 2].map(|k| self.0[k].saturating_sub(o.0[k])))
     }
 
     /// `self^n`, or `None` if an exponent would overflow.
