@@ -1,0 +1,221 @@
+//! Kinematics of the tree in ground axes: body poses, centre-of-mass
+//! positions, Jacobians, velocities and the accelerations at q̈ = 0
+//! (seed eqs. 2.3–2.7).
+//!
+//! Per joint (in `joint_order`, so a parent is placed first) the child's
+//! body frame is
+//!
+//! ```text
+//! T(parent_at) · R(parent_orient) · E1 · … · En · (T(child_at) · R(child_orient))⁻¹
+//! ```
+//!
+//! composed onto the parent's pose, each elementary motion `Ek` a rotation
+//! about (Rodrigues) or a translation along the normalised axis `u/|u|` of
+//! the frame moved so far, by its amount (a coordinate, a constant, or an
+//! expression of coordinates, time and parameters).
+//!
+//! Per body i, with the total time derivative D of [`crate::derivative`]:
+//! - `r_i = o_i + S_i · com_i` (m), `S_i` body → ground;
+//! - `J_Ti = ∂r_i/∂q` (3×f), `v_i = D r_i = J_Ti q̇ + ∂r_i/∂t`;
+//! - `ω_i = ω_parent + Σ_rotations (S_before · u_k) · D(amount_k)`, built
+//!   recursively (the rate of a free coordinate is q̇_k, of a measured or
+//!   fixed amount 0, of a driven or `by` amount its total derivative);
+//!   `J_Ri = ∂ω_i/∂q̇` (3×f);
+//! - `ā_i = D v_i`, `ᾱ_i = D ω_i`, so that `v̇_i = J_Ti q̈ + ā_i` and
+//!   `ω̇_i = J_Ri q̈ + ᾱ_i` (they contain the rheonomic terms of driven
+//!   coordinates).
+
+use crate::error::CompileError;
+use crate::expr::ExprId;
+use crate::geometry::{self, Mat3, Vec3};
+use crate::lower::Lowering;
+use hilc_lang::model::{Amount, FrameRef, MotionKind};
+
+/// A frame in ground: `x_ground = rotation · x_frame + origin`.
+#[derive(Copy, Clone, Debug)]
+pub(crate) struct Pose {
+    pub origin: Vec3,
+    pub rotation: Mat3,
+}
+
+/// The symbolic kinematics of one body (ground axes, SI).
+#[derive(Clone, Debug)]
+pub(crate) struct BodyMotion {
+    pub pose: Pose,
+    /// Centre of mass r_i.
+    pub com: Vec3,
+    /// ω_i.
+    pub angular_velocity: Vec3,
+    /// Columns of J_Ti, one per free coordinate.
+    pub translational_jacobian: Vec<Vec3>,
+    /// Columns of J_Ri.
+    pub rotational_jacobian: Vec<Vec3>,
+    /// v_i.
+    pub com_velocity: Vec3,
+    /// ā_i.
+    pub com_acceleration_bias: Vec3,
+    /// ᾱ_i.
+    pub angular_acceleration_bias: Vec3,
+}
+
+/// Poses and angular velocities of every body (index = `BodyId`).
+pub(crate) struct Frames {
+    pub poses: Vec<Pose>,
+    pub angular_velocities: Vec<Vec3>,
+}
+
+impl Frames {
+    /// The pose of a frame (ground: identity).
+    pub fn pose(&self, lw: &mut Lowering, f: FrameRef) -> Pose {
+        match f {
+            FrameRef::Ground => Pose {
+                origin: geometry::zero_vec(&mut lw.graph),
+                rotation: geometry::identity(&mut lw.graph),
+            },
+            FrameRef::Body(b) => self.poses[b.index()],
+        }
+    }
+
+    /// A point given in frame `f` (possibly moving: it may depend on
+    /// coordinates), in ground.
+    pub fn point(&self, lw: &mut Lowering, f: FrameRef, local: Vec3) -> Vec3 {
+        match f {
+            FrameRef::Ground => local,
+            FrameRef::Body(b) => {
+                let p = self.poses[b.index()];
+                let rl = geometry::mat_vec(&mut lw.graph, &p.rotation, local);
+                geometry::add(&mut lw.graph, p.origin, rl)
+            }
+        }
+    }
+}
+
+/// Composes every joint onto its parent: body poses and angular
+/// velocities.
+pub(crate) fn frames(lw: &mut Lowering) -> Result<Frames, CompileError> {
+    let model = lw.model;
+    let n = model.bodies.len();
+    let mut poses: Vec<Option<Pose>> = vec![None; n];
+    let mut omegas: Vec<Option<Vec3>> = vec![None; n];
+    for &jid in &model.joint_order {
+        let Some(joint) = model.joints.get(jid.index()) else {
+            return Err(CompileError::malformed(format!("joint {} does not exist", jid.0), model.span));
+        };
+        let (parent, parent_omega) = match joint.parent {
+            FrameRef::Ground => (
+                Pose {
+                    origin: geometry::zero_vec(&mut lw.graph),
+                    rotation: geometry::identity(&mut lw.graph),
+                },
+                geometry::zero_vec(&mut lw.graph),
+            ),
+            FrameRef::Body(b) => match (poses.get(b.index()).copied().flatten(), omegas.get(b.index()).copied().flatten()) {
+                (Some(p), Some(w)) => (p, w),
+                _ => {
+                    return Err(CompileError::malformed(
+                        format!("joint `{}` comes before the joint that places its parent", joint.name),
+                        joint.span,
+                    ));
+                }
+            },
+        };
+        let parent_at = lw.vector(joint.parent_at)?;
+        let parent_orient = lw.matrix(joint.parent_orient)?;
+        let g = &mut lw.graph;
+        let mut rotation = geometry::mat_mul(g, &parent.rotation, &parent_orient);
+        let at = geometry::mat_vec(g, &parent.rotation, parent_at);
+        let mut origin = geometry::add(g, parent.origin, at);
+        let mut omega = parent_omega;
+        for motion in &joint.motions {
+            let axis = lw.vector(motion.axis)?;
+            let amount = match motion.amount {
+                Amount::Coord(c) => lw.coord(c, motion.span)?,
+                Amount::Fixed(e) | Amount::By(e) => lw.scalar(e)?,
+            };
+            let u = geometry::unit(&mut lw.graph, axis);
+            let axis_ground = geometry::mat_vec(&mut lw.graph, &rotation, u);
+            match motion.kind {
+                MotionKind::Rotate => {
+                    let rate = lw.rate(amount);
+                    let g = &mut lw.graph;
+                    let w = geometry::scale(g, rate, axis_ground);
+                    omega = geometry::add(g, omega, w);
+                    let e = geometry::axis_rotation(g, u, amount);
+                    rotation = geometry::mat_mul(g, &rotation, &e);
+                }
+                MotionKind::Translate => {
+                    let g = &mut lw.graph;
+                    let d = geometry::scale(g, amount, axis_ground);
+                    origin = geometry::add(g, origin, d);
+                }
+            }
+        }
+        let child_at = lw.vector(joint.child_at)?;
+        let child_orient = lw.matrix(joint.child_orient)?;
+        let g = &mut lw.graph;
+        // (T(c)·R(c))⁻¹ = R(c)ᵀ·T(−c): S = R·R(c)ᵀ, o_body = o − S·c.
+        let body_rotation = geometry::mat_mul(g, &rotation, &geometry::transpose(&child_orient));
+        let sc = geometry::mat_vec(g, &body_rotation, child_at);
+        let body_origin = geometry::sub(g, origin, sc);
+        let Some(slot) = poses.get_mut(joint.child.index()) else {
+            return Err(CompileError::malformed(format!("joint `{}` places a missing body", joint.name), joint.span));
+        };
+        *slot = Some(Pose {
+            origin: body_origin,
+            rotation: body_rotation,
+        });
+        omegas[joint.child.index()] = Some(omega);
+    }
+    let mut out = Frames {
+        poses: Vec::with_capacity(n),
+        angular_velocities: Vec::with_capacity(n),
+    };
+    for (i, (p, w)) in poses.into_iter().zip(omegas).enumerate() {
+        let (Some(p), Some(w)) = (p, w) else {
+            return Err(CompileError::malformed(
+                format!("body `{}` is placed by no joint", model.bodies[i].name),
+                model.bodies[i].span,
+            ));
+        };
+        out.poses.push(p);
+        out.angular_velocities.push(w);
+    }
+    Ok(out)
+}
+
+/// The full kinematics of every body (see the module docs).
+pub(crate) fn body_motions(lw: &mut Lowering, frames: &Frames) -> Result<Vec<BodyMotion>, CompileError> {
+    let model = lw.model;
+    let qd_slots = lw.state.qd.clone();
+    let mut out = Vec::with_capacity(model.bodies.len());
+    for (i, body) in model.bodies.iter().enumerate() {
+        let pose = frames.poses[i];
+        let com_local = lw.vector(body.com)?;
+        let g = &mut lw.graph;
+        let sc = geometry::mat_vec(g, &pose.rotation, com_local);
+        let com = geometry::add(g, pose.origin, sc);
+        let partials: Vec<Vec<ExprId>> = com.iter().map(|&c| lw.partials_q(c)).collect();
+        let translational_jacobian: Vec<Vec3> = (0..qd_slots.len())
+            .map(|k| [partials[0][k], partials[1][k], partials[2][k]])
+            .collect();
+        let omega = frames.angular_velocities[i];
+        let rotational_jacobian: Vec<Vec3> = qd_slots
+            .iter()
+            .map(|&s| omega.map(|w| lw.graph.diff(w, s)))
+            .collect();
+        let com_velocity = lw.rate_vec(com);
+        let com_acceleration_bias = lw.rate_vec(com_velocity);
+        let angular_acceleration_bias = lw.rate_vec(omega);
+        out.push(BodyMotion {
+            pose,
+            com,
+            angular_velocity: omega,
+            translational_jacobian,
+            rotational_jacobian,
+            com_velocity,
+            com_acceleration_bias,
+            angular_acceleration_bias,
+        });
+    }
+    Ok(out)
+}

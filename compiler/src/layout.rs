@@ -1,0 +1,390 @@
+//! Where every input and output of a compiled model lives in its flat data
+//! buffer.
+//!
+//! Guarantees:
+//! - Ranges never overlap; inputs come first (`t`, `q`, `q̇`, `z̄`, then the
+//!   input parameters), then the outputs of the position stage, then those
+//!   of the velocity stage, then the scheduler's carry region from
+//!   [`Layout::carry_base`] to [`Layout::data_len`].
+//! - Matrices are row-major; a Jacobian with one row per component and one
+//!   column per free coordinate (in [`hilc_lang::model::Model::free_coords`]
+//!   order) is `rows × f`.
+//! - Every output range is written by exactly one stage; the doc of each
+//!   field names it (**position**: needs `t, q, z̄, p`; **velocity**: also
+//!   `q̇`).
+//!
+//! The layout is plain data: a runtime, a recorder or the CLI can find any
+//! quantity by it without knowing how it was derived.
+
+use std::ops::Range;
+
+/// `len` consecutive slots from `start`.
+#[derive(Copy, Clone, PartialEq, Eq, Hash, Debug, Default)]
+pub struct SlotRange {
+    pub start: u32,
+    pub len: u32,
+}
+
+impl SlotRange {
+    /// The slots as a `usize` range for slicing the buffer.
+    pub fn range(self) -> Range<usize> {
+        self.start as usize..(self.start + self.len) as usize
+    }
+
+    /// Slot `i` of the range.
+    pub fn slot(self, i: usize) -> u32 {
+        debug_assert!(i < self.len as usize, "slot {i} beyond a range of {}", self.len);
+        self.start + i as u32
+    }
+
+    /// One past the last slot.
+    pub fn end(self) -> u32 {
+        self.start + self.len
+    }
+}
+
+/// A parameter that is an input of the compiled code (a "leaf": its
+/// expression refers to no other parameter, or it was overridden).
+/// Parameters defined from other parameters have no slots: they are
+/// inlined as expressions of these, so changing an input parameter at run
+/// time changes them too.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ParamSlots {
+    pub name: String,
+    /// 1 slot for a scalar or condition, 3 for a vector, 9 for a matrix
+    /// (row-major). SI units.
+    pub slots: SlotRange,
+    /// The value the model was checked with, written by
+    /// [`crate::CompiledModel::new_data`].
+    pub default: Vec<f64>,
+}
+
+/// Outputs of one body (centre-of-mass quantities, ground axes, SI).
+#[derive(Copy, Clone, PartialEq, Eq, Debug, Default)]
+pub struct BodySlots {
+    /// **position**: centre of mass r_i in ground, m (3).
+    pub com_position: SlotRange,
+    /// **position**: rotation S_i body → ground, row-major (9).
+    pub rotation: SlotRange,
+    /// **position**: origin of the body frame in ground, m (3).
+    pub origin: SlotRange,
+    /// **position**: J_Ti = ∂r_i/∂q (= ∂v_i/∂q̇), 3×f row-major.
+    pub translational_jacobian: SlotRange,
+    /// **position**: J_Ri = ∂ω_i/∂q̇, 3×f row-major.
+    pub rotational_jacobian: SlotRange,
+    /// **velocity**: v_i = J_Ti q̇ + ∂r_i/∂t, m/s (3).
+    pub com_velocity: SlotRange,
+    /// **velocity**: ω_i = J_Ri q̇ + (driven rates), rad/s (3).
+    pub angular_velocity: SlotRange,
+    /// **velocity**: ā_i, the centre-of-mass acceleration at q̈ = 0, m/s² (3).
+    pub com_acceleration_bias: SlotRange,
+    /// **velocity**: ᾱ_i, the angular acceleration at q̈ = 0, rad/s² (3).
+    pub angular_acceleration_bias: SlotRange,
+}
+
+/// Outputs of one muscle.
+#[derive(Copy, Clone, PartialEq, Eq, Debug, Default)]
+pub struct MuscleSlots {
+    /// **position**: path length L, m (1).
+    pub length: SlotRange,
+    /// **position**: −∂L/∂q, the generalised force per newton of tension
+    /// (moment arms for rotations), f slots (`JtB` of the CLI contract).
+    pub moment_arms: SlotRange,
+    /// **position**: isometric force F_max = pcsa·σ or max_force, N (1).
+    pub max_force: SlotRange,
+    /// **position**: weight of a_j² in the recruitment cost (1).
+    pub weight: SlotRange,
+    /// **velocity**: dL/dt, m/s (1).
+    pub length_rate: SlotRange,
+}
+
+/// Outputs of one ligament.
+#[derive(Copy, Clone, PartialEq, Eq, Debug, Default)]
+pub struct LigamentSlots {
+    /// **position**: path length L, m (1).
+    pub length: SlotRange,
+    /// **position**: −∂L/∂q, f slots.
+    pub moment_arms: SlotRange,
+    /// **position**: slack length l0, m (1).
+    pub slack_length: SlotRange,
+    /// **position**: strain ε = (L − l0)/l0 (1).
+    pub strain: SlotRange,
+    /// **velocity**: dL/dt, m/s (1).
+    pub length_rate: SlotRange,
+    /// **velocity**: dε/dt = (dL/dt)/l0, 1/s (1).
+    pub strain_rate: SlotRange,
+    /// **velocity**: tension F from the ligament's law, N (1).
+    pub force: SlotRange,
+}
+
+/// Which rows of the stacked loop constraints belong to one loop.
+#[derive(Copy, Clone, PartialEq, Eq, Debug, Default)]
+pub struct LoopRows {
+    /// Rows `first .. first + count` of g, G and η̄.
+    pub first: u32,
+    pub count: u32,
+}
+
+/// The slots of every input and output; see the module docs.
+#[derive(Clone, Debug, PartialEq, Default)]
+pub struct Layout {
+    /// Model time t, s (1).
+    pub time: u32,
+    /// Free coordinates q (f).
+    pub q: SlotRange,
+    /// Their rates q̇ (f).
+    pub qd: SlotRange,
+    /// Measured coordinates z̄ (b_z).
+    pub z: SlotRange,
+    /// Input parameters, in the model's parameter order.
+    pub params: Vec<ParamSlots>,
+    /// **position**: mass matrix M, f×f row-major (symmetric).
+    pub mass_matrix: SlotRange,
+    /// **position**: τg = Σ J_Tiᵀ m_i g (f), right-hand side.
+    pub tau_g: SlotRange,
+    /// **velocity**: τc = Σ J_Tiᵀ m_i ā_i + J_Riᵀ (I_i ᾱ_i + ω_i × I_i ω_i)
+    /// (f), left-hand side: `M q̈ + τc = τg + τl + …`.
+    pub tau_c: SlotRange,
+    /// **velocity**: τl = Σ F_l · (−∂L_l/∂q) over ligaments (f), right-hand
+    /// side.
+    pub tau_l: SlotRange,
+    pub bodies: Vec<BodySlots>,
+    /// **position**: loop-closure residuals g (b_c); 0 on the constraint.
+    pub constraint_residual: SlotRange,
+    /// **position**: G = ∂g/∂q, b_c×f row-major.
+    pub constraint_jacobian: SlotRange,
+    /// **velocity**: dg/dt = G q̇ + ∂g/∂t (b_c); 0 on a consistent velocity.
+    pub constraint_rate: SlotRange,
+    /// **velocity**: η̄ = D(D g) at q̈ = 0 (b_c), so that the
+    /// acceleration-level constraint is `G q̈ + η̄ = 0`.
+    pub constraint_bias: SlotRange,
+    /// Rows of each loop in the stacked constraints.
+    pub loops: Vec<LoopRows>,
+    pub muscles: Vec<MuscleSlots>,
+    pub ligaments: Vec<LigamentSlots>,
+    /// First slot of the scheduler's carry region.
+    pub carry_base: u32,
+    /// Length of the data buffer.
+    pub data_len: u32,
+}
+
+/// Hands out consecutive slot ranges.
+#[derive(Default)]
+pub(crate) struct SlotAllocator {
+    next: u32,
+}
+
+impl SlotAllocator {
+    pub(crate) fn take(&mut self, len: usize) -> SlotRange {
+        let r = SlotRange {
+            start: self.next,
+            len: len as u32,
+        };
+        self.next += len as u32;
+        r
+    }
+
+    pub(crate) fn next(&self) -> u32 {
+        self.next
+    }
+}
+
+/// The sizes a layout is built from.
+pub(crate) struct LayoutSizes {
+    pub free: usize,
+    pub measured: usize,
+    /// (name, default value) of each input parameter.
+    pub params: Vec<(String, Vec<f64>)>,
+    pub bodies: usize,
+    /// Number of holds of each loop.
+    pub loop_holds: Vec<usize>,
+    pub muscles: usize,
+    pub ligaments: usize,
+}
+
+impl Layout {
+    /// Assigns the slots (the carry region is appended by the caller once
+    /// the scheduler knows its size).
+    pub(crate) fn new(sizes: &LayoutSizes) -> Layout {
+        let f = sizes.free;
+        let mut a = SlotAllocator::default();
+        let time = a.take(1).start;
+        let q = a.take(f);
+        let qd = a.take(f);
+        let z = a.take(sizes.measured);
+        let params = sizes
+            .params
+            .iter()
+            .map(|(name, default)| ParamSlots {
+                name: name.clone(),
+                slots: a.take(default.len()),
+                default: default.clone(),
+            })
+            .collect();
+        let constraints: usize = sizes.loop_holds.iter().sum();
+        // Position stage.
+        let mass_matrix = a.take(f * f);
+        let tau_g = a.take(f);
+        let mut bodies: Vec<BodySlots> = (0..sizes.bodies)
+            .map(|_| BodySlots {
+                com_position: a.take(3),
+                rotation: a.take(9),
+                origin: a.take(3),
+                translational_jacobian: a.take(3 * f),
+                rotational_jacobian: a.take(3 * f),
+                ..BodySlots::default()
+            })
+            .collect();
+        let constraint_residual = a.take(constraints);
+        let constraint_jacobian = a.take(constraints * f);
+        let mut muscles: Vec<MuscleSlots> = (0..sizes.muscles)
+            .map(|_| MuscleSlots {
+                length: a.take(1),
+                moment_arms: a.take(f),
+                max_force: a.take(1),
+                weight: a.take(1),
+                ..MuscleSlots::default()
+            })
+            .collect();
+        let mut ligaments: Vec<LigamentSlots> = (0..sizes.ligaments)
+            .map(|_| LigamentSlots {
+                length: a.take(1),
+                moment_arms: a.take(f),
+                slack_length: a.take(1),
+                strain: a.take(1),
+                ..LigamentSlots::default()
+            })
+            .collect();
+        // Velocity stage.
+        let tau_c = a.take(f);
+        let tau_l = a.take(f);
+        for b in &mut bodies {
+            b.com_velocity = a.take(3);
+            b.angular_velocity = a.take(3);
+            b.com_acceleration_bias = a.take(3);
+            b.angular_acceleration_bias = a.take(3);
+        }
+        let constraint_rate = a.take(constraints);
+        let constraint_bias = a.take(constraints);
+        for m in &mut muscles {
+            m.length_rate = a.take(1);
+        }
+        for l in &mut ligaments {
+            l.length_rate = a.take(1);
+            l.strain_rate = a.take(1);
+            l.force = a.take(1);
+        }
+        let mut first = 0u32;
+        let loops = sizes
+            .loop_holds
+            .iter()
+            .map(|&n| {
+                let rows = LoopRows {
+                    first,
+                    count: n as u32,
+                };
+                first += n as u32;
+                rows
+            })
+            .collect();
+        let carry_base = a.next();
+        Layout {
+            time,
+            q,
+            qd,
+            z,
+            params,
+            mass_matrix,
+            tau_g,
+            tau_c,
+            tau_l,
+            bodies,
+            constraint_residual,
+            constraint_jacobian,
+            constraint_rate,
+            constraint_bias,
+            loops,
+            muscles,
+            ligaments,
+            carry_base,
+            data_len: carry_base,
+        }
+    }
+
+    /// Number of free coordinates f.
+    pub fn free_count(&self) -> usize {
+        self.q.len as usize
+    }
+
+    /// Number of loop-closure constraints b_c.
+    pub fn constraint_count(&self) -> usize {
+        self.constraint_residual.len as usize
+    }
+
+    /// The input parameter called `name`.
+    pub fn param(&self, name: &str) -> Option<&ParamSlots> {
+        self.params.iter().find(|p| p.name == name)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ranges_are_disjoint_and_cover_the_buffer() {
+        let sizes = LayoutSizes {
+            free: 3,
+            measured: 2,
+            params: vec![("a".into(), vec![1.0]), ("v".into(), vec![1.0, 2.0, 3.0])],
+            bodies: 2,
+            loop_holds: vec![2, 1],
+            muscles: 1,
+            ligaments: 1,
+        };
+        let l = Layout::new(&sizes);
+        let mut ranges = vec![
+            SlotRange { start: l.time, len: 1 },
+            l.q,
+            l.qd,
+            l.z,
+            l.mass_matrix,
+            l.tau_g,
+            l.tau_c,
+            l.tau_l,
+            l.constraint_residual,
+            l.constraint_jacobian,
+            l.constraint_rate,
+            l.constraint_bias,
+        ];
+        ranges.extend(l.params.iter().map(|p| p.slots));
+        for b in &l.bodies {
+            ranges.extend([
+                b.com_position,
+                b.rotation,
+                b.origin,
+                b.translational_jacobian,
+                b.rotational_jacobian,
+                b.com_velocity,
+                b.angular_velocity,
+                b.com_acceleration_bias,
+                b.angular_acceleration_bias,
+            ]);
+        }
+        for m in &l.muscles {
+            ranges.extend([m.length, m.moment_arms, m.max_force, m.weight, m.length_rate]);
+        }
+        for g in &l.ligaments {
+            ranges.extend([g.length, g.moment_arms, g.slack_length, g.strain, g.length_rate, g.strain_rate, g.force]);
+        }
+        ranges.sort_by_key(|r| r.start);
+        let mut next = 0;
+        for r in ranges {
+            assert_eq!(r.start, next, "gap or overlap at {r:?}");
+            next = r.end();
+        }
+        assert_eq!(next, l.carry_base);
+        assert_eq!(l.loops[1], LoopRows { first: 2, count: 1 });
+        assert_eq!(l.constraint_jacobian.len, 9);
+    }
+}
