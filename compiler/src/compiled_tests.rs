@@ -574,3 +574,32 @@ fn generalised_joint_with_a_spline_path() {
     check_generic(&cm, 12, 3);
     check_lagrange(&cm, &[1.5, 0.8, 2.2, 0.4], [0.0, -G, 0.0], 13);
 }
+
+/// A chain of `n` bodies with three free motions per joint about oblique
+/// axes (f = 3n): the worst case of the random reference trees.
+fn long_chain(n: usize) -> ModelBuilder {
+    let mut rng = Rng::new(99);
+    let mut b = ModelBuilder::new("chain");
+    let names = ["q0", "q1", "q2", "q3", "q4", "q5", "q6", "q7", "q8", "q9", "q10", "q11", "q12", "q13", "q14", "q15", "q16", "q17", "q18", "q19", "q20"];
+    let mut parent = FrameRef::Ground;
+    for i in 0..n {
+        let mass = b.num(rng.range(0.5, 3.0));
+        let r = |rng: &mut Rng| [rng.range(-0.3, 0.3), rng.range(-0.3, 0.3), rng.range(-0.3, 0.3)];
+        let body = b.body(&format!("b{i}"), mass, r(&mut rng), inertia(&mut rng));
+        let motions = vec![
+            rotate(r(&mut rng), TestAmount::Free(names[3 * i], 0.0)),
+            translate(r(&mut rng), TestAmount::Free(names[3 * i + 1], 0.0)),
+            rotate(r(&mut rng), TestAmount::Free(names[3 * i + 2], 0.0)),
+        ];
+        let (pa, po, ca, co) = (r(&mut rng), r(&mut rng), r(&mut rng), r(&mut rng));
+        b.joint(&format!("j{i}"), parent, body, pa, po, motions, ca, co);
+        parent = FrameRef::Body(body);
+    }
+    b
+}
+
+#[test]
+fn long_chain_compiles() {
+    let cm = long_chain(6).compile();
+    check_generic(&cm, 21, 1);
+}

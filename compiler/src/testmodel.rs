@@ -60,6 +60,7 @@ impl ModelBuilder {
                 tables: vec![],
                 gravity: ExprId(0),
                 muscle_stress: ExprId(0),
+                loop_weight: ExprId(0),
                 bodies: vec![],
                 joints: vec![],
                 joint_order: vec![],
@@ -76,6 +77,7 @@ impl ModelBuilder {
         };
         b.m.gravity = b.vec([0.0, -9.81, 0.0]);
         b.m.muscle_stress = b.num(1e6);
+        b.m.loop_weight = b.num(1.0);
         b
     }
 
