@@ -6,10 +6,16 @@
 //! with a span, and nothing here panics on any input.
 
 pub mod ast;
+pub mod check;
 pub mod diag;
+pub mod eval;
+pub mod model;
 pub mod parse;
 pub mod source;
+pub mod stdlib;
 pub mod units;
+
+pub use check::{CheckOptions, CheckOutput, Loader, check, check_text};
 
 pub use diag::{Diagnostic, Severity};
 pub use source::{FileId, SourceMap, Span};
