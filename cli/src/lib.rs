@@ -1,1 +1,148 @@
-//! hilc CLI library
+//! The `hilc` command line: argument parsing, file access and the rendering
+//! of diagnostics — the only place in the workspace that touches the file
+//! system or the terminal for the language and the compiler.
+//!
+//! Exit status: 0 on success, 1 when the model has errors (diagnostics on
+//! stderr), 2 for a usage or I/O problem outside the model. No input makes
+//! `hilc` panic; a panic would be a bug, and is still reported as exit 101
+//! by the runtime rather than hidden.
+
+mod eval;
+mod load;
+
+use clap::{Parser, Subcommand};
+use std::ffi::OsString;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+pub use load::{FsLoader, LoadedModel, load_model};
+
+#[derive(Parser, Debug)]
+#[command(name = "hilc", version, about = "Model, compile and run hardware-in-the-loop tests of artificial joints")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Parse and check a model; print every diagnostic.
+    Check {
+        file: PathBuf,
+        /// Override a parameter: `--set cup_inclination=50deg`.
+        #[arg(long = "set", value_name = "NAME=VALUE")]
+        sets: Vec<String>,
+    },
+    /// Compile a model to native code and report stages, graph sizes and times.
+    Compile {
+        file: PathBuf,
+        #[arg(long = "set", value_name = "NAME=VALUE")]
+        sets: Vec<String>,
+    },
+    /// Evaluate the compiled kinematics and dynamics at one state; print JSON.
+    Eval {
+        file: PathBuf,
+        /// `{"t": 0, "q": {NAME: v}, "qd": {NAME: v}, "z": {NAME: v}}`; without it, the initial state.
+        #[arg(long)]
+        state: Option<PathBuf>,
+        #[arg(long = "set", value_name = "NAME=VALUE")]
+        sets: Vec<String>,
+        /// Evaluate with the reference interpreter instead of the native code.
+        #[arg(long)]
+        interpret: bool,
+    },
+}
+
+/// A failure of a command: what to print and the exit status.
+pub struct Failure {
+    pub message: String,
+    pub status: u8,
+}
+
+impl Failure {
+    /// A usage or I/O problem (exit 2).
+    pub fn usage(message: impl Into<String>) -> Failure {
+        Failure { message: message.into(), status: 2 }
+    }
+    /// The model has errors that were already printed (exit 1).
+    pub fn model_errors() -> Failure {
+        Failure { message: String::new(), status: 1 }
+    }
+}
+
+/// Prints `text` and a newline to stdout. A closed pipe (`hilc eval … |
+/// head`) ends the output quietly instead of failing.
+pub fn print_out(text: &str) -> Result<(), Failure> {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    match writeln!(out, "{text}").and_then(|()| out.flush()) {
+        Ok(()) => Ok(()),
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
+        Err(e) => Err(Failure::usage(format!("error: cannot write the output: {e}"))),
+    }
+}
+
+/// Splits `NAME=VALUE` arguments of `--set`.
+fn parse_sets(sets: &[String]) -> Result<Vec<(String, String)>, Failure> {
+    sets.iter()
+        .map(|s| match s.split_once('=') {
+            Some((name, value)) if !name.trim().is_empty() => Ok((name.trim().to_string(), value.trim().to_string())),
+            _ => Err(Failure::usage(format!(
+                "error: `--set {s}` is not of the form NAME=VALUE\n  = hint: for example `--set cup_inclination=50deg`"
+            ))),
+        })
+        .collect()
+}
+
+/// The stack the checker and compiler run on: deep but bounded expressions
+/// are processed recursively in places, and the default 8 MiB main-thread
+/// stack is not under our control on every platform.
+const WORKER_STACK: usize = 512 << 20;
+
+/// Runs `hilc` with the given arguments (the first is the program name).
+pub fn main_with_args(args: impl IntoIterator<Item = OsString>) -> ExitCode {
+    let cli = match Cli::try_parse_from(args) {
+        Ok(cli) => cli,
+        Err(e) => {
+            let _ = e.print();
+            return ExitCode::from(if e.use_stderr() { 2 } else { 0 });
+        }
+    };
+    let worker = std::thread::Builder::new().name("hilc".into()).stack_size(WORKER_STACK).spawn(move || run(cli));
+    let result = match worker {
+        Ok(handle) => match handle.join() {
+            Ok(r) => r,
+            Err(_) => Err(Failure { message: "error: internal error (a bug in hilc); please report it with the input".into(), status: 101 }),
+        },
+        Err(e) => Err(Failure::usage(format!("error: cannot start the worker thread: {e}"))),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(f) => {
+            if !f.message.is_empty() {
+                eprintln!("{}", f.message);
+            }
+            ExitCode::from(f.status)
+        }
+    }
+}
+
+fn run(cli: Cli) -> Result<(), Failure> {
+    match cli.command {
+        Command::Check { file, sets } => {
+            let loaded = load_model(&file, &parse_sets(&sets)?)?;
+            let warnings = loaded.warnings_rendered();
+            if !warnings.is_empty() {
+                eprint!("{warnings}");
+            }
+            print_out(&format!(
+                "{}: ok ({} bodies, {} free coordinates)",
+                file.display(),
+                loaded.model.bodies.len(),
+                loaded.model.free_coords().len()
+            ))
+        }
+        Command::Compile { file, sets } => eval::compile_report(&file, &parse_sets(&sets)?),
+        Command::Eval { file, state, sets, interpret } => eval::eval(&file, state.as_deref(), &parse_sets(&sets)?, interpret),
+    }
+}
