@@ -1,0 +1,258 @@
+//! Forward dynamics: the accelerations of a compiled model at one state.
+//!
+//! Without loops (SPEC §2, seed eq. 4.9):
+//! `q̈ = M⁻¹ (τg + τl + τa − τc)`, τa the applied generalised forces
+//! (measured torques, contacts, …), via a Cholesky factor of M.
+//!
+//! With loop closures `g(q, t) = 0` (seed eqs. 2.19, 2.23) the augmented
+//! system `M q̈ − Gᵀ λ = τ`, `G q̈ = −η̄ − 2α ġ − β² g` is solved through
+//! its Schur complement: with `y = M⁻¹ τ` and `X = M⁻¹ Gᵀ`,
+//! `(G X) λ = −η̄ − 2α ġ − β² g − G y` and `q̈ = y + X λ`. The Baumgarte
+//! terms (α, β in 1/s) damp the drift of g and ġ; [`project`] removes what
+//! is left after each step (see `integrate.rs`).
+//!
+//! Everything is computed in buffers allocated by [`ForwardDynamics::new`];
+//! no call here allocates.
+
+use crate::linalg::{NotPositiveDefinite, cholesky_in_place, cholesky_solve, mat_vec, norm};
+use hilc_compiler::interp::Interpreter;
+use hilc_compiler::{CompiledModel, Data, Engine, Stage};
+use std::fmt;
+
+/// Which evaluator computes the model's stages.
+pub enum Evaluator {
+    /// The native code (what a run uses).
+    Jit,
+    /// The reference interpreter (tests).
+    Interpreter(Interpreter),
+}
+
+impl Evaluator {
+    /// The engine handle for one call.
+    pub fn engine(&mut self) -> Engine<'_> {
+        match self {
+            Evaluator::Jit => Engine::Jit,
+            Evaluator::Interpreter(i) => Engine::Interpreter(i),
+        }
+    }
+}
+
+/// Why accelerations could not be computed at a state.
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub enum DynamicsError {
+    /// M is not positive definite here (a singular pose or non-finite state).
+    SingularMass(NotPositiveDefinite),
+    /// The loop constraints are redundant or singular here (G M⁻¹ Gᵀ not
+    /// positive definite).
+    SingularConstraints(NotPositiveDefinite),
+    /// An acceleration came out NaN or infinite.
+    NotFinite,
+}
+
+impl fmt::Display for DynamicsError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            DynamicsError::SingularMass(e) => write!(f, "the mass matrix is singular (pivot {} at row {})", e.pivot, e.row),
+            DynamicsError::SingularConstraints(e) => {
+                write!(f, "the loop constraints are singular or redundant (pivot {} at row {})", e.pivot, e.row)
+            }
+            DynamicsError::NotFinite => write!(f, "the accelerations are not finite"),
+        }
+    }
+}
+
+impl std::error::Error for DynamicsError {}
+
+/// Baumgarte stabilisation of the loop constraints, 1/s.
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub struct Baumgarte {
+    /// Damping of ġ: the term 2α ġ.
+    pub alpha: f64,
+    /// Stiffness on g: the term β² g.
+    pub beta: f64,
+}
+
+impl Default for Baumgarte {
+    /// Critically damped at 20 rad/s: slow against a 1 ms step, fast
+    /// against the drift of one step.
+    fn default() -> Baumgarte {
+        Baumgarte { alpha: 20.0, beta: 20.0 }
+    }
+}
+
+/// The workspace of the forward dynamics of one model: every buffer a
+/// solve needs. Only temporary values; a fresh copy is as good.
+pub struct ForwardDynamics {
+    f: usize,
+    bc: usize,
+    pub baumgarte: Baumgarte,
+    /// Cholesky factor of M (f×f).
+    mass: Vec<f64>,
+    /// τ and then y = M⁻¹ τ (f).
+    rhs: Vec<f64>,
+    /// X = M⁻¹ Gᵀ, stored column by column: column k (f values) at k·f.
+    x: Vec<f64>,
+    /// G X and its factor (b_c×b_c).
+    schur: Vec<f64>,
+    /// λ (b_c).
+    lambda: Vec<f64>,
+    /// G y (b_c).
+    gy: Vec<f64>,
+}
+
+impl ForwardDynamics {
+    pub fn new(model: &CompiledModel) -> ForwardDynamics {
+        let f = model.free_count();
+        let bc = model.constraint_count();
+        ForwardDynamics {
+            f,
+            bc,
+            baumgarte: Baumgarte::default(),
+            mass: vec![0.0; f * f],
+            rhs: vec![0.0; f],
+            x: vec![0.0; f * bc],
+            schur: vec![0.0; bc * bc],
+            lambda: vec![0.0; bc],
+            gy: vec![0.0; bc],
+        }
+    }
+
+    /// The loop-closure forces λ of the last solve (b_c; `Gᵀ λ` is their
+    /// generalised force).
+    pub fn multipliers(&self) -> &[f64] {
+        &self.lambda
+    }
+
+    /// Evaluates the model at the state already set in `data` (t, q, q̇, z̄,
+    /// parameters) and writes q̈ (f) into `qdd`. `applied` (f) are further
+    /// generalised forces on the right-hand side.
+    pub fn accelerations(
+        &mut self,
+        model: &CompiledModel,
+        data: &mut Data,
+        evaluator: &mut Evaluator,
+        applied: &[f64],
+        qdd: &mut [f64],
+    ) -> Result<(), DynamicsError> {
+        let (f, bc) = (self.f, self.bc);
+        model.run(data, evaluator.engine());
+        self.mass.copy_from_slice(model.mass_matrix(data));
+        cholesky_in_place(&mut self.mass, f).map_err(DynamicsError::SingularMass)?;
+        let (tg, tl, tc) = (model.tau_g(data), model.tau_l(data), model.tau_c(data));
+        for i in 0..f {
+            self.rhs[i] = tg[i] + tl[i] + applied[i] - tc[i];
+        }
+        cholesky_solve(&self.mass, f, &mut self.rhs);
+        qdd[..f].copy_from_slice(&self.rhs);
+        if bc > 0 {
+            let g_jac = model.loop_jacobian(data);
+            for k in 0..bc {
+                let col = &mut self.x[k * f..(k + 1) * f];
+                col.copy_from_slice(&g_jac[k * f..(k + 1) * f]);
+                cholesky_solve(&self.mass, f, col);
+            }
+            for i in 0..bc {
+                for k in 0..bc {
+                    self.schur[i * bc + k] = (0..f).map(|j| g_jac[i * f + j] * self.x[k * f + j]).sum();
+                }
+            }
+            cholesky_in_place(&mut self.schur, bc).map_err(DynamicsError::SingularConstraints)?;
+            mat_vec(g_jac, bc, f, &self.rhs, &mut self.gy);
+            let (g, gdot, eta) = (model.loop_residual(data), data.slice(model.layout().constraint_rate), model.loop_bias(data));
+            let Baumgarte { alpha, beta } = self.baumgarte;
+            for i in 0..bc {
+                self.lambda[i] = -eta[i] - 2.0 * alpha * gdot[i] - beta * beta * g[i] - self.gy[i];
+            }
+            cholesky_solve(&self.schur, bc, &mut self.lambda);
+            for k in 0..bc {
+                for j in 0..f {
+                    qdd[j] += self.x[k * f + j] * self.lambda[k];
+                }
+            }
+        }
+        if qdd[..f].iter().all(|v| v.is_finite()) { Ok(()) } else { Err(DynamicsError::NotFinite) }
+    }
+}
+
+/// Projection of a state onto the loop constraints, after a step.
+///
+/// Positions: Gauss–Newton steps `q ← q − Gᵀ (G Gᵀ)⁻¹ g` until
+/// ‖g‖ ≤ `tolerance` (at most `max_iterations`); velocities: one exact
+/// projection `q̇ ← q̇ − Gᵀ (G Gᵀ)⁻¹ ġ` onto `ġ = G q̇ + ∂g/∂t = 0`.
+/// Allocation-free over the [`Projection`] workspace.
+pub struct Projection {
+    f: usize,
+    bc: usize,
+    pub tolerance: f64,
+    pub max_iterations: usize,
+    ggt: Vec<f64>,
+    g: Vec<f64>,
+    g_jac: Vec<f64>,
+    mu: Vec<f64>,
+    state: Vec<f64>,
+}
+
+impl Projection {
+    pub fn new(model: &CompiledModel) -> Projection {
+        let f = model.free_count();
+        let bc = model.constraint_count();
+        Projection {
+            f,
+            bc,
+            tolerance: 1e-13,
+            max_iterations: 5,
+            ggt: vec![0.0; bc * bc],
+            g: vec![0.0; bc],
+            g_jac: vec![0.0; bc * f],
+            mu: vec![0.0; bc],
+            state: vec![0.0; f],
+        }
+    }
+
+    /// μ = (G Gᵀ)⁻¹ rhs with G from `self.g_jac`; then `state -= Gᵀ μ`.
+    fn correct(&mut self) -> Result<(), DynamicsError> {
+        let (f, bc) = (self.f, self.bc);
+        for i in 0..bc {
+            for k in 0..bc {
+                self.ggt[i * bc + k] = (0..f).map(|j| self.g_jac[i * f + j] * self.g_jac[k * f + j]).sum();
+            }
+        }
+        cholesky_in_place(&mut self.ggt, bc).map_err(DynamicsError::SingularConstraints)?;
+        self.mu.copy_from_slice(&self.g);
+        cholesky_solve(&self.ggt, bc, &mut self.mu);
+        for j in 0..f {
+            self.state[j] -= (0..bc).map(|i| self.g_jac[i * f + j] * self.mu[i]).sum::<f64>();
+        }
+        Ok(())
+    }
+
+    /// Projects q and then q̇ in `data` onto the constraints (a no-op
+    /// without loops). Returns ‖g‖ after the projection and leaves both
+    /// stages of `data` evaluated at the projected state.
+    pub fn project(&mut self, model: &CompiledModel, data: &mut Data, evaluator: &mut Evaluator) -> Result<f64, DynamicsError> {
+        if self.bc == 0 {
+            return Ok(0.0);
+        }
+        model.run_stage(Stage::Position, data, evaluator.engine());
+        for _ in 0..self.max_iterations {
+            if norm(model.loop_residual(data)) <= self.tolerance {
+                break;
+            }
+            self.g.copy_from_slice(model.loop_residual(data));
+            self.g_jac.copy_from_slice(model.loop_jacobian(data));
+            self.state.copy_from_slice(data.q());
+            self.correct()?;
+            data.set_q(&self.state);
+            model.run_stage(Stage::Position, data, evaluator.engine());
+        }
+        let residual = norm(model.loop_residual(data));
+        model.run_stage(Stage::Velocity, data, evaluator.engine());
+        self.g.copy_from_slice(data.slice(model.layout().constraint_rate));
+        self.g_jac.copy_from_slice(model.loop_jacobian(data));
+        self.state.copy_from_slice(data.qd());
+        self.correct()?;
+        data.set_qd(&self.state);
+        model.run_stage(Stage::Velocity, data, evaluator.engine());
+        if residual.is_finite() { Ok(residual) } else { Err(DynamicsError::NotFinite) }
+    }
+}
