@@ -4,9 +4,11 @@
 //! inertias, non-zero axes) at the parameter values of this run. Coordinates,
 //! time, splines and queries are not constant and make evaluation fail with
 //! [`EvalError::NotConstant`]; the checker only evaluates expressions it has
-//! already classified as constant.
+//! already classified as constant. Evaluation is iterative: no expression
+//! depth or chain of calls can overflow the stack.
 
 use crate::model::{BinOp, Builtin, Ex, ExprId, Exprs, FnDef, Value};
+use std::collections::HashMap;
 
 #[derive(Clone, Debug, PartialEq)]
 pub enum EvalError {
@@ -15,8 +17,12 @@ pub enum EvalError {
 
 /// Evaluates `id` given parameter values (indexed by `ParamId`) and the
 /// functions it may call.
+///
+/// The walk is iterative (an explicit stack per function call, and a stack
+/// of calls), so arbitrarily deep expressions and long call chains cannot
+/// exhaust the thread's stack; shared operands are evaluated once per call.
 pub fn eval(exprs: &Exprs, fns: &[FnDef], params: &[Value], id: ExprId) -> Result<Value, EvalError> {
-    Evaluator { exprs, fns, params }.eval(id, &[])
+    Evaluator { exprs, fns, params }.run(id)
 }
 
 struct Evaluator<'a> {
@@ -24,6 +30,35 @@ struct Evaluator<'a> {
     fns: &'a [FnDef],
     params: &'a [Value],
 }
+
+/// One function activation (or the root expression).
+struct Frame<'a> {
+    func: Option<&'a FnDef>,
+    locals: Vec<Value>,
+    /// Index of the `let` being evaluated; `lets.len()`: the body.
+    next: usize,
+    root: ExprId,
+    memo: HashMap<u32, Value>,
+    /// Nodes to visit; `true` once their operands are queued.
+    stack: Vec<(ExprId, bool)>,
+    /// The call node in the caller that waits for this frame's result.
+    call: Option<ExprId>,
+}
+
+impl<'a> Frame<'a> {
+    fn new(func: Option<&'a FnDef>, locals: Vec<Value>, root: ExprId, call: Option<ExprId>) -> Frame<'a> {
+        let next = 0;
+        let root = match func {
+            Some(f) => f.lets.first().copied().unwrap_or(f.body),
+            None => root,
+        };
+        Frame { func, locals, next, root, memo: HashMap::new(), stack: vec![(root, false)], call }
+    }
+}
+
+/// Deepest chain of nested calls evaluated; the checker rejects recursion,
+/// so only a malformed model can reach it.
+const MAX_CALLS: usize = 100_000;
 
 fn vec_of(v: Value) -> [f64; 3] {
     match v {
@@ -72,64 +107,110 @@ pub fn axis_angle(axis: [f64; 3], angle: f64) -> [f64; 9] {
     ]
 }
 
-impl Evaluator<'_> {
-    fn eval(&self, id: ExprId, locals: &[Value]) -> Result<Value, EvalError> {
+impl<'a> Evaluator<'a> {
+    fn node(&self, id: ExprId) -> Result<&'a Ex, EvalError> {
+        if id.index() < self.exprs.len() { Ok(self.exprs.get(id)) } else { Err(EvalError::NotConstant(id)) }
+    }
+
+    fn run(&self, root: ExprId) -> Result<Value, EvalError> {
+        let mut frames: Vec<Frame<'a>> = vec![Frame::new(None, Vec::new(), root, None)];
+        loop {
+            let depth = frames.len();
+            let Some(f) = frames.last_mut() else { return Err(EvalError::NotConstant(root)) };
+            if let Some((id, expanded)) = f.stack.pop() {
+                if f.memo.contains_key(&id.0) {
+                    continue;
+                }
+                let ex = self.node(id)?;
+                if !expanded {
+                    f.stack.push((id, true));
+                    for o in ex.operands() {
+                        if !f.memo.contains_key(&o.0) {
+                            f.stack.push((o, false));
+                        }
+                    }
+                    continue;
+                }
+                let arg = |o: &ExprId| f.memo.get(&o.0).copied().ok_or(EvalError::NotConstant(*o));
+                let v = match ex {
+                    Ex::Call(fid, args) => {
+                        let def = self.fns.get(fid.index()).ok_or(EvalError::NotConstant(id))?;
+                        let locals = args.iter().map(arg).collect::<Result<Vec<_>, _>>()?;
+                        if depth >= MAX_CALLS {
+                            return Err(EvalError::NotConstant(id));
+                        }
+                        frames.push(Frame::new(Some(def), locals, def.body, Some(id)));
+                        continue;
+                    }
+                    _ => self.apply(id, ex, &f.locals, &arg)?,
+                };
+                f.memo.insert(id.0, v);
+                continue;
+            }
+            // The frame's current root is evaluated.
+            let v = f.memo.get(&f.root.0).copied().ok_or(EvalError::NotConstant(f.root))?;
+            match f.func {
+                Some(def) if f.next < def.lets.len() => {
+                    f.locals.push(v);
+                    f.next += 1;
+                    f.root = def.lets.get(f.next).copied().unwrap_or(def.body);
+                    let r = f.root;
+                    f.stack.push((r, false));
+                }
+                Some(_) => {
+                    let call = f.call;
+                    frames.pop();
+                    match (frames.last_mut(), call) {
+                        (Some(parent), Some(c)) => {
+                            parent.memo.insert(c.0, v);
+                        }
+                        _ => return Ok(v),
+                    }
+                }
+                None => return Ok(v),
+            }
+        }
+    }
+
+    fn apply(&self, id: ExprId, ex: &Ex, locals: &[Value], arg: &dyn Fn(&ExprId) -> Result<Value, EvalError>) -> Result<Value, EvalError> {
         use Value::*;
-        let s = |v: Value| v.scalar();
-        Ok(match self.exprs.get(id) {
+        let s = |o: &ExprId| arg(o).map(|v| v.scalar());
+        Ok(match ex {
             Ex::Num(x) => Scalar(*x),
             Ex::Bool(b) => Bool(*b),
             Ex::Time | Ex::Coord(_) | Ex::Spline { .. } | Ex::Query(_) => return Err(EvalError::NotConstant(id)),
             Ex::Param(p) => self.params.get(p.index()).copied().ok_or(EvalError::NotConstant(id))?,
             Ex::Local(i) => locals.get(*i as usize).copied().ok_or(EvalError::NotConstant(id))?,
-            Ex::Vec3(c) => Vec3([s(self.eval(c[0], locals)?), s(self.eval(c[1], locals)?), s(self.eval(c[2], locals)?)]),
+            Ex::Vec3(c) => Vec3([s(&c[0])?, s(&c[1])?, s(&c[2])?]),
             Ex::Mat3(c) => {
                 let mut m = [0.0; 9];
                 for k in 0..9 {
-                    m[k] = s(self.eval(c[k], locals)?);
+                    m[k] = s(&c[k])?;
                 }
                 Mat3(m)
             }
-            Ex::Neg(a) => match self.eval(*a, locals)? {
+            Ex::Neg(a) => match arg(a)? {
                 Scalar(x) => Scalar(-x),
                 Vec3(v) => Vec3(v.map(|x| -x)),
                 Mat3(m) => Mat3(m.map(|x| -x)),
                 Bool(b) => Bool(!b),
             },
-            Ex::Not(a) => Bool(!matches!(self.eval(*a, locals)?, Bool(true))),
-            Ex::PowI(a, n) => Scalar(s(self.eval(*a, locals)?).powi(*n)),
-            Ex::Bin(op, a, b) => {
-                let x = self.eval(*a, locals)?;
-                let y = self.eval(*b, locals)?;
-                binary(*op, x, y)
-            }
-            Ex::Component(a, k) => Scalar(vec_of(self.eval(*a, locals)?)[*k as usize]),
+            Ex::Not(a) => Bool(!matches!(arg(a)?, Bool(true))),
+            Ex::PowI(a, n) => Scalar(s(a)?.powi(*n)),
+            Ex::Bin(op, a, b) => binary(*op, arg(a)?, arg(b)?),
+            Ex::Component(a, k) => Scalar(vec_of(arg(a)?).get(*k as usize).copied().unwrap_or(f64::NAN)),
             Ex::If(c, a, b) => {
-                if matches!(self.eval(*c, locals)?, Bool(true)) {
-                    self.eval(*a, locals)?
+                if matches!(arg(c)?, Bool(true)) {
+                    arg(a)?
                 } else {
-                    self.eval(*b, locals)?
+                    arg(b)?
                 }
-            }
-            Ex::Call(f, args) => {
-                let def = &self.fns[f.index()];
-                let mut env = Vec::with_capacity(args.len() + def.lets.len());
-                for a in args {
-                    env.push(self.eval(*a, locals)?);
-                }
-                for l in &def.lets {
-                    let v = self.eval(*l, &env)?;
-                    env.push(v);
-                }
-                self.eval(def.body, &env)?
             }
             Ex::Builtin(b, args) => {
-                let mut v = Vec::with_capacity(args.len());
-                for a in args {
-                    v.push(self.eval(*a, locals)?);
-                }
+                let v = args.iter().map(arg).collect::<Result<Vec<_>, _>>()?;
                 builtin(*b, &v)
             }
+            Ex::Call(..) => return Err(EvalError::NotConstant(id)),
         })
     }
 }

@@ -485,7 +485,12 @@ impl<'a> Checker<'a> {
             d = d.hint(format!("did you mean `{} {}`?", self.text(at.span).trim(), want.dim.si_unit()));
         } else if let Some(u) = literal_unit(at) {
             let shown = self.text(u.span);
-            d = d.hint(format!("`{shown}` is a unit of {}; {} is measured in `{}`", got.dim.name(), want.dim.name(), want.dim.si_unit()));
+            let of = if got.dim.is_none() { "angle (dimensionless)".to_string() } else { got.dim.name() };
+            d = d.hint(if want.dim.is_none() {
+                format!("`{shown}` is a unit of {of}; an angle takes `deg` or `rad`, a plain number no unit")
+            } else {
+                format!("`{shown}` is a unit of {of}; {} is measured in `{}`", want.dim.name(), want.dim.si_unit())
+            });
         }
         d
     }

@@ -169,11 +169,7 @@ pub(super) fn load(sources: &mut SourceMap, root: FileId, loader: &mut dyn Loade
 fn missing_import(path: &ast::StrLit, dir: &str, reason: Option<String>) -> Diagnostic {
     let mut d = Diagnostic::error(codes::IMPORT_NOT_FOUND, path.span, format!("cannot find `{}`", path.value))
         .label(if dir.is_empty() { "not next to this file, nor in the standard library".to_string() } else { format!("not in `{dir}/`, nor in the standard library") });
-    if let Some(r) = reason {
-        if !r.is_empty() {
-            d = d.hint(format!("reading it failed: {r}"));
-        }
-    }
+    let _ = reason;
     let bare = path.value.rsplit('/').next().unwrap_or(&path.value);
     if let Some(s) = suggest(bare, stdlib::FILES.iter().map(|(n, _)| *n)) {
         d = d.hint(format!("did you mean `{STDLIB_PREFIX}{s}`?"));

@@ -574,6 +574,10 @@ impl<'a> Checker<'a> {
 
     /// Free coordinates declared on their own line and used by no motion.
     fn unused_coords(&mut self) {
+        if self.diags.iter().any(|d| d.code == codes::SYNTAX) {
+            // A motion lost to a syntax error may be the one using it.
+            return;
+        }
         for i in 0..self.coords.len() {
             let c = &self.coords[i];
             if c.duplicate || !c.own_line || c.used || c.motion_dim.is_some() {

@@ -55,8 +55,13 @@ impl<'a> Checker<'a> {
                 }
             }
         }
+        // A joint that did not parse, or names an unknown child, may be the
+        // one meant to place a body: then "not placed" would be a cascade.
+        let model_file = self.model_def.map(|m| m.span.file);
+        let unsure = self.joints.iter().any(|j| j.child.is_none() && j.def.child.name != "ground")
+            || self.diags.iter().any(|d| d.code == codes::SYNTAX && Some(d.span.file) == model_file);
         for (b, slot) in self.bodies.iter().enumerate() {
-            if slot.duplicate || placed_by[b].is_some() {
+            if unsure || slot.duplicate || placed_by[b].is_some() {
                 continue;
             }
             let name = &slot.def.name;
