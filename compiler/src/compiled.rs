@@ -578,7 +578,8 @@ impl CompiledModel {
         data.slice(self.layout.tau_l)
     }
 
-    /// r, R, J_T, J_R of a body.
+    /// r, R, J_T, J_R of a body (panics on an id the model does not have,
+    /// as the other per-element readers do).
     pub fn body<'d>(&self, data: &'d Data, body: BodyId) -> BodyKinematics<'d> {
         let s = &self.layout.bodies[body.index()];
         BodyKinematics {

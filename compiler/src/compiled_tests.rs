@@ -452,10 +452,10 @@ fn ligament_force_strain_and_generalised_force() {
             assert_close("ε", &[l.strain], &[(l.length - l.slack_length) / l.slack_length], 1e-14);
             assert_close("ε̇", &[l.strain_rate], &[l.length_rate / l.slack_length], 1e-14);
             let ls = cm.layout().ligaments[j as usize].length;
-            for kk in 0..f {
-                let fd = central(&cm, |h| s.nudged(kk, h), |d| d.slice(ls).to_vec(), H);
-                assert_close("ligament moment arm", &[l.moment_arms[kk]], &[-fd[0]], FD_TOL);
-                tau[kk] += l.force * l.moment_arms[kk];
+            for (k, t) in tau.iter_mut().enumerate() {
+                let fd = central(&cm, |h| s.nudged(k, h), |d| d.slice(ls).to_vec(), H);
+                assert_close("ligament moment arm", &[l.moment_arms[k]], &[-fd[0]], FD_TOL);
+                *t += l.force * l.moment_arms[k];
             }
         }
         assert_close("τl", cm.tau_l(&d), &tau, 1e-13);

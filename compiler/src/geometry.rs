@@ -52,14 +52,12 @@ pub fn dot(g: &mut Graph, a: Vec3, b: Vec3) -> ExprId {
 
 /// `a × b`.
 pub fn cross(g: &mut Graph, a: Vec3, b: Vec3) -> Vec3 {
-    let mut c = [a[0]; 3];
-    for i in 0..3 {
+    std::array::from_fn(|i| {
         let (j, k) = ((i + 1) % 3, (i + 2) % 3);
         let l = g.mul(a[j], b[k]);
         let r = g.mul(a[k], b[j]);
-        c[i] = g.sub(l, r);
-    }
-    c
+        g.sub(l, r)
+    })
 }
 
 /// Euclidean norm `√(a · a)`.

@@ -66,25 +66,29 @@ pub(crate) struct Frames {
 
 impl Frames {
     /// The pose of a frame (ground: identity).
-    pub fn pose(&self, lw: &mut Lowering, f: FrameRef) -> Pose {
+    pub fn pose(&self, lw: &mut Lowering, f: FrameRef) -> Result<Pose, CompileError> {
         match f {
-            FrameRef::Ground => Pose {
+            FrameRef::Ground => Ok(Pose {
                 origin: geometry::zero_vec(&mut lw.graph),
                 rotation: geometry::identity(&mut lw.graph),
-            },
-            FrameRef::Body(b) => self.poses[b.index()],
+            }),
+            FrameRef::Body(b) => self
+                .poses
+                .get(b.index())
+                .copied()
+                .ok_or_else(|| CompileError::malformed(format!("body {} does not exist", b.0), lw.model.span)),
         }
     }
 
     /// A point given in frame `f` (possibly moving: it may depend on
     /// coordinates), in ground.
-    pub fn point(&self, lw: &mut Lowering, f: FrameRef, local: Vec3) -> Vec3 {
+    pub fn point(&self, lw: &mut Lowering, f: FrameRef, local: Vec3) -> Result<Vec3, CompileError> {
         match f {
-            FrameRef::Ground => local,
-            FrameRef::Body(b) => {
-                let p = self.poses[b.index()];
+            FrameRef::Ground => Ok(local),
+            FrameRef::Body(_) => {
+                let p = self.pose(lw, f)?;
                 let rl = geometry::mat_vec(&mut lw.graph, &p.rotation, local);
-                geometry::add(&mut lw.graph, p.origin, rl)
+                Ok(geometry::add(&mut lw.graph, p.origin, rl))
             }
         }
     }

@@ -51,8 +51,8 @@ pub(crate) fn constraints(
     let model = lw.model;
     let mut residual = Vec::new();
     for lp in &model.loops {
-        let a = frames.pose(lw, lp.from);
-        let b = frames.pose(lw, lp.to);
+        let a = frames.pose(lw, lp.from)?;
+        let b = frames.pose(lw, lp.to)?;
         let g = &mut lw.graph;
         let at = geometry::transpose(&a.rotation);
         let rel_rotation = geometry::mat_mul(g, &at, &b.rotation);

@@ -58,7 +58,7 @@ fn path_geometry(lw: &mut Lowering, frames: &Frames, points: &[PathPoint]) -> Re
     let mut last: Option<(Vec3, ExprId)> = None;
     for pt in points {
         let local = lw.vector(pt.location)?;
-        let p = frames.point(lw, pt.frame, local);
+        let p = frames.point(lw, pt.frame, local)?;
         let active = match pt.when {
             Some(c) => lw.boolean(c)?,
             None => lw.graph.constant(1.0),
