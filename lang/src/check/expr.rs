@@ -931,13 +931,15 @@ impl<'a> Checker<'a> {
         };
         let mut ids = Vec::with_capacity(bound.len());
         let mut ok = true;
-        for (a, (pname, pty, _)) in bound.iter().zip(&params) {
+        let def = self.fns[f.index()].def;
+        for (i, (a, (pname, pty, _))) in bound.iter().zip(&params).enumerate() {
             let r = self.lower_at(&a.value, cx, d);
             let Some(pty) = pty else {
                 ok = false;
                 continue;
             };
-            match self.expect(r, *pty, &a.value, Some(&format!("`{pname}`"))) {
+            let tyname = def.params.get(i).map(|p| self.text(p.ty.span())).unwrap_or("");
+            match self.expect_labelled(r, *pty, &a.value, format!("expected {tyname} for `{pname}`")) {
                 Some(id) => ids.push(id),
                 None => ok = false,
             }

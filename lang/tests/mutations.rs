@@ -1,0 +1,169 @@
+//! Robustness: random token-level mutations of every model in `models/`
+//! and of the language reference examples must never make the checker
+//! panic, and every diagnostic must point into a file it knows.
+//!
+//! The default number of cases keeps the test to a few seconds; set
+//! `HILC_FUZZ_CASES=N` for a longer run. The generator is a fixed-seed
+//! xorshift, so a failure is reproducible; it prints the mutated text.
+
+use hilc_lang::diag::render_all;
+use hilc_lang::{CheckOptions, Loader, SourceMap, check};
+use std::path::{Path, PathBuf};
+
+struct Dir(PathBuf);
+
+impl Loader for Dir {
+    fn load(&mut self, path: &str) -> Result<String, String> {
+        let p = self.0.join(path);
+        if p.is_file() { std::fs::read_to_string(p).map_err(|e| e.to_string()) } else { Err("not found".into()) }
+    }
+}
+
+struct Rng(u64);
+
+impl Rng {
+    fn next(&mut self) -> u64 {
+        self.0 ^= self.0 << 13;
+        self.0 ^= self.0 >> 7;
+        self.0 ^= self.0 << 17;
+        self.0
+    }
+    fn below(&mut self, n: usize) -> usize {
+        if n == 0 { 0 } else { (self.next() % n as u64) as usize }
+    }
+}
+
+/// Splits text into tokens, keeping whitespace and comments as tokens so
+/// that joining them gives the text back.
+fn tokens(text: &str) -> Vec<String> {
+    let chars: Vec<char> = text.chars().collect();
+    let mut out = Vec::new();
+    let mut i = 0;
+    while i < chars.len() {
+        let c = chars[i];
+        let start = i;
+        if c.is_whitespace() {
+            while i < chars.len() && chars[i].is_whitespace() {
+                i += 1;
+            }
+        } else if c == '/' && chars.get(i + 1) == Some(&'/') {
+            while i < chars.len() && chars[i] != '\n' {
+                i += 1;
+            }
+        } else if c.is_alphanumeric() || c == '_' || c == '.' && chars.get(i + 1).is_some_and(|d| d.is_ascii_digit()) {
+            while i < chars.len() && (chars[i].is_alphanumeric() || chars[i] == '_' || chars[i] == '.' && chars.get(i + 1).is_some_and(|d| d.is_ascii_digit())) {
+                i += 1;
+            }
+        } else {
+            i += 1;
+        }
+        out.push(chars[start..i].iter().collect());
+    }
+    out
+}
+
+const UNITS: &[&str] = &["m", "mm", "kg", "s", "ms", "N", "Nm", "deg", "rad", "Hz", "MPa", "kgs", "N*s/m", "m/s^2", "cm^2", "m^127", "degs"];
+const NUMBERS: &[&str] = &["0", "-1", "1e308", "1e400", "3.5", "-0", "1e-320", "64", "127", "2", "0.0"];
+const WORDS: &[&str] = &["ground", "t", "pi", "free", "measured", "driven", "fixed", "by", "x", "model", "body", "joint", "param", "weld", "planar", "spline", "reaction", "if", "true"];
+
+fn significant(toks: &[String]) -> Vec<usize> {
+    toks.iter().enumerate().filter(|(_, t)| !t.trim().is_empty() && !t.starts_with("//")).map(|(i, _)| i).collect()
+}
+
+fn mutate(text: &str, rng: &mut Rng) -> String {
+    let mut toks = tokens(text);
+    let n = 1 + rng.below(3);
+    for _ in 0..n {
+        let sig = significant(&toks);
+        if sig.is_empty() {
+            break;
+        }
+        let i = sig[rng.below(sig.len())];
+        let idents: Vec<String> = sig.iter().map(|&k| toks[k].clone()).filter(|t| t.chars().next().is_some_and(|c| c.is_alphabetic() || c == '_')).collect();
+        match rng.below(8) {
+            0 => toks[i].clear(),
+            1 => {
+                let t = toks[i].clone();
+                toks.insert(i, t);
+            }
+            2 => {
+                if let Some(&j) = sig.iter().find(|&&k| k > i) {
+                    toks.swap(i, j);
+                }
+            }
+            3 => toks[i] = NUMBERS[rng.below(NUMBERS.len())].to_string(),
+            4 => toks[i] = UNITS[rng.below(UNITS.len())].to_string(),
+            5 => {
+                if !idents.is_empty() {
+                    toks[i] = idents[rng.below(idents.len())].clone();
+                }
+            }
+            6 => toks[i] = WORDS[rng.below(WORDS.len())].to_string(),
+            _ => {
+                // Delete a unit or number right after a number.
+                if toks[i].chars().next().is_some_and(|c| c.is_ascii_digit()) {
+                    if let Some(&j) = sig.iter().find(|&&k| k > i) {
+                        toks[j].clear();
+                    }
+                } else {
+                    toks[i].push_str("_x");
+                }
+            }
+        }
+    }
+    toks.concat()
+}
+
+fn inputs() -> Vec<(String, String, PathBuf)> {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let mut out = Vec::new();
+    for dir in [root.join("../models"), root.join("tests/examples")] {
+        let Ok(entries) = std::fs::read_dir(&dir) else { continue };
+        let mut paths: Vec<PathBuf> = entries.flatten().map(|e| e.path()).filter(|p| p.extension().is_some_and(|x| x == "hil")).collect();
+        paths.sort();
+        for p in paths {
+            let name = p.file_name().unwrap().to_string_lossy().to_string();
+            out.push((name, std::fs::read_to_string(&p).unwrap(), dir.clone()));
+        }
+    }
+    out
+}
+
+fn check_one(name: &str, text: &str, dir: &Path) {
+    let mut sources = SourceMap::new();
+    let root = sources.add(name, text);
+    let opts = CheckOptions { overrides: vec![("body_mass".into(), "-1 kg".into()), ("nope".into(), "1 +".into())] };
+    let out = check(&mut sources, root, &mut Dir(dir.to_path_buf()), &opts);
+    assert_eq!(out.model.is_some(), !out.has_errors());
+    for d in &out.diagnostics {
+        for span in std::iter::once(d.span).chain(d.notes.iter().map(|(s, _)| *s)) {
+            assert!((span.file.0 as usize) < sources.len(), "{}: span in unknown file", d.message);
+            let len = sources.file(span.file).text.len() as u32;
+            assert!(span.lo <= span.hi && span.hi <= len, "{}: span {}..{} outside the file ({len})", d.message, span.lo, span.hi);
+        }
+    }
+    let _ = render_all(&out.diagnostics, &sources);
+}
+
+#[test]
+fn mutated_models_never_panic() {
+    let cases: usize = std::env::var("HILC_FUZZ_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(1500);
+    let inputs = inputs();
+    assert!(!inputs.is_empty());
+    let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
+    for k in 0..cases {
+        let (name, text, dir) = &inputs[k % inputs.len()];
+        let mutated = mutate(text, &mut rng);
+        let result = std::panic::catch_unwind(|| check_one(name, &mutated, dir));
+        if result.is_err() {
+            panic!("case {k} ({name}) panicked on:\n{mutated}");
+        }
+    }
+}
+
+#[test]
+fn unmutated_inputs_check_cleanly_or_with_errors_only_in_bounds() {
+    for (name, text, dir) in inputs() {
+        check_one(&name, &text, &dir);
+    }
+}
