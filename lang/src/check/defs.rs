@@ -96,9 +96,10 @@ impl<'a> Checker<'a> {
         }
         let overrides = self.match_overrides();
         let order = self.dependency_order(&overrides);
+        let mut values = self.param_values();
         for node in order {
             if node < self.params.len() {
-                self.lower_param(ParamId(node as u32), overrides.get(&node).copied());
+                self.lower_param(ParamId(node as u32), overrides.get(&node).copied(), &mut values);
             } else {
                 self.lower_fn(FnId((node - self.params.len()) as u32));
             }
@@ -148,10 +149,10 @@ impl<'a> Checker<'a> {
                 continue;
             }
             let unit = self.type_of(ty);
-            if let Some((_, ty)) = unit {
-                if ty.shape != Shape::Scalar {
+            if let Some((_, t)) = unit {
+                if t.shape != Shape::Scalar {
                     self.error(
-                        Diagnostic::error(codes::SHAPE, ty_span(&ty_of_name(def, name)), format!("expected a unit or a dimension, found {}", ty.describe()))
+                        Diagnostic::error(codes::SHAPE, ty.span(), format!("expected a unit or a dimension, found {}", t.describe()))
                             .label("a column holds numbers"),
                     );
                     ok = false;
@@ -177,11 +178,11 @@ impl<'a> Checker<'a> {
         let path = super::files::join(&dir, &def.path.value);
         let text = match loader.load(&path) {
             Ok(text) => text,
-            Err(e) => {
+            Err(_) => {
                 self.error(
                     Diagnostic::error(codes::TABLE, def.path.span, format!("cannot read table file `{path}`"))
-                        .label("not found")
-                        .hint(format!("{e}; the path is relative to the file that declares the table")),
+                        .label("no such file")
+                        .hint("the path is relative to the file that declares the table"),
                 );
                 return;
             }
@@ -356,7 +357,7 @@ impl<'a> Checker<'a> {
         self.error(d);
     }
 
-    fn lower_param(&mut self, p: ParamId, over: Option<usize>) {
+    fn lower_param(&mut self, p: ParamId, over: Option<usize>, values: &mut [Value]) {
         let def = self.params[p.index()].def;
         let cx = Ctx::PARAM;
         let declared = match &def.ty {
@@ -415,7 +416,7 @@ impl<'a> Checker<'a> {
             overridden = true;
         }
         let Some(id) = id else { return };
-        let Ok(value) = eval(&self.exprs, &self.fn_defs, &self.param_values(), id) else { return };
+        let Ok(value) = eval(&self.exprs, &self.fn_defs, values, id) else { return };
         if !value.is_finite() {
             self.error(
                 Diagnostic::error(codes::NOT_FINITE, self.exprs.span(id), format!("parameter `{}` is not finite", def.name.name))
@@ -423,6 +424,9 @@ impl<'a> Checker<'a> {
                     .hint("check for a division by zero or an argument out of range (`sqrt` of a negative, `acos` beyond ±1)"),
             );
             return;
+        }
+        if let Some(v) = values.get_mut(p.index()) {
+            *v = value;
         }
         let slot = &mut self.params[p.index()];
         slot.ty = Some(ty);
@@ -495,14 +499,6 @@ impl<'a> Checker<'a> {
         fd.lets = lets;
         fd.body = body;
     }
-}
-
-fn ty_of_name<'d>(def: &'d ast::TableDef, name: &ast::Ident) -> &'d TypeName {
-    def.columns.iter().find(|(n, _)| n.name == name.name).map(|(_, t)| t).unwrap_or(&def.columns[0].1)
-}
-
-fn ty_span(t: &TypeName) -> crate::source::Span {
-    t.span()
 }
 
 /// Every name and called function in an expression, walked iteratively.

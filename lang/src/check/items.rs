@@ -132,6 +132,9 @@ impl<'a> Checker<'a> {
                 _ => (Ty::scalar(Dim::NONE), "a weight"),
             };
             let id = self.constant(&s.value, want, what);
+            if key == "muscle_stress" {
+                self.deferred.push((id, Deferred::Positive("the muscle stress", Dim::PRESSURE)));
+            }
             got.insert(key, (s.key.span, id));
         }
         let span = m.name.span;
@@ -1390,6 +1393,7 @@ impl<'a> Checker<'a> {
         let cycle_id = cycle.map_or(step_id, |c| c.0);
         self.deferred.push((step_id, Deferred::Positive("the model step", Dim::TIME)));
         if let Some((c, span)) = cycle {
+            self.deferred.push((c, Deferred::Positive("the control cycle", Dim::TIME)));
             self.step_cycle.push((step_id, c, span, step.map(|s| s.1)));
         }
         Scenario {
