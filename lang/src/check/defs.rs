@@ -38,8 +38,8 @@ impl<'a> Checker<'a> {
             TypeName::One(_) => return Some((1.0, Ty::scalar(Dim::NONE))),
             TypeName::Unit(u) => u,
         };
-        if let [f] = u.factors.as_slice() {
-            if f.power == 1 && !f.divide {
+        if let [f] = u.factors.as_slice()
+            && f.power == 1 && !f.divide {
                 let name = f.name.as_str();
                 let named = |n: &str| NAMED_DIMS.iter().chain(TYPE_ALIASES).find(|(w, _)| *w == n).map(|(_, d)| *d);
                 if let Some(d) = named(name) {
@@ -55,7 +55,6 @@ impl<'a> Checker<'a> {
                     return Some((1.0, Ty::vec3(d)));
                 }
             }
-        }
         let mut factor = 1.0;
         let mut dim = Dim::NONE;
         for f in &u.factors {
@@ -149,8 +148,8 @@ impl<'a> Checker<'a> {
                 continue;
             }
             let unit = self.type_of(ty);
-            if let Some((_, t)) = unit {
-                if t.shape != Shape::Scalar {
+            if let Some((_, t)) = unit
+                && t.shape != Shape::Scalar {
                     self.error(
                         Diagnostic::error(codes::SHAPE, ty.span(), format!("expected a unit or a dimension, found {}", t.describe()))
                             .label("a column holds numbers"),
@@ -158,7 +157,6 @@ impl<'a> Checker<'a> {
                     ok = false;
                     continue;
                 }
-            }
             ok &= unit.is_some();
             columns.push((name.name.clone(), unit, name.span));
         }
@@ -378,11 +376,10 @@ impl<'a> Checker<'a> {
             (None, _) => None,
         };
         let what = format!("parameter `{}`", def.name.name);
-        if let Some(i) = id {
-            if !self.require_const(i, &what) {
+        if let Some(i) = id
+            && !self.require_const(i, &what) {
                 id = None;
             }
-        }
         let Some(ty) = ty else { return };
         let mut overridden = false;
         if let Some(o) = over.and_then(|i| self.prog.overrides.get(i)) {

@@ -1169,7 +1169,7 @@ impl<'a> Checker<'a> {
             return None;
         }
         let ExprKind::Name(target) = &args[0].value.kind else {
-            self.error(Diagnostic::error(codes::WRONG_KIND, args[0].value.span, format!("expected a name, found an expression")).label(format!("`{name}` takes a name")));
+            self.error(Diagnostic::error(codes::WRONG_KIND, args[0].value.span, "expected a name, found an expression".to_string()).label(format!("`{name}` takes a name")));
             return None;
         };
         let q = match name {
@@ -1209,10 +1209,10 @@ impl<'a> Checker<'a> {
     /// A point given in `frame`: a length3 expression, or a marker that must
     /// belong to `frame`'s body.
     pub(crate) fn point_in(&mut self, frame: FrameRef, e: &'a Expr, cx: &Ctx, d: usize) -> Option<ExprId> {
-        if let ExprKind::Field { base, field } = &e.kind {
-            if let ExprKind::Name(b) = &base.kind {
-                if let Some(Sym::Body(owner)) = self.scope.get(b.name.as_str()).map(|x| x.sym) {
-                    if frame != FrameRef::Body(owner) {
+        if let ExprKind::Field { base, field } = &e.kind
+            && let ExprKind::Name(b) = &base.kind
+                && let Some(Sym::Body(owner)) = self.scope.get(b.name.as_str()).map(|x| x.sym)
+                    && frame != FrameRef::Body(owner) {
                         let fname = match frame {
                             FrameRef::Ground => "ground".to_string(),
                             FrameRef::Body(fb) => self.bodies.get(fb.index()).map(|s| s.def.name.name.clone()).unwrap_or_default(),
@@ -1224,9 +1224,6 @@ impl<'a> Checker<'a> {
                         );
                         return None;
                     }
-                }
-            }
-        }
         let r = self.lower_at(e, cx, d);
         self.expect(r, Ty::vec3(Dim::LENGTH), e, None)
     }

@@ -104,13 +104,12 @@ pub(super) fn load(sources: &mut SourceMap, root: FileId, loader: &mut dyn Loade
                     Err(e) => reason = Some(e),
                 }
             }
-            if loaded.is_none() {
-                if let Some(text) = stdlib::get(&path.value) {
+            if loaded.is_none()
+                && let Some(text) = stdlib::get(&path.value) {
                     let bare = path.value.strip_prefix("./").unwrap_or(&path.value);
                     let bare = bare.strip_prefix(STDLIB_PREFIX).unwrap_or(bare);
                     loaded = Some((format!("{STDLIB_PREFIX}{bare}"), text.to_string(), true));
                 }
-            }
             let Some((name, text, from_stdlib)) = loaded else {
                 diags.push(missing_import(&path, &dir, reason));
                 continue;

@@ -228,8 +228,8 @@ impl<'a> Checker<'a> {
     fn inertia(&mut self, e: &'a ast::Expr, body: &str) -> Option<ExprId> {
         let what = format!("the inertia of `{body}`");
         let want = Ty::mat3(Dim::INERTIA);
-        if let ExprKind::List { items, unit } = &e.kind {
-            if items.len() == 6 {
+        if let ExprKind::List { items, unit } = &e.kind
+            && items.len() == 6 {
                 let u = match unit {
                     Some(u) => Some(self.unit(u)?),
                     None => None,
@@ -253,10 +253,9 @@ impl<'a> Checker<'a> {
                 let id = self.push(Ex::Mat3(m), want, e.span);
                 return self.require_const(id, &what).then_some(id);
             }
-        }
         let r = self.lower(e, &Ctx::ITEM);
-        if let Some(v) = r {
-            if v.ty.shape != Shape::Mat3 {
+        if let Some(v) = r
+            && v.ty.shape != Shape::Mat3 {
                 self.error(
                     Diagnostic::error(codes::SHAPE, e.span, format!("expected a 3×3 matrix of inertia, found {}", v.ty.describe()))
                         .label("expected an inertia matrix")
@@ -264,7 +263,6 @@ impl<'a> Checker<'a> {
                 );
                 return None;
             }
-        }
         let id = self.expect(r, want, e, None)?;
         self.require_const(id, &what).then_some(id)
     }
@@ -711,8 +709,8 @@ impl<'a> Checker<'a> {
                     torque_feedback = true;
                 }
                 _ => {
-                    if key != "dislocation" {
-                        if let Some(s) = suggest(key, KEYS.iter().copied()) {
+                    if key != "dislocation"
+                        && let Some(s) = suggest(key, KEYS.iter().copied()) {
                             self.error(
                                 Diagnostic::error(codes::STATEMENT, st.key.span, format!("unknown rig statement `{key}`"))
                                     .label("not a rig statement")
@@ -720,7 +718,6 @@ impl<'a> Checker<'a> {
                             );
                             continue;
                         }
-                    }
                     let [value] = st.args.as_slice() else {
                         self.error(
                             Diagnostic::error(codes::STATEMENT, st.span, format!("expected one value for `{key}`, found {}", st.args.len()))
@@ -820,15 +817,14 @@ impl<'a> Checker<'a> {
     fn loop_(&mut self, l: &'a ast::LoopDef) -> Loop {
         let from = self.frame(&l.from);
         let to = self.frame(&l.to);
-        if let (Some(a), Some(b)) = (from, to) {
-            if a == b {
+        if let (Some(a), Some(b)) = (from, to)
+            && a == b {
                 self.error(
                     Diagnostic::error(codes::LOOP, l.to.span, format!("loop `{}` closes `{}` on itself", l.name.name, l.to.name))
                         .label("the same frame on both sides")
                         .hint("a loop holds the motion of one frame relative to another"),
                 );
             }
-        }
         let mut holds: Vec<Hold> = Vec::new();
         let mut named: HashMap<(bool, usize, bool), Span> = HashMap::new();
         let mut add = |ck: &mut Checker<'a>, kind: ast::MotionKind, axis: AxisSrc<'a>, target: Option<&'a ast::Expr>, span: Span, holds: &mut Vec<Hold>| {
@@ -1080,11 +1076,10 @@ impl<'a> Checker<'a> {
     fn law(&mut self, call: &'a ast::LawCall) -> Option<Law> {
         let f = self.lookup_kind(&call.func, "function", |s| if let Sym::Fn(f) = s { Some(f) } else { None });
         let Some(f) = f else {
-            if !self.scope.contains_key(call.func.name.as_str()) && (call.func.name == "blankevoort" || call.func.name == "linear_spring") {
-                if let Some(last) = self.diags.last_mut() {
+            if !self.scope.contains_key(call.func.name.as_str()) && (call.func.name == "blankevoort" || call.func.name == "linear_spring")
+                && let Some(last) = self.diags.last_mut() {
                     last.hints.push("it is in the standard library: add `import \"stdlib/ligaments.hil\";`".to_string());
                 }
-            }
             for a in &call.args {
                 let _ = self.lower(&a.value, &Ctx::ITEM);
             }
@@ -1097,8 +1092,8 @@ impl<'a> Checker<'a> {
         let mut ok = true;
         for (name, ty, span) in &params {
             let Some(input) = LawInput::from_name(name) else { break };
-            if let Some(ty) = ty {
-                if *ty != Ty::scalar(input.dim()) {
+            if let Some(ty) = ty
+                && *ty != Ty::scalar(input.dim()) {
                     self.error(
                         Diagnostic::error(codes::DIMENSION, call.func.span, format!("expected `{name}` of law `{fname}` to be {}, found {}", input.dim().name(), ty.describe()))
                             .label("used as a force law here")
@@ -1106,11 +1101,10 @@ impl<'a> Checker<'a> {
                     );
                     ok = false;
                 }
-            }
             inputs.push(input);
         }
         let bound = self.bind_args(&fname, &params, inputs.len(), &call.args, call.span, decl);
-        let Some(bound) = bound else { return None };
+        let bound = bound?;
         let mut args = Vec::new();
         for (a, (pname, pty, _)) in bound.iter().zip(params.iter().skip(inputs.len())) {
             let r = self.lower(&a.value, &Ctx::ITEM);
@@ -1125,8 +1119,8 @@ impl<'a> Checker<'a> {
                 None => ok = false,
             }
         }
-        if let Some(ret) = self.fns[f.index()].ret {
-            if ret != Ty::scalar(Dim::FORCE) {
+        if let Some(ret) = self.fns[f.index()].ret
+            && ret != Ty::scalar(Dim::FORCE) {
                 self.error(
                     Diagnostic::error(codes::DIMENSION, call.func.span, format!("expected a law returning force, found `{fname}` returning {}", ret.describe()))
                         .label("not a force law")
@@ -1134,7 +1128,6 @@ impl<'a> Checker<'a> {
                 );
                 ok = false;
             }
-        }
         (ok && self.fns[f.index()].callable).then_some(Law { func: f, inputs, args, span: call.span })
     }
 

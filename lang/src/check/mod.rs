@@ -18,10 +18,10 @@
 //!   definitions that depend on themselves are reported before anything is
 //!   evaluated.
 //!
-//! The stages, in order: [`files`] (load and parse), declaration of names
-//! and coordinates (this file), [`defs`] (types, tables, parameters and
-//! functions, with overrides), [`items`] (bodies, joints and every other
-//! model item, built on [`expr`]), [`topology`] (tree and physical checks).
+//! The stages, in order: `files` (load and parse), declaration of names
+//! and coordinates (this file), `defs` (types, tables, parameters and
+//! functions, with overrides), `items` (bodies, joints and every other
+//! model item, built on `expr`), `topology` (tree and physical checks).
 
 mod defs;
 mod expr;

@@ -75,15 +75,13 @@ pub(crate) fn parse(text: &str, declared: &[(String, f64, Dim)]) -> Result<Vec<C
             }
             values[k].push(v);
         }
-        if let Some(x) = values.first() {
-            if let [.., a, b] = x.as_slice() {
-                if b <= a {
+        if let Some(x) = values.first()
+            && let [.., a, b] = x.as_slice()
+                && b <= a {
                     let mut e = err(Some(line), format!("expected `{}` to increase, found {} after {}", declared[0].0, raw_num(*b / declared[0].1), raw_num(*a / declared[0].1)));
                     e.hint = Some("the first column is the abscissa of the splines; sort the rows by it and remove repeated values".to_string());
                     return Err(e);
                 }
-            }
-        }
     }
     let n = values.first().map_or(0, Vec::len);
     if n < 2 {
