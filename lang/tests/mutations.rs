@@ -1,5 +1,5 @@
 //! Robustness: random token-level mutations of every model in `models/`
-//! and of the language reference examples must never make the checker
+//! and of the language reference examples and diagnostic cases must never make the checker
 //! panic, and every diagnostic must point into a file it knows.
 //!
 //! The default number of cases keeps the test to a few seconds; set
@@ -117,7 +117,7 @@ fn mutate(text: &str, rng: &mut Rng) -> String {
 fn inputs() -> Vec<(String, String, PathBuf)> {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let mut out = Vec::new();
-    for dir in [root.join("../models"), root.join("tests/examples")] {
+    for dir in [root.join("../models"), root.join("tests/examples"), root.join("tests/diagnostics")] {
         let Ok(entries) = std::fs::read_dir(&dir) else { continue };
         let mut paths: Vec<PathBuf> = entries.flatten().map(|e| e.path()).filter(|p| p.extension().is_some_and(|x| x == "hil")).collect();
         paths.sort();
