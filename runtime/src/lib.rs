@@ -3,7 +3,9 @@
 //! - [`forward`]: accelerations from the equations of motion, loops included.
 //! - [`integrate`]: fixed-step integrators over the forward dynamics.
 //! - [`linalg`]: small allocation-free dense solves.
+//! - [`record`]: every step of a run to an MCAP file, read back, CSV export.
 
 pub mod forward;
 pub mod integrate;
 pub mod linalg;
+pub mod record;

@@ -1,0 +1,305 @@
+//! Recording a run: every step to an MCAP file, read back, export to CSV.
+//!
+//! ```text
+//!  real-time step ──push──► RecordSink ══ wait-free SPSC ring (u64 words) ══► writer thread ──► file.mcap
+//!  (no alloc, no lock,      fixed slots,                                       CDR encode,       chunks of
+//!   no syscall, no print)   full ⇒ drop + count                                chunk, flush      ≤ chunk_size
+//! ```
+//!
+//! [`start`] validates the topics, writes the header, the schemas, the
+//! channels and a metadata record (model source hash, hilc version,
+//! parameters, scenario — whatever key/value strings the caller supplies),
+//! flushes them to disk, preallocates the queue and starts the writer
+//! thread. It returns a [`Recorder`] (owns the thread; [`Recorder::finish`]
+//! or drop finalises the file) and a [`RecordSink`] (moves into the
+//! real-time loop).
+//!
+//! # Guarantees
+//!
+//! - **The step is not disturbed.** [`RecordSink::push`] and
+//!   [`RecordSink::push_event`] copy a fixed number of words into a ring
+//!   buffer preallocated by [`start`]; they never allocate, lock, block,
+//!   make a system call or print (`runtime/tests/record_alloc.rs` counts
+//!   allocations over 10 000 pushes). When the writer has fallen behind and
+//!   the ring is full, the record is dropped, `push` returns `false` and the
+//!   drop is counted ([`RecordSink::dropped`]); memory never grows. The
+//!   writer also notes drops in the file as an [`EVENT_RECORDS_DROPPED`]
+//!   event.
+//! - **Every record is exact.** Values are stored as IEEE-754 float64 and
+//!   read back bit for bit, NaN and infinities included.
+//! - **A recording is readable however the run ends.** After
+//!   [`Recorder::finish`] and after the [`Recorder`] is dropped the file is
+//!   complete (summary, footer, end magic). If the process dies (SIGKILL,
+//!   power loss of the process — not of the machine), the file holds every
+//!   chunk completed before: the writer closes a chunk when it reaches
+//!   [`RecorderConfig::chunk_size`] bytes or at least every
+//!   [`RecorderConfig::flush_interval`], and hands it to the operating
+//!   system at once. What is lost is at most the open chunk and the records
+//!   still in the queue. Such a file has no summary; [`read_recording`]
+//!   reads its valid prefix (and says so in [`Recording::complete`]), and
+//!   Foxglove Studio and Lichtblick open it too — without a summary they
+//!   scan the file from the start.
+//!
+//! # Why `ros2msg` + `cdr`
+//!
+//! Foxglove Studio and Lichtblick decode both `ros2msg`/`cdr` and
+//! `jsonschema`/`json` without plugins. CDR is chosen because a record of
+//! n float64 values is a 4-byte encapsulation header and n little-endian
+//! doubles: fixed size, no formatting on the writer thread, about a third
+//! of JSON's size before compression, and exact — JSON has no NaN or
+//! infinity, and a diverging simulation is exactly when one needs the
+//! recording. The schema is a ROS 2 message definition with one
+//! `float64` field per channel and the unit in the comment
+//! (`float64 hip_flex  # rad`), so field names and units travel inside the
+//! file and show up in the viewer. ROS 2 restricts field names to
+//! `[a-z](_?[a-z0-9]+)*`; [`field_name`] turns any model name into one.
+//!
+//! # Time
+//!
+//! Every record carries `time_ns`, nanoseconds on the run's clock
+//! (simulation time `t`), as the message's log and publish time; the CSV
+//! export writes it as `t [s]`. Viewers read MCAP times as nanoseconds
+//! since the Unix epoch, so a run starting at 0 shows as 1970-01-01; a
+//! caller who wants wall-clock dates adds the start time itself.
+//!
+//! # What a run records
+//!
+//! The recorder is generic over topics; the runtime records, per step, the
+//! state (`t` is the message time; each coordinate with q̇ and q̈, z̄), the
+//! measured torques τ̄f, the reaction forces f^r, the user `output`s, the
+//! step compute time and status flags (as float64 values, exact up to
+//! 2^53), each group on its own topic (`/state`, `/outputs`, `/status`, …),
+//! and discrete events (dislocation, watchdog, stop reason) on the
+//! built-in [`EVENTS_TOPIC`].
+//!
+//! # Files
+//!
+//! - `schema.rs` — names, units, the ROS 2 message definitions, CDR.
+//! - `queue.rs` — the real-time side: [`RecordSink`] and the word layout of
+//!   a record in the ring.
+//! - `writer.rs` — [`start`], [`Recorder`] and the writer thread.
+//! - `read.rs` — [`read_recording`], tolerant of a truncated tail.
+//! - `export.rs` — [`export_csv`].
+
+mod export;
+mod queue;
+mod read;
+mod schema;
+mod writer;
+
+use std::fmt;
+use std::io;
+use std::path::PathBuf;
+use std::time::Duration;
+
+pub use export::{ExportStats, export_csv};
+pub use queue::RecordSink;
+pub use read::{Recording, TopicData, read_recording};
+pub use schema::{field_name, is_valid_field_name};
+pub use writer::{Recorder, start};
+
+/// Name of the built-in topic that carries [`Event`]s.
+pub const EVENTS_TOPIC: &str = "/events";
+
+/// Bytes of text an event carries; longer texts are cut at a character
+/// boundary at or below this length.
+pub const EVENT_TEXT_CAPACITY: usize = 64;
+
+/// Event code written by the recorder itself when records were dropped
+/// because the queue was full; the text says how many. Codes from
+/// `0x8000_0000` up are reserved for the recorder.
+pub const EVENT_RECORDS_DROPPED: u32 = 0x8000_0001;
+
+/// One float64 channel of a topic: a name and its unit.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Field {
+    /// Field name, `[a-z](_?[a-z0-9]+)*` (ROS 2 rules; see [`field_name`]).
+    pub name: String,
+    /// Unit symbol, SI (`rad`, `rad/s`, `N*m`, `s`, `1` for dimensionless).
+    /// Non-empty; no line breaks, commas or double quotes.
+    pub unit: String,
+}
+
+impl Field {
+    /// A field named `name` in `unit`.
+    pub fn new(name: impl Into<String>, unit: impl Into<String>) -> Self {
+        Field {
+            name: name.into(),
+            unit: unit.into(),
+        }
+    }
+}
+
+/// A topic: a named group of float64 fields recorded together, one message
+/// per push.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Topic {
+    /// Topic name: `/` followed by `/`-separated segments of
+    /// `[A-Za-z0-9_]`, e.g. `/state`, `/rig/forces`. Not [`EVENTS_TOPIC`].
+    pub name: String,
+    /// The fields in the order of the values handed to
+    /// [`RecordSink::push`]; at least one.
+    pub fields: Vec<Field>,
+}
+
+impl Topic {
+    /// A topic named `name` with fields given as `(name, unit)` pairs.
+    pub fn new<N: Into<String>, U: Into<String>>(
+        name: impl Into<String>,
+        fields: impl IntoIterator<Item = (N, U)>,
+    ) -> Self {
+        Topic {
+            name: name.into(),
+            fields: fields.into_iter().map(|(n, u)| Field::new(n, u)).collect(),
+        }
+    }
+}
+
+/// Index of a topic in the list handed to [`start`] (`TopicId(0)` is the
+/// first).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct TopicId(pub u16);
+
+/// Chunk compression.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Compression {
+    /// Chunks stored as written.
+    None,
+    /// LZ4 frame: fastest.
+    Lz4,
+    /// Zstandard (default level), single-threaded on the writer thread.
+    Zstd,
+}
+
+/// Settings of a recording, fixed at [`start`].
+#[derive(Clone, Debug)]
+pub struct RecorderConfig {
+    /// Queue capacity, in records of the widest topic (narrower records take
+    /// less room, so more of them fit). Memory: `8 · capacity · max(2 +
+    /// width, 11)` bytes, allocated once.
+    pub queue_capacity: usize,
+    /// Uncompressed bytes after which the writer closes a chunk and hands
+    /// it to the operating system. Bounds what a crash loses.
+    pub chunk_size: u64,
+    /// Longest time the writer keeps an open chunk with records in it.
+    /// Bounds what a crash loses when records arrive slowly.
+    pub flush_interval: Duration,
+    /// How long the writer sleeps when the queue is empty.
+    pub poll_interval: Duration,
+    /// Chunk compression.
+    pub compression: Compression,
+}
+
+impl Default for RecorderConfig {
+    /// 8192 records, 128 KiB chunks, flushed at least every 0.25 s, polled
+    /// every millisecond, Zstandard.
+    fn default() -> Self {
+        RecorderConfig {
+            queue_capacity: 8192,
+            chunk_size: 128 * 1024,
+            flush_interval: Duration::from_millis(250),
+            poll_interval: Duration::from_millis(1),
+            compression: Compression::Zstd,
+        }
+    }
+}
+
+/// A discrete event of a run: its time, a code and a short text.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Event {
+    /// Time of the event in nanoseconds, on the same clock as the samples.
+    pub time_ns: u64,
+    /// Event code (caller-defined; `0x8000_0000` and up are the recorder's).
+    pub code: u32,
+    /// At most [`EVENT_TEXT_CAPACITY`] bytes of UTF-8.
+    pub text: String,
+}
+
+/// What a finished recording holds.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct RecordStats {
+    /// Sample messages written (all topics, events not included).
+    pub records: u64,
+    /// Event messages written, the recorder's own included.
+    pub events: u64,
+    /// Records and events dropped because the queue was full.
+    pub dropped: u64,
+    /// Pushes refused because the topic id or the number of values was wrong.
+    pub rejected: u64,
+    /// Chunks written.
+    pub chunks: u64,
+    /// Size of the file in bytes.
+    pub bytes: u64,
+}
+
+/// Why recording, reading or exporting failed.
+#[derive(Debug)]
+pub enum RecordError {
+    /// The topics, metadata or settings handed to [`start`] are not usable.
+    Invalid {
+        /// What is wrong, lowercase, names in backticks.
+        message: String,
+        /// A proposed fix, if there is one.
+        hint: Option<String>,
+    },
+    /// Reading or writing a file failed.
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The operating system's error.
+        source: io::Error,
+    },
+    /// The MCAP library refused to write or read.
+    Mcap {
+        /// The file.
+        path: PathBuf,
+        /// The library's error.
+        source: mcap::McapError,
+    },
+    /// The file is not a recording this module can read.
+    Format {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong.
+        message: String,
+    },
+    /// The writer thread panicked; the file is likely incomplete.
+    WriterPanicked,
+}
+
+impl RecordError {
+    pub(crate) fn invalid(message: impl Into<String>, hint: Option<String>) -> Self {
+        RecordError::Invalid {
+            message: message.into(),
+            hint,
+        }
+    }
+}
+
+impl fmt::Display for RecordError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            RecordError::Invalid { message, hint } => {
+                write!(f, "{message}")?;
+                if let Some(hint) = hint {
+                    write!(f, "\n  hint: {hint}")?;
+                }
+                Ok(())
+            }
+            RecordError::Io { path, source } => write!(f, "`{}`: {source}", path.display()),
+            RecordError::Mcap { path, source } => write!(f, "`{}`: mcap: {source}", path.display()),
+            RecordError::Format { path, message } => write!(f, "`{}`: {message}", path.display()),
+            RecordError::WriterPanicked => write!(f, "the recorder's writer thread panicked"),
+        }
+    }
+}
+
+impl std::error::Error for RecordError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            RecordError::Io { source, .. } => Some(source),
+            RecordError::Mcap { source, .. } => Some(source),
+            _ => None,
+        }
+    }
+}
