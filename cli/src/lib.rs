@@ -7,8 +7,9 @@
 //! `hilc` panic; a panic would be a bug, and is still reported as exit 101
 //! by the runtime rather than hidden.
 
-mod eval;
+pub mod eval;
 mod load;
+pub mod run;
 
 use clap::{Parser, Subcommand};
 use std::ffi::OsString;
@@ -50,6 +51,28 @@ enum Command {
         /// Evaluate with the reference interpreter instead of the native code.
         #[arg(long)]
         interpret: bool,
+    },
+    /// Run a scenario at its fixed step and record every step to MCAP.
+    Run {
+        file: PathBuf,
+        /// The scenario to run (may be left out when the model has one).
+        #[arg(long)]
+        scenario: Option<String>,
+        /// The recording to write (MCAP; opens in Foxglove or Lichtblick).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// The rig: `sim` runs the model alone.
+        #[arg(long, default_value = "sim")]
+        rig: String,
+        #[arg(long = "set", value_name = "NAME=VALUE")]
+        sets: Vec<String>,
+    },
+    /// Export a recording: one CSV per channel, `t` first, SI units.
+    Export {
+        recording: PathBuf,
+        /// The directory to write the CSV files into.
+        #[arg(long)]
+        csv: PathBuf,
     },
 }
 
@@ -144,5 +167,9 @@ fn run(cli: Cli) -> Result<(), Failure> {
         }
         Command::Compile { file, sets } => eval::compile_report(&file, &parse_sets(&sets)?),
         Command::Eval { file, state, sets, interpret } => eval::eval(&file, state.as_deref(), &parse_sets(&sets)?, interpret),
+        Command::Run { file, scenario, out, rig, sets } => {
+            run::run(&file, scenario.as_deref(), out.as_deref(), &parse_sets(&sets)?, &rig)
+        }
+        Command::Export { recording, csv } => run::export(&recording, &csv),
     }
 }

@@ -168,10 +168,18 @@ impl<'m> Simulation<'m> {
         accelerations_at(model, data, evaluator, dynamics, applied, state.t, &state.q, &state.qd, &state.z, qdd)
     }
 
-    /// Advances the state by one step `h` (s).
+    /// Advances the state by one step `h` (s): [`Simulation::evaluate`]
+    /// then [`Simulation::advance`].
     pub fn step(&mut self, h: f64) -> Result<(), DynamicsError> {
-        let f = self.state.q.len();
         self.evaluate()?;
+        self.advance(h)
+    }
+
+    /// Advances the state by one step `h` (s) from the evaluation of
+    /// [`Simulation::evaluate`] at the current state (which must have been
+    /// the last one: a run records the evaluated state, then advances).
+    pub fn advance(&mut self, h: f64) -> Result<(), DynamicsError> {
+        let f = self.state.q.len();
         match self.integrator {
             Integrator::Euler => {
                 for i in 0..f {

@@ -4,8 +4,10 @@
 //! - [`integrate`]: fixed-step integrators over the forward dynamics.
 //! - [`linalg`]: small allocation-free dense solves.
 //! - [`record`]: every step of a run to an MCAP file, read back, CSV export.
+//! - [`run`]: the fixed-step loop of a forward-dynamics scenario.
 
 pub mod forward;
 pub mod integrate;
 pub mod linalg;
 pub mod record;
+pub mod run;

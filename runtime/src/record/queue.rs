@@ -129,6 +129,17 @@ impl RecordSink {
         }
     }
 
+    /// Like [`Self::push`], but a full queue is not counted as a drop: it
+    /// returns `false` and leaves the record to the caller, who may wait for
+    /// room (an offline run, where nothing waits on the loop).
+    #[inline]
+    pub fn try_push(&mut self, topic: TopicId, time_ns: u64, values: &[f64]) -> bool {
+        if self.producer.slots() < HEADER_WORDS + values.len() {
+            return false;
+        }
+        self.push(topic, time_ns, values)
+    }
+
     /// Records and events dropped so far because the queue was full.
     pub fn dropped(&self) -> u64 {
         self.dropped

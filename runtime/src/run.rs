@@ -1,0 +1,301 @@
+//! The fixed-step run loop of a forward-dynamics scenario.
+//!
+//! Per step k: evaluate the model and q̈ at (t_k, q_k, q̇_k, z̄_k), record
+//! that state (q, q̇, q̈, z̄, loop multipliers, status), advance to k + 1.
+//! The loop stops at the end of the scenario, when `stop` is raised (Ctrl-C)
+//! or when the dynamics fail (a singular mass matrix, a non-finite state) —
+//! always with the reason in the [`RunSummary`] and, when recording, as the
+//! last event of the recording.
+//!
+//! Everything the loop needs is allocated before the first step: the step
+//! allocates, locks and prints nothing (`tests/tests/step_allocates_nothing.rs`
+//! counts). Progress leaves through atomics ([`Progress`]) that another
+//! thread may read and print.
+
+use crate::forward::DynamicsError;
+use crate::integrate::{Integrator, Simulation, State};
+use crate::record::{RecordSink, Topic, TopicId, field_name};
+use hilc_compiler::CompiledModel;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::time::Instant;
+
+/// What a forward run does.
+#[derive(Clone, Debug)]
+pub struct ForwardRun {
+    /// Model step h, s.
+    pub step: f64,
+    /// Simulated duration, s.
+    pub duration: f64,
+    pub integrator: Integrator,
+    /// The state at t = 0 (defaults to the model's initial pose at rest).
+    pub initial: Option<State>,
+    /// How the loop is paced, which decides what a full recorder queue does.
+    pub pacing: Pacing,
+}
+
+/// How a run is paced.
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub enum Pacing {
+    /// As fast as the computer allows (a simulated rig in the same
+    /// process): nothing waits for the loop, so when the recorder falls
+    /// behind the loop yields until there is room — the recording is
+    /// complete.
+    Offline,
+    /// Against a clock (a robot): the loop never waits; a record that finds
+    /// the queue full is dropped, counted and flagged.
+    RealTime,
+}
+
+/// Units of the recorded channels, which only the checked model knows.
+#[derive(Clone, Debug, Default)]
+pub struct ChannelUnits {
+    /// Unit of each free coordinate (`rad` or `m`), in the compiled order.
+    pub free: Vec<String>,
+    /// Unit of each measured coordinate.
+    pub measured: Vec<String>,
+}
+
+/// Progress of a run, written by the loop, readable from any thread.
+#[derive(Debug, Default)]
+pub struct Progress {
+    steps: AtomicU64,
+    time_bits: AtomicU64,
+}
+
+impl Progress {
+    /// Steps done so far.
+    pub fn steps(&self) -> u64 {
+        self.steps.load(Ordering::Relaxed)
+    }
+    /// Model time reached, s.
+    pub fn time(&self) -> f64 {
+        f64::from_bits(self.time_bits.load(Ordering::Relaxed))
+    }
+    fn set(&self, steps: u64, t: f64) {
+        self.steps.store(steps, Ordering::Relaxed);
+        self.time_bits.store(t.to_bits(), Ordering::Relaxed);
+    }
+}
+
+/// Why a run ended.
+#[derive(Clone, Debug, PartialEq)]
+pub enum StopReason {
+    /// The scenario's duration was reached.
+    Completed,
+    /// `stop` was raised (Ctrl-C).
+    Interrupted,
+    /// The dynamics could not be evaluated at the state reached.
+    DynamicsFailed(DynamicsError),
+}
+
+impl std::fmt::Display for StopReason {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            StopReason::Completed => write!(f, "completed"),
+            StopReason::Interrupted => write!(f, "interrupted"),
+            StopReason::DynamicsFailed(e) => write!(f, "stopped: {e}"),
+        }
+    }
+}
+
+/// Event codes of a run (recorded on the events topic).
+pub mod events {
+    /// The run ended; the text says why.
+    pub const STOP: u32 = 1;
+}
+
+/// Status flags of a step (the `flags` field of `/status`).
+pub mod flags {
+    /// A record of an earlier step was dropped because the recorder fell behind.
+    pub const RECORD_DROPPED: u32 = 1;
+}
+
+/// A distribution of step compute times in a fixed log-spaced histogram
+/// (no allocation while recording): 10 buckets per decade from 10 ns.
+#[derive(Clone, Debug)]
+pub struct StepTimes {
+    buckets: [u64; 80],
+    count: u64,
+    max_ns: f64,
+}
+
+impl Default for StepTimes {
+    fn default() -> StepTimes {
+        StepTimes { buckets: [0; 80], count: 0, max_ns: 0.0 }
+    }
+}
+
+impl StepTimes {
+    fn add(&mut self, ns: f64) {
+        let k = if ns <= 10.0 { 0 } else { ((ns / 10.0).log10() * 10.0) as usize };
+        self.buckets[k.min(self.buckets.len() - 1)] += 1;
+        self.count += 1;
+        self.max_ns = self.max_ns.max(ns);
+    }
+    /// The `p`-quantile (0..1), ns, to the histogram's resolution (upper
+    /// edge of its bucket, ≤ 26 % high).
+    pub fn quantile(&self, p: f64) -> f64 {
+        let target = (p * self.count as f64).ceil().max(1.0) as u64;
+        let mut seen = 0;
+        for (k, n) in self.buckets.iter().enumerate() {
+            seen += n;
+            if seen >= target {
+                return (10.0 * 10f64.powf((k + 1) as f64 / 10.0)).min(self.max_ns);
+            }
+        }
+        self.max_ns
+    }
+    pub fn max(&self) -> f64 {
+        self.max_ns
+    }
+    pub fn count(&self) -> u64 {
+        self.count
+    }
+}
+
+/// What a run did.
+#[derive(Clone, Debug)]
+pub struct RunSummary {
+    pub steps: u64,
+    /// Model time reached, s.
+    pub time: f64,
+    pub reason: StopReason,
+    /// Compute time per step (evaluation + integration), ns.
+    pub step_times: StepTimes,
+    /// Records the recorder had to drop.
+    pub dropped_records: u64,
+    /// Largest ‖g‖ after a step (0 without loops).
+    pub max_constraint_error: f64,
+    /// The final state.
+    pub state: State,
+}
+
+/// The topics a forward run records, in [`TopicId`] order:
+/// `/state` (every q, q̇, q̈, then z̄), `/loops` (λ, when the model has
+/// loops), `/status` (step compute time, ‖g‖, flags).
+pub fn topics(model: &CompiledModel, units: &ChannelUnits) -> Vec<Topic> {
+    let names = model.names();
+    let unit = |list: &[String], i: usize| list.get(i).cloned().unwrap_or_else(|| "1".to_string());
+    let mut state = Vec::new();
+    for (i, n) in names.free_coords.iter().enumerate() {
+        state.push((field_name(n), unit(&units.free, i)));
+    }
+    for (i, n) in names.free_coords.iter().enumerate() {
+        state.push((field_name(&format!("{n}_rate")), format!("{}/s", unit(&units.free, i))));
+    }
+    for (i, n) in names.free_coords.iter().enumerate() {
+        state.push((field_name(&format!("{n}_acceleration")), format!("{}/s^2", unit(&units.free, i))));
+    }
+    for (i, n) in names.measured_coords.iter().enumerate() {
+        state.push((field_name(n), unit(&units.measured, i)));
+    }
+    let mut topics = vec![Topic::new("/state", state)];
+    if model.constraint_count() > 0 {
+        topics.push(Topic::new(
+            "/loops",
+            (0..model.constraint_count()).map(|k| (format!("lambda_{k}"), "1".to_string())),
+        ));
+    }
+    topics.push(Topic::new(
+        "/status",
+        [("step_time", "s"), ("constraint_error", "1"), ("flags", "1")].map(|(n, u)| (n.to_string(), u.to_string())),
+    ));
+    topics
+}
+
+/// Pushes a record; offline, waits for room instead of dropping (unless the
+/// writer has failed, when waiting would never end).
+fn push(sink: &mut RecordSink, pacing: Pacing, topic: TopicId, ns: u64, values: &[f64]) {
+    if pacing == Pacing::RealTime {
+        sink.push(topic, ns, values);
+        return;
+    }
+    while !sink.try_push(topic, ns, values) && !sink.writer_failed() {
+        std::thread::yield_now();
+    }
+}
+
+fn time_ns(t: f64) -> u64 {
+    (t * 1e9).round().max(0.0) as u64
+}
+
+/// Runs `run` on `model`, recording every step into `sink` (topics from
+/// [`topics`]) if given.
+pub fn run_forward(
+    model: &CompiledModel,
+    run: &ForwardRun,
+    mut sink: Option<&mut RecordSink>,
+    stop: &AtomicBool,
+    progress: &Progress,
+) -> RunSummary {
+    let mut sim = Simulation::new(model, run.integrator, crate::forward::Evaluator::Jit);
+    if let Some(initial) = &run.initial {
+        sim.set_state(initial);
+    }
+    let f = model.free_count();
+    let bz = model.names().measured_coords.len();
+    let bc = model.constraint_count();
+    let has_loops = bc > 0;
+    let status_topic = TopicId(if has_loops { 2 } else { 1 });
+    let mut state_values = vec![0.0; 3 * f + bz];
+    let mut status = [0.0; 3];
+    let mut times = StepTimes::default();
+    let steps_total = (run.duration / run.step).round() as u64;
+    let mut steps = 0u64;
+    let mut max_constraint_error = 0.0f64;
+    let mut last_step_ns = 0.0;
+    let reason = loop {
+        let started = Instant::now();
+        if let Err(e) = sim.evaluate() {
+            break StopReason::DynamicsFailed(e);
+        }
+        let t = sim.state().t;
+        if let Some(sink) = sink.as_deref_mut() {
+            let s = sim.state();
+            state_values[..f].copy_from_slice(&s.q);
+            state_values[f..2 * f].copy_from_slice(&s.qd);
+            state_values[2 * f..3 * f].copy_from_slice(sim.accelerations());
+            state_values[3 * f..].copy_from_slice(&s.z);
+            let ns = time_ns(t);
+            push(sink, run.pacing, TopicId(0), ns, &state_values);
+            if has_loops {
+                push(sink, run.pacing, TopicId(1), ns, sim.multipliers());
+            }
+            status[0] = last_step_ns * 1e-9;
+            status[1] = sim.constraint_error();
+            status[2] = if sink.dropped() > 0 { f64::from(flags::RECORD_DROPPED) } else { 0.0 };
+            push(sink, run.pacing, status_topic, ns, &status);
+        }
+        if steps >= steps_total {
+            break StopReason::Completed;
+        }
+        if stop.load(Ordering::Relaxed) {
+            break StopReason::Interrupted;
+        }
+        if let Err(e) = sim.advance(run.step) {
+            break StopReason::DynamicsFailed(e);
+        }
+        // The step count, not the accumulated time, decides the end: no
+        // round-off in t can add or lose a step.
+        steps += 1;
+        max_constraint_error = max_constraint_error.max(sim.constraint_error());
+        last_step_ns = started.elapsed().as_secs_f64() * 1e9;
+        times.add(last_step_ns);
+        progress.set(steps, sim.state().t);
+    };
+    let dropped_records = sink.as_deref().map_or(0, RecordSink::dropped);
+    if let Some(sink) = sink {
+        // After the loop: formatting the reason may allocate.
+        let message = reason.to_string();
+        sink.push_event(time_ns(sim.state().t), events::STOP, &message);
+    }
+    RunSummary {
+        steps,
+        time: sim.state().t,
+        reason,
+        step_times: times,
+        dropped_records,
+        max_constraint_error,
+        state: sim.state().clone(),
+    }
+}
