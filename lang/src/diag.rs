@@ -234,19 +234,27 @@ pub fn suggest<'a>(name: &str, candidates: impl IntoIterator<Item = &'a str>) ->
 
 /// Levenshtein distance over characters.
 pub fn edit_distance(a: &str, b: &str) -> usize {
+    // Optimal string alignment: insertions, deletions, substitutions and
+    // transpositions of neighbours (`bbo` → `bob` is one edit) each cost 1.
     let a: Vec<char> = a.chars().collect();
     let b: Vec<char> = b.chars().collect();
-    let mut prev: Vec<usize> = (0..=b.len()).collect();
-    let mut cur = vec![0; b.len() + 1];
+    let w = b.len() + 1;
+    let mut d = vec![0usize; (a.len() + 1) * w];
+    for (j, cell) in d.iter_mut().enumerate().take(w) {
+        *cell = j;
+    }
     for i in 1..=a.len() {
-        cur[0] = i;
+        d[i * w] = i;
         for j in 1..=b.len() {
             let cost = usize::from(a[i - 1] != b[j - 1]);
-            cur[j] = (prev[j] + 1).min(cur[j - 1] + 1).min(prev[j - 1] + cost);
+            let mut best = (d[(i - 1) * w + j] + 1).min(d[i * w + j - 1] + 1).min(d[(i - 1) * w + j - 1] + cost);
+            if i > 1 && j > 1 && a[i - 1] == b[j - 2] && a[i - 2] == b[j - 1] {
+                best = best.min(d[(i - 2) * w + j - 2] + 1);
+            }
+            d[i * w + j] = best;
         }
-        std::mem::swap(&mut prev, &mut cur);
     }
-    prev[b.len()]
+    d[a.len() * w + b.len()]
 }
 
 #[cfg(test)]
@@ -279,5 +287,9 @@ error[E0201]: expected length, found dimensionless
         assert_eq!(suggest("degs", ["deg", "rad", "m"]), Some("deg"));
         assert_eq!(suggest("xyz", ["femur", "tibia"]), None);
         assert_eq!(edit_distance("kitten", "sitting"), 3);
+        // A swap of neighbours is one edit.
+        assert_eq!(edit_distance("bbo", "bob"), 1);
+        assert_eq!(suggest("bbo", ["bob", "rod"]), Some("bob"));
+        assert_eq!(edit_distance("", "abc"), 3);
     }
 }

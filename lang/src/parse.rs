@@ -56,7 +56,20 @@ pub fn parse_expr(file: FileId, text: &str) -> Result<Expr, Diagnostic> {
     }
 }
 
+/// Longest chain of operators that nest in the parse tree — `^`, which is
+/// right-associative, and runs of prefix `-` / `not` — in one statement.
+pub const MAX_CHAIN: usize = 256;
+
+fn too_deep(file: FileId, at: usize, label: String) -> Diagnostic {
+    Diagnostic::error(codes::TOO_DEEP, Span::new(file, at, at + 1), "expression nested too deeply")
+        .label(label)
+        .hint("split the expression with `let` bindings in a `fn`, or into several `param`s")
+}
+
 fn check_nesting(file: FileId, text: &str) -> Option<Diagnostic> {
+    // `^` in this statement, and the current run of prefix operators.
+    let mut powers = 0usize;
+    let mut prefix_run = 0usize;
     let mut depth = 0usize;
     let bytes = text.as_bytes();
     let mut i = 0;
@@ -92,6 +105,29 @@ fn check_nesting(file: FileId, text: &str) -> Option<Diagnostic> {
             }
             b')' | b']' | b'}' => depth = depth.saturating_sub(1),
             _ => {}
+        }
+        match bytes[i] {
+            b';' | b'{' | b'}' => powers = 0,
+            b'^' => {
+                powers += 1;
+                if powers > MAX_CHAIN {
+                    return Some(too_deep(file, i, format!("more than {MAX_CHAIN} `^` in one statement")));
+                }
+            }
+            _ => {}
+        }
+        // A prefix run: `-` or `not` with only blanks and `(` between them.
+        let is_not = bytes[i..].starts_with(b"not") && !bytes.get(i + 3).is_some_and(|c| c.is_ascii_alphanumeric() || *c == b'_');
+        if bytes[i] == b'-' || is_not {
+            prefix_run += 1;
+            if prefix_run > MAX_CHAIN {
+                return Some(too_deep(file, i, format!("more than {MAX_CHAIN} prefix operators in a row")));
+            }
+            if is_not {
+                i += 2;
+            }
+        } else if !matches!(bytes[i], b' ' | b'\t' | b'\r' | b'\n' | b'(') {
+            prefix_run = 0;
         }
         i += 1;
     }
@@ -423,7 +459,7 @@ fn describe_rule(r: Rule) -> Option<String> {
         Rule::expr | Rule::quantity | Rule::list | Rule::call | Rule::paren | Rule::if_expr | Rule::postfixed
         | Rule::bool_lit | Rule::arg => "an expression",
         Rule::unit | Rule::unit_first | Rule::unit_next | Rule::unit_word => "a unit",
-        Rule::axis | Rule::axis_name => "an axis (`x`, `y`, `z` or a vector)",
+        Rule::axis | Rule::axis_name | Rule::axis_vector => "an axis (`x`, `y`, `z` or a vector)",
         Rule::type_name => "a type",
         Rule::free_coord | Rule::measured_coord | Rule::driven_coord | Rule::fixed_amount | Rule::by_amount => {
             "`free`, `measured`, `driven`, `fixed` or `by`"
@@ -820,6 +856,11 @@ impl Conv {
         let inner = p.into_inner().next().expect("axis");
         match inner.as_rule() {
             Rule::axis_name => self.axis_name(inner),
+            Rule::axis_vector => {
+                let span = self.span(&inner);
+                let items = inner.into_inner().map(|e| self.expr(e)).collect();
+                AxisSpec::Vector(Expr { kind: ExprKind::List { items, unit: None }, span })
+            }
             _ => AxisSpec::Vector(self.expr(inner)),
         }
     }
@@ -1189,6 +1230,41 @@ model pendulum {
         let (_, diags, _) = parse(&text);
         assert_eq!(diags.len(), 1);
         assert_eq!(diags[0].code, codes::TOO_DEEP);
+    }
+
+    #[test]
+    fn long_operator_chains_are_an_error_not_a_crash() {
+        for text in [
+            format!("param p = 2{};", "^2".repeat(100_000)),
+            format!("param p = {}1;", "- ".repeat(100_000)),
+            format!("param p = {}true;", "not ".repeat(100_000)),
+            format!("param p = {}1{};", "-(".repeat(40), ")".repeat(40)),
+        ] {
+            let (_, diags, _) = parse(&text);
+            if text.contains("-(") {
+                assert!(diags.is_empty(), "{diags:?}");
+            } else {
+                assert_eq!(diags.len(), 1, "{diags:?}");
+                assert_eq!(diags[0].code, codes::TOO_DEEP);
+            }
+        }
+        // Long chains that do not nest are fine.
+        let (_, diags, _) = parse(&format!("param p = 1{};", " - 1".repeat(10_000)));
+        assert!(diags.is_empty(), "{diags:?}");
+    }
+
+    #[test]
+    fn a_vector_axis_is_followed_by_its_coordinate() {
+        let (file, diags, _) = parse(
+            "model m { joint j: ground -> b { free q5; rotate [1, 1, 0] q5; translate [0, 1, 0] * 2 fixed 1 m; } }",
+        );
+        assert!(diags.is_empty(), "{diags:?}");
+        let Some(Item::Model(m)) = file.items.first() else { panic!("a model") };
+        let Some(ModelItem::Joint(j)) = m.items.first() else { panic!("a joint") };
+        let motions: Vec<&MotionStmt> = j.stmts.iter().filter_map(|s| if let JointStmt::Motion(m) = s { Some(m) } else { None }).collect();
+        assert!(matches!(&motions[0].axis, AxisSpec::Vector(Expr { kind: ExprKind::List { unit: None, .. }, .. })));
+        assert!(matches!(&motions[0].amount, Amount::Use(id) if id.name == "q5"));
+        assert!(matches!(&motions[1].axis, AxisSpec::Vector(Expr { kind: ExprKind::Binary { .. }, .. })));
     }
 
     #[test]
