@@ -138,18 +138,31 @@ fn report_eval(name: &str, cm: &CompiledModel, tree: Option<&RefTree>, samples: 
         interp.median / jit.median
     );
     if let Some(tree) = tree {
-        // The reference's state in its own coordinate order (names q{k}).
-        let index = |n: &str| n[1..].parse::<usize>().expect("q{k}");
+        // The reference's state in its own coordinate order: names q{k}
+        // for the random trees, source order for the shipped models.
+        let names = &cm.names().free_coords;
+        let by_name = names.iter().chain(&cm.names().measured_coords).all(|n| n.len() > 1 && n[1..].parse::<usize>().is_ok());
+        let position = |i: usize, n: &str| if by_name { n[1..].parse::<usize>().unwrap_or(i) } else { i };
         let mut rq = vec![0.0; f];
         let mut rqd = vec![0.0; f];
-        for (i, n) in cm.names().free_coords.iter().enumerate() {
-            rq[index(n)] = q[i];
-            rqd[index(n)] = qd[i];
+        for (i, n) in names.iter().enumerate() {
+            rq[position(i, n)] = q[i];
+            rqd[position(i, n)] = qd[i];
         }
         let mut rz = vec![0.0; bz];
         for (i, n) in cm.names().measured_coords.iter().enumerate() {
-            rz[index(n)] = z[i];
+            rz[position(i, n)] = z[i];
         }
+        // Same system? Compare M and τg before timing.
+        cm.run(&mut data, Engine::Jit);
+        let m_ref = reference::crba(tree, &rq, &rz);
+        let agree = (0..f).all(|i| {
+            (0..f).all(|j| {
+                let (pi, pj) = (position(i, &names[i]), position(j, &names[j]));
+                (cm.mass_matrix(&data)[i * f + j] - m_ref[(pi, pj)]).abs() <= 1e-9 * m_ref[(pi, pj)].abs().max(1.0)
+            })
+        });
+        assert!(agree, "{name}: the reference tree is not the same system as the model");
         let reference = measure(samples.min(2000), || {
             black_box(reference::crba(tree, &rq, &rz));
             black_box(reference::tau_c(tree, &rq, &rqd, &rz));
@@ -158,6 +171,40 @@ fn report_eval(name: &str, cm: &CompiledModel, tree: Option<&RefTree>, samples: 
         print!(" | reference {:>9.0} ns (p99 {:>9.0}) = {:>5.1}× JIT", reference.median, reference.p99, reference.median / jit.median);
     }
     println!();
+}
+
+/// The textbook reference's description of the shipped models it can
+/// evaluate (trees of revolute joints without driven coordinates).
+fn reference_of(file: &str) -> Option<RefTree> {
+    use hilc_tests::reference::{Amount, Motion, RefBody};
+    use nalgebra::{Matrix3, Vector3};
+    let g = Vector3::new(0.0, -9.80665, 0.0);
+    let rod = |name: &str, parent, m: f64, l: f64, at: f64, k| {
+        let mut b = RefBody::new(name, parent);
+        b.mass = m;
+        b.parent_at = Vector3::new(0.0, -at, 0.0);
+        b.com = Vector3::new(0.0, -l / 2.0, 0.0);
+        let i = m * l * l / 12.0;
+        b.inertia = Matrix3::from_diagonal(&Vector3::new(i, 0.0, i));
+        b.motions = vec![Motion::rotate(Vector3::z(), Amount::Free(k))];
+        b
+    };
+    match file {
+        "pendulum.hil" => {
+            let mut bob = RefBody::new("bob", None);
+            bob.com = Vector3::new(0.0, -1.0, 0.0);
+            bob.inertia = Matrix3::from_diagonal(&Vector3::new(0.01, 0.01, 0.02));
+            bob.motions = vec![Motion::rotate(Vector3::z(), Amount::Free(0))];
+            Some(RefTree { gravity: g, bodies: vec![bob], n_free: 1, n_measured: 0 })
+        }
+        "double_pendulum.hil" => Some(RefTree {
+            gravity: g,
+            bodies: vec![rod("upper", None, 2.0, 0.8, 0.0, 0), rod("lower", Some(0), 1.0, 0.6, 0.8, 1)],
+            n_free: 2,
+            n_measured: 0,
+        }),
+        _ => None,
+    }
 }
 
 fn main() {
@@ -176,7 +223,8 @@ fn main() {
     for path in &paths {
         let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
         let mut check = || load_model(path, &[]).unwrap_or_else(|f| panic!("{}", f.message)).model;
-        rows.push((compile_row(name, &mut check, repeats), None));
+        let tree = reference_of(&name);
+        rows.push((compile_row(name, &mut check, repeats), tree));
     }
     for bodies in [10usize, 20] {
         let opts = TreeOptions { min_bodies: bodies, max_bodies: bodies, max_motions: 2, ..TreeOptions::default() };

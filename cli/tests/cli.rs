@@ -1,0 +1,228 @@
+//! The `hilc` binary as a user runs it: exit codes, what reaches stdout and
+//! stderr, the JSON of `hilc eval`, `hilc run` + `hilc export`, and the
+//! guarantee that no mutilated model makes it crash.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn hilc(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_hilc")).args(args).output().expect("the hilc binary runs")
+}
+
+fn models() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../models")
+}
+
+fn model(name: &str) -> String {
+    models().join(name).to_string_lossy().into_owned()
+}
+
+fn temp_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("hilc-cli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    dir
+}
+
+#[test]
+fn check_accepts_the_shipped_models() {
+    for entry in std::fs::read_dir(models()).expect("models/") {
+        let path = entry.expect("entry").path();
+        if path.extension().is_some_and(|e| e == "hil") {
+            let out = hilc(&["check", &path.to_string_lossy()]);
+            assert!(out.status.success(), "{}: {}", path.display(), String::from_utf8_lossy(&out.stderr));
+            assert!(String::from_utf8_lossy(&out.stdout).contains(": ok"));
+        }
+    }
+}
+
+#[test]
+fn a_wrong_model_exits_1_with_located_diagnostics() {
+    let dir = temp_dir("wrong");
+    let file = dir.join("wrong.hil");
+    std::fs::write(&file, "model m {\n  body b { mass 1; inertia diag(1, 1, 1) kg*m^2; }\n  joint j: ground -> b { rotate z free q; }\n}\n")
+        .expect("write");
+    let out = hilc(&["check", &file.to_string_lossy()]);
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("error[E0201]: expected mass, found dimensionless"), "{err}");
+    assert!(err.contains("wrong.hil:2:17"), "{err}");
+    assert!(err.contains("^"), "{err}");
+    assert!(err.contains("hint: did you mean `1 kg`?"), "{err}");
+    assert!(out.stdout.is_empty());
+}
+
+#[test]
+fn usage_errors_exit_2() {
+    assert_eq!(hilc(&["check", "/nonexistent/model.hil"]).status.code(), Some(2));
+    assert_eq!(hilc(&["frobnicate"]).status.code(), Some(2));
+    let out = hilc(&["eval", &model("pendulum.hil"), "--set", "no_equals_sign"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("NAME=VALUE"));
+}
+
+#[test]
+fn overrides_are_unit_checked() {
+    let out = hilc(&["eval", &model("pendulum.hil"), "--set", "rod_length=2 kg"]);
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("E0401") || err.contains("E0201"), "{err}");
+    assert!(err.contains("--set rod_length"), "{err}");
+}
+
+fn eval_json(args: &[&str]) -> serde_json::Value {
+    let out = hilc(args);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    serde_json::from_slice(&out.stdout).expect("eval prints JSON")
+}
+
+#[test]
+fn eval_prints_the_tool_contract() {
+    let dir = temp_dir("eval");
+    let state = dir.join("state.json");
+    std::fs::write(&state, r#"{"t": 0, "q": {"theta": 0.5}, "qd": {"theta": 2.0}}"#).expect("write");
+    let v = eval_json(&["eval", &model("pendulum.hil"), "--state", &state.to_string_lossy(), "--set", "bob_mass=2kg"]);
+    assert_eq!(v["coords"], serde_json::json!(["theta"]));
+    let m = v["M"][0][0].as_f64().expect("M");
+    assert!((m - (2.0 * 1.0 + 0.02)).abs() < 1e-14, "M = {m}");
+    let tau_g = v["tau_g"][0].as_f64().expect("tau_g");
+    assert!((tau_g + 2.0 * 9.80665 * 0.5f64.sin()).abs() < 1e-12, "τg = {tau_g}");
+    assert!(v["tau_c"][0].as_f64().expect("tau_c").abs() < 1e-12);
+    let bob = &v["bodies"]["bob"];
+    assert!((bob["r"][0].as_f64().expect("r") - 0.5f64.sin()).abs() < 1e-15);
+    assert_eq!(bob["J_T"].as_array().expect("J_T").len(), 3);
+    assert_eq!(bob["R"][2][2].as_f64(), Some(1.0));
+    // Keys in the contract's order.
+    let keys: Vec<&String> = v.as_object().expect("object").keys().collect();
+    let pos = |k: &str| keys.iter().position(|x| *x == k).unwrap_or(usize::MAX);
+    assert!(pos("coords") < pos("M") && pos("M") < pos("tau_c") && pos("tau_c") < pos("tau_g") && pos("tau_g") < pos("tau_l") && pos("tau_l") < pos("bodies"));
+
+    let v = eval_json(&["eval", &model("leg_loop.hil")]);
+    assert_eq!(v["G"].as_array().expect("G").len(), 3);
+    assert!(v["muscles"]["glmax1_r"]["length"].as_f64().expect("length") > 0.0);
+    assert_eq!(v["muscles"]["glmax1_r"]["JtB"].as_array().expect("JtB").len(), 9);
+    let interpreted = eval_json(&["eval", &model("leg_loop.hil"), "--interpret"]);
+    assert_eq!(v["M"], interpreted["M"]);
+}
+
+#[test]
+fn a_bad_state_file_is_a_clear_error() {
+    let dir = temp_dir("state");
+    for (text, expect) in [
+        (r#"{"q": {"thetta": 1}}"#, "did you mean \"theta\""),
+        (r#"{"q": {"theta": "one"}}"#, "expected a finite number"),
+        (r#"{"speed": 1}"#, "unknown key \"speed\""),
+        ("[1, 2", "in the state file"),
+    ] {
+        let state = dir.join("state.json");
+        std::fs::write(&state, text).expect("write");
+        let out = hilc(&["eval", &model("pendulum.hil"), "--state", &state.to_string_lossy()]);
+        assert_eq!(out.status.code(), Some(2), "{text}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(expect), "{text}: {err}");
+    }
+}
+
+#[test]
+fn run_records_and_export_writes_csv() {
+    let dir = temp_dir("run");
+    let mcap = dir.join("fourbar.mcap");
+    let out = hilc(&["run", &model("fourbar.hil"), "--scenario", "swing", "--out", &mcap.to_string_lossy()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("completed after 10000 steps"), "{text}");
+    assert!(text.contains("(0 dropped)"), "{text}");
+    let csv = dir.join("csv");
+    let out = hilc(&["export", &mcap.to_string_lossy(), "--csv", &csv.to_string_lossy()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let state = std::fs::read_to_string(csv.join("state.csv")).expect("state.csv");
+    let mut lines = state.lines();
+    assert!(lines.next().expect("header").starts_with("t [s],crank_angle [rad],coupler_angle [rad]"));
+    assert_eq!(state.lines().count(), 1 + 10_001);
+    let first: Vec<&str> = lines.next().expect("row").split(',').collect();
+    assert_eq!(first[0], "0.000000000");
+    assert!((first[1].parse::<f64>().expect("number") - 60f64.to_radians()).abs() < 1e-15);
+
+    let out = hilc(&["run", &model("fourbar.hil"), "--scenario", "swnig"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("did you mean `swing`?"));
+}
+
+/// Splits a model into tokens (words, numbers, punctuation) and the
+/// whitespace between them, so that mutations keep the text otherwise intact.
+fn tokens(text: &str) -> Vec<String> {
+    let mut out = Vec::new();
+    let mut cur = String::new();
+    let flush = |cur: &mut String, out: &mut Vec<String>| {
+        if !cur.is_empty() {
+            out.push(std::mem::take(cur));
+        }
+    };
+    for c in text.chars() {
+        if c.is_alphanumeric() || c == '_' || c == '.' {
+            cur.push(c);
+        } else {
+            flush(&mut cur, &mut out);
+            out.push(c.to_string());
+        }
+    }
+    flush(&mut cur, &mut out);
+    out
+}
+
+#[test]
+fn mutated_models_never_crash_the_binary() {
+    // The front end's own mutation test covers many more cases in-process;
+    // this one goes through the binary, including compilation and
+    // evaluation of mutants that still check.
+    let cases: usize = std::env::var("HILC_FUZZ_CASES").ok().and_then(|v| v.parse().ok()).map_or(60, |n: usize| n / 10);
+    let dir = temp_dir("mutants");
+    std::fs::create_dir_all(dir.join("data")).expect("data dir");
+    std::fs::copy(models().join("data/patella_path.csv"), dir.join("data/patella_path.csv")).expect("table");
+    let sources: Vec<String> = ["pendulum.hil", "double_pendulum.hil", "leg_loop.hil", "fourbar.hil"]
+        .iter()
+        .map(|m| std::fs::read_to_string(models().join(m)).expect("model"))
+        .collect();
+    let mut seed = 0x9e37_79b9_7f4a_7c15u64;
+    let mut next = |n: usize| {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        (seed % n.max(1) as u64) as usize
+    };
+    let replacements = ["", "0", "-1", "1e308", "m", "kg", "deg", "free", "ground", "[", "]", "(", ")", ";", "{", "}", ",", "x", "^", "nan"];
+    let (mut ok, mut rejected) = (0, 0);
+    for case in 0..cases {
+        let mut toks = tokens(&sources[case % sources.len()]);
+        for _ in 0..1 + next(3) {
+            let i = next(toks.len());
+            match next(4) {
+                0 => {
+                    toks.remove(i);
+                }
+                1 => {
+                    let t = toks[i].clone();
+                    toks.insert(i, t);
+                }
+                2 => {
+                    let j = next(toks.len());
+                    toks.swap(i, j);
+                }
+                _ => toks[i] = replacements[next(replacements.len())].to_string(),
+            }
+        }
+        let file = dir.join("mutant.hil");
+        std::fs::write(&file, toks.concat()).expect("write");
+        let out = hilc(&["eval", &file.to_string_lossy()]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        match out.status.code() {
+            Some(0) => ok += 1,
+            Some(1) => {
+                assert!(err.contains("mutant.hil") || err.contains("cannot compile"), "case {case}: unlocated error:\n{err}");
+                rejected += 1;
+            }
+            other => panic!("case {case}: exit {other:?}\n{err}\n--- input ---\n{}", toks.concat()),
+        }
+    }
+    assert!(ok + rejected == cases && rejected > 0, "{ok} accepted, {rejected} rejected");
+}
