@@ -3,7 +3,9 @@
 //! - the pendulum's small-angle period, 2π √(I_O / (m g l));
 //! - RK4 conserves the double pendulum's energy (drift < 1e-6 over 10 s);
 //! - explicit Euler's energy error is first order (halving h halves it);
-//! - the four-bar's loop constraints stay at round-off over 10 s.
+//! - the four-bar's loop constraints stay at round-off over 10 s;
+//! - the spring–damper oscillator follows its closed form (under- and
+//!   overdamped).
 
 use hilc_cli::load_model;
 use hilc_compiler::{CompiledModel, compile};
@@ -143,4 +145,41 @@ fn fourbar_loop_constraints_stay_closed_for_ten_seconds() {
     let drift = (energy(&mut sim, &masses) - e0).abs();
     eprintln!("four-bar energy drift over 10 s: {drift:e} J");
     assert!(drift < 1e-3 * (2.0 * G * 4.0), "energy drift of the closed linkage {drift} J");
+}
+
+/// x(t) of m ẍ + c ẋ + k x = 0 from x(0) = x0, ẋ(0) = 0.
+fn oscillator_closed_form(m: f64, c: f64, k: f64, x0: f64, t: f64) -> f64 {
+    let omega = (k / m).sqrt();
+    let zeta = c / (2.0 * (k * m).sqrt());
+    if zeta < 1.0 {
+        let wd = omega * (1.0 - zeta * zeta).sqrt();
+        (-zeta * omega * t).exp() * x0 * ((wd * t).cos() + zeta * omega / wd * (wd * t).sin())
+    } else {
+        let s = omega * (zeta * zeta - 1.0).sqrt();
+        let (r1, r2) = (-zeta * omega + s, -zeta * omega - s);
+        // A + B = x0, r1 A + r2 B = 0.
+        let a = -r2 * x0 / (r1 - r2);
+        a * (r1 * t).exp() + (x0 - a) * (r2 * t).exp()
+    }
+}
+
+#[test]
+fn spring_damper_oscillator_matches_its_closed_form() {
+    let cm = model("oscillator.hil");
+    let (m, k, x0) = (2.0, 800.0, 0.02);
+    // ζ = 0.1 (underdamped, the model's default) and ζ = 2.5 (overdamped).
+    for c in [8.0, 200.0] {
+        let mut sim = Simulation::new(&cm, Integrator::Rk4, Evaluator::Jit);
+        sim.data_mut().set_param("damping", &[c]).expect("damping is a parameter input");
+        assert_eq!(sim.state().q, [x0]);
+        let mut worst = 0.0f64;
+        for _ in 0..2000 {
+            sim.step(1e-3).unwrap();
+            let expected = oscillator_closed_form(m, c, k, x0, sim.state().t);
+            worst = worst.max((sim.state().q[0] - expected).abs());
+        }
+        eprintln!("oscillator c = {c} N·s/m: largest deviation from the closed form {worst:e} m");
+        // RK4 at 1 ms: ω h = 0.02, so the error is ~(ω h)⁴ x0 per period.
+        assert!(worst < 1e-9, "c = {c}: deviation {worst:e} m");
+    }
 }
