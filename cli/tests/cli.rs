@@ -226,3 +226,66 @@ fn mutated_models_never_crash_the_binary() {
     }
     assert!(ok + rejected == cases && rejected > 0, "{ok} accepted, {rejected} rejected");
 }
+
+/// Starts `hilc run` on a pendulum that would swing for a day, recording to
+/// `out`, and waits until the recording holds `bytes`.
+fn start_long_run(dir: &Path, out: &Path, bytes: u64) -> std::process::Child {
+    let text = std::fs::read_to_string(models().join("pendulum.hil")).expect("model").replace("forward for 10 s;", "forward for 86400 s;");
+    let file = dir.join("long.hil");
+    std::fs::write(&file, text).expect("write");
+    let child = Command::new(env!("CARGO_BIN_EXE_hilc"))
+        .args(["run", &file.to_string_lossy(), "--out", &out.to_string_lossy()])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("hilc run starts");
+    let started = std::time::Instant::now();
+    while std::fs::metadata(out).map_or(0, |m| m.len()) < bytes {
+        assert!(started.elapsed().as_secs() < 60, "the recording did not grow");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    child
+}
+
+/// The `/state` rows of a recording: times strictly increasing, one step
+/// apart, values finite.
+fn check_rows(recording: &hilc_runtime::record::Recording) -> usize {
+    let state = recording.topics.iter().find(|t| t.topic.name == "/state").expect("/state");
+    for i in 0..state.len() {
+        assert_eq!(state.time_ns[i], i as u64 * 1_000_000, "row {i} is one step after the previous one");
+        assert!(state.row(i).iter().all(|v| v.is_finite()));
+    }
+    state.len()
+}
+
+#[test]
+fn a_killed_run_leaves_a_readable_recording() {
+    let dir = temp_dir("kill");
+    let out = dir.join("killed.mcap");
+    let mut child = start_long_run(&dir, &out, 600_000);
+    child.kill().expect("SIGKILL");
+    let _ = child.wait();
+    let recording = hilc_runtime::record::read_recording(&out).expect("a killed recording reads");
+    assert!(!recording.complete, "no summary after SIGKILL");
+    let rows = check_rows(&recording);
+    assert!(rows > 1000, "{rows} rows survived");
+}
+
+#[test]
+fn ctrl_c_ends_a_run_with_a_complete_recording() {
+    let dir = temp_dir("interrupt");
+    let out = dir.join("interrupted.mcap");
+    let child = start_long_run(&dir, &out, 300_000);
+    let status = Command::new("kill").args(["-INT", &child.id().to_string()]).status().expect("kill -INT");
+    assert!(status.success());
+    let output = child.wait_with_output().expect("hilc run ends");
+    assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+    let text = String::from_utf8_lossy(&output.stdout);
+    assert!(text.contains("interrupted after"), "{text}");
+    let recording = hilc_runtime::record::read_recording(&out).expect("reads");
+    assert!(recording.complete, "Ctrl-C closes the recording");
+    let rows = check_rows(&recording);
+    let last = recording.events.last().expect("a stop event");
+    assert_eq!(last.text, "interrupted");
+    assert_eq!(last.time_ns, (rows as u64 - 1) * 1_000_000, "the stop event is at the last recorded step");
+}
