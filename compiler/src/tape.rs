@@ -8,7 +8,11 @@
 //!
 //! Guarantees of [`schedule`]:
 //! - Stages run in order; running stage k assumes stages 0..k ran since the
-//!   inputs last changed.
+//!   inputs last changed. [`schedule_with_reuse`] relaxes this per stage:
+//!   an on-demand stage ([`StageReuse::OutputsOf`]) relies only on stages
+//!   0..p, reads only what they store anyway (their outputs and the carries
+//!   other stages asked for) and recomputes the rest, so it adds no
+//!   instruction to the stages before it and may be skipped.
 //! - Nothing is computed twice: a non-trivial node (not a constant, not an
 //!   input) is computed in the first stage that needs it; if a later stage
 //!   needs it too, the computing stage stores it into a *carry slot*
@@ -203,15 +207,59 @@ const UNSET: u32 = u32::MAX;
 /// not store into a slot it also reads as an input (later stages may read
 /// it).
 pub fn schedule(graph: &Graph, stages: &[StageSpec], carry_base: u32) -> Program {
+    let reuse = vec![StageReuse::Carried; stages.len()];
+    schedule_with_reuse(graph, stages, &reuse, carry_base)
+}
+
+/// How a stage may use what earlier stages computed.
+#[derive(Copy, Clone, PartialEq, Eq, Debug)]
+pub enum StageReuse {
+    /// Relies on every earlier stage: any value one of them computed is
+    /// loaded, and stored into a carry slot for it if need be.
+    Carried,
+    /// Relies on stages `0..p` only (`p ≤` its own index) and asks nothing
+    /// of them: it loads a value they computed only if they store it anyway
+    /// (as an output, or as a carry for another stage), and recomputes the
+    /// rest. An on-demand stage: the stages before it are the same
+    /// instructions whether it exists or not, and it may run right after
+    /// stage `p − 1`.
+    OutputsOf(usize),
+}
+
+/// [`schedule`] with a [`StageReuse`] per stage (`reuse[k]` for stage k).
+///
+/// Panics (a programming error) if `reuse` has the wrong length or a
+/// stage relies on itself or a later one.
+pub fn schedule_with_reuse(graph: &Graph, stages: &[StageSpec], reuse: &[StageReuse], carry_base: u32) -> Program {
+    assert_eq!(reuse.len(), stages.len(), "one reuse policy per stage");
+    for (k, r) in reuse.iter().enumerate() {
+        if let StageReuse::OutputsOf(p) = *r {
+            assert!(p <= k, "stage {k} cannot rely on stage {p} or later ones");
+        }
+    }
     let n = graph.len();
+    // The first output slot each node is stored to, and by which stage.
+    let mut stored_as_output: FxHashMap<ExprId, (u32, u32)> = FxHashMap::default();
+    for (k, spec) in stages.iter().enumerate() {
+        for &(root, slot) in &spec.outputs {
+            stored_as_output.entry(root).or_insert((k as u32, slot));
+        }
+    }
+    // Per stage, nodes it loads from an earlier stage's output slot.
+    let mut output_loads: Vec<FxHashMap<ExprId, u32>> = vec![FxHashMap::default(); stages.len()];
     // Pass 1: per stage, the DFS post-order of the nodes it needs, where a
-    // node computed by an earlier stage is a leaf (a carry load).
+    // node computed by an earlier stage it relies on is a leaf (a carry
+    // load); each entry says whether the stage computes the node.
     let mut home = vec![UNSET; n];
     let mut visited = vec![UNSET; n];
     let mut carried = vec![false; n];
-    let mut orders: Vec<Vec<ExprId>> = Vec::with_capacity(stages.len());
+    let mut orders: Vec<Vec<(ExprId, bool)>> = Vec::with_capacity(stages.len());
     let mut stack: Vec<(ExprId, bool)> = Vec::new();
     for (k, spec) in stages.iter().enumerate() {
+        let (relied_on, may_carry) = match reuse[k] {
+            StageReuse::Carried => (k as u32, true),
+            StageReuse::OutputsOf(p) => (p as u32, false),
+        };
         let k = k as u32;
         let mut order = Vec::new();
         for &(root, _) in &spec.outputs {
@@ -219,7 +267,7 @@ pub fn schedule(graph: &Graph, stages: &[StageSpec], carry_base: u32) -> Program
             while let Some((id, expanded)) = stack.pop() {
                 let i = id.0 as usize;
                 if expanded {
-                    order.push(id);
+                    order.push((id, true));
                     continue;
                 }
                 // In a DAG a node seen again in this stage is already
@@ -229,13 +277,25 @@ pub fn schedule(graph: &Graph, stages: &[StageSpec], carry_base: u32) -> Program
                 }
                 visited[i] = k;
                 let node = graph.node(id);
+                let earlier = home[i] != UNSET && home[i] < relied_on;
+                let output_slot = match stored_as_output.get(&id) {
+                    Some(&(s, slot)) if s < relied_on => Some(slot),
+                    _ => None,
+                };
                 if matches!(node, Node::Const(_) | Node::Input(_)) {
-                    order.push(id);
-                } else if home[i] != UNSET {
+                    order.push((id, false));
+                } else if earlier && (may_carry || carried[i]) {
                     carried[i] = true;
-                    order.push(id);
+                    order.push((id, false));
+                } else if let (false, Some(slot)) = (may_carry, output_slot) {
+                    output_loads[k as usize].insert(id, slot);
+                    order.push((id, false));
                 } else {
-                    home[i] = k;
+                    // New, or first computed by a stage this one may not
+                    // load it from (then computed again here).
+                    if home[i] == UNSET {
+                        home[i] = k;
+                    }
                     stack.push((id, true));
                     // Reversed so the first operand is scheduled first.
                     let ops: Vec<ExprId> = node.operands().collect();
@@ -254,9 +314,9 @@ pub fn schedule(graph: &Graph, stages: &[StageSpec], carry_base: u32) -> Program
     let mut carry_slot = vec![UNSET; n];
     let mut n_carry: u32 = 0;
     for (k, order) in orders.iter().enumerate() {
-        for &id in order {
+        for &(id, computes) in order {
             let i = id.0 as usize;
-            if carried[i] && home[i] == k as u32 {
+            if computes && carried[i] && home[i] == k as u32 {
                 carry_slot[i] = carry_base
                     .checked_add(n_carry)
                     .expect("carry region overflows the u32 slot space");
@@ -279,6 +339,7 @@ pub fn schedule(graph: &Graph, stages: &[StageSpec], carry_base: u32) -> Program
         reg_is_bool: Vec::new(),
         home: &home,
         carry_slot: &carry_slot,
+        output_loads: &output_loads,
         inputs_read: Vec::new(),
     };
     let mut tapes = Vec::with_capacity(stages.len());
@@ -294,12 +355,11 @@ pub fn schedule(graph: &Graph, stages: &[StageSpec], carry_base: u32) -> Program
             max_slot_end = max_slot_end.max(slot + 1);
             out_slots.entry(root).or_default().push(slot);
         }
-        for &id in order {
+        for &(id, computed_here) in order {
             let i = id.0 as usize;
-            let computed_here = home[i] == k as u32 && !matches!(graph.node(id), Node::Const(_) | Node::Input(_));
             if computed_here {
                 let r = emitter.compute(id);
-                if carried[i] {
+                if carried[i] && home[i] == k as u32 {
                     emitter.insts.push(Inst::Store {
                         slot: carry_slot[i],
                         src: r,
@@ -355,6 +415,8 @@ struct Emitter<'g> {
     reg_is_bool: Vec<bool>,
     home: &'g [u32],
     carry_slot: &'g [u32],
+    /// Per stage, the nodes it loads from an earlier stage's output slot.
+    output_loads: &'g [FxHashMap<ExprId, u32>],
     inputs_read: Vec<u32>,
 }
 
@@ -400,12 +462,23 @@ impl Emitter<'_> {
         let r = if self.reg_stage[i] == self.stage {
             self.reg[i]
         } else {
-            // Not computed in this stage: an input or a carried value.
+            // Not computed in this stage: an input, an earlier stage's
+            // output or a carried value.
             let dst = self.new_reg(natural);
+            let output_slot = self.output_loads[self.stage as usize].get(&id).copied();
             match *self.graph.node(id) {
                 Node::Input(slot) => {
                     self.inputs_read.push(slot);
                     self.insts.push(Inst::Load { dst, slot });
+                }
+                _ if output_slot.is_some() => {
+                    let slot = output_slot.unwrap_or(UNSET);
+                    self.inputs_read.push(slot);
+                    self.insts.push(if natural {
+                        Inst::LoadBool { dst, slot }
+                    } else {
+                        Inst::Load { dst, slot }
+                    });
                 }
                 _ => {
                     debug_assert!(
@@ -603,6 +676,46 @@ mod tests {
         assert_eq!(data[3], 0.7f64.sin() * -1.5);
         assert_eq!(data[4], 0.7f64.sin() * -1.5 + 2.25);
     }
+
+    #[test]
+    fn an_on_demand_stage_adds_nothing_to_earlier_stages() {
+        let mut g = Graph::new();
+        let x = g.input(0);
+        let y = g.input(1);
+        let s = g.sin(x); // stage 0 output, carried to stage 1
+        let e = g.exp(x);
+        let u = g.sqrt(e); // stage 0 output, not needed by stage 1
+        let c = g.cos(y);
+        let a = g.mul(s, c); // first computed by stage 1
+        let b0 = g.add(a, s);
+        let b1 = g.add(b0, u);
+        let b = g.add(b1, e); // stage 2 needs `a` (skipped stage), `u` (an output), `e` (internal)
+        let carry_base = 10;
+        let specs = [stage("pos", vec![(s, 3), (u, 6)]), stage("acc", vec![(a, 4)]), stage("jac", vec![(b, 5)])];
+        let reuse = [StageReuse::Carried, StageReuse::Carried, StageReuse::OutputsOf(1)];
+        let p = schedule_with_reuse(&g, &specs, &reuse, carry_base);
+        for t in &p.stages {
+            assert_well_formed(t);
+        }
+        let plain = schedule(&g, &specs[..2], carry_base);
+        assert_eq!(p.stages[0].insts(), plain.stages[0].insts(), "stage 0 is unchanged");
+        let count = |k: usize, f: &dyn Fn(&Inst) -> bool| p.stages[k].insts().iter().filter(|i| f(i)).count();
+        assert_eq!(count(2, &|i| matches!(i, Inst::Binary { op: BinaryOp::Mul, .. })), 1, "`a` recomputed");
+        assert_eq!(count(2, &|i| matches!(i, Inst::Unary { op: UnaryOp::Exp, .. })), 1, "`e` recomputed");
+        assert_eq!(count(2, &|i| matches!(i, Inst::Unary { op: UnaryOp::Sqrt, .. })), 0, "`u` loaded");
+        assert!(p.stages[2].insts().iter().any(|i| matches!(i, Inst::Load { slot: 6, .. })));
+        assert_eq!(p.data_len, carry_base + 1, "only sin(x) is carried");
+        let mut data = vec![f64::NAN; p.data_len as usize];
+        data[0] = 0.7;
+        data[1] = -1.5;
+        let mut it = Interpreter::new(&p);
+        it.run_stage(0, &mut data);
+        it.run_stage(2, &mut data);
+        assert!(data[4].is_nan(), "stage 1 did not run");
+        let v = g.eval(&[b], &[0.7, -1.5]);
+        assert_eq!(data[5], v[0]);
+    }
+
 
     #[test]
     fn only_reachable_nodes_are_scheduled() {
