@@ -11,31 +11,42 @@
 //!   nothing; all memory is in the [`Data`] made once by
 //!   [`CompiledModel::new_data`] (and, for the interpreter, in the
 //!   [`Interpreter`] made by [`CompiledModel::interpreter`]).
-//! - Stages run in order ([`Stage::Position`], then [`Stage::Velocity`]);
-//!   running a stage assumes the earlier ones ran since the inputs last
-//!   changed. The JIT and the interpreter compute bit-identical results.
+//! - [`CompiledModel::run`] runs [`Stage::Position`] then
+//!   [`Stage::Velocity`] (the [`Stage::ALL`] pair). The other stages are on
+//!   demand, through [`CompiledModel::run_stage`], after their
+//!   [`Stage::prerequisites`]: [`Stage::Acceleration`] (reactions Q_z, needs
+//!   q̈), [`Stage::Outputs`] (the model's `output` items, after
+//!   acceleration) and [`Stage::ForceJacobians`] (K, D; after velocity
+//!   only). Running a stage assumes its prerequisites ran since the inputs
+//!   last changed. The JIT and the interpreter compute bit-identical
+//!   results.
 //!
 //! Compilation: lowering and symbolic derivation ([`crate::lower`],
 //! [`crate::kinematics`], [`crate::dynamics`], [`crate::loops`],
-//! [`crate::paths`]) → [`crate::tape::schedule`] → [`JitProgram::compile`].
+//! [`crate::paths`], [`crate::reactions`], [`crate::outputs`],
+//! [`crate::force_jacobians`]) → [`crate::tape::schedule_with_reuse`]
+//! → [`JitProgram::compile`].
 
 use crate::dynamics;
 use crate::error::CompileError;
 use crate::expr::ExprId;
+use crate::force_jacobians;
 use crate::interp::Interpreter;
 use crate::jit::JitProgram;
 use crate::kinematics;
-use crate::layout::{Layout, LayoutSizes, SlotRange};
+use crate::layout::{Layout, LayoutSizes, OutputSource, SlotRange};
 use crate::loops;
 use crate::lower::{Lowering, StateSlots, input_params};
+use crate::outputs;
 use crate::paths;
-use crate::tape::{Program, StageSpec, schedule};
+use crate::reactions;
+use crate::tape::{Program, StageReuse, StageSpec, schedule_with_reuse};
 use hilc_lang::model::{BodyId, LigamentId, Model, MuscleId, Shape};
 use std::fmt;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-/// The stages of a compiled model, in run order.
+/// The stages of a compiled model, in program order.
 #[derive(Copy, Clone, PartialEq, Eq, Hash, Debug)]
 pub enum Stage {
     /// Inputs t, q, z̄, parameters → poses, Jacobians, M, τg, g, G, path
@@ -43,16 +54,44 @@ pub enum Stage {
     Position = 0,
     /// Also q̇ → velocities, ā, ᾱ, τc, ġ, η̄, path rates, ligament forces, τl.
     Velocity = 1,
+    /// On demand, after velocity; also q̈ → the reactions Q_z along the
+    /// measured coordinates ([`crate::reactions`]).
+    Acceleration = 2,
+    /// On demand, after acceleration: the model's `output` items
+    /// ([`crate::outputs`]).
+    Outputs = 3,
+    /// On demand, right after velocity (acceleration and outputs need not
+    /// have run): K = ∂τ/∂q, D = ∂τ/∂q̇ ([`crate::force_jacobians`]).
+    ForceJacobians = 4,
 }
 
 impl Stage {
-    /// Every stage in run order.
+    /// The position and velocity stages, in run order: what
+    /// [`CompiledModel::run`] computes.
     pub const ALL: [Stage; 2] = [Stage::Position, Stage::Velocity];
+
+    /// Every stage of the program, in program order.
+    pub const EVERY: [Stage; 5] =
+        [Stage::Position, Stage::Velocity, Stage::Acceleration, Stage::Outputs, Stage::ForceJacobians];
 
     pub fn name(self) -> &'static str {
         match self {
             Stage::Position => "position",
             Stage::Velocity => "velocity",
+            Stage::Acceleration => "acceleration",
+            Stage::Outputs => "outputs",
+            Stage::ForceJacobians => "force_jacobians",
+        }
+    }
+
+    /// The stages that must have run (in this order, since the inputs last
+    /// changed) before this one.
+    pub fn prerequisites(self) -> &'static [Stage] {
+        match self {
+            Stage::Position => &[],
+            Stage::Velocity => &[Stage::Position],
+            Stage::Acceleration | Stage::ForceJacobians => &[Stage::Position, Stage::Velocity],
+            Stage::Outputs => &[Stage::Position, Stage::Velocity, Stage::Acceleration],
         }
     }
 }
@@ -125,6 +164,9 @@ pub struct Names {
     pub loops: Vec<String>,
     /// Input parameters (those with slots).
     pub params: Vec<String>,
+    /// The model's `output` items, in source order (index of
+    /// [`CompiledModel::output`]).
+    pub outputs: Vec<String>,
 }
 
 /// The kinematic outputs of one body, borrowed from a [`Data`] (ground
@@ -239,6 +281,25 @@ impl Data {
         self.values[r].copy_from_slice(z);
     }
 
+    /// Sets q̈ (f values), the input of [`Stage::Acceleration`].
+    pub fn set_qdd(&mut self, qdd: &[f64]) {
+        let r = self.layout.qdd.range();
+        self.values[r].copy_from_slice(qdd);
+    }
+
+    pub fn qdd(&self) -> &[f64] {
+        self.slice(self.layout.qdd)
+    }
+
+    /// The slots of output `index` (see [`Layout::outputs`]), writable: a
+    /// runtime fills the outputs whose source is
+    /// [`OutputSource::Runtime`] here. Panics on an index the model does
+    /// not have.
+    pub fn output_mut(&mut self, index: usize) -> &mut [f64] {
+        let r = self.layout.outputs[index].slots.range();
+        &mut self.values[r]
+    }
+
     pub fn time(&self) -> f64 {
         self.values[self.layout.time as usize]
     }
@@ -287,6 +348,8 @@ pub struct CompiledModel {
     program: Program,
     jit: JitProgram,
     stats: CompileStats,
+    /// Whether K and D were derived ([`CompileOptions::force_jacobians`]).
+    force_jacobians: bool,
 }
 
 const _: () = {
@@ -307,8 +370,32 @@ impl fmt::Debug for CompiledModel {
 /// into the [`Stage`]s and JIT-compiled.
 ///
 /// Not yet compiled (an [`CompileError::Unsupported`] if present):
-/// contacts. Outputs are skipped.
+/// contacts, and the outputs [`crate::outputs`] lists as unsupported.
+/// Outputs of muscle forces and activations are left to the runtime
+/// ([`OutputSource::Runtime`]).
 pub fn compile(model: &Model) -> Result<CompiledModel, CompileError> {
+    compile_with(model, &CompileOptions::default())
+}
+
+/// What [`compile_with`] derives beyond what every model gets.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct CompileOptions {
+    /// Derive the force Jacobians K = ∂τ/∂q, D = ∂τ/∂q̇ of
+    /// [`Stage::ForceJacobians`] (default: yes). They are by far the largest
+    /// stage (for `models/leg_loop.hil` about three times the code of all
+    /// others together) and only linear-implicit integration needs them;
+    /// without them the stage is empty and their slots hold NaN.
+    pub force_jacobians: bool,
+}
+
+impl Default for CompileOptions {
+    fn default() -> CompileOptions {
+        CompileOptions { force_jacobians: true }
+    }
+}
+
+/// [`compile`] with options.
+pub fn compile_with(model: &Model, options: &CompileOptions) -> Result<CompiledModel, CompileError> {
     let start = Instant::now();
     if let Some(c) = model.contacts.first() {
         return Err(CompileError::unsupported(format!("contact `{}`", c.name), c.span));
@@ -341,6 +428,7 @@ pub fn compile(model: &Model) -> Result<CompiledModel, CompileError> {
         loop_holds: model.loops.iter().map(|l| l.holds.len()).collect(),
         muscles: model.muscles.len(),
         ligaments: model.ligaments.len(),
+        outputs: outputs::describe(model),
     };
     let mut layout = Layout::new(&sizes);
     let mut params = layout.params.iter();
@@ -364,10 +452,19 @@ pub fn compile(model: &Model) -> Result<CompiledModel, CompileError> {
     let muscles = paths::muscles(&mut lw, &frames)?;
     let ligaments = paths::ligaments(&mut lw, &frames, &initial_pose)?;
     let tau_l = paths::ligament_forces(&mut lw, &ligaments);
+    let qdd_slots: Vec<u32> = (0..free.len()).map(|k| layout.qdd.slot(k)).collect();
+    let reaction = reactions::measured_reactions(&mut lw, &frames, &bodies, &ligaments, &qdd_slots)?;
+    let output_values = outputs::outputs(&mut lw, &frames, &muscles, &ligaments, &reaction)?;
+    let jacobians = options
+        .force_jacobians
+        .then(|| force_jacobians::force_jacobians(&mut lw, &dyn_terms.tau_g, &tau_l, &dyn_terms.tau_c));
 
     // Stage outputs.
     let mut position: Vec<(ExprId, u32)> = Vec::new();
     let mut velocity: Vec<(ExprId, u32)> = Vec::new();
+    let mut acceleration: Vec<(ExprId, u32)> = Vec::new();
+    let mut output_stage: Vec<(ExprId, u32)> = Vec::new();
+    let mut force_jacobian_stage: Vec<(ExprId, u32)> = Vec::new();
     let put = |out: &mut Vec<(ExprId, u32)>, r: SlotRange, e: &[ExprId]| {
         debug_assert_eq!(r.len as usize, e.len(), "layout and derived sizes disagree");
         out.extend(e.iter().enumerate().map(|(i, &x)| (x, r.slot(i))));
@@ -411,6 +508,16 @@ pub fn compile(model: &Model) -> Result<CompiledModel, CompileError> {
         put(&mut velocity, s.strain_rate, &[l.strain_rate]);
         put(&mut velocity, s.force, &[l.force]);
     }
+    put(&mut acceleration, layout.reaction, &reaction);
+    for (values, s) in output_values.iter().zip(&layout.outputs) {
+        if s.source == OutputSource::Compiled {
+            put(&mut output_stage, s.slots, values);
+        }
+    }
+    if let Some(jacobians) = &jacobians {
+        put(&mut force_jacobian_stage, layout.force_stiffness, &jacobians.stiffness);
+        put(&mut force_jacobian_stage, layout.force_damping, &jacobians.damping);
+    }
 
     // Initial q at the default parameters (constant expressions of them).
     let initial_exprs: Vec<ExprId> = lw.state.q.iter().map(|s| initial_pose[s]).collect();
@@ -420,7 +527,14 @@ pub fn compile(model: &Model) -> Result<CompiledModel, CompileError> {
     }
     let initial_q = lw.graph.eval(&initial_exprs, &defaults);
 
-    let roots: Vec<ExprId> = position.iter().chain(&velocity).map(|&(e, _)| e).collect();
+    let roots: Vec<ExprId> = position
+        .iter()
+        .chain(&velocity)
+        .chain(&acceleration)
+        .chain(&output_stage)
+        .chain(&force_jacobian_stage)
+        .map(|&(e, _)| e)
+        .collect();
     let graph = lw.graph;
     let mut stats = CompileStats {
         tree_nodes: graph.tree_size(&roots),
@@ -431,17 +545,26 @@ pub fn compile(model: &Model) -> Result<CompiledModel, CompileError> {
     };
 
     let t_schedule = Instant::now();
-    let specs = [
-        StageSpec {
-            name: Stage::Position.name().to_string(),
-            outputs: position,
-        },
-        StageSpec {
-            name: Stage::Velocity.name().to_string(),
-            outputs: velocity,
-        },
-    ];
-    let program = schedule(&graph, &specs, layout.carry_base);
+    let stage_outputs = [position, velocity, acceleration, output_stage, force_jacobian_stage];
+    let specs: Vec<StageSpec> = Stage::EVERY
+        .iter()
+        .zip(stage_outputs)
+        .map(|(stage, outputs)| StageSpec {
+            name: stage.name().to_string(),
+            outputs,
+        })
+        .collect();
+    // The on-demand stages read what position and velocity store anyway
+    // and recompute the rest: the two stages of every step stay as fast as
+    // without them.
+    let reuse: Vec<StageReuse> = Stage::EVERY
+        .iter()
+        .map(|s| match s {
+            Stage::Position | Stage::Velocity => StageReuse::Carried,
+            other => StageReuse::OutputsOf(other.prerequisites().len()),
+        })
+        .collect();
+    let program = schedule_with_reuse(&graph, &specs, &reuse, layout.carry_base);
     drop(graph);
     stats.schedule_time = t_schedule.elapsed();
     stats.stage_instructions = program
@@ -466,6 +589,7 @@ pub fn compile(model: &Model) -> Result<CompiledModel, CompileError> {
         ligaments: model.ligaments.iter().map(|l| l.name.clone()).collect(),
         loops: model.loops.iter().map(|l| l.name.clone()).collect(),
         params: layout.params.iter().map(|p| p.name.clone()).collect(),
+        outputs: layout.outputs.iter().map(|o| o.name.clone()).collect(),
     };
     Ok(CompiledModel {
         names,
@@ -474,6 +598,7 @@ pub fn compile(model: &Model) -> Result<CompiledModel, CompileError> {
         program,
         jit,
         stats,
+        force_jacobians: options.force_jacobians,
     })
 }
 
@@ -518,6 +643,15 @@ impl CompiledModel {
             values[p.slots.range()].copy_from_slice(&p.default);
         }
         values[self.layout.q.range()].copy_from_slice(&self.initial_q);
+        for o in &self.layout.outputs {
+            if o.source != OutputSource::Compiled {
+                values[o.slots.range()].fill(f64::NAN);
+            }
+        }
+        if !self.force_jacobians {
+            values[self.layout.force_stiffness.range()].fill(f64::NAN);
+            values[self.layout.force_damping.range()].fill(f64::NAN);
+        }
         Data {
             values,
             layout: Arc::clone(&self.layout),
@@ -547,12 +681,21 @@ impl CompiledModel {
         }
     }
 
-    /// Runs every stage in order.
+    /// Runs [`Stage::Position`] then [`Stage::Velocity`] (the on-demand
+    /// stages are left to [`CompiledModel::run_stage`]).
     pub fn run(&self, data: &mut Data, engine: Engine<'_>) {
         self.check_data(data);
         match engine {
-            Engine::Jit => self.jit.run_all(&mut data.values),
-            Engine::Interpreter(i) => i.run_all(&mut data.values),
+            Engine::Jit => {
+                for s in Stage::ALL {
+                    self.jit.run_stage(s as usize, &mut data.values);
+                }
+            }
+            Engine::Interpreter(i) => {
+                for s in Stage::ALL {
+                    i.run_stage(s as usize, &mut data.values);
+                }
+            }
         }
     }
 
@@ -588,6 +731,32 @@ impl CompiledModel {
             translational_jacobian: data.slice(s.translational_jacobian),
             rotational_jacobian: data.slice(s.rotational_jacobian),
         }
+    }
+
+    /// Q_z (b_z, measured-coordinate order; after [`Stage::Acceleration`]):
+    /// the generalised force the rig exerts on the model along each
+    /// measured coordinate, N or N·m (see [`crate::reactions`]).
+    pub fn reaction<'d>(&self, data: &'d Data) -> &'d [f64] {
+        data.slice(self.layout.reaction)
+    }
+
+    /// The value of output `index` ([`Names::outputs`] order; after
+    /// [`Stage::Outputs`], or as the runtime filled it): 1, 3 or 9 values in
+    /// the unit [`Layout::outputs`] names. Panics on an index the model does
+    /// not have.
+    pub fn output<'d>(&self, data: &'d Data, index: usize) -> &'d [f64] {
+        data.slice(self.layout.outputs[index].slots)
+    }
+
+    /// K = ∂τ/∂q with τ = τg + τl − τc, f×f row-major (after
+    /// [`Stage::ForceJacobians`]).
+    pub fn force_stiffness<'d>(&self, data: &'d Data) -> &'d [f64] {
+        data.slice(self.layout.force_stiffness)
+    }
+
+    /// D = ∂τ/∂q̇, f×f row-major (after [`Stage::ForceJacobians`]).
+    pub fn force_damping<'d>(&self, data: &'d Data) -> &'d [f64] {
+        data.slice(self.layout.force_damping)
     }
 
     /// Loop residuals g (b_c).

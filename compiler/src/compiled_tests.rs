@@ -503,7 +503,7 @@ fn stages_run_separately_and_stats_are_reported() {
     let cm = tree3().compile();
     let stats = cm.stats();
     assert!(stats.tree_nodes > stats.dag_nodes as f64, "{stats}");
-    assert_eq!(stats.stage_instructions.len(), 2);
+    assert_eq!(stats.stage_instructions.len(), Stage::EVERY.len());
     let mut d1 = cm.new_data();
     d1.set_qd(&[0.1, 0.2, 0.3, 0.4, 0.5, 0.6]);
     cm.run_stage(Stage::Position, &mut d1, Engine::Jit);

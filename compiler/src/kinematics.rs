@@ -24,6 +24,11 @@
 //! - `ā_i = D v_i`, `ᾱ_i = D ω_i`, so that `v̇_i = J_Ti q̈ + ā_i` and
 //!   `ω̇_i = J_Ri q̈ + ᾱ_i` (they contain the rheonomic terms of driven
 //!   coordinates).
+//!
+//! Along the measured coordinates (for the reactions of
+//! [`crate::reactions`], which treat z̄ as coordinates): `∂r_i/∂z̄` by
+//! differentiation, and `∂ω_i/∂ż̄_k = Σ_rotations (S_before · u) ·
+//! ∂amount/∂z̄_k`, accumulated like ω itself ([`Frames::measured_rate_jacobians`]).
 
 use crate::error::CompileError;
 use crate::expr::ExprId;
@@ -62,6 +67,9 @@ pub(crate) struct BodyMotion {
 pub(crate) struct Frames {
     pub poses: Vec<Pose>,
     pub angular_velocities: Vec<Vec3>,
+    /// Per body, the columns `∂ω_i/∂ż̄_k` (b_z of them, ground axes): the
+    /// angular velocity a rate of each measured coordinate would add.
+    pub measured_rate_jacobians: Vec<Vec<Vec3>>,
 }
 
 impl Frames {
@@ -101,6 +109,8 @@ pub(crate) fn frames(lw: &mut Lowering) -> Result<Frames, CompileError> {
     let n = model.bodies.len();
     let mut poses: Vec<Option<Pose>> = vec![None; n];
     let mut omegas: Vec<Option<Vec3>> = vec![None; n];
+    let mut omegas_z: Vec<Vec<Vec3>> = vec![Vec::new(); n];
+    let z_slots = lw.state.z.clone();
     for &jid in &model.joint_order {
         let Some(joint) = model.joints.get(jid.index()) else {
             return Err(CompileError::malformed(format!("joint {} does not exist", jid.0), model.span));
@@ -130,6 +140,10 @@ pub(crate) fn frames(lw: &mut Lowering) -> Result<Frames, CompileError> {
         let at = geometry::mat_vec(g, &parent.rotation, parent_at);
         let mut origin = geometry::add(g, parent.origin, at);
         let mut omega = parent_omega;
+        let mut omega_z: Vec<Vec3> = match joint.parent {
+            FrameRef::Ground => vec![geometry::zero_vec(&mut lw.graph); z_slots.len()],
+            FrameRef::Body(b) => omegas_z[b.index()].clone(),
+        };
         for motion in &joint.motions {
             let axis = lw.vector(motion.axis)?;
             let amount = match motion.amount {
@@ -144,6 +158,13 @@ pub(crate) fn frames(lw: &mut Lowering) -> Result<Frames, CompileError> {
                     let g = &mut lw.graph;
                     let w = geometry::scale(g, rate, axis_ground);
                     omega = geometry::add(g, omega, w);
+                    for (col, &zs) in omega_z.iter_mut().zip(&z_slots) {
+                        let d = g.diff(amount, zs);
+                        if g.as_const(d) != Some(0.0) {
+                            let w = geometry::scale(g, d, axis_ground);
+                            *col = geometry::add(g, *col, w);
+                        }
+                    }
                     let e = geometry::axis_rotation(g, u, amount);
                     rotation = geometry::mat_mul(g, &rotation, &e);
                 }
@@ -169,10 +190,12 @@ pub(crate) fn frames(lw: &mut Lowering) -> Result<Frames, CompileError> {
             rotation: body_rotation,
         });
         omegas[joint.child.index()] = Some(omega);
+        omegas_z[joint.child.index()] = omega_z;
     }
     let mut out = Frames {
         poses: Vec::with_capacity(n),
         angular_velocities: Vec::with_capacity(n),
+        measured_rate_jacobians: omegas_z,
     };
     for (i, (p, w)) in poses.into_iter().zip(omegas).enumerate() {
         let (Some(p), Some(w)) = (p, w) else {

@@ -2,20 +2,25 @@
 //! buffer.
 //!
 //! Guarantees:
-//! - Ranges never overlap; inputs come first (`t`, `q`, `q̇`, `z̄`, then the
-//!   input parameters), then the outputs of the position stage, then those
-//!   of the velocity stage, then the scheduler's carry region from
-//!   [`Layout::carry_base`] to [`Layout::data_len`].
+//! - Ranges never overlap; inputs come first (`t`, `q`, `q̇`, `z̄`, `q̈`,
+//!   then the input parameters), then the outputs of the stages in the
+//!   order position, velocity, acceleration, outputs, force Jacobians, then
+//!   the scheduler's carry region from [`Layout::carry_base`] to
+//!   [`Layout::data_len`].
 //! - Matrices are row-major; a Jacobian with one row per component and one
 //!   column per free coordinate (in [`hilc_lang::model::Model::free_coords`]
 //!   order) is `rows × f`.
 //! - Every output range is written by exactly one stage; the doc of each
 //!   field names it (**position**: needs `t, q, z̄, p`; **velocity**: also
-//!   `q̇`).
+//!   `q̇`; **acceleration**: also `q̈`; **outputs**: the model's `output`
+//!   items, after acceleration; **force Jacobians**: after velocity, on
+//!   demand). The one exception is an output filled by the runtime
+//!   ([`OutputSource::Runtime`]): no stage writes it.
 //!
 //! The layout is plain data: a runtime, a recorder or the CLI can find any
 //! quantity by it without knowing how it was derived.
 
+use hilc_lang::model::Query;
 use std::ops::Range;
 
 /// `len` consecutive slots from `start`.
@@ -117,6 +122,30 @@ pub struct LigamentSlots {
     pub force: SlotRange,
 }
 
+/// Who fills an output's slots.
+#[derive(Copy, Clone, PartialEq, Eq, Debug)]
+pub enum OutputSource {
+    /// The compiled outputs stage.
+    Compiled,
+    /// Nothing compiled: the quantity needs what only a runtime has (static
+    /// optimisation for muscle forces and activations). The slots hold NaN
+    /// until the runtime writes them.
+    Runtime(Query),
+}
+
+/// One `output` item of the model.
+#[derive(Clone, Debug, PartialEq)]
+pub struct OutputSlots {
+    pub name: String,
+    /// **outputs**: 1 slot for a scalar or condition (1.0/0.0), 3 for a
+    /// vector (in the axes of the output's `in FRAME`, ground by default), 9
+    /// for a matrix (row-major). SI units.
+    pub slots: SlotRange,
+    /// SI unit of every component (`"N"`, `"m"`, `"1"`, …).
+    pub unit: String,
+    pub source: OutputSource,
+}
+
 /// Which rows of the stacked loop constraints belong to one loop.
 #[derive(Copy, Clone, PartialEq, Eq, Debug, Default)]
 pub struct LoopRows {
@@ -136,6 +165,9 @@ pub struct Layout {
     pub qd: SlotRange,
     /// Measured coordinates z̄ (b_z).
     pub z: SlotRange,
+    /// Accelerations q̈ (f), read only by the acceleration and outputs
+    /// stages.
+    pub qdd: SlotRange,
     /// Input parameters, in the model's parameter order.
     pub params: Vec<ParamSlots>,
     /// **position**: mass matrix M, f×f row-major (symmetric).
@@ -162,6 +194,18 @@ pub struct Layout {
     pub loops: Vec<LoopRows>,
     pub muscles: Vec<MuscleSlots>,
     pub ligaments: Vec<LigamentSlots>,
+    /// **acceleration**: Q_z (b_z), the generalised force the rig exerts on
+    /// the model along each measured coordinate so that z̄ stays at rest
+    /// (see [`crate::reactions`]), N for translations, N·m for rotations.
+    pub reaction: SlotRange,
+    /// **outputs**: the model's `output` items, in source order.
+    pub outputs: Vec<OutputSlots>,
+    /// **force Jacobians**: K = ∂τ/∂q with τ = τg + τl − τc, f×f row-major
+    /// (row: component of τ, column: coordinate), see
+    /// [`crate::force_jacobians`].
+    pub force_stiffness: SlotRange,
+    /// **force Jacobians**: D = ∂τ/∂q̇, f×f row-major.
+    pub force_damping: SlotRange,
     /// First slot of the scheduler's carry region.
     pub carry_base: u32,
     /// Length of the data buffer.
@@ -200,6 +244,8 @@ pub(crate) struct LayoutSizes {
     pub loop_holds: Vec<usize>,
     pub muscles: usize,
     pub ligaments: usize,
+    /// (name, number of slots, unit, source) of each output.
+    pub outputs: Vec<(String, usize, String, OutputSource)>,
 }
 
 impl Layout {
@@ -212,6 +258,7 @@ impl Layout {
         let q = a.take(f);
         let qd = a.take(f);
         let z = a.take(sizes.measured);
+        let qdd = a.take(f);
         let params = sizes
             .params
             .iter()
@@ -274,6 +321,20 @@ impl Layout {
             l.strain_rate = a.take(1);
             l.force = a.take(1);
         }
+        // Acceleration, outputs and force-Jacobian stages.
+        let reaction = a.take(sizes.measured);
+        let outputs = sizes
+            .outputs
+            .iter()
+            .map(|(name, len, unit, source)| OutputSlots {
+                name: name.clone(),
+                slots: a.take(*len),
+                unit: unit.clone(),
+                source: *source,
+            })
+            .collect();
+        let force_stiffness = a.take(f * f);
+        let force_damping = a.take(f * f);
         let mut first = 0u32;
         let loops = sizes
             .loop_holds
@@ -293,6 +354,7 @@ impl Layout {
             q,
             qd,
             z,
+            qdd,
             params,
             mass_matrix,
             tau_g,
@@ -306,6 +368,10 @@ impl Layout {
             loops,
             muscles,
             ligaments,
+            reaction,
+            outputs,
+            force_stiffness,
+            force_damping,
             carry_base,
             data_len: carry_base,
         }
@@ -319,6 +385,16 @@ impl Layout {
     /// Number of loop-closure constraints b_c.
     pub fn constraint_count(&self) -> usize {
         self.constraint_residual.len as usize
+    }
+
+    /// Number of measured coordinates b_z.
+    pub fn measured_count(&self) -> usize {
+        self.z.len as usize
+    }
+
+    /// The output called `name`.
+    pub fn output(&self, name: &str) -> Option<&OutputSlots> {
+        self.outputs.iter().find(|o| o.name == name)
     }
 
     /// The input parameter called `name`.
@@ -341,6 +417,10 @@ mod tests {
             loop_holds: vec![2, 1],
             muscles: 1,
             ligaments: 1,
+            outputs: vec![
+                ("a".into(), 3, "m".into(), OutputSource::Compiled),
+                ("b".into(), 1, "N".into(), OutputSource::Runtime(Query::MuscleForce(hilc_lang::model::MuscleId(0)))),
+            ],
         };
         let l = Layout::new(&sizes);
         let mut ranges = vec![
@@ -348,6 +428,10 @@ mod tests {
             l.q,
             l.qd,
             l.z,
+            l.qdd,
+            l.reaction,
+            l.force_stiffness,
+            l.force_damping,
             l.mass_matrix,
             l.tau_g,
             l.tau_c,
@@ -358,6 +442,7 @@ mod tests {
             l.constraint_bias,
         ];
         ranges.extend(l.params.iter().map(|p| p.slots));
+        ranges.extend(l.outputs.iter().map(|o| o.slots));
         for b in &l.bodies {
             ranges.extend([
                 b.com_position,

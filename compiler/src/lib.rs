@@ -4,21 +4,29 @@
 //! the hash-consed [`expr::Graph`], parameters as inputs, functions and
 //! driven coordinates inlined) → [`kinematics`] (poses, Jacobians, ā, ᾱ),
 //! [`dynamics`] (M, τc, τg), [`loops`] (g, G, η̄) and [`paths`] (muscle and
-//! ligament lengths, moment arms, ligament forces), derived symbolically
-//! with shared subexpressions → [`tape::schedule`] into one tape per
-//! [`Stage`] over a flat buffer described by [`Layout`] → Cranelift
-//! ([`jit`]) or the reference [`interp`]reter. Knows nothing of rigs,
-//! networks, files or clocks.
+//! ligament lengths, moment arms, ligament forces), [`reactions`] (Q_z
+//! along the measured coordinates), [`outputs`] (the model's `output`
+//! items) and [`force_jacobians`] (∂τ/∂q, ∂τ/∂q̇), derived symbolically
+//! with shared subexpressions → [`tape::schedule_with_reuse`] into
+//! one tape per [`Stage`] over a flat buffer described by [`Layout`] →
+//! Cranelift ([`jit`]) or the reference [`interp`]reter. Knows nothing of
+//! rigs, networks, files or clocks.
 //!
 //! Entry point: [`compile`] → [`CompiledModel`]; per run:
 //! [`CompiledModel::new_data`] → setters on [`Data`] →
-//! [`CompiledModel::run`] → readers ([`CompiledModel::mass_matrix`], …).
+//! [`CompiledModel::run`] (position and velocity) → readers
+//! ([`CompiledModel::mass_matrix`], …); on demand
+//! [`CompiledModel::run_stage`] with [`Stage::Acceleration`] (after
+//! [`Data::set_qdd`]; [`CompiledModel::reaction`]), [`Stage::Outputs`]
+//! ([`CompiledModel::output`]) and [`Stage::ForceJacobians`]
+//! ([`CompiledModel::force_stiffness`], [`CompiledModel::force_damping`]).
 
 pub mod compiled;
 pub mod derivative;
 pub mod dynamics;
 pub mod error;
 pub mod expr;
+pub mod force_jacobians;
 pub mod geometry;
 pub mod interp;
 pub mod jit;
@@ -26,18 +34,24 @@ pub mod kinematics;
 pub mod layout;
 pub mod loops;
 pub mod lower;
+pub mod outputs;
 pub mod paths;
+pub mod reactions;
 pub mod spline;
 pub mod tape;
 
 pub use compiled::{
-    BodyKinematics, CompileStats, CompiledModel, Data, DataError, Engine, LigamentState, MusclePath, Names, Stage,
-    compile,
+    BodyKinematics, CompileOptions, CompileStats, CompiledModel, Data, DataError, Engine, LigamentState, MusclePath,
+    Names, Stage, compile, compile_with,
 };
 pub use error::CompileError;
-pub use layout::{BodySlots, Layout, LigamentSlots, LoopRows, MuscleSlots, ParamSlots, SlotRange};
+pub use layout::{
+    BodySlots, Layout, LigamentSlots, LoopRows, MuscleSlots, OutputSlots, OutputSource, ParamSlots, SlotRange,
+};
 
 #[cfg(test)]
 mod compiled_tests;
+#[cfg(test)]
+mod stage_tests;
 #[cfg(test)]
 mod testmodel;

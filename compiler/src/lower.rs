@@ -18,9 +18,11 @@
 //!
 //! Guarantees: lowering never panics on a model that satisfies the
 //! invariants documented in [`hilc_lang::model`]; a violated invariant (a
-//! shape mismatch, a cyclic definition) is a [`CompileError::Malformed`],
-//! and queries (which only outputs may use) are
-//! [`CompileError::Unsupported`]. Lowering a context-free expression twice
+//! shape mismatch, a cyclic definition) is a [`CompileError::Malformed`].
+//! Queries (`position`, `force`, `length`, `reaction`, which only outputs
+//! may use) take their values from [`QueryValues`], installed by
+//! [`crate::outputs`] before it lowers the outputs; without them, or for a
+//! query they have no value for, lowering is a [`CompileError::Unsupported`]. Lowering a context-free expression twice
 //! returns the same nodes (it is memoised, and the graph hash-conses).
 
 use crate::derivative::TimeDerivative;
@@ -31,7 +33,7 @@ use crate::layout::SlotRange;
 use crate::spline::Spline;
 use hilc_lang::Span;
 use hilc_lang::model::{
-    self as m, BinOp, Builtin, CoordKind, Ex, FnId, Model, ParamId, Shape, TableId,
+    self as m, BinOp, Builtin, CoordKind, Ex, FnId, FrameRef, Model, ParamId, Query, Shape, TableId,
 };
 use rustc_hash::{FxHashMap, FxHashSet};
 use std::collections::HashMap;
@@ -69,6 +71,18 @@ pub(crate) struct StateSlots {
     pub z: Vec<u32>,
 }
 
+/// What the queries of outputs evaluate to (see [`crate::outputs`]).
+#[derive(Clone, Debug, Default)]
+pub(crate) struct QueryValues {
+    /// Origin and rotation (body → ground) of every body, by `BodyId`, for
+    /// `position(BODY, v)`.
+    pub poses: Vec<(Vec3, Mat3)>,
+    /// Every other query with a compiled value.
+    pub values: FxHashMap<Query, Lowered>,
+    /// Queries with no compiled value, with the reason.
+    pub unsupported: FxHashMap<Query, String>,
+}
+
 #[derive(Copy, Clone, Debug)]
 enum CoordSource {
     Input(u32),
@@ -91,6 +105,8 @@ pub(crate) struct Lowering<'m> {
     memo: FxHashMap<m::ExprId, Lowered>,
     splines: FxHashMap<(TableId, u32), SplineId>,
     call_depth: usize,
+    /// Values of queries; `None` outside outputs.
+    pub queries: Option<QueryValues>,
 }
 
 /// Deepest chain of nested function calls that is inlined.
@@ -180,6 +196,7 @@ impl<'m> Lowering<'m> {
             splines: FxHashMap::default(),
             state,
             call_depth: 0,
+            queries: None,
         }
     }
 
@@ -533,13 +550,41 @@ impl<'m> Lowering<'m> {
                 let x = self.sub_scalar(*x, frame)?;
                 Lowered::Scalar(self.graph.spline(s, x, 0))
             }
-            Ex::Query(_) => {
-                return Err(CompileError::unsupported(
-                    "queries (`reaction`, `force`, `position`, …) outside outputs",
-                    span,
-                ));
-            }
+            Ex::Query(q) => self.query(*q, frame, span)?,
         })
+    }
+
+    /// The value of a query from [`Lowering::queries`].
+    fn query(&mut self, q: Query, frame: Option<&[Lowered]>, span: Span) -> Result<Lowered, CompileError> {
+        let Some(values) = &self.queries else {
+            return Err(CompileError::unsupported(
+                "queries (`reaction`, `force`, `position`, …) outside outputs",
+                span,
+            ));
+        };
+        if let Query::Position(f, local) = q {
+            let pose = match f {
+                FrameRef::Ground => None,
+                FrameRef::Body(b) => match values.poses.get(b.index()) {
+                    Some(&p) => Some(p),
+                    None => return Err(CompileError::malformed(format!("body {} does not exist", b.0), span)),
+                },
+            };
+            let v = self.sub_vector(local, frame)?;
+            return Ok(Lowered::Vector(match pose {
+                None => v,
+                Some((origin, rotation)) => {
+                    let g = &mut self.graph;
+                    let rv = geometry::mat_vec(g, &rotation, v);
+                    geometry::add(g, origin, rv)
+                }
+            }));
+        }
+        if let Some(&v) = values.values.get(&q) {
+            return Ok(v);
+        }
+        let why = values.unsupported.get(&q).cloned().unwrap_or_else(|| format!("the query {q:?} in outputs"));
+        Err(CompileError::unsupported(why, span))
     }
 
     fn binary(&mut self, op: BinOp, x: Lowered, y: Lowered, span: Span) -> Result<Lowered, CompileError> {

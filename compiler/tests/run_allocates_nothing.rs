@@ -56,6 +56,8 @@ model swing {
     ref_strain 0.02;
     law linear_spring(stiffness = 1000 N/m, damping = 2 N*s/m);
   }
+  output tip = position(lower, [0, -0.3, 0] m) in upper;
+  output pull = force(m1);
 }
 "#;
 
@@ -80,6 +82,14 @@ fn compiled_model_runs_allocate_nothing() {
         cm.run(&mut data, Engine::Jit);
         cm.run_stage(Stage::Position, &mut data, Engine::Interpreter(&mut interp));
         cm.run_stage(Stage::Velocity, &mut data, Engine::Interpreter(&mut interp));
+        data.set_qdd(&[0.1, -0.2, 0.3]);
+        for stage in [Stage::Acceleration, Stage::Outputs, Stage::ForceJacobians] {
+            cm.run_stage(stage, &mut data, Engine::Jit);
+            cm.run_stage(stage, &mut data, Engine::Interpreter(&mut interp));
+        }
+        data.output_mut(1)[0] = x;
+        sum += cm.reaction(&data)[0] + cm.output(&data, 0)[1] + cm.output(&data, 1)[0];
+        sum += cm.force_stiffness(&data)[0] + cm.force_damping(&data)[4];
         sum += cm.mass_matrix(&data)[0] + cm.tau_c(&data)[1] + cm.tau_l(&data)[2];
         sum += cm.body(&data, BodyId(1)).rotational_jacobian[0] + cm.loop_jacobian(&data)[0];
         sum += cm.muscle(&data, MuscleId(0)).length + cm.ligament(&data, LigamentId(0)).force;

@@ -1,0 +1,108 @@
+//! Reactions along the measured coordinates (SPEC §2, design note): the
+//! generalised force Q_z the rig must supply along each measured coordinate
+//! z̄_k so that z̄ stays where it was measured (ż̄ = z̈̄ = 0) while the free
+//! coordinates move with the given q̈.
+//!
+//! Treating z̄ as coordinates when differentiating, then setting
+//! ż̄ = z̈̄ = 0, the equation of motion along z̄_k reads
+//!
+//! ```text
+//! Q_z,k = Σ_i J_Ti,zkᵀ m_i (J_Ti q̈ + ā_i − g)
+//!             + J_Ri,zkᵀ (I_i (J_Ri q̈ + ᾱ_i) + ω_i × I_i ω_i)
+//!         − τl,zk
+//! J_Ti,zk = ∂r_i/∂z̄_k,   J_Ri,zk = ∂ω_i/∂ż̄_k,   τl,zk = Σ_l F_l · (−∂L_l/∂z̄_k)
+//! ```
+//!
+//! (the `− g` term is `− τg,zk = − Σ_i J_Ti,zkᵀ m_i g`), with I_i the
+//! inertia about the centre of mass in ground axes and ā_i, ᾱ_i of
+//! [`crate::kinematics`] (driven coordinates included).
+//!
+//! Sign convention: Q_z is the generalised force the rig (through the
+//! implant) exerts **on the model** along +z̄_k, so that the equations of
+//! motion along z̄ hold with Q_z on the right-hand side. A bob hanging from
+//! a measured vertical translation at rest needs `Q_z = +m |g|` along up.
+//! Units: N for a translation, N·m for a rotation.
+//!
+//! Not included: muscle forces and loop-closure forces (they need the
+//! muscle forces and λc a runtime finds by static optimisation; add
+//! `Σ_j F_j ∂L_j/∂z̄` and `− (∂g/∂z̄)ᵀ λc` to Q_z for them), applied
+//! feedback torques and contacts.
+//!
+//! Guarantees: Q_z equals the last b_z entries of the textbook inverse
+//! dynamics (RNEA) of the same tree with the measured coordinates turned
+//! into free ones, evaluated at q̇_z = q̈_z = 0 (tested in
+//! `tests/tests/reactions.rs`).
+
+use crate::expr::ExprId;
+use crate::geometry::{self, Mat3};
+use crate::kinematics::{BodyMotion, Frames};
+use crate::lower::Lowering;
+use crate::paths::LigamentTerms;
+use crate::error::CompileError;
+
+/// Q_z (b_z entries, measured-coordinate order) as expressions of t, q, q̇,
+/// q̈ (at the input slots `qdd`), z̄ and the parameters.
+pub(crate) fn measured_reactions(
+    lw: &mut Lowering,
+    frames: &Frames,
+    bodies: &[BodyMotion],
+    ligaments: &[LigamentTerms],
+    qdd: &[u32],
+) -> Result<Vec<ExprId>, CompileError> {
+    let model = lw.model;
+    let z_slots = lw.state.z.clone();
+    let zero = lw.graph.constant(0.0);
+    let mut reaction = vec![zero; z_slots.len()];
+    if z_slots.is_empty() {
+        return Ok(reaction);
+    }
+    let gravity = lw.vector(model.gravity)?;
+    let qdd: Vec<ExprId> = qdd.iter().map(|&s| lw.graph.input(s)).collect();
+    for (i, (body, motion)) in model.bodies.iter().zip(bodies).enumerate() {
+        let mass = lw.scalar(body.mass)?;
+        let inertia_body: Mat3 = lw.matrix(body.inertia)?;
+        let g = &mut lw.graph;
+        // J_T,z and J_R,z first: a body that z̄ does not move adds nothing.
+        let jt_z: Vec<[ExprId; 3]> = z_slots.iter().map(|&s| motion.com.map(|c| g.diff(c, s))).collect();
+        let jr_z = &frames.measured_rate_jacobians[i];
+        let moves = |v: &[ExprId; 3], g: &crate::expr::Graph| v.iter().any(|&x| g.as_const(x) != Some(0.0));
+        if !jt_z.iter().chain(jr_z).any(|v| moves(v, g)) {
+            continue;
+        }
+        let inertia = geometry::congruence_symmetric(g, &motion.pose.rotation, &inertia_body);
+        // v̇_i − g and ω̇_i at the given q̈.
+        let mut acc = geometry::sub(g, motion.com_acceleration_bias, gravity);
+        let mut alpha = motion.angular_acceleration_bias;
+        for (k, &a) in qdd.iter().enumerate() {
+            let t = geometry::scale(g, a, motion.translational_jacobian[k]);
+            acc = geometry::add(g, acc, t);
+            let r = geometry::scale(g, a, motion.rotational_jacobian[k]);
+            alpha = geometry::add(g, alpha, r);
+        }
+        let force = geometry::scale(g, mass, acc);
+        let w = motion.angular_velocity;
+        let iw = geometry::mat_vec(g, &inertia, w);
+        let i_alpha = geometry::mat_vec(g, &inertia, alpha);
+        let gyro = geometry::cross(g, w, iw);
+        let moment = geometry::add(g, i_alpha, gyro);
+        for (k, q) in reaction.iter_mut().enumerate() {
+            let lin = geometry::dot(g, jt_z[k], force);
+            let ang = geometry::dot(g, jr_z[k], moment);
+            let c = g.add(lin, ang);
+            *q = g.add(*q, c);
+        }
+    }
+    // − τl,z = + Σ F_l ∂L_l/∂z̄.
+    for l in ligaments {
+        for (k, &s) in z_slots.iter().enumerate() {
+            let g = &mut lw.graph;
+            let dl = g.diff(l.path.length, s);
+            if g.as_const(dl) == Some(0.0) {
+                continue;
+            }
+            let c = g.mul(l.force, dl);
+            reaction[k] = g.add(reaction[k], c);
+        }
+    }
+    Ok(reaction)
+}
