@@ -1,0 +1,113 @@
+//! Reactions along measured coordinates against the textbook oracle.
+//!
+//! For random trees with measured coordinates, the compiled Q_z (the
+//! acceleration stage) must equal the inverse dynamics of the same tree in
+//! which every measured coordinate z_k is a free coordinate q_{f+k}: run
+//! `reference::rnea` with q = [q, z], q̇ = [q̇, 0], q̈ = [q̈, 0]; its last
+//! b_z entries are the generalised forces the constraint must supply along
+//! z, i.e. Q_z (the rig's force on the model along +z), entry by entry with
+//! `|a − b| ≤ 1e-10 · max(1, |b|)`.
+
+use hilc_compiler::{CompiledModel, Engine, Stage, compile};
+use hilc_lang::check::{CheckOptions, check_text};
+use hilc_tests::reference::{self, Amount, RefTree, TreeOptions};
+use hilc_tests::rng::Rng;
+
+const SEEDS: u64 = 100;
+const STATES: usize = 3;
+const TOL: f64 = 1e-10;
+
+fn compile_tree(tree: &RefTree, seed: u64) -> CompiledModel {
+    let text = reference::to_hil(tree, &format!("tree{seed}"));
+    let (_, out) = check_text(&format!("tree{seed}.hil"), &text, &CheckOptions::default());
+    let Some(model) = out.model else {
+        panic!("seed {seed}: the random tree does not check:\n{:#?}\n{text}", out.diagnostics);
+    };
+    compile(&model).unwrap_or_else(|e| panic!("seed {seed}: compile failed: {e}\n{text}"))
+}
+
+/// The same tree with measured coordinate k turned into free coordinate
+/// f + k.
+fn measured_made_free(tree: &RefTree) -> RefTree {
+    let mut ext = tree.clone();
+    for body in &mut ext.bodies {
+        for m in &mut body.motions {
+            if let Amount::Measured(k) = m.amount {
+                m.amount = Amount::Free(tree.n_free + k);
+            }
+        }
+    }
+    ext.n_free += ext.n_measured;
+    ext.n_measured = 0;
+    ext
+}
+
+#[test]
+fn reactions_along_measured_coordinates_match_the_inverse_dynamics_of_the_freed_tree() {
+    let opts = TreeOptions::default();
+    let mut checked = 0;
+    for seed in 0..SEEDS {
+        let tree = reference::random_tree(seed, &opts);
+        if tree.n_measured == 0 {
+            continue;
+        }
+        checked += 1;
+        let ext = measured_made_free(&tree);
+        let cm = compile_tree(&tree, seed);
+        let (f, bz) = (tree.n_free, tree.n_measured);
+        let index = |name: &str| name[1..].parse::<usize>().expect("coordinate names are q{k} / z{k}");
+        let names = cm.names().clone();
+        let mut rng = Rng::new(seed ^ 0x2eac710);
+        let mut data = cm.new_data();
+        for _ in 0..STATES {
+            let q: Vec<f64> = (0..f).map(|_| rng.uniform(-std::f64::consts::PI, std::f64::consts::PI)).collect();
+            let qd: Vec<f64> = (0..f).map(|_| rng.uniform(-2.0, 2.0)).collect();
+            let qdd: Vec<f64> = (0..f).map(|_| rng.uniform(-3.0, 3.0)).collect();
+            let z: Vec<f64> = (0..bz).map(|_| rng.uniform(-0.1, 0.1)).collect();
+            let pick = |v: &[f64], names: &[String]| names.iter().map(|n| v[index(n)]).collect::<Vec<f64>>();
+            data.set_q(&pick(&q, &names.free_coords));
+            data.set_qd(&pick(&qd, &names.free_coords));
+            data.set_qdd(&pick(&qdd, &names.free_coords));
+            data.set_z(&pick(&z, &names.measured_coords));
+            cm.run(&mut data, Engine::Jit);
+            cm.run_stage(Stage::Acceleration, &mut data, Engine::Jit);
+
+            let cat = |a: &[f64], b: &[f64]| a.iter().chain(b).copied().collect::<Vec<f64>>();
+            let rest = vec![0.0; bz];
+            let tau = reference::rnea(&ext, &cat(&q, &z), &cat(&qd, &rest), &cat(&qdd, &rest), &[], ext.gravity);
+            let got = cm.reaction(&data);
+            assert_eq!(got.len(), bz, "seed {seed}");
+            for (slot, name) in names.measured_coords.iter().enumerate() {
+                let k = index(name);
+                let (a, b) = (got[slot], tau[f + k]);
+                assert!(
+                    (a - b).abs() <= TOL * b.abs().max(1.0),
+                    "seed {seed}: Q_z[{name}] = {a}, reference {b} (difference {:e})",
+                    (a - b).abs()
+                );
+            }
+        }
+    }
+    assert!(checked >= 20, "only {checked} trees had measured coordinates");
+}
+
+/// A bob of mass m hanging from a measured vertical translation: the rig
+/// holds it up, Q = +m g along up (the sign convention of the reaction).
+#[test]
+fn a_hanging_bob_is_held_with_its_weight_along_up() {
+    let text = r#"
+model hang {
+  gravity [0, -9.81, 0] m/s^2;
+  body bob { mass 2.5 kg; com [0, -0.8, 0] m; inertia diag(0.01, 0.01, 0.01) kg*m^2; }
+  joint rig: ground -> bob { translate y measured lift; rotate z free swing = 0; }
+}
+"#;
+    let (_, out) = check_text("hang.hil", text, &CheckOptions::default());
+    let cm = compile(&out.model.expect("the model checks")).expect("the model compiles");
+    let mut d = cm.new_data();
+    d.set_z(&[0.002]);
+    cm.run(&mut d, Engine::Jit);
+    cm.run_stage(Stage::Acceleration, &mut d, Engine::Jit);
+    let q = cm.reaction(&d)[0];
+    assert!((q - 2.5 * 9.81).abs() < 1e-12, "Q = {q}");
+}
