@@ -3,7 +3,7 @@
 //! radians), with the keys of the language's tool contract.
 
 use crate::{Failure, load_model, print_out};
-use hilc_compiler::{CompiledModel, Data, Engine, compile};
+use hilc_compiler::{CompiledModel, Data, Engine, Stage, compile};
 use hilc_lang::diag::suggest;
 use hilc_lang::model::{BodyId, LigamentId, MuscleId};
 use serde_json::{Map, Value, json};
@@ -120,7 +120,10 @@ fn matrix(values: &[f64], rows: usize, cols: usize) -> Value {
     Value::Array((0..rows).map(|i| json!(values[i * cols..(i + 1) * cols])).collect())
 }
 
-/// The JSON document of `hilc eval` for an evaluated `data`.
+/// The JSON document of `hilc eval` for an evaluated `data` (position and
+/// velocity stages run). The reactions along the measured coordinates
+/// (`"reaction"`, at the q̈ in `data`) and the model's outputs (`"outputs"`,
+/// null where the runtime fills them) are evaluated here on a copy.
 pub fn evaluation_json(compiled: &CompiledModel, data: &Data) -> Value {
     let names = compiled.names();
     let f = names.free_coords.len();
@@ -179,6 +182,25 @@ pub fn evaluation_json(compiled: &CompiledModel, data: &Data) -> Value {
             );
         }
         out.insert("ligaments".into(), Value::Object(ligaments));
+    }
+    let mut full = data.clone();
+    compiled.run_stage(Stage::Acceleration, &mut full, Engine::Jit);
+    compiled.run_stage(Stage::Outputs, &mut full, Engine::Jit);
+    if !names.measured_coords.is_empty() {
+        out.insert("reaction".into(), json!(compiled.reaction(&full)));
+    }
+    if !names.outputs.is_empty() {
+        let mut outputs = Map::new();
+        for (i, name) in names.outputs.iter().enumerate() {
+            let v = compiled.output(&full, i);
+            let value = match v.len() {
+                1 => json!(v[0]),
+                9 => matrix(v, 3, 3),
+                _ => json!(v),
+            };
+            outputs.insert(name.clone(), value);
+        }
+        out.insert("outputs".into(), Value::Object(outputs));
     }
     Value::Object(out)
 }
