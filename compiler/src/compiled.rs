@@ -454,6 +454,7 @@ pub fn compile_with(model: &Model, options: &CompileOptions) -> Result<CompiledM
     let tau_l = paths::ligament_forces(&mut lw, &ligaments);
     let qdd_slots: Vec<u32> = (0..free.len()).map(|k| layout.qdd.slot(k)).collect();
     let reaction = reactions::measured_reactions(&mut lw, &frames, &bodies, &ligaments, &qdd_slots)?;
+    let (muscle_arms_z, constraint_jacobian_z) = reactions::measured_force_directions(&mut lw, &muscles, &cons.residual);
     let output_values = outputs::outputs(&mut lw, &frames, &muscles, &ligaments, &reaction)?;
     let jacobians = options
         .force_jacobians
@@ -509,6 +510,10 @@ pub fn compile_with(model: &Model, options: &CompileOptions) -> Result<CompiledM
         put(&mut velocity, s.force, &[l.force]);
     }
     put(&mut acceleration, layout.reaction, &reaction);
+    put(&mut acceleration, layout.constraint_jacobian_measured, &constraint_jacobian_z);
+    for (arms, s) in muscle_arms_z.iter().zip(&layout.muscles) {
+        put(&mut acceleration, s.measured_moment_arms, arms);
+    }
     for (values, s) in output_values.iter().zip(&layout.outputs) {
         if s.source == OutputSource::Compiled {
             put(&mut output_stage, s.slots, values);
@@ -738,6 +743,18 @@ impl CompiledModel {
     /// measured coordinate, N or N·m (see [`crate::reactions`]).
     pub fn reaction<'d>(&self, data: &'d Data) -> &'d [f64] {
         data.slice(self.layout.reaction)
+    }
+
+    /// G_z = ∂g/∂z̄, b_c×b_z row-major (after [`Stage::Acceleration`]): with
+    /// the loop forces λc, `− G_zᵀ λc` completes [`CompiledModel::reaction`].
+    pub fn loop_jacobian_measured<'d>(&self, data: &'d Data) -> &'d [f64] {
+        data.slice(self.layout.constraint_jacobian_measured)
+    }
+
+    /// −∂L/∂z̄ of a muscle (b_z; after [`Stage::Acceleration`]): with its
+    /// tension F, `− F · (−∂L/∂z̄)` completes [`CompiledModel::reaction`].
+    pub fn muscle_measured_moment_arms<'d>(&self, data: &'d Data, muscle: MuscleId) -> &'d [f64] {
+        data.slice(self.layout.muscles[muscle.index()].measured_moment_arms)
     }
 
     /// The value of output `index` ([`Names::outputs`] order; after

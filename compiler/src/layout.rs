@@ -101,6 +101,10 @@ pub struct MuscleSlots {
     pub weight: SlotRange,
     /// **velocity**: dL/dt, m/s (1).
     pub length_rate: SlotRange,
+    /// **acceleration**: −∂L/∂z̄, the generalised force along the measured
+    /// coordinates per newton of tension (b_z), for the muscle term of the
+    /// complete reaction (see [`crate::reactions`]).
+    pub measured_moment_arms: SlotRange,
 }
 
 /// Outputs of one ligament.
@@ -198,6 +202,9 @@ pub struct Layout {
     /// the model along each measured coordinate so that z̄ stays at rest
     /// (see [`crate::reactions`]), N for translations, N·m for rotations.
     pub reaction: SlotRange,
+    /// **acceleration**: G_z = ∂g/∂z̄, b_c×b_z row-major, for the loop term
+    /// of the complete reaction.
+    pub constraint_jacobian_measured: SlotRange,
     /// **outputs**: the model's `output` items, in source order.
     pub outputs: Vec<OutputSlots>,
     /// **force Jacobians**: K = ∂τ/∂q with τ = τg + τl − τc, f×f row-major
@@ -323,6 +330,10 @@ impl Layout {
         }
         // Acceleration, outputs and force-Jacobian stages.
         let reaction = a.take(sizes.measured);
+        let constraint_jacobian_measured = a.take(constraints * sizes.measured);
+        for m in &mut muscles {
+            m.measured_moment_arms = a.take(sizes.measured);
+        }
         let outputs = sizes
             .outputs
             .iter()
@@ -369,6 +380,7 @@ impl Layout {
             muscles,
             ligaments,
             reaction,
+            constraint_jacobian_measured,
             outputs,
             force_stiffness,
             force_damping,
@@ -430,6 +442,7 @@ mod tests {
             l.z,
             l.qdd,
             l.reaction,
+            l.constraint_jacobian_measured,
             l.force_stiffness,
             l.force_damping,
             l.mass_matrix,
@@ -457,7 +470,7 @@ mod tests {
             ]);
         }
         for m in &l.muscles {
-            ranges.extend([m.length, m.moment_arms, m.max_force, m.weight, m.length_rate]);
+            ranges.extend([m.length, m.moment_arms, m.max_force, m.weight, m.length_rate, m.measured_moment_arms]);
         }
         for g in &l.ligaments {
             ranges.extend([g.length, g.moment_arms, g.slack_length, g.strain, g.length_rate, g.strain_rate, g.force]);

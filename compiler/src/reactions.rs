@@ -23,10 +23,16 @@
 //! a measured vertical translation at rest needs `Q_z = +m |g|` along up.
 //! Units: N for a translation, N·m for a rotation.
 //!
-//! Not included: muscle forces and loop-closure forces (they need the
-//! muscle forces and λc a runtime finds by static optimisation; add
-//! `Σ_j F_j ∂L_j/∂z̄` and `− (∂g/∂z̄)ᵀ λc` to Q_z for them), applied
-//! feedback torques and contacts.
+//! Not included: muscle forces and loop-closure forces, which need the
+//! muscle tensions F_j and the loop forces λc a runtime finds by static
+//! optimisation, applied feedback torques and contacts. For the first two
+//! the acceleration stage also provides the muscle moment arms along z̄,
+//! `−∂L_j/∂z̄` (b_z per muscle), and `G_z = ∂g/∂z̄` (b_c×b_z), so that with
+//! `M q̈ + τc = τg + τl + τm + Gᵀ λc` the complete reaction is
+//!
+//! ```text
+//! Q_z,total = Q_z − Σ_j F_j (−∂L_j/∂z̄) − G_zᵀ λc
+//! ```
 //!
 //! Guarantees: Q_z equals the last b_z entries of the textbook inverse
 //! dynamics (RNEA) of the same tree with the measured coordinates turned
@@ -37,8 +43,34 @@ use crate::expr::ExprId;
 use crate::geometry::{self, Mat3};
 use crate::kinematics::{BodyMotion, Frames};
 use crate::lower::Lowering;
-use crate::paths::LigamentTerms;
+use crate::paths::{LigamentTerms, MuscleTerms};
 use crate::error::CompileError;
+
+/// `−∂L_j/∂z̄` of every muscle (b_z each) and `G_z = ∂g/∂z̄` (b_c×b_z,
+/// row-major) for the loop residuals `residual`: the muscle and loop terms
+/// a runtime adds to Q_z (see the module docs).
+pub(crate) fn measured_force_directions(
+    lw: &mut Lowering,
+    muscles: &[MuscleTerms],
+    residual: &[ExprId],
+) -> (Vec<Vec<ExprId>>, Vec<ExprId>) {
+    let z_slots = lw.state.z.clone();
+    let g = &mut lw.graph;
+    let arms = muscles
+        .iter()
+        .map(|m| {
+            z_slots
+                .iter()
+                .map(|&s| {
+                    let d = g.diff(m.path.length, s);
+                    g.neg(d)
+                })
+                .collect()
+        })
+        .collect();
+    let jacobian = residual.iter().flat_map(|&r| z_slots.iter().map(move |&s| (r, s))).map(|(r, s)| g.diff(r, s)).collect();
+    (arms, jacobian)
+}
 
 /// Q_z (b_z entries, measured-coordinate order) as expressions of t, q, q̇,
 /// q̈ (at the input slots `qdd`), z̄ and the parameters.

@@ -200,6 +200,7 @@ model hip {
     child at [-0.07, -0.07, 0.08] m;
   }
   muscle glmax { path pelvis [-0.12, 0.06, 0.07] m, femur [-0.04, 0.39, 0.04] m; max_force 1000 N; }
+  loop level: ground -> pelvis { hold translate z; hold rotate x; }
   ligament capsule {
     path pelvis [0.02, -0.05, 0.06] m, femur [0.02, 0.36, 0.03] m;
     slack_length 0.05 m;
@@ -401,4 +402,32 @@ fn force_jacobians_can_be_left_out() {
     lean.run(&mut d, Engine::Jit);
     lean.run_stage(Stage::ForceJacobians, &mut d, Engine::Jit);
     assert!(lean.force_stiffness(&d).iter().chain(lean.force_damping(&d)).all(|x| x.is_nan()));
+}
+
+#[test]
+fn muscle_arms_and_loop_jacobian_along_measured_coordinates_match_central_differences() {
+    let cm = compile_text(HIP);
+    let (bz, bc) = (cm.layout().measured_count(), cm.constraint_count());
+    assert_eq!((bz, bc), (3, 2));
+    let mut rng = Rng::new(23);
+    for _ in 0..3 {
+        let s = State::random(&cm, &mut rng);
+        let mut d = run(&cm, &s);
+        cm.run_stage(Stage::Acceleration, &mut d, Engine::Jit);
+        let arms = cm.muscle_measured_moment_arms(&d, MuscleId(0)).to_vec();
+        let gz = cm.loop_jacobian_measured(&d).to_vec();
+        let length = cm.layout().muscles[0].length;
+        for k in 0..bz {
+            let at = |h: f64| {
+                let mut t = s.clone();
+                t.z[k] += h;
+                t
+            };
+            let dl = central(&cm, at, |d| d.slice(length).to_vec(), H);
+            assert_close("−∂L/∂z", &[arms[k]], &[-dl[0]], FD_TOL);
+            let dg = central(&cm, at, |d| cm.loop_residual(d).to_vec(), H);
+            let column: Vec<f64> = (0..bc).map(|r| gz[r * bz + k]).collect();
+            assert_close("∂g/∂z", &column, &dg, FD_TOL);
+        }
+    }
 }
