@@ -28,7 +28,7 @@
 //! Along the measured coordinates (for the reactions of
 //! [`crate::reactions`], which treat z̄ as coordinates): `∂r_i/∂z̄` by
 //! differentiation, and `∂ω_i/∂ż̄_k = Σ_rotations (S_before · u) ·
-//! ∂amount/∂z̄_k`, accumulated like ω itself ([`Frames::measured_rate_jacobians`]).
+//! ∂amount/∂z̄_k`, accumulated like ω itself (`Frames::measured_rate_jacobians`).
 
 use crate::error::CompileError;
 use crate::expr::ExprId;

@@ -12,7 +12,8 @@
 //! Cranelift ([`jit`]) or the reference [`interp`]reter. Knows nothing of
 //! rigs, networks, files or clocks.
 //!
-//! Entry point: [`compile`] → [`CompiledModel`]; per run:
+//! Entry point: [`compile`] (or [`compile_with`] to leave out the force
+//! Jacobians, the largest stage) → [`CompiledModel`]; per run:
 //! [`CompiledModel::new_data`] → setters on [`Data`] →
 //! [`CompiledModel::run`] (position and velocity) → readers
 //! ([`CompiledModel::mass_matrix`], …); on demand

@@ -20,7 +20,7 @@
 //! invariants documented in [`hilc_lang::model`]; a violated invariant (a
 //! shape mismatch, a cyclic definition) is a [`CompileError::Malformed`].
 //! Queries (`position`, `force`, `length`, `reaction`, which only outputs
-//! may use) take their values from [`QueryValues`], installed by
+//! may use) take their values from `QueryValues`, installed by
 //! [`crate::outputs`] before it lowers the outputs; without them, or for a
 //! query they have no value for, lowering is a [`CompileError::Unsupported`]. Lowering a context-free expression twice
 //! returns the same nodes (it is memoised, and the graph hash-conses).
