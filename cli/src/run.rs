@@ -2,7 +2,7 @@
 //! step, record every step to MCAP, and turn a recording into CSV files.
 
 use crate::{Failure, LoadedModel, load_model, print_out};
-use hilc_compiler::{CompiledModel, compile};
+use hilc_compiler::{CompileOptions, CompiledModel, compile_with};
 use hilc_lang::diag::suggest;
 use hilc_lang::eval::eval;
 use hilc_lang::model::{Integrator as ModelIntegrator, Model, ScenarioKind, Value};
@@ -113,18 +113,16 @@ pub fn prepare(file: &Path, scenario: Option<&str>, sets: &[(String, String)]) -
         ModelIntegrator::Euler => Integrator::Euler,
         ModelIntegrator::SemiImplicitEuler => Integrator::SemiImplicitEuler,
         ModelIntegrator::Rk4 => Integrator::Rk4,
-        ModelIntegrator::LinearImplicitEuler => {
-            return Err(model_error(format!(
-                "error: scenario `{}` asks for `linear_implicit_euler`, which this version of hilc cannot run yet\n  = hint: use `euler`, `semi_implicit_euler` or `rk4`",
-                sc.name
-            )));
-        }
+        ModelIntegrator::LinearImplicitEuler => Integrator::LinearImplicitEuler,
     };
     let step = constant(model, sc.step)?.scalar();
     if !(step > 0.0 && step.is_finite() && duration >= 0.0 && duration.is_finite()) {
         return Err(model_error(format!("error: scenario `{}` needs a positive step and a non-negative duration", sc.name)));
     }
-    let compiled = compile(model).map_err(|e| model_error(format!("error: cannot compile `{}`: {e}", file.display())))?;
+    // The force Jacobians only for the scheme that uses them: they are the
+    // largest part of the code.
+    let options = CompileOptions { force_jacobians: integrator == Integrator::LinearImplicitEuler };
+    let compiled = compile_with(model, &options).map_err(|e| model_error(format!("error: cannot compile `{}`: {e}", file.display())))?;
     let free = model.free_coords();
     let mut q = compiled.initial_q().to_vec();
     for (coord, value) in &sc.initial {
@@ -252,6 +250,14 @@ pub fn run(file: &Path, scenario: Option<&str>, out: Option<&Path>, sets: &[(Str
     }
 }
 
+/// The process's peak resident memory in bytes (Linux; `None` elsewhere).
+fn peak_resident_bytes() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024)
+}
+
 fn summarise(p: &Prepared, s: &RunSummary, wall: Duration) -> String {
     let times = &s.step_times;
     let mut text = format!(
@@ -270,6 +276,9 @@ fn summarise(p: &Prepared, s: &RunSummary, wall: Duration) -> String {
     );
     if p.compiled.constraint_count() > 0 {
         text += &format!("\nlargest loop residual ‖g‖: {:.3e}", s.max_constraint_error);
+    }
+    if let Some(bytes) = peak_resident_bytes() {
+        text += &format!("\npeak resident memory: {:.1} MB", bytes as f64 / 1e6);
     }
     text
 }

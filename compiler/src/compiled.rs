@@ -381,7 +381,7 @@ pub fn compile(model: &Model) -> Result<CompiledModel, CompileError> {
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct CompileOptions {
     /// Derive the force Jacobians K = ∂τ/∂q, D = ∂τ/∂q̇ of
-    /// [`Stage::ForceJacobians`] (default: yes). They are by far the largest
+    /// [`Stage::ForceJacobians`] (default: no). They are by far the largest
     /// stage (for `models/leg_loop.hil` about three times the code of all
     /// others together) and only linear-implicit integration needs them;
     /// without them the stage is empty and their slots hold NaN.
@@ -390,7 +390,7 @@ pub struct CompileOptions {
 
 impl Default for CompileOptions {
     fn default() -> CompileOptions {
-        CompileOptions { force_jacobians: true }
+        CompileOptions { force_jacobians: false }
     }
 }
 

@@ -511,7 +511,9 @@ fn stages_run_separately_and_stats_are_reported() {
     let mut d2 = cm.new_data();
     d2.set_qd(&[0.1, 0.2, 0.3, 0.4, 0.5, 0.6]);
     cm.run(&mut d2, Engine::Jit);
-    assert_eq!(d1.values(), d2.values());
+    // Bit for bit (slots of stages not compiled hold NaN in both).
+    let bits = |d: &crate::compiled::Data| d.values().iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+    assert_eq!(bits(&d1), bits(&d2));
     // Changing only q̇ needs only the velocity stage.
     d1.set_qd(&[0.0; 6]);
     cm.run_stage(Stage::Velocity, &mut d1, Engine::Jit);

@@ -23,7 +23,7 @@ fn model_from(text: &str) -> Model {
 }
 
 fn compile_text(text: &str) -> CompiledModel {
-    compile(&model_from(text)).unwrap_or_else(|e| panic!("compile failed: {e}"))
+    compile_with(&model_from(text), &CompileOptions { force_jacobians: true }).unwrap_or_else(|e| panic!("compile failed: {e}"))
 }
 
 /// τ = τg + τl − τc after the velocity stage.
@@ -392,7 +392,7 @@ fn pendulum_like() -> CompiledModel {
 #[test]
 fn force_jacobians_can_be_left_out() {
     let m = model_from(HIP);
-    let full = compile(&m).expect("compiles");
+    let full = compile_with(&m, &CompileOptions { force_jacobians: true }).expect("compiles");
     let lean = compile_with(&m, &CompileOptions { force_jacobians: false }).expect("compiles");
     let insts = |cm: &CompiledModel| cm.program().stages.iter().map(|t| t.len()).collect::<Vec<_>>();
     let (a, b) = (insts(&full), insts(&lean));

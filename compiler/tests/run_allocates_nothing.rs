@@ -67,7 +67,7 @@ fn compiled_model_runs_allocate_nothing() {
     let Some(model) = out.model else {
         panic!("the test model does not check: {:#?}", out.diagnostics);
     };
-    let cm = hilc_compiler::compile(&model).expect("compiles");
+    let cm = hilc_compiler::compile_with(&model, &hilc_compiler::CompileOptions { force_jacobians: true }).expect("compiles");
     let mut data = cm.new_data();
     let mut interp = cm.interpreter();
     let before = allocations();

@@ -14,7 +14,7 @@
 //! Everything is computed in buffers allocated by [`ForwardDynamics::new`];
 //! no call here allocates.
 
-use crate::linalg::{NotPositiveDefinite, cholesky_in_place, cholesky_solve, mat_vec, norm};
+use crate::linalg::{NotPositiveDefinite, cholesky_in_place, cholesky_solve, lu_in_place, lu_solve, mat_vec, norm};
 use hilc_compiler::interp::Interpreter;
 use hilc_compiler::{CompiledModel, Data, Engine, Stage};
 use std::fmt;
@@ -47,6 +47,9 @@ pub enum DynamicsError {
     SingularConstraints(NotPositiveDefinite),
     /// An acceleration came out NaN or infinite.
     NotFinite,
+    /// Linear-implicit integration needs the force Jacobians, which the
+    /// model was compiled without (`CompileOptions::force_jacobians`).
+    NoForceJacobians,
 }
 
 impl fmt::Display for DynamicsError {
@@ -57,6 +60,9 @@ impl fmt::Display for DynamicsError {
                 write!(f, "the loop constraints are singular or redundant (pivot {} at row {})", e.pivot, e.row)
             }
             DynamicsError::NotFinite => write!(f, "the accelerations are not finite"),
+            DynamicsError::NoForceJacobians => {
+                write!(f, "linear-implicit integration needs the force Jacobians; compile with `force_jacobians`")
+            }
         }
     }
 }
@@ -98,6 +104,9 @@ pub struct ForwardDynamics {
     lambda: Vec<f64>,
     /// G y (b_c).
     gy: Vec<f64>,
+    /// LU pivots of the linear-implicit system (f) and its Schur complement (b_c).
+    pivots: Vec<usize>,
+    schur_pivots: Vec<usize>,
 }
 
 impl ForwardDynamics {
@@ -114,6 +123,8 @@ impl ForwardDynamics {
             schur: vec![0.0; bc * bc],
             lambda: vec![0.0; bc],
             gy: vec![0.0; bc],
+            pivots: vec![0; f],
+            schur_pivots: vec![0; bc],
         }
     }
 
@@ -167,6 +178,81 @@ impl ForwardDynamics {
             for k in 0..bc {
                 for j in 0..f {
                     qdd[j] += self.x[k * f + j] * self.lambda[k];
+                }
+            }
+        }
+        if qdd[..f].iter().all(|v| v.is_finite()) { Ok(()) } else { Err(DynamicsError::NotFinite) }
+    }
+}
+
+impl ForwardDynamics {
+    /// The accelerations of one linear-implicit Euler step of length `h`
+    /// from the state in `data`, whose position and velocity stages must be
+    /// current (a run evaluates, records, then advances).
+    ///
+    /// With τ = τg + τl + τa − τc and its symbolic Jacobians K = ∂τ/∂q,
+    /// D = ∂τ/∂q̇ (the model's `force_jacobians` stage), the step
+    /// `q̇' = q̇ + h a`, `q' = q + h q̇'` with `a` from
+    /// `M a = τ(q + h q̇', q̇')` linearised about the current state (M held
+    /// over the step) gives
+    /// `(M − h D − h² K) a = τ + h K q̇` — stable for stiff springs and
+    /// dampers (K, D negative definite) at steps where explicit Euler
+    /// diverges. Loops enter as in [`ForwardDynamics::accelerations`], with
+    /// that matrix in place of M; it need not be symmetric, so both solves
+    /// use LU with partial pivoting.
+    pub fn linear_implicit_accelerations(
+        &mut self,
+        model: &CompiledModel,
+        data: &mut Data,
+        evaluator: &mut Evaluator,
+        applied: &[f64],
+        h: f64,
+        qdd: &mut [f64],
+    ) -> Result<(), DynamicsError> {
+        let (f, bc) = (self.f, self.bc);
+        model.run_stage(Stage::ForceJacobians, data, evaluator.engine());
+        let (m, k, d) = (model.mass_matrix(data), model.force_stiffness(data), model.force_damping(data));
+        if k.first().is_some_and(|v| v.is_nan()) {
+            return Err(DynamicsError::NoForceJacobians);
+        }
+        for i in 0..f * f {
+            self.mass[i] = m[i] - h * d[i] - h * h * k[i];
+        }
+        let singular = |e: crate::linalg::Singular| DynamicsError::SingularMass(NotPositiveDefinite { row: e.column, pivot: 0.0 });
+        lu_in_place(&mut self.mass, f, &mut self.pivots).map_err(singular)?;
+        let (tg, tl, tc, qd) = (model.tau_g(data), model.tau_l(data), model.tau_c(data), data.qd());
+        for i in 0..f {
+            let kv: f64 = (0..f).map(|j| k[i * f + j] * qd[j]).sum();
+            self.rhs[i] = tg[i] + tl[i] + applied[i] - tc[i] + h * kv;
+        }
+        lu_solve(&self.mass, f, &self.pivots, &mut self.rhs);
+        qdd[..f].copy_from_slice(&self.rhs);
+        if bc > 0 {
+            let g_jac = model.loop_jacobian(data);
+            for c in 0..bc {
+                let col = &mut self.x[c * f..(c + 1) * f];
+                for j in 0..f {
+                    col[j] = g_jac[c * f + j];
+                }
+                lu_solve(&self.mass, f, &self.pivots, col);
+            }
+            for i in 0..bc {
+                for c in 0..bc {
+                    self.schur[i * bc + c] = (0..f).map(|j| g_jac[i * f + j] * self.x[c * f + j]).sum();
+                }
+            }
+            let singular = |e: crate::linalg::Singular| DynamicsError::SingularConstraints(NotPositiveDefinite { row: e.column, pivot: 0.0 });
+            lu_in_place(&mut self.schur, bc, &mut self.schur_pivots).map_err(singular)?;
+            mat_vec(g_jac, bc, f, &self.rhs, &mut self.gy);
+            let (g, gdot, eta) = (model.loop_residual(data), data.slice(model.layout().constraint_rate), model.loop_bias(data));
+            let Baumgarte { alpha, beta } = self.baumgarte;
+            for i in 0..bc {
+                self.lambda[i] = -eta[i] - 2.0 * alpha * gdot[i] - beta * beta * g[i] - self.gy[i];
+            }
+            lu_solve(&self.schur, bc, &self.schur_pivots, &mut self.lambda);
+            for c in 0..bc {
+                for j in 0..f {
+                    qdd[j] += self.x[c * f + j] * self.lambda[c];
                 }
             }
         }

@@ -11,7 +11,7 @@
 //! allocates nothing.
 
 use crate::forward::{DynamicsError, Evaluator, ForwardDynamics, Projection};
-use hilc_compiler::{CompiledModel, Data};
+use hilc_compiler::{CompiledModel, Data, Stage};
 
 /// Fixed-step schemes.
 #[derive(Copy, Clone, Debug, PartialEq, Eq)]
@@ -24,6 +24,11 @@ pub enum Integrator {
     SemiImplicitEuler,
     /// The classical fourth-order Runge–Kutta scheme (four evaluations).
     Rk4,
+    /// Linear-implicit Euler for stiff passive elements: the forces are
+    /// linearised over the step with their symbolic Jacobians
+    /// ([`ForwardDynamics::linear_implicit_accelerations`]); first order,
+    /// stable where explicit schemes need a much smaller step.
+    LinearImplicitEuler,
 }
 
 impl Integrator {
@@ -32,6 +37,7 @@ impl Integrator {
             Integrator::Euler => "euler",
             Integrator::SemiImplicitEuler => "semi_implicit_euler",
             Integrator::Rk4 => "rk4",
+            Integrator::LinearImplicitEuler => "linear_implicit_euler",
         }
     }
 }
@@ -168,6 +174,18 @@ impl<'m> Simulation<'m> {
         accelerations_at(model, data, evaluator, dynamics, applied, state.t, &state.q, &state.qd, &state.z, qdd)
     }
 
+    /// After [`Simulation::evaluate`]: the reactions along the measured
+    /// coordinates (acceleration stage, with the q̈ just computed) and the
+    /// model's outputs (outputs stage), read with
+    /// [`CompiledModel::reaction`] and [`CompiledModel::output`] on
+    /// [`Simulation::data`].
+    pub fn evaluate_outputs(&mut self) {
+        let Simulation { model, data, evaluator, qdd, .. } = self;
+        data.set_qdd(qdd);
+        model.run_stage(Stage::Acceleration, data, evaluator.engine());
+        model.run_stage(Stage::Outputs, data, evaluator.engine());
+    }
+
     /// Advances the state by one step `h` (s): [`Simulation::evaluate`]
     /// then [`Simulation::advance`].
     pub fn step(&mut self, h: f64) -> Result<(), DynamicsError> {
@@ -194,6 +212,16 @@ impl<'m> Simulation<'m> {
                 }
             }
             Integrator::Rk4 => self.rk4(h)?,
+            Integrator::LinearImplicitEuler => {
+                // `qdd` keeps the explicit accelerations of the evaluation
+                // (what is recorded); the step uses the linearised ones.
+                let Simulation { model, data, evaluator, dynamics, applied, tmp_v, state, .. } = self;
+                dynamics.linear_implicit_accelerations(model, data, evaluator, applied, h, tmp_v)?;
+                for i in 0..f {
+                    state.qd[i] += h * tmp_v[i];
+                    state.q[i] += h * state.qd[i];
+                }
+            }
         }
         self.state.t += h;
         let Simulation { model, data, evaluator, projection, state, .. } = self;

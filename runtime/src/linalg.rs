@@ -60,6 +60,68 @@ pub fn cholesky_solve(l: &[f64], n: usize, b: &mut [f64]) {
     }
 }
 
+/// The matrix handed to [`lu_in_place`] is singular: no usable pivot in
+/// column `column`.
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub struct Singular {
+    pub column: usize,
+}
+
+/// LU factorisation with partial pivoting of the general `n×n` matrix `a`
+/// (row-major), in place: afterwards `a` holds L (unit lower, below the
+/// diagonal) and U, and `pivots[k]` the row swapped into row k.
+pub fn lu_in_place(a: &mut [f64], n: usize, pivots: &mut [usize]) -> Result<(), Singular> {
+    debug_assert!(a.len() >= n * n && pivots.len() >= n);
+    let scale = a[..n * n].iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    for k in 0..n {
+        let (mut p, mut best) = (k, a[k * n + k].abs());
+        for i in k + 1..n {
+            if a[i * n + k].abs() > best {
+                (p, best) = (i, a[i * n + k].abs());
+            }
+        }
+        if !(best > f64::EPSILON * scale * n as f64) || !best.is_finite() {
+            return Err(Singular { column: k });
+        }
+        pivots[k] = p;
+        if p != k {
+            for j in 0..n {
+                a.swap(k * n + j, p * n + j);
+            }
+        }
+        let d = a[k * n + k];
+        for i in k + 1..n {
+            let l = a[i * n + k] / d;
+            a[i * n + k] = l;
+            for j in k + 1..n {
+                a[i * n + j] -= l * a[k * n + j];
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Solves `A x = b` in place with the factors from [`lu_in_place`].
+pub fn lu_solve(lu: &[f64], n: usize, pivots: &[usize], b: &mut [f64]) {
+    for k in 0..n {
+        b.swap(k, pivots[k]);
+    }
+    for i in 0..n {
+        let mut s = b[i];
+        for k in 0..i {
+            s -= lu[i * n + k] * b[k];
+        }
+        b[i] = s;
+    }
+    for i in (0..n).rev() {
+        let mut s = b[i];
+        for k in i + 1..n {
+            s -= lu[i * n + k] * b[k];
+        }
+        b[i] = s / lu[i * n + i];
+    }
+}
+
 /// `y = A x` for a row-major `rows×cols` matrix.
 pub fn mat_vec(a: &[f64], rows: usize, cols: usize, x: &[f64], y: &mut [f64]) {
     for i in 0..rows {
@@ -132,6 +194,23 @@ mod tests {
         assert_eq!(cholesky_in_place(&mut a, 2), Err(NotPositiveDefinite { row: 1, pivot: -3.0 }));
         let mut a = [f64::NAN];
         assert!(cholesky_in_place(&mut a, 1).is_err());
+    }
+
+    #[test]
+    fn lu_solves_general_systems_and_detects_singular_ones() {
+        // Needs a row swap: the (0, 0) entry is zero.
+        let mut a = [0.0, 2.0, 1.0, 1.0, 1.0, 0.0, 2.0, 0.0, 3.0];
+        let x = [1.0, -2.0, 0.5];
+        let mut b = [0.0; 3];
+        mat_vec(&a, 3, 3, &x, &mut b);
+        let mut p = [0; 3];
+        lu_in_place(&mut a, 3, &mut p).unwrap();
+        lu_solve(&a, 3, &p, &mut b);
+        for i in 0..3 {
+            assert!((b[i] - x[i]).abs() < 1e-15, "{b:?}");
+        }
+        let mut s = [1.0, 2.0, 2.0, 4.0];
+        assert_eq!(lu_in_place(&mut s, 2, &mut p), Err(Singular { column: 1 }));
     }
 
     #[test]

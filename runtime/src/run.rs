@@ -111,45 +111,72 @@ pub mod flags {
 }
 
 /// A distribution of step compute times in a fixed log-spaced histogram
-/// (no allocation while recording): 10 buckets per decade from 10 ns.
+/// (no allocation while recording): 50 buckets per decade from 10 ns to
+/// 10 s, so a quantile is known to within ±2.3 %.
 #[derive(Clone, Debug)]
 pub struct StepTimes {
-    buckets: [u64; 80],
+    buckets: [u64; StepTimes::BUCKETS],
     count: u64,
     max_ns: f64,
 }
 
 impl Default for StepTimes {
     fn default() -> StepTimes {
-        StepTimes { buckets: [0; 80], count: 0, max_ns: 0.0 }
+        StepTimes { buckets: [0; StepTimes::BUCKETS], count: 0, max_ns: 0.0 }
     }
 }
 
 impl StepTimes {
-    fn add(&mut self, ns: f64) {
-        let k = if ns <= 10.0 { 0 } else { ((ns / 10.0).log10() * 10.0) as usize };
-        self.buckets[k.min(self.buckets.len() - 1)] += 1;
+    const PER_DECADE: f64 = 50.0;
+    const BUCKETS: usize = 450;
+
+    /// Adds one step time, ns.
+    pub fn add(&mut self, ns: f64) {
+        let k = if ns <= 10.0 { 0.0 } else { ((ns / 10.0).log10() * Self::PER_DECADE).floor() };
+        self.buckets[(k as usize).min(Self::BUCKETS - 1)] += 1;
         self.count += 1;
         self.max_ns = self.max_ns.max(ns);
     }
-    /// The `p`-quantile (0..1), ns, to the histogram's resolution (upper
-    /// edge of its bucket, ≤ 26 % high).
+
+    /// The `p`-quantile (0..1), ns: the geometric middle of its bucket.
     pub fn quantile(&self, p: f64) -> f64 {
         let target = (p * self.count as f64).ceil().max(1.0) as u64;
         let mut seen = 0;
         for (k, n) in self.buckets.iter().enumerate() {
             seen += n;
             if seen >= target {
-                return (10.0 * 10f64.powf((k + 1) as f64 / 10.0)).min(self.max_ns);
+                return (10.0 * 10f64.powf((k as f64 + 0.5) / Self::PER_DECADE)).min(self.max_ns);
             }
         }
         self.max_ns
     }
+
     pub fn max(&self) -> f64 {
         self.max_ns
     }
+
     pub fn count(&self) -> u64 {
         self.count
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::StepTimes;
+
+    #[test]
+    fn quantiles_of_the_step_time_histogram() {
+        let mut h = StepTimes::default();
+        for k in 1..=1000 {
+            h.add(f64::from(k) * 10.0); // 10 ns … 10 µs, uniform
+        }
+        for (p, exact) in [(0.5, 5000.0), (0.99, 9900.0), (0.01, 100.0)] {
+            let q = h.quantile(p);
+            assert!((q / exact - 1.0).abs() < 0.03, "p{p}: {q} vs {exact}");
+        }
+        assert_eq!(h.max(), 10_000.0);
+        assert_eq!(h.count(), 1000);
+        assert_eq!(StepTimes::default().quantile(0.5), 0.0);
     }
 }
 
@@ -171,8 +198,10 @@ pub struct RunSummary {
 }
 
 /// The topics a forward run records, in [`TopicId`] order:
-/// `/state` (every q, q̇, q̈, then z̄), `/loops` (λ, when the model has
-/// loops), `/status` (step compute time, ‖g‖, flags).
+/// `/state` (every q, q̇, q̈, then z̄), `/reactions` (the generalised force
+/// along each measured coordinate, when there are any), `/outputs` (every
+/// component of every `output`, when there are any), `/loops` (λ, when the
+/// model has loops), `/status` (step compute time, ‖g‖, flags).
 pub fn topics(model: &CompiledModel, units: &ChannelUnits) -> Vec<Topic> {
     let names = model.names();
     let unit = |list: &[String], i: usize| list.get(i).cloned().unwrap_or_else(|| "1".to_string());
@@ -190,6 +219,29 @@ pub fn topics(model: &CompiledModel, units: &ChannelUnits) -> Vec<Topic> {
         state.push((field_name(n), unit(&units.measured, i)));
     }
     let mut topics = vec![Topic::new("/state", state)];
+    if !names.measured_coords.is_empty() {
+        let force_unit = |i: usize| if unit(&units.measured, i) == "rad" { "N*m".to_string() } else { "N".to_string() };
+        topics.push(Topic::new(
+            "/reactions",
+            names.measured_coords.iter().enumerate().map(|(i, n)| (field_name(n), force_unit(i))),
+        ));
+    }
+    let outputs = &model.layout().outputs;
+    if !outputs.is_empty() {
+        let mut fields = Vec::new();
+        for o in outputs {
+            let n = o.slots.len as usize;
+            let suffix = |k: usize| match n {
+                1 => String::new(),
+                3 => ["_x", "_y", "_z"][k].to_string(),
+                _ => format!("_{}{}", k / 3, k % 3),
+            };
+            for k in 0..n {
+                fields.push((field_name(&format!("{}{}", o.name, suffix(k))), o.unit.clone()));
+            }
+        }
+        topics.push(Topic::new("/outputs", fields));
+    }
     if model.constraint_count() > 0 {
         topics.push(Topic::new(
             "/loops",
@@ -236,7 +288,20 @@ pub fn run_forward(
     let bz = model.names().measured_coords.len();
     let bc = model.constraint_count();
     let has_loops = bc > 0;
-    let status_topic = TopicId(if has_loops { 2 } else { 1 });
+    // Topic ids in the order `topics` lays them out.
+    let mut next_topic = 1u16;
+    let mut take = |present: bool| {
+        present.then(|| {
+            next_topic += 1;
+            TopicId(next_topic - 1)
+        })
+    };
+    let reactions_topic = take(bz > 0);
+    let outputs_topic = take(!model.layout().outputs.is_empty());
+    let loops_topic = take(has_loops);
+    let status_topic = take(true).unwrap_or(TopicId(0));
+    let output_width: usize = model.layout().outputs.iter().map(|o| o.slots.len as usize).sum();
+    let mut output_values = vec![0.0; output_width];
     let mut state_values = vec![0.0; 3 * f + bz];
     let mut status = [0.0; 3];
     let mut times = StepTimes::default();
@@ -251,6 +316,9 @@ pub fn run_forward(
         }
         let t = sim.state().t;
         if let Some(sink) = sink.as_deref_mut() {
+            if reactions_topic.is_some() || outputs_topic.is_some() {
+                sim.evaluate_outputs();
+            }
             let s = sim.state();
             state_values[..f].copy_from_slice(&s.q);
             state_values[f..2 * f].copy_from_slice(&s.qd);
@@ -258,8 +326,20 @@ pub fn run_forward(
             state_values[3 * f..].copy_from_slice(&s.z);
             let ns = time_ns(t);
             push(sink, run.pacing, TopicId(0), ns, &state_values);
-            if has_loops {
-                push(sink, run.pacing, TopicId(1), ns, sim.multipliers());
+            if let Some(topic) = reactions_topic {
+                push(sink, run.pacing, topic, ns, model.reaction(sim.data()));
+            }
+            if let Some(topic) = outputs_topic {
+                let mut at = 0;
+                for k in 0..model.layout().outputs.len() {
+                    let v = model.output(sim.data(), k);
+                    output_values[at..at + v.len()].copy_from_slice(v);
+                    at += v.len();
+                }
+                push(sink, run.pacing, topic, ns, &output_values);
+            }
+            if let Some(topic) = loops_topic {
+                push(sink, run.pacing, topic, ns, sim.multipliers());
             }
             status[0] = last_step_ns * 1e-9;
             status[1] = sim.constraint_error();

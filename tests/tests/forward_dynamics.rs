@@ -8,7 +8,7 @@
 //!   overdamped).
 
 use hilc_cli::load_model;
-use hilc_compiler::{CompiledModel, compile};
+use hilc_compiler::CompiledModel;
 use hilc_lang::model::BodyId;
 use hilc_runtime::forward::Evaluator;
 use hilc_runtime::integrate::{Integrator, Simulation, State};
@@ -19,7 +19,8 @@ const G: f64 = 9.80665;
 fn model(name: &str) -> CompiledModel {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models").join(name);
     let loaded = load_model(&path, &[]).unwrap_or_else(|f| panic!("{name}: {}", f.message));
-    compile(&loaded.model).expect("compiles")
+    // The force Jacobians too, for the linear-implicit scheme.
+    hilc_compiler::compile_with(&loaded.model, &hilc_compiler::CompileOptions { force_jacobians: true }).expect("compiles")
 }
 
 /// Kinetic plus potential energy at the simulation's current state;
@@ -182,4 +183,52 @@ fn spring_damper_oscillator_matches_its_closed_form() {
         // RK4 at 1 ms: ω h = 0.02, so the error is ~(ω h)⁴ x0 per period.
         assert!(worst < 1e-9, "c = {c}: deviation {worst:e} m");
     }
+}
+
+#[test]
+fn linear_implicit_euler_is_stable_where_explicit_euler_diverges() {
+    let cm = model("oscillator.hil");
+    // k = 1e6 N/m on 2 kg: ω h = 0.71 at 1 ms.
+    let run = |integrator: Integrator, k: f64, c: f64, h: f64, t_end: f64| -> Vec<(f64, f64)> {
+        let mut sim = Simulation::new(&cm, integrator, Evaluator::Jit);
+        sim.data_mut().set_param("stiffness", &[k]).unwrap();
+        sim.data_mut().set_param("damping", &[c]).unwrap();
+        let mut out = Vec::new();
+        for _ in 0..(t_end / h).round() as usize {
+            if sim.step(h).is_err() {
+                break;
+            }
+            out.push((sim.state().t, sim.state().q[0]));
+        }
+        out
+    };
+    let explicit = run(Integrator::Euler, 1e6, 0.0, 1e-3, 1.0);
+    let blown_up = explicit.iter().any(|(_, x)| !x.is_finite() || x.abs() > 1.0);
+    assert!(blown_up, "explicit Euler at ω h = 0.71 grows without bound");
+    let implicit = run(Integrator::LinearImplicitEuler, 1e6, 0.0, 1e-3, 1.0);
+    assert_eq!(implicit.len(), 1000);
+    let peak_late = implicit[900..].iter().map(|(_, x)| x.abs()).fold(0.0, f64::max);
+    assert!(peak_late <= 0.02, "linear-implicit Euler stays bounded (|x| ≤ x0): {peak_late}");
+
+    // On the soft, damped oscillator it converges to the closed form at
+    // first order: halving the step halves the error.
+    let error = |h: f64| {
+        run(Integrator::LinearImplicitEuler, 800.0, 8.0, h, 1.0)
+            .iter()
+            .map(|(t, x)| (x - oscillator_closed_form(2.0, 8.0, 800.0, 0.02, *t)).abs())
+            .fold(0.0, f64::max)
+    };
+    let (coarse, fine) = (error(1e-3), error(5e-4));
+    eprintln!("linear-implicit Euler error: {coarse:e} m at 1 ms, {fine:e} m at 0.5 ms");
+    assert!(coarse < 1e-3, "error {coarse} m of a 20 mm amplitude");
+    assert!((coarse / fine - 2.0).abs() < 0.4, "ratio {}", coarse / fine);
+}
+
+#[test]
+fn linear_implicit_euler_without_force_jacobians_is_an_error() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/oscillator.hil");
+    let loaded = load_model(&path, &[]).unwrap_or_else(|f| panic!("{}", f.message));
+    let lean = hilc_compiler::compile(&loaded.model).expect("compiles");
+    let mut sim = Simulation::new(&lean, Integrator::LinearImplicitEuler, Evaluator::Jit);
+    assert_eq!(sim.step(1e-3), Err(hilc_runtime::forward::DynamicsError::NoForceJacobians));
 }

@@ -4,7 +4,7 @@
 //! outputs of `models/leg_loop.hil` against the readers by hand.
 
 use hilc_cli::load_model;
-use hilc_compiler::{CompiledModel, Data, Engine, Stage, compile};
+use hilc_compiler::{CompiledModel, Data, Engine, Stage};
 use hilc_lang::model::BodyId;
 use hilc_tests::rng::Rng;
 use std::path::{Path, PathBuf};
@@ -18,7 +18,7 @@ fn model_path(name: &str) -> PathBuf {
 
 fn compile_file(path: &Path) -> CompiledModel {
     let loaded = load_model(path, &[]).unwrap_or_else(|f| panic!("{} does not check: {}", path.display(), f.message));
-    compile(&loaded.model).unwrap_or_else(|e| panic!("{} does not compile: {e}", path.display()))
+    hilc_compiler::compile_with(&loaded.model, &hilc_compiler::CompileOptions { force_jacobians: true }).unwrap_or_else(|e| panic!("{} does not compile: {e}", path.display()))
 }
 
 struct State {

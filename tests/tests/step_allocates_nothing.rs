@@ -4,7 +4,7 @@
 //! global allocator sees no allocation on the stepping thread.
 
 use hilc_cli::load_model;
-use hilc_compiler::compile;
+
 use hilc_runtime::forward::Evaluator;
 use hilc_runtime::integrate::{Integrator, Simulation};
 use hilc_runtime::record::{RecorderConfig, TopicId, start};
@@ -58,12 +58,12 @@ fn steps_of_every_model_and_integrator_allocate_nothing() {
     let out = std::env::temp_dir().join(format!("hilc-alloc-{}.mcap", std::process::id()));
     for path in &models {
         let loaded = load_model(path, &[]).unwrap_or_else(|f| panic!("{}", f.message));
-        let cm = compile(&loaded.model).expect("compiles");
+        let cm = hilc_compiler::compile_with(&loaded.model, &hilc_compiler::CompileOptions { force_jacobians: true }).expect("compiles");
         let f = cm.free_count();
         let units = ChannelUnits { free: vec!["rad".into(); f], measured: vec!["m".into(); cm.names().measured_coords.len()] };
         let (recorder, mut sink) = start(&out, topics(&cm, &units), Vec::new(), RecorderConfig::default()).expect("recorder");
         let mut record = vec![0.0; 3 * f + cm.names().measured_coords.len()];
-        for integrator in [Integrator::Euler, Integrator::SemiImplicitEuler, Integrator::Rk4] {
+        for integrator in [Integrator::Euler, Integrator::SemiImplicitEuler, Integrator::Rk4, Integrator::LinearImplicitEuler] {
             let mut sim = Simulation::new(&cm, integrator, Evaluator::Jit);
             sim.step(1e-3).expect("first step");
             let before = allocations();
