@@ -143,6 +143,11 @@ impl<'m> Simulation<'m> {
         self.state.z.copy_from_slice(z);
     }
 
+    /// The applied generalised forces (f) of the current step.
+    pub fn applied(&self) -> &[f64] {
+        &self.applied
+    }
+
     /// The applied generalised forces (f) for the next step.
     pub fn applied_mut(&mut self) -> &mut [f64] {
         &mut self.applied

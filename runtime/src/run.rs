@@ -198,7 +198,9 @@ pub struct RunSummary {
 }
 
 /// The topics a forward run records, in [`TopicId`] order:
-/// `/state` (every q, q̇, q̈, then z̄), `/reactions` (the generalised force
+/// `/state` (every q, q̇, q̈, then z̄), `/applied` (the generalised forces
+/// applied from outside along each free coordinate — the torques τ̄f a rig
+/// measures and feeds back; zero without one), `/reactions` (the generalised force
 /// along each measured coordinate, when there are any), `/outputs` (every
 /// component of every `output`, when there are any), `/loops` (λ, when the
 /// model has loops), `/status` (step compute time, ‖g‖, flags).
@@ -218,12 +220,13 @@ pub fn topics(model: &CompiledModel, units: &ChannelUnits) -> Vec<Topic> {
     for (i, n) in names.measured_coords.iter().enumerate() {
         state.push((field_name(n), unit(&units.measured, i)));
     }
-    let mut topics = vec![Topic::new("/state", state)];
+    let force_unit = |u: String| if u == "rad" { "N*m".to_string() } else { "N".to_string() };
+    let applied = names.free_coords.iter().enumerate().map(|(i, n)| (field_name(n), force_unit(unit(&units.free, i))));
+    let mut topics = vec![Topic::new("/state", state), Topic::new("/applied", applied)];
     if !names.measured_coords.is_empty() {
-        let force_unit = |i: usize| if unit(&units.measured, i) == "rad" { "N*m".to_string() } else { "N".to_string() };
         topics.push(Topic::new(
             "/reactions",
-            names.measured_coords.iter().enumerate().map(|(i, n)| (field_name(n), force_unit(i))),
+            names.measured_coords.iter().enumerate().map(|(i, n)| (field_name(n), force_unit(unit(&units.measured, i)))),
         ));
     }
     let outputs = &model.layout().outputs;
@@ -289,7 +292,8 @@ pub fn run_forward(
     let bc = model.constraint_count();
     let has_loops = bc > 0;
     // Topic ids in the order `topics` lays them out.
-    let mut next_topic = 1u16;
+    let applied_topic = TopicId(1);
+    let mut next_topic = 2u16;
     let mut take = |present: bool| {
         present.then(|| {
             next_topic += 1;
@@ -326,6 +330,7 @@ pub fn run_forward(
             state_values[3 * f..].copy_from_slice(&s.z);
             let ns = time_ns(t);
             push(sink, run.pacing, TopicId(0), ns, &state_values);
+            push(sink, run.pacing, applied_topic, ns, sim.applied());
             if let Some(topic) = reactions_topic {
                 push(sink, run.pacing, topic, ns, model.reaction(sim.data()));
             }
