@@ -3,11 +3,13 @@
 //! - [`forward`]: accelerations from the equations of motion, loops included.
 //! - [`integrate`]: fixed-step integrators over the forward dynamics.
 //! - [`linalg`]: small allocation-free dense solves.
+//! - [`optimize`]: static optimisation, loop and muscle redundancy (the per-step QPs).
 //! - [`record`]: every step of a run to an MCAP file, read back, CSV export.
 //! - [`run`]: the fixed-step loop of a forward-dynamics scenario.
 
 pub mod forward;
 pub mod integrate;
 pub mod linalg;
+pub mod optimize;
 pub mod record;
 pub mod run;
