@@ -145,47 +145,16 @@ impl ForwardDynamics {
         applied: &[f64],
         qdd: &mut [f64],
     ) -> Result<(), DynamicsError> {
-        let (f, bc) = (self.f, self.bc);
+        let f = self.f;
         model.run(data, evaluator.engine());
         self.mass.copy_from_slice(model.mass_matrix(data));
-        cholesky_in_place(&mut self.mass, f).map_err(DynamicsError::SingularMass)?;
         let (tg, tl, tc) = (model.tau_g(data), model.tau_l(data), model.tau_c(data));
         for i in 0..f {
             self.rhs[i] = tg[i] + tl[i] + applied[i] - tc[i];
         }
-        cholesky_solve(&self.mass, f, &mut self.rhs);
-        qdd[..f].copy_from_slice(&self.rhs);
-        if bc > 0 {
-            let g_jac = model.loop_jacobian(data);
-            for k in 0..bc {
-                let col = &mut self.x[k * f..(k + 1) * f];
-                col.copy_from_slice(&g_jac[k * f..(k + 1) * f]);
-                cholesky_solve(&self.mass, f, col);
-            }
-            for i in 0..bc {
-                for k in 0..bc {
-                    self.schur[i * bc + k] = (0..f).map(|j| g_jac[i * f + j] * self.x[k * f + j]).sum();
-                }
-            }
-            cholesky_in_place(&mut self.schur, bc).map_err(DynamicsError::SingularConstraints)?;
-            mat_vec(g_jac, bc, f, &self.rhs, &mut self.gy);
-            let (g, gdot, eta) = (model.loop_residual(data), data.slice(model.layout().constraint_rate), model.loop_bias(data));
-            let Baumgarte { alpha, beta } = self.baumgarte;
-            for i in 0..bc {
-                self.lambda[i] = -eta[i] - 2.0 * alpha * gdot[i] - beta * beta * g[i] - self.gy[i];
-            }
-            cholesky_solve(&self.schur, bc, &mut self.lambda);
-            for k in 0..bc {
-                for j in 0..f {
-                    qdd[j] += self.x[k * f + j] * self.lambda[k];
-                }
-            }
-        }
-        if qdd[..f].iter().all(|v| v.is_finite()) { Ok(()) } else { Err(DynamicsError::NotFinite) }
+        self.solve(model, data, Factorisation::Cholesky, qdd)
     }
-}
 
-impl ForwardDynamics {
     /// The accelerations of one linear-implicit Euler step of length `h`
     /// from the state in `data`, whose position and velocity stages must be
     /// current (a run evaluates, records, then advances).
@@ -198,7 +167,7 @@ impl ForwardDynamics {
     /// `(M − h D − h² K) a = τ + h K q̇` — stable for stiff springs and
     /// dampers (K, D negative definite) at steps where explicit Euler
     /// diverges. Loops enter as in [`ForwardDynamics::accelerations`], with
-    /// that matrix in place of M; it need not be symmetric, so both solves
+    /// that matrix in place of M; it need not be symmetric, so the solves
     /// use LU with partial pivoting.
     pub fn linear_implicit_accelerations(
         &mut self,
@@ -209,7 +178,7 @@ impl ForwardDynamics {
         h: f64,
         qdd: &mut [f64],
     ) -> Result<(), DynamicsError> {
-        let (f, bc) = (self.f, self.bc);
+        let f = self.f;
         model.run_stage(Stage::ForceJacobians, data, evaluator.engine());
         let (m, k, d) = (model.mass_matrix(data), model.force_stiffness(data), model.force_damping(data));
         if k.first().is_some_and(|v| v.is_nan()) {
@@ -218,38 +187,42 @@ impl ForwardDynamics {
         for i in 0..f * f {
             self.mass[i] = m[i] - h * d[i] - h * h * k[i];
         }
-        let singular = |e: crate::linalg::Singular| DynamicsError::SingularMass(NotPositiveDefinite { row: e.column, pivot: 0.0 });
-        lu_in_place(&mut self.mass, f, &mut self.pivots).map_err(singular)?;
         let (tg, tl, tc, qd) = (model.tau_g(data), model.tau_l(data), model.tau_c(data), data.qd());
         for i in 0..f {
             let kv: f64 = (0..f).map(|j| k[i * f + j] * qd[j]).sum();
             self.rhs[i] = tg[i] + tl[i] + applied[i] - tc[i] + h * kv;
         }
-        lu_solve(&self.mass, f, &self.pivots, &mut self.rhs);
+        self.solve(model, data, Factorisation::Lu, qdd)
+    }
+
+    /// Solves `A q̈ − Gᵀ λ = rhs`, `G q̈ = −η̄ − 2α ġ − β² g` with A in
+    /// `self.mass` and rhs in `self.rhs` (both overwritten), through the
+    /// Schur complement (see the module docs).
+    fn solve(&mut self, model: &CompiledModel, data: &Data, method: Factorisation, qdd: &mut [f64]) -> Result<(), DynamicsError> {
+        let (f, bc) = (self.f, self.bc);
+        method.factor(&mut self.mass, f, &mut self.pivots).map_err(DynamicsError::SingularMass)?;
+        method.solve(&self.mass, f, &self.pivots, &mut self.rhs);
         qdd[..f].copy_from_slice(&self.rhs);
         if bc > 0 {
             let g_jac = model.loop_jacobian(data);
             for c in 0..bc {
                 let col = &mut self.x[c * f..(c + 1) * f];
-                for j in 0..f {
-                    col[j] = g_jac[c * f + j];
-                }
-                lu_solve(&self.mass, f, &self.pivots, col);
+                col.copy_from_slice(&g_jac[c * f..(c + 1) * f]);
+                method.solve(&self.mass, f, &self.pivots, col);
             }
             for i in 0..bc {
                 for c in 0..bc {
                     self.schur[i * bc + c] = (0..f).map(|j| g_jac[i * f + j] * self.x[c * f + j]).sum();
                 }
             }
-            let singular = |e: crate::linalg::Singular| DynamicsError::SingularConstraints(NotPositiveDefinite { row: e.column, pivot: 0.0 });
-            lu_in_place(&mut self.schur, bc, &mut self.schur_pivots).map_err(singular)?;
+            method.factor(&mut self.schur, bc, &mut self.schur_pivots).map_err(DynamicsError::SingularConstraints)?;
             mat_vec(g_jac, bc, f, &self.rhs, &mut self.gy);
             let (g, gdot, eta) = (model.loop_residual(data), data.slice(model.layout().constraint_rate), model.loop_bias(data));
             let Baumgarte { alpha, beta } = self.baumgarte;
             for i in 0..bc {
                 self.lambda[i] = -eta[i] - 2.0 * alpha * gdot[i] - beta * beta * g[i] - self.gy[i];
             }
-            lu_solve(&self.schur, bc, &self.schur_pivots, &mut self.lambda);
+            method.solve(&self.schur, bc, &self.schur_pivots, &mut self.lambda);
             for c in 0..bc {
                 for j in 0..f {
                     qdd[j] += self.x[c * f + j] * self.lambda[c];
@@ -257,6 +230,30 @@ impl ForwardDynamics {
             }
         }
         if qdd[..f].iter().all(|v| v.is_finite()) { Ok(()) } else { Err(DynamicsError::NotFinite) }
+    }
+}
+
+/// How [`ForwardDynamics`] factors its matrices: Cholesky for the
+/// symmetric positive definite M, LU for the general linear-implicit one.
+#[derive(Copy, Clone)]
+enum Factorisation {
+    Cholesky,
+    Lu,
+}
+
+impl Factorisation {
+    fn factor(self, a: &mut [f64], n: usize, pivots: &mut [usize]) -> Result<(), NotPositiveDefinite> {
+        match self {
+            Factorisation::Cholesky => cholesky_in_place(a, n),
+            Factorisation::Lu => lu_in_place(a, n, pivots).map_err(|e| NotPositiveDefinite { row: e.column, pivot: 0.0 }),
+        }
+    }
+
+    fn solve(self, a: &[f64], n: usize, pivots: &[usize], b: &mut [f64]) {
+        match self {
+            Factorisation::Cholesky => cholesky_solve(a, n, b),
+            Factorisation::Lu => lu_solve(a, n, pivots, b),
+        }
     }
 }
 
