@@ -120,11 +120,20 @@ fn main() {
     }
 
     let paced = if quick { 1_000 } else { 5_000 };
-    println!("== recording at 1 kHz, 100-field records, leg_loop with explicit Euler ({paced} paced steps each)");
+    println!(
+        "== recording at 1 kHz, 100-field records, leg_loop with explicit Euler ({paced} paced steps each, alternating blocks of 250)"
+    );
     let leg = compiled(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/leg_loop.hil"));
     let period = Some(Duration::from_millis(1));
-    let (m0, p0, x0) = quantiles(step_times(&leg, Integrator::Euler, paced, period, None));
-    let (m1, p1, x1) = quantiles(step_times(&leg, Integrator::Euler, paced, period, Some(100)));
+    // Alternate short blocks of both conditions so that a change in the
+    // machine's load during the run affects both alike.
+    let (mut without, mut with) = (Vec::new(), Vec::new());
+    for _ in 0..paced / 250 {
+        without.extend(step_times(&leg, Integrator::Euler, 250, period, None));
+        with.extend(step_times(&leg, Integrator::Euler, 250, period, Some(100)));
+    }
+    let (m0, p0, x0) = quantiles(without);
+    let (m1, p1, x1) = quantiles(with);
     println!("without recording   median {:>7.2} µs  p99 {:>7.2} µs  max {:>8.2} µs", m0 * 1e-3, p0 * 1e-3, x0 * 1e-3);
     println!("with recording      median {:>7.2} µs  p99 {:>7.2} µs  max {:>8.2} µs", m1 * 1e-3, p1 * 1e-3, x1 * 1e-3);
     println!("p99 with / without: {:.3} (target < 1.05)", p1 / p0);
