@@ -3,6 +3,8 @@
 //! - [`forward`]: accelerations from the equations of motion, loops included.
 //! - [`integrate`]: fixed-step integrators over the forward dynamics.
 //! - [`linalg`]: small allocation-free dense solves.
+//! - [`motion`]: measured motions (OpenSim `.mot`/`.sto`, CSV) smoothed and
+//!   differentiated into q, q̇, q̈ on the model's step.
 //! - [`optimize`]: static optimisation, loop and muscle redundancy (the per-step QPs).
 //! - [`record`]: every step of a run to an MCAP file, read back, CSV export.
 //! - [`run`]: the fixed-step loop of a forward-dynamics scenario.
@@ -10,6 +12,7 @@
 pub mod forward;
 pub mod integrate;
 pub mod linalg;
+pub mod motion;
 pub mod optimize;
 pub mod record;
 pub mod run;
