@@ -93,6 +93,11 @@ fn jit_and_interpreter_agree_on_every_shipped_model() {
             cm.run(&mut jit, Engine::Jit);
             cm.run(&mut interp, Engine::Interpreter(&mut interpreter));
             for (i, (a, b)) in jit.values()[..outputs].iter().zip(&interp.values()[..outputs]).enumerate() {
+                // Slots of stages not compiled (force Jacobians by default)
+                // hold NaN in both.
+                if a.is_nan() && b.is_nan() {
+                    continue;
+                }
                 let scale = a.abs().max(b.abs());
                 let diff = (a - b).abs();
                 assert!(diff <= 1e-14 * scale, "{}: slot {i}: JIT {a} vs interpreter {b}", path.display());
@@ -253,6 +258,8 @@ fn stages_can_run_one_by_one() {
         for stage in Stage::ALL {
             cm.run_stage(stage, &mut staged, Engine::Jit);
         }
-        assert_eq!(whole.values(), staged.values(), "{}", path.display());
+        // Bit for bit; slots of stages not compiled hold NaN in both.
+        let bits = |d: &Data| d.values().iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&whole), bits(&staged), "{}", path.display());
     }
 }
