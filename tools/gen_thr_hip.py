@@ -435,8 +435,11 @@ def generate():
     w("  output hip_force_ground = reaction(hip) in ground;")
     w("  output knee_angle = knee_flex;")
     w("")
+    # Without muscle activation (inverse dynamics comes with a motion) the
+    # model folds passively under gravity; 0.4 s stays in the physical part
+    # of that fall (the segments start to pass through each other later).
     w("  scenario stand {")
-    w("    forward for 1 s;")
+    w("    forward for 0.4 s;")
     w("    step 1 ms;")
     w("    cycle 8 ms;")
     w("    integrator euler;")
