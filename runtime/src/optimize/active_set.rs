@@ -197,8 +197,16 @@ impl ActiveSetSolver {
     ) -> MuscleStatus {
         let model = &self.model;
         model.check_step(torque_per_activation, torques);
-        assert_eq!(out.activations.len(), model.muscles(), "solution sized for another model");
-        assert_eq!(out.reserves.len(), model.coordinates(), "solution sized for another model");
+        assert_eq!(
+            out.activations.len(),
+            model.muscles(),
+            "solution sized for another model"
+        );
+        assert_eq!(
+            out.reserves.len(),
+            model.coordinates(),
+            "solution sized for another model"
+        );
         let r = torque_per_activation;
         let scale = model.torque_scale(r, torques);
         let mut iterations = 0u32;
@@ -211,7 +219,11 @@ impl ActiveSetSolver {
         };
 
         let reserve = status == MuscleStatus::InfeasibleWithReserves;
-        let inv_w = if reserve { 0.5 / self.model.reserve_weight() } else { 0.0 };
+        let inv_w = if reserve {
+            0.5 / self.model.reserve_weight()
+        } else {
+            0.0
+        };
         out.status = status;
         out.iterations = iterations;
         out.torque_multipliers.copy_from_slice(&self.y);
@@ -246,7 +258,13 @@ impl ActiveSetSolver {
 
     /// Hard phase, then (if certified infeasible) reserve phase; leaves the
     /// final multipliers in `y`, `s = Rᵀy` and the activations in `a`.
-    fn solve_phases(&mut self, r: &[f64], tau: &[f64], scale: f64, iterations: &mut u32) -> MuscleStatus {
+    fn solve_phases(
+        &mut self,
+        r: &[f64],
+        tau: &[f64],
+        scale: f64,
+        iterations: &mut u32,
+    ) -> MuscleStatus {
         let warm = self.settings.warm_start;
         let inv_w = 0.5 / self.model.reserve_weight();
 
@@ -283,7 +301,14 @@ impl ActiveSetSolver {
         }
     }
 
-    fn reserve_phase(&mut self, r: &[f64], tau: &[f64], scale: f64, inv_w: f64, iterations: &mut u32) -> MuscleStatus {
+    fn reserve_phase(
+        &mut self,
+        r: &[f64],
+        tau: &[f64],
+        scale: f64,
+        inv_w: f64,
+        iterations: &mut u32,
+    ) -> MuscleStatus {
         match self.phase(r, tau, scale, inv_w, iterations) {
             Phase::Converged => MuscleStatus::InfeasibleWithReserves,
             // the reserve problem is always feasible
@@ -315,7 +340,14 @@ impl ActiveSetSolver {
     /// One phase of face solves and line searches on the dual; `inv_w` =
     /// 1/2w, 0 for the hard problem. Expects `s` and `class` for the
     /// starting y.
-    fn phase(&mut self, r: &[f64], tau: &[f64], scale: f64, inv_w: f64, iterations: &mut u32) -> Phase {
+    fn phase(
+        &mut self,
+        r: &[f64],
+        tau: &[f64],
+        scale: f64,
+        inv_w: f64,
+        iterations: &mut u32,
+    ) -> Phase {
         let hard = inv_w == 0.0;
         let f = self.model.coordinates();
         let n = self.model.muscles();
@@ -334,7 +366,7 @@ impl ActiveSetSolver {
             }
             solves += 1;
             *iterations += 1;
-            if !self.face_solve(r, tau, inv_w) {
+            if !self.face_solve(r, tau, inv_w, scale) {
                 return Phase::NumericalFailure;
             }
             if self.face_is_optimal(r) {
@@ -346,8 +378,12 @@ impl ActiveSetSolver {
             for j in 0..n {
                 self.u[j] = (0..f).map(|i| r[i * n + j] * self.dir[i]).sum();
             }
-            let Some(t) = self.line_search(r, tau, inv_w, scale) else {
-                return if hard { Phase::Infeasible } else { Phase::NumericalFailure };
+            let t = match self.line_search(r, tau, inv_w, scale) {
+                None if hard => return Phase::Infeasible,
+                None => return Phase::NumericalFailure,
+                // no ascent left along Δ at rounding level: stalled
+                Some(t) if t <= 0.0 => return Phase::IterationLimit,
+                Some(t) => t,
             };
             for (y, d) in self.y.iter_mut().zip(&self.dir) {
                 *y += t * d;
@@ -364,7 +400,11 @@ impl ActiveSetSolver {
         let n = self.model.muscles();
         (0..self.model.coordinates())
             .map(|i| {
-                let ra: f64 = r[i * n..(i + 1) * n].iter().zip(&self.a).map(|(r, a)| r * a).sum();
+                let ra: f64 = r[i * n..(i + 1) * n]
+                    .iter()
+                    .zip(&self.a)
+                    .map(|(r, a)| r * a)
+                    .sum();
                 (tau[i] - ra - inv_w * self.y[i]).abs()
             })
             .fold(0.0f64, f64::max)
@@ -380,7 +420,7 @@ impl ActiveSetSolver {
     /// The optimum of the dual on the current face (bound classes fixed):
     /// multipliers `y_face` and free activations in `qz` (indexed like
     /// `free`). False if anything is not finite.
-    fn face_solve(&mut self, r: &[f64], tau: &[f64], inv_w: f64) -> bool {
+    fn face_solve(&mut self, r: &[f64], tau: &[f64], inv_w: f64, scale: f64) -> bool {
         let f = self.model.coordinates();
         let n = self.model.muscles();
         // torques left to the free muscles, and Mᵀ = (2O_F)^{-1/2} R_Fᵀ
@@ -407,9 +447,14 @@ impl ActiveSetSolver {
         let rows = self.free.len();
         let p = householder_qr(&mut self.mt, rows, f, &mut self.mt_head, &mut self.mt_beta);
         // R̂ is p×f (upper trapezoidal) in the first p rows of mt; rows ≥ p are zero
-        let diag_max = (0..p).map(|k| self.mt[k * f + k].abs()).fold(0.0f64, f64::max);
-        let diag_min = (0..p).map(|k| self.mt[k * f + k].abs()).fold(f64::INFINITY, f64::min);
-        let rhat = |mt: &[f64], k: usize, c: usize| if k < p && c >= k { mt[k * f + c] } else { 0.0 };
+        let diag_max = (0..p)
+            .map(|k| self.mt[k * f + k].abs())
+            .fold(0.0f64, f64::max);
+        let diag_min = (0..p)
+            .map(|k| self.mt[k * f + k].abs())
+            .fold(f64::INFINITY, f64::min);
+        let rhat =
+            |mt: &[f64], k: usize, c: usize| if k < p && c >= k { mt[k * f + c] } else { 0.0 };
 
         let rho = if inv_w > 0.0 {
             inv_w
@@ -418,7 +463,7 @@ impl ActiveSetSolver {
         } else {
             // the free muscles do not span the coordinates: a small shift
             // makes the step a finite ascent direction
-            let floor = (1e-9 * diag_max).max(1e-12 * self.model.torque_scale(r, tau).max(1.0));
+            let floor = (1e-9 * diag_max).max(1e-12 * scale);
             floor * floor
         };
 
@@ -448,7 +493,13 @@ impl ActiveSetSolver {
                     self.stacked[(f + k) * f + c] = if k == c { root } else { 0.0 };
                 }
             }
-            householder_qr(&mut self.stacked, 2 * f, f, &mut self.stacked_head, &mut self.stacked_beta);
+            householder_qr(
+                &mut self.stacked,
+                2 * f,
+                f,
+                &mut self.stacked_head,
+                &mut self.stacked_beta,
+            );
             for i in 0..f {
                 let mut v = self.tau_face[i];
                 for k in 0..i {
@@ -477,8 +528,22 @@ impl ActiveSetSolver {
                 self.rhs[i] = self.tau_face[i];
                 self.rhs[f + i] = 0.0;
             }
-            householder_qr(&mut self.stacked, 2 * f, f, &mut self.stacked_head, &mut self.stacked_beta);
-            apply_qt(&self.stacked, 2 * f, f, f, &self.stacked_head, &self.stacked_beta, &mut self.rhs);
+            householder_qr(
+                &mut self.stacked,
+                2 * f,
+                f,
+                &mut self.stacked_head,
+                &mut self.stacked_beta,
+            );
+            apply_qt(
+                &self.stacked,
+                2 * f,
+                f,
+                f,
+                &self.stacked_head,
+                &self.stacked_beta,
+                &mut self.rhs,
+            );
             for k in (0..f).rev() {
                 let mut v = self.rhs[k];
                 for c in k + 1..f {
@@ -489,10 +554,8 @@ impl ActiveSetSolver {
             // y = (τ' − R̂ᵀ z) / ρ: the reserve torque over ρ
             for i in 0..f {
                 let mut v = self.tau_face[i];
-                for k in 0..=i.min(p.saturating_sub(1)) {
-                    if k < p {
-                        v -= rhat(&self.mt, k, i) * self.z[k];
-                    }
+                for k in 0..p.min(i + 1) {
+                    v -= rhat(&self.mt, k, i) * self.z[k];
                 }
                 self.y_face[i] = v / rho;
             }
@@ -501,7 +564,15 @@ impl ActiveSetSolver {
         for m in 0..rows {
             self.qz[m] = if m < p { self.z[m] } else { 0.0 };
         }
-        apply_q(&self.mt, rows, f, p, &self.mt_head, &self.mt_beta, &mut self.qz[..rows]);
+        apply_q(
+            &self.mt,
+            rows,
+            f,
+            p,
+            &self.mt_head,
+            &self.mt_beta,
+            &mut self.qz[..rows],
+        );
         for (m, &j) in self.free.iter().enumerate() {
             self.qz[m] *= self.half_inv_weights[j].sqrt();
         }
@@ -515,7 +586,10 @@ impl ActiveSetSolver {
         let f = self.model.coordinates();
         let n = self.model.muscles();
         let tol = self.settings.bound_tolerance;
-        if self.qz[..self.free.len()].iter().any(|a| *a < -tol || *a > 1.0 + tol) {
+        if self.qz[..self.free.len()]
+            .iter()
+            .any(|a| *a < -tol || *a > 1.0 + tol)
+        {
             return false;
         }
         for j in 0..n {
@@ -563,7 +637,11 @@ impl ActiveSetSolver {
         // φ'(0) = Δᵀ g(y), g = τ − R a(y) − inv_w y
         let mut slope = 0.0;
         for i in 0..f {
-            let ra: f64 = r[i * n..(i + 1) * n].iter().zip(&self.a).map(|(r, a)| r * a).sum();
+            let ra: f64 = r[i * n..(i + 1) * n]
+                .iter()
+                .zip(&self.a)
+                .map(|(r, a)| r * a)
+                .sum();
             slope += self.dir[i] * (tau[i] - ra - inv_w * self.y[i]);
         }
         let base = -inv_w * dot(&self.dir, &self.dir);
@@ -594,9 +672,8 @@ impl ActiveSetSolver {
             }
             self.events.push((leave, k));
         }
-        if !(slope > 0.0) {
-            // no ascent left along Δ (rounding): a zero step ends the phase
-            // at the iteration bound rather than looping on garbage
+        if slope.is_nan() || slope <= 0.0 {
+            // no ascent left along Δ (rounding)
             return Some(0.0);
         }
         self.events.sort_unstable_by(|x, y| x.0.total_cmp(&y.0));
@@ -637,10 +714,19 @@ impl ActiveSetSolver {
 /// Householder QR of the `rows×cols` row-major matrix `a` in place: R in
 /// the upper triangle of the first `p = min(rows, cols)` rows, reflector k
 /// as `v = [head[k]; a[k+1.., k]]` with `H_k = E − beta[k] v vᵀ`. Returns p.
-fn householder_qr(a: &mut [f64], rows: usize, cols: usize, head: &mut [f64], beta: &mut [f64]) -> usize {
+fn householder_qr(
+    a: &mut [f64],
+    rows: usize,
+    cols: usize,
+    head: &mut [f64],
+    beta: &mut [f64],
+) -> usize {
     let p = rows.min(cols);
     for k in 0..p {
-        let norm = (k..rows).map(|i| a[i * cols + k] * a[i * cols + k]).sum::<f64>().sqrt();
+        let norm = (k..rows)
+            .map(|i| a[i * cols + k] * a[i * cols + k])
+            .sum::<f64>()
+            .sqrt();
         if norm == 0.0 {
             head[k] = 0.0;
             beta[k] = 0.0;
@@ -650,7 +736,10 @@ fn householder_qr(a: &mut [f64], rows: usize, cols: usize, head: &mut [f64], bet
         let alpha = if x0 >= 0.0 { -norm } else { norm };
         let v0 = x0 - alpha;
         // vᵀv = v0² + Σ_{i>k} a_ik²  = 2 norm (norm + |x0|)
-        let vv = v0 * v0 + (k + 1..rows).map(|i| a[i * cols + k] * a[i * cols + k]).sum::<f64>();
+        let vv = v0 * v0
+            + (k + 1..rows)
+                .map(|i| a[i * cols + k] * a[i * cols + k])
+                .sum::<f64>();
         let b = 2.0 / vv;
         for c in k + 1..cols {
             let mut w = v0 * a[k * cols + c];
@@ -671,14 +760,30 @@ fn householder_qr(a: &mut [f64], rows: usize, cols: usize, head: &mut [f64], bet
 }
 
 /// `x ← Q x` for the Q of [`householder_qr`] (`x` has `rows` entries).
-fn apply_q(a: &[f64], rows: usize, cols: usize, p: usize, head: &[f64], beta: &[f64], x: &mut [f64]) {
+fn apply_q(
+    a: &[f64],
+    rows: usize,
+    cols: usize,
+    p: usize,
+    head: &[f64],
+    beta: &[f64],
+    x: &mut [f64],
+) {
     for k in (0..p).rev() {
         reflect(a, rows, cols, k, head[k], beta[k], x);
     }
 }
 
 /// `x ← Qᵀ x` for the Q of [`householder_qr`].
-fn apply_qt(a: &[f64], rows: usize, cols: usize, p: usize, head: &[f64], beta: &[f64], x: &mut [f64]) {
+fn apply_qt(
+    a: &[f64],
+    rows: usize,
+    cols: usize,
+    p: usize,
+    head: &[f64],
+    beta: &[f64],
+    x: &mut [f64],
+) {
     for k in 0..p {
         reflect(a, rows, cols, k, head[k], beta[k], x);
     }

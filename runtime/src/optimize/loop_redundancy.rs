@@ -94,15 +94,25 @@ impl LoopRedundancy {
         let (f, b) = (self.coordinates, self.constraints);
         assert_eq!(loop_jacobian.len(), b * f, "loop Jacobian must be b_c×f");
         assert_eq!(rhs.len(), f, "rhs must have f entries");
-        assert_eq!(muscle_torques.len(), f, "muscle torques must have f entries");
+        assert_eq!(
+            muscle_torques.len(),
+            f,
+            "muscle torques must have f entries"
+        );
         assert_eq!(multipliers.len(), b, "multipliers must have b_c entries");
 
         // lower triangle of Pτ⁻¹ + Gᵀ Pλ⁻¹ G
         for i in 0..f {
             for j in 0..=i {
-                let mut s = if i == j { self.inv_torque_weights[i] } else { 0.0 };
+                let mut s = if i == j {
+                    self.inv_torque_weights[i]
+                } else {
+                    0.0
+                };
                 for k in 0..b {
-                    s += loop_jacobian[k * f + i] * self.inv_multiplier_weights[k] * loop_jacobian[k * f + j];
+                    s += loop_jacobian[k * f + i]
+                        * self.inv_multiplier_weights[k]
+                        * loop_jacobian[k * f + j];
                 }
                 self.schur[i * f + j] = s;
             }
@@ -110,15 +120,23 @@ impl LoopRedundancy {
         cholesky_in_place(&mut self.schur, f)?;
         self.w.copy_from_slice(rhs);
         cholesky_solve(&self.schur, f, &mut self.w);
-        for i in 0..f {
-            muscle_torques[i] = self.inv_torque_weights[i] * self.w[i];
+        for ((tau, p), w) in muscle_torques
+            .iter_mut()
+            .zip(&self.inv_torque_weights)
+            .zip(&self.w)
+        {
+            *tau = p * w;
         }
         for k in 0..b {
             let row = &loop_jacobian[k * f..(k + 1) * f];
             let gw: f64 = row.iter().zip(&self.w).map(|(g, w)| g * w).sum();
             multipliers[k] = self.inv_multiplier_weights[k] * gw;
         }
-        if muscle_torques.iter().chain(multipliers.iter()).all(|v| v.is_finite()) {
+        if muscle_torques
+            .iter()
+            .chain(multipliers.iter())
+            .all(|v| v.is_finite())
+        {
             Ok(())
         } else {
             Err(NotPositiveDefinite {

@@ -45,7 +45,10 @@ impl std::fmt::Display for SetupError {
                 write!(f, "expected {expected} weights, found {found}")
             }
             SetupError::NotPositive { index, value } => {
-                write!(f, "expected a finite positive weight, found {value} at index {index}")
+                write!(
+                    f,
+                    "expected a finite positive weight, found {value} at index {index}"
+                )
             }
         }
     }

@@ -72,7 +72,8 @@ impl MuscleModel {
 
     /// The default problem, O = identity, w = 1e4.
     pub fn unweighted(coordinates: usize, muscles: usize) -> Self {
-        Self::new(coordinates, muscles, &vec![1.0; muscles], None).expect("identity weights are valid")
+        Self::new(coordinates, muscles, &vec![1.0; muscles], None)
+            .expect("identity weights are valid")
     }
 
     /// Number of coordinates f (rows of R).
@@ -101,7 +102,12 @@ impl MuscleModel {
     pub fn torque_scale(&self, torque_per_activation: &[f64], torques: &[f64]) -> f64 {
         let n = self.muscles;
         let reach = (0..self.coordinates)
-            .map(|i| torque_per_activation[i * n..(i + 1) * n].iter().map(|v| v.abs()).sum::<f64>())
+            .map(|i| {
+                torque_per_activation[i * n..(i + 1) * n]
+                    .iter()
+                    .map(|v| v.abs())
+                    .sum::<f64>()
+            })
             .fold(0.0f64, f64::max);
         torques.iter().fold(0.0f64, |m, t| m.max(t.abs())) + reach
     }
@@ -124,9 +130,9 @@ pub enum MuscleStatus {
     /// The hard problem is infeasible (certified); the reserve problem is
     /// solved instead: `R a + r = τm` with reserves r ≠ 0.
     InfeasibleWithReserves,
-    /// The iteration bound was reached. The activations are the last
-    /// iterate: inside the bounds, but the torques are met only to
-    /// `kkt.primal`.
+    /// The iteration bound was reached (or the iteration stalled at
+    /// rounding level). The activations are the last iterate: inside the
+    /// bounds, but the torques are met only to `kkt.primal`.
     IterationLimit,
     /// A factorisation failed or the input or an iterate was not finite;
     /// the activations must not be used.
@@ -208,13 +214,19 @@ impl MuscleSolution {
     /// Fills the derived fields (`infeasible`, reserve norm and flags, KKT
     /// residual) once a solver has set activations, reserves, multipliers
     /// and status. Shared by both solvers so they report alike.
-    pub(crate) fn finish(&mut self, model: &MuscleModel, torque_per_activation: &[f64], torques: &[f64]) {
+    pub(crate) fn finish(
+        &mut self,
+        model: &MuscleModel,
+        torque_per_activation: &[f64],
+        torques: &[f64],
+    ) {
         self.infeasible = self.status == MuscleStatus::InfeasibleWithReserves;
         if !self.infeasible {
             self.reserves.fill(0.0);
         }
         self.reserve_norm = self.reserves.iter().map(|r| r * r).sum::<f64>().sqrt();
-        let threshold = RESERVE_REPORT_THRESHOLD * model.torque_scale(torque_per_activation, torques);
+        let threshold =
+            RESERVE_REPORT_THRESHOLD * model.torque_scale(torque_per_activation, torques);
         for (needed, r) in self.reserve_needed.iter_mut().zip(&self.reserves) {
             *needed = self.infeasible && r.abs() > threshold;
         }
@@ -241,14 +253,24 @@ pub fn kkt_residual(
     let mut k = KktResidual::default();
     for j in 0..n {
         let s: f64 = (0..f).map(|i| r[i * n + j] * y[i]).sum();
-        k.stationarity = k.stationarity.max((2.0 * model.weights[j] * a[j] - s + z[j]).abs());
+        k.stationarity = k
+            .stationarity
+            .max((2.0 * model.weights[j] * a[j] - s + z[j]).abs());
         k.bound_violation = k.bound_violation.max(-a[j]).max(a[j] - 1.0);
         let c = z[j].max(0.0) * (1.0 - a[j]).abs() + (-z[j]).max(0.0) * a[j].abs();
         k.complementarity = k.complementarity.max(c);
     }
     for i in 0..f {
-        let reserve = if solution.infeasible { solution.reserves[i] } else { 0.0 };
-        let ra: f64 = r[i * n..(i + 1) * n].iter().zip(a).map(|(r, a)| r * a).sum();
+        let reserve = if solution.infeasible {
+            solution.reserves[i]
+        } else {
+            0.0
+        };
+        let ra: f64 = r[i * n..(i + 1) * n]
+            .iter()
+            .zip(a)
+            .map(|(r, a)| r * a)
+            .sum();
         k.primal = k.primal.max((ra + reserve - torques[i]).abs());
         if solution.infeasible {
             let st = (2.0 * model.reserve_weight * reserve - y[i]).abs();

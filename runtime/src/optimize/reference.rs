@@ -61,7 +61,12 @@ impl ClarabelReference {
     /// Solves stage 2 for one step into `out` (same arguments and meaning as
     /// [`super::ActiveSetSolver::solve`]); `out.iterations` counts
     /// interior-point iterations of both phases. Allocates.
-    pub fn solve(&mut self, torque_per_activation: &[f64], torques: &[f64], out: &mut MuscleSolution) -> MuscleStatus {
+    pub fn solve(
+        &mut self,
+        torque_per_activation: &[f64],
+        torques: &[f64],
+        out: &mut MuscleSolution,
+    ) -> MuscleStatus {
         self.model.check_step(torque_per_activation, torques);
         let (r, tau) = (torque_per_activation, torques);
         if !(r.iter().chain(tau).all(|v| v.is_finite())) {
@@ -77,8 +82,12 @@ impl ClarabelReference {
                 let (status, iterations) = self.run(r, tau, true, out);
                 out.iterations += iterations;
                 match status {
-                    SolverStatus::Solved | SolverStatus::AlmostSolved => MuscleStatus::InfeasibleWithReserves,
-                    SolverStatus::MaxIterations | SolverStatus::MaxTime => MuscleStatus::IterationLimit,
+                    SolverStatus::Solved | SolverStatus::AlmostSolved => {
+                        MuscleStatus::InfeasibleWithReserves
+                    }
+                    SolverStatus::MaxIterations | SolverStatus::MaxTime => {
+                        MuscleStatus::IterationLimit
+                    }
                     _ => MuscleStatus::NumericalFailure,
                 }
             }
@@ -91,7 +100,13 @@ impl ClarabelReference {
 
     /// Builds and solves one problem; copies its primal and dual solution
     /// into `out` in this crate's convention.
-    fn run(&self, r: &[f64], tau: &[f64], with_reserves: bool, out: &mut MuscleSolution) -> (SolverStatus, u32) {
+    fn run(
+        &self,
+        r: &[f64],
+        tau: &[f64],
+        with_reserves: bool,
+        out: &mut MuscleSolution,
+    ) -> (SolverStatus, u32) {
         let (f, n) = (self.model.coordinates(), self.model.muscles());
         let vars = if with_reserves { n + f } else { n };
         let rows = f + 2 * n;
@@ -100,7 +115,13 @@ impl ClarabelReference {
         if with_reserves {
             p_diag.extend(std::iter::repeat_n(2.0 * self.model.reserve_weight(), f));
         }
-        let p = CscMatrix::new(vars, vars, (0..=vars).collect(), (0..vars).collect(), p_diag);
+        let p = CscMatrix::new(
+            vars,
+            vars,
+            (0..=vars).collect(),
+            (0..vars).collect(),
+            p_diag,
+        );
 
         let (mut colptr, mut rowval, mut nzval) = (vec![0usize], Vec::new(), Vec::new());
         for j in 0..n {
@@ -127,10 +148,14 @@ impl ClarabelReference {
         b.extend_from_slice(tau);
         b.extend(std::iter::repeat_n(0.0, n));
         b.extend(std::iter::repeat_n(1.0, n));
-        let cones = [SupportedConeT::ZeroConeT(f), SupportedConeT::NonnegativeConeT(2 * n)];
+        let cones = [
+            SupportedConeT::ZeroConeT(f),
+            SupportedConeT::NonnegativeConeT(2 * n),
+        ];
         let q = vec![0.0; vars];
 
-        let Ok(mut solver) = DefaultSolver::new(&p, &q, &a, &b, &cones, self.settings.clone()) else {
+        let Ok(mut solver) = DefaultSolver::new(&p, &q, &a, &b, &cones, self.settings.clone())
+        else {
             return (SolverStatus::NumericalError, 0);
         };
         solver.solve();
