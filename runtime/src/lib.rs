@@ -2,6 +2,7 @@
 //!
 //! - [`forward`]: accelerations from the equations of motion, loops included.
 //! - [`integrate`]: fixed-step integrators over the forward dynamics.
+//! - [`inverse`]: one inverse-dynamics step: both static-optimisation stages and the reactions.
 //! - [`linalg`]: small allocation-free dense solves.
 //! - [`motion`]: measured motions (OpenSim `.mot`/`.sto`, CSV) smoothed and
 //!   differentiated into q, q̇, q̈ on the model's step.
@@ -11,6 +12,7 @@
 
 pub mod forward;
 pub mod integrate;
+pub mod inverse;
 pub mod linalg;
 pub mod motion;
 pub mod optimize;
