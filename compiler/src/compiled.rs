@@ -23,10 +23,11 @@
 //!
 //! Compilation: lowering and symbolic derivation ([`crate::lower`],
 //! [`crate::kinematics`], [`crate::dynamics`], [`crate::loops`],
-//! [`crate::paths`], [`crate::reactions`], [`crate::outputs`],
-//! [`crate::force_jacobians`]) → [`crate::tape::schedule_with_reuse`]
-//! → [`JitProgram::compile`].
+//! [`crate::paths`], [`crate::contacts`], [`crate::reactions`],
+//! [`crate::outputs`], [`crate::force_jacobians`]) →
+//! [`crate::tape::schedule_with_reuse`] → [`JitProgram::compile`].
 
+use crate::contacts;
 use crate::dynamics;
 use crate::error::CompileError;
 use crate::expr::ExprId;
@@ -41,7 +42,7 @@ use crate::outputs;
 use crate::paths;
 use crate::reactions;
 use crate::tape::{Program, StageReuse, StageSpec, schedule_with_reuse};
-use hilc_lang::model::{BodyId, LigamentId, Model, MuscleId, Shape};
+use hilc_lang::model::{BodyId, ContactId, LigamentId, Model, MuscleId, Shape};
 use std::fmt;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -50,9 +51,10 @@ use std::time::{Duration, Instant};
 #[derive(Copy, Clone, PartialEq, Eq, Hash, Debug)]
 pub enum Stage {
     /// Inputs t, q, z̄, parameters → poses, Jacobians, M, τg, g, G, path
-    /// lengths and moment arms.
+    /// lengths and moment arms, contact penetrations.
     Position = 0,
-    /// Also q̇ → velocities, ā, ᾱ, τc, ġ, η̄, path rates, ligament forces, τl.
+    /// Also q̇ → velocities, ā, ᾱ, τc, ġ, η̄, path rates, ligament forces, τl,
+    /// contact rates and forces, τ_contact.
     Velocity = 1,
     /// On demand, after velocity; also q̈ → the reactions Q_z along the
     /// measured coordinates ([`crate::reactions`]).
@@ -161,6 +163,8 @@ pub struct Names {
     pub bodies: Vec<String>,
     pub muscles: Vec<String>,
     pub ligaments: Vec<String>,
+    /// Contacts (index of [`CompiledModel::contact`]).
+    pub contacts: Vec<String>,
     pub loops: Vec<String>,
     /// Input parameters (those with slots).
     pub params: Vec<String>,
@@ -206,6 +210,18 @@ pub struct LigamentState<'d> {
     pub strain_rate: f64,
     pub length_rate: f64,
     /// Tension, N (after the velocity stage).
+    pub force: f64,
+}
+
+/// The state of one contact (after the velocity stage; see
+/// [`crate::contacts`]).
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub struct ContactState {
+    /// δ, m: depth of the point behind the plane (negative while apart).
+    pub penetration: f64,
+    /// δ̇, m/s.
+    pub penetration_rate: f64,
+    /// Normal force F ≥ 0, N.
     pub force: f64,
 }
 
@@ -369,8 +385,8 @@ impl fmt::Debug for CompiledModel {
 /// Compiles a checked model: symbolic kinematics and dynamics, scheduled
 /// into the [`Stage`]s and JIT-compiled.
 ///
-/// Not yet compiled (an [`CompileError::Unsupported`] if present):
-/// contacts, and the outputs [`crate::outputs`] lists as unsupported.
+/// Not yet compiled (an [`CompileError::Unsupported`] if present): the
+/// outputs [`crate::outputs`] lists as unsupported.
 /// Outputs of muscle forces and activations are left to the runtime
 /// ([`OutputSource::Runtime`]).
 pub fn compile(model: &Model) -> Result<CompiledModel, CompileError> {
@@ -397,9 +413,6 @@ impl Default for CompileOptions {
 /// [`compile`] with options.
 pub fn compile_with(model: &Model, options: &CompileOptions) -> Result<CompiledModel, CompileError> {
     let start = Instant::now();
-    if let Some(c) = model.contacts.first() {
-        return Err(CompileError::unsupported(format!("contact `{}`", c.name), c.span));
-    }
     let free = model.free_coords();
     let measured = model.measured_coords();
     let is_input = input_params(model);
@@ -428,6 +441,7 @@ pub fn compile_with(model: &Model, options: &CompileOptions) -> Result<CompiledM
         loop_holds: model.loops.iter().map(|l| l.holds.len()).collect(),
         muscles: model.muscles.len(),
         ligaments: model.ligaments.len(),
+        contacts: model.contacts.len(),
         outputs: outputs::describe(model),
     };
     let mut layout = Layout::new(&sizes);
@@ -452,13 +466,15 @@ pub fn compile_with(model: &Model, options: &CompileOptions) -> Result<CompiledM
     let muscles = paths::muscles(&mut lw, &frames)?;
     let ligaments = paths::ligaments(&mut lw, &frames, &initial_pose)?;
     let tau_l = paths::ligament_forces(&mut lw, &ligaments);
+    let contact_terms = contacts::contacts(&mut lw, &frames)?;
+    let tau_contact = contacts::contact_forces(&mut lw, &contact_terms);
     let qdd_slots: Vec<u32> = (0..free.len()).map(|k| layout.qdd.slot(k)).collect();
-    let reaction = reactions::measured_reactions(&mut lw, &frames, &bodies, &ligaments, &qdd_slots)?;
+    let reaction = reactions::measured_reactions(&mut lw, &frames, &bodies, &ligaments, &contact_terms, &qdd_slots)?;
     let (muscle_arms_z, constraint_jacobian_z) = reactions::measured_force_directions(&mut lw, &muscles, &cons.residual);
-    let output_values = outputs::outputs(&mut lw, &frames, &muscles, &ligaments, &reaction)?;
+    let output_values = outputs::outputs(&mut lw, &frames, &muscles, &ligaments, &contact_terms, &reaction)?;
     let jacobians = options
         .force_jacobians
-        .then(|| force_jacobians::force_jacobians(&mut lw, &dyn_terms.tau_g, &tau_l, &dyn_terms.tau_c));
+        .then(|| force_jacobians::force_jacobians(&mut lw, &dyn_terms.tau_g, &tau_l, &tau_contact, &dyn_terms.tau_c));
 
     // Stage outputs.
     let mut position: Vec<(ExprId, u32)> = Vec::new();
@@ -478,6 +494,7 @@ pub fn compile_with(model: &Model, options: &CompileOptions) -> Result<CompiledM
     put(&mut position, layout.tau_g, &dyn_terms.tau_g);
     put(&mut velocity, layout.tau_c, &dyn_terms.tau_c);
     put(&mut velocity, layout.tau_l, &tau_l);
+    put(&mut velocity, layout.tau_contact, &tau_contact);
     for (b, s) in bodies.iter().zip(&layout.bodies) {
         put(&mut position, s.com_position, &b.com);
         put(&mut position, s.rotation, &b.pose.rotation);
@@ -508,6 +525,11 @@ pub fn compile_with(model: &Model, options: &CompileOptions) -> Result<CompiledM
         put(&mut velocity, s.length_rate, &[l.path.length_rate]);
         put(&mut velocity, s.strain_rate, &[l.strain_rate]);
         put(&mut velocity, s.force, &[l.force]);
+    }
+    for (c, s) in contact_terms.iter().zip(&layout.contacts) {
+        put(&mut position, s.penetration, &[c.penetration]);
+        put(&mut velocity, s.penetration_rate, &[c.penetration_rate]);
+        put(&mut velocity, s.force, &[c.force]);
     }
     put(&mut acceleration, layout.reaction, &reaction);
     put(&mut acceleration, layout.constraint_jacobian_measured, &constraint_jacobian_z);
@@ -592,6 +614,7 @@ pub fn compile_with(model: &Model, options: &CompileOptions) -> Result<CompiledM
         bodies: model.bodies.iter().map(|b| b.name.clone()).collect(),
         muscles: model.muscles.iter().map(|m| m.name.clone()).collect(),
         ligaments: model.ligaments.iter().map(|l| l.name.clone()).collect(),
+        contacts: model.contacts.iter().map(|c| c.name.clone()).collect(),
         loops: model.loops.iter().map(|l| l.name.clone()).collect(),
         params: layout.params.iter().map(|p| p.name.clone()).collect(),
         outputs: layout.outputs.iter().map(|o| o.name.clone()).collect(),
@@ -726,6 +749,12 @@ impl CompiledModel {
         data.slice(self.layout.tau_l)
     }
 
+    /// τ_contact = − Σ F_c ∂δ_c/∂q (f), right-hand side (see
+    /// [`crate::contacts`]; zeros for a model without contacts).
+    pub fn tau_contact<'d>(&self, data: &'d Data) -> &'d [f64] {
+        data.slice(self.layout.tau_contact)
+    }
+
     /// r, R, J_T, J_R of a body (panics on an id the model does not have,
     /// as the other per-element readers do).
     pub fn body<'d>(&self, data: &'d Data, body: BodyId) -> BodyKinematics<'d> {
@@ -765,7 +794,7 @@ impl CompiledModel {
         data.slice(self.layout.outputs[index].slots)
     }
 
-    /// K = ∂τ/∂q with τ = τg + τl − τc, f×f row-major (after
+    /// K = ∂τ/∂q with τ = τg + τl + τ_contact − τc, f×f row-major (after
     /// [`Stage::ForceJacobians`]).
     pub fn force_stiffness<'d>(&self, data: &'d Data) -> &'d [f64] {
         data.slice(self.layout.force_stiffness)
@@ -813,6 +842,19 @@ impl CompiledModel {
             strain: at(s.strain),
             strain_rate: at(s.strain_rate),
             length_rate: at(s.length_rate),
+            force: at(s.force),
+        }
+    }
+
+    /// δ, δ̇ and F of a contact (after [`Stage::Velocity`]; panics on an id
+    /// the model does not have).
+    pub fn contact(&self, data: &Data, contact: ContactId) -> ContactState {
+        let s = &self.layout.contacts[contact.index()];
+        let v = data.values();
+        let at = |r: SlotRange| v[r.start as usize];
+        ContactState {
+            penetration: at(s.penetration),
+            penetration_rate: at(s.penetration_rate),
             force: at(s.force),
         }
     }

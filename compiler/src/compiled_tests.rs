@@ -521,28 +521,6 @@ fn stages_run_separately_and_stats_are_reported() {
 }
 
 #[test]
-fn contacts_are_reported_as_unsupported() {
-    let mut b = pendulum(1.0, 1.0, 0.0);
-    let p = b.vec([0.0; 3]);
-    let n = b.vec([0.0, 1.0, 0.0]);
-    let k = b.num(1.0);
-    b.m.contacts.push(Contact {
-        name: "seat".into(),
-        span: Default::default(),
-        point_frame: FrameRef::Body(BodyId(0)),
-        point: p,
-        plane_frame: FrameRef::Ground,
-        plane_origin: p,
-        plane_normal: n,
-        stiffness: k,
-        damping: k,
-        smoothing: k,
-    });
-    let err = crate::compile(&b.m).unwrap_err();
-    assert!(err.to_string().contains("contact `seat`"), "{err}");
-}
-
-#[test]
 fn generalised_joint_with_a_spline_path() {
     let mut b = tree3();
     b.m.tables.push(Table {

@@ -4,14 +4,16 @@
 //! With the right-hand side of `M q̈ = τ` without applied forces,
 //!
 //! ```text
-//! τ = τg + τl − τc                       (f)
+//! τ = τg + τl + τ_contact − τc           (f)
 //! K = ∂τ/∂q                              (f×f, row i = τ_i, column j = q_j)
 //! D = ∂τ/∂q̇                              (f×f)
 //! ```
 //!
 //! derived symbolically on the expression graph (driven coordinates are
 //! inlined, so their dependence on t is held; measured coordinates z̄ and
-//! parameters are held). A linear-implicit Euler step solves
+//! parameters are held). A contact's piecewise law is differentiated piece
+//! by piece, so K and D hold the slope of its current region (zero out of
+//! contact). A linear-implicit Euler step solves
 //! `(M − h D − h² K) Δq̇ = h (τ + h K q̇)` with them.
 //!
 //! Units: K in N/m, N, N·m per coordinate unit (τ_i per q_j); D the same
@@ -30,13 +32,20 @@ pub(crate) struct ForceJacobians {
     pub damping: Vec<ExprId>,
 }
 
-/// The Jacobians of `τ = τg + τl − τc` (see the module docs).
-pub(crate) fn force_jacobians(lw: &mut Lowering, tau_g: &[ExprId], tau_l: &[ExprId], tau_c: &[ExprId]) -> ForceJacobians {
+/// The Jacobians of `τ = τg + τl + τ_contact − τc` (see the module docs).
+pub(crate) fn force_jacobians(
+    lw: &mut Lowering,
+    tau_g: &[ExprId],
+    tau_l: &[ExprId],
+    tau_contact: &[ExprId],
+    tau_c: &[ExprId],
+) -> ForceJacobians {
     let f = lw.state.q.len();
     let g = &mut lw.graph;
     let tau: Vec<ExprId> = (0..f)
         .map(|i| {
             let s = g.add(tau_g[i], tau_l[i]);
+            let s = g.add(s, tau_contact[i]);
             g.sub(s, tau_c[i])
         })
         .collect();

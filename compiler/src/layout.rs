@@ -126,6 +126,18 @@ pub struct LigamentSlots {
     pub force: SlotRange,
 }
 
+/// Outputs of one contact (see [`crate::contacts`]).
+#[derive(Copy, Clone, PartialEq, Eq, Debug, Default)]
+pub struct ContactSlots {
+    /// **position**: penetration δ = n_w · (o_w − p_w) of the point behind
+    /// the plane, m (1); negative while apart.
+    pub penetration: SlotRange,
+    /// **velocity**: δ̇, m/s (1).
+    pub penetration_rate: SlotRange,
+    /// **velocity**: normal force F ≥ 0 from the contact's law, N (1).
+    pub force: SlotRange,
+}
+
 /// Who fills an output's slots.
 #[derive(Copy, Clone, PartialEq, Eq, Debug)]
 pub enum OutputSource {
@@ -184,6 +196,9 @@ pub struct Layout {
     /// **velocity**: τl = Σ F_l · (−∂L_l/∂q) over ligaments (f), right-hand
     /// side.
     pub tau_l: SlotRange,
+    /// **velocity**: τ_contact = − Σ F_c ∂δ_c/∂q over contacts (f),
+    /// right-hand side (see [`crate::contacts`]).
+    pub tau_contact: SlotRange,
     pub bodies: Vec<BodySlots>,
     /// **position**: loop-closure residuals g (b_c); 0 on the constraint.
     pub constraint_residual: SlotRange,
@@ -198,6 +213,7 @@ pub struct Layout {
     pub loops: Vec<LoopRows>,
     pub muscles: Vec<MuscleSlots>,
     pub ligaments: Vec<LigamentSlots>,
+    pub contacts: Vec<ContactSlots>,
     /// **acceleration**: Q_z (b_z), the generalised force the rig exerts on
     /// the model along each measured coordinate so that z̄ stays at rest
     /// (see [`crate::reactions`]), N for translations, N·m for rotations.
@@ -207,8 +223,8 @@ pub struct Layout {
     pub constraint_jacobian_measured: SlotRange,
     /// **outputs**: the model's `output` items, in source order.
     pub outputs: Vec<OutputSlots>,
-    /// **force Jacobians**: K = ∂τ/∂q with τ = τg + τl − τc, f×f row-major
-    /// (row: component of τ, column: coordinate), see
+    /// **force Jacobians**: K = ∂τ/∂q with τ = τg + τl + τ_contact − τc,
+    /// f×f row-major (row: component of τ, column: coordinate), see
     /// [`crate::force_jacobians`].
     pub force_stiffness: SlotRange,
     /// **force Jacobians**: D = ∂τ/∂q̇, f×f row-major.
@@ -251,6 +267,7 @@ pub(crate) struct LayoutSizes {
     pub loop_holds: Vec<usize>,
     pub muscles: usize,
     pub ligaments: usize,
+    pub contacts: usize,
     /// (name, number of slots, unit, source) of each output.
     pub outputs: Vec<(String, usize, String, OutputSource)>,
 }
@@ -309,9 +326,16 @@ impl Layout {
                 ..LigamentSlots::default()
             })
             .collect();
+        let mut contacts: Vec<ContactSlots> = (0..sizes.contacts)
+            .map(|_| ContactSlots {
+                penetration: a.take(1),
+                ..ContactSlots::default()
+            })
+            .collect();
         // Velocity stage.
         let tau_c = a.take(f);
         let tau_l = a.take(f);
+        let tau_contact = a.take(f);
         for b in &mut bodies {
             b.com_velocity = a.take(3);
             b.angular_velocity = a.take(3);
@@ -327,6 +351,10 @@ impl Layout {
             l.length_rate = a.take(1);
             l.strain_rate = a.take(1);
             l.force = a.take(1);
+        }
+        for c in &mut contacts {
+            c.penetration_rate = a.take(1);
+            c.force = a.take(1);
         }
         // Acceleration, outputs and force-Jacobian stages.
         let reaction = a.take(sizes.measured);
@@ -371,6 +399,7 @@ impl Layout {
             tau_g,
             tau_c,
             tau_l,
+            tau_contact,
             bodies,
             constraint_residual,
             constraint_jacobian,
@@ -379,6 +408,7 @@ impl Layout {
             loops,
             muscles,
             ligaments,
+            contacts,
             reaction,
             constraint_jacobian_measured,
             outputs,
@@ -429,6 +459,7 @@ mod tests {
             loop_holds: vec![2, 1],
             muscles: 1,
             ligaments: 1,
+            contacts: 2,
             outputs: vec![
                 ("a".into(), 3, "m".into(), OutputSource::Compiled),
                 ("b".into(), 1, "N".into(), OutputSource::Runtime(Query::MuscleForce(hilc_lang::model::MuscleId(0)))),
@@ -449,6 +480,7 @@ mod tests {
             l.tau_g,
             l.tau_c,
             l.tau_l,
+            l.tau_contact,
             l.constraint_residual,
             l.constraint_jacobian,
             l.constraint_rate,
@@ -474,6 +506,9 @@ mod tests {
         }
         for g in &l.ligaments {
             ranges.extend([g.length, g.moment_arms, g.slack_length, g.strain, g.length_rate, g.strain_rate, g.force]);
+        }
+        for c in &l.contacts {
+            ranges.extend([c.penetration, c.penetration_rate, c.force]);
         }
         ranges.sort_by_key(|r| r.start);
         let mut next = 0;

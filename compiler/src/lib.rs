@@ -4,7 +4,8 @@
 //! the hash-consed [`expr::Graph`], parameters as inputs, functions and
 //! driven coordinates inlined) → [`kinematics`] (poses, Jacobians, ā, ᾱ),
 //! [`dynamics`] (M, τc, τg), [`loops`] (g, G, η̄) and [`paths`] (muscle and
-//! ligament lengths, moment arms, ligament forces), [`reactions`] (Q_z
+//! ligament lengths, moment arms, ligament forces), [`contacts`]
+//! (point–plane penetrations, normal forces, τ_contact), [`reactions`] (Q_z
 //! along the measured coordinates), [`outputs`] (the model's `output`
 //! items) and [`force_jacobians`] (∂τ/∂q, ∂τ/∂q̇), derived symbolically
 //! with shared subexpressions → [`tape::schedule_with_reuse`] into
@@ -23,6 +24,7 @@
 //! ([`CompiledModel::force_stiffness`], [`CompiledModel::force_damping`]).
 
 pub mod compiled;
+pub mod contacts;
 pub mod derivative;
 pub mod dynamics;
 pub mod error;
@@ -42,16 +44,18 @@ pub mod spline;
 pub mod tape;
 
 pub use compiled::{
-    BodyKinematics, CompileOptions, CompileStats, CompiledModel, Data, DataError, Engine, LigamentState, MusclePath,
-    Names, Stage, compile, compile_with,
+    BodyKinematics, CompileOptions, CompileStats, CompiledModel, ContactState, Data, DataError, Engine, LigamentState,
+    MusclePath, Names, Stage, compile, compile_with,
 };
 pub use error::CompileError;
 pub use layout::{
-    BodySlots, Layout, LigamentSlots, LoopRows, MuscleSlots, OutputSlots, OutputSource, ParamSlots, SlotRange,
+    BodySlots, ContactSlots, Layout, LigamentSlots, LoopRows, MuscleSlots, OutputSlots, OutputSource, ParamSlots, SlotRange,
 };
 
 #[cfg(test)]
 mod compiled_tests;
+#[cfg(test)]
+mod contact_tests;
 #[cfg(test)]
 mod stage_tests;
 #[cfg(test)]

@@ -8,6 +8,7 @@
 //! position(B, v)      o_B + S_B v            (a point fixed in body B, m)
 //! length(muscle|lig)  L                      (path length, m)
 //! force(ligament)     F                      (tension from the law, N)
+//! force(contact)      F                      (normal force, N; crate::contacts)
 //! reaction(J)         F_J with  a_k · F_J = Q_z,k  for J's three measured
 //!                     translations, a_k = ∂o_child/∂z̄_k (ground axes):
 //!                     F_J = (Q_1 a_2×a_3 + Q_2 a_3×a_1 + Q_3 a_1×a_2) / (a_1 · a_2×a_3)
@@ -27,15 +28,16 @@
 //! output's dimension.
 //!
 //! Filled by the runtime ([`OutputSource::Runtime`]): an output that is
-//! exactly `force(muscle)`, `activation(muscle)` or `force(contact)` —
-//! quantities that need static optimisation or contact models the compiled
-//! code does not have. Its slots hold NaN until a runtime writes them.
+//! exactly `force(muscle)` or `activation(muscle)` — quantities that need
+//! static optimisation, which the compiled code does not have. Its slots
+//! hold NaN until a runtime writes them.
 //!
 //! Guarantees: an output the compiler cannot evaluate (such a query inside a
 //! larger expression, `reaction` of a joint without three independent
 //! measured translations, `reaction_moment`) is a
 //! [`CompileError::Unsupported`] with the output's span, at compile time.
 
+use crate::contacts::ContactTerms;
 use crate::error::CompileError;
 use crate::expr::ExprId;
 use crate::geometry::{self, Vec3};
@@ -59,7 +61,7 @@ pub(crate) fn describe(model: &Model) -> Vec<(String, usize, String, OutputSourc
                 Shape::Mat3 => 9,
             };
             let source = match *model.exprs.get(o.expr) {
-                Ex::Query(q @ (Query::MuscleForce(_) | Query::Activation(_) | Query::ContactForce(_))) => {
+                Ex::Query(q @ (Query::MuscleForce(_) | Query::Activation(_))) => {
                     OutputSource::Runtime(q)
                 }
                 _ => OutputSource::Compiled,
@@ -77,6 +79,7 @@ pub(crate) fn outputs(
     frames: &Frames,
     muscles: &[MuscleTerms],
     ligaments: &[LigamentTerms],
+    contacts: &[ContactTerms],
     reaction: &[ExprId],
 ) -> Result<Vec<Vec<ExprId>>, CompileError> {
     let model = lw.model;
@@ -102,6 +105,10 @@ pub(crate) fn outputs(
         let id = hilc_lang::model::LigamentId(j as u32);
         values.values.insert(Query::LigamentLength(id), Lowered::Scalar(l.path.length));
         values.values.insert(Query::LigamentForce(id), Lowered::Scalar(l.force));
+    }
+    for (j, c) in contacts.iter().enumerate() {
+        let id = hilc_lang::model::ContactId(j as u32);
+        values.values.insert(Query::ContactForce(id), Lowered::Scalar(c.force));
     }
     // Reactions of the joints the outputs ask for.
     for i in 0..model.exprs.len() {

@@ -9,13 +9,17 @@
 //! ```text
 //! Q_z,k = Σ_i J_Ti,zkᵀ m_i (J_Ti q̈ + ā_i − g)
 //!             + J_Ri,zkᵀ (I_i (J_Ri q̈ + ᾱ_i) + ω_i × I_i ω_i)
-//!         − τl,zk
+//!         − τl,zk − τcontact,zk
 //! J_Ti,zk = ∂r_i/∂z̄_k,   J_Ri,zk = ∂ω_i/∂ż̄_k,   τl,zk = Σ_l F_l · (−∂L_l/∂z̄_k)
+//! τcontact,zk = − Σ_c F_c ∂δ_c/∂z̄_k
 //! ```
 //!
 //! (the `− g` term is `− τg,zk = − Σ_i J_Ti,zkᵀ m_i g`), with I_i the
 //! inertia about the centre of mass in ground axes and ā_i, ᾱ_i of
-//! [`crate::kinematics`] (driven coordinates included).
+//! [`crate::kinematics`] (driven coordinates included). The contact forces
+//! F_c and penetrations δ_c are those of [`crate::contacts`] (with ż̄ = 0 in
+//! δ̇), so a plane carried by the rig pressing on a body adds the contact
+//! force projected on z̄.
 //!
 //! Sign convention: Q_z is the generalised force the rig (through the
 //! implant) exerts **on the model** along +z̄_k, so that the equations of
@@ -25,7 +29,7 @@
 //!
 //! Not included: muscle forces and loop-closure forces, which need the
 //! muscle tensions F_j and the loop forces λc a runtime finds by static
-//! optimisation, applied feedback torques and contacts. For the first two
+//! optimisation, and applied feedback torques. For the first two
 //! the acceleration stage also provides the muscle moment arms along z̄,
 //! `−∂L_j/∂z̄` (b_z per muscle), and `G_z = ∂g/∂z̄` (b_c×b_z), so that with
 //! `M q̈ + τc = τg + τl + τm + Gᵀ λc` the complete reaction is
@@ -43,6 +47,7 @@ use crate::expr::ExprId;
 use crate::geometry::{self, Mat3};
 use crate::kinematics::{BodyMotion, Frames};
 use crate::lower::Lowering;
+use crate::contacts::ContactTerms;
 use crate::paths::{LigamentTerms, MuscleTerms};
 use crate::error::CompileError;
 
@@ -79,6 +84,7 @@ pub(crate) fn measured_reactions(
     frames: &Frames,
     bodies: &[BodyMotion],
     ligaments: &[LigamentTerms],
+    contacts: &[ContactTerms],
     qdd: &[u32],
 ) -> Result<Vec<ExprId>, CompileError> {
     let model = lw.model;
@@ -134,6 +140,18 @@ pub(crate) fn measured_reactions(
             }
             let c = g.mul(l.force, dl);
             reaction[k] = g.add(reaction[k], c);
+        }
+    }
+    // − τcontact,z = + Σ F_c ∂δ_c/∂z̄.
+    for c in contacts {
+        for (k, &s) in z_slots.iter().enumerate() {
+            let g = &mut lw.graph;
+            let dd = g.diff(c.penetration, s);
+            if g.as_const(dd) == Some(0.0) {
+                continue;
+            }
+            let push = g.mul(c.force, dd);
+            reaction[k] = g.add(reaction[k], push);
         }
     }
     Ok(reaction)
