@@ -5,7 +5,7 @@
 use crate::{Failure, load_model, print_out};
 use hilc_compiler::{CompiledModel, Data, Engine, Stage, compile};
 use hilc_lang::diag::suggest;
-use hilc_lang::model::{BodyId, LigamentId, MuscleId};
+use hilc_lang::model::{BodyId, ContactId, LigamentId, MuscleId};
 use serde_json::{Map, Value, json};
 use std::path::Path;
 use std::time::Instant;
@@ -138,6 +138,7 @@ pub fn evaluation_json(compiled: &CompiledModel, data: &Data) -> Value {
     out.insert("tau_c".into(), json!(compiled.tau_c(data)));
     out.insert("tau_g".into(), json!(compiled.tau_g(data)));
     out.insert("tau_l".into(), json!(compiled.tau_l(data)));
+    out.insert("tau_contact".into(), json!(compiled.tau_contact(data)));
     let mut bodies = Map::new();
     for (i, name) in names.bodies.iter().enumerate() {
         let b = compiled.body(data, BodyId(i as u32));
@@ -182,6 +183,14 @@ pub fn evaluation_json(compiled: &CompiledModel, data: &Data) -> Value {
             );
         }
         out.insert("ligaments".into(), Value::Object(ligaments));
+    }
+    if !names.contacts.is_empty() {
+        let mut contacts = Map::new();
+        for (j, name) in names.contacts.iter().enumerate() {
+            let c = compiled.contact(data, ContactId(j as u32));
+            contacts.insert(name.clone(), json!({ "penetration": c.penetration, "force": c.force }));
+        }
+        out.insert("contacts".into(), Value::Object(contacts));
     }
     let mut full = data.clone();
     compiled.run_stage(Stage::Acceleration, &mut full, Engine::Jit);

@@ -150,7 +150,7 @@ impl ForwardDynamics {
         self.mass.copy_from_slice(model.mass_matrix(data));
         let (tg, tl, tc) = (model.tau_g(data), model.tau_l(data), model.tau_c(data));
         for i in 0..f {
-            self.rhs[i] = tg[i] + tl[i] + applied[i] - tc[i];
+            self.rhs[i] = tg[i] + tl[i] + model.tau_contact(data)[i] + applied[i] - tc[i];
         }
         self.solve(model, data, Factorisation::Cholesky, qdd)
     }
@@ -190,7 +190,7 @@ impl ForwardDynamics {
         let (tg, tl, tc, qd) = (model.tau_g(data), model.tau_l(data), model.tau_c(data), data.qd());
         for i in 0..f {
             let kv: f64 = (0..f).map(|j| k[i * f + j] * qd[j]).sum();
-            self.rhs[i] = tg[i] + tl[i] + applied[i] - tc[i] + h * kv;
+            self.rhs[i] = tg[i] + tl[i] + model.tau_contact(data)[i] + applied[i] - tc[i] + h * kv;
         }
         self.solve(model, data, Factorisation::Lu, qdd)
     }
