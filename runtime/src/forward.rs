@@ -1,15 +1,16 @@
 //! Forward dynamics: the accelerations of a compiled model at one state.
 //!
 //! Without loops (SPEC §2, seed eq. 4.9):
-//! `q̈ = M⁻¹ (τg + τl + τa − τc)`, τa the applied generalised forces
-//! (measured torques, contacts, …), via a Cholesky factor of M.
+//! `q̈ = M⁻¹ (τg + τl + τ_contact + τa − τc)`, with the compiled gravity,
+//! ligament and contact terms and τa the applied generalised forces (the
+//! measured torques a rig feeds back), via a Cholesky factor of M.
 //!
 //! With loop closures `g(q, t) = 0` (seed eqs. 2.19, 2.23) the augmented
 //! system `M q̈ − Gᵀ λ = τ`, `G q̈ = −η̄ − 2α ġ − β² g` is solved through
 //! its Schur complement: with `y = M⁻¹ τ` and `X = M⁻¹ Gᵀ`,
 //! `(G X) λ = −η̄ − 2α ġ − β² g − G y` and `q̈ = y + X λ`. The Baumgarte
-//! terms (α, β in 1/s) damp the drift of g and ġ; [`project`] removes what
-//! is left after each step (see `integrate.rs`).
+//! terms (α, β in 1/s) damp the drift of g and ġ; [`Projection`] removes
+//! what is left after each step (see `integrate.rs`).
 //!
 //! Everything is computed in buffers allocated by [`ForwardDynamics::new`];
 //! no call here allocates.
