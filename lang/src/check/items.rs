@@ -1396,7 +1396,8 @@ impl<'a> Checker<'a> {
             step: step_id,
             cycle: cycle_id,
             rig: rig.map(|r| r.0),
-            integrator: integrator.map_or(Integrator::SemiImplicitEuler, |i| i.0),
+            // Explicit Euler is the default: the scheme the reference results used.
+            integrator: integrator.map_or(Integrator::Euler, |i| i.0),
             initial,
             sets,
         }

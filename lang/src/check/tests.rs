@@ -356,7 +356,7 @@ fn motions_resolve_paths_and_scales() {
     assert_eq!(m.motions[0].resolved_path, "data/bend.mot");
     assert!((m.motions[0].maps[0].scale + 1f64.to_radians()).abs() < 1e-15);
     assert!((m.motions[0].maps[1].scale - 1e-3).abs() < 1e-18);
-    assert_eq!(m.scenarios[0].integrator, Integrator::SemiImplicitEuler);
+    assert_eq!(m.scenarios[0].integrator, Integrator::Euler, "explicit Euler is the default");
 }
 
 #[test]
