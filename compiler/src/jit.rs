@@ -1315,10 +1315,6 @@ mod tests {
     /// joint angles relative to its parent. Stage 0 outputs the body
     /// positions and their Jacobian ∂p/∂q, stage 1 the velocities J q̇,
     /// stage 2 the convective accelerations (∂(J q̇)/∂q) q̇.
-    pub(super) fn chain_model_pub(bodies: usize) -> (Graph, Vec<StageSpec>, usize) {
-        chain_model(bodies)
-    }
-
     fn chain_model(bodies: usize) -> (Graph, Vec<StageSpec>, usize) {
         let mut g = Graph::new();
         let n_q = bodies * 3;
@@ -1414,35 +1410,5 @@ mod tests {
         Interpreter::new(&p).run_all(&mut a);
         jit.run_all(&mut b);
         assert_bits_equal(&a, &b, "large program");
-    }
-}
-#[cfg(test)]
-mod experiment {
-    #[test]
-    #[ignore]
-    fn chunk_sweep() {
-        use super::*;
-        use crate::tape::schedule;
-        for bodies in [3usize, 5, 10] {
-            let (g, specs, n_in) = super::tests::chain_model_pub(bodies);
-            let p = schedule(&g, &specs, 100_000);
-            for cl in [2048usize, 4096, 8192, 16384, 32768, usize::MAX] {
-                let t = std::time::Instant::now();
-                let jit = JitProgram::compile_with_chunk_len(&p, cl).unwrap();
-                let ct = t.elapsed();
-                let mut data = vec![0.1; p.data_len as usize];
-                let _ = n_in;
-                let t = std::time::Instant::now();
-                let reps = 200;
-                for _ in 0..reps { jit.run_all(&mut data); }
-                let rt = t.elapsed() / reps;
-                eprintln!("bodies {bodies} insts {} chunk {cl}: compile {ct:?} run {rt:?} code {}", p.len(), jit.code_size());
-            }
-            let mut it = crate::interp::Interpreter::new(&p);
-            let mut data = vec![0.1; p.data_len as usize];
-            let t = std::time::Instant::now();
-            for _ in 0..50 { it.run_all(&mut data); }
-            eprintln!("interp {:?}", t.elapsed() / 50);
-        }
     }
 }

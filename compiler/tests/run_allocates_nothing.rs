@@ -5,37 +5,10 @@ use hilc_compiler::expr::Graph;
 use hilc_compiler::tape::{StageSpec, schedule};
 use hilc_compiler::{Engine, Stage};
 use hilc_lang::model::{BodyId, LigamentId, MuscleId};
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-
-struct Counting;
-
-thread_local! {
-    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
-}
-
-// SAFETY: forwards to the system allocator; the counter is a
-// const-initialised thread-local that never allocates.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.with(|c| c.set(c.get() + 1));
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.with(|c| c.set(c.get() + 1));
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
+use hilc_tests::alloc::{Counting, allocations_in};
 
 #[global_allocator]
 static GLOBAL: Counting = Counting;
-
-fn allocations() -> usize {
-    ALLOCATIONS.with(Cell::get)
-}
 
 const MODEL: &str = r#"
 import "stdlib/ligaments.hil";
@@ -70,31 +43,32 @@ fn compiled_model_runs_allocate_nothing() {
     let cm = hilc_compiler::compile_with(&model, &hilc_compiler::CompileOptions { force_jacobians: true }).expect("compiles");
     let mut data = cm.new_data();
     let mut interp = cm.interpreter();
-    let before = allocations();
     let mut sum = 0.0;
-    for k in 0..100 {
-        let x = f64::from(k) * 0.01;
-        data.set_time(x);
-        data.set_q(&[x, -x, 0.5 * x]);
-        data.set_qd(&[1.0, 0.5, -0.3]);
-        data.set_z(&[0.001]);
-        data.set_param("arm", &[0.4 + x]).expect("arm is an input parameter");
-        cm.run(&mut data, Engine::Jit);
-        cm.run_stage(Stage::Position, &mut data, Engine::Interpreter(&mut interp));
-        cm.run_stage(Stage::Velocity, &mut data, Engine::Interpreter(&mut interp));
-        data.set_qdd(&[0.1, -0.2, 0.3]);
-        for stage in [Stage::Acceleration, Stage::Outputs, Stage::ForceJacobians] {
-            cm.run_stage(stage, &mut data, Engine::Jit);
-            cm.run_stage(stage, &mut data, Engine::Interpreter(&mut interp));
+    let allocated = allocations_in(|| {
+        for k in 0..100 {
+            let x = f64::from(k) * 0.01;
+            data.set_time(x);
+            data.set_q(&[x, -x, 0.5 * x]);
+            data.set_qd(&[1.0, 0.5, -0.3]);
+            data.set_z(&[0.001]);
+            data.set_param("arm", &[0.4 + x]).expect("arm is an input parameter");
+            cm.run(&mut data, Engine::Jit);
+            cm.run_stage(Stage::Position, &mut data, Engine::Interpreter(&mut interp));
+            cm.run_stage(Stage::Velocity, &mut data, Engine::Interpreter(&mut interp));
+            data.set_qdd(&[0.1, -0.2, 0.3]);
+            for stage in [Stage::Acceleration, Stage::Outputs, Stage::ForceJacobians] {
+                cm.run_stage(stage, &mut data, Engine::Jit);
+                cm.run_stage(stage, &mut data, Engine::Interpreter(&mut interp));
+            }
+            data.output_mut(1)[0] = x;
+            sum += cm.reaction(&data)[0] + cm.output(&data, 0)[1] + cm.output(&data, 1)[0];
+            sum += cm.force_stiffness(&data)[0] + cm.force_damping(&data)[4];
+            sum += cm.mass_matrix(&data)[0] + cm.tau_c(&data)[1] + cm.tau_l(&data)[2];
+            sum += cm.body(&data, BodyId(1)).rotational_jacobian[0] + cm.loop_jacobian(&data)[0];
+            sum += cm.muscle(&data, MuscleId(0)).length + cm.ligament(&data, LigamentId(0)).force;
         }
-        data.output_mut(1)[0] = x;
-        sum += cm.reaction(&data)[0] + cm.output(&data, 0)[1] + cm.output(&data, 1)[0];
-        sum += cm.force_stiffness(&data)[0] + cm.force_damping(&data)[4];
-        sum += cm.mass_matrix(&data)[0] + cm.tau_c(&data)[1] + cm.tau_l(&data)[2];
-        sum += cm.body(&data, BodyId(1)).rotational_jacobian[0] + cm.loop_jacobian(&data)[0];
-        sum += cm.muscle(&data, MuscleId(0)).length + cm.ligament(&data, LigamentId(0)).force;
-    }
-    assert_eq!(allocations(), before, "running allocated");
+    });
+    assert_eq!(allocated, 0, "running allocated");
     assert!(sum.is_finite());
 }
 
@@ -117,10 +91,11 @@ fn tape_runs_allocate_nothing() {
     let mut interp = hilc_compiler::interp::Interpreter::new(&p);
     let mut data = vec![0.0; p.data_len as usize];
     data[0] = 0.5;
-    let before = allocations();
-    for _ in 0..100 {
-        jit.run_all(&mut data);
-        interp.run_all(&mut data);
-    }
-    assert_eq!(allocations(), before, "running allocated");
+    let allocated = allocations_in(|| {
+        for _ in 0..100 {
+            jit.run_all(&mut data);
+            interp.run_all(&mut data);
+        }
+    });
+    assert_eq!(allocated, 0, "running allocated");
 }

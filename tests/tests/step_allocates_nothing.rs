@@ -9,45 +9,16 @@ use hilc_runtime::forward::Evaluator;
 use hilc_runtime::integrate::{Integrator, Simulation};
 use hilc_runtime::record::{RecorderConfig, TopicId, start};
 use hilc_runtime::run::{ChannelUnits, topics};
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
 use std::path::Path;
-
-struct Counting;
-
-thread_local! {
-    static ALLOCATIONS: Cell<u64> = const { Cell::new(0) };
-}
-
-// SAFETY: forwards to the system allocator; the counter is a
-// const-initialised thread-local that never allocates.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.with(|c| c.set(c.get() + 1));
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.with(|c| c.set(c.get() + 1));
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
+use hilc_tests::alloc::{Counting, allocations_in};
 
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
-fn allocations() -> u64 {
-    ALLOCATIONS.with(Cell::get)
-}
-
 #[test]
 fn steps_of_every_model_and_integrator_allocate_nothing() {
     // The counter counts.
-    let before = allocations();
-    std::hint::black_box(vec![0u8; 16]);
-    assert_eq!(allocations(), before + 1);
+    assert!(allocations_in(|| drop(std::hint::black_box(vec![0u8; 16]))) >= 1);
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models");
     let mut models: Vec<_> = std::fs::read_dir(&dir)
         .expect("models/")
@@ -66,16 +37,16 @@ fn steps_of_every_model_and_integrator_allocate_nothing() {
         for integrator in [Integrator::Euler, Integrator::SemiImplicitEuler, Integrator::Rk4, Integrator::LinearImplicitEuler] {
             let mut sim = Simulation::new(&cm, integrator, Evaluator::Jit);
             sim.step(1e-3).expect("first step");
-            let before = allocations();
-            for k in 0..1000u64 {
-                sim.evaluate().expect("evaluate");
-                record[..f].copy_from_slice(&sim.state().q);
-                record[f..2 * f].copy_from_slice(&sim.state().qd);
-                record[2 * f..3 * f].copy_from_slice(sim.accelerations());
-                sink.push(TopicId(0), k * 1_000_000, &record);
-                sim.advance(1e-3).expect("advance");
-            }
-            let during = allocations() - before;
+            let during = allocations_in(|| {
+                for k in 0..1000u64 {
+                    sim.evaluate().expect("evaluate");
+                    record[..f].copy_from_slice(&sim.state().q);
+                    record[f..2 * f].copy_from_slice(&sim.state().qd);
+                    record[2 * f..3 * f].copy_from_slice(sim.accelerations());
+                    sink.push(TopicId(0), k * 1_000_000, &record);
+                    sim.advance(1e-3).expect("advance");
+                }
+            });
             assert_eq!(during, 0, "{} with {}: {during} allocations in 1000 steps", path.display(), integrator.name());
         }
         drop(sink);
