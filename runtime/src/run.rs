@@ -372,7 +372,11 @@ pub fn run_forward(
     if let Some(sink) = sink {
         // After the loop: formatting the reason may allocate.
         let message = reason.to_string();
-        sink.push_event(time_ns(sim.state().t), events::STOP, &message);
+        // The loop is over, so waiting for room costs no deadline.
+        let ns = time_ns(sim.state().t);
+        while !sink.try_push_event(ns, events::STOP, &message) && !sink.writer_failed() {
+            std::thread::yield_now();
+        }
     }
     RunSummary {
         steps,

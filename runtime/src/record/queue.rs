@@ -140,6 +140,15 @@ impl RecordSink {
         self.push(topic, time_ns, values)
     }
 
+    /// Like [`Self::push_event`], but a full queue is not counted as a drop:
+    /// it returns `false` and the caller may wait for room.
+    pub fn try_push_event(&mut self, time_ns: u64, code: u32, text: &str) -> bool {
+        if self.producer.slots() < EVENT_WORDS {
+            return false;
+        }
+        self.push_event(time_ns, code, text)
+    }
+
     /// Records and events dropped so far because the queue was full.
     pub fn dropped(&self) -> u64 {
         self.dropped
