@@ -8,6 +8,7 @@
 //!   differentiated into q, q̇, q̈ on the model's step.
 //! - [`optimize`]: static optimisation, loop and muscle redundancy (the per-step QPs).
 //! - [`record`]: every step of a run to an MCAP file, read back, CSV export.
+//! - [`rig`]: the HiL exchange with a robot, simulated rigs, the UDP protocol.
 //! - [`run`]: the fixed-step loop of a forward-dynamics scenario.
 
 pub mod forward;
@@ -17,4 +18,5 @@ pub mod linalg;
 pub mod motion;
 pub mod optimize;
 pub mod record;
+pub mod rig;
 pub mod run;

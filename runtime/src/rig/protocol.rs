@@ -1,0 +1,1 @@
+//! The binary UDP protocol of `docs/protocol.md`: packet encoding and decoding.

@@ -1,0 +1,1 @@
+//! Simulated rigs: a robot model carrying a simulated implant.

@@ -1,0 +1,1 @@
+//! A remote rig over the UDP protocol ([`super::protocol`]).
