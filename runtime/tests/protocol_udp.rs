@@ -1,0 +1,818 @@
+//! The UDP link over loopback: a `UdpRig` against `serve` on a thread, with
+//! a fault-injecting proxy between them for loss (random, in bursts),
+//! delay, reordering, duplication, corrupted and truncated packets, wrong
+//! session ids and strangers. Each case checks the defined reaction: the
+//! right counter, `Late` for exactly the cycles that lost their packets,
+//! never a stale or duplicate measurement applied, `Lost` when the rig
+//! stops, falls silent or goes away — and no panic on either side.
+//!
+//! The served rig is an echo rig: displacements = forces × 1e-6, torques =
+//! −positions, tick and time echoed, so every measurement tells which
+//! command it answers.
+
+use hilc_runtime::rig::protocol::{self, MessageType};
+use hilc_runtime::rig::udp::{ServeOptions, ServeSummary, UdpRig, UdpRigOptions, serve};
+use hilc_runtime::rig::{Channel, Command, Exchange, Measurement, Rig, RigCounters, RigError, RigSetup, StopCode, rig_status};
+use std::collections::HashSet;
+use std::net::{SocketAddr, UdpSocket};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+// ------------------------------------------------------------- the echo rig
+
+#[derive(Default)]
+struct EchoRig {
+    calls: Arc<AtomicU64>,
+    refuse: bool,
+    /// `exchange` answers `Late` (writing nothing) on these ticks.
+    late_on: Option<fn(u64) -> bool>,
+    /// `exchange` answers `Lost` from this tick on.
+    lost_at: Option<u64>,
+}
+
+impl Rig for EchoRig {
+    fn name(&self) -> String {
+        "echo".into()
+    }
+    fn connect(&mut self, setup: &RigSetup) -> Result<(), RigError> {
+        if self.refuse {
+            return Err(RigError::new(format!("echo rig: cannot serve {} force channels", setup.force.len())));
+        }
+        Ok(())
+    }
+    fn exchange(&mut self, c: &Command, m: &mut Measurement) -> Exchange {
+        self.calls.fetch_add(1, Ordering::Relaxed);
+        if self.lost_at.is_some_and(|t| c.tick >= t) {
+            return Exchange::Lost;
+        }
+        if self.late_on.is_some_and(|f| f(c.tick)) {
+            return Exchange::Late;
+        }
+        m.tick_echo = c.tick;
+        m.time = c.time;
+        m.status = rig_status::READY;
+        for (d, f) in m.displacements.iter_mut().zip(&c.forces) {
+            *d = f * 1e-6;
+        }
+        for (t, p) in m.torques.iter_mut().zip(&c.positions) {
+            *t = -p;
+        }
+        Exchange::Fresh
+    }
+    fn disconnect(&mut self, _reason: StopCode) {}
+}
+
+fn setup() -> RigSetup {
+    RigSetup {
+        cycle: 0.002,
+        position: vec![Channel::new("flexion", "rad"), Channel::new("adduction", "rad"), Channel::new("rotation", "rad")],
+        force: vec![Channel::new("x", "m"), Channel::new("y", "m"), Channel::new("z", "m")],
+        torque_feedback: true,
+    }
+}
+
+/// The command of cycle `tick`: values that differ every tick.
+fn command_for(tick: u64, c: &mut Command) {
+    c.tick = tick;
+    c.time = tick as f64 * 0.002;
+    for (i, p) in c.positions.iter_mut().enumerate() {
+        *p = (tick as f64 * 0.01 + i as f64).sin();
+    }
+    for (i, r) in c.rates.iter_mut().enumerate() {
+        *r = (tick as f64 * 0.01 + i as f64).cos();
+    }
+    for (k, f) in c.forces.iter_mut().enumerate() {
+        *f = 1000.0 * (tick as f64 * 0.02 + k as f64).sin() - 300.0;
+    }
+}
+
+/// Whether `m` is exactly the echo of the command of its own tick — a
+/// measurement mixed from two packets, or corrupted, fails this.
+fn consistent(m: &Measurement) -> bool {
+    let mut c = Command::new(&setup());
+    command_for(m.tick_echo, &mut c);
+    m.time.to_bits() == c.time.to_bits()
+        && m.displacements.iter().zip(&c.forces).all(|(d, f)| d.to_bits() == (f * 1e-6).to_bits())
+        && m.torques.iter().zip(&c.positions).all(|(t, p)| t.to_bits() == (-p).to_bits())
+}
+
+// ------------------------------------------------------------- the server
+
+struct Server {
+    addr: SocketAddr,
+    stop: Arc<AtomicBool>,
+    handle: JoinHandle<Result<ServeSummary, RigError>>,
+}
+
+impl Server {
+    fn start(rig: EchoRig, options: ServeOptions) -> Server {
+        let socket = UdpSocket::bind("127.0.0.1:0").unwrap();
+        let addr = socket.local_addr().unwrap();
+        let stop = Arc::new(AtomicBool::new(false));
+        let flag = stop.clone();
+        let handle = std::thread::spawn(move || serve(socket, Box::new(rig), options, &flag));
+        Server { addr, stop, handle }
+    }
+    fn finish(self) -> ServeSummary {
+        self.stop.store(true, Ordering::Relaxed);
+        self.handle.join().expect("the server does not panic").expect("the server's socket works")
+    }
+}
+
+fn serve_options() -> ServeOptions {
+    ServeOptions { session_timeout: Duration::from_secs(2), poll: Duration::from_millis(5), max_sessions: None }
+}
+
+fn client(addr: SocketAddr, reply_ms: u64) -> UdpRig {
+    let mut rig = UdpRig::new(
+        addr,
+        UdpRigOptions {
+            reply_timeout: Some(Duration::from_millis(reply_ms)),
+            lost_after: Duration::from_secs(2),
+            connect_timeout: Duration::from_secs(2),
+            hello_interval: Duration::from_millis(20),
+            ..UdpRigOptions::default()
+        },
+    );
+    rig.connect(&setup()).expect("the session opens");
+    rig
+}
+
+/// One exchange's outcome.
+#[derive(Clone, Debug)]
+struct Cycle {
+    tick: u64,
+    result: Exchange,
+    measurement: Measurement,
+}
+
+fn run(rig: &mut UdpRig, ticks: std::ops::Range<u64>) -> Vec<Cycle> {
+    let s = setup();
+    let mut c = Command::new(&s);
+    let mut m = Measurement::new(&s);
+    let mut out = Vec::new();
+    for tick in ticks {
+        command_for(tick, &mut c);
+        let result = rig.exchange(&c, &mut m);
+        out.push(Cycle { tick, result, measurement: m.clone() });
+        if result == Exchange::Lost {
+            break;
+        }
+    }
+    out
+}
+
+/// The invariants of every run: a measurement is always one whole echo,
+/// tick echoes of fresh cycles strictly increase, a late cycle leaves the
+/// measurement as it was, and nothing answers a command not yet sent.
+fn check_invariants(cycles: &[Cycle]) {
+    let mut last: Option<&Measurement> = None;
+    let mut last_echo = None;
+    for cy in cycles {
+        match cy.result {
+            Exchange::Fresh => {
+                assert!(consistent(&cy.measurement), "tick {}: a measurement not of one command", cy.tick);
+                assert!(cy.measurement.tick_echo <= cy.tick, "tick {}: echo from the future", cy.tick);
+                if let Some(e) = last_echo {
+                    assert!(cy.measurement.tick_echo > e, "tick {}: stale or duplicate measurement applied", cy.tick);
+                }
+                last_echo = Some(cy.measurement.tick_echo);
+            }
+            Exchange::Late | Exchange::Lost => {
+                if let Some(prev) = last {
+                    assert_eq!(&cy.measurement, prev, "tick {}: a late cycle changed the measurement", cy.tick);
+                }
+            }
+        }
+        last = Some(&cy.measurement);
+    }
+}
+
+fn fresh_on_time(cy: &Cycle) -> bool {
+    cy.result == Exchange::Fresh && cy.measurement.tick_echo == cy.tick
+}
+
+// ------------------------------------------------------------- the proxy
+
+/// What the proxy does with one packet: the packets that go on for it,
+/// each after its delay (none: dropped).
+type Fault = Box<dyn FnMut(Vec<u8>) -> Vec<(Duration, Vec<u8>)> + Send>;
+
+fn pass() -> Fault {
+    Box::new(|p| vec![(Duration::ZERO, p)])
+}
+
+/// The tick of a command or measurement packet.
+fn tick_of(p: &[u8]) -> Option<u64> {
+    let kind = u16::from_le_bytes([*p.get(6)?, *p.get(7)?]);
+    if kind != MessageType::Command as u16 && kind != MessageType::Measurement as u16 {
+        return None;
+    }
+    Some(u64::from_le_bytes(p.get(44..52)?.try_into().ok()?))
+}
+
+fn reseal(p: &mut [u8]) {
+    let end = p.len() - 4;
+    let crc = protocol::crc32(&p[..end]);
+    p[end..].copy_from_slice(&crc.to_le_bytes());
+}
+
+/// A UDP proxy on loopback: the client talks to `addr`, the proxy to the
+/// server; each direction runs its fault on every packet.
+struct Proxy {
+    addr: SocketAddr,
+    stop: Arc<AtomicBool>,
+    threads: Vec<JoinHandle<()>>,
+}
+
+impl Proxy {
+    fn start(server: SocketAddr, to_server: Fault, to_client: Fault) -> Proxy {
+        let front = UdpSocket::bind("127.0.0.1:0").unwrap();
+        let back = UdpSocket::bind("127.0.0.1:0").unwrap();
+        let addr = front.local_addr().unwrap();
+        let stop = Arc::new(AtomicBool::new(false));
+        let client: Arc<Mutex<Option<SocketAddr>>> = Arc::default();
+        let t1 = {
+            let (rx, tx, stop, client) = (front.try_clone().unwrap(), back.try_clone().unwrap(), stop.clone(), client.clone());
+            std::thread::spawn(move || {
+                forward(rx, tx, stop, to_server, move |from| {
+                    *client.lock().unwrap() = Some(from);
+                    Some(server)
+                })
+            })
+        };
+        let t2 = {
+            let (stop, client) = (stop.clone(), client.clone());
+            std::thread::spawn(move || forward(back, front, stop, to_client, move |_| *client.lock().unwrap()))
+        };
+        Proxy { addr, stop, threads: vec![t1, t2] }
+    }
+
+    /// Stops forwarding and closes both sockets.
+    fn close(self) {
+        self.stop.store(true, Ordering::Relaxed);
+        for t in self.threads {
+            t.join().expect("the proxy does not panic");
+        }
+    }
+}
+
+fn forward(
+    rx: UdpSocket,
+    tx: UdpSocket,
+    stop: Arc<AtomicBool>,
+    mut fault: Fault,
+    mut dest: impl FnMut(SocketAddr) -> Option<SocketAddr>,
+) {
+    let mut pending: Vec<(Instant, Vec<u8>, SocketAddr)> = Vec::new();
+    let mut buf = vec![0u8; 65_536];
+    rx.set_read_timeout(Some(Duration::from_millis(1))).unwrap();
+    while !stop.load(Ordering::Relaxed) {
+        let now = Instant::now();
+        pending.retain(|(due, bytes, to)| {
+            if *due <= now {
+                let _ = tx.send_to(bytes, to);
+                false
+            } else {
+                true
+            }
+        });
+        let Ok((len, from)) = rx.recv_from(&mut buf) else { continue };
+        let Some(to) = dest(from) else { continue };
+        for (delay, packet) in fault(buf[..len].to_vec()) {
+            if delay.is_zero() {
+                let _ = tx.send_to(&packet, to);
+            } else {
+                pending.push((Instant::now() + delay, packet, to));
+            }
+        }
+    }
+}
+
+/// A seeded generator for random faults (splitmix64).
+struct Rng(u64);
+
+impl Rng {
+    fn next(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+    fn chance(&mut self, p: f64) -> bool {
+        (self.next() >> 11) as f64 / (1u64 << 53) as f64 <= p
+    }
+}
+
+/// Drops packets of the ticks `pick` selects and records the ticks.
+fn drop_ticks(dropped: Arc<Mutex<HashSet<u64>>>, mut pick: impl FnMut(u64) -> bool + Send + 'static) -> Fault {
+    Box::new(move |p| match tick_of(&p) {
+        Some(t) if pick(t) => {
+            dropped.lock().unwrap().insert(t);
+            vec![]
+        }
+        _ => vec![(Duration::ZERO, p)],
+    })
+}
+
+fn drops_only(counters: &RigCounters) -> bool {
+    counters.bad_crc == 0
+        && counters.bad_length == 0
+        && counters.wrong_session == 0
+        && counters.old_sequence == 0
+        && counters.stranger == 0
+        && counters.other == 0
+}
+
+// ------------------------------------------------------------- cases
+
+#[test]
+fn a_clean_link_is_bit_identical_to_the_rig_in_process() {
+    let late_on: fn(u64) -> bool = |t| t % 97 == 13;
+    let calls = Arc::new(AtomicU64::new(0));
+    let server = Server::start(EchoRig { calls: calls.clone(), late_on: Some(late_on), ..EchoRig::default() }, serve_options());
+    let mut remote = client(server.addr, 50);
+    assert_eq!(remote.rig_name(), "echo");
+    let mut local = EchoRig { late_on: Some(late_on), ..EchoRig::default() };
+    local.connect(&setup()).unwrap();
+
+    let s = setup();
+    let (mut c, mut m_remote, mut m_local) = (Command::new(&s), Measurement::new(&s), Measurement::new(&s));
+    for tick in 0..400 {
+        command_for(tick, &mut c);
+        let r = remote.exchange(&c, &mut m_remote);
+        let l = local.exchange(&c, &mut m_local);
+        assert_eq!(r, l, "tick {tick}");
+        assert_eq!(m_remote, m_local, "tick {tick}");
+        let bits = |m: &Measurement| m.displacements.iter().chain(&m.torques).map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&m_remote), bits(&m_local), "tick {tick}");
+    }
+    let counters = remote.counters();
+    remote.disconnect(StopCode::Completed);
+    let summary = server.finish();
+    assert!(drops_only(&counters), "{counters:?}");
+    assert_eq!(counters.sent, 401, "hello + 400 commands");
+    assert_eq!(summary.commands, 400);
+    assert_eq!(summary.sessions, 1);
+    assert_eq!(summary.last_stop, Some(StopCode::Completed));
+    assert!(drops_only(&summary.counters), "{:?}", summary.counters);
+    assert_eq!(calls.load(Ordering::Relaxed), 400);
+}
+
+#[test]
+fn random_loss_makes_exactly_the_lost_cycles_late() {
+    let server = Server::start(EchoRig::default(), serve_options());
+    let dropped = Arc::new(Mutex::new(HashSet::new()));
+    let mut up = Rng(7);
+    let mut down = Rng(11);
+    let proxy = Proxy::start(
+        server.addr,
+        drop_ticks(dropped.clone(), move |_| up.chance(0.08)),
+        drop_ticks(dropped.clone(), move |_| down.chance(0.08)),
+    );
+    let mut rig = client(proxy.addr, 20);
+    let cycles = run(&mut rig, 0..150);
+    check_invariants(&cycles);
+    let dropped = dropped.lock().unwrap().clone();
+    assert!(dropped.len() >= 5, "the seeds drop something");
+    for cy in &cycles {
+        if dropped.contains(&cy.tick) {
+            assert_ne!(cy.result, Exchange::Lost);
+            assert!(!fresh_on_time(cy), "tick {}: its packet was dropped", cy.tick);
+        } else {
+            assert!(fresh_on_time(cy), "tick {}: {:?}", cy.tick, cy.result);
+        }
+    }
+    assert!(drops_only(&rig.counters()), "{:?}", rig.counters());
+    rig.disconnect(StopCode::Completed);
+    proxy.close();
+    server.finish();
+}
+
+#[test]
+fn a_burst_of_loss_is_late_then_recovers() {
+    let server = Server::start(EchoRig::default(), serve_options());
+    let dropped = Arc::new(Mutex::new(HashSet::new()));
+    let proxy = Proxy::start(server.addr, pass(), drop_ticks(dropped.clone(), |t| (40..60).contains(&t)));
+    let mut rig = client(proxy.addr, 10);
+    let cycles = run(&mut rig, 0..100);
+    check_invariants(&cycles);
+    for cy in &cycles {
+        if (40..60).contains(&cy.tick) {
+            assert_eq!(cy.result, Exchange::Late, "tick {}", cy.tick);
+            assert_eq!(cy.measurement.tick_echo, 39, "the last good measurement is held");
+        } else {
+            assert!(fresh_on_time(cy), "tick {}: {:?}", cy.tick, cy.result);
+        }
+    }
+    rig.disconnect(StopCode::Completed);
+    proxy.close();
+    server.finish();
+}
+
+#[test]
+fn delayed_measurements_are_applied_late_and_in_order_then_dropped_as_old() {
+    let server = Server::start(EchoRig::default(), serve_options());
+    // answers of ticks 20..40 arrive 2.5 reply timeouts late
+    let delayed = Box::new(|p: Vec<u8>| match tick_of(&p) {
+        Some(t) if (20..40).contains(&t) => vec![(Duration::from_millis(25), p)],
+        _ => vec![(Duration::ZERO, p)],
+    });
+    let proxy = Proxy::start(server.addr, pass(), delayed);
+    let mut rig = client(proxy.addr, 10);
+    let mut cycles = run(&mut rig, 0..80);
+    // the last delayed answers arrive after newer ones were applied
+    std::thread::sleep(Duration::from_millis(40));
+    cycles.extend(run(&mut rig, 80..82));
+    check_invariants(&cycles);
+    assert!(cycles[..20].iter().all(fresh_on_time));
+    assert!(cycles[20..40].iter().all(|cy| !fresh_on_time(cy)));
+    let behind = cycles[20..42].iter().filter(|cy| cy.result == Exchange::Fresh && cy.measurement.tick_echo < cy.tick).count();
+    assert!(behind >= 5, "delayed answers are taken in later cycles ({behind})");
+    assert!(cycles[45..].iter().all(fresh_on_time), "on time again once the delay ends");
+    let counters = rig.counters();
+    assert!(counters.old_sequence >= 1, "answers overtaken by newer ones are dropped as old: {counters:?}");
+    assert_eq!(counters.bad_crc + counters.bad_length + counters.wrong_session + counters.stranger, 0);
+    rig.disconnect(StopCode::Completed);
+    proxy.close();
+    server.finish();
+}
+
+/// Holds the packet of a tick `pick` selects and sends it right after the
+/// next packet.
+fn reorder(pick: fn(u64) -> bool) -> Fault {
+    let mut held: Option<Vec<u8>> = None;
+    Box::new(move |p| match tick_of(&p) {
+        Some(t) if pick(t) && held.is_none() => {
+            held = Some(p);
+            vec![]
+        }
+        _ => {
+            let mut out = vec![(Duration::ZERO, p)];
+            out.extend(held.take().map(|h| (Duration::ZERO, h)));
+            out
+        }
+    })
+}
+
+#[test]
+fn reordered_packets_are_never_applied_after_newer_ones() {
+    let calls = Arc::new(AtomicU64::new(0));
+    let server = Server::start(EchoRig { calls: calls.clone(), ..EchoRig::default() }, serve_options());
+    let proxy = Proxy::start(server.addr, reorder(|t| t % 10 == 3), reorder(|t| t % 10 == 7));
+    let mut rig = client(proxy.addr, 10);
+    let cycles = run(&mut rig, 0..100);
+    check_invariants(&cycles);
+    for cy in &cycles {
+        let swapped = cy.tick % 10 == 3 || cy.tick % 10 == 7;
+        if swapped {
+            assert_eq!(cy.result, Exchange::Late, "tick {}", cy.tick);
+        } else {
+            assert!(fresh_on_time(cy), "tick {}: {:?}", cy.tick, cy.result);
+        }
+    }
+    // the held packets that came after newer ones
+    let _ = run(&mut rig, 100..102);
+    let counters = rig.counters();
+    rig.disconnect(StopCode::Completed);
+    proxy.close();
+    let summary = server.finish();
+    assert_eq!(counters.old_sequence, 10, "measurements of ticks ≡ 7 mod 10 came after newer ones: {counters:?}");
+    assert_eq!(summary.counters.old_sequence, 10, "commands of ticks ≡ 3 mod 10 came after newer ones");
+    assert_eq!(calls.load(Ordering::Relaxed), 102 - 10, "an old command is never applied");
+}
+
+#[test]
+fn duplicates_are_dropped_on_both_sides_and_never_applied_twice() {
+    let calls = Arc::new(AtomicU64::new(0));
+    let server = Server::start(EchoRig { calls: calls.clone(), ..EchoRig::default() }, serve_options());
+    let twice = || -> Fault { Box::new(|p: Vec<u8>| vec![(Duration::ZERO, p.clone()), (Duration::ZERO, p)]) };
+    let proxy = Proxy::start(server.addr, twice(), twice());
+    let mut rig = client(proxy.addr, 20);
+    let cycles = run(&mut rig, 0..120);
+    check_invariants(&cycles);
+    assert!(cycles.iter().all(fresh_on_time));
+    let _ = run(&mut rig, 120..121);
+    let counters = rig.counters();
+    rig.disconnect(StopCode::Completed);
+    std::thread::sleep(Duration::from_millis(20));
+    proxy.close();
+    let summary = server.finish();
+    // the accept is duplicated too (a repeated accept counts as `other`)
+    assert!(counters.old_sequence >= 120, "{counters:?}");
+    assert_eq!(counters.bad_crc + counters.bad_length + counters.wrong_session + counters.stranger, 0);
+    // the hello and 121 commands twice; the stop's copy comes after the
+    // session ended
+    assert_eq!(summary.counters.old_sequence, 1 + 121, "{:?}", summary.counters);
+    assert_eq!(summary.counters.wrong_session, 1, "{:?}", summary.counters);
+    assert_eq!(calls.load(Ordering::Relaxed), 121, "each command applied once");
+}
+
+/// Applies `change` to the packets of the ticks `pick` selects.
+fn mangle(pick: fn(u64) -> bool, change: fn(&mut Vec<u8>)) -> Fault {
+    Box::new(move |mut p| {
+        if tick_of(&p).is_some_and(pick) {
+            change(&mut p);
+        }
+        vec![(Duration::ZERO, p)]
+    })
+}
+
+fn run_mangled(to_server: Fault, to_client: Fault) -> (Vec<Cycle>, RigCounters, ServeSummary, u64) {
+    let calls = Arc::new(AtomicU64::new(0));
+    let server = Server::start(EchoRig { calls: calls.clone(), ..EchoRig::default() }, serve_options());
+    let proxy = Proxy::start(server.addr, to_server, to_client);
+    let mut rig = client(proxy.addr, 10);
+    let cycles = run(&mut rig, 0..100);
+    check_invariants(&cycles);
+    let counters = rig.counters();
+    rig.disconnect(StopCode::Completed);
+    std::thread::sleep(Duration::from_millis(10));
+    proxy.close();
+    let summary = server.finish();
+    (cycles, counters, summary, calls.load(Ordering::Relaxed))
+}
+
+#[test]
+fn corrupted_packets_fail_the_crc_and_their_cycles_are_late() {
+    let up: fn(u64) -> bool = |t| t % 11 == 6;
+    let down: fn(u64) -> bool = |t| t % 9 == 4;
+    let flip: fn(&mut Vec<u8>) = |p| p[60] ^= 0x10;
+    let (cycles, counters, summary, calls) = run_mangled(mangle(up, flip), mangle(down, flip));
+    for cy in &cycles {
+        assert_eq!(fresh_on_time(cy), !(up(cy.tick) || down(cy.tick)), "tick {}: {:?}", cy.tick, cy.result);
+    }
+    let (n_up, n_down) = ((0..100).filter(|&t| up(t)).count() as u64, (0..100).filter(|&t| down(t)).count() as u64);
+    assert_eq!(summary.counters.bad_crc, n_up);
+    // a corrupted command is not answered, so its measurement is never corrupted
+    let n_down_answered = (0..100).filter(|&t| down(t) && !up(t)).count() as u64;
+    assert_eq!(counters.bad_crc, n_down_answered, "{counters:?}");
+    assert_eq!(calls, 100 - n_up);
+    assert!(n_down > 0);
+}
+
+#[test]
+fn truncated_packets_are_refused_for_their_length() {
+    let up: fn(u64) -> bool = |t| t % 13 == 5;
+    let down: fn(u64) -> bool = |t| t % 8 == 3;
+    let cut: fn(&mut Vec<u8>) = |p| {
+        let n = p.len() - 5;
+        p.truncate(n)
+    };
+    let (cycles, counters, summary, _) = run_mangled(mangle(up, cut), mangle(down, cut));
+    for cy in &cycles {
+        assert_eq!(fresh_on_time(cy), !(up(cy.tick) || down(cy.tick)), "tick {}", cy.tick);
+    }
+    assert_eq!(summary.counters.bad_length, (0..100).filter(|&t| up(t)).count() as u64);
+    assert_eq!(counters.bad_length, (0..100).filter(|&t| down(t) && !up(t)).count() as u64);
+}
+
+#[test]
+fn packets_of_another_session_are_dropped() {
+    let up: fn(u64) -> bool = |t| t % 12 == 2;
+    let down: fn(u64) -> bool = |t| t % 10 == 7;
+    let other: fn(&mut Vec<u8>) = |p| {
+        p[8] ^= 1;
+        reseal(p)
+    };
+    let (cycles, counters, summary, calls) = run_mangled(mangle(up, other), mangle(down, other));
+    for cy in &cycles {
+        assert_eq!(fresh_on_time(cy), !(up(cy.tick) || down(cy.tick)), "tick {}", cy.tick);
+    }
+    let n_up = (0..100).filter(|&t| up(t)).count() as u64;
+    assert_eq!(summary.counters.wrong_session, n_up);
+    assert_eq!(counters.wrong_session, (0..100).filter(|&t| down(t) && !up(t)).count() as u64);
+    assert_eq!(calls, 100 - n_up);
+}
+
+#[test]
+fn strangers_are_dropped_and_a_second_model_is_told_the_rig_is_busy() {
+    let calls = Arc::new(AtomicU64::new(0));
+    let server = Server::start(EchoRig { calls: calls.clone(), ..EchoRig::default() }, serve_options());
+    let mut rig = client(server.addr, 20);
+    let stranger = UdpSocket::bind("127.0.0.1:0").unwrap();
+    stranger.set_read_timeout(Some(Duration::from_millis(500))).unwrap();
+    let local = rig.local_addr().unwrap();
+    let s = setup();
+    let mut c = Command::new(&s);
+    let mut buf = vec![0u8; 2048];
+    let mut cycles = Vec::new();
+    for tick in 0..60 {
+        // a stranger sends a well-formed command of the session to the rig
+        // and a well-formed measurement to the model, both "newer"
+        let env = protocol::Envelope { session: rig.session(), sequence: 1_000_000 + tick, model_time: 0.0, timestamp_ns: 0 };
+        command_for(tick + 500, &mut c);
+        let n = protocol::encode_command(&mut buf, &env, &c).unwrap();
+        stranger.send_to(&buf[..n], server.addr).unwrap();
+        let mut fake = Measurement::new(&s);
+        fake.tick_echo = tick + 1;
+        let n = protocol::encode_measurement(&mut buf, &env, &fake).unwrap();
+        stranger.send_to(&buf[..n], local).unwrap();
+        std::thread::sleep(Duration::from_micros(200));
+        cycles.extend(run(&mut rig, tick..tick + 1));
+    }
+    check_invariants(&cycles);
+    assert!(cycles.iter().all(fresh_on_time));
+
+    // a second model while the session is open
+    let mut second = UdpRig::new(server.addr, UdpRigOptions { connect_timeout: Duration::from_millis(500), ..UdpRigOptions::default() });
+    let err = second.connect(&setup()).unwrap_err();
+    assert!(err.message.contains("refused the session: busy"), "{err}");
+
+    rig.disconnect(StopCode::Completed);
+    let summary = server.finish();
+    assert_eq!(summary.counters.stranger, 60, "{:?}", summary.counters);
+    assert_eq!(calls.load(Ordering::Relaxed), 60, "no stranger's command applied");
+    // the model's socket is connected: the kernel drops strangers before
+    // the model sees them, so nothing of theirs is counted or applied
+    assert_eq!(rig.counters().stranger + rig.counters().old_sequence, 0);
+}
+
+#[test]
+fn a_stop_from_the_rig_is_lost_at_once_and_for_good() {
+    let server = Server::start(EchoRig { lost_at: Some(50), ..EchoRig::default() }, serve_options());
+    let mut rig = client(server.addr, 500);
+    let start = Instant::now();
+    let cycles = run(&mut rig, 0..100);
+    assert!(start.elapsed() < Duration::from_millis(400), "a stop is not waited out");
+    check_invariants(&cycles);
+    assert_eq!(cycles.len(), 51);
+    assert!(cycles[..50].iter().all(fresh_on_time));
+    assert_eq!(cycles[50].result, Exchange::Lost);
+    assert_eq!(rig.stop_received(), Some((StopCode::RigLost, "the rig is lost")));
+    assert_eq!(run(&mut rig, 51..52)[0].result, Exchange::Lost);
+    rig.disconnect(StopCode::RigLost);
+    let summary = server.finish();
+    assert_eq!(summary.last_stop, Some(StopCode::RigLost));
+}
+
+#[test]
+fn stopping_the_server_stops_the_session() {
+    let server = Server::start(EchoRig::default(), serve_options());
+    let mut rig = client(server.addr, 20);
+    assert!(run(&mut rig, 0..20).iter().all(fresh_on_time));
+    server.stop.store(true, Ordering::Relaxed);
+    let summary = server.handle.join().unwrap().unwrap();
+    assert_eq!(summary.last_stop, Some(StopCode::Interrupted));
+    let cycles = run(&mut rig, 20..30);
+    assert_eq!(cycles.last().unwrap().result, Exchange::Lost);
+    assert_eq!(rig.stop_received().map(|s| s.0), Some(StopCode::Interrupted));
+}
+
+#[test]
+fn silence_is_lost_after_the_configured_time() {
+    let server = Server::start(EchoRig::default(), serve_options());
+    let silent: fn(u64) -> bool = |t| t >= 30;
+    let proxy = Proxy::start(server.addr, pass(), drop_ticks(Arc::default(), silent));
+    let lost_after = Duration::from_millis(100);
+    let mut rig = UdpRig::new(
+        proxy.addr,
+        UdpRigOptions { reply_timeout: Some(Duration::from_millis(5)), lost_after, ..UdpRigOptions::default() },
+    );
+    rig.connect(&setup()).unwrap();
+    let s = setup();
+    let (mut c, mut m) = (Command::new(&s), Measurement::new(&s));
+    let mut last_fresh = Instant::now();
+    let mut lost = None;
+    for tick in 0..1000 {
+        command_for(tick, &mut c);
+        match rig.exchange(&c, &mut m) {
+            Exchange::Fresh => last_fresh = Instant::now(),
+            Exchange::Late => assert!(tick >= 30),
+            Exchange::Lost => {
+                lost = Some((tick, last_fresh.elapsed()));
+                break;
+            }
+        }
+    }
+    let (tick, after) = lost.expect("the rig is lost");
+    assert!(tick > 30);
+    assert!(after >= lost_after, "lost after {after:?}");
+    assert!(after < lost_after + Duration::from_millis(60), "lost only after {after:?}");
+    rig.disconnect(StopCode::RigLost);
+    proxy.close();
+    // the server times the silent session out by itself
+    server.finish();
+}
+
+#[test]
+fn an_unreachable_rig_is_lost_at_once() {
+    let server = Server::start(EchoRig::default(), serve_options());
+    let proxy = Proxy::start(server.addr, pass(), pass());
+    let mut rig = UdpRig::new(
+        proxy.addr,
+        UdpRigOptions { reply_timeout: Some(Duration::from_millis(20)), lost_after: Duration::from_secs(30), ..UdpRigOptions::default() },
+    );
+    rig.connect(&setup()).unwrap();
+    assert!(run(&mut rig, 0..10).iter().all(fresh_on_time));
+    // nobody listens at the rig's address any more
+    proxy.close();
+    let start = Instant::now();
+    let cycles = run(&mut rig, 10..100);
+    assert_eq!(cycles.last().unwrap().result, Exchange::Lost);
+    assert!(start.elapsed() < Duration::from_millis(500), "the port-unreachable is seen: {:?}", start.elapsed());
+    server.finish();
+}
+
+#[test]
+fn a_rig_that_cannot_serve_rejects_with_its_reason() {
+    let server = Server::start(EchoRig { refuse: true, ..EchoRig::default() }, serve_options());
+    let mut rig = UdpRig::new(server.addr, UdpRigOptions::default());
+    let err = rig.connect(&setup()).unwrap_err();
+    assert!(err.message.contains("refused the session: echo rig: cannot serve 3 force channels"), "{err}");
+    assert_eq!(rig.exchange(&Command::new(&setup()), &mut Measurement::new(&setup())), Exchange::Lost);
+    let summary = server.finish();
+    assert_eq!(summary.sessions, 0);
+}
+
+#[test]
+fn no_rig_at_the_address_times_out() {
+    let nobody = UdpSocket::bind("127.0.0.1:0").unwrap().local_addr().unwrap();
+    let mut rig = UdpRig::new(
+        nobody,
+        UdpRigOptions { connect_timeout: Duration::from_millis(200), hello_interval: Duration::from_millis(50), ..UdpRigOptions::default() },
+    );
+    let start = Instant::now();
+    let err = rig.connect(&setup()).unwrap_err();
+    assert!(start.elapsed() < Duration::from_millis(600));
+    assert!(err.message.contains("no answer to"), "{err}");
+}
+
+#[test]
+fn sessions_follow_one_another_and_a_late_accept_is_repeated() {
+    let calls = Arc::new(AtomicU64::new(0));
+    let server = Server::start(EchoRig { calls: calls.clone(), ..EchoRig::default() }, ServeOptions { max_sessions: Some(3), ..serve_options() });
+    for k in 0..2 {
+        let mut rig = client(server.addr, 20);
+        let cycles = run(&mut rig, 0..50);
+        assert!(cycles.iter().all(fresh_on_time), "session {k}");
+        rig.disconnect(StopCode::Completed);
+    }
+    // the first accept of the third session is lost: the repeated hello gets it again
+    let mut first = true;
+    let lose_first_accept: Fault = Box::new(move |p| {
+        let accept = p.get(6..8) == Some(&(MessageType::Accept as u16).to_le_bytes()[..]);
+        if accept && std::mem::take(&mut first) { vec![] } else { vec![(Duration::ZERO, p)] }
+    });
+    let proxy = Proxy::start(server.addr, pass(), lose_first_accept);
+    let mut rig = client(proxy.addr, 20);
+    assert!(run(&mut rig, 0..50).iter().all(fresh_on_time));
+    rig.disconnect(StopCode::Completed);
+    // the server returns by itself after its third session
+    let summary = server.handle.join().unwrap().unwrap();
+    proxy.close();
+    assert_eq!(summary.sessions, 3);
+    assert_eq!(summary.commands, 150);
+    assert_eq!(calls.load(Ordering::Relaxed), 150);
+}
+
+#[test]
+fn garbage_does_not_stop_the_server() {
+    let server = Server::start(EchoRig::default(), serve_options());
+    let noise = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let mut rng = Rng(99);
+    let mut buf = vec![0u8; 4096];
+    let mut hello = vec![0u8; 4096];
+    let env = protocol::Envelope { session: 5, sequence: 1, model_time: 0.0, timestamp_ns: 0 };
+    let hello_len = protocol::encode_hello(&mut hello, &env, &setup()).unwrap();
+    for i in 0..2000 {
+        let packet: &[u8] = if i % 2 == 0 {
+            let len = (rng.next() % 300) as usize;
+            for b in &mut buf[..len] {
+                *b = rng.next() as u8;
+            }
+            &buf[..len]
+        } else {
+            // a hello with one byte changed, re-sealed half of the time
+            buf[..hello_len].copy_from_slice(&hello[..hello_len]);
+            let at = (rng.next() as usize) % hello_len;
+            buf[at] ^= (rng.next() as u8) | 1;
+            if i % 4 == 1 {
+                reseal(&mut buf[..hello_len]);
+            }
+            &buf[..hello_len]
+        };
+        noise.send_to(packet, server.addr).unwrap();
+        if i % 50 == 49 {
+            // within the socket's receive buffer
+            std::thread::sleep(Duration::from_millis(1));
+        }
+    }
+    std::thread::sleep(Duration::from_millis(50));
+    // a mangled hello may have opened a session for the noise socket: a
+    // fresh model then waits for it to time out, so end it with a stop
+    let stop_env = protocol::Envelope { session: 5, sequence: u64::MAX, model_time: 0.0, timestamp_ns: 0 };
+    let n = protocol::encode_stop(&mut buf, &stop_env, StopCode::Completed, "").unwrap();
+    noise.send_to(&buf[..n], server.addr).unwrap();
+    std::thread::sleep(Duration::from_millis(20));
+    let mut rig = client(server.addr, 20);
+    assert!(run(&mut rig, 0..20).iter().all(fresh_on_time));
+    rig.disconnect(StopCode::Completed);
+    let summary = server.finish();
+    let c = summary.counters;
+    assert!(c.received >= 2000);
+    assert!(c.bad_crc + c.bad_length + c.other + c.wrong_session > 1000, "{c:?}");
+}
