@@ -434,6 +434,26 @@ def generate():
     w("  output hip_force = reaction(hip) in pelvis;")
     w("  output hip_force_ground = reaction(hip) in ground;")
     w("  output knee_angle = knee_flex;")
+    w("  output glut_max1_activation = activation(glut_max1_r);")
+    w("  output glut_med1_force = force(glut_med1_r);")
+    w("")
+    # The right single support of Gait2392's example walk, sagittal angles
+    # only: with the out-of-plane coordinates held at 0 the pelvis stays in
+    # its plane, so the motion closes the sagittal loop exactly.
+    w('  motion single_support "data/motion/subject01_walk1_single_support_r.mot" {')
+    w("    ankle_flex = ankle_angle_r deg;")
+    w("    knee_flex = -knee_angle_r deg;")
+    w("    hip_flex = hip_flexion_r deg;")
+    w("    lumbar_ext = lumbar_extension deg;")
+    w("    smooth 6 Hz;")
+    w("  }")
+    w("")
+    w("  scenario walk_single_support {")
+    w("    inverse motion single_support;")
+    w("    step 1 ms;")
+    w("    cycle 8 ms;")
+    w("    rig thr;")
+    w("  }")
     w("")
     # Without muscle activation (inverse dynamics comes with a motion) the
     # model folds passively under gravity; 0.4 s stays in the physical part

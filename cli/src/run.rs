@@ -7,7 +7,12 @@ use hilc_lang::diag::suggest;
 use hilc_lang::eval::eval;
 use hilc_lang::model::{Integrator as ModelIntegrator, Model, ScenarioKind, Value};
 use hilc_lang::units::Dim;
+use hilc_lang::diag::{Diagnostic, codes, render};
+use hilc_lang::model::MotionFile;
+use hilc_lang::{SourceMap, Span};
 use hilc_runtime::integrate::{Integrator, State};
+use hilc_runtime::inverse_run::{InverseRun, inverse_topics, run_inverse, worst_loop_violation};
+use hilc_runtime::motion::{ColumnMap, MotionError, Smoothing, Table, Trajectory};
 use hilc_runtime::record::{RecorderConfig, export_csv, start};
 use hilc_runtime::run::{ChannelUnits, ForwardRun, Pacing, Progress, RunSummary, StopReason, run_forward, topics};
 use std::io::IsTerminal;
@@ -16,12 +21,45 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
+/// What a scenario runs.
+pub enum Job {
+    Forward(ForwardRun),
+    Inverse(InverseRun),
+}
+
+impl Job {
+    /// The model step, s.
+    pub fn step(&self) -> f64 {
+        match self {
+            Job::Forward(r) => r.step,
+            Job::Inverse(r) => r.motion.uniform_step().unwrap_or(0.0),
+        }
+    }
+    /// The simulated duration, s.
+    pub fn duration(&self) -> f64 {
+        match self {
+            Job::Forward(r) => r.duration,
+            Job::Inverse(r) => match (r.motion.times().first(), r.motion.times().last()) {
+                (Some(a), Some(b)) => b - a,
+                _ => 0.0,
+            },
+        }
+    }
+    /// What runs the step (the integrator, or static optimisation).
+    pub fn method(&self) -> &'static str {
+        match self {
+            Job::Forward(r) => r.integrator.name(),
+            Job::Inverse(_) => "inverse dynamics",
+        }
+    }
+}
+
 /// A scenario ready to run: the compiled model and what to do with it.
 pub struct Prepared {
     pub loaded: LoadedModel,
     pub compiled: CompiledModel,
     pub scenario: String,
-    pub run: ForwardRun,
+    pub job: Job,
     pub units: ChannelUnits,
     /// Key/value metadata for the recording.
     pub metadata: Vec<(String, String)>,
@@ -102,12 +140,7 @@ pub fn prepare(file: &Path, scenario: Option<&str>, sets: &[(String, String)]) -
     }
     let duration = match &sc.kind {
         ScenarioKind::Forward { duration } => constant(model, *duration)?.scalar(),
-        ScenarioKind::Inverse { .. } => {
-            return Err(model_error(format!(
-                "error: scenario `{}` runs inverse dynamics, which this version of hilc cannot run yet; only `forward for …` scenarios run",
-                sc.name
-            )));
-        }
+        ScenarioKind::Inverse { .. } => 0.0,
     };
     let integrator = match sc.integrator {
         ModelIntegrator::Euler => Integrator::Euler,
@@ -152,15 +185,155 @@ pub fn prepare(file: &Path, scenario: Option<&str>, sets: &[(String, String)]) -
     if let Some(rig) = sc.rig {
         metadata.push(("rig".to_string(), model.rigs[rig.index()].name.clone()));
     }
+    let job = match &sc.kind {
+        ScenarioKind::Forward { .. } => {
+            Job::Forward(ForwardRun { step, duration, integrator, initial: Some(initial), pacing: Pacing::Offline })
+        }
+        ScenarioKind::Inverse { motion } => {
+            let mf = &model.motions[motion.index()];
+            metadata.retain(|(k, _)| k != "integrator" && k != "duration");
+            metadata.push(("motion".to_string(), mf.name.clone()));
+            metadata.push(("motion_file".to_string(), mf.path.clone()));
+            let run = inverse_job(&loaded, &compiled, mf, step, initial)?;
+            check_loops(&loaded, &compiled, mf, &run)?;
+            Job::Inverse(run)
+        }
+    };
     let scenario = sc.name.clone();
-    Ok(Prepared {
-        compiled,
-        scenario,
-        run: ForwardRun { step, duration, integrator, initial: Some(initial), pacing: Pacing::Offline },
-        units,
-        metadata,
-        loaded,
-    })
+    Ok(Prepared { compiled, scenario, job, units, metadata, loaded })
+}
+
+/// Largest ‖g‖ a motion may show at any sample of an inverse run, in the
+/// coordinates' SI units (m, rad): far above the round-off of a motion
+/// computed on the model, far below a motion of another model.
+pub const LOOP_TOLERANCE: f64 = 1e-6;
+
+/// A diagnostic in the model, rendered, as an exit-1 failure.
+fn diagnostic(loaded: &LoadedModel, d: Diagnostic) -> Failure {
+    model_error(render(&d, &loaded.sources).trim_end().to_string())
+}
+
+/// A motion-file error, rendered against the file itself when it has a
+/// place there (`path:line:col` with the cell underlined).
+fn motion_error(loaded: &LoadedModel, mf: &MotionFile, text: &str, e: &MotionError) -> Failure {
+    let Some(line) = e.line else {
+        let mut d = Diagnostic::error(codes::SCENARIO, mf.span, format!("motion `{}`: {}", mf.name, e.message()))
+            .label(format!("reading `{}`", mf.path));
+        if let Some(h) = e.hint() {
+            d = d.hint(h);
+        }
+        return diagnostic(loaded, d);
+    };
+    let mut sources = SourceMap::new();
+    let file = sources.add(mf.resolved_path.clone(), text.to_string());
+    let start = text.split_inclusive('\n').take(line - 1).map(str::len).sum::<usize>();
+    let line_text = text[start..].split('\n').next().unwrap_or("").trim_end_matches('\r');
+    let (lo, hi) = match e.column {
+        Some(col) => {
+            let lo = line_text.char_indices().nth(col.saturating_sub(1)).map_or(line_text.len(), |(i, _)| i);
+            let cell = line_text[lo..].find([',', '\t', ' ']).unwrap_or(line_text.len() - lo);
+            (start + lo, start + lo + cell.max(1))
+        }
+        None => (start, start + line_text.len().max(1)),
+    };
+    let mut d = Diagnostic::error(codes::SCENARIO, Span::new(file, lo, hi.min(text.len()).max(lo)), e.message())
+        .label(format!("in motion `{}`", mf.name));
+    if let Some(h) = e.hint() {
+        d = d.hint(h);
+    }
+    model_error(render(&d, &sources).trim_end().to_string())
+}
+
+/// Reads, maps, smooths and resamples the motion of an inverse scenario.
+fn inverse_job(loaded: &LoadedModel, compiled: &CompiledModel, mf: &MotionFile, step: f64, initial: State) -> Result<InverseRun, Failure> {
+    let model = &loaded.model;
+    let text = std::fs::read_to_string(&mf.resolved_path).map_err(|e| {
+        diagnostic(
+            loaded,
+            Diagnostic::error(codes::SCENARIO, mf.span, format!("cannot read the motion file `{}`: {e}", mf.resolved_path))
+                .label(format!("motion `{}`", mf.name))
+                .hint("the path is relative to the model file"),
+        )
+    })?;
+    let table = Table::parse(&text).map_err(|e| motion_error(loaded, mf, &text, &e))?;
+    let free = model.free_coords();
+    let mut maps = Vec::new();
+    for m in &mf.maps {
+        let Some(index) = free.iter().position(|c| *c == m.coord) else { continue };
+        let coord = model.coord(m.coord);
+        if table.in_degrees() == Some(true) && coord.dim.is_none() && m.scale.abs() == 1.0 {
+            return Err(diagnostic(
+                loaded,
+                Diagnostic::error(codes::DIMENSION, m.span, format!("`{}` would read degrees as radians", m.column))
+                    .label("no unit on an angle column")
+                    .hint(format!("the file's header says `inDegrees=yes`; write `{} = {} deg;`", coord.name, m.column)),
+            ));
+        }
+        if table.column_index(&m.column).is_none() {
+            let suggestion = suggest(&m.column, table.data_labels().iter().map(String::as_str));
+            return Err(diagnostic(
+                loaded,
+                Diagnostic::error(codes::UNKNOWN_NAME, m.span, format!("expected a column of `{}`, found `{}`", mf.path, m.column))
+                    .label("no such column")
+                    .hint(match suggestion {
+                        Some(s) => format!("did you mean `{s}`?"),
+                        None => format!("the file has {} columns, e.g. {}", table.data_labels().len(), table.data_labels().iter().take(4).map(|l| format!("`{l}`")).collect::<Vec<_>>().join(", ")),
+                    }),
+            ));
+        }
+        maps.push(ColumnMap::new(index, m.column.clone(), m.scale));
+    }
+    let smoothing = match mf.smooth {
+        Some(id) => Smoothing::Butterworth { cutoff_hz: constant(model, id)?.scalar() },
+        None => Smoothing::None,
+    };
+    let fail = |e: MotionError| {
+        let mut d = Diagnostic::error(codes::SCENARIO, mf.span, format!("motion `{}`: {}", mf.name, e.message())).label(format!("`{}`", mf.path));
+        if let Some(h) = e.hint() {
+            d = d.hint(h);
+        }
+        diagnostic(loaded, d)
+    };
+    let trajectory = Trajectory::new(&table, &maps, free.len(), smoothing).map_err(fail)?;
+    let motion = trajectory.resample(step).map_err(fail)?;
+    let _ = compiled;
+    Ok(InverseRun { motion, rest: initial.q, measured: initial.z, loop_tolerance: LOOP_TOLERANCE, pacing: Pacing::Offline })
+}
+
+/// Refuses a motion that violates the model's loop constraints beyond
+/// [`LOOP_TOLERANCE`], naming the worst time and constraint.
+fn check_loops(loaded: &LoadedModel, compiled: &CompiledModel, mf: &MotionFile, run: &InverseRun) -> Result<(), Failure> {
+    let Some(worst) = worst_loop_violation(compiled, run) else { return Ok(()) };
+    if worst.residual.abs() <= LOOP_TOLERANCE {
+        return Ok(());
+    }
+    let model = &loaded.model;
+    // The constraint's loop and hold, in the order the compiler numbers them.
+    let mut at = 0;
+    let mut place = (mf.span, format!("constraint {}", worst.constraint));
+    let mut residual_unit = "";
+    for l in &model.loops {
+        for h in &l.holds {
+            if at == worst.constraint {
+                let unit = if h.kind == hilc_lang::model::MotionKind::Translate { "m" } else { "rad" };
+                place = (h.span, format!("`{}` of loop `{}`", loaded.sources.text(h.span).trim_end_matches(';'), l.name));
+                residual_unit = unit;
+            }
+            at += 1;
+        }
+    }
+    let d = Diagnostic::error(
+        codes::SCENARIO,
+        mf.span,
+        format!(
+            "motion `{}` violates {} by {:.3e} {residual_unit} at t = {:.4} s (tolerance {:.0e})",
+            mf.name, place.1, worst.residual, worst.time, LOOP_TOLERANCE
+        ),
+    )
+    .label("this motion")
+    .note(place.0, "the constraint")
+    .hint("an inverse run needs a motion that closes the model's loops: prescribe coordinates computed on this model (e.g. by inverse kinematics with the same loop)");
+    Err(diagnostic(loaded, d))
 }
 
 /// Prints progress to stderr while a run lasts longer than a second, only
@@ -206,7 +379,10 @@ pub fn run(file: &Path, scenario: Option<&str>, out: Option<&Path>, sets: &[(Str
         // the run then simply cannot be interrupted by Ctrl-C.
         let _ = ctrlc::set_handler(move || stop.store(true, Ordering::Relaxed));
     }
-    let topics = topics(&prepared.compiled, &prepared.units);
+    let topics = match &prepared.job {
+        Job::Forward(_) => topics(&prepared.compiled, &prepared.units),
+        Job::Inverse(_) => inverse_topics(&prepared.compiled, &prepared.units),
+    };
     let mut recorder = match out {
         Some(path) => {
             let (recorder, sink) = start(path, topics, prepared.metadata.clone(), RecorderConfig::default())
@@ -217,9 +393,13 @@ pub fn run(file: &Path, scenario: Option<&str>, out: Option<&Path>, sets: &[(Str
     };
     let progress = Arc::new(Progress::default());
     let done = Arc::new(AtomicBool::new(false));
-    let printer = progress_thread(Arc::clone(&progress), Arc::clone(&done), prepared.run.duration);
+    let printer = progress_thread(Arc::clone(&progress), Arc::clone(&done), prepared.job.duration());
     let started = Instant::now();
-    let summary = run_forward(&prepared.compiled, &prepared.run, recorder.as_mut().map(|(_, s)| s), &stop, &progress);
+    let sink = recorder.as_mut().map(|(_, s)| s);
+    let summary = match &prepared.job {
+        Job::Forward(run) => run_forward(&prepared.compiled, run, sink, &stop, &progress),
+        Job::Inverse(run) => run_inverse(&prepared.compiled, run, sink, &stop, &progress),
+    };
     let wall = started.elapsed();
     done.store(true, Ordering::Relaxed);
     if let Some(p) = printer {
@@ -267,8 +447,8 @@ fn summarise(p: &Prepared, s: &RunSummary, wall: Duration) -> String {
         s.reason,
         s.steps,
         s.time,
-        p.run.integrator.name(),
-        p.run.step,
+        p.job.method(),
+        p.job.step(),
         times.quantile(0.5) * 1e-3,
         times.quantile(0.99) * 1e-3,
         times.max() * 1e-3,
@@ -276,6 +456,12 @@ fn summarise(p: &Prepared, s: &RunSummary, wall: Duration) -> String {
     );
     if p.compiled.constraint_count() > 0 {
         text += &format!("\nlargest loop residual ‖g‖: {:.3e}", s.max_constraint_error);
+    }
+    if let Some(inv) = &s.inverse {
+        text += &format!(
+            "\nstatic optimisation: {} steps solved, {} with reserves (largest ‖r‖ {:.3e} N·m), {} at the iteration limit; largest KKT residual {:.3e}",
+            inv.solved, inv.with_reserves, inv.max_reserve_norm, inv.iteration_limit, inv.max_kkt
+        );
     }
     if let Some(bytes) = peak_resident_bytes() {
         text += &format!("\npeak resident memory: {:.1} MB", bytes as f64 / 1e6);

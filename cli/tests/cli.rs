@@ -289,3 +289,101 @@ fn ctrl_c_ends_a_run_with_a_complete_recording() {
     assert_eq!(last.text, "interrupted");
     assert_eq!(last.time_ns, (rows as u64 - 1) * 1_000_000, "the stop event is at the last recorded step");
 }
+
+/// `models/fourbar.hil` with `extra` added to the model block, written next
+/// to the motion files of a test.
+fn fourbar_with(dir: &Path, extra: &str) -> String {
+    let text = std::fs::read_to_string(models().join("fourbar.hil")).expect("fourbar.hil");
+    let end = text.rfind('}').expect("closing brace");
+    let path = dir.join("fourbar_inverse.hil");
+    std::fs::write(&path, format!("{}{extra}\n}}\n", &text[..end])).expect("write model");
+    path.to_string_lossy().into_owned()
+}
+
+/// A CSV motion of the crank alone, 60° → 70° over 1 s.
+fn crank_motion(dir: &Path) {
+    let mut csv = String::from("time,crank_deg\n");
+    for k in 0..=20 {
+        let t = f64::from(k) * 0.05;
+        csv += &format!("{t},{}\n", 60.0 + 10.0 * t);
+    }
+    std::fs::write(dir.join("crank.csv"), csv).expect("write motion");
+}
+
+#[test]
+fn an_inverse_scenario_runs_and_records_the_static_optimisation() {
+    let dir = temp_dir("inverse");
+    let mcap = dir.join("walk.mcap");
+    let out = hilc(&["run", &model("thr_hip.hil"), "--scenario", "walk_single_support", "--out", &mcap.to_string_lossy()]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{}{text}", String::from_utf8_lossy(&out.stderr));
+    assert!(text.contains("completed after 401 steps"), "{text}");
+    assert!(text.contains("401 steps solved, 0 with reserves"), "{text}");
+    let csv = dir.join("csv");
+    let out = hilc(&["export", &mcap.to_string_lossy(), "--csv", &csv.to_string_lossy()]);
+    assert!(out.status.success());
+    let activations = std::fs::read_to_string(csv.join("activations.csv")).expect("activations.csv");
+    let header = activations.lines().next().expect("header");
+    assert_eq!(header.split(',').count(), 1 + 49, "{header}");
+    assert!(header.contains("glut_max1_r [1]"));
+    for line in activations.lines().skip(1) {
+        for cell in line.split(',').skip(1) {
+            let a: f64 = cell.parse().expect("number");
+            assert!((0.0..=1.0).contains(&a), "activation {a}");
+        }
+    }
+    for file in ["muscle_forces.csv", "reactions.csv", "net_torques.csv", "reserves.csv", "loops.csv", "status.csv", "outputs.csv"] {
+        assert_eq!(std::fs::read_to_string(csv.join(file)).expect(file).lines().count(), 1 + 401, "{file}");
+    }
+}
+
+#[test]
+fn a_motion_that_breaks_a_loop_is_refused_with_the_worst_time_and_constraint() {
+    let dir = temp_dir("loop-violation");
+    crank_motion(&dir);
+    let file = fourbar_with(
+        &dir,
+        "  motion crank_only \"crank.csv\" { crank_angle = crank_deg deg; }\n  scenario turn { inverse motion crank_only; step 10 ms; }",
+    );
+    let out = hilc(&["run", &file, "--scenario", "turn"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("motion `crank_only` violates `hold translate"), "{err}");
+    assert!(err.contains("of loop `pin`"), "{err}");
+    // The crank moves away from the closed pose steadily: worst at the end.
+    assert!(err.contains("at t = 1.0000 s"), "{err}");
+    assert!(err.contains("fourbar_inverse.hil:"), "{err}");
+}
+
+#[test]
+fn motion_file_mistakes_are_located_diagnostics() {
+    let dir = temp_dir("motion-errors");
+    crank_motion(&dir);
+    // A column the file does not have: located in the model, with a suggestion.
+    let file = fourbar_with(
+        &dir,
+        "  motion m \"crank.csv\" { crank_angle = crank_dge deg; }\n  scenario turn { inverse motion m; step 10 ms; }",
+    );
+    let out = hilc(&["run", &file, "--scenario", "turn"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("found `crank_dge`") && err.contains("did you mean `crank_deg`?"), "{err}");
+    assert!(err.contains("fourbar_inverse.hil:"), "{err}");
+    // A cell that is not a number: located in the motion file itself.
+    std::fs::write(dir.join("crank.csv"), "time,crank_deg\n0,60\n0.05,6O.5\n0.1,61\n0.15,61.5\n").expect("write");
+    let file = fourbar_with(
+        &dir,
+        "  motion m \"crank.csv\" { crank_angle = crank_deg deg; }\n  scenario turn { inverse motion m; step 10 ms; }",
+    );
+    let out = hilc(&["run", &file, "--scenario", "turn"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("crank.csv:3:6"), "{err}");
+    assert!(err.contains("6O.5"), "{err}");
+    // A missing file.
+    std::fs::remove_file(dir.join("crank.csv")).expect("remove");
+    let out = hilc(&["run", &file, "--scenario", "turn"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("cannot read the motion file"), "{err}");
+}

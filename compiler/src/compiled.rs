@@ -35,7 +35,8 @@ use crate::force_jacobians;
 use crate::interp::Interpreter;
 use crate::jit::JitProgram;
 use crate::kinematics;
-use crate::layout::{Layout, LayoutSizes, OutputSource, SlotRange};
+use crate::layout::{Layout, LayoutSizes, OutputSource, RuntimeQuantity, SlotRange};
+use crate::joint_reactions;
 use crate::loops;
 use crate::lower::{Lowering, StateSlots, input_params};
 use crate::outputs;
@@ -443,6 +444,7 @@ pub fn compile_with(model: &Model, options: &CompileOptions) -> Result<CompiledM
         ligaments: model.ligaments.len(),
         contacts: model.contacts.len(),
         outputs: outputs::describe(model),
+        reaction_joints: joint_reactions::reaction_joints(model).iter().map(|j| model.joint(*j).name.clone()).collect(),
     };
     let mut layout = Layout::new(&sizes);
     let mut params = layout.params.iter();
@@ -471,7 +473,23 @@ pub fn compile_with(model: &Model, options: &CompileOptions) -> Result<CompiledM
     let qdd_slots: Vec<u32> = (0..free.len()).map(|k| layout.qdd.slot(k)).collect();
     let reaction = reactions::measured_reactions(&mut lw, &frames, &bodies, &ligaments, &contact_terms, &qdd_slots)?;
     let (muscle_arms_z, constraint_jacobian_z) = reactions::measured_force_directions(&mut lw, &muscles, &cons.residual);
-    let output_values = outputs::outputs(&mut lw, &frames, &muscles, &ligaments, &contact_terms, &reaction)?;
+    let wrenches = reactions::body_wrenches(&mut lw, &bodies, &qdd_slots)?;
+    let reaction_joints = joint_reactions::reaction_joints(model);
+    let eps: Vec<[u32; 6]> =
+        (0..reaction_joints.len()).map(|r| std::array::from_fn(|k| layout.virtual_displacements.slot(6 * r + k))).collect();
+    let joint_terms = joint_reactions::joint_reactions(
+        &mut lw,
+        &frames,
+        &bodies,
+        &wrenches,
+        &ligaments,
+        &contact_terms,
+        &initial_pose,
+        &reaction_joints,
+        &eps,
+    )?;
+    let ground = joint_reactions::ground_reaction(&mut lw, &bodies, &wrenches);
+    let output_values = outputs::outputs(&mut lw, &frames, &muscles, &ligaments, &contact_terms, ground, &joint_terms)?;
     let jacobians = options
         .force_jacobians
         .then(|| force_jacobians::force_jacobians(&mut lw, &dyn_terms.tau_g, &tau_l, &tau_contact, &dyn_terms.tau_c));
@@ -536,9 +554,18 @@ pub fn compile_with(model: &Model, options: &CompileOptions) -> Result<CompiledM
     for (arms, s) in muscle_arms_z.iter().zip(&layout.muscles) {
         put(&mut acceleration, s.measured_moment_arms, arms);
     }
+    for (t, s) in joint_terms.iter().zip(&layout.joint_reactions) {
+        put(&mut position, s.point, &t.point);
+        put(&mut position, s.axes, &t.axes);
+        put(&mut acceleration, s.wrench, &t.wrench);
+        put(&mut acceleration, s.muscle_arms, &t.muscle_arms.concat());
+        put(&mut acceleration, s.constraint_jacobian, &t.constraint_jacobian.concat());
+    }
     for (values, s) in output_values.iter().zip(&layout.outputs) {
-        if s.source == OutputSource::Compiled {
-            put(&mut output_stage, s.slots, values);
+        match s.source {
+            OutputSource::Compiled => put(&mut output_stage, s.slots, values),
+            OutputSource::Runtime(RuntimeQuantity::JointReaction { transform, .. }) => put(&mut output_stage, transform, values),
+            OutputSource::Runtime(_) => {}
         }
     }
     if let Some(jacobians) = &jacobians {

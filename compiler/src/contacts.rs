@@ -55,25 +55,30 @@ pub(crate) struct ContactTerms {
     pub force: ExprId,
 }
 
+/// δ = n_w · (o_w − p_w) of contact `c` with the frames placed by `frames`.
+pub(crate) fn penetration(lw: &mut Lowering, frames: &Frames, c: &hilc_lang::model::Contact) -> Result<ExprId, CompileError> {
+    let point_local = lw.vector(c.point)?;
+    let point = frames.point(lw, c.point_frame, point_local)?;
+    let origin_local = lw.vector(c.plane_origin)?;
+    let origin = frames.point(lw, c.plane_frame, origin_local)?;
+    let normal_local = lw.vector(c.plane_normal)?;
+    let plane = frames.pose(lw, c.plane_frame)?;
+    let g = &mut lw.graph;
+    let unit = geometry::unit(g, normal_local);
+    let normal = geometry::mat_vec(g, &plane.rotation, unit);
+    let gap = geometry::sub(g, origin, point);
+    Ok(geometry::dot(g, normal, gap))
+}
+
 /// δ, δ̇ and F of every contact, in model order (see the module docs).
 pub(crate) fn contacts(lw: &mut Lowering, frames: &Frames) -> Result<Vec<ContactTerms>, CompileError> {
     let model = lw.model;
     let mut out = Vec::with_capacity(model.contacts.len());
     for c in &model.contacts {
-        let point_local = lw.vector(c.point)?;
-        let point = frames.point(lw, c.point_frame, point_local)?;
-        let origin_local = lw.vector(c.plane_origin)?;
-        let origin = frames.point(lw, c.plane_frame, origin_local)?;
-        let normal_local = lw.vector(c.plane_normal)?;
-        let plane = frames.pose(lw, c.plane_frame)?;
+        let penetration = penetration(lw, frames, c)?;
         let stiffness = lw.scalar(c.stiffness)?;
         let damping = lw.scalar(c.damping)?;
         let smoothing = lw.scalar(c.smoothing)?;
-        let g = &mut lw.graph;
-        let unit = geometry::unit(g, normal_local);
-        let normal = geometry::mat_vec(g, &plane.rotation, unit);
-        let gap = geometry::sub(g, origin, point);
-        let penetration = geometry::dot(g, normal, gap);
         let penetration_rate = lw.rate(penetration);
         let g = &mut lw.graph;
         let zero = g.constant(0.0);

@@ -20,7 +20,6 @@
 //! The layout is plain data: a runtime, a recorder or the CLI can find any
 //! quantity by it without knowing how it was derived.
 
-use hilc_lang::model::Query;
 use std::ops::Range;
 
 /// `len` consecutive slots from `start`.
@@ -146,7 +145,44 @@ pub enum OutputSource {
     /// Nothing compiled: the quantity needs what only a runtime has (static
     /// optimisation for muscle forces and activations). The slots hold NaN
     /// until the runtime writes them.
-    Runtime(Query),
+    Runtime(RuntimeQuantity),
+}
+
+/// A quantity only a runtime knows (by element index in the layout's
+/// lists).
+#[derive(Copy, Clone, PartialEq, Eq, Debug)]
+pub enum RuntimeQuantity {
+    /// a_j of muscle j, from static optimisation (1 slot).
+    Activation(usize),
+    /// The tension a_j F_j of muscle j, N (1 slot).
+    MuscleForce(usize),
+    /// The force (`moment == false`) or the moment about the joint point of
+    /// entry `reaction` of [`Layout::joint_reactions`], completed with the
+    /// muscle and loop forces, in the output's frame: the runtime writes
+    /// `transform · w` (3 slots), w the force or moment part of the
+    /// complete wrench in the joint axes. `transform` (9, row-major) is
+    /// written by the **outputs** stage.
+    JointReaction { reaction: usize, moment: bool, transform: SlotRange },
+}
+
+/// The terms of one joint's reaction (see `compiler/src/joint_reactions.rs`):
+/// the wrench the parent exerts on everything the joint carries is
+/// `w = wrench − Σ_j F_j · muscle_arms_j − constraint_jacobianᵀ λc`
+/// (force then moment about `point`, in the joint axes `axes`).
+#[derive(Clone, Debug, PartialEq, Default)]
+pub struct JointReactionSlots {
+    pub joint: String,
+    /// **position**: the joint point p_J in ground, m (3).
+    pub point: SlotRange,
+    /// **position**: joint axes → ground, row-major (9).
+    pub axes: SlotRange,
+    /// **acceleration**: W, the part of the wrench the compiled model knows
+    /// (inertia, gravity, ligaments, contacts): N (3), then N·m (3).
+    pub wrench: SlotRange,
+    /// **acceleration**: per muscle, −∂L/∂ε (6 each, muscle-major).
+    pub muscle_arms: SlotRange,
+    /// **acceleration**: ∂g/∂ε, b_c×6 row-major.
+    pub constraint_jacobian: SlotRange,
 }
 
 /// One `output` item of the model.
@@ -184,6 +220,10 @@ pub struct Layout {
     /// Accelerations q̈ (f), read only by the acceleration and outputs
     /// stages.
     pub qdd: SlotRange,
+    /// Inputs held at 0 that nothing writes or reads: the virtual
+    /// displacements the joint reactions are derived along (6 per entry of
+    /// `joint_reactions`).
+    pub virtual_displacements: SlotRange,
     /// Input parameters, in the model's parameter order.
     pub params: Vec<ParamSlots>,
     /// **position**: mass matrix M, f×f row-major (symmetric).
@@ -221,6 +261,8 @@ pub struct Layout {
     /// **acceleration**: G_z = ∂g/∂z̄, b_c×b_z row-major, for the loop term
     /// of the complete reaction.
     pub constraint_jacobian_measured: SlotRange,
+    /// Reactions of the joints the outputs ask for, in order of first use.
+    pub joint_reactions: Vec<JointReactionSlots>,
     /// **outputs**: the model's `output` items, in source order.
     pub outputs: Vec<OutputSlots>,
     /// **force Jacobians**: K = ∂τ/∂q with τ = τg + τl + τ_contact − τc,
@@ -270,6 +312,8 @@ pub(crate) struct LayoutSizes {
     pub contacts: usize,
     /// (name, number of slots, unit, source) of each output.
     pub outputs: Vec<(String, usize, String, OutputSource)>,
+    /// Names of the joints whose reactions are derived.
+    pub reaction_joints: Vec<String>,
 }
 
 impl Layout {
@@ -283,6 +327,7 @@ impl Layout {
         let qd = a.take(f);
         let z = a.take(sizes.measured);
         let qdd = a.take(f);
+        let virtual_displacements = a.take(6 * sizes.reaction_joints.len());
         let params = sizes
             .params
             .iter()
@@ -308,6 +353,8 @@ impl Layout {
             .collect();
         let constraint_residual = a.take(constraints);
         let constraint_jacobian = a.take(constraints * f);
+        let reaction_frames: Vec<(SlotRange, SlotRange)> =
+            sizes.reaction_joints.iter().map(|_| (a.take(3), a.take(9))).collect();
         let mut muscles: Vec<MuscleSlots> = (0..sizes.muscles)
             .map(|_| MuscleSlots {
                 length: a.take(1),
@@ -362,6 +409,17 @@ impl Layout {
         for m in &mut muscles {
             m.measured_moment_arms = a.take(sizes.measured);
         }
+        let mut joint_reactions: Vec<JointReactionSlots> = sizes
+            .reaction_joints
+            .iter()
+            .map(|name| JointReactionSlots {
+                joint: name.clone(),
+                wrench: a.take(6),
+                muscle_arms: a.take(6 * sizes.muscles),
+                constraint_jacobian: a.take(6 * constraints),
+                ..JointReactionSlots::default()
+            })
+            .collect();
         let outputs = sizes
             .outputs
             .iter()
@@ -369,9 +427,18 @@ impl Layout {
                 name: name.clone(),
                 slots: a.take(*len),
                 unit: unit.clone(),
-                source: *source,
+                source: match *source {
+                    OutputSource::Runtime(RuntimeQuantity::JointReaction { reaction, moment, .. }) => {
+                        OutputSource::Runtime(RuntimeQuantity::JointReaction { reaction, moment, transform: a.take(9) })
+                    }
+                    other => other,
+                },
             })
             .collect();
+        for (r, (point, axes)) in joint_reactions.iter_mut().zip(reaction_frames) {
+            r.point = point;
+            r.axes = axes;
+        }
         let force_stiffness = a.take(f * f);
         let force_damping = a.take(f * f);
         let mut first = 0u32;
@@ -394,6 +461,7 @@ impl Layout {
             qd,
             z,
             qdd,
+            virtual_displacements,
             params,
             mass_matrix,
             tau_g,
@@ -411,6 +479,7 @@ impl Layout {
             contacts,
             reaction,
             constraint_jacobian_measured,
+            joint_reactions,
             outputs,
             force_stiffness,
             force_damping,
@@ -462,8 +531,15 @@ mod tests {
             contacts: 2,
             outputs: vec![
                 ("a".into(), 3, "m".into(), OutputSource::Compiled),
-                ("b".into(), 1, "N".into(), OutputSource::Runtime(Query::MuscleForce(hilc_lang::model::MuscleId(0)))),
+                ("b".into(), 1, "N".into(), OutputSource::Runtime(RuntimeQuantity::MuscleForce(0))),
+                (
+                    "c".into(),
+                    3,
+                    "N".into(),
+                    OutputSource::Runtime(RuntimeQuantity::JointReaction { reaction: 1, moment: false, transform: SlotRange::default() }),
+                ),
             ],
+            reaction_joints: vec!["j0".into(), "j1".into()],
         };
         let l = Layout::new(&sizes);
         let mut ranges = vec![
@@ -472,6 +548,7 @@ mod tests {
             l.qd,
             l.z,
             l.qdd,
+            l.virtual_displacements,
             l.reaction,
             l.constraint_jacobian_measured,
             l.force_stiffness,
@@ -488,6 +565,18 @@ mod tests {
         ];
         ranges.extend(l.params.iter().map(|p| p.slots));
         ranges.extend(l.outputs.iter().map(|o| o.slots));
+        for o in &l.outputs {
+            if let OutputSource::Runtime(RuntimeQuantity::JointReaction { transform, .. }) = o.source {
+                assert_eq!(transform.len, 9);
+                ranges.push(transform);
+            }
+        }
+        assert_eq!(l.joint_reactions.len(), 2);
+        assert_eq!(l.virtual_displacements.len, 12);
+        for r in &l.joint_reactions {
+            assert_eq!((r.wrench.len, r.muscle_arms.len, r.constraint_jacobian.len), (6, 6, 18));
+            ranges.extend([r.point, r.axes, r.wrench, r.muscle_arms, r.constraint_jacobian]);
+        }
         for b in &l.bodies {
             ranges.extend([
                 b.com_position,

@@ -33,6 +33,7 @@ pub mod force_jacobians;
 pub mod geometry;
 pub mod interp;
 pub mod jit;
+pub mod joint_reactions;
 pub mod kinematics;
 pub mod layout;
 pub mod loops;
@@ -49,7 +50,7 @@ pub use compiled::{
 };
 pub use error::CompileError;
 pub use layout::{
-    BodySlots, ContactSlots, Layout, LigamentSlots, LoopRows, MuscleSlots, OutputSlots, OutputSource, ParamSlots, SlotRange,
+    BodySlots, ContactSlots, JointReactionSlots, Layout, LigamentSlots, LoopRows, MuscleSlots, OutputSlots, OutputSource, ParamSlots, RuntimeQuantity, SlotRange,
 };
 
 #[cfg(test)]

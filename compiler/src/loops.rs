@@ -48,6 +48,31 @@ pub(crate) fn constraints(
     frames: &Frames,
     initial_pose: &HashMap<u32, ExprId>,
 ) -> Result<Constraints, CompileError> {
+    let residual = residuals(lw, frames, initial_pose)?;
+    let mut jacobian = Vec::with_capacity(residual.len() * lw.state.q.len());
+    let mut rate = Vec::with_capacity(residual.len());
+    let mut bias = Vec::with_capacity(residual.len());
+    for &row in &residual {
+        jacobian.extend(lw.partials_q(row));
+        let r = lw.rate(row);
+        rate.push(r);
+        bias.push(lw.rate(r));
+    }
+    Ok(Constraints {
+        residual,
+        jacobian,
+        rate,
+        bias,
+    })
+}
+
+/// The residuals g, one per hold, with the frames placed by `frames` and the
+/// references `·⁰` taken through `initial_pose`.
+pub(crate) fn residuals(
+    lw: &mut Lowering,
+    frames: &Frames,
+    initial_pose: &HashMap<u32, ExprId>,
+) -> Result<Vec<ExprId>, CompileError> {
     let model = lw.model;
     let mut residual = Vec::new();
     for lp in &model.loops {
@@ -86,19 +111,5 @@ pub(crate) fn constraints(
             residual.push(row);
         }
     }
-    let mut jacobian = Vec::with_capacity(residual.len() * lw.state.q.len());
-    let mut rate = Vec::with_capacity(residual.len());
-    let mut bias = Vec::with_capacity(residual.len());
-    for &row in &residual {
-        jacobian.extend(lw.partials_q(row));
-        let r = lw.rate(row);
-        rate.push(r);
-        bias.push(lw.rate(r));
-    }
-    Ok(Constraints {
-        residual,
-        jacobian,
-        rate,
-        bias,
-    })
+    Ok(residual)
 }

@@ -53,7 +53,8 @@ pub(crate) struct LigamentTerms {
     pub force: ExprId,
 }
 
-fn path_geometry(lw: &mut Lowering, frames: &Frames, points: &[PathPoint]) -> Result<PathGeometry, CompileError> {
+/// The length of a path through `points` placed by `frames`.
+pub(crate) fn path_length(lw: &mut Lowering, frames: &Frames, points: &[PathPoint]) -> Result<ExprId, CompileError> {
     let mut length = lw.graph.constant(0.0);
     let mut last: Option<(Vec3, ExprId)> = None;
     for pt in points {
@@ -78,6 +79,11 @@ fn path_geometry(lw: &mut Lowering, frames: &Frames, points: &[PathPoint]) -> Re
             }
         });
     }
+    Ok(length)
+}
+
+fn path_geometry(lw: &mut Lowering, frames: &Frames, points: &[PathPoint]) -> Result<PathGeometry, CompileError> {
+    let length = path_length(lw, frames, points)?;
     let partials = lw.partials_q(length);
     let moment_arms = partials.into_iter().map(|d| lw.graph.neg(d)).collect();
     let length_rate = lw.rate(length);

@@ -44,7 +44,7 @@
 //! `tests/tests/reactions.rs`).
 
 use crate::expr::ExprId;
-use crate::geometry::{self, Mat3};
+use crate::geometry::{self, Mat3, Vec3};
 use crate::kinematics::{BodyMotion, Frames};
 use crate::lower::Lowering;
 use crate::contacts::ContactTerms;
@@ -75,6 +75,38 @@ pub(crate) fn measured_force_directions(
         .collect();
     let jacobian = residual.iter().flat_map(|&r| z_slots.iter().map(move |&s| (r, s))).map(|(r, s)| g.diff(r, s)).collect();
     (arms, jacobian)
+}
+
+/// What body i needs to move as it does, per body: the force
+/// `m_i (v̇_i − g)` through its centre of mass and the moment
+/// `I_i ω̇_i + ω_i × I_i ω_i` about it (ground axes), at the q̈ of the input
+/// slots `qdd`.
+pub(crate) fn body_wrenches(lw: &mut Lowering, bodies: &[BodyMotion], qdd: &[u32]) -> Result<Vec<(Vec3, Vec3)>, CompileError> {
+    let model = lw.model;
+    let gravity = lw.vector(model.gravity)?;
+    let qdd: Vec<ExprId> = qdd.iter().map(|&s| lw.graph.input(s)).collect();
+    let mut out = Vec::with_capacity(bodies.len());
+    for (body, motion) in model.bodies.iter().zip(bodies) {
+        let mass = lw.scalar(body.mass)?;
+        let inertia_body: Mat3 = lw.matrix(body.inertia)?;
+        let g = &mut lw.graph;
+        let inertia = geometry::congruence_symmetric(g, &motion.pose.rotation, &inertia_body);
+        let mut acc = geometry::sub(g, motion.com_acceleration_bias, gravity);
+        let mut alpha = motion.angular_acceleration_bias;
+        for (k, &a) in qdd.iter().enumerate() {
+            let t = geometry::scale(g, a, motion.translational_jacobian[k]);
+            acc = geometry::add(g, acc, t);
+            let r = geometry::scale(g, a, motion.rotational_jacobian[k]);
+            alpha = geometry::add(g, alpha, r);
+        }
+        let force = geometry::scale(g, mass, acc);
+        let w = motion.angular_velocity;
+        let iw = geometry::mat_vec(g, &inertia, w);
+        let i_alpha = geometry::mat_vec(g, &inertia, alpha);
+        let gyro = geometry::cross(g, w, iw);
+        out.push((force, geometry::add(g, i_alpha, gyro)));
+    }
+    Ok(out)
 }
 
 /// Q_z (b_z entries, measured-coordinate order) as expressions of t, q, q̇,

@@ -6,7 +6,7 @@
 use crate::compiled::{CompileOptions, CompiledModel, Data, Engine, Stage, compile, compile_with};
 use crate::error::CompileError;
 use crate::expr::testgen::Rng;
-use crate::layout::OutputSource;
+use crate::layout::{OutputSource, RuntimeQuantity};
 use crate::testmodel::*;
 use hilc_lang::check::{CheckOptions, check_text};
 use hilc_lang::model::*;
@@ -248,8 +248,8 @@ fn outputs_agree_with_the_readers() {
     let layout = cm.layout();
     assert_eq!(layout.outputs[index("hip_force")].unit, "N");
     assert_eq!(layout.outputs[index("trochanter")].unit, "m");
-    assert_eq!(layout.outputs[index("glmax_force")].source, OutputSource::Runtime(Query::MuscleForce(MuscleId(0))));
-    assert_eq!(layout.outputs[index("glmax_act")].source, OutputSource::Runtime(Query::Activation(MuscleId(0))));
+    assert_eq!(layout.outputs[index("glmax_force")].source, OutputSource::Runtime(RuntimeQuantity::MuscleForce(0)));
+    assert_eq!(layout.outputs[index("glmax_act")].source, OutputSource::Runtime(RuntimeQuantity::Activation(0)));
     assert_eq!(layout.outputs[index("pelvis_rot")].slots.len, 9);
     let femur = BodyId(0);
     let pelvis = BodyId(1);
@@ -279,13 +279,24 @@ fn outputs_agree_with_the_readers() {
         assert!(cm.output(&d, index("glmax_force"))[0].is_nan(), "filled by the runtime");
         let (c, s) = (q[2].cos(), q[2].sin());
         assert_close("pelvis_rot", cm.output(&d, index("pelvis_rot")), &[c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0], 1e-15);
-        // The reaction force projects onto the measured axes as Q_z.
-        let force = cm.output(&d, index("hip_force")).to_vec();
+        // The joint reaction's force (virtual displacement at the joint,
+        // muscles passive, no loops) projects onto the measured axes as Q_z
+        // (differentiation along z̄): two derivations of the same force.
+        let hip = &cm.layout().joint_reactions[0];
+        let w = d.slice(hip.wrench).to_vec();
+        let force = mul(d.slice(hip.axes), &w[..3]);
         let r = 1.0 / 1.04f64.sqrt();
         let axes = [[1.0, 0.0, 0.0], [0.0, r, 0.2 * r], [0.0, 0.0, 1.0]].map(|a| mul(s_f, &a));
         let proj: Vec<f64> = axes.iter().map(|a| (0..3).map(|i| a[i] * force[i]).sum()).collect();
         assert_close("a_k · F", &proj, cm.reaction(&d), 1e-12);
-        assert_close("reaction in pelvis", cm.output(&d, index("hip_force_pelvis")), &t_mul(s_p, &force), 1e-12);
+        // The output transforms map the joint axes into each output's frame.
+        let transform = |name: &str| match layout.outputs[index(name)].source {
+            OutputSource::Runtime(RuntimeQuantity::JointReaction { transform, .. }) => d.slice(transform).to_vec(),
+            other => panic!("{name}: {other:?}"),
+        };
+        assert_close("reaction in ground", &mul(&transform("hip_force"), &w[..3]), &force, 1e-12);
+        assert_close("reaction in pelvis", &mul(&transform("hip_force_pelvis"), &w[..3]), &t_mul(s_p, &force), 1e-12);
+        assert!(cm.output(&d, index("hip_force"))[0].is_nan(), "completed by the runtime");
         // The interpreter computes the same bits.
         let mut e = d.clone();
         for s in [Stage::Position, Stage::Velocity, Stage::Acceleration, Stage::Outputs, Stage::ForceJacobians] {
@@ -307,14 +318,15 @@ fn the_weight_on_a_resting_hip_is_the_reaction() {
     // the pelvis: F = −m_pelvis g on the pelvis, independent of the pose.
     let text = HIP.replace("slack_length 0.05 m", "slack_length 1 m");
     let cm = compile_text(&text);
-    let i = cm.names().outputs.iter().position(|o| o == "hip_force").unwrap();
     let mut d = cm.new_data();
     d.set_q(&[0.3, -0.1, 0.5, 0.2, -0.4]);
     d.set_z(&[0.001, -0.002, 0.0005]);
     for s in [Stage::Position, Stage::Velocity, Stage::Acceleration, Stage::Outputs] {
         cm.run_stage(s, &mut d, Engine::Jit);
     }
-    assert_close("F", cm.output(&d, i), &[0.0, 5.0 * 9.80665, 0.0], 1e-12);
+    let hip = &cm.layout().joint_reactions[0];
+    let w = d.slice(hip.wrench);
+    assert_close("F", &mul(d.slice(hip.axes), &w[..3]), &[0.0, 5.0 * 9.80665, 0.0], 1e-12);
 }
 
 #[test]
@@ -359,9 +371,9 @@ model m {
 }
 "#;
     for (output, needle) in [
-        ("output r = reaction(j);", "three measured translations"),
+        ("output r = 2 * reaction(j);", "inside an expression"),
         ("output a2 = 2 * activation(mu);", "static optimisation"),
-        ("output mom = reaction_moment(j);", "reaction_moment(j)"),
+        ("output mom = reaction_moment(j) + [0, 0, 1] N*m;", "reaction_moment(j)"),
     ] {
         let (what, span, m) = unsupported(&base.replace("OUTPUT", output));
         assert!(what.contains(needle), "{what}");

@@ -148,6 +148,11 @@ pub enum Query {
     /// The reaction moment of a joint on its child body about the joint
     /// point, in ground axes.
     ReactionMoment(JointId),
+    /// `reaction(ground)`: the force the ground exerts on the model through
+    /// everything attached to it, in ground axes.
+    GroundReactionForce,
+    /// `reaction_moment(ground)`: its moment about the ground origin.
+    GroundReactionMoment,
     /// A point fixed in a frame, in ground coordinates (the vector lives in
     /// the arena as the second operand).
     Position(FrameRef, ExprId),

@@ -2,10 +2,10 @@
 //! (SPEC §2, seed §3.3.2), given q, q̇, q̈ from a motion.
 //!
 //! Sign convention: the equations of motion are
-//! `M q̈ + τc = τg + τl + τ̄f + τm + Gᵀ λc` (seed eq. 2.19, muscles and loop
+//! `M q̈ + τc = τg + τl + τcontact + τ̄f + τm + Gᵀ λc` (seed eq. 2.19, muscles and loop
 //! forces on the right-hand side like every applied force). So
 //! 1. stage 1 splits the generalised force the motion needs,
-//!    `τ_needed = M q̈ + τc − τg − τl − τ̄f`, into muscle torques and loop
+//!    `τ_needed = M q̈ + τc − τg − τl − τcontact − τ̄f`, into muscle torques and loop
 //!    forces: `[E Gᵀ] [τm; λc] = τ_needed`, `min xᵀ P x`
 //!    ([`crate::optimize::LoopRedundancy`]) — seed eqs. 3.12–3.13, with the
 //!    right-hand side written so that τm is what the muscles supply;
@@ -30,6 +30,10 @@ use hilc_compiler::{CompiledModel, Data, Stage};
 /// What one inverse-dynamics step found.
 #[derive(Clone, Debug)]
 pub struct InverseStep {
+    /// τ_needed (f): the generalised force the motion needs beyond gravity,
+    /// ligaments, contacts and τ̄f (see the module docs) — the net joint
+    /// torques of classic inverse dynamics.
+    pub net_torques: Vec<f64>,
     /// τm (f): the generalised force the muscles supply.
     pub muscle_torques: Vec<f64>,
     /// λc (b_c): the loop-closure forces.
@@ -82,6 +86,7 @@ impl InverseDynamics {
             torque_per_activation: vec![0.0; f * n],
             needed: vec![0.0; f],
             result: InverseStep {
+                net_torques: vec![0.0; f],
                 muscle_torques: vec![0.0; f],
                 multipliers: vec![0.0; bc],
                 recruitment: MuscleSolution::new(f, n),
@@ -106,11 +111,13 @@ impl InverseDynamics {
         model.run_stage(Stage::Acceleration, data, evaluator.engine());
         let (m, qdd) = (model.mass_matrix(data), data.qdd());
         let (tc, tg, tl) = (model.tau_c(data), model.tau_g(data), model.tau_l(data));
+        let contact = model.tau_contact(data);
         for i in 0..f {
             let inertial: f64 = (0..f).map(|j| m[i * f + j] * qdd[j]).sum();
-            self.needed[i] = inertial + tc[i] - tg[i] - tl[i] - applied[i];
+            self.needed[i] = inertial + tc[i] - tg[i] - tl[i] - contact[i] - applied[i];
         }
         let r = &mut self.result;
+        r.net_torques.copy_from_slice(&self.needed);
         self.stage1
             .solve(model.loop_jacobian(data), &self.needed, &mut r.muscle_torques, &mut r.multipliers)
             .map_err(DynamicsError::SingularConstraints)?;

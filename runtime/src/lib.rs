@@ -3,10 +3,12 @@
 //! - [`forward`]: accelerations from the equations of motion, loops included.
 //! - [`integrate`]: fixed-step integrators over the forward dynamics.
 //! - [`inverse`]: one inverse-dynamics step: both static-optimisation stages and the reactions.
+//! - [`inverse_run`]: the fixed-step loop of an inverse-dynamics scenario.
 //! - [`linalg`]: small allocation-free dense solves.
 //! - [`motion`]: measured motions (OpenSim `.mot`/`.sto`, CSV) smoothed and
 //!   differentiated into q, q̇, q̈ on the model's step.
 //! - [`optimize`]: static optimisation, loop and muscle redundancy (the per-step QPs).
+//! - [`reactions`]: reactions completed with muscle and loop forces; the outputs the runtime owns.
 //! - [`record`]: every step of a run to an MCAP file, read back, CSV export.
 //! - [`rig`]: the HiL exchange with a robot, simulated rigs, the UDP protocol.
 //! - [`run`]: the fixed-step loop of a forward-dynamics scenario.
@@ -14,9 +16,11 @@
 pub mod forward;
 pub mod integrate;
 pub mod inverse;
+pub mod inverse_run;
 pub mod linalg;
 pub mod motion;
 pub mod optimize;
+pub mod reactions;
 pub mod record;
 pub mod rig;
 pub mod run;

@@ -71,7 +71,7 @@ impl Progress {
     pub fn time(&self) -> f64 {
         f64::from_bits(self.time_bits.load(Ordering::Relaxed))
     }
-    fn set(&self, steps: u64, t: f64) {
+    pub(crate) fn set(&self, steps: u64, t: f64) {
         self.steps.store(steps, Ordering::Relaxed);
         self.time_bits.store(t.to_bits(), Ordering::Relaxed);
     }
@@ -108,6 +108,15 @@ pub mod events {
 pub mod flags {
     /// A record of an earlier step was dropped because the recorder fell behind.
     pub const RECORD_DROPPED: u32 = 1;
+    /// Inverse dynamics: no activations in [0, 1] meet the torques; reserve
+    /// actuators supply the rest (recorded on `/reserves`).
+    pub const RESERVES_USED: u32 = 2;
+    /// Inverse dynamics: the muscle solver stopped at its iteration limit;
+    /// the torques are met only to the recorded KKT residual.
+    pub const SOLVER_LIMIT: u32 = 4;
+    /// Inverse dynamics: the motion violates the loop constraints at this
+    /// step beyond the run's tolerance.
+    pub const LOOP_VIOLATED: u32 = 8;
 }
 
 /// A distribution of step compute times in a fixed log-spaced histogram
@@ -195,6 +204,23 @@ pub struct RunSummary {
     pub max_constraint_error: f64,
     /// The final state.
     pub state: State,
+    /// Static-optimisation statistics of an inverse run.
+    pub inverse: Option<InverseSummary>,
+}
+
+/// How the static optimisation of an inverse run went, over all steps.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct InverseSummary {
+    /// Steps whose muscles met the torques within their bounds.
+    pub solved: u64,
+    /// Steps that needed reserve actuators.
+    pub with_reserves: u64,
+    /// Steps that stopped at the solver's iteration limit.
+    pub iteration_limit: u64,
+    /// Largest KKT residual of a step.
+    pub max_kkt: f64,
+    /// Largest ‖reserves‖ of a step, N·m.
+    pub max_reserve_norm: f64,
 }
 
 /// The topics a forward run records, in [`TopicId`] order:
@@ -260,7 +286,7 @@ pub fn topics(model: &CompiledModel, units: &ChannelUnits) -> Vec<Topic> {
 
 /// Pushes a record; offline, waits for room instead of dropping (unless the
 /// writer has failed, when waiting would never end).
-fn push(sink: &mut RecordSink, pacing: Pacing, topic: TopicId, ns: u64, values: &[f64]) {
+pub(crate) fn push(sink: &mut RecordSink, pacing: Pacing, topic: TopicId, ns: u64, values: &[f64]) {
     if pacing == Pacing::RealTime {
         sink.push(topic, ns, values);
         return;
@@ -270,7 +296,7 @@ fn push(sink: &mut RecordSink, pacing: Pacing, topic: TopicId, ns: u64, values: 
     }
 }
 
-fn time_ns(t: f64) -> u64 {
+pub(crate) fn time_ns(t: f64) -> u64 {
     (t * 1e9).round().max(0.0) as u64
 }
 
@@ -306,6 +332,9 @@ pub fn run_forward(
     let status_topic = take(true).unwrap_or(TopicId(0));
     let output_width: usize = model.layout().outputs.iter().map(|o| o.slots.len as usize).sum();
     let mut output_values = vec![0.0; output_width];
+    let mut reactions = crate::reactions::Reactions::new(model);
+    let passive = vec![0.0; model.layout().muscles.len()];
+    let mut multipliers = vec![0.0; bc];
     let mut state_values = vec![0.0; 3 * f + bz];
     let mut status = [0.0; 3];
     let mut times = StepTimes::default();
@@ -322,6 +351,10 @@ pub fn run_forward(
         if let Some(sink) = sink.as_deref_mut() {
             if reactions_topic.is_some() || outputs_topic.is_some() {
                 sim.evaluate_outputs();
+                // Forward dynamics has no muscle activations: the muscles
+                // are passive; the loops carry the forward multipliers.
+                multipliers.copy_from_slice(sim.multipliers());
+                reactions.complete(model, sim.data_mut(), None, &passive, &multipliers);
             }
             let s = sim.state();
             state_values[..f].copy_from_slice(&s.q);
@@ -332,7 +365,7 @@ pub fn run_forward(
             push(sink, run.pacing, TopicId(0), ns, &state_values);
             push(sink, run.pacing, applied_topic, ns, sim.applied());
             if let Some(topic) = reactions_topic {
-                push(sink, run.pacing, topic, ns, model.reaction(sim.data()));
+                push(sink, run.pacing, topic, ns, reactions.measured());
             }
             if let Some(topic) = outputs_topic {
                 let mut at = 0;
@@ -386,5 +419,6 @@ pub fn run_forward(
         dropped_records,
         max_constraint_error,
         state: sim.state().clone(),
+        inverse: None,
     }
 }

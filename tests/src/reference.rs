@@ -200,6 +200,10 @@ struct Kinematics {
     /// Node each body is rigidly attached to (its joint's last motion, or the
     /// parent's carrier for a motionless weld); `None` = welded to ground.
     carrier: Vec<Option<usize>>,
+    /// First node of each body's joint (`None` for a weld) and the joint
+    /// point, the origin of `T(parent_at)·R(parent_orient)` in ground.
+    first_node: Vec<Option<usize>>,
+    joint_point: Vec<Vector3<f64>>,
 }
 
 fn check_lengths(tree: &RefTree, q: &[f64], z: &[f64]) {
@@ -213,6 +217,8 @@ fn kinematics(tree: &RefTree, q: &[f64], z: &[f64]) -> Kinematics {
     let mut nodes: Vec<Node> = Vec::new();
     let mut frames: Vec<Frame> = Vec::with_capacity(tree.bodies.len());
     let mut carrier: Vec<Option<usize>> = Vec::with_capacity(tree.bodies.len());
+    let mut first_node = Vec::with_capacity(tree.bodies.len());
+    let mut joint_point = Vec::with_capacity(tree.bodies.len());
     for (i, body) in tree.bodies.iter().enumerate() {
         let (r_parent, o_parent, mut attach) = match body.parent {
             None => (Matrix3::identity(), Vector3::zeros(), None),
@@ -228,6 +234,8 @@ fn kinematics(tree: &RefTree, q: &[f64], z: &[f64]) -> Kinematics {
         // Joint frame before any motion: T(parent_at)·R(parent_orient).
         let mut r = r_parent * xyz_rotation(body.parent_orient);
         let mut o = o_parent + r_parent * body.parent_at;
+        joint_point.push(o);
+        first_node.push((!body.motions.is_empty()).then_some(nodes.len()));
         for m in &body.motions {
             let u = unit_axis(m);
             let s = r * u;
@@ -266,6 +274,8 @@ fn kinematics(tree: &RefTree, q: &[f64], z: &[f64]) -> Kinematics {
         nodes,
         frames,
         carrier,
+        first_node,
+        joint_point,
     }
 }
 
@@ -352,6 +362,34 @@ pub fn rnea(
     z: &[f64],
     gravity: Vector3<f64>,
 ) -> DVector<f64> {
+    newton_euler(tree, q, qd, qdd, z, gravity).0
+}
+
+/// The wrench each body's joint transmits from the parent into everything
+/// it carries, from the backward pass of [`rnea`]: `(force, moment about
+/// the joint point, joint point)` in ground axes [N, N·m, m]; `None` for a
+/// body welded without motions.
+pub fn joint_wrenches(
+    tree: &RefTree,
+    q: &[f64],
+    qd: &[f64],
+    qdd: &[f64],
+    z: &[f64],
+    gravity: Vector3<f64>,
+) -> Vec<Option<(Vector3<f64>, Vector3<f64>, Vector3<f64>)>> {
+    newton_euler(tree, q, qd, qdd, z, gravity).1
+}
+
+type JointWrench = Option<(Vector3<f64>, Vector3<f64>, Vector3<f64>)>;
+
+fn newton_euler(
+    tree: &RefTree,
+    q: &[f64],
+    qd: &[f64],
+    qdd: &[f64],
+    z: &[f64],
+    gravity: Vector3<f64>,
+) -> (DVector<f64>, Vec<JointWrench>) {
     assert_eq!(qd.len(), tree.n_free, "q̇ has the wrong length");
     assert_eq!(qdd.len(), tree.n_free, "q̈ has the wrong length");
     let kin = kinematics(tree, q, z);
@@ -425,7 +463,13 @@ pub fn rnea(
             moment[p] += m + lever.cross(&f);
         }
     }
-    tau
+    let wrenches = kin
+        .first_node
+        .iter()
+        .zip(&kin.joint_point)
+        .map(|(first, &p)| first.map(|i| (force[i], moment[i] + (nodes[i].origin - p).cross(&force[i]), p)))
+        .collect();
+    (tau, wrenches)
 }
 
 /// Spatial inertia (6×6, ground axes, about the ground origin) of a body of

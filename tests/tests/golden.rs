@@ -1,6 +1,8 @@
 //! Golden regression: every scenario of every shipped model is run as
-//! `hilc run` runs it (checked, compiled, integrated, recorded to MCAP and
-//! read back), and its trajectory is compared with `tests/golden/`.
+//! `hilc run` runs it (checked, compiled, integrated or solved, recorded to
+//! MCAP and read back), and its trajectory is compared with `tests/golden/`:
+//! the `/state` topic of a forward scenario; `/net_torques`, `/reactions`
+//! and `/activations` of an inverse one.
 //!
 //! A golden file is text: `#` header lines (source, the bless command, the
 //! tolerance, the columns with units), then one row per sample with
@@ -11,7 +13,8 @@
 //! The files change only with `HILC_BLESS=1 cargo test -p hilc-tests --test
 //! golden`; say in the commit why the trajectory changed.
 
-use hilc_cli::run::prepare;
+use hilc_cli::run::{Job, prepare};
+use hilc_runtime::inverse_run::{inverse_topics, run_inverse};
 use hilc_runtime::record::{RecorderConfig, read_recording, start};
 use hilc_runtime::run::{Progress, StopReason, run_forward, topics};
 use std::path::{Path, PathBuf};
@@ -29,30 +32,48 @@ struct Trajectory {
     rows: Vec<Vec<f64>>,
 }
 
-/// Runs one scenario and returns its subsampled `/state` trajectory.
+/// Runs one scenario and returns its subsampled trajectory (see the module
+/// docs for the topics).
 fn run_scenario(model: &Path, scenario: &str) -> Trajectory {
     let prepared = prepare(model, Some(scenario), &[]).unwrap_or_else(|f| panic!("{}: {}", model.display(), f.message));
     let dir = std::env::temp_dir().join(format!("hilc-golden-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("temp dir");
     let file = dir.join(format!("{}-{scenario}.mcap", prepared.loaded.model.name));
-    let topics = topics(&prepared.compiled, &prepared.units);
+    let (topics, compared) = match &prepared.job {
+        Job::Forward(_) => (topics(&prepared.compiled, &prepared.units), &["/state"][..]),
+        Job::Inverse(_) => (inverse_topics(&prepared.compiled, &prepared.units), &["/net_torques", "/reactions", "/activations"][..]),
+    };
     let (recorder, mut sink) = start(&file, topics, prepared.metadata.clone(), RecorderConfig::default()).expect("recorder");
-    let summary = run_forward(&prepared.compiled, &prepared.run, Some(&mut sink), &AtomicBool::new(false), &Progress::default());
+    let (stop, progress) = (AtomicBool::new(false), Progress::default());
+    let summary = match &prepared.job {
+        Job::Forward(run) => run_forward(&prepared.compiled, run, Some(&mut sink), &stop, &progress),
+        Job::Inverse(run) => run_inverse(&prepared.compiled, run, Some(&mut sink), &stop, &progress),
+    };
     drop(sink);
     recorder.finish().expect("recording finishes");
     assert_eq!(summary.reason, StopReason::Completed, "{}/{scenario}", model.display());
     let recording = read_recording(&file).expect("recording reads back");
     assert!(recording.complete);
-    let state = recording.topics.iter().find(|t| t.topic.name == "/state").expect("/state topic");
-    let n = state.len();
+    let chosen: Vec<_> = compared
+        .iter()
+        .filter_map(|name| recording.topics.iter().find(|t| t.topic.name == *name))
+        .collect();
+    assert!(!chosen.is_empty(), "{scenario}: none of {compared:?} recorded");
+    let n = chosen[0].len();
+    assert!(chosen.iter().all(|t| t.len() == n && t.time_ns == chosen[0].time_ns), "{scenario}: topics out of step");
     let every = n.div_ceil(MAX_ROWS).max(1);
     let mut columns = vec!["t [s]".to_string()];
-    columns.extend(state.topic.fields.iter().map(|f| format!("{} [{}]", f.name, f.unit)));
+    for t in &chosen {
+        let prefix = if chosen.len() > 1 { format!("{}.", &t.topic.name[1..]) } else { String::new() };
+        columns.extend(t.topic.fields.iter().map(|f| format!("{prefix}{} [{}]", f.name, f.unit)));
+    }
     let rows = (0..n)
         .filter(|i| i % every == 0 || *i == n - 1)
         .map(|i| {
-            let mut row = vec![state.time_ns[i] as f64 * 1e-9];
-            row.extend_from_slice(state.row(i));
+            let mut row = vec![chosen[0].time_ns[i] as f64 * 1e-9];
+            for t in &chosen {
+                row.extend_from_slice(t.row(i));
+            }
             row
         })
         .collect();
@@ -62,7 +83,7 @@ fn run_scenario(model: &Path, scenario: &str) -> Trajectory {
 
 fn render(model: &str, scenario: &str, tolerance: f64, t: &Trajectory) -> String {
     let mut s = format!(
-        "# golden trajectory of {model}, scenario `{scenario}` (the /state topic of `hilc run`)\n\
+        "# golden trajectory of {model}, scenario `{scenario}` (recorded by `hilc run`)\n\
          # regenerate: HILC_BLESS=1 cargo test -p hilc-tests --test golden — and say why in the commit\n\
          # tolerance {tolerance:e}\n# columns: {}\n",
         t.columns.join(", ")

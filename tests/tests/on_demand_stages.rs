@@ -146,6 +146,8 @@ fn leg_loop_outputs_match_the_readers() {
         cm.run(&mut data, Engine::Jit);
         cm.run_stage(Stage::Acceleration, &mut data, Engine::Jit);
         cm.run_stage(Stage::Outputs, &mut data, Engine::Jit);
+        // Muscles passive and loop forces left out, as Q_z leaves them out.
+        hilc_runtime::reactions::Reactions::new(&cm).complete(&cm, &mut data, None, &[], &[]);
         let bodies = &cm.layout().bodies;
         let s_f = data.slice(bodies[femur.index()].rotation).to_vec();
         let o_f = data.slice(bodies[femur.index()].origin).to_vec();
@@ -157,7 +159,9 @@ fn leg_loop_outputs_match_the_readers() {
         let knee = names.free_coords.iter().position(|c| c == "knee_flex").expect("knee_flex");
         assert_eq!(cm.output(&data, index("knee_angle")), [data.q()[knee]]);
         // The hip translates along the femur's axes, so the force on the
-        // pelvis in ground is S_femur Q_z, and in pelvis axes S_pelvisᵀ S_femur Q_z.
+        // pelvis in ground is S_femur Q_z, and in pelvis axes S_pelvisᵀ S_femur Q_z
+        // (Q_z by differentiation along z̄, the reaction along virtual
+        // displacements: two derivations).
         let f_ground = mul(&s_f, cm.reaction(&data));
         assert_close("hip_force in pelvis", cm.output(&data, index("hip_force")), &t_mul(&s_p, &f_ground));
     }

@@ -7,8 +7,16 @@
 //! b_z entries are the generalised forces the constraint must supply along
 //! z, i.e. Q_z (the rig's force on the model along +z), entry by entry with
 //! `|a − b| ≤ 1e-10 · max(1, |b|)`.
+//!
+//! The reactions of every joint (`reaction(J)`, `reaction_moment(J)`,
+//! derived along virtual displacements of the joint and completed by the
+//! runtime) must equal the force and moment the backward pass of the same
+//! textbook RNEA transmits across the joint, and `reaction(ground)` their
+//! sum over the joints on ground plus the weight of bodies welded to it.
 
 use hilc_compiler::{CompiledModel, Engine, Stage, compile};
+use hilc_runtime::reactions::Reactions;
+use nalgebra::Vector3;
 use hilc_lang::check::{CheckOptions, check_text};
 use hilc_tests::reference::{self, Amount, RefTree, TreeOptions};
 use hilc_tests::rng::Rng;
@@ -110,4 +118,85 @@ model hang {
     cm.run_stage(Stage::Acceleration, &mut d, Engine::Jit);
     let q = cm.reaction(&d)[0];
     assert!((q - 2.5 * 9.81).abs() < 1e-12, "Q = {q}");
+}
+
+#[test]
+fn joint_and_ground_reactions_match_the_forces_the_newton_euler_backward_pass_transmits() {
+    let opts = TreeOptions::default();
+    for seed in 0..40 {
+        let tree = reference::random_tree(seed, &opts);
+        let text = reference::to_hil(&tree, &format!("tree{seed}"));
+        let end = text.rfind('}').expect("closing brace");
+        let mut outputs = String::new();
+        for (k, b) in tree.bodies.iter().enumerate() {
+            outputs += &format!("  output rf{k} = reaction(j{k});\n  output rm{k} = reaction_moment(j{k});\n");
+            outputs += &format!("  output rb{k} = reaction(j{k}) in {};\n", b.name);
+        }
+        outputs += "  output gf = reaction(ground);\n  output gm = reaction_moment(ground);\n";
+        let text = format!("{}{outputs}}}\n", &text[..end]);
+        let (_, out) = check_text("tree.hil", &text, &CheckOptions::default());
+        let model = out.model.unwrap_or_else(|| panic!("seed {seed}: {:#?}", out.diagnostics));
+        let cm = compile(&model).unwrap_or_else(|e| panic!("seed {seed}: {e}"));
+        let names = cm.names().clone();
+        let output = |d: &hilc_compiler::Data, n: &str| {
+            let i = names.outputs.iter().position(|o| o == n).unwrap_or_else(|| panic!("output {n}"));
+            Vector3::from_column_slice(cm.output(d, i))
+        };
+        let index = |name: &str| name[1..].parse::<usize>().expect("coordinate names are q{k} / z{k}");
+        let (f, bz) = (tree.n_free, tree.n_measured);
+        let mut rng = Rng::new(seed ^ 0x7e4c);
+        let mut data = cm.new_data();
+        let mut reactions = Reactions::new(&cm);
+        for _ in 0..STATES {
+            let q: Vec<f64> = (0..f).map(|_| rng.uniform(-3.0, 3.0)).collect();
+            let qd: Vec<f64> = (0..f).map(|_| rng.uniform(-2.0, 2.0)).collect();
+            let qdd: Vec<f64> = (0..f).map(|_| rng.uniform(-3.0, 3.0)).collect();
+            let z: Vec<f64> = (0..bz).map(|_| rng.uniform(-0.1, 0.1)).collect();
+            let pick = |v: &[f64], names: &[String]| names.iter().map(|n| v[index(n)]).collect::<Vec<f64>>();
+            data.set_q(&pick(&q, &names.free_coords));
+            data.set_qd(&pick(&qd, &names.free_coords));
+            data.set_qdd(&pick(&qdd, &names.free_coords));
+            data.set_z(&pick(&z, &names.measured_coords));
+            for s in [Stage::Position, Stage::Velocity, Stage::Acceleration, Stage::Outputs] {
+                cm.run_stage(s, &mut data, Engine::Jit);
+            }
+            reactions.complete(&cm, &mut data, None, &[], &[]);
+            let wrenches = reference::joint_wrenches(&tree, &q, &qd, &qdd, &z, tree.gravity);
+            let frames = reference::body_frames(&tree, &q, &z);
+            let close = |what: String, a: Vector3<f64>, b: Vector3<f64>| {
+                assert!((a - b).norm() <= 1e-9 * b.norm().max(1.0), "seed {seed}: {what} = {a:?}, reference {b:?}");
+            };
+            let mut ground_force = Vector3::zeros();
+            let mut ground_moment = Vector3::zeros();
+            for (k, b) in tree.bodies.iter().enumerate() {
+                match wrenches[k] {
+                    Some((force, moment, point)) => {
+                        close(format!("reaction(j{k})"), output(&data, &format!("rf{k}")), force);
+                        close(format!("reaction_moment(j{k})"), output(&data, &format!("rm{k}")), moment);
+                        close(format!("reaction(j{k}) in {}", b.name), output(&data, &format!("rb{k}")), frames[k].0.transpose() * force);
+                        if b.parent.is_none() {
+                            ground_force += force;
+                            ground_moment += moment + point.cross(&force);
+                        }
+                    }
+                    // A weld carries its body (and anything on it) rigidly.
+                    None => {}
+                }
+            }
+            // Bodies welded to ground (no motion anywhere above them) rest in
+            // the ground's hand: their weight is part of its reaction.
+            let mut on_ground = vec![false; tree.bodies.len()];
+            for (k, b) in tree.bodies.iter().enumerate() {
+                on_ground[k] = b.motions.is_empty() && b.parent.is_none_or(|p| on_ground[p]);
+                if on_ground[k] {
+                    let com = reference::com_position(&tree, &q, &z, k);
+                    let w = -tree.gravity * b.mass;
+                    ground_force += w;
+                    ground_moment += com.cross(&w);
+                }
+            }
+            close("reaction(ground)".into(), output(&data, "gf"), ground_force);
+            close("reaction_moment(ground)".into(), output(&data, "gm"), ground_moment);
+        }
+    }
 }

@@ -1161,7 +1161,7 @@ impl<'a> Checker<'a> {
                 Diagnostic::error(codes::ARGUMENTS, span, format!("`{name}` takes {want} argument{}, found {}", if want == 1 { "" } else { "s" }, args.len()))
                     .label(match name {
                         "position" => "expected `position(BODY, [x, y, z] m)`",
-                        "reaction" | "reaction_moment" => "expected the name of a joint",
+                        "reaction" | "reaction_moment" => "expected the name of a joint, or `ground`",
                         "activation" => "expected the name of a muscle",
                         _ => "expected the name of a muscle or ligament",
                     }),
@@ -1173,6 +1173,13 @@ impl<'a> Checker<'a> {
             return None;
         };
         let q = match name {
+            "reaction" | "reaction_moment" if target.name == "ground" => {
+                if name == "reaction" {
+                    (Query::GroundReactionForce, Ty::vec3(Dim::FORCE))
+                } else {
+                    (Query::GroundReactionMoment, Ty::vec3(Dim::TORQUE))
+                }
+            }
             "reaction" | "reaction_moment" => {
                 let j = self.lookup_kind(target, "joint", |s| if let Sym::Joint(j) = s { Some(j) } else { None })?;
                 if name == "reaction" {

@@ -1,0 +1,347 @@
+//! The fixed-step run loop of an inverse-dynamics scenario (`inverse motion
+//! M`): a measured motion in, muscle activations, loop forces and the
+//! reactions of the artificial joint out, every step.
+//!
+//! Per step k (the motion resampled on the model step, [`InverseRun`]):
+//! set t_k, q_k, q̇_k, q̈_k from the motion (coordinates the motion does not
+//! prescribe hold their initial value at rest) and z̄ (held), run
+//! [`InverseDynamics::step`] — stage 1, stage 2, reactions — then fill the
+//! outputs the runtime owns (`activation(m)`, `force(m)` of a muscle) and
+//! record the step.
+//!
+//! Recorded topics ([`inverse_topics`], in [`TopicId`] order): `/state`
+//! (q, q̇, q̈, z̄ as in a forward run), `/net_torques` (τ_needed, the
+//! generalised force the motion needs, N·m or N), `/muscle_torques` (τm),
+//! `/activations` and `/muscle_forces` (one field per muscle), `/reserves`
+//! (the reserve actuators' torques, zero unless the step was infeasible),
+//! `/ligament_forces` (when the model has ligaments), `/reactions` (f^r
+//! along each measured coordinate, muscles and loops included), `/loops`
+//! (λc, when the model has loops), `/outputs`, and `/status` (step compute
+//! time, ‖g‖ of the motion, [`flags`], solver status code, KKT residual,
+//! iterations, ‖reserves‖).
+//!
+//! A step whose stage 2 is infeasible is not an error: its reserves are
+//! recorded and flagged ([`flags::RESERVES_USED`]) and the run goes on. A
+//! step that cannot be solved at all (a singular loop Jacobian, a non-finite
+//! result) ends the run with the reason, like a forward run's failure.
+//!
+//! Everything is allocated before the first step; the step allocates, locks
+//! and prints nothing (`tests/tests/step_allocates_nothing.rs`).
+
+use crate::forward::Evaluator;
+use crate::integrate::State;
+use crate::inverse::InverseDynamics;
+use crate::motion::Motion;
+use crate::optimize::MuscleStatus;
+use crate::record::{RecordSink, Topic, TopicId, field_name};
+use crate::run::{ChannelUnits, InverseSummary, Pacing, Progress, RunSummary, StepTimes, StopReason, events, flags, push, time_ns};
+use crate::reactions::Reactions;
+use hilc_compiler::{CompiledModel, Stage};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
+
+/// What an inverse run does.
+#[derive(Clone, Debug)]
+pub struct InverseRun {
+    /// The motion on the model's grid (`Trajectory::resample(step)`), in
+    /// free-coordinate order; every sample is one step.
+    pub motion: Motion,
+    /// q of the coordinates the motion does not prescribe (f).
+    pub rest: Vec<f64>,
+    /// z̄, held over the run (b_z).
+    pub measured: Vec<f64>,
+    /// Largest ‖g‖ a step may show before it is flagged
+    /// ([`flags::LOOP_VIOLATED`]).
+    pub loop_tolerance: f64,
+    pub pacing: Pacing,
+}
+
+/// Solver status codes of the `/status` topic's `solver` field.
+pub fn status_code(status: MuscleStatus) -> f64 {
+    match status {
+        MuscleStatus::Solved => 0.0,
+        MuscleStatus::InfeasibleWithReserves => 1.0,
+        MuscleStatus::IterationLimit => 2.0,
+        MuscleStatus::NumericalFailure => 3.0,
+    }
+}
+
+/// The worst loop-constraint violation of a motion.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LoopViolation {
+    /// Motion time of the worst sample, s.
+    pub time: f64,
+    /// Index of the worst constraint (the model's `hold` order).
+    pub constraint: usize,
+    /// Its residual g_c (m or rad).
+    pub residual: f64,
+}
+
+/// Evaluates the loop residuals g at every sample of `run.motion` and
+/// returns the worst one (`None` for a model without loops). Not real-time.
+pub fn worst_loop_violation(model: &CompiledModel, run: &InverseRun) -> Option<LoopViolation> {
+    if model.constraint_count() == 0 {
+        return None;
+    }
+    let mut data = model.new_data();
+    let mut evaluator = Evaluator::Jit;
+    let f = model.free_count();
+    let mut q = vec![0.0; f];
+    let mut worst: Option<LoopViolation> = None;
+    for (i, &t) in run.motion.times().iter().enumerate() {
+        let (mq, _, _) = run.motion.row(i);
+        for k in 0..f {
+            q[k] = if run.motion.prescribed(k) { mq[k] } else { run.rest[k] };
+        }
+        data.set_time(t);
+        data.set_q(&q);
+        data.set_z(&run.measured);
+        model.run_stage(Stage::Position, &mut data, evaluator.engine());
+        for (c, &g) in model.loop_residual(&data).iter().enumerate() {
+            let worse = match &worst {
+                None => true,
+                Some(w) => !(g.abs() <= w.residual.abs()),
+            };
+            if worse {
+                worst = Some(LoopViolation { time: t, constraint: c, residual: g });
+            }
+        }
+    }
+    worst
+}
+
+/// Topic ids of an inverse run, in the order [`inverse_topics`] lays out.
+struct Ids {
+    state: TopicId,
+    net: TopicId,
+    muscle_torques: TopicId,
+    activations: TopicId,
+    forces: TopicId,
+    reserves: TopicId,
+    ligaments: Option<TopicId>,
+    reactions: Option<TopicId>,
+    loops: Option<TopicId>,
+    outputs: Option<TopicId>,
+    status: TopicId,
+}
+
+impl Ids {
+    fn new(model: &CompiledModel) -> Ids {
+        let mut next = 0u16;
+        let mut take = |present: bool| {
+            present.then(|| {
+                next += 1;
+                TopicId(next - 1)
+            })
+        };
+        let mut always = || take(true).unwrap_or(TopicId(0));
+        let (state, net, muscle_torques, activations, forces, reserves) =
+            (always(), always(), always(), always(), always(), always());
+        let layout = model.layout();
+        let ligaments = take(!layout.ligaments.is_empty());
+        let reactions = take(!model.names().measured_coords.is_empty());
+        let loops = take(model.constraint_count() > 0);
+        let outputs = take(!layout.outputs.is_empty());
+        let status = take(true).unwrap_or(TopicId(0));
+        Ids { state, net, muscle_torques, activations, forces, reserves, ligaments, reactions, loops, outputs, status }
+    }
+}
+
+/// The topics an inverse run records (see the module docs).
+pub fn inverse_topics(model: &CompiledModel, units: &ChannelUnits) -> Vec<Topic> {
+    let forward = crate::run::topics(model, units);
+    let find = |name: &str| forward.iter().find(|t| t.name == name).cloned();
+    let names = model.names();
+    let unit = |i: usize| units.free.get(i).cloned().unwrap_or_else(|| "1".to_string());
+    let force_unit = |i: usize| if unit(i) == "m" { "N".to_string() } else { "N*m".to_string() };
+    let per_coord = |topic: &str| {
+        Topic::new(topic, names.free_coords.iter().enumerate().map(|(i, n)| (field_name(n), force_unit(i))))
+    };
+    let muscles = &names.muscles;
+    let mut topics = Vec::new();
+    topics.extend(find("/state"));
+    topics.push(per_coord("/net_torques"));
+    topics.push(per_coord("/muscle_torques"));
+    topics.push(Topic::new("/activations", muscles.iter().map(|m| (field_name(m), "1".to_string()))));
+    topics.push(Topic::new("/muscle_forces", muscles.iter().map(|m| (field_name(m), "N".to_string()))));
+    topics.push(per_coord("/reserves"));
+    if !names.ligaments.is_empty() {
+        topics.push(Topic::new("/ligament_forces", names.ligaments.iter().map(|l| (field_name(l), "N".to_string()))));
+    }
+    topics.extend(find("/reactions"));
+    if model.constraint_count() > 0 {
+        topics.push(Topic::new("/loops", (0..model.constraint_count()).map(|k| (format!("lambda_{k}"), "1".to_string()))));
+    }
+    topics.extend(find("/outputs"));
+    topics.push(Topic::new(
+        "/status",
+        [
+            ("step_time", "s"),
+            ("constraint_error", "1"),
+            ("flags", "1"),
+            ("solver", "1"),
+            ("kkt_residual", "1"),
+            ("iterations", "1"),
+            ("reserve_norm", "N*m"),
+        ]
+        .map(|(n, u)| (n.to_string(), u.to_string())),
+    ));
+    topics
+}
+
+/// Runs `run` on `model`, recording every step into `sink` (topics from
+/// [`inverse_topics`]) if given.
+pub fn run_inverse(
+    model: &CompiledModel,
+    run: &InverseRun,
+    mut sink: Option<&mut RecordSink>,
+    stop: &AtomicBool,
+    progress: &Progress,
+) -> RunSummary {
+    let f = model.free_count();
+    let bz = model.names().measured_coords.len();
+    let layout = model.layout();
+    let ids = Ids::new(model);
+    let mut data = model.new_data();
+    let mut evaluator = Evaluator::Jit;
+    data.set_q(&run.rest);
+    data.set_z(&run.measured);
+    let mut solver = InverseDynamics::new(model, &mut data, &mut evaluator);
+    let mut reactions = Reactions::new(model);
+    let applied = vec![0.0; f];
+    let (mut q, mut qd, mut qdd) = (vec![0.0; f], vec![0.0; f], vec![0.0; f]);
+    let mut state_values = vec![0.0; 3 * f + bz];
+    let output_width: usize = layout.outputs.iter().map(|o| o.slots.len as usize).sum();
+    let mut output_values = vec![0.0; output_width];
+    let mut ligament_forces = vec![0.0; layout.ligaments.len()];
+    let mut status = [0.0; 7];
+    let mut times = StepTimes::default();
+    let n = run.motion.n_samples();
+    let mut steps = 0u64;
+    let mut max_constraint_error = 0.0f64;
+    let mut tally = InverseSummary::default();
+    let mut t = run.motion.times().first().copied().unwrap_or(0.0);
+    // Recording time starts at the motion's first sample, or at 0 for a
+    // motion that starts before 0.
+    let time_origin = t.min(0.0);
+    let reason = loop {
+        if steps as usize >= n {
+            break StopReason::Completed;
+        }
+        if stop.load(Ordering::Relaxed) {
+            break StopReason::Interrupted;
+        }
+        let started = Instant::now();
+        let i = steps as usize;
+        t = run.motion.times()[i];
+        let (mq, mqd, mqdd) = run.motion.row(i);
+        for k in 0..f {
+            if run.motion.prescribed(k) {
+                (q[k], qd[k], qdd[k]) = (mq[k], mqd[k], mqdd[k]);
+            } else {
+                (q[k], qd[k], qdd[k]) = (run.rest[k], 0.0, 0.0);
+            }
+        }
+        data.set_time(t);
+        data.set_q(&q);
+        data.set_qd(&qd);
+        data.set_qdd(&qdd);
+        data.set_z(&run.measured);
+        let solved = match solver.step(model, &mut data, &mut evaluator, &applied) {
+            Ok(s) => s,
+            Err(e) => break StopReason::DynamicsFailed(e),
+        };
+        let constraint_error = model.loop_residual(&data).iter().map(|g| g * g).sum::<f64>().sqrt();
+        max_constraint_error = max_constraint_error.max(constraint_error);
+        let r = &solved.recruitment;
+        match r.status {
+            MuscleStatus::Solved => tally.solved += 1,
+            MuscleStatus::InfeasibleWithReserves => tally.with_reserves += 1,
+            MuscleStatus::IterationLimit => tally.iteration_limit += 1,
+            MuscleStatus::NumericalFailure => {}
+        }
+        tally.max_kkt = tally.max_kkt.max(r.kkt.max());
+        tally.max_reserve_norm = tally.max_reserve_norm.max(r.reserve_norm);
+        let mut step_flags = 0u32;
+        if r.infeasible {
+            step_flags |= flags::RESERVES_USED;
+        }
+        if r.status == MuscleStatus::IterationLimit {
+            step_flags |= flags::SOLVER_LIMIT;
+        }
+        if !(constraint_error <= run.loop_tolerance) {
+            step_flags |= flags::LOOP_VIOLATED;
+        }
+        if let Some(sink) = sink.as_deref_mut() {
+            if ids.outputs.is_some() {
+                model.run_stage(Stage::Outputs, &mut data, evaluator.engine());
+                reactions.complete(model, &mut data, Some(&r.activations), &solved.muscle_forces, &solved.multipliers);
+            }
+            let ns = time_ns(t - time_origin);
+            state_values[..f].copy_from_slice(&q);
+            state_values[f..2 * f].copy_from_slice(&qd);
+            state_values[2 * f..3 * f].copy_from_slice(&qdd);
+            state_values[3 * f..].copy_from_slice(&run.measured);
+            let pacing = run.pacing;
+            push(sink, pacing, ids.state, ns, &state_values);
+            push(sink, pacing, ids.net, ns, &solved.net_torques);
+            push(sink, pacing, ids.muscle_torques, ns, &solved.muscle_torques);
+            push(sink, pacing, ids.activations, ns, &r.activations);
+            push(sink, pacing, ids.forces, ns, &solved.muscle_forces);
+            push(sink, pacing, ids.reserves, ns, &r.reserves);
+            if let Some(topic) = ids.ligaments {
+                for (l, slots) in layout.ligaments.iter().enumerate() {
+                    ligament_forces[l] = data.slice(slots.force)[0];
+                }
+                push(sink, pacing, topic, ns, &ligament_forces);
+            }
+            if let Some(topic) = ids.reactions {
+                push(sink, pacing, topic, ns, &solved.reaction);
+            }
+            if let Some(topic) = ids.loops {
+                push(sink, pacing, topic, ns, &solved.multipliers);
+            }
+            if let Some(topic) = ids.outputs {
+                let mut at = 0;
+                for k in 0..layout.outputs.len() {
+                    let v = model.output(&data, k);
+                    output_values[at..at + v.len()].copy_from_slice(v);
+                    at += v.len();
+                }
+                push(sink, pacing, topic, ns, &output_values);
+            }
+            if sink.dropped() > 0 {
+                step_flags |= flags::RECORD_DROPPED;
+            }
+            status[0] = started.elapsed().as_secs_f64();
+            status[1] = constraint_error;
+            status[2] = f64::from(step_flags);
+            status[3] = status_code(r.status);
+            status[4] = r.kkt.max();
+            status[5] = f64::from(r.iterations);
+            status[6] = r.reserve_norm;
+            push(sink, pacing, ids.status, ns, &status);
+        }
+        steps += 1;
+        times.add(started.elapsed().as_secs_f64() * 1e9);
+        progress.set(steps, t);
+    };
+    let dropped_records = sink.as_deref().map_or(0, RecordSink::dropped);
+    if let Some(sink) = sink {
+        let message = reason.to_string();
+        let ns = time_ns(t - time_origin);
+        while !sink.try_push_event(ns, events::STOP, &message) && !sink.writer_failed() {
+            std::thread::yield_now();
+        }
+    }
+    RunSummary {
+        steps,
+        time: t,
+        reason,
+        step_times: times,
+        dropped_records,
+        max_constraint_error,
+        state: State { t, q, qd, z: run.measured.clone() },
+        inverse: Some(tally),
+    }
+}
