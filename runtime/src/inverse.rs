@@ -58,6 +58,21 @@ pub struct InverseDynamics {
     torque_per_activation: Vec<f64>,
     needed: Vec<f64>,
     result: InverseStep,
+    timing: StepTiming,
+}
+
+/// Compute time of the parts of the last [`InverseDynamics::step`], ns.
+#[derive(Copy, Clone, Debug, Default, PartialEq)]
+pub struct StepTiming {
+    /// The compiled model: position, velocity and acceleration stages and
+    /// the torques the motion needs.
+    pub model: f64,
+    /// Stage 1, the loop redundancy.
+    pub stage1: f64,
+    /// Stage 2, the muscle recruitment.
+    pub stage2: f64,
+    /// The reactions f^r.
+    pub reactions: f64,
 }
 
 impl InverseDynamics {
@@ -93,7 +108,13 @@ impl InverseDynamics {
                 muscle_forces: vec![0.0; n],
                 reaction: vec![0.0; bz],
             },
+            timing: StepTiming::default(),
         }
+    }
+
+    /// How long the parts of the last step took.
+    pub fn last_timing(&self) -> StepTiming {
+        self.timing
     }
 
     /// Solves one step at the state (t, q, q̇, z̄, parameters) and q̈ already
@@ -107,6 +128,7 @@ impl InverseDynamics {
         applied: &[f64],
     ) -> Result<&InverseStep, DynamicsError> {
         let (f, bz, n) = (self.f, self.bz, self.n);
+        let started = std::time::Instant::now();
         model.run(data, evaluator.engine());
         model.run_stage(Stage::Acceleration, data, evaluator.engine());
         let (m, qdd) = (model.mass_matrix(data), data.qdd());
@@ -118,9 +140,11 @@ impl InverseDynamics {
         }
         let r = &mut self.result;
         r.net_torques.copy_from_slice(&self.needed);
+        let t_model = started.elapsed();
         self.stage1
             .solve(model.loop_jacobian(data), &self.needed, &mut r.muscle_torques, &mut r.multipliers)
             .map_err(DynamicsError::SingularConstraints)?;
+        let t_stage1 = started.elapsed();
         for (j, slots) in model.layout().muscles.iter().enumerate() {
             let arms = data.slice(slots.moment_arms);
             let max_force = data.slice(slots.max_force)[0];
@@ -129,6 +153,7 @@ impl InverseDynamics {
             }
         }
         let status = self.stage2.solve(&self.torque_per_activation, &r.muscle_torques, &mut r.recruitment);
+        let t_stage2 = started.elapsed();
         if status == MuscleStatus::NumericalFailure {
             return Err(DynamicsError::SingularConstraints(NotPositiveDefinite { row: 0, pivot: f64::NAN }));
         }
@@ -146,6 +171,14 @@ impl InverseDynamics {
         for k in 0..bz {
             r.reaction[k] -= (0..r.multipliers.len()).map(|c| g_z[c * bz + k] * r.multipliers[c]).sum::<f64>();
         }
+        let t_end = started.elapsed();
+        let ns = |d: std::time::Duration| d.as_secs_f64() * 1e9;
+        self.timing = StepTiming {
+            model: ns(t_model),
+            stage1: ns(t_stage1 - t_model),
+            stage2: ns(t_stage2 - t_stage1),
+            reactions: ns(t_end - t_stage2),
+        };
         if r.reaction.iter().chain(&r.muscle_torques).all(|v| v.is_finite()) { Ok(&self.result) } else { Err(DynamicsError::NotFinite) }
     }
 }

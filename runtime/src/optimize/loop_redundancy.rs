@@ -1,7 +1,8 @@
 //! Stage 1 of static optimisation: loop redundancy (seed 3.12–3.13).
 //!
-//! With closed loops, the generalised force the motion needs,
-//! `rhs = τg + τl + τ̄f − M q̈ − τc` (f), is shared between the muscle
+//! With closed loops, the generalised force the motion needs beyond the
+//! passive and applied forces, `rhs = M q̈ + τc − τg − τl − τcontact − τ̄f`
+//! (f; see [`crate::inverse`]), is shared between the muscle
 //! torques τm (f) and the loop-closure multipliers λc (b_c):
 //! `[E  Gᵀ] [τm; λc] = rhs`, G the b_c×f loop Jacobian. Of all splits the
 //! one of least weighted norm `xᵀ P x`, `P = diag(Pτ, Pλ)`, is
@@ -79,7 +80,8 @@ impl LoopRedundancy {
     /// Solves stage 1 for one step.
     ///
     /// - `loop_jacobian`: G = ∂g/∂q, b_c×f row-major;
-    /// - `rhs`: `τg + τl + τ̄f − M q̈ − τc` (f, generalised forces: N·m or N);
+    /// - `rhs`: `M q̈ + τc − τg − τl − τcontact − τ̄f` (f, generalised
+    ///   forces: N·m or N), what muscles and loops must supply;
     /// - `muscle_torques` (f) receives τm, `multipliers` (b_c) receives λc,
     ///   in the units for which `Gᵀ λc` is a generalised force.
     ///
