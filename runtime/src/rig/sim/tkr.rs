@@ -1,0 +1,372 @@
+//! A simulated total knee replacement: a single-radius femoral component
+//! (two spherical condyles) on a tibial inlay with two dished compartments.
+//!
+//! **Bodies and frames.** Parent: the femur, holding the femoral component;
+//! child: the tibia, holding the inlay (the tibiofemoral joint `femur ->
+//! tibia` of SPEC §3 with the femur ground-fixed). Frames as OpenSim's for a
+//! right knee: x anterior, y proximal, z lateral. Joint: translations z̄₁..₃
+//! of the tibia along femur x, y, z (m), then the Cardan rotations about the
+//! configured axes, applied successively: flexion (free, default −z,
+//! positive when the tibia swings posteriorly), adduction (measured z̄₄,
+//! rad, default +x: varus) and internal rotation (free, default +y). The
+//! tibia's pose in femur axes: origin O = z̄₁..₃, orientation
+//! R = R(a₁, q_flex) R(a₂, z̄₄) R(a₃, q_rot); joint axes g₁ = a₁,
+//! g₂ = R₁ a₂, g₃ = R₁ R₂ a₃ through O.
+//!
+//! **Geometry.** Both condyles are spheres of radius R_f whose centres lie
+//! on the flexion axis, C_k = [0, 0, s_k w/2] in the femur (s = −1 medial,
+//! +1 lateral, w the condyle spacing), so flexion rolls them in place. Each
+//! inlay compartment is a concave sphere of radius R_t > R_f centred at
+//! D_k = [0, R_t − R_f, s_k w/2] in the tibia, i.e. above its lowest point,
+//! which touches the condyle at z̄ = 0, q = 0.
+//!
+//! **Contact** (penalty, [`super::contact::penalty`]): with e_k = C_k − D_k
+//! (femur axes, D_k moved with the tibia), δ_k = |e_k| − (R_t − R_f), valid
+//! while the condyle is in the lower half of the dish (e_k·R ŷ < 0); force
+//! on the tibia F_k = k φ(δ_k) e_k/|e_k| (pushing the inlay away), whose
+//! line passes through D_k. The generalised forces on the tibia are
+//! Q₁..₃ = Σ F_k and Q₄ = Σ ((D_k − O) × F_k)·g₂; the torques about the free
+//! coordinates τ = Σ ((D_k − O) × F_k)·g minus friction μ Σ|F_k| ρ·s(ω),
+//! ρ = R_f about flexion and w/2 about internal rotation, s(ω) =
+//! ω/√(ω² + ω_s²).
+//!
+//! **Quasi-statics.** Force control ([`super::contact`]) drives z̄ to
+//! Q(z̄) = f^r: compression f₂ < 0 (the femur pressing the tibia down)
+//! moves the tibia up, z̄₂ ≈ −f₂/(2k); a varus/valgus moment f₄ loads one
+//! condyle more than the other, z̄₄ ≈ −f₄/(k w²/2), until the unloaded
+//! condyle lifts off (|f₄| > |f₂| w/2) and the adduction runs away; shear
+//! makes the condyles climb the dishes (restoring stiffness ≈ |f₂|/(R_t −
+//! R_f)); internal rotation moves the dish centres off the condyles and is
+//! resisted.
+
+use super::contact::{admittance_step, penalty};
+use super::robot::{Quantity, Robot, RobotConfig};
+use super::{JointAxis, check_cycle, map_channels, rotation, unit_axis};
+use crate::rig::{Command, Exchange, Measurement, Rig, RigError, RigSetup, StopCode, rig_status};
+use nalgebra::Vector3;
+
+/// The TKR's parameters (SI, angles in rad).
+#[derive(Clone, Debug, PartialEq)]
+pub struct TkrConfig {
+    /// Condyle radius R_f, m (default 0.022).
+    pub condyle_radius: f64,
+    /// Dish radius R_t of the inlay compartments, m (default 0.032).
+    pub dish_radius: f64,
+    /// Medial–lateral distance w of the condyle centres, m (default 0.045).
+    pub condyle_spacing: f64,
+    /// Contact stiffness per condyle, N/m (default 2e7).
+    pub contact_stiffness: f64,
+    /// Transition width of the penalty, m (default 5e-6).
+    pub contact_smoothing: f64,
+    /// Coulomb friction coefficient (default 0.05).
+    pub friction: f64,
+    /// Rate below which friction is smoothed, rad/s (default 0.005).
+    pub friction_smoothing: f64,
+    /// Internal rotation held when no position channel drives it, rad (default 0).
+    pub internal_rotation: f64,
+    /// Flexion, adduction, internal rotation, in application order
+    /// (default `knee_flex` −z, `knee_add` +x, `knee_rot` +y).
+    pub rotations: [JointAxis; 3],
+    /// Names of the translation channels along femur x, y, z (default z1, z2, z3).
+    pub translations: [String; 3],
+}
+
+impl Default for TkrConfig {
+    fn default() -> TkrConfig {
+        TkrConfig {
+            condyle_radius: 0.022,
+            dish_radius: 0.032,
+            condyle_spacing: 0.045,
+            contact_stiffness: 2e7,
+            contact_smoothing: 5e-6,
+            friction: 0.05,
+            friction_smoothing: 0.005,
+            internal_rotation: 0.0,
+            rotations: [
+                JointAxis::new("knee_flex", [0.0, 0.0, -1.0]),
+                JointAxis::new("knee_add", [1.0, 0.0, 0.0]),
+                JointAxis::new("knee_rot", [0.0, 1.0, 0.0]),
+            ],
+            translations: ["z1".into(), "z2".into(), "z3".into()],
+        }
+    }
+}
+
+/// Parameter names [`TkrConfig::set`] knows.
+pub const PARAMS: &[&str] = &[
+    "condyle_radius",
+    "dish_radius",
+    "condyle_spacing",
+    "contact_stiffness",
+    "contact_smoothing",
+    "friction",
+    "friction_smoothing",
+    "internal_rotation",
+];
+
+impl TkrConfig {
+    /// Sets the parameter `name`; `None` if there is none of that name.
+    pub fn set(&mut self, name: &str, value: f64) -> Option<Result<(), RigError>> {
+        let field = match name {
+            "condyle_radius" => &mut self.condyle_radius,
+            "dish_radius" => &mut self.dish_radius,
+            "condyle_spacing" => &mut self.condyle_spacing,
+            "contact_stiffness" => &mut self.contact_stiffness,
+            "contact_smoothing" => &mut self.contact_smoothing,
+            "friction" => &mut self.friction,
+            "friction_smoothing" => &mut self.friction_smoothing,
+            "internal_rotation" => &mut self.internal_rotation,
+            _ => return None,
+        };
+        *field = value;
+        Some(Ok(()))
+    }
+
+    /// Checks every value's range.
+    pub fn validate(&self) -> Result<(), RigError> {
+        for (name, v) in [
+            ("condyle_radius", self.condyle_radius),
+            ("dish_radius", self.dish_radius),
+            ("condyle_spacing", self.condyle_spacing),
+            ("contact_stiffness", self.contact_stiffness),
+            ("friction_smoothing", self.friction_smoothing),
+        ] {
+            if !(v > 0.0 && v.is_finite()) {
+                return Err(RigError::new(format!("`{name}` must be positive and finite, found {v}")));
+            }
+        }
+        for (name, v) in [("contact_smoothing", self.contact_smoothing), ("friction", self.friction)] {
+            if !(v >= 0.0 && v.is_finite()) {
+                return Err(RigError::new(format!("`{name}` must be zero or positive and finite, found {v}")));
+            }
+        }
+        if self.dish_radius <= self.condyle_radius {
+            return Err(RigError::new("`dish_radius` must exceed `condyle_radius` (a concave dish around the condyle)"));
+        }
+        if self.internal_rotation.is_nan() || self.internal_rotation.abs() > std::f64::consts::PI {
+            return Err(RigError::new("`internal_rotation` must be an angle in [-π, π] rad"));
+        }
+        for a in &self.rotations {
+            unit_axis("tkr", a)?;
+        }
+        Ok(())
+    }
+}
+
+#[derive(Clone, Debug)]
+struct Geometry {
+    offset: f64,
+    spacing: f64,
+    condyle_radius: f64,
+    stiffness: f64,
+    smoothing: f64,
+    axes: [Vector3<f64>; 3],
+}
+
+/// The tibia's pose: origin, the dish centres in femur axes, the joint
+/// axes and its up axis.
+struct Pose {
+    origin: Vector3<f64>,
+    dish: [Vector3<f64>; 2],
+    axes: [Vector3<f64>; 3],
+    up: Vector3<f64>,
+}
+
+/// Contact resultants on the tibia: generalised forces Q₁..₄, the moment
+/// about O (femur axes) and the normal force per condyle.
+struct Contact {
+    q: [f64; 4],
+    moment: Vector3<f64>,
+    normal: [f64; 2],
+}
+
+const SIDES: [f64; 2] = [-1.0, 1.0];
+
+impl Geometry {
+    fn pose(&self, z: &[f64; 4], flex: f64, rot: f64) -> Pose {
+        let r1 = rotation(&self.axes[0], flex);
+        let r12 = r1 * rotation(&self.axes[1], z[3]);
+        let r = r12 * rotation(&self.axes[2], rot);
+        let origin = Vector3::new(z[0], z[1], z[2]);
+        let dish = SIDES.map(|s| origin + r * Vector3::new(0.0, self.offset, 0.5 * s * self.spacing));
+        Pose { origin, dish, axes: [self.axes[0], r1 * self.axes[1], r12 * self.axes[2]], up: r * Vector3::y() }
+    }
+
+    fn contact(&self, p: &Pose) -> Contact {
+        let mut out = Contact { q: [0.0; 4], moment: Vector3::zeros(), normal: [0.0; 2] };
+        for (k, s) in SIDES.iter().enumerate() {
+            let condyle = Vector3::new(0.0, 0.0, 0.5 * s * self.spacing);
+            let e = condyle - p.dish[k];
+            let dist = e.norm();
+            if dist < 1e-12 || e.dot(&p.up) >= 0.0 {
+                continue;
+            }
+            let n = self.stiffness * penalty(dist - self.offset, self.smoothing);
+            if n > 0.0 {
+                let f = e * (n / dist);
+                out.q[0] += f.x;
+                out.q[1] += f.y;
+                out.q[2] += f.z;
+                out.moment += (p.dish[k] - p.origin).cross(&f);
+                out.normal[k] = n;
+            }
+        }
+        out.q[3] = out.moment.dot(&p.axes[1]);
+        out
+    }
+}
+
+/// Travel limits of z̄: m for translations, rad for adduction.
+const TRAVEL: [f64; 4] = [0.1, 0.1, 0.1, 0.5];
+const FD_STEP: [f64; 4] = [1e-8, 1e-8, 1e-8, 1e-7];
+
+#[derive(Debug)]
+struct Session {
+    robot: Robot,
+    geometry: Geometry,
+    /// 0 flexion, 1 internal rotation, per position channel.
+    pos_slot: Vec<usize>,
+    /// 0..2 translations, 3 adduction, per force channel.
+    force_slot: Vec<usize>,
+    torque_feedback: bool,
+    z: [f64; 4],
+}
+
+/// The simulated TKR rig (see the module docs).
+#[derive(Debug)]
+pub struct TkrRig {
+    config: TkrConfig,
+    robot: RobotConfig,
+    seed: u64,
+    session: Option<Session>,
+}
+
+impl TkrRig {
+    pub fn new(config: TkrConfig, robot: RobotConfig, seed: u64) -> TkrRig {
+        TkrRig { config, robot, seed, session: None }
+    }
+
+    /// The true z̄ (m, m, m, rad) of the running session.
+    pub fn displacement(&self) -> Option<[f64; 4]> {
+        self.session.as_ref().map(|s| s.z)
+    }
+}
+
+impl Rig for TkrRig {
+    fn name(&self) -> String {
+        "sim:tkr".to_string()
+    }
+
+    fn connect(&mut self, setup: &RigSetup) -> Result<(), RigError> {
+        check_cycle("tkr", setup)?;
+        let c = &self.config;
+        let pos = [(c.rotations[0].name.as_str(), "rad"), (c.rotations[2].name.as_str(), "rad")];
+        let pos_slot = map_channels("tkr", "position", &setup.position, &pos, 1)?;
+        let force = [
+            (c.translations[0].as_str(), "m"),
+            (c.translations[1].as_str(), "m"),
+            (c.translations[2].as_str(), "m"),
+            (c.rotations[1].name.as_str(), "rad"),
+        ];
+        let force_slot = map_channels("tkr", "force", &setup.force, &force, 4)?;
+        let geometry = Geometry {
+            offset: c.dish_radius - c.condyle_radius,
+            spacing: c.condyle_spacing,
+            condyle_radius: c.condyle_radius,
+            stiffness: c.contact_stiffness,
+            smoothing: c.contact_smoothing,
+            axes: [
+                unit_axis("tkr", &c.rotations[0])?,
+                unit_axis("tkr", &c.rotations[1])?,
+                unit_axis("tkr", &c.rotations[2])?,
+            ],
+        };
+        let kinds = force_slot.iter().map(|&s| if s == 3 { Quantity::Angle } else { Quantity::Length }).collect();
+        let tau = [self.robot.position_time_constant(), self.robot.force_time_constant]
+            .into_iter()
+            .filter(|t| *t > 0.0)
+            .fold(f64::INFINITY, f64::min);
+        let n = if tau.is_finite() { (setup.cycle / (0.25 * tau)).ceil() as usize } else { 0 };
+        let robot = Robot::new(&self.robot, setup, kinds, n.clamp(8, 64), self.seed);
+        self.session = Some(Session {
+            robot,
+            geometry,
+            pos_slot,
+            force_slot,
+            torque_feedback: setup.torque_feedback,
+            z: [0.0; 4],
+        });
+        Ok(())
+    }
+
+    fn exchange(&mut self, command: &Command, m: &mut Measurement) -> Exchange {
+        let Some(s) = self.session.as_mut() else {
+            m.tick_echo = command.tick;
+            m.status = rig_status::FAULT;
+            return Exchange::Fresh;
+        };
+        let cfg = &self.config;
+        let robot = &mut s.robot;
+        robot.begin_cycle(command);
+        let mut f = [0.0; 4];
+        for (&slot, &v) in s.force_slot.iter().zip(&robot.target_force) {
+            f[slot] = v;
+        }
+        let (ks, step) = robot.support(Quantity::Length);
+        let (ks_rot, step_rot) = robot.support(Quantity::Angle);
+        let support = [ks, ks, ks, ks_rot];
+        let max_step = [step, step, step, step_rot];
+        let alpha = robot.force_alpha();
+        let g = &s.geometry;
+        let mut q = [0.0, cfg.internal_rotation];
+        let mut qd = [0.0; 2];
+        let mut residual = [0.0; 4];
+        for _ in 0..robot.substeps() {
+            robot.track();
+            for (i, &slot) in s.pos_slot.iter().enumerate() {
+                q[slot] = robot.pos[i];
+                qd[slot] = robot.rate[i];
+            }
+            residual = admittance_step(&mut s.z, &f, &support, &max_step, &FD_STEP, alpha, |z| {
+                g.contact(&g.pose(z, q[0], q[1])).q
+            });
+            for (z, t) in s.z.iter_mut().zip(TRAVEL) {
+                *z = z.clamp(-t, t);
+            }
+        }
+        let pose = g.pose(&s.z, q[0], q[1]);
+        let c = g.contact(&pose);
+        let normal = c.normal[0] + c.normal[1];
+        let smooth = |w: f64| w / (w * w + cfg.friction_smoothing.powi(2)).sqrt();
+        let torque = [
+            c.moment.dot(&pose.axes[0]) - cfg.friction * normal * g.condyle_radius * smooth(qd[0]),
+            c.moment.dot(&pose.axes[2]) - cfg.friction * normal * 0.5 * g.spacing * smooth(qd[1]),
+        ];
+
+        for (out, &slot) in m.displacements.iter_mut().zip(&s.force_slot) {
+            let kind = if slot == 3 { Quantity::Angle } else { Quantity::Length };
+            *out = robot.sense(s.z[slot], kind);
+        }
+        for (out, &slot) in m.torques.iter_mut().zip(&s.pos_slot) {
+            *out = if s.torque_feedback { robot.sense(torque[slot], Quantity::Torque) } else { 0.0 };
+        }
+        let force_error = residual.iter().map(|r| r.abs()).fold(0.0, f64::max);
+        let force_scale = f.iter().map(|v| v.abs()).fold(0.0, f64::max);
+        let sized = m.displacements.len() == s.force_slot.len() && m.torques.len() == s.pos_slot.len();
+        let mut status = rig_status::READY;
+        if robot.tracking_error() < 1e-4 && force_error <= 1.0 + 0.01 * force_scale {
+            status |= rig_status::SETTLED;
+        }
+        if robot.fault || !sized {
+            status |= rig_status::FAULT;
+        }
+        m.status = status;
+        m.tick_echo = robot.acted_tick;
+        m.time = robot.time();
+        Exchange::Fresh
+    }
+
+    fn disconnect(&mut self, _reason: StopCode) {
+        self.session = None;
+    }
+}
