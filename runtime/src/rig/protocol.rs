@@ -103,8 +103,9 @@ pub struct Envelope {
     pub session: u64,
     /// Per sender and session, increasing by one with every packet sent.
     pub sequence: u64,
-    /// Model time, s: of the command (in a command), of the command
-    /// answered (in a measurement), of the last command otherwise.
+    /// Model time, s: of the command (in a command), of the newest command
+    /// the rig had received when sending (in a measurement), of the last
+    /// command otherwise.
     pub model_time: f64,
     /// The sender's monotonic clock at sending, ns (arbitrary origin).
     pub timestamp_ns: u64,

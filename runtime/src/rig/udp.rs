@@ -403,7 +403,7 @@ impl Rig for UdpRig {
                     self.addr,
                     len,
                     from,
-                    command.tick,
+                    command,
                     measurement,
                 ),
                 Err(e) if is_unreachable(&e) => {
@@ -484,7 +484,7 @@ fn receive(
     peer: SocketAddr,
     len: usize,
     from: SocketAddr,
-    tick: u64,
+    command: &Command,
     measurement: &mut Measurement,
 ) -> Got {
     counters.received += 1;
@@ -512,8 +512,13 @@ fn receive(
         // the rig is gone: nothing of it is applied any more (its stop is
         // still read, for the report)
         MessageType::Measurement if link.lost => return Got::Nothing,
-        MessageType::Measurement => protocol::decode_measurement(&packet, measurement)
-            .map(|()| Got::Measurement { answers: measurement.tick_echo >= tick }),
+        // it answers this command if the rig had received it when sending
+        // (the header's model time is that of the newest command the rig
+        // had received), or reflects it already; a rig with dead time
+        // echoes an older tick
+        MessageType::Measurement => protocol::decode_measurement(&packet, measurement).map(|()| Got::Measurement {
+            answers: env.model_time.to_bits() == command.time.to_bits() || measurement.tick_echo >= command.tick,
+        }),
         MessageType::Heartbeat => protocol::decode_heartbeat(&packet).map(|()| Got::Nothing),
         MessageType::Stop => protocol::decode_stop(&packet).map(|(code, reason)| {
             *stop_code = Some(code);
