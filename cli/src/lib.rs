@@ -9,6 +9,7 @@
 
 pub mod eval;
 mod load;
+mod rig;
 pub mod run;
 
 use clap::{Parser, Subcommand};
@@ -66,6 +67,11 @@ enum Command {
         rig: String,
         #[arg(long = "set", value_name = "NAME=VALUE")]
         sets: Vec<String>,
+    },
+    /// Put a simulated rig behind the UDP robot protocol (`docs/protocol.md`).
+    Rig {
+        #[command(subcommand)]
+        command: rig::RigCommand,
     },
     /// Export a recording: one CSV per channel, `t` first, SI units.
     Export {
@@ -171,5 +177,6 @@ fn run(cli: Cli) -> Result<(), Failure> {
             run::run(&file, scenario.as_deref(), out.as_deref(), &parse_sets(&sets)?, &rig)
         }
         Command::Export { recording, csv } => run::export(&recording, &csv),
+        Command::Rig { command } => rig::rig(command),
     }
 }

@@ -1,0 +1,111 @@
+//! `hilc rig serve`: a simulated rig behind the UDP protocol of
+//! `docs/protocol.md`, for trying a model's link without a robot and as
+//! the reference an adapter for a real robot can be checked against.
+//!
+//! The first line on stdout is `listening on ADDR` (the bound address, so
+//! `--listen 127.0.0.1:0` picks a free port and tells it); everything else
+//! goes to stderr. Listens on loopback unless `--allow-remote`: the
+//! protocol has no authentication. Ends on Ctrl-C (the open session is sent
+//! a stop) or after `--sessions N` sessions.
+
+use crate::{Failure, parse_sets, print_out};
+use clap::{Args, Subcommand};
+use hilc_runtime::rig::sim::{self, SimKind, SimOptions};
+use hilc_runtime::rig::udp::{ServeOptions, serve};
+use std::net::{SocketAddr, UdpSocket};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+#[derive(Subcommand, Debug)]
+pub enum RigCommand {
+    /// Serve a simulated rig over UDP until Ctrl-C.
+    Serve(ServeArgs),
+}
+
+#[derive(Args, Debug)]
+pub struct ServeArgs {
+    /// The simulated implant: `thr`, `tkr` or `oscillator`.
+    #[arg(long)]
+    sim: String,
+    /// The address to listen on (port 0: any free port).
+    #[arg(long, default_value = "127.0.0.1:5005")]
+    listen: String,
+    /// The seed of the sim's sensor noise.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Override a parameter of the sim or its robot, SI units: `--set head_diameter=0.032`.
+    #[arg(long = "set", value_name = "NAME=VALUE")]
+    sets: Vec<String>,
+    /// Listen on an address other than loopback (the protocol has no authentication).
+    #[arg(long)]
+    allow_remote: bool,
+    /// Return after this many sessions instead of serving until Ctrl-C.
+    #[arg(long, value_name = "N")]
+    sessions: Option<u64>,
+}
+
+pub fn rig(command: RigCommand) -> Result<(), Failure> {
+    match command {
+        RigCommand::Serve(args) => serve_sim(args),
+    }
+}
+
+fn serve_sim(args: ServeArgs) -> Result<(), Failure> {
+    let kind = SimKind::from_name(&args.sim).ok_or_else(|| {
+        Failure::usage(format!(
+            "error: there is no simulated rig `{}`\n  = hint: choose one of {}",
+            args.sim,
+            SimKind::NAMES.iter().map(|n| format!("`{n}`")).collect::<Vec<_>>().join(", ")
+        ))
+    })?;
+    let addr: SocketAddr = args.listen.parse().map_err(|_| {
+        Failure::usage(format!(
+            "error: `--listen {}` is not an address with a port\n  = hint: for example `--listen 127.0.0.1:5005`",
+            args.listen
+        ))
+    })?;
+    if !addr.ip().is_loopback() && !args.allow_remote {
+        return Err(Failure::usage(format!(
+            "error: `{addr}` is not a loopback address\n  = hint: the protocol has no authentication; add `--allow-remote` to listen on a trusted network"
+        )));
+    }
+    let mut params = Vec::new();
+    for (name, value) in parse_sets(&args.sets)? {
+        let v: f64 = value.parse().map_err(|_| {
+            Failure::usage(format!(
+                "error: `--set {name}={value}`: expected a number in SI units, found `{value}`\n  = hint: for example `--set {name}=0.032`"
+            ))
+        })?;
+        params.push((name, v));
+    }
+    let options = SimOptions { seed: args.seed, params, ..SimOptions::default() };
+    let rig = sim::create(kind, &options).map_err(|e| Failure::usage(format!("error: {e}")))?;
+    let socket = UdpSocket::bind(addr).map_err(|e| Failure::usage(format!("error: cannot listen on {addr}: {e}")))?;
+    let bound = socket.local_addr().map_err(|e| Failure::usage(format!("error: cannot listen on {addr}: {e}")))?;
+
+    let stop = Arc::new(AtomicBool::new(false));
+    let flag = stop.clone();
+    if let Err(e) = ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed)) {
+        eprintln!("warning: cannot catch Ctrl-C ({e}); stop the server by ending the process");
+    }
+    print_out(&format!("listening on {bound}"))?;
+    eprintln!("serving sim:{} (seed {}) over UDP protocol version 1; Ctrl-C stops", kind.name(), args.seed);
+
+    let serve_options = ServeOptions { max_sessions: args.sessions, ..ServeOptions::default() };
+    let summary = serve(socket, rig, serve_options, &stop).map_err(|e| Failure::usage(format!("error: {e}")))?;
+    let c = summary.counters;
+    eprintln!(
+        "served {} session(s), {} command(s); received {}, sent {}; dropped: {} bad CRC, {} bad length, {} wrong session, {} old, {} stranger, {} other",
+        summary.sessions,
+        summary.commands,
+        c.received,
+        c.sent,
+        c.bad_crc,
+        c.bad_length,
+        c.wrong_session,
+        c.old_sequence,
+        c.stranger,
+        c.other
+    );
+    Ok(())
+}

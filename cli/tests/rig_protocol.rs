@@ -1,0 +1,230 @@
+//! `hilc rig serve` as a separate process: a `UdpRig` in this process gets,
+//! bit for bit, what the same simulated rig gives in process; a killed
+//! server is `Lost` within the configured time; Ctrl-C and `--sessions`
+//! end it cleanly; bad arguments exit 2 with a hint.
+
+use hilc_runtime::rig::sim::{self, SimKind, SimOptions};
+use hilc_runtime::rig::udp::{UdpRig, UdpRigOptions};
+use hilc_runtime::rig::{Channel, Command, Exchange, Measurement, Rig, RigSetup, StopCode};
+use std::io::{BufRead, BufReader};
+use std::net::SocketAddr;
+use std::process::{Child, Command as Process, Stdio};
+use std::time::{Duration, Instant};
+
+/// A running `hilc rig serve`; killed when dropped.
+struct Server {
+    child: Child,
+    addr: SocketAddr,
+}
+
+impl Server {
+    fn start(args: &[&str]) -> Server {
+        let mut child = Process::new(env!("CARGO_BIN_EXE_hilc"))
+            .args(["rig", "serve", "--listen", "127.0.0.1:0"])
+            .args(args)
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("hilc starts");
+        let mut line = String::new();
+        BufReader::new(child.stdout.take().unwrap()).read_line(&mut line).expect("the first line");
+        let addr = line.trim().strip_prefix("listening on ").unwrap_or_else(|| panic!("first line: {line:?}"));
+        Server { addr: addr.parse().expect("an address"), child }
+    }
+
+    /// Waits for the process to end by itself; returns its status and stderr.
+    fn wait(mut self) -> (i32, String) {
+        let deadline = Instant::now() + Duration::from_secs(5);
+        loop {
+            if let Some(status) = self.child.try_wait().unwrap() {
+                let mut err = String::new();
+                std::io::Read::read_to_string(self.child.stderr.as_mut().unwrap(), &mut err).unwrap();
+                return (status.code().unwrap_or(-1), err);
+            }
+            assert!(Instant::now() < deadline, "hilc rig serve did not end");
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    }
+}
+
+impl Drop for Server {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+fn hip() -> RigSetup {
+    RigSetup {
+        cycle: 0.002,
+        position: ["flexion", "adduction", "rotation"].iter().map(|n| Channel::new(*n, "rad")).collect(),
+        force: ["x", "y", "z"].iter().map(|n| Channel::new(*n, "m")).collect(),
+        torque_feedback: true,
+    }
+}
+
+fn oscillator() -> RigSetup {
+    RigSetup { cycle: 0.001, position: vec![], force: vec![Channel::new("z", "m")], torque_feedback: false }
+}
+
+/// The command of cycle `tick`: a slow swing under a varying load.
+fn command_for(tick: u64, cycle: f64, c: &mut Command) {
+    let t = tick as f64 * cycle;
+    c.tick = tick;
+    c.time = t;
+    for (i, (p, r)) in c.positions.iter_mut().zip(c.rates.iter_mut()).enumerate() {
+        let w = 2.0 + i as f64;
+        *p = 0.2 * (w * t).sin();
+        *r = 0.2 * w * (w * t).cos();
+    }
+    let n = c.forces.len();
+    for (k, f) in c.forces.iter_mut().enumerate() {
+        *f = if k + 1 == n { 800.0 + 400.0 * (3.0 * t).sin() } else { 20.0 * (5.0 * t + k as f64).sin() };
+    }
+}
+
+fn client(addr: SocketAddr, setup: &RigSetup) -> UdpRig {
+    let mut rig = UdpRig::new(
+        addr,
+        UdpRigOptions {
+            reply_timeout: Some(Duration::from_millis(100)),
+            lost_after: Duration::from_millis(300),
+            ..UdpRigOptions::default()
+        },
+    );
+    rig.connect(setup).expect("the session opens");
+    rig
+}
+
+fn bits(m: &Measurement) -> Vec<u64> {
+    let mut v = vec![m.tick_echo, m.time.to_bits(), u64::from(m.status)];
+    v.extend(m.displacements.iter().chain(&m.torques).map(|x| x.to_bits()));
+    v
+}
+
+/// Runs `cycles` cycles over the served sim and in process; compares.
+fn compare(kind: SimKind, args: &[&str], options: SimOptions, setup: RigSetup, cycles: u64) {
+    let server = Server::start(args);
+    let mut remote = client(server.addr, &setup);
+    assert_eq!(remote.rig_name(), format!("sim:{}", kind.name()));
+    let mut local = sim::create(kind, &options).unwrap();
+    local.connect(&setup).unwrap();
+    let (mut c, mut m_remote, mut m_local) = (Command::new(&setup), Measurement::new(&setup), Measurement::new(&setup));
+    for tick in 0..cycles {
+        command_for(tick, setup.cycle, &mut c);
+        let r = remote.exchange(&c, &mut m_remote);
+        let l = local.exchange(&c, &mut m_local);
+        assert_eq!((r, l), (Exchange::Fresh, Exchange::Fresh), "tick {tick}");
+        assert_eq!(bits(&m_remote), bits(&m_local), "tick {tick}: over UDP {m_remote:?}, in process {m_local:?}");
+    }
+    let counters = remote.counters();
+    assert_eq!(counters.received, cycles + 1, "{counters:?}");
+    remote.disconnect(StopCode::Completed);
+}
+
+#[test]
+fn a_served_thr_is_bit_identical_to_the_thr_in_process() {
+    let options = SimOptions { seed: 7, ..SimOptions::default() };
+    compare(SimKind::Thr, &["--sim", "thr", "--seed", "7"], options, hip(), 300);
+}
+
+#[test]
+fn a_served_oscillator_with_overrides_is_bit_identical() {
+    let options = SimOptions { seed: 3, params: vec![("stiffness".into(), 800.0)], ..SimOptions::default() };
+    compare(SimKind::Oscillator, &["--sim", "oscillator", "--seed", "3", "--set", "stiffness=800"], options, oscillator(), 300);
+}
+
+#[test]
+fn a_killed_server_is_lost_within_the_configured_time() {
+    let mut server = Server::start(&["--sim", "tkr"]);
+    let setup = RigSetup {
+        cycle: 0.002,
+        position: ["flexion", "rotation"].iter().map(|n| Channel::new(*n, "rad")).collect(),
+        force: vec![Channel::new("x", "m"), Channel::new("y", "m"), Channel::new("z", "m"), Channel::new("varus", "rad")],
+        torque_feedback: false,
+    };
+    let mut rig = client(server.addr, &setup);
+    let (mut c, mut m) = (Command::new(&setup), Measurement::new(&setup));
+    for tick in 0..100 {
+        command_for(tick, setup.cycle, &mut c);
+        assert_eq!(rig.exchange(&c, &mut m), Exchange::Fresh, "tick {tick}");
+    }
+    server.child.kill().unwrap();
+    server.child.wait().unwrap();
+    let killed = Instant::now();
+    let mut tick = 100;
+    loop {
+        command_for(tick, setup.cycle, &mut c);
+        match rig.exchange(&c, &mut m) {
+            Exchange::Lost => break,
+            Exchange::Late => {}
+            Exchange::Fresh => panic!("tick {tick}: fresh from a killed server"),
+        }
+        assert!(killed.elapsed() < Duration::from_secs(2), "never lost");
+        tick += 1;
+    }
+    // `lost_after` is 300 ms; the closed port is usually reported at once
+    assert!(killed.elapsed() < Duration::from_millis(300 + 150), "lost after {:?}", killed.elapsed());
+}
+
+#[test]
+fn sessions_end_the_server_cleanly() {
+    let server = Server::start(&["--sim", "oscillator", "--sessions", "1"]);
+    let mut rig = client(server.addr, &oscillator());
+    let (mut c, mut m) = (Command::new(&oscillator()), Measurement::new(&oscillator()));
+    for tick in 0..20 {
+        command_for(tick, 0.001, &mut c);
+        assert_eq!(rig.exchange(&c, &mut m), Exchange::Fresh);
+    }
+    rig.disconnect(StopCode::Completed);
+    let (status, err) = server.wait();
+    assert_eq!(status, 0, "{err}");
+    assert!(err.contains("served 1 session(s), 20 command(s)"), "{err}");
+}
+
+#[test]
+fn ctrl_c_ends_the_server_cleanly() {
+    let server = Server::start(&["--sim", "oscillator"]);
+    let mut rig = client(server.addr, &oscillator());
+    let (mut c, mut m) = (Command::new(&oscillator()), Measurement::new(&oscillator()));
+    command_for(0, 0.001, &mut c);
+    assert_eq!(rig.exchange(&c, &mut m), Exchange::Fresh);
+    let pid = server.child.id().to_string();
+    let sent = Process::new("kill").args(["-INT", &pid]).status().expect("kill runs");
+    assert!(sent.success());
+    let (status, err) = server.wait();
+    assert_eq!(status, 0, "{err}");
+    // the open session was told
+    let mut lost = false;
+    for tick in 1..100 {
+        command_for(tick, 0.001, &mut c);
+        if rig.exchange(&c, &mut m) == Exchange::Lost {
+            lost = true;
+            break;
+        }
+    }
+    assert!(lost);
+    assert_eq!(rig.stop_received().map(|s| s.0), Some(StopCode::Interrupted));
+}
+
+fn usage_error(args: &[&str]) -> String {
+    let out = Process::new(env!("CARGO_BIN_EXE_hilc")).args(args).output().expect("hilc runs");
+    assert_eq!(out.status.code(), Some(2), "{args:?}");
+    assert!(out.stdout.is_empty());
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+#[test]
+fn bad_arguments_exit_2_with_a_hint() {
+    let err = usage_error(&["rig", "serve", "--sim", "hip", "--listen", "127.0.0.1:0"]);
+    assert!(err.contains("there is no simulated rig `hip`") && err.contains("`thr`, `tkr`, `oscillator`"), "{err}");
+    let err = usage_error(&["rig", "serve", "--sim", "thr", "--listen", "0.0.0.0:0"]);
+    assert!(err.contains("not a loopback address") && err.contains("--allow-remote"), "{err}");
+    let err = usage_error(&["rig", "serve", "--sim", "thr", "--listen", "localhost"]);
+    assert!(err.contains("not an address with a port"), "{err}");
+    let err = usage_error(&["rig", "serve", "--sim", "thr", "--listen", "127.0.0.1:0", "--set", "stiffness=soft"]);
+    assert!(err.contains("expected a number in SI units"), "{err}");
+    let err = usage_error(&["rig", "serve", "--sim", "thr", "--listen", "127.0.0.1:0", "--set", "no_such_parameter=1"]);
+    assert!(err.contains("unknown parameter `no_such_parameter`"), "{err}");
+}
