@@ -37,7 +37,7 @@ fn cases() -> usize {
     std::env::var("HILC_QP_CASES")
         .ok()
         .and_then(|v| v.parse().ok())
-        .unwrap_or(1000)
+        .unwrap_or(2000)
 }
 
 // ---------------------------------------------------------------- stage 1
@@ -294,11 +294,20 @@ fn compare(
     assert_eq!(mine.infeasible, theirs.infeasible, "{what}");
     let d = max_diff(&mine.activations, &theirs.activations);
     let mut mismatch = false;
+    // A solved problem has one solution, and the (polished) reference finds
+    // it: the two agree to 1e-8, always.
+    assert!(
+        expect != MuscleStatus::Solved || d <= 1e-8,
+        "{what}: activations differ by {d:e} from Clarabel's; KKT {:?} vs {:?}",
+        mine.kkt,
+        theirs.kkt
+    );
     if d > 1e-8 {
-        // Clarabel stops at a relative gap of ~1e-12; on flat (ill-conditioned)
-        // problems that leaves its activations off by more than 1e-8. Such a
-        // case passes only if the fast solution is the better one: objective
-        // no larger, KKT residual no larger, and still within 1e-5.
+        // With reserves (weight ~1e6 × the muscles'), the problem is so
+        // ill-conditioned that Clarabel's activations can be off by more
+        // than 1e-8. Such a case passes only if the fast solution is the
+        // better one: objective no larger, KKT residual no larger, and still
+        // within 1e-3.
         let obj = |s: &MuscleSolution| {
             s.activations
                 .iter()
@@ -430,13 +439,7 @@ fn active_bounds_match_clarabel() {
         most_iterations <= 30,
         "cold solves took up to {most_iterations} iterations"
     );
-    eprintln!(
-        "{loose_cases} of {count} agree with Clarabel only to 1e-5 (the fast solution the more accurate)"
-    );
-    assert!(
-        loose_cases * 50 <= count,
-        "{loose_cases} of {count} beyond 1e-8"
-    );
+    assert_eq!(loose_cases, 0, "solved problems agree with Clarabel to 1e-8");
 }
 
 /// A motion: R and the demanded torques drift smoothly at 1 kHz (moment

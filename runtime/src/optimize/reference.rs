@@ -14,6 +14,27 @@
 //! `y = −z_eq`, `z_j = z_upper,j − z_lower,j`. A hard problem Clarabel
 //! declares (almost) primal infeasible is re-solved with reserves.
 //!
+//! **Polishing.** An interior-point method approaches the solution from
+//! inside the bounds; at a relative gap of 1e-12 an activation near a
+//! bound can still be ~1e-6 off. So, as OSQP does, the reference takes the
+//! active set Clarabel identifies (activations within δ of a bound) and
+//! solves the equality-constrained problem on that face exactly (a dense
+//! KKT solve, nalgebra):
+//!
+//! ```text
+//! a_F = O_F⁻¹ R_Fᵀ y / 2,  r = y / (2w),  (R_F O_F⁻¹ R_Fᵀ / 2 [+ I/(2w)]) y = τm − R_U 1
+//! ```
+//!
+//! and keeps the polished point only if it is primal feasible, its bound
+//! multipliers have the right signs (`z_j = r_jᵀ y − 2 O_j a_j`, ≤ 0 at the
+//! lower bound, ≥ 0 at the upper) and its KKT residual is no larger than
+//! Clarabel's; δ is tried from 1e-9 to 1e-5. Nothing of the real-time
+//! solver is used: identification by the interior point, then one linear
+//! solve (with iterative refinement). Only solved hard problems are
+//! polished: the reserve problem's weight makes its face system so
+//! ill-conditioned that a polished point is no more accurate than
+//! Clarabel's own.
+//!
 //! Guarantees: none for real time — every solve builds and factors a new
 //! problem and allocates. Tolerances are set far below Clarabel's defaults
 //! so that it can referee the real-time solver to 1e-8.
@@ -95,7 +116,94 @@ impl ClarabelReference {
             _ => MuscleStatus::NumericalFailure,
         };
         out.finish(&self.model, r, tau);
+        if out.status == MuscleStatus::Solved {
+            self.polish(r, tau, out);
+        }
         out.status
+    }
+
+    /// Replaces `out` by the exact solution on the face Clarabel found, if
+    /// that is better (see the module docs).
+    fn polish(&self, r: &[f64], tau: &[f64], out: &mut MuscleSolution) {
+        use nalgebra::{DMatrix, DVector};
+        let (f, n) = (self.model.coordinates(), self.model.muscles());
+        let o = self.model.weights();
+        let reserves = out.status == MuscleStatus::InfeasibleWithReserves;
+        let w = self.model.reserve_weight();
+        let mut best = out.kkt.max();
+        let mut candidate = out.clone();
+        for delta in [1e-9, 1e-8, 1e-7, 1e-6, 1e-5] {
+            let a = &out.activations;
+            let lower: Vec<bool> = a.iter().map(|&x| x <= delta).collect();
+            let upper: Vec<bool> = a.iter().map(|&x| x >= 1.0 - delta).collect();
+            let mut normal = DMatrix::<f64>::zeros(f, f);
+            let mut rhs = DVector::from_column_slice(tau);
+            for j in 0..n {
+                if upper[j] {
+                    for i in 0..f {
+                        rhs[i] -= r[i * n + j];
+                    }
+                } else if !lower[j] {
+                    for i in 0..f {
+                        for k in 0..f {
+                            normal[(i, k)] += r[i * n + j] * r[k * n + j] / (2.0 * o[j]);
+                        }
+                    }
+                }
+            }
+            if reserves {
+                for i in 0..f {
+                    normal[(i, i)] += 1.0 / (2.0 * w);
+                }
+            }
+            let lu = normal.clone().lu();
+            let Some(mut y) = lu.solve(&rhs) else { continue };
+            // Iterative refinement: the reserve problem's system is as
+            // ill-conditioned as its weight is large.
+            for _ in 0..3 {
+                let residual = &rhs - &normal * &y;
+                match lu.solve(&residual) {
+                    Some(dy) => y += dy,
+                    None => break,
+                }
+            }
+            if !y.iter().all(|v| v.is_finite()) {
+                continue;
+            }
+            let ry = |j: usize| (0..f).map(|i| r[i * n + j] * y[i]).sum::<f64>();
+            let mut ok = true;
+            for j in 0..n {
+                let rj = ry(j);
+                let (aj, zj) = if lower[j] {
+                    (0.0, rj)
+                } else if upper[j] {
+                    (1.0, rj - 2.0 * o[j])
+                } else {
+                    (rj / (2.0 * o[j]), 0.0)
+                };
+                let slack = 1e-10 * (1.0 + rj.abs());
+                let sign_ok = if lower[j] { zj <= slack } else if upper[j] { zj >= -slack } else { true };
+                ok &= (0.0..=1.0).contains(&aj) && sign_ok;
+                candidate.activations[j] = aj;
+                candidate.bound_multipliers[j] = zj;
+            }
+            if !ok {
+                continue;
+            }
+            candidate.torque_multipliers.copy_from_slice(y.as_slice());
+            if reserves {
+                for i in 0..f {
+                    candidate.reserves[i] = y[i] / (2.0 * w);
+                }
+            }
+            candidate.finish(&self.model, r, tau);
+            if candidate.kkt.max() <= best {
+                best = candidate.kkt.max();
+                let status = out.status;
+                *out = candidate.clone();
+                out.status = status;
+            }
+        }
     }
 
     /// Builds and solves one problem; copies its primal and dual solution
