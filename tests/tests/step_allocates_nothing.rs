@@ -54,3 +54,57 @@ fn steps_of_every_model_and_integrator_allocate_nothing() {
     }
     let _ = std::fs::remove_file(&out);
 }
+
+/// The inverse-dynamics step (model stages, both static-optimisation
+/// stages, reactions, the outputs the runtime completes) allocates nothing
+/// either, over 1000 steps of a moving pose of every shipped model.
+#[test]
+fn inverse_steps_of_every_model_allocate_nothing() {
+    use hilc_compiler::{Engine, Stage};
+    use hilc_runtime::inverse::InverseDynamics;
+    use hilc_runtime::reactions::Reactions;
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models");
+    let mut models: Vec<_> = std::fs::read_dir(&dir)
+        .expect("models/")
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "hil"))
+        .collect();
+    models.sort();
+    for path in &models {
+        let loaded = load_model(path, &[]).unwrap_or_else(|f| panic!("{}", f.message));
+        let cm = hilc_compiler::compile(&loaded.model).expect("compiles");
+        let f = cm.free_count();
+        let mut data = cm.new_data();
+        let mut evaluator = Evaluator::Jit;
+        let mut inverse = InverseDynamics::new(&cm, &mut data, &mut evaluator);
+        let mut reactions = Reactions::new(&cm);
+        let q0 = cm.initial_q().to_vec();
+        let (mut q, mut qd, mut qdd) = (vec![0.0; f], vec![0.0; f], vec![0.0; f]);
+        let applied = vec![0.0; f];
+        let mut solved = 0u32;
+        let during = allocations_in(|| {
+            for k in 0..1000u32 {
+                let t = f64::from(k) * 1e-3;
+                for i in 0..f {
+                    let w = 1.0 + i as f64;
+                    q[i] = q0[i] + 0.05 * (w * t).sin();
+                    qd[i] = 0.05 * w * (w * t).cos();
+                    qdd[i] = -0.05 * w * w * (w * t).sin();
+                }
+                data.set_time(t);
+                data.set_q(&q);
+                data.set_qd(&qd);
+                data.set_qdd(&qdd);
+                // A pose off a model's loop is still a step to solve.
+                if let Ok(step) = inverse.step(&cm, &mut data, &mut evaluator, &applied) {
+                    solved += 1;
+                    let (a, forces, lambda) = (&step.recruitment.activations, &step.muscle_forces, &step.multipliers);
+                    cm.run_stage(Stage::Outputs, &mut data, Engine::Jit);
+                    reactions.complete(&cm, &mut data, Some(a), forces, lambda);
+                }
+            }
+        });
+        assert!(solved > 0, "{}: no step solved", path.display());
+        assert_eq!(during, 0, "{}: {during} allocations in 1000 inverse steps", path.display());
+    }
+}
