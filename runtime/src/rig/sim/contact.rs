@@ -24,10 +24,11 @@
 //!
 //!   Δz̄ = α (K_s + K_sym)⁻¹ (Q(z̄) − f),  α = 1 − e^{−h/τ_f},
 //!
-//! with K by forward differences and symmetrised; α = 1 (ideal force
-//! control) makes it a Levenberg-regularised Newton step towards the
-//! quasi-static equilibrium Q(z̄) = f, which converges within the sub-steps
-//! of one cycle. Where K_s + K_sym is not positive definite (the contact
+//! with K by forward differences and symmetrised. Ideal force control
+//! (τ_f = 0) takes α = 1 and K_s scaled down by 10⁻³: a Levenberg-
+//! regularised Newton step towards the quasi-static equilibrium Q(z̄) = f,
+//! which converges within the sub-steps of one cycle even along the soft
+//! directions (a head sliding in its socket). Where K_s + K_sym is not positive definite (the contact
 //! softening as a head passes the rim), a diagonal shift makes it so: the
 //! step stays a descent direction and never blows up.
 

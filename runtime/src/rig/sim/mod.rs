@@ -20,6 +20,14 @@
 //! control cycle, always answers [`Exchange::Fresh`](crate::rig::Exchange),
 //! allocates, locks and prints nothing, and keeps every value finite.
 //!
+//! Each exchange: the command enters the robot's dead-time ring, the robot
+//! acts on the command of `dead_time` exchanges ago, the rig advances by one
+//! `setup.cycle` in sub-steps, and the measurement carries `tick_echo` = the
+//! tick of the command acted on, `time` = the rig's time after the cycle
+//! (k·T after the k-th exchange), and the status bits `READY`, `SETTLED`
+//! (pose and force reached), `FAULT` (a bad command or buffer; the robot
+//! holds) and `SEPARATED` (THR: the head out of the cup).
+//!
 //! Channels are matched to a sim's coordinates by name when every channel
 //! names one of them (e.g. the THR rig block's `hip_flex, hip_add, hip_rot`
 //! onto the hip joint's `hip_rot, hip_add, hip_flex`), otherwise in order.

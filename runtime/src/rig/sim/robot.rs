@@ -31,9 +31,11 @@
 //!
 //! Flags: `HOLD` keeps the last pose (rates zero) and force set-point;
 //! `RAMP_DOWN` sets the force set-point to zero, so the applied force decays
-//! with τ_f. A command with a NaN or ±∞, or with wrongly sized buffers,
-//! latches [`Robot::fault`]: from then on the robot holds the last good
-//! pose and force until the next connect.
+//! with τ_f; `STARTUP` changes nothing. A command with a NaN or ±∞, or
+//! with wrongly sized buffers, latches [`Robot::fault`]: from then on the
+//! robot holds the pose (rates zero) and force set-point it was acting on,
+//! until the next connect. Finite commands are clamped (|position| ≤ 10³,
+//! |rate| ≤ 10⁴, |force| ≤ [`MAX_FORCE`]), not faulted.
 //!
 //! Everything here is allocated by [`Robot::new`]; the per-cycle methods
 //! only overwrite buffers.
@@ -237,6 +239,10 @@ impl RobotConfig {
 /// product in the physics overflows.
 const MAX_POSITION: f64 = 1e3;
 const MAX_RATE: f64 = 1e4;
+/// Scale of the support stiffness in the force-controlled step under ideal
+/// force control (see [`Robot::support`]).
+pub const IDEAL_REGULARISATION: f64 = 1e-3;
+
 /// Largest force set-point, N (N·m along rotations).
 pub const MAX_FORCE: f64 = 1e5;
 
@@ -277,7 +283,7 @@ pub struct Robot {
     pub rate: Vec<f64>,
     /// Kind of every force channel (length or angle).
     pub force_kind: Vec<Quantity>,
-    /// Latched: a bad command arrived; the robot holds.
+    /// Latched: a bad command arrived (or a value went non-finite); the robot holds.
     pub fault: bool,
     /// Exchanges done.
     pub cycles: u64,
@@ -462,9 +468,19 @@ impl Robot {
         }
     }
 
-    /// Per-channel compliance stiffness of the support (N/m or N·m/rad) and
-    /// the largest step of a force-controlled coordinate in one sub-step.
+    /// The support stiffness of the force-controlled step (N/m or N·m/rad)
+    /// and the largest step of a force-controlled coordinate in one
+    /// sub-step. Under ideal force control (τ_f = 0) the step solves for
+    /// the quasi-static equilibrium, and the support's stiffness, scaled by
+    /// [`IDEAL_REGULARISATION`], is only the Levenberg term that keeps it
+    /// well-posed where the contact is soft or absent.
     pub fn support(&self, q: Quantity) -> (f64, f64) {
+        let scale = if self.config.force_time_constant > 0.0 { 1.0 } else { IDEAL_REGULARISATION };
+        let (k, step) = self.support_physical(q);
+        (k * scale, step)
+    }
+
+    fn support_physical(&self, q: Quantity) -> (f64, f64) {
         match q {
             Quantity::Angle => {
                 (self.config.support_rotational_stiffness, self.config.max_angular_speed * self.substep)

@@ -370,3 +370,125 @@ impl Rig for TkrRig {
         self.session = None;
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::super::testing::{Loop, setup};
+    use super::*;
+
+    const FORCE: [(&str, &str); 4] = [("z1", "m"), ("z2", "m"), ("z3", "m"), ("knee_add", "rad")];
+
+    fn tkr(robot: RobotConfig) -> Loop<TkrRig> {
+        let s = setup(0.004, &[("knee_flex", "rad"), ("knee_rot", "rad")], &FORCE, true);
+        Loop::new(TkrRig::new(TkrConfig::default(), robot, 3), &s)
+    }
+
+    /// Holds `f` for `n` cycles at the angles `q`; returns z̄.
+    fn settle(l: &mut Loop<TkrRig>, q: [f64; 2], f: [f64; 4], n: usize) -> [f64; 4] {
+        for _ in 0..n {
+            l.step(&q, &[0.0; 2], &f);
+        }
+        l.measurement.displacements.clone().try_into().unwrap()
+    }
+
+    #[test]
+    fn more_load_more_compression() {
+        let mut l = tkr(RobotConfig::ideal());
+        let mut last = 0.0;
+        for load in [250.0, 500.0, 1000.0, 2000.0] {
+            let z = settle(&mut l, [0.0; 2], [0.0, -load, 0.0, 0.0], 10);
+            // Two condyles in parallel: z̄₂ = F/(2k) + w/2.
+            let expect = load / (2.0 * 2e7) + 2.5e-6;
+            assert!((z[1] - expect).abs() < 1e-10, "{load} N: {} vs {expect}", z[1]);
+            assert!(z[1] > last);
+            last = z[1];
+            assert!(z[0].abs() < 1e-12 && z[2].abs() < 1e-12 && z[3].abs() < 1e-12, "{z:?}");
+            assert_ne!(l.measurement.status & rig_status::SETTLED, 0);
+        }
+    }
+
+    #[test]
+    fn varus_valgus_moment_adducts_and_lifts_a_condyle_off() {
+        let (load, w, k) = (1000.0, 0.045, 2e7);
+        let mut l = tkr(RobotConfig::ideal());
+        for moment in [5.0, -5.0, 15.0] {
+            let z = settle(&mut l, [0.0; 2], [0.0, -load, 0.0, moment], 10);
+            // Both condyles loaded: Q₄ = −k (w²/2) z̄₄ (small angles).
+            let expect = -moment / (k * w * w / 2.0);
+            assert!((z[3] - expect).abs() < 0.03 * expect.abs(), "{moment} N·m: {} vs {expect}", z[3]);
+        }
+        // |M| > F w/2 = 22.5 N·m: the medial condyle lifts off (a positive
+        // f₄ needs the lateral one to carry more), nothing holds the moment.
+        let z = settle(&mut l, [0.0; 2], [0.0, -load, 0.0, 30.0], 100);
+        assert!(z[3] < -0.05, "runs away: {}", z[3]);
+        let tkr = &l.rig.session.as_ref().unwrap();
+        let c = tkr.geometry.contact(&tkr.geometry.pose(&tkr.z, 0.0, 0.0));
+        assert_eq!(c.normal[0], 0.0, "medial condyle off");
+        assert!(c.normal[1] > 0.0, "lateral condyle on");
+    }
+
+    #[test]
+    fn shear_climbs_the_dishes_and_flexion_is_free() {
+        let (load, offset) = (1000.0, 0.032 - 0.022);
+        let mut l = tkr(RobotConfig::ideal());
+        let z = settle(&mut l, [0.0; 2], [50.0, -load, 0.0, 0.0], 20);
+        // Ball in a bowl: restoring stiffness F/(R_t − R_f).
+        let expect = -50.0 * offset / load;
+        assert!((z[0] - expect).abs() < 0.03 * expect.abs(), "{} vs {expect}", z[0]);
+        // Flexion rolls the condyles in place: under the same load along the
+        // tibia's axis [sin θ, cos θ, 0] the seat turns with the tibia, and
+        // there is no torque but friction.
+        let seat = settle(&mut l, [0.0; 2], [0.0, -load, 0.0, 0.0], 20);
+        let along = |flex: f64| [-load * flex.sin(), -load * flex.cos(), 0.0, 0.0];
+        for flex in [0.3, 0.9, 1.5] {
+            let z = settle(&mut l, [flex, 0.0], along(flex), 20);
+            let turned = [seat[1] * flex.sin(), seat[1] * flex.cos(), 0.0, 0.0];
+            for i in 0..4 {
+                assert!((z[i] - turned[i]).abs() < 1e-9, "flex {flex}: {z:?} vs {turned:?}");
+            }
+            assert!(l.measurement.torques[0].abs() < 1e-6);
+        }
+        // Moving: friction μ N R_f against the flexion rate.
+        for i in 0..20 {
+            let flex = 1.5 + 0.01 * i as f64;
+            l.step(&[flex, 0.0], &[2.5, 0.0], &along(flex));
+        }
+        let expect = -0.05 * load * 0.022;
+        assert!((l.measurement.torques[0] - expect).abs() < 1e-3 * expect.abs(), "{}", l.measurement.torques[0]);
+    }
+
+    #[test]
+    fn internal_rotation_is_resisted() {
+        let mut l = tkr(RobotConfig::ideal());
+        let tau = |l: &mut Loop<TkrRig>, rot: f64| {
+            settle(l, [0.5, rot], [0.0, -1000.0, 0.0, 0.0], 20);
+            l.measurement.torques[1]
+        };
+        let (t1, t2) = (tau(&mut l, 0.05), tau(&mut l, 0.1));
+        assert!(t1 < 0.0 && t2 < t1, "restoring and growing: {t1}, {t2}");
+        assert!(tau(&mut l, -0.1) > 0.0);
+    }
+
+    #[test]
+    fn connect_checks_and_determinism() {
+        let mut rig = TkrRig::new(TkrConfig::default(), RobotConfig::ideal(), 0);
+        assert!(rig.connect(&setup(0.004, &[("f", "rad")], &FORCE, false)).is_ok(), "flexion alone");
+        assert!(rig.connect(&setup(0.004, &[], &FORCE, false)).is_err());
+        let bad = [("a", "m"), ("b", "m"), ("c", "m"), ("d", "m")];
+        assert!(rig.connect(&setup(0.004, &[("f", "rad")], &bad, false)).unwrap_err().message.contains("`rad`"));
+        assert!(rig.connect(&setup(0.004, &[("f", "rad")], &FORCE[..3], false)).is_err());
+
+        let run = |seed: u64| {
+            let s = setup(0.004, &[("knee_flex", "rad"), ("knee_rot", "rad")], &FORCE, true);
+            let mut l = Loop::new(TkrRig::new(TkrConfig::default(), RobotConfig::default(), seed), &s);
+            let mut bits = Vec::new();
+            for i in 0..60 {
+                let m = l.step(&[0.01 * i as f64, 0.0], &[2.5, 0.0], &[10.0, -800.0, 5.0, 2.0]);
+                bits.extend(m.displacements.iter().chain(&m.torques).map(|v| v.to_bits()));
+            }
+            bits
+        };
+        assert_eq!(run(4), run(4));
+        assert_ne!(run(4), run(5));
+    }
+}
