@@ -62,9 +62,19 @@ enum Command {
         /// The recording to write (MCAP; opens in Foxglove or Lichtblick).
         #[arg(long)]
         out: Option<PathBuf>,
-        /// The rig: `sim` runs the model alone.
+        /// The rig: `sim` (the simulated rig the scenario names, in this
+        /// process), `sim:thr|tkr|oscillator`, `udp://HOST:PORT` (a rig
+        /// across the protocol, paced in real time) or `none` (the model
+        /// alone: z̄ = 0, τ̄f = 0).
         #[arg(long, default_value = "sim")]
         rig: String,
+        /// The seed of a simulated rig's sensor noise.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Override a parameter of a simulated rig or its robot, SI units:
+        /// `--rig-set dead_time=2`.
+        #[arg(long = "rig-set", value_name = "NAME=VALUE")]
+        rig_sets: Vec<String>,
         #[arg(long = "set", value_name = "NAME=VALUE")]
         sets: Vec<String>,
     },
@@ -109,6 +119,19 @@ pub fn print_out(text: &str) -> Result<(), Failure> {
         Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
         Err(e) => Err(Failure::usage(format!("error: cannot write the output: {e}"))),
     }
+}
+
+/// `NAME=NUMBER` pairs (SI units) of `--rig-set`.
+fn parse_numbers(sets: &[(String, String)]) -> Result<Vec<(String, f64)>, Failure> {
+    sets.iter()
+        .map(|(name, value)| {
+            value.parse::<f64>().ok().filter(|v| v.is_finite()).map(|v| (name.clone(), v)).ok_or_else(|| {
+                Failure::usage(format!(
+                    "error: `{name}={value}`: expected a number in SI units, found `{value}`\n  = hint: for example `--rig-set {name}=2`"
+                ))
+            })
+        })
+        .collect()
 }
 
 /// Splits `NAME=VALUE` arguments of `--set`.
@@ -173,8 +196,9 @@ fn run(cli: Cli) -> Result<(), Failure> {
         }
         Command::Compile { file, sets } => eval::compile_report(&file, &parse_sets(&sets)?),
         Command::Eval { file, state, sets, interpret } => eval::eval(&file, state.as_deref(), &parse_sets(&sets)?, interpret),
-        Command::Run { file, scenario, out, rig, sets } => {
-            run::run(&file, scenario.as_deref(), out.as_deref(), &parse_sets(&sets)?, &rig)
+        Command::Run { file, scenario, out, rig, seed, rig_sets, sets } => {
+            let rig_sets = parse_numbers(&parse_sets(&rig_sets)?)?;
+            run::run(&file, scenario.as_deref(), out.as_deref(), &parse_sets(&sets)?, &rig, seed, &rig_sets)
         }
         Command::Export { recording, csv } => run::export(&recording, &csv),
         Command::Rig { command } => rig::rig(command),

@@ -11,10 +11,15 @@ use hilc_lang::diag::{Diagnostic, codes, render};
 use hilc_lang::model::MotionFile;
 use hilc_lang::{SourceMap, Span};
 use hilc_runtime::integrate::{Integrator, State};
-use hilc_runtime::inverse_run::{InverseRun, inverse_topics, run_inverse, worst_loop_violation};
+use hilc_runtime::rig::coupling::{Coupling, Limits, RigBinding, Sequence};
+use hilc_runtime::rig::sim::{self, SimKind, SimOptions};
+use hilc_runtime::rig::udp::{UdpRig, UdpRigOptions};
+use hilc_runtime::rig::{Channel, Rig, RigSetup};
+use hilc_runtime::inverse_run::{InverseRun, inverse_topics, run_inverse_coupled, worst_loop_violation};
+use hilc_runtime::rig::coupling::RigStop;
 use hilc_runtime::motion::{ColumnMap, MotionError, Smoothing, Table, Trajectory};
 use hilc_runtime::record::{RecorderConfig, export_csv, start};
-use hilc_runtime::run::{ChannelUnits, ForwardRun, Pacing, Progress, RunSummary, StopReason, run_forward, topics};
+use hilc_runtime::run::{ChannelUnits, ForwardRun, Pacing, Progress, RunSummary, StopReason, rig_topics, run_forward_coupled, topics};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -54,8 +59,19 @@ impl Job {
     }
 }
 
+/// The rig a scenario names, mapped onto the exchange.
+pub struct RigPlan {
+    /// The rig block's name (`thr`, …).
+    pub name: String,
+    pub binding: RigBinding,
+    /// The model's parameters a simulated rig may take (SI), by name.
+    pub params: Vec<(String, f64)>,
+}
+
 /// A scenario ready to run: the compiled model and what to do with it.
 pub struct Prepared {
+    /// The scenario's rig, if it names one.
+    pub rig: Option<RigPlan>,
     pub loaded: LoadedModel,
     pub compiled: CompiledModel,
     pub scenario: String,
@@ -199,8 +215,154 @@ pub fn prepare(file: &Path, scenario: Option<&str>, sets: &[(String, String)]) -
             Job::Inverse(run)
         }
     };
+    let rig = match sc.rig {
+        Some(r) => Some(rig_plan(&loaded, &compiled, r, step, constant(model, sc.cycle)?.scalar())?),
+        None => None,
+    };
     let scenario = sc.name.clone();
-    Ok(Prepared { compiled, scenario, job, units, metadata, loaded })
+    Ok(Prepared { rig, compiled, scenario, job, units, metadata, loaded })
+}
+
+/// The exchange a model's rig block describes.
+fn rig_plan(loaded: &LoadedModel, compiled: &CompiledModel, id: hilc_lang::model::RigId, step: f64, cycle: f64) -> Result<RigPlan, Failure> {
+    let model = &loaded.model;
+    let rig = &model.rigs[id.index()];
+    let free = model.free_coords();
+    let measured = model.measured_coords();
+    let channel = |c: hilc_lang::model::CoordId| Channel::new(model.coord(c).name.clone(), unit_of(model.coord(c).dim));
+    let position: Vec<usize> = rig.position.iter().filter_map(|c| free.iter().position(|x| x == c)).collect();
+    let force: Vec<usize> = rig.force.iter().filter_map(|c| measured.iter().position(|x| x == c)).collect();
+    let setup = RigSetup {
+        cycle,
+        position: rig.position.iter().map(|&c| channel(c)).collect(),
+        force: rig.force.iter().map(|&c| channel(c)).collect(),
+        torque_feedback: rig.torque_feedback,
+    };
+    let mut limits = Limits::default();
+    for (key, value) in &rig.limits {
+        let v = constant(model, *value)?.scalar();
+        limits.set(key, v).map_err(|e| {
+            diagnostic(
+                loaded,
+                Diagnostic::error(codes::STATEMENT, rig.span, format!("rig `{}`: {e}", rig.name))
+                    .label("in this rig")
+                    .hint(format!("the limits are {}", Limits::NAMES.join(", "))),
+            )
+        })?;
+    }
+    let dislocation = rig.dislocation.map(|d| constant(model, d)).transpose()?.map(|v| v.scalar());
+    let mut params: Vec<(String, f64)> = model
+        .params
+        .iter()
+        .filter_map(|p| match p.value.components().as_slice() {
+            [v] => Some((p.name.clone(), *v)),
+            _ => None,
+        })
+        .collect();
+    // How the implant is mounted: the rotation axes of the position
+    // channels, in the joint's order, for a simulated THR (`axes` 0: the
+    // thr_hip chain −y, −x, −z; 1: z, x, y).
+    let joint = model.joint(rig.joint);
+    let mut axes = Vec::new();
+    for m in &joint.motions {
+        if let (hilc_lang::model::MotionKind::Rotate, hilc_lang::model::Amount::Coord(c)) = (m.kind, m.amount)
+            && rig.position.contains(&c)
+            && let Ok(Value::Vec3(a)) = constant(model, m.axis)
+        {
+            let n = (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
+            axes.push(a.map(|x| x / n));
+        }
+    }
+    let close = |a: &[[f64; 3]], b: [[f64; 3]; 3]| a.len() == 3 && a.iter().zip(b).all(|(x, y)| (0..3).all(|i| (x[i] - y[i]).abs() < 1e-12));
+    if close(&axes, [[0.0, -1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, -1.0]]) {
+        params.push(("axes".to_string(), 0.0));
+    } else if close(&axes, [[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]) {
+        params.push(("axes".to_string(), 1.0));
+    }
+    let _ = compiled;
+    Ok(RigPlan {
+        name: rig.name.clone(),
+        binding: RigBinding { setup, position, force, dislocation, limits, sequence: Sequence::default(), step, real_time: false },
+        params,
+    })
+}
+
+/// What `--rig` asks for.
+enum RigChoice {
+    /// The model alone: z̄ = 0, τ̄f = 0.
+    None,
+    /// A simulated rig in this process.
+    Sim(Option<SimKind>),
+    /// A rig across the UDP protocol.
+    Udp(std::net::SocketAddr),
+}
+
+fn rig_choice(rig: &str) -> Result<RigChoice, Failure> {
+    let kinds = || SimKind::NAMES.iter().map(|n| format!("`sim:{n}`")).collect::<Vec<_>>().join(", ");
+    match rig {
+        "none" => Ok(RigChoice::None),
+        "sim" => Ok(RigChoice::Sim(None)),
+        _ if rig.starts_with("sim:") => SimKind::from_name(&rig[4..]).map(|k| RigChoice::Sim(Some(k))).ok_or_else(|| {
+            Failure::usage(format!("error: there is no simulated rig `{}`\n  = hint: choose one of {}", &rig[4..], kinds()))
+        }),
+        _ if rig.starts_with("udp://") => {
+            use std::net::ToSocketAddrs;
+            let addr = rig[6..].to_socket_addrs().ok().and_then(|mut a| a.next()).ok_or_else(|| {
+                Failure::usage(format!("error: `{rig}` is not an address\n  = hint: write `--rig udp://127.0.0.1:5005`"))
+            })?;
+            Ok(RigChoice::Udp(addr))
+        }
+        _ => Err(Failure::usage(format!(
+            "error: unknown rig `{rig}`\n  = hint: `--rig sim` (the simulated rig the scenario names), {}, `--rig udp://HOST:PORT` or `--rig none`",
+            kinds()
+        ))),
+    }
+}
+
+/// Opens the scenario's rig as `--rig` asks (`None`: run the model alone).
+fn open_rig(prepared: &Prepared, choice: RigChoice, seed: u64, rig_sets: &[(String, f64)]) -> Result<Option<Coupling>, Failure> {
+    let Some(plan) = &prepared.rig else {
+        return match choice {
+            RigChoice::None | RigChoice::Sim(None) => Ok(None),
+            _ => Err(Failure::usage(format!(
+                "error: scenario `{}` names no rig\n  = hint: add `rig NAME;` to the scenario, or run without `--rig`",
+                prepared.scenario
+            ))),
+        };
+    };
+    let mut binding = plan.binding.clone();
+    let rig: Box<dyn Rig> = match choice {
+        RigChoice::None => return Ok(None),
+        RigChoice::Sim(kind) => {
+            let kind = match kind.or_else(|| SimKind::from_name(&plan.name)) {
+                Some(k) => k,
+                None => {
+                    return Err(Failure::usage(format!(
+                        "error: no simulated rig is called `{}`\n  = hint: choose one with {}, or `--rig none`",
+                        plan.name,
+                        SimKind::NAMES.iter().map(|n| format!("`--rig sim:{n}`")).collect::<Vec<_>>().join(", ")
+                    )));
+                }
+            };
+            // The model's implant parameters the sim knows (head and cup
+            // geometry, …), then the command line's.
+            let mut params: Vec<(String, f64)> =
+                plan.params.iter().filter(|(n, _)| kind.params().contains(&n.as_str())).cloned().collect();
+            params.extend(rig_sets.iter().cloned());
+            let options = SimOptions { seed, params, ..SimOptions::default() };
+            sim::create(kind, &options).map_err(|e| Failure::usage(format!("error: cannot build the simulated rig: {e}")))?
+        }
+        RigChoice::Udp(addr) => {
+            binding.real_time = true;
+            Box::new(UdpRig::new(addr, UdpRigOptions::default()))
+        }
+    };
+    let f = prepared.compiled.free_count();
+    let bz = prepared.compiled.names().measured_coords.len();
+    let name = rig.name();
+    Coupling::connect(rig, binding, f, bz)
+        .map(Some)
+        .map_err(|e| Failure::usage(format!("error: cannot connect to the rig `{name}`: {e}")))
 }
 
 /// Largest ‖g‖ a motion may show at any sample of an inverse run, in the
@@ -364,14 +526,19 @@ fn progress_thread(progress: Arc<Progress>, done: Arc<AtomicBool>, duration: f64
         .ok()
 }
 
-/// `hilc run FILE --scenario NAME --out RUN.mcap`.
-pub fn run(file: &Path, scenario: Option<&str>, out: Option<&Path>, sets: &[(String, String)], rig: &str) -> Result<(), Failure> {
-    if rig != "sim" {
-        return Err(Failure::usage(format!(
-            "error: unknown rig `{rig}`\n  = hint: this version of hilc runs `--rig sim` (the model alone, measured coordinates held at zero)"
-        )));
-    }
+/// `hilc run FILE --scenario NAME --out RUN.mcap [--rig …]`.
+pub fn run(
+    file: &Path,
+    scenario: Option<&str>,
+    out: Option<&Path>,
+    sets: &[(String, String)],
+    rig: &str,
+    seed: u64,
+    rig_sets: &[(String, f64)],
+) -> Result<(), Failure> {
+    let choice = rig_choice(rig)?;
     let prepared = prepare(file, scenario, sets)?;
+    let mut coupling = open_rig(&prepared, choice, seed, rig_sets)?;
     let stop = Arc::new(AtomicBool::new(false));
     {
         let stop = Arc::clone(&stop);
@@ -379,13 +546,19 @@ pub fn run(file: &Path, scenario: Option<&str>, out: Option<&Path>, sets: &[(Str
         // the run then simply cannot be interrupted by Ctrl-C.
         let _ = ctrlc::set_handler(move || stop.store(true, Ordering::Relaxed));
     }
-    let topics = match &prepared.job {
+    let mut topics = match &prepared.job {
         Job::Forward(_) => topics(&prepared.compiled, &prepared.units),
         Job::Inverse(_) => inverse_topics(&prepared.compiled, &prepared.units),
     };
+    let mut metadata = prepared.metadata.clone();
+    if let Some(c) = &coupling {
+        topics.extend(rig_topics(c));
+        metadata.push(("rig_link".to_string(), c.rig_name()));
+        metadata.push(("cycle".to_string(), format!("{:e} s", c.binding().setup.cycle)));
+    }
     let mut recorder = match out {
         Some(path) => {
-            let (recorder, sink) = start(path, topics, prepared.metadata.clone(), RecorderConfig::default())
+            let (recorder, sink) = start(path, topics, metadata, RecorderConfig::default())
                 .map_err(|e| Failure::usage(format!("error: cannot record to `{}`: {e}", path.display())))?;
             Some((recorder, sink))
         }
@@ -396,9 +569,17 @@ pub fn run(file: &Path, scenario: Option<&str>, out: Option<&Path>, sets: &[(Str
     let printer = progress_thread(Arc::clone(&progress), Arc::clone(&done), prepared.job.duration());
     let started = Instant::now();
     let sink = recorder.as_mut().map(|(_, s)| s);
+    let real_time = coupling.as_ref().is_some_and(|c| c.binding().real_time);
+    let pacing = if real_time { Pacing::RealTime } else { Pacing::Offline };
     let summary = match &prepared.job {
-        Job::Forward(run) => run_forward(&prepared.compiled, run, sink, &stop, &progress),
-        Job::Inverse(run) => run_inverse(&prepared.compiled, run, sink, &stop, &progress),
+        Job::Forward(run) => {
+            let run = ForwardRun { pacing, ..run.clone() };
+            run_forward_coupled(&prepared.compiled, &run, coupling.as_mut(), sink, &stop, &progress)
+        }
+        Job::Inverse(run) => {
+            let run = InverseRun { pacing, ..run.clone() };
+            run_inverse_coupled(&prepared.compiled, &run, coupling.as_mut(), sink, &stop, &progress)
+        }
     };
     let wall = started.elapsed();
     done.store(true, Ordering::Relaxed);
@@ -426,7 +607,9 @@ pub fn run(file: &Path, scenario: Option<&str>, out: Option<&Path>, sets: &[(Str
     print_out(&report)?;
     match summary.reason {
         StopReason::Completed | StopReason::Interrupted => Ok(()),
-        StopReason::DynamicsFailed(_) => Err(Failure { message: String::new(), status: 1 }),
+        // A dislocation is a result of the test, not a failure of the tool.
+        StopReason::Rig(RigStop::Dislocation { .. }) => Ok(()),
+        StopReason::DynamicsFailed(_) | StopReason::Rig(_) => Err(Failure { message: String::new(), status: 1 }),
     }
 }
 
@@ -462,6 +645,23 @@ fn summarise(p: &Prepared, s: &RunSummary, wall: Duration) -> String {
             "\nstatic optimisation: {} steps solved, {} with reserves (largest ‖r‖ {:.3e} N·m), {} at the iteration limit; largest KKT residual {:.3e}",
             inv.solved, inv.with_reserves, inv.max_reserve_norm, inv.iteration_limit, inv.max_kkt
         );
+    }
+    if let Some(r) = &s.rig {
+        text += &format!(
+            "\nrig: {} cycles, {} late, {} held, {} saturated, {} rate-limited, {} non-finite commands held back; latency up to {} cycles, round trip up to {:.1} µs",
+            r.cycles, r.late, r.held, r.saturated, r.rate_limited, r.not_finite, r.max_latency_ticks, r.max_round_trip * 1e6
+        );
+        if r.deadline_misses > 0 {
+            text += &format!("; {} deadlines missed (worst by {:.3} ms)", r.deadline_misses, r.max_lateness * 1e3);
+        }
+        let l = &r.link;
+        let dropped = l.bad_crc + l.bad_length + l.wrong_session + l.old_sequence + l.stranger + l.other;
+        if dropped > 0 {
+            text += &format!(
+                "\nrig link: {dropped} packets dropped ({} bad CRC, {} bad length, {} wrong session, {} old, {} from strangers, {} other)",
+                l.bad_crc, l.bad_length, l.wrong_session, l.old_sequence, l.stranger, l.other
+            );
+        }
     }
     if let Some(bytes) = peak_resident_bytes() {
         text += &format!("\npeak resident memory: {:.1} MB", bytes as f64 / 1e6);

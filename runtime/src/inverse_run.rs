@@ -34,7 +34,11 @@ use crate::inverse::InverseDynamics;
 use crate::motion::Motion;
 use crate::optimize::MuscleStatus;
 use crate::record::{RecordSink, Topic, TopicId, field_name};
-use crate::run::{ChannelUnits, InverseSummary, Pacing, Progress, RunSummary, StepTimes, StopReason, events, flags, push, time_ns};
+use crate::rig::coupling::Coupling;
+use crate::run::{
+    ChannelUnits, InverseSummary, Pacing, Progress, RunSummary, StepTimes, StopReason, events, flags, push, rig_cycle, rig_start,
+    rig_stop, time_ns,
+};
 use crate::reactions::Reactions;
 use hilc_compiler::{CompiledModel, Stage};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -123,6 +127,8 @@ struct Ids {
     loops: Option<TopicId>,
     outputs: Option<TopicId>,
     status: TopicId,
+    rig: TopicId,
+    sequence: TopicId,
 }
 
 impl Ids {
@@ -143,7 +149,9 @@ impl Ids {
         let loops = take(model.constraint_count() > 0);
         let outputs = take(!layout.outputs.is_empty());
         let status = take(true).unwrap_or(TopicId(0));
-        Ids { state, net, muscle_torques, activations, forces, reserves, ligaments, reactions, loops, outputs, status }
+        let rig = take(true).unwrap_or(TopicId(0));
+        let sequence = take(true).unwrap_or(TopicId(0));
+        Ids { state, net, muscle_torques, activations, forces, reserves, ligaments, reactions, loops, outputs, status, rig, sequence }
     }
 }
 
@@ -194,6 +202,22 @@ pub fn inverse_topics(model: &CompiledModel, units: &ChannelUnits) -> Vec<Topic>
 pub fn run_inverse(
     model: &CompiledModel,
     run: &InverseRun,
+    sink: Option<&mut RecordSink>,
+    stop: &AtomicBool,
+    progress: &Progress,
+) -> RunSummary {
+    run_inverse_coupled(model, run, None, sink, stop, progress)
+}
+
+/// [`run_inverse`] coupled to a rig: the start-up sequence towards the
+/// motion's first pose and reaction, one exchange per step (the command
+/// from the last step; z̄ into the kinematics, τ̄f into the torques the
+/// muscles must supply), the stop sequence; topics [`inverse_topics`] then
+/// [`crate::run::rig_topics`].
+pub fn run_inverse_coupled(
+    model: &CompiledModel,
+    run: &InverseRun,
+    mut coupling: Option<&mut Coupling>,
     mut sink: Option<&mut RecordSink>,
     stop: &AtomicBool,
     progress: &Progress,
@@ -208,7 +232,11 @@ pub fn run_inverse(
     data.set_z(&run.measured);
     let mut solver = InverseDynamics::new(model, &mut data, &mut evaluator);
     let mut reactions = Reactions::new(model);
-    let applied = vec![0.0; f];
+    let mut applied = vec![0.0; f];
+    let mut measured = run.measured.clone();
+    let mut last_reaction = vec![0.0; bz];
+    let mut rig_flags_before = 0u32;
+    let mut sequence_cycles = 0u64;
     let (mut q, mut qd, mut qdd) = (vec![0.0; f], vec![0.0; f], vec![0.0; f]);
     let mut state_values = vec![0.0; 3 * f + bz];
     let output_width: usize = layout.outputs.iter().map(|o| o.slots.len as usize).sum();
@@ -224,7 +252,33 @@ pub fn run_inverse(
     // Recording time starts at the motion's first sample, or at 0 for a
     // motion that starts before 0.
     let time_origin = t.min(0.0);
-    let reason = loop {
+    let mut early: Option<StopReason> = None;
+    if let Some(c) = coupling.as_deref_mut() {
+        // The set-point the rig is loaded with: the motion's first step
+        // without the rig.
+        if run.motion.n_samples() > 0 {
+            let (mq, mqd, mqdd) = run.motion.row(0);
+            for k in 0..f {
+                let on = run.motion.prescribed(k);
+                (q[k], qd[k], qdd[k]) = if on { (mq[k], mqd[k], mqdd[k]) } else { (run.rest[k], 0.0, 0.0) };
+            }
+            data.set_time(t);
+            data.set_q(&q);
+            data.set_qd(&qd);
+            data.set_qdd(&qdd);
+            match solver.step(model, &mut data, &mut evaluator, &applied) {
+                Ok(s) => last_reaction.copy_from_slice(&s.reaction),
+                Err(e) => early = Some(StopReason::DynamicsFailed(e)),
+            }
+        }
+        if early.is_none() {
+            match rig_start(c, &q, &last_reaction, &mut sink, ids.sequence) {
+                Ok(k) => sequence_cycles = k,
+                Err(s) => early = Some(StopReason::Rig(s)),
+            }
+        }
+    }
+    let reason = if let Some(r) = early { r } else { loop {
         if steps as usize >= n {
             break StopReason::Completed;
         }
@@ -242,17 +296,25 @@ pub fn run_inverse(
                 (q[k], qd[k], qdd[k]) = (run.rest[k], 0.0, 0.0);
             }
         }
+        if let Some(c) = coupling.as_deref_mut() {
+            if let Err(stop) = rig_cycle(c, t - time_origin, &q, &qd, &last_reaction, &mut sink, ids.rig, run.pacing, &mut rig_flags_before) {
+                break StopReason::Rig(stop);
+            }
+            measured.copy_from_slice(c.measured());
+            applied.copy_from_slice(c.applied());
+        }
         data.set_time(t);
         data.set_q(&q);
         data.set_qd(&qd);
         data.set_qdd(&qdd);
-        data.set_z(&run.measured);
+        data.set_z(&measured);
         let solved = match solver.step(model, &mut data, &mut evaluator, &applied) {
             Ok(s) => s,
             Err(e) => break StopReason::DynamicsFailed(e),
         };
         let constraint_error = model.loop_residual(&data).iter().map(|g| g * g).sum::<f64>().sqrt();
         max_constraint_error = max_constraint_error.max(constraint_error);
+        last_reaction.copy_from_slice(&solved.reaction);
         let r = &solved.recruitment;
         match r.status {
             MuscleStatus::Solved => tally.solved += 1,
@@ -281,7 +343,7 @@ pub fn run_inverse(
             state_values[..f].copy_from_slice(&q);
             state_values[f..2 * f].copy_from_slice(&qd);
             state_values[2 * f..3 * f].copy_from_slice(&qdd);
-            state_values[3 * f..].copy_from_slice(&run.measured);
+            state_values[3 * f..].copy_from_slice(&measured);
             let pacing = run.pacing;
             push(sink, pacing, ids.state, ns, &state_values);
             push(sink, pacing, ids.net, ns, &solved.net_torques);
@@ -325,7 +387,10 @@ pub fn run_inverse(
         steps += 1;
         times.add(started.elapsed().as_secs_f64() * 1e9);
         progress.set(steps, t);
-    };
+    } };
+    if let Some(c) = coupling.as_deref_mut() {
+        rig_stop(c, reason.code(), &mut sink, ids.sequence, sequence_cycles);
+    }
     let dropped_records = sink.as_deref().map_or(0, RecordSink::dropped);
     if let Some(sink) = sink {
         let message = reason.to_string();
@@ -341,7 +406,8 @@ pub fn run_inverse(
         step_times: times,
         dropped_records,
         max_constraint_error,
-        state: State { t, q, qd, z: run.measured.clone() },
+        state: State { t, q, qd, z: measured },
         inverse: Some(tally),
+        rig: coupling.as_deref().map(Coupling::stats),
     }
 }

@@ -15,6 +15,8 @@
 use crate::forward::DynamicsError;
 use crate::integrate::{Integrator, Simulation, State};
 use crate::record::{RecordSink, Topic, TopicId, field_name};
+use crate::rig::StopCode;
+use crate::rig::coupling::{Coupling, Phase, RigStop, rig_flags};
 use hilc_compiler::CompiledModel;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::Instant;
@@ -86,6 +88,20 @@ pub enum StopReason {
     Interrupted,
     /// The dynamics could not be evaluated at the state reached.
     DynamicsFailed(DynamicsError),
+    /// The rig coupling stopped the run (dislocation, safety, rig lost).
+    Rig(RigStop),
+}
+
+impl StopReason {
+    /// The code the rig is told at the end of the session.
+    pub fn code(&self) -> StopCode {
+        match self {
+            StopReason::Completed => StopCode::Completed,
+            StopReason::Interrupted => StopCode::Interrupted,
+            StopReason::DynamicsFailed(_) => StopCode::ModelFailed,
+            StopReason::Rig(s) => s.code(),
+        }
+    }
 }
 
 impl std::fmt::Display for StopReason {
@@ -94,6 +110,7 @@ impl std::fmt::Display for StopReason {
             StopReason::Completed => write!(f, "completed"),
             StopReason::Interrupted => write!(f, "interrupted"),
             StopReason::DynamicsFailed(e) => write!(f, "stopped: {e}"),
+            StopReason::Rig(s) => write!(f, "stopped: {s}"),
         }
     }
 }
@@ -102,6 +119,13 @@ impl std::fmt::Display for StopReason {
 pub mod events {
     /// The run ended; the text says why.
     pub const STOP: u32 = 1;
+    /// Something happened on the rig link (the text names the cycle and
+    /// what: a late measurement, a hold, a saturated or rate-limited
+    /// set-point, a non-finite command held back, a separation, a missed
+    /// deadline).
+    pub const RIG: u32 = 2;
+    /// A phase of the rig's start-up or stop sequence began.
+    pub const SEQUENCE: u32 = 3;
 }
 
 /// Status flags of a step (the `flags` field of `/status`).
@@ -206,6 +230,8 @@ pub struct RunSummary {
     pub state: State,
     /// Static-optimisation statistics of an inverse run.
     pub inverse: Option<InverseSummary>,
+    /// What happened on the rig link of a coupled run.
+    pub rig: Option<crate::rig::coupling::CouplingStats>,
 }
 
 /// How the static optimisation of an inverse run went, over all steps.
@@ -296,6 +322,136 @@ pub(crate) fn push(sink: &mut RecordSink, pacing: Pacing, topic: TopicId, ns: u6
     }
 }
 
+/// The topics a coupled run adds after the model's: `/rig` (every cycle
+/// of the run: the command sent, the measurement received, τ̄f applied,
+/// status, latency, flags, round trip; model time) and `/rig_sequence`
+/// (the start-up and stop cycles with their phase; time from the start of
+/// the sequence, s).
+pub fn rig_topics(coupling: &Coupling) -> Vec<Topic> {
+    let fields = Coupling::fields(&coupling.binding().setup);
+    let mut seq = vec![("phase".to_string(), "1".to_string())];
+    seq.extend(fields.iter().cloned());
+    vec![Topic::new("/rig", fields), Topic::new("/rig_sequence", seq)]
+}
+
+/// Text of a stack-allocated event: `cycle N: what` (no allocation).
+struct EventText {
+    buf: [u8; 96],
+    len: usize,
+}
+
+impl std::fmt::Write for EventText {
+    fn write_str(&mut self, s: &str) -> std::fmt::Result {
+        let n = s.len().min(self.buf.len() - self.len);
+        self.buf[self.len..self.len + n].copy_from_slice(&s.as_bytes()[..n]);
+        self.len += n;
+        Ok(())
+    }
+}
+
+/// Records an event for every rig flag newly raised this cycle.
+fn rig_events(sink: &mut RecordSink, ns: u64, cycle: u64, flags: u32, before: u32) {
+    use std::fmt::Write;
+    const WHAT: [(u32, &str); 8] = [
+        (rig_flags::LATE, "measurement late or missing; the last one is used"),
+        (rig_flags::HOLD, "the robot is told to hold"),
+        (rig_flags::NOT_FINITE, "non-finite command held back; the last good one is sent"),
+        (rig_flags::RATE_LIMITED, "force set-point rate-limited"),
+        (rig_flags::SATURATED, "force set-point saturated at its limit"),
+        (rig_flags::SEPARATED, "the rig reports the implant apart"),
+        (rig_flags::DEADLINE_MISS, "cycle started after its deadline"),
+        (rig_flags::BAD_MEASUREMENT, "non-finite measurement ignored"),
+    ];
+    for (bit, what) in WHAT {
+        if flags & bit != 0 && before & bit == 0 {
+            let mut text = EventText { buf: [0; 96], len: 0 };
+            let _ = write!(text, "cycle {cycle}: {what}");
+            let s = std::str::from_utf8(&text.buf[..text.len]).unwrap_or(what);
+            sink.push_event(ns, crate::run::events::RIG, s);
+        }
+    }
+}
+
+/// The start-up of a coupled run with its cycles recorded on
+/// `/rig_sequence` (topic `seq_topic`).
+pub(crate) fn rig_start(
+    coupling: &mut Coupling,
+    q0: &[f64],
+    reaction0: &[f64],
+    sink: &mut Option<&mut RecordSink>,
+    seq_topic: TopicId,
+) -> Result<u64, RigStop> {
+    let mut k = 0u64;
+    let mut values = vec![0.0; coupling.record().len() + 1];
+    let mut phase_before = 0.0;
+    let cycle = coupling.binding().setup.cycle;
+    let result = coupling.start(q0, reaction0, &mut |c: &Coupling, phase: Phase| {
+        if let Some(sink) = sink.as_deref_mut() {
+            let ns = time_ns(k as f64 * cycle);
+            values[0] = phase as u32 as f64;
+            values[1..].copy_from_slice(c.record());
+            if values[0] != phase_before {
+                phase_before = values[0];
+                let name = match phase {
+                    Phase::Tare => "start-up: tare",
+                    Phase::Approach => "start-up: approach to the initial pose",
+                    Phase::Load => "start-up: load to the initial force",
+                    _ => "start-up: settle",
+                };
+                sink.push_event(ns, events::SEQUENCE, name);
+            }
+            push(sink, Pacing::Offline, seq_topic, ns, &values);
+        }
+        k += 1;
+    });
+    result.map(|()| k)
+}
+
+/// The stop sequence of a coupled run, recorded on `/rig_sequence` after
+/// the `k0` start-up cycles.
+pub(crate) fn rig_stop(coupling: &mut Coupling, code: StopCode, sink: &mut Option<&mut RecordSink>, seq_topic: TopicId, k0: u64) {
+    let mut k = k0;
+    let mut values = vec![0.0; coupling.record().len() + 1];
+    let cycle = coupling.binding().setup.cycle;
+    let mut phase_before = 0.0;
+    coupling.stop(code, &mut |c: &Coupling, phase: Phase| {
+        if let Some(sink) = sink.as_deref_mut() {
+            let ns = time_ns(k as f64 * cycle);
+            values[0] = phase as u32 as f64;
+            values[1..].copy_from_slice(c.record());
+            if values[0] != phase_before {
+                phase_before = values[0];
+                let name = if phase == Phase::Hold { "stop: hold" } else { "stop: ramp the force down" };
+                sink.push_event(ns, events::SEQUENCE, name);
+            }
+            push(sink, Pacing::Offline, seq_topic, ns, &values);
+        }
+        k += 1;
+    });
+}
+
+/// One cycle of a coupled run: exchange, then record `/rig` and events.
+pub(crate) fn rig_cycle(
+    coupling: &mut Coupling,
+    t: f64,
+    q: &[f64],
+    qd: &[f64],
+    reaction: &[f64],
+    sink: &mut Option<&mut RecordSink>,
+    rig_topic: TopicId,
+    pacing: Pacing,
+    flags_before: &mut u32,
+) -> Result<(), RigStop> {
+    let result = coupling.exchange(t, q, qd, reaction);
+    if let Some(sink) = sink.as_deref_mut() {
+        let ns = time_ns(t);
+        push(sink, pacing, rig_topic, ns, coupling.record());
+        rig_events(sink, ns, coupling.stats().cycles, coupling.flags(), *flags_before);
+    }
+    *flags_before = coupling.flags();
+    result
+}
+
 pub(crate) fn time_ns(t: f64) -> u64 {
     (t * 1e9).round().max(0.0) as u64
 }
@@ -305,6 +461,20 @@ pub(crate) fn time_ns(t: f64) -> u64 {
 pub fn run_forward(
     model: &CompiledModel,
     run: &ForwardRun,
+    sink: Option<&mut RecordSink>,
+    stop: &AtomicBool,
+    progress: &Progress,
+) -> RunSummary {
+    run_forward_coupled(model, run, None, sink, stop, progress)
+}
+
+/// [`run_forward`] coupled to a rig: the start-up sequence, one exchange
+/// per step (the command from the last step; z̄ and τ̄f into this step's
+/// equations), the stop sequence; topics [`topics`] then [`rig_topics`].
+pub fn run_forward_coupled(
+    model: &CompiledModel,
+    run: &ForwardRun,
+    mut coupling: Option<&mut Coupling>,
     mut sink: Option<&mut RecordSink>,
     stop: &AtomicBool,
     progress: &Progress,
@@ -330,6 +500,8 @@ pub fn run_forward(
     let outputs_topic = take(!model.layout().outputs.is_empty());
     let loops_topic = take(has_loops);
     let status_topic = take(true).unwrap_or(TopicId(0));
+    let rig_topic = take(true).unwrap_or(TopicId(0));
+    let seq_topic = take(true).unwrap_or(TopicId(0));
     let output_width: usize = model.layout().outputs.iter().map(|o| o.slots.len as usize).sum();
     let mut output_values = vec![0.0; output_width];
     let mut reactions = crate::reactions::Reactions::new(model);
@@ -342,20 +514,49 @@ pub fn run_forward(
     let mut steps = 0u64;
     let mut max_constraint_error = 0.0f64;
     let mut last_step_ns = 0.0;
-    let reason = loop {
+    // The reaction of the last step, the force set-point of the next cycle.
+    let mut last_reaction = vec![0.0; bz];
+    let mut rig_flags_before = 0u32;
+    let mut sequence_cycles = 0u64;
+    let mut early: Option<StopReason> = None;
+    if let Some(c) = coupling.as_deref_mut() {
+        match sim.evaluate() {
+            Ok(()) => {
+                sim.evaluate_outputs();
+                multipliers.copy_from_slice(sim.multipliers());
+                reactions.complete(model, sim.data_mut(), None, &passive, &multipliers);
+                last_reaction.copy_from_slice(reactions.measured());
+                match rig_start(c, &sim.state().q, &last_reaction, &mut sink, seq_topic) {
+                    Ok(k) => sequence_cycles = k,
+                    Err(s) => early = Some(StopReason::Rig(s)),
+                }
+            }
+            Err(e) => early = Some(StopReason::DynamicsFailed(e)),
+        }
+    }
+    let reason = if let Some(r) = early { r } else { loop {
         let started = Instant::now();
+        if let Some(c) = coupling.as_deref_mut() {
+            let s = sim.state();
+            if let Err(stop) = rig_cycle(c, s.t, &s.q, &s.qd, &last_reaction, &mut sink, rig_topic, run.pacing, &mut rig_flags_before) {
+                break StopReason::Rig(stop);
+            }
+            sim.set_measured(c.measured());
+            sim.applied_mut().copy_from_slice(c.applied());
+        }
         if let Err(e) = sim.evaluate() {
             break StopReason::DynamicsFailed(e);
         }
         let t = sim.state().t;
+        if coupling.is_some() || (sink.is_some() && (reactions_topic.is_some() || outputs_topic.is_some())) {
+            sim.evaluate_outputs();
+            // Forward dynamics has no muscle activations: the muscles
+            // are passive; the loops carry the forward multipliers.
+            multipliers.copy_from_slice(sim.multipliers());
+            reactions.complete(model, sim.data_mut(), None, &passive, &multipliers);
+            last_reaction.copy_from_slice(reactions.measured());
+        }
         if let Some(sink) = sink.as_deref_mut() {
-            if reactions_topic.is_some() || outputs_topic.is_some() {
-                sim.evaluate_outputs();
-                // Forward dynamics has no muscle activations: the muscles
-                // are passive; the loops carry the forward multipliers.
-                multipliers.copy_from_slice(sim.multipliers());
-                reactions.complete(model, sim.data_mut(), None, &passive, &multipliers);
-            }
             let s = sim.state();
             state_values[..f].copy_from_slice(&s.q);
             state_values[f..2 * f].copy_from_slice(&s.qd);
@@ -400,7 +601,10 @@ pub fn run_forward(
         last_step_ns = started.elapsed().as_secs_f64() * 1e9;
         times.add(last_step_ns);
         progress.set(steps, sim.state().t);
-    };
+    } };
+    if let Some(c) = coupling.as_deref_mut() {
+        rig_stop(c, reason.code(), &mut sink, seq_topic, sequence_cycles);
+    }
     let dropped_records = sink.as_deref().map_or(0, RecordSink::dropped);
     if let Some(sink) = sink {
         // After the loop: formatting the reason may allocate.
@@ -420,5 +624,6 @@ pub fn run_forward(
         max_constraint_error,
         state: sim.state().clone(),
         inverse: None,
+        rig: coupling.as_deref().map(Coupling::stats),
     }
 }

@@ -24,6 +24,7 @@
 //! at the end of the last cycle and takes the newest measurement; model
 //! steps between two exchanges hold the measurement.
 
+pub mod coupling;
 pub mod protocol;
 pub mod sim;
 pub mod udp;

@@ -1,0 +1,758 @@
+//! The runtime's side of the HiL exchange (seed §2.2.2): what a run sends
+//! to its rig each cycle, what it takes back, and the safety the runtime
+//! enforces whatever the model says.
+//!
+//! **One cycle** ([`Coupling::exchange`], once per model step — the model
+//! step is the robot cycle divided by the scaling factor, so the robot
+//! moves `T/h` times slower than the model's time):
+//! 1. the command is built from the model's last step: the position
+//!    channels' q (rad, m) and q̇ × h/T (the robot's time), the force
+//!    channels' f^r;
+//! 2. the runtime's checks: a non-finite value → the last good command is
+//!    sent again with `HOLD` (flagged; `bad_stop` such cycles in a row
+//!    stop the run); a position or rate beyond its limit → stop (safety);
+//!    a force or torque beyond its limit is saturated, a force changing
+//!    faster than its rate limit is rate-limited (both flagged); after
+//!    `late_hold` late or missing measurements in a row the command is
+//!    sent with `HOLD`;
+//! 3. the exchange; a late measurement leaves the last one in place
+//!    (`late_stop` in a row stop the run: watchdog), a lost rig stops it;
+//! 4. the model takes z̄ = displacements − their start-up zero and, with
+//!    `torque_feedback`, τ̄f = torques − their tare; a dislocation (the norm
+//!    of the translational z̄ beyond the rig's threshold) stops the run.
+//!
+//! **Start-up** ([`Coupling::start`]): tare (zero force at the rig's home:
+//! the mean measured torques become the torque offsets), approach (the
+//! position channels move to the model's initial pose along a smooth
+//! ramp), load (the force set-points ramp to the model's initial f^r),
+//! settle (until the rig reports `SETTLED`, at most `settle_max` cycles),
+//! zero (the displacements measured now are z̄ = 0).
+//!
+//! **Stop** ([`Coupling::stop`]), for every reason but a lost rig: hold the
+//! last good command for `hold` seconds, ramp the forces to zero over
+//! `ramp` seconds at the held pose, then end the session with the reason.
+//!
+//! Everything is sized in [`Coupling::connect`]: `exchange` allocates,
+//! locks and prints nothing (besides what the rig itself does).
+
+use super::{Command, Exchange, Measurement, Rig, RigCounters, RigError, RigSetup, StopCode, command_flags, rig_status};
+use std::time::{Duration, Instant};
+
+/// Limits the runtime enforces on every channel (robot time, SI).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Limits {
+    /// |q| of a rotation position channel, rad.
+    pub max_angle: f64,
+    /// |q| of a translation position channel, m.
+    pub max_translation: f64,
+    /// |q̇| of a rotation channel, rad/s.
+    pub max_angular_rate: f64,
+    /// |q̇| of a translation channel, m/s.
+    pub max_linear_rate: f64,
+    /// |f^r| along a translation force channel, N.
+    pub max_force: f64,
+    /// |f^r| about a rotation force channel, N·m.
+    pub max_torque: f64,
+    /// Change of a force set-point, N/s.
+    pub max_force_rate: f64,
+    /// Change of a torque set-point, N·m/s.
+    pub max_torque_rate: f64,
+    /// Late or missing measurements in a row before the robot is told to hold.
+    pub late_hold: u32,
+    /// … and before the run stops (watchdog).
+    pub late_stop: u32,
+    /// Non-finite commands in a row before the run stops.
+    pub bad_stop: u32,
+}
+
+impl Default for Limits {
+    /// Safe defaults for a hip or knee on an industrial robot.
+    fn default() -> Limits {
+        Limits {
+            max_angle: 2.7,
+            max_translation: 0.02,
+            max_angular_rate: 6.0,
+            max_linear_rate: 0.2,
+            max_force: 6000.0,
+            max_torque: 150.0,
+            max_force_rate: 60_000.0,
+            max_torque_rate: 2000.0,
+            late_hold: 3,
+            late_stop: 25,
+            bad_stop: 10,
+        }
+    }
+}
+
+impl Limits {
+    /// The names [`Limits::set`] knows (the keys of a rig block).
+    pub const NAMES: &'static [&'static str] = &[
+        "max_angle",
+        "max_translation",
+        "max_angular_rate",
+        "max_linear_rate",
+        "max_force",
+        "max_torque",
+        "max_force_rate",
+        "max_torque_rate",
+        "late_hold",
+        "late_stop",
+        "bad_stop",
+    ];
+
+    /// Sets limit `name` (SI); an unknown name or a value that is not
+    /// positive and finite is an error naming the valid ones.
+    pub fn set(&mut self, name: &str, value: f64) -> Result<(), RigError> {
+        if !(value > 0.0 && value.is_finite()) {
+            return Err(RigError::new(format!("limit `{name}` must be positive and finite, found {value}")));
+        }
+        let count = || value.round().min(f64::from(u32::MAX)) as u32;
+        match name {
+            "max_angle" => self.max_angle = value,
+            "max_translation" => self.max_translation = value,
+            "max_angular_rate" => self.max_angular_rate = value,
+            "max_linear_rate" => self.max_linear_rate = value,
+            "max_force" => self.max_force = value,
+            "max_torque" => self.max_torque = value,
+            "max_force_rate" => self.max_force_rate = value,
+            "max_torque_rate" => self.max_torque_rate = value,
+            "late_hold" => self.late_hold = count(),
+            "late_stop" => self.late_stop = count(),
+            "bad_stop" => self.bad_stop = count(),
+            _ => {
+                return Err(RigError::new(format!(
+                    "unknown rig limit `{name}`; the limits are {}",
+                    Limits::NAMES.join(", ")
+                )));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Durations of the start-up and stop sequences.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Sequence {
+    /// Tare cycles at zero force.
+    pub tare: u32,
+    /// Approach to the initial pose, s.
+    pub approach: f64,
+    /// Ramp of the forces to their initial values, s.
+    pub load: f64,
+    /// Most cycles to wait for `SETTLED`.
+    pub settle_max: u32,
+    /// Hold after the run, s.
+    pub hold: f64,
+    /// Ramp of the forces to zero, s.
+    pub ramp: f64,
+}
+
+impl Default for Sequence {
+    fn default() -> Sequence {
+        Sequence { tare: 25, approach: 1.0, load: 0.5, settle_max: 250, hold: 0.2, ramp: 0.5 }
+    }
+}
+
+impl Sequence {
+    /// No start-up or stop cycles: the run starts at once with zero offsets
+    /// (a rig that starts in the model's initial state, as the simulated
+    /// rigs do in tests comparing HiL with the model alone).
+    pub fn immediate() -> Sequence {
+        Sequence { tare: 0, approach: 0.0, load: 0.0, settle_max: 0, hold: 0.0, ramp: 0.0 }
+    }
+}
+
+/// How a model's rig block maps onto the exchange (built by the caller
+/// from the checked model; the runtime knows no language types).
+#[derive(Clone, Debug)]
+pub struct RigBinding {
+    /// Channel names, units, cycle and torque feedback.
+    pub setup: RigSetup,
+    /// Free-coordinate index of each position channel.
+    pub position: Vec<usize>,
+    /// Measured-coordinate index of each force channel.
+    pub force: Vec<usize>,
+    /// Stop when the norm of the translational z̄ exceeds this, m.
+    pub dislocation: Option<f64>,
+    pub limits: Limits,
+    pub sequence: Sequence,
+    /// Model step h, s (the rates sent are q̇ · h / T).
+    pub step: f64,
+    /// Pace the loop at the cycle against a clock (a real robot).
+    pub real_time: bool,
+}
+
+/// Bits of the `flags` field of the `/rig` topic.
+pub mod rig_flags {
+    /// No new measurement arrived in time; the last one was used.
+    pub const LATE: u32 = 1;
+    /// The robot was told to hold (late measurements, a bad command, a stop).
+    pub const HOLD: u32 = 2;
+    /// The model's command was not finite and was not sent.
+    pub const NOT_FINITE: u32 = 4;
+    /// A force set-point was rate-limited.
+    pub const RATE_LIMITED: u32 = 8;
+    /// A force set-point was saturated at its limit.
+    pub const SATURATED: u32 = 16;
+    /// The rig reports the implant apart.
+    pub const SEPARATED: u32 = 32;
+    /// The cycle started after its deadline (real-time pacing).
+    pub const DEADLINE_MISS: u32 = 64;
+    /// The measurement was not finite and was not used.
+    pub const BAD_MEASUREMENT: u32 = 128;
+}
+
+/// Why the coupling ended a run.
+#[derive(Clone, Debug, PartialEq)]
+pub enum RigStop {
+    /// |z̄| of the translations beyond the rig's threshold, m.
+    Dislocation { displacement: f64, threshold: f64 },
+    /// A position or rate beyond its limit, or too many bad commands.
+    Safety { what: &'static str, channel: usize, value: f64, limit: f64 },
+    /// Too many late or missing measurements in a row.
+    Watchdog { late: u32 },
+    /// The rig is gone (stopped, unreachable, killed).
+    Lost,
+}
+
+impl RigStop {
+    pub fn code(&self) -> StopCode {
+        match self {
+            RigStop::Dislocation { .. } => StopCode::Dislocation,
+            RigStop::Safety { .. } | RigStop::Watchdog { .. } => StopCode::Safety,
+            RigStop::Lost => StopCode::RigLost,
+        }
+    }
+}
+
+impl std::fmt::Display for RigStop {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            RigStop::Dislocation { displacement, threshold } => write!(
+                f,
+                "dislocation: |z̄| = {:.3} mm beyond the rig's {:.3} mm",
+                displacement * 1e3,
+                threshold * 1e3
+            ),
+            RigStop::Safety { what, channel, value, limit } => {
+                write!(f, "safety stop: {what} on channel {channel}: {value:.6e} beyond the limit {limit:.6e}")
+            }
+            RigStop::Watchdog { late } => write!(f, "safety stop: watchdog, {late} late or missing measurements in a row"),
+            RigStop::Lost => write!(f, "rig lost"),
+        }
+    }
+}
+
+/// What happened on the link, over a run.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct CouplingStats {
+    pub cycles: u64,
+    pub late: u64,
+    pub held: u64,
+    pub not_finite: u64,
+    pub saturated: u64,
+    pub rate_limited: u64,
+    pub bad_measurements: u64,
+    /// Largest `tick − tick_echo`.
+    pub max_latency_ticks: u64,
+    /// Largest exchange time, s.
+    pub max_round_trip: f64,
+    pub deadline_misses: u64,
+    /// Most a cycle started after its deadline, s.
+    pub max_lateness: f64,
+    pub link: RigCounters,
+}
+
+/// The phase a cycle belongs to (the `phase` field of `/rig_sequence`).
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub enum Phase {
+    Tare = 1,
+    Approach = 2,
+    Load = 3,
+    Settle = 4,
+    Hold = 5,
+    RampDown = 6,
+}
+
+/// A model coupled to a rig for one run.
+pub struct Coupling {
+    rig: Box<dyn Rig>,
+    b: RigBinding,
+    command: Command,
+    measurement: Measurement,
+    /// The last command that passed the checks.
+    good: Command,
+    z_offset: Vec<f64>,
+    torque_offset: Vec<f64>,
+    /// z̄ for the model (b_z) and τ̄f (f).
+    z: Vec<f64>,
+    applied: Vec<f64>,
+    /// Per force channel: a translation (N) or a rotation (N·m).
+    is_translation: Vec<bool>,
+    position_is_translation: Vec<bool>,
+    late_in_row: u32,
+    bad_in_row: u32,
+    tick: u64,
+    flags: u32,
+    round_trip: f64,
+    stats: CouplingStats,
+    record: Vec<f64>,
+    lost: bool,
+    epoch: Option<Instant>,
+    cycles_since_epoch: u64,
+}
+
+impl Coupling {
+    /// Opens the session (not real-time) for a model with `f` free and `bz`
+    /// measured coordinates.
+    pub fn connect(mut rig: Box<dyn Rig>, binding: RigBinding, f: usize, bz: usize) -> Result<Coupling, RigError> {
+        let s = &binding.setup;
+        if s.position.len() != binding.position.len() || s.force.len() != binding.force.len() {
+            return Err(RigError::new("the rig binding's channels and indices disagree"));
+        }
+        if binding.position.iter().any(|&i| i >= f) || binding.force.iter().any(|&k| k >= bz) {
+            return Err(RigError::new("a rig channel names a coordinate the model does not have"));
+        }
+        if !(s.cycle > 0.0 && s.cycle.is_finite() && binding.step > 0.0 && binding.step.is_finite()) {
+            return Err(RigError::new("the rig cycle and the model step must be positive"));
+        }
+        rig.connect(s)?;
+        let command = Command::new(s);
+        let measurement = Measurement::new(s);
+        let is_translation = s.force.iter().map(|c| c.unit == "m").collect();
+        let position_is_translation = s.position.iter().map(|c| c.unit == "m").collect();
+        let width = 3 * s.position.len() + 2 * s.force.len() + s.position.len() + 4;
+        Ok(Coupling {
+            good: command.clone(),
+            command,
+            measurement,
+            z_offset: vec![0.0; s.force.len()],
+            torque_offset: vec![0.0; s.position.len()],
+            z: vec![0.0; bz],
+            applied: vec![0.0; f],
+            is_translation,
+            position_is_translation,
+            late_in_row: 0,
+            bad_in_row: 0,
+            tick: 0,
+            flags: 0,
+            round_trip: 0.0,
+            stats: CouplingStats::default(),
+            record: vec![0.0; width],
+            lost: false,
+            epoch: None,
+            cycles_since_epoch: 0,
+            rig,
+            b: binding,
+        })
+    }
+
+    /// The name of the rig.
+    pub fn rig_name(&self) -> String {
+        self.rig.name()
+    }
+
+    pub fn binding(&self) -> &RigBinding {
+        &self.b
+    }
+
+    /// z̄ for the model (b_z, measured-coordinate order).
+    pub fn measured(&self) -> &[f64] {
+        &self.z
+    }
+
+    /// τ̄f for the model (f; zero without torque feedback).
+    pub fn applied(&self) -> &[f64] {
+        &self.applied
+    }
+
+    /// Flags of the last cycle ([`rig_flags`]).
+    pub fn flags(&self) -> u32 {
+        self.flags
+    }
+
+    pub fn stats(&self) -> CouplingStats {
+        let mut s = self.stats.clone();
+        s.link = self.rig.counters();
+        s
+    }
+
+    /// Field names and units of [`Coupling::record`] (the `/rig` topic).
+    pub fn fields(setup: &RigSetup) -> Vec<(String, String)> {
+        let mut out = Vec::new();
+        let rate = |u: &str| format!("{u}/s");
+        let force = |u: &str| if u == "m" { "N".to_string() } else { "N*m".to_string() };
+        for c in &setup.position {
+            out.push((format!("{}_command", c.name), c.unit.clone()));
+        }
+        for c in &setup.position {
+            out.push((format!("{}_rate_command", c.name), rate(&c.unit)));
+        }
+        for c in &setup.force {
+            out.push((format!("{}_force_command", c.name), force(&c.unit)));
+        }
+        for c in &setup.force {
+            out.push((format!("{}_measured", c.name), c.unit.clone()));
+        }
+        for c in &setup.position {
+            out.push((format!("{}_torque_measured", c.name), force(&c.unit)));
+        }
+        for c in &setup.position {
+            out.push((format!("{}_applied", c.name), force(&c.unit)));
+        }
+        for (n, u) in [("status", "1"), ("latency", "1"), ("flags", "1"), ("round_trip", "s")] {
+            out.push((n.to_string(), u.to_string()));
+        }
+        out
+    }
+
+    /// The values of the last cycle, in [`Coupling::fields`] order: the
+    /// command sent, the measurement as received, τ̄f as applied, the rig's
+    /// status, `tick − tick_echo`, [`rig_flags`], the exchange time.
+    pub fn record(&self) -> &[f64] {
+        &self.record
+    }
+
+    fn fill_record(&mut self) {
+        let (np, nf) = (self.command.positions.len(), self.command.forces.len());
+        let r = &mut self.record;
+        let mut at = 0;
+        for v in self.command.positions.iter().chain(&self.command.rates).chain(&self.command.forces) {
+            r[at] = *v;
+            at += 1;
+        }
+        for v in self.measurement.displacements.iter().chain(&self.measurement.torques) {
+            r[at] = *v;
+            at += 1;
+        }
+        for (i, &q) in self.b.position.iter().enumerate().take(np) {
+            r[at + i] = self.applied[q];
+        }
+        at += np;
+        debug_assert_eq!(at + 4, 4 * np + 2 * nf + 4);
+        r[at] = f64::from(self.measurement.status);
+        r[at + 1] = self.command.tick.saturating_sub(self.measurement.tick_echo) as f64;
+        r[at + 2] = f64::from(self.flags);
+        r[at + 3] = self.round_trip;
+    }
+
+    /// Waits for the cycle's deadline when pacing against a clock.
+    fn pace(&mut self) {
+        if !self.b.real_time {
+            return;
+        }
+        let period = Duration::from_secs_f64(self.b.setup.cycle);
+        let epoch = *self.epoch.get_or_insert_with(Instant::now);
+        let deadline = epoch + period.mul_f64(self.cycles_since_epoch as f64);
+        self.cycles_since_epoch += 1;
+        let now = Instant::now();
+        if now > deadline + period {
+            let late = (now - deadline).as_secs_f64();
+            self.stats.deadline_misses += 1;
+            self.stats.max_lateness = self.stats.max_lateness.max(late);
+            self.flags |= rig_flags::DEADLINE_MISS;
+            return;
+        }
+        if deadline > now + Duration::from_micros(200) {
+            std::thread::sleep(deadline - now - Duration::from_micros(150));
+        }
+        while Instant::now() < deadline {
+            std::hint::spin_loop();
+        }
+    }
+
+    /// Sends `self.command` and takes the answer; `Err` only when the rig is lost.
+    fn transfer(&mut self) -> Result<Exchange, RigStop> {
+        self.pace();
+        self.command.tick = self.tick;
+        self.tick += 1;
+        let started = Instant::now();
+        let got = self.rig.exchange(&self.command, &mut self.measurement);
+        self.round_trip = started.elapsed().as_secs_f64();
+        self.stats.cycles += 1;
+        self.stats.max_round_trip = self.stats.max_round_trip.max(self.round_trip);
+        match got {
+            Exchange::Fresh => {
+                let m = &self.measurement;
+                if m.displacements.iter().chain(&m.torques).all(|v| v.is_finite()) {
+                    self.late_in_row = 0;
+                    let latency = self.command.tick.saturating_sub(m.tick_echo);
+                    self.stats.max_latency_ticks = self.stats.max_latency_ticks.max(latency);
+                    if m.status & rig_status::SEPARATED != 0 {
+                        self.flags |= rig_flags::SEPARATED;
+                    }
+                    Ok(Exchange::Fresh)
+                } else {
+                    self.stats.bad_measurements += 1;
+                    self.flags |= rig_flags::BAD_MEASUREMENT | rig_flags::LATE;
+                    self.late_in_row += 1;
+                    Ok(Exchange::Late)
+                }
+            }
+            Exchange::Late => {
+                self.stats.late += 1;
+                self.flags |= rig_flags::LATE;
+                self.late_in_row += 1;
+                Ok(Exchange::Late)
+            }
+            Exchange::Lost => {
+                self.lost = true;
+                Err(RigStop::Lost)
+            }
+        }
+    }
+
+    /// The measured values as the model sees them, and the dislocation check.
+    fn take_measurement(&mut self) -> Result<(), RigStop> {
+        for (k, &z) in self.b.force.iter().enumerate() {
+            self.z[z] = self.measurement.displacements[k] - self.z_offset[k];
+        }
+        if self.b.setup.torque_feedback {
+            for (i, &q) in self.b.position.iter().enumerate() {
+                self.applied[q] = self.measurement.torques[i] - self.torque_offset[i];
+            }
+        }
+        if let Some(threshold) = self.b.dislocation {
+            let d2: f64 = self
+                .b
+                .force
+                .iter()
+                .zip(&self.is_translation)
+                .filter(|(_, t)| **t)
+                .map(|(&z, _)| self.z[z] * self.z[z])
+                .sum();
+            let displacement = d2.sqrt();
+            if displacement > threshold {
+                return Err(RigStop::Dislocation { displacement, threshold });
+            }
+        }
+        Ok(())
+    }
+
+    /// One cycle of the run at model time `t`: the position channels of
+    /// `q`, `qd` and the force channels of the complete reaction `reaction`
+    /// (b_z) go out, z̄ and τ̄f come back ([`Coupling::measured`],
+    /// [`Coupling::applied`]). See the module docs.
+    pub fn exchange(&mut self, t: f64, q: &[f64], qd: &[f64], reaction: &[f64]) -> Result<(), RigStop> {
+        self.flags = 0;
+        let scale = self.b.step / self.b.setup.cycle;
+        let l = &self.b.limits;
+        let mut finite = true;
+        for (i, &k) in self.b.position.iter().enumerate() {
+            let (p, v) = (q[k], qd[k] * scale);
+            finite &= p.is_finite() && v.is_finite();
+            self.command.positions[i] = p;
+            self.command.rates[i] = v;
+        }
+        for (k, &z) in self.b.force.iter().enumerate() {
+            let f = reaction[z];
+            finite &= f.is_finite();
+            self.command.forces[k] = f;
+        }
+        self.command.time = t;
+        self.command.flags = 0;
+        if !finite {
+            self.stats.not_finite += 1;
+            self.bad_in_row += 1;
+            self.flags |= rig_flags::NOT_FINITE | rig_flags::HOLD;
+            if self.bad_in_row > l.bad_stop {
+                return Err(RigStop::Safety { what: "non-finite commands", channel: 0, value: f64::NAN, limit: f64::from(l.bad_stop) });
+            }
+            self.command.positions.copy_from_slice(&self.good.positions);
+            self.command.rates.fill(0.0);
+            self.command.forces.copy_from_slice(&self.good.forces);
+            self.command.time = t;
+        } else {
+            self.bad_in_row = 0;
+            for i in 0..self.command.positions.len() {
+                let (p, v) = (self.command.positions[i], self.command.rates[i]);
+                let translation = self.position_is_translation[i];
+                let (max_p, max_v) =
+                    if translation { (l.max_translation, l.max_linear_rate) } else { (l.max_angle, l.max_angular_rate) };
+                if p.abs() > max_p {
+                    return Err(RigStop::Safety { what: "position limit", channel: i, value: p, limit: max_p });
+                }
+                if v.abs() > max_v {
+                    return Err(RigStop::Safety { what: "rate limit", channel: i, value: v, limit: max_v });
+                }
+            }
+            let cycle = self.b.setup.cycle;
+            for k in 0..self.command.forces.len() {
+                let (max_f, max_rate) =
+                    if self.is_translation[k] { (l.max_force, l.max_force_rate) } else { (l.max_torque, l.max_torque_rate) };
+                let mut f = self.command.forces[k];
+                if f.abs() > max_f {
+                    f = f.clamp(-max_f, max_f);
+                    self.flags |= rig_flags::SATURATED;
+                    self.stats.saturated += 1;
+                }
+                // The first cycle starts from the loaded state.
+                if self.stats.cycles > 0 || self.good.forces[k] != 0.0 {
+                    let step = max_rate * cycle;
+                    let last = self.good.forces[k];
+                    if (f - last).abs() > step {
+                        f = last + (f - last).clamp(-step, step);
+                        self.flags |= rig_flags::RATE_LIMITED;
+                        self.stats.rate_limited += 1;
+                    }
+                }
+                self.command.forces[k] = f;
+            }
+            self.good.positions.copy_from_slice(&self.command.positions);
+            self.good.rates.copy_from_slice(&self.command.rates);
+            self.good.forces.copy_from_slice(&self.command.forces);
+        }
+        if self.late_in_row >= l.late_hold || self.flags & rig_flags::HOLD != 0 {
+            self.command.flags |= command_flags::HOLD;
+            self.flags |= rig_flags::HOLD;
+            self.stats.held += 1;
+        }
+        let got = self.transfer();
+        let got = match got {
+            Ok(g) => g,
+            Err(stop) => {
+                self.fill_record();
+                return Err(stop);
+            }
+        };
+        if got == Exchange::Late && self.late_in_row > self.b.limits.late_stop {
+            self.fill_record();
+            return Err(RigStop::Watchdog { late: self.late_in_row });
+        }
+        let result = if got == Exchange::Fresh { self.take_measurement() } else { Ok(()) };
+        self.fill_record();
+        result
+    }
+
+    /// One sequence cycle: `positions`, `rates`, `forces` with `flags`.
+    fn sequence_cycle(&mut self, phase: Phase, flags: u32, on_cycle: &mut dyn FnMut(&Coupling, Phase)) -> Result<Exchange, RigStop> {
+        self.flags = 0;
+        self.command.flags = flags;
+        let got = self.transfer();
+        self.fill_record();
+        on_cycle(self, phase);
+        got
+    }
+
+    /// The start-up sequence (see the module docs) towards the initial
+    /// pose `q0` (f) and the initial reaction `reaction0` (b_z);
+    /// `on_cycle` sees every cycle (for recording). Not real-time.
+    pub fn start(&mut self, q0: &[f64], reaction0: &[f64], on_cycle: &mut dyn FnMut(&Coupling, Phase)) -> Result<(), RigStop> {
+        let seq = self.b.sequence.clone();
+        let cycle = self.b.setup.cycle;
+        let (np, nf) = (self.command.positions.len(), self.command.forces.len());
+        let target: Vec<f64> = self.b.position.iter().map(|&k| q0[k]).collect();
+        let force: Vec<f64> = self.b.force.iter().map(|&z| reaction0[z]).collect();
+        if !target.iter().chain(&force).all(|v| v.is_finite()) {
+            return Err(RigStop::Safety { what: "non-finite initial state", channel: 0, value: f64::NAN, limit: 0.0 });
+        }
+        // Tare: at the rig's home, no force.
+        self.command.positions.fill(0.0);
+        self.command.rates.fill(0.0);
+        self.command.forces.fill(0.0);
+        let mut torque_sum = vec![0.0; np];
+        let mut fresh = 0u32;
+        for _ in 0..seq.tare {
+            if self.sequence_cycle(Phase::Tare, command_flags::STARTUP, on_cycle)? == Exchange::Fresh {
+                fresh += 1;
+                for (s, t) in torque_sum.iter_mut().zip(&self.measurement.torques) {
+                    *s += t;
+                }
+            }
+        }
+        if fresh > 0 {
+            for (o, s) in self.torque_offset.iter_mut().zip(&torque_sum) {
+                *o = s / f64::from(fresh);
+            }
+        }
+        // Approach: a smooth (cosine) ramp to the initial pose.
+        let n = (seq.approach / cycle).ceil() as u32;
+        for k in 1..=n {
+            let s = f64::from(k) / f64::from(n);
+            let w = 0.5 - 0.5 * (std::f64::consts::PI * s).cos();
+            let dw = 0.5 * std::f64::consts::PI * (std::f64::consts::PI * s).sin() / (f64::from(n) * cycle);
+            for i in 0..np {
+                self.command.positions[i] = w * target[i];
+                self.command.rates[i] = dw * target[i];
+            }
+            self.check_startup_limits()?;
+            self.sequence_cycle(Phase::Approach, command_flags::STARTUP, on_cycle)?;
+        }
+        self.command.positions.copy_from_slice(&target);
+        self.command.rates.fill(0.0);
+        // Load: the forces ramp to their initial values.
+        let m = (seq.load / cycle).ceil() as u32;
+        for k in 1..=m {
+            let s = f64::from(k) / f64::from(m);
+            for j in 0..nf {
+                self.command.forces[j] = s * force[j];
+            }
+            self.check_startup_limits()?;
+            self.sequence_cycle(Phase::Load, command_flags::STARTUP, on_cycle)?;
+        }
+        self.command.forces.copy_from_slice(&force);
+        // Settle.
+        for _ in 0..seq.settle_max {
+            let got = self.sequence_cycle(Phase::Settle, command_flags::STARTUP, on_cycle)?;
+            if got == Exchange::Fresh && self.measurement.status & rig_status::SETTLED != 0 {
+                break;
+            }
+        }
+        // Zero the displacements here.
+        if seq.tare + n + m + seq.settle_max > 0 {
+            self.z_offset.copy_from_slice(&self.measurement.displacements);
+        }
+        self.good.positions.copy_from_slice(&target);
+        self.good.rates.fill(0.0);
+        self.good.forces.copy_from_slice(&force);
+        self.late_in_row = 0;
+        Ok(())
+    }
+
+    fn check_startup_limits(&self) -> Result<(), RigStop> {
+        let l = &self.b.limits;
+        for (i, &p) in self.command.positions.iter().enumerate() {
+            let max = if self.position_is_translation[i] { l.max_translation } else { l.max_angle };
+            if p.abs() > max {
+                return Err(RigStop::Safety { what: "position limit", channel: i, value: p, limit: max });
+            }
+        }
+        for (k, &f) in self.command.forces.iter().enumerate() {
+            let max = if self.is_translation[k] { l.max_force } else { l.max_torque };
+            if f.abs() > max {
+                return Err(RigStop::Safety { what: "initial force limit", channel: k, value: f, limit: max });
+            }
+        }
+        Ok(())
+    }
+
+    /// The stop sequence and the end of the session (see the module docs).
+    /// Not real-time.
+    pub fn stop(&mut self, code: StopCode, on_cycle: &mut dyn FnMut(&Coupling, Phase)) {
+        if self.lost {
+            return;
+        }
+        let seq = self.b.sequence.clone();
+        let cycle = self.b.setup.cycle;
+        self.command.positions.copy_from_slice(&self.good.positions);
+        self.command.rates.fill(0.0);
+        self.command.forces.copy_from_slice(&self.good.forces);
+        let hold = (seq.hold / cycle).ceil() as u32;
+        for _ in 0..hold {
+            if self.sequence_cycle(Phase::Hold, command_flags::HOLD, on_cycle).is_err() {
+                return;
+            }
+        }
+        let ramp = (seq.ramp / cycle).ceil() as u32;
+        for k in 1..=ramp {
+            let s = 1.0 - f64::from(k) / f64::from(ramp);
+            for (f, g) in self.command.forces.iter_mut().zip(&self.good.forces) {
+                *f = s * g;
+            }
+            if self.sequence_cycle(Phase::RampDown, command_flags::RAMP_DOWN, on_cycle).is_err() {
+                return;
+            }
+        }
+        self.rig.disconnect(code);
+    }
+}
