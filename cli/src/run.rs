@@ -319,6 +319,12 @@ fn rig_choice(rig: &str) -> Result<RigChoice, Failure> {
     }
 }
 
+/// The rig `hilc run` uses by default: the simulated rig the scenario's rig
+/// block names, seed 0 (`None` for a scenario without a rig).
+pub fn default_coupling(prepared: &Prepared) -> Result<Option<Coupling>, Failure> {
+    open_rig(prepared, RigChoice::Sim(None), 0, &[])
+}
+
 /// Opens the scenario's rig as `--rig` asks (`None`: run the model alone).
 fn open_rig(prepared: &Prepared, choice: RigChoice, seed: u64, rig_sets: &[(String, f64)]) -> Result<Option<Coupling>, Failure> {
     let Some(plan) = &prepared.rig else {

@@ -13,8 +13,9 @@
 //! The files change only with `HILC_BLESS=1 cargo test -p hilc-tests --test
 //! golden`; say in the commit why the trajectory changed.
 
-use hilc_cli::run::{Job, prepare};
-use hilc_runtime::inverse_run::{inverse_topics, run_inverse};
+use hilc_cli::run::{Job, default_coupling, prepare};
+use hilc_runtime::inverse_run::{inverse_topics, run_inverse_coupled};
+use hilc_runtime::run::{rig_topics, run_forward_coupled};
 use hilc_runtime::record::{RecorderConfig, read_recording, start};
 use hilc_runtime::run::{Progress, StopReason, run_forward, topics};
 use std::path::{Path, PathBuf};
@@ -39,19 +40,31 @@ fn run_scenario(model: &Path, scenario: &str) -> Trajectory {
     let dir = std::env::temp_dir().join(format!("hilc-golden-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("temp dir");
     let file = dir.join(format!("{}-{scenario}.mcap", prepared.loaded.model.name));
-    let (topics, compared) = match &prepared.job {
+    let (mut topics, compared) = match &prepared.job {
         Job::Forward(_) => (topics(&prepared.compiled, &prepared.units), &["/state"][..]),
         Job::Inverse(_) => (inverse_topics(&prepared.compiled, &prepared.units), &["/net_torques", "/reactions", "/activations"][..]),
     };
+    // As `hilc run` runs it: against the simulated rig the scenario names.
+    let mut coupling = default_coupling(&prepared).unwrap_or_else(|f| panic!("{}: {}", model.display(), f.message));
+    if let Some(c) = &coupling {
+        topics.extend(rig_topics(c));
+    }
     let (recorder, mut sink) = start(&file, topics, prepared.metadata.clone(), RecorderConfig::default()).expect("recorder");
     let (stop, progress) = (AtomicBool::new(false), Progress::default());
     let summary = match &prepared.job {
-        Job::Forward(run) => run_forward(&prepared.compiled, run, Some(&mut sink), &stop, &progress),
-        Job::Inverse(run) => run_inverse(&prepared.compiled, run, Some(&mut sink), &stop, &progress),
+        Job::Forward(run) => run_forward_coupled(&prepared.compiled, run, coupling.as_mut(), Some(&mut sink), &stop, &progress),
+        Job::Inverse(run) => run_inverse_coupled(&prepared.compiled, run, coupling.as_mut(), Some(&mut sink), &stop, &progress),
     };
     drop(sink);
     recorder.finish().expect("recording finishes");
-    assert_eq!(summary.reason, StopReason::Completed, "{}/{scenario}", model.display());
+    // A test may end on a dislocation (a result, not a failure); its
+    // golden trajectory ends there, and a moved stop shows as a length change.
+    assert!(
+        matches!(summary.reason, StopReason::Completed | StopReason::Rig(hilc_runtime::rig::coupling::RigStop::Dislocation { .. })),
+        "{}/{scenario}: {}",
+        model.display(),
+        summary.reason
+    );
     let recording = read_recording(&file).expect("recording reads back");
     assert!(recording.complete);
     let chosen: Vec<_> = compared
