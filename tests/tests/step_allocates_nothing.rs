@@ -108,3 +108,44 @@ fn inverse_steps_of_every_model_allocate_nothing() {
         assert_eq!(during, 0, "{}: {during} allocations in 1000 inverse steps", path.display());
     }
 }
+
+/// A coupled step allocates nothing: the exchange with every simulated rig
+/// (the runtime's checks, the robot, the implant) and the step it feeds,
+/// over 1000 cycles.
+#[test]
+fn coupled_steps_allocate_nothing() {
+    use hilc_cli::run::{Job, default_coupling, prepare};
+    use hilc_runtime::reactions::Reactions;
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models");
+    for (file, scenario) in [("thr_hip.hil", "stand"), ("oscillator_hil.hil", "ring_down"), ("leg_loop.hil", "stand")] {
+        let prepared = prepare(&dir.join(file), Some(scenario), &[]).unwrap_or_else(|f| panic!("{}", f.message));
+        let Job::Forward(run) = &prepared.job else { panic!("a forward scenario") };
+        let cm = &prepared.compiled;
+        let mut coupling = default_coupling(&prepared).unwrap_or_else(|f| panic!("{}", f.message)).expect("a rig");
+        let mut sim = Simulation::new(cm, run.integrator, Evaluator::Jit);
+        let mut reactions = Reactions::new(cm);
+        let passive = vec![0.0; cm.layout().muscles.len()];
+        let mut lambda = vec![0.0; cm.constraint_count()];
+        let mut reaction = vec![0.0; cm.names().measured_coords.len()];
+        let mut cycles = 0u32;
+        let during = allocations_in(|| {
+            for _ in 0..1000 {
+                let s = sim.state();
+                if coupling.exchange(s.t, &s.q, &s.qd, &reaction).is_err() {
+                    break;
+                }
+                sim.set_measured(coupling.measured());
+                sim.applied_mut().copy_from_slice(coupling.applied());
+                sim.evaluate().expect("evaluate");
+                sim.evaluate_outputs();
+                lambda.copy_from_slice(sim.multipliers());
+                reactions.complete(cm, sim.data_mut(), None, &passive, &lambda);
+                reaction.copy_from_slice(reactions.measured());
+                sim.advance(run.step).expect("advance");
+                cycles += 1;
+            }
+        });
+        assert!(cycles >= 300, "{file}: only {cycles} cycles before the rig stopped");
+        assert_eq!(during, 0, "{file}: {during} allocations in {cycles} coupled steps");
+    }
+}

@@ -756,3 +756,226 @@ impl Coupling {
         self.rig.disconnect(code);
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rig::Channel;
+    use std::sync::{Arc, Mutex};
+
+    /// What the scripted rig saw and answers.
+    #[derive(Default)]
+    struct Log {
+        commands: Vec<Command>,
+        /// Answers by cycle (default Fresh).
+        answers: Vec<(u64, Exchange)>,
+        /// Displacement (m) and torque returned, by cycle.
+        displacement: Option<Box<dyn Fn(u64) -> f64 + Send>>,
+        torque: f64,
+        status: u32,
+        disconnected: Option<StopCode>,
+    }
+
+    struct Scripted(Arc<Mutex<Log>>);
+
+    impl Rig for Scripted {
+        fn name(&self) -> String {
+            "scripted".into()
+        }
+        fn connect(&mut self, _: &RigSetup) -> Result<(), RigError> {
+            Ok(())
+        }
+        fn exchange(&mut self, command: &Command, m: &mut Measurement) -> Exchange {
+            let mut log = self.0.lock().unwrap();
+            let cycle = log.commands.len() as u64;
+            log.commands.push(command.clone());
+            let answer = log.answers.iter().find(|(c, _)| *c == cycle).map_or(Exchange::Fresh, |a| a.1);
+            if answer == Exchange::Fresh {
+                m.tick_echo = command.tick;
+                let d = log.displacement.as_ref().map_or(0.0, |f| f(cycle));
+                m.displacements.fill(d);
+                m.torques.fill(log.torque);
+                m.status = log.status;
+            }
+            answer
+        }
+        fn disconnect(&mut self, reason: StopCode) {
+            self.0.lock().unwrap().disconnected = Some(reason);
+        }
+    }
+
+    /// One rotation position channel (q[0]) and one translation force
+    /// channel (z[0]), torque feedback, a 1 mm dislocation threshold.
+    fn coupled(sequence: Sequence, log: &Arc<Mutex<Log>>) -> Coupling {
+        let binding = RigBinding {
+            setup: RigSetup {
+                cycle: 0.004,
+                position: vec![Channel::new("flex", "rad")],
+                force: vec![Channel::new("z", "m")],
+                torque_feedback: true,
+            },
+            position: vec![0],
+            force: vec![0],
+            dislocation: Some(1e-3),
+            limits: Limits::default(),
+            sequence,
+            step: 0.001,
+            real_time: false,
+        };
+        Coupling::connect(Box::new(Scripted(Arc::clone(log))), binding, 1, 1).expect("connects")
+    }
+
+    fn sent(log: &Arc<Mutex<Log>>) -> Vec<Command> {
+        log.lock().unwrap().commands.clone()
+    }
+
+    #[test]
+    fn a_cycle_sends_the_last_step_and_feeds_the_measurement_back() {
+        let log = Arc::new(Mutex::new(Log { torque: -0.4, displacement: Some(Box::new(|_| 2e-5)), ..Log::default() }));
+        let mut c = coupled(Sequence::immediate(), &log);
+        c.exchange(0.5, &[0.3], &[2.0], &[800.0]).expect("cycle");
+        let cmd = &sent(&log)[0];
+        assert_eq!((cmd.positions[0], cmd.forces[0], cmd.time, cmd.flags), (0.3, 800.0, 0.5, 0));
+        // The robot's time runs T/h = 4 times slower.
+        assert_eq!(cmd.rates[0], 0.5);
+        assert_eq!(c.measured(), [2e-5]);
+        assert_eq!(c.applied(), [-0.4]);
+        assert_eq!(c.flags(), 0);
+    }
+
+    #[test]
+    fn a_non_finite_command_is_never_sent_and_too_many_stop_the_run() {
+        let log = Arc::new(Mutex::new(Log::default()));
+        let mut c = coupled(Sequence::immediate(), &log);
+        c.exchange(0.0, &[0.2], &[0.0], &[500.0]).expect("good");
+        c.exchange(0.001, &[f64::NAN], &[0.0], &[500.0]).expect("held");
+        let cmd = sent(&log)[1].clone();
+        assert_eq!((cmd.positions[0], cmd.forces[0]), (0.2, 500.0), "the last good command again");
+        assert_ne!(cmd.flags & command_flags::HOLD, 0);
+        assert_ne!(c.flags() & rig_flags::NOT_FINITE, 0);
+        let mut stop = None;
+        for k in 0..20 {
+            if let Err(s) = c.exchange(0.002, &[0.2], &[0.0], &[f64::INFINITY]) {
+                stop = Some((k, s));
+                break;
+            }
+        }
+        let (k, s) = stop.expect("stops");
+        assert_eq!(k, 9, "bad_stop = 10: ten held cycles in a row (one above, nine here), the eleventh stops");
+        assert!(matches!(s, RigStop::Safety { what: "non-finite commands", .. }));
+        assert!(sent(&log).iter().all(|c| c.positions.iter().chain(&c.rates).chain(&c.forces).all(|v| v.is_finite())));
+    }
+
+    #[test]
+    fn limits_stop_saturate_and_rate_limit() {
+        let log = Arc::new(Mutex::new(Log::default()));
+        let mut c = coupled(Sequence::immediate(), &log);
+        c.exchange(0.0, &[0.1], &[0.0], &[1000.0]).expect("first");
+        // +1000 N in one 4 ms cycle is beyond 60 kN/s: 240 N per cycle.
+        c.exchange(0.001, &[0.1], &[0.0], &[2000.0]).expect("rate-limited");
+        assert_eq!(sent(&log)[1].forces[0], 1240.0);
+        assert_ne!(c.flags() & rig_flags::RATE_LIMITED, 0);
+        // Saturation at 6 kN (reached by rate-limited steps).
+        for k in 0..40 {
+            c.exchange(0.002 + f64::from(k) * 1e-3, &[0.1], &[0.0], &[9000.0]).expect("saturated");
+        }
+        assert_eq!(sent(&log).last().unwrap().forces[0], 6000.0);
+        assert_ne!(c.flags() & rig_flags::SATURATED, 0);
+        // A position beyond its limit stops the run; nothing is sent.
+        let before = sent(&log).len();
+        let s = c.exchange(0.1, &[3.0], &[0.0], &[6000.0]).expect_err("stops");
+        assert!(matches!(s, RigStop::Safety { what: "position limit", channel: 0, .. }), "{s}");
+        assert_eq!(sent(&log).len(), before);
+        let s = c.exchange(0.1, &[0.1], &[40.0], &[6000.0]).expect_err("stops");
+        assert!(matches!(s, RigStop::Safety { what: "rate limit", .. }), "{s}");
+    }
+
+    #[test]
+    fn the_watchdog_holds_then_stops_and_a_lost_rig_ends_the_run() {
+        let answers = (1..40).map(|k| (k, Exchange::Late)).collect();
+        let log = Arc::new(Mutex::new(Log { answers, displacement: Some(Box::new(|_| 1e-5)), ..Log::default() }));
+        let mut c = coupled(Sequence::immediate(), &log);
+        let mut result = Ok(());
+        let mut cycles = 0;
+        while result.is_ok() && cycles < 40 {
+            result = c.exchange(0.0, &[0.1], &[0.0], &[100.0]);
+            cycles += 1;
+        }
+        assert_eq!(result, Err(RigStop::Watchdog { late: 26 }));
+        assert_eq!(cycles, 27, "one good cycle, then 26 late ones");
+        let cmds = sent(&log);
+        // Late measurements 1–3: the robot is told to hold from the 4th command on.
+        assert!(cmds[..4].iter().all(|c| c.flags & command_flags::HOLD == 0));
+        assert!(cmds[4..].iter().all(|c| c.flags & command_flags::HOLD != 0));
+        assert_eq!(c.measured(), [1e-5], "the last measurement is kept");
+        assert_eq!(c.stats().late, 26);
+        // The stop sequence still talks to a rig that answers late…
+        c.stop(StopCode::Safety, &mut |_, _| {});
+        assert_eq!(log.lock().unwrap().disconnected, Some(StopCode::Safety));
+
+        // … but not to a lost one.
+        let log = Arc::new(Mutex::new(Log { answers: vec![(2, Exchange::Lost)], ..Log::default() }));
+        let mut c = coupled(Sequence::default(), &log);
+        let s = c.start(&[0.2], &[300.0], &mut |_, _| {}).expect_err("lost during start-up");
+        assert_eq!(s, RigStop::Lost);
+        let n = sent(&log).len();
+        c.stop(StopCode::RigLost, &mut |_, _| {});
+        assert_eq!(sent(&log).len(), n);
+        assert_eq!(log.lock().unwrap().disconnected, None);
+    }
+
+    #[test]
+    fn a_displacement_beyond_the_threshold_is_a_dislocation() {
+        let log = Arc::new(Mutex::new(Log { displacement: Some(Box::new(|k| 2e-4 * k as f64)), ..Log::default() }));
+        let mut c = coupled(Sequence::immediate(), &log);
+        let mut k = 0;
+        let stop = loop {
+            if let Err(s) = c.exchange(0.0, &[0.1], &[0.0], &[100.0]) {
+                break s;
+            }
+            k += 1;
+        };
+        assert_eq!(k, 6, "cycles 0–5 (up to 1.0 mm) pass; 1.2 mm in cycle 6 is the first beyond 1 mm");
+        let RigStop::Dislocation { displacement, threshold } = stop else { panic!("{stop}") };
+        assert!((displacement - 1.2e-3).abs() < 1e-15 && threshold == 1e-3);
+        assert_eq!(stop.code(), StopCode::Dislocation);
+    }
+
+    #[test]
+    fn start_up_tares_approaches_loads_and_zeroes_then_stop_holds_and_ramps_down() {
+        let log = Arc::new(Mutex::new(Log {
+            torque: 0.25,
+            displacement: Some(Box::new(|_| 3e-5)),
+            status: rig_status::READY | rig_status::SETTLED,
+            ..Log::default()
+        }));
+        let seq = Sequence { tare: 5, approach: 0.04, load: 0.02, settle_max: 10, hold: 0.008, ramp: 0.016 };
+        let mut c = coupled(seq, &log);
+        let mut phases = Vec::new();
+        c.start(&[0.6], &[400.0], &mut |_, p| phases.push(p)).expect("starts");
+        use Phase::*;
+        // 5 tare, 10 approach, 5 load, 1 settle (SETTLED at once).
+        assert_eq!(phases.len(), 21);
+        assert!(phases[..5].iter().all(|p| *p == Tare) && phases[5..15].iter().all(|p| *p == Approach));
+        assert!(phases[15..20].iter().all(|p| *p == Load) && phases[20] == Settle);
+        let cmds = sent(&log);
+        assert!(cmds[..5].iter().all(|c| c.positions[0] == 0.0 && c.forces[0] == 0.0));
+        assert!(cmds[5..15].windows(2).all(|w| w[1].positions[0] > w[0].positions[0]), "a monotonic approach");
+        assert!((cmds[14].positions[0] - 0.6).abs() < 1e-15 && cmds[14].forces[0] == 0.0);
+        assert_eq!(cmds[19].forces[0], 400.0);
+        assert!(cmds[..21].iter().all(|c| c.flags & command_flags::STARTUP != 0));
+        // The tare and the zero: the first run cycle sees τ̄f = 0, z̄ = 0.
+        c.exchange(0.0, &[0.6], &[0.0], &[400.0]).expect("first cycle");
+        assert_eq!(c.applied(), [0.0]);
+        assert_eq!(c.measured(), [0.0]);
+        let mut phases = Vec::new();
+        c.stop(StopCode::Completed, &mut |_, p| phases.push(p));
+        assert_eq!(phases, [vec![Hold; 2], vec![RampDown; 4]].concat());
+        let cmds = sent(&log);
+        let tail = &cmds[cmds.len() - 6..];
+        assert!(tail[..2].iter().all(|c| c.flags & command_flags::HOLD != 0 && c.forces[0] == 400.0));
+        assert_eq!(tail.iter().skip(2).map(|c| c.forces[0]).collect::<Vec<_>>(), [300.0, 200.0, 100.0, 0.0]);
+        assert!(tail.iter().all(|c| c.positions[0] == 0.6));
+        assert_eq!(log.lock().unwrap().disconnected, Some(StopCode::Completed));
+    }
+}
