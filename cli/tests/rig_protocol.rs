@@ -228,3 +228,50 @@ fn bad_arguments_exit_2_with_a_hint() {
     let err = usage_error(&["rig", "serve", "--sim", "thr", "--listen", "127.0.0.1:0", "--set", "no_such_parameter=1"]);
     assert!(err.contains("unknown parameter `no_such_parameter`"), "{err}");
 }
+
+/// `hilc run` against the simulated THR in process and against the same
+/// sim served by `hilc rig serve` over UDP records the same run: every
+/// topic equal bit for bit but the measured round-trip times.
+#[test]
+fn a_run_over_the_protocol_records_what_the_in_process_rig_records() {
+    let dir = std::env::temp_dir().join(format!("hilc-rig-identity-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let model = concat!(env!("CARGO_MANIFEST_DIR"), "/../models/thr_hip.hil");
+    let run = |rig: &str, out: &str| {
+        let o = Process::new(env!("CARGO_BIN_EXE_hilc"))
+            .args(["run", model, "--scenario", "walk_single_support", "--rig", rig, "--out"])
+            .arg(dir.join(out))
+            .output()
+            .expect("hilc runs");
+        assert!(o.status.success(), "--rig {rig}: {}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+        let csv = dir.join(format!("{out}.csv.d"));
+        let e = Process::new(env!("CARGO_BIN_EXE_hilc")).arg("export").arg(dir.join(out)).arg("--csv").arg(&csv).output().unwrap();
+        assert!(e.status.success());
+        csv
+    };
+    let local = run("sim", "local.mcap");
+    let server = Server::start(&["--sim", "thr", "--sessions", "1"]);
+    let remote = run(&format!("udp://{}", server.addr), "remote.mcap");
+    let (status, err) = server.wait();
+    assert_eq!(status, 0, "{err}");
+    let mut compared = 0;
+    for entry in std::fs::read_dir(&local).unwrap() {
+        let name = entry.unwrap().file_name();
+        let a = std::fs::read_to_string(local.join(&name)).unwrap();
+        let b = std::fs::read_to_string(remote.join(&name)).unwrap_or_else(|_| panic!("{name:?} missing over UDP"));
+        // Wall-clock fields differ: step and round-trip times, and the
+        // sequence cycles' own clock is the same count of cycles.
+        let header: Vec<&str> = a.lines().next().unwrap().split(',').collect();
+        let skip: Vec<usize> =
+            header.iter().enumerate().filter(|(_, h)| h.starts_with("round_trip") || h.starts_with("step_time")).map(|(i, _)| i).collect();
+        let strip = |text: &str| -> Vec<Vec<String>> {
+            text.lines()
+                .map(|l| l.split(',').enumerate().filter(|(i, _)| !skip.contains(i)).map(|(_, c)| c.to_string()).collect())
+                .collect()
+        };
+        assert_eq!(strip(&a), strip(&b), "{name:?} differs between the in-process and the UDP rig");
+        compared += 1;
+    }
+    assert!(compared >= 10, "only {compared} CSV files");
+}
