@@ -352,7 +352,7 @@ impl std::fmt::Write for EventText {
 /// Records an event for every rig flag newly raised this cycle.
 fn rig_events(sink: &mut RecordSink, ns: u64, cycle: u64, flags: u32, before: u32) {
     use std::fmt::Write;
-    const WHAT: [(u32, &str); 8] = [
+    const WHAT: [(u32, &str); 14] = [
         (rig_flags::LATE, "measurement late or missing; the last one is used"),
         (rig_flags::HOLD, "the robot is told to hold"),
         (rig_flags::NOT_FINITE, "non-finite command held back; the last good one is sent"),
@@ -361,6 +361,12 @@ fn rig_events(sink: &mut RecordSink, ns: u64, cycle: u64, flags: u32, before: u3
         (rig_flags::SEPARATED, "the rig reports the implant apart"),
         (rig_flags::DEADLINE_MISS, "cycle started after its deadline"),
         (rig_flags::BAD_MEASUREMENT, "non-finite measurement ignored"),
+        (rig_flags::DROPPED_BAD_CRC, "packet dropped: bad CRC"),
+        (rig_flags::DROPPED_BAD_LENGTH, "packet dropped: bad length"),
+        (rig_flags::DROPPED_WRONG_SESSION, "packet dropped: wrong session"),
+        (rig_flags::DROPPED_OLD_SEQUENCE, "packet dropped: old or duplicate sequence number"),
+        (rig_flags::DROPPED_STRANGER, "packet dropped: from a stranger"),
+        (rig_flags::DROPPED_OTHER, "packet dropped: malformed"),
     ];
     for (bit, what) in WHAT {
         if flags & bit != 0 && before & bit == 0 {
@@ -428,6 +434,19 @@ pub(crate) fn rig_stop(coupling: &mut Coupling, code: StopCode, sink: &mut Optio
         }
         k += 1;
     });
+    // What the link saw, for the record (after the loop: may allocate).
+    if let Some(sink) = sink.as_deref_mut() {
+        let s = coupling.stats();
+        let l = &s.link;
+        let text = format!(
+            "rig link: {} cycles, {} late, {} held; packets sent {}, received {}, dropped {} bad CRC, {} bad length, {} wrong session, {} old, {} stranger, {} other; {} deadlines missed",
+            s.cycles, s.late, s.held, l.sent, l.received, l.bad_crc, l.bad_length, l.wrong_session, l.old_sequence, l.stranger, l.other, s.deadline_misses
+        );
+        let ns = time_ns(k as f64 * cycle);
+        while !sink.try_push_event(ns, events::RIG, &text) && !sink.writer_failed() {
+            std::thread::yield_now();
+        }
+    }
 }
 
 /// One cycle of a coupled run: exchange, then record `/rig` and events.

@@ -200,6 +200,13 @@ pub mod rig_flags {
     pub const DEADLINE_MISS: u32 = 64;
     /// The measurement was not finite and was not used.
     pub const BAD_MEASUREMENT: u32 = 128;
+    /// Packets were dropped this cycle, by why (a remote rig's link).
+    pub const DROPPED_BAD_CRC: u32 = 256;
+    pub const DROPPED_BAD_LENGTH: u32 = 512;
+    pub const DROPPED_WRONG_SESSION: u32 = 1024;
+    pub const DROPPED_OLD_SEQUENCE: u32 = 2048;
+    pub const DROPPED_STRANGER: u32 = 4096;
+    pub const DROPPED_OTHER: u32 = 8192;
 }
 
 /// Why the coupling ended a run.
@@ -300,6 +307,8 @@ pub struct Coupling {
     lost: bool,
     epoch: Option<Instant>,
     cycles_since_epoch: u64,
+    /// The link counters after the last cycle.
+    link: RigCounters,
 }
 
 impl Coupling {
@@ -342,6 +351,7 @@ impl Coupling {
             lost: false,
             epoch: None,
             cycles_since_epoch: 0,
+            link: RigCounters::default(),
             rig,
             b: binding,
         })
@@ -469,6 +479,18 @@ impl Coupling {
         let started = Instant::now();
         let got = self.rig.exchange(&self.command, &mut self.measurement);
         self.round_trip = started.elapsed().as_secs_f64();
+        let link = self.rig.counters();
+        if link != self.link {
+            let rose = |now: u64, before: u64, bit: u32| if now > before { bit } else { 0 };
+            let b = &self.link;
+            self.flags |= rose(link.bad_crc, b.bad_crc, rig_flags::DROPPED_BAD_CRC)
+                | rose(link.bad_length, b.bad_length, rig_flags::DROPPED_BAD_LENGTH)
+                | rose(link.wrong_session, b.wrong_session, rig_flags::DROPPED_WRONG_SESSION)
+                | rose(link.old_sequence, b.old_sequence, rig_flags::DROPPED_OLD_SEQUENCE)
+                | rose(link.stranger, b.stranger, rig_flags::DROPPED_STRANGER)
+                | rose(link.other, b.other, rig_flags::DROPPED_OTHER);
+            self.link = link;
+        }
         self.stats.cycles += 1;
         self.stats.max_round_trip = self.stats.max_round_trip.max(self.round_trip);
         match got {
