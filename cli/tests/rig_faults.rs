@@ -144,14 +144,11 @@ fn drops(c: &RigCounters) -> [u64; 6] {
     [c.bad_crc, c.bad_length, c.wrong_session, c.old_sequence, c.stranger, c.other]
 }
 
-/// The model side's drops after `commands` commands, less the accepts the
-/// rig repeated for hellos sent again (a slow accept on a loaded machine),
-/// which count as `other`.
+/// The model side's drops after `commands` commands (an accept the rig
+/// repeats for a hello sent again on a loaded machine is not a drop).
 fn model_drops(c: &RigCounters, commands: u64) -> [u64; 6] {
-    let resent = c.sent.saturating_sub(commands + 1);
-    let mut d = drops(c);
-    d[5] -= d[5].min(resent);
-    d
+    let _ = commands;
+    drops(c)
 }
 
 // ------------------------------------------------------------- the model side

@@ -267,6 +267,8 @@ fn a_run_over_the_protocol_records_what_the_in_process_rig_records() {
             header.iter().enumerate().filter(|(_, h)| h.starts_with("round_trip") || h.starts_with("step_time")).map(|(i, _)| i).collect();
         let strip = |text: &str| -> Vec<Vec<String>> {
             text.lines()
+                // The link's own statistics (packets sent and received) differ by nature.
+                .filter(|l| !l.contains("rig link:"))
                 .map(|l| l.split(',').enumerate().filter(|(i, _)| !skip.contains(i)).map(|(_, c)| c.to_string()).collect())
                 .collect()
         };

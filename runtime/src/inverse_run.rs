@@ -36,8 +36,8 @@ use crate::optimize::MuscleStatus;
 use crate::record::{RecordSink, Topic, TopicId, field_name};
 use crate::rig::coupling::Coupling;
 use crate::run::{
-    ChannelUnits, InverseSummary, Pacing, Progress, RunSummary, StepTimes, StopReason, events, flags, push, rig_cycle, rig_start,
-    rig_stop, time_ns,
+    ChannelUnits, InverseSummary, Pacing, Progress, RunSummary, StepTimes, StopReason, flags, push, rig_cycle, rig_start,
+    rig_stop, stop_event, time_ns,
 };
 use crate::reactions::Reactions;
 use hilc_compiler::{CompiledModel, Stage};
@@ -236,7 +236,6 @@ pub fn run_inverse_coupled(
     let mut measured = run.measured.clone();
     let mut last_reaction = vec![0.0; bz];
     let mut rig_flags_before = 0u32;
-    let mut sequence_cycles = 0u64;
     let (mut q, mut qd, mut qdd) = (vec![0.0; f], vec![0.0; f], vec![0.0; f]);
     let mut state_values = vec![0.0; 3 * f + bz];
     let output_width: usize = layout.outputs.iter().map(|o| o.slots.len as usize).sum();
@@ -273,7 +272,7 @@ pub fn run_inverse_coupled(
         }
         if early.is_none() {
             match rig_start(c, &q, &last_reaction, &mut sink, ids.sequence) {
-                Ok(k) => sequence_cycles = k,
+                Ok(_) => {}
                 Err(s) => early = Some(StopReason::Rig(s)),
             }
         }
@@ -284,6 +283,9 @@ pub fn run_inverse_coupled(
         }
         if stop.load(Ordering::Relaxed) {
             break StopReason::Interrupted;
+        }
+        if let Some(c) = coupling.as_deref_mut() {
+            c.wait_for_cycle();
         }
         let started = Instant::now();
         let i = steps as usize;
@@ -388,16 +390,10 @@ pub fn run_inverse_coupled(
         times.add(started.elapsed().as_secs_f64() * 1e9);
         progress.set(steps, t);
     } };
-    if let Some(c) = coupling.as_deref_mut() {
-        rig_stop(c, reason.code(), &mut sink, ids.sequence, sequence_cycles);
-    }
     let dropped_records = sink.as_deref().map_or(0, RecordSink::dropped);
-    if let Some(sink) = sink {
-        let message = reason.to_string();
-        let ns = time_ns(t - time_origin);
-        while !sink.try_push_event(ns, events::STOP, &message) && !sink.writer_failed() {
-            std::thread::yield_now();
-        }
+    stop_event(&mut sink, t - time_origin, &reason);
+    if let Some(c) = coupling.as_deref_mut() {
+        rig_stop(c, reason.code(), &mut sink, ids.sequence, t - time_origin);
     }
     RunSummary {
         steps,

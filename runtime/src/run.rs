@@ -324,9 +324,10 @@ pub(crate) fn push(sink: &mut RecordSink, pacing: Pacing, topic: TopicId, ns: u6
 
 /// The topics a coupled run adds after the model's: `/rig` (every cycle
 /// of the run: the command sent, the measurement received, τ̄f applied,
-/// status, latency, flags, round trip; model time) and `/rig_sequence`
-/// (the start-up and stop cycles with their phase; time from the start of
-/// the sequence, s).
+/// status, latency, flags, round trip; model time — the cycle that finds
+/// the rig lost or stops the run is recorded too) and `/rig_sequence` (the
+/// start-up cycles on their own clock from the first tare cycle, then the
+/// stop cycles on the run's clock from its end, with their phase).
 pub fn rig_topics(coupling: &Coupling) -> Vec<Topic> {
     let fields = Coupling::fields(&coupling.binding().setup);
     let mut seq = vec![("phase".to_string(), "1".to_string())];
@@ -413,16 +414,16 @@ pub(crate) fn rig_start(
     result.map(|()| k)
 }
 
-/// The stop sequence of a coupled run, recorded on `/rig_sequence` after
-/// the `k0` start-up cycles.
-pub(crate) fn rig_stop(coupling: &mut Coupling, code: StopCode, sink: &mut Option<&mut RecordSink>, seq_topic: TopicId, k0: u64) {
-    let mut k = k0;
+/// The stop sequence of a coupled run, recorded on `/rig_sequence` from
+/// the run's end at `t_end` on the run's clock, one cycle per cycle.
+pub(crate) fn rig_stop(coupling: &mut Coupling, code: StopCode, sink: &mut Option<&mut RecordSink>, seq_topic: TopicId, t_end: f64) {
+    let mut k = 0u64;
     let mut values = vec![0.0; coupling.record().len() + 1];
     let cycle = coupling.binding().setup.cycle;
     let mut phase_before = 0.0;
     coupling.stop(code, &mut |c: &Coupling, phase: Phase| {
         if let Some(sink) = sink.as_deref_mut() {
-            let ns = time_ns(k as f64 * cycle);
+            let ns = time_ns(t_end + k as f64 * cycle);
             values[0] = phase as u32 as f64;
             values[1..].copy_from_slice(c.record());
             if values[0] != phase_before {
@@ -442,7 +443,7 @@ pub(crate) fn rig_stop(coupling: &mut Coupling, code: StopCode, sink: &mut Optio
             "rig link: {} cycles, {} late, {} held; packets sent {}, received {}, dropped {} bad CRC, {} bad length, {} wrong session, {} old, {} stranger, {} other; {} deadlines missed",
             s.cycles, s.late, s.held, l.sent, l.received, l.bad_crc, l.bad_length, l.wrong_session, l.old_sequence, l.stranger, l.other, s.deadline_misses
         );
-        let ns = time_ns(k as f64 * cycle);
+        let ns = time_ns(t_end + k as f64 * cycle);
         while !sink.try_push_event(ns, events::RIG, &text) && !sink.writer_failed() {
             std::thread::yield_now();
         }
@@ -469,6 +470,18 @@ pub(crate) fn rig_cycle(
     }
     *flags_before = coupling.flags();
     result
+}
+
+/// The run's last word: why it ended, at model time `t` (after the loop:
+/// formatting may allocate, and waiting for room costs no deadline).
+pub(crate) fn stop_event(sink: &mut Option<&mut RecordSink>, t: f64, reason: &StopReason) {
+    if let Some(sink) = sink.as_deref_mut() {
+        let message = reason.to_string();
+        let ns = time_ns(t);
+        while !sink.try_push_event(ns, events::STOP, &message) && !sink.writer_failed() {
+            std::thread::yield_now();
+        }
+    }
 }
 
 pub(crate) fn time_ns(t: f64) -> u64 {
@@ -536,7 +549,6 @@ pub fn run_forward_coupled(
     // The reaction of the last step, the force set-point of the next cycle.
     let mut last_reaction = vec![0.0; bz];
     let mut rig_flags_before = 0u32;
-    let mut sequence_cycles = 0u64;
     let mut early: Option<StopReason> = None;
     if let Some(c) = coupling.as_deref_mut() {
         match sim.evaluate() {
@@ -546,7 +558,7 @@ pub fn run_forward_coupled(
                 reactions.complete(model, sim.data_mut(), None, &passive, &multipliers);
                 last_reaction.copy_from_slice(reactions.measured());
                 match rig_start(c, &sim.state().q, &last_reaction, &mut sink, seq_topic) {
-                    Ok(k) => sequence_cycles = k,
+                    Ok(_) => {}
                     Err(s) => early = Some(StopReason::Rig(s)),
                 }
             }
@@ -554,6 +566,9 @@ pub fn run_forward_coupled(
         }
     }
     let reason = if let Some(r) = early { r } else { loop {
+        if let Some(c) = coupling.as_deref_mut() {
+            c.wait_for_cycle();
+        }
         let started = Instant::now();
         if let Some(c) = coupling.as_deref_mut() {
             let s = sim.state();
@@ -621,18 +636,10 @@ pub fn run_forward_coupled(
         times.add(last_step_ns);
         progress.set(steps, sim.state().t);
     } };
-    if let Some(c) = coupling.as_deref_mut() {
-        rig_stop(c, reason.code(), &mut sink, seq_topic, sequence_cycles);
-    }
     let dropped_records = sink.as_deref().map_or(0, RecordSink::dropped);
-    if let Some(sink) = sink {
-        // After the loop: formatting the reason may allocate.
-        let message = reason.to_string();
-        // The loop is over, so waiting for room costs no deadline.
-        let ns = time_ns(sim.state().t);
-        while !sink.try_push_event(ns, events::STOP, &message) && !sink.writer_failed() {
-            std::thread::yield_now();
-        }
+    stop_event(&mut sink, sim.state().t, &reason);
+    if let Some(c) = coupling.as_deref_mut() {
+        rig_stop(c, reason.code(), &mut sink, seq_topic, sim.state().t);
     }
     RunSummary {
         steps,

@@ -501,7 +501,8 @@ fn duplicates_are_dropped_on_both_sides_and_never_applied_twice() {
     std::thread::sleep(Duration::from_millis(20));
     proxy.close();
     let summary = server.finish();
-    // the accept is duplicated too (a repeated accept counts as `other`)
+    // the accept is duplicated too (its copy has the same sequence number:
+    // `old_sequence`)
     assert!(counters.old_sequence >= 120, "{counters:?}");
     assert_eq!(counters.bad_crc + counters.bad_length + counters.wrong_session + counters.stranger, 0);
     // the hello and 121 commands twice; the stop's copy comes after the

@@ -17,7 +17,7 @@ use hilc_cli::run::{Job, default_coupling, prepare};
 use hilc_runtime::inverse_run::{inverse_topics, run_inverse_coupled};
 use hilc_runtime::run::{rig_topics, run_forward_coupled};
 use hilc_runtime::record::{RecorderConfig, read_recording, start};
-use hilc_runtime::run::{Progress, StopReason, run_forward, topics};
+use hilc_runtime::run::{Progress, StopReason, topics};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 

@@ -195,9 +195,11 @@ fn a_maneuver_past_impingement_levers_the_head_out_and_stops_on_dislocation() {
         panic!("expected a dislocation, found {reason:?}");
     };
     assert!((threshold - 3e-3).abs() < 1e-15 && displacement > threshold);
-    // The reason is the recording's last word, after the stop sequence.
-    let last = rec.events.last().expect("events");
-    assert!(last.text.starts_with("stopped: dislocation"), "{}", last.text);
+    // The reason is recorded, then the stop sequence.
+    let stop = rec.events.iter().find(|e| e.code == hilc_runtime::run::events::STOP).expect("a stop event");
+    assert!(stop.text.starts_with("stopped: dislocation"), "{}", stop.text);
+    let hold = rec.events.iter().find(|e| e.text == "stop: hold").expect("hold");
+    assert!(hold.time_ns >= stop.time_ns, "the stop sequence follows the stop");
     assert!(rec.events.iter().any(|e| e.text == "stop: hold"));
     assert!(rec.events.iter().any(|e| e.text == "stop: ramp the force down"));
     let seq = topic(&rec, "/rig_sequence");

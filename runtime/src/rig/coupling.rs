@@ -446,8 +446,10 @@ impl Coupling {
         r[at + 3] = self.round_trip;
     }
 
-    /// Waits for the cycle's deadline when pacing against a clock.
-    fn pace(&mut self) {
+    /// Waits for the next cycle's deadline when pacing against a clock (a
+    /// no-op otherwise). [`Coupling::exchange`] does not wait: the run loop
+    /// calls this first, so that its step time is compute time only.
+    pub fn wait_for_cycle(&mut self) {
         if !self.b.real_time {
             return;
         }
@@ -473,7 +475,6 @@ impl Coupling {
 
     /// Sends `self.command` and takes the answer; `Err` only when the rig is lost.
     fn transfer(&mut self) -> Result<Exchange, RigStop> {
-        self.pace();
         self.command.tick = self.tick;
         self.tick += 1;
         let started = Instant::now();
@@ -649,6 +650,7 @@ impl Coupling {
     /// One sequence cycle: `positions`, `rates`, `forces` with `flags`.
     fn sequence_cycle(&mut self, phase: Phase, flags: u32, on_cycle: &mut dyn FnMut(&Coupling, Phase)) -> Result<Exchange, RigStop> {
         self.flags = 0;
+        self.wait_for_cycle();
         self.command.flags = flags;
         let got = self.transfer();
         self.fill_record();

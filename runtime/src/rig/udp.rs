@@ -527,8 +527,11 @@ fn receive(
             stop_reason.push_str(reason);
             Got::Stop
         }),
-        // an accept repeated for a resent hello, or a type the rig must not
-        // send
+        // an accept repeated for a resent hello: the rig only answered
+        // twice, nothing was lost or malformed (it still advances the
+        // sequence, so its copies are old)
+        MessageType::Accept => Ok(Got::Nothing),
+        // a type the rig must not send
         _ => {
             counters.other += 1;
             return Got::Nothing;
