@@ -309,6 +309,8 @@ pub struct Coupling {
     cycles_since_epoch: u64,
     /// The link counters after the last cycle.
     link: RigCounters,
+    /// Flags raised before the cycle's exchange (a missed deadline).
+    pending_flags: u32,
 }
 
 impl Coupling {
@@ -352,6 +354,7 @@ impl Coupling {
             epoch: None,
             cycles_since_epoch: 0,
             link: RigCounters::default(),
+            pending_flags: 0,
             rig,
             b: binding,
         })
@@ -454,15 +457,27 @@ impl Coupling {
             return;
         }
         let period = Duration::from_secs_f64(self.b.setup.cycle);
-        let epoch = *self.epoch.get_or_insert_with(Instant::now);
+        let Some(epoch) = self.epoch else {
+            // The first cycle starts the clock.
+            self.epoch = Some(Instant::now());
+            self.cycles_since_epoch = 1;
+            return;
+        };
         let deadline = epoch + period.mul_f64(self.cycles_since_epoch as f64);
         self.cycles_since_epoch += 1;
         let now = Instant::now();
-        if now > deadline + period {
+        if now > deadline {
+            // The last cycle's work ran past this cycle's deadline: counted
+            // with how late; more than a cycle late, the clock starts anew
+            // (no burst of cycles to catch up).
             let late = (now - deadline).as_secs_f64();
             self.stats.deadline_misses += 1;
             self.stats.max_lateness = self.stats.max_lateness.max(late);
-            self.flags |= rig_flags::DEADLINE_MISS;
+            self.pending_flags |= rig_flags::DEADLINE_MISS;
+            if now > deadline + period {
+                self.epoch = Some(now);
+                self.cycles_since_epoch = 1;
+            }
             return;
         }
         if deadline > now + Duration::from_micros(200) {
@@ -557,7 +572,7 @@ impl Coupling {
     /// (b_z) go out, z̄ and τ̄f come back ([`Coupling::measured`],
     /// [`Coupling::applied`]). See the module docs.
     pub fn exchange(&mut self, t: f64, q: &[f64], qd: &[f64], reaction: &[f64]) -> Result<(), RigStop> {
-        self.flags = 0;
+        self.flags = std::mem::take(&mut self.pending_flags);
         let scale = self.b.step / self.b.setup.cycle;
         let l = &self.b.limits;
         let mut finite = true;
@@ -649,8 +664,8 @@ impl Coupling {
 
     /// One sequence cycle: `positions`, `rates`, `forces` with `flags`.
     fn sequence_cycle(&mut self, phase: Phase, flags: u32, on_cycle: &mut dyn FnMut(&Coupling, Phase)) -> Result<Exchange, RigStop> {
-        self.flags = 0;
         self.wait_for_cycle();
+        self.flags = std::mem::take(&mut self.pending_flags);
         self.command.flags = flags;
         let got = self.transfer();
         self.fill_record();
@@ -1001,5 +1016,29 @@ mod tests {
         assert_eq!(tail.iter().skip(2).map(|c| c.forces[0]).collect::<Vec<_>>(), [300.0, 200.0, 100.0, 0.0]);
         assert!(tail.iter().all(|c| c.positions[0] == 0.6));
         assert_eq!(log.lock().unwrap().disconnected, Some(StopCode::Completed));
+    }
+
+    #[test]
+    fn real_time_pacing_keeps_the_cycle_and_counts_a_late_start() {
+        let log = Arc::new(Mutex::new(Log::default()));
+        let mut c = coupled(Sequence::immediate(), &log);
+        c.b.real_time = true;
+        let t0 = Instant::now();
+        for _ in 0..5 {
+            c.wait_for_cycle();
+            c.exchange(0.0, &[0.1], &[0.0], &[100.0]).expect("cycle");
+        }
+        // Cycles 0..4 start at 0, 4, …, 16 ms.
+        let elapsed = t0.elapsed().as_secs_f64();
+        assert!(elapsed >= 0.016 && elapsed < 0.2, "{elapsed}");
+        assert_eq!(c.stats().deadline_misses, 0);
+        // A step that overruns its cycle makes the next one start late.
+        std::thread::sleep(Duration::from_millis(9));
+        c.wait_for_cycle();
+        let s = c.stats();
+        assert_eq!(s.deadline_misses, 1);
+        assert!(s.max_lateness > 0.0, "{s:?}");
+        c.exchange(0.0, &[0.1], &[0.0], &[100.0]).expect("cycle");
+        assert_ne!(c.flags() & rig_flags::DEADLINE_MISS, 0, "the late cycle is flagged");
     }
 }
