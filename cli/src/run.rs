@@ -168,6 +168,26 @@ pub fn prepare(file: &Path, scenario: Option<&str>, sets: &[(String, String)]) -
     if !(step > 0.0 && step.is_finite() && duration >= 0.0 && duration.is_finite()) {
         return Err(model_error(format!("error: scenario `{}` needs a positive step and a non-negative duration", sc.name)));
     }
+    let cycle = constant(model, sc.cycle)?.scalar();
+    let span = |e: hilc_lang::model::ExprId| model.exprs.span(e);
+    for (what, value, id, lo, hi) in [("model step", step, sc.step, 1e-7, 10.0), ("control cycle", cycle, sc.cycle, 1e-6, 10.0)] {
+        if !(lo..=hi).contains(&value) {
+            return Err(diagnostic(
+                &loaded,
+                Diagnostic::error(codes::RANGE, span(id), format!("expected a {what} between {lo:e} s and {hi} s, found {value:e} s"))
+                    .label(format!("the {what}"))
+                    .hint("a real-time step is typically 1 ms; the robot cycle 1–8 ms"),
+            ));
+        }
+    }
+    // At most 10⁸ steps: a run, not a number the step was mistyped into.
+    if duration / step > 1e8 {
+        return Err(model_error(format!(
+            "error: scenario `{}` would take {:.3e} steps; at most 1e8\n  = hint: a longer step or a shorter duration",
+            sc.name,
+            duration / step
+        )));
+    }
     // The force Jacobians only for the scheme that uses them: they are the
     // largest part of the code.
     let options = CompileOptions { force_jacobians: integrator == Integrator::LinearImplicitEuler };
@@ -240,6 +260,33 @@ fn rig_plan(loaded: &LoadedModel, compiled: &CompiledModel, id: hilc_lang::model
     };
     let mut limits = Limits::default();
     for (key, value) in &rig.limits {
+        // The dimension each limit is given in.
+        let want = match key.as_str() {
+            "max_angle" | "late_hold" | "late_stop" | "bad_stop" => Some(Dim::NONE),
+            "max_translation" => Some(Dim::LENGTH),
+            "max_angular_rate" => Some(Dim::FREQUENCY),
+            "max_linear_rate" => Some(Dim::VELOCITY),
+            "max_force" => Some(Dim::FORCE),
+            "max_torque" => Some(Dim::TORQUE),
+            "max_force_rate" => Some(Dim::FORCE.div(Dim::TIME)),
+            "max_torque_rate" => Some(Dim::TORQUE.div(Dim::TIME)),
+            _ => None,
+        };
+        let found = model.exprs.ty(*value).dim;
+        if let Some(want) = want
+            && want != found
+        {
+            return Err(diagnostic(
+                loaded,
+                Diagnostic::error(codes::DIMENSION, model.exprs.span(*value), format!("expected {}, found {}", want.name(), found.name()))
+                    .label(format!("the rig limit `{key}`"))
+                    .hint(match key.as_str() {
+                        "max_angle" => "an angle, e.g. `max_angle 150 deg;`".to_string(),
+                        "late_hold" | "late_stop" | "bad_stop" => format!("a count of cycles, e.g. `{key} 5;`"),
+                        _ => format!("a value in a unit of {}", want.name()),
+                    }),
+            ));
+        }
         let v = constant(model, *value)?.scalar();
         limits.set(key, v).map_err(|e| {
             diagnostic(
@@ -463,6 +510,15 @@ fn inverse_job(loaded: &LoadedModel, compiled: &CompiledModel, mf: &MotionFile, 
         diagnostic(loaded, d)
     };
     let trajectory = Trajectory::new(&table, &maps, free.len(), smoothing).map_err(fail)?;
+    let samples = (trajectory.end() - trajectory.start()) / step;
+    if !(samples <= 1e8) {
+        return Err(diagnostic(
+            loaded,
+            Diagnostic::error(codes::SCENARIO, mf.span, format!("motion `{}` spans {samples:.3e} model steps; at most 1e8", mf.name))
+                .label("this motion")
+                .hint("a longer step, or a shorter motion file"),
+        ));
+    }
     let motion = trajectory.resample(step).map_err(fail)?;
     let _ = compiled;
     Ok(InverseRun { motion, rest: initial.q, measured: initial.z, loop_tolerance: LOOP_TOLERANCE, pacing: Pacing::Offline })

@@ -415,15 +415,16 @@ pub(crate) fn rig_start(
 }
 
 /// The stop sequence of a coupled run, recorded on `/rig_sequence` from
-/// the run's end at `t_end` on the run's clock, one cycle per cycle.
+/// the run's end at `t_end` on the run's clock, one model step per cycle.
 pub(crate) fn rig_stop(coupling: &mut Coupling, code: StopCode, sink: &mut Option<&mut RecordSink>, seq_topic: TopicId, t_end: f64) {
-    let mut k = 0u64;
+    let mut k = 1u64;
     let mut values = vec![0.0; coupling.record().len() + 1];
-    let cycle = coupling.binding().setup.cycle;
+    // One model step per cycle, as in the run.
+    let step = coupling.binding().step;
     let mut phase_before = 0.0;
     coupling.stop(code, &mut |c: &Coupling, phase: Phase| {
         if let Some(sink) = sink.as_deref_mut() {
-            let ns = time_ns(t_end + k as f64 * cycle);
+            let ns = time_ns(t_end + k as f64 * step);
             values[0] = phase as u32 as f64;
             values[1..].copy_from_slice(c.record());
             if values[0] != phase_before {
@@ -443,7 +444,7 @@ pub(crate) fn rig_stop(coupling: &mut Coupling, code: StopCode, sink: &mut Optio
             "rig link: {} cycles, {} late, {} held; packets sent {}, received {}, dropped {} bad CRC, {} bad length, {} wrong session, {} old, {} stranger, {} other; {} deadlines missed",
             s.cycles, s.late, s.held, l.sent, l.received, l.bad_crc, l.bad_length, l.wrong_session, l.old_sequence, l.stranger, l.other, s.deadline_misses
         );
-        let ns = time_ns(t_end + k as f64 * cycle);
+        let ns = time_ns(t_end + k as f64 * step);
         while !sink.try_push_event(ns, events::RIG, &text) && !sink.writer_failed() {
             std::thread::yield_now();
         }

@@ -9,14 +9,17 @@
 //!    channels' q (rad, m) and q̇ × h/T (the robot's time), the force
 //!    channels' f^r;
 //! 2. the runtime's checks: a non-finite value → the last good command is
-//!    sent again with `HOLD` (flagged; `bad_stop` such cycles in a row
-//!    stop the run); a position or rate beyond its limit → stop (safety);
-//!    a force or torque beyond its limit is saturated, a force changing
-//!    faster than its rate limit is rate-limited (both flagged); after
-//!    `late_hold` late or missing measurements in a row the command is
-//!    sent with `HOLD`;
-//! 3. the exchange; a late measurement leaves the last one in place
-//!    (`late_stop` in a row stop the run: watchdog), a lost rig stops it;
+//!    sent again with `HOLD` (flagged; more than `bad_stop` such cycles in
+//!    a row stop the run); a position or rate beyond its limit → stop
+//!    (safety); a pose step beyond the rate limit (after a hold) and a
+//!    force changing faster than its rate limit are rate-limited, a force
+//!    or torque beyond its limit is saturated (all flagged); after
+//!    `late_hold` late or missing measurements in a row the robot is told
+//!    to hold what it last followed;
+//! 3. the exchange; a late or non-finite measurement leaves the last good
+//!    one in place (more than `late_stop` in a row stop the run:
+//!    watchdog); a lost rig stops the run, so does a rig reporting `FAULT`
+//!    (`SEPARATED` is only flagged: the dislocation threshold decides);
 //! 4. the model takes z̄ = displacements − their start-up zero and, with
 //!    `torque_feedback`, τ̄f = torques − their tare; a dislocation (the norm
 //!    of the translational z̄ beyond the rig's threshold) stops the run.
@@ -106,7 +109,7 @@ impl Limits {
         if !(value > 0.0 && value.is_finite()) {
             return Err(RigError::new(format!("limit `{name}` must be positive and finite, found {value}")));
         }
-        let count = || value.round().min(f64::from(u32::MAX)) as u32;
+        let count = || value.round().clamp(1.0, f64::from(u32::MAX)) as u32;
         match name {
             "max_angle" => self.max_angle = value,
             "max_translation" => self.max_translation = value,
@@ -220,13 +223,15 @@ pub enum RigStop {
     Watchdog { late: u32 },
     /// The rig is gone (stopped, unreachable, killed).
     Lost,
+    /// The rig reports a fault of its own (`rig_status::FAULT`).
+    RigFault,
 }
 
 impl RigStop {
     pub fn code(&self) -> StopCode {
         match self {
             RigStop::Dislocation { .. } => StopCode::Dislocation,
-            RigStop::Safety { .. } | RigStop::Watchdog { .. } => StopCode::Safety,
+            RigStop::Safety { .. } | RigStop::Watchdog { .. } | RigStop::RigFault => StopCode::Safety,
             RigStop::Lost => StopCode::RigLost,
         }
     }
@@ -246,6 +251,7 @@ impl std::fmt::Display for RigStop {
             }
             RigStop::Watchdog { late } => write!(f, "safety stop: watchdog, {late} late or missing measurements in a row"),
             RigStop::Lost => write!(f, "rig lost"),
+            RigStop::RigFault => write!(f, "safety stop: the rig reports a fault"),
         }
     }
 }
@@ -311,6 +317,10 @@ pub struct Coupling {
     link: RigCounters,
     /// Flags raised before the cycle's exchange (a missed deadline).
     pending_flags: u32,
+    /// Whether the measurement buffer holds a fresh, finite measurement.
+    last_fresh: bool,
+    /// The last fresh, finite measurement.
+    last_measurement: Measurement,
 }
 
 impl Coupling {
@@ -355,6 +365,8 @@ impl Coupling {
             cycles_since_epoch: 0,
             link: RigCounters::default(),
             pending_flags: 0,
+            last_fresh: false,
+            last_measurement: Measurement::new(s),
             rig,
             b: binding,
         })
@@ -513,6 +525,9 @@ impl Coupling {
             Exchange::Fresh => {
                 let m = &self.measurement;
                 if m.displacements.iter().chain(&m.torques).all(|v| v.is_finite()) {
+                    self.last_fresh = true;
+                    self.last_measurement.displacements.copy_from_slice(&m.displacements);
+                    self.last_measurement.torques.copy_from_slice(&m.torques);
                     self.late_in_row = 0;
                     let latency = self.command.tick.saturating_sub(m.tick_echo);
                     self.stats.max_latency_ticks = self.stats.max_latency_ticks.max(latency);
@@ -521,6 +536,9 @@ impl Coupling {
                     }
                     Ok(Exchange::Fresh)
                 } else {
+                    // Not used: the last good one is put back.
+                    self.measurement.displacements.copy_from_slice(&self.last_measurement.displacements);
+                    self.measurement.torques.copy_from_slice(&self.last_measurement.torques);
                     self.stats.bad_measurements += 1;
                     self.flags |= rig_flags::BAD_MEASUREMENT | rig_flags::LATE;
                     self.late_in_row += 1;
@@ -560,7 +578,7 @@ impl Coupling {
                 .map(|(&z, _)| self.z[z] * self.z[z])
                 .sum();
             let displacement = d2.sqrt();
-            if displacement > threshold {
+            if !(displacement <= threshold) {
                 return Err(RigStop::Dislocation { displacement, threshold });
             }
         }
@@ -573,7 +591,14 @@ impl Coupling {
     /// [`Coupling::applied`]). See the module docs.
     pub fn exchange(&mut self, t: f64, q: &[f64], qd: &[f64], reaction: &[f64]) -> Result<(), RigStop> {
         self.flags = std::mem::take(&mut self.pending_flags);
+        let result = self.cycle(t, q, qd, reaction);
+        self.fill_record();
+        result
+    }
+
+    fn cycle(&mut self, t: f64, q: &[f64], qd: &[f64], reaction: &[f64]) -> Result<(), RigStop> {
         let scale = self.b.step / self.b.setup.cycle;
+        let cycle = self.b.setup.cycle;
         let l = &self.b.limits;
         let mut finite = true;
         for (i, &k) in self.b.position.iter().enumerate() {
@@ -589,32 +614,36 @@ impl Coupling {
         }
         self.command.time = t;
         self.command.flags = 0;
+        let holding = self.late_in_row >= l.late_hold;
         if !finite {
             self.stats.not_finite += 1;
             self.bad_in_row += 1;
-            self.flags |= rig_flags::NOT_FINITE | rig_flags::HOLD;
+            self.flags |= rig_flags::NOT_FINITE;
             if self.bad_in_row > l.bad_stop {
                 return Err(RigStop::Safety { what: "non-finite commands", channel: 0, value: f64::NAN, limit: f64::from(l.bad_stop) });
             }
-            self.command.positions.copy_from_slice(&self.good.positions);
-            self.command.rates.fill(0.0);
-            self.command.forces.copy_from_slice(&self.good.forces);
-            self.command.time = t;
         } else {
             self.bad_in_row = 0;
             for i in 0..self.command.positions.len() {
                 let (p, v) = (self.command.positions[i], self.command.rates[i]);
-                let translation = self.position_is_translation[i];
                 let (max_p, max_v) =
-                    if translation { (l.max_translation, l.max_linear_rate) } else { (l.max_angle, l.max_angular_rate) };
+                    if self.position_is_translation[i] { (l.max_translation, l.max_linear_rate) } else { (l.max_angle, l.max_angular_rate) };
                 if p.abs() > max_p {
                     return Err(RigStop::Safety { what: "position limit", channel: i, value: p, limit: max_p });
                 }
                 if v.abs() > max_v {
                     return Err(RigStop::Safety { what: "rate limit", channel: i, value: v, limit: max_v });
                 }
+                // The step from the last followed pose (after a hold the
+                // model may be ahead): at most the rate limit's worth.
+                let step = max_v * cycle;
+                let last = self.good.positions[i];
+                if self.stats.cycles > 0 && (p - last).abs() > step {
+                    self.command.positions[i] = last + (p - last).clamp(-step, step);
+                    self.flags |= rig_flags::RATE_LIMITED;
+                    self.stats.rate_limited += 1;
+                }
             }
-            let cycle = self.b.setup.cycle;
             for k in 0..self.command.forces.len() {
                 let (max_f, max_rate) =
                     if self.is_translation[k] { (l.max_force, l.max_force_rate) } else { (l.max_torque, l.max_torque_rate) };
@@ -636,30 +665,31 @@ impl Coupling {
                 }
                 self.command.forces[k] = f;
             }
+        }
+        if !finite || holding {
+            // The robot holds what it was last told to follow.
+            self.command.positions.copy_from_slice(&self.good.positions);
+            self.command.rates.fill(0.0);
+            self.command.forces.copy_from_slice(&self.good.forces);
+            self.command.flags |= command_flags::HOLD;
+            self.flags |= rig_flags::HOLD;
+            self.stats.held += 1;
+        } else {
             self.good.positions.copy_from_slice(&self.command.positions);
             self.good.rates.copy_from_slice(&self.command.rates);
             self.good.forces.copy_from_slice(&self.command.forces);
         }
-        if self.late_in_row >= l.late_hold || self.flags & rig_flags::HOLD != 0 {
-            self.command.flags |= command_flags::HOLD;
-            self.flags |= rig_flags::HOLD;
-            self.stats.held += 1;
-        }
-        let got = self.transfer();
-        let got = match got {
-            Ok(g) => g,
-            Err(stop) => {
-                self.fill_record();
-                return Err(stop);
-            }
-        };
+        let got = self.transfer()?;
         if got == Exchange::Late && self.late_in_row > self.b.limits.late_stop {
-            self.fill_record();
             return Err(RigStop::Watchdog { late: self.late_in_row });
         }
-        let result = if got == Exchange::Fresh { self.take_measurement() } else { Ok(()) };
-        self.fill_record();
-        result
+        if got == Exchange::Fresh {
+            if self.measurement.status & rig_status::FAULT != 0 {
+                return Err(RigStop::RigFault);
+            }
+            self.take_measurement()?;
+        }
+        Ok(())
     }
 
     /// One sequence cycle: `positions`, `rates`, `forces` with `flags`.
@@ -668,14 +698,31 @@ impl Coupling {
         self.flags = std::mem::take(&mut self.pending_flags);
         self.command.flags = flags;
         let got = self.transfer();
+        // What the robot was last told: what a stop sequence holds.
+        self.good.positions.copy_from_slice(&self.command.positions);
+        self.good.rates.fill(0.0);
+        self.good.forces.copy_from_slice(&self.command.forces);
         self.fill_record();
         on_cycle(self, phase);
-        got
+        let got = got?;
+        if got == Exchange::Late && self.late_in_row > self.b.limits.late_stop {
+            return Err(RigStop::Watchdog { late: self.late_in_row });
+        }
+        if got == Exchange::Fresh && self.measurement.status & rig_status::FAULT != 0 && phase != Phase::Hold && phase != Phase::RampDown {
+            return Err(RigStop::RigFault);
+        }
+        Ok(got)
     }
 
     /// The start-up sequence (see the module docs) towards the initial
     /// pose `q0` (f) and the initial reaction `reaction0` (b_z);
     /// `on_cycle` sees every cycle (for recording). Not real-time.
+    ///
+    /// The target pose and force are checked against the limits before
+    /// the first cycle; the approach and the load take long enough for the
+    /// rate limits; late answers count towards the watchdog; the robot's
+    /// last commanded state is what the stop sequence holds if start-up
+    /// fails part-way.
     pub fn start(&mut self, q0: &[f64], reaction0: &[f64], on_cycle: &mut dyn FnMut(&Coupling, Phase)) -> Result<(), RigStop> {
         let seq = self.b.sequence.clone();
         let cycle = self.b.setup.cycle;
@@ -685,6 +732,23 @@ impl Coupling {
         if !target.iter().chain(&force).all(|v| v.is_finite()) {
             return Err(RigStop::Safety { what: "non-finite initial state", channel: 0, value: f64::NAN, limit: 0.0 });
         }
+        self.command.positions.copy_from_slice(&target);
+        self.command.forces.copy_from_slice(&force);
+        self.check_startup_limits()?;
+        let l = self.b.limits.clone();
+        // Durations the rate limits allow: the cosine ramp's peak rate is
+        // π/2 · |target| / duration, the load ramp's |force| / duration.
+        let mut approach = seq.approach;
+        for (i, &p) in target.iter().enumerate() {
+            let max = if self.position_is_translation[i] { l.max_linear_rate } else { l.max_angular_rate };
+            approach = approach.max(std::f64::consts::FRAC_PI_2 * p.abs() / max);
+        }
+        let mut load = seq.load;
+        for (k, &f) in force.iter().enumerate() {
+            let max = if self.is_translation[k] { l.max_force_rate } else { l.max_torque_rate };
+            load = load.max(f.abs() / max);
+        }
+        let startup = seq.tare > 0 || approach > 0.0 || load > 0.0 || seq.settle_max > 0;
         // Tare: at the rig's home, no force.
         self.command.positions.fill(0.0);
         self.command.rates.fill(0.0);
@@ -703,9 +767,11 @@ impl Coupling {
             for (o, s) in self.torque_offset.iter_mut().zip(&torque_sum) {
                 *o = s / f64::from(fresh);
             }
+        } else if seq.tare > 0 {
+            return Err(RigStop::Safety { what: "no measurement during the tare", channel: 0, value: 0.0, limit: f64::from(seq.tare) });
         }
         // Approach: a smooth (cosine) ramp to the initial pose.
-        let n = (seq.approach / cycle).ceil() as u32;
+        let n = (approach / cycle).ceil() as u32;
         for k in 1..=n {
             let s = f64::from(k) / f64::from(n);
             let w = 0.5 - 0.5 * (std::f64::consts::PI * s).cos();
@@ -714,32 +780,36 @@ impl Coupling {
                 self.command.positions[i] = w * target[i];
                 self.command.rates[i] = dw * target[i];
             }
-            self.check_startup_limits()?;
             self.sequence_cycle(Phase::Approach, command_flags::STARTUP, on_cycle)?;
         }
         self.command.positions.copy_from_slice(&target);
         self.command.rates.fill(0.0);
         // Load: the forces ramp to their initial values.
-        let m = (seq.load / cycle).ceil() as u32;
+        let m = (load / cycle).ceil() as u32;
         for k in 1..=m {
             let s = f64::from(k) / f64::from(m);
             for j in 0..nf {
                 self.command.forces[j] = s * force[j];
             }
-            self.check_startup_limits()?;
             self.sequence_cycle(Phase::Load, command_flags::STARTUP, on_cycle)?;
         }
         self.command.forces.copy_from_slice(&force);
-        // Settle.
+        // Settle; then zero the displacements on the last good measurement.
+        let mut zero: Option<Vec<f64>> = None;
         for _ in 0..seq.settle_max {
             let got = self.sequence_cycle(Phase::Settle, command_flags::STARTUP, on_cycle)?;
-            if got == Exchange::Fresh && self.measurement.status & rig_status::SETTLED != 0 {
-                break;
+            if got == Exchange::Fresh {
+                zero = Some(self.measurement.displacements.clone());
+                if self.measurement.status & rig_status::SETTLED != 0 {
+                    break;
+                }
             }
         }
-        // Zero the displacements here.
-        if seq.tare + n + m + seq.settle_max > 0 {
-            self.z_offset.copy_from_slice(&self.measurement.displacements);
+        if startup {
+            match zero.or_else(|| self.last_fresh.then(|| self.measurement.displacements.clone())) {
+                Some(z) => self.z_offset.copy_from_slice(&z),
+                None => return Err(RigStop::Safety { what: "no measurement to zero the displacements on", channel: 0, value: 0.0, limit: 0.0 }),
+            }
         }
         self.good.positions.copy_from_slice(&target);
         self.good.rates.fill(0.0);
@@ -753,7 +823,7 @@ impl Coupling {
         for (i, &p) in self.command.positions.iter().enumerate() {
             let max = if self.position_is_translation[i] { l.max_translation } else { l.max_angle };
             if p.abs() > max {
-                return Err(RigStop::Safety { what: "position limit", channel: i, value: p, limit: max });
+                return Err(RigStop::Safety { what: "initial position limit", channel: i, value: p, limit: max });
             }
         }
         for (k, &f) in self.command.forces.iter().enumerate() {
@@ -773,24 +843,30 @@ impl Coupling {
         }
         let seq = self.b.sequence.clone();
         let cycle = self.b.setup.cycle;
-        self.command.positions.copy_from_slice(&self.good.positions);
-        self.command.rates.fill(0.0);
-        self.command.forces.copy_from_slice(&self.good.forces);
         let hold = (seq.hold / cycle).ceil() as u32;
+        // Keep going on late answers: only a lost rig ends the sequence.
+        self.late_in_row = 0;
+        let held = self.good.clone();
         for _ in 0..hold {
-            if self.sequence_cycle(Phase::Hold, command_flags::HOLD, on_cycle).is_err() {
+            self.command.positions.copy_from_slice(&held.positions);
+            self.command.forces.copy_from_slice(&held.forces);
+            self.command.rates.fill(0.0);
+            if self.sequence_cycle(Phase::Hold, command_flags::HOLD, on_cycle) == Err(RigStop::Lost) {
                 return;
             }
+            self.late_in_row = 0;
         }
         let ramp = (seq.ramp / cycle).ceil() as u32;
         for k in 1..=ramp {
             let s = 1.0 - f64::from(k) / f64::from(ramp);
-            for (f, g) in self.command.forces.iter_mut().zip(&self.good.forces) {
+            self.command.positions.copy_from_slice(&held.positions);
+            for (f, g) in self.command.forces.iter_mut().zip(&held.forces) {
                 *f = s * g;
             }
-            if self.sequence_cycle(Phase::RampDown, command_flags::RAMP_DOWN, on_cycle).is_err() {
+            if self.sequence_cycle(Phase::RampDown, command_flags::RAMP_DOWN | command_flags::HOLD, on_cycle) == Err(RigStop::Lost) {
                 return;
             }
+            self.late_in_row = 0;
         }
         self.rig.disconnect(code);
     }
@@ -993,16 +1069,20 @@ mod tests {
         let mut phases = Vec::new();
         c.start(&[0.6], &[400.0], &mut |_, p| phases.push(p)).expect("starts");
         use Phase::*;
-        // 5 tare, 10 approach, 5 load, 1 settle (SETTLED at once).
-        assert_eq!(phases.len(), 21);
-        assert!(phases[..5].iter().all(|p| *p == Tare) && phases[5..15].iter().all(|p| *p == Approach));
-        assert!(phases[15..20].iter().all(|p| *p == Load) && phases[20] == Settle);
+        // 5 tare; the approach stretched from 10 cycles to 40 so that its
+        // peak rate π/2 · 0.6 rad / 0.16 s stays under 6 rad/s; 5 load;
+        // 1 settle (SETTLED at once).
+        assert_eq!(phases.len(), 51);
+        assert!(phases[..5].iter().all(|p| *p == Tare) && phases[5..45].iter().all(|p| *p == Approach));
+        assert!(phases[45..50].iter().all(|p| *p == Load) && phases[50] == Settle);
         let cmds = sent(&log);
         assert!(cmds[..5].iter().all(|c| c.positions[0] == 0.0 && c.forces[0] == 0.0));
-        assert!(cmds[5..15].windows(2).all(|w| w[1].positions[0] > w[0].positions[0]), "a monotonic approach");
-        assert!((cmds[14].positions[0] - 0.6).abs() < 1e-15 && cmds[14].forces[0] == 0.0);
-        assert_eq!(cmds[19].forces[0], 400.0);
-        assert!(cmds[..21].iter().all(|c| c.flags & command_flags::STARTUP != 0));
+        assert!(cmds[5..45].windows(2).all(|w| w[1].positions[0] > w[0].positions[0]), "a monotonic approach");
+        assert!(cmds[5..45].iter().all(|c| c.rates[0] <= 6.0), "within the rate limit");
+        assert!(cmds[5..45].windows(2).all(|w| (w[1].positions[0] - w[0].positions[0]) <= 6.0 * 0.004));
+        assert!((cmds[44].positions[0] - 0.6).abs() < 1e-15 && cmds[44].forces[0] == 0.0);
+        assert_eq!(cmds[49].forces[0], 400.0);
+        assert!(cmds[..51].iter().all(|c| c.flags & command_flags::STARTUP != 0));
         // The tare and the zero: the first run cycle sees τ̄f = 0, z̄ = 0.
         c.exchange(0.0, &[0.6], &[0.0], &[400.0]).expect("first cycle");
         assert_eq!(c.applied(), [0.0]);
@@ -1012,7 +1092,8 @@ mod tests {
         assert_eq!(phases, [vec![Hold; 2], vec![RampDown; 4]].concat());
         let cmds = sent(&log);
         let tail = &cmds[cmds.len() - 6..];
-        assert!(tail[..2].iter().all(|c| c.flags & command_flags::HOLD != 0 && c.forces[0] == 400.0));
+        assert!(tail.iter().all(|c| c.flags & command_flags::HOLD != 0));
+        assert!(tail[..2].iter().all(|c| c.forces[0] == 400.0));
         assert_eq!(tail.iter().skip(2).map(|c| c.forces[0]).collect::<Vec<_>>(), [300.0, 200.0, 100.0, 0.0]);
         assert!(tail.iter().all(|c| c.positions[0] == 0.6));
         assert_eq!(log.lock().unwrap().disconnected, Some(StopCode::Completed));
@@ -1040,5 +1121,83 @@ mod tests {
         assert!(s.max_lateness > 0.0, "{s:?}");
         c.exchange(0.0, &[0.1], &[0.0], &[100.0]).expect("cycle");
         assert_ne!(c.flags() & rig_flags::DEADLINE_MISS, 0, "the late cycle is flagged");
+    }
+
+    #[test]
+    fn a_target_beyond_the_limits_is_refused_before_the_robot_moves_and_a_failed_start_holds_where_it_was() {
+        let log = Arc::new(Mutex::new(Log::default()));
+        let mut c = coupled(Sequence::default(), &log);
+        let s = c.start(&[3.0], &[100.0], &mut |_, _| {}).expect_err("beyond max_angle");
+        assert!(matches!(s, RigStop::Safety { what: "initial position limit", .. }), "{s}");
+        assert!(sent(&log).is_empty(), "nothing was sent");
+        let s = c.start(&[0.5], &[9000.0], &mut |_, _| {}).expect_err("beyond max_force");
+        assert!(matches!(s, RigStop::Safety { what: "initial force limit", .. }), "{s}");
+        assert!(sent(&log).is_empty());
+
+        // The rig stops answering during the load: the watchdog stops the
+        // start-up, and the stop sequence holds the pose and force the robot
+        // was last given — not the home pose — and ramps that force down.
+        let answers = (40..200).map(|k| (k, Exchange::Late)).collect();
+        let log = Arc::new(Mutex::new(Log { answers, status: rig_status::READY, ..Log::default() }));
+        let seq = Sequence { tare: 5, approach: 0.1, load: 0.4, settle_max: 10, hold: 0.008, ramp: 0.008 };
+        let mut c = coupled(seq, &log);
+        let s = c.start(&[0.5], &[1000.0], &mut |_, _| {}).expect_err("late answers");
+        assert_eq!(s, RigStop::Watchdog { late: 26 });
+        let last = sent(&log).last().unwrap().clone();
+        assert_eq!(last.positions[0], 0.5);
+        assert!(last.forces[0] > 0.0 && last.forces[0] < 1000.0, "part-way through the load: {}", last.forces[0]);
+        c.stop(s.code(), &mut |_, _| {});
+        let cmds = sent(&log);
+        let tail = &cmds[cmds.len() - 4..];
+        assert!(tail.iter().all(|c| c.positions[0] == 0.5 && c.flags & command_flags::HOLD != 0));
+        assert_eq!(tail[..2].iter().map(|c| c.forces[0]).collect::<Vec<_>>(), [last.forces[0]; 2]);
+        assert_eq!(tail[3].forces[0], 0.0);
+        assert_eq!(log.lock().unwrap().disconnected, Some(StopCode::Safety));
+    }
+
+    #[test]
+    fn a_fault_of_the_rig_stops_the_run_and_a_hold_keeps_the_pose_the_robot_followed() {
+        let log = Arc::new(Mutex::new(Log { status: rig_status::READY, ..Log::default() }));
+        let mut c = coupled(Sequence::immediate(), &log);
+        c.exchange(0.0, &[0.1], &[0.0], &[100.0]).expect("ready");
+        log.lock().unwrap().status = rig_status::FAULT;
+        assert_eq!(c.exchange(0.001, &[0.1], &[0.0], &[100.0]), Err(RigStop::RigFault));
+
+        // Late answers: from the 4th command on the robot holds 0.1 rad
+        // while the model moves on; the stop sequence holds 0.1 rad too.
+        let answers = (1..40).map(|k| (k, Exchange::Late)).collect();
+        let log = Arc::new(Mutex::new(Log { answers, ..Log::default() }));
+        let mut c = coupled(Sequence { hold: 0.004, ramp: 0.004, ..Sequence::immediate() }, &log);
+        let mut k = 0;
+        while c.exchange(0.0, &[0.1 + 0.01 * f64::from(k)], &[0.0], &[100.0]).is_ok() {
+            k += 1;
+        }
+        let cmds = sent(&log);
+        assert!(cmds[4..].iter().all(|c| c.positions[0] == cmds[3].positions[0]), "held");
+        c.stop(StopCode::Safety, &mut |_, _| {});
+        let cmds = sent(&log);
+        assert!(cmds[cmds.len() - 2..].iter().all(|c| c.positions[0] == cmds[3].positions[0]));
+    }
+
+    #[test]
+    fn a_non_finite_measurement_is_never_used_nor_zeroed_on() {
+        // NaN on the settle cycles: the zero comes from the last finite one.
+        let log = Arc::new(Mutex::new(Log {
+            displacement: Some(Box::new(|k| if k >= 3 { f64::NAN } else { 2e-5 })),
+            ..Log::default()
+        }));
+        let seq = Sequence { tare: 2, approach: 0.0, load: 0.0, settle_max: 3, hold: 0.0, ramp: 0.0 };
+        let mut c = coupled(seq, &log);
+        c.start(&[0.0], &[0.0], &mut |_, _| {}).expect("starts on the last finite measurement");
+        c.exchange(0.0, &[0.0], &[0.0], &[0.0]).expect("late, not used");
+        assert_eq!(c.measured(), [0.0], "z̄ from the last good measurement, less its zero");
+        assert_ne!(c.flags() & rig_flags::BAD_MEASUREMENT, 0);
+        // A dislocation check cannot be disabled by NaN.
+        let log = Arc::new(Mutex::new(Log { displacement: Some(Box::new(|_| f64::NAN)), ..Log::default() }));
+        let mut c = coupled(Sequence::immediate(), &log);
+        for _ in 0..5 {
+            c.exchange(0.0, &[0.0], &[0.0], &[0.0]).expect("late");
+            assert!(c.measured().iter().all(|z| z.is_finite()));
+        }
     }
 }
