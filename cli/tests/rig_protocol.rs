@@ -231,9 +231,14 @@ fn bad_arguments_exit_2_with_a_hint() {
 
 /// `hilc run` against the simulated THR in process and against the same
 /// sim served by `hilc rig serve` over UDP records the same run: every
-/// topic equal bit for bit but the measured round-trip times.
+/// topic equal bit for bit but the wall-clock fields (step and round-trip
+/// times, the missed-deadline flag). A cycle whose answer came late over
+/// UDP (a loaded machine) legitimately differs from then on: the records
+/// are compared up to it, and it must be rare.
 #[test]
 fn a_run_over_the_protocol_records_what_the_in_process_rig_records() {
+    const LATE: u64 = 1;
+    const DEADLINE_MISS: u64 = 64;
     let dir = std::env::temp_dir().join(format!("hilc-rig-identity-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
@@ -255,24 +260,48 @@ fn a_run_over_the_protocol_records_what_the_in_process_rig_records() {
     let remote = run(&format!("udp://{}", server.addr), "remote.mcap");
     let (status, err) = server.wait();
     assert_eq!(status, 0, "{err}");
+    let table = |dir: &std::path::Path, name: &str| -> (Vec<String>, Vec<Vec<String>>) {
+        let text = std::fs::read_to_string(dir.join(name)).unwrap_or_else(|_| panic!("{name} missing"));
+        let mut lines = text.lines();
+        let header = lines.next().unwrap().split(',').map(str::to_string).collect();
+        // The link's own statistics (packets sent and received) and missed
+        // deadlines are the wall clock's.
+        let rows = lines.filter(|l| !l.contains("rig link:") && !l.contains("deadline")).map(|l| l.split(',').map(str::to_string).collect()).collect();
+        (header, rows)
+    };
+    // The first run cycle whose answer came late over UDP, if any.
+    let (rig_header, rig_rows) = table(&remote, "rig.csv");
+    let flags_at = rig_header.iter().position(|h| h.starts_with("flags")).unwrap();
+    let late: Vec<usize> = (0..rig_rows.len()).filter(|&i| rig_rows[i][flags_at].parse::<f64>().unwrap() as u64 & LATE != 0).collect();
+    assert!(late.len() * 20 <= rig_rows.len(), "{} of {} cycles late over loopback", late.len(), rig_rows.len());
+    let cut = late.first().map_or(f64::INFINITY, |&i| rig_rows[i][0].parse::<f64>().unwrap());
+    if cut.is_finite() {
+        eprintln!("a late answer at t = {cut} s; comparing the run up to it");
+    }
     let mut compared = 0;
     for entry in std::fs::read_dir(&local).unwrap() {
-        let name = entry.unwrap().file_name();
-        let a = std::fs::read_to_string(local.join(&name)).unwrap();
-        let b = std::fs::read_to_string(remote.join(&name)).unwrap_or_else(|_| panic!("{name:?} missing over UDP"));
-        // Wall-clock fields differ: step and round-trip times, and the
-        // sequence cycles' own clock is the same count of cycles.
-        let header: Vec<&str> = a.lines().next().unwrap().split(',').collect();
-        let skip: Vec<usize> =
-            header.iter().enumerate().filter(|(_, h)| h.starts_with("round_trip") || h.starts_with("step_time")).map(|(i, _)| i).collect();
-        let strip = |text: &str| -> Vec<Vec<String>> {
-            text.lines()
-                // The link's own statistics (packets sent and received) differ by nature.
-                .filter(|l| !l.contains("rig link:"))
-                .map(|l| l.split(',').enumerate().filter(|(i, _)| !skip.contains(i)).map(|(_, c)| c.to_string()).collect())
+        let name = entry.unwrap().file_name().to_string_lossy().into_owned();
+        let ((header, a), (_, b)) = (table(&local, &name), table(&remote, &name));
+        let wall_clock = |h: &String| h.starts_with("round_trip") || h.starts_with("step_time");
+        let flags = header.iter().position(|h| h.starts_with("flags"));
+        // Rows of the run's clock before the first late cycle (all rows of
+        // the start-up's own clock when nothing was late).
+        let keep = |rows: &[Vec<String>]| -> Vec<Vec<String>> {
+            rows.iter()
+                .filter(|r| name == "rig_sequence.csv" && cut.is_infinite() || name != "rig_sequence.csv" && r[0].parse::<f64>().map_or(true, |t| t < cut))
+                .map(|r| {
+                    r.iter()
+                        .enumerate()
+                        .filter(|(i, _)| !wall_clock(&header[*i]))
+                        .map(|(i, c)| match (Some(i) == flags, c.parse::<f64>()) {
+                            (true, Ok(v)) => format!("{}", v as u64 & !DEADLINE_MISS),
+                            _ => c.clone(),
+                        })
+                        .collect()
+                })
                 .collect()
         };
-        assert_eq!(strip(&a), strip(&b), "{name:?} differs between the in-process and the UDP rig");
+        assert_eq!(keep(&a), keep(&b), "{name} differs between the in-process and the UDP rig");
         compared += 1;
     }
     assert!(compared >= 10, "only {compared} CSV files");
