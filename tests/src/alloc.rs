@@ -9,22 +9,21 @@
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
-use std::sync::atomic::{AtomicU64, Ordering};
 
 /// Forwards to the system allocator and counts the watched thread's calls.
 pub struct Counting;
 
-static CALLS: AtomicU64 = AtomicU64::new(0);
-
 thread_local! {
-    /// Whether this thread's calls are counted (const-initialised: reading
-    /// it never allocates).
+    /// Whether this thread's calls are counted, and how many there were
+    /// (const-initialised: using them never allocates). Per thread, so
+    /// tests watching their own threads in parallel do not see each other.
     static WATCHED: Cell<bool> = const { Cell::new(false) };
+    static CALLS: Cell<u64> = const { Cell::new(0) };
 }
 
 fn note() {
     if WATCHED.with(Cell::get) {
-        CALLS.fetch_add(1, Ordering::Relaxed);
+        CALLS.with(|c| c.set(c.get() + 1));
     }
 }
 
@@ -51,9 +50,9 @@ unsafe impl GlobalAlloc for Counting {
 /// Runs `f` with this thread's allocator calls counted; returns the count
 /// (0 unless [`Counting`] is the binary's global allocator).
 pub fn allocations_in(f: impl FnOnce()) -> u64 {
-    let before = CALLS.load(Ordering::Relaxed);
+    let before = CALLS.with(Cell::get);
     WATCHED.with(|w| w.set(true));
     f();
     WATCHED.with(|w| w.set(false));
-    CALLS.load(Ordering::Relaxed) - before
+    CALLS.with(Cell::get) - before
 }
