@@ -471,9 +471,9 @@ pub fn compile_with(model: &Model, options: &CompileOptions) -> Result<CompiledM
     let contact_terms = contacts::contacts(&mut lw, &frames)?;
     let tau_contact = contacts::contact_forces(&mut lw, &contact_terms);
     let qdd_slots: Vec<u32> = (0..free.len()).map(|k| layout.qdd.slot(k)).collect();
-    let reaction = reactions::measured_reactions(&mut lw, &frames, &bodies, &ligaments, &contact_terms, &qdd_slots)?;
-    let (muscle_arms_z, constraint_jacobian_z) = reactions::measured_force_directions(&mut lw, &muscles, &cons.residual);
     let wrenches = reactions::body_wrenches(&mut lw, &bodies, &qdd_slots)?;
+    let reaction = reactions::measured_reactions(&mut lw, &frames, &bodies, &wrenches, &ligaments, &contact_terms)?;
+    let (muscle_arms_z, constraint_jacobian_z) = reactions::measured_force_directions(&mut lw, &muscles, &cons.residual);
     let reaction_joints = joint_reactions::reaction_joints(model);
     let eps: Vec<[u32; 6]> =
         (0..reaction_joints.len()).map(|r| std::array::from_fn(|k| layout.virtual_displacements.slot(6 * r + k))).collect();

@@ -110,54 +110,33 @@ pub(crate) fn body_wrenches(lw: &mut Lowering, bodies: &[BodyMotion], qdd: &[u32
 }
 
 /// Q_z (b_z entries, measured-coordinate order) as expressions of t, q, q̇,
-/// q̈ (at the input slots `qdd`), z̄ and the parameters.
+/// q̈, z̄ and the parameters, from each body's `wrenches` ([`body_wrenches`]).
 pub(crate) fn measured_reactions(
     lw: &mut Lowering,
     frames: &Frames,
     bodies: &[BodyMotion],
+    wrenches: &[(Vec3, Vec3)],
     ligaments: &[LigamentTerms],
     contacts: &[ContactTerms],
-    qdd: &[u32],
 ) -> Result<Vec<ExprId>, CompileError> {
-    let model = lw.model;
     let z_slots = lw.state.z.clone();
     let zero = lw.graph.constant(0.0);
     let mut reaction = vec![zero; z_slots.len()];
     if z_slots.is_empty() {
         return Ok(reaction);
     }
-    let gravity = lw.vector(model.gravity)?;
-    let qdd: Vec<ExprId> = qdd.iter().map(|&s| lw.graph.input(s)).collect();
-    for (i, (body, motion)) in model.bodies.iter().zip(bodies).enumerate() {
-        let mass = lw.scalar(body.mass)?;
-        let inertia_body: Mat3 = lw.matrix(body.inertia)?;
+    for (i, (motion, (force, moment))) in bodies.iter().zip(wrenches).enumerate() {
         let g = &mut lw.graph;
-        // J_T,z and J_R,z first: a body that z̄ does not move adds nothing.
+        // J_T,z and J_R,z: a body that z̄ does not move adds nothing.
         let jt_z: Vec<[ExprId; 3]> = z_slots.iter().map(|&s| motion.com.map(|c| g.diff(c, s))).collect();
         let jr_z = &frames.measured_rate_jacobians[i];
         let moves = |v: &[ExprId; 3], g: &crate::expr::Graph| v.iter().any(|&x| g.as_const(x) != Some(0.0));
         if !jt_z.iter().chain(jr_z).any(|v| moves(v, g)) {
             continue;
         }
-        let inertia = geometry::congruence_symmetric(g, &motion.pose.rotation, &inertia_body);
-        // v̇_i − g and ω̇_i at the given q̈.
-        let mut acc = geometry::sub(g, motion.com_acceleration_bias, gravity);
-        let mut alpha = motion.angular_acceleration_bias;
-        for (k, &a) in qdd.iter().enumerate() {
-            let t = geometry::scale(g, a, motion.translational_jacobian[k]);
-            acc = geometry::add(g, acc, t);
-            let r = geometry::scale(g, a, motion.rotational_jacobian[k]);
-            alpha = geometry::add(g, alpha, r);
-        }
-        let force = geometry::scale(g, mass, acc);
-        let w = motion.angular_velocity;
-        let iw = geometry::mat_vec(g, &inertia, w);
-        let i_alpha = geometry::mat_vec(g, &inertia, alpha);
-        let gyro = geometry::cross(g, w, iw);
-        let moment = geometry::add(g, i_alpha, gyro);
         for (k, q) in reaction.iter_mut().enumerate() {
-            let lin = geometry::dot(g, jt_z[k], force);
-            let ang = geometry::dot(g, jr_z[k], moment);
+            let lin = geometry::dot(g, jt_z[k], *force);
+            let ang = geometry::dot(g, jr_z[k], *moment);
             let c = g.add(lin, ang);
             *q = g.add(*q, c);
         }
