@@ -230,13 +230,13 @@ pub fn prepare(file: &Path, scenario: Option<&str>, sets: &[(String, String)]) -
             metadata.retain(|(k, _)| k != "integrator" && k != "duration");
             metadata.push(("motion".to_string(), mf.name.clone()));
             metadata.push(("motion_file".to_string(), mf.path.clone()));
-            let run = inverse_job(&loaded, &compiled, mf, step, initial)?;
+            let run = inverse_job(&loaded, mf, step, initial)?;
             check_loops(&loaded, &compiled, mf, &run)?;
             Job::Inverse(run)
         }
     };
     let rig = match sc.rig {
-        Some(r) => Some(rig_plan(&loaded, &compiled, r, step, constant(model, sc.cycle)?.scalar())?),
+        Some(r) => Some(rig_plan(&loaded, r, step, cycle)?),
         None => None,
     };
     let scenario = sc.name.clone();
@@ -244,7 +244,7 @@ pub fn prepare(file: &Path, scenario: Option<&str>, sets: &[(String, String)]) -
 }
 
 /// The exchange a model's rig block describes.
-fn rig_plan(loaded: &LoadedModel, compiled: &CompiledModel, id: hilc_lang::model::RigId, step: f64, cycle: f64) -> Result<RigPlan, Failure> {
+fn rig_plan(loaded: &LoadedModel, id: hilc_lang::model::RigId, step: f64, cycle: f64) -> Result<RigPlan, Failure> {
     let model = &loaded.model;
     let rig = &model.rigs[id.index()];
     let free = model.free_coords();
@@ -326,7 +326,6 @@ fn rig_plan(loaded: &LoadedModel, compiled: &CompiledModel, id: hilc_lang::model
     } else if close(&axes, [[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]) {
         params.push(("axes".to_string(), 1.0));
     }
-    let _ = compiled;
     Ok(RigPlan {
         name: rig.name.clone(),
         binding: RigBinding { setup, position, force, dislocation, limits, sequence: Sequence::default(), step, real_time: false },
@@ -460,7 +459,7 @@ fn motion_error(loaded: &LoadedModel, mf: &MotionFile, text: &str, e: &MotionErr
 }
 
 /// Reads, maps, smooths and resamples the motion of an inverse scenario.
-fn inverse_job(loaded: &LoadedModel, compiled: &CompiledModel, mf: &MotionFile, step: f64, initial: State) -> Result<InverseRun, Failure> {
+fn inverse_job(loaded: &LoadedModel, mf: &MotionFile, step: f64, initial: State) -> Result<InverseRun, Failure> {
     let model = &loaded.model;
     let text = std::fs::read_to_string(&mf.resolved_path).map_err(|e| {
         diagnostic(
@@ -520,7 +519,6 @@ fn inverse_job(loaded: &LoadedModel, compiled: &CompiledModel, mf: &MotionFile, 
         ));
     }
     let motion = trajectory.resample(step).map_err(fail)?;
-    let _ = compiled;
     Ok(InverseRun { motion, rest: initial.q, measured: initial.z, loop_tolerance: LOOP_TOLERANCE, pacing: Pacing::Offline })
 }
 

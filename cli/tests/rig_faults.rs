@@ -144,12 +144,6 @@ fn drops(c: &RigCounters) -> [u64; 6] {
     [c.bad_crc, c.bad_length, c.wrong_session, c.old_sequence, c.stranger, c.other]
 }
 
-/// The model side's drops after `commands` commands (an accept the rig
-/// repeats for a hello sent again on a loaded machine is not a drop).
-fn model_drops(c: &RigCounters, commands: u64) -> [u64; 6] {
-    let _ = commands;
-    drops(c)
-}
 
 // ------------------------------------------------------------- the model side
 
@@ -295,7 +289,7 @@ fn clean_session_then_finish(server: Server) -> Served {
     let cycles = run(&mut rig, 0..CLEAN);
     check(&cycles, &HashSet::new());
     late_exactly_on(&cycles, &HashSet::new());
-    assert_eq!(model_drops(&rig.counters(), CLEAN), [0; 6], "{:?}", rig.counters());
+    assert_eq!(drops(&rig.counters()), [0; 6], "{:?}", rig.counters());
     rig.disconnect(StopCode::Completed);
     let served = server.finish();
     assert_eq!(served.sessions, 2, "{served:?}");
@@ -441,10 +435,6 @@ fn through_proxy(to_server: Fault, to_client: Fault, ticks: u64) -> (Vec<Cycle>,
     (cycles, counters, served)
 }
 
-fn ticks(cycles: &[Cycle]) -> u64 {
-    cycles.len() as u64
-}
-
 fn union(a: &HashSet<u64>, b: &HashSet<u64>) -> HashSet<u64> {
     a.union(b).copied().collect()
 }
@@ -462,7 +452,7 @@ fn random_loss_makes_exactly_the_lost_cycles_late() {
     check(&cycles, &up);
     late_exactly_on(&cycles, &union(&up, &down));
     // a lost packet is no malformed one: nothing is counted as dropped
-    assert_eq!(model_drops(&counters, ticks(&cycles)), [0; 6], "{counters:?}");
+    assert_eq!(drops(&counters), [0; 6], "{counters:?}");
     assert_eq!(drops(&served.c), [0; 6], "{served:?}");
     assert_eq!(served.commands, 300 - up.len() as u64 + CLEAN);
 }
@@ -484,7 +474,7 @@ fn a_burst_of_loss_is_late_throughout_then_recovers() {
     assert!(cycles[150..160].iter().all(|cy| cy.m.tick_echo == 149));
     // the command after the burst is the 151st the rig applied
     assert_eq!(cycles[160].applied(), 151);
-    assert_eq!(model_drops(&counters, ticks(&cycles)), [0; 6], "{counters:?}");
+    assert_eq!(drops(&counters), [0; 6], "{counters:?}");
     assert_eq!(drops(&served.c), [0; 6], "{served:?}");
     assert_eq!(served.commands, 250 - 10 + CLEAN);
 }
@@ -694,7 +684,7 @@ fn a_strangers_packets_are_dropped_and_its_hello_is_told_busy() {
     late_exactly_on(&cycles, &HashSet::new());
     // the model's socket is connected: the kernel drops strangers before
     // the model sees them
-    assert_eq!(model_drops(&rig.counters(), 150), [0; 6], "{:?}", rig.counters());
+    assert_eq!(drops(&rig.counters()), [0; 6], "{:?}", rig.counters());
     rig.disconnect(StopCode::Completed);
     let served = clean_session_then_finish(server);
     assert_eq!(served.c.stranger, sent, "{served:?}");
