@@ -2,8 +2,8 @@
 //! or evaluate it at one state and print the result as JSON (SI units,
 //! radians), with the keys of the language's tool contract.
 
-use crate::{Failure, load_model, print_out};
-use hilc_compiler::{CompiledModel, Data, Engine, Stage, compile};
+use crate::{Failure, compile_model, load_model, print_out};
+use hilc_compiler::{CompileOptions, CompiledModel, Data, Engine, Stage};
 use hilc_lang::diag::suggest;
 use hilc_lang::model::{BodyId, ContactId, LigamentId, MuscleId};
 use serde_json::{Map, Value, json};
@@ -18,8 +18,7 @@ fn compile_file(file: &Path, sets: &[(String, String)]) -> Result<(CompiledModel
     if !warnings.is_empty() {
         eprint!("{warnings}");
     }
-    let compiled = compile(&loaded.model)
-        .map_err(|e| Failure { message: format!("error: cannot compile `{}`: {e}", file.display()), status: 1 })?;
+    let compiled = compile_model(&loaded, &CompileOptions::default())?;
     Ok((compiled, check_time))
 }
 

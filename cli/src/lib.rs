@@ -17,7 +17,7 @@ use std::ffi::OsString;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-pub use load::{FsLoader, LoadedModel, load_model};
+pub use load::{FsLoader, LoadedModel, compile_diagnostic, compile_model, load_model};
 
 #[derive(Parser, Debug)]
 #[command(name = "hilc", version, about = "Model, compile and run hardware-in-the-loop tests of artificial joints")]
@@ -28,7 +28,7 @@ struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Command {
-    /// Parse and check a model; print every diagnostic.
+    /// Parse, check and compile a model; print every diagnostic.
     Check {
         file: PathBuf,
         /// Override a parameter: `--set cup_inclination=50deg`.
@@ -187,6 +187,8 @@ fn run(cli: Cli) -> Result<(), Failure> {
             if !warnings.is_empty() {
                 eprint!("{warnings}");
             }
+            // A model `check` accepts is one `eval` and `run` can compile.
+            compile_model(&loaded, &hilc_compiler::CompileOptions::default())?;
             print_out(&format!(
                 "{}: ok ({} bodies, {} free coordinates)",
                 file.display(),

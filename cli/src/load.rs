@@ -1,11 +1,19 @@
-//! Reading a model from disk and checking it: the file-system side of the
-//! language front end.
+//! Reading a model from disk, checking and compiling it: the file-system
+//! side of the language front end, and the one place that turns a compile
+//! error into a diagnostic.
+//!
+//! Guarantee: every model error reaches the user located (`file:line:col`
+//! with the span underlined), whether the checker or the compiler found it;
+//! only a failure of the code generator itself, which has no place in the
+//! model, is a plain message.
 
 use crate::Failure;
+use hilc_compiler::spline::SplineError;
+use hilc_compiler::{CompileError, CompileOptions, CompiledModel, compile_with};
 use hilc_lang::check::{CheckOptions, Loader, check};
-use hilc_lang::diag::render_all;
+use hilc_lang::diag::{codes, render_all};
 use hilc_lang::model::Model;
-use hilc_lang::{Diagnostic, Severity, SourceMap};
+use hilc_lang::{Diagnostic, Severity, SourceMap, Span};
 use std::path::Path;
 
 /// Largest file read as a model, library or table (a guard against reading
@@ -65,4 +73,76 @@ pub fn load_model(path: &Path, overrides: &[(String, String)]) -> Result<LoadedM
             Err(Failure::model_errors())
         }
     }
+}
+
+/// Compiles a loaded model. A compile error is a model mistake the checker
+/// did not catch (or a bug in it): it comes back as a located diagnostic
+/// rendered against the loaded sources (exit status 1). A code-generator
+/// failure has no place in the model and stays a plain message.
+pub fn compile_model(loaded: &LoadedModel, options: &CompileOptions) -> Result<CompiledModel, Failure> {
+    compile_with(&loaded.model, options).map_err(|e| match compile_diagnostic(&loaded.model, &loaded.sources, &e) {
+        Some(d) => Failure { message: render_all(&[d], &loaded.sources).trim_end().to_string(), status: 1 },
+        None => {
+            let file = &loaded.sources.file(loaded.model.span.file).name;
+            Failure { message: format!("error: cannot compile `{file}`: {e}"), status: 1 }
+        }
+    })
+}
+
+/// The diagnostic of a compile error, or `None` when it has no usable span
+/// in `sources` (JIT errors, or a span the compiler could not attribute).
+pub fn compile_diagnostic(model: &Model, sources: &SourceMap, e: &CompileError) -> Option<Diagnostic> {
+    let span = e.span();
+    if !in_sources(span, sources) || span == Span::default() {
+        return None;
+    }
+    Some(match e {
+        CompileError::Unsupported { what, .. } => {
+            let d = Diagnostic::error(codes::UNSUPPORTED, span, format!("not supported by the compiler yet: {what}")).label("not supported");
+            if model.outputs.iter().any(|o| o.span == span) {
+                d.hint(
+                    "the runtime fills an output that is exactly `force(MUSCLE)`, `activation(MUSCLE)`, `reaction(JOINT)` \
+                     or `reaction_moment(JOINT)`; give the quantity an output of its own and combine the recorded channels after the run",
+                )
+            } else {
+                d
+            }
+        }
+        CompileError::Table { table, column, reason, .. } => {
+            let (message, hint) = match reason {
+                SplineError::TooFewPoints { len } => (
+                    format!("expected at least 2 rows in table `{table}`, found {len}"),
+                    "a spline needs two or more points; add rows to the table file".to_string(),
+                ),
+                SplineError::LengthMismatch { xs, ys } => (
+                    format!("expected {xs} values in column `{column}` of table `{table}` (one per row), found {ys}"),
+                    "give every row a value in every declared column".to_string(),
+                ),
+                SplineError::NonFinite { index } => (
+                    format!("expected finite numbers in table `{table}`, found a non-finite value in row {}", index + 1),
+                    "replace the value by a finite number".to_string(),
+                ),
+                SplineError::NotIncreasing { index } => (
+                    format!("expected the first column of table `{table}` to increase, found row {} not above row {index}", index + 1),
+                    "the first column is the abscissa of the splines; sort the rows by it and remove repeated values".to_string(),
+                ),
+            };
+            let mut d = Diagnostic::error(codes::TABLE, span, message).label(format!("interpolates column `{column}`")).hint(hint);
+            if let Some(t) = model.tables.iter().find(|t| &t.name == table).filter(|t| in_sources(t.span, sources)) {
+                d = d.note(t.span, "the table");
+            }
+            d
+        }
+        CompileError::Malformed { what, .. } => {
+            Diagnostic::error(codes::INTERNAL, span, format!("internal error: the checked model is inconsistent: {what}"))
+                .label("while compiling this")
+                .hint("this is a bug in hilc: the checker accepted what the compiler cannot use; please report it with the model")
+        }
+        CompileError::Jit(_) => return None,
+    })
+}
+
+/// Whether `span` lies within a file of `sources`.
+fn in_sources(span: Span, sources: &SourceMap) -> bool {
+    (span.file.0 as usize) < sources.len() && span.lo <= span.hi && span.hi as usize <= sources.file(span.file).text.len()
 }

@@ -2,7 +2,7 @@
 //! step, record every step to MCAP, and turn a recording into CSV files.
 
 use crate::{Failure, LoadedModel, load_model, print_out};
-use hilc_compiler::{CompileOptions, CompiledModel, compile_with};
+use hilc_compiler::{CompileOptions, CompiledModel};
 use hilc_lang::diag::suggest;
 use hilc_lang::eval::eval;
 use hilc_lang::model::{Integrator as ModelIntegrator, Model, ScenarioKind, Value};
@@ -191,7 +191,7 @@ pub fn prepare(file: &Path, scenario: Option<&str>, sets: &[(String, String)]) -
     // The force Jacobians only for the scheme that uses them: they are the
     // largest part of the code.
     let options = CompileOptions { force_jacobians: integrator == Integrator::LinearImplicitEuler };
-    let compiled = compile_with(model, &options).map_err(|e| model_error(format!("error: cannot compile `{}`: {e}", file.display())))?;
+    let compiled = crate::compile_model(&loaded, &options)?;
     let free = model.free_coords();
     let mut q = compiled.initial_q().to_vec();
     for (coord, value) in &sc.initial {

@@ -82,6 +82,10 @@ pub mod codes {
     pub const SCENARIO: &str = "E0309";
     /// A `--set` override is unusable.
     pub const OVERRIDE: &str = "E0401";
+    /// A construct the checker accepts but the compiler does not implement yet.
+    pub const UNSUPPORTED: &str = "E0501";
+    /// The compiler found the checked model inconsistent: a bug in hilc.
+    pub const INTERNAL: &str = "E0901";
 }
 
 #[derive(Clone, Debug, PartialEq)]
