@@ -462,7 +462,7 @@ pub fn compile_with(model: &Model, options: &CompileOptions) -> Result<CompiledM
     let mut lw = Lowering::new(model, state, param_slots);
     let frames = kinematics::frames(&mut lw)?;
     let bodies = kinematics::body_motions(&mut lw, &frames)?;
-    let dyn_terms = dynamics::dynamics(&mut lw, &bodies)?;
+    let dyn_terms = dynamics::dynamics(&mut lw, &frames, &bodies)?;
     let initial_pose = lw.initial_pose()?;
     let cons = loops::constraints(&mut lw, &frames, &initial_pose)?;
     let muscles = paths::muscles(&mut lw, &frames)?;

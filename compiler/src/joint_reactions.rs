@@ -169,6 +169,12 @@ pub(crate) fn joint_reactions(
             poses,
             angular_velocities: frames.angular_velocities.clone(),
             measured_rate_jacobians: frames.measured_rate_jacobians.clone(),
+            // Only the poses are displaced (and only they are read below,
+            // through path lengths and contact points); the columns are
+            // those of the undisplaced tree, which they equal at ε = 0.
+            motions: frames.motions.clone(),
+            paths: frames.paths.clone(),
+            free_columns: frames.free_columns.clone(),
         };
         let along = |lw: &mut Lowering, x: ExprId| -> [ExprId; 6] {
             slots.map(|s| {

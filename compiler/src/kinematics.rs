@@ -16,11 +16,15 @@
 //!
 //! Per body i, with the total time derivative D of [`crate::derivative`]:
 //! - `r_i = o_i + S_i · com_i` (m), `S_i` body → ground;
-//! - `J_Ti = ∂r_i/∂q` (3×f), `v_i = D r_i = J_Ti q̇ + ∂r_i/∂t`;
+//! - `J_Ti = ∂r_i/∂q` (3×f) and `J_Ri = ∂ω_i/∂q̇` from the spatial axes of
+//!   the motions that move the body ([`Frames::free_columns`]): column k is
+//!   `Σ_m ∂amount_m/∂q_k · (v_m + w_m × r_i)` and `Σ_m ∂amount_m/∂q_k · w_m`
+//!   (a few products per column, where differentiating `r_i` through the
+//!   chain of rotations costs a pass over the chain per coordinate);
+//! - `v_i = D r_i = J_Ti q̇ + ∂r_i/∂t`;
 //! - `ω_i = ω_parent + Σ_rotations (S_before · u_k) · D(amount_k)`, built
 //!   recursively (the rate of a free coordinate is q̇_k, of a measured or
 //!   fixed amount 0, of a driven or `by` amount its total derivative);
-//!   `J_Ri = ∂ω_i/∂q̇` (3×f);
 //! - `ā_i = D v_i`, `ᾱ_i = D ω_i`, so that `v̇_i = J_Ti q̈ + ā_i` and
 //!   `ω̇_i = J_Ri q̈ + ᾱ_i` (they contain the rheonomic terms of driven
 //!   coordinates).
@@ -63,10 +67,71 @@ pub(crate) struct BodyMotion {
     pub angular_acceleration_bias: Vec3,
 }
 
+/// The spatial axis of one elementary motion in ground axes: the rigid
+/// velocity a unit rate of its amount gives everything it moves, as the
+/// angular velocity `w` and the velocity `v` of the moved point that is at
+/// the ground origin (a rotation about the unit axis `a` through the point
+/// `c`: `w = a`, `v = c × a`; a translation along `a`: `w = 0`, `v = a`).
+/// A point `p` moved by it has velocity `v + w × p`.
+#[derive(Copy, Clone, Debug)]
+pub(crate) struct Twist {
+    pub w: Vec3,
+    pub v: Vec3,
+}
+
+impl Twist {
+    pub fn zero(g: &mut crate::expr::Graph) -> Twist {
+        Twist {
+            w: geometry::zero_vec(g),
+            v: geometry::zero_vec(g),
+        }
+    }
+
+    /// `self + s · other`.
+    pub fn add_scaled(&self, g: &mut crate::expr::Graph, s: ExprId, other: &Twist) -> Twist {
+        let w = geometry::scale(g, s, other.w);
+        let v = geometry::scale(g, s, other.v);
+        Twist {
+            w: geometry::add(g, self.w, w),
+            v: geometry::add(g, self.v, v),
+        }
+    }
+
+    /// The velocity of the point `p` (ground) it gives: `v + w × p`.
+    pub fn point_velocity(&self, g: &mut crate::expr::Graph, p: Vec3) -> Vec3 {
+        let wp = geometry::cross(g, self.w, p);
+        geometry::add(g, self.v, wp)
+    }
+}
+
+/// One elementary motion of the tree whose amount depends on free
+/// coordinates (the others add no column to any Jacobian).
+#[derive(Clone, Debug)]
+pub(crate) struct MotionAxis {
+    /// The joint's child body: the motion moves its whole subtree.
+    pub body: usize,
+    /// Its place in `Frames::paths[body]`: the motions before it there are
+    /// the ones that move it.
+    pub depth: usize,
+    pub axis: Twist,
+    /// `(k, ∂amount/∂q_k)` for every free coordinate the amount depends on.
+    pub free: Vec<(usize, ExprId)>,
+}
+
 /// Poses and angular velocities of every body (index = `BodyId`).
 pub(crate) struct Frames {
     pub poses: Vec<Pose>,
     pub angular_velocities: Vec<Vec3>,
+    /// The motions that depend on free coordinates, parents' before
+    /// children's (joint order, then motion order).
+    pub motions: Vec<MotionAxis>,
+    /// Per body, the indices into `motions` of the motions that move it,
+    /// from ground down.
+    pub paths: Vec<Vec<usize>>,
+    /// Per body and free coordinate k, `Σ_m ∂amount_m/∂q_k · axis_m` over
+    /// the motions moving it (`None`: q_k does not move the body): column k
+    /// of the body's spatial Jacobian, `J_T = v + w × r`, `J_R = w`.
+    pub free_columns: Vec<Vec<Option<Twist>>>,
     /// Per body, the columns `∂ω_i/∂ż̄_k` (b_z of them, ground axes): the
     /// angular velocity a rate of each measured coordinate would add.
     pub measured_rate_jacobians: Vec<Vec<Vec3>>,
@@ -111,6 +176,10 @@ pub(crate) fn frames(lw: &mut Lowering) -> Result<Frames, CompileError> {
     let mut omegas: Vec<Option<Vec3>> = vec![None; n];
     let mut omegas_z: Vec<Vec<Vec3>> = vec![Vec::new(); n];
     let z_slots = lw.state.z.clone();
+    let q_slots = lw.state.q.clone();
+    let mut motions: Vec<MotionAxis> = Vec::new();
+    let mut paths: Vec<Vec<usize>> = vec![Vec::new(); n];
+    let mut columns: Vec<Vec<Option<Twist>>> = vec![vec![None; q_slots.len()]; n];
     for &jid in &model.joint_order {
         let Some(joint) = model.joints.get(jid.index()) else {
             return Err(CompileError::malformed(format!("joint {} does not exist", jid.0), model.span));
@@ -144,6 +213,10 @@ pub(crate) fn frames(lw: &mut Lowering) -> Result<Frames, CompileError> {
             FrameRef::Ground => vec![geometry::zero_vec(&mut lw.graph); z_slots.len()],
             FrameRef::Body(b) => omegas_z[b.index()].clone(),
         };
+        let (mut path, mut cols) = match joint.parent {
+            FrameRef::Ground => (Vec::new(), vec![None; q_slots.len()]),
+            FrameRef::Body(b) => (paths[b.index()].clone(), columns[b.index()].clone()),
+        };
         for motion in &joint.motions {
             let axis = lw.vector(motion.axis)?;
             let amount = match motion.amount {
@@ -152,6 +225,42 @@ pub(crate) fn frames(lw: &mut Lowering) -> Result<Frames, CompileError> {
             };
             let u = geometry::unit(&mut lw.graph, axis);
             let axis_ground = geometry::mat_vec(&mut lw.graph, &rotation, u);
+            let free: Vec<(usize, ExprId)> = q_slots
+                .iter()
+                .enumerate()
+                .filter_map(|(k, &qs)| {
+                    let d = lw.graph.diff(amount, qs);
+                    (lw.graph.as_const(d) != Some(0.0)).then_some((k, d))
+                })
+                .collect();
+            if !free.is_empty() {
+                let g = &mut lw.graph;
+                let twist = match motion.kind {
+                    // About the axis through the frame's origin.
+                    MotionKind::Rotate => Twist {
+                        w: axis_ground,
+                        v: geometry::cross(g, origin, axis_ground),
+                    },
+                    MotionKind::Translate => Twist {
+                        w: geometry::zero_vec(g),
+                        v: axis_ground,
+                    },
+                };
+                for &(k, d) in &free {
+                    let base = match cols[k] {
+                        Some(c) => c,
+                        None => Twist::zero(g),
+                    };
+                    cols[k] = Some(base.add_scaled(g, d, &twist));
+                }
+                path.push(motions.len());
+                motions.push(MotionAxis {
+                    body: joint.child.index(),
+                    depth: path.len() - 1,
+                    axis: twist,
+                    free,
+                });
+            }
             match motion.kind {
                 MotionKind::Rotate => {
                     let rate = lw.rate(amount);
@@ -191,11 +300,16 @@ pub(crate) fn frames(lw: &mut Lowering) -> Result<Frames, CompileError> {
         });
         omegas[joint.child.index()] = Some(omega);
         omegas_z[joint.child.index()] = omega_z;
+        paths[joint.child.index()] = path;
+        columns[joint.child.index()] = cols;
     }
     let mut out = Frames {
         poses: Vec::with_capacity(n),
         angular_velocities: Vec::with_capacity(n),
         measured_rate_jacobians: omegas_z,
+        motions,
+        paths,
+        free_columns: columns,
     };
     for (i, (p, w)) in poses.into_iter().zip(omegas).enumerate() {
         let (Some(p), Some(w)) = (p, w) else {
@@ -221,15 +335,21 @@ pub(crate) fn body_motions(lw: &mut Lowering, frames: &Frames) -> Result<Vec<Bod
         let g = &mut lw.graph;
         let sc = geometry::mat_vec(g, &pose.rotation, com_local);
         let com = geometry::add(g, pose.origin, sc);
-        let partials: Vec<Vec<ExprId>> = com.iter().map(|&c| lw.partials_q(c)).collect();
-        let translational_jacobian: Vec<Vec3> = (0..qd_slots.len())
-            .map(|k| [partials[0][k], partials[1][k], partials[2][k]])
-            .collect();
+        let mut translational_jacobian: Vec<Vec3> = Vec::with_capacity(qd_slots.len());
+        let mut rotational_jacobian: Vec<Vec3> = Vec::with_capacity(qd_slots.len());
+        for column in &frames.free_columns[i] {
+            match column {
+                Some(c) => {
+                    translational_jacobian.push(c.point_velocity(g, com));
+                    rotational_jacobian.push(c.w);
+                }
+                None => {
+                    translational_jacobian.push(geometry::zero_vec(g));
+                    rotational_jacobian.push(geometry::zero_vec(g));
+                }
+            }
+        }
         let omega = frames.angular_velocities[i];
-        let rotational_jacobian: Vec<Vec3> = qd_slots
-            .iter()
-            .map(|&s| omega.map(|w| lw.graph.diff(w, s)))
-            .collect();
         let com_velocity = lw.rate_vec(com);
         let com_acceleration_bias = lw.rate_vec(com_velocity);
         let angular_acceleration_bias = lw.rate_vec(omega);
