@@ -267,6 +267,10 @@ impl Factorisation {
 pub struct Projection {
     f: usize,
     bc: usize,
+    /// Whether to project at all (default). Off, [`Projection::project`]
+    /// only measures ‖g‖ and the Baumgarte terms alone hold the
+    /// constraints — what the drift tests compare against.
+    pub enabled: bool,
     pub tolerance: f64,
     pub max_iterations: usize,
     ggt: Vec<f64>,
@@ -283,6 +287,7 @@ impl Projection {
         Projection {
             f,
             bc,
+            enabled: true,
             tolerance: 1e-13,
             max_iterations: 5,
             ggt: vec![0.0; bc * bc],
@@ -312,12 +317,18 @@ impl Projection {
 
     /// Projects q and then q̇ in `data` onto the constraints (a no-op
     /// without loops). Returns ‖g‖ after the projection and leaves both
-    /// stages of `data` evaluated at the projected state.
+    /// stages of `data` evaluated at the projected state. When not
+    /// [`Projection::enabled`], leaves the state as it is and returns its ‖g‖.
     pub fn project(&mut self, model: &CompiledModel, data: &mut Data, evaluator: &mut Evaluator) -> Result<f64, DynamicsError> {
         if self.bc == 0 {
             return Ok(0.0);
         }
         model.run_stage(Stage::Position, data, evaluator.engine());
+        if !self.enabled {
+            let residual = norm(model.loop_residual(data));
+            model.run_stage(Stage::Velocity, data, evaluator.engine());
+            return if residual.is_finite() { Ok(residual) } else { Err(DynamicsError::NotFinite) };
+        }
         for _ in 0..self.max_iterations {
             if norm(model.loop_residual(data)) <= self.tolerance {
                 break;

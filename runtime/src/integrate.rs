@@ -10,7 +10,7 @@
 //! [`Simulation::new`] allocates every buffer; [`Simulation::step`]
 //! allocates nothing.
 
-use crate::forward::{DynamicsError, Evaluator, ForwardDynamics, Projection};
+use crate::forward::{Baumgarte, DynamicsError, Evaluator, ForwardDynamics, Projection};
 use hilc_compiler::{CompiledModel, Data, Stage};
 
 /// Fixed-step schemes.
@@ -170,6 +170,18 @@ impl<'m> Simulation<'m> {
 
     pub fn integrator(&self) -> Integrator {
         self.integrator
+    }
+
+    /// The Baumgarte gains of the loop constraints (α, β in 1/s), to change
+    /// before a step (`α = β = 0` turns them off).
+    pub fn baumgarte_mut(&mut self) -> &mut Baumgarte {
+        &mut self.dynamics.baumgarte
+    }
+
+    /// The projection after each step, to tune or turn off
+    /// ([`Projection::enabled`]) before a step.
+    pub fn projection_mut(&mut self) -> &mut Projection {
+        &mut self.projection
     }
 
     /// Evaluates the model and q̈ at the current state (as the start of a
