@@ -106,6 +106,10 @@ fn check_nesting(file: FileId, text: &str) -> Option<Diagnostic> {
             b')' | b']' | b'}' => depth = depth.saturating_sub(1),
             _ => {}
         }
+        // A comment or string left open runs to the end of the text.
+        if i >= bytes.len() {
+            break;
+        }
         match bytes[i] {
             b';' | b'{' | b'}' => powers = 0,
             b'^' => {
