@@ -482,6 +482,7 @@ pub fn compile_with(model: &Model, options: &CompileOptions) -> Result<CompiledM
         &frames,
         &bodies,
         &wrenches,
+        &muscles,
         &ligaments,
         &contact_terms,
         &initial_pose,

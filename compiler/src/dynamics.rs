@@ -78,12 +78,8 @@ impl SpatialInertia {
     }
 }
 
-/// `sᵀ f` for a twist and a force `(moment about the origin, force)`
-/// stored in the same shape.
 fn power(g: &mut Graph, s: &Twist, f: &Twist) -> ExprId {
-    let a = geometry::dot(g, s.w, f.w);
-    let b = geometry::dot(g, s.v, f.v);
-    g.add(a, b)
+    s.dot(g, f)
 }
 
 /// Adds every body's value into its ancestors' so that entry b holds the

@@ -30,9 +30,11 @@
 //! generalised forces τ̄f and reserve actuators, which have no place in
 //! space.
 //!
-//! The derivatives along ε come from the symbolic paths, penetrations and
-//! loop residuals of the displaced frames, differentiated and then
-//! evaluated at ε = 0 by substitution, so no compiled expression reads ε;
+//! The derivatives along ε of muscle and ligament lengths come from the
+//! gradients of the lengths at their points ([`crate::paths::Pull`]);
+//! those of penetrations and loop residuals from the displaced frames,
+//! differentiated and then evaluated at ε = 0 by substitution, so no
+//! compiled expression reads ε;
 //! the centre-of-mass terms use the closed form
 //! `∂r'/∂ε_t = A_J`, `∂r'/∂ε_r,k = (A_J e_k) × (r − p_J)`, `∂ω'/∂ε̇_r = A_J`.
 //!
@@ -44,11 +46,11 @@
 
 use crate::contacts::{self, ContactTerms};
 use crate::error::CompileError;
-use crate::expr::ExprId;
+use crate::expr::{ExprId, Graph};
 use crate::geometry::{self, Mat3, Vec3};
 use crate::kinematics::{BodyMotion, Frames, Pose};
 use crate::lower::Lowering;
-use crate::paths::{self, LigamentTerms};
+use crate::paths::{LigamentTerms, MuscleTerms, Pull};
 use crate::loops;
 use hilc_lang::model::{Ex, FrameRef, JointId, Model, Query};
 use std::collections::HashMap;
@@ -123,6 +125,7 @@ pub(crate) fn joint_reactions(
     frames: &Frames,
     bodies: &[BodyMotion],
     wrenches: &[(Vec3, Vec3)],
+    muscles: &[MuscleTerms],
     ligaments: &[LigamentTerms],
     contact_terms: &[ContactTerms],
     initial_pose: &HashMap<u32, ExprId>,
@@ -202,9 +205,8 @@ pub(crate) fn joint_reactions(
         let mut wrench = [ft[0], ft[1], ft[2], mt[0], mt[1], mt[2]];
 
         // Ligaments and contacts: + F ∂L/∂ε, + F ∂δ/∂ε.
-        for (lig, terms) in model.ligaments.iter().zip(ligaments) {
-            let length = paths::path_length(lw, &displaced, &lig.path)?;
-            let dl = along(lw, length);
+        for terms in ligaments {
+            let dl = path_along(&mut lw.graph, &inside, point, &axes, &terms.path.pulls);
             for k in 0..6 {
                 let c = lw.graph.mul(terms.force, dl[k]);
                 wrench[k] = lw.graph.add(wrench[k], c);
@@ -218,10 +220,9 @@ pub(crate) fn joint_reactions(
                 wrench[k] = lw.graph.add(wrench[k], p);
             }
         }
-        let mut muscle_arms = Vec::with_capacity(model.muscles.len());
-        for mu in &model.muscles {
-            let length = paths::path_length(lw, &displaced, &mu.path)?;
-            let dl = along(lw, length);
+        let mut muscle_arms = Vec::with_capacity(muscles.len());
+        for mu in muscles {
+            let dl = path_along(&mut lw.graph, &inside, point, &axes, &mu.path.pulls);
             muscle_arms.push(dl.map(|x| lw.graph.neg(x)));
         }
         let residual = loops::residuals(lw, &displaced, &reference)?;
@@ -229,6 +230,29 @@ pub(crate) fn joint_reactions(
         out.push(JointReactionTerms { point, axes, wrench, muscle_arms, constraint_jacobian });
     }
     Ok(out)
+}
+
+/// `∂L/∂ε` of a path from its pulls: the points in the subtree move by
+/// `∂x'/∂ε_t = A_J`, `∂x'/∂ε_r,k = (A_J e_k) × (x − p_J)`, so with
+/// `(M, F) = Σ_{points inside} (p × ∂L/∂p, ∂L/∂p)` it is
+/// `(A_Jᵀ F, A_Jᵀ (M − p_J × F))`.
+fn path_along(g: &mut Graph, inside: &[bool], point: Vec3, axes: &Mat3, pulls: &[Pull]) -> [ExprId; 6] {
+    let mut force = geometry::zero_vec(g);
+    let mut moment = geometry::zero_vec(g);
+    for p in pulls {
+        let FrameRef::Body(b) = p.frame else { continue };
+        if !inside.get(b.index()).copied().unwrap_or(false) {
+            continue;
+        }
+        let m = geometry::cross(g, p.place, p.gradient);
+        force = geometry::add(g, force, p.gradient);
+        moment = geometry::add(g, moment, m);
+    }
+    let shift = geometry::cross(g, point, force);
+    let about = geometry::sub(g, moment, shift);
+    let ft = geometry::mat_t_vec(g, axes, force);
+    let mt = geometry::mat_t_vec(g, axes, about);
+    [ft[0], ft[1], ft[2], mt[0], mt[1], mt[2]]
 }
 
 /// `reaction(ground)` and `reaction_moment(ground)` (see the module docs).

@@ -97,6 +97,14 @@ impl Twist {
         }
     }
 
+    /// `sᵀ f` of a twist and a force system `(moment about the origin,
+    /// force)` stored in the same shape: the power of the forces.
+    pub fn dot(&self, g: &mut crate::expr::Graph, f: &Twist) -> ExprId {
+        let a = geometry::dot(g, self.w, f.w);
+        let b = geometry::dot(g, self.v, f.v);
+        g.add(a, b)
+    }
+
     /// The velocity of the point `p` (ground) it gives: `v + w × p`.
     pub fn point_velocity(&self, g: &mut crate::expr::Graph, p: Vec3) -> Vec3 {
         let wp = geometry::cross(g, self.w, p);

@@ -16,7 +16,10 @@
 //! fold to the plain sum `L = Σ |p_{j+1} − p_j|`).
 //!
 //! Per path: `moment_arms = −∂L/∂q` (f; the generalised force of a unit
-//! tension, `JtB` of the CLI contract) and `L̇ = D L`. Per ligament: slack
+//! tension, `JtB` of the CLI contract), taken through the gradient of the
+//! length at each point and the spatial axes of the motions (see
+//! [`Pull`] and `moment_arms`) rather than by differentiating every point
+//! through the chain once per coordinate, and `L̇ = D L`. Per ligament: slack
 //! length l0 (given, or `l0 = L⁰/(1 + ε_ref)` with L⁰ the length in the
 //! initial pose, substituted symbolically), strain `ε = (L − l0)/l0`,
 //! strain rate `ε̇ = L̇/l0`, tension `F = law(inputs…, args…)` with the
@@ -24,12 +27,25 @@
 //! `τl = Σ F · (−∂L/∂q)`.
 
 use crate::error::CompileError;
-use crate::expr::ExprId;
+use crate::expr::{ExprId, Graph};
 use crate::geometry::{self, Vec3};
-use crate::kinematics::Frames;
+use crate::kinematics::{Frames, Twist};
 use crate::lower::{Lowered, Lowering};
-use hilc_lang::model::{LawInput, PathPoint, SlackSpec};
+use hilc_lang::model::{FrameRef, LawInput, PathPoint, SlackSpec};
 use std::collections::HashMap;
+
+/// Where a path's tension acts: one of its points, its place in ground,
+/// and the gradient `∂L/∂p` of the path's length with respect to that
+/// place. A unit tension pulls the point with `−∂L/∂p`; a point that is
+/// not on the path (a `when` that does not hold) has gradient 0.
+#[derive(Clone, Debug)]
+pub(crate) struct Pull {
+    pub frame: FrameRef,
+    /// The point in its frame (may depend on coordinates).
+    pub local: Vec3,
+    pub place: Vec3,
+    pub gradient: Vec3,
+}
 
 /// Geometry of one path.
 pub(crate) struct PathGeometry {
@@ -37,6 +53,8 @@ pub(crate) struct PathGeometry {
     /// −∂L/∂q_k.
     pub moment_arms: Vec<ExprId>,
     pub length_rate: ExprId,
+    /// Per point, where the tension acts.
+    pub pulls: Vec<Pull>,
 }
 
 pub(crate) struct MuscleTerms {
@@ -53,18 +71,35 @@ pub(crate) struct LigamentTerms {
     pub force: ExprId,
 }
 
-/// The length of a path through `points` placed by `frames`.
-pub(crate) fn path_length(lw: &mut Lowering, frames: &Frames, points: &[PathPoint]) -> Result<ExprId, CompileError> {
-    let mut length = lw.graph.constant(0.0);
+/// A path point placed in ground, with the condition that puts it on the
+/// path.
+struct Placed {
+    frame: FrameRef,
+    local: Vec3,
+    place: Vec3,
+    active: ExprId,
+}
+
+fn place_points(lw: &mut Lowering, frames: &Frames, points: &[PathPoint]) -> Result<Vec<Placed>, CompileError> {
+    points
+        .iter()
+        .map(|pt| {
+            let local = lw.vector(pt.location)?;
+            let place = frames.point(lw, pt.frame, local)?;
+            let active = match pt.when {
+                Some(c) => lw.boolean(c)?,
+                None => lw.graph.constant(1.0),
+            };
+            Ok(Placed { frame: pt.frame, local, place, active })
+        })
+        .collect()
+}
+
+/// The length through the points `(place, active)` (see the module docs).
+fn length_through(g: &mut Graph, points: impl IntoIterator<Item = (Vec3, ExprId)>) -> ExprId {
+    let mut length = g.constant(0.0);
     let mut last: Option<(Vec3, ExprId)> = None;
-    for pt in points {
-        let local = lw.vector(pt.location)?;
-        let p = frames.point(lw, pt.frame, local)?;
-        let active = match pt.when {
-            Some(c) => lw.boolean(c)?,
-            None => lw.graph.constant(1.0),
-        };
-        let g = &mut lw.graph;
+    for (p, active) in points {
         last = Some(match last {
             None => (p, active),
             Some((prev, on_before)) => {
@@ -79,18 +114,119 @@ pub(crate) fn path_length(lw: &mut Lowering, frames: &Frames, points: &[PathPoin
             }
         });
     }
-    Ok(length)
+    length
+}
+
+/// Input slots that stand for the points' places while the length is
+/// differentiated with respect to them; substituted before anything is
+/// kept, so no compiled expression reads them.
+const PLACE_SLOTS: u32 = 0xF000_0000;
+
+/// `∂L/∂p_j` for every point: the length is built over stand-in inputs for
+/// the places, differentiated, and the places substituted back (which
+/// gives the nodes of the length itself, so the gradients share them).
+fn pulls(g: &mut Graph, placed: &[Placed]) -> Result<Vec<Pull>, CompileError> {
+    let slot = |j: usize, c: usize| u32::try_from(3 * j + c).ok().and_then(|o| PLACE_SLOTS.checked_add(o));
+    let mut stand_in = Vec::with_capacity(placed.len());
+    let mut back: HashMap<u32, ExprId> = HashMap::new();
+    for (j, p) in placed.iter().enumerate() {
+        let mut x = p.place;
+        for (c, xc) in x.iter_mut().enumerate() {
+            let s = slot(j, c).ok_or_else(|| CompileError::unsupported("a path with this many points", hilc_lang::Span::default()))?;
+            *xc = g.input(s);
+            back.insert(s, p.place[c]);
+        }
+        stand_in.push((x, p.active));
+    }
+    let length = length_through(g, stand_in);
+    let mut out = Vec::with_capacity(placed.len());
+    for (j, p) in placed.iter().enumerate() {
+        let gradient = std::array::from_fn(|c| {
+            let s = PLACE_SLOTS + (3 * j + c) as u32;
+            let d = g.diff(length, s);
+            g.substitute(d, &back)
+        });
+        out.push(Pull { frame: p.frame, local: p.local, place: p.place, gradient });
+    }
+    Ok(out)
+}
+
+/// The force system `(Σ p × ∂L/∂p, Σ ∂L/∂p)` about the ground origin of the
+/// pulls on each body (`None`: no point of the path on it).
+pub(crate) fn pulls_by_body(g: &mut Graph, n_bodies: usize, pulls: &[Pull]) -> Vec<Option<Twist>> {
+    let mut out: Vec<Option<Twist>> = vec![None; n_bodies];
+    for p in pulls {
+        let FrameRef::Body(b) = p.frame else { continue };
+        let Some(slot) = out.get_mut(b.index()) else { continue };
+        let moment = geometry::cross(g, p.place, p.gradient);
+        *slot = Some(match *slot {
+            None => Twist { w: moment, v: p.gradient },
+            Some(t) => Twist { w: geometry::add(g, t.w, moment), v: geometry::add(g, t.v, p.gradient) },
+        });
+    }
+    out
+}
+
+/// `−∂L/∂q` from the pulls: `∂L/∂q_k = Σ_j ∂L/∂p_j · ∂p_j/∂q_k` with
+/// `∂p_j/∂q_k = Σ_m d_mk (v_m + w_m × p_j)` over the motions moving p_j's
+/// body (plus `S ∂local/∂q_k` for a point that moves in its body), summed
+/// per motion: `Σ_m d_mk s_mᵀ (Σ_{bodies it moves} pulls)`.
+fn moment_arms(lw: &mut Lowering, frames: &Frames, pulls: &[Pull]) -> Result<Vec<ExprId>, CompileError> {
+    let q_slots = lw.state.q.clone();
+    let g = &mut lw.graph;
+    let by_body = pulls_by_body(g, frames.paths.len(), pulls);
+    let mut per_motion: Vec<Option<Twist>> = vec![None; frames.motions.len()];
+    for (b, f) in by_body.iter().enumerate() {
+        let Some(f) = f else { continue };
+        for &mi in &frames.paths[b] {
+            per_motion[mi] = Some(match per_motion[mi] {
+                None => *f,
+                Some(t) => Twist { w: geometry::add(g, t.w, f.w), v: geometry::add(g, t.v, f.v) },
+            });
+        }
+    }
+    let zero = g.constant(0.0);
+    let mut dl = vec![zero; q_slots.len()];
+    for (m, f) in frames.motions.iter().zip(&per_motion) {
+        let Some(f) = f else { continue };
+        let p = m.axis.dot(g, f);
+        for &(k, d) in &m.free {
+            let t = g.mul(d, p);
+            dl[k] = g.add(dl[k], t);
+        }
+    }
+    // Points that move in their frame.
+    for p in pulls {
+        for (k, &qs) in q_slots.iter().enumerate() {
+            let dlocal = p.local.map(|c| g.diff(c, qs));
+            if dlocal.iter().all(|&c| g.as_const(c) == Some(0.0)) {
+                continue;
+            }
+            let dplace = match p.frame {
+                FrameRef::Ground => dlocal,
+                FrameRef::Body(b) => match frames.poses.get(b.index()) {
+                    Some(pose) => geometry::mat_vec(g, &pose.rotation, dlocal),
+                    None => return Err(CompileError::malformed(format!("body {} does not exist", b.0), hilc_lang::Span::default())),
+                },
+            };
+            let t = geometry::dot(g, p.gradient, dplace);
+            dl[k] = g.add(dl[k], t);
+        }
+    }
+    Ok(dl.into_iter().map(|d| g.neg(d)).collect())
 }
 
 fn path_geometry(lw: &mut Lowering, frames: &Frames, points: &[PathPoint]) -> Result<PathGeometry, CompileError> {
-    let length = path_length(lw, frames, points)?;
-    let partials = lw.partials_q(length);
-    let moment_arms = partials.into_iter().map(|d| lw.graph.neg(d)).collect();
+    let placed = place_points(lw, frames, points)?;
+    let length = length_through(&mut lw.graph, placed.iter().map(|p| (p.place, p.active)));
+    let pulls = pulls(&mut lw.graph, &placed)?;
+    let moment_arms = moment_arms(lw, frames, &pulls)?;
     let length_rate = lw.rate(length);
     Ok(PathGeometry {
         length,
         moment_arms,
         length_rate,
+        pulls,
     })
 }
 
