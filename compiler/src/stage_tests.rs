@@ -350,8 +350,15 @@ fn force_jacobians_run_right_after_velocity() {
     check_force_jacobians(&cm, 17);
 }
 
-fn unsupported(text: &str) -> (String, hilc_lang::Span, Model) {
-    let m = model_from(text);
+/// Compiles `text` with its first output, a runtime quantity, put inside a
+/// larger expression by `wrap`. The checker refuses such an output, so the
+/// model is changed after checking: this tests the compiler's own guard.
+fn unsupported(text: &str, wrap: fn(&mut Model, ExprId) -> Ex) -> (String, hilc_lang::Span, Model) {
+    let mut m = model_from(text);
+    let q = m.outputs[0].expr;
+    let ex = wrap(&mut m, q);
+    let (ty, span) = (m.exprs.ty(q), m.exprs.span(q));
+    m.outputs[0].expr = m.exprs.push(ex, ty, span);
     match compile(&m) {
         Err(CompileError::Unsupported { what, span }) => (what, span, m),
         Err(e) => panic!("expected an unsupported error, found {e}"),
@@ -370,12 +377,16 @@ model m {
   OUTPUT
 }
 "#;
-    for (output, needle) in [
-        ("output r = 2 * reaction(j);", "inside an expression"),
-        ("output a2 = 2 * activation(mu);", "static optimisation"),
-        ("output mom = reaction_moment(j) + [0, 0, 1] N*m;", "reaction_moment(j)"),
+    let twice: fn(&mut Model, ExprId) -> Ex = |m, q| {
+        let two = m.exprs.push(Ex::Num(2.0), Ty::scalar(hilc_lang::units::Dim::NONE), m.exprs.span(q));
+        Ex::Bin(BinOp::Mul, two, q)
+    };
+    for (output, wrap, needle) in [
+        ("output r = reaction(j);", twice, "inside an expression"),
+        ("output a2 = activation(mu);", twice, "static optimisation"),
+        ("output mom = reaction_moment(j);", (|_, q| Ex::Bin(BinOp::Add, q, q)) as fn(&mut Model, ExprId) -> Ex, "reaction_moment(j)"),
     ] {
-        let (what, span, m) = unsupported(&base.replace("OUTPUT", output));
+        let (what, span, m) = unsupported(&base.replace("OUTPUT", output), wrap);
         assert!(what.contains(needle), "{what}");
         assert_eq!(span, m.outputs[0].span, "{what}");
     }

@@ -1418,7 +1418,7 @@ impl<'a> Checker<'a> {
                 continue;
             }
             names.insert(&o.name.name, o.name.span);
-            let r = self.lower(&o.value, &Ctx::OUTPUT);
+            let r = self.lower(&o.value, &Ctx::OUTPUT).filter(|t| self.runtime_queries_alone(t.id));
             let frame = match &o.frame {
                 Some(f) => self.frame(f).unwrap_or(FrameRef::Ground),
                 None => FrameRef::Ground,
@@ -1427,6 +1427,49 @@ impl<'a> Checker<'a> {
             out.push(Output { name: o.name.name.clone(), span: o.span, expr, frame });
         }
         out
+    }
+
+    /// Whether every quantity the runtime fills (`force`/`activation` of a
+    /// muscle, `reaction`/`reaction_moment` of a joint: they need static
+    /// optimisation or loop forces, which the compiled code does not have)
+    /// is a whole output, as the compiler requires; otherwise reports the
+    /// first one found inside the expression.
+    fn runtime_queries_alone(&mut self, root: ExprId) -> bool {
+        let runtime = |ex: &Ex| {
+            matches!(ex, Ex::Query(Query::MuscleForce(_) | Query::Activation(_) | Query::ReactionForce(_) | Query::ReactionMoment(_)))
+        };
+        if runtime(self.exprs.get(root)) {
+            return true;
+        }
+        let has_query = |c: &Checker, id: ExprId| c.flags.get(id.index()).is_some_and(|f| f & super::expr::QUERY != 0);
+        let mut stack = vec![root];
+        let mut seen = vec![false; self.exprs.len()];
+        while let Some(id) = stack.pop() {
+            if seen.get(id.index()).copied().unwrap_or(true) || !has_query(self, id) {
+                continue;
+            }
+            seen[id.index()] = true;
+            let ex = self.exprs.get(id);
+            if !runtime(ex) {
+                stack.extend(ex.operands());
+                continue;
+            }
+            let span = self.exprs.span(id);
+            let query = self.src.text(span).to_string();
+            let why = match ex {
+                Ex::Query(Query::MuscleForce(_) | Query::Activation(_)) => "a muscle's force and activation come from static optimisation",
+                _ => "a joint's reaction needs the muscle tensions and loop forces",
+            };
+            self.error(
+                Diagnostic::error(codes::WRONG_KIND, span, format!("expected `{query}` as a whole output, found it inside an expression"))
+                    .label("filled in by the runtime, not computed")
+                    .hint(format!(
+                        "{why}, which the compiled model does not have; record it on its own with `output NAME = {query};` and combine the recorded channels after the run"
+                    )),
+            );
+            return false;
+        }
+        true
     }
 }
 

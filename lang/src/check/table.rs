@@ -71,7 +71,9 @@ pub(crate) fn parse(text: &str, declared: &[(String, f64, Dim)]) -> Result<Vec<C
             let v: f64 = raw.parse().map_err(|_| err(Some(line), format!("expected a number for column `{name}`, found `{raw}`")))?;
             let v = v * factor;
             if !v.is_finite() {
-                return Err(err(Some(line), format!("the value of column `{name}` is not finite")));
+                let mut e = err(Some(line), format!("expected a finite number for column `{name}`, found `{raw}`"));
+                e.hint = Some("a spline needs finite values; give the number in the column's declared unit".to_string());
+                return Err(e);
             }
             values[k].push(v);
         }
