@@ -54,6 +54,21 @@ enum Command {
         interpret: bool,
     },
     /// Run a scenario at its fixed step and record every step to MCAP.
+    ///
+    /// Recording: without a rig or with a simulated one (`--rig none`,
+    /// `--rig sim…`) nothing paces the run, so when the recorder falls
+    /// behind the run waits for it — there is no deadline to miss and a
+    /// complete recording is worth more than speed. Against a robot
+    /// (`--rig udp://…`) the run keeps the robot's clock and never waits:
+    /// records the recorder cannot take are dropped and counted (`N
+    /// dropped` in the summary, with a warning), flagged on `/status`
+    /// (flags bit 1 from the first drop on) and noted on `/events`.
+    ///
+    /// The recording is complete after a normal end and after Ctrl-C. If
+    /// `hilc run` is killed (`kill -9`), the file keeps everything but its
+    /// last chunk: an offline run loses less than one chunk (128 KiB of
+    /// uncompressed messages) of its last steps; `hilc export` reads such a
+    /// file.
     Run {
         file: PathBuf,
         /// The scenario to run (may be left out when the model has one).
@@ -77,6 +92,12 @@ enum Command {
         rig_sets: Vec<String>,
         #[arg(long = "set", value_name = "NAME=VALUE")]
         sets: Vec<String>,
+        /// Progress on stderr (simulated time of the steps recorded so
+        /// far, steps, steps/s): `auto` on a terminal once the run has
+        /// lasted a second, `always` every 0.1 s (one line each when
+        /// stderr is not a terminal), `never`.
+        #[arg(long, value_enum, default_value = "auto")]
+        progress: run::ProgressMode,
     },
     /// Put a simulated rig behind the UDP robot protocol (`docs/protocol.md`).
     Rig {
@@ -198,9 +219,9 @@ fn run(cli: Cli) -> Result<(), Failure> {
         }
         Command::Compile { file, sets } => eval::compile_report(&file, &parse_sets(&sets)?),
         Command::Eval { file, state, sets, interpret } => eval::eval(&file, state.as_deref(), &parse_sets(&sets)?, interpret),
-        Command::Run { file, scenario, out, rig, seed, rig_sets, sets } => {
+        Command::Run { file, scenario, out, rig, seed, rig_sets, sets, progress } => {
             let rig_sets = parse_numbers(&parse_sets(&rig_sets)?)?;
-            run::run(&file, scenario.as_deref(), out.as_deref(), &parse_sets(&sets)?, &rig, seed, &rig_sets)
+            run::run(&file, scenario.as_deref(), out.as_deref(), &parse_sets(&sets)?, &rig, seed, &rig_sets, progress)
         }
         Command::Export { recording, csv } => run::export(&recording, &csv),
         Command::Rig { command } => rig::rig(command),

@@ -15,11 +15,13 @@ use hilc_runtime::rig::coupling::{Coupling, Limits, RigBinding, Sequence};
 use hilc_runtime::rig::sim::{self, SimKind, SimOptions};
 use hilc_runtime::rig::udp::{UdpRig, UdpRigOptions};
 use hilc_runtime::rig::{Channel, Rig, RigSetup};
-use hilc_runtime::inverse_run::{InverseRun, inverse_topics, run_inverse_coupled, worst_loop_violation};
+use hilc_runtime::inverse_run::{InverseRun, inverse_topics_with_loops, run_inverse_coupled, worst_loop_violation};
 use hilc_runtime::rig::coupling::RigStop;
 use hilc_runtime::motion::{ColumnMap, MotionError, Smoothing, Table, Trajectory};
-use hilc_runtime::record::{RecorderConfig, export_csv, start};
-use hilc_runtime::run::{ChannelUnits, ForwardRun, Pacing, Progress, RunSummary, StopReason, rig_topics, run_forward_coupled, topics};
+use hilc_runtime::record::{RecordStats, RecorderConfig, export_csv, start};
+use hilc_runtime::run::{
+    ChannelUnits, ForwardRun, Pacing, Progress, RunSummary, StopReason, rig_topics, run_forward_coupled, topics_with_loops,
+};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -77,6 +79,9 @@ pub struct Prepared {
     pub scenario: String,
     pub job: Job,
     pub units: ChannelUnits,
+    /// Unit of each loop-constraint row's residual (`m` for a `hold
+    /// translate`, `rad` for a `hold rotate`), in the compiled order.
+    pub loop_units: Vec<String>,
     /// Key/value metadata for the recording.
     pub metadata: Vec<(String, String)>,
 }
@@ -204,6 +209,7 @@ pub fn prepare(file: &Path, scenario: Option<&str>, sets: &[(String, String)]) -
         free: free.iter().map(|c| unit_of(model.coord(*c).dim)).collect(),
         measured: model.measured_coords().iter().map(|c| unit_of(model.coord(*c).dim)).collect(),
     };
+    let loop_units = loop_units(model);
     let mut metadata = vec![
         ("hilc_version".to_string(), env!("CARGO_PKG_VERSION").to_string()),
         ("model".to_string(), model.name.clone()),
@@ -240,7 +246,28 @@ pub fn prepare(file: &Path, scenario: Option<&str>, sets: &[(String, String)]) -
         None => None,
     };
     let scenario = sc.name.clone();
-    Ok(Prepared { rig, compiled, scenario, job, units, metadata, loaded })
+    Ok(Prepared { rig, compiled, scenario, job, units, loop_units, metadata, loaded })
+}
+
+/// The unit of each loop-constraint row's residual, in the order the
+/// compiler stacks them (the model's loops, each loop's holds in order).
+fn loop_units(model: &Model) -> Vec<String> {
+    model
+        .loops
+        .iter()
+        .flat_map(|l| &l.holds)
+        .map(|h| if h.kind == hilc_lang::model::MotionKind::Translate { "m" } else { "rad" }.to_string())
+        .collect()
+}
+
+impl Prepared {
+    /// The topics a run of this scenario records (before a rig's).
+    pub fn topics(&self) -> Vec<hilc_runtime::record::Topic> {
+        match &self.job {
+            Job::Forward(_) => topics_with_loops(&self.compiled, &self.units, &self.loop_units),
+            Job::Inverse(_) => inverse_topics_with_loops(&self.compiled, &self.units, &self.loop_units),
+        }
+    }
 }
 
 /// The exchange a model's rig block describes.
@@ -558,29 +585,62 @@ fn check_loops(loaded: &LoadedModel, compiled: &CompiledModel, mf: &MotionFile, 
     Err(diagnostic(loaded, d))
 }
 
-/// Prints progress to stderr while a run lasts longer than a second, only
-/// when stderr is a terminal.
-fn progress_thread(progress: Arc<Progress>, done: Arc<AtomicBool>, duration: f64) -> Option<std::thread::JoinHandle<()>> {
-    if !std::io::stderr().is_terminal() {
-        return None;
-    }
+/// When `hilc run` shows its progress on stderr (`--progress`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum ProgressMode {
+    /// Every 0.1 s from the start and once at the end, terminal or not: a
+    /// line each time when stderr is not a terminal.
+    Always,
+    /// Only on a terminal, only once the run has lasted a second.
+    Auto,
+    /// Never.
+    Never,
+}
+
+/// One progress line: the simulated time of the last step handed to the
+/// recorder, the steps done and the average rate.
+fn progress_line(progress: &Progress, duration: f64, elapsed: f64) -> String {
+    let steps = progress.steps();
+    let time = progress.time();
+    format!("t = {time:.3} s of {duration:.3} s, {steps} steps, {:.0} steps/s", steps as f64 / elapsed.max(1e-9))
+}
+
+/// Prints progress to stderr as `mode` asks, every 0.1 s until `done`.
+fn progress_thread(mode: ProgressMode, progress: Arc<Progress>, done: Arc<AtomicBool>, duration: f64) -> Option<std::thread::JoinHandle<()>> {
+    let terminal = std::io::stderr().is_terminal();
+    let (delay, show) = match mode {
+        ProgressMode::Never => return None,
+        ProgressMode::Auto if !terminal => return None,
+        ProgressMode::Auto => (1.0, false),
+        ProgressMode::Always => (0.0, true),
+    };
     std::thread::Builder::new()
         .name("hilc-progress".into())
         .spawn(move || {
             let started = Instant::now();
-            let mut shown = false;
+            // `show`: a last line at the end even if none was due yet.
+            let mut shown = show;
+            let print = |line: String| {
+                if terminal {
+                    eprint!("\r  {line}   ");
+                } else {
+                    eprintln!("{line}");
+                }
+            };
             while !done.load(Ordering::Relaxed) {
                 std::thread::sleep(Duration::from_millis(100));
                 let elapsed = started.elapsed().as_secs_f64();
-                if elapsed < 1.0 {
+                if elapsed < delay || done.load(Ordering::Relaxed) {
                     continue;
                 }
-                let rate = progress.steps() as f64 / elapsed;
-                eprint!("\r  t = {:.3} s of {:.3} s, {:.0} steps/s   ", progress.time(), duration, rate);
+                print(progress_line(&progress, duration, elapsed));
                 shown = true;
             }
             if shown {
-                eprintln!();
+                print(progress_line(&progress, duration, started.elapsed().as_secs_f64()));
+                if terminal {
+                    eprintln!();
+                }
             }
         })
         .ok()
@@ -595,6 +655,7 @@ pub fn run(
     rig: &str,
     seed: u64,
     rig_sets: &[(String, f64)],
+    progress_mode: ProgressMode,
 ) -> Result<(), Failure> {
     let choice = rig_choice(rig)?;
     let prepared = prepare(file, scenario, sets)?;
@@ -606,10 +667,7 @@ pub fn run(
         // the run then simply cannot be interrupted by Ctrl-C.
         let _ = ctrlc::set_handler(move || stop.store(true, Ordering::Relaxed));
     }
-    let mut topics = match &prepared.job {
-        Job::Forward(_) => topics(&prepared.compiled, &prepared.units),
-        Job::Inverse(_) => inverse_topics(&prepared.compiled, &prepared.units),
-    };
+    let mut topics = prepared.topics();
     let mut metadata = prepared.metadata.clone();
     if let Some(c) = &coupling {
         topics.extend(rig_topics(c));
@@ -626,7 +684,7 @@ pub fn run(
     };
     let progress = Arc::new(Progress::default());
     let done = Arc::new(AtomicBool::new(false));
-    let printer = progress_thread(Arc::clone(&progress), Arc::clone(&done), prepared.job.duration());
+    let printer = progress_thread(progress_mode, Arc::clone(&progress), Arc::clone(&done), prepared.job.duration());
     let started = Instant::now();
     let sink = recorder.as_mut().map(|(_, s)| s);
     let real_time = coupling.as_ref().is_some_and(|c| c.binding().real_time);
@@ -651,16 +709,7 @@ pub fn run(
         drop(sink);
         let path: PathBuf = recorder.path().to_path_buf();
         match recorder.finish() {
-            Ok(stats) => {
-                report += &format!(
-                    "\nrecorded {} records in {} chunks, {:.2} MB to {} ({} dropped)",
-                    stats.records,
-                    stats.chunks,
-                    stats.bytes as f64 / 1e6,
-                    path.display(),
-                    stats.dropped
-                )
-            }
+            Ok(stats) => report += &format!("\n{}", recording_report(&stats, &path)),
             Err(e) => return Err(Failure::usage(format!("error: the recording `{}` failed: {e}", path.display()))),
         }
     }
@@ -671,6 +720,28 @@ pub fn run(
         StopReason::Rig(RigStop::Dislocation { .. }) => Ok(()),
         StopReason::DynamicsFailed(_) | StopReason::Rig(_) => Err(Failure { message: String::new(), status: 1 }),
     }
+}
+
+/// What `hilc run` says about a finished recording: its size and, if the
+/// recorder fell behind (a real-time run only; an offline run waits for
+/// it), how many records are missing and where the recording says so.
+pub fn recording_report(stats: &RecordStats, path: &Path) -> String {
+    let mut text = format!(
+        "recorded {} records in {} chunks, {:.2} MB to {} ({} dropped)",
+        stats.records,
+        stats.chunks,
+        stats.bytes as f64 / 1e6,
+        path.display(),
+        stats.dropped
+    );
+    if stats.dropped > 0 {
+        text += &format!(
+            "\nwarning: the recorder fell behind the real-time loop and dropped {} records; `/status` flags bit {} marks every step from the first drop on, and `/events` notes the drops\n  = hint: a faster disk, `--out` on a local file system, or a machine with fewer other loads",
+            stats.dropped,
+            hilc_runtime::run::flags::RECORD_DROPPED
+        );
+    }
+    text
 }
 
 /// The process's peak resident memory in bytes (Linux; `None` elsewhere).

@@ -148,24 +148,45 @@ fn run_records_and_export_writes_csv() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("did you mean `swing`?"));
 }
 
-/// Starts `hilc run` on a pendulum that would swing for a day, recording to
-/// `out`, and waits until the recording holds `bytes`.
-fn start_long_run(dir: &Path, out: &Path, bytes: u64) -> std::process::Child {
+/// Starts `hilc run` on a pendulum that would swing for a day (1 ms steps),
+/// recording to `out` if given, with `extra` arguments; stdout and stderr
+/// piped.
+fn spawn_long_run(dir: &Path, out: Option<&Path>, extra: &[&str]) -> std::process::Child {
     let text = std::fs::read_to_string(models().join("pendulum.hil")).expect("model").replace("forward for 10 s;", "forward for 86400 s;");
     let file = dir.join("long.hil");
     std::fs::write(&file, text).expect("write");
-    let child = Command::new(env!("CARGO_BIN_EXE_hilc"))
-        .args(["run", &file.to_string_lossy(), "--out", &out.to_string_lossy()])
+    let mut args = vec!["run".to_string(), file.to_string_lossy().into_owned()];
+    if let Some(out) = out {
+        args.extend(["--out".to_string(), out.to_string_lossy().into_owned()]);
+    }
+    args.extend(extra.iter().map(|a| a.to_string()));
+    Command::new(env!("CARGO_BIN_EXE_hilc"))
+        .args(args)
         .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::piped())
         .spawn()
-        .expect("hilc run starts");
+        .expect("hilc run starts")
+}
+
+/// [`spawn_long_run`] recording to `out`, once the recording holds `bytes`.
+fn start_long_run(dir: &Path, out: &Path, bytes: u64) -> std::process::Child {
+    let child = spawn_long_run(dir, Some(out), &[]);
     let started = std::time::Instant::now();
     while std::fs::metadata(out).map_or(0, |m| m.len()) < bytes {
         assert!(started.elapsed().as_secs() < 60, "the recording did not grow");
         std::thread::sleep(std::time::Duration::from_millis(20));
     }
     child
+}
+
+/// Reads a progress line `t = T s of D s, N steps, R steps/s` as (T, N, R).
+fn progress_line(line: &str) -> Option<(f64, u64, f64)> {
+    let rest = line.trim().strip_prefix("t = ")?;
+    let (t, rest) = rest.split_once(" s of ")?;
+    let (_, rest) = rest.split_once(" s, ")?;
+    let (steps, rest) = rest.split_once(" steps, ")?;
+    let rate = rest.strip_suffix(" steps/s")?;
+    Some((t.parse().ok()?, steps.parse().ok()?, rate.parse().ok()?))
 }
 
 /// The `/state` rows of a recording: times strictly increasing, one step
@@ -180,16 +201,90 @@ fn check_rows(recording: &hilc_runtime::record::Recording) -> usize {
 }
 
 #[test]
-fn a_killed_run_leaves_a_readable_recording() {
+fn a_killed_run_loses_at_most_one_chunk() {
+    use std::io::BufRead;
     let dir = temp_dir("kill");
     let out = dir.join("killed.mcap");
-    let mut child = start_long_run(&dir, &out, 600_000);
-    child.kill().expect("SIGKILL");
+    let mut child = spawn_long_run(&dir, Some(&out), &["--progress", "always"]);
+    // Progress reports the steps already handed to the recorder; wait for
+    // one past 10 s of model time (some 15 chunks), then kill at once.
+    let stderr = std::io::BufReader::new(child.stderr.take().expect("stderr"));
+    let mut reported = None;
+    let mut previous = 0;
+    for line in stderr.lines() {
+        let line = line.expect("a progress line");
+        let (t, steps, rate) = progress_line(&line).unwrap_or_else(|| panic!("not a progress line: {line}"));
+        assert!(steps >= previous && rate > 0.0, "{line}");
+        assert!((t - steps as f64 * 1e-3).abs() < 1e-9, "t is the time of the last step recorded: {line}");
+        previous = steps;
+        if t >= 10.0 {
+            child.kill().expect("SIGKILL");
+            reported = Some(steps);
+            break;
+        }
+    }
     let _ = child.wait();
+    let reported = reported.expect("hilc run reported 10 s of model time");
     let recording = hilc_runtime::record::read_recording(&out).expect("a killed recording reads");
     assert!(!recording.complete, "no summary after SIGKILL");
-    let rows = check_rows(&recording);
-    assert!(rows > 1000, "{rows} rows survived");
+    let rows = check_rows(&recording) as u64;
+
+    // What may be lost: fewer than chunk_size + one message bytes of the
+    // messages queued last (`record` module docs). A message is 31 bytes of
+    // record, 4 of CDR header and 8 per field; a step is one message per
+    // topic.
+    let message = |width: usize| 31 + 4 + 8 * width as u64;
+    let widths: Vec<usize> = recording.topics.iter().map(|t| t.topic.fields.len()).collect();
+    for &w in &widths {
+        assert_eq!(message(w), hilc_runtime::record::sample_message_bytes(w));
+    }
+    let per_step: u64 = widths.iter().map(|&w| message(w)).sum();
+    let largest = widths.iter().map(|&w| message(w)).max().expect("topics");
+    let state = message(recording.topics[0].topic.fields.len());
+    let chunk = hilc_runtime::record::RecorderConfig::default().chunk_size;
+    // Every message ending at most chunk + largest bytes before the end of
+    // the reported step is on disk; /state opens each step.
+    let lost_at_most = (chunk + largest + state).div_ceil(per_step) - 1;
+    assert!(lost_at_most < 700, "one chunk is about {lost_at_most} pendulum steps");
+    let last = rows - 1;
+    assert!(
+        last + lost_at_most >= reported,
+        "the recording ends at step {last}, progress had reported step {reported}; at most {lost_at_most} steps (one chunk) may be lost"
+    );
+}
+
+#[test]
+fn progress_is_quiet_when_piped_unless_asked_for() {
+    // `auto` (the default) shows progress only on a terminal: piped, a run
+    // of more than a second prints nothing on stderr.
+    let dir = temp_dir("progress");
+    let started = std::time::Instant::now();
+    let child = spawn_long_run(&dir, None, &["--progress", "auto"]);
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    let status = Command::new("kill").args(["-INT", &child.id().to_string()]).status().expect("kill -INT");
+    assert!(status.success());
+    let output = child.wait_with_output().expect("hilc run ends");
+    assert!(started.elapsed().as_secs_f64() > 1.5);
+    assert!(output.status.success());
+    assert!(String::from_utf8_lossy(&output.stdout).contains("interrupted after"));
+    assert_eq!(String::from_utf8_lossy(&output.stderr), "", "piped stderr stays empty");
+
+    // `always` shows it piped too, one line each, and at the end the
+    // whole run: simulated time, steps and steps/s.
+    let out = hilc(&["run", &model("pendulum.hil"), "--progress", "always"]);
+    assert!(out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    let last = err.lines().last().unwrap_or_else(|| panic!("no progress line: {err:?}"));
+    let (t, steps, rate) = progress_line(last).unwrap_or_else(|| panic!("not a progress line: {last}"));
+    assert!(last.starts_with("t = 10.000 s of 10.000 s, 10000 steps, "), "{last}");
+    assert_eq!((t, steps), (10.0, 10_000));
+    assert!(rate > 0.0);
+
+    let out = hilc(&["run", &model("pendulum.hil"), "--progress", "never"]);
+    assert!(out.status.success() && out.stderr.is_empty());
+    let out = hilc(&["run", &model("pendulum.hil"), "--progress", "sometimes"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("always"));
 }
 
 #[test]

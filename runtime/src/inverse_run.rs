@@ -16,9 +16,15 @@
 //! (the reserve actuators' torques, zero unless the step was infeasible),
 //! `/ligament_forces` (when the model has ligaments), `/reactions` (f^r
 //! along each measured coordinate, muscles and loops included), `/loops`
-//! (λc, when the model has loops), `/outputs`, and `/status` (step compute
-//! time, ‖g‖ of the motion, [`flags`], solver status code, KKT residual,
-//! iterations, ‖reserves‖).
+//! (when the model has loops: λc per constraint row, N for a `hold
+//! translate`, N·m for a `hold rotate`, then the motion's residual g per
+//! row, m or rad), `/outputs`, and `/status` (step compute time, ‖g‖ of the
+//! motion, [`flags`], solver status code, KKT residual, iterations,
+//! ‖reserves‖). A step's `step_time` is its own compute time up to the
+//! moment it is recorded: the motion sample, the rig exchange, both stages
+//! of static optimisation, the reactions and outputs (the step-time
+//! histogram of the summary also counts the pushes); waits of an offline
+//! run for the writer are left out of both.
 //!
 //! A step whose stage 2 is infeasible is not an error: its reserves are
 //! recorded and flagged ([`flags::RESERVES_USED`]) and the run goes on. A
@@ -36,13 +42,13 @@ use crate::optimize::MuscleStatus;
 use crate::record::{RecordSink, Topic, TopicId, field_name};
 use crate::rig::coupling::Coupling;
 use crate::run::{
-    ChannelUnits, InverseSummary, Pacing, Progress, RunSummary, StepTimes, StopReason, flags, push, rig_cycle, rig_start,
-    rig_stop, stop_event, time_ns,
+    ChannelUnits, InverseSummary, Pacing, Progress, RunSummary, StepTimes, StopReason, flags, loops_topic, push,
+    residual_norm_unit, rig_cycle, rig_start, rig_stop, stop_event, time_ns,
 };
 use crate::reactions::Reactions;
 use hilc_compiler::{CompiledModel, Stage};
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 /// What an inverse run does.
 #[derive(Clone, Debug)]
@@ -155,9 +161,16 @@ impl Ids {
     }
 }
 
-/// The topics an inverse run records (see the module docs).
+/// The topics an inverse run records (see the module docs), with the loop
+/// rows' units unknown; [`inverse_topics_with_loops`] is the same with them.
 pub fn inverse_topics(model: &CompiledModel, units: &ChannelUnits) -> Vec<Topic> {
-    let forward = crate::run::topics(model, units);
+    inverse_topics_with_loops(model, units, &[])
+}
+
+/// The topics an inverse run records (see the module docs); `loop_units`
+/// as for [`crate::run::topics_with_loops`].
+pub fn inverse_topics_with_loops(model: &CompiledModel, units: &ChannelUnits, loop_units: &[String]) -> Vec<Topic> {
+    let forward = crate::run::topics_with_loops(model, units, loop_units);
     let find = |name: &str| forward.iter().find(|t| t.name == name).cloned();
     let names = model.names();
     let unit = |i: usize| units.free.get(i).cloned().unwrap_or_else(|| "1".to_string());
@@ -178,21 +191,21 @@ pub fn inverse_topics(model: &CompiledModel, units: &ChannelUnits) -> Vec<Topic>
     }
     topics.extend(find("/reactions"));
     if model.constraint_count() > 0 {
-        topics.push(Topic::new("/loops", (0..model.constraint_count()).map(|k| (format!("lambda_{k}"), "1".to_string()))));
+        topics.push(loops_topic(model.constraint_count(), loop_units));
     }
     topics.extend(find("/outputs"));
     topics.push(Topic::new(
         "/status",
         [
-            ("step_time", "s"),
-            ("constraint_error", "1"),
-            ("flags", "1"),
-            ("solver", "1"),
-            ("kkt_residual", "1"),
-            ("iterations", "1"),
-            ("reserve_norm", "N*m"),
+            ("step_time", "s".to_string()),
+            ("constraint_error", residual_norm_unit(model.constraint_count(), loop_units)),
+            ("flags", "1".to_string()),
+            ("solver", "1".to_string()),
+            ("kkt_residual", "1".to_string()),
+            ("iterations", "1".to_string()),
+            ("reserve_norm", "N*m".to_string()),
         ]
-        .map(|(n, u)| (n.to_string(), u.to_string())),
+        .map(|(n, u)| (n.to_string(), u)),
     ));
     topics
 }
@@ -241,6 +254,8 @@ pub fn run_inverse_coupled(
     let output_width: usize = layout.outputs.iter().map(|o| o.slots.len as usize).sum();
     let mut output_values = vec![0.0; output_width];
     let mut ligament_forces = vec![0.0; layout.ligaments.len()];
+    let bc = model.constraint_count();
+    let mut loop_values = vec![0.0; 2 * bc];
     let mut status = [0.0; 7];
     let mut times = StepTimes::default();
     let n = run.motion.n_samples();
@@ -288,6 +303,15 @@ pub fn run_inverse_coupled(
             c.wait_for_cycle();
         }
         let started = Instant::now();
+        let waited_before = sink.as_deref().map(RecordSink::waited);
+        // Time since `started`, less the waits for the writer.
+        let compute_time = |sink: Option<&RecordSink>| {
+            let waited = match (sink, waited_before) {
+                (Some(s), Some(before)) => s.waited() - before,
+                _ => Duration::ZERO,
+            };
+            started.elapsed().saturating_sub(waited)
+        };
         let i = steps as usize;
         t = run.motion.times()[i];
         let (mq, mqd, mqdd) = run.motion.row(i);
@@ -363,7 +387,9 @@ pub fn run_inverse_coupled(
                 push(sink, pacing, topic, ns, &solved.reaction);
             }
             if let Some(topic) = ids.loops {
-                push(sink, pacing, topic, ns, &solved.multipliers);
+                loop_values[..bc].copy_from_slice(&solved.multipliers);
+                loop_values[bc..].copy_from_slice(model.loop_residual(&data));
+                push(sink, pacing, topic, ns, &loop_values);
             }
             if let Some(topic) = ids.outputs {
                 let mut at = 0;
@@ -377,7 +403,7 @@ pub fn run_inverse_coupled(
             if sink.dropped() > 0 {
                 step_flags |= flags::RECORD_DROPPED;
             }
-            status[0] = started.elapsed().as_secs_f64();
+            status[0] = compute_time(Some(sink)).as_secs_f64();
             status[1] = constraint_error;
             status[2] = f64::from(step_flags);
             status[3] = status_code(r.status);
@@ -387,7 +413,7 @@ pub fn run_inverse_coupled(
             push(sink, pacing, ids.status, ns, &status);
         }
         steps += 1;
-        times.add(started.elapsed().as_secs_f64() * 1e9);
+        times.add(compute_time(sink.as_deref()).as_secs_f64() * 1e9);
         progress.set(steps, t);
     } };
     let dropped_records = sink.as_deref().map_or(0, RecordSink::dropped);

@@ -1,7 +1,8 @@
 //! The fixed-step run loop of a forward-dynamics scenario.
 //!
 //! Per step k: evaluate the model and q̈ at (t_k, q_k, q̇_k, z̄_k), record
-//! that state (q, q̇, q̈, z̄, loop multipliers, status), advance to k + 1.
+//! that state (q, q̇, q̈, z̄, loop multipliers and residuals, status),
+//! advance to k + 1.
 //! The loop stops at the end of the scenario, when `stop` is raised (Ctrl-C)
 //! or when the dynamics fail (a singular mass matrix, a non-finite state) —
 //! always with the reason in the [`RunSummary`] and, when recording, as the
@@ -19,7 +20,7 @@ use crate::rig::StopCode;
 use crate::rig::coupling::{Coupling, Phase, RigStop, rig_flags};
 use hilc_compiler::CompiledModel;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 /// What a forward run does.
 #[derive(Clone, Debug)]
@@ -35,16 +36,22 @@ pub struct ForwardRun {
     pub pacing: Pacing,
 }
 
-/// How a run is paced.
+/// How a run is paced, which decides what the loop does when the recorder
+/// falls behind.
 #[derive(Copy, Clone, Debug, PartialEq, Eq)]
 pub enum Pacing {
-    /// As fast as the computer allows (a simulated rig in the same
-    /// process): nothing waits for the loop, so when the recorder falls
-    /// behind the loop yields until there is room — the recording is
-    /// complete.
+    /// As fast as the computer allows (no rig, or a simulated rig in the
+    /// same process): there is no deadline and a complete recording is
+    /// worth more than speed, so the loop waits for the writer
+    /// ([`RecordSink::push_waiting`]) instead of dropping — and waits, too,
+    /// while a chunk's worth of records has not reached the operating
+    /// system, so that a SIGKILL loses less than one chunk plus one message
+    /// (see [`crate::record`]).
     Offline,
     /// Against a clock (a robot): the loop never waits; a record that finds
-    /// the queue full is dropped, counted and flagged.
+    /// the queue full is dropped, counted ([`RunSummary::dropped_records`]),
+    /// flagged on `/status` ([`flags::RECORD_DROPPED`]) and noted on
+    /// `/events` by the writer ([`crate::record::EVENT_RECORDS_DROPPED`]).
     RealTime,
 }
 
@@ -58,6 +65,11 @@ pub struct ChannelUnits {
 }
 
 /// Progress of a run, written by the loop, readable from any thread.
+///
+/// Updated once per step after the step's records were handed to the
+/// recorder: when [`Progress::time`] reads T, every record of the steps up
+/// to T is in the recorder's queue (or was dropped and counted, in a
+/// real-time run).
 #[derive(Debug, Default)]
 pub struct Progress {
     steps: AtomicU64,
@@ -65,11 +77,12 @@ pub struct Progress {
 }
 
 impl Progress {
-    /// Steps done so far.
+    /// Steps done so far (the state at [`Progress::time`] is the one after
+    /// this many steps).
     pub fn steps(&self) -> u64 {
         self.steps.load(Ordering::Relaxed)
     }
-    /// Model time reached, s.
+    /// Model time of the last state evaluated and recorded, s.
     pub fn time(&self) -> f64 {
         f64::from_bits(self.time_bits.load(Ordering::Relaxed))
     }
@@ -130,7 +143,10 @@ pub mod events {
 
 /// Status flags of a step (the `flags` field of `/status`).
 pub mod flags {
-    /// A record of an earlier step was dropped because the recorder fell behind.
+    /// A record of this step or of an earlier one was dropped because the
+    /// recorder fell behind (real-time runs only): raised on the step of
+    /// the first drop and on every step after it, so a reader of a
+    /// recording with drops sees from where on it has gaps.
     pub const RECORD_DROPPED: u32 = 1;
     /// Inverse dynamics: no activations in [0, 1] meet the torques; reserve
     /// actuators supply the rest (recorded on `/reserves`).
@@ -220,7 +236,8 @@ pub struct RunSummary {
     /// Model time reached, s.
     pub time: f64,
     pub reason: StopReason,
-    /// Compute time per step (evaluation + integration), ns.
+    /// Compute time per step (rig exchange, evaluation, recording,
+    /// integration; an offline run's waits for the writer left out), ns.
     pub step_times: StepTimes,
     /// Records the recorder had to drop.
     pub dropped_records: u64,
@@ -249,14 +266,44 @@ pub struct InverseSummary {
     pub max_reserve_norm: f64,
 }
 
-/// The topics a forward run records, in [`TopicId`] order:
-/// `/state` (every q, q̇, q̈, then z̄), `/applied` (the generalised forces
-/// applied from outside along each free coordinate — the torques τ̄f a rig
-/// measures and feeds back; zero without one), `/reactions` (the generalised force
-/// along each measured coordinate, when there are any), `/outputs` (every
-/// component of every `output`, when there are any), `/loops` (λ, when the
-/// model has loops), `/status` (step compute time, ‖g‖, flags).
+/// The topics a forward run records, in [`TopicId`] order, with the loop
+/// rows' units unknown (`N or N*m`, `m or rad`); [`topics_with_loops`] is
+/// the same with them.
 pub fn topics(model: &CompiledModel, units: &ChannelUnits) -> Vec<Topic> {
+    topics_with_loops(model, units, &[])
+}
+
+/// The topics a forward run records, in [`TopicId`] order:
+///
+/// - `/state`: every q, q̇, q̈ (free coordinates, `rad`/`m` and their
+///   rates), then z̄;
+/// - `/applied`: the generalised forces applied from outside along each
+///   free coordinate — the torques τ̄f a rig measures and feeds back; zero
+///   without one (N·m or N);
+/// - `/reactions`: the generalised force along each measured coordinate,
+///   when there are any;
+/// - `/outputs`: every component of every `output`, when there are any;
+/// - `/loops`, when the model has loops: the multiplier `lambda_k` of each
+///   constraint row k (`Gᵀ λ` is the loops' generalised force, so λ_k is
+///   in N for a row of a `hold translate`, N·m for a `hold rotate`), then
+///   each row's residual `residual_k` (m or rad);
+/// - `/status`: `step_time`, `constraint_error`, `flags` ([`flags`]).
+///
+/// `loop_units` gives the unit of each constraint row's residual (`m` or
+/// `rad`), in the compiled order (the model's loops, each loop's `hold`s in
+/// order); rows it does not cover are shown as `m or rad` (λ: `N or N*m`).
+///
+/// The record of step k, at t_k, holds the state evaluated at t_k: q, q̇,
+/// the q̈ of that evaluation, z̄, τ̄f, f^r, outputs, λ and g at that state.
+/// Its `step_time` is the compute time of the step that produced this
+/// state, k−1 → k: the rig exchange, the evaluation at t_(k−1), its
+/// outputs and records (less any wait of an offline run for the writer),
+/// the integration and projection to t_k — only known once that step is
+/// over, so it is 0 in the record at t_0. `constraint_error` is ‖g‖ at t_k after the projection, over all
+/// rows in their own units: `m` or `rad` when the rows agree, `m and rad`
+/// when the model mixes them (the norm then adds metres and radians as
+/// numbers; `/loops` has each row in its unit).
+pub fn topics_with_loops(model: &CompiledModel, units: &ChannelUnits, loop_units: &[String]) -> Vec<Topic> {
     let names = model.names();
     let unit = |list: &[String], i: usize| list.get(i).cloned().unwrap_or_else(|| "1".to_string());
     let mut state = Vec::new();
@@ -298,27 +345,75 @@ pub fn topics(model: &CompiledModel, units: &ChannelUnits) -> Vec<Topic> {
         topics.push(Topic::new("/outputs", fields));
     }
     if model.constraint_count() > 0 {
-        topics.push(Topic::new(
-            "/loops",
-            (0..model.constraint_count()).map(|k| (format!("lambda_{k}"), "1".to_string())),
-        ));
+        topics.push(loops_topic(model.constraint_count(), loop_units));
     }
     topics.push(Topic::new(
         "/status",
-        [("step_time", "s"), ("constraint_error", "1"), ("flags", "1")].map(|(n, u)| (n.to_string(), u.to_string())),
+        [("step_time", "s".to_string()), ("constraint_error", residual_norm_unit(model.constraint_count(), loop_units)), ("flags", "1".to_string())]
+            .map(|(n, u)| (n.to_string(), u)),
     ));
     topics
 }
 
-/// Pushes a record; offline, waits for room instead of dropping (unless the
-/// writer has failed, when waiting would never end).
-pub(crate) fn push(sink: &mut RecordSink, pacing: Pacing, topic: TopicId, ns: u64, values: &[f64]) {
-    if pacing == Pacing::RealTime {
-        sink.push(topic, ns, values);
-        return;
+/// `/loops`: `lambda_k` (N or N·m by the row's kind), then `residual_k`
+/// (m or rad), for the `rows` constraint rows.
+pub(crate) fn loops_topic(rows: usize, loop_units: &[String]) -> Topic {
+    let kind = |k: usize| loop_units.get(k).map(String::as_str);
+    let lambda = (0..rows).map(|k| {
+        let unit = match kind(k) {
+            Some("m") => "N",
+            Some("rad") => "N*m",
+            _ => "N or N*m",
+        };
+        (format!("lambda_{k}"), unit.to_string())
+    });
+    let residual = (0..rows).map(|k| {
+        let unit = match kind(k) {
+            Some(u @ ("m" | "rad")) => u,
+            _ => "m or rad",
+        };
+        (format!("residual_{k}"), unit.to_string())
+    });
+    Topic::new("/loops", lambda.chain(residual).collect::<Vec<_>>())
+}
+
+/// The unit of ‖g‖ over `rows` constraint rows (see [`topics_with_loops`]).
+pub(crate) fn residual_norm_unit(rows: usize, loop_units: &[String]) -> String {
+    let known = |u: &str| loop_units.len() >= rows && loop_units[..rows].iter().all(|x| x == u);
+    if rows == 0 || known("m") {
+        "m".to_string()
+    } else if known("rad") {
+        "rad".to_string()
+    } else if loop_units.len() >= rows && loop_units[..rows].iter().all(|x| x == "m" || x == "rad") {
+        "m and rad".to_string()
+    } else {
+        "m or rad".to_string()
     }
-    while !sink.try_push(topic, ns, values) && !sink.writer_failed() {
-        std::thread::yield_now();
+}
+
+/// Pushes a record: in a real-time run without waiting (a full queue
+/// drops and counts), offline waiting for the writer
+/// ([`RecordSink::push_waiting`]).
+pub(crate) fn push(sink: &mut RecordSink, pacing: Pacing, topic: TopicId, ns: u64, values: &[f64]) {
+    match pacing {
+        Pacing::RealTime => {
+            sink.push(topic, ns, values);
+        }
+        Pacing::Offline => {
+            sink.push_waiting(topic, ns, values);
+        }
+    }
+}
+
+/// Pushes an event as [`push`] pushes a record.
+pub(crate) fn push_event(sink: &mut RecordSink, pacing: Pacing, ns: u64, code: u32, text: &str) {
+    match pacing {
+        Pacing::RealTime => {
+            sink.push_event(ns, code, text);
+        }
+        Pacing::Offline => {
+            sink.push_event_waiting(ns, code, text);
+        }
     }
 }
 
@@ -351,7 +446,7 @@ impl std::fmt::Write for EventText {
 }
 
 /// Records an event for every rig flag newly raised this cycle.
-fn rig_events(sink: &mut RecordSink, ns: u64, cycle: u64, flags: u32, before: u32) {
+fn rig_events(sink: &mut RecordSink, pacing: Pacing, ns: u64, cycle: u64, flags: u32, before: u32) {
     use std::fmt::Write;
     const WHAT: [(u32, &str); 14] = [
         (rig_flags::LATE, "measurement late or missing; the last one is used"),
@@ -374,7 +469,7 @@ fn rig_events(sink: &mut RecordSink, ns: u64, cycle: u64, flags: u32, before: u3
             let mut text = EventText { buf: [0; 96], len: 0 };
             let _ = write!(text, "cycle {cycle}: {what}");
             let s = std::str::from_utf8(&text.buf[..text.len]).unwrap_or(what);
-            sink.push_event(ns, crate::run::events::RIG, s);
+            push_event(sink, pacing, ns, events::RIG, s);
         }
     }
 }
@@ -405,7 +500,7 @@ pub(crate) fn rig_start(
                     Phase::Load => "start-up: load to the initial force",
                     _ => "start-up: settle",
                 };
-                sink.push_event(ns, events::SEQUENCE, name);
+                push_event(sink, Pacing::Offline, ns, events::SEQUENCE, name);
             }
             push(sink, Pacing::Offline, seq_topic, ns, &values);
         }
@@ -430,7 +525,7 @@ pub(crate) fn rig_stop(coupling: &mut Coupling, code: StopCode, sink: &mut Optio
             if values[0] != phase_before {
                 phase_before = values[0];
                 let name = if phase == Phase::Hold { "stop: hold" } else { "stop: ramp the force down" };
-                sink.push_event(ns, events::SEQUENCE, name);
+                push_event(sink, Pacing::Offline, ns, events::SEQUENCE, name);
             }
             push(sink, Pacing::Offline, seq_topic, ns, &values);
         }
@@ -445,9 +540,7 @@ pub(crate) fn rig_stop(coupling: &mut Coupling, code: StopCode, sink: &mut Optio
             s.cycles, s.late, s.held, l.sent, l.received, l.bad_crc, l.bad_length, l.wrong_session, l.old_sequence, l.stranger, l.other, s.deadline_misses
         );
         let ns = time_ns(t_end + k as f64 * step);
-        while !sink.try_push_event(ns, events::RIG, &text) && !sink.writer_failed() {
-            std::thread::yield_now();
-        }
+        sink.push_event_waiting(ns, events::RIG, &text);
     }
 }
 
@@ -467,7 +560,7 @@ pub(crate) fn rig_cycle(
     if let Some(sink) = sink.as_deref_mut() {
         let ns = time_ns(t);
         push(sink, pacing, rig_topic, ns, coupling.record());
-        rig_events(sink, ns, coupling.stats().cycles, coupling.flags(), *flags_before);
+        rig_events(sink, pacing, ns, coupling.stats().cycles, coupling.flags(), *flags_before);
     }
     *flags_before = coupling.flags();
     result
@@ -478,10 +571,7 @@ pub(crate) fn rig_cycle(
 pub(crate) fn stop_event(sink: &mut Option<&mut RecordSink>, t: f64, reason: &StopReason) {
     if let Some(sink) = sink.as_deref_mut() {
         let message = reason.to_string();
-        let ns = time_ns(t);
-        while !sink.try_push_event(ns, events::STOP, &message) && !sink.writer_failed() {
-            std::thread::yield_now();
-        }
+        sink.push_event_waiting(time_ns(t), events::STOP, &message);
     }
 }
 
@@ -540,6 +630,7 @@ pub fn run_forward_coupled(
     let mut reactions = crate::reactions::Reactions::new(model);
     let passive = vec![0.0; model.layout().muscles.len()];
     let mut multipliers = vec![0.0; bc];
+    let mut loop_values = vec![0.0; 2 * bc];
     let mut state_values = vec![0.0; 3 * f + bz];
     let mut status = [0.0; 3];
     let mut times = StepTimes::default();
@@ -571,6 +662,7 @@ pub fn run_forward_coupled(
             c.wait_for_cycle();
         }
         let started = Instant::now();
+        let waited_before = sink.as_deref().map(RecordSink::waited);
         if let Some(c) = coupling.as_deref_mut() {
             let s = sim.state();
             if let Err(stop) = rig_cycle(c, s.t, &s.q, &s.qd, &last_reaction, &mut sink, rig_topic, run.pacing, &mut rig_flags_before) {
@@ -613,13 +705,17 @@ pub fn run_forward_coupled(
                 push(sink, run.pacing, topic, ns, &output_values);
             }
             if let Some(topic) = loops_topic {
-                push(sink, run.pacing, topic, ns, sim.multipliers());
+                loop_values[..bc].copy_from_slice(sim.multipliers());
+                loop_values[bc..].copy_from_slice(model.loop_residual(sim.data()));
+                push(sink, run.pacing, topic, ns, &loop_values);
             }
             status[0] = last_step_ns * 1e-9;
             status[1] = sim.constraint_error();
             status[2] = if sink.dropped() > 0 { f64::from(flags::RECORD_DROPPED) } else { 0.0 };
             push(sink, run.pacing, status_topic, ns, &status);
         }
+        // The state at t is evaluated and its records are queued.
+        progress.set(steps, t);
         if steps >= steps_total {
             break StopReason::Completed;
         }
@@ -633,9 +729,13 @@ pub fn run_forward_coupled(
         // round-off in t can add or lose a step.
         steps += 1;
         max_constraint_error = max_constraint_error.max(sim.constraint_error());
-        last_step_ns = started.elapsed().as_secs_f64() * 1e9;
+        // Compute time: what the step took, less its waits for the writer.
+        let waited = match (sink.as_deref(), waited_before) {
+            (Some(s), Some(before)) => s.waited() - before,
+            _ => Duration::ZERO,
+        };
+        last_step_ns = started.elapsed().saturating_sub(waited).as_secs_f64() * 1e9;
         times.add(last_step_ns);
-        progress.set(steps, sim.state().t);
     } };
     let dropped_records = sink.as_deref().map_or(0, RecordSink::dropped);
     stop_event(&mut sink, sim.state().t, &reason);

@@ -3,7 +3,8 @@
 //! Every test writes a real MCAP file under the target's scratch directory
 //! and reads it back through `read_recording`; values are compared bit for
 //! bit. The kill test re-executes this test binary as the writer and kills
-//! it with SIGKILL mid-recording.
+//! it with SIGKILL mid-recording; it pushes as an offline run does
+//! (`push_waiting`), so what it may lose is bounded by one chunk.
 
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
@@ -288,9 +289,9 @@ fn kill_row(i: u64) -> [f64; KILL_WIDTH] {
     std::array::from_fn(|k| (i as f64) * 0.001 + k as f64 * (i as f64).sin())
 }
 
-/// The child: records rows 0, 1, 2, … (retrying when the queue is full, so
-/// the sequence has no gaps) and prints how many it has pushed, until it is
-/// killed (or gives up after 60 s).
+/// The child: records rows 0, 1, 2, … as an offline run does (waiting for
+/// the writer, so the sequence has no gaps) and prints how many it has
+/// pushed, until it is killed (or gives up after 60 s).
 fn kill_child(path: &Path) {
     let topic = Topic::new("/state", (0..KILL_WIDTH).map(|k| (format!("x{k}"), "m")));
     let cfg = RecorderConfig {
@@ -303,9 +304,7 @@ fn kill_child(path: &Path) {
     let started = Instant::now();
     let mut i = 0u64;
     while started.elapsed() < Duration::from_secs(60) {
-        while !sink.push(TopicId(0), i * 1000, &kill_row(i)) {
-            std::thread::yield_now();
-        }
+        assert!(sink.push_waiting(TopicId(0), i * 1000, &kill_row(i)));
         i += 1;
         if i.is_multiple_of(KILL_REPORT_EVERY) {
             println!("pushed {i}");
@@ -371,19 +370,85 @@ fn killed_recording_keeps_all_but_the_last_chunk() {
         assert_eq!(t, i * 1000);
         assert_eq!(bits(row), bits(&kill_row(i)), "row {i}");
     }
-    // what is lost is at most one chunk, the queue and what was pushed
-    // since the last report
+    // A message is 31 bytes of record (opcode, length, channel, sequence,
+    // two times), 4 of CDR header and 8 per value. Waiting pushes queue a
+    // record only while less than a chunk is unflushed, so fewer than
+    // chunk + one message bytes can be lost: at most ⌈chunk / message⌉
+    // records of those reported pushed.
     let message = 31 + 4 + 8 * KILL_WIDTH as u64;
-    let per_chunk = KILL_CHUNK / message + 1;
-    let pushed_at_most = reported + KILL_REPORT_EVERY;
+    assert_eq!(message, record::sample_message_bytes(KILL_WIDTH));
+    let lost_at_most = KILL_CHUNK.div_ceil(message);
     let read = state.len() as u64;
     assert!(
-        read >= 3 * (per_chunk - 1),
+        read >= 4 * (KILL_CHUNK / message),
         "only {read} records of a 5-chunk file"
     );
     assert!(
-        pushed_at_most - read <= per_chunk + KILL_QUEUE as u64 + KILL_REPORT_EVERY,
-        "read {read}, pushed up to {pushed_at_most}, chunk holds {per_chunk}"
+        read + lost_at_most >= reported,
+        "read {read} of {reported} reported pushed; at most {lost_at_most} (one chunk) may be lost"
+    );
+}
+
+#[test]
+fn waiting_pushes_hold_less_than_a_chunk_unflushed() {
+    let dir = scratch("unflushed");
+    let path = dir.join("waiting.mcap");
+    let chunk = 2048;
+    // a writer that sleeps 5 ms whenever it finds the queue empty, and a
+    // queue far larger than a chunk: only the waiting bounds the backlog
+    let cfg = RecorderConfig {
+        queue_capacity: 4096,
+        chunk_size: chunk,
+        poll_interval: Duration::from_millis(5),
+        ..Default::default()
+    };
+    let (recorder, mut sink) = record::start(&path, topics(), Vec::new(), cfg.clone()).unwrap();
+    let message = record::sample_message_bytes(3);
+    let mut most = 0;
+    for i in 0..3000u64 {
+        assert!(sink.push_waiting(TopicId(0), i, &[i as f64, 0.5, -0.5]));
+        most = most.max(sink.unflushed_bytes());
+        assert!(
+            sink.unflushed_bytes() < chunk + message,
+            "{} unflushed",
+            sink.unflushed_bytes()
+        );
+        if i % 1000 == 999 {
+            assert!(sink.push_event_waiting(i, 4, "a thousand rows"));
+        }
+    }
+    // the bound was reached, i.e. the waiting did the bounding
+    assert!(most >= chunk, "at most {most} bytes were ever unflushed");
+    assert!(sink.waited() > Duration::ZERO);
+    assert_eq!(sink.dropped(), 0);
+    let stats = recorder.finish().unwrap();
+    assert_eq!((stats.records, stats.events, stats.dropped), (3000, 3, 0));
+    let rec = record::read_recording(&path).unwrap();
+    assert_eq!(rec.topics[0].time_ns, (0..3000).collect::<Vec<_>>());
+
+    // plain pushes are not held back: the same stream runs past a chunk
+    let (recorder, mut sink) =
+        record::start(&dir.join("plain.mcap"), topics(), Vec::new(), cfg).unwrap();
+    let mut most = 0;
+    for i in 0..3000u64 {
+        sink.push(TopicId(0), i, &[i as f64, 0.5, -0.5]);
+        most = most.max(sink.unflushed_bytes());
+    }
+    assert!(
+        most > 2 * chunk,
+        "plain pushes left only {most} bytes unflushed"
+    );
+    drop(recorder);
+    // once the writer is gone, waiting pushes give up instead of hanging
+    assert!(!sink.writer_running());
+    let before = sink.dropped();
+    for i in 0..100_000u64 {
+        sink.push_waiting(TopicId(1), i, &[0.0, 0.0]);
+    }
+    assert!(sink.dropped() > before);
+    assert!(
+        !sink.push_waiting(TopicId(1), 0, &[0.0]),
+        "a wrong width is refused, not waited on"
     );
 }
 

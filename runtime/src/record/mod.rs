@@ -3,7 +3,8 @@
 //! ```text
 //!  real-time step ──push──► RecordSink ══ wait-free SPSC ring (u64 words) ══► writer thread ──► file.mcap
 //!  (no alloc, no lock,      fixed slots,                                       CDR encode,       chunks of
-//!   no syscall, no print)   full ⇒ drop + count                                chunk, flush      ≤ chunk_size
+//!   no syscall, no print)   full ⇒ drop + count                                chunk, flush      ≈ chunk_size
+//!  offline step ──push_waiting──► (same ring; waits while a chunk's worth is not yet on disk)
 //! ```
 //!
 //! [`start`] validates the topics, writes the header, the schemas, the
@@ -16,7 +17,7 @@
 //!
 //! # Guarantees
 //!
-//! - **The step is not disturbed.** [`RecordSink::push`] and
+//! - **The real-time step is not disturbed.** [`RecordSink::push`] and
 //!   [`RecordSink::push_event`] copy a fixed number of words into a ring
 //!   buffer preallocated by [`start`]; they never allocate, lock, block,
 //!   make a system call or print (`runtime/tests/record_alloc.rs` counts
@@ -24,21 +25,42 @@
 //!   the ring is full, the record is dropped, `push` returns `false` and the
 //!   drop is counted ([`RecordSink::dropped`]); memory never grows. The
 //!   writer also notes drops in the file as an [`EVENT_RECORDS_DROPPED`]
-//!   event.
+//!   event (at most every [`RecorderConfig::flush_interval`], with the
+//!   number dropped since the last note).
+//! - **An offline run records everything.** A run with no deadline (no rig,
+//!   or a simulated rig in the same process: `run::Pacing::Offline`) pushes
+//!   with [`RecordSink::push_waiting`] instead, which waits for the writer
+//!   rather than drop: nothing is lost to a slow disk or a busy machine, and
+//!   nothing but the run's speed suffers. A run paced by a robot's clock
+//!   (`run::Pacing::RealTime`) never waits; it drops, counts and flags.
 //! - **Every record is exact.** Values are stored as IEEE-754 float64 and
 //!   read back bit for bit, NaN and infinities included.
 //! - **A recording is readable however the run ends.** After
 //!   [`Recorder::finish`] and after the [`Recorder`] is dropped the file is
 //!   complete (summary, footer, end magic). If the process dies (SIGKILL,
 //!   power loss of the process — not of the machine), the file holds every
-//!   chunk completed before: the writer closes a chunk when it reaches
-//!   [`RecorderConfig::chunk_size`] bytes or at least every
-//!   [`RecorderConfig::flush_interval`], and hands it to the operating
-//!   system at once. What is lost is at most the open chunk and the records
-//!   still in the queue. Such a file has no summary; [`read_recording`]
-//!   reads its valid prefix (and says so in [`Recording::complete`]), and
-//!   Foxglove Studio and Lichtblick open it too — without a summary they
-//!   scan the file from the start.
+//!   chunk completed before: the writer closes a chunk as soon as its
+//!   messages reach [`RecorderConfig::chunk_size`] bytes (uncompressed, as
+//!   counted by [`sample_message_bytes`] and [`event_message_bytes`]) or
+//!   it has been open for [`RecorderConfig::flush_interval`], and hands it
+//!   to the operating system at once. What is lost is the open chunk and
+//!   the records still in the queue:
+//!   - with [`RecordSink::push_waiting`] (offline runs) a record is queued
+//!     only while less than `chunk_size` bytes of queued messages are
+//!     unflushed, so the loss is **less than `chunk_size` plus one message
+//!     bytes** — never more than one full chunk's worth of messages, and
+//!     every record pushed before that is in the file, in order;
+//!   - with [`RecordSink::push`] (real-time runs) the queue is not held
+//!     back: the loss is the open chunk plus whatever the writer has not yet
+//!     taken from the queue — next to nothing while it keeps up (it polls
+//!     every [`RecorderConfig::poll_interval`]), at most
+//!     [`RecorderConfig::queue_capacity`] records when it has fallen behind,
+//!     which the run then reports as drops.
+//!
+//!   Such a file has no summary; [`read_recording`] reads its valid prefix
+//!   (and says so in [`Recording::complete`]), and Foxglove Studio and
+//!   Lichtblick open it too — without a summary they scan the file from
+//!   the start.
 //!
 //! # Why `ros2msg` + `cdr`
 //!
@@ -93,7 +115,7 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 pub use export::{ExportStats, export_csv};
-pub use queue::RecordSink;
+pub use queue::{RecordSink, event_message_bytes, sample_message_bytes};
 pub use read::{Recording, TopicData, read_recording};
 pub use schema::{field_name, is_valid_field_name};
 pub use writer::{Recorder, start};
@@ -178,8 +200,10 @@ pub struct RecorderConfig {
     /// less room, so more of them fit). Memory: `8 · capacity · max(2 +
     /// width, 11)` bytes, allocated once.
     pub queue_capacity: usize,
-    /// Uncompressed bytes after which the writer closes a chunk and hands
-    /// it to the operating system. Bounds what a crash loses.
+    /// Uncompressed message bytes ([`sample_message_bytes`],
+    /// [`event_message_bytes`]) after which the writer closes a chunk and
+    /// hands it to the operating system. Bounds what a crash loses: with
+    /// [`RecordSink::push_waiting`], less than this plus one message.
     pub chunk_size: u64,
     /// Longest time the writer keeps an open chunk with records in it.
     /// Bounds what a crash loses when records arrive slowly.

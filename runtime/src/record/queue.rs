@@ -12,9 +12,19 @@
 //!
 //! A record is reserved, filled and committed in one go, so the consumer
 //! sees whole records only; if the free space is smaller than the record,
-//! nothing is written. Guarantees: pushing never allocates, locks, blocks,
-//! makes a system call or prints; a refused record leaves the ring as it
-//! was and is counted.
+//! nothing is written. Guarantees: [`RecordSink::push`] and
+//! [`RecordSink::push_event`] never allocate, lock, block, make a system
+//! call or print; a refused record leaves the ring as it was and is
+//! counted.
+//!
+//! Besides the ring, the sink and the writer keep two byte counts in the
+//! unit of [`RecorderConfig::chunk_size`](super::RecorderConfig) — the
+//! uncompressed bytes a message adds to a chunk ([`sample_message_bytes`],
+//! [`event_message_bytes`]): the sink counts what it queued, the writer
+//! what it has handed to the operating system in closed chunks. Their
+//! difference is what a SIGKILL would lose; the waiting pushes of an
+//! offline run ([`RecordSink::push_waiting`]) keep it below one chunk plus
+//! one message.
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -22,6 +32,28 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use rtrb::{Consumer, Producer};
 
 use super::{EVENT_TEXT_CAPACITY, TopicId};
+
+/// Bytes a message adds to a chunk besides its data: opcode (1), record
+/// length (8), channel id (2), sequence (4), log and publish time (8 + 8).
+pub(crate) const MESSAGE_OVERHEAD: u64 = 1 + 8 + 2 + 4 + 8 + 8;
+/// Bytes of the CDR encapsulation header that starts every message.
+const CDR_HEADER: u64 = 4;
+
+/// Uncompressed bytes a sample of `width` fields adds to a chunk: the
+/// message record ([`MESSAGE_OVERHEAD`], 31 bytes) and its CDR data
+/// (4-byte header, 8 bytes per field). A chunk is closed once the messages
+/// in it reach [`RecorderConfig::chunk_size`](super::RecorderConfig) by
+/// this count.
+pub fn sample_message_bytes(width: usize) -> u64 {
+    MESSAGE_OVERHEAD + CDR_HEADER + 8 * width as u64
+}
+
+/// Uncompressed bytes an event with a text of `text_len` bytes adds to a
+/// chunk: the message record, the CDR header, the `uint32` code, the
+/// string's `uint32` length, its bytes and the terminating NUL.
+pub fn event_message_bytes(text_len: usize) -> u64 {
+    MESSAGE_OVERHEAD + CDR_HEADER + 4 + 4 + text_len as u64 + 1
+}
 
 /// Words before the values of a sample (topic index, time).
 pub(crate) const HEADER_WORDS: usize = 2;
@@ -41,6 +73,11 @@ pub(crate) struct Shared {
     pub stop: AtomicBool,
     /// Set by the writer when writing failed; nothing more reaches the file.
     pub failed: AtomicBool,
+    /// Set by the writer when its thread ends (finished or failed).
+    pub finished: AtomicBool,
+    /// Message bytes of queued records that are in chunks handed to the
+    /// operating system (written by the writer after each flush).
+    pub flushed: AtomicU64,
 }
 
 // The sink moves into the real-time thread, the recorder may move anywhere.
@@ -52,24 +89,41 @@ const _: fn() = || {
 
 /// The producer end of a recording, owned by the real-time loop.
 ///
-/// Every method is wait-free and allocation-free: it copies at most
-/// `2 + width` words into the preallocated ring and updates counters.
+/// Every method but the waiting ones ([`Self::push_waiting`],
+/// [`Self::push_event_waiting`], for offline runs) is wait-free and
+/// allocation-free: it copies at most `2 + width` words into the
+/// preallocated ring and updates counters.
 pub struct RecordSink {
     producer: Producer<u64>,
     /// Number of fields of each topic, by [`TopicId`].
     widths: Box<[u16]>,
     dropped: u64,
     rejected: u64,
+    /// Message bytes of every record queued so far.
+    queued_bytes: u64,
+    /// Most message bytes the waiting pushes leave unflushed before they
+    /// queue another record (the chunk size).
+    unflushed_limit: u64,
+    /// Time the waiting pushes have spent waiting.
+    waited: std::time::Duration,
     shared: Arc<Shared>,
 }
 
 impl RecordSink {
-    pub(crate) fn new(producer: Producer<u64>, widths: Box<[u16]>, shared: Arc<Shared>) -> Self {
+    pub(crate) fn new(
+        producer: Producer<u64>,
+        widths: Box<[u16]>,
+        unflushed_limit: u64,
+        shared: Arc<Shared>,
+    ) -> Self {
         RecordSink {
             producer,
             widths,
             dropped: 0,
             rejected: 0,
+            queued_bytes: 0,
+            unflushed_limit,
+            waited: std::time::Duration::ZERO,
             shared,
         }
     }
@@ -100,6 +154,7 @@ impl RecordSink {
                     .into_iter()
                     .chain(values.iter().map(|v| v.to_bits()));
                 chunk.fill_from_iter(words);
+                self.queued_bytes += sample_message_bytes(values.len());
                 true
             }
             Err(_) => self.drop_one(),
@@ -123,30 +178,109 @@ impl RecordSink {
                     .chunks_exact(8)
                     .map(|c| u64::from_le_bytes(c.try_into().unwrap_or([0; 8])));
                 chunk.fill_from_iter(head.into_iter().chain(text_words));
+                self.queued_bytes += event_message_bytes(len);
                 true
             }
             Err(_) => self.drop_one(),
         }
     }
 
-    /// Like [`Self::push`], but a full queue is not counted as a drop: it
-    /// returns `false` and leaves the record to the caller, who may wait for
-    /// room (an offline run, where nothing waits on the loop).
+    /// Like [`Self::push`], but refuses without counting a drop when the
+    /// ring has no room for the record or when at least a chunk's worth of
+    /// queued messages ([`RecorderConfig::chunk_size`](super::RecorderConfig)
+    /// bytes) has not reached the operating system yet: it returns `false`
+    /// and leaves the record to the caller, who may wait
+    /// ([`Self::push_waiting`]). A record of a wrong shape is rejected and
+    /// counted as by [`Self::push`].
     #[inline]
     pub fn try_push(&mut self, topic: TopicId, time_ns: u64, values: &[f64]) -> bool {
-        if self.producer.slots() < HEADER_WORDS + values.len() {
+        if self.width(topic) == Some(values.len())
+            && (self.producer.slots() < HEADER_WORDS + values.len() || self.backlogged())
+        {
             return false;
         }
         self.push(topic, time_ns, values)
     }
 
-    /// Like [`Self::push_event`], but a full queue is not counted as a drop:
-    /// it returns `false` and the caller may wait for room.
+    /// Like [`Self::push_event`], but refuses without counting a drop, as
+    /// [`Self::try_push`] does.
     pub fn try_push_event(&mut self, time_ns: u64, code: u32, text: &str) -> bool {
-        if self.producer.slots() < EVENT_WORDS {
+        if self.producer.slots() < EVENT_WORDS || self.backlogged() {
             return false;
         }
         self.push_event(time_ns, code, text)
+    }
+
+    /// Queues a sample like [`Self::push`], waiting for as long as
+    /// [`Self::try_push`] refuses — for an offline run, which has no
+    /// deadline and wants every record: what a SIGKILL can lose then stays
+    /// below one chunk plus one message ([`Self::unflushed_bytes`]). Gives
+    /// up waiting if the writer has stopped or failed (the record is then
+    /// pushed, or dropped and counted if the ring is full). Returns whether
+    /// the record was queued.
+    ///
+    /// Allocates nothing, but yields and sleeps while it waits: never call
+    /// it from a loop with a deadline.
+    pub fn push_waiting(&mut self, topic: TopicId, time_ns: u64, values: &[f64]) -> bool {
+        if self.try_push(topic, time_ns, values) {
+            return true;
+        }
+        if self.width(topic) != Some(values.len()) {
+            return false; // rejected and counted by `push`
+        }
+        let started = std::time::Instant::now();
+        let mut rounds = 0u32;
+        let queued = loop {
+            if !self.writer_running() {
+                break self.push(topic, time_ns, values);
+            }
+            wait(&mut rounds);
+            if self.try_push(topic, time_ns, values) {
+                break true;
+            }
+        };
+        self.waited += started.elapsed();
+        queued
+    }
+
+    /// Queues an event like [`Self::push_event`], waiting as
+    /// [`Self::push_waiting`] does.
+    pub fn push_event_waiting(&mut self, time_ns: u64, code: u32, text: &str) -> bool {
+        if self.try_push_event(time_ns, code, text) {
+            return true;
+        }
+        let started = std::time::Instant::now();
+        let mut rounds = 0u32;
+        let queued = loop {
+            if !self.writer_running() {
+                break self.push_event(time_ns, code, text);
+            }
+            wait(&mut rounds);
+            if self.try_push_event(time_ns, code, text) {
+                break true;
+            }
+        };
+        self.waited += started.elapsed();
+        queued
+    }
+
+    /// Time the waiting pushes have spent waiting for the writer so far (a
+    /// run leaves it out of its step compute times).
+    pub fn waited(&self) -> std::time::Duration {
+        self.waited
+    }
+
+    /// Message bytes queued but not yet in a chunk handed to the operating
+    /// system ([`sample_message_bytes`], [`event_message_bytes`]): what a
+    /// SIGKILL now would lose.
+    pub fn unflushed_bytes(&self) -> u64 {
+        self.queued_bytes
+            .saturating_sub(self.shared.flushed.load(Ordering::Acquire))
+    }
+
+    /// Whether a chunk's worth or more is in flight.
+    fn backlogged(&self) -> bool {
+        self.unflushed_bytes() >= self.unflushed_limit
     }
 
     /// Records and events dropped so far because the queue was full.
@@ -163,6 +297,12 @@ impl RecordSink {
     /// reaches the file and every push ends up dropped once the queue fills.
     pub fn writer_failed(&self) -> bool {
         self.shared.failed.load(Ordering::Relaxed)
+    }
+
+    /// Whether the writer thread still takes records (it has neither
+    /// failed nor been stopped by [`super::Recorder::finish`] or drop).
+    pub fn writer_running(&self) -> bool {
+        !self.shared.finished.load(Ordering::Acquire) && !self.shared.failed.load(Ordering::Relaxed)
     }
 
     /// Number of fields of `topic`, if it exists.
@@ -182,6 +322,18 @@ impl RecordSink {
         self.rejected += 1;
         self.shared.rejected.store(self.rejected, Ordering::Relaxed);
         false
+    }
+}
+
+/// One round of waiting for the writer: yield first, then sleep a little
+/// (an offline run has no deadline; spinning would take a core from the
+/// writer).
+fn wait(rounds: &mut u32) {
+    *rounds += 1;
+    if *rounds < 64 {
+        std::thread::yield_now();
+    } else {
+        std::thread::sleep(std::time::Duration::from_micros(50));
     }
 }
 
@@ -259,7 +411,10 @@ mod tests {
 
     fn sink(widths: &[u16], words: usize) -> (RecordSink, Consumer<u64>) {
         let (p, c) = rtrb::RingBuffer::new(words);
-        (RecordSink::new(p, widths.into(), Arc::default()), c)
+        (
+            RecordSink::new(p, widths.into(), u64::MAX, Arc::default()),
+            c,
+        )
     }
 
     #[test]

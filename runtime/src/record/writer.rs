@@ -5,7 +5,9 @@
 //! operating system — a recording killed right after start is readable
 //! and empty. From then on the writer thread closes a chunk whenever it
 //! reaches `chunk_size` uncompressed bytes or has been open for
-//! `flush_interval`, and flushes it at once. [`Recorder::finish`] and
+//! `flush_interval`, and flushes it at once; after each flush it publishes
+//! how many bytes of queued records are now with the operating system (the
+//! count the waiting pushes of an offline run hold their backlog to). [`Recorder::finish`] and
 //! dropping the [`Recorder`] drain the queue, write a closing metadata
 //! record with the counts, the summary and the footer, and sync the file.
 //! The writer thread is the only one that touches the file.
@@ -22,7 +24,7 @@ use std::time::{Duration, Instant};
 use mcap::records::{MessageHeader, Metadata};
 use mcap::{WriteOptions, Writer};
 
-use super::queue::{self, Popped, RecordSink, Shared};
+use super::queue::{self, MESSAGE_OVERHEAD, Popped, RecordSink, Shared};
 use super::schema::{self, EVENTS_KEY, MESSAGE_ENCODING, SCHEMA_ENCODING, TOPIC_INDEX_KEY};
 use super::{
     Compression, EVENT_RECORDS_DROPPED, EVENTS_TOPIC, RecordError, RecordStats, RecorderConfig,
@@ -171,7 +173,7 @@ pub fn start(
         chunk.commit_all();
     }
     let shared = Arc::new(Shared::default());
-    let sink = RecordSink::new(producer, widths.clone(), shared.clone());
+    let sink = RecordSink::new(producer, widths.clone(), cfg.chunk_size, shared.clone());
     let state = WriterThread {
         path: path.to_path_buf(),
         writer,
@@ -184,6 +186,7 @@ pub fn start(
         events_channel,
         events_sequence: 0,
         open_bytes: 0,
+        open_queued_bytes: 0,
         opened: None,
         last_time_ns: 0,
         dropped_noted: 0,
@@ -269,6 +272,9 @@ struct WriterThread {
     events_sequence: u32,
     /// Uncompressed bytes in the open chunk.
     open_bytes: u64,
+    /// The part of `open_bytes` that came from the queue (not the
+    /// recorder's own notes).
+    open_queued_bytes: u64,
     /// When the open chunk got its first record.
     opened: Option<Instant>,
     last_time_ns: u64,
@@ -280,10 +286,6 @@ struct WriterThread {
     shared: Arc<Shared>,
 }
 
-/// Bytes a message adds to a chunk besides its data: opcode, length,
-/// channel id, sequence, two times.
-const MESSAGE_OVERHEAD: u64 = 1 + 8 + 2 + 4 + 8 + 8;
-
 impl WriterThread {
     fn run(mut self) -> Result<RecordStats, RecordError> {
         let shared = self.shared.clone();
@@ -291,6 +293,7 @@ impl WriterThread {
         if result.is_err() {
             shared.failed.store(true, Ordering::Relaxed);
         }
+        shared.finished.store(true, Ordering::Release);
         result
     }
 
@@ -348,6 +351,7 @@ impl WriterThread {
                     (self.events_channel, self.events_sequence, time_ns)
                 }
             };
+            self.open_queued_bytes += MESSAGE_OVERHEAD + self.message.len() as u64;
             self.write_message(channel_id, sequence, time_ns)?;
             n += 1;
         }
@@ -385,6 +389,11 @@ impl WriterThread {
             self.writer.flush().map_err(|e| self.mcap_err(e))?;
             self.stats.chunks += 1;
             self.open_bytes = 0;
+            // Only now are these records safe from a SIGKILL.
+            self.shared
+                .flushed
+                .fetch_add(self.open_queued_bytes, Ordering::Release);
+            self.open_queued_bytes = 0;
         }
         Ok(())
     }
