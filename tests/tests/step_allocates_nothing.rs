@@ -1,19 +1,142 @@
-//! The real-time step allocates nothing: over 1000 steps of every shipped
-//! model with every integrator (evaluation, the solve for q̈, integration,
-//! the loop projection) and the push of the step's record, a counting
-//! global allocator sees no allocation on the stepping thread.
+//! The real-time step allocates nothing, by a counting global allocator on
+//! the stepping thread (the recorder's writer thread allocates as it likes):
+//! - the run loop itself (`run_forward`, `run_forward_coupled`: evaluation,
+//!   q̈, integration, the loop projection, outputs, reactions, every record
+//!   pushed, the rig's exchange) of every shipped model with every
+//!   integrator, alone and on its scenario's simulated rig, allocates the
+//!   same over N and over 2N steps — set-up and the end of the run
+//!   allocate, the steps do not;
+//! - the same pieces called by hand over 1000 steps allocate nothing, nor do
+//!   the inverse-dynamics step and the coupled step.
 
 use hilc_cli::load_model;
 
+use hilc_compiler::CompiledModel;
+use hilc_lang::model::ScenarioKind;
 use hilc_runtime::forward::Evaluator;
-use hilc_runtime::integrate::{Integrator, Simulation};
+use hilc_runtime::integrate::{Integrator, Simulation, State};
 use hilc_runtime::record::{RecorderConfig, TopicId, start};
-use hilc_runtime::run::{ChannelUnits, topics};
-use std::path::Path;
+use hilc_runtime::rig::coupling::Coupling;
+use hilc_runtime::run::{ChannelUnits, ForwardRun, Pacing, Progress, RunSummary, StopReason, rig_topics, run_forward_coupled, topics};
 use hilc_tests::alloc::{Counting, allocations_in};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
 
 #[global_allocator]
 static GLOBAL: Counting = Counting;
+
+const INTEGRATORS: [Integrator; 4] = [Integrator::Euler, Integrator::SemiImplicitEuler, Integrator::Rk4, Integrator::LinearImplicitEuler];
+
+fn shipped_models() -> Vec<PathBuf> {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models");
+    let mut models: Vec<_> = std::fs::read_dir(&dir)
+        .expect("models/")
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "hil"))
+        .collect();
+    models.sort();
+    assert!(models.len() >= 9, "the shipped models in {}", dir.display());
+    models
+}
+
+/// One recorded run of `run` through the runtime's run loop, as `hilc run`
+/// makes it (recorder, sink, topics, optionally a rig): the allocations on
+/// this thread from the call into the loop to its return, the summary, and
+/// how many records reached the file and how many the topics expect.
+fn counted_run(cm: &CompiledModel, run: &ForwardRun, mut coupling: Option<Coupling>, out: &Path) -> (u64, RunSummary, u64) {
+    let f = cm.free_count();
+    let units = ChannelUnits { free: vec!["rad".into(); f], measured: vec!["m".into(); cm.names().measured_coords.len()] };
+    let mut topics = topics(cm, &units);
+    let model_topics = topics.len() as u64;
+    if let Some(c) = &coupling {
+        topics.extend(rig_topics(c));
+    }
+    let (recorder, mut sink) = start(out, topics, Vec::new(), RecorderConfig::default()).expect("recorder");
+    let (stop, progress) = (AtomicBool::new(false), Progress::default());
+    let mut summary = None;
+    let allocations = allocations_in(|| {
+        summary = Some(run_forward_coupled(cm, run, coupling.as_mut(), Some(&mut sink), &stop, &progress));
+    });
+    drop(sink);
+    let stats = recorder.finish().expect("recording");
+    assert_eq!((stats.dropped, stats.rejected), (0, 0), "every record of the run is written");
+    let summary = summary.expect("the run returned");
+    // Each model topic gets one record per evaluated state, 0..=steps.
+    assert!(stats.records >= model_topics * (summary.steps + 1), "{} records for {} steps", stats.records, summary.steps);
+    (allocations, summary, stats.records)
+}
+
+/// The run loop of every shipped model with every integrator, recording,
+/// alone (z̄ = 0, τ̄f = 0, from the initial pose) and, for each forward
+/// scenario with a rig, coupled to its simulated rig: the allocations over
+/// N steps and over 2N steps are the same — the set-up (buffers, the
+/// simulation, the rig's start-up records) and the end (the stop event, the
+/// summary) allocate, the steps between do not.
+#[test]
+fn the_run_loop_allocates_the_same_over_n_and_2n_steps() {
+    const N: u64 = 1000;
+    let out = std::env::temp_dir().join(format!("hilc-alloc-run-{}.mcap", std::process::id()));
+    let mut runs = 0;
+    for path in shipped_models() {
+        let name = path.file_name().unwrap().to_string_lossy().into_owned();
+        let loaded = load_model(&path, &[]).unwrap_or_else(|f| panic!("{}", f.message));
+        let options = hilc_compiler::CompileOptions { force_jacobians: true };
+        let cm = hilc_compiler::compile_with(&loaded.model, &options).expect("compiles");
+        // Alone, from the initial pose at rest.
+        let mut cases: Vec<(String, CompiledModel, Option<State>, Option<hilc_cli::run::Prepared>)> =
+            vec![("alone".to_string(), cm, None, None)];
+        // On the simulated rig of each forward scenario that names one, as
+        // `hilc run` runs it (the scenario's sets and initial values).
+        for sc in &loaded.model.scenarios {
+            if !matches!(sc.kind, ScenarioKind::Forward { .. }) || sc.rig.is_none() {
+                continue;
+            }
+            let prepared = hilc_cli::run::prepare(&path, Some(&sc.name), &[]).unwrap_or_else(|f| panic!("{}", f.message));
+            let hilc_cli::run::Job::Forward(run) = &prepared.job else { unreachable!("a forward scenario") };
+            let initial = run.initial.clone();
+            let cm = hilc_compiler::compile_with(&prepared.loaded.model, &options).expect("compiles");
+            cases.push((format!("scenario `{}` on its rig", sc.name), cm, initial, Some(prepared)));
+        }
+        for (what, cm, initial, prepared) in &cases {
+            for integrator in INTEGRATORS {
+                let counted = |steps: u64| {
+                    let coupling = prepared.as_ref().map(|p| {
+                        hilc_cli::run::default_coupling(p).unwrap_or_else(|f| panic!("{}", f.message)).expect("a rig")
+                    });
+                    let run = ForwardRun { step: 1e-3, duration: steps as f64 * 1e-3, integrator, initial: initial.clone(), pacing: Pacing::Offline };
+                    counted_run(cm, &run, coupling, &out)
+                };
+                // A rig may end a run early (the leg's hip dislocates on
+                // its way down, when the exchange at state s finds it
+                // apart): then 2N stays short of s.
+                let (mut twice, mut long, mut records_twice) = counted(2 * N);
+                let mut n = N;
+                if long.reason != StopReason::Completed {
+                    assert!(matches!(long.reason, StopReason::Rig(_)), "{name}, {what}, {}: {}", integrator.name(), long.reason);
+                    n = (long.steps - 1) / 2;
+                    assert!(n >= 100, "{name}, {what}, {}: the rig stopped after {} steps", integrator.name(), long.steps);
+                    (twice, long, records_twice) = counted(2 * n);
+                }
+                let (once, short, records_once) = counted(n);
+                for (summary, steps) in [(&short, n), (&long, 2 * n)] {
+                    assert_eq!(summary.reason, StopReason::Completed, "{name}, {what}, {} after {} steps", integrator.name(), summary.steps);
+                    assert_eq!(summary.steps, steps, "{name}, {what}, {}", integrator.name());
+                }
+                eprintln!(
+                    "{name}, {what}, {}: {once} allocations over {n} steps ({records_once} records), {twice} over {} ({records_twice})",
+                    integrator.name(),
+                    2 * n
+                );
+                assert!(once > 0, "{name}: the counter sees the run's set-up");
+                assert!(records_twice > records_once, "{name}: the longer run records more");
+                assert_eq!(once, twice, "{name}, {what}, {}: the steps allocate ({once} allocations over {n} steps, {twice} over {})", integrator.name(), 2 * n);
+                runs += 1;
+            }
+        }
+    }
+    let _ = std::fs::remove_file(&out);
+    assert!(runs >= 9 * 4 + 4 * 4, "{runs} model × integrator runs");
+}
 
 #[test]
 fn steps_of_every_model_and_integrator_allocate_nothing() {
