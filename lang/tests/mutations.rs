@@ -1,6 +1,14 @@
 //! Robustness: random token-level mutations of every model in `models/`
-//! and of the language reference examples and diagnostic cases must never make the checker
-//! panic, and every diagnostic must point into a file it knows.
+//! and of the language reference examples and diagnostic cases must never
+//! make the checker panic. Every error points into a file it knows, at the
+//! text it is about (not the empty span at the start of a file that a lost
+//! location would give), and a model comes back exactly when there is no
+//! error.
+//!
+//! Half the mutants get numbers scaled, so that many still check and the
+//! assembly of the model (topology, physics, scenarios) is fuzzed too; the
+//! others get structural edits. Most cases pass no overrides; one in five
+//! passes unusable ones (`body_mass=-1 kg`, `nope=1 +`).
 //!
 //! The default number of cases keeps the test to a few seconds; set
 //! `HILC_FUZZ_CASES=N` for a longer run. The generator is a fixed-seed
@@ -8,6 +16,7 @@
 
 use hilc_lang::diag::render_all;
 use hilc_lang::{CheckOptions, Loader, SourceMap, check};
+use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::path::{Path, PathBuf};
 
 struct Dir(PathBuf);
@@ -70,8 +79,21 @@ fn significant(toks: &[String]) -> Vec<usize> {
     toks.iter().enumerate().filter(|(_, t)| !t.trim().is_empty() && !t.starts_with("//")).map(|(i, _)| i).collect()
 }
 
+const FACTORS: &[f64] = &[2.0, 0.5, 10.0, 0.1, -1.0, 0.0, 1e6, 1e-6];
+
+/// Half the time one or two numbers scaled (the text mostly stays a valid
+/// model), otherwise one to three structural edits.
 fn mutate(text: &str, rng: &mut Rng) -> String {
     let mut toks = tokens(text);
+    let numbers: Vec<usize> = significant(&toks).into_iter().filter(|&i| toks[i].parse::<f64>().is_ok()).collect();
+    if !numbers.is_empty() && rng.below(2) == 0 {
+        for _ in 0..1 + rng.below(2) {
+            let i = numbers[rng.below(numbers.len())];
+            let v: f64 = toks[i].parse().unwrap_or(1.0);
+            toks[i] = format!("{}", v * FACTORS[rng.below(FACTORS.len())]);
+        }
+        return toks.concat();
+    }
     let n = 1 + rng.below(3);
     for _ in 0..n {
         let sig = significant(&toks);
@@ -129,20 +151,47 @@ fn inputs() -> Vec<(String, String, PathBuf)> {
     out
 }
 
-fn check_one(name: &str, text: &str, dir: &Path) {
-    let mut sources = SourceMap::new();
-    let root = sources.add(name, text);
-    let opts = CheckOptions { overrides: vec![("body_mass".into(), "-1 kg".into()), ("nope".into(), "1 +".into())] };
-    let out = check(&mut sources, root, &mut Dir(dir.to_path_buf()), &opts);
-    assert_eq!(out.model.is_some(), !out.has_errors());
+/// Overrides no model can take: an impossible mass and a broken expression.
+fn bad_overrides() -> Vec<(String, String)> {
+    vec![("body_mass".into(), "-1 kg".into()), ("nope".into(), "1 +".into())]
+}
+
+/// Checks one text; `Ok(true)` if a model came back. An `Err` says which
+/// guarantee broke (a panic, a misplaced span, a model despite errors).
+fn check_one(name: &str, text: &str, dir: &Path, overrides: Vec<(String, String)>) -> Result<bool, String> {
+    let opts = CheckOptions { overrides };
+    let (sources, out) = catch_unwind(AssertUnwindSafe(|| {
+        let mut sources = SourceMap::new();
+        let root = sources.add(name, text);
+        let out = check(&mut sources, root, &mut Dir(dir.to_path_buf()), &opts);
+        (sources, out)
+    }))
+    .map_err(|_| "the checker panicked".to_string())?;
+    if out.model.is_some() == out.has_errors() {
+        return Err(format!("a model came back: {}, errors: {}", out.model.is_some(), out.has_errors()));
+    }
     for d in &out.diagnostics {
-        for span in std::iter::once(d.span).chain(d.notes.iter().map(|(s, _)| *s)) {
-            assert!((span.file.0 as usize) < sources.len(), "{}: span in unknown file", d.message);
-            let len = sources.file(span.file).text.len() as u32;
-            assert!(span.lo <= span.hi && span.hi <= len, "{}: span {}..{} outside the file ({len})", d.message, span.lo, span.hi);
+        for (k, span) in std::iter::once(d.span).chain(d.notes.iter().map(|(s, _)| *s)).enumerate() {
+            if span.file.0 as usize >= sources.len() {
+                return Err(format!("{}: span in unknown file", d.message));
+            }
+            let file = sources.file(span.file);
+            let len = file.text.len() as u32;
+            if !(span.lo <= span.hi && span.hi <= len) {
+                return Err(format!("{}: span {}..{} outside `{}` ({len} bytes)", d.message, span.lo, span.hi, file.name));
+            }
+            // An empty primary span is a place in the text only at the end
+            // ("found the end of the file"); anywhere else, and above all at
+            // 0..0, it is a location that got lost.
+            let rest = &file.text[(span.lo as usize).min(file.text.len())..];
+            let at_end = rest.lines().all(|l| l.trim().is_empty() || l.trim_start().starts_with("//"));
+            if d.is_error() && k == 0 && span.is_empty() && !at_end {
+                return Err(format!("{}: empty span at {}..{} of `{}`", d.message, span.lo, span.hi, file.name));
+            }
         }
     }
-    let _ = render_all(&out.diagnostics, &sources);
+    catch_unwind(AssertUnwindSafe(|| render_all(&out.diagnostics, &sources))).map_err(|_| "rendering panicked".to_string())?;
+    Ok(out.model.is_some())
 }
 
 #[test]
@@ -150,20 +199,43 @@ fn mutated_models_never_panic() {
     let cases: usize = std::env::var("HILC_FUZZ_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(1500);
     let inputs = inputs();
     assert!(!inputs.is_empty());
+    // Mutants of inputs that check as they are (models and examples) count
+    // towards the share that must still check.
+    let valid: Vec<bool> = inputs.iter().map(|(name, text, dir)| check_one(name, text, dir, Vec::new()) == Ok(true)).collect();
     let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
+    let (mut plain, mut models) = (0, 0);
     for k in 0..cases {
         let (name, text, dir) = &inputs[k % inputs.len()];
         let mutated = mutate(text, &mut rng);
-        let result = std::panic::catch_unwind(|| check_one(name, &mutated, dir));
-        if result.is_err() {
-            panic!("case {k} ({name}) panicked on:\n{mutated}");
+        let overrides = if k % 5 == 4 { bad_overrides() } else { Vec::new() };
+        let with_overrides = !overrides.is_empty();
+        match check_one(name, &mutated, dir, overrides) {
+            Ok(model) => {
+                if !with_overrides && valid[k % inputs.len()] {
+                    plain += 1;
+                    models += usize::from(model);
+                }
+            }
+            Err(why) => panic!("case {k} ({name}{}): {why}\n--- input ---\n{mutated}", if with_overrides { ", bad overrides" } else { "" }),
         }
     }
+    eprintln!("{models} of {plain} mutants of valid inputs without overrides checked");
+    // The path where a model is assembled and comes back is exercised.
+    assert!(cases < 100 || models * 5 >= plain, "only {models} of {plain} mutants of valid inputs without overrides checked");
 }
 
 #[test]
 fn unmutated_inputs_check_cleanly_or_with_errors_only_in_bounds() {
     for (name, text, dir) in inputs() {
-        check_one(&name, &text, &dir);
+        for overrides in [Vec::new(), bad_overrides()] {
+            let with_overrides = !overrides.is_empty();
+            if let Err(why) = check_one(&name, &text, &dir, overrides) {
+                panic!("{name}: {why}");
+            }
+            // The shipped models and the examples check without overrides.
+            if !with_overrides && !dir.ends_with("diagnostics") {
+                assert_eq!(check_one(&name, &text, &dir, Vec::new()), Ok(true), "{name} checks");
+            }
+        }
     }
 }
