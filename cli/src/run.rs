@@ -121,13 +121,19 @@ fn unit_of(dim: Dim) -> String {
     if dim.is_none() { "rad".to_string() } else { dim.si_unit() }
 }
 
-/// FNV-1a (64 bit) over every source text of the model: identifies the
-/// exact model a recording came from.
+/// FNV-1a (64 bit) over the text of every file the model was read from
+/// (the model, its imports and tables, in the order they were read; NUL
+/// after each): identifies the exact model a recording came from, wherever
+/// its files lie. `--set` overrides are not part of the source (the
+/// recording lists every parameter's value apart).
 fn source_hash(loaded: &LoadedModel) -> String {
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
     for i in 0..loaded.sources.len() {
         let file = loaded.sources.file(hilc_lang::FileId(i as u32));
-        for b in file.name.bytes().chain([0]).chain(file.text.bytes()).chain([0]) {
+        if file.name.starts_with("--set ") {
+            continue;
+        }
+        for b in file.text.bytes().chain([0]) {
             h ^= u64::from(b);
             h = h.wrapping_mul(0x0100_0000_01b3);
         }

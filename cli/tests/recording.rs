@@ -1,0 +1,386 @@
+//! What a run records, end to end: a shipped model run through the
+//! runtime's run loop into an MCAP file and read back, field by field,
+//! against a `Simulation` stepped alongside; the metadata of a `hilc run`
+//! file; a real-time run whose writer falls behind; `--set` and a
+//! scenario's `initial` values in what `hilc export` writes; and the file
+//! read by decoders that share no code with hilc (the `mcap` crate's
+//! reader, the `cdr` crate's serde decoder).
+
+use hilc_cli::run::{Job, Prepared, prepare, recording_report};
+use hilc_runtime::forward::Evaluator;
+use hilc_runtime::integrate::Simulation;
+use hilc_runtime::reactions::Reactions;
+use hilc_runtime::record::{self, EVENT_RECORDS_DROPPED, RecorderConfig, Recording, TopicData};
+use hilc_runtime::run::{ForwardRun, Pacing, Progress, RunSummary, StopReason, flags, run_forward};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::sync::atomic::AtomicBool;
+
+fn hilc(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_hilc")).args(args).output().expect("the hilc binary runs")
+}
+
+fn model(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../models").join(name)
+}
+
+fn temp_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("hilc-recording-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    dir
+}
+
+fn prepared(file: &Path, scenario: &str) -> Prepared {
+    prepare(file, Some(scenario), &[]).unwrap_or_else(|f| panic!("{}", f.message))
+}
+
+fn forward_run(p: &Prepared) -> ForwardRun {
+    match &p.job {
+        Job::Forward(run) => run.clone(),
+        Job::Inverse(_) => panic!("{}: expected a forward scenario", p.scenario),
+    }
+}
+
+/// Records `run` of `p` through `run_forward` into `path` with `cfg`.
+fn record_run(p: &Prepared, run: &ForwardRun, path: &Path, cfg: RecorderConfig) -> (RunSummary, record::RecordStats) {
+    let (recorder, mut sink) = record::start(path, p.topics(), p.metadata.clone(), cfg).expect("recorder");
+    let summary = run_forward(&p.compiled, run, Some(&mut sink), &AtomicBool::new(false), &Progress::default());
+    drop(sink);
+    (summary, recorder.finish().expect("the recording closes"))
+}
+
+fn topic<'r>(rec: &'r Recording, name: &str) -> &'r TopicData {
+    rec.topics.iter().find(|t| t.topic.name == name).unwrap_or_else(|| panic!("no topic `{name}`"))
+}
+
+fn bits(values: &[f64]) -> Vec<u64> {
+    values.iter().map(|v| v.to_bits()).collect()
+}
+
+/// Every field of every topic a forward run records, for each step, from a
+/// `Simulation` of the same model, integrator and step: evaluate, outputs
+/// and reactions, the loops' λ and g, then advance — what the run loop is
+/// documented to record. `step_time` (a wall-clock time) is left out.
+fn expected_rows(p: &Prepared, run: &ForwardRun) -> BTreeMap<String, (Vec<u64>, Vec<Vec<f64>>)> {
+    let model = &p.compiled;
+    let mut sim = Simulation::new(model, run.integrator, Evaluator::Jit);
+    sim.set_state(run.initial.as_ref().expect("an initial state"));
+    let mut reactions = Reactions::new(model);
+    let passive = vec![0.0; model.layout().muscles.len()];
+    let mut rows: BTreeMap<String, (Vec<u64>, Vec<Vec<f64>>)> = BTreeMap::new();
+    let mut add = |topic: &str, t: f64, values: Vec<f64>| {
+        let entry = rows.entry(topic.to_string()).or_default();
+        entry.0.push((t * 1e9).round() as u64);
+        entry.1.push(values);
+    };
+    let steps = (run.duration / run.step).round() as u64;
+    for k in 0..=steps {
+        sim.evaluate().expect("the dynamics evaluate");
+        sim.evaluate_outputs();
+        let multipliers = sim.multipliers().to_vec();
+        reactions.complete(model, sim.data_mut(), None, &passive, &multipliers);
+        let s = sim.state().clone();
+        let t = s.t;
+        add("/state", t, [s.q.as_slice(), &s.qd, sim.accelerations(), &s.z].concat());
+        add("/applied", t, sim.applied().to_vec());
+        if !model.names().measured_coords.is_empty() {
+            add("/reactions", t, reactions.measured().to_vec());
+        }
+        if !model.layout().outputs.is_empty() {
+            let outputs = (0..model.layout().outputs.len()).flat_map(|i| model.output(sim.data(), i).to_vec()).collect();
+            add("/outputs", t, outputs);
+        }
+        if model.constraint_count() > 0 {
+            add("/loops", t, [multipliers.as_slice(), model.loop_residual(sim.data())].concat());
+        }
+        add("/status", t, vec![sim.constraint_error(), 0.0]);
+        if k < steps {
+            sim.advance(run.step).expect("a step");
+        }
+    }
+    rows
+}
+
+#[test]
+fn a_recorded_run_reads_back_bit_for_bit_against_a_simulation_stepped_alongside() {
+    let dir = temp_dir("round-trip");
+    for (file, scenario, loops) in [("pendulum.hil", "swing", 0), ("fourbar.hil", "swing", 2)] {
+        let p = prepared(&model(file), scenario);
+        // Two simulated seconds are enough to swing and to fill chunks.
+        let run = ForwardRun { duration: 2.0, ..forward_run(&p) };
+        let path = dir.join(format!("{file}.mcap"));
+        let (summary, stats) = record_run(&p, &run, &path, RecorderConfig::default());
+        assert_eq!(summary.reason, StopReason::Completed);
+        assert_eq!((summary.steps, stats.dropped, stats.rejected), (2000, 0, 0), "{file}");
+        assert!(stats.chunks > 1, "{file}: {} chunks", stats.chunks);
+        assert_eq!(p.compiled.constraint_count(), loops);
+
+        let rec = record::read_recording(&path).expect("reads");
+        assert!(rec.complete);
+        // The schemas carry the topics' field names and units.
+        let topics = p.topics();
+        assert_eq!(rec.topics.iter().map(|t| &t.topic).collect::<Vec<_>>(), topics.iter().collect::<Vec<_>>(), "{file}");
+        let expected = expected_rows(&p, &run);
+        assert_eq!(rec.topics.len(), expected.len(), "{file}: every topic is checked");
+        for data in &rec.topics {
+            let name = &data.topic.name;
+            let (times, rows) = &expected[name];
+            assert_eq!(&data.time_ns, times, "{file} {name}: times");
+            for (i, want) in rows.iter().enumerate() {
+                let got = data.row(i);
+                if name == "/status" {
+                    // step_time: the compute time of the step that led
+                    // here (none before the first record).
+                    assert!(got[0] >= 0.0 && got[0] < 1.0, "{file}: step_time {}", got[0]);
+                    assert_eq!(i == 0, got[0] == 0.0, "{file} row {i}: step_time {}", got[0]);
+                    assert_eq!(bits(&got[1..]), bits(want), "{file} /status row {i}");
+                } else {
+                    assert_eq!(bits(got), bits(want), "{file} {name} row {i}: {got:?} vs {want:?}");
+                }
+            }
+        }
+        let last = rec.events.last().expect("a stop event");
+        assert_eq!((last.time_ns, last.text.as_str()), (2_000_000_000, "completed"));
+    }
+}
+
+#[test]
+fn loop_rows_carry_newtons_or_newton_metres_and_their_residuals_metres_or_radians() {
+    let unit_of = |p: &Prepared, topic: &str, field: &str| -> String {
+        let topics = p.topics();
+        let t = topics.iter().find(|t| t.name == topic).unwrap_or_else(|| panic!("`{topic}`"));
+        t.fields.iter().find(|f| f.name == field).unwrap_or_else(|| panic!("`{topic}` `{field}`")).unit.clone()
+    };
+    // The four-bar's pin holds two translations.
+    let p = prepared(&model("fourbar.hil"), "swing");
+    assert_eq!(p.loop_units, ["m", "m"]);
+    for k in 0..2 {
+        assert_eq!(unit_of(&p, "/loops", &format!("lambda_{k}")), "N");
+        assert_eq!(unit_of(&p, "/loops", &format!("residual_{k}")), "m");
+    }
+    assert_eq!(unit_of(&p, "/status", "constraint_error"), "m");
+    // The leg's sagittal loop (`planar(z)`) mixes a translation with
+    // rotations: each λ in its own unit, the norm says it mixes them.
+    let p = prepared(&model("leg_loop.hil"), "stand");
+    assert!(p.loop_units.contains(&"m".to_string()) && p.loop_units.contains(&"rad".to_string()), "{:?}", p.loop_units);
+    for (k, u) in p.loop_units.iter().enumerate() {
+        let want = if u == "m" { "N" } else { "N*m" };
+        assert_eq!(unit_of(&p, "/loops", &format!("lambda_{k}")), want, "row {k}");
+        assert_eq!(&unit_of(&p, "/loops", &format!("residual_{k}")), u, "row {k}");
+    }
+    assert_eq!(unit_of(&p, "/status", "constraint_error"), "m and rad");
+    let units: Vec<String> = p.topics().iter().flat_map(|t| t.fields.iter().map(|f| f.unit.clone())).collect();
+    assert!(!units.iter().any(|u| u.contains(" or ")), "every unit is known: {units:?}");
+}
+
+/// The `hilc` metadata record of a recording, by key.
+fn metadata(path: &Path) -> BTreeMap<String, String> {
+    record::read_recording(path).expect("reads").metadata.into_iter().collect()
+}
+
+#[test]
+fn a_hilc_run_file_names_its_model_source_version_parameters_and_scenario() {
+    let dir = temp_dir("metadata");
+    let mcap = dir.join("run.mcap");
+    let run = |file: &Path, extra: &[&str]| {
+        let mut args = vec!["run", file.to_str().expect("path"), "--out", mcap.to_str().expect("path")];
+        args.extend(extra);
+        let out = hilc(&args);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        metadata(&mcap)
+    };
+    let meta = run(&model("pendulum.hil"), &["--set", "bob_mass=2 kg"]);
+    assert_eq!(meta["hilc_version"], env!("CARGO_PKG_VERSION"));
+    assert_eq!(meta["model"], "pendulum");
+    assert_eq!(meta["scenario"], "swing");
+    assert_eq!(meta["integrator"], "rk4");
+    assert_eq!(meta["step"], "1e-3 s");
+    assert_eq!(meta["duration"], "1e1 s");
+    // Every parameter with its value in SI units, the override applied.
+    assert_eq!(meta["param.bob_mass"], "2e0 kg");
+    assert_eq!(meta["param.rod_length"], "1e0 m");
+    let hash = &meta["model_source_hash"];
+    let hex = hash.strip_prefix("fnv1a64:").unwrap_or_else(|| panic!("{hash}"));
+    assert!(hex.len() == 16 && hex.chars().all(|c| c.is_ascii_hexdigit()), "{hash}");
+    // The hash names the source text: the same text hashes the same
+    // (whatever the overrides, wherever the file lies), an edited one
+    // differently.
+    assert_eq!(&run(&model("pendulum.hil"), &[])["model_source_hash"], hash);
+    let text = std::fs::read_to_string(model("pendulum.hil")).expect("model");
+    let copy = dir.join("copy.hil");
+    std::fs::write(&copy, &text).expect("write");
+    assert_eq!(&run(&copy, &[])["model_source_hash"], hash);
+    let edited = dir.join("pendulum.hil");
+    std::fs::write(&edited, text.replace("param bob_mass = 1 kg;", "param bob_mass = 1.5 kg;")).expect("write");
+    let other = run(&edited, &[]);
+    assert_ne!(&other["model_source_hash"], hash);
+    assert_eq!(other["param.bob_mass"], "1.5e0 kg");
+}
+
+#[test]
+fn a_real_time_run_whose_writer_falls_behind_drops_counts_flags_and_says_so() {
+    let dir = temp_dir("drops");
+    let path = dir.join("behind.mcap");
+    let p = prepared(&model("pendulum.hil"), "swing");
+    // Paced in real time with room for one record in the queue: a step's
+    // four records never all fit before the writer (polling every
+    // millisecond) takes them, and the loop does not wait.
+    let run = ForwardRun { duration: 100.0, pacing: Pacing::RealTime, ..forward_run(&p) };
+    let cfg = RecorderConfig { queue_capacity: 1, ..RecorderConfig::default() };
+    let (summary, stats) = record_run(&p, &run, &path, cfg);
+    assert_eq!(summary.reason, StopReason::Completed);
+    assert_eq!(summary.steps, 100_000, "the loop ran every step");
+    assert!(summary.dropped_records > 0, "nothing was dropped");
+    assert_eq!(stats.dropped, summary.dropped_records);
+
+    let rec = record::read_recording(&path).expect("reads");
+    assert_eq!(rec.dropped, Some(stats.dropped));
+    let status = topic(&rec, "/status");
+    let state = topic(&rec, "/state");
+    assert!(state.len() < 100_001, "{} /state rows of 100001 steps", state.len());
+    assert_eq!(stats.records + stats.dropped, 4 * 100_001, "every record is written or counted");
+    // The flag is raised from the first drop on: once set in a recorded
+    // row it stays set, and the rows written after the drops carry it.
+    let flag = |i: usize| status.row(i)[2] as u32 & flags::RECORD_DROPPED != 0;
+    let first = (0..status.len()).find(|&i| flag(i)).expect("a recorded /status row flags the drops");
+    assert!((first..status.len()).all(flag), "the flag stays set after row {first}");
+    // The writer notes the drops as events; together they count them all.
+    let noted: u64 = rec
+        .events
+        .iter()
+        .filter(|e| e.code == EVENT_RECORDS_DROPPED)
+        .map(|e| e.text.strip_suffix(" records dropped, queue full").expect(&e.text).parse::<u64>().expect("a count"))
+        .sum();
+    assert_eq!(noted, stats.dropped);
+    // What `hilc run` prints about it.
+    let report = recording_report(&stats, &path);
+    assert!(report.contains(&format!("({} dropped)", stats.dropped)), "{report}");
+    assert!(report.contains(&format!("warning: the recorder fell behind the real-time loop and dropped {} records", stats.dropped)), "{report}");
+    assert!(report.contains("`/status` flags bit 1"), "{report}");
+
+    // Offline, the same queue drops nothing: the loop waits for the writer
+    // (about a poll interval per step here).
+    let run = ForwardRun { duration: 0.5, pacing: Pacing::Offline, ..forward_run(&p) };
+    let cfg = RecorderConfig { queue_capacity: 1, ..RecorderConfig::default() };
+    let (summary, stats) = record_run(&p, &run, &dir.join("offline.mcap"), cfg);
+    assert_eq!((summary.dropped_records, stats.dropped, stats.records), (0, 0, 4 * 501));
+    let report = recording_report(&stats, &dir.join("offline.mcap"));
+    assert!(report.ends_with("(0 dropped)"), "{report}");
+}
+
+/// The columns of a CSV file `hilc export` wrote: header and rows.
+fn csv(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mut lines = text.lines();
+    let header = lines.next().expect("header").split(',').map(str::to_string).collect();
+    let rows = lines.map(|l| l.split(',').map(|c| c.parse().expect("a number")).collect()).collect();
+    (header, rows)
+}
+
+/// `hilc run FILE --out … ARGS`, then `hilc export --csv`: the first row
+/// of `/state` (θ, θ̇, θ̈ of a pendulum).
+fn first_pendulum_state(dir: &Path, file: &Path, args: &[&str]) -> [f64; 3] {
+    let mcap = dir.join("run.mcap");
+    let mut run = vec!["run", file.to_str().expect("path"), "--out", mcap.to_str().expect("path")];
+    run.extend(args);
+    let out = hilc(&run);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let csv_dir = dir.join("csv");
+    let out = hilc(&["export", mcap.to_str().expect("path"), "--csv", csv_dir.to_str().expect("path")]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let (header, rows) = csv(&csv_dir.join("state.csv"));
+    assert_eq!(header, ["t [s]", "theta [rad]", "theta_rate [rad/s]", "theta_acceleration [rad/s^2]"]);
+    assert_eq!(rows[0][0], 0.0);
+    [rows[0][1], rows[0][2], rows[0][3]]
+}
+
+/// θ̈ of the shipped pendulum at rest at θ: −m g l sin θ / (m l² + I_zz).
+fn pendulum_acceleration(mass: f64, length: f64, theta: f64) -> f64 {
+    -mass * 9.80665 * length * theta.sin() / (mass * length * length + 0.02)
+}
+
+fn assert_close(got: f64, want: f64, what: &str) {
+    assert!((got - want).abs() <= 1e-12 * want.abs().max(1.0), "{what}: {got} vs {want}");
+}
+
+#[test]
+fn set_overrides_and_scenario_initial_values_reach_the_recording() {
+    let dir = temp_dir("set-initial");
+    let pendulum = model("pendulum.hil");
+    let theta0 = 30f64.to_radians();
+    let [theta, rate, acc] = first_pendulum_state(&dir, &pendulum, &[]);
+    assert_eq!((theta, rate), (theta0, 0.0));
+    assert_close(acc, pendulum_acceleration(1.0, 1.0, theta0), "θ̈ at l = 1 m");
+    // A longer rod swings slower: θ̈ at the same angle is about halved.
+    let [theta, _, acc] = first_pendulum_state(&dir, &pendulum, &["--set", "rod_length=2 m", "--set", "bob_mass=3kg"]);
+    assert_eq!(theta, theta0);
+    assert_close(acc, pendulum_acceleration(3.0, 2.0, theta0), "θ̈ at l = 2 m, m = 3 kg");
+
+    // A scenario's `initial` statement sets the first /state row.
+    let text = std::fs::read_to_string(&pendulum).expect("model");
+    let file = dir.join("released.hil");
+    std::fs::write(&file, text.replace("integrator rk4;", "integrator rk4;\n    initial theta = -75 deg;")).expect("write");
+    let [theta, rate, acc] = first_pendulum_state(&dir, &file, &[]);
+    assert_eq!((theta, rate), ((-75f64).to_radians(), 0.0));
+    assert_close(acc, pendulum_acceleration(1.0, 1.0, (-75f64).to_radians()), "θ̈ at −75°");
+}
+
+#[test]
+fn an_independent_mcap_reader_and_cdr_decoder_read_the_recording() {
+    #[derive(serde::Deserialize, Debug, PartialEq)]
+    struct State {
+        theta: f64,
+        theta_rate: f64,
+        theta_acceleration: f64,
+    }
+    #[derive(serde::Deserialize, Debug)]
+    struct Event {
+        code: u32,
+        text: String,
+    }
+    let dir = temp_dir("independent");
+    let mcap = dir.join("pendulum.mcap");
+    let out = hilc(&["run", model("pendulum.hil").to_str().expect("path"), "--out", mcap.to_str().expect("path")]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let ours = record::read_recording(&mcap).expect("reads");
+    let state = topic(&ours, "/state");
+
+    let bytes = std::fs::read(&mcap).expect("read");
+    let (mut states, mut events) = (Vec::new(), Vec::new());
+    for message in mcap::MessageStream::new(&bytes).expect("an MCAP file") {
+        let message = message.expect("a message");
+        let channel = &message.channel;
+        let schema = channel.schema.as_ref().expect("every channel has a schema");
+        assert_eq!((schema.encoding.as_str(), channel.message_encoding.as_str()), ("ros2msg", "cdr"));
+        let text = std::str::from_utf8(&schema.data).expect("UTF-8");
+        // ROS 2 message definitions: `TYPE name` lines, comments after `#`.
+        let fields: Vec<(&str, &str)> = text
+            .lines()
+            .map(|l| l.split('#').next().unwrap_or("").trim())
+            .filter(|l| !l.is_empty())
+            .map(|l| l.split_once(' ').expect("`TYPE name`"))
+            .collect();
+        match channel.topic.as_str() {
+            "/state" => {
+                assert_eq!(schema.name, "hilc/msg/State");
+                assert_eq!(fields, [("float64", "theta"), ("float64", "theta_rate"), ("float64", "theta_acceleration")]);
+                states.push((message.log_time, cdr::deserialize::<State>(&message.data).expect("CDR")));
+            }
+            "/events" => {
+                assert_eq!(fields, [("uint32", "code"), ("string", "text")]);
+                events.push(cdr::deserialize::<Event>(&message.data).expect("CDR"));
+            }
+            _ => assert!(fields.iter().all(|(ty, _)| *ty == "float64"), "{text}"),
+        }
+    }
+    assert_eq!(states.len(), state.len());
+    for (i, (t, s)) in states.iter().enumerate() {
+        let row = state.row(i);
+        assert_eq!(*t, state.time_ns[i]);
+        assert_eq!(bits(&[s.theta, s.theta_rate, s.theta_acceleration]), bits(row), "row {i}");
+    }
+    let last = events.last().expect("a stop event");
+    assert_eq!((last.code, last.text.as_str()), (hilc_runtime::run::events::STOP, "completed"));
+}
