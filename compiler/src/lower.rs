@@ -96,6 +96,9 @@ pub(crate) struct Lowering<'m> {
     pub graph: Graph,
     pub state: StateSlots,
     derivative: TimeDerivative,
+    /// `∂/∂t` alone (the explicit time dependence, through driven
+    /// coordinates and time-dependent amounts).
+    explicit_time: TimeDerivative,
     coords: Vec<CoordSource>,
     param_slots: Vec<Option<SlotRange>>,
     param_memo: Vec<Option<Lowered>>,
@@ -187,6 +190,7 @@ impl<'m> Lowering<'m> {
             model,
             graph,
             derivative: TimeDerivative::new(rates),
+            explicit_time: TimeDerivative::new([(state.time, one)]),
             coords,
             param_memo: vec![None; model.params.len()],
             param_slots,
@@ -203,6 +207,11 @@ impl<'m> Lowering<'m> {
     /// `D e = Σ_k q̇_k ∂e/∂q_k + ∂e/∂t` (q̈ = 0, ż̄ = 0).
     pub fn rate(&mut self, e: ExprId) -> ExprId {
         self.derivative.apply(&mut self.graph, e)
+    }
+
+    /// `∂e/∂t` with q, q̇ and z̄ held: `D e − Σ_k q̇_k ∂e/∂q_k`.
+    pub fn partial_t(&mut self, e: ExprId) -> ExprId {
+        self.explicit_time.apply(&mut self.graph, e)
     }
 
     /// `D` of each component.

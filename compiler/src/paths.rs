@@ -18,8 +18,9 @@
 //! Per path: `moment_arms = −∂L/∂q` (f; the generalised force of a unit
 //! tension, `JtB` of the CLI contract), taken through the gradient of the
 //! length at each point and the spatial axes of the motions (see
-//! [`Pull`] and `moment_arms`) rather than by differentiating every point
-//! through the chain once per coordinate, and `L̇ = D L`. Per ligament: slack
+//! [`Pull`] and `length_gradient`) rather than by differentiating every
+//! point through the chain once per coordinate, and from them
+//! `L̇ = Σ_k q̇_k ∂L/∂q_k + ∂L/∂t`. Per ligament: slack
 //! length l0 (given, or `l0 = L⁰/(1 + ε_ref)` with L⁰ the length in the
 //! initial pose, substituted symbolically), strain `ε = (L − l0)/l0`,
 //! strain rate `ε̇ = L̇/l0`, tension `F = law(inputs…, args…)` with the
@@ -167,11 +168,11 @@ pub(crate) fn pulls_by_body(g: &mut Graph, n_bodies: usize, pulls: &[Pull]) -> V
     out
 }
 
-/// `−∂L/∂q` from the pulls: `∂L/∂q_k = Σ_j ∂L/∂p_j · ∂p_j/∂q_k` with
+/// `∂L/∂q` from the pulls: `∂L/∂q_k = Σ_j ∂L/∂p_j · ∂p_j/∂q_k` with
 /// `∂p_j/∂q_k = Σ_m d_mk (v_m + w_m × p_j)` over the motions moving p_j's
 /// body (plus `S ∂local/∂q_k` for a point that moves in its body), summed
 /// per motion: `Σ_m d_mk s_mᵀ (Σ_{bodies it moves} pulls)`.
-fn moment_arms(lw: &mut Lowering, frames: &Frames, pulls: &[Pull]) -> Result<Vec<ExprId>, CompileError> {
+fn length_gradient(lw: &mut Lowering, frames: &Frames, pulls: &[Pull]) -> Result<Vec<ExprId>, CompileError> {
     let q_slots = lw.state.q.clone();
     let g = &mut lw.graph;
     let by_body = pulls_by_body(g, frames.paths.len(), pulls);
@@ -213,15 +214,24 @@ fn moment_arms(lw: &mut Lowering, frames: &Frames, pulls: &[Pull]) -> Result<Vec
             dl[k] = g.add(dl[k], t);
         }
     }
-    Ok(dl.into_iter().map(|d| g.neg(d)).collect())
+    Ok(dl)
 }
 
 fn path_geometry(lw: &mut Lowering, frames: &Frames, points: &[PathPoint]) -> Result<PathGeometry, CompileError> {
     let placed = place_points(lw, frames, points)?;
     let length = length_through(&mut lw.graph, placed.iter().map(|p| (p.place, p.active)));
     let pulls = pulls(&mut lw.graph, &placed)?;
-    let moment_arms = moment_arms(lw, frames, &pulls)?;
-    let length_rate = lw.rate(length);
+    let dl = length_gradient(lw, frames, &pulls)?;
+    // L̇ = Σ_k q̇_k ∂L/∂q_k + ∂L/∂t (z̄ at rest).
+    let mut length_rate = lw.partial_t(length);
+    let qd = lw.state.qd.clone();
+    let g = &mut lw.graph;
+    for (&d, &s) in dl.iter().zip(&qd) {
+        let rate = g.input(s);
+        let t = g.mul(d, rate);
+        length_rate = g.add(length_rate, t);
+    }
+    let moment_arms = dl.into_iter().map(|d| g.neg(d)).collect();
     Ok(PathGeometry {
         length,
         moment_arms,
