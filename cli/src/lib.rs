@@ -65,10 +65,12 @@ enum Command {
     /// (flags bit 1 from the first drop on) and noted on `/events`.
     ///
     /// The recording is complete after a normal end and after Ctrl-C. If
-    /// `hilc run` is killed (`kill -9`), the file keeps everything but its
-    /// last chunk: an offline run loses less than one chunk (128 KiB of
-    /// uncompressed messages) of its last steps; `hilc export` reads such a
-    /// file.
+    /// `hilc run` is killed (`kill -9`), the file keeps all but its last
+    /// records: an offline run loses less than one chunk (128 KiB of
+    /// uncompressed messages, a few hundred steps of a small model), a
+    /// real-time run that plus what its queue still held; `hilc export`
+    /// reads such a file. `docs/recording.md` describes what a recording
+    /// holds.
     Run {
         file: PathBuf,
         /// The scenario to run (may be left out when the model has one).
@@ -90,6 +92,8 @@ enum Command {
         /// `--rig-set dead_time=2`.
         #[arg(long = "rig-set", value_name = "NAME=VALUE")]
         rig_sets: Vec<String>,
+        /// Override a parameter of the model, with its unit: `--set
+        /// rod_length=2m` (after the scenario's own `set` statements).
         #[arg(long = "set", value_name = "NAME=VALUE")]
         sets: Vec<String>,
         /// Progress on stderr (simulated time of the steps recorded so

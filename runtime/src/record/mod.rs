@@ -89,10 +89,15 @@
 //! The recorder is generic over topics; the runtime records, per step, the
 //! state (`t` is the message time; each coordinate with q̇ and q̈, z̄), the
 //! measured torques τ̄f, the reaction forces f^r, the user `output`s, the
-//! step compute time and status flags (as float64 values, exact up to
-//! 2^53), each group on its own topic (`/state`, `/outputs`, `/status`, …),
-//! and discrete events (dislocation, watchdog, stop reason) on the
-//! built-in [`EVENTS_TOPIC`].
+//! loops' multipliers λ (N or N·m by the row's `hold`) and residuals g (m
+//! or rad), the step compute time, ‖g‖ and status flags (as float64
+//! values, exact up to 2^53), each group on its own topic (`/state`,
+//! `/outputs`, `/loops`, `/status`, …), and discrete events (dislocation,
+//! watchdog, stop reason) on the built-in [`EVENTS_TOPIC`].
+//! `crate::run::topics_with_loops` and `crate::inverse_run` list the
+//! fields; the `step_time` in a forward run's record at t_k is the compute
+//! time of the step k−1 → k that produced the state (0 at t_0), in an
+//! inverse run the step's own up to its recording.
 //!
 //! # Files
 //!
