@@ -237,6 +237,13 @@ pub(crate) fn joint_reactions(
 /// `(M, F) = Σ_{points inside} (p × ∂L/∂p, ∂L/∂p)` it is
 /// `(A_Jᵀ F, A_Jᵀ (M − p_J × F))`.
 fn path_along(g: &mut Graph, inside: &[bool], point: Vec3, axes: &Mat3, pulls: &[Pull]) -> [ExprId; 6] {
+    // A path with every point inside does not change length (its pulls
+    // sum to zero, see `paths::length_gradient`): exactly 0.
+    let all_inside =
+        pulls.iter().all(|p| matches!(p.frame, FrameRef::Body(b) if inside.get(b.index()).copied().unwrap_or(false)));
+    if all_inside {
+        return [g.constant(0.0); 6];
+    }
     let mut force = geometry::zero_vec(g);
     let mut moment = geometry::zero_vec(g);
     for p in pulls {

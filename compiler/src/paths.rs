@@ -176,10 +176,28 @@ fn length_gradient(lw: &mut Lowering, frames: &Frames, pulls: &[Pull]) -> Result
     let q_slots = lw.state.q.clone();
     let g = &mut lw.graph;
     let by_body = pulls_by_body(g, frames.paths.len(), pulls);
+    // A motion that moves every point of the path does not change its
+    // length: the pulls of a polyline sum to zero force and zero moment
+    // (Σ ∂L/∂p_j telescopes, Σ p_j × ∂L/∂p_j = Σ_segments d × d/|d|). Such
+    // motions are left out, so the moment arm is exactly 0 for joints the
+    // path does not span, not a difference of rounded terms.
+    let mut moved = vec![0usize; frames.motions.len()];
+    for p in pulls {
+        if let FrameRef::Body(b) = p.frame
+            && let Some(path) = frames.paths.get(b.index())
+        {
+            for &mi in path {
+                moved[mi] += 1;
+            }
+        }
+    }
     let mut per_motion: Vec<Option<Twist>> = vec![None; frames.motions.len()];
     for (b, f) in by_body.iter().enumerate() {
         let Some(f) = f else { continue };
         for &mi in &frames.paths[b] {
+            if moved[mi] == pulls.len() {
+                continue;
+            }
             per_motion[mi] = Some(match per_motion[mi] {
                 None => *f,
                 Some(t) => Twist { w: geometry::add(g, t.w, f.w), v: geometry::add(g, t.v, f.v) },
