@@ -4,19 +4,31 @@
 //!   (median of repeated compilations), total against the 100 ms target;
 //! - expression-graph sizes before sharing (as trees) and after (DAG);
 //! - time of one evaluation of the dynamics (both stages: M, τc, τg, τl,
-//!   Jacobians, …) with the JIT, the interpreter and — for the trees — the
-//!   textbook reference (CRBA for M, RNEA for τc and τg), as median and
-//!   p99 per call, with ratios.
+//!   Jacobians, …) with the JIT and the interpreter, and the textbook
+//!   reference (CRBA for M, RNEA for τc and τg, `tests/src/reference.rs`) on
+//!   the same state, as median and p99 per call, with ratios;
+//! - a check line per row: each target met or not met (nothing fails).
+//!
+//! The reference of a shipped model is built from its checked model: every
+//! body, joint placement and elementary motion by a free or measured
+//! coordinate or by a constant. It evaluates the tree's M, τc and τg only —
+//! for a model with loops, muscles, ligaments or contacts the row says what
+//! is not compared — and before timing the bench prints how closely the
+//! compiled M, τc and τg agree with it. A model with a motion the reference
+//! cannot express (a driven coordinate, a `by` amount of coordinates or
+//! time) gets no reference column, and the row says why.
 //!
 //! `cargo bench -p hilc-tests --bench dynamics`; `HILC_BENCH_QUICK=1` for a
 //! short run.
 
-use hilc_cli::load_model;
+use hilc_cli::{LoadedModel, load_model};
 use hilc_compiler::{CompiledModel, Engine, compile};
 use hilc_lang::check::{CheckOptions, check_text};
-use hilc_lang::model::Model;
-use hilc_tests::reference::{self, RefTree, TreeOptions};
+use hilc_lang::eval::eval;
+use hilc_lang::model::{self, CoordKind, ExprId, FrameRef, Model, Value};
+use hilc_tests::reference::{self, Amount, Motion, RefBody, RefTree, TreeOptions};
 use hilc_tests::rng::Rng;
+use nalgebra::{Matrix3, Vector3};
 use std::hint::black_box;
 use std::path::Path;
 use std::time::{Duration, Instant};
@@ -62,14 +74,36 @@ fn ms(d: Duration) -> f64 {
     d.as_secs_f64() * 1e3
 }
 
+/// The textbook reference of a row: the tree, and the names of its free
+/// and measured coordinates in its own order (the compiled order may
+/// differ).
+struct Reference {
+    tree: RefTree,
+    free: Vec<String>,
+    measured: Vec<String>,
+    /// What the comparison covers, for the report.
+    covers: String,
+}
+
 struct Row {
     name: String,
+    bodies: usize,
     check: Duration,
     compiled: CompiledModel,
     compile_runs: Vec<(Duration, Duration, Duration)>,
+    /// The reference, or why there is none.
+    reference: Result<Reference, String>,
 }
 
-fn compile_row(name: String, check_once: &mut dyn FnMut() -> Model, repeats: usize) -> Row {
+/// What the final check line needs of a row.
+struct Outcome {
+    total_ms: f64,
+    jit_over_interpreter: f64,
+    /// Reference time / JIT time, when there is a reference.
+    reference_over_jit: Option<f64>,
+}
+
+fn compile_row(name: String, check_once: &mut dyn FnMut() -> Model, repeats: usize, reference: Result<Reference, String>) -> Row {
     let mut check_times = Vec::new();
     let mut model = None;
     for _ in 0..repeats {
@@ -86,29 +120,49 @@ fn compile_row(name: String, check_once: &mut dyn FnMut() -> Model, repeats: usi
         compile_runs.push((s.derive_time, s.schedule_time, s.jit_time));
         compiled = Some(cm);
     }
-    Row { name, check: median_duration(check_times), compiled: compiled.expect("compiled"), compile_runs }
+    Row {
+        name,
+        bodies: model.bodies.len(),
+        check: median_duration(check_times),
+        compiled: compiled.expect("compiled"),
+        compile_runs,
+        reference,
+    }
 }
 
-fn report_compile(row: &Row) {
+/// Prints the compile line of `row`; returns the whole compile time, ms.
+fn report_compile(row: &Row) -> f64 {
     let derive = median_duration(row.compile_runs.iter().map(|r| r.0).collect());
     let schedule = median_duration(row.compile_runs.iter().map(|r| r.1).collect());
     let jit = median_duration(row.compile_runs.iter().map(|r| r.2).collect());
     let total = row.check + derive + schedule + jit;
     let s = row.compiled.stats();
     println!(
-        "{:<22} check {:>6.2} ms | derive+CSE {:>6.2} ms | schedule {:>5.2} ms | cranelift {:>6.2} ms | total {:>6.2} ms | nodes {:>12.0} as trees → {:>7} shared",
+        "{:<28} {:>3} bodies | check {:>6.2} ms | derive+CSE {:>6.2} ms | schedule {:>5.2} ms | cranelift {:>6.2} ms | total {:>6.2} ms | nodes {:>10} as trees → {:>7} shared",
         row.name,
+        row.bodies,
         ms(row.check),
         ms(derive),
         ms(schedule),
         ms(jit),
         ms(total),
-        s.tree_nodes,
+        if s.tree_nodes < 1e10 { format!("{:.0}", s.tree_nodes) } else { format!("{:.3e}", s.tree_nodes) },
         s.dag_nodes
     );
+    ms(total)
 }
 
-fn report_eval(name: &str, cm: &CompiledModel, tree: Option<&RefTree>, samples: usize) {
+/// ‖a − b‖∞ / ‖b‖∞ (absolute when b is zero).
+fn relative_error(a: &[f64], b: &[f64]) -> f64 {
+    let diff = a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
+    let scale = b.iter().map(|y| y.abs()).fold(0.0, f64::max);
+    if scale > 0.0 { diff / scale } else { diff }
+}
+
+/// Prints the evaluation line of `row`; returns (JIT / interpreter speed-up,
+/// reference time / JIT time).
+fn report_eval(row: &Row, samples: usize) -> (f64, Option<f64>) {
+    let cm = &row.compiled;
     let mut rng = Rng::new(5);
     let f = cm.free_count();
     let bz = cm.names().measured_coords.len();
@@ -128,8 +182,8 @@ fn report_eval(name: &str, cm: &CompiledModel, tree: Option<&RefTree>, samples: 
         cm.run(black_box(&mut data), Engine::Interpreter(&mut interpreter));
     });
     print!(
-        "{:<22} JIT {:>9.0} ns (p99 {:>9.0}, max {:>9.0}) | interpreter {:>10.0} ns (p99 {:>10.0}) = {:>5.1}× JIT",
-        name,
+        "{:<28} JIT {:>9.0} ns (p99 {:>9.0}, max {:>9.0}) | interpreter {:>10.0} ns (p99 {:>10.0}) = {:>5.1}× JIT",
+        row.name,
         jit.median,
         jit.p99,
         jit.max,
@@ -137,74 +191,216 @@ fn report_eval(name: &str, cm: &CompiledModel, tree: Option<&RefTree>, samples: 
         interp.p99,
         interp.median / jit.median
     );
-    if let Some(tree) = tree {
-        // The reference's state in its own coordinate order: names q{k}
-        // for the random trees, source order for the shipped models.
-        let names = &cm.names().free_coords;
-        let by_name = names.iter().chain(&cm.names().measured_coords).all(|n| n.len() > 1 && n[1..].parse::<usize>().is_ok());
-        let position = |i: usize, n: &str| if by_name { n[1..].parse::<usize>().unwrap_or(i) } else { i };
-        let mut rq = vec![0.0; f];
-        let mut rqd = vec![0.0; f];
-        for (i, n) in names.iter().enumerate() {
-            rq[position(i, n)] = q[i];
-            rqd[position(i, n)] = qd[i];
+    let speedup = interp.median / jit.median;
+    let r = match &row.reference {
+        Err(why) => {
+            println!(" | no reference: {why}");
+            return (speedup, None);
         }
-        let mut rz = vec![0.0; bz];
-        for (i, n) in cm.names().measured_coords.iter().enumerate() {
-            rz[position(i, n)] = z[i];
-        }
-        // Same system? Compare M and τg before timing.
-        cm.run(&mut data, Engine::Jit);
-        let m_ref = reference::crba(tree, &rq, &rz);
-        let agree = (0..f).all(|i| {
-            (0..f).all(|j| {
-                let (pi, pj) = (position(i, &names[i]), position(j, &names[j]));
-                (cm.mass_matrix(&data)[i * f + j] - m_ref[(pi, pj)]).abs() <= 1e-9 * m_ref[(pi, pj)].abs().max(1.0)
-            })
-        });
-        assert!(agree, "{name}: the reference tree is not the same system as the model");
-        let reference = measure(samples.min(2000), || {
-            black_box(reference::crba(tree, &rq, &rz));
-            black_box(reference::tau_c(tree, &rq, &rqd, &rz));
-            black_box(reference::tau_g(tree, &rq, &rz));
-        });
-        print!(" | reference {:>9.0} ns (p99 {:>9.0}) = {:>5.1}× JIT", reference.median, reference.p99, reference.median / jit.median);
+        Ok(r) => r,
+    };
+    // The state in the reference's coordinate order.
+    let names = cm.names();
+    let free_at: Vec<usize> =
+        names.free_coords.iter().map(|n| r.free.iter().position(|m| m == n).expect("the reference has every free coordinate")).collect();
+    let mut rq = vec![0.0; f];
+    let mut rqd = vec![0.0; f];
+    for (i, &k) in free_at.iter().enumerate() {
+        rq[k] = q[i];
+        rqd[k] = qd[i];
     }
-    println!();
+    let mut rz = vec![0.0; bz];
+    for (i, n) in names.measured_coords.iter().enumerate() {
+        rz[r.measured.iter().position(|m| m == n).expect("the reference has every measured coordinate")] = z[i];
+    }
+    // Same system? The compiled M, τc, τg against the reference's, in the
+    // compiled order.
+    cm.run(&mut data, Engine::Jit);
+    let m_ref = reference::crba(&r.tree, &rq, &rz);
+    let c_ref = reference::tau_c(&r.tree, &rq, &rqd, &rz);
+    let g_ref = reference::tau_g(&r.tree, &rq, &rz);
+    let m_ref: Vec<f64> = (0..f * f).map(|ij| m_ref[(free_at[ij / f], free_at[ij % f])]).collect();
+    let c_ref: Vec<f64> = free_at.iter().map(|&k| c_ref[k]).collect();
+    let g_ref: Vec<f64> = free_at.iter().map(|&k| g_ref[k]).collect();
+    let errors = [
+        ("M", relative_error(cm.mass_matrix(&data), &m_ref)),
+        ("τc", relative_error(cm.tau_c(&data), &c_ref)),
+        ("τg", relative_error(cm.tau_g(&data), &g_ref)),
+    ];
+    let worst = errors.iter().map(|e| e.1).fold(0.0, f64::max);
+    let agreement = if worst <= 1e-9 {
+        format!("agree to {worst:.1e}")
+    } else {
+        format!("DIFFER: {}", errors.iter().map(|(n, e)| format!("{n} {e:.1e}")).collect::<Vec<_>>().join(", "))
+    };
+    let timed = measure(samples.min(2000), || {
+        black_box(reference::crba(&r.tree, &rq, &rz));
+        black_box(reference::tau_c(&r.tree, &rq, &rqd, &rz));
+        black_box(reference::tau_g(&r.tree, &rq, &rz));
+    });
+    println!(
+        " | reference {:>9.0} ns (p99 {:>9.0}) = {:>5.1}× JIT | {}: {agreement}",
+        timed.median,
+        timed.p99,
+        timed.median / jit.median,
+        r.covers
+    );
+    (speedup, Some(timed.median / jit.median))
 }
 
-/// The textbook reference's description of the shipped models it can
-/// evaluate (trees of revolute joints without driven coordinates).
-fn reference_of(file: &str) -> Option<RefTree> {
-    use hilc_tests::reference::{Amount, Motion, RefBody};
-    use nalgebra::{Matrix3, Vector3};
-    let g = Vector3::new(0.0, -9.80665, 0.0);
-    let rod = |name: &str, parent, m: f64, l: f64, at: f64, k| {
-        let mut b = RefBody::new(name, parent);
-        b.mass = m;
-        b.parent_at = Vector3::new(0.0, -at, 0.0);
-        b.com = Vector3::new(0.0, -l / 2.0, 0.0);
-        let i = m * l * l / 12.0;
-        b.inertia = Matrix3::from_diagonal(&Vector3::new(i, 0.0, i));
-        b.motions = vec![Motion::rotate(Vector3::z(), Amount::Free(k))];
-        b
+// ------------------------------------------------- the reference of a model
+
+/// `R = Rx(a)·Ry(b)·Rz(c)` solved for the body-fixed XYZ angles the
+/// reference takes, or `None` if `m` (row-major) is not such a rotation.
+fn xyz_angles(m: &[f64; 9]) -> Option<Vector3<f64>> {
+    let r = Matrix3::from_row_slice(m);
+    // R = [[cb cc, −cb sc, sb], [·, ·, −sa cb], [·, ·, ca cb]].
+    let b = r[(0, 2)].clamp(-1.0, 1.0).asin();
+    let (a, c) = if b.cos() > 1e-9 {
+        ((-r[(1, 2)]).atan2(r[(2, 2)]), (-r[(0, 1)]).atan2(r[(0, 0)]))
+    } else {
+        // Gimbal lock: only a ± c is determined; take c = 0.
+        (r[(2, 1)].atan2(r[(1, 1)]), 0.0)
     };
-    match file {
-        "pendulum.hil" => {
-            let mut bob = RefBody::new("bob", None);
-            bob.com = Vector3::new(0.0, -1.0, 0.0);
-            bob.inertia = Matrix3::from_diagonal(&Vector3::new(0.01, 0.01, 0.02));
-            bob.motions = vec![Motion::rotate(Vector3::z(), Amount::Free(0))];
-            Some(RefTree { gravity: g, bodies: vec![bob], n_free: 1, n_measured: 0 })
-        }
-        "double_pendulum.hil" => Some(RefTree {
-            gravity: g,
-            bodies: vec![rod("upper", None, 2.0, 0.8, 0.0, 0), rod("lower", Some(0), 1.0, 0.6, 0.8, 1)],
-            n_free: 2,
-            n_measured: 0,
-        }),
+    let angles = Vector3::new(a, b, c);
+    ((reference::xyz_rotation(angles) - r).abs().max() < 1e-12).then_some(angles)
+}
+
+/// The reference tree of a checked model: every body with its joint's
+/// placements and elementary motions. Motions by a free or measured
+/// coordinate or by a constant are what the reference has; the `Err` lists
+/// every motion it cannot express.
+fn reference_of(loaded: &LoadedModel) -> Result<Reference, String> {
+    let model = &loaded.model;
+    let params: Vec<Value> = model.params.iter().map(|p| p.value).collect();
+    let value = |id: ExprId| eval(&model.exprs, &model.fns, &params, id).ok();
+    let scalar = |id: ExprId| match value(id) {
+        Some(Value::Scalar(x)) => Some(x),
         _ => None,
+    };
+    let vec3 = |id: ExprId| match value(id) {
+        Some(Value::Vec3(v)) => Some(Vector3::from(v)),
+        _ => None,
+    };
+    let mat3 = |id: ExprId| match value(id) {
+        Some(Value::Mat3(m)) => Some(m),
+        _ => None,
+    };
+    let free = model.free_coords();
+    let measured = model.measured_coords();
+    let mut why = Vec::new();
+    // Motions by an expression of coordinates or time, and by a driven
+    // coordinate: the reference has neither.
+    let (mut by, mut driven) = (Vec::new(), Vec::new());
+    let mut bodies: Vec<RefBody> = Vec::new();
+    // Body id → index in the reference (joints come ordered from ground).
+    let mut index = vec![None; model.bodies.len()];
+    for &j in &model.joint_order {
+        let joint = model.joint(j);
+        let body = model.body(joint.child);
+        let parent = match joint.parent {
+            FrameRef::Ground => None,
+            FrameRef::Body(b) => index[b.index()],
+        };
+        let mut rb = RefBody::new(&body.name, parent);
+        let mut constant = |what: &str, v: Option<()>| {
+            if v.is_none() {
+                why.push(format!("joint `{}`: its {what} is not a constant", joint.name));
+            }
+        };
+        let placement = (vec3(joint.parent_at), mat3(joint.parent_orient).and_then(|m| xyz_angles(&m)));
+        constant("parent placement", placement.0.zip(placement.1).map(|(at, orient)| {
+            rb.parent_at = at;
+            rb.parent_orient = orient;
+        }));
+        let placement = (vec3(joint.child_at), mat3(joint.child_orient).and_then(|m| xyz_angles(&m)));
+        constant("child placement", placement.0.zip(placement.1).map(|(at, orient)| {
+            rb.child_at = at;
+            rb.child_orient = orient;
+        }));
+        let inertia = (scalar(body.mass), vec3(body.com), mat3(body.inertia));
+        constant("body's mass properties", match inertia {
+            (Some(m), Some(c), Some(i)) => {
+                rb.mass = m;
+                rb.com = c;
+                rb.inertia = Matrix3::from_row_slice(&i);
+                Some(())
+            }
+            _ => None,
+        });
+        for m in &joint.motions {
+            let text = loaded.sources.text(m.span).trim_end_matches(';').trim();
+            let amount = match m.amount {
+                model::Amount::Coord(c) => match &model.coord(c).kind {
+                    CoordKind::Free { .. } => free.iter().position(|&x| x == c).map(Amount::Free),
+                    CoordKind::Measured => measured.iter().position(|&x| x == c).map(Amount::Measured),
+                    CoordKind::Driven { .. } => {
+                        driven.push(format!("`{text}` (joint `{}`)", joint.name));
+                        None
+                    }
+                },
+                model::Amount::Fixed(e) => scalar(e).map(Amount::Fixed),
+                // A `by` amount of parameters only is a constant.
+                model::Amount::By(e) => match scalar(e) {
+                    Some(x) => Some(Amount::Fixed(x)),
+                    None => {
+                        by.push(format!("`{text}` (joint `{}`)", joint.name));
+                        None
+                    }
+                },
+            };
+            let Some(axis) = vec3(m.axis) else {
+                why.push(format!("`{text}` (joint `{}`): the axis is not a constant", joint.name));
+                continue;
+            };
+            let Some(amount) = amount else { continue };
+            rb.motions.push(match m.kind {
+                model::MotionKind::Rotate => Motion::rotate(axis, amount),
+                model::MotionKind::Translate => Motion::translate(axis, amount),
+            });
+        }
+        index[joint.child.index()] = Some(bodies.len());
+        bodies.push(rb);
     }
+    if !by.is_empty() {
+        why.push(format!(
+            "the reference moves by one coordinate or a constant; {} {} by an expression of coordinates or time",
+            by.join(", "),
+            if by.len() == 1 { "moves" } else { "move" }
+        ));
+    }
+    if !driven.is_empty() {
+        why.push(format!("the reference has no rheonomic motions; {} {} driven", driven.join(", "), if driven.len() == 1 { "is" } else { "are" }));
+    }
+    let Some(gravity) = vec3(model.gravity) else { return Err("gravity is not a constant".into()) };
+    if !why.is_empty() {
+        return Err(why.join("; "));
+    }
+    let mut not_compared = Vec::new();
+    let count = |n: usize, one: &str, many: &str| match n {
+        0 => None,
+        1 => Some(format!("1 {one}")),
+        n => Some(format!("{n} {many}")),
+    };
+    not_compared.extend(count(model.loops.len(), "loop", "loops"));
+    not_compared.extend(count(model.muscles.len(), "muscle", "muscles"));
+    not_compared.extend(count(model.ligaments.len(), "ligament", "ligaments"));
+    not_compared.extend(count(model.contacts.len(), "contact", "contacts"));
+    let covers = if not_compared.is_empty() {
+        "M, τc, τg (the whole model)".to_string()
+    } else {
+        format!("M, τc, τg of the tree (not compared: {})", not_compared.join(", "))
+    };
+    Ok(Reference {
+        tree: RefTree { gravity, bodies, n_free: free.len(), n_measured: measured.len() },
+        free: free.iter().map(|&c| model.coord(c).name.clone()).collect(),
+        measured: measured.iter().map(|&c| model.coord(c).name.clone()).collect(),
+        covers,
+    })
+}
+
+fn verdict(met: bool) -> &'static str {
+    if met { "met" } else { "not met" }
 }
 
 fn main() {
@@ -222,9 +418,10 @@ fn main() {
     let mut rows = Vec::new();
     for path in &paths {
         let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-        let mut check = || load_model(path, &[]).unwrap_or_else(|f| panic!("{}", f.message)).model;
-        let tree = reference_of(&name);
-        rows.push((compile_row(name, &mut check, repeats), tree));
+        let load = || load_model(path, &[]).unwrap_or_else(|f| panic!("{}", f.message));
+        let reference = reference_of(&load());
+        let mut check = || load().model;
+        rows.push(compile_row(name, &mut check, repeats, reference));
     }
     for bodies in [10usize, 20] {
         let opts = TreeOptions { min_bodies: bodies, max_bodies: bodies, max_motions: 2, ..TreeOptions::default() };
@@ -234,16 +431,42 @@ fn main() {
             let (_, out) = check_text("tree.hil", &text, &CheckOptions::default());
             out.model.expect("random tree checks")
         };
-        let name = format!("random tree, {bodies} bodies");
-        rows.push((compile_row(name, &mut check, repeats), Some(tree)));
+        let reference = Reference {
+            free: (0..tree.n_free).map(reference::free_name).collect(),
+            measured: (0..tree.n_measured).map(reference::measured_name).collect(),
+            covers: "M, τc, τg (the whole model)".to_string(),
+            tree,
+        };
+        rows.push(compile_row(format!("random tree, {bodies} bodies"), &mut check, repeats, Ok(reference)));
     }
 
     println!("== compile (median of {repeats}; target: whole compile of a 10-body model < 100 ms)");
-    for (row, _) in &rows {
-        report_compile(row);
-    }
-    println!("== evaluation of both stages per call ({samples} samples; targets: JIT ≥ 8× interpreter, faster than the reference)");
-    for (row, tree) in &rows {
-        report_eval(&row.name, &row.compiled, tree.as_ref(), samples);
+    let totals: Vec<f64> = rows.iter().map(report_compile).collect();
+    println!(
+        "== evaluation of both stages per call ({samples} samples; targets: JIT ≥ 8× interpreter, faster than the reference; the reference computes only M, τc, τg, the JIT both stages)"
+    );
+    let outcomes: Vec<Outcome> = rows
+        .iter()
+        .zip(&totals)
+        .map(|(row, &total_ms)| {
+            let (jit_over_interpreter, reference_over_jit) = report_eval(row, samples);
+            Outcome { total_ms, jit_over_interpreter, reference_over_jit }
+        })
+        .collect();
+
+    println!("== targets (reported, not enforced; the 100 ms target is stated for a 10-body model)");
+    for (row, o) in rows.iter().zip(&outcomes) {
+        println!(
+            "{:<28} compile {:>7.2} ms < 100 ms: {:<7} | JIT {:>6.1}× interpreter ≥ 8×: {:<7} | JIT faster than the reference: {}",
+            row.name,
+            o.total_ms,
+            verdict(o.total_ms < 100.0),
+            o.jit_over_interpreter,
+            verdict(o.jit_over_interpreter >= 8.0),
+            match o.reference_over_jit {
+                Some(r) => format!("{} ({r:.1}×)", verdict(r > 1.0)),
+                None => "no reference".to_string(),
+            }
+        );
     }
 }
