@@ -1,23 +1,59 @@
 //! Benchmark of the run loop, in one run:
-//! - step compute time (evaluation, q̈, integration, loop projection) per
-//!   shipped model and integrator: median, p99, max;
-//! - the effect of recording on the step at 1 kHz with 100-field records:
-//!   step p99 with and without the recorder (target: < 5 % more);
-//! - peak resident memory of `hilc run` per shipped model, and for a run
-//!   100× longer (target: < 64 MB, flat over run length).
+//! 1. `Simulation::step` alone (evaluation, q̈, integration, loop
+//!    projection) per shipped model and integrator: median, p99, max;
+//! 2. the real run loop of every model × scenario — the loop `hilc run`
+//!    runs, with the scenario's simulated rig in process and every topic
+//!    recorded to MCAP — per integrator for a forward scenario: median,
+//!    p99, max (a run that stops early, and an inverse run, which lasts as
+//!    long as its motion, is repeated until the steps are reached; the step
+//!    times of the runs are pooled);
+//! 3. the effect of recording on step p99, in the real loop of every
+//!    scenario that names a rig, paced at 1 kHz against the clock by the
+//!    coupling (its real-time pacing, the cycle set to the 1 ms model step,
+//!    no start-up sequence): runs recording every topic alternating with
+//!    runs that record nothing, the ratio of their p99 against the target
+//!    1.05;
+//! 4. peak resident memory (VmHWM) of `hilc run` per model × scenario, as
+//!    written and lengthened, with the recording's size per simulated
+//!    minute (target: < 64 MB, flat over run length). A forward scenario is
+//!    lengthened by multiplying its `forward for` duration; an inverse
+//!    scenario, whose length is its motion's (a motion does not repeat by
+//!    itself), by a motion file played forward and backward in turn
+//!    (continuous in q). The copies live in a temporary directory, with a
+//!    link to `models/data/`, never in `models/`. A run that ends before its
+//!    end (a safety stop, a dislocation, failing dynamics) is not lengthened
+//!    by that: the steps of both runs are printed, and for a scenario with a
+//!    rig both runs are repeated with `--rig none`.
 //!
-//! `cargo bench -p hilc --bench run`; `HILC_BENCH_QUICK=1` for a short run.
+//! `cargo bench -p hilc --bench run`; `HILC_BENCH_PART=step,loop,recording,memory`
+//! picks parts; `HILC_BENCH_QUICK=1` for a short run (a tenth of the
+//! steps, a twentieth of the paced steps, runs lengthened 3× instead of
+//! 100×).
 
 use hilc_cli::load_model;
-use hilc_compiler::CompiledModel;
+use hilc_cli::run::{Job, Prepared, default_coupling, prepare};
+use hilc_compiler::{CompileOptions, CompiledModel, compile_with};
+use hilc_lang::model::ScenarioKind;
 use hilc_runtime::forward::Evaluator;
 use hilc_runtime::integrate::{Integrator, Simulation};
-use hilc_runtime::record::{RecorderConfig, Topic, TopicId, start};
+use hilc_runtime::inverse_run::{InverseRun, inverse_topics, run_inverse_coupled};
+use hilc_runtime::motion::Table;
+use hilc_runtime::record::{RecorderConfig, start};
+use hilc_runtime::rig::coupling::Sequence;
+use hilc_runtime::run::{ForwardRun, Pacing, Progress, RunSummary, StopReason, rig_topics, run_forward_coupled, topics};
 use std::path::{Path, PathBuf};
 use std::process::Command;
-use std::time::{Duration, Instant};
+use std::sync::atomic::AtomicBool;
+use std::time::Instant;
 
+const INTEGRATORS: [Integrator; 4] =
+    [Integrator::Euler, Integrator::SemiImplicitEuler, Integrator::Rk4, Integrator::LinearImplicitEuler];
+
+/// Median, p99 and max of `ns`.
 fn quantiles(mut ns: Vec<f64>) -> (f64, f64, f64) {
+    if ns.is_empty() {
+        return (f64::NAN, f64::NAN, f64::NAN);
+    }
     ns.sort_by(f64::total_cmp);
     let at = |p: f64| ns[((ns.len() - 1) as f64 * p).round() as usize];
     (at(0.5), at(0.99), ns[ns.len() - 1])
@@ -34,116 +70,445 @@ fn models() -> Vec<PathBuf> {
     m
 }
 
-fn compiled(path: &Path) -> CompiledModel {
-    let loaded = load_model(path, &[]).unwrap_or_else(|f| panic!("{}", f.message));
-    hilc_compiler::compile_with(&loaded.model, &hilc_compiler::CompileOptions { force_jacobians: true }).expect("compiles")
+fn file_name(path: &Path) -> String {
+    path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default()
 }
 
-/// Step times of `steps` steps, ns, optionally paced to `period` and
-/// pushing a `width`-field record each step.
-fn step_times(cm: &CompiledModel, integrator: Integrator, steps: usize, period: Option<Duration>, record: Option<usize>) -> Vec<f64> {
-    let mut sim = Simulation::new(cm, integrator, Evaluator::Jit);
-    let out = std::env::temp_dir().join(format!("hilc-bench-{}.mcap", std::process::id()));
-    let mut recorder = record.map(|width| {
-        let topic = Topic::new("/bench", (0..width).map(|k| (format!("v{k}"), "1".to_string())));
-        start(&out, vec![topic], Vec::new(), RecorderConfig::default()).expect("recorder")
-    });
-    let mut values = vec![0.0; record.unwrap_or(0)];
-    let mut times = Vec::with_capacity(steps);
-    let start_at = Instant::now();
-    for k in 0..steps {
-        if let Some(p) = period {
-            let due = start_at + p * k as u32;
-            while Instant::now() < due {
-                std::hint::spin_loop();
-            }
+/// Every scenario of a shipped model: (model file, scenario name, names a rig).
+fn scenarios() -> Vec<(PathBuf, String, bool)> {
+    let mut all = Vec::new();
+    for path in models() {
+        let loaded = load_model(&path, &[]).unwrap_or_else(|f| panic!("{}", f.message));
+        for s in &loaded.model.scenarios {
+            all.push((path.clone(), s.name.clone(), s.rig.is_some()));
         }
+    }
+    all
+}
+
+/// The scenario as `hilc run` prepares it, compiled with the force
+/// Jacobians so that every integrator can run it (they add no instruction
+/// to the per-step stages).
+fn prepared(path: &Path, scenario: &str) -> Prepared {
+    let mut p = prepare(path, Some(scenario), &[]).unwrap_or_else(|f| panic!("{}", f.message));
+    p.compiled = compile_with(&p.loaded.model, &CompileOptions { force_jacobians: true }).expect("compiles");
+    p
+}
+
+/// A directory for recordings and lengthened models, removed when dropped.
+struct Scratch(PathBuf);
+
+impl Scratch {
+    fn new() -> Scratch {
+        let dir = std::env::temp_dir().join(format!("hilc-bench-run-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("temporary directory");
+        // Models name their tables and motions relative to themselves.
+        let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/data");
+        #[cfg(unix)]
+        let _ = std::os::unix::fs::symlink(data.canonicalize().unwrap_or(data), dir.join("data"));
+        Scratch(dir)
+    }
+}
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+// ---------------------------------------------------------------- 1. step
+
+/// Step times of `steps` steps of `Simulation::step` alone, ns.
+fn step_times(cm: &CompiledModel, integrator: Integrator, steps: usize) -> Vec<f64> {
+    let mut sim = Simulation::new(cm, integrator, Evaluator::Jit);
+    let mut times = Vec::with_capacity(steps);
+    for _ in 0..steps {
         let t = Instant::now();
         if sim.step(1e-3).is_err() {
             break;
         }
-        if let Some((_, sink)) = recorder.as_mut() {
-            let f = sim.state().q.len().min(values.len());
-            values[..f].copy_from_slice(&sim.state().q[..f]);
-            sink.push(TopicId(0), k as u64 * 1_000_000, &values);
-        }
         times.push(t.elapsed().as_secs_f64() * 1e9);
-    }
-    if let Some((r, sink)) = recorder {
-        drop(sink);
-        r.finish().expect("finish");
-        let _ = std::fs::remove_file(&out);
     }
     times
 }
 
-fn peak_memory_mb(model: &Path, longer: bool) -> Option<f64> {
-    let dir = std::env::temp_dir().join(format!("hilc-bench-rss-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).ok()?;
-    let mut file = model.to_path_buf();
-    if longer {
-        // The same model running 100× longer.
-        let text = std::fs::read_to_string(model).ok()?;
-        let text = text.replace("forward for 10 s;", "forward for 1000 s;").replace("forward for 2 s;", "forward for 200 s;");
-        file = model.parent()?.join(format!(".bench-long-{}.hil", std::process::id()));
-        std::fs::write(&file, text).ok()?;
+/// `Simulation::step` alone, from the model's initial pose.
+fn report_step(steps: usize) {
+    println!("== `Simulation::step` alone per model and integrator ({steps} steps of 1 ms from the initial pose)");
+    for path in models() {
+        let loaded = load_model(&path, &[]).unwrap_or_else(|f| panic!("{}", f.message));
+        let cm = compile_with(&loaded.model, &CompileOptions { force_jacobians: true }).expect("compiles");
+        for integrator in INTEGRATORS {
+            let times = step_times(&cm, integrator, steps);
+            let n = times.len();
+            let (median, p99, max) = quantiles(times);
+            println!(
+                "{:<22} {:<20} median {:>8.2} µs  p99 {:>8.2} µs  max {:>8.2} µs{}",
+                file_name(&path),
+                integrator.name(),
+                us(median),
+                us(p99),
+                us(max),
+                if n < steps { format!("  [the dynamics failed after {n} steps]") } else { String::new() }
+            );
+        }
     }
-    let out = Command::new(env!("CARGO_BIN_EXE_hilc"))
-        .args(["run", &file.to_string_lossy(), "--out", &dir.join("run.mcap").to_string_lossy()])
+}
+
+// ---------------------------------------------------------- 2., 3. loop
+
+/// One run of the real loop of `job` with the scenario's rig (as
+/// `default_coupling` opens it from `p`), recording every topic to `out`
+/// when given. Returns the summary and the values recorded per step.
+fn real_run(p: &Prepared, job: &Job, out: Option<&Path>) -> (RunSummary, usize) {
+    let mut coupling = default_coupling(p).unwrap_or_else(|f| panic!("{}", f.message));
+    let mut topics = match job {
+        Job::Forward(_) => topics(&p.compiled, &p.units),
+        Job::Inverse(_) => inverse_topics(&p.compiled, &p.units),
+    };
+    if let Some(c) = &coupling {
+        topics.extend(rig_topics(c));
+    }
+    // `/rig_sequence` is written only during start-up and stop.
+    let width = topics.iter().filter(|t| t.name != "/rig_sequence").map(|t| t.fields.len()).sum();
+    let mut recorder = out.map(|path| start(path, topics, p.metadata.clone(), RecorderConfig::default()).expect("recorder"));
+    let stop = AtomicBool::new(false);
+    let progress = Progress::default();
+    let sink = recorder.as_mut().map(|(_, s)| s);
+    let summary = match job {
+        Job::Forward(run) => run_forward_coupled(&p.compiled, run, coupling.as_mut(), sink, &stop, &progress),
+        Job::Inverse(run) => run_inverse_coupled(&p.compiled, run, coupling.as_mut(), sink, &stop, &progress),
+    };
+    if let Some((recorder, sink)) = recorder {
+        drop(sink);
+        recorder.finish().expect("recording finishes");
+    }
+    if let Some(path) = out {
+        let _ = std::fs::remove_file(path);
+    }
+    (summary, width)
+}
+
+/// The step times a run's histogram holds, one value per step (each the
+/// middle of its bucket, ±2.3 %; the largest exact), so that the steps of
+/// several runs can be pooled.
+fn samples(s: &RunSummary) -> Vec<f64> {
+    let t = &s.step_times;
+    let n = t.count();
+    (1..=n).map(|j| t.quantile((j as f64 - 0.5) / n as f64)).collect()
+}
+
+/// Runs `job` until at least `steps` steps are done (a run that stops early
+/// is run again, at most `max_runs` times); the pooled step times, the
+/// values recorded per step, the number of runs and the last summary.
+fn pooled(p: &Prepared, job: &Job, out: Option<&Path>, steps: usize, max_runs: usize) -> (Vec<f64>, usize, usize, RunSummary) {
+    let mut times = Vec::new();
+    let mut runs = 0;
+    loop {
+        let (s, width) = real_run(p, job, out);
+        times.extend(samples(&s));
+        runs += 1;
+        if times.len() >= steps || runs >= max_runs || s.steps == 0 {
+            return (times, width, runs, s);
+        }
+    }
+}
+
+fn ended(s: &RunSummary) -> String {
+    match &s.reason {
+        StopReason::Completed => String::new(),
+        r => format!("  [{r} after {} steps]", s.steps),
+    }
+}
+
+fn us(ns: f64) -> f64 {
+    ns * 1e-3
+}
+
+/// The real loop per integrator (forward) or as the motion runs (inverse).
+fn report_real_loop(scratch: &Scratch, steps: usize) {
+    println!(
+        "== step time of the real run loop per model × scenario × integrator (the scenario's sim rig, every topic recorded; at least {steps} steps: forward runs last {steps} steps, a run that stops early and an inverse run (the motion's length) are repeated)"
+    );
+    let out = scratch.0.join("loop.mcap");
+    for (path, scenario, _) in scenarios() {
+        let p = prepared(&path, &scenario);
+        let label = format!("{} / {scenario}", file_name(&path));
+        let jobs: Vec<(&str, Job)> = match &p.job {
+            Job::Forward(run) => INTEGRATORS
+                .iter()
+                .map(|&i| (i.name(), Job::Forward(ForwardRun { integrator: i, duration: steps as f64 * run.step, ..run.clone() })))
+                .collect(),
+            Job::Inverse(run) => vec![("inverse dynamics", Job::Inverse(run.clone()))],
+        };
+        for (method, job) in jobs {
+            let (times, width, runs, last) = pooled(&p, &job, Some(&out), steps, 200);
+            let n = times.len();
+            let (median, p99, max) = quantiles(times);
+            println!(
+                "{label:<38} {method:<21} median {:>8.2} µs  p99 {:>8.2} µs  max {:>8.2} µs  ({width} values/step; {n} steps in {runs} runs){}",
+                us(median),
+                us(p99),
+                us(max),
+                ended(&last)
+            );
+        }
+    }
+}
+
+/// Recording on vs. off in the real loop paced at 1 kHz.
+fn report_recording_effect(scratch: &Scratch, steps: usize) {
+    println!(
+        "== effect of recording on the real loop at 1 kHz, every scenario with a rig (the coupling's real-time pacing with the cycle set to 1 ms, one model step per cycle; the scenario's sim rig, no start-up sequence): runs with every topic recorded and without a recording, alternating, until each has at least {steps} steps; target: p99 on / off < 1.05"
+    );
+    let out = scratch.0.join("paced.mcap");
+    for (path, scenario, has_rig) in scenarios() {
+        if !has_rig {
+            continue;
+        }
+        let mut p = prepared(&path, &scenario);
+        if let Some(plan) = p.rig.as_mut() {
+            let b = &mut plan.binding;
+            // One model step per cycle: the rates sent are q̇ (not q̇ h / T),
+            // so the rate limits grow by T / h to bound the same motion.
+            let scale = b.setup.cycle / b.step;
+            b.setup.cycle = b.step;
+            b.real_time = true;
+            b.sequence = Sequence::immediate();
+            let l = &mut b.limits;
+            for rate in [&mut l.max_angular_rate, &mut l.max_linear_rate, &mut l.max_force_rate, &mut l.max_torque_rate] {
+                *rate *= scale;
+            }
+        }
+        let job = match &p.job {
+            Job::Forward(run) => Job::Forward(ForwardRun { pacing: Pacing::RealTime, ..run.clone() }),
+            Job::Inverse(run) => Job::Inverse(InverseRun { pacing: Pacing::RealTime, ..run.clone() }),
+        };
+        // Alternating runs, so that a change in the machine's load affects
+        // both conditions alike.
+        let (mut off, mut on) = (Vec::new(), Vec::new());
+        let (mut width, mut runs, mut dropped, mut misses, mut last) = (0, 0, 0, 0, None);
+        while (off.len() < steps || on.len() < steps) && runs < 400 {
+            for (record, into) in [(false, &mut off), (true, &mut on)] {
+                let (s, w) = real_run(&p, &job, record.then_some(out.as_path()));
+                into.extend(samples(&s));
+                width = w;
+                runs += 1;
+                dropped += s.dropped_records;
+                misses += s.rig.as_ref().map_or(0, |r| r.deadline_misses);
+                last = Some(s);
+            }
+            if last.as_ref().is_some_and(|s| s.steps == 0) {
+                break;
+            }
+        }
+        let (m0, p0, x0) = quantiles(off);
+        let (m1, p1, x1) = quantiles(on);
+        let ratio = p1 / p0;
+        println!(
+            "{:<38} {width:>4} values/step  off: median {:>7.2} µs p99 {:>7.2} µs max {:>8.2} µs | on: median {:>7.2} µs p99 {:>7.2} µs max {:>8.2} µs | p99 on/off {ratio:.3} ({}) | {runs} runs, {dropped} records dropped, {misses} deadlines missed{}",
+            format!("{} / {scenario}", file_name(&path)),
+            us(m0),
+            us(p0),
+            us(x0),
+            us(m1),
+            us(p1),
+            us(x1),
+            if ratio < 1.05 { "met" } else { "not met" },
+            last.as_ref().map(ended).unwrap_or_default()
+        );
+    }
+}
+
+// ------------------------------------------------------------ 4. memory
+
+/// What `hilc run` reported.
+struct RunReport {
+    steps: u64,
+    /// Simulated time reached, s.
+    time: f64,
+    /// The stop reason, when not `completed`.
+    stopped: Option<String>,
+    peak_mb: f64,
+    recorded_mb: f64,
+}
+
+fn hilc_run(file: &Path, scenario: &str, rig: &str, out: &Path) -> Result<RunReport, String> {
+    let result = Command::new(env!("CARGO_BIN_EXE_hilc"))
+        .args(["run", &file.to_string_lossy(), "--scenario", scenario, "--rig", rig, "--out", &out.to_string_lossy()])
         .output()
-        .ok()?;
-    if longer {
-        let _ = std::fs::remove_file(&file);
+        .map_err(|e| format!("cannot start hilc: {e}"))?;
+    let recorded_mb = std::fs::metadata(out).map_or(f64::NAN, |m| m.len() as f64 / 1e6);
+    let _ = std::fs::remove_file(out);
+    let text = String::from_utf8_lossy(&result.stdout);
+    let first = text.lines().next().ok_or_else(|| String::from_utf8_lossy(&result.stderr).lines().next().unwrap_or("no output").to_string())?;
+    // `MODEL / SCENARIO: REASON after N steps, t = T s (…)`
+    let (head, rest) = first.rsplit_once(" after ").ok_or_else(|| first.to_string())?;
+    let reason = head.split_once(": ").map_or("", |(_, r)| r);
+    let steps = rest.split_whitespace().next().and_then(|n| n.parse().ok()).ok_or_else(|| first.to_string())?;
+    let time = rest.split("t = ").nth(1).and_then(|t| t.split_whitespace().next()).and_then(|t| t.parse().ok()).unwrap_or(0.0);
+    let number_after = |prefix: &str, index: usize| {
+        text.lines().find(|l| l.starts_with(prefix)).and_then(|l| l.split_whitespace().nth(index)).and_then(|v| v.parse::<f64>().ok())
+    };
+    let peak_mb = number_after("peak resident memory:", 3).ok_or("no peak resident memory reported")?;
+    Ok(RunReport { steps, time, stopped: (reason != "completed").then(|| reason.to_string()), peak_mb, recorded_mb })
+}
+
+/// `text` with every `forward for EXPR;` statement lasting `factor` times
+/// as long.
+fn lengthen_forward(text: &str, factor: usize) -> String {
+    let mut out = String::with_capacity(text.len() + 64);
+    for line in text.split_inclusive('\n') {
+        let body = line.trim_start();
+        match (body.strip_prefix("forward for "), body.find(';')) {
+            (Some(_), Some(end)) => {
+                let indent = &line[..line.len() - body.len()];
+                let expr = &body["forward for ".len()..end];
+                out.push_str(&format!("{indent}forward for ({expr}) * {factor}{}", &body[end..]));
+            }
+            _ => out.push_str(line),
+        }
     }
-    let text = String::from_utf8_lossy(&out.stdout);
-    let line = text.lines().find(|l| l.starts_with("peak resident memory:"))?;
-    line.split_whitespace().nth(3)?.parse().ok()
+    out
+}
+
+/// The motion of `text` (any format `Table` reads) `factor` times as long,
+/// as CSV: played forward, then backward, and so on, so that q stays
+/// continuous (q̇ changes sign at each turn).
+fn lengthen_motion(text: &str, factor: usize) -> Option<String> {
+    let table = Table::parse(text).ok()?;
+    let times = table.times();
+    let n = times.len();
+    if n < 2 {
+        return None;
+    }
+    let columns: Vec<&[f64]> = (0..table.data_labels().len()).map(|j| table.column_at(j)).collect();
+    let mut csv = table.labels().join(",");
+    csv.push('\n');
+    let span = times[n - 1] - times[0];
+    let mut row = |t: f64, i: usize| {
+        csv.push_str(&format!("{t:.9}"));
+        for c in &columns {
+            csv.push_str(&format!(",{:e}", c[i]));
+        }
+        csv.push('\n');
+    };
+    row(times[0], 0);
+    for pass in 0..factor {
+        let offset = times[0] + pass as f64 * span;
+        for k in 1..n {
+            if pass % 2 == 0 {
+                row(offset + times[k] - times[0], k);
+            } else {
+                let i = n - 1 - k;
+                row(offset + times[n - 1] - times[i], i);
+            }
+        }
+    }
+    Some(csv)
+}
+
+/// A copy of the model in `dir` with scenario `scenario` lasting `factor`
+/// times as long, or why it cannot be lengthened.
+fn lengthened(dir: &Path, path: &Path, scenario: &str, factor: usize) -> Result<PathBuf, String> {
+    let loaded = load_model(path, &[]).map_err(|f| f.message)?;
+    let model = &loaded.model;
+    let sc = model.scenarios.iter().find(|s| s.name == scenario).ok_or("no such scenario")?;
+    let mut text = std::fs::read_to_string(path).map_err(|e| e.to_string())?;
+    let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    match &sc.kind {
+        ScenarioKind::Forward { .. } => text = lengthen_forward(&text, factor),
+        ScenarioKind::Inverse { motion } => {
+            let mf = &model.motions[motion.index()];
+            let quoted = format!("\"{}\"", mf.path);
+            if !text.contains(&quoted) {
+                return Err(format!("the motion `{}` is not named in the model file itself", mf.name));
+            }
+            let motion_text = std::fs::read_to_string(&mf.resolved_path).map_err(|e| e.to_string())?;
+            let long = lengthen_motion(&motion_text, factor).ok_or("the motion file does not parse")?;
+            let name = format!("{stem}-{}-long.csv", mf.name);
+            std::fs::write(dir.join(&name), long).map_err(|e| e.to_string())?;
+            text = text.replace(&quoted, &format!("\"{name}\""));
+        }
+    }
+    let file = dir.join(format!("{stem}-long.hil"));
+    std::fs::write(&file, text).map_err(|e| e.to_string())?;
+    Ok(file)
+}
+
+fn report_memory(scratch: &Scratch, factor: usize) {
+    println!(
+        "== peak resident memory (VmHWM) of `hilc run` per model × scenario, as written and {factor}× longer (target: < 64 MB, flat over run length); recording size per simulated minute"
+    );
+    let out = scratch.0.join("memory.mcap");
+    let show = |r: &Result<RunReport, String>| match r {
+        Ok(r) => format!(
+            "{:>6.1} MB, {:>8} steps, {:>6.2} MB/min{}",
+            r.peak_mb,
+            r.steps,
+            r.recorded_mb / (r.time / 60.0),
+            r.stopped.as_ref().map(|s| format!(" [{s}]")).unwrap_or_default()
+        ),
+        Err(e) => format!("failed: {e}"),
+    };
+    for (path, scenario, has_rig) in scenarios() {
+        let long_file = lengthened(&scratch.0, &path, &scenario, factor);
+        let mut rigs = vec!["sim"];
+        loop {
+            let rig = rigs[rigs.len() - 1];
+            let short = hilc_run(&path, &scenario, rig, &out);
+            let long = long_file.as_ref().map_err(Clone::clone).and_then(|f| hilc_run(f, &scenario, rig, &out));
+            let verdict = match (&short, &long) {
+                (Ok(s), Ok(l)) => {
+                    let lengthened = l.steps as f64 >= 2.0 * s.steps as f64;
+                    // Within 10 % and 1 MB: the noise of a process's
+                    // high-water mark from run to run.
+                    let flat = l.peak_mb <= s.peak_mb * 1.1 + 1.0;
+                    let change = format!(
+                        "{:+.1} MB over {:.0}× the steps, {:+.0} B per step",
+                        l.peak_mb - s.peak_mb,
+                        l.steps as f64 / s.steps.max(1) as f64,
+                        (l.peak_mb - s.peak_mb) * 1e6 / (l.steps as f64 - s.steps as f64)
+                    );
+                    format!(
+                        "< 64 MB {}; {}",
+                        if s.peak_mb.max(l.peak_mb) < 64.0 { "met" } else { "not met" },
+                        match (lengthened, flat) {
+                            (false, _) => "not lengthened: the longer run stopped as early".to_string(),
+                            (true, true) => format!("flat ({change})"),
+                            (true, false) => format!("grows ({change})"),
+                        }
+                    )
+                }
+                _ => String::new(),
+            };
+            let label = format!("{} / {scenario}{}", file_name(&path), if rig == "sim" { String::new() } else { format!(", --rig {rig}") });
+            println!("{label:<44} as written {} | {factor}× longer {} | {verdict}", show(&short), show(&long));
+            let stopped_early = matches!((&short, &long), (Ok(s), Ok(l)) if (l.steps as f64) < 2.0 * s.steps as f64);
+            if has_rig && stopped_early && rig == "sim" {
+                rigs.push("none");
+            } else {
+                break;
+            }
+        }
+    }
 }
 
 fn main() {
     let quick = std::env::var_os("HILC_BENCH_QUICK").is_some();
     let steps = if quick { 2_000 } else { 20_000 };
-    println!("== step compute time per model and integrator ({steps} steps, 1 ms step)");
-    for path in models() {
-        let cm = compiled(&path);
-        let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-        for integrator in [Integrator::Euler, Integrator::SemiImplicitEuler, Integrator::Rk4, Integrator::LinearImplicitEuler] {
-            let (median, p99, max) = quantiles(step_times(&cm, integrator, steps, None, None));
-            println!(
-                "{name:<22} {:<20} median {:>8.2} µs  p99 {:>8.2} µs  max {:>8.2} µs",
-                integrator.name(),
-                median * 1e-3,
-                p99 * 1e-3,
-                max * 1e-3
-            );
-        }
+    let scratch = Scratch::new();
+    let part = |name: &str| std::env::var("HILC_BENCH_PART").map_or(true, |v| v.split(',').any(|p| p.trim() == name));
+    if part("step") {
+        report_step(steps);
     }
-
-    let paced = if quick { 1_000 } else { 5_000 };
-    println!(
-        "== recording at 1 kHz, 100-field records, leg_loop with explicit Euler ({paced} paced steps each, alternating blocks of 250)"
-    );
-    let leg = compiled(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/leg_loop.hil"));
-    let period = Some(Duration::from_millis(1));
-    // Alternate short blocks of both conditions so that a change in the
-    // machine's load during the run affects both alike.
-    let (mut without, mut with) = (Vec::new(), Vec::new());
-    for _ in 0..paced / 250 {
-        without.extend(step_times(&leg, Integrator::Euler, 250, period, None));
-        with.extend(step_times(&leg, Integrator::Euler, 250, period, Some(100)));
+    if part("loop") {
+        report_real_loop(&scratch, steps);
     }
-    let (m0, p0, x0) = quantiles(without);
-    let (m1, p1, x1) = quantiles(with);
-    println!("without recording   median {:>7.2} µs  p99 {:>7.2} µs  max {:>8.2} µs", m0 * 1e-3, p0 * 1e-3, x0 * 1e-3);
-    println!("with recording      median {:>7.2} µs  p99 {:>7.2} µs  max {:>8.2} µs", m1 * 1e-3, p1 * 1e-3, x1 * 1e-3);
-    println!("p99 with / without: {:.3} (target < 1.05)", p1 / p0);
-
-    println!("== peak resident memory of `hilc run` (target < 64 MB, flat over run length)");
-    for path in models() {
-        let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-        let short = peak_memory_mb(&path, false);
-        let long = if quick { None } else { peak_memory_mb(&path, true) };
-        let show = |v: Option<f64>| v.map_or("n/a".to_string(), |m| format!("{m:.1} MB"));
-        println!("{name:<22} scenario as written {:>10}   100× longer {:>10}", show(short), show(long));
+    if part("recording") {
+        report_recording_effect(&scratch, if quick { 1_000 } else { 20_000 });
+    }
+    if part("memory") {
+        report_memory(&scratch, if quick { 3 } else { 100 });
     }
 }
