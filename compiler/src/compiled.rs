@@ -58,7 +58,9 @@ pub enum Stage {
     /// contact rates and forces, τ_contact.
     Velocity = 1,
     /// On demand, after velocity; also q̈ → the reactions Q_z along the
-    /// measured coordinates ([`crate::reactions`]).
+    /// measured coordinates ([`crate::reactions`]) and the joint-reaction
+    /// terms. Loads values position and velocity computed (they store them
+    /// for it).
     Acceleration = 2,
     /// On demand, after acceleration: the model's `output` items
     /// ([`crate::outputs`]).
@@ -609,13 +611,16 @@ pub fn compile_with(model: &Model, options: &CompileOptions) -> Result<CompiledM
             outputs,
         })
         .collect();
-    // The on-demand stages read what position and velocity store anyway
-    // and recompute the rest: the two stages of every step stay as fast as
-    // without them.
+    // The acceleration stage (reactions from q̈, the joint-reaction terms)
+    // runs every step of every run that records reactions or outputs, is
+    // coupled to a rig or solves inverse dynamics, so it loads what
+    // position and velocity computed (they store it into carry slots). The
+    // other on-demand stages read what the stages before them store anyway
+    // and recompute the rest, so they cost the per-step stages nothing.
     let reuse: Vec<StageReuse> = Stage::EVERY
         .iter()
         .map(|s| match s {
-            Stage::Position | Stage::Velocity => StageReuse::Carried,
+            Stage::Position | Stage::Velocity | Stage::Acceleration => StageReuse::Carried,
             other => StageReuse::OutputsOf(other.prerequisites().len()),
         })
         .collect();
