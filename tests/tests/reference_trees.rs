@@ -4,8 +4,14 @@
 //! arbitrary axes, fixed placements and orientations, fixed and measured
 //! amounts), writes it as `.hil`, checks and compiles it, and compares at
 //! random states: r_i, S_i, J_Ti, J_Ri (frame composition and geometric
-//! Jacobians), M (CRBA), τc and τg (RNEA), entry by entry with
-//! `|a − b| ≤ 1e-10 · max(1, |b|)`.
+//! Jacobians), M (CRBA), τc and τg (RNEA), each relative to its own size:
+//! `‖a − b‖ ≤ 1e-10 ‖b‖` (Euclidean norm of the vector, Frobenius norm of
+//! the matrix). τc alone gets a round-off floor besides: it is a sum of
+//! terms of size ~‖M‖ ‖q̇‖² that cancel exactly on some trees (τc ≡ 0 with
+//! a single coordinate), where both sides hold nothing but round-off.
+//! Across the seeds, every feature the trees are drawn with must occur:
+//! revolute and prismatic motions, measured coordinates, fixed amounts,
+//! arbitrary axes, branching trees.
 
 use hilc_compiler::{CompiledModel, Data, Engine, compile};
 use hilc_lang::check::{CheckOptions, check_text};
@@ -18,15 +24,56 @@ const SEEDS: u64 = 100;
 const STATES: usize = 3;
 const TOL: f64 = 1e-10;
 
-#[track_caller]
-fn assert_close(what: &str, seed: u64, got: &[f64], expected: &[f64]) {
-    assert_eq!(got.len(), expected.len(), "seed {seed}: {what}: lengths differ");
-    for (i, (a, b)) in got.iter().zip(expected).enumerate() {
+/// The largest `‖a − b‖ / ‖b‖` seen per quantity, for the report.
+#[derive(Default)]
+struct Worst(Vec<(&'static str, f64)>);
+
+impl Worst {
+    /// `‖got − expected‖ ≤ TOL · ‖expected‖ + floor`, noting the ratio
+    /// under `what` (where the reference is above the floor).
+    #[track_caller]
+    fn check(&mut self, what: &'static str, detail: &str, seed: u64, got: &[f64], expected: &[f64], floor: f64) {
+        assert_eq!(got.len(), expected.len(), "seed {seed}: {what}{detail}: lengths differ");
+        let norm = |v: &mut dyn Iterator<Item = f64>| v.map(|x| x * x).sum::<f64>().sqrt();
+        let scale = norm(&mut expected.iter().copied());
+        let difference = norm(&mut got.iter().zip(expected).map(|(a, b)| a - b));
         assert!(
-            (a - b).abs() <= TOL * b.abs().max(1.0),
-            "seed {seed}: {what}[{i}] = {a}, reference {b} (difference {:e})",
-            (a - b).abs()
+            difference <= TOL * scale + floor,
+            "seed {seed}: {what}{detail}: ‖difference‖ {difference:e} against ‖reference‖ {scale:e} (floor {floor:e})\n  compiled  {got:?}\n  reference {expected:?}"
         );
+        let ratio = if scale > floor { difference / scale } else { 0.0 };
+        match self.0.iter_mut().find(|(w, _)| *w == what) {
+            Some((_, worst)) => *worst = worst.max(ratio),
+            None => self.0.push((what, ratio)),
+        }
+    }
+}
+
+/// How many of the random trees have each feature they are drawn with.
+#[derive(Debug, Default)]
+struct Features {
+    revolute: u32,
+    prismatic: u32,
+    measured: u32,
+    fixed: u32,
+    arbitrary_axis: u32,
+    branching: u32,
+}
+
+impl Features {
+    fn count(&mut self, tree: &RefTree) {
+        use reference::{Amount, MotionKind};
+        let motions = || tree.bodies.iter().flat_map(|b| &b.motions);
+        let any = |p: &dyn Fn(&reference::Motion) -> bool| u32::from(motions().any(p));
+        self.revolute += any(&|m| m.kind == MotionKind::Rotate && matches!(m.amount, Amount::Free(_)));
+        self.prismatic += any(&|m| m.kind == MotionKind::Translate && matches!(m.amount, Amount::Free(_)));
+        self.measured += any(&|m| matches!(m.amount, Amount::Measured(_)));
+        self.fixed += any(&|m| matches!(m.amount, Amount::Fixed(_)));
+        let unit_axes = [nalgebra::Vector3::x(), nalgebra::Vector3::y(), nalgebra::Vector3::z()];
+        self.arbitrary_axis += any(&|m| !unit_axes.contains(&m.axis));
+        // Some body (or ground) carries two or more children.
+        let parents: Vec<Option<usize>> = tree.bodies.iter().map(|b| b.parent).collect();
+        self.branching += u32::from(parents.iter().any(|p| parents.iter().filter(|q| *q == p).count() >= 2));
     }
 }
 
@@ -64,8 +111,11 @@ fn random_trees_match_the_recursive_reference() {
     let (mut derive, mut jit) = (Duration::ZERO, Duration::ZERO);
     let mut slowest = (Duration::ZERO, 0);
     let mut max_f = 0;
+    let mut worst = Worst::default();
+    let mut features = Features::default();
     for seed in 0..SEEDS {
         let tree = reference::random_tree(seed, &opts);
+        features.count(&tree);
         let start = Instant::now();
         let cm = compile_tree(&tree, seed);
         let took = start.elapsed();
@@ -101,20 +151,43 @@ fn random_trees_match_the_recursive_reference() {
                 let b = cm.body(&data, BodyId(i as u32));
                 let (rot, origin) = frames[i];
                 let r = rot * body.com + origin;
-                assert_close(&format!("r[{}]", body.name), seed, b.com_position, r.as_slice());
+                let at = format!("[{}]", body.name);
+                worst.check("r", &at, seed, b.com_position, r.as_slice(), 0.0);
                 let rot_rm: Vec<f64> = (0..3).flat_map(|r| (0..3).map(move |c| rot[(r, c)])).collect();
-                assert_close(&format!("R[{}]", body.name), seed, b.rotation, &rot_rm);
+                worst.check("R", &at, seed, b.rotation, &rot_rm, 0.0);
                 let (jt, jr) = &jacobians[i];
-                assert_close(&format!("J_T[{}]", body.name), seed, b.translational_jacobian, &row_major(jt));
-                assert_close(&format!("J_R[{}]", body.name), seed, b.rotational_jacobian, &row_major(jr));
+                worst.check("J_T", &at, seed, b.translational_jacobian, &row_major(jt), 0.0);
+                worst.check("J_R", &at, seed, b.rotational_jacobian, &row_major(jr), 0.0);
             }
             let m = reference::crba(&tree, &q, &z);
-            assert_close("M", seed, cm.mass_matrix(&data), &row_major(&m));
+            worst.check("M", "", seed, cm.mass_matrix(&data), &row_major(&m), 0.0);
             let tc = reference::tau_c(&tree, &q, &qd, &z);
-            assert_close("tau_c", seed, cm.tau_c(&data), tc.as_slice());
+            // Where the Coriolis and centrifugal terms cancel, both sides are
+            // round-off of their size ‖M‖ ‖q̇‖² (the difference measured up
+            // to 3.5e-16 of it). A τc that does not vanish is at least
+            // 3e-5 of that size on these trees, so the floor stays below
+            // 1e-10 ‖τc‖ (6e-11 at that smallest, 1e-13 typically).
+            let terms = m.norm() * qd.iter().map(|v| v * v).sum::<f64>();
+            worst.check("tau_c", "", seed, cm.tau_c(&data), tc.as_slice(), 2e-15 * terms);
             let tg = reference::tau_g(&tree, &q, &z);
-            assert_close("tau_g", seed, cm.tau_g(&data), tg.as_slice());
+            worst.check("tau_g", "", seed, cm.tau_g(&data), tg.as_slice(), 0.0);
         }
+    }
+    eprintln!(
+        "largest ‖compiled − reference‖ / ‖reference‖: {}",
+        worst.0.iter().map(|(w, r)| format!("{w} {r:.2e}")).collect::<Vec<_>>().join(", ")
+    );
+    eprintln!("trees with each feature, of {SEEDS}: {features:?}");
+    let Features { revolute, prismatic, measured, fixed, arbitrary_axis, branching } = features;
+    for (what, n) in [
+        ("revolute motions", revolute),
+        ("prismatic motions", prismatic),
+        ("measured coordinates", measured),
+        ("fixed amounts", fixed),
+        ("arbitrary axes", arbitrary_axis),
+        ("branching", branching),
+    ] {
+        assert!(n >= 10, "only {n} of {SEEDS} trees have {what}");
     }
     let ms = |d: Duration| d.as_secs_f64() * 1e3;
     eprintln!(
