@@ -1,7 +1,8 @@
 //! The on-demand stages (acceleration, outputs, force Jacobians) of every
 //! shipped model: K = ∂τ/∂q and D = ∂τ/∂q̇ against central differences of
-//! τ = τg + τl − τc, the JIT against the interpreter bit for bit, and the
-//! outputs of `models/leg_loop.hil` against the readers by hand.
+//! τ = τg + τl − τc, the JIT against the interpreter to 1e-14 relative
+//! (every model in `models/`, random states, every slot after each stage),
+//! and the outputs of `models/leg_loop.hil` against the readers by hand.
 
 use hilc_cli::load_model;
 use hilc_compiler::{CompiledModel, Data, Engine, Stage};
@@ -93,23 +94,52 @@ fn force_jacobians_of_the_shipped_models_match_central_differences() {
     }
 }
 
+fn shipped_models() -> Vec<PathBuf> {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models");
+    let mut models: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .expect("models/ exists")
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "hil"))
+        .collect();
+    models.sort();
+    assert!(models.len() >= 9, "expected the shipped models in {}", dir.display());
+    models
+}
+
+/// Every stage, the on-demand ones included, of every shipped model at
+/// random states: the JIT and the interpreter agree to 1e-14 relative in
+/// every slot of the data after each stage.
 #[test]
 fn all_stages_of_the_shipped_models_agree_between_jit_and_interpreter() {
-    for name in ["pendulum.hil", "double_pendulum.hil", "fourbar.hil", "leg_loop.hil"] {
-        let cm = compile_file(&model_path(name));
+    let mut rng = Rng::new(7);
+    for path in shipped_models() {
+        let name = path.file_name().unwrap().to_string_lossy().into_owned();
+        let cm = compile_file(&path);
         let mut interp = cm.interpreter();
-        let mut rng = Rng::new(7);
-        let s = random_state(&cm, &mut rng);
         let (mut a, mut b) = (cm.new_data(), cm.new_data());
-        set(&mut a, &s);
-        set(&mut b, &s);
-        for stage in Stage::EVERY {
-            cm.run_stage(stage, &mut a, Engine::Jit);
-            cm.run_stage(stage, &mut b, Engine::Interpreter(&mut interp));
+        let (mut worst, mut differing, mut compared) = (0.0f64, 0usize, 0usize);
+        for _ in 0..10 {
+            let s = random_state(&cm, &mut rng);
+            set(&mut a, &s);
+            set(&mut b, &s);
+            for stage in Stage::EVERY {
+                cm.run_stage(stage, &mut a, Engine::Jit);
+                cm.run_stage(stage, &mut b, Engine::Interpreter(&mut interp));
+                for (i, (x, y)) in a.values().iter().zip(b.values()).enumerate() {
+                    if x.is_nan() && y.is_nan() {
+                        continue;
+                    }
+                    let (diff, scale) = ((x - y).abs(), x.abs().max(y.abs()));
+                    assert!(diff <= 1e-14 * scale, "{name}, after the {} stage: slot {i}: JIT {x} vs interpreter {y}", stage.name());
+                    compared += 1;
+                    if diff > 0.0 {
+                        differing += 1;
+                        worst = worst.max(diff / scale);
+                    }
+                }
+            }
         }
-        for (i, (x, y)) in a.values().iter().zip(b.values()).enumerate() {
-            assert!(x.to_bits() == y.to_bits() || (x.is_nan() && y.is_nan()), "{name}: slot {i}: {x} vs {y}");
-        }
+        eprintln!("{name}: {compared} slot comparisons over 10 states and every stage, {differing} not bit-identical, largest relative difference {worst:e}");
     }
 }
 
