@@ -1,6 +1,7 @@
 //! The `hilc` binary as a user runs it: exit codes, what reaches stdout and
-//! stderr, the JSON of `hilc eval`, `hilc run` + `hilc export`, and the
-//! guarantee that no mutilated model makes it crash.
+//! stderr, the JSON of `hilc eval`, `hilc run` + `hilc export`, progress,
+//! Ctrl-C and kill -9. That no mutilated model makes it crash is
+//! `mutations.rs`.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
