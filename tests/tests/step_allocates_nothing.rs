@@ -1,23 +1,34 @@
 //! The real-time step allocates nothing, by a counting global allocator on
 //! the stepping thread (the recorder's writer thread allocates as it likes):
-//! - the run loop itself (`run_forward`, `run_forward_coupled`: evaluation,
-//!   q̈, integration, the loop projection, outputs, reactions, every record
-//!   pushed, the rig's exchange) of every shipped model with every
-//!   integrator, alone and on its scenario's simulated rig, allocates the
-//!   same over N and over 2N steps — set-up and the end of the run
+//! - the forward run loop itself (`run_forward`, `run_forward_coupled`:
+//!   evaluation, q̈, integration, the loop projection, outputs, reactions,
+//!   every record pushed, the rig's exchange) of every shipped model with
+//!   every integrator, alone and on its scenario's simulated rig, allocates
+//!   the same over N and over 2N steps — set-up and the end of the run
 //!   allocate, the steps do not;
+//! - so does the inverse-dynamics run loop (`run_inverse`,
+//!   `run_inverse_coupled`: the motion sample, both stages of static
+//!   optimisation, reactions, outputs, every record pushed, the rig's
+//!   exchange) of every shipped inverse scenario, alone and on its
+//!   simulated rig;
 //! - the same pieces called by hand over 1000 steps allocate nothing, nor do
 //!   the inverse-dynamics step and the coupled step.
+//!
+//! Every recording has the topics `hilc run` gives it (`Prepared::topics`,
+//! the loop rows in their own units, then the rig's).
 
 use hilc_cli::load_model;
+use hilc_cli::run::{Job, Prepared, default_coupling, prepare};
 
 use hilc_compiler::CompiledModel;
 use hilc_lang::model::ScenarioKind;
 use hilc_runtime::forward::Evaluator;
 use hilc_runtime::integrate::{Integrator, Simulation, State};
-use hilc_runtime::record::{RecorderConfig, TopicId, start};
+use hilc_runtime::inverse_run::{InverseRun, run_inverse_coupled};
+use hilc_runtime::motion::Motion;
+use hilc_runtime::record::{RecorderConfig, Topic, TopicId, start};
 use hilc_runtime::rig::coupling::Coupling;
-use hilc_runtime::run::{ChannelUnits, ForwardRun, Pacing, Progress, RunSummary, StopReason, rig_topics, run_forward_coupled, topics};
+use hilc_runtime::run::{ChannelUnits, ForwardRun, Pacing, Progress, RunSummary, StopReason, rig_topics, run_forward_coupled, topics_with_loops};
 use hilc_tests::alloc::{Counting, allocations_in};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
@@ -39,14 +50,19 @@ fn shipped_models() -> Vec<PathBuf> {
     models
 }
 
+/// The units `hilc run` records the channels of `path` in (free and
+/// measured coordinates, each loop row's residual), as it prepares
+/// `scenario`: they are the model's, whichever scenario runs.
+fn recorded_units(path: &Path, scenario: &str) -> (ChannelUnits, Vec<String>) {
+    let prepared = prepare(path, Some(scenario), &[]).unwrap_or_else(|f| panic!("{}", f.message));
+    (prepared.units, prepared.loop_units)
+}
+
 /// One recorded run of `run` through the runtime's run loop, as `hilc run`
-/// makes it (recorder, sink, topics, optionally a rig): the allocations on
-/// this thread from the call into the loop to its return, the summary, and
-/// how many records reached the file and how many the topics expect.
-fn counted_run(cm: &CompiledModel, run: &ForwardRun, mut coupling: Option<Coupling>, out: &Path) -> (u64, RunSummary, u64) {
-    let f = cm.free_count();
-    let units = ChannelUnits { free: vec!["rad".into(); f], measured: vec!["m".into(); cm.names().measured_coords.len()] };
-    let mut topics = topics(cm, &units);
+/// makes it (recorder, sink, `topics` — the model's, then the rig's —,
+/// optionally a rig): the allocations on this thread from the call into the
+/// loop to its return, the summary, and how many records reached the file.
+fn counted_run(cm: &CompiledModel, run: &ForwardRun, mut coupling: Option<Coupling>, mut topics: Vec<Topic>, out: &Path) -> (u64, RunSummary, u64) {
     let model_topics = topics.len() as u64;
     if let Some(c) = &coupling {
         topics.extend(rig_topics(c));
@@ -83,28 +99,35 @@ fn the_run_loop_allocates_the_same_over_n_and_2n_steps() {
         let options = hilc_compiler::CompileOptions { force_jacobians: true };
         let cm = hilc_compiler::compile_with(&loaded.model, &options).expect("compiles");
         // Alone, from the initial pose at rest.
-        let mut cases: Vec<(String, CompiledModel, Option<State>, Option<hilc_cli::run::Prepared>)> =
-            vec![("alone".to_string(), cm, None, None)];
+        let mut cases: Vec<(String, CompiledModel, Option<State>, Option<Prepared>)> = vec![("alone".to_string(), cm, None, None)];
         // On the simulated rig of each forward scenario that names one, as
         // `hilc run` runs it (the scenario's sets and initial values).
         for sc in &loaded.model.scenarios {
             if !matches!(sc.kind, ScenarioKind::Forward { .. }) || sc.rig.is_none() {
                 continue;
             }
-            let prepared = hilc_cli::run::prepare(&path, Some(&sc.name), &[]).unwrap_or_else(|f| panic!("{}", f.message));
-            let hilc_cli::run::Job::Forward(run) = &prepared.job else { unreachable!("a forward scenario") };
+            let prepared = prepare(&path, Some(&sc.name), &[]).unwrap_or_else(|f| panic!("{}", f.message));
+            let Job::Forward(run) = &prepared.job else { unreachable!("a forward scenario") };
             let initial = run.initial.clone();
             let cm = hilc_compiler::compile_with(&prepared.loaded.model, &options).expect("compiles");
             cases.push((format!("scenario `{}` on its rig", sc.name), cm, initial, Some(prepared)));
         }
+        // The units `hilc run` records in; a model run alone takes them from
+        // any of its scenarios.
+        let (units, loop_units) = match cases.iter().find_map(|c| c.3.as_ref()) {
+            Some(p) => (p.units.clone(), p.loop_units.clone()),
+            None => recorded_units(&path, &loaded.model.scenarios.first().expect("a scenario").name),
+        };
         for (what, cm, initial, prepared) in &cases {
+            // What `Prepared::topics` gives a forward run, for this
+            // compilation of the model (with the force Jacobians every
+            // integrator can use).
+            let model_topics = topics_with_loops(cm, &units, &loop_units);
             for integrator in INTEGRATORS {
                 let counted = |steps: u64| {
-                    let coupling = prepared.as_ref().map(|p| {
-                        hilc_cli::run::default_coupling(p).unwrap_or_else(|f| panic!("{}", f.message)).expect("a rig")
-                    });
+                    let coupling = prepared.as_ref().map(|p| default_coupling(p).unwrap_or_else(|f| panic!("{}", f.message)).expect("a rig"));
                     let run = ForwardRun { step: 1e-3, duration: steps as f64 * 1e-3, integrator, initial: initial.clone(), pacing: Pacing::Offline };
-                    counted_run(cm, &run, coupling, &out)
+                    counted_run(cm, &run, coupling, model_topics.clone(), &out)
                 };
                 // A rig may end a run early (the leg's hip dislocates on
                 // its way down, when the exchange at state s finds it
@@ -138,6 +161,123 @@ fn the_run_loop_allocates_the_same_over_n_and_2n_steps() {
     assert!(runs >= 9 * 4 + 4 * 4, "{runs} model × integrator runs");
 }
 
+/// The first `n` steps of `run`.
+///
+/// An inverse run has no duration of its own: it takes one step per sample
+/// of its motion. So the run is cut where the motion is: the motion's first
+/// `n` samples, as they are. That stops it after exactly `n` steps on the
+/// loop's own `Completed` path (a `stop` flag set from another thread once
+/// `Progress` shows n steps would land a few steps late and end the run
+/// `Interrupted`). The cut motion prescribes every coordinate; one the
+/// motion does not prescribe is written as the loop would hold it (q at
+/// rest, q̇ = q̈ = 0), so every step sees the same q, q̇, q̈ as in the full
+/// run.
+fn first_steps(run: &InverseRun, n: usize) -> InverseRun {
+    let motion = &run.motion;
+    let f = motion.n_coords();
+    assert!(n <= motion.n_samples(), "{n} steps of a motion of {} samples", motion.n_samples());
+    let (mut q, mut qd, mut qdd) = (Vec::with_capacity(n * f), Vec::with_capacity(n * f), Vec::with_capacity(n * f));
+    for i in 0..n {
+        let (mq, mqd, mqdd) = motion.row(i);
+        for k in 0..f {
+            let (a, b, c) = if motion.prescribed(k) { (mq[k], mqd[k], mqdd[k]) } else { (run.rest[k], 0.0, 0.0) };
+            q.push(a);
+            qd.push(b);
+            qdd.push(c);
+        }
+    }
+    let motion = Motion::from_samples(motion.times()[..n].to_vec(), f, q, qd, qdd).expect("a prefix of a motion is a motion");
+    InverseRun { motion, ..run.clone() }
+}
+
+/// One recorded inverse run of `run` as `hilc run` makes it for `prepared`
+/// (recorder, sink, `Prepared::topics` then the rig's, optionally the rig):
+/// the allocations on this thread from the call into the loop to its
+/// return, the summary, and how many records reached the file.
+fn counted_inverse_run(prepared: &Prepared, run: &InverseRun, mut coupling: Option<Coupling>, out: &Path) -> (u64, RunSummary, u64) {
+    let mut topics = prepared.topics();
+    let model_topics = topics.len() as u64;
+    if let Some(c) = &coupling {
+        topics.extend(rig_topics(c));
+    }
+    let (recorder, mut sink) = start(out, topics, prepared.metadata.clone(), RecorderConfig::default()).expect("recorder");
+    let (stop, progress) = (AtomicBool::new(false), Progress::default());
+    let mut summary = None;
+    let allocations = allocations_in(|| {
+        summary = Some(run_inverse_coupled(&prepared.compiled, run, coupling.as_mut(), Some(&mut sink), &stop, &progress));
+    });
+    drop(sink);
+    let stats = recorder.finish().expect("recording");
+    let summary = summary.expect("the run returned");
+    assert_eq!((stats.dropped, stats.rejected, summary.dropped_records), (0, 0, 0), "every record of the run is written");
+    // Each model topic gets one record per step; the rig adds its own.
+    let expected = model_topics * summary.steps;
+    if coupling.is_none() {
+        assert_eq!(stats.records, expected, "{} records for {} steps of {model_topics} topics", stats.records, summary.steps);
+    } else {
+        assert!(stats.records > expected, "{} records for {} steps of {model_topics} topics and the rig's", stats.records, summary.steps);
+    }
+    (allocations, summary, stats.records)
+}
+
+/// The inverse-dynamics run loop of every shipped inverse scenario
+/// (`inverse motion M`), recording every topic, alone (z̄ held at the
+/// initial value, τ̄f = 0) and, where the scenario names a rig, on its
+/// simulated rig as `hilc run` builds it: the allocations over N steps and
+/// over 2N steps are the same.
+#[test]
+fn the_inverse_run_loop_allocates_the_same_over_n_and_2n_steps() {
+    const N: usize = 1000;
+    let out = std::env::temp_dir().join(format!("hilc-alloc-inverse-{}.mcap", std::process::id()));
+    let mut runs = Vec::new();
+    for path in shipped_models() {
+        let name = path.file_name().unwrap().to_string_lossy().into_owned();
+        let loaded = load_model(&path, &[]).unwrap_or_else(|f| panic!("{}", f.message));
+        for sc in &loaded.model.scenarios {
+            let prepared = prepare(&path, Some(&sc.name), &[]).unwrap_or_else(|f| panic!("{}", f.message));
+            let Job::Inverse(full) = &prepared.job else { continue };
+            let samples = full.motion.n_samples();
+            for on_rig in [false, true] {
+                if on_rig && prepared.rig.is_none() {
+                    continue;
+                }
+                let what = format!("scenario `{}`{}", sc.name, if on_rig { " on its rig" } else { " alone" });
+                let counted = |steps: usize| {
+                    let coupling = on_rig.then(|| default_coupling(&prepared).unwrap_or_else(|f| panic!("{}", f.message)).expect("a rig"));
+                    counted_inverse_run(&prepared, &first_steps(full, steps), coupling, &out)
+                };
+                // At most half the motion, so that 2N steps fit in it.
+                let mut n = N.min(samples / 2);
+                let (mut twice, mut long, mut records_twice) = counted(2 * n);
+                // A rig may end the run early (the head levering out of the
+                // cup): then 2N stays short of where it did.
+                if long.reason != StopReason::Completed {
+                    assert!(matches!(long.reason, StopReason::Rig(_)), "{name}, {what}: {}", long.reason);
+                    n = (long.steps as usize - 1) / 2;
+                    (twice, long, records_twice) = counted(2 * n);
+                }
+                assert!(n >= 100, "{name}, {what}: only {n} steps to compare ({samples} samples)");
+                let (once, short, records_once) = counted(n);
+                for (summary, steps) in [(&short, n), (&long, 2 * n)] {
+                    assert_eq!(summary.reason, StopReason::Completed, "{name}, {what} after {} steps", summary.steps);
+                    assert_eq!(summary.steps, steps as u64, "{name}, {what}");
+                    let tally = summary.inverse.as_ref().expect("an inverse run's statistics");
+                    assert_eq!(tally.solved + tally.with_reserves + tally.iteration_limit, steps as u64, "{name}, {what}: no step's static optimisation failed numerically");
+                }
+                eprintln!("{name}, {what}: {once} allocations over {n} steps ({records_once} records), {twice} over {} ({records_twice})", 2 * n);
+                assert!(once > 0, "{name}, {what}: the counter sees the run's set-up");
+                assert!(records_twice > records_once, "{name}, {what}: the longer run records more");
+                assert_eq!(once, twice, "{name}, {what}: the steps allocate ({once} allocations over {n} steps, {twice} over {})", 2 * n);
+                runs.push(format!("{name} {what}"));
+            }
+        }
+    }
+    let _ = std::fs::remove_file(&out);
+    // thr_hip `walk_single_support` and thr_lever_out `lever_out`, each
+    // alone and on its rig.
+    assert!(runs.len() >= 4, "{runs:?}");
+}
+
 #[test]
 fn steps_of_every_model_and_integrator_allocate_nothing() {
     // The counter counts.
@@ -154,8 +294,8 @@ fn steps_of_every_model_and_integrator_allocate_nothing() {
         let loaded = load_model(path, &[]).unwrap_or_else(|f| panic!("{}", f.message));
         let cm = hilc_compiler::compile_with(&loaded.model, &hilc_compiler::CompileOptions { force_jacobians: true }).expect("compiles");
         let f = cm.free_count();
-        let units = ChannelUnits { free: vec!["rad".into(); f], measured: vec!["m".into(); cm.names().measured_coords.len()] };
-        let (recorder, mut sink) = start(&out, topics(&cm, &units), Vec::new(), RecorderConfig::default()).expect("recorder");
+        let (units, loop_units) = recorded_units(path, &loaded.model.scenarios.first().expect("a scenario").name);
+        let (recorder, mut sink) = start(&out, topics_with_loops(&cm, &units, &loop_units), Vec::new(), RecorderConfig::default()).expect("recorder");
         let mut record = vec![0.0; 3 * f + cm.names().measured_coords.len()];
         for integrator in [Integrator::Euler, Integrator::SemiImplicitEuler, Integrator::Rk4, Integrator::LinearImplicitEuler] {
             let mut sim = Simulation::new(&cm, integrator, Evaluator::Jit);
@@ -237,7 +377,6 @@ fn inverse_steps_of_every_model_allocate_nothing() {
 /// over 1000 cycles.
 #[test]
 fn coupled_steps_allocate_nothing() {
-    use hilc_cli::run::{Job, default_coupling, prepare};
     use hilc_runtime::reactions::Reactions;
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models");
     for (file, scenario) in [("thr_hip.hil", "stand"), ("oscillator_hil.hil", "ring_down"), ("leg_loop.hil", "stand")] {
