@@ -14,10 +14,9 @@
 //! golden`; say in the commit why the trajectory changed.
 
 use hilc_cli::run::{Job, default_coupling, prepare};
-use hilc_runtime::inverse_run::{inverse_topics, run_inverse_coupled};
-use hilc_runtime::run::{rig_topics, run_forward_coupled};
+use hilc_runtime::inverse_run::run_inverse_coupled;
 use hilc_runtime::record::{RecorderConfig, read_recording, start};
-use hilc_runtime::run::{Progress, StopReason, topics};
+use hilc_runtime::run::{Progress, StopReason, rig_topics, run_forward_coupled};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 
@@ -40,9 +39,11 @@ fn run_scenario(model: &Path, scenario: &str) -> Trajectory {
     let dir = std::env::temp_dir().join(format!("hilc-golden-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("temp dir");
     let file = dir.join(format!("{}-{scenario}.mcap", prepared.loaded.model.name));
-    let (mut topics, compared) = match &prepared.job {
-        Job::Forward(_) => (topics(&prepared.compiled, &prepared.units), &["/state"][..]),
-        Job::Inverse(_) => (inverse_topics(&prepared.compiled, &prepared.units), &["/net_torques", "/reactions", "/activations"][..]),
+    // The topics `hilc run` records (each loop row in its own unit).
+    let mut topics = prepared.topics();
+    let compared = match &prepared.job {
+        Job::Forward(_) => &["/state"][..],
+        Job::Inverse(_) => &["/net_torques", "/reactions", "/activations"][..],
     };
     // As `hilc run` runs it: against the simulated rig the scenario names.
     let mut coupling = default_coupling(&prepared).unwrap_or_else(|f| panic!("{}: {}", model.display(), f.message));

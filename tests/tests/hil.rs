@@ -13,11 +13,11 @@
 use hilc_cli::run::{Job, Prepared, prepare};
 use hilc_runtime::forward::Evaluator;
 use hilc_runtime::integrate::{Integrator, Simulation};
-use hilc_runtime::inverse_run::{inverse_topics, run_inverse_coupled};
+use hilc_runtime::inverse_run::run_inverse_coupled;
 use hilc_runtime::record::{Recording, RecorderConfig, read_recording, start};
 use hilc_runtime::rig::coupling::Coupling;
 use hilc_runtime::rig::sim::{self, RobotConfig, SimKind, SimOptions};
-use hilc_runtime::run::{Progress, StopReason, rig_topics, run_forward_coupled, topics};
+use hilc_runtime::run::{Progress, StopReason, rig_topics, run_forward_coupled};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 
@@ -35,10 +35,8 @@ fn run_coupled(prepared: &Prepared, kind: SimKind, options: &SimOptions, label: 
     let mut coupling =
         Coupling::connect(rig, plan.binding.clone(), cm.free_count(), cm.names().measured_coords.len()).expect("connects");
     let file = std::env::temp_dir().join(format!("hilc-hil-{}-{label}.mcap", std::process::id()));
-    let mut topics = match &prepared.job {
-        Job::Forward(_) => topics(cm, &prepared.units),
-        Job::Inverse(_) => inverse_topics(cm, &prepared.units),
-    };
+    // As `hilc run` records it: the scenario's topics, then the rig's.
+    let mut topics = prepared.topics();
     topics.extend(rig_topics(&coupling));
     let (recorder, mut sink) = start(&file, topics, Vec::new(), RecorderConfig::default()).expect("recorder");
     let (stop, progress) = (AtomicBool::new(false), Progress::default());
