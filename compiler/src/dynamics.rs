@@ -14,21 +14,26 @@
 //! The sums are not built body by body (that costs `Σ_i f_i²` products for
 //! bodies moved by `f_i` coordinates, cubic in a chain's length) but in the
 //! shape of the composite-rigid-body algorithm, over the elementary motions
-//! m of [`Frames::motions`] with their spatial axes `s_m` (ground axes,
-//! about the ground origin) and `d_mk = ∂amount_m/∂q_k`, so that the
-//! column k of body i's Jacobians is `Σ_{m moves i} d_mk s_m`:
+//! m of [`Frames::motions`] with `d_mk = ∂amount_m/∂q_k`, so that column k
+//! of body i's Jacobians is `Σ_{m moves i} d_mk s_m`:
 //!
 //! ```text
-//! Î_b  = Σ_{i in subtree(b)} [I_i + m_i (|c_i|² E − c_i c_iᵀ),  m_i c_i,  m_i]   composite inertia about the origin
-//! H_mn = s_mᵀ Î_{body(n)} s_n      for m moving body(n) (m an ancestor of n, or n)
-//! M    = Σ_n Σ_{m ≤ n} H_mn (d_m d_nᵀ + d_n d_mᵀ) (once for m = n)
-//! τ_m  = s_mᵀ Σ_{i in subtree(body(m))} [n_i + c_i × F_i,  F_i],   τ = Σ_m d_m τ_m
+//! Î_b  = the inertia of b's subtree about r_b (b's centre of mass)
+//! H_mn = s_m(r_b)ᵀ Î_b s_n(r_b),   b = body(n), for m moving b (m = n included)
+//! M    = Σ_n Σ_{m ≤ n} H_mn (d_m d_nᵀ + d_n d_mᵀ)   (once for m = n)
+//! τ_m  = s_m(r_b)ᵀ Σ_{i in subtree(b)} (n_i + (r_i − r_b) × F_i, F_i),   τ = Σ_m d_m τ_m
 //! ```
 //!
-//! with `(n_i, F_i)` body i's moment about its centre of mass and force
+//! with `s(P)` a motion's twist taken at P ([`crate::kinematics::MotionAxis::twist_at`]),
+//! `(n_i, F_i)` body i's moment about its centre of mass and force
 //! (`I ᾱ + ω × I ω, m ā` for τc; `0, m g` for τg). This is the same sum
-//! regrouped: it agrees with the body-by-body formula to round-off. Only
-//! the upper triangle of M is built; the lower one is the same nodes.
+//! regrouped: it agrees with the body-by-body formula to round-off. The
+//! composites are carried from child to parent by the parallel-axis shift
+//! (a body's offset from its parent, not from the ground origin), so no
+//! term grows with the model's distance from the origin: M of a model
+//! placed 1 km away differs from M at the origin by round-off of the
+//! positions alone. Only the upper triangle of M is built; the lower one
+//! is the same nodes.
 
 use crate::error::CompileError;
 use crate::expr::{ExprId, Graph};
@@ -45,9 +50,8 @@ pub(crate) struct Dynamics {
     pub tau_g: Vec<ExprId>,
 }
 
-/// A rigid body's (or a composite's) inertia about the ground origin in
-/// ground axes: rotational inertia about the origin, first moment `m c`,
-/// mass.
+/// A rigid body's (or a composite's) inertia about a point P in ground
+/// axes: rotational inertia about P, first moment `h = m (c − P)`, mass.
 #[derive(Copy, Clone)]
 struct SpatialInertia {
     rotational: Mat3,
@@ -56,16 +60,41 @@ struct SpatialInertia {
 }
 
 impl SpatialInertia {
-    fn add(&self, g: &mut Graph, o: &SpatialInertia) -> SpatialInertia {
+    /// `self + other`, `other` taken at Q and `self` at P, `d = Q − P`:
+    /// the parallel-axis shift `h_P = h_Q + m d`,
+    /// `I_P = I_Q + (2 d·h_Q + m|d|²) E − (h_Q dᵀ + d h_Qᵀ + m d dᵀ)`,
+    /// exactly symmetric.
+    fn add_moved(&self, g: &mut Graph, o: &SpatialInertia, d: Vec3) -> SpatialInertia {
+        let md = geometry::scale(g, o.mass, d);
+        let dh = geometry::dot(g, d, o.moment);
+        let dmd = geometry::dot(g, d, md);
+        let two_dh = g.add(dh, dh);
+        let diag = g.add(two_dh, dmd);
+        let mut rotational = self.rotational;
+        for i in 0..3 {
+            for j in i..3 {
+                let a = g.mul(o.moment[i], d[j]);
+                let b = g.mul(d[i], o.moment[j]);
+                let c = g.mul(d[i], md[j]);
+                let ab = g.add(a, b);
+                let off = g.add(ab, c);
+                let shift = if i == j { g.sub(diag, off) } else { g.neg(off) };
+                let moved = g.add(o.rotational[3 * i + j], shift);
+                let v = g.add(self.rotational[3 * i + j], moved);
+                rotational[3 * i + j] = v;
+                rotational[3 * j + i] = v;
+            }
+        }
+        let moved_h = geometry::add(g, o.moment, md);
         SpatialInertia {
-            rotational: geometry::mat_add(g, &self.rotational, &o.rotational),
-            moment: geometry::add(g, self.moment, o.moment),
+            rotational,
+            moment: geometry::add(g, self.moment, moved_h),
             mass: g.add(self.mass, o.mass),
         }
     }
 
-    /// The momentum `(L_o, p)` of a body moving with twist `s`:
-    /// `L_o = I_o w + h × v`, `p = m v − h × w`.
+    /// The momentum `(L_P, p)` of a body moving with twist `s` taken at the
+    /// same point: `L_P = I_P w + h × v`, `p = m v − h × w`.
     fn apply(&self, g: &mut Graph, s: &Twist) -> Twist {
         let iw = geometry::mat_vec(g, &self.rotational, s.w);
         let hv = geometry::cross(g, self.moment, s.v);
@@ -78,20 +107,19 @@ impl SpatialInertia {
     }
 }
 
-fn power(g: &mut Graph, s: &Twist, f: &Twist) -> ExprId {
-    s.dot(g, f)
-}
-
-/// Adds every body's value into its ancestors' so that entry b holds the
-/// sum over b's subtree.
-fn subtree_sums<T: Copy>(lw: &mut Lowering, own: Vec<T>, add: impl Fn(&mut Graph, &T, &T) -> T) -> Vec<T> {
+/// Adds every body's value into its parent's so that entry b holds the
+/// sum over b's subtree, each taken at its body's centre of mass `com[b]`:
+/// `add(g, parent's, child's, com[child] − com[parent])`.
+fn subtree_sums<T: Copy>(lw: &mut Lowering, com: &[Vec3], own: Vec<T>, add: impl Fn(&mut Graph, &T, &T, Vec3) -> T) -> Vec<T> {
     let model = lw.model;
     let mut sums = own;
     for &jid in model.joint_order.iter().rev() {
         let joint = &model.joints[jid.index()];
         if let FrameRef::Body(parent) = joint.parent {
             let (c, p) = (joint.child.index(), parent.index());
-            sums[p] = add(&mut lw.graph, &sums[p], &sums[c]);
+            let g = &mut lw.graph;
+            let d = geometry::sub(g, com[c], com[p]);
+            sums[p] = add(g, &sums[p], &sums[c], d);
         }
     }
     sums
@@ -103,8 +131,8 @@ pub(crate) fn dynamics(lw: &mut Lowering, frames: &Frames, bodies: &[BodyMotion]
     let gravity = lw.vector(model.gravity)?;
     let zero = lw.graph.constant(0.0);
 
-    // Per body: inertia about the origin, and the two force systems about
-    // the origin, stored as twists (w: moment, v: force).
+    // Per body, at its centre of mass: its inertia, and its two force
+    // systems (w: moment, v: force).
     let mut inertias = Vec::with_capacity(bodies.len());
     let mut inertial = Vec::with_capacity(bodies.len());
     let mut weights = Vec::with_capacity(bodies.len());
@@ -112,23 +140,8 @@ pub(crate) fn dynamics(lw: &mut Lowering, frames: &Frames, bodies: &[BodyMotion]
         let mass = lw.scalar(body.mass)?;
         let inertia_body: Mat3 = lw.matrix(body.inertia)?;
         let g = &mut lw.graph;
-        let c = motion.com;
         let inertia = geometry::congruence_symmetric(g, &motion.pose.rotation, &inertia_body);
-        // I_o = I + m (|c|² E − c cᵀ), exactly symmetric.
-        let cc = geometry::dot(g, c, c);
-        let mut rotational = inertia;
-        for i in 0..3 {
-            for j in i..3 {
-                let outer = g.mul(c[i], c[j]);
-                let shift = if i == j { g.sub(cc, outer) } else { g.neg(outer) };
-                let ms = g.mul(mass, shift);
-                let v = g.add(inertia[3 * i + j], ms);
-                rotational[3 * i + j] = v;
-                rotational[3 * j + i] = v;
-            }
-        }
-        let moment = geometry::scale(g, mass, c);
-        inertias.push(SpatialInertia { rotational, moment, mass });
+        inertias.push(SpatialInertia { rotational: inertia, moment: geometry::zero_vec(g), mass });
 
         // Inertial force at q̈ = 0 and moment about the centre of mass.
         let force = geometry::scale(g, mass, motion.com_acceleration_bias);
@@ -136,27 +149,36 @@ pub(crate) fn dynamics(lw: &mut Lowering, frames: &Frames, bodies: &[BodyMotion]
         let iw = geometry::mat_vec(g, &inertia, w);
         let i_alpha = geometry::mat_vec(g, &inertia, motion.angular_acceleration_bias);
         let gyro = geometry::cross(g, w, iw);
-        let torque = geometry::add(g, i_alpha, gyro);
-        let cf = geometry::cross(g, c, force);
-        inertial.push(Twist { w: geometry::add(g, torque, cf), v: force });
+        inertial.push(Twist { w: geometry::add(g, i_alpha, gyro), v: force });
         let weight = geometry::scale(g, mass, gravity);
-        weights.push(Twist { w: geometry::cross(g, c, weight), v: weight });
+        weights.push(Twist { w: geometry::zero_vec(g), v: weight });
     }
-    let composite = subtree_sums(lw, inertias, |g, a, b| a.add(g, b));
-    let add_forces = |g: &mut Graph, a: &Twist, b: &Twist| Twist { w: geometry::add(g, a.w, b.w), v: geometry::add(g, a.v, b.v) };
-    let inertial = subtree_sums(lw, inertial, add_forces);
-    let weights = subtree_sums(lw, weights, add_forces);
+    let com: Vec<Vec3> = bodies.iter().map(|b| b.com).collect();
+    let composite = subtree_sums(lw, &com, inertias, |g, a, b, d| a.add_moved(g, b, d));
+    let add_forces = |g: &mut Graph, a: &Twist, b: &Twist, d: Vec3| {
+        let moved = b.force_moved(g, d);
+        a.add(g, &moved)
+    };
+    let inertial = subtree_sums(lw, &com, inertial, add_forces);
+    let weights = subtree_sums(lw, &com, weights, add_forces);
 
     let g = &mut lw.graph;
     let mut upper = vec![zero; f * f];
     let mut tau_c = vec![zero; f];
     let mut tau_g = vec![zero; f];
-    for n in &frames.motions {
-        let momentum = composite[n.body].apply(g, &n.axis);
+    for (ni, n) in frames.motions.iter().enumerate() {
+        let at = com[n.body];
+        let sn = n.twist_at(g, at);
+        let momentum = composite[n.body].apply(g, &sn);
         for &mi in &frames.paths[n.body][..=n.depth] {
             let m = &frames.motions[mi];
-            let h = power(g, &m.axis, &momentum);
-            if mi == frames.paths[n.body][n.depth] {
+            let h = if mi == ni {
+                sn.dot(g, &momentum)
+            } else {
+                let sm = m.twist_at(g, at);
+                sm.dot(g, &momentum)
+            };
+            if mi == ni {
                 for (a, &(k, dk)) in n.free.iter().enumerate() {
                     for &(l, dl) in &n.free[a..] {
                         let t = scaled2(g, dk, dl, h);
@@ -177,8 +199,8 @@ pub(crate) fn dynamics(lw: &mut Lowering, frames: &Frames, bodies: &[BodyMotion]
                 }
             }
         }
-        let c = power(g, &n.axis, &inertial[n.body]);
-        let w = power(g, &n.axis, &weights[n.body]);
+        let c = sn.dot(g, &inertial[n.body]);
+        let w = sn.dot(g, &weights[n.body]);
         for &(k, dk) in &n.free {
             let tc = g.mul(dk, c);
             tau_c[k] = g.add(tau_c[k], tc);

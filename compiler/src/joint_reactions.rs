@@ -173,11 +173,10 @@ pub(crate) fn joint_reactions(
             angular_velocities: frames.angular_velocities.clone(),
             measured_rate_jacobians: frames.measured_rate_jacobians.clone(),
             // Only the poses are displaced (and only they are read below,
-            // through path lengths and contact points); the columns are
+            // through contact points and loop residuals); the motions are
             // those of the undisplaced tree, which they equal at ε = 0.
             motions: frames.motions.clone(),
             paths: frames.paths.clone(),
-            free_columns: frames.free_columns.clone(),
         };
         let along = |lw: &mut Lowering, x: ExprId| -> [ExprId; 6] {
             slots.map(|s| {
@@ -234,8 +233,8 @@ pub(crate) fn joint_reactions(
 
 /// `∂L/∂ε` of a path from its pulls: the points in the subtree move by
 /// `∂x'/∂ε_t = A_J`, `∂x'/∂ε_r,k = (A_J e_k) × (x − p_J)`, so with
-/// `(M, F) = Σ_{points inside} (p × ∂L/∂p, ∂L/∂p)` it is
-/// `(A_Jᵀ F, A_Jᵀ (M − p_J × F))`.
+/// `(M, F) = Σ_{points inside} ((p − p_J) × ∂L/∂p, ∂L/∂p)` it is
+/// `(A_Jᵀ F, A_Jᵀ M)` with the moment taken about p_J.
 fn path_along(g: &mut Graph, inside: &[bool], point: Vec3, axes: &Mat3, pulls: &[Pull]) -> [ExprId; 6] {
     // A path with every point inside does not change length (its pulls
     // sum to zero, see `paths::length_gradient`): exactly 0.
@@ -251,14 +250,13 @@ fn path_along(g: &mut Graph, inside: &[bool], point: Vec3, axes: &Mat3, pulls: &
         if !inside.get(b.index()).copied().unwrap_or(false) {
             continue;
         }
-        let m = geometry::cross(g, p.place, p.gradient);
+        let arm = geometry::sub(g, p.place, point);
+        let m = geometry::cross(g, arm, p.gradient);
         force = geometry::add(g, force, p.gradient);
         moment = geometry::add(g, moment, m);
     }
-    let shift = geometry::cross(g, point, force);
-    let about = geometry::sub(g, moment, shift);
     let ft = geometry::mat_t_vec(g, axes, force);
-    let mt = geometry::mat_t_vec(g, axes, about);
+    let mt = geometry::mat_t_vec(g, axes, moment);
     [ft[0], ft[1], ft[2], mt[0], mt[1], mt[2]]
 }
 

@@ -16,11 +16,13 @@
 //!
 //! Per body i, with the total time derivative D of [`crate::derivative`]:
 //! - `r_i = o_i + S_i · com_i` (m), `S_i` body → ground;
-//! - `J_Ti = ∂r_i/∂q` (3×f) and `J_Ri = ∂ω_i/∂q̇` from the spatial axes of
-//!   the motions that move the body ([`Frames::free_columns`]): column k is
-//!   `Σ_m ∂amount_m/∂q_k · (v_m + w_m × r_i)` and `Σ_m ∂amount_m/∂q_k · w_m`
-//!   (a few products per column, where differentiating `r_i` through the
-//!   chain of rotations costs a pass over the chain per coordinate);
+//! - `J_Ti = ∂r_i/∂q` (3×f) and `J_Ri = ∂ω_i/∂q̇` from the axes of the
+//!   motions that move the body ([`Frames::motions`]): column k is
+//!   `Σ_m ∂amount_m/∂q_k · a_m × (r_i − c_m)` (rotations about the axis
+//!   `a_m` through `c_m`; `a_m` for translations) and `Σ_m ∂amount_m/∂q_k ·
+//!   a_m` over the rotations (a few products per column, where
+//!   differentiating `r_i` through the chain of rotations costs a pass over
+//!   the chain per coordinate);
 //! - `v_i = D r_i = J_Ti q̇ + ∂r_i/∂t`;
 //! - `ω_i = ω_parent + Σ_rotations (S_before · u_k) · D(amount_k)`, built
 //!   recursively (the rate of a free coordinate is q̇_k, of a measured or
@@ -67,12 +69,11 @@ pub(crate) struct BodyMotion {
     pub angular_acceleration_bias: Vec3,
 }
 
-/// The spatial axis of one elementary motion in ground axes: the rigid
-/// velocity a unit rate of its amount gives everything it moves, as the
-/// angular velocity `w` and the velocity `v` of the moved point that is at
-/// the ground origin (a rotation about the unit axis `a` through the point
-/// `c`: `w = a`, `v = c × a`; a translation along `a`: `w = 0`, `v = a`).
-/// A point `p` moved by it has velocity `v + w × p`.
+/// A rigid velocity (or, in the same shape, a force system) in ground
+/// axes, taken at a point P: the angular velocity `w` and the velocity `v`
+/// of the moved point at P (for forces: the moment about P and the
+/// force). A point `p` moved by it has velocity `v + w × (p − P)`; the
+/// power of a force system taken at the same point is `w·n + v·f`.
 #[derive(Copy, Clone, Debug)]
 pub(crate) struct Twist {
     pub w: Vec3,
@@ -80,14 +81,7 @@ pub(crate) struct Twist {
 }
 
 impl Twist {
-    pub fn zero(g: &mut crate::expr::Graph) -> Twist {
-        Twist {
-            w: geometry::zero_vec(g),
-            v: geometry::zero_vec(g),
-        }
-    }
-
-    /// `self + s · other`.
+    /// `self + s · other` (both at the same point).
     pub fn add_scaled(&self, g: &mut crate::expr::Graph, s: ExprId, other: &Twist) -> Twist {
         let w = geometry::scale(g, s, other.w);
         let v = geometry::scale(g, s, other.v);
@@ -97,23 +91,42 @@ impl Twist {
         }
     }
 
-    /// `sᵀ f` of a twist and a force system `(moment about the origin,
-    /// force)` stored in the same shape: the power of the forces.
+    /// `self + other` (both at the same point).
+    pub fn add(&self, g: &mut crate::expr::Graph, other: &Twist) -> Twist {
+        Twist {
+            w: geometry::add(g, self.w, other.w),
+            v: geometry::add(g, self.v, other.v),
+        }
+    }
+
+    /// `sᵀ f` of a twist and a force system taken at the same point: the
+    /// power of the forces.
     pub fn dot(&self, g: &mut crate::expr::Graph, f: &Twist) -> ExprId {
         let a = geometry::dot(g, self.w, f.w);
         let b = geometry::dot(g, self.v, f.v);
         g.add(a, b)
     }
 
-    /// The velocity of the point `p` (ground) it gives: `v + w × p`.
-    pub fn point_velocity(&self, g: &mut crate::expr::Graph, p: Vec3) -> Vec3 {
-        let wp = geometry::cross(g, self.w, p);
-        geometry::add(g, self.v, wp)
+    /// A force system `(n, f)` taken at Q, taken at P instead: `(n + (Q −
+    /// P) × f, f)`, with `d = Q − P`.
+    pub fn force_moved(&self, g: &mut crate::expr::Graph, d: Vec3) -> Twist {
+        let m = geometry::cross(g, d, self.v);
+        Twist {
+            w: geometry::add(g, self.w, m),
+            v: self.v,
+        }
     }
 }
 
 /// One elementary motion of the tree whose amount depends on free
-/// coordinates (the others add no column to any Jacobian).
+/// coordinates (the others add no column to any Jacobian): a rotation
+/// about the unit axis `axis` through `point`, or a translation along it,
+/// both in ground.
+///
+/// Everything built on it takes its twist at a point near where it is used
+/// ([`MotionAxis::twist_at`]: a centre of mass, a path's first point), so
+/// only differences of nearby positions enter and the results do not lose
+/// digits when the model sits far from the ground origin.
 #[derive(Clone, Debug)]
 pub(crate) struct MotionAxis {
     /// The joint's child body: the motion moves its whole subtree.
@@ -121,9 +134,31 @@ pub(crate) struct MotionAxis {
     /// Its place in `Frames::paths[body]`: the motions before it there are
     /// the ones that move it.
     pub depth: usize,
-    pub axis: Twist,
+    pub rotation: bool,
+    pub axis: Vec3,
+    pub point: Vec3,
     /// `(k, ∂amount/∂q_k)` for every free coordinate the amount depends on.
     pub free: Vec<(usize, ExprId)>,
+}
+
+impl MotionAxis {
+    /// The rigid velocity a unit rate of the amount gives what it moves,
+    /// taken at `p`: `(a, a × (p − c))` for a rotation, `(0, a)` for a
+    /// translation.
+    pub fn twist_at(&self, g: &mut crate::expr::Graph, p: Vec3) -> Twist {
+        if self.rotation {
+            let r = geometry::sub(g, p, self.point);
+            Twist {
+                w: self.axis,
+                v: geometry::cross(g, self.axis, r),
+            }
+        } else {
+            Twist {
+                w: geometry::zero_vec(g),
+                v: self.axis,
+            }
+        }
+    }
 }
 
 /// Poses and angular velocities of every body (index = `BodyId`).
@@ -136,10 +171,6 @@ pub(crate) struct Frames {
     /// Per body, the indices into `motions` of the motions that move it,
     /// from ground down.
     pub paths: Vec<Vec<usize>>,
-    /// Per body and free coordinate k, `Σ_m ∂amount_m/∂q_k · axis_m` over
-    /// the motions moving it (`None`: q_k does not move the body): column k
-    /// of the body's spatial Jacobian, `J_T = v + w × r`, `J_R = w`.
-    pub free_columns: Vec<Vec<Option<Twist>>>,
     /// Per body, the columns `∂ω_i/∂ż̄_k` (b_z of them, ground axes): the
     /// angular velocity a rate of each measured coordinate would add.
     pub measured_rate_jacobians: Vec<Vec<Vec3>>,
@@ -187,7 +218,6 @@ pub(crate) fn frames(lw: &mut Lowering) -> Result<Frames, CompileError> {
     let q_slots = lw.state.q.clone();
     let mut motions: Vec<MotionAxis> = Vec::new();
     let mut paths: Vec<Vec<usize>> = vec![Vec::new(); n];
-    let mut columns: Vec<Vec<Option<Twist>>> = vec![vec![None; q_slots.len()]; n];
     for &jid in &model.joint_order {
         let Some(joint) = model.joints.get(jid.index()) else {
             return Err(CompileError::malformed(format!("joint {} does not exist", jid.0), model.span));
@@ -221,9 +251,9 @@ pub(crate) fn frames(lw: &mut Lowering) -> Result<Frames, CompileError> {
             FrameRef::Ground => vec![geometry::zero_vec(&mut lw.graph); z_slots.len()],
             FrameRef::Body(b) => omegas_z[b.index()].clone(),
         };
-        let (mut path, mut cols) = match joint.parent {
-            FrameRef::Ground => (Vec::new(), vec![None; q_slots.len()]),
-            FrameRef::Body(b) => (paths[b.index()].clone(), columns[b.index()].clone()),
+        let mut path = match joint.parent {
+            FrameRef::Ground => Vec::new(),
+            FrameRef::Body(b) => paths[b.index()].clone(),
         };
         for motion in &joint.motions {
             let axis = lw.vector(motion.axis)?;
@@ -242,30 +272,15 @@ pub(crate) fn frames(lw: &mut Lowering) -> Result<Frames, CompileError> {
                 })
                 .collect();
             if !free.is_empty() {
-                let g = &mut lw.graph;
-                let twist = match motion.kind {
-                    // About the axis through the frame's origin.
-                    MotionKind::Rotate => Twist {
-                        w: axis_ground,
-                        v: geometry::cross(g, origin, axis_ground),
-                    },
-                    MotionKind::Translate => Twist {
-                        w: geometry::zero_vec(g),
-                        v: axis_ground,
-                    },
-                };
-                for &(k, d) in &free {
-                    let base = match cols[k] {
-                        Some(c) => c,
-                        None => Twist::zero(g),
-                    };
-                    cols[k] = Some(base.add_scaled(g, d, &twist));
-                }
                 path.push(motions.len());
                 motions.push(MotionAxis {
                     body: joint.child.index(),
                     depth: path.len() - 1,
-                    axis: twist,
+                    // A rotation turns about the axis through the frame's
+                    // origin.
+                    rotation: motion.kind == MotionKind::Rotate,
+                    axis: axis_ground,
+                    point: origin,
                     free,
                 });
             }
@@ -309,7 +324,6 @@ pub(crate) fn frames(lw: &mut Lowering) -> Result<Frames, CompileError> {
         omegas[joint.child.index()] = Some(omega);
         omegas_z[joint.child.index()] = omega_z;
         paths[joint.child.index()] = path;
-        columns[joint.child.index()] = cols;
     }
     let mut out = Frames {
         poses: Vec::with_capacity(n),
@@ -317,7 +331,6 @@ pub(crate) fn frames(lw: &mut Lowering) -> Result<Frames, CompileError> {
         measured_rate_jacobians: omegas_z,
         motions,
         paths,
-        free_columns: columns,
     };
     for (i, (p, w)) in poses.into_iter().zip(omegas).enumerate() {
         let (Some(p), Some(w)) = (p, w) else {
@@ -345,10 +358,21 @@ pub(crate) fn body_motions(lw: &mut Lowering, frames: &Frames) -> Result<Vec<Bod
         let com = geometry::add(g, pose.origin, sc);
         let mut translational_jacobian: Vec<Vec3> = Vec::with_capacity(qd_slots.len());
         let mut rotational_jacobian: Vec<Vec3> = Vec::with_capacity(qd_slots.len());
-        for column in &frames.free_columns[i] {
+        let mut columns: Vec<Option<Twist>> = vec![None; qd_slots.len()];
+        for &mi in &frames.paths[i] {
+            let m = &frames.motions[mi];
+            let t = m.twist_at(g, com);
+            for &(k, d) in &m.free {
+                columns[k] = Some(match columns[k] {
+                    None => Twist { w: geometry::scale(g, d, t.w), v: geometry::scale(g, d, t.v) },
+                    Some(c) => c.add_scaled(g, d, &t),
+                });
+            }
+        }
+        for column in columns {
             match column {
                 Some(c) => {
-                    translational_jacobian.push(c.point_velocity(g, com));
+                    translational_jacobian.push(c.v);
                     rotational_jacobian.push(c.w);
                 }
                 None => {

@@ -152,30 +152,38 @@ fn pulls(g: &mut Graph, placed: &[Placed]) -> Result<Vec<Pull>, CompileError> {
     Ok(out)
 }
 
-/// The force system `(Σ p × ∂L/∂p, Σ ∂L/∂p)` about the ground origin of the
+/// The force system `(Σ (p − at) × ∂L/∂p, Σ ∂L/∂p)` taken at `at` of the
 /// pulls on each body (`None`: no point of the path on it).
-pub(crate) fn pulls_by_body(g: &mut Graph, n_bodies: usize, pulls: &[Pull]) -> Vec<Option<Twist>> {
+pub(crate) fn pulls_by_body(g: &mut Graph, n_bodies: usize, pulls: &[Pull], at: Vec3) -> Vec<Option<Twist>> {
     let mut out: Vec<Option<Twist>> = vec![None; n_bodies];
     for p in pulls {
         let FrameRef::Body(b) = p.frame else { continue };
         let Some(slot) = out.get_mut(b.index()) else { continue };
-        let moment = geometry::cross(g, p.place, p.gradient);
+        let arm = geometry::sub(g, p.place, at);
+        let moment = geometry::cross(g, arm, p.gradient);
+        let t = Twist { w: moment, v: p.gradient };
         *slot = Some(match *slot {
-            None => Twist { w: moment, v: p.gradient },
-            Some(t) => Twist { w: geometry::add(g, t.w, moment), v: geometry::add(g, t.v, p.gradient) },
+            None => t,
+            Some(s) => s.add(g, &t),
         });
     }
     out
 }
 
 /// `∂L/∂q` from the pulls: `∂L/∂q_k = Σ_j ∂L/∂p_j · ∂p_j/∂q_k` with
-/// `∂p_j/∂q_k = Σ_m d_mk (v_m + w_m × p_j)` over the motions moving p_j's
-/// body (plus `S ∂local/∂q_k` for a point that moves in its body), summed
-/// per motion: `Σ_m d_mk s_mᵀ (Σ_{bodies it moves} pulls)`.
+/// `∂p_j/∂q_k = Σ_m d_mk s_m(p_j)` over the motions moving p_j's body
+/// (plus `S ∂local/∂q_k` for a point that moves in its body), summed per
+/// motion: `Σ_m d_mk s_m(Q)ᵀ (Σ pulls on the bodies m moves, taken at Q)`,
+/// with Q the path's first point (so only offsets along the path and from
+/// it to the joints enter, never positions from the ground origin).
 fn length_gradient(lw: &mut Lowering, frames: &Frames, pulls: &[Pull]) -> Result<Vec<ExprId>, CompileError> {
     let q_slots = lw.state.q.clone();
     let g = &mut lw.graph;
-    let by_body = pulls_by_body(g, frames.paths.len(), pulls);
+    let at = match pulls.first() {
+        Some(p) => p.place,
+        None => geometry::zero_vec(g),
+    };
+    let by_body = pulls_by_body(g, frames.paths.len(), pulls, at);
     // A motion that moves every point of the path does not change its
     // length: the pulls of a polyline sum to zero force and zero moment
     // (Σ ∂L/∂p_j telescopes, Σ p_j × ∂L/∂p_j = Σ_segments d × d/|d|). Such
@@ -200,7 +208,7 @@ fn length_gradient(lw: &mut Lowering, frames: &Frames, pulls: &[Pull]) -> Result
             }
             per_motion[mi] = Some(match per_motion[mi] {
                 None => *f,
-                Some(t) => Twist { w: geometry::add(g, t.w, f.w), v: geometry::add(g, t.v, f.v) },
+                Some(t) => t.add(g, f),
             });
         }
     }
@@ -208,7 +216,8 @@ fn length_gradient(lw: &mut Lowering, frames: &Frames, pulls: &[Pull]) -> Result
     let mut dl = vec![zero; q_slots.len()];
     for (m, f) in frames.motions.iter().zip(&per_motion) {
         let Some(f) = f else { continue };
-        let p = m.axis.dot(g, f);
+        let s = m.twist_at(g, at);
+        let p = s.dot(g, f);
         for &(k, d) in &m.free {
             let t = g.mul(d, p);
             dl[k] = g.add(dl[k], t);
