@@ -46,10 +46,10 @@ impl Job {
     pub fn duration(&self) -> f64 {
         match self {
             Job::Forward(r) => r.duration,
-            Job::Inverse(r) => match (r.motion.times().first(), r.motion.times().last()) {
-                (Some(a), Some(b)) => b - a,
-                _ => 0.0,
-            },
+            Job::Inverse(r) => {
+                let (first, last) = r.motion.span();
+                last - first
+            }
         }
     }
     /// What runs the step (the integrator, or static optimisation).

@@ -2,9 +2,10 @@
 //! M`): a measured motion in, muscle activations, loop forces and the
 //! reactions of the artificial joint out, every step.
 //!
-//! Per step k (the motion resampled on the model step, [`InverseRun`]):
-//! set t_k, q_k, q̇_k, q̈_k from the motion (coordinates the motion does not
-//! prescribe hold their initial value at rest) and z̄ (held), run
+//! Per step k (sample k of the motion on the model step, [`InverseRun`]):
+//! set t_k and q_k, q̇_k, q̈_k — the motion's splines evaluated at t_k, no
+//! sample is stored (coordinates the motion does not prescribe hold their
+//! initial value at rest) — and z̄ (held), run
 //! [`InverseDynamics::step`] — stage 1, stage 2, reactions — then fill the
 //! outputs the runtime owns (`activation(m)`, `force(m)` of a muscle) and
 //! record the step.
@@ -54,7 +55,8 @@ use std::time::{Duration, Instant};
 #[derive(Clone, Debug)]
 pub struct InverseRun {
     /// The motion on the model's grid (`Trajectory::resample(step)`), in
-    /// free-coordinate order; every sample is one step.
+    /// free-coordinate order; every sample is one step, evaluated from the
+    /// motion's splines when the step runs.
     pub motion: Motion,
     /// q of the coordinates the motion does not prescribe (f).
     pub rest: Vec<f64>,
@@ -87,8 +89,9 @@ pub struct LoopViolation {
     pub residual: f64,
 }
 
-/// Evaluates the loop residuals g at every sample of `run.motion` and
-/// returns the worst one (`None` for a model without loops). Not real-time.
+/// Evaluates the loop residuals g at every sample of `run.motion` (each
+/// computed in turn, none kept) and returns the worst one (`None` for a
+/// model without loops). Not real-time.
 pub fn worst_loop_violation(model: &CompiledModel, run: &InverseRun) -> Option<LoopViolation> {
     if model.constraint_count() == 0 {
         return None;
@@ -96,13 +99,10 @@ pub fn worst_loop_violation(model: &CompiledModel, run: &InverseRun) -> Option<L
     let mut data = model.new_data();
     let mut evaluator = Evaluator::Jit;
     let f = model.free_count();
-    let mut q = vec![0.0; f];
+    let (mut q, mut qd, mut qdd) = (vec![0.0; f], vec![0.0; f], vec![0.0; f]);
     let mut worst: Option<LoopViolation> = None;
-    for (i, &t) in run.motion.times().iter().enumerate() {
-        let (mq, _, _) = run.motion.row(i);
-        for k in 0..f {
-            q[k] = if run.motion.prescribed(k) { mq[k] } else { run.rest[k] };
-        }
+    for i in 0..run.motion.n_samples() {
+        let t = motion_step(run, i, &mut q, &mut qd, &mut qdd);
         data.set_time(t);
         data.set_q(&q);
         data.set_z(&run.measured);
@@ -118,6 +118,19 @@ pub fn worst_loop_violation(model: &CompiledModel, run: &InverseRun) -> Option<L
         }
     }
     worst
+}
+
+/// t_i and q, q̇, q̈ of step `i` into buffers of the free-coordinate count:
+/// the motion's sample `i`, the coordinates it does not prescribe at rest
+/// (`run.rest`, q̇ = q̈ = 0). Allocates nothing.
+fn motion_step(run: &InverseRun, i: usize, q: &mut [f64], qd: &mut [f64], qdd: &mut [f64]) -> f64 {
+    run.motion.row_into(i, q, qd, qdd);
+    for k in 0..q.len() {
+        if !run.motion.prescribed(k) {
+            (q[k], qd[k], qdd[k]) = (run.rest[k], 0.0, 0.0);
+        }
+    }
+    run.motion.time(i)
 }
 
 /// Topic ids of an inverse run, in the order [`inverse_topics`] lays out.
@@ -262,7 +275,7 @@ pub fn run_inverse_coupled(
     let mut steps = 0u64;
     let mut max_constraint_error = 0.0f64;
     let mut tally = InverseSummary::default();
-    let mut t = run.motion.times().first().copied().unwrap_or(0.0);
+    let mut t = if n > 0 { run.motion.time(0) } else { 0.0 };
     // Recording time starts at the motion's first sample, or at 0 for a
     // motion that starts before 0.
     let time_origin = t.min(0.0);
@@ -270,12 +283,8 @@ pub fn run_inverse_coupled(
     if let Some(c) = coupling.as_deref_mut() {
         // The set-point the rig is loaded with: the motion's first step
         // without the rig.
-        if run.motion.n_samples() > 0 {
-            let (mq, mqd, mqdd) = run.motion.row(0);
-            for k in 0..f {
-                let on = run.motion.prescribed(k);
-                (q[k], qd[k], qdd[k]) = if on { (mq[k], mqd[k], mqdd[k]) } else { (run.rest[k], 0.0, 0.0) };
-            }
+        if n > 0 {
+            motion_step(run, 0, &mut q, &mut qd, &mut qdd);
             data.set_time(t);
             data.set_q(&q);
             data.set_qd(&qd);
@@ -312,16 +321,7 @@ pub fn run_inverse_coupled(
             };
             started.elapsed().saturating_sub(waited)
         };
-        let i = steps as usize;
-        t = run.motion.times()[i];
-        let (mq, mqd, mqdd) = run.motion.row(i);
-        for k in 0..f {
-            if run.motion.prescribed(k) {
-                (q[k], qd[k], qdd[k]) = (mq[k], mqd[k], mqdd[k]);
-            } else {
-                (q[k], qd[k], qdd[k]) = (run.rest[k], 0.0, 0.0);
-            }
-        }
+        t = motion_step(run, steps as usize, &mut q, &mut qd, &mut qdd);
         if let Some(c) = coupling.as_deref_mut() {
             if let Err(stop) = rig_cycle(c, t - time_origin, &q, &qd, &last_reaction, &mut sink, ids.rig, run.pacing, &mut rig_flags_before) {
                 break StopReason::Rig(stop);

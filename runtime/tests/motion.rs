@@ -2,11 +2,15 @@
 //! both header styles and CSV are read, every malformed input is an error
 //! naming its line, the zero-phase Butterworth filter has the frequency
 //! response of its closed form, derivatives of a smooth analytic motion
-//! match the analytic ones, and resampling, cycle normalisation and
-//! `Motion::sample` agree with hand-computed values.
+//! match the analytic ones, resampling, cycle normalisation and
+//! `Motion::sample` agree with hand-computed values, a motion's samples are
+//! its splines at the grid times (and those splines an independently
+//! computed natural spline), and what a motion holds depends on the file's
+//! rows, not on the model step.
 
 use std::f64::consts::PI;
 
+use hilc_runtime::motion::spline::UniformSpline;
 use hilc_runtime::motion::{
     Butterworth, ColumnMap, DEGREE, Motion, MotionError, SampleAt, Smoothing, Table, TableFormat,
     Trajectory,
@@ -471,11 +475,13 @@ fn derivatives_of_a_smooth_signal_match_the_analytic_ones() {
         let m = tr.resample(0.001).unwrap();
         assert_eq!(m.n_samples(), 6001);
         let (mut eq, mut eqd, mut eqdd) = (0.0f64, 0.0f64, 0.0f64);
-        for (i, &t) in m.times().iter().enumerate() {
+        let (mut q, mut qd, mut qdd) = ([0.0], [0.0], [0.0]);
+        for i in 0..m.n_samples() {
+            let t = m.time(i);
             if !(1.0..=5.0).contains(&t) {
                 continue;
             }
-            let (q, qd, qdd) = m.row(i);
+            m.row_into(i, &mut q, &mut qd, &mut qdd);
             eq = eq.max((q[0] - (w * t).sin()).abs());
             eqd = eqd.max((qd[0] - w * (w * t).cos()).abs());
             eqdd = eqdd.max((qdd[0] + w * w * (w * t).sin()).abs());
@@ -505,26 +511,24 @@ fn derivatives_of_measured_knee_flexion_are_consistent() {
     assert!(tr.prescribed(0) && tr.prescribed(1) && !tr.prescribed(2));
     let m = tr.resample(0.001).unwrap();
     assert_eq!(m.n_samples(), 3501);
-    assert_eq!(m.times()[0], 0.5);
-    assert!(close(*m.times().last().unwrap(), 4.0, 1e-12));
-    let f = m.n_coords();
+    assert_eq!(m.time(0), 0.5);
+    assert!(close(m.span().1, 4.0, 1e-12));
+    assert_eq!(m.n_coords(), 3);
     let h = 0.001;
-    let (q, qd, qdd) = (m.q(), m.qd(), m.qdd());
+    let rows: Vec<_> = (0..m.n_samples()).map(|i| m.row(i)).collect();
     let (mut e1, mut e2, mut scale1, mut scale2) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
     for i in 1..m.n_samples() - 1 {
+        let ((q0, qd0, _), (_, qd, qdd), (q1, qd1, _)) = (&rows[i - 1], &rows[i], &rows[i + 1]);
         for k in 0..2 {
-            let fd = (q[(i + 1) * f + k] - q[(i - 1) * f + k]) / (2.0 * h);
-            let fdd = (qd[(i + 1) * f + k] - qd[(i - 1) * f + k]) / (2.0 * h);
-            e1 = e1.max((fd - qd[i * f + k]).abs());
-            e2 = e2.max((fdd - qdd[i * f + k]).abs());
-            scale1 = scale1.max(qd[i * f + k].abs());
-            scale2 = scale2.max(qdd[i * f + k].abs());
+            let fd = (q1[k] - q0[k]) / (2.0 * h);
+            let fdd = (qd1[k] - qd0[k]) / (2.0 * h);
+            e1 = e1.max((fd - qd[k]).abs());
+            e2 = e2.max((fdd - qdd[k]).abs());
+            scale1 = scale1.max(qd[k].abs());
+            scale2 = scale2.max(qdd[k].abs());
         }
         // The unmapped coordinate is held at zero.
-        assert_eq!(
-            (q[i * f + 2], qd[i * f + 2], qdd[i * f + 2]),
-            (0.0, 0.0, 0.0)
-        );
+        assert_eq!((rows[i].0[2], qd[2], qdd[2]), (0.0, 0.0, 0.0));
     }
     assert!(
         e1 < 1e-4 * scale1 && e2 < 3e-3 * scale2,
@@ -589,6 +593,254 @@ fn cycle_normalisation_by_hand() {
     assert_eq!(m.sample(37.5, &mut q, &mut qd, &mut qdd), SampleAt::Inside);
     assert!(close(q[0], 2.0 + 3.0 * 0.425, 1e-12), "{}", q[0]);
     assert!(close(qd[0], 3.0, 1e-10));
+}
+
+/// Outside its grid a motion holds its first or last sample — the last grid
+/// time, which may fall before the data's end — and says so; a cycle's
+/// times are percent.
+#[test]
+fn a_motion_holds_its_end_samples_outside_the_grid() {
+    let tr = line_trajectory();
+    // Grid 0, 0.3, 0.6, 0.9 s over data to 1 s.
+    let m = tr.resample(0.3).unwrap();
+    let (mut q, mut qd, mut qdd) = ([0.0], [0.0], [0.0]);
+    assert_eq!(m.sample(0.95, &mut q, &mut qd, &mut qdd), SampleAt::After);
+    assert!(close(q[0], 2.0 + 3.0 * 0.9, 1e-12), "{}", q[0]);
+    assert_eq!((q.to_vec(), qd.to_vec(), qdd.to_vec()), m.row(3));
+    // The last grid time is 3 · 0.3 s, just below 0.9 s.
+    assert_eq!(
+        m.sample(m.span().1, &mut q, &mut qd, &mut qdd),
+        SampleAt::Inside
+    );
+    assert_eq!(m.sample(-0.1, &mut q, &mut qd, &mut qdd), SampleAt::Before);
+    assert_eq!((q.to_vec(), qd.to_vec(), qdd.to_vec()), m.row(0));
+    assert_eq!(
+        m.sample(f64::NAN, &mut q, &mut qd, &mut qdd),
+        SampleAt::Before
+    );
+    assert!(close(q[0], 2.0, 1e-12));
+    let c = tr.normalise_cycle(0.2, 0.8, 5).unwrap();
+    assert_eq!(c.sample(100.5, &mut q, &mut qd, &mut qdd), SampleAt::After);
+    assert!(close(q[0], 2.0 + 3.0 * 0.8, 1e-12) && close(qd[0], 3.0, 1e-10));
+    assert_eq!(c.sample(-1.0, &mut q, &mut qd, &mut qdd), SampleAt::Before);
+    assert!(close(q[0], 2.0 + 3.0 * 0.2, 1e-12));
+}
+
+// ------------------------------------------------ samples from the splines
+
+/// Hip, knee and ankle flexion of the IK file (60 Hz, 211 rows) smoothed at
+/// 6 Hz, as four coordinates (the last one unmapped).
+fn ik_trajectory(ik: &Table) -> Trajectory {
+    let maps = [
+        ColumnMap::new(0, "hip_flexion_r", DEGREE),
+        ColumnMap::new(1, "knee_angle_r", -DEGREE),
+        ColumnMap::new(2, "ankle_angle_r", DEGREE),
+    ];
+    Trajectory::new(ik, &maps, 4, Smoothing::Butterworth { cutoff_hz: 6.0 }).unwrap()
+}
+
+fn bits(v: &[f64]) -> Vec<u64> {
+    v.iter().map(|x| x.to_bits()).collect()
+}
+
+/// Sample i of a resampled motion is the trajectory evaluated at
+/// `start + i · step`, bit for bit — the values a motion used to store for
+/// every step — on the model's 1 ms, at 0.1 ms and on a span with an odd
+/// step; between grid times `sample` is the splines there too, and point i
+/// of a cycle is the splines at `start + i/(n − 1) · (end − start)` s.
+#[test]
+fn samples_are_the_splines_at_the_grid_times() {
+    let ik = Table::parse(IK).unwrap();
+    let tr = ik_trajectory(&ik);
+    let (mut q, mut qd, mut qdd) = ([0.0; 4], [0.0; 4], [0.0; 4]);
+    let (mut eq, mut eqd, mut eqdd) = ([0.0; 4], [0.0; 4], [0.0; 4]);
+    for (start, end, step) in [(0.5, 4.0, 0.001), (0.5, 4.0, 0.0001), (1.0, 2.5, 0.0007)] {
+        let m = tr.resample_span(start, end, step).unwrap();
+        assert_eq!(
+            m.n_samples(),
+            ((end - start) / step + 1e-9).floor() as usize + 1
+        );
+        assert_eq!(m.uniform_step(), Some(step));
+        for i in 0..m.n_samples() {
+            let t = start + i as f64 * step;
+            assert_eq!(m.time(i).to_bits(), t.to_bits(), "step {step}, sample {i}");
+            m.row_into(i, &mut q, &mut qd, &mut qdd);
+            tr.evaluate(t, &mut eq, &mut eqd, &mut eqdd);
+            assert_eq!(
+                (bits(&q), bits(&qd), bits(&qdd)),
+                (bits(&eq), bits(&eqd), bits(&eqdd)),
+                "step {step}, sample {i}"
+            );
+            assert_eq!((q[3], qd[3], qdd[3]), (0.0, 0.0, 0.0));
+        }
+        let (first, last) = m.span();
+        for k in 0..1000 {
+            let t = first + (last - first) * (k as f64 + 0.37) / 1000.0;
+            assert_eq!(m.sample(t, &mut q, &mut qd, &mut qdd), SampleAt::Inside);
+            tr.evaluate(t, &mut eq, &mut eqd, &mut eqdd);
+            assert_eq!(
+                (bits(&q), bits(&qd), bits(&qdd)),
+                (bits(&eq), bits(&eqd), bits(&eqdd))
+            );
+        }
+    }
+    let c = tr.normalise_cycle(1.0, 2.1, 101).unwrap();
+    assert_eq!(c.n_samples(), 101);
+    for i in 0..101 {
+        let fraction = i as f64 / 100.0;
+        assert_eq!(c.time(i), 100.0 * fraction);
+        c.row_into(i, &mut q, &mut qd, &mut qdd);
+        tr.evaluate(1.0 + fraction * (2.1 - 1.0), &mut eq, &mut eqd, &mut eqdd);
+        assert_eq!(
+            (bits(&q), bits(&qd), bits(&qdd)),
+            (bits(&eq), bits(&eqd), bits(&eqdd)),
+            "point {i}"
+        );
+    }
+}
+
+/// (S, S', S'') at `t` of the natural cubic spline through `a[i]` at
+/// `t0 + i h`, the textbook way (Burden & Faires, algorithm 3.4, with a
+/// dense solve): `S = a_i + b_i x + c_i x² + d_i x³` on `[t_i, t_{i+1}]`,
+/// `x = t − t_i`, c from `h c_{i−1} + 4h c_i + h c_{i+1} =
+/// 3 (a_{i+1} − 2 a_i + a_{i−1}) / h` with `c_0 = c_{n−1} = 0`.
+fn textbook_spline(t0: f64, h: f64, a: &[f64], t: f64) -> (f64, f64, f64) {
+    let n = a.len();
+    let mut m = vec![vec![0.0; n + 1]; n];
+    m[0][0] = 1.0;
+    m[n - 1][n - 1] = 1.0;
+    for i in 1..n - 1 {
+        m[i][i - 1] = h;
+        m[i][i] = 4.0 * h;
+        m[i][i + 1] = h;
+        m[i][n] = 3.0 * (a[i + 1] - 2.0 * a[i] + a[i - 1]) / h;
+    }
+    // Gaussian elimination with partial pivoting, then back substitution.
+    for col in 0..n {
+        let p = (col..n)
+            .max_by(|&x, &y| m[x][col].abs().total_cmp(&m[y][col].abs()))
+            .unwrap();
+        m.swap(col, p);
+        for r in col + 1..n {
+            let factor = m[r][col] / m[col][col];
+            for j in col..=n {
+                m[r][j] -= factor * m[col][j];
+            }
+        }
+    }
+    let mut c = vec![0.0; n];
+    for r in (0..n).rev() {
+        let tail: f64 = (r + 1..n).map(|j| m[r][j] * c[j]).sum();
+        c[r] = (m[r][n] - tail) / m[r][r];
+    }
+    let i = (((t - t0) / h).floor() as usize).min(n - 2);
+    let b = (a[i + 1] - a[i]) / h - h * (2.0 * c[i] + c[i + 1]) / 3.0;
+    let d = (c[i + 1] - c[i]) / (3.0 * h);
+    let x = t - (t0 + i as f64 * h);
+    (
+        a[i] + b * x + c[i] * x * x + d * x * x * x,
+        b + 2.0 * c[i] * x + 3.0 * d * x * x,
+        2.0 * c[i] + 6.0 * d * x,
+    )
+}
+
+/// Unsmoothed samples at 10 Hz: every 1 ms sample and `sample` between
+/// them are the natural cubic spline through the rows, computed
+/// independently of the crate's spline.
+#[test]
+fn the_splines_are_the_textbook_natural_spline() {
+    let y = [0.0, 0.8, 0.3, -0.5, 1.2, 1.0, -0.2, 0.4, 0.9];
+    let mut text = String::from("time,x\n");
+    for (i, v) in y.iter().enumerate() {
+        text.push_str(&format!("{:.1},{v}\n", i as f64 / 10.0));
+    }
+    let table = Table::parse(&text).unwrap();
+    let tr = Trajectory::new(&table, &[ColumnMap::new(0, "x", 1.0)], 1, Smoothing::None).unwrap();
+    let m = tr.resample(0.001).unwrap();
+    assert_eq!(m.n_samples(), 801);
+    let near = |got: [f64; 3], want: (f64, f64, f64)| {
+        let want = [want.0, want.1, want.2];
+        got.iter()
+            .zip(want)
+            .all(|(g, w)| (g - w).abs() <= 1e-11 * (1.0 + w.abs()))
+    };
+    let (mut q, mut qd, mut qdd) = ([0.0], [0.0], [0.0]);
+    for i in 0..m.n_samples() {
+        m.row_into(i, &mut q, &mut qd, &mut qdd);
+        let want = textbook_spline(0.0, 0.1, &y, m.time(i));
+        assert!(
+            near([q[0], qd[0], qdd[0]], want),
+            "sample {i}: {:?} vs {want:?}",
+            [q[0], qd[0], qdd[0]]
+        );
+    }
+    for k in 0..997 {
+        let t = 0.8 * k as f64 / 997.0;
+        m.sample(t, &mut q, &mut qd, &mut qdd);
+        let want = textbook_spline(0.0, 0.1, &y, t);
+        assert!(
+            near([q[0], qd[0], qdd[0]], want),
+            "t = {t}: {:?} vs {want:?}",
+            [q[0], qd[0], qdd[0]]
+        );
+    }
+    // The knots are the rows.
+    for (i, v) in y.iter().enumerate() {
+        assert!(close(m.row(100 * i).0[0], *v, 1e-12));
+    }
+}
+
+/// What a motion holds is its splines' knots — 16 B (a value and a second
+/// derivative) per file row and padding row and prescribed coordinate,
+/// plus a slot per coordinate — whatever the model step: at 1 ms, 0.1 ms
+/// and as a cycle it holds the same bytes, and a file with twice the rows
+/// holds twice the knots.
+#[test]
+fn a_motion_holds_the_files_rows_not_its_steps() {
+    let slot = size_of::<Option<UniformSpline>>();
+    let ik = Table::parse(IK).unwrap();
+    let tr = ik_trajectory(&ik);
+    let pad = Butterworth::low_pass(6.0, tr.sample_rate_hz())
+        .unwrap()
+        .pad_length(ik.n_rows());
+    assert!(pad > 0 && pad < ik.n_rows());
+    let expected = 4 * slot + 3 * 16 * (ik.n_rows() + 2 * pad);
+    assert_eq!(tr.heap_bytes(), expected);
+    let (coarse, fine) = (tr.resample(0.001).unwrap(), tr.resample(0.0001).unwrap());
+    assert_eq!((coarse.n_samples(), fine.n_samples()), (3501, 35001));
+    assert_eq!(coarse.heap_bytes(), expected);
+    assert_eq!(fine.heap_bytes(), expected);
+    assert_eq!(
+        tr.normalise_cycle(1.0, 2.1, 101).unwrap().heap_bytes(),
+        expected
+    );
+    // Samples stored at 0.1 ms would be q, q̇, q̈ of four coordinates per step.
+    assert!(100 * fine.heap_bytes() < fine.n_samples() * 3 * 4 * size_of::<f64>());
+    let mut sizes = Vec::new();
+    for seconds in [6.0, 12.0] {
+        let table = csv_of(|t| (3.0 * t).sin(), 60.0, 0.0, seconds);
+        let rows = table.n_rows();
+        assert_eq!(rows, (60.0 * seconds) as usize + 1);
+        let smoothing = Smoothing::Butterworth { cutoff_hz: 6.0 };
+        let tr = Trajectory::new(&table, &[ColumnMap::new(0, "x", 1.0)], 2, smoothing).unwrap();
+        let pad = Butterworth::low_pass(6.0, tr.sample_rate_hz())
+            .unwrap()
+            .pad_length(rows);
+        for step in [0.001, 0.0001] {
+            let m = tr.resample(step).unwrap();
+            assert_eq!(
+                m.heap_bytes(),
+                2 * slot + 16 * (rows + 2 * pad),
+                "{seconds} s at {step} s"
+            );
+        }
+        sizes.push(tr.heap_bytes() - 2 * slot);
+    }
+    assert_eq!(sizes[1] - sizes[0], 16 * 360, "{sizes:?}");
+    // Hand-made samples are what they hold.
+    let m =
+        Motion::from_samples(vec![0.0, 1.0], 2, vec![0.0; 4], vec![0.0; 4], vec![0.0; 4]).unwrap();
+    assert_eq!(m.heap_bytes(), (2 + 3 * 4) * size_of::<f64>());
 }
 
 /// q = t³ (and 1 − 2t³) with exact q̇, q̈: the interpolation is exact

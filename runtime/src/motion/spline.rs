@@ -82,6 +82,12 @@ impl UniformSpline {
         self.start + (self.values.len() - 1) as f64 * self.step
     }
 
+    /// Bytes the spline holds on the heap: a value and a second derivative
+    /// per knot.
+    pub fn heap_bytes(&self) -> usize {
+        (self.values.capacity() + self.second.capacity()) * size_of::<f64>()
+    }
+
     /// `(S(t), S'(t), S''(t))`; `t` outside the knots is clamped to them.
     pub fn evaluate(&self, t: f64) -> (f64, f64, f64) {
         let n = self.values.len();

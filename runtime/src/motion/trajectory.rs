@@ -17,6 +17,10 @@
 //!    samples, padding included (so the spline's own end conditions fall
 //!    outside the data); q̇ and q̈ are its exact derivatives.
 //!
+//! A trajectory on a grid ([`Trajectory::resample`], a normalised cycle) is
+//! a [`Motion`] that keeps these splines and evaluates them per sample: no
+//! sample is stored, so its memory is the knots', at the file's rate.
+//!
 //! Why a Butterworth filter and not a smoothing spline: it is the method of
 //! the gait-analysis literature the motion files come from (OpenSim's own
 //! tools filter IK results this way), its one parameter is the cut-off a
@@ -32,7 +36,7 @@
 
 use super::butterworth::Butterworth;
 use super::error::{MotionError, MotionErrorKind as K, did_you_mean};
-use super::sampled::Motion;
+use super::sampled::{Grid, Motion};
 use super::spline::UniformSpline;
 use super::table::Table;
 
@@ -213,7 +217,8 @@ impl Trajectory {
 
     /// The trajectory sampled every `step` seconds over the whole data span
     /// (from the first time; the last sample is the last grid time not
-    /// after the data's end).
+    /// after the data's end). The motion keeps a copy of the splines and
+    /// evaluates them when a sample is asked for.
     pub fn resample(&self, step: f64) -> Result<Motion, MotionError> {
         self.resample_span(self.start, self.end, step)
     }
@@ -228,13 +233,16 @@ impl Trajectory {
         // Times as start + k·step (not accumulated); a relative slack so
         // that an end an exact number of steps away is included.
         let n = ((end - start) / step + 1e-9).floor() as usize + 1;
-        let times: Vec<f64> = (0..n).map(|k| start + k as f64 * step).collect();
-        Ok(self.sampled(times.clone(), &times, None))
+        Ok(Motion::on_grid(
+            self.clone(),
+            Grid::Steps { start, step, n },
+        ))
     }
 
     /// One cycle from `start` to `end` (s) normalised to 0‥100 %: `points`
     /// samples at equal fractions of the cycle, times in percent. q̇ and q̈
-    /// stay per second (SI), not per percent.
+    /// stay per second (SI), not per percent. Like [`Trajectory::resample`],
+    /// the motion evaluates a copy of the splines.
     pub fn normalise_cycle(
         &self,
         start: f64,
@@ -245,12 +253,28 @@ impl Trajectory {
             return Err(MotionError::new(K::BadCyclePoints { points }));
         }
         self.check_span(start, end, true)?;
-        let fraction = |k: usize| k as f64 / (points - 1) as f64;
-        let percent: Vec<f64> = (0..points).map(|k| 100.0 * fraction(k)).collect();
-        let seconds: Vec<f64> = (0..points)
-            .map(|k| start + fraction(k) * (end - start))
-            .collect();
-        Ok(self.sampled(percent, &seconds, Some((start, end))))
+        Ok(Motion::on_grid(
+            self.clone(),
+            Grid::Cycle {
+                start,
+                end,
+                n: points,
+            },
+        ))
+    }
+
+    /// Bytes the trajectory holds on the heap: per prescribed coordinate
+    /// two values per knot (the samples with their padding, and the
+    /// spline's second derivatives), plus one slot per coordinate.
+    pub fn heap_bytes(&self) -> usize {
+        let slots = self.splines.capacity() * size_of::<Option<UniformSpline>>();
+        slots
+            + self
+                .splines
+                .iter()
+                .flatten()
+                .map(UniformSpline::heap_bytes)
+                .sum::<usize>()
     }
 
     fn check_span(&self, start: f64, end: f64, strict: bool) -> Result<(), MotionError> {
@@ -265,18 +289,6 @@ impl Trajectory {
             }));
         }
         Ok(())
-    }
-
-    /// Evaluates at `seconds`, labelling the samples with `times`.
-    fn sampled(&self, times: Vec<f64>, seconds: &[f64], cycle: Option<(f64, f64)>) -> Motion {
-        let (n, f) = (times.len(), self.n_coords);
-        let (mut q, mut qd, mut qdd) = (vec![0.0; n * f], vec![0.0; n * f], vec![0.0; n * f]);
-        for (i, &t) in seconds.iter().enumerate() {
-            let row = i * f..(i + 1) * f;
-            self.evaluate(t, &mut q[row.clone()], &mut qd[row.clone()], &mut qdd[row]);
-        }
-        let prescribed = (0..f).map(|k| self.prescribed(k)).collect();
-        Motion::from_parts(times, f, q, qd, qdd, prescribed, cycle)
     }
 }
 
