@@ -97,14 +97,15 @@ fn bench(label: &str, cm: &CompiledModel, run: &InverseRun, rounds: usize) {
     let (mut clarabel_iterations, mut max_gap) = (Vec::new(), 0.0f64);
     let (mut q, mut qd, mut qdd) = (vec![0.0; f], vec![0.0; f], vec![0.0; f]);
     let mut r = vec![0.0; f * n];
+    let (mut mq, mut mqd, mut mqdd) = (vec![0.0; f], vec![0.0; f], vec![0.0; f]);
     for round in 0..rounds {
         for i in 0..run.motion.n_samples() {
-            let (mq, mqd, mqdd) = run.motion.row(i);
+            run.motion.row_into(i, &mut mq, &mut mqd, &mut mqdd);
             for k in 0..f {
                 let on = run.motion.prescribed(k);
                 (q[k], qd[k], qdd[k]) = if on { (mq[k], mqd[k], mqdd[k]) } else { (run.rest[k], 0.0, 0.0) };
             }
-            data.set_time(run.motion.times()[i]);
+            data.set_time(run.motion.time(i));
             data.set_q(&q);
             data.set_qd(&qd);
             data.set_qdd(&qdd);
