@@ -221,14 +221,18 @@ pub struct RecorderConfig {
 
 impl Default for RecorderConfig {
     /// 8192 records, 128 KiB chunks, flushed at least every 0.25 s, polled
-    /// every millisecond, Zstandard.
+    /// every millisecond, LZ4. LZ4 rather than Zstandard: float64 samples
+    /// compress by a few percent either way (`cargo bench -p hilc-runtime
+    /// --bench record`: 50.5 against 47.5 MB per simulated minute of
+    /// 100-field records at 1 kHz), and LZ4 writes them 2.3 times as fast,
+    /// so the writer's bursts next to the real-time loop are shorter.
     fn default() -> Self {
         RecorderConfig {
             queue_capacity: 8192,
             chunk_size: 128 * 1024,
             flush_interval: Duration::from_millis(250),
             poll_interval: Duration::from_millis(1),
-            compression: Compression::Zstd,
+            compression: Compression::Lz4,
         }
     }
 }
