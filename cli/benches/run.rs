@@ -172,6 +172,13 @@ fn real_run(p: &Prepared, job: &Job, out: Option<&Path>) -> (RunSummary, usize) 
     // `/rig_sequence` is written only during start-up and stop.
     let width = topics.iter().filter(|t| t.name != "/rig_sequence").map(|t| t.fields.len()).sum();
     let mut recorder = out.map(|path| start(path, topics, p.metadata.clone(), RecorderConfig::default()).expect("recorder"));
+    if recorder.is_some() {
+        // In a session the rig's start-up sequence (tare, approach, load,
+        // settle) takes seconds, while the writer writes the file's header,
+        // schemas and metadata; without it the loop's first steps would
+        // share the machine with that, which no real session does.
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
     let stop = AtomicBool::new(false);
     let progress = Progress::default();
     let sink = recorder.as_mut().map(|(_, s)| s);
