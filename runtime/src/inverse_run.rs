@@ -414,6 +414,13 @@ pub fn run_inverse_coupled(
         }
         steps += 1;
         times.add(compute_time(sink.as_deref()).as_secs_f64() * 1e9);
+        // The step's records are queued: the writer takes them while the
+        // loop waits for the next cycle (after the step time is taken).
+        if run.pacing == Pacing::RealTime
+            && let Some(s) = sink.as_deref()
+        {
+            s.nudge();
+        }
         progress.set(steps, t);
     } };
     let dropped_records = sink.as_deref().map_or(0, RecordSink::dropped);

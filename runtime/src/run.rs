@@ -736,6 +736,13 @@ pub fn run_forward_coupled(
         };
         last_step_ns = started.elapsed().saturating_sub(waited).as_secs_f64() * 1e9;
         times.add(last_step_ns);
+        // The step's records are queued: the writer takes them while the
+        // loop waits for the next cycle (after the step time is taken).
+        if run.pacing == Pacing::RealTime
+            && let Some(s) = sink.as_deref()
+        {
+            s.nudge();
+        }
     } };
     let dropped_records = sink.as_deref().map_or(0, RecordSink::dropped);
     stop_event(&mut sink, sim.state().t, &reason);

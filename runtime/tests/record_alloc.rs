@@ -35,6 +35,8 @@ fn push_allocates_nothing() {
             values[(i % 100) as usize] = i as f64;
             accepted += u64::from(sink.push(TopicId(0), i * 1_000_000, &values));
             accepted += u64::from(sink.push(TopicId(1), i * 1_000_000, &[1e-6, 0.0]));
+            // What a real-time loop does after its pushes.
+            sink.nudge();
             if i % 1000 == 0 {
                 sink.push_event(
                     i * 1_000_000,

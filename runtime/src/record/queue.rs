@@ -78,6 +78,10 @@ pub(crate) struct Shared {
     /// Message bytes of queued records that are in chunks handed to the
     /// operating system (written by the writer after each flush).
     pub flushed: AtomicU64,
+    /// The writer thread, once it runs (for [`RecordSink::nudge`]).
+    pub writer: std::sync::OnceLock<std::thread::Thread>,
+    /// Set by [`RecordSink::nudge`], cleared by the writer when it wakes.
+    pub nudged: AtomicBool,
 }
 
 // The sink moves into the real-time thread, the recorder may move anywhere.
@@ -262,6 +266,20 @@ impl RecordSink {
         };
         self.waited += started.elapsed();
         queued
+    }
+
+    /// Tells the writer that a cycle's records are queued, so that it
+    /// writes them now — while a paced loop waits for its next cycle —
+    /// rather than at a moment of its own that may fall into the next
+    /// step. For a real-time loop, after the step's pushes; an offline run
+    /// need not call it. Allocates nothing; wakes a parked writer (one
+    /// futex call) only if it is parked.
+    pub fn nudge(&self) {
+        if !self.shared.nudged.swap(true, Ordering::AcqRel)
+            && let Some(t) = self.shared.writer.get()
+        {
+            t.unpark();
+        }
     }
 
     /// Time the waiting pushes have spent waiting for the writer so far (a

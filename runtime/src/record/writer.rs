@@ -191,6 +191,7 @@ pub fn start(
         last_time_ns: 0,
         dropped_noted: 0,
         last_note: Instant::now(),
+        last_nudge: None,
         stats: RecordStats::default(),
         cfg,
         shared: shared.clone(),
@@ -199,6 +200,7 @@ pub fn start(
         .name("hilc-recorder".into())
         .spawn(move || state.run())
         .map_err(io_err)?;
+    let _ = shared.writer.set(thread.thread().clone());
     let recorder = Recorder {
         path: path.to_path_buf(),
         topics: topics.into_iter().map(|t| t.name).collect(),
@@ -241,6 +243,9 @@ impl Recorder {
 
     fn stop(&mut self) -> Result<RecordStats, RecordError> {
         self.shared.stop.store(true, Ordering::Release);
+        if let Some(t) = self.shared.writer.get() {
+            t.unpark();
+        }
         match self.thread.take() {
             Some(thread) => thread.join().map_err(|_| RecordError::WriterPanicked)?,
             None => Err(RecordError::WriterPanicked),
@@ -281,6 +286,8 @@ struct WriterThread {
     /// Drops already noted in the file, and when they were last looked at.
     dropped_noted: u64,
     last_note: Instant,
+    /// When a loop last nudged the writer.
+    last_nudge: Option<Instant>,
     stats: RecordStats,
     cfg: RecorderConfig,
     shared: Arc<Shared>,
@@ -338,7 +345,19 @@ impl WriterThread {
                 self.close_chunk()?;
             }
             if drained == 0 {
-                std::thread::sleep(self.cfg.poll_interval.max(Duration::from_micros(50)));
+                // A loop that nudges wakes the writer right after its
+                // pushes; the timeout is then only a safety net and long,
+                // so the writer does not wake on its own in the middle of
+                // the loop's next step.
+                let nudged = self.shared.nudged.swap(false, Ordering::AcqRel);
+                if nudged {
+                    self.last_nudge = Some(Instant::now());
+                }
+                let paced = self.last_nudge.is_some_and(|t| t.elapsed() < Duration::from_millis(100));
+                if !nudged {
+                    let wait = if paced { Duration::from_millis(20) } else { self.cfg.poll_interval };
+                    std::thread::park_timeout(wait.max(Duration::from_micros(50)));
+                }
             }
         }
     }
