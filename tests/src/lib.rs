@@ -8,3 +8,18 @@
 pub mod alloc;
 pub mod reference;
 pub mod rng;
+
+use std::path::{Path, PathBuf};
+
+/// The shipped models, `models/*.hil`, in name order.
+pub fn shipped_models() -> Vec<PathBuf> {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models");
+    let mut models: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "hil"))
+        .collect();
+    models.sort();
+    assert!(models.len() >= 9, "expected the shipped models in {}", dir.display());
+    models
+}

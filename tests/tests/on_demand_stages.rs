@@ -8,6 +8,7 @@ use hilc_cli::load_model;
 use hilc_compiler::{CompiledModel, Data, Engine, Stage};
 use hilc_lang::model::BodyId;
 use hilc_tests::rng::Rng;
+use hilc_tests::shipped_models;
 use std::path::{Path, PathBuf};
 
 const H: f64 = 1e-6;
@@ -94,17 +95,6 @@ fn force_jacobians_of_the_shipped_models_match_central_differences() {
     }
 }
 
-fn shipped_models() -> Vec<PathBuf> {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models");
-    let mut models: Vec<PathBuf> = std::fs::read_dir(&dir)
-        .expect("models/ exists")
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().is_some_and(|x| x == "hil"))
-        .collect();
-    models.sort();
-    assert!(models.len() >= 9, "expected the shipped models in {}", dir.display());
-    models
-}
 
 /// Every stage, the on-demand ones included, of every shipped model at
 /// random states: the JIT and the interpreter agree to 1e-14 relative in

@@ -13,19 +13,9 @@ use hilc_compiler::{CompiledModel, Data, Engine, SlotRange, Stage, compile};
 use hilc_lang::model::{BodyId, LigamentId, MuscleId};
 use hilc_runtime::linalg::cholesky_in_place;
 use hilc_tests::rng::Rng;
-use std::path::{Path, PathBuf};
+use hilc_tests::shipped_models;
+use std::path::Path;
 
-fn shipped_models() -> Vec<PathBuf> {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models");
-    let mut models: Vec<PathBuf> = std::fs::read_dir(&dir)
-        .expect("models/ exists")
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().is_some_and(|x| x == "hil"))
-        .collect();
-    models.sort();
-    assert!(models.len() >= 3, "expected the shipped models in {}", dir.display());
-    models
-}
 
 fn compile_file(path: &Path) -> CompiledModel {
     let loaded = load_model(path, &[]).unwrap_or_else(|f| panic!("{} does not check: {}", path.display(), f.message));

@@ -29,8 +29,9 @@ use hilc_runtime::motion::Motion;
 use hilc_runtime::record::{RecorderConfig, Topic, TopicId, start};
 use hilc_runtime::rig::coupling::Coupling;
 use hilc_runtime::run::{ChannelUnits, ForwardRun, Pacing, Progress, RunSummary, StopReason, rig_topics, run_forward_coupled, topics_with_loops};
+use hilc_tests::shipped_models;
 use hilc_tests::alloc::{Counting, allocations_in};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::sync::atomic::AtomicBool;
 
 #[global_allocator]
@@ -38,17 +39,6 @@ static GLOBAL: Counting = Counting;
 
 const INTEGRATORS: [Integrator; 4] = [Integrator::Euler, Integrator::SemiImplicitEuler, Integrator::Rk4, Integrator::LinearImplicitEuler];
 
-fn shipped_models() -> Vec<PathBuf> {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models");
-    let mut models: Vec<_> = std::fs::read_dir(&dir)
-        .expect("models/")
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().is_some_and(|x| x == "hil"))
-        .collect();
-    models.sort();
-    assert!(models.len() >= 9, "the shipped models in {}", dir.display());
-    models
-}
 
 /// The units `hilc run` records the channels of `path` in (free and
 /// measured coordinates, each loop row's residual), as it prepares
@@ -282,13 +272,7 @@ fn the_inverse_run_loop_allocates_the_same_over_n_and_2n_steps() {
 fn steps_of_every_model_and_integrator_allocate_nothing() {
     // The counter counts.
     assert!(allocations_in(|| drop(std::hint::black_box(vec![0u8; 16]))) >= 1);
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models");
-    let mut models: Vec<_> = std::fs::read_dir(&dir)
-        .expect("models/")
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().is_some_and(|x| x == "hil"))
-        .collect();
-    models.sort();
+    let models = shipped_models();
     let out = std::env::temp_dir().join(format!("hilc-alloc-{}.mcap", std::process::id()));
     for path in &models {
         let loaded = load_model(path, &[]).unwrap_or_else(|f| panic!("{}", f.message));
