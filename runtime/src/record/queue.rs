@@ -232,19 +232,7 @@ impl RecordSink {
         if self.width(topic) != Some(values.len()) {
             return false; // rejected and counted by `push`
         }
-        let started = std::time::Instant::now();
-        let mut rounds = 0u32;
-        let queued = loop {
-            if !self.writer_running() {
-                break self.push(topic, time_ns, values);
-            }
-            wait(&mut rounds);
-            if self.try_push(topic, time_ns, values) {
-                break true;
-            }
-        };
-        self.waited += started.elapsed();
-        queued
+        self.wait_for_room(|s| s.try_push(topic, time_ns, values), |s| s.push(topic, time_ns, values))
     }
 
     /// Queues an event like [`Self::push_event`], waiting as
@@ -253,14 +241,21 @@ impl RecordSink {
         if self.try_push_event(time_ns, code, text) {
             return true;
         }
+        self.wait_for_room(|s| s.try_push_event(time_ns, code, text), |s| s.push_event(time_ns, code, text))
+    }
+
+    /// Retries `attempt` until it queues the record, waiting between tries;
+    /// once the writer is gone, `last` pushes (or drops and counts) it.
+    /// The time spent is added to [`Self::waited`].
+    fn wait_for_room(&mut self, mut attempt: impl FnMut(&mut Self) -> bool, last: impl FnOnce(&mut Self) -> bool) -> bool {
         let started = std::time::Instant::now();
         let mut rounds = 0u32;
         let queued = loop {
             if !self.writer_running() {
-                break self.push_event(time_ns, code, text);
+                break last(self);
             }
             wait(&mut rounds);
-            if self.try_push_event(time_ns, code, text) {
+            if attempt(self) {
                 break true;
             }
         };
