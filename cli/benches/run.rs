@@ -11,8 +11,10 @@
 //!    scenario that names a rig, paced at 1 kHz against the clock by the
 //!    coupling (its real-time pacing, the cycle set to the 1 ms model step,
 //!    no start-up sequence): runs recording every topic alternating with
-//!    runs that record nothing, the ratio of their p99 against the target
-//!    1.05;
+//!    runs that record nothing, the loop's thread under the real-time
+//!    settings `hilc run` gives a paced run (`SCHED_FIFO` 80, memory
+//!    locked, where permitted); the ratio of their pooled p99, with a 90 %
+//!    interval from resampling the pairs of runs, against the target 1.05;
 //! 4. peak resident memory (VmHWM) of `hilc run` per model × scenario, as
 //!    written and lengthened, with the recording's size per simulated
 //!    minute (target: < 64 MB, flat over run length). A forward scenario is
@@ -38,6 +40,7 @@ use hilc_runtime::forward::Evaluator;
 use hilc_runtime::integrate::{Integrator, Simulation};
 use hilc_runtime::inverse_run::{InverseRun, inverse_topics, run_inverse_coupled};
 use hilc_runtime::motion::Table;
+use hilc_runtime::realtime::{DEFAULT_PRIORITY, RealTime};
 use hilc_runtime::record::{RecorderConfig, start};
 use hilc_runtime::rig::coupling::Sequence;
 use hilc_runtime::run::{ForwardRun, Pacing, Progress, RunSummary, StopReason, rig_topics, run_forward_coupled, topics};
@@ -160,7 +163,7 @@ fn report_step(steps: usize) {
 /// One run of the real loop of `job` with the scenario's rig (as
 /// `default_coupling` opens it from `p`), recording every topic to `out`
 /// when given. Returns the summary and the values recorded per step.
-fn real_run(p: &Prepared, job: &Job, out: Option<&Path>) -> (RunSummary, usize) {
+fn real_run(p: &Prepared, job: &Job, out: Option<&Path>, realtime: bool) -> (RunSummary, usize) {
     let mut coupling = default_coupling(p).unwrap_or_else(|f| panic!("{}", f.message));
     let mut topics = match job {
         Job::Forward(_) => topics(&p.compiled, &p.units),
@@ -182,10 +185,14 @@ fn real_run(p: &Prepared, job: &Job, out: Option<&Path>) -> (RunSummary, usize) 
     let stop = AtomicBool::new(false);
     let progress = Progress::default();
     let sink = recorder.as_mut().map(|(_, s)| s);
+    // As `hilc run` does for a paced run: after the writer is started, on
+    // the loop's thread only, left after the loop.
+    let rt = realtime.then(|| RealTime::enter(DEFAULT_PRIORITY));
     let summary = match job {
         Job::Forward(run) => run_forward_coupled(&p.compiled, run, coupling.as_mut(), sink, &stop, &progress),
         Job::Inverse(run) => run_inverse_coupled(&p.compiled, run, coupling.as_mut(), sink, &stop, &progress),
     };
+    drop(rt);
     if let Some((recorder, sink)) = recorder {
         drop(sink);
         recorder.finish().expect("recording finishes");
@@ -197,7 +204,7 @@ fn real_run(p: &Prepared, job: &Job, out: Option<&Path>) -> (RunSummary, usize) 
 }
 
 /// The step times a run's histogram holds, one value per step (each the
-/// middle of its bucket, ±2.3 %; the largest exact), so that the steps of
+/// middle of its bucket, ±0.6 %; the largest exact), so that the steps of
 /// several runs can be pooled.
 fn samples(s: &RunSummary) -> Vec<f64> {
     let t = &s.step_times;
@@ -212,7 +219,7 @@ fn pooled(p: &Prepared, job: &Job, out: Option<&Path>, steps: usize, max_runs: u
     let mut times = Vec::new();
     let mut runs = 0;
     loop {
-        let (s, width) = real_run(p, job, out);
+        let (s, width) = real_run(p, job, out, false);
         times.extend(samples(&s));
         runs += 1;
         if times.len() >= steps || runs >= max_runs || s.steps == 0 {
@@ -263,10 +270,55 @@ fn report_real_loop(scratch: &Scratch, steps: usize) {
     }
 }
 
+/// The p99 of the pooled step times of `runs` (each run's samples).
+fn pooled_p99<'a>(runs: impl Iterator<Item = &'a Vec<f64>>) -> f64 {
+    quantiles(runs.flatten().copied().collect()).1
+}
+
+/// A small deterministic generator (xorshift64*) for the bootstrap.
+struct Draw(u64);
+
+impl Draw {
+    fn below(&mut self, n: usize) -> usize {
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        (self.0.wrapping_mul(0x2545_F491_4F6C_DD1D) >> 11) as usize % n
+    }
+}
+
+/// The ratio of the pooled p99 of `on` to that of `off` (the k-th runs of
+/// both alternated, so they form pairs) and a 90 % interval for it from
+/// resampling the pairs (a bootstrap over runs: a load that lasts a run or
+/// longer, which sample-wise resampling would hide, widens it).
+fn p99_ratio(off: &[Vec<f64>], on: &[Vec<f64>]) -> (f64, f64, f64) {
+    let ratio = pooled_p99(on.iter()) / pooled_p99(off.iter());
+    let n = off.len().min(on.len());
+    if n < 2 {
+        return (ratio, f64::NAN, f64::NAN);
+    }
+    let mut draw = Draw(0x9E37_79B9_7F4A_7C15);
+    let mut ratios: Vec<f64> = (0..400)
+        .map(|_| {
+            let picks: Vec<usize> = (0..n).map(|_| draw.below(n)).collect();
+            pooled_p99(picks.iter().map(|&k| &on[k])) / pooled_p99(picks.iter().map(|&k| &off[k]))
+        })
+        .collect();
+    ratios.sort_by(f64::total_cmp);
+    let at = |p: f64| ratios[((ratios.len() - 1) as f64 * p).round() as usize];
+    (ratio, at(0.05), at(0.95))
+}
+
 /// Recording on vs. off in the real loop paced at 1 kHz.
 fn report_recording_effect(scratch: &Scratch, steps: usize) {
+    let rt = RealTime::enter(DEFAULT_PRIORITY);
+    let settings = rt.describe();
+    for problem in rt.problems() {
+        println!("real-time settings: {problem}");
+    }
+    drop(rt);
     println!(
-        "== effect of recording on the real loop at 1 kHz, every scenario with a rig (the coupling's real-time pacing with the cycle set to 1 ms, one model step per cycle; the scenario's sim rig, no start-up sequence): runs with every topic recorded and without a recording, alternating, until each has at least {steps} steps; target: p99 on / off < 1.05"
+        "== effect of recording on the real loop at 1 kHz, every scenario with a rig (the coupling's real-time pacing with the cycle set to 1 ms, one model step per cycle; the scenario's sim rig, no start-up sequence; the loop's thread as `hilc run` sets it for a paced run: {settings}; the writer an ordinary thread at nice 10): runs with every topic recorded and without a recording, alternating, until each has at least {steps} steps; the ratio of the pooled p99 with a 90 % interval from resampling the pairs of runs; target: p99 on / off < 1.05"
     );
     let out = scratch.0.join("paced.mcap");
     for (path, scenario, has_rig) in scenarios() {
@@ -292,13 +344,14 @@ fn report_recording_effect(scratch: &Scratch, steps: usize) {
             Job::Inverse(run) => Job::Inverse(InverseRun { pacing: Pacing::RealTime, ..run.clone() }),
         };
         // Alternating runs, so that a change in the machine's load affects
-        // both conditions alike.
-        let (mut off, mut on) = (Vec::new(), Vec::new());
+        // both conditions alike; the k-th runs of both form a pair.
+        let (mut off, mut on): (Vec<Vec<f64>>, Vec<Vec<f64>>) = (Vec::new(), Vec::new());
+        let count = |runs: &[Vec<f64>]| runs.iter().map(Vec::len).sum::<usize>();
         let (mut width, mut runs, mut dropped, mut misses, mut last) = (0, 0, 0, 0, None);
-        while (off.len() < steps || on.len() < steps) && runs < 400 {
+        while (count(&off) < steps || count(&on) < steps) && runs < 400 {
             for (record, into) in [(false, &mut off), (true, &mut on)] {
-                let (s, w) = real_run(&p, &job, record.then_some(out.as_path()));
-                into.extend(samples(&s));
+                let (s, w) = real_run(&p, &job, record.then_some(out.as_path()), true);
+                into.push(samples(&s));
                 width = w;
                 runs += 1;
                 dropped += s.dropped_records;
@@ -309,11 +362,11 @@ fn report_recording_effect(scratch: &Scratch, steps: usize) {
                 break;
             }
         }
-        let (m0, p0, x0) = quantiles(off);
-        let (m1, p1, x1) = quantiles(on);
-        let ratio = p1 / p0;
+        let (ratio, low, high) = p99_ratio(&off, &on);
+        let (m0, p0, x0) = quantiles(off.concat());
+        let (m1, p1, x1) = quantiles(on.concat());
         println!(
-            "{:<38} {width:>4} values/step  off: median {:>7.2} µs p99 {:>7.2} µs max {:>8.2} µs | on: median {:>7.2} µs p99 {:>7.2} µs max {:>8.2} µs | p99 on/off {ratio:.3} ({}) | {runs} runs, {dropped} records dropped, {misses} deadlines missed{}",
+            "{:<38} {width:>4} values/step  off: median {:>7.2} µs p99 {:>7.2} µs max {:>8.2} µs | on: median {:>7.2} µs p99 {:>7.2} µs max {:>8.2} µs | p99 on/off {ratio:.3} [{low:.3}, {high:.3}] ({}) | {runs} runs, {dropped} records dropped, {misses} deadlines missed{}",
             format!("{} / {scenario}", file_name(&path)),
             us(m0),
             us(p0),

@@ -102,6 +102,13 @@ enum Command {
         /// stderr is not a terminal), `never`.
         #[arg(long, value_enum, default_value = "auto")]
         progress: run::ProgressMode,
+        /// The `SCHED_FIFO` priority (1–99) of the loop of a run paced in
+        /// real time (`--rig udp://…`), which also locks the process's
+        /// memory; `0` leaves the scheduling alone. Without the privilege
+        /// (CAP_SYS_NICE, CAP_IPC_LOCK or the matching limits) the run goes
+        /// on as an ordinary thread and warns.
+        #[arg(long, default_value_t = hilc_runtime::realtime::DEFAULT_PRIORITY, value_parser = clap::value_parser!(u8).range(0..=99))]
+        priority: u8,
     },
     /// Put a simulated rig behind the UDP robot protocol (`docs/protocol.md`).
     Rig {
@@ -223,9 +230,20 @@ fn run(cli: Cli) -> Result<(), Failure> {
         }
         Command::Compile { file, sets } => eval::compile_report(&file, &parse_sets(&sets)?),
         Command::Eval { file, state, sets, interpret } => eval::eval(&file, state.as_deref(), &parse_sets(&sets)?, interpret),
-        Command::Run { file, scenario, out, rig, seed, rig_sets, sets, progress } => {
+        Command::Run { file, scenario, out, rig, seed, rig_sets, sets, progress, priority } => {
             let rig_sets = parse_numbers(&parse_sets(&rig_sets)?)?;
-            run::run(&file, scenario.as_deref(), out.as_deref(), &parse_sets(&sets)?, &rig, seed, &rig_sets, progress)
+            let sets = parse_sets(&sets)?;
+            let options = run::RunOptions {
+                scenario: scenario.as_deref(),
+                out: out.as_deref(),
+                sets: &sets,
+                rig: &rig,
+                seed,
+                rig_sets: &rig_sets,
+                progress,
+                priority,
+            };
+            run::run(&file, &options)
         }
         Command::Export { recording, csv } => run::export(&recording, &csv),
         Command::Rig { command } => rig::rig(command),

@@ -14,6 +14,7 @@ use hilc_runtime::integrate::{Integrator, State};
 use hilc_runtime::rig::coupling::{Coupling, Limits, RigBinding, Sequence};
 use hilc_runtime::rig::sim::{self, SimKind, SimOptions};
 use hilc_runtime::rig::udp::{UdpRig, UdpRigOptions};
+use hilc_runtime::realtime::RealTime;
 use hilc_runtime::rig::{Channel, Rig, RigSetup};
 use hilc_runtime::inverse_run::{InverseRun, inverse_topics_with_loops, run_inverse_coupled, worst_loop_violation};
 use hilc_runtime::rig::coupling::RigStop;
@@ -652,17 +653,26 @@ fn progress_thread(mode: ProgressMode, progress: Arc<Progress>, done: Arc<Atomic
         .ok()
 }
 
+/// What `hilc run` was asked besides the file.
+pub struct RunOptions<'a> {
+    pub scenario: Option<&'a str>,
+    pub out: Option<&'a Path>,
+    /// `--set NAME=VALUE` (with units).
+    pub sets: &'a [(String, String)],
+    /// `--rig`, as given.
+    pub rig: &'a str,
+    /// The seed of a simulated rig's noise.
+    pub seed: u64,
+    /// `--rig-set NAME=VALUE`, SI units.
+    pub rig_sets: &'a [(String, f64)],
+    pub progress: ProgressMode,
+    /// `SCHED_FIFO` priority of a real-time loop; 0 leaves the scheduling.
+    pub priority: u8,
+}
+
 /// `hilc run FILE --scenario NAME --out RUN.mcap [--rig …]`.
-pub fn run(
-    file: &Path,
-    scenario: Option<&str>,
-    out: Option<&Path>,
-    sets: &[(String, String)],
-    rig: &str,
-    seed: u64,
-    rig_sets: &[(String, f64)],
-    progress_mode: ProgressMode,
-) -> Result<(), Failure> {
+pub fn run(file: &Path, options: &RunOptions) -> Result<(), Failure> {
+    let &RunOptions { scenario, out, sets, rig, seed, rig_sets, progress: progress_mode, priority } = options;
     let choice = rig_choice(rig)?;
     let prepared = prepare(file, scenario, sets)?;
     let mut coupling = open_rig(&prepared, choice, seed, rig_sets)?;
@@ -695,6 +705,14 @@ pub fn run(
     let sink = recorder.as_mut().map(|(_, s)| s);
     let real_time = coupling.as_ref().is_some_and(|c| c.binding().real_time);
     let pacing = if real_time { Pacing::RealTime } else { Pacing::Offline };
+    // The loop's thread only, and after the writer and the progress printer
+    // are started (they must not inherit SCHED_FIFO); left after the loop.
+    let rt = real_time.then(|| RealTime::enter(priority));
+    if let Some(rt) = &rt {
+        for problem in rt.problems() {
+            eprintln!("warning: {problem}");
+        }
+    }
     let summary = match &prepared.job {
         Job::Forward(run) => {
             let run = ForwardRun { pacing, ..run.clone() };
@@ -706,11 +724,13 @@ pub fn run(
         }
     };
     let wall = started.elapsed();
+    let rt_report = rt.map(|rt| format!("\nreal time: {}", rt.describe()));
     done.store(true, Ordering::Relaxed);
     if let Some(p) = printer {
         let _ = p.join();
     }
     let mut report = summarise(&prepared, &summary, wall);
+    report += rt_report.as_deref().unwrap_or_default();
     if let Some((recorder, sink)) = recorder {
         drop(sink);
         let path: PathBuf = recorder.path().to_path_buf();

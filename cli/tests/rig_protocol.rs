@@ -249,7 +249,25 @@ fn a_run_over_the_protocol_records_what_the_in_process_rig_records() {
             .arg(dir.join(out))
             .output()
             .expect("hilc runs");
-        assert!(o.status.success(), "--rig {rig}: {}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+        let (stdout, stderr) = (String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+        assert!(o.status.success(), "--rig {rig}: {stdout}{stderr}");
+        // Only a run paced by the robot's clock takes the real-time
+        // settings, and it says which it got; what was refused is warned.
+        let line = stdout.lines().find(|l| l.starts_with("real time: "));
+        if rig.starts_with("udp://") {
+            let line = line.unwrap_or_else(|| panic!("no `real time:` line in\n{stdout}"));
+            assert_eq!(line.contains("SCHED_FIFO priority 80"), !stderr.contains("warning: no real-time priority"), "{line}\n{stderr}");
+            assert_eq!(line.contains("memory locked"), !stderr.contains("warning: memory not locked"), "{line}\n{stderr}");
+            // Locking must not make resident what the process only maps
+            // (the checker's deep stack): the run stays as small as offline.
+            let peak: f64 = stdout
+                .lines()
+                .find_map(|l| l.strip_prefix("peak resident memory: ")?.strip_suffix(" MB")?.parse().ok())
+                .unwrap_or_else(|| panic!("no peak memory in\n{stdout}"));
+            assert!(peak < 64.0, "peak resident memory {peak} MB with the real-time settings");
+        } else {
+            assert!(line.is_none(), "an offline run took real-time settings: {stdout}");
+        }
         let csv = dir.join(format!("{out}.csv.d"));
         let e = Process::new(env!("CARGO_BIN_EXE_hilc")).arg("export").arg(dir.join(out)).arg("--csv").arg(&csv).output().unwrap();
         assert!(e.status.success());

@@ -27,6 +27,7 @@
 //! extrapolated. Not run by `cargo test`; the numbers depend on the machine
 //! and its load.
 
+use hilc_runtime::realtime::{DEFAULT_PRIORITY, RealTime};
 use hilc_runtime::rig::sim::{self, RobotConfig, SimKind, SimOptions};
 use hilc_runtime::rig::udp::{ServeOptions, UdpRig, UdpRigOptions, serve};
 use hilc_runtime::rig::{Channel, Command, Exchange, Measurement, Rig, RigSetup, StopCode};
@@ -41,77 +42,6 @@ const SPIN_BEFORE: Duration = Duration::from_micros(150);
 const MODEL_WORK: Duration = Duration::from_micros(10);
 /// Cycles run before the measured ones (sockets, caches, page faults).
 const WARMUP: u64 = 50;
-
-/// The real-time settings of the process, through libc directly.
-#[cfg(target_os = "linux")]
-mod rt {
-    use std::io;
-
-    const MCL_CURRENT: i32 = 1;
-    const MCL_FUTURE: i32 = 2;
-    const SCHED_FIFO: i32 = 1;
-
-    #[repr(C)]
-    struct SchedParam {
-        sched_priority: i32,
-    }
-
-    unsafe extern "C" {
-        fn mlockall(flags: i32) -> i32;
-        fn sched_setscheduler(pid: i32, policy: i32, param: *const SchedParam) -> i32;
-    }
-
-    /// Locks every current and future page of the process in memory.
-    pub fn lock_memory() -> io::Result<()> {
-        // SAFETY: plain system call without pointers.
-        let r = unsafe { mlockall(MCL_CURRENT | MCL_FUTURE) };
-        if r == 0 { Ok(()) } else { Err(io::Error::last_os_error()) }
-    }
-
-    /// Puts the calling thread under `SCHED_FIFO` at `priority`.
-    pub fn fifo(priority: i32) -> io::Result<()> {
-        let param = SchedParam { sched_priority: priority };
-        // SAFETY: `param` is a valid `struct sched_param` for the call.
-        let r = unsafe { sched_setscheduler(0, SCHED_FIFO, &param) };
-        if r == 0 { Ok(()) } else { Err(io::Error::last_os_error()) }
-    }
-}
-
-/// Why a real-time call failed, for the report.
-#[cfg(target_os = "linux")]
-fn why(e: &std::io::Error) -> String {
-    if e.kind() == std::io::ErrorKind::PermissionDenied {
-        format!("not permitted ({e})")
-    } else {
-        format!("failed ({e})")
-    }
-}
-
-/// Tries the real-time settings; the names of those now in effect.
-fn enable_realtime() -> Vec<&'static str> {
-    #[allow(unused_mut)]
-    let mut on = Vec::new();
-    #[cfg(target_os = "linux")]
-    {
-        match rt::lock_memory() {
-            Ok(()) => {
-                println!("mlockall(MCL_CURRENT | MCL_FUTURE): ok");
-                on.push("mlockall");
-            }
-            Err(e) => println!("mlockall(MCL_CURRENT | MCL_FUTURE): {}", why(&e)),
-        }
-        match rt::fifo(80) {
-            Ok(()) => {
-                println!("sched_setscheduler(0, SCHED_FIFO, 80): ok");
-                on.push("SCHED_FIFO 80");
-            }
-            Err(e) => println!("sched_setscheduler(0, SCHED_FIFO, 80): {}", why(&e)),
-        }
-    }
-    #[cfg(not(target_os = "linux"))]
-    println!("real-time settings: only tried on Linux");
-    on
-}
 
 fn setup(cycle: f64) -> RigSetup {
     RigSetup { cycle, position: vec![Channel::new("x", "m")], force: Vec::new(), torque_feedback: true }
@@ -354,16 +284,21 @@ fn main() {
         }
     };
     run_all("default", &mut runs);
-    let on = enable_realtime();
-    if on.is_empty() {
+    // Held to the end: the scheduling and the locked memory stay in effect.
+    let rt = RealTime::enter(DEFAULT_PRIORITY);
+    for problem in rt.problems() {
+        println!("real-time settings: {problem}");
+    }
+    let on = rt.priority().is_some() || rt.memory_locked();
+    if !on {
         println!("real-time settings: none in effect; only the default-scheduling runs were made");
     } else {
-        println!("real-time settings in effect: {} (the server's thread inherits the scheduling)", on.join(" + "));
+        println!("real-time settings in effect: {} (the server's thread inherits the scheduling)", rt.describe());
         run_all("RT", &mut runs);
     }
     println!();
     print_table(&runs, quick);
-    if !on.is_empty() {
-        println!("RT = {}", on.join(" + "));
+    if on {
+        println!("RT = {}", rt.describe());
     }
 }

@@ -8,12 +8,18 @@
 //! - the latency of one `push` while the writer runs, paced at 20 kHz,
 //!   against the same loop that does not record (median, p99, p99.9, max).
 //!
-//! Not run by `cargo test`; the numbers depend on the machine.
+//! - one cycle's pushes of a real-time loop at 1 kHz (seven records, 196
+//!   values, as the THR walking scenario records), the loop's thread under
+//!   the real-time settings, against the same spot without them.
+//!
+//! `HILC_BENCH_PART=throughput,size,latency,cycle` picks parts. Not run by
+//! `cargo test`; the numbers depend on the machine.
 
 use std::hint::black_box;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
+use hilc_runtime::realtime::{DEFAULT_PRIORITY, RealTime};
 use hilc_runtime::record::{self, Compression, RecorderConfig, Topic, TopicId};
 
 const WIDTH: usize = 100;
@@ -107,6 +113,23 @@ fn paced(n: usize, period: Duration, mut body: impl FnMut(u64) -> u64) -> Vec<u6
 fn main() {
     let dir = scratch();
     println!("hilc-runtime recorder, {WIDTH}-field records\n");
+    let part = |name: &str| std::env::var("HILC_BENCH_PART").map_or(true, |v| v.split(',').any(|p| p.trim() == name));
+    if part("throughput") {
+        throughput(&dir);
+    }
+    if part("size") {
+        size(&dir);
+    }
+    if part("latency") {
+        latency(&dir);
+    }
+    if part("cycle") {
+        cycle_pushes(&dir);
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+fn throughput(dir: &Path) {
 
     println!("sustained throughput (200 000 records, smooth signals)");
     for compression in [Compression::None, Compression::Lz4, Compression::Zstd] {
@@ -119,6 +142,9 @@ fn main() {
         );
     }
 
+}
+
+fn size(dir: &Path) {
     println!("\nfile size per simulated minute at 1 kHz (60 000 records)");
     for (name, fill) in [
         ("smooth", smooth as fn(u64, &mut [f64; WIDTH])),
@@ -134,6 +160,9 @@ fn main() {
         }
     }
 
+}
+
+fn latency(dir: &Path) {
     println!("\npush latency, paced at 20 kHz for 3 s (60 000 pushes), in ns");
     let n = 60_000;
     let period = Duration::from_micros(50);
@@ -165,5 +194,77 @@ fn main() {
         );
     }
     println!("  dropped while paced: {dropped}");
-    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Sleeps until shortly before `deadline`, then spins to it (the
+/// coupling's real-time pacing).
+fn wait_until(deadline: Instant, mut before: impl FnMut()) {
+    let now = Instant::now();
+    if deadline > now + Duration::from_micros(200) {
+        std::thread::sleep(deadline - now - Duration::from_micros(150));
+    }
+    before();
+    while Instant::now() < deadline {
+        std::hint::spin_loop();
+    }
+}
+
+/// One cycle's records of a real-time loop at 1 kHz, as the run loops push
+/// them: the topics of the THR walking scenario's recording (196 values in
+/// seven records), the loop's thread under the real-time settings of a
+/// paced run, the writer nudged after each cycle. Timed: the cycle's pushes
+/// alone, against the same spot without them.
+fn cycle_pushes(dir: &Path) {
+    const WIDTHS: [usize; 7] = [84, 49, 21, 21, 7, 7, 7];
+    const CYCLES: usize = 20_000;
+    let topics: Vec<Topic> = WIDTHS
+        .iter()
+        .enumerate()
+        .map(|(t, &w)| Topic::new(format!("/t{t}"), (0..w).map(|k| (format!("x{k}"), "1"))))
+        .collect();
+    let values: Vec<Vec<f64>> = WIDTHS.iter().map(|&w| (0..w).map(|k| k as f64 * 0.25).collect()).collect();
+    println!(
+        "\none cycle's pushes at 1 kHz ({} records, {} values), sleep-then-spin pacing, {} cycles, in ns",
+        WIDTHS.len(),
+        WIDTHS.iter().sum::<usize>(),
+        CYCLES
+    );
+    let (recorder, mut sink) =
+        record::start(&dir.join("cycle.mcap"), topics, Vec::new(), RecorderConfig::default()).unwrap();
+    std::thread::sleep(Duration::from_millis(50));
+    let rt = RealTime::enter(DEFAULT_PRIORITY);
+    println!("  loop thread: {}", rt.describe());
+    // The three kinds of cycle in turn, so that each sees the same machine.
+    let mut times: [Vec<u64>; 3] = std::array::from_fn(|_| Vec::with_capacity(CYCLES / 3 + 1));
+    let start = Instant::now();
+    for i in 0..CYCLES {
+        let kind = i % 3;
+        wait_until(start + Duration::from_millis(i as u64 + 1), || {
+            if kind == 2 {
+                sink.prepare();
+            }
+        });
+        let t0 = Instant::now();
+        if kind == 0 {
+            black_box(&values);
+        } else {
+            for (t, v) in values.iter().enumerate() {
+                black_box(sink.push(TopicId(t as u16), i as u64 * 1_000_000, black_box(v)));
+            }
+        }
+        times[kind].push(t0.elapsed().as_nanos() as u64);
+        if kind != 0 {
+            sink.nudge();
+        }
+    }
+    drop(rt);
+    let dropped = sink.dropped();
+    drop(sink);
+    recorder.finish().unwrap();
+    let names = ["no recording", "pushes", "pushes, prepared"];
+    for (name, ns) in names.iter().zip(times) {
+        let d = distribution(ns);
+        println!("  {name:<18} median {:>6}  p99 {:>6}  p99.9 {:>6}  max {:>7}", d.median, d.p99, d.p999, d.max);
+    }
+    println!("  dropped: {dropped}");
 }

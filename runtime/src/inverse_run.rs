@@ -309,7 +309,13 @@ pub fn run_inverse_coupled(
             break StopReason::Interrupted;
         }
         if let Some(c) = coupling.as_deref_mut() {
-            c.wait_for_cycle();
+            // The recording's ring is warmed while the loop spins on the
+            // deadline, so the step's pushes find it in the cache.
+            c.wait_for_cycle_then(|| {
+                if let Some(s) = sink.as_deref_mut() {
+                    s.prepare();
+                }
+            });
         }
         let started = Instant::now();
         let waited_before = sink.as_deref().map(RecordSink::waited);
@@ -417,7 +423,7 @@ pub fn run_inverse_coupled(
         // The step's records are queued: the writer takes them while the
         // loop waits for the next cycle (after the step time is taken).
         if run.pacing == Pacing::RealTime
-            && let Some(s) = sink.as_deref()
+            && let Some(s) = sink.as_deref_mut()
         {
             s.nudge();
         }

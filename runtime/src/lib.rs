@@ -8,6 +8,7 @@
 //! - [`motion`]: measured motions (OpenSim `.mot`/`.sto`, CSV) smoothed and
 //!   differentiated into q, q̇, q̈ on the model's step.
 //! - [`optimize`]: static optimisation, loop and muscle redundancy (the per-step QPs).
+//! - [`realtime`]: memory locking and `SCHED_FIFO` for the thread of a paced loop.
 //! - [`reactions`]: reactions completed with muscle and loop forces; the outputs the runtime owns.
 //! - [`record`]: every step of a run to an MCAP file, read back, CSV export.
 //! - [`rig`]: the HiL exchange with a robot, simulated rigs, the UDP protocol.
@@ -21,6 +22,7 @@ pub mod linalg;
 pub mod motion;
 pub mod optimize;
 pub mod reactions;
+pub mod realtime;
 pub mod record;
 pub mod rig;
 pub mod run;

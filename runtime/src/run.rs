@@ -160,8 +160,9 @@ pub mod flags {
 }
 
 /// A distribution of step compute times in a fixed log-spaced histogram
-/// (no allocation while recording): 50 buckets per decade from 10 ns to
-/// 10 s, so a quantile is known to within ±2.3 %.
+/// (no allocation while recording): 200 buckets per decade from 10 ns to
+/// 10 s, so a quantile is known to within ±0.6 % (fine enough to tell a
+/// 5 % change of a p99 from none).
 #[derive(Clone, Debug)]
 pub struct StepTimes {
     buckets: [u64; StepTimes::BUCKETS],
@@ -176,8 +177,8 @@ impl Default for StepTimes {
 }
 
 impl StepTimes {
-    const PER_DECADE: f64 = 50.0;
-    const BUCKETS: usize = 450;
+    const PER_DECADE: f64 = 200.0;
+    const BUCKETS: usize = 1800;
 
     /// Adds one step time, ns.
     pub fn add(&mut self, ns: f64) {
@@ -221,7 +222,7 @@ mod tests {
         }
         for (p, exact) in [(0.5, 5000.0), (0.99, 9900.0), (0.01, 100.0)] {
             let q = h.quantile(p);
-            assert!((q / exact - 1.0).abs() < 0.03, "p{p}: {q} vs {exact}");
+            assert!((q / exact - 1.0).abs() < 0.007, "p{p}: {q} vs {exact}");
         }
         assert_eq!(h.max(), 10_000.0);
         assert_eq!(h.count(), 1000);
@@ -659,7 +660,13 @@ pub fn run_forward_coupled(
     }
     let reason = if let Some(r) = early { r } else { loop {
         if let Some(c) = coupling.as_deref_mut() {
-            c.wait_for_cycle();
+            // The recording's ring is warmed while the loop spins on the
+            // deadline, so the step's pushes find it in the cache.
+            c.wait_for_cycle_then(|| {
+                if let Some(s) = sink.as_deref_mut() {
+                    s.prepare();
+                }
+            });
         }
         let started = Instant::now();
         let waited_before = sink.as_deref().map(RecordSink::waited);
@@ -739,7 +746,7 @@ pub fn run_forward_coupled(
         // The step's records are queued: the writer takes them while the
         // loop waits for the next cycle (after the step time is taken).
         if run.pacing == Pacing::RealTime
-            && let Some(s) = sink.as_deref()
+            && let Some(s) = sink.as_deref_mut()
         {
             s.nudge();
         }

@@ -82,10 +82,12 @@ fn round_trip_is_bit_identical_with_names_units_and_metadata() {
     let dir = scratch("round_trip");
     for compression in [Compression::None, Compression::Lz4, Compression::Zstd] {
         let path = dir.join(format!("{compression:?}.mcap"));
-        // small chunks so the recording spans many of them
+        // Small chunks so the recording spans many of them; a small queue
+        // so the ring wraps many times under the nudges' warming stores.
         let cfg = RecorderConfig {
             chunk_size: 4096,
             compression,
+            queue_capacity: 64,
             ..RecorderConfig::default()
         };
         let (recorder, mut sink) = record::start(&path, topics(), metadata(), cfg).unwrap();
@@ -95,20 +97,21 @@ fn round_trip_is_bit_identical_with_names_units_and_metadata() {
         for i in 0..3000u64 {
             let t = i * 1_000_000 + 7;
             let state = [values.next(), values.next(), values.next()];
-            while !sink.push(TopicId(0), t, &state) {
-                std::thread::yield_now();
-            }
+            assert!(sink.push_waiting(TopicId(0), t, &state));
             written[0].push((t, state.to_vec()));
             if i % 3 == 0 {
                 let forces = [values.next(), values.next()];
-                while !sink.push(TopicId(1), t, &forces) {
-                    std::thread::yield_now();
-                }
+                assert!(sink.push_waiting(TopicId(1), t, &forces));
                 written[1].push((t, forces.to_vec()));
             }
             if i == 1500 {
-                assert!(sink.push_event(t, 2, "dislocation: \"hip\" head left the cup"));
+                assert!(sink.push_event_waiting(t, 2, "dislocation: \"hip\" head left the cup"));
             }
+            // As a real-time loop does after a cycle's pushes and before
+            // the next: wakes the writer, warms the free slots ahead, which
+            // must leave the queued records untouched.
+            sink.nudge();
+            sink.prepare();
         }
         assert_eq!(sink.dropped(), 0);
         let stats = recorder.finish().unwrap();

@@ -35,8 +35,10 @@ fn push_allocates_nothing() {
             values[(i % 100) as usize] = i as f64;
             accepted += u64::from(sink.push(TopicId(0), i * 1_000_000, &values));
             accepted += u64::from(sink.push(TopicId(1), i * 1_000_000, &[1e-6, 0.0]));
-            // What a real-time loop does after its pushes.
+            // What a real-time loop does after its pushes, and before the
+            // next cycle's.
             sink.nudge();
+            sink.prepare();
             if i % 1000 == 0 {
                 sink.push_event(
                     i * 1_000_000,

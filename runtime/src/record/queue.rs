@@ -26,6 +26,7 @@
 //! offline run ([`RecordSink::push_waiting`]) keep it below one chunk plus
 //! one message.
 
+use std::mem::MaybeUninit;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 
@@ -61,6 +62,8 @@ pub(crate) const HEADER_WORDS: usize = 2;
 pub(crate) const EVENT_WORDS: usize = HEADER_WORDS + 1 + EVENT_TEXT_CAPACITY / 8;
 /// First word of an event record (never a topic index).
 const EVENT_TAG: u64 = u64::MAX;
+/// Ring words per 64-byte cache line.
+const CACHE_LINE_WORDS: usize = 64 / std::mem::size_of::<u64>();
 
 /// State shared by the sink, the writer thread and the [`super::Recorder`].
 #[derive(Debug, Default)]
@@ -110,6 +113,11 @@ pub struct RecordSink {
     unflushed_limit: u64,
     /// Time the waiting pushes have spent waiting.
     waited: std::time::Duration,
+    /// Ring words queued since the last [`Self::nudge`]: what a cycle
+    /// writes, and so how far ahead the nudge warms the ring.
+    cycle_words: usize,
+    /// What the last nudged cycle wrote: how far [`Self::prepare`] warms.
+    next_cycle_words: usize,
     shared: Arc<Shared>,
 }
 
@@ -128,6 +136,8 @@ impl RecordSink {
             queued_bytes: 0,
             unflushed_limit,
             waited: std::time::Duration::ZERO,
+            cycle_words: 0,
+            next_cycle_words: 0,
             shared,
         }
     }
@@ -153,12 +163,13 @@ impl RecordSink {
             .producer
             .write_chunk_uninit(HEADER_WORDS + values.len())
         {
-            Ok(chunk) => {
-                let words = [u64::from(topic.0), time_ns]
-                    .into_iter()
-                    .chain(values.iter().map(|v| v.to_bits()));
-                chunk.fill_from_iter(words);
+            Ok(mut chunk) => {
+                let (a, b) = chunk.as_mut_slices();
+                fill(a, b, [u64::from(topic.0), time_ns], values);
+                // SAFETY: `fill` wrote every slot of the chunk.
+                unsafe { chunk.commit_all() };
                 self.queued_bytes += sample_message_bytes(values.len());
+                self.cycle_words += HEADER_WORDS + values.len();
                 true
             }
             Err(_) => self.drop_one(),
@@ -183,6 +194,7 @@ impl RecordSink {
                     .map(|c| u64::from_le_bytes(c.try_into().unwrap_or([0; 8])));
                 chunk.fill_from_iter(head.into_iter().chain(text_words));
                 self.queued_bytes += event_message_bytes(len);
+                self.cycle_words += EVENT_WORDS;
                 true
             }
             Err(_) => self.drop_one(),
@@ -269,12 +281,38 @@ impl RecordSink {
     /// step. For a real-time loop, after the step's pushes; an offline run
     /// need not call it. Allocates nothing; wakes a parked writer (one
     /// futex call) only if it is parked.
-    pub fn nudge(&self) {
+    pub fn nudge(&mut self) {
         if !self.shared.nudged.swap(true, Ordering::AcqRel)
             && let Some(t) = self.shared.writer.get()
         {
             t.unpark();
         }
+        self.next_cycle_words = std::mem::take(&mut self.cycle_words);
+    }
+
+    /// Warms the part of the ring the next cycle will write — as many
+    /// words as the last [`Self::nudge`]ed cycle wrote — with one store per
+    /// cache line of the free slots, never committed (the slots stay free),
+    /// so that its pushes copy into lines already in this core's cache
+    /// instead of missing on each: after a paced loop's sleep the lines,
+    /// last read by the writer on its own core, are not. Call it shortly
+    /// before the cycle, e.g. while the loop spins on its deadline.
+    /// Allocates nothing, never blocks.
+    pub fn prepare(&mut self) {
+        let words = self.next_cycle_words.min(self.producer.slots());
+        if let Ok(mut chunk) = self.producer.write_chunk_uninit(words) {
+            let (a, b) = chunk.as_mut_slices();
+            for part in [a, b] {
+                for slot in part.iter_mut().step_by(CACHE_LINE_WORDS) {
+                    // SAFETY: `slot` is a valid, writable, aligned slot of
+                    // the ring; the volatile store keeps the compiler from
+                    // dropping a write it could see nobody reads.
+                    unsafe { std::ptr::write_volatile(slot.as_mut_ptr(), 0) };
+                }
+            }
+            // Dropped uncommitted: the slots stay free.
+        }
+        std::hint::black_box(&self.widths[..]);
     }
 
     /// Time the waiting pushes have spent waiting for the writer so far (a
@@ -335,6 +373,31 @@ impl RecordSink {
         self.rejected += 1;
         self.shared.rejected.store(self.rejected, Ordering::Relaxed);
         false
+    }
+}
+
+/// Writes `header` and the bits of `values` into the slots `a` then `b` (a
+/// chunk of the ring, `a.len() + b.len() == 2 + values.len()`), as plain
+/// slice copies the compiler turns into wide moves.
+#[inline]
+fn fill(a: &mut [MaybeUninit<u64>], b: &mut [MaybeUninit<u64>], header: [u64; HEADER_WORDS], values: &[f64]) {
+    debug_assert_eq!(a.len() + b.len(), HEADER_WORDS + values.len());
+    let mut k = 0;
+    for word in header {
+        let slot = if k < a.len() { &mut a[k] } else { &mut b[k - a.len()] };
+        slot.write(word);
+        k += 1;
+    }
+    // The values fill what is left of `a`, then `b`.
+    let in_a = a.len().saturating_sub(HEADER_WORDS).min(values.len());
+    let (first, rest) = values.split_at(in_a);
+    let b_start = HEADER_WORDS.saturating_sub(a.len());
+    let a_start = HEADER_WORDS.min(a.len());
+    for (slot, v) in a[a_start..].iter_mut().zip(first) {
+        slot.write(v.to_bits());
+    }
+    for (slot, v) in b[b_start..].iter_mut().zip(rest) {
+        slot.write(v.to_bits());
     }
 }
 

@@ -293,28 +293,10 @@ struct WriterThread {
     shared: Arc<Shared>,
 }
 
-/// Lowers the calling thread's scheduling priority to nice 10, so that on
-/// a machine with few cores the writer's bursts (encoding, compressing a
-/// chunk, the write) give way to the real-time loop. On Linux the nice
-/// value belongs to the thread (`setpriority(PRIO_PROCESS, 0, …)` from a
-/// thread changes that thread only); elsewhere, and if the call fails,
-/// nothing changes.
-fn yield_to_the_loop() {
-    #[cfg(target_os = "linux")]
-    {
-        unsafe extern "C" {
-            fn setpriority(which: i32, who: u32, prio: i32) -> i32;
-        }
-        const PRIO_PROCESS: i32 = 0;
-        // SAFETY: setpriority takes plain integers and touches no memory of
-        // ours; its result is only a status.
-        let _ = unsafe { setpriority(PRIO_PROCESS, 0, 10) };
-    }
-}
-
 impl WriterThread {
     fn run(mut self) -> Result<RecordStats, RecordError> {
-        yield_to_the_loop();
+        // Ordinary scheduling at nice 10, whatever the starting thread had.
+        crate::realtime::background();
         let shared = self.shared.clone();
         let result = self.run_loop().and_then(|()| self.close());
         if result.is_err() {

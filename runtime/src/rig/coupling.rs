@@ -465,6 +465,17 @@ impl Coupling {
     /// no-op otherwise). [`Coupling::exchange`] does not wait: the run loop
     /// calls this first, so that its step time is compute time only.
     pub fn wait_for_cycle(&mut self) {
+        self.wait_for_cycle_then(|| {});
+    }
+
+    /// [`Self::wait_for_cycle`], calling `prepare` once shortly before the
+    /// cycle is due — after the sleep, before the last ~150 µs are spun
+    /// (or at once when the cycle is already due): the moment to warm what
+    /// the cycle will touch first (the recording's ring,
+    /// [`crate::record::RecordSink::prepare`]), so that the caches the
+    /// sleep let go cold are warm when the step starts. Not called for a
+    /// run not paced in real time.
+    pub fn wait_for_cycle_then(&mut self, prepare: impl FnOnce()) {
         if !self.b.real_time {
             return;
         }
@@ -479,6 +490,7 @@ impl Coupling {
         self.cycles_since_epoch += 1;
         let now = Instant::now();
         if now > deadline {
+            prepare();
             // The last cycle's work ran past this cycle's deadline: counted
             // with how late; more than a cycle late, the clock starts anew
             // (no burst of cycles to catch up).
@@ -495,6 +507,7 @@ impl Coupling {
         if deadline > now + Duration::from_micros(200) {
             std::thread::sleep(deadline - now - Duration::from_micros(150));
         }
+        prepare();
         while Instant::now() < deadline {
             std::hint::spin_loop();
         }
