@@ -13,8 +13,11 @@
 //!    no start-up sequence): runs recording every topic alternating with
 //!    runs that record nothing, the loop's thread under the real-time
 //!    settings `hilc run` gives a paced run (`SCHED_FIFO` 80, memory
-//!    locked, where permitted); the ratio of their pooled p99, with a 90 %
-//!    interval from resampling the pairs of runs, against the target 1.05;
+//!    locked, on a CPU of its own, where permitted), and within runs that
+//!    record every other step, the steps that record against those that do
+//!    not (the same machine at the same moments); the ratio of their pooled
+//!    p99, with a 90 % interval from resampling the pairs, against the
+//!    target 1.05;
 //! 4. peak resident memory (VmHWM) of `hilc run` per model × scenario, as
 //!    written and lengthened, with the recording's size per simulated
 //!    minute (target: < 64 MB, flat over run length). A forward scenario is
@@ -28,7 +31,9 @@
 //!    rig both runs are repeated with `--rig none`.
 //!
 //! `cargo bench -p hilc --bench run`; `HILC_BENCH_PART=step,loop,recording,memory`
-//! picks parts; `HILC_BENCH_QUICK=1` for a short run (a tenth of the
+//! picks parts; for part 3, `HILC_BENCH_RECORDING_STEPS=N` sets the steps
+//! per condition (20 000) and `HILC_BENCH_ONLY=TEXT` keeps the scenarios
+//! whose `model / scenario` label contains TEXT; `HILC_BENCH_QUICK=1` for a short run (a tenth of the
 //! steps, a twentieth of the paced steps, runs lengthened 3× instead of
 //! 100×).
 
@@ -40,10 +45,10 @@ use hilc_runtime::forward::Evaluator;
 use hilc_runtime::integrate::{Integrator, Simulation};
 use hilc_runtime::inverse_run::{InverseRun, inverse_topics, run_inverse_coupled};
 use hilc_runtime::motion::Table;
-use hilc_runtime::realtime::{DEFAULT_PRIORITY, RealTime};
+use hilc_runtime::realtime::{CpuSetAside, DEFAULT_PRIORITY, RealTime};
 use hilc_runtime::record::{RecorderConfig, start};
 use hilc_runtime::rig::coupling::Sequence;
-use hilc_runtime::run::{ForwardRun, Pacing, Progress, RunSummary, StopReason, rig_topics, run_forward_coupled, topics};
+use hilc_runtime::run::{ForwardRun, Pacing, Progress, RunSummary, StepTimes, StopReason, rig_topics, run_forward_coupled, topics};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::atomic::AtomicBool;
@@ -164,6 +169,9 @@ fn report_step(steps: usize) {
 /// `default_coupling` opens it from `p`), recording every topic to `out`
 /// when given. Returns the summary and the values recorded per step.
 fn real_run(p: &Prepared, job: &Job, out: Option<&Path>, realtime: bool) -> (RunSummary, usize) {
+    // As `hilc run` does for a paced run: a CPU for the loop, taken before
+    // the writer starts.
+    let aside = if realtime { CpuSetAside::take(None) } else { None };
     let mut coupling = default_coupling(p).unwrap_or_else(|f| panic!("{}", f.message));
     let mut topics = match job {
         Job::Forward(_) => topics(&p.compiled, &p.units),
@@ -187,12 +195,13 @@ fn real_run(p: &Prepared, job: &Job, out: Option<&Path>, realtime: bool) -> (Run
     let sink = recorder.as_mut().map(|(_, s)| s);
     // As `hilc run` does for a paced run: after the writer is started, on
     // the loop's thread only, left after the loop.
-    let rt = realtime.then(|| RealTime::enter(DEFAULT_PRIORITY));
+    let rt = realtime.then(|| RealTime::enter(DEFAULT_PRIORITY, aside.as_ref().map(CpuSetAside::cpu)));
     let summary = match job {
         Job::Forward(run) => run_forward_coupled(&p.compiled, run, coupling.as_mut(), sink, &stop, &progress),
         Job::Inverse(run) => run_inverse_coupled(&p.compiled, run, coupling.as_mut(), sink, &stop, &progress),
     };
     drop(rt);
+    drop(aside);
     if let Some((recorder, sink)) = recorder {
         drop(sink);
         recorder.finish().expect("recording finishes");
@@ -207,7 +216,11 @@ fn real_run(p: &Prepared, job: &Job, out: Option<&Path>, realtime: bool) -> (Run
 /// middle of its bucket, ±0.6 %; the largest exact), so that the steps of
 /// several runs can be pooled.
 fn samples(s: &RunSummary) -> Vec<f64> {
-    let t = &s.step_times;
+    histogram_samples(&s.step_times)
+}
+
+/// The values of a step-time histogram, as [`samples`].
+fn histogram_samples(t: &StepTimes) -> Vec<f64> {
     let n = t.count();
     (1..=n).map(|j| t.quantile((j as f64 - 0.5) / n as f64)).collect()
 }
@@ -311,18 +324,22 @@ fn p99_ratio(off: &[Vec<f64>], on: &[Vec<f64>]) -> (f64, f64, f64) {
 
 /// Recording on vs. off in the real loop paced at 1 kHz.
 fn report_recording_effect(scratch: &Scratch, steps: usize) {
-    let rt = RealTime::enter(DEFAULT_PRIORITY);
+    let aside = CpuSetAside::take(None);
+    let rt = RealTime::enter(DEFAULT_PRIORITY, aside.as_ref().map(CpuSetAside::cpu));
     let settings = rt.describe();
     for problem in rt.problems() {
         println!("real-time settings: {problem}");
     }
     drop(rt);
+    drop(aside);
     println!(
-        "== effect of recording on the real loop at 1 kHz, every scenario with a rig (the coupling's real-time pacing with the cycle set to 1 ms, one model step per cycle; the scenario's sim rig, no start-up sequence; the loop's thread as `hilc run` sets it for a paced run: {settings}; the writer an ordinary thread at nice 10): runs with every topic recorded and without a recording, alternating, until each has at least {steps} steps; the ratio of the pooled p99 with a 90 % interval from resampling the pairs of runs; target: p99 on / off < 1.05"
+        "== effect of recording on the real loop at 1 kHz, every scenario with a rig (the coupling's real-time pacing with the cycle set to 1 ms, one model step per cycle; the scenario's sim rig, no start-up sequence; the loop's thread as `hilc run` sets it for a paced run: {settings}; the writer an ordinary thread at nice 10), two ways, each until both conditions have at least {steps} steps: (1) runs recording every topic on every other step (record_every = 2), the steps that record against those that do not; (2) runs recording every topic alternating with runs recording nothing. The ratio of the pooled p99 with a 90 % interval from resampling the pairs (the two halves of a run, or a run and the next); target: p99 on / off < 1.05"
     );
     let out = scratch.0.join("paced.mcap");
+    let only = std::env::var("HILC_BENCH_ONLY").ok();
     for (path, scenario, has_rig) in scenarios() {
-        if !has_rig {
+        let label = format!("{} / {scenario}", file_name(&path));
+        if !has_rig || only.as_ref().is_some_and(|o| !label.contains(o.as_str())) {
             continue;
         }
         let mut p = prepared(&path, &scenario);
@@ -343,12 +360,43 @@ fn report_recording_effect(scratch: &Scratch, steps: usize) {
             Job::Forward(run) => Job::Forward(ForwardRun { pacing: Pacing::RealTime, ..run.clone() }),
             Job::Inverse(run) => Job::Inverse(InverseRun { pacing: Pacing::RealTime, ..run.clone() }),
         };
-        // Alternating runs, so that a change in the machine's load affects
-        // both conditions alike; the k-th runs of both form a pair.
-        let (mut off, mut on): (Vec<Vec<f64>>, Vec<Vec<f64>>) = (Vec::new(), Vec::new());
+        // 1. Within runs: every other step records, the others do not —
+        // the same machine, the same moments, the writer running; each
+        // run's two sets of steps form a pair.
+        let every_other = match &job {
+            Job::Forward(run) => Job::Forward(ForwardRun { record_every: 2, ..run.clone() }),
+            Job::Inverse(run) => Job::Inverse(InverseRun { record_every: 2, ..run.clone() }),
+        };
+        let (mut skipped, mut recorded): (Vec<Vec<f64>>, Vec<Vec<f64>>) = (Vec::new(), Vec::new());
         let count = |runs: &[Vec<f64>]| runs.iter().map(Vec::len).sum::<usize>();
+        let mut runs = 0;
+        while (count(&skipped) < steps || count(&recorded) < steps) && runs < 200 * steps.div_ceil(20_000) {
+            let (s, _) = real_run(&p, &every_other, Some(out.as_path()), true);
+            runs += 1;
+            if s.steps < 2 {
+                break;
+            }
+            recorded.push(histogram_samples(&s.step_times.minus(&s.unrecorded_step_times)));
+            skipped.push(histogram_samples(&s.unrecorded_step_times));
+        }
+        let (ratio, low, high) = p99_ratio(&skipped, &recorded);
+        let (m0, p0, x0) = quantiles(skipped.concat());
+        let (m1, p1, x1) = quantiles(recorded.concat());
+        println!(
+            "{label:<38} every other step recorded ({runs} runs)  not: median {:>7.2} µs p99 {:>7.2} µs max {:>8.2} µs | recorded: median {:>7.2} µs p99 {:>7.2} µs max {:>8.2} µs | p99 on/off {ratio:.3} [{low:.3}, {high:.3}] ({})",
+            us(m0),
+            us(p0),
+            us(x0),
+            us(m1),
+            us(p1),
+            us(x1),
+            if ratio < 1.05 { "met" } else { "not met" },
+        );
+        // 2. Alternating runs, so that a change in the machine's load
+        // affects both conditions alike; the k-th runs of both form a pair.
+        let (mut off, mut on): (Vec<Vec<f64>>, Vec<Vec<f64>>) = (Vec::new(), Vec::new());
         let (mut width, mut runs, mut dropped, mut misses, mut last) = (0, 0, 0, 0, None);
-        while (count(&off) < steps || count(&on) < steps) && runs < 400 {
+        while (count(&off) < steps || count(&on) < steps) && runs < 400 * steps.div_ceil(20_000) {
             for (record, into) in [(false, &mut off), (true, &mut on)] {
                 let (s, w) = real_run(&p, &job, record.then_some(out.as_path()), true);
                 into.push(samples(&s));
@@ -366,8 +414,8 @@ fn report_recording_effect(scratch: &Scratch, steps: usize) {
         let (m0, p0, x0) = quantiles(off.concat());
         let (m1, p1, x1) = quantiles(on.concat());
         println!(
-            "{:<38} {width:>4} values/step  off: median {:>7.2} µs p99 {:>7.2} µs max {:>8.2} µs | on: median {:>7.2} µs p99 {:>7.2} µs max {:>8.2} µs | p99 on/off {ratio:.3} [{low:.3}, {high:.3}] ({}) | {runs} runs, {dropped} records dropped, {misses} deadlines missed{}",
-            format!("{} / {scenario}", file_name(&path)),
+            "{:<38} whole runs alternating, {width:>4} values/step  off: median {:>7.2} µs p99 {:>7.2} µs max {:>8.2} µs | on: median {:>7.2} µs p99 {:>7.2} µs max {:>8.2} µs | p99 on/off {ratio:.3} [{low:.3}, {high:.3}] ({}) | {runs} runs, {dropped} records dropped, {misses} deadlines missed{}",
+            label,
             us(m0),
             us(p0),
             us(x0),
@@ -566,7 +614,8 @@ fn main() {
         report_real_loop(&scratch, steps);
     }
     if part("recording") {
-        report_recording_effect(&scratch, if quick { 1_000 } else { 20_000 });
+        let steps = std::env::var("HILC_BENCH_RECORDING_STEPS").ok().and_then(|v| v.parse().ok());
+        report_recording_effect(&scratch, steps.unwrap_or(if quick { 1_000 } else { 20_000 }));
     }
     if part("memory") {
         report_memory(&scratch, if quick { 3 } else { 100 });

@@ -109,6 +109,12 @@ enum Command {
         /// on as an ordinary thread and warns.
         #[arg(long, default_value_t = hilc_runtime::realtime::DEFAULT_PRIORITY, value_parser = clap::value_parser!(u8).range(0..=99))]
         priority: u8,
+        /// The CPU the loop of a run paced in real time runs on alone (the
+        /// process's other threads kept off it); by default, of the CPUs
+        /// the process may use, the one that has served the fewest device
+        /// interrupts. Ignored with `--priority 0` or a single CPU.
+        #[arg(long, value_name = "N")]
+        cpu: Option<usize>,
     },
     /// Put a simulated rig behind the UDP robot protocol (`docs/protocol.md`).
     Rig {
@@ -230,7 +236,7 @@ fn run(cli: Cli) -> Result<(), Failure> {
         }
         Command::Compile { file, sets } => eval::compile_report(&file, &parse_sets(&sets)?),
         Command::Eval { file, state, sets, interpret } => eval::eval(&file, state.as_deref(), &parse_sets(&sets)?, interpret),
-        Command::Run { file, scenario, out, rig, seed, rig_sets, sets, progress, priority } => {
+        Command::Run { file, scenario, out, rig, seed, rig_sets, sets, progress, priority, cpu } => {
             let rig_sets = parse_numbers(&parse_sets(&rig_sets)?)?;
             let sets = parse_sets(&sets)?;
             let options = run::RunOptions {
@@ -242,6 +248,7 @@ fn run(cli: Cli) -> Result<(), Failure> {
                 rig_sets: &rig_sets,
                 progress,
                 priority,
+                cpu,
             };
             run::run(&file, &options)
         }

@@ -14,7 +14,7 @@ use hilc_runtime::integrate::{Integrator, State};
 use hilc_runtime::rig::coupling::{Coupling, Limits, RigBinding, Sequence};
 use hilc_runtime::rig::sim::{self, SimKind, SimOptions};
 use hilc_runtime::rig::udp::{UdpRig, UdpRigOptions};
-use hilc_runtime::realtime::RealTime;
+use hilc_runtime::realtime::{CpuSetAside, RealTime};
 use hilc_runtime::rig::{Channel, Rig, RigSetup};
 use hilc_runtime::inverse_run::{InverseRun, inverse_topics_with_loops, run_inverse_coupled, worst_loop_violation};
 use hilc_runtime::rig::coupling::RigStop;
@@ -236,7 +236,7 @@ pub fn prepare(file: &Path, scenario: Option<&str>, sets: &[(String, String)]) -
     }
     let job = match &sc.kind {
         ScenarioKind::Forward { .. } => {
-            Job::Forward(ForwardRun { step, duration, integrator, initial: Some(initial), pacing: Pacing::Offline })
+            Job::Forward(ForwardRun { step, duration, integrator, initial: Some(initial), pacing: Pacing::Offline, record_every: 1 })
         }
         ScenarioKind::Inverse { motion } => {
             let mf = &model.motions[motion.index()];
@@ -553,7 +553,7 @@ fn inverse_job(loaded: &LoadedModel, mf: &MotionFile, step: f64, initial: State)
         ));
     }
     let motion = trajectory.resample(step).map_err(fail)?;
-    Ok(InverseRun { motion, rest: initial.q, measured: initial.z, loop_tolerance: LOOP_TOLERANCE, pacing: Pacing::Offline })
+    Ok(InverseRun { motion, rest: initial.q, measured: initial.z, loop_tolerance: LOOP_TOLERANCE, pacing: Pacing::Offline, record_every: 1 })
 }
 
 /// Refuses a motion that violates the model's loop constraints beyond
@@ -668,11 +668,13 @@ pub struct RunOptions<'a> {
     pub progress: ProgressMode,
     /// `SCHED_FIFO` priority of a real-time loop; 0 leaves the scheduling.
     pub priority: u8,
+    /// The CPU for a real-time loop (`None`: chosen).
+    pub cpu: Option<usize>,
 }
 
 /// `hilc run FILE --scenario NAME --out RUN.mcap [--rig …]`.
 pub fn run(file: &Path, options: &RunOptions) -> Result<(), Failure> {
-    let &RunOptions { scenario, out, sets, rig, seed, rig_sets, progress: progress_mode, priority } = options;
+    let &RunOptions { scenario, out, sets, rig, seed, rig_sets, progress: progress_mode, priority, cpu } = options;
     let choice = rig_choice(rig)?;
     let prepared = prepare(file, scenario, sets)?;
     let mut coupling = open_rig(&prepared, choice, seed, rig_sets)?;
@@ -690,6 +692,17 @@ pub fn run(file: &Path, options: &RunOptions) -> Result<(), Failure> {
         metadata.push(("rig_link".to_string(), c.rig_name()));
         metadata.push(("cycle".to_string(), format!("{:e} s", c.binding().setup.cycle)));
     }
+    let real_time = coupling.as_ref().is_some_and(|c| c.binding().real_time);
+    // A CPU for the loop alone, taken before the writer and the progress
+    // printer are started so that they run on the others.
+    let aside = if real_time && priority > 0 { CpuSetAside::take(cpu) } else { None };
+    if let Some(c) = cpu
+        && real_time
+        && priority > 0
+        && aside.is_none()
+    {
+        eprintln!("warning: the loop cannot have CPU {c} to itself (not one of the process's CPUs, or the only one); it runs on any");
+    }
     let mut recorder = match out {
         Some(path) => {
             let (recorder, sink) = start(path, topics, metadata, RecorderConfig::default())
@@ -703,11 +716,10 @@ pub fn run(file: &Path, options: &RunOptions) -> Result<(), Failure> {
     let printer = progress_thread(progress_mode, Arc::clone(&progress), Arc::clone(&done), prepared.job.duration());
     let started = Instant::now();
     let sink = recorder.as_mut().map(|(_, s)| s);
-    let real_time = coupling.as_ref().is_some_and(|c| c.binding().real_time);
     let pacing = if real_time { Pacing::RealTime } else { Pacing::Offline };
     // The loop's thread only, and after the writer and the progress printer
     // are started (they must not inherit SCHED_FIFO); left after the loop.
-    let rt = real_time.then(|| RealTime::enter(priority));
+    let rt = real_time.then(|| RealTime::enter(priority, aside.as_ref().map(CpuSetAside::cpu)));
     if let Some(rt) = &rt {
         for problem in rt.problems() {
             eprintln!("warning: {problem}");
@@ -725,6 +737,7 @@ pub fn run(file: &Path, options: &RunOptions) -> Result<(), Failure> {
     };
     let wall = started.elapsed();
     let rt_report = rt.map(|rt| format!("\nreal time: {}", rt.describe()));
+    drop(aside);
     done.store(true, Ordering::Relaxed);
     if let Some(p) = printer {
         let _ = p.join();

@@ -146,6 +146,37 @@ fn a_recorded_run_reads_back_bit_for_bit_against_a_simulation_stepped_alongside(
     }
 }
 
+/// `record_every = 3` records steps 0, 3, 6, … — each row what the full
+/// run records at that step — times the other steps apart, and still ends
+/// with the stop event.
+#[test]
+fn recording_every_third_step_keeps_those_rows_and_times_the_others_apart() {
+    let dir = temp_dir("every-third");
+    let p = prepared(&model("fourbar.hil"), "swing");
+    let full = ForwardRun { duration: 0.5, ..forward_run(&p) };
+    let (summary, stats) = record_run(&p, &ForwardRun { record_every: 3, ..full.clone() }, &dir.join("third.mcap"), RecorderConfig::default());
+    assert_eq!((summary.steps, stats.dropped), (500, 0));
+    // States 0..=500 are evaluated, 500 steps timed (each records its
+    // state, then advances); 0, 3, …, 498 record (167), the rest not.
+    assert_eq!(summary.step_times.count(), 500);
+    assert_eq!(summary.unrecorded_step_times.count(), 500 - 167);
+    let rec = record::read_recording(&dir.join("third.mcap")).expect("reads");
+    let expected = expected_rows(&p, &full);
+    for data in &rec.topics {
+        let name = &data.topic.name;
+        let (times, rows) = &expected[name];
+        let kept: Vec<usize> = (0..times.len()).step_by(3).collect();
+        assert_eq!(data.time_ns, kept.iter().map(|&i| times[i]).collect::<Vec<_>>(), "{name}: times");
+        if name != "/status" {
+            for (row, &i) in kept.iter().enumerate() {
+                assert_eq!(bits(data.row(row)), bits(&rows[i]), "{name} step {i}");
+            }
+        }
+    }
+    assert_eq!(rec.events.last().map(|e| e.text.as_str()), Some("completed"));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 #[test]
 fn loop_rows_carry_newtons_or_newton_metres_and_their_residuals_metres_or_radians() {
     let unit_of = |p: &Prepared, topic: &str, field: &str| -> String {

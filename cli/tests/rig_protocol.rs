@@ -258,6 +258,9 @@ fn a_run_over_the_protocol_records_what_the_in_process_rig_records() {
             let line = line.unwrap_or_else(|| panic!("no `real time:` line in\n{stdout}"));
             assert_eq!(line.contains("SCHED_FIFO priority 80"), !stderr.contains("warning: no real-time priority"), "{line}\n{stderr}");
             assert_eq!(line.contains("memory locked"), !stderr.contains("warning: memory not locked"), "{line}\n{stderr}");
+            // With two CPUs or more the loop has one to itself.
+            let cpus = std::thread::available_parallelism().map_or(1, |n| n.get());
+            assert_eq!(line.contains(" on CPU "), cpus >= 2, "{line}");
             // Locking must not make resident what the process only maps
             // (the checker's deep stack): the run stays as small as offline.
             let peak: f64 = stdout

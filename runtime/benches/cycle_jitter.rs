@@ -285,7 +285,7 @@ fn main() {
     };
     run_all("default", &mut runs);
     // Held to the end: the scheduling and the locked memory stay in effect.
-    let rt = RealTime::enter(DEFAULT_PRIORITY);
+    let rt = RealTime::enter(DEFAULT_PRIORITY, None);
     for problem in rt.problems() {
         println!("real-time settings: {problem}");
     }

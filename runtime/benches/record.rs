@@ -19,7 +19,7 @@ use std::hint::black_box;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-use hilc_runtime::realtime::{DEFAULT_PRIORITY, RealTime};
+use hilc_runtime::realtime::{CpuSetAside, DEFAULT_PRIORITY, RealTime};
 use hilc_runtime::record::{self, Compression, RecorderConfig, Topic, TopicId};
 
 const WIDTH: usize = 100;
@@ -229,10 +229,11 @@ fn cycle_pushes(dir: &Path) {
         WIDTHS.iter().sum::<usize>(),
         CYCLES
     );
+    let aside = CpuSetAside::take(None);
     let (recorder, mut sink) =
         record::start(&dir.join("cycle.mcap"), topics, Vec::new(), RecorderConfig::default()).unwrap();
     std::thread::sleep(Duration::from_millis(50));
-    let rt = RealTime::enter(DEFAULT_PRIORITY);
+    let rt = RealTime::enter(DEFAULT_PRIORITY, aside.as_ref().map(CpuSetAside::cpu));
     println!("  loop thread: {}", rt.describe());
     // The three kinds of cycle in turn, so that each sees the same machine.
     let mut times: [Vec<u64>; 3] = std::array::from_fn(|_| Vec::with_capacity(CYCLES / 3 + 1));
@@ -258,6 +259,7 @@ fn cycle_pushes(dir: &Path) {
         }
     }
     drop(rt);
+    drop(aside);
     let dropped = sink.dropped();
     drop(sink);
     recorder.finish().unwrap();

@@ -66,6 +66,9 @@ pub struct InverseRun {
     /// ([`flags::LOOP_VIOLATED`]).
     pub loop_tolerance: f64,
     pub pacing: Pacing,
+    /// Record every `record_every`-th step only, as
+    /// [`crate::run::ForwardRun::record_every`].
+    pub record_every: u32,
 }
 
 /// Solver status codes of the `/status` topic's `solver` field.
@@ -271,6 +274,8 @@ pub fn run_inverse_coupled(
     let mut loop_values = vec![0.0; 2 * bc];
     let mut status = [0.0; 7];
     let mut times = StepTimes::default();
+    let mut unrecorded_times = StepTimes::default();
+    let record_every = u64::from(run.record_every.max(1));
     let n = run.motion.n_samples();
     let mut steps = 0u64;
     let mut max_constraint_error = 0.0f64;
@@ -308,11 +313,12 @@ pub fn run_inverse_coupled(
         if stop.load(Ordering::Relaxed) {
             break StopReason::Interrupted;
         }
+        let record = steps % record_every == 0;
         if let Some(c) = coupling.as_deref_mut() {
             // The recording's ring is warmed while the loop spins on the
             // deadline, so the step's pushes find it in the cache.
             c.wait_for_cycle_then(|| {
-                if let Some(s) = sink.as_deref_mut() {
+                if let Some(s) = sink.as_deref_mut().filter(|_| record) {
                     s.prepare();
                 }
             });
@@ -329,7 +335,7 @@ pub fn run_inverse_coupled(
         };
         t = motion_step(run, steps as usize, &mut q, &mut qd, &mut qdd);
         if let Some(c) = coupling.as_deref_mut() {
-            if let Err(stop) = rig_cycle(c, t - time_origin, &q, &qd, &last_reaction, &mut sink, ids.rig, run.pacing, &mut rig_flags_before) {
+            if let Err(stop) = rig_cycle(c, t - time_origin, &q, &qd, &last_reaction, &mut sink, ids.rig, run.pacing, &mut rig_flags_before, record) {
                 break StopReason::Rig(stop);
             }
             measured.copy_from_slice(c.measured());
@@ -366,7 +372,7 @@ pub fn run_inverse_coupled(
         if !(constraint_error <= run.loop_tolerance) {
             step_flags |= flags::LOOP_VIOLATED;
         }
-        if let Some(sink) = sink.as_deref_mut() {
+        if let Some(sink) = sink.as_deref_mut().filter(|_| record) {
             if ids.outputs.is_some() {
                 model.run_stage(Stage::Outputs, &mut data, evaluator.engine());
                 reactions.complete(model, &mut data, Some(&r.activations), &solved.muscle_forces, &solved.multipliers);
@@ -419,11 +425,15 @@ pub fn run_inverse_coupled(
             push(sink, pacing, ids.status, ns, &status);
         }
         steps += 1;
-        times.add(compute_time(sink.as_deref()).as_secs_f64() * 1e9);
+        let ns = compute_time(sink.as_deref()).as_secs_f64() * 1e9;
+        times.add(ns);
+        if !record && sink.is_some() {
+            unrecorded_times.add(ns);
+        }
         // The step's records are queued: the writer takes them while the
         // loop waits for the next cycle (after the step time is taken).
         if run.pacing == Pacing::RealTime
-            && let Some(s) = sink.as_deref_mut()
+            && let Some(s) = sink.as_deref_mut().filter(|_| record)
         {
             s.nudge();
         }
@@ -439,6 +449,7 @@ pub fn run_inverse_coupled(
         time: t,
         reason,
         step_times: times,
+        unrecorded_step_times: unrecorded_times,
         dropped_records,
         max_constraint_error,
         state: State { t, q, qd, z: measured },

@@ -6,7 +6,11 @@
 //! cycle is due; the writer, for its part, runs as an ordinary thread at
 //! a lower priority ([`background`]).
 //!
-//! Both settings need privileges (`CAP_IPC_LOCK` or a large enough
+//! The loop can also have a CPU to itself ([`CpuSetAside`]): the process's
+//! other threads are kept off it, so the writer's bursts never evict the
+//! loop's caches.
+//!
+//! Locking and `SCHED_FIFO` need privileges (`CAP_IPC_LOCK` or a large enough
 //! `RLIMIT_MEMLOCK`, `CAP_SYS_NICE` or an `rtprio` limit). Without them the
 //! loop runs as an ordinary thread and [`RealTime::problems`] says what was
 //! refused, for the run to report. On systems other than Linux nothing
@@ -26,8 +30,12 @@ pub struct RealTime {
     priority: Option<u8>,
     memory_locked: bool,
     problems: Vec<String>,
+    /// The CPU the thread runs on alone, if it was pinned.
+    cpu: Option<usize>,
     #[cfg(target_os = "linux")]
     previous: Option<(libc::c_int, libc::sched_param)>,
+    #[cfg(target_os = "linux")]
+    previous_affinity: Option<libc::cpu_set_t>,
 }
 
 /// Stack the loop may use, touched once after locking so that its pages
@@ -37,24 +45,44 @@ const STACK_PREFAULT: usize = 256 * 1024;
 
 impl RealTime {
     /// Locks memory and, if `priority` is not 0, puts the calling thread
-    /// under `SCHED_FIFO` at `priority` (1–99). Never fails: what the system
-    /// refused is in [`RealTime::problems`].
-    pub fn enter(priority: u8) -> RealTime {
+    /// under `SCHED_FIFO` at `priority` (1–99); with `cpu` (from
+    /// [`CpuSetAside::cpu`]) the thread runs on that CPU only. Never fails:
+    /// what the system refused is in [`RealTime::problems`].
+    pub fn enter(priority: u8, cpu: Option<usize>) -> RealTime {
         let mut rt = RealTime {
             priority: None,
             memory_locked: false,
             problems: Vec::new(),
+            cpu: None,
             #[cfg(target_os = "linux")]
             previous: None,
+            #[cfg(target_os = "linux")]
+            previous_affinity: None,
         };
         #[cfg(target_os = "linux")]
-        rt.enter_linux(priority);
+        {
+            rt.enter_linux(priority);
+            if let Some(cpu) = cpu {
+                match (affinity(), pin(&[cpu])) {
+                    (Ok(before), Ok(())) => {
+                        rt.previous_affinity = Some(before);
+                        rt.cpu = Some(cpu);
+                    }
+                    (_, Err(e)) | (Err(e), _) => rt.problems.push(format!("not pinned to CPU {cpu} ({e})")),
+                }
+            }
+        }
         #[cfg(not(target_os = "linux"))]
         {
-            let _ = priority;
+            let _ = (priority, cpu);
             rt.problems.push("real-time scheduling and memory locking are implemented for Linux only".into());
         }
         rt
+    }
+
+    /// The CPU the loop's thread runs on alone, if pinned.
+    pub fn cpu(&self) -> Option<usize> {
+        self.cpu
     }
 
     /// The `SCHED_FIFO` priority in effect, if granted.
@@ -79,7 +107,10 @@ impl RealTime {
             None => "ordinary scheduling".to_string(),
         };
         let memory = if self.memory_locked { "memory locked" } else { "memory not locked" };
-        format!("{scheduling}, {memory}")
+        match self.cpu {
+            Some(cpu) => format!("{scheduling}, {memory}, on CPU {cpu} (the process's other threads kept off it)"),
+            None => format!("{scheduling}, {memory}"),
+        }
     }
 
     #[cfg(target_os = "linux")]
@@ -99,6 +130,16 @@ impl RealTime {
             self.problems.push(format!(
                 "memory not locked: mlockall failed ({e}); a step may wait for a page fault (needs CAP_IPC_LOCK or `ulimit -l unlimited`)"
             ));
+        }
+        // The allocator keeps what it has: no memory handed back to the
+        // system (trimming the heap, unmapping large blocks) while the loop
+        // runs, since each such unmapping interrupts every CPU the process
+        // runs on (a TLB shootdown), the loop's in the middle of a step.
+        #[cfg(target_env = "gnu")]
+        // SAFETY: mallopt takes integers; glibc applies them to all arenas.
+        unsafe {
+            libc::mallopt(libc::M_TRIM_THRESHOLD, libc::c_int::MAX);
+            libc::mallopt(libc::M_MMAP_MAX, 0);
         }
         if priority == 0 {
             return;
@@ -130,6 +171,9 @@ impl Drop for RealTime {
     fn drop(&mut self) {
         #[cfg(target_os = "linux")]
         {
+            if let Some(mask) = self.previous_affinity.take() {
+                let _ = set_affinity(&mask);
+            }
             if let Some((policy, param)) = self.previous.take() {
                 // SAFETY: restores what sched_get* returned for this thread.
                 let _ = unsafe { libc::sched_setscheduler(0, policy, &param) };
@@ -140,6 +184,125 @@ impl Drop for RealTime {
             }
         }
     }
+}
+
+/// A CPU set aside for the loop: the thread that took it, and every thread
+/// it starts while it is held (the recording's writer, a progress printer),
+/// run on the process's other CPUs, so that none of them shares the loop's
+/// core and caches; [`RealTime::enter`] with [`CpuSetAside::cpu`] then puts
+/// the loop's thread on it. Dropping it gives the thread its CPUs back.
+#[derive(Debug)]
+pub struct CpuSetAside {
+    cpu: usize,
+    #[cfg(target_os = "linux")]
+    previous: libc::cpu_set_t,
+}
+
+impl CpuSetAside {
+    /// Sets a CPU aside for the loop, if the calling thread may run on two
+    /// or more: `cpu` if given (and allowed), else of the allowed CPUs the
+    /// one that has served the fewest device interrupts so far
+    /// (`/proc/interrupts`; disk and network completions on the loop's CPU
+    /// would interrupt its steps — the recording's own writes among them),
+    /// the last on a tie. `None` (nothing changed) otherwise or off Linux.
+    pub fn take(cpu: Option<usize>) -> Option<CpuSetAside> {
+        #[cfg(target_os = "linux")]
+        {
+            let before = affinity().ok()?;
+            let cpus: Vec<usize> = (0..libc::CPU_SETSIZE as usize)
+                // SAFETY: CPU_ISSET reads the set within its size.
+                .filter(|&c| unsafe { libc::CPU_ISSET(c, &before) })
+                .collect();
+            if cpus.len() < 2 {
+                return None;
+            }
+            let chosen = match cpu {
+                Some(c) => cpus.contains(&c).then_some(c)?,
+                None => {
+                    let load = std::fs::read_to_string("/proc/interrupts").map(|t| device_interrupts(&t)).unwrap_or_default();
+                    let of = |c: usize| load.get(c).copied().unwrap_or(0);
+                    *cpus.iter().rev().min_by_key(|&&c| of(c))?
+                }
+            };
+            let others: Vec<usize> = cpus.into_iter().filter(|&c| c != chosen).collect();
+            pin(&others).ok()?;
+            Some(CpuSetAside { cpu: chosen, previous: before })
+        }
+        #[cfg(not(target_os = "linux"))]
+        {
+            let _ = cpu;
+            None
+        }
+    }
+
+    /// The CPU kept for the loop.
+    pub fn cpu(&self) -> usize {
+        self.cpu
+    }
+}
+
+impl Drop for CpuSetAside {
+    fn drop(&mut self) {
+        #[cfg(target_os = "linux")]
+        let _ = set_affinity(&self.previous);
+    }
+}
+
+/// Device interrupts served per CPU, from the text of `/proc/interrupts`:
+/// the numbered lines (devices), not the architecture's own (timer,
+/// rescheduling, TLB shootdowns), which every CPU takes alike.
+#[cfg_attr(not(target_os = "linux"), allow(dead_code))]
+fn device_interrupts(text: &str) -> Vec<u64> {
+    let mut lines = text.lines();
+    let Some(header) = lines.next() else { return Vec::new() };
+    let cpus: Vec<usize> = header.split_whitespace().filter_map(|c| c.strip_prefix("CPU")?.parse().ok()).collect();
+    let mut load = vec![0u64; cpus.iter().max().map_or(0, |m| m + 1)];
+    for line in lines {
+        let Some((label, rest)) = line.split_once(':') else { continue };
+        if label.trim().parse::<u32>().is_err() {
+            continue;
+        }
+        for (&cpu, count) in cpus.iter().zip(rest.split_whitespace()) {
+            if let Ok(n) = count.parse::<u64>() {
+                load[cpu] += n;
+            }
+        }
+    }
+    load
+}
+
+/// The calling thread's CPU mask.
+#[cfg(target_os = "linux")]
+fn affinity() -> std::io::Result<libc::cpu_set_t> {
+    // SAFETY: an all-zero cpu_set_t is the empty set; the call writes at
+    // most its size.
+    let mut set: libc::cpu_set_t = unsafe { std::mem::zeroed() };
+    if unsafe { libc::sched_getaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &mut set) } == 0 {
+        Ok(set)
+    } else {
+        Err(std::io::Error::last_os_error())
+    }
+}
+
+#[cfg(target_os = "linux")]
+fn set_affinity(set: &libc::cpu_set_t) -> std::io::Result<()> {
+    // SAFETY: `set` is a valid cpu_set_t of the size given.
+    if unsafe { libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), set) } == 0 {
+        Ok(())
+    } else {
+        Err(std::io::Error::last_os_error())
+    }
+}
+
+/// Lets the calling thread run on `cpus` only.
+#[cfg(target_os = "linux")]
+fn pin(cpus: &[usize]) -> std::io::Result<()> {
+    // SAFETY: as in `affinity`; CPU_SET writes within the set.
+    let mut set: libc::cpu_set_t = unsafe { std::mem::zeroed() };
+    for &c in cpus {
+        unsafe { libc::CPU_SET(c, &mut set) };
+    }
+    set_affinity(&set)
 }
 
 /// Touches `STACK_PREFAULT` bytes of the stack, so that with memory locked
@@ -181,7 +344,7 @@ mod tests {
         #[cfg(target_os = "linux")]
         let before = unsafe { libc::sched_getscheduler(0) };
         {
-            let rt = RealTime::enter(DEFAULT_PRIORITY);
+            let rt = RealTime::enter(DEFAULT_PRIORITY, None);
             match rt.priority() {
                 Some(p) => {
                     assert_eq!(p, DEFAULT_PRIORITY);
@@ -202,7 +365,7 @@ mod tests {
     #[cfg(target_os = "linux")]
     #[test]
     fn background_drops_an_inherited_priority() {
-        let rt = RealTime::enter(DEFAULT_PRIORITY);
+        let rt = RealTime::enter(DEFAULT_PRIORITY, None);
         let granted = rt.priority().is_some();
         let (inherited, after) = std::thread::spawn(|| {
             let inherited = unsafe { libc::sched_getscheduler(0) };
@@ -218,9 +381,49 @@ mod tests {
         assert_eq!(after, libc::SCHED_OTHER);
     }
 
+    /// With a CPU set aside, a thread started meanwhile stays off it, the
+    /// loop's thread runs on it alone, and both guards give the CPUs back.
+    #[cfg(target_os = "linux")]
+    #[test]
+    fn a_cpu_set_aside_is_the_loops_alone() {
+        let on = |set: &libc::cpu_set_t| -> Vec<usize> {
+            (0..libc::CPU_SETSIZE as usize).filter(|&c| unsafe { libc::CPU_ISSET(c, set) }).collect()
+        };
+        let before = on(&affinity().unwrap());
+        let Some(aside) = CpuSetAside::take(None) else {
+            assert!(before.len() < 2, "{before:?}");
+            return;
+        };
+        let cpu = aside.cpu();
+        assert!(before.contains(&cpu));
+        let started = std::thread::spawn(move || on(&affinity().unwrap())).join().unwrap();
+        assert!(!started.contains(&cpu) && !started.is_empty(), "{started:?}");
+        {
+            let rt = RealTime::enter(0, Some(cpu));
+            assert_eq!(rt.cpu(), Some(cpu));
+            assert_eq!(on(&affinity().unwrap()), [cpu]);
+            assert!(rt.describe().contains(&format!("on CPU {cpu}")));
+        }
+        assert!(!on(&affinity().unwrap()).contains(&cpu));
+        drop(aside);
+        assert_eq!(on(&affinity().unwrap()), before);
+    }
+
+    #[test]
+    fn device_interrupts_are_counted_per_cpu() {
+        let text = "           CPU0       CPU1       \n\
+                     24:          1          0  IO-APIC   5-edge      ACPI:Ged\n\
+                     36:          0    1345733  PCI-MSI  1-edge      virtio1-req.0\n\
+                     41:      13278          0  PCI-MSI  1-edge      virtio3-rx\n\
+                    LOC:   11289273   14221850   Local timer interrupts\n\
+                    ERR:          0\n";
+        assert_eq!(device_interrupts(text), [13279, 1345733]);
+        assert_eq!(device_interrupts(""), Vec::<u64>::new());
+    }
+
     #[test]
     fn priority_zero_leaves_the_scheduling_alone() {
-        let rt = RealTime::enter(0);
+        let rt = RealTime::enter(0, None);
         assert_eq!(rt.priority(), None);
         assert!(!rt.problems().iter().any(|p| p.contains("SCHED_FIFO")));
     }

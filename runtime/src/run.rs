@@ -34,6 +34,11 @@ pub struct ForwardRun {
     pub initial: Option<State>,
     /// How the loop is paced, which decides what a full recorder queue does.
     pub pacing: Pacing,
+    /// Record every `record_every`-th step only, from the first (events
+    /// always). Every scenario records each step (1); the run bench records
+    /// every other step (2) to compare steps that record with steps that do
+    /// not under the same machine ([`RunSummary::unrecorded_step_times`]).
+    pub record_every: u32,
 }
 
 /// How a run is paced, which decides what the loop does when the recorder
@@ -205,6 +210,24 @@ impl StepTimes {
         self.max_ns
     }
 
+    /// The steps of `self` that are not in `part` (a histogram of some of
+    /// the same steps, e.g. [`RunSummary::unrecorded_step_times`] of
+    /// [`RunSummary::step_times`]), bucket by bucket; its max is the
+    /// largest step left (its bucket's top when that is below `self`'s).
+    pub fn minus(&self, part: &StepTimes) -> StepTimes {
+        let mut out = StepTimes::default();
+        for (k, (a, b)) in self.buckets.iter().zip(&part.buckets).enumerate() {
+            let n = a.saturating_sub(*b);
+            out.buckets[k] = n;
+            out.count += n;
+            if n > 0 {
+                let top = 10.0 * 10f64.powf((k as f64 + 1.0) / Self::PER_DECADE);
+                out.max_ns = top.min(self.max_ns);
+            }
+        }
+        out
+    }
+
     pub fn count(&self) -> u64 {
         self.count
     }
@@ -228,6 +251,23 @@ mod tests {
         assert_eq!(h.count(), 1000);
         assert_eq!(StepTimes::default().quantile(0.5), 0.0);
     }
+
+    #[test]
+    fn a_part_taken_out_of_a_histogram_leaves_the_rest() {
+        let (mut all, mut slow) = (StepTimes::default(), StepTimes::default());
+        for k in 1..=1000 {
+            let ns = f64::from(k) * 10.0;
+            all.add(ns);
+            if k > 500 {
+                slow.add(ns);
+            }
+        }
+        let fast = all.minus(&slow);
+        assert_eq!(fast.count(), 500);
+        assert!((fast.quantile(0.5) / 2500.0 - 1.0).abs() < 0.007, "{}", fast.quantile(0.5));
+        assert!((fast.max() / 5000.0 - 1.0).abs() < 0.012, "{}", fast.max());
+        assert_eq!(all.minus(&all).count(), 0);
+    }
 }
 
 /// What a run did.
@@ -240,6 +280,9 @@ pub struct RunSummary {
     /// Compute time per step (rig exchange, evaluation, recording,
     /// integration; an offline run's waits for the writer left out), ns.
     pub step_times: StepTimes,
+    /// Of those, the steps that recorded nothing while a recording ran
+    /// (`record_every` > 1); empty otherwise.
+    pub unrecorded_step_times: StepTimes,
     /// Records the recorder had to drop.
     pub dropped_records: u64,
     /// Largest ‖g‖ after a step (0 without loops).
@@ -556,11 +599,14 @@ pub(crate) fn rig_cycle(
     rig_topic: TopicId,
     pacing: Pacing,
     flags_before: &mut u32,
+    sample: bool,
 ) -> Result<(), RigStop> {
     let result = coupling.exchange(t, q, qd, reaction);
     if let Some(sink) = sink.as_deref_mut() {
         let ns = time_ns(t);
-        push(sink, pacing, rig_topic, ns, coupling.record());
+        if sample {
+            push(sink, pacing, rig_topic, ns, coupling.record());
+        }
         rig_events(sink, pacing, ns, coupling.stats().cycles, coupling.flags(), *flags_before);
     }
     *flags_before = coupling.flags();
@@ -635,6 +681,8 @@ pub fn run_forward_coupled(
     let mut state_values = vec![0.0; 3 * f + bz];
     let mut status = [0.0; 3];
     let mut times = StepTimes::default();
+    let mut unrecorded_times = StepTimes::default();
+    let record_every = u64::from(run.record_every.max(1));
     let steps_total = (run.duration / run.step).round() as u64;
     let mut steps = 0u64;
     let mut max_constraint_error = 0.0f64;
@@ -659,11 +707,12 @@ pub fn run_forward_coupled(
         }
     }
     let reason = if let Some(r) = early { r } else { loop {
+        let record = steps % record_every == 0;
         if let Some(c) = coupling.as_deref_mut() {
             // The recording's ring is warmed while the loop spins on the
             // deadline, so the step's pushes find it in the cache.
             c.wait_for_cycle_then(|| {
-                if let Some(s) = sink.as_deref_mut() {
+                if let Some(s) = sink.as_deref_mut().filter(|_| record) {
                     s.prepare();
                 }
             });
@@ -672,7 +721,7 @@ pub fn run_forward_coupled(
         let waited_before = sink.as_deref().map(RecordSink::waited);
         if let Some(c) = coupling.as_deref_mut() {
             let s = sim.state();
-            if let Err(stop) = rig_cycle(c, s.t, &s.q, &s.qd, &last_reaction, &mut sink, rig_topic, run.pacing, &mut rig_flags_before) {
+            if let Err(stop) = rig_cycle(c, s.t, &s.q, &s.qd, &last_reaction, &mut sink, rig_topic, run.pacing, &mut rig_flags_before, record) {
                 break StopReason::Rig(stop);
             }
             sim.set_measured(c.measured());
@@ -682,7 +731,7 @@ pub fn run_forward_coupled(
             break StopReason::DynamicsFailed(e);
         }
         let t = sim.state().t;
-        if coupling.is_some() || (sink.is_some() && (reactions_topic.is_some() || outputs_topic.is_some())) {
+        if coupling.is_some() || (record && sink.is_some() && (reactions_topic.is_some() || outputs_topic.is_some())) {
             sim.evaluate_outputs();
             // Forward dynamics has no muscle activations: the muscles
             // are passive; the loops carry the forward multipliers.
@@ -690,7 +739,7 @@ pub fn run_forward_coupled(
             reactions.complete(model, sim.data_mut(), None, &passive, &multipliers);
             last_reaction.copy_from_slice(reactions.measured());
         }
-        if let Some(sink) = sink.as_deref_mut() {
+        if let Some(sink) = sink.as_deref_mut().filter(|_| record) {
             let s = sim.state();
             state_values[..f].copy_from_slice(&s.q);
             state_values[f..2 * f].copy_from_slice(&s.qd);
@@ -743,10 +792,13 @@ pub fn run_forward_coupled(
         };
         last_step_ns = started.elapsed().saturating_sub(waited).as_secs_f64() * 1e9;
         times.add(last_step_ns);
+        if !record && sink.is_some() {
+            unrecorded_times.add(last_step_ns);
+        }
         // The step's records are queued: the writer takes them while the
         // loop waits for the next cycle (after the step time is taken).
         if run.pacing == Pacing::RealTime
-            && let Some(s) = sink.as_deref_mut()
+            && let Some(s) = sink.as_deref_mut().filter(|_| record)
         {
             s.nudge();
         }
@@ -761,6 +813,7 @@ pub fn run_forward_coupled(
         time: sim.state().t,
         reason,
         step_times: times,
+        unrecorded_step_times: unrecorded_times,
         dropped_records,
         max_constraint_error,
         state: sim.state().clone(),
