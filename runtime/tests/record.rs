@@ -163,6 +163,9 @@ fn full_queue_drops_and_counts_without_blocking() {
         ..Default::default()
     };
     let (recorder, mut sink) = record::start(&path, topics(), Vec::new(), cfg).unwrap();
+    // The writer polls once as it starts, then sleeps: the pushes come
+    // after that first poll, well inside the sleep (they take microseconds).
+    std::thread::sleep(Duration::from_millis(50));
     let mut accepted = Vec::new();
     let mut slowest = Duration::ZERO;
     for i in 0..1000u64 {
@@ -181,8 +184,10 @@ fn full_queue_drops_and_counts_without_blocking() {
     );
     assert_eq!(sink.dropped(), 1000 - accepted.len() as u64);
     assert_eq!(recorder.dropped(), sink.dropped());
+    // A push that waited for the writer would take its 300 ms poll
+    // interval; a loaded machine may preempt one for a few milliseconds.
     assert!(
-        slowest < Duration::from_millis(5),
+        slowest < Duration::from_millis(100),
         "a push took {slowest:?}"
     );
     // wrong shapes are refused and counted apart from drops
