@@ -382,11 +382,9 @@ impl RecordSink {
 #[inline]
 fn fill(a: &mut [MaybeUninit<u64>], b: &mut [MaybeUninit<u64>], header: [u64; HEADER_WORDS], values: &[f64]) {
     debug_assert_eq!(a.len() + b.len(), HEADER_WORDS + values.len());
-    let mut k = 0;
-    for word in header {
+    for (k, word) in header.into_iter().enumerate() {
         let slot = if k < a.len() { &mut a[k] } else { &mut b[k - a.len()] };
         slot.write(word);
-        k += 1;
     }
     // The values fill what is left of `a`, then `b`.
     let in_a = a.len().saturating_sub(HEADER_WORDS).min(values.len());
@@ -571,6 +569,23 @@ mod tests {
                 assert_eq!(&text[..len], "é".repeat(32).as_bytes())
             }
             _ => panic!("expected the event"),
+        }
+    }
+
+    /// A record split anywhere between the ring's end and its start — in
+    /// the header or in the values — is written whole and in order.
+    #[test]
+    fn fill_writes_a_record_split_at_any_point() {
+        use std::mem::MaybeUninit;
+        let values = [1.5, -0.0, f64::NAN, 7.0];
+        let want: Vec<u64> = [3, 99].into_iter().chain(values.iter().map(|v| v.to_bits())).collect();
+        for split in 0..=want.len() {
+            let mut a = vec![MaybeUninit::new(u64::MAX); split];
+            let mut b = vec![MaybeUninit::new(u64::MAX); want.len() - split];
+            super::fill(&mut a, &mut b, [3, 99], &values);
+            // SAFETY: every slot was initialised above.
+            let got: Vec<u64> = a.iter().chain(&b).map(|w| unsafe { w.assume_init() }).collect();
+            assert_eq!(got, want, "split at {split}");
         }
     }
 }
