@@ -379,19 +379,7 @@ fn report_recording_effect(scratch: &Scratch, steps: usize) {
             recorded.push(histogram_samples(&s.step_times.minus(&s.unrecorded_step_times)));
             skipped.push(histogram_samples(&s.unrecorded_step_times));
         }
-        let (ratio, low, high) = p99_ratio(&skipped, &recorded);
-        let (m0, p0, x0) = quantiles(skipped.concat());
-        let (m1, p1, x1) = quantiles(recorded.concat());
-        println!(
-            "{label:<38} every other step recorded ({runs} runs)  not: median {:>7.2} µs p99 {:>7.2} µs max {:>8.2} µs | recorded: median {:>7.2} µs p99 {:>7.2} µs max {:>8.2} µs | p99 on/off {ratio:.3} [{low:.3}, {high:.3}] ({})",
-            us(m0),
-            us(p0),
-            us(x0),
-            us(m1),
-            us(p1),
-            us(x1),
-            if ratio < 1.05 { "met" } else { "not met" },
-        );
+        println!("{label:<38} every other step recorded ({runs} runs)  {}", comparison(("not", &skipped), ("recorded", &recorded)));
         // 2. Alternating runs, so that a change in the machine's load
         // affects both conditions alike; the k-th runs of both form a pair.
         let (mut off, mut on): (Vec<Vec<f64>>, Vec<Vec<f64>>) = (Vec::new(), Vec::new());
@@ -410,22 +398,28 @@ fn report_recording_effect(scratch: &Scratch, steps: usize) {
                 break;
             }
         }
-        let (ratio, low, high) = p99_ratio(&off, &on);
-        let (m0, p0, x0) = quantiles(off.concat());
-        let (m1, p1, x1) = quantiles(on.concat());
         println!(
-            "{:<38} whole runs alternating, {width:>4} values/step  off: median {:>7.2} µs p99 {:>7.2} µs max {:>8.2} µs | on: median {:>7.2} µs p99 {:>7.2} µs max {:>8.2} µs | p99 on/off {ratio:.3} [{low:.3}, {high:.3}] ({}) | {runs} runs, {dropped} records dropped, {misses} deadlines missed{}",
-            label,
-            us(m0),
-            us(p0),
-            us(x0),
-            us(m1),
-            us(p1),
-            us(x1),
-            if ratio < 1.05 { "met" } else { "not met" },
+            "{label:<38} whole runs alternating, {width:>4} values/step  {} | {runs} runs, {dropped} records dropped, {misses} deadlines missed{}",
+            comparison(("off", &off), ("on", &on)),
             last.as_ref().map(ended).unwrap_or_default()
         );
     }
+}
+
+/// Median, p99 and max of both sets of runs' pooled steps, and the ratio
+/// of their p99 (`on` over `off`) with its interval, against the target.
+fn comparison((off_name, off): (&str, &[Vec<f64>]), (on_name, on): (&str, &[Vec<f64>])) -> String {
+    let (ratio, low, high) = p99_ratio(off, on);
+    let describe = |runs: &[Vec<f64>]| {
+        let (median, p99, max) = quantiles(runs.concat());
+        format!("median {:>7.2} µs p99 {:>7.2} µs max {:>8.2} µs", us(median), us(p99), us(max))
+    };
+    format!(
+        "{off_name}: {} | {on_name}: {} | p99 on/off {ratio:.3} [{low:.3}, {high:.3}] ({})",
+        describe(off),
+        describe(on),
+        if ratio < 1.05 { "met" } else { "not met" }
+    )
 }
 
 // ------------------------------------------------------------ 4. memory
