@@ -6,12 +6,14 @@
 //! read by decoders that share no code with hilc (the `mcap` crate's
 //! reader, the `cdr` crate's serde decoder).
 
-use hilc_cli::run::{Job, Prepared, prepare, recording_report};
+use hilc_cli::run::{Job, Prepared, default_coupling, prepare, recording_report};
 use hilc_runtime::forward::Evaluator;
 use hilc_runtime::integrate::Simulation;
 use hilc_runtime::reactions::Reactions;
 use hilc_runtime::record::{self, EVENT_RECORDS_DROPPED, RecorderConfig, Recording, TopicData};
-use hilc_runtime::run::{ForwardRun, Pacing, Progress, RunSummary, StopReason, flags, run_forward};
+use hilc_runtime::inverse_run::{InverseRun, run_inverse_coupled};
+use hilc_runtime::rig::coupling::Sequence;
+use hilc_runtime::run::{ForwardRun, Pacing, Progress, RunSummary, StopReason, flags, rig_topics, run_forward, run_forward_coupled};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -174,6 +176,56 @@ fn recording_every_third_step_keeps_those_rows_and_times_the_others_apart() {
         }
     }
     assert_eq!(rec.events.last().map(|e| e.text.as_str()), Some("completed"));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A run paced in real time evaluates its model while it waits for each
+/// cycle (to warm the caches) and warms the recording's ring; neither may
+/// change what it computes or records: the oscillator and the THR walking
+/// motion on their in-process rigs, paced at their cycle, record what the
+/// unpaced runs record, bit for bit but the wall-clock fields.
+#[test]
+fn a_paced_run_computes_and_records_what_an_unpaced_run_does() {
+    let dir = temp_dir("paced");
+    for (file, scenario) in [("oscillator_hil.hil", "ring_down"), ("thr_hip.hil", "walk_single_support")] {
+        let mut p = prepared(&model(file), scenario);
+        let plan = p.rig.as_mut().expect("a rig");
+        plan.binding.sequence = Sequence::immediate();
+        let record = |p: &Prepared, pacing: Pacing, out: &Path| -> RunSummary {
+            let mut coupling = default_coupling(p).unwrap_or_else(|f| panic!("{}", f.message));
+            let topics = [p.topics(), rig_topics(coupling.as_ref().expect("a coupling"))].concat();
+            let (recorder, mut sink) = record::start(out, topics, Vec::new(), RecorderConfig::default()).expect("recorder");
+            let stop = AtomicBool::new(false);
+            let summary = match &p.job {
+                Job::Forward(run) => {
+                    let run = ForwardRun { duration: 0.3, pacing, ..run.clone() };
+                    run_forward_coupled(&p.compiled, &run, coupling.as_mut(), Some(&mut sink), &stop, &Progress::default())
+                }
+                Job::Inverse(run) => run_inverse_coupled(&p.compiled, &InverseRun { pacing, ..run.clone() }, coupling.as_mut(), Some(&mut sink), &stop, &Progress::default()),
+            };
+            drop(sink);
+            recorder.finish().expect("the recording closes");
+            summary
+        };
+        let offline = record(&p, Pacing::Offline, &dir.join("offline.mcap"));
+        p.rig.as_mut().unwrap().binding.real_time = true;
+        let paced = record(&p, Pacing::RealTime, &dir.join("paced.mcap"));
+        assert_eq!((paced.steps, &paced.reason), (offline.steps, &offline.reason), "{file}");
+        let (a, b) = (record::read_recording(&dir.join("offline.mcap")).unwrap(), record::read_recording(&dir.join("paced.mcap")).unwrap());
+        assert_eq!(a.topics.len(), b.topics.len());
+        let late = paced.rig.as_ref().map_or(0, |r| r.deadline_misses);
+        for (x, y) in a.topics.iter().zip(&b.topics) {
+            let name = &x.topic.name;
+            assert_eq!(x.time_ns, y.time_ns, "{file} {name}");
+            let wall_clock: Vec<usize> = (0..x.topic.fields.len())
+                .filter(|&k| ["step_time", "round_trip", "flags"].iter().any(|w| x.topic.fields[k].name.starts_with(w)))
+                .collect();
+            for i in 0..x.time_ns.len() {
+                let keep = |row: &[f64]| -> Vec<u64> { row.iter().enumerate().filter(|(k, _)| !wall_clock.contains(k)).map(|(_, v)| v.to_bits()).collect() };
+                assert_eq!(keep(x.row(i)), keep(y.row(i)), "{file} {name} row {i} ({late} deadlines missed)");
+            }
+        }
+    }
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -315,9 +315,14 @@ pub fn run_inverse_coupled(
         }
         let record = steps % record_every == 0;
         if let Some(c) = coupling.as_deref_mut() {
-            // The recording's ring is warmed while the loop spins on the
-            // deadline, so the step's pushes find it in the cache.
+            // While the loop spins on the deadline: the compiled model runs
+            // once at the last step's inputs (the step runs it again at its
+            // own; the solvers' warm starts are not touched) and the
+            // recording's ring is warmed, so that the step starts with its
+            // code and data in the cache.
             c.wait_for_cycle_then(|| {
+                model.run(&mut data, evaluator.engine());
+                model.run_stage(Stage::Acceleration, &mut data, evaluator.engine());
                 if let Some(s) = sink.as_deref_mut().filter(|_| record) {
                     s.prepare();
                 }

@@ -709,9 +709,13 @@ pub fn run_forward_coupled(
     let reason = if let Some(r) = early { r } else { loop {
         let record = steps % record_every == 0;
         if let Some(c) = coupling.as_deref_mut() {
-            // The recording's ring is warmed while the loop spins on the
-            // deadline, so the step's pushes find it in the cache.
+            // While the loop spins on the deadline: the model is evaluated
+            // once at the last step's state and inputs (the step evaluates
+            // it again at its own, so nothing depends on it) and the
+            // recording's ring is warmed, so that the step starts with its
+            // code and data in the cache.
             c.wait_for_cycle_then(|| {
+                let _ = sim.evaluate();
                 if let Some(s) = sink.as_deref_mut().filter(|_| record) {
                     s.prepare();
                 }

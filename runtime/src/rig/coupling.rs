@@ -471,7 +471,8 @@ impl Coupling {
     /// [`Self::wait_for_cycle`], calling `prepare` once shortly before the
     /// cycle is due — after the sleep, before the last ~150 µs are spun
     /// (or at once when the cycle is already due): the moment to warm what
-    /// the cycle will touch first (the recording's ring,
+    /// the cycle will touch (the run loops evaluate the model once at the
+    /// last step's inputs and warm the recording's ring,
     /// [`crate::record::RecordSink::prepare`]), so that the caches the
     /// sleep let go cold are warm when the step starts. Not called for a
     /// run not paced in real time.
