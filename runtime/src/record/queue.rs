@@ -113,8 +113,8 @@ pub struct RecordSink {
     unflushed_limit: u64,
     /// Time the waiting pushes have spent waiting.
     waited: std::time::Duration,
-    /// Ring words queued since the last [`Self::nudge`]: what a cycle
-    /// writes, and so how far ahead the nudge warms the ring.
+    /// Ring words queued since the last [`Self::nudge`]: what this cycle
+    /// has written so far.
     cycle_words: usize,
     /// What the last nudged cycle wrote: how far [`Self::prepare`] warms.
     next_cycle_words: usize,
@@ -312,7 +312,6 @@ impl RecordSink {
             }
             // Dropped uncommitted: the slots stay free.
         }
-        std::hint::black_box(&self.widths[..]);
     }
 
     /// Time the waiting pushes have spent waiting for the writer so far (a
