@@ -16,10 +16,11 @@
 //! run.
 
 use hilc_cli::run::{Job, prepare};
-use hilc_compiler::CompiledModel;
+use hilc_compiler::{CompiledModel, Stage};
 use hilc_runtime::forward::Evaluator;
 use hilc_runtime::inverse::InverseDynamics;
 use hilc_runtime::inverse_run::InverseRun;
+use hilc_runtime::reactions::Reactions;
 use hilc_runtime::optimize::{ClarabelReference, MuscleModel, MuscleSolution};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -94,6 +95,8 @@ fn bench(label: &str, cm: &CompiledModel, run: &InverseRun, rounds: usize) {
     let applied = vec![0.0; f];
     let (mut whole, mut model, mut stage1, mut stage2, mut reactions, mut iterations, mut clarabel_ns) =
         (vec![], vec![], vec![], vec![], vec![], vec![], vec![]);
+    let mut completed = Reactions::new(cm);
+    let mut outputs = Vec::new();
     let (mut clarabel_iterations, mut max_gap) = (Vec::new(), 0.0f64);
     let (mut q, mut qd, mut qdd) = (vec![0.0; f], vec![0.0; f], vec![0.0; f]);
     let mut r = vec![0.0; f * n];
@@ -114,7 +117,13 @@ fn bench(label: &str, cm: &CompiledModel, run: &InverseRun, rounds: usize) {
             whole.push(started.elapsed().as_secs_f64() * 1e9);
             iterations.push(f64::from(step.recruitment.iterations));
             let (activations, torques) = (step.recruitment.activations.clone(), step.muscle_torques.clone());
+            let (forces, multipliers) = (step.muscle_forces.clone(), step.multipliers.clone());
             let t = solver.last_timing();
+            // What only a recorded step of a run adds: the outputs.
+            let started = Instant::now();
+            cm.run_stage(Stage::Outputs, &mut data, evaluator.engine());
+            completed.complete(cm, &mut data, Some(&activations), &forces, &multipliers);
+            outputs.push(started.elapsed().as_secs_f64() * 1e9);
             model.push(t.model);
             stage1.push(t.stage1);
             stage2.push(t.stage2);
@@ -140,6 +149,7 @@ fn bench(label: &str, cm: &CompiledModel, run: &InverseRun, rounds: usize) {
     row("  stage 1 (loops)", stage1);
     row("  stage 2 (active set, warm)", stage2);
     row("  reactions", reactions);
+    row("outputs (recorded steps)", outputs);
     row("stage 2, Clarabel", clarabel_ns);
     let (im, ip, ix) = quantiles(iterations);
     let (cm_, cp, cx) = quantiles(clarabel_iterations);

@@ -14,10 +14,12 @@
 //!    runs that record nothing, the loop's thread under the real-time
 //!    settings `hilc run` gives a paced run (`SCHED_FIFO` 80, memory
 //!    locked, on a CPU of its own, where permitted), and within runs that
-//!    record every other step, the steps that record against those that do
-//!    not (the same machine at the same moments); the ratio of their pooled
-//!    p99, with a 90 % interval from resampling the pairs, against the
-//!    target 1.05;
+//!    record about half of the steps, chosen at random, the steps that
+//!    record against those that do not (the same machine at the same
+//!    moments), split into the recording's own work (the recorded steps
+//!    against themselves less it, timed in the step: a paired comparison)
+//!    and the rest; the ratio of their pooled p99, with a 90 % interval
+//!    from resampling the pairs, against the target 1.05;
 //! 4. peak resident memory (VmHWM) of `hilc run` per model × scenario, as
 //!    written and lengthened, with the recording's size per simulated
 //!    minute (target: < 64 MB, flat over run length). A forward scenario is
@@ -48,7 +50,7 @@ use hilc_runtime::motion::Table;
 use hilc_runtime::realtime::{CpuSetAside, DEFAULT_PRIORITY, RealTime};
 use hilc_runtime::record::{RecorderConfig, start};
 use hilc_runtime::rig::coupling::Sequence;
-use hilc_runtime::run::{ForwardRun, Pacing, Progress, RunSummary, StepTimes, StopReason, rig_topics, run_forward_coupled, topics};
+use hilc_runtime::run::{ForwardRun, Pacing, Progress, RecordSteps, RunSummary, StepTimes, StopReason, rig_topics, run_forward_coupled, topics};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::atomic::AtomicBool;
@@ -333,7 +335,7 @@ fn report_recording_effect(scratch: &Scratch, steps: usize) {
     drop(rt);
     drop(aside);
     println!(
-        "== effect of recording on the real loop at 1 kHz, every scenario with a rig (the coupling's real-time pacing with the cycle set to 1 ms, one model step per cycle; the scenario's sim rig, no start-up sequence; the loop's thread as `hilc run` sets it for a paced run: {settings}; the writer an ordinary thread at nice 10), two ways, each until both conditions have at least {steps} steps: (1) runs recording every topic on every other step (record_every = 2), the steps that record against those that do not; (2) runs recording every topic alternating with runs recording nothing. The ratio of the pooled p99 with a 90 % interval from resampling the pairs (the two halves of a run, or a run and the next); target: p99 on / off < 1.05"
+        "== effect of recording on the real loop at 1 kHz, every scenario with a rig (the coupling's real-time pacing with the cycle set to 1 ms, one model step per cycle; the scenario's sim rig, no start-up sequence; the loop's thread as `hilc run` sets it for a paced run: {settings}; the writer an ordinary thread at nice 10), two ways, each until both conditions have at least {steps} steps: (1) runs recording every topic on about half of the steps, each chosen at random (an alternation would not do: the kernel's 250 Hz tick falls on every fourth cycle at one phase, so on one parity of steps for a whole run), the steps that record against those that do not, then the recorded steps against themselves less their own recording work (the outputs only a recording needs and the pushes, timed in the step) and that against the steps that do not record (what is left: recording's effect on caches and other steps); (2) runs recording every topic alternating with runs recording nothing. The ratio of the pooled p99 with a 90 % interval from resampling the pairs (the two halves of a run, or a run and the next); target: p99 on / off < 1.05"
     );
     let out = scratch.0.join("paced.mcap");
     let only = std::env::var("HILC_BENCH_ONLY").ok();
@@ -360,26 +362,32 @@ fn report_recording_effect(scratch: &Scratch, steps: usize) {
             Job::Forward(run) => Job::Forward(ForwardRun { pacing: Pacing::RealTime, ..run.clone() }),
             Job::Inverse(run) => Job::Inverse(InverseRun { pacing: Pacing::RealTime, ..run.clone() }),
         };
-        // 1. Within runs: every other step records, the others do not —
-        // the same machine, the same moments, the writer running; each
-        // run's two sets of steps form a pair.
-        let every_other = match &job {
-            Job::Forward(run) => Job::Forward(ForwardRun { record_every: 2, ..run.clone() }),
-            Job::Inverse(run) => Job::Inverse(InverseRun { record_every: 2, ..run.clone() }),
+        // 1. Within runs: about half of the steps record, the others do
+        // not — the same machine, the same moments, the writer running;
+        // each run's two sets of steps form a pair.
+        let half = |seed: u64| {
+            let record_steps = RecordSteps::Half { seed };
+            match &job {
+                Job::Forward(run) => Job::Forward(ForwardRun { record_steps, ..run.clone() }),
+                Job::Inverse(run) => Job::Inverse(InverseRun { record_steps, ..run.clone() }),
+            }
         };
-        let (mut skipped, mut recorded): (Vec<Vec<f64>>, Vec<Vec<f64>>) = (Vec::new(), Vec::new());
+        let (mut skipped, mut recorded, mut less): (Vec<Vec<f64>>, Vec<Vec<f64>>, Vec<Vec<f64>>) = (Vec::new(), Vec::new(), Vec::new());
         let count = |runs: &[Vec<f64>]| runs.iter().map(Vec::len).sum::<usize>();
         let mut runs = 0;
         while (count(&skipped) < steps || count(&recorded) < steps) && runs < 200 * steps.div_ceil(20_000) {
-            let (s, _) = real_run(&p, &every_other, Some(out.as_path()), true);
+            let (s, _) = real_run(&p, &half(runs as u64), Some(out.as_path()), true);
             runs += 1;
             if s.steps < 2 {
                 break;
             }
             recorded.push(histogram_samples(&s.step_times.minus(&s.unrecorded_step_times)));
             skipped.push(histogram_samples(&s.unrecorded_step_times));
+            less.push(histogram_samples(&s.step_times_less_recording));
         }
-        println!("{label:<38} every other step recorded ({runs} runs)  {}", comparison(("not", &skipped), ("recorded", &recorded)));
+        println!("{label:<38} half of the steps recorded ({runs} runs)  {}", comparison(("not", &skipped), ("recorded", &recorded)));
+        println!("{label:<38}   the recorded steps, their own recording work taken out  {}", comparison(("less", &less), ("recorded", &recorded)));
+        println!("{label:<38}   the rest: steps that do not record against the recorded ones without that work  {}", comparison(("not", &skipped), ("less", &less)));
         // 2. Alternating runs, so that a change in the machine's load
         // affects both conditions alike; the k-th runs of both form a pair.
         let (mut off, mut on): (Vec<Vec<f64>>, Vec<Vec<f64>>) = (Vec::new(), Vec::new());

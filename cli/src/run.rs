@@ -21,7 +21,8 @@ use hilc_runtime::rig::coupling::RigStop;
 use hilc_runtime::motion::{ColumnMap, MotionError, Smoothing, Table, Trajectory};
 use hilc_runtime::record::{RecordStats, RecorderConfig, export_csv, start};
 use hilc_runtime::run::{
-    ChannelUnits, ForwardRun, Pacing, Progress, RunSummary, StopReason, rig_topics, run_forward_coupled, topics_with_loops,
+    ChannelUnits, ForwardRun, Pacing, Progress, RecordSteps, RunSummary, StopReason, rig_topics, run_forward_coupled,
+    topics_with_loops,
 };
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -236,7 +237,7 @@ pub fn prepare(file: &Path, scenario: Option<&str>, sets: &[(String, String)]) -
     }
     let job = match &sc.kind {
         ScenarioKind::Forward { .. } => {
-            Job::Forward(ForwardRun { step, duration, integrator, initial: Some(initial), pacing: Pacing::Offline, record_every: 1 })
+            Job::Forward(ForwardRun { step, duration, integrator, initial: Some(initial), pacing: Pacing::Offline, record_steps: RecordSteps::ALL })
         }
         ScenarioKind::Inverse { motion } => {
             let mf = &model.motions[motion.index()];
@@ -553,7 +554,7 @@ fn inverse_job(loaded: &LoadedModel, mf: &MotionFile, step: f64, initial: State)
         ));
     }
     let motion = trajectory.resample(step).map_err(fail)?;
-    Ok(InverseRun { motion, rest: initial.q, measured: initial.z, loop_tolerance: LOOP_TOLERANCE, pacing: Pacing::Offline, record_every: 1 })
+    Ok(InverseRun { motion, rest: initial.q, measured: initial.z, loop_tolerance: LOOP_TOLERANCE, pacing: Pacing::Offline, record_steps: RecordSteps::ALL })
 }
 
 /// Refuses a motion that violates the model's loop constraints beyond

@@ -13,7 +13,7 @@ use hilc_runtime::reactions::Reactions;
 use hilc_runtime::record::{self, EVENT_RECORDS_DROPPED, RecorderConfig, Recording, TopicData};
 use hilc_runtime::inverse_run::{InverseRun, run_inverse_coupled};
 use hilc_runtime::rig::coupling::Sequence;
-use hilc_runtime::run::{ForwardRun, Pacing, Progress, RunSummary, StopReason, flags, rig_topics, run_forward, run_forward_coupled};
+use hilc_runtime::run::{ForwardRun, Pacing, Progress, RecordSteps, RunSummary, StopReason, flags, rig_topics, run_forward, run_forward_coupled};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -148,34 +148,54 @@ fn a_recorded_run_reads_back_bit_for_bit_against_a_simulation_stepped_alongside(
     }
 }
 
-/// `record_every = 3` records steps 0, 3, 6, … — each row what the full
-/// run records at that step — times the other steps apart, and still ends
-/// with the stop event.
+/// A run recording some steps only — every third (0, 3, 6, …) or about
+/// half, chosen at random — records each of those steps' rows as the full
+/// run does, times the other steps apart and the recorded ones also less
+/// their recording work, and still ends with the stop event.
 #[test]
-fn recording_every_third_step_keeps_those_rows_and_times_the_others_apart() {
-    let dir = temp_dir("every-third");
+fn recording_some_steps_keeps_those_rows_and_times_the_others_apart() {
+    let dir = temp_dir("some-steps");
     let p = prepared(&model("fourbar.hil"), "swing");
     let full = ForwardRun { duration: 0.5, ..forward_run(&p) };
-    let (summary, stats) = record_run(&p, &ForwardRun { record_every: 3, ..full.clone() }, &dir.join("third.mcap"), RecorderConfig::default());
-    assert_eq!((summary.steps, stats.dropped), (500, 0));
-    // States 0..=500 are evaluated, 500 steps timed (each records its
-    // state, then advances); 0, 3, …, 498 record (167), the rest not.
-    assert_eq!(summary.step_times.count(), 500);
-    assert_eq!(summary.unrecorded_step_times.count(), 500 - 167);
-    let rec = record::read_recording(&dir.join("third.mcap")).expect("reads");
     let expected = expected_rows(&p, &full);
-    for data in &rec.topics {
-        let name = &data.topic.name;
-        let (times, rows) = &expected[name];
-        let kept: Vec<usize> = (0..times.len()).step_by(3).collect();
-        assert_eq!(data.time_ns, kept.iter().map(|&i| times[i]).collect::<Vec<_>>(), "{name}: times");
-        if name != "/status" {
-            for (row, &i) in kept.iter().enumerate() {
-                assert_eq!(bits(data.row(row)), bits(&rows[i]), "{name} step {i}");
+    for record_steps in [RecordSteps::Every(3), RecordSteps::Half { seed: 5 }] {
+        let out = dir.join("some.mcap");
+        let (summary, stats) = record_run(&p, &ForwardRun { record_steps, ..full.clone() }, &out, RecorderConfig::default());
+        assert_eq!((summary.steps, stats.dropped), (500, 0));
+        // States 0..=500 are evaluated, 500 steps timed (each records its
+        // state, then advances); the last state records untimed.
+        let kept: Vec<usize> = (0..=500).filter(|&k| record_steps.records(k as u64)).collect();
+        let timed_and_recorded = kept.len() as u64 - u64::from(record_steps.records(500));
+        if record_steps == RecordSteps::Every(3) {
+            assert_eq!(kept.len(), 167);
+        } else {
+            assert!((200..300).contains(&kept.len()), "{record_steps:?}: {} of 501", kept.len());
+        }
+        assert_eq!(summary.step_times.count(), 500);
+        assert_eq!(summary.unrecorded_step_times.count(), 500 - timed_and_recorded, "{record_steps:?}");
+        // Each recorded step less its recording is shorter than itself, so
+        // every quantile of those is at most the recorded steps' one.
+        let recorded = summary.step_times.minus(&summary.unrecorded_step_times);
+        let less = &summary.step_times_less_recording;
+        assert_eq!(less.count(), timed_and_recorded);
+        for p in [0.1, 0.5, 0.9, 0.99, 1.0] {
+            assert!(less.quantile(p) <= recorded.quantile(p), "{record_steps:?} at {p}");
+        }
+        assert!(less.max() <= recorded.max());
+        let rec = record::read_recording(&out).expect("reads");
+        for data in &rec.topics {
+            let name = &data.topic.name;
+            let (times, rows) = &expected[name];
+            assert_eq!(times.len(), 501, "{name}");
+            assert_eq!(data.time_ns, kept.iter().map(|&i| times[i]).collect::<Vec<_>>(), "{record_steps:?} {name}: times");
+            if name != "/status" {
+                for (row, &i) in kept.iter().enumerate() {
+                    assert_eq!(bits(data.row(row)), bits(&rows[i]), "{record_steps:?} {name} step {i}");
+                }
             }
         }
+        assert_eq!(rec.events.last().map(|e| e.text.as_str()), Some("completed"));
     }
-    assert_eq!(rec.events.last().map(|e| e.text.as_str()), Some("completed"));
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -43,7 +43,7 @@ use crate::optimize::MuscleStatus;
 use crate::record::{RecordSink, Topic, TopicId, field_name};
 use crate::rig::coupling::Coupling;
 use crate::run::{
-    ChannelUnits, InverseSummary, Pacing, Progress, RunSummary, StepTimes, StopReason, flags, loops_topic, push,
+    ChannelUnits, InverseSummary, Pacing, Progress, RecordSteps, RecordingMark, RunSummary, StepTimes, StopReason, flags, loops_topic, push,
     residual_norm_unit, rig_cycle, rig_start, rig_stop, stop_event, time_ns,
 };
 use crate::reactions::Reactions;
@@ -66,9 +66,9 @@ pub struct InverseRun {
     /// ([`flags::LOOP_VIOLATED`]).
     pub loop_tolerance: f64,
     pub pacing: Pacing,
-    /// Record every `record_every`-th step only, as
-    /// [`crate::run::ForwardRun::record_every`].
-    pub record_every: u32,
+    /// Which steps record their samples, as
+    /// [`crate::run::ForwardRun::record_steps`].
+    pub record_steps: RecordSteps,
 }
 
 /// Solver status codes of the `/status` topic's `solver` field.
@@ -275,7 +275,7 @@ pub fn run_inverse_coupled(
     let mut status = [0.0; 7];
     let mut times = StepTimes::default();
     let mut unrecorded_times = StepTimes::default();
-    let record_every = u64::from(run.record_every.max(1));
+    let mut times_less_recording = StepTimes::default();
     let n = run.motion.n_samples();
     let mut steps = 0u64;
     let mut max_constraint_error = 0.0f64;
@@ -313,7 +313,7 @@ pub fn run_inverse_coupled(
         if stop.load(Ordering::Relaxed) {
             break StopReason::Interrupted;
         }
-        let record = steps % record_every == 0;
+        let record = run.record_steps.records(steps);
         if let Some(c) = coupling.as_deref_mut() {
             // While the loop spins on the deadline: the compiled model runs
             // once at the last step's inputs (the step runs it again at its
@@ -377,6 +377,9 @@ pub fn run_inverse_coupled(
         if !(constraint_error <= run.loop_tolerance) {
             step_flags |= flags::LOOP_VIOLATED;
         }
+        // The recording's own work: the outputs, which nothing else needs,
+        // and the records.
+        let recording_started = sink.as_deref().filter(|_| record).map(RecordingMark::now);
         if let Some(sink) = sink.as_deref_mut().filter(|_| record) {
             if ids.outputs.is_some() {
                 model.run_stage(Stage::Outputs, &mut data, evaluator.engine());
@@ -428,12 +431,19 @@ pub fn run_inverse_coupled(
             status[5] = f64::from(r.iterations);
             status[6] = r.reserve_norm;
             push(sink, pacing, ids.status, ns, &status);
+            if let Some(c) = coupling.as_deref() {
+                push(sink, pacing, ids.rig, ns, c.record());
+            }
         }
+        let recording_took = recording_started.map(|m| m.took_ns(sink.as_deref()));
         steps += 1;
         let ns = compute_time(sink.as_deref()).as_secs_f64() * 1e9;
         times.add(ns);
         if !record && sink.is_some() {
             unrecorded_times.add(ns);
+        }
+        if let Some(took) = recording_took {
+            times_less_recording.add(ns - took);
         }
         // The step's records are queued: the writer takes them while the
         // loop waits for the next cycle (after the step time is taken).
@@ -455,6 +465,7 @@ pub fn run_inverse_coupled(
         reason,
         step_times: times,
         unrecorded_step_times: unrecorded_times,
+        step_times_less_recording: times_less_recording,
         dropped_records,
         max_constraint_error,
         state: State { t, q, qd, z: measured },

@@ -34,11 +34,44 @@ pub struct ForwardRun {
     pub initial: Option<State>,
     /// How the loop is paced, which decides what a full recorder queue does.
     pub pacing: Pacing,
-    /// Record every `record_every`-th step only, from the first (events
-    /// always). Every scenario records each step (1); the run bench records
-    /// every other step (2) to compare steps that record with steps that do
-    /// not under the same machine ([`RunSummary::unrecorded_step_times`]).
-    pub record_every: u32,
+    /// Which steps record their samples (events always): every scenario
+    /// records each ([`RecordSteps::ALL`]).
+    pub record_steps: RecordSteps,
+}
+
+/// Which steps of a run record their samples (its events are always
+/// recorded).
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub enum RecordSteps {
+    /// Every `n`-th step, from the first.
+    Every(u32),
+    /// About half of the steps, each chosen by a hash of its number and
+    /// `seed`: for comparing steps that record with steps that do not under
+    /// the same machine ([`RunSummary::unrecorded_step_times`]) — a choice
+    /// no periodic disturbance can follow, as it can follow an alternation
+    /// (at 1 kHz the kernel's 250 Hz tick falls on every fourth cycle at the
+    /// same phase, so on one parity of steps only for a whole run).
+    Half { seed: u64 },
+}
+
+impl RecordSteps {
+    /// Every step.
+    pub const ALL: RecordSteps = RecordSteps::Every(1);
+
+    /// Whether step `k` (0 for the first) records.
+    pub fn records(self, k: u64) -> bool {
+        match self {
+            RecordSteps::Every(n) => k % u64::from(n.max(1)) == 0,
+            RecordSteps::Half { seed } => {
+                // splitmix64's finaliser of the step number mixed with the
+                // seed: the top bit is a fair coin for each step.
+                let mut z = seed ^ k.wrapping_mul(0x9E37_79B9_7F4A_7C15);
+                z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+                z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+                (z ^ (z >> 31)) >> 63 == 1
+            }
+        }
+    }
 }
 
 /// How a run is paced, which decides what the loop does when the recorder
@@ -235,7 +268,46 @@ impl StepTimes {
 
 #[cfg(test)]
 mod tests {
-    use super::StepTimes;
+    use super::{RecordSteps, StepTimes};
+
+    #[test]
+    fn every_nth_records_the_first_step_and_each_nth_after_it() {
+        let every_third: Vec<u64> = (0..10).filter(|&k| RecordSteps::Every(3).records(k)).collect();
+        assert_eq!(every_third, [0, 3, 6, 9]);
+        assert!((0..10).all(|k| RecordSteps::ALL.records(k)));
+        // 0 means 1.
+        assert!((0..10).all(|k| RecordSteps::Every(0).records(k)));
+    }
+
+    #[test]
+    fn half_records_half_of_every_periodic_class_of_steps() {
+        let n = 40_000u64;
+        let half = RecordSteps::Half { seed: 11 };
+        let recorded = (0..n).filter(|&k| half.records(k)).count() as f64;
+        assert!((recorded / n as f64 - 0.5).abs() < 0.01, "{recorded} of {n}");
+        // Whatever period a disturbance has, it falls on recording and
+        // non-recording steps alike.
+        for period in 2..=8u64 {
+            for phase in 0..period {
+                let class: Vec<u64> = (phase..n).step_by(period as usize).collect();
+                let share = class.iter().filter(|&&k| half.records(k)).count() as f64 / class.len() as f64;
+                assert!((share - 0.5).abs() < 0.03, "period {period}, phase {phase}: {share}");
+            }
+        }
+        // Runs of one kind are as short as a fair coin's.
+        let longest = (0..n)
+            .fold((0u32, 0u32, None), |(longest, run, last), k| {
+                let r = half.records(k);
+                let run = if last == Some(r) { run + 1 } else { 1 };
+                (longest.max(run), run, Some(r))
+            })
+            .0;
+        assert!(longest < 30, "{longest} steps in a row alike");
+        // Another seed, another choice.
+        let other = RecordSteps::Half { seed: 12 };
+        let differ = (0..n).filter(|&k| half.records(k) != other.records(k)).count() as f64;
+        assert!((differ / n as f64 - 0.5).abs() < 0.02, "{differ}");
+    }
 
     #[test]
     fn quantiles_of_the_step_time_histogram() {
@@ -281,8 +353,15 @@ pub struct RunSummary {
     /// integration; an offline run's waits for the writer left out), ns.
     pub step_times: StepTimes,
     /// Of those, the steps that recorded nothing while a recording ran
-    /// (`record_every` > 1); empty otherwise.
+    /// (not every step records, [`RecordSteps`]); empty otherwise.
     pub unrecorded_step_times: StepTimes,
+    /// Of the steps that recorded, each one's compute time less the time
+    /// its own recording took (the outputs only a recording needs, copying
+    /// the step's records into the queue): the same steps, at the same
+    /// moments, without their recording work — what recording does to the
+    /// caches and to later steps is not taken out. Empty without a
+    /// recording.
+    pub step_times_less_recording: StepTimes,
     /// Records the recorder had to drop.
     pub dropped_records: u64,
     /// Largest ‖g‖ after a step (0 without loops).
@@ -588,7 +667,9 @@ pub(crate) fn rig_stop(coupling: &mut Coupling, code: StopCode, sink: &mut Optio
     }
 }
 
-/// One cycle of a coupled run: exchange, then record `/rig` and events.
+/// One cycle of a coupled run: the exchange, then its events. The `/rig`
+/// record goes with the step's other records; only a cycle that ends the
+/// run (`sample`: were it to record) pushes its own here.
 pub(crate) fn rig_cycle(
     coupling: &mut Coupling,
     t: f64,
@@ -604,7 +685,7 @@ pub(crate) fn rig_cycle(
     let result = coupling.exchange(t, q, qd, reaction);
     if let Some(sink) = sink.as_deref_mut() {
         let ns = time_ns(t);
-        if sample {
+        if sample && result.is_err() {
             push(sink, pacing, rig_topic, ns, coupling.record());
         }
         rig_events(sink, pacing, ns, coupling.stats().cycles, coupling.flags(), *flags_before);
@@ -624,6 +705,24 @@ pub(crate) fn stop_event(sink: &mut Option<&mut RecordSink>, t: f64, reason: &St
 
 pub(crate) fn time_ns(t: f64) -> u64 {
     (t * 1e9).round().max(0.0) as u64
+}
+
+/// Where a step's recording work starts: the moment, and the time the
+/// sink's pushes have waited for the writer so far.
+#[derive(Clone, Copy)]
+pub(crate) struct RecordingMark(Instant, Duration);
+
+impl RecordingMark {
+    pub(crate) fn now(sink: &RecordSink) -> RecordingMark {
+        RecordingMark(Instant::now(), sink.waited())
+    }
+
+    /// The recording work's time since the mark, ns, less its waits for
+    /// the writer (left out of the step's compute time too).
+    pub(crate) fn took_ns(self, sink: Option<&RecordSink>) -> f64 {
+        let waited = sink.map_or(Duration::ZERO, |s| s.waited().saturating_sub(self.1));
+        self.0.elapsed().saturating_sub(waited).as_secs_f64() * 1e9
+    }
 }
 
 /// Runs `run` on `model`, recording every step into `sink` (topics from
@@ -682,7 +781,7 @@ pub fn run_forward_coupled(
     let mut status = [0.0; 3];
     let mut times = StepTimes::default();
     let mut unrecorded_times = StepTimes::default();
-    let record_every = u64::from(run.record_every.max(1));
+    let mut times_less_recording = StepTimes::default();
     let steps_total = (run.duration / run.step).round() as u64;
     let mut steps = 0u64;
     let mut max_constraint_error = 0.0f64;
@@ -707,7 +806,7 @@ pub fn run_forward_coupled(
         }
     }
     let reason = if let Some(r) = early { r } else { loop {
-        let record = steps % record_every == 0;
+        let record = run.record_steps.records(steps);
         if let Some(c) = coupling.as_deref_mut() {
             // While the loop spins on the deadline: the model is evaluated
             // once at the last step's state and inputs (the step evaluates
@@ -735,6 +834,11 @@ pub fn run_forward_coupled(
             break StopReason::DynamicsFailed(e);
         }
         let t = sim.state().t;
+        // The recording's own work starts here: with a rig the outputs and
+        // reactions are needed for the next command, without one only for
+        // the records.
+        let recording = record && sink.is_some();
+        let mut recording_started = sink.as_deref().filter(|_| recording && coupling.is_none()).map(RecordingMark::now);
         if coupling.is_some() || (record && sink.is_some() && (reactions_topic.is_some() || outputs_topic.is_some())) {
             sim.evaluate_outputs();
             // Forward dynamics has no muscle activations: the muscles
@@ -742,6 +846,9 @@ pub fn run_forward_coupled(
             multipliers.copy_from_slice(sim.multipliers());
             reactions.complete(model, sim.data_mut(), None, &passive, &multipliers);
             last_reaction.copy_from_slice(reactions.measured());
+        }
+        if coupling.is_some() {
+            recording_started = sink.as_deref().filter(|_| recording).map(RecordingMark::now);
         }
         if let Some(sink) = sink.as_deref_mut().filter(|_| record) {
             let s = sim.state();
@@ -773,7 +880,11 @@ pub fn run_forward_coupled(
             status[1] = sim.constraint_error();
             status[2] = if sink.dropped() > 0 { f64::from(flags::RECORD_DROPPED) } else { 0.0 };
             push(sink, run.pacing, status_topic, ns, &status);
+            if let Some(c) = coupling.as_deref() {
+                push(sink, run.pacing, rig_topic, ns, c.record());
+            }
         }
+        let recording_took = recording_started.map(|m| m.took_ns(sink.as_deref()));
         // The state at t is evaluated and its records are queued.
         progress.set(steps, t);
         if steps >= steps_total {
@@ -799,6 +910,9 @@ pub fn run_forward_coupled(
         if !record && sink.is_some() {
             unrecorded_times.add(last_step_ns);
         }
+        if let Some(took) = recording_took {
+            times_less_recording.add(last_step_ns - took);
+        }
         // The step's records are queued: the writer takes them while the
         // loop waits for the next cycle (after the step time is taken).
         if run.pacing == Pacing::RealTime
@@ -818,6 +932,7 @@ pub fn run_forward_coupled(
         reason,
         step_times: times,
         unrecorded_step_times: unrecorded_times,
+        step_times_less_recording: times_less_recording,
         dropped_records,
         max_constraint_error,
         state: sim.state().clone(),

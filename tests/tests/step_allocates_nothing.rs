@@ -28,7 +28,7 @@ use hilc_runtime::inverse_run::{InverseRun, run_inverse_coupled};
 use hilc_runtime::motion::Motion;
 use hilc_runtime::record::{RecorderConfig, Topic, TopicId, start};
 use hilc_runtime::rig::coupling::Coupling;
-use hilc_runtime::run::{ChannelUnits, ForwardRun, Pacing, Progress, RunSummary, StopReason, rig_topics, run_forward_coupled, topics_with_loops};
+use hilc_runtime::run::{ChannelUnits, ForwardRun, Pacing, Progress, RecordSteps, RunSummary, StopReason, rig_topics, run_forward_coupled, topics_with_loops};
 use hilc_tests::shipped_models;
 use hilc_tests::alloc::{Counting, allocations_in};
 use std::path::Path;
@@ -116,7 +116,7 @@ fn the_run_loop_allocates_the_same_over_n_and_2n_steps() {
             for integrator in INTEGRATORS {
                 let counted = |steps: u64| {
                     let coupling = prepared.as_ref().map(|p| default_coupling(p).unwrap_or_else(|f| panic!("{}", f.message)).expect("a rig"));
-                    let run = ForwardRun { step: 1e-3, duration: steps as f64 * 1e-3, integrator, initial: initial.clone(), pacing: Pacing::Offline, record_every: 1 };
+                    let run = ForwardRun { step: 1e-3, duration: steps as f64 * 1e-3, integrator, initial: initial.clone(), pacing: Pacing::Offline, record_steps: RecordSteps::ALL };
                     counted_run(cm, &run, coupling, model_topics.clone(), &out)
                 };
                 // A rig may end a run early (the leg's hip dislocates on
