@@ -245,6 +245,9 @@ fn cycle_pushes(dir: &Path) {
                 sink.prepare();
             }
         });
+        // The loop pushes what its step has just computed: values in the
+        // cache.
+        black_box(values.iter().map(|v| v.iter().sum::<f64>()).sum::<f64>());
         let t0 = Instant::now();
         if kind == 0 {
             black_box(&values);

@@ -120,6 +120,11 @@ impl InverseDynamics {
     /// Solves one step at the state (t, q, q̇, z̄, parameters) and q̈ already
     /// set in `data` (`Data::set_qdd`), with the measured torques τ̄f
     /// (`applied`, f) on the right-hand side.
+    /// The last step's result (zeros before the first).
+    pub fn last(&self) -> &InverseStep {
+        &self.result
+    }
+
     pub fn step(
         &mut self,
         model: &CompiledModel,

@@ -47,7 +47,7 @@ use crate::run::{
     residual_norm_unit, rig_cycle, rig_start, rig_stop, stop_event, time_ns,
 };
 use crate::reactions::Reactions;
-use hilc_compiler::{CompiledModel, Stage};
+use hilc_compiler::{CompiledModel, Data, Stage};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
@@ -177,6 +177,52 @@ impl Ids {
     }
 }
 
+/// The values of the records that are not a solver's vector as it is.
+struct RecordBuffers {
+    /// q, q̇, q̈, z̄.
+    state: Vec<f64>,
+    outputs: Vec<f64>,
+    ligaments: Vec<f64>,
+    /// λc, then g.
+    loops: Vec<f64>,
+}
+
+impl RecordBuffers {
+    fn new(model: &CompiledModel) -> RecordBuffers {
+        let layout = model.layout();
+        let (f, bz, bc) = (model.free_count(), model.names().measured_coords.len(), model.constraint_count());
+        RecordBuffers {
+            state: vec![0.0; 3 * f + bz],
+            outputs: vec![0.0; layout.outputs.iter().map(|o| o.slots.len as usize).sum()],
+            ligaments: vec![0.0; layout.ligaments.len()],
+            loops: vec![0.0; 2 * bc],
+        }
+    }
+
+    /// Fills them with the step's state and results (`data` after the
+    /// outputs stage and [`Reactions::complete_outputs`]).
+    fn fill(&mut self, model: &CompiledModel, data: &Data, [q, qd, qdd, z]: [&[f64]; 4], multipliers: &[f64]) {
+        let f = q.len();
+        self.state[..f].copy_from_slice(q);
+        self.state[f..2 * f].copy_from_slice(qd);
+        self.state[2 * f..3 * f].copy_from_slice(qdd);
+        self.state[3 * f..].copy_from_slice(z);
+        let layout = model.layout();
+        for (l, slots) in layout.ligaments.iter().enumerate() {
+            self.ligaments[l] = data.slice(slots.force)[0];
+        }
+        let bc = multipliers.len();
+        self.loops[..bc].copy_from_slice(multipliers);
+        self.loops[bc..].copy_from_slice(model.loop_residual(data));
+        let mut at = 0;
+        for k in 0..layout.outputs.len() {
+            let v = model.output(data, k);
+            self.outputs[at..at + v.len()].copy_from_slice(v);
+            at += v.len();
+        }
+    }
+}
+
 /// The topics an inverse run records (see the module docs), with the loop
 /// rows' units unknown; [`inverse_topics_with_loops`] is the same with them.
 pub fn inverse_topics(model: &CompiledModel, units: &ChannelUnits) -> Vec<Topic> {
@@ -253,7 +299,6 @@ pub fn run_inverse_coupled(
 ) -> RunSummary {
     let f = model.free_count();
     let bz = model.names().measured_coords.len();
-    let layout = model.layout();
     let ids = Ids::new(model);
     let mut data = model.new_data();
     let mut evaluator = Evaluator::Jit;
@@ -266,12 +311,7 @@ pub fn run_inverse_coupled(
     let mut last_reaction = vec![0.0; bz];
     let mut rig_flags_before = 0u32;
     let (mut q, mut qd, mut qdd) = (vec![0.0; f], vec![0.0; f], vec![0.0; f]);
-    let mut state_values = vec![0.0; 3 * f + bz];
-    let output_width: usize = layout.outputs.iter().map(|o| o.slots.len as usize).sum();
-    let mut output_values = vec![0.0; output_width];
-    let mut ligament_forces = vec![0.0; layout.ligaments.len()];
-    let bc = model.constraint_count();
-    let mut loop_values = vec![0.0; 2 * bc];
+    let mut buffers = RecordBuffers::new(model);
     let mut status = [0.0; 7];
     let mut times = StepTimes::default();
     let mut unrecorded_times = StepTimes::default();
@@ -317,13 +357,20 @@ pub fn run_inverse_coupled(
         if let Some(c) = coupling.as_deref_mut() {
             // While the loop spins on the deadline: the compiled model runs
             // once at the last step's inputs (the step runs it again at its
-            // own; the solvers' warm starts are not touched) and the
-            // recording's ring is warmed, so that the step starts with its
-            // code and data in the cache.
+            // own; the solvers' warm starts are not touched) and, before a
+            // step that records, so do the outputs and the filling of the
+            // records' buffers, and the recording's ring is warmed — so that
+            // the step starts with its code and data in the cache.
             c.wait_for_cycle_then(|| {
                 model.run(&mut data, evaluator.engine());
                 model.run_stage(Stage::Acceleration, &mut data, evaluator.engine());
                 if let Some(s) = sink.as_deref_mut().filter(|_| record) {
+                    let last = solver.last();
+                    if ids.outputs.is_some() {
+                        model.run_stage(Stage::Outputs, &mut data, evaluator.engine());
+                        reactions.complete_outputs(model, &mut data, Some(&last.recruitment.activations), &last.muscle_forces, &last.multipliers);
+                    }
+                    buffers.fill(model, &data, [&q, &qd, &qdd, &measured], &last.multipliers);
                     s.prepare();
                 }
             });
@@ -383,42 +430,27 @@ pub fn run_inverse_coupled(
         if let Some(sink) = sink.as_deref_mut().filter(|_| record) {
             if ids.outputs.is_some() {
                 model.run_stage(Stage::Outputs, &mut data, evaluator.engine());
-                reactions.complete(model, &mut data, Some(&r.activations), &solved.muscle_forces, &solved.multipliers);
+                reactions.complete_outputs(model, &mut data, Some(&r.activations), &solved.muscle_forces, &solved.multipliers);
             }
-            let ns = time_ns(t - time_origin);
-            state_values[..f].copy_from_slice(&q);
-            state_values[f..2 * f].copy_from_slice(&qd);
-            state_values[2 * f..3 * f].copy_from_slice(&qdd);
-            state_values[3 * f..].copy_from_slice(&measured);
-            let pacing = run.pacing;
-            push(sink, pacing, ids.state, ns, &state_values);
+            buffers.fill(model, &data, [&q, &qd, &qdd, &measured], &solved.multipliers);
+            let (ns, pacing) = (time_ns(t - time_origin), run.pacing);
+            push(sink, pacing, ids.state, ns, &buffers.state);
             push(sink, pacing, ids.net, ns, &solved.net_torques);
             push(sink, pacing, ids.muscle_torques, ns, &solved.muscle_torques);
             push(sink, pacing, ids.activations, ns, &r.activations);
             push(sink, pacing, ids.forces, ns, &solved.muscle_forces);
             push(sink, pacing, ids.reserves, ns, &r.reserves);
             if let Some(topic) = ids.ligaments {
-                for (l, slots) in layout.ligaments.iter().enumerate() {
-                    ligament_forces[l] = data.slice(slots.force)[0];
-                }
-                push(sink, pacing, topic, ns, &ligament_forces);
+                push(sink, pacing, topic, ns, &buffers.ligaments);
             }
             if let Some(topic) = ids.reactions {
                 push(sink, pacing, topic, ns, &solved.reaction);
             }
             if let Some(topic) = ids.loops {
-                loop_values[..bc].copy_from_slice(&solved.multipliers);
-                loop_values[bc..].copy_from_slice(model.loop_residual(&data));
-                push(sink, pacing, topic, ns, &loop_values);
+                push(sink, pacing, topic, ns, &buffers.loops);
             }
             if let Some(topic) = ids.outputs {
-                let mut at = 0;
-                for k in 0..layout.outputs.len() {
-                    let v = model.output(&data, k);
-                    output_values[at..at + v.len()].copy_from_slice(v);
-                    at += v.len();
-                }
-                push(sink, pacing, topic, ns, &output_values);
+                push(sink, pacing, topic, ns, &buffers.outputs);
             }
             if sink.dropped() > 0 {
                 step_flags |= flags::RECORD_DROPPED;

@@ -50,11 +50,10 @@ impl Reactions {
         let layout = model.layout();
         let bz = self.measured.len();
         self.measured.copy_from_slice(model.reaction(data));
-        for (j, slots) in layout.muscles.iter().enumerate() {
-            let f = forces.get(j).copied().unwrap_or(0.0);
-            if f != 0.0 {
-                for (k, a) in data.slice(slots.measured_moment_arms).iter().enumerate() {
-                    self.measured[k] -= f * a;
+        if tensed(forces) {
+            for (slots, &f) in layout.muscles.iter().zip(forces) {
+                for (m, a) in self.measured.iter_mut().zip(data.slice(slots.measured_moment_arms)) {
+                    *m -= f * a;
                 }
             }
         }
@@ -64,14 +63,30 @@ impl Reactions {
                 self.measured[k] -= g_z[c * bz + k] * lambda;
             }
         }
+        self.complete_outputs(model, data, activations, forces, multipliers);
+    }
+
+    /// [`Self::complete`] without f^r along the measured coordinates
+    /// ([`Self::measured`] is left as it was): the joint reactions and the
+    /// outputs the runtime owns only, for a run that has f^r already (an
+    /// inverse step computes it for the rig).
+    pub fn complete_outputs(
+        &mut self,
+        model: &CompiledModel,
+        data: &mut Data,
+        activations: Option<&[f64]>,
+        forces: &[f64],
+        multipliers: &[f64],
+    ) {
+        let layout = model.layout();
+        let tensed = tensed(forces);
         for (r, slots) in layout.joint_reactions.iter().enumerate() {
             let w = &mut self.wrenches[6 * r..6 * r + 6];
             w.copy_from_slice(data.slice(slots.wrench));
-            let arms = data.slice(slots.muscle_arms);
-            for (j, f) in forces.iter().enumerate() {
-                if *f != 0.0 {
+            if tensed {
+                for (arms, &f) in data.slice(slots.muscle_arms).chunks_exact(6).zip(forces) {
                     for k in 0..6 {
-                        w[k] -= f * arms[6 * j + k];
+                        w[k] -= f * arms[k];
                     }
                 }
             }
@@ -111,7 +126,8 @@ impl Reactions {
         }
     }
 
-    /// f^r along each measured coordinate, completed (b_z; N or N·m).
+    /// f^r along each measured coordinate, completed (b_z; N or N·m) by the
+    /// last [`Self::complete`].
     pub fn measured(&self) -> &[f64] {
         &self.measured
     }
@@ -121,4 +137,11 @@ impl Reactions {
     pub fn wrench(&self, r: usize) -> &[f64] {
         &self.wrenches[6 * r..6 * r + 6]
     }
+}
+
+/// Whether any muscle pulls: without tension (a forward run's passive
+/// muscles) the muscles add nothing; with it, every muscle's term is added,
+/// a tension of zero included (no branch per muscle to mispredict).
+fn tensed(forces: &[f64]) -> bool {
+    forces.iter().any(|&f| f != 0.0)
 }

@@ -195,4 +195,20 @@ fn static_standing_reactions_and_ground_force_balance_the_weight() {
     let in_thigh = output("hip_in_thigh");
     assert!((in_thigh - r_thigh.transpose() * output("hip_force")).norm() <= 1e-9 * weight);
     assert!((Vector3::from_column_slice(&step.reaction) - in_thigh).norm() <= 1e-9 * weight, "f^r {:?} vs {in_thigh:?}", step.reaction);
+    // The runtime's f^r is the step's, to round-off; so an inverse run
+    // completes the outputs only, and they are the same as completing
+    // everything.
+    for (a, b) in reactions.measured().iter().zip(&step.reaction) {
+        assert!((a - b).abs() <= 1e-12 * weight, "f^r {:?} vs the step's {:?}", reactions.measured(), step.reaction);
+    }
+    let all: Vec<Vec<f64>> = (0..names.outputs.len()).map(|k| cm.output(&data, k).to_vec()).collect();
+    for k in 0..names.outputs.len() {
+        data.output_mut(k).fill(f64::NAN);
+    }
+    cm.run_stage(Stage::Outputs, &mut data, Engine::Jit);
+    Reactions::new(&cm).complete_outputs(&cm, &mut data, Some(&step.recruitment.activations), &step.muscle_forces, &step.multipliers);
+    for (k, want) in all.iter().enumerate() {
+        let got = cm.output(&data, k);
+        assert_eq!(got.iter().map(|v| v.to_bits()).collect::<Vec<_>>(), want.iter().map(|v| v.to_bits()).collect::<Vec<_>>(), "{}", names.outputs[k]);
+    }
 }
