@@ -21,11 +21,11 @@
 //! translate`, N·m for a `hold rotate`, then the motion's residual g per
 //! row, m or rad), `/outputs`, and `/status` (step compute time, ‖g‖ of the
 //! motion, [`flags`], solver status code, KKT residual, iterations,
-//! ‖reserves‖). A step's `step_time` is its own compute time up to the
-//! moment it is recorded: the motion sample, the rig exchange, both stages
-//! of static optimisation, the reactions and outputs (the step-time
-//! histogram of the summary also counts the pushes); waits of an offline
-//! run for the writer are left out of both.
+//! ‖reserves‖). A step's `step_time` is its own compute time before its
+//! recording: the motion sample, the rig exchange, both stages of static
+//! optimisation, the reactions (the step-time histogram of the summary
+//! times whole steps, the outputs and pushes included); waits of an
+//! offline run for the writer are left out of both.
 //!
 //! A step whose stage 2 is infeasible is not an error: its reserves are
 //! recorded and flagged ([`flags::RESERVES_USED`]) and the run goes on. A
@@ -43,13 +43,13 @@ use crate::optimize::MuscleStatus;
 use crate::record::{RecordSink, Topic, TopicId, field_name};
 use crate::rig::coupling::Coupling;
 use crate::run::{
-    ChannelUnits, InverseSummary, Pacing, Progress, RecordSteps, RecordingMark, RunSummary, StepTimes, StopReason, flags, loops_topic, push,
+    ChannelUnits, InverseSummary, Mark, Pacing, Progress, RecordSteps, RunSummary, StepTimes, StopReason, flags, loops_topic, push,
     residual_norm_unit, rig_cycle, rig_start, rig_stop, stop_event, time_ns,
 };
 use crate::reactions::Reactions;
 use hilc_compiler::{CompiledModel, Data, Stage};
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 /// What an inverse run does.
 #[derive(Clone, Debug)]
@@ -375,16 +375,7 @@ pub fn run_inverse_coupled(
                 }
             });
         }
-        let started = Instant::now();
-        let waited_before = sink.as_deref().map(RecordSink::waited);
-        // Time since `started`, less the waits for the writer.
-        let compute_time = |sink: Option<&RecordSink>| {
-            let waited = match (sink, waited_before) {
-                (Some(s), Some(before)) => s.waited() - before,
-                _ => Duration::ZERO,
-            };
-            started.elapsed().saturating_sub(waited)
-        };
+        let started = Mark::now(sink.as_deref());
         t = motion_step(run, steps as usize, &mut q, &mut qd, &mut qdd);
         if let Some(c) = coupling.as_deref_mut() {
             if let Err(stop) = rig_cycle(c, t - time_origin, &q, &qd, &last_reaction, &mut sink, ids.rig, run.pacing, &mut rig_flags_before, record) {
@@ -426,7 +417,7 @@ pub fn run_inverse_coupled(
         }
         // The recording's own work: the outputs, which nothing else needs,
         // and the records.
-        let recording_started = sink.as_deref().filter(|_| record).map(RecordingMark::now);
+        let recording_started = (record && sink.is_some()).then(|| Mark::now(sink.as_deref()));
         if let Some(sink) = sink.as_deref_mut().filter(|_| record) {
             if ids.outputs.is_some() {
                 model.run_stage(Stage::Outputs, &mut data, evaluator.engine());
@@ -455,7 +446,7 @@ pub fn run_inverse_coupled(
             if sink.dropped() > 0 {
                 step_flags |= flags::RECORD_DROPPED;
             }
-            status[0] = compute_time(Some(sink)).as_secs_f64();
+            status[0] = recording_started.map_or(Duration::ZERO, |m| started.until(m)).as_secs_f64();
             status[1] = constraint_error;
             status[2] = f64::from(step_flags);
             status[3] = status_code(r.status);
@@ -467,9 +458,10 @@ pub fn run_inverse_coupled(
                 push(sink, pacing, ids.rig, ns, c.record());
             }
         }
-        let recording_took = recording_started.map(|m| m.took_ns(sink.as_deref()));
+        let ended = Mark::now(sink.as_deref());
+        let recording_took = recording_started.map(|m| m.until(ended).as_secs_f64() * 1e9);
         steps += 1;
-        let ns = compute_time(sink.as_deref()).as_secs_f64() * 1e9;
+        let ns = started.until(ended).as_secs_f64() * 1e9;
         times.add(ns);
         if !record && sink.is_some() {
             unrecorded_times.add(ns);

@@ -84,10 +84,16 @@ impl Reactions {
             let w = &mut self.wrenches[6 * r..6 * r + 6];
             w.copy_from_slice(data.slice(slots.wrench));
             if tensed {
+                // Σ_j F_j · arms_j, six sums side by side (a vector
+                // register's worth), then taken from W.
+                let mut pull = [0.0f64; 6];
                 for (arms, &f) in data.slice(slots.muscle_arms).chunks_exact(6).zip(forces) {
-                    for k in 0..6 {
-                        w[k] -= f * arms[k];
+                    for (p, a) in pull.iter_mut().zip(arms) {
+                        *p += f * a;
                     }
+                }
+                for (w, p) in w.iter_mut().zip(pull) {
+                    *w -= p;
                 }
             }
             let g = data.slice(slots.constraint_jacobian);

@@ -707,21 +707,23 @@ pub(crate) fn time_ns(t: f64) -> u64 {
     (t * 1e9).round().max(0.0) as u64
 }
 
-/// Where a step's recording work starts: the moment, and the time the
-/// sink's pushes have waited for the writer so far.
+/// A moment of a step, with the time the sink's pushes had waited for the
+/// writer by then (an offline run's waits are left out of compute times).
 #[derive(Clone, Copy)]
-pub(crate) struct RecordingMark(Instant, Duration);
+pub(crate) struct Mark {
+    at: Instant,
+    waited: Duration,
+}
 
-impl RecordingMark {
-    pub(crate) fn now(sink: &RecordSink) -> RecordingMark {
-        RecordingMark(Instant::now(), sink.waited())
+impl Mark {
+    pub(crate) fn now(sink: Option<&RecordSink>) -> Mark {
+        Mark { at: Instant::now(), waited: sink.map_or(Duration::ZERO, RecordSink::waited) }
     }
 
-    /// The recording work's time since the mark, ns, less its waits for
-    /// the writer (left out of the step's compute time too).
-    pub(crate) fn took_ns(self, sink: Option<&RecordSink>) -> f64 {
-        let waited = sink.map_or(Duration::ZERO, |s| s.waited().saturating_sub(self.1));
-        self.0.elapsed().saturating_sub(waited).as_secs_f64() * 1e9
+    /// The compute time from `self` to `later`: the time between, less
+    /// the waits for the writer.
+    pub(crate) fn until(self, later: Mark) -> Duration {
+        later.at.saturating_duration_since(self.at).saturating_sub(later.waited.saturating_sub(self.waited))
     }
 }
 
@@ -838,7 +840,7 @@ pub fn run_forward_coupled(
         // reactions are needed for the next command, without one only for
         // the records.
         let recording = record && sink.is_some();
-        let mut recording_started = sink.as_deref().filter(|_| recording && coupling.is_none()).map(RecordingMark::now);
+        let mut recording_started = (recording && coupling.is_none()).then(|| Mark::now(sink.as_deref()));
         if coupling.is_some() || (record && sink.is_some() && (reactions_topic.is_some() || outputs_topic.is_some())) {
             sim.evaluate_outputs();
             // Forward dynamics has no muscle activations: the muscles
@@ -848,7 +850,7 @@ pub fn run_forward_coupled(
             last_reaction.copy_from_slice(reactions.measured());
         }
         if coupling.is_some() {
-            recording_started = sink.as_deref().filter(|_| recording).map(RecordingMark::now);
+            recording_started = recording.then(|| Mark::now(sink.as_deref()));
         }
         if let Some(sink) = sink.as_deref_mut().filter(|_| record) {
             let s = sim.state();
@@ -884,7 +886,7 @@ pub fn run_forward_coupled(
                 push(sink, run.pacing, rig_topic, ns, c.record());
             }
         }
-        let recording_took = recording_started.map(|m| m.took_ns(sink.as_deref()));
+        let recording_took = recording_started.map(|m| m.until(Mark::now(sink.as_deref())).as_secs_f64() * 1e9);
         // The state at t is evaluated and its records are queued.
         progress.set(steps, t);
         if steps >= steps_total {
