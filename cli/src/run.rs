@@ -237,7 +237,7 @@ pub fn prepare(file: &Path, scenario: Option<&str>, sets: &[(String, String)]) -
     }
     let job = match &sc.kind {
         ScenarioKind::Forward { .. } => {
-            Job::Forward(ForwardRun { step, duration, integrator, initial: Some(initial), pacing: Pacing::Offline, record_steps: RecordSteps::ALL })
+            Job::Forward(ForwardRun { step, duration, integrator, initial: Some(initial), pacing: Pacing::Offline, record_steps: RecordSteps::ALL, time_recording: false })
         }
         ScenarioKind::Inverse { motion } => {
             let mf = &model.motions[motion.index()];

@@ -150,8 +150,8 @@ fn a_recorded_run_reads_back_bit_for_bit_against_a_simulation_stepped_alongside(
 
 /// A run recording some steps only — every third (0, 3, 6, …) or about
 /// half, chosen at random — records each of those steps' rows as the full
-/// run does, times the other steps apart and the recorded ones also less
-/// their recording work, and still ends with the stop event.
+/// run does, times the other steps apart and, when asked, the recorded ones
+/// also less their recording work, and still ends with the stop event.
 #[test]
 fn recording_some_steps_keeps_those_rows_and_times_the_others_apart() {
     let dir = temp_dir("some-steps");
@@ -160,7 +160,7 @@ fn recording_some_steps_keeps_those_rows_and_times_the_others_apart() {
     let expected = expected_rows(&p, &full);
     for record_steps in [RecordSteps::Every(3), RecordSteps::Half { seed: 5 }] {
         let out = dir.join("some.mcap");
-        let (summary, stats) = record_run(&p, &ForwardRun { record_steps, ..full.clone() }, &out, RecorderConfig::default());
+        let (summary, stats) = record_run(&p, &ForwardRun { record_steps, time_recording: true, ..full.clone() }, &out, RecorderConfig::default());
         assert_eq!((summary.steps, stats.dropped), (500, 0));
         // States 0..=500 are evaluated, 500 steps timed (each records its
         // state, then advances); the last state records untimed.
@@ -196,6 +196,9 @@ fn recording_some_steps_keeps_those_rows_and_times_the_others_apart() {
         }
         assert_eq!(rec.events.last().map(|e| e.text.as_str()), Some("completed"));
     }
+    // Unasked, a forward run does not time its recording work.
+    let (summary, _) = record_run(&p, &full, &dir.join("all.mcap"), RecorderConfig::default());
+    assert_eq!((summary.step_times.count(), summary.step_times_less_recording.count()), (500, 0));
     let _ = std::fs::remove_dir_all(&dir);
 }
 

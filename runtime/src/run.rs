@@ -37,6 +37,11 @@ pub struct ForwardRun {
     /// Which steps record their samples (events always): every scenario
     /// records each ([`RecordSteps::ALL`]).
     pub record_steps: RecordSteps,
+    /// Also time each recorded step's own recording work
+    /// ([`RunSummary::step_times_less_recording`]), at two clock reads more
+    /// per recorded step (the run bench does; an inverse run always does,
+    /// its `/status` needs the moment anyway).
+    pub time_recording: bool,
 }
 
 /// Which steps of a run record their samples (its events are always
@@ -360,7 +365,8 @@ pub struct RunSummary {
     /// the step's records into the queue): the same steps, at the same
     /// moments, without their recording work — what recording does to the
     /// caches and to later steps is not taken out. Empty without a
-    /// recording.
+    /// recording, and for a forward run without
+    /// [`ForwardRun::time_recording`].
     pub step_times_less_recording: StepTimes,
     /// Records the recorder had to drop.
     pub dropped_records: u64,
@@ -839,8 +845,8 @@ pub fn run_forward_coupled(
         // The recording's own work starts here: with a rig the outputs and
         // reactions are needed for the next command, without one only for
         // the records.
-        let recording = record && sink.is_some();
-        let mut recording_started = (recording && coupling.is_none()).then(|| Mark::now(sink.as_deref()));
+        let timed = record && sink.is_some() && run.time_recording;
+        let mut recording_started = (timed && coupling.is_none()).then(|| Mark::now(sink.as_deref()));
         if coupling.is_some() || (record && sink.is_some() && (reactions_topic.is_some() || outputs_topic.is_some())) {
             sim.evaluate_outputs();
             // Forward dynamics has no muscle activations: the muscles
@@ -850,7 +856,7 @@ pub fn run_forward_coupled(
             last_reaction.copy_from_slice(reactions.measured());
         }
         if coupling.is_some() {
-            recording_started = recording.then(|| Mark::now(sink.as_deref()));
+            recording_started = timed.then(|| Mark::now(sink.as_deref()));
         }
         if let Some(sink) = sink.as_deref_mut().filter(|_| record) {
             let s = sim.state();

@@ -116,7 +116,7 @@ fn the_run_loop_allocates_the_same_over_n_and_2n_steps() {
             for integrator in INTEGRATORS {
                 let counted = |steps: u64| {
                     let coupling = prepared.as_ref().map(|p| default_coupling(p).unwrap_or_else(|f| panic!("{}", f.message)).expect("a rig"));
-                    let run = ForwardRun { step: 1e-3, duration: steps as f64 * 1e-3, integrator, initial: initial.clone(), pacing: Pacing::Offline, record_steps: RecordSteps::ALL };
+                    let run = ForwardRun { step: 1e-3, duration: steps as f64 * 1e-3, integrator, initial: initial.clone(), pacing: Pacing::Offline, record_steps: RecordSteps::ALL, time_recording: false };
                     counted_run(cm, &run, coupling, model_topics.clone(), &out)
                 };
                 // A rig may end a run early (the leg's hip dislocates on
