@@ -10,7 +10,8 @@
 //!
 //! - one cycle's pushes of a real-time loop at 1 kHz (seven records, 196
 //!   values, as the THR walking scenario records), the loop's thread under
-//!   the real-time settings, against the same spot without them.
+//!   the real-time settings, against the same spot without them and
+//!   against a plain copy of the same words into a local buffer.
 //!
 //! `HILC_BENCH_PART=throughput,size,latency,cycle` picks parts. Not run by
 //! `cargo test`; the numbers depend on the machine.
@@ -213,7 +214,9 @@ fn wait_until(deadline: Instant, mut before: impl FnMut()) {
 /// them: the topics of the THR walking scenario's recording (196 values in
 /// seven records), the loop's thread under the real-time settings of a
 /// paced run, the writer nudged after each cycle. Timed: the cycle's pushes
-/// alone, against the same spot without them.
+/// alone, against the same spot without them and against copying the same
+/// words into a local buffer warmed the same way (the floor: a copy with
+/// no queue).
 fn cycle_pushes(dir: &Path) {
     const WIDTHS: [usize; 7] = [84, 49, 21, 21, 7, 7, 7];
     const CYCLES: usize = 20_000;
@@ -235,14 +238,21 @@ fn cycle_pushes(dir: &Path) {
     std::thread::sleep(Duration::from_millis(50));
     let rt = RealTime::enter(DEFAULT_PRIORITY, aside.as_ref().map(CpuSetAside::cpu));
     println!("  loop thread: {}", rt.describe());
-    // The three kinds of cycle in turn, so that each sees the same machine.
-    let mut times: [Vec<u64>; 3] = std::array::from_fn(|_| Vec::with_capacity(CYCLES / 3 + 1));
+    // The kinds of cycle in turn, so that each sees the same machine.
+    const KINDS: usize = 4;
+    let mut times: [Vec<u64>; KINDS] = std::array::from_fn(|_| Vec::with_capacity(CYCLES / KINDS + 1));
+    let mut scratch = vec![0u64; WIDTHS.iter().map(|w| w + 2).sum()];
     let start = Instant::now();
     for i in 0..CYCLES {
-        let kind = i % 3;
+        let kind = i % KINDS;
         wait_until(start + Duration::from_millis(i as u64 + 1), || {
             if kind == 2 {
                 sink.prepare();
+            }
+            if kind == 3 {
+                // As `prepare` warms the ring: a store per cache line.
+                scratch.iter_mut().step_by(8).for_each(|w| *w = 0);
+                black_box(&scratch);
             }
         });
         // The loop pushes what its step has just computed: values in the
@@ -251,13 +261,24 @@ fn cycle_pushes(dir: &Path) {
         let t0 = Instant::now();
         if kind == 0 {
             black_box(&values);
+        } else if kind == 3 {
+            let mut at = 0;
+            for (t, v) in values.iter().enumerate() {
+                scratch[at] = t as u64;
+                scratch[at + 1] = i as u64;
+                for (d, x) in scratch[at + 2..at + 2 + v.len()].iter_mut().zip(v.iter()) {
+                    *d = x.to_bits();
+                }
+                at += 2 + v.len();
+            }
+            black_box(&scratch);
         } else {
             for (t, v) in values.iter().enumerate() {
                 black_box(sink.push(TopicId(t as u16), i as u64 * 1_000_000, black_box(v)));
             }
         }
         times[kind].push(t0.elapsed().as_nanos() as u64);
-        if kind != 0 {
+        if kind == 1 || kind == 2 {
             sink.nudge();
         }
     }
@@ -266,7 +287,7 @@ fn cycle_pushes(dir: &Path) {
     let dropped = sink.dropped();
     drop(sink);
     recorder.finish().unwrap();
-    let names = ["no recording", "pushes", "pushes, prepared"];
+    let names = ["no recording", "pushes", "pushes, prepared", "copy to a local buffer"];
     for (name, ns) in names.iter().zip(times) {
         let d = distribution(ns);
         println!("  {name:<18} median {:>6}  p99 {:>6}  p99.9 {:>6}  max {:>7}", d.median, d.p99, d.p999, d.max);
