@@ -335,7 +335,7 @@ fn report_recording_effect(scratch: &Scratch, steps: usize) {
     drop(rt);
     drop(aside);
     println!(
-        "== effect of recording on the real loop at 1 kHz, every scenario with a rig (the coupling's real-time pacing with the cycle set to 1 ms, one model step per cycle; the scenario's sim rig, no start-up sequence; the loop's thread as `hilc run` sets it for a paced run: {settings}; the writer an ordinary thread at nice 10), two ways, each until both conditions have at least {steps} steps: (1) runs recording every topic on about half of the steps, each chosen at random (an alternation would not do: the kernel's 250 Hz tick falls on every fourth cycle at one phase, so on one parity of steps for a whole run), the steps that record against those that do not, then the recorded steps against themselves less their own recording work (the outputs only a recording needs and the pushes, timed in the step: for a forward run at two clock reads more per recorded step, which runs outside the bench do not pay) and that against the steps that do not record (what is left: recording's effect on caches and other steps); (2) runs recording every topic alternating with runs recording nothing. The ratio of the pooled p99 with a 90 % interval from resampling the pairs (the two halves of a run, or a run and the next); target: p99 on / off < 1.05"
+        "== effect of recording on the real loop at 1 kHz, every scenario with a rig (the coupling's real-time pacing with the cycle set to 1 ms, one model step per cycle; the scenario's sim rig, no start-up sequence; the loop's thread as `hilc run` sets it for a paced run: {settings}; the writer an ordinary thread at nice 10), two ways, each until both conditions have at least {steps} steps: (1) runs recording every topic on about half of the steps, each chosen at random (an alternation would not do: the kernel's 250 Hz tick falls on every fourth cycle at one phase, so on one parity of steps for a whole run), the steps that record against those that do not, then the recorded steps against themselves less their own recording work (the outputs only a recording needs and the pushes, timed in the step at two clock reads, taken in every step alike and by runs outside the bench not at all) and that against the steps that do not record (what is left: recording's effect on caches and other steps); (2) runs recording every topic alternating with runs recording nothing. The ratio of the pooled p99 with a 90 % interval from resampling the pairs (the two halves of a run, or a run and the next); target: p99 on / off < 1.05"
     );
     let out = scratch.0.join("paced.mcap");
     let only = std::env::var("HILC_BENCH_ONLY").ok();
@@ -369,7 +369,7 @@ fn report_recording_effect(scratch: &Scratch, steps: usize) {
             let record_steps = RecordSteps::Half { seed };
             match &job {
                 Job::Forward(run) => Job::Forward(ForwardRun { record_steps, time_recording: true, ..run.clone() }),
-                Job::Inverse(run) => Job::Inverse(InverseRun { record_steps, ..run.clone() }),
+                Job::Inverse(run) => Job::Inverse(InverseRun { record_steps, time_recording: true, ..run.clone() }),
             }
         };
         let (mut skipped, mut recorded, mut less): (Vec<Vec<f64>>, Vec<Vec<f64>>, Vec<Vec<f64>>) = (Vec::new(), Vec::new(), Vec::new());

@@ -554,7 +554,7 @@ fn inverse_job(loaded: &LoadedModel, mf: &MotionFile, step: f64, initial: State)
         ));
     }
     let motion = trajectory.resample(step).map_err(fail)?;
-    Ok(InverseRun { motion, rest: initial.q, measured: initial.z, loop_tolerance: LOOP_TOLERANCE, pacing: Pacing::Offline, record_steps: RecordSteps::ALL })
+    Ok(InverseRun { motion, rest: initial.q, measured: initial.z, loop_tolerance: LOOP_TOLERANCE, pacing: Pacing::Offline, record_steps: RecordSteps::ALL, time_recording: false })
 }
 
 /// Refuses a motion that violates the model's loop constraints beyond

@@ -237,6 +237,16 @@ fn a_paced_run_computes_and_records_what_an_unpaced_run_does() {
         let (a, b) = (record::read_recording(&dir.join("offline.mcap")).unwrap(), record::read_recording(&dir.join("paced.mcap")).unwrap());
         assert_eq!(a.topics.len(), b.topics.len());
         let late = paced.rig.as_ref().map_or(0, |r| r.deadline_misses);
+        // `/status` step_time at t_k: the whole compute time of step k−1
+        // (0 at the first), in both runs.
+        for rec in [&a, &b] {
+            let status = rec.topics.iter().find(|t| t.topic.name == "/status").expect("/status");
+            let times: Vec<f64> = (0..status.time_ns.len()).map(|i| status.row(i)[0]).collect();
+            assert_eq!(times[0], 0.0, "{file}");
+            assert!(times[1..].iter().all(|&t| t > 0.0 && t < 0.1), "{file}: {:?}", &times[..5]);
+            let slowest = offline.step_times.max().max(paced.step_times.max()) * 1e-9;
+            assert!(times.iter().all(|&t| t <= slowest * 1.0001), "{file}: a step_time beyond the slowest step, {slowest} s");
+        }
         for (x, y) in a.topics.iter().zip(&b.topics) {
             let name = &x.topic.name;
             assert_eq!(x.time_ns, y.time_ns, "{file} {name}");

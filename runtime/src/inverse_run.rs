@@ -21,11 +21,12 @@
 //! translate`, N·m for a `hold rotate`, then the motion's residual g per
 //! row, m or rad), `/outputs`, and `/status` (step compute time, ‖g‖ of the
 //! motion, [`flags`], solver status code, KKT residual, iterations,
-//! ‖reserves‖). A step's `step_time` is its own compute time before its
-//! recording: the motion sample, the rig exchange, both stages of static
-//! optimisation, the reactions (the step-time histogram of the summary
-//! times whole steps, the outputs and pushes included); waits of an
-//! offline run for the writer are left out of both.
+//! ‖reserves‖). The `step_time` recorded with step k is the whole compute
+//! time of step k − 1 (0 with the first): the motion sample, the rig
+//! exchange, both stages of static optimisation, the reactions, the
+//! outputs and the pushes — a step's own is known only once its records
+//! are queued, as in a forward run; waits of an offline run for the writer
+//! are left out.
 //!
 //! A step whose stage 2 is infeasible is not an error: its reserves are
 //! recorded and flagged ([`flags::RESERVES_USED`]) and the run goes on. A
@@ -49,7 +50,6 @@ use crate::run::{
 use crate::reactions::Reactions;
 use hilc_compiler::{CompiledModel, Data, Stage};
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::Duration;
 
 /// What an inverse run does.
 #[derive(Clone, Debug)]
@@ -69,6 +69,9 @@ pub struct InverseRun {
     /// Which steps record their samples, as
     /// [`crate::run::ForwardRun::record_steps`].
     pub record_steps: RecordSteps,
+    /// Also time each recorded step's own recording work, as
+    /// [`crate::run::ForwardRun::time_recording`].
+    pub time_recording: bool,
 }
 
 /// Solver status codes of the `/status` topic's `solver` field.
@@ -316,6 +319,8 @@ pub fn run_inverse_coupled(
     let mut times = StepTimes::default();
     let mut unrecorded_times = StepTimes::default();
     let mut times_less_recording = StepTimes::default();
+    // The whole compute time of the last step, for the next one's /status.
+    let mut last_step_ns = 0.0;
     let n = run.motion.n_samples();
     let mut steps = 0u64;
     let mut max_constraint_error = 0.0f64;
@@ -417,7 +422,7 @@ pub fn run_inverse_coupled(
         }
         // The recording's own work: the outputs, which nothing else needs,
         // and the records.
-        let recording_started = (record && sink.is_some()).then(|| Mark::now(sink.as_deref()));
+        let recording_started = (run.time_recording && sink.is_some()).then(|| Mark::now(sink.as_deref()));
         if let Some(sink) = sink.as_deref_mut().filter(|_| record) {
             if ids.outputs.is_some() {
                 model.run_stage(Stage::Outputs, &mut data, evaluator.engine());
@@ -446,7 +451,7 @@ pub fn run_inverse_coupled(
             if sink.dropped() > 0 {
                 step_flags |= flags::RECORD_DROPPED;
             }
-            status[0] = recording_started.map_or(Duration::ZERO, |m| started.until(m)).as_secs_f64();
+            status[0] = last_step_ns * 1e-9;
             status[1] = constraint_error;
             status[2] = f64::from(step_flags);
             status[3] = status_code(r.status);
@@ -462,11 +467,12 @@ pub fn run_inverse_coupled(
         let recording_took = recording_started.map(|m| m.until(ended).as_secs_f64() * 1e9);
         steps += 1;
         let ns = started.until(ended).as_secs_f64() * 1e9;
+        last_step_ns = ns;
         times.add(ns);
         if !record && sink.is_some() {
             unrecorded_times.add(ns);
         }
-        if let Some(took) = recording_took {
+        if let Some(took) = recording_took.filter(|_| record) {
             times_less_recording.add(ns - took);
         }
         // The step's records are queued: the writer takes them while the

@@ -39,8 +39,8 @@ pub struct ForwardRun {
     pub record_steps: RecordSteps,
     /// Also time each recorded step's own recording work
     /// ([`RunSummary::step_times_less_recording`]), at two clock reads more
-    /// per recorded step (the run bench does; an inverse run always does,
-    /// its `/status` needs the moment anyway).
+    /// per step — every step, recorded or not, so that the two kinds differ
+    /// by their recording only. The run bench does; runs otherwise not.
     pub time_recording: bool,
 }
 
@@ -365,8 +365,8 @@ pub struct RunSummary {
     /// the step's records into the queue): the same steps, at the same
     /// moments, without their recording work — what recording does to the
     /// caches and to later steps is not taken out. Empty without a
-    /// recording, and for a forward run without
-    /// [`ForwardRun::time_recording`].
+    /// recording, and for a run without `time_recording`
+    /// ([`ForwardRun::time_recording`]).
     pub step_times_less_recording: StepTimes,
     /// Records the recorder had to drop.
     pub dropped_records: u64,
@@ -845,7 +845,7 @@ pub fn run_forward_coupled(
         // The recording's own work starts here: with a rig the outputs and
         // reactions are needed for the next command, without one only for
         // the records.
-        let timed = record && sink.is_some() && run.time_recording;
+        let timed = sink.is_some() && run.time_recording;
         let mut recording_started = (timed && coupling.is_none()).then(|| Mark::now(sink.as_deref()));
         if coupling.is_some() || (record && sink.is_some() && (reactions_topic.is_some() || outputs_topic.is_some())) {
             sim.evaluate_outputs();
@@ -918,7 +918,7 @@ pub fn run_forward_coupled(
         if !record && sink.is_some() {
             unrecorded_times.add(last_step_ns);
         }
-        if let Some(took) = recording_took {
+        if let Some(took) = recording_took.filter(|_| record) {
             times_less_recording.add(last_step_ns - took);
         }
         // The step's records are queued: the writer takes them while the
