@@ -45,7 +45,7 @@ use crate::record::{RecordSink, Topic, TopicId, field_name};
 use crate::rig::coupling::Coupling;
 use crate::run::{
     ChannelUnits, InverseSummary, Mark, Pacing, Progress, RecordSteps, RunSummary, StepTimes, StopReason, flags, loops_topic, push,
-    residual_norm_unit, rig_cycle, rig_start, rig_stop, stop_event, time_ns,
+    residual_norm_unit, rig_cycle, rig_row_of_failed_step, rig_start, rig_stop, stop_event, time_ns,
 };
 use crate::reactions::Reactions;
 use hilc_compiler::{CompiledModel, Data, Stage};
@@ -396,7 +396,10 @@ pub fn run_inverse_coupled(
         data.set_z(&measured);
         let solved = match solver.step(model, &mut data, &mut evaluator, &applied) {
             Ok(s) => s,
-            Err(e) => break StopReason::DynamicsFailed(e),
+            Err(e) => {
+                rig_row_of_failed_step(&mut sink, coupling.as_deref(), run.pacing, ids.rig, t - time_origin, record);
+                break StopReason::DynamicsFailed(e);
+            }
         };
         let constraint_error = model.loop_residual(&data).iter().map(|g| g * g).sum::<f64>().sqrt();
         max_constraint_error = max_constraint_error.max(constraint_error);

@@ -700,6 +700,15 @@ pub(crate) fn rig_cycle(
     result
 }
 
+/// The `/rig` row of a cycle whose step fails before its records are
+/// pushed (the dynamics failed), when the step was to record: every cycle
+/// of a run is recorded, the one that ends it too.
+pub(crate) fn rig_row_of_failed_step(sink: &mut Option<&mut RecordSink>, coupling: Option<&Coupling>, pacing: Pacing, rig_topic: TopicId, t: f64, record: bool) {
+    if let (Some(sink), Some(c), true) = (sink.as_deref_mut(), coupling, record) {
+        push(sink, pacing, rig_topic, time_ns(t), c.record());
+    }
+}
+
 /// The run's last word: why it ended, at model time `t` (after the loop:
 /// formatting may allocate, and waiting for room costs no deadline).
 pub(crate) fn stop_event(sink: &mut Option<&mut RecordSink>, t: f64, reason: &StopReason) {
@@ -839,6 +848,7 @@ pub fn run_forward_coupled(
             sim.applied_mut().copy_from_slice(c.applied());
         }
         if let Err(e) = sim.evaluate() {
+            rig_row_of_failed_step(&mut sink, coupling.as_deref(), run.pacing, rig_topic, sim.state().t, record);
             break StopReason::DynamicsFailed(e);
         }
         let t = sim.state().t;
