@@ -837,8 +837,7 @@ pub fn run_forward_coupled(
                 }
             });
         }
-        let started = Instant::now();
-        let waited_before = sink.as_deref().map(RecordSink::waited);
+        let started = Mark::now(sink.as_deref());
         if let Some(c) = coupling.as_deref_mut() {
             let s = sim.state();
             if let Err(stop) = rig_cycle(c, s.t, &s.q, &s.qd, &last_reaction, &mut sink, rig_topic, run.pacing, &mut rig_flags_before, record) {
@@ -919,11 +918,7 @@ pub fn run_forward_coupled(
         steps += 1;
         max_constraint_error = max_constraint_error.max(sim.constraint_error());
         // Compute time: what the step took, less its waits for the writer.
-        let waited = match (sink.as_deref(), waited_before) {
-            (Some(s), Some(before)) => s.waited() - before,
-            _ => Duration::ZERO,
-        };
-        last_step_ns = started.elapsed().saturating_sub(waited).as_secs_f64() * 1e9;
+        last_step_ns = started.until(Mark::now(sink.as_deref())).as_secs_f64() * 1e9;
         times.add(last_step_ns);
         if !record && sink.is_some() {
             unrecorded_times.add(last_step_ns);
