@@ -19,8 +19,14 @@
 //!    moments), split into the recording's own work (the recorded steps
 //!    against themselves less it, timed in the step: a paired comparison)
 //!    and the rest; the ratio of their pooled p99, with a 90 % interval
-//!    from resampling the pairs, against the target 1.05;
-//! 4. peak resident memory (VmHWM) of `hilc run` per model × scenario, as
+//!    from resampling the pairs, against the target 1.05 (the loop waits as
+//!    `hilc run --spin auto` makes it);
+//! 4. the paced loop's wait, in the same loops at 1 kHz recording every
+//!    topic: runs that sleep until 150 µs before each deadline (`hilc run
+//!    --spin short`) alternating with runs that sleep a tenth of each cycle
+//!    and spin the rest (`--spin long`): step times, the ratio of their p99
+//!    with a 90 % interval, and the deadlines missed;
+//! 5. peak resident memory (VmHWM) of `hilc run` per model × scenario, as
 //!    written and lengthened, with the recording's size per simulated
 //!    minute (target: < 64 MB, flat over run length). A forward scenario is
 //!    lengthened by multiplying its `forward for` duration; an inverse
@@ -32,8 +38,8 @@
 //!    by that: the steps of both runs are printed, and for a scenario with a
 //!    rig both runs are repeated with `--rig none`.
 //!
-//! `cargo bench -p hilc --bench run`; `HILC_BENCH_PART=step,loop,recording,memory`
-//! picks parts; for part 3, `HILC_BENCH_RECORDING_STEPS=N` sets the steps
+//! `cargo bench -p hilc --bench run`; `HILC_BENCH_PART=step,loop,recording,spin,memory`
+//! picks parts; for parts 3 and 4, `HILC_BENCH_RECORDING_STEPS=N` sets the steps
 //! per condition (20 000) and `HILC_BENCH_ONLY=TEXT` keeps the scenarios
 //! whose `model / scenario` label contains TEXT; `HILC_BENCH_QUICK=1` for a short run (a tenth of the
 //! steps, a twentieth of the paced steps, runs lengthened 3× instead of
@@ -47,7 +53,7 @@ use hilc_runtime::forward::Evaluator;
 use hilc_runtime::integrate::{Integrator, Simulation};
 use hilc_runtime::inverse_run::{InverseRun, inverse_topics, run_inverse_coupled};
 use hilc_runtime::motion::Table;
-use hilc_runtime::realtime::{CpuSetAside, DEFAULT_PRIORITY, RealTime};
+use hilc_runtime::realtime::{CpuSetAside, DEFAULT_PRIORITY, RealTime, SpinMode};
 use hilc_runtime::record::{RecorderConfig, start};
 use hilc_runtime::rig::coupling::Sequence;
 use hilc_runtime::run::{ForwardRun, Pacing, Progress, RecordSteps, RunSummary, StepTimes, StopReason, rig_topics, run_forward_coupled, topics};
@@ -169,8 +175,9 @@ fn report_step(steps: usize) {
 
 /// One run of the real loop of `job` with the scenario's rig (as
 /// `default_coupling` opens it from `p`), recording every topic to `out`
-/// when given. Returns the summary and the values recorded per step.
-fn real_run(p: &Prepared, job: &Job, out: Option<&Path>, realtime: bool) -> (RunSummary, usize) {
+/// when given; paced (`realtime`) as `hilc run --spin` does for `spin`.
+/// Returns the summary and the values recorded per step.
+fn real_run(p: &Prepared, job: &Job, out: Option<&Path>, realtime: bool, spin: SpinMode) -> (RunSummary, usize) {
     // As `hilc run` does for a paced run: a CPU for the loop, taken before
     // the writer starts.
     let aside = if realtime { CpuSetAside::take(None) } else { None };
@@ -198,6 +205,10 @@ fn real_run(p: &Prepared, job: &Job, out: Option<&Path>, realtime: bool) -> (Run
     // As `hilc run` does for a paced run: after the writer is started, on
     // the loop's thread only, left after the loop.
     let rt = realtime.then(|| RealTime::enter(DEFAULT_PRIORITY, aside.as_ref().map(CpuSetAside::cpu)));
+    if let (Some(c), Some(rt)) = (coupling.as_mut(), &rt) {
+        let cycle = std::time::Duration::from_secs_f64(c.binding().setup.cycle);
+        c.set_spin(rt.spin(spin, cycle));
+    }
     let summary = match job {
         Job::Forward(run) => run_forward_coupled(&p.compiled, run, coupling.as_mut(), sink, &stop, &progress),
         Job::Inverse(run) => run_inverse_coupled(&p.compiled, run, coupling.as_mut(), sink, &stop, &progress),
@@ -234,7 +245,7 @@ fn pooled(p: &Prepared, job: &Job, out: Option<&Path>, steps: usize, max_runs: u
     let mut times = Vec::new();
     let mut runs = 0;
     loop {
-        let (s, width) = real_run(p, job, out, false);
+        let (s, width) = real_run(p, job, out, false, SpinMode::Auto);
         times.extend(samples(&s));
         runs += 1;
         if times.len() >= steps || runs >= max_runs || s.steps == 0 {
@@ -325,15 +336,46 @@ fn p99_ratio(off: &[Vec<f64>], on: &[Vec<f64>]) -> (f64, f64, f64) {
 }
 
 /// Recording on vs. off in the real loop paced at 1 kHz.
-fn report_recording_effect(scratch: &Scratch, steps: usize) {
+/// What `hilc run` gets for a paced loop here (`SCHED_FIFO`, locking, a
+/// CPU of its own, the wait of `--spin auto`), as one line, with what was
+/// refused printed.
+fn realtime_settings() -> String {
     let aside = CpuSetAside::take(None);
     let rt = RealTime::enter(DEFAULT_PRIORITY, aside.as_ref().map(CpuSetAside::cpu));
-    let settings = rt.describe();
     for problem in rt.problems() {
         println!("real-time settings: {problem}");
     }
-    drop(rt);
-    drop(aside);
+    let cycle = std::time::Duration::from_millis(1);
+    format!("{}, spinning the last {} µs of each 1 ms cycle", rt.describe(), rt.spin(SpinMode::Auto, cycle).as_micros())
+}
+
+/// The scenario at `path` paced at 1 kHz against the clock: its sim rig's
+/// cycle set to the 1 ms model step (the rate limits scaled to bound the
+/// same motion), no start-up sequence.
+fn paced_at_1khz(path: &Path, scenario: &str) -> (Prepared, Job) {
+    let mut p = prepared(path, scenario);
+    if let Some(plan) = p.rig.as_mut() {
+        let b = &mut plan.binding;
+        // One model step per cycle: the rates sent are q̇ (not q̇ h / T),
+        // so the rate limits grow by T / h to bound the same motion.
+        let scale = b.setup.cycle / b.step;
+        b.setup.cycle = b.step;
+        b.real_time = true;
+        b.sequence = Sequence::immediate();
+        let l = &mut b.limits;
+        for rate in [&mut l.max_angular_rate, &mut l.max_linear_rate, &mut l.max_force_rate, &mut l.max_torque_rate] {
+            *rate *= scale;
+        }
+    }
+    let job = match &p.job {
+        Job::Forward(run) => Job::Forward(ForwardRun { pacing: Pacing::RealTime, ..run.clone() }),
+        Job::Inverse(run) => Job::Inverse(InverseRun { pacing: Pacing::RealTime, ..run.clone() }),
+    };
+    (p, job)
+}
+
+fn report_recording_effect(scratch: &Scratch, steps: usize) {
+    let settings = realtime_settings();
     println!(
         "== effect of recording on the real loop at 1 kHz, every scenario with a rig (the coupling's real-time pacing with the cycle set to 1 ms, one model step per cycle; the scenario's sim rig, no start-up sequence; the loop's thread as `hilc run` sets it for a paced run: {settings}; the writer an ordinary thread at nice 10), two ways, each until both conditions have at least {steps} steps: (1) runs recording every topic on about half of the steps, each chosen at random (an alternation would not do: the kernel's 250 Hz tick falls on every fourth cycle at one phase, so on one parity of steps for a whole run), the steps that record against those that do not, then the recorded steps against themselves less their own recording work (the outputs only a recording needs and the pushes, timed in the step at two clock reads, taken in every step alike and by runs outside the bench not at all) and that against the steps that do not record (what is left: recording's effect on caches and other steps); (2) runs recording every topic alternating with runs recording nothing. The ratio of the pooled p99 with a 90 % interval from resampling the pairs (the two halves of a run, or a run and the next); target: p99 on / off < 1.05"
     );
@@ -344,24 +386,7 @@ fn report_recording_effect(scratch: &Scratch, steps: usize) {
         if !has_rig || only.as_ref().is_some_and(|o| !label.contains(o.as_str())) {
             continue;
         }
-        let mut p = prepared(&path, &scenario);
-        if let Some(plan) = p.rig.as_mut() {
-            let b = &mut plan.binding;
-            // One model step per cycle: the rates sent are q̇ (not q̇ h / T),
-            // so the rate limits grow by T / h to bound the same motion.
-            let scale = b.setup.cycle / b.step;
-            b.setup.cycle = b.step;
-            b.real_time = true;
-            b.sequence = Sequence::immediate();
-            let l = &mut b.limits;
-            for rate in [&mut l.max_angular_rate, &mut l.max_linear_rate, &mut l.max_force_rate, &mut l.max_torque_rate] {
-                *rate *= scale;
-            }
-        }
-        let job = match &p.job {
-            Job::Forward(run) => Job::Forward(ForwardRun { pacing: Pacing::RealTime, ..run.clone() }),
-            Job::Inverse(run) => Job::Inverse(InverseRun { pacing: Pacing::RealTime, ..run.clone() }),
-        };
+        let (p, job) = paced_at_1khz(&path, &scenario);
         // 1. Within runs: about half of the steps record, the others do
         // not — the same machine, the same moments, the writer running;
         // each run's two sets of steps form a pair.
@@ -376,7 +401,7 @@ fn report_recording_effect(scratch: &Scratch, steps: usize) {
         let count = |runs: &[Vec<f64>]| runs.iter().map(Vec::len).sum::<usize>();
         let mut runs = 0;
         while (count(&skipped) < steps || count(&recorded) < steps) && runs < 200 * steps.div_ceil(20_000) {
-            let (s, _) = real_run(&p, &half(runs as u64), Some(out.as_path()), true);
+            let (s, _) = real_run(&p, &half(runs as u64), Some(out.as_path()), true, SpinMode::Auto);
             runs += 1;
             if s.steps < 2 {
                 break;
@@ -394,7 +419,7 @@ fn report_recording_effect(scratch: &Scratch, steps: usize) {
         let (mut width, mut runs, mut dropped, mut misses, mut last) = (0, 0, 0, 0, None);
         while (count(&off) < steps || count(&on) < steps) && runs < 400 * steps.div_ceil(20_000) {
             for (record, into) in [(false, &mut off), (true, &mut on)] {
-                let (s, w) = real_run(&p, &job, record.then_some(out.as_path()), true);
+                let (s, w) = real_run(&p, &job, record.then_some(out.as_path()), true, SpinMode::Auto);
                 into.push(samples(&s));
                 width = w;
                 runs += 1;
@@ -416,18 +441,61 @@ fn report_recording_effect(scratch: &Scratch, steps: usize) {
 
 /// Median, p99 and max of both sets of runs' pooled steps, and the ratio
 /// of their p99 (`on` over `off`) with its interval, against the target.
-fn comparison((off_name, off): (&str, &[Vec<f64>]), (on_name, on): (&str, &[Vec<f64>])) -> String {
+fn comparison(off: (&str, &[Vec<f64>]), on: (&str, &[Vec<f64>])) -> String {
+    let ratio = p99_ratio(off.1, on.1).0;
+    format!("{} ({})", ratios(off, on), if ratio < 1.05 { "met" } else { "not met" })
+}
+
+/// Median, p99 and max of both sets of runs' pooled steps, and the ratio
+/// of their p99 (`on` over `off`) with its interval.
+fn ratios((off_name, off): (&str, &[Vec<f64>]), (on_name, on): (&str, &[Vec<f64>])) -> String {
     let (ratio, low, high) = p99_ratio(off, on);
     let describe = |runs: &[Vec<f64>]| {
         let (median, p99, max) = quantiles(runs.concat());
         format!("median {:>7.2} µs p99 {:>7.2} µs max {:>8.2} µs", us(median), us(p99), us(max))
     };
-    format!(
-        "{off_name}: {} | {on_name}: {} | p99 on/off {ratio:.3} [{low:.3}, {high:.3}] ({})",
-        describe(off),
-        describe(on),
-        if ratio < 1.05 { "met" } else { "not met" }
-    )
+    format!("{off_name}: {} | {on_name}: {} | p99 {on_name}/{off_name} {ratio:.3} [{low:.3}, {high:.3}]", describe(off), describe(on))
+}
+
+/// Part `spin`: how the paced loop's wait changes its steps (`hilc run
+/// --spin short` against `--spin long`).
+fn report_spin(scratch: &Scratch, steps: usize) {
+    let settings = realtime_settings();
+    println!(
+        "== the paced loop's wait at 1 kHz, every scenario with a rig (paced as in the recording part: {settings}), every topic recorded: runs that sleep until 150 µs before each deadline (`--spin short`) alternating with runs that sleep a tenth of each cycle and spin the rest (`--spin long`), each until both have at least {steps} steps; the ratio of the pooled p99 with a 90 % interval from resampling the pairs of runs, and the deadlines missed"
+    );
+    let out = scratch.0.join("spin.mcap");
+    let only = std::env::var("HILC_BENCH_ONLY").ok();
+    let count = |runs: &[Vec<f64>]| runs.iter().map(Vec::len).sum::<usize>();
+    for (path, scenario, has_rig) in scenarios() {
+        let label = format!("{} / {scenario}", file_name(&path));
+        if !has_rig || only.as_ref().is_some_and(|o| !label.contains(o.as_str())) {
+            continue;
+        }
+        let (p, job) = paced_at_1khz(&path, &scenario);
+        let (mut short, mut long): (Vec<Vec<f64>>, Vec<Vec<f64>>) = (Vec::new(), Vec::new());
+        let (mut misses, mut runs, mut last) = ([0u64; 2], 0, None);
+        'runs: while (count(&short) < steps || count(&long) < steps) && runs < 400 * steps.div_ceil(20_000) {
+            for (k, (mode, into)) in [(SpinMode::Short, &mut short), (SpinMode::Long, &mut long)].into_iter().enumerate() {
+                let (s, _) = real_run(&p, &job, Some(out.as_path()), true, mode);
+                into.push(samples(&s));
+                misses[k] += s.rig.as_ref().map_or(0, |r| r.deadline_misses);
+                runs += 1;
+                let over = s.steps == 0;
+                last = Some(s);
+                if over {
+                    break 'runs;
+                }
+            }
+        }
+        println!(
+            "{label:<38} {} | {runs} runs; deadlines missed: short {}, long {}{}",
+            ratios(("short", &short), ("long", &long)),
+            misses[0],
+            misses[1],
+            last.as_ref().map(ended).unwrap_or_default()
+        );
+    }
 }
 
 // ------------------------------------------------------------ 4. memory
@@ -618,6 +686,10 @@ fn main() {
     if part("recording") {
         let steps = std::env::var("HILC_BENCH_RECORDING_STEPS").ok().and_then(|v| v.parse().ok());
         report_recording_effect(&scratch, steps.unwrap_or(if quick { 1_000 } else { 20_000 }));
+    }
+    if part("spin") {
+        let steps = std::env::var("HILC_BENCH_RECORDING_STEPS").ok().and_then(|v| v.parse().ok());
+        report_spin(&scratch, steps.unwrap_or(if quick { 1_000 } else { 20_000 }));
     }
     if part("memory") {
         report_memory(&scratch, if quick { 3 } else { 100 });

@@ -115,6 +115,14 @@ enum Command {
         /// interrupts. Ignored with `--priority 0` or a single CPU.
         #[arg(long, value_name = "N")]
         cpu: Option<usize>,
+        /// How the loop of a run paced in real time waits for its next
+        /// cycle: `long` sleeps a tenth of each cycle (at least 100 µs) and
+        /// spins the rest — its core stays warm, steps run faster and miss
+        /// fewer deadlines, at the cost of that core; `short` sleeps until
+        /// 150 µs before the cycle; `auto` is `long` for a loop under
+        /// SCHED_FIFO on a CPU of its own, `short` otherwise.
+        #[arg(long, value_enum, default_value = "auto")]
+        spin: run::SpinChoice,
     },
     /// Put a simulated rig behind the UDP robot protocol (`docs/protocol.md`).
     Rig {
@@ -236,7 +244,7 @@ fn run(cli: Cli) -> Result<(), Failure> {
         }
         Command::Compile { file, sets } => eval::compile_report(&file, &parse_sets(&sets)?),
         Command::Eval { file, state, sets, interpret } => eval::eval(&file, state.as_deref(), &parse_sets(&sets)?, interpret),
-        Command::Run { file, scenario, out, rig, seed, rig_sets, sets, progress, priority, cpu } => {
+        Command::Run { file, scenario, out, rig, seed, rig_sets, sets, progress, priority, cpu, spin } => {
             let rig_sets = parse_numbers(&parse_sets(&rig_sets)?)?;
             let sets = parse_sets(&sets)?;
             let options = run::RunOptions {
@@ -249,6 +257,7 @@ fn run(cli: Cli) -> Result<(), Failure> {
                 progress,
                 priority,
                 cpu,
+                spin: spin.into(),
             };
             run::run(&file, &options)
         }

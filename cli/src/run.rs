@@ -14,7 +14,7 @@ use hilc_runtime::integrate::{Integrator, State};
 use hilc_runtime::rig::coupling::{Coupling, Limits, RigBinding, Sequence};
 use hilc_runtime::rig::sim::{self, SimKind, SimOptions};
 use hilc_runtime::rig::udp::{UdpRig, UdpRigOptions};
-use hilc_runtime::realtime::{CpuSetAside, RealTime};
+use hilc_runtime::realtime::{CpuSetAside, RealTime, SpinMode};
 use hilc_runtime::rig::{Channel, Rig, RigSetup};
 use hilc_runtime::inverse_run::{InverseRun, inverse_topics_with_loops, run_inverse_coupled, worst_loop_violation};
 use hilc_runtime::rig::coupling::RigStop;
@@ -593,6 +593,25 @@ fn check_loops(loaded: &LoadedModel, compiled: &CompiledModel, mf: &MotionFile, 
     Err(diagnostic(loaded, d))
 }
 
+/// How the loop of a paced run waits for its next cycle (`--spin`; see
+/// [`SpinMode`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum SpinChoice {
+    Auto,
+    Short,
+    Long,
+}
+
+impl From<SpinChoice> for SpinMode {
+    fn from(c: SpinChoice) -> SpinMode {
+        match c {
+            SpinChoice::Auto => SpinMode::Auto,
+            SpinChoice::Short => SpinMode::Short,
+            SpinChoice::Long => SpinMode::Long,
+        }
+    }
+}
+
 /// When `hilc run` shows its progress on stderr (`--progress`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum ProgressMode {
@@ -671,11 +690,13 @@ pub struct RunOptions<'a> {
     pub priority: u8,
     /// The CPU for a real-time loop (`None`: chosen).
     pub cpu: Option<usize>,
+    /// How a real-time loop waits for its cycles.
+    pub spin: SpinMode,
 }
 
 /// `hilc run FILE --scenario NAME --out RUN.mcap [--rig …]`.
 pub fn run(file: &Path, options: &RunOptions) -> Result<(), Failure> {
-    let &RunOptions { scenario, out, sets, rig, seed, rig_sets, progress: progress_mode, priority, cpu } = options;
+    let &RunOptions { scenario, out, sets, rig, seed, rig_sets, progress: progress_mode, priority, cpu, spin } = options;
     let choice = rig_choice(rig)?;
     let prepared = prepare(file, scenario, sets)?;
     let mut coupling = open_rig(&prepared, choice, seed, rig_sets)?;
@@ -721,9 +742,15 @@ pub fn run(file: &Path, options: &RunOptions) -> Result<(), Failure> {
     // The loop's thread only, and after the writer and the progress printer
     // are started (they must not inherit SCHED_FIFO); left after the loop.
     let rt = real_time.then(|| RealTime::enter(priority, aside.as_ref().map(CpuSetAside::cpu)));
+    let mut spin_report = String::new();
     if let Some(rt) = &rt {
         for problem in rt.problems() {
             eprintln!("warning: {problem}");
+        }
+        if let Some(c) = coupling.as_mut() {
+            let cycle = Duration::from_secs_f64(c.binding().setup.cycle);
+            c.set_spin(rt.spin(spin, cycle));
+            spin_report = format!(", spinning the last {} µs of each {} µs cycle", c.spin().as_micros(), cycle.as_micros());
         }
     }
     let summary = match &prepared.job {
@@ -737,7 +764,7 @@ pub fn run(file: &Path, options: &RunOptions) -> Result<(), Failure> {
         }
     };
     let wall = started.elapsed();
-    let rt_report = rt.map(|rt| format!("\nreal time: {}", rt.describe()));
+    let rt_report = rt.map(|rt| format!("\nreal time: {}{spin_report}", rt.describe()));
     drop(aside);
     done.store(true, Ordering::Relaxed);
     if let Some(p) = printer {

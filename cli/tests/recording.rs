@@ -12,7 +12,9 @@ use hilc_runtime::integrate::Simulation;
 use hilc_runtime::reactions::Reactions;
 use hilc_runtime::record::{self, EVENT_RECORDS_DROPPED, RecorderConfig, Recording, TopicData};
 use hilc_runtime::inverse_run::{InverseRun, run_inverse_coupled};
-use hilc_runtime::rig::coupling::Sequence;
+use hilc_runtime::rig::coupling::{Coupling, Sequence};
+use hilc_runtime::rig::sim::{self, SimKind, SimOptions};
+use hilc_runtime::rig::{self as rigs, Exchange, Measurement, Rig, RigError, RigSetup, StopCode};
 use hilc_runtime::run::{ForwardRun, Pacing, Progress, RecordSteps, RunSummary, StopReason, flags, rig_topics, run_forward, run_forward_coupled};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -499,4 +501,81 @@ fn an_independent_mcap_reader_and_cdr_decoder_read_the_recording() {
     }
     let last = events.last().expect("a stop event");
     assert_eq!((last.code, last.text.as_str()), (hilc_runtime::run::events::STOP, "completed"));
+}
+
+/// A rig that answers as the scenario's simulated one for its first
+/// `good` exchanges, then measures z̄ = 1e200 m along every force channel:
+/// finite, so the coupling passes it on, but out of any model's reach, so
+/// the step's dynamics fail after the exchange.
+struct FarAfter {
+    inner: Box<dyn Rig>,
+    good: u64,
+    exchanges: u64,
+}
+
+impl Rig for FarAfter {
+    fn name(&self) -> String {
+        format!("far-after-{}:{}", self.good, self.inner.name())
+    }
+    fn connect(&mut self, setup: &RigSetup) -> Result<(), RigError> {
+        self.inner.connect(setup)
+    }
+    fn exchange(&mut self, command: &rigs::Command, m: &mut Measurement) -> Exchange {
+        let got = self.inner.exchange(command, m);
+        self.exchanges += 1;
+        if self.exchanges > self.good {
+            m.displacements.fill(1e200);
+        }
+        got
+    }
+    fn disconnect(&mut self, reason: StopCode) {
+        self.inner.disconnect(reason)
+    }
+}
+
+#[test]
+fn a_step_whose_dynamics_fail_after_the_exchange_still_records_its_rig_row() {
+    let dir = temp_dir("failing-dynamics");
+    let good = 40;
+    for scenario in ["walk_single_support", "stand"] {
+        let mut p = prepared(&model("thr_hip.hil"), scenario);
+        let plan = p.rig.as_mut().expect("a rig");
+        plan.binding.sequence = Sequence::immediate();
+        plan.binding.dislocation = None;
+        let kind = SimKind::from_name(&plan.name).expect("a simulated rig");
+        let params = plan.params.iter().filter(|(n, _)| kind.params().contains(&n.as_str())).cloned().collect();
+        let inner = sim::create(kind, &SimOptions { params, ..SimOptions::default() }).expect("the sim rig");
+        let (f, bz) = (p.compiled.free_count(), p.compiled.names().measured_coords.len());
+        let rig = FarAfter { inner, good, exchanges: 0 };
+        let mut coupling = Coupling::connect(Box::new(rig), plan.binding.clone(), f, bz).expect("connects");
+        let out = dir.join(format!("{scenario}.mcap"));
+        let topics = [p.topics(), rig_topics(&coupling)].concat();
+        let (recorder, mut sink) = record::start(&out, topics, Vec::new(), RecorderConfig::default()).expect("recorder");
+        let stop = AtomicBool::new(false);
+        let summary = match &p.job {
+            Job::Forward(run) => run_forward_coupled(&p.compiled, run, Some(&mut coupling), Some(&mut sink), &stop, &Progress::default()),
+            Job::Inverse(run) => run_inverse_coupled(&p.compiled, run, Some(&mut coupling), Some(&mut sink), &stop, &Progress::default()),
+        };
+        drop(sink);
+        recorder.finish().expect("the recording closes");
+        assert!(matches!(summary.reason, StopReason::DynamicsFailed(_)), "{scenario}: {}", summary.reason);
+        let cycles = coupling.stats().cycles;
+        let rec = record::read_recording(&out).expect("the recording reads back");
+        let (state, rig, sequence) = (topic(&rec, "/state"), topic(&rec, "/rig"), topic(&rec, "/rig_sequence"));
+        // Every exchange has its row — the start-up's and the stop's on
+        // /rig_sequence, the run's on /rig, the failing cycle's too; the
+        // failing step has no /state row.
+        assert_eq!((rig.time_ns.len() + sequence.time_ns.len()) as u64, cycles, "{scenario}");
+        assert_eq!(rig.time_ns.len(), state.time_ns.len() + 1, "{scenario}");
+        assert_eq!(&rig.time_ns[..state.time_ns.len()], &state.time_ns[..], "{scenario}");
+        assert!(rig.time_ns.last() > state.time_ns.last(), "{scenario}");
+        let measured: Vec<usize> = (0..rig.topic.fields.len()).filter(|&k| rig.topic.fields[k].name.ends_with("_measured") && !rig.topic.fields[k].name.ends_with("_torque_measured")).collect();
+        assert!(!measured.is_empty(), "{scenario}");
+        let last = rig.time_ns.len() - 1;
+        for i in 0..=last {
+            let far = measured.iter().all(|&k| rig.row(i)[k] == 1e200);
+            assert_eq!(far, i == last, "{scenario}: /rig row {i} of {}", last + 1);
+        }
+    }
+    let _ = std::fs::remove_dir_all(&dir);
 }

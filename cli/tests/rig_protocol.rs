@@ -261,6 +261,11 @@ fn a_run_over_the_protocol_records_what_the_in_process_rig_records() {
             // With two CPUs or more the loop has one to itself.
             let cpus = std::thread::available_parallelism().map_or(1, |n| n.get());
             assert_eq!(line.contains(" on CPU "), cpus >= 2, "{line}");
+            // `--spin auto`: a loop under SCHED_FIFO on a CPU of its own
+            // sleeps a tenth of each 8 ms cycle and spins the rest.
+            let long = line.contains("SCHED_FIFO") && line.contains(" on CPU ");
+            let spin = if long { 7200 } else { 150 };
+            assert!(line.ends_with(&format!(", spinning the last {spin} µs of each 8000 µs cycle")), "{line}");
             // Locking must not make resident what the process only maps
             // (the checker's deep stack): the run stays as small as offline.
             let peak: f64 = stdout

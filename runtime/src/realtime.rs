@@ -20,6 +20,41 @@
 /// interrupts of ordinary devices (50) and below the watchdogs (99).
 pub const DEFAULT_PRIORITY: u8 = 80;
 
+use std::time::Duration;
+
+/// How long before each cycle's deadline a paced loop stops sleeping and
+/// spins, when it does not have a CPU to itself: time to wake and to warm
+/// the caches for the step (the run loops' warm-up runs in it), the CPU
+/// left to others for the rest of the cycle.
+pub const SHORT_SPIN: Duration = Duration::from_micros(150);
+
+/// How a paced loop waits for its next cycle.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SpinMode {
+    /// [`SpinMode::Long`] for a loop under `SCHED_FIFO` on a CPU of its
+    /// own, [`SpinMode::Short`] otherwise.
+    Auto,
+    /// Sleep until [`SHORT_SPIN`] before the deadline, then spin.
+    Short,
+    /// Sleep a tenth of the cycle (at least 100 µs), spin the rest
+    /// ([`long_spin`]).
+    Long,
+}
+
+/// The spin of [`SpinMode::Long`] for a cycle of `cycle`: all of it but a
+/// tenth, at least 100 µs, and never less than [`SHORT_SPIN`]. A core
+/// that sleeps for most of a cycle comes back cold — on a virtual machine
+/// the host runs others on it, on bare metal it may drop into a deep
+/// C-state — and the step after it runs slower and misses more deadlines;
+/// one that never sleeps, under `SCHED_FIFO`, meets the kernel's RT
+/// throttling (by default `kernel.sched_rt_runtime_us` leaves ordinary
+/// threads 5 % of each second, so a loop that takes it all is stopped for
+/// up to 50 ms). Sleeping a tenth of every cycle keeps under that.
+pub fn long_spin(cycle: Duration) -> Duration {
+    let sleep = (cycle / 10).max(Duration::from_micros(100));
+    cycle.saturating_sub(sleep).max(SHORT_SPIN)
+}
+
 /// The real-time settings of the calling thread while it is held; the
 /// previous scheduling is restored and the memory unlocked when it is
 /// dropped. Enter it on the thread that runs the loop, after the threads
@@ -49,16 +84,7 @@ impl RealTime {
     /// [`CpuSetAside::cpu`]) the thread runs on that CPU only. Never fails:
     /// what the system refused is in [`RealTime::problems`].
     pub fn enter(priority: u8, cpu: Option<usize>) -> RealTime {
-        let mut rt = RealTime {
-            priority: None,
-            memory_locked: false,
-            problems: Vec::new(),
-            cpu: None,
-            #[cfg(target_os = "linux")]
-            previous: None,
-            #[cfg(target_os = "linux")]
-            previous_affinity: None,
-        };
+        let mut rt = RealTime::ordinary();
         #[cfg(target_os = "linux")]
         {
             rt.enter_linux(priority);
@@ -80,6 +106,20 @@ impl RealTime {
         rt
     }
 
+    /// Nothing changed (yet): what [`RealTime::enter`] starts from.
+    fn ordinary() -> RealTime {
+        RealTime {
+            priority: None,
+            memory_locked: false,
+            problems: Vec::new(),
+            cpu: None,
+            #[cfg(target_os = "linux")]
+            previous: None,
+            #[cfg(target_os = "linux")]
+            previous_affinity: None,
+        }
+    }
+
     /// The CPU the loop's thread runs on alone, if pinned.
     pub fn cpu(&self) -> Option<usize> {
         self.cpu
@@ -98,6 +138,19 @@ impl RealTime {
     /// What the system refused, one sentence each (empty if all was granted).
     pub fn problems(&self) -> &[String] {
         &self.problems
+    }
+
+    /// How long before each deadline a loop at `cycle` under these
+    /// settings spins, for `mode`: [`SpinMode::Auto`] spins long only for a
+    /// loop that has `SCHED_FIFO` and a CPU of its own (it takes no CPU
+    /// time from anything else).
+    pub fn spin(&self, mode: SpinMode, cycle: Duration) -> Duration {
+        let long = match mode {
+            SpinMode::Auto => self.priority.is_some() && self.cpu.is_some(),
+            SpinMode::Short => false,
+            SpinMode::Long => true,
+        };
+        if long { long_spin(cycle) } else { SHORT_SPIN }
     }
 
     /// One line for a report: what is in effect.
@@ -336,6 +389,32 @@ pub fn background() {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A long spin sleeps a tenth of the cycle, 100 µs at least, and
+    /// spins no less than a short one.
+    #[test]
+    fn a_long_spin_leaves_a_tenth_of_the_cycle_to_sleep() {
+        let us = Duration::from_micros;
+        assert_eq!(long_spin(us(1000)), us(900));
+        assert_eq!(long_spin(us(4000)), us(3600));
+        assert_eq!(long_spin(us(8000)), us(7200));
+        assert_eq!(long_spin(us(500)), us(400));
+        assert_eq!(long_spin(us(200)), SHORT_SPIN);
+        assert_eq!(long_spin(us(50)), SHORT_SPIN);
+        let granted = |priority: Option<u8>, cpu: Option<usize>| {
+            let mut rt = RealTime::ordinary();
+            (rt.priority, rt.cpu) = (priority, cpu);
+            rt
+        };
+        let rt = granted(None, Some(0));
+        assert_eq!(rt.spin(SpinMode::Auto, us(1000)), SHORT_SPIN, "no SCHED_FIFO: short");
+        assert_eq!(rt.spin(SpinMode::Long, us(1000)), us(900));
+        let rt = granted(Some(80), None);
+        assert_eq!(rt.spin(SpinMode::Auto, us(1000)), SHORT_SPIN, "no CPU of its own: short");
+        let rt = granted(Some(80), Some(1));
+        assert_eq!(rt.spin(SpinMode::Auto, us(1000)), us(900));
+        assert_eq!(rt.spin(SpinMode::Short, us(1000)), SHORT_SPIN);
+    }
 
     /// Whatever the system grants, the report agrees with it and dropping
     /// the guard gives the thread its previous scheduling back.

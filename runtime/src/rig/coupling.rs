@@ -39,6 +39,7 @@
 //! locks and prints nothing (besides what the rig itself does).
 
 use super::{Command, Exchange, Measurement, Rig, RigCounters, RigError, RigSetup, StopCode, command_flags, rig_status};
+use crate::realtime::SHORT_SPIN;
 use std::time::{Duration, Instant};
 
 /// Limits the runtime enforces on every channel (robot time, SI).
@@ -312,6 +313,8 @@ pub struct Coupling {
     record: Vec<f64>,
     lost: bool,
     epoch: Option<Instant>,
+    /// How long before a deadline the wait stops sleeping.
+    spin: Duration,
     cycles_since_epoch: u64,
     /// The link counters after the last cycle.
     link: RigCounters,
@@ -362,6 +365,7 @@ impl Coupling {
             record: vec![0.0; width],
             lost: false,
             epoch: None,
+            spin: SHORT_SPIN,
             cycles_since_epoch: 0,
             link: RigCounters::default(),
             pending_flags: 0,
@@ -468,9 +472,22 @@ impl Coupling {
         self.wait_for_cycle_then(|| {});
     }
 
+    /// How long before each cycle's deadline [`Self::wait_for_cycle`]
+    /// stops sleeping and spins (from [`crate::realtime::RealTime::spin`];
+    /// [`SHORT_SPIN`] unless set).
+    pub fn set_spin(&mut self, spin: Duration) {
+        self.spin = spin.max(SHORT_SPIN);
+    }
+
+    /// The spin [`Self::set_spin`] set.
+    pub fn spin(&self) -> Duration {
+        self.spin
+    }
+
     /// [`Self::wait_for_cycle`], calling `prepare` once shortly before the
-    /// cycle is due — after the sleep, before the last ~150 µs are spun
-    /// (or at once when the cycle is already due): the moment to warm what
+    /// cycle is due — [`SHORT_SPIN`] (150 µs) before it, after the sleep
+    /// and the spin that follows it ([`Self::set_spin`]), or at once when
+    /// the cycle is already due: the moment to warm what
     /// the cycle will touch (the run loops evaluate the model once at the
     /// last step's inputs and warm the recording's ring,
     /// [`crate::record::RecordSink::prepare`]), so that the caches the
@@ -505,8 +522,14 @@ impl Coupling {
             }
             return;
         }
-        if deadline > now + Duration::from_micros(200) {
-            std::thread::sleep(deadline - now - Duration::from_micros(150));
+        // Sleep until `spin` before the deadline (not for less than 50 µs:
+        // a sleep that short costs more than it gives), spin to the
+        // warm-up, warm up, spin to the deadline.
+        if deadline > now + self.spin + Duration::from_micros(50) {
+            std::thread::sleep(deadline - now - self.spin);
+        }
+        while Instant::now() + SHORT_SPIN < deadline {
+            std::hint::spin_loop();
         }
         prepare();
         while Instant::now() < deadline {
@@ -1135,6 +1158,35 @@ mod tests {
         assert!(s.max_lateness > 0.0, "{s:?}");
         c.exchange(0.0, &[0.1], &[0.0], &[100.0]).expect("cycle");
         assert_ne!(c.flags() & rig_flags::DEADLINE_MISS, 0, "the late cycle is flagged");
+    }
+
+    #[test]
+    fn a_long_spin_keeps_the_cycle_and_warms_up_shortly_before_each_deadline() {
+        let log = Arc::new(Mutex::new(Log::default()));
+        let mut c = coupled(Sequence::immediate(), &log);
+        c.b.real_time = true;
+        let cycle = Duration::from_secs_f64(c.b.setup.cycle);
+        assert_eq!(c.spin(), SHORT_SPIN, "short unless set");
+        c.set_spin(crate::realtime::long_spin(cycle));
+        assert_eq!(c.spin(), cycle * 9 / 10);
+        let before = Instant::now();
+        c.wait_for_cycle();
+        for k in 1..=5u32 {
+            let mut warmed = None;
+            c.wait_for_cycle_then(|| warmed = Some(Instant::now()));
+            let due = Instant::now();
+            let warmed = warmed.expect("the warm-up ran");
+            // Deadline k is k cycles after the clock started (at or after
+            // `before`): the warm-up no earlier than SHORT_SPIN before it,
+            // the wait not over before it.
+            assert!(warmed + SHORT_SPIN >= before + cycle * k, "cycle {k}: warmed too early");
+            assert!(warmed <= due && due >= before + cycle * k, "cycle {k}: the wait ended early");
+            c.exchange(0.0, &[0.1], &[0.0], &[100.0]).expect("cycle");
+        }
+        assert!(before.elapsed() < Duration::from_secs(10));
+        // A setting shorter than the warm-up's lead is the short spin.
+        c.set_spin(Duration::ZERO);
+        assert_eq!(c.spin(), SHORT_SPIN);
     }
 
     #[test]
