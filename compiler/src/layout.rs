@@ -265,6 +265,9 @@ pub struct Layout {
     pub joint_reactions: Vec<JointReactionSlots>,
     /// **outputs**: the model's `output` items, in source order.
     pub outputs: Vec<OutputSlots>,
+    /// The slots of every output, in order, side by side: the values of
+    /// `outputs` one after the other.
+    pub all_outputs: SlotRange,
     /// **force Jacobians**: K = ∂τ/∂q with τ = τg + τl + τ_contact − τc,
     /// f×f row-major (row: component of τ, column: coordinate), see
     /// [`crate::force_jacobians`].
@@ -420,12 +423,17 @@ impl Layout {
                 ..JointReactionSlots::default()
             })
             .collect();
+        // The outputs side by side (a recording takes them in one slice),
+        // then the joint reactions' transforms.
+        let output_slots: Vec<SlotRange> = sizes.outputs.iter().map(|(_, len, _, _)| a.take(*len)).collect();
+        let all_outputs = SlotRange { start: output_slots.first().map_or(a.next(), |r| r.start), len: output_slots.iter().map(|r| r.len).sum() };
         let outputs = sizes
             .outputs
             .iter()
-            .map(|(name, len, unit, source)| OutputSlots {
+            .zip(output_slots)
+            .map(|((name, _, unit, source), slots)| OutputSlots {
                 name: name.clone(),
-                slots: a.take(*len),
+                slots,
                 unit: unit.clone(),
                 source: match *source {
                     OutputSource::Runtime(RuntimeQuantity::JointReaction { reaction, moment, .. }) => {
@@ -481,6 +489,7 @@ impl Layout {
             constraint_jacobian_measured,
             joint_reactions,
             outputs,
+            all_outputs,
             force_stiffness,
             force_damping,
             carry_base,
@@ -565,6 +574,13 @@ mod tests {
         ];
         ranges.extend(l.params.iter().map(|p| p.slots));
         ranges.extend(l.outputs.iter().map(|o| o.slots));
+        // The outputs are side by side, in order, and `all_outputs` is
+        // exactly them.
+        for pair in l.outputs.windows(2) {
+            assert_eq!(pair[0].slots.end(), pair[1].slots.start);
+        }
+        assert_eq!(l.all_outputs.start, l.outputs[0].slots.start);
+        assert_eq!(l.all_outputs.end(), l.outputs[l.outputs.len() - 1].slots.end());
         for o in &l.outputs {
             if let OutputSource::Runtime(RuntimeQuantity::JointReaction { transform, .. }) = o.source {
                 assert_eq!(transform.len, 9);

@@ -45,7 +45,7 @@ use crate::record::{RecordSink, Topic, TopicId, field_name};
 use crate::rig::coupling::Coupling;
 use crate::run::{
     ChannelUnits, InverseSummary, Mark, Pacing, Progress, RecordSteps, RunSummary, StepTimes, StopReason, flags, loops_topic, push,
-    residual_norm_unit, rig_cycle, rig_row_of_failed_step, rig_start, rig_stop, stop_event, time_ns,
+    push_parts, residual_norm_unit, rig_cycle, rig_row_of_failed_step, rig_start, rig_stop, stop_event, time_ns,
 };
 use crate::reactions::Reactions;
 use hilc_compiler::{CompiledModel, Data, Stage};
@@ -180,49 +180,21 @@ impl Ids {
     }
 }
 
-/// The values of the records that are not a solver's vector as it is.
-struct RecordBuffers {
-    /// q, q̇, q̈, z̄.
-    state: Vec<f64>,
-    outputs: Vec<f64>,
-    ligaments: Vec<f64>,
-    /// λc, then g.
-    loops: Vec<f64>,
-}
+/// The ligaments' tensions, the one record whose values are not side by
+/// side somewhere already (the others are pushed from where they are).
+struct LigamentForces(Vec<f64>);
 
-impl RecordBuffers {
-    fn new(model: &CompiledModel) -> RecordBuffers {
-        let layout = model.layout();
-        let (f, bz, bc) = (model.free_count(), model.names().measured_coords.len(), model.constraint_count());
-        RecordBuffers {
-            state: vec![0.0; 3 * f + bz],
-            outputs: vec![0.0; layout.outputs.iter().map(|o| o.slots.len as usize).sum()],
-            ligaments: vec![0.0; layout.ligaments.len()],
-            loops: vec![0.0; 2 * bc],
-        }
+impl LigamentForces {
+    fn new(model: &CompiledModel) -> LigamentForces {
+        LigamentForces(vec![0.0; model.layout().ligaments.len()])
     }
 
-    /// Fills them with the step's state and results (`data` after the
-    /// outputs stage and [`Reactions::complete_outputs`]).
-    fn fill(&mut self, model: &CompiledModel, data: &Data, [q, qd, qdd, z]: [&[f64]; 4], multipliers: &[f64]) {
-        let f = q.len();
-        self.state[..f].copy_from_slice(q);
-        self.state[f..2 * f].copy_from_slice(qd);
-        self.state[2 * f..3 * f].copy_from_slice(qdd);
-        self.state[3 * f..].copy_from_slice(z);
-        let layout = model.layout();
-        for (l, slots) in layout.ligaments.iter().enumerate() {
-            self.ligaments[l] = data.slice(slots.force)[0];
+    /// Takes them from `data` (after the step).
+    fn fill(&mut self, model: &CompiledModel, data: &Data) -> &[f64] {
+        for (l, slots) in model.layout().ligaments.iter().enumerate() {
+            self.0[l] = data.slice(slots.force)[0];
         }
-        let bc = multipliers.len();
-        self.loops[..bc].copy_from_slice(multipliers);
-        self.loops[bc..].copy_from_slice(model.loop_residual(data));
-        let mut at = 0;
-        for k in 0..layout.outputs.len() {
-            let v = model.output(data, k);
-            self.outputs[at..at + v.len()].copy_from_slice(v);
-            at += v.len();
-        }
+        &self.0
     }
 }
 
@@ -314,7 +286,7 @@ pub fn run_inverse_coupled(
     let mut last_reaction = vec![0.0; bz];
     let mut rig_flags_before = 0u32;
     let (mut q, mut qd, mut qdd) = (vec![0.0; f], vec![0.0; f], vec![0.0; f]);
-    let mut buffers = RecordBuffers::new(model);
+    let mut ligament_forces = LigamentForces::new(model);
     let mut status = [0.0; 7];
     let mut times = StepTimes::default();
     let mut unrecorded_times = StepTimes::default();
@@ -363,9 +335,9 @@ pub fn run_inverse_coupled(
             // While the loop spins on the deadline: the compiled model runs
             // once at the last step's inputs (the step runs it again at its
             // own; the solvers' warm starts are not touched) and, before a
-            // step that records, so do the outputs and the filling of the
-            // records' buffers, and the recording's ring is warmed — so that
-            // the step starts with its code and data in the cache.
+            // step that records, so do the outputs and the gathering of the
+            // ligaments' tensions, and the recording's ring is warmed — so
+            // that the step starts with its code and data in the cache.
             c.wait_for_cycle_then(|| {
                 model.run(&mut data, evaluator.engine());
                 model.run_stage(Stage::Acceleration, &mut data, evaluator.engine());
@@ -373,9 +345,9 @@ pub fn run_inverse_coupled(
                     let last = solver.last();
                     if ids.outputs.is_some() {
                         model.run_stage(Stage::Outputs, &mut data, evaluator.engine());
-                        reactions.complete_outputs(model, &mut data, Some(&last.recruitment.activations), &last.muscle_forces, &last.multipliers);
+                        reactions.complete_outputs(&mut data, Some(&last.recruitment.activations), &last.muscle_forces, &last.multipliers);
                     }
-                    buffers.fill(model, &data, [&q, &qd, &qdd, &measured], &last.multipliers);
+                    ligament_forces.fill(model, &data);
                     s.prepare();
                 }
             });
@@ -429,27 +401,26 @@ pub fn run_inverse_coupled(
         if let Some(sink) = sink.as_deref_mut().filter(|_| record) {
             if ids.outputs.is_some() {
                 model.run_stage(Stage::Outputs, &mut data, evaluator.engine());
-                reactions.complete_outputs(model, &mut data, Some(&r.activations), &solved.muscle_forces, &solved.multipliers);
+                reactions.complete_outputs(&mut data, Some(&r.activations), &solved.muscle_forces, &solved.multipliers);
             }
-            buffers.fill(model, &data, [&q, &qd, &qdd, &measured], &solved.multipliers);
             let (ns, pacing) = (time_ns(t - time_origin), run.pacing);
-            push(sink, pacing, ids.state, ns, &buffers.state);
+            push_parts(sink, pacing, ids.state, ns, &[&q, &qd, &qdd, &measured]);
             push(sink, pacing, ids.net, ns, &solved.net_torques);
             push(sink, pacing, ids.muscle_torques, ns, &solved.muscle_torques);
             push(sink, pacing, ids.activations, ns, &r.activations);
             push(sink, pacing, ids.forces, ns, &solved.muscle_forces);
             push(sink, pacing, ids.reserves, ns, &r.reserves);
             if let Some(topic) = ids.ligaments {
-                push(sink, pacing, topic, ns, &buffers.ligaments);
+                push(sink, pacing, topic, ns, ligament_forces.fill(model, &data));
             }
             if let Some(topic) = ids.reactions {
                 push(sink, pacing, topic, ns, &solved.reaction);
             }
             if let Some(topic) = ids.loops {
-                push(sink, pacing, topic, ns, &buffers.loops);
+                push_parts(sink, pacing, topic, ns, &[&solved.multipliers, model.loop_residual(&data)]);
             }
             if let Some(topic) = ids.outputs {
-                push(sink, pacing, topic, ns, &buffers.outputs);
+                push(sink, pacing, topic, ns, data.slice(model.layout().all_outputs));
             }
             if sink.dropped() > 0 {
                 step_flags |= flags::RECORD_DROPPED;

@@ -17,6 +17,7 @@
 //! [`Reactions::complete`] allocates nothing.
 
 use hilc_compiler::{CompiledModel, Data, OutputSource, RuntimeQuantity};
+use std::ops::Range;
 
 /// The completed wrenches of one model's joint reactions.
 pub struct Reactions {
@@ -24,13 +25,56 @@ pub struct Reactions {
     wrenches: Vec<f64>,
     /// f^r (b_z).
     measured: Vec<f64>,
+    /// Where each joint reaction's terms are in the model's data.
+    terms: Vec<Terms>,
+    /// The outputs the runtime owns, in the model's order.
+    owned: Vec<Owned>,
+}
+
+/// The data slots of one joint reaction's terms (`JointReactionSlots`).
+struct Terms {
+    wrench: Range<usize>,
+    muscle_arms: Range<usize>,
+    constraint_jacobian: Range<usize>,
+}
+
+/// An output the runtime writes, with its slots in the model's data.
+enum Owned {
+    /// `transform · w[part..part + 3]` of the completed wrenches.
+    Reaction { part: usize, transform: Range<usize>, output: Range<usize> },
+    Activation { muscle: usize, output: Range<usize> },
+    Force { muscle: usize, output: Range<usize> },
 }
 
 impl Reactions {
     pub fn new(model: &CompiledModel) -> Reactions {
+        let layout = model.layout();
+        let terms = layout
+            .joint_reactions
+            .iter()
+            .map(|r| Terms { wrench: r.wrench.range(), muscle_arms: r.muscle_arms.range(), constraint_jacobian: r.constraint_jacobian.range() })
+            .collect();
+        let owned = layout
+            .outputs
+            .iter()
+            .filter_map(|out| {
+                let OutputSource::Runtime(q) = out.source else { return None };
+                let output = out.slots.range();
+                Some(match q {
+                    RuntimeQuantity::JointReaction { reaction, .. } if reaction >= layout.joint_reactions.len() => return None,
+                    RuntimeQuantity::JointReaction { reaction, moment, transform } => {
+                        Owned::Reaction { part: 6 * reaction + if moment { 3 } else { 0 }, transform: transform.range(), output }
+                    }
+                    RuntimeQuantity::Activation(muscle) => Owned::Activation { muscle, output },
+                    RuntimeQuantity::MuscleForce(muscle) => Owned::Force { muscle, output },
+                })
+            })
+            .collect();
         Reactions {
-            wrenches: vec![0.0; 6 * model.layout().joint_reactions.len()],
+            wrenches: vec![0.0; 6 * layout.joint_reactions.len()],
             measured: vec![0.0; model.names().measured_coords.len()],
+            terms,
+            owned,
         }
     }
 
@@ -63,7 +107,7 @@ impl Reactions {
                 self.measured[k] -= g_z[c * bz + k] * lambda;
             }
         }
-        self.complete_outputs(model, data, activations, forces, multipliers);
+        self.complete_outputs(data, activations, forces, multipliers);
     }
 
     /// [`Self::complete`] without f^r along the measured coordinates
@@ -72,22 +116,20 @@ impl Reactions {
     /// inverse step computes it for the rig).
     pub fn complete_outputs(
         &mut self,
-        model: &CompiledModel,
         data: &mut Data,
         activations: Option<&[f64]>,
         forces: &[f64],
         multipliers: &[f64],
     ) {
-        let layout = model.layout();
         let tensed = tensed(forces);
-        for (r, slots) in layout.joint_reactions.iter().enumerate() {
-            let w = &mut self.wrenches[6 * r..6 * r + 6];
-            w.copy_from_slice(data.slice(slots.wrench));
+        let values = data.values_mut();
+        for (terms, w) in self.terms.iter().zip(self.wrenches.chunks_exact_mut(6)) {
+            w.copy_from_slice(&values[terms.wrench.clone()]);
             if tensed {
                 // Σ_j F_j · arms_j, six sums side by side (a vector
                 // register's worth), then taken from W.
                 let mut pull = [0.0f64; 6];
-                for (arms, &f) in data.slice(slots.muscle_arms).chunks_exact(6).zip(forces) {
+                for (arms, &f) in values[terms.muscle_arms.clone()].chunks_exact(6).zip(forces) {
                     for (p, a) in pull.iter_mut().zip(arms) {
                         *p += f * a;
                     }
@@ -96,36 +138,31 @@ impl Reactions {
                     *w -= p;
                 }
             }
-            let g = data.slice(slots.constraint_jacobian);
-            for (c, lambda) in multipliers.iter().enumerate() {
-                for k in 0..6 {
-                    w[k] -= g[6 * c + k] * lambda;
+            let g = &values[terms.constraint_jacobian.clone()];
+            for (row, lambda) in g.chunks_exact(6).zip(multipliers) {
+                for (w, gk) in w.iter_mut().zip(row) {
+                    *w -= gk * lambda;
                 }
             }
         }
-        for (o, out) in layout.outputs.iter().enumerate() {
-            let OutputSource::Runtime(q) = out.source else { continue };
-            match q {
-                RuntimeQuantity::JointReaction { reaction, moment, transform } => {
-                    let Some(w) = self.wrenches.get(6 * reaction..6 * reaction + 6) else { continue };
-                    let part = if moment { &w[3..] } else { &w[..3] };
-                    let mut value = [0.0; 3];
-                    let t = data.slice(transform);
-                    for (row, v) in value.iter_mut().enumerate() {
-                        *v = (0..3).map(|c| t[3 * row + c] * part[c]).sum();
-                    }
-                    data.output_mut(o).copy_from_slice(&value);
+        for owned in &self.owned {
+            match owned {
+                Owned::Reaction { part, transform, output } => {
+                    let w = &self.wrenches[*part..*part + 3];
+                    let t = &values[transform.clone()];
+                    let value: [f64; 3] = std::array::from_fn(|row| t[3 * row] * w[0] + t[3 * row + 1] * w[1] + t[3 * row + 2] * w[2]);
+                    values[output.clone()].copy_from_slice(&value);
                 }
-                RuntimeQuantity::Activation(m) => {
-                    if let Some(a) = activations.and_then(|a| a.get(m)) {
-                        data.output_mut(o).fill(*a);
+                Owned::Activation { muscle, output } => {
+                    if let Some(a) = activations.and_then(|a| a.get(*muscle)) {
+                        values[output.clone()].fill(*a);
                     }
                 }
-                RuntimeQuantity::MuscleForce(m) => {
+                Owned::Force { muscle, output } => {
                     if activations.is_some()
-                        && let Some(f) = forces.get(m)
+                        && let Some(f) = forces.get(*muscle)
                     {
-                        data.output_mut(o).fill(*f);
+                        values[output.clone()].fill(*f);
                     }
                 }
             }

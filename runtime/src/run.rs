@@ -524,12 +524,17 @@ pub(crate) fn residual_norm_unit(rows: usize, loop_units: &[String]) -> String {
 /// drops and counts), offline waiting for the writer
 /// ([`RecordSink::push_waiting`]).
 pub(crate) fn push(sink: &mut RecordSink, pacing: Pacing, topic: TopicId, ns: u64, values: &[f64]) {
+    push_parts(sink, pacing, topic, ns, &[values]);
+}
+
+/// [`push`] of a record whose values are `parts` one after the other.
+pub(crate) fn push_parts(sink: &mut RecordSink, pacing: Pacing, topic: TopicId, ns: u64, parts: &[&[f64]]) {
     match pacing {
         Pacing::RealTime => {
-            sink.push(topic, ns, values);
+            sink.push_parts(topic, ns, parts);
         }
         Pacing::Offline => {
-            sink.push_waiting(topic, ns, values);
+            sink.push_parts_waiting(topic, ns, parts);
         }
     }
 }
@@ -769,7 +774,6 @@ pub fn run_forward_coupled(
     if let Some(initial) = &run.initial {
         sim.set_state(initial);
     }
-    let f = model.free_count();
     let bz = model.names().measured_coords.len();
     let bc = model.constraint_count();
     let has_loops = bc > 0;
@@ -788,13 +792,9 @@ pub fn run_forward_coupled(
     let status_topic = take(true).unwrap_or(TopicId(0));
     let rig_topic = take(true).unwrap_or(TopicId(0));
     let seq_topic = take(true).unwrap_or(TopicId(0));
-    let output_width: usize = model.layout().outputs.iter().map(|o| o.slots.len as usize).sum();
-    let mut output_values = vec![0.0; output_width];
     let mut reactions = crate::reactions::Reactions::new(model);
     let passive = vec![0.0; model.layout().muscles.len()];
     let mut multipliers = vec![0.0; bc];
-    let mut loop_values = vec![0.0; 2 * bc];
-    let mut state_values = vec![0.0; 3 * f + bz];
     let mut status = [0.0; 3];
     let mut times = StepTimes::default();
     let mut unrecorded_times = StepTimes::default();
@@ -869,29 +869,17 @@ pub fn run_forward_coupled(
         }
         if let Some(sink) = sink.as_deref_mut().filter(|_| record) {
             let s = sim.state();
-            state_values[..f].copy_from_slice(&s.q);
-            state_values[f..2 * f].copy_from_slice(&s.qd);
-            state_values[2 * f..3 * f].copy_from_slice(sim.accelerations());
-            state_values[3 * f..].copy_from_slice(&s.z);
             let ns = time_ns(t);
-            push(sink, run.pacing, TopicId(0), ns, &state_values);
+            push_parts(sink, run.pacing, TopicId(0), ns, &[&s.q, &s.qd, sim.accelerations(), &s.z]);
             push(sink, run.pacing, applied_topic, ns, sim.applied());
             if let Some(topic) = reactions_topic {
                 push(sink, run.pacing, topic, ns, reactions.measured());
             }
             if let Some(topic) = outputs_topic {
-                let mut at = 0;
-                for k in 0..model.layout().outputs.len() {
-                    let v = model.output(sim.data(), k);
-                    output_values[at..at + v.len()].copy_from_slice(v);
-                    at += v.len();
-                }
-                push(sink, run.pacing, topic, ns, &output_values);
+                push(sink, run.pacing, topic, ns, sim.data().slice(model.layout().all_outputs));
             }
             if let Some(topic) = loops_topic {
-                loop_values[..bc].copy_from_slice(sim.multipliers());
-                loop_values[bc..].copy_from_slice(model.loop_residual(sim.data()));
-                push(sink, run.pacing, topic, ns, &loop_values);
+                push_parts(sink, run.pacing, topic, ns, &[sim.multipliers(), model.loop_residual(sim.data())]);
             }
             status[0] = last_step_ns * 1e-9;
             status[1] = sim.constraint_error();

@@ -206,7 +206,7 @@ fn static_standing_reactions_and_ground_force_balance_the_weight() {
         data.output_mut(k).fill(f64::NAN);
     }
     cm.run_stage(Stage::Outputs, &mut data, Engine::Jit);
-    Reactions::new(&cm).complete_outputs(&cm, &mut data, Some(&step.recruitment.activations), &step.muscle_forces, &step.multipliers);
+    Reactions::new(&cm).complete_outputs(&mut data, Some(&step.recruitment.activations), &step.muscle_forces, &step.multipliers);
     for (k, want) in all.iter().enumerate() {
         let got = cm.output(&data, k);
         assert_eq!(got.iter().map(|v| v.to_bits()).collect::<Vec<_>>(), want.iter().map(|v| v.to_bits()).collect::<Vec<_>>(), "{}", names.outputs[k]);

@@ -153,23 +153,29 @@ impl RecordSink {
     /// [`Self::rejected`]). Never blocks.
     #[inline]
     pub fn push(&mut self, topic: TopicId, time_ns: u64, values: &[f64]) -> bool {
+        self.push_parts(topic, time_ns, &[values])
+    }
+
+    /// [`Self::push`] of a sample whose values are `parts` one after the
+    /// other (q, q̇, q̈ and z̄ of a state, say), copied into the queue
+    /// straight from where they are.
+    #[inline]
+    pub fn push_parts(&mut self, topic: TopicId, time_ns: u64, parts: &[&[f64]]) -> bool {
+        let len: usize = parts.iter().map(|p| p.len()).sum();
         let Some(&width) = self.widths.get(usize::from(topic.0)) else {
             return self.reject();
         };
-        if values.len() != usize::from(width) {
+        if len != usize::from(width) {
             return self.reject();
         }
-        match self
-            .producer
-            .write_chunk_uninit(HEADER_WORDS + values.len())
-        {
+        match self.producer.write_chunk_uninit(HEADER_WORDS + len) {
             Ok(mut chunk) => {
                 let (a, b) = chunk.as_mut_slices();
-                fill(a, b, [u64::from(topic.0), time_ns], values);
+                fill(a, b, [u64::from(topic.0), time_ns], parts);
                 // SAFETY: `fill` wrote every slot of the chunk.
                 unsafe { chunk.commit_all() };
-                self.queued_bytes += sample_message_bytes(values.len());
-                self.cycle_words += HEADER_WORDS + values.len();
+                self.queued_bytes += sample_message_bytes(len);
+                self.cycle_words += HEADER_WORDS + len;
                 true
             }
             Err(_) => self.drop_one(),
@@ -210,12 +216,17 @@ impl RecordSink {
     /// counted as by [`Self::push`].
     #[inline]
     pub fn try_push(&mut self, topic: TopicId, time_ns: u64, values: &[f64]) -> bool {
-        if self.width(topic) == Some(values.len())
-            && (self.producer.slots() < HEADER_WORDS + values.len() || self.backlogged())
-        {
+        self.try_push_parts(topic, time_ns, &[values])
+    }
+
+    /// [`Self::try_push`] of a sample in parts, as [`Self::push_parts`].
+    #[inline]
+    pub fn try_push_parts(&mut self, topic: TopicId, time_ns: u64, parts: &[&[f64]]) -> bool {
+        let len: usize = parts.iter().map(|p| p.len()).sum();
+        if self.width(topic) == Some(len) && (self.producer.slots() < HEADER_WORDS + len || self.backlogged()) {
             return false;
         }
-        self.push(topic, time_ns, values)
+        self.push_parts(topic, time_ns, parts)
     }
 
     /// Like [`Self::push_event`], but refuses without counting a drop, as
@@ -238,13 +249,18 @@ impl RecordSink {
     /// Allocates nothing, but yields and sleeps while it waits: never call
     /// it from a loop with a deadline.
     pub fn push_waiting(&mut self, topic: TopicId, time_ns: u64, values: &[f64]) -> bool {
-        if self.try_push(topic, time_ns, values) {
+        self.push_parts_waiting(topic, time_ns, &[values])
+    }
+
+    /// [`Self::push_waiting`] of a sample in parts, as [`Self::push_parts`].
+    pub fn push_parts_waiting(&mut self, topic: TopicId, time_ns: u64, parts: &[&[f64]]) -> bool {
+        if self.try_push_parts(topic, time_ns, parts) {
             return true;
         }
-        if self.width(topic) != Some(values.len()) {
-            return false; // rejected and counted by `push`
+        if self.width(topic) != Some(parts.iter().map(|p| p.len()).sum()) {
+            return false; // rejected and counted by `push_parts`
         }
-        self.wait_for_room(|s| s.try_push(topic, time_ns, values), |s| s.push(topic, time_ns, values))
+        self.wait_for_room(|s| s.try_push_parts(topic, time_ns, parts), |s| s.push_parts(topic, time_ns, parts))
     }
 
     /// Queues an event like [`Self::push_event`], waiting as
@@ -379,22 +395,25 @@ impl RecordSink {
 /// chunk of the ring, `a.len() + b.len() == 2 + values.len()`), as plain
 /// slice copies the compiler turns into wide moves.
 #[inline]
-fn fill(a: &mut [MaybeUninit<u64>], b: &mut [MaybeUninit<u64>], header: [u64; HEADER_WORDS], values: &[f64]) {
-    debug_assert_eq!(a.len() + b.len(), HEADER_WORDS + values.len());
+fn fill(a: &mut [MaybeUninit<u64>], b: &mut [MaybeUninit<u64>], header: [u64; HEADER_WORDS], parts: &[&[f64]]) {
+    debug_assert_eq!(a.len() + b.len(), HEADER_WORDS + parts.iter().map(|p| p.len()).sum::<usize>());
     for (k, word) in header.into_iter().enumerate() {
         let slot = if k < a.len() { &mut a[k] } else { &mut b[k - a.len()] };
         slot.write(word);
     }
-    // The values fill what is left of `a`, then `b`.
-    let in_a = a.len().saturating_sub(HEADER_WORDS).min(values.len());
-    let (first, rest) = values.split_at(in_a);
-    let b_start = HEADER_WORDS.saturating_sub(a.len());
-    let a_start = HEADER_WORDS.min(a.len());
-    for (slot, v) in a[a_start..].iter_mut().zip(first) {
-        slot.write(v.to_bits());
-    }
-    for (slot, v) in b[b_start..].iter_mut().zip(rest) {
-        slot.write(v.to_bits());
+    // Each part fills what is left of `a`, then goes on in `b`.
+    let mut at = HEADER_WORDS;
+    for part in parts {
+        let in_a = a.len().saturating_sub(at).min(part.len());
+        let (first, rest) = part.split_at(in_a);
+        let a_at = at.min(a.len());
+        for (slot, v) in a[a_at..].iter_mut().zip(first) {
+            slot.write(v.to_bits());
+        }
+        for (slot, v) in b[(at + in_a).saturating_sub(a.len())..].iter_mut().zip(rest) {
+            slot.write(v.to_bits());
+        }
+        at += part.len();
     }
 }
 
@@ -572,19 +591,51 @@ mod tests {
     }
 
     /// A record split anywhere between the ring's end and its start — in
-    /// the header or in the values — is written whole and in order.
+    /// the header, in a part or between parts, empty parts included — is
+    /// written whole and in order.
     #[test]
-    fn fill_writes_a_record_split_at_any_point() {
+    fn fill_writes_a_record_of_parts_split_at_any_point() {
         use std::mem::MaybeUninit;
-        let values = [1.5, -0.0, f64::NAN, 7.0];
+        let values = [1.5, -0.0, f64::NAN, 7.0, 2.5, -3.0];
         let want: Vec<u64> = [3, 99].into_iter().chain(values.iter().map(|v| v.to_bits())).collect();
-        for split in 0..=want.len() {
-            let mut a = vec![MaybeUninit::new(u64::MAX); split];
-            let mut b = vec![MaybeUninit::new(u64::MAX); want.len() - split];
-            super::fill(&mut a, &mut b, [3, 99], &values);
-            // SAFETY: every slot was initialised above.
-            let got: Vec<u64> = a.iter().chain(&b).map(|w| unsafe { w.assume_init() }).collect();
-            assert_eq!(got, want, "split at {split}");
+        let cuts: [&[&[f64]]; 4] = [
+            &[&values],
+            &[&values[..2], &values[2..]],
+            &[&values[..1], &[], &values[1..4], &values[4..]],
+            &[&values[..3], &values[3..5], &values[5..], &[]],
+        ];
+        for parts in cuts {
+            for split in 0..=want.len() {
+                let mut a = vec![MaybeUninit::new(u64::MAX); split];
+                let mut b = vec![MaybeUninit::new(u64::MAX); want.len() - split];
+                super::fill(&mut a, &mut b, [3, 99], parts);
+                // SAFETY: every slot was initialised above.
+                let got: Vec<u64> = a.iter().chain(&b).map(|w| unsafe { w.assume_init() }).collect();
+                assert_eq!(got, want, "split at {split} of {parts:?}");
+            }
         }
+    }
+
+    /// A sample pushed in parts reads back as the same values pushed
+    /// whole; parts that do not add up to the topic's width are rejected.
+    #[test]
+    fn a_sample_in_parts_is_the_sample_whole() {
+        let (mut s, mut c) = sink(&[5], 64);
+        let values = [1.0, 2.0, 3.0, 4.0, 5.0];
+        assert!(s.push(TopicId(0), 7, &values));
+        assert!(s.push_parts(TopicId(0), 7, &[&values[..2], &values[2..3], &values[3..]]));
+        assert!(!s.push_parts(TopicId(0), 7, &[&values[..2], &values[3..]]), "four of five values");
+        assert_eq!(s.rejected(), 1);
+        let mut scratch = vec![0; ring_words_per_record(5)];
+        let mut rows = Vec::new();
+        while let Some(p) = pop(&mut c, &[5], &mut scratch) {
+            match p {
+                Popped::Sample { topic, time_ns, bits } => rows.push((topic, time_ns, bits.iter().map(|&b| f64::from_bits(b)).collect::<Vec<f64>>())),
+                _ => panic!("expected samples"),
+            }
+        }
+        assert_eq!(rows.len(), 2);
+        assert_eq!(rows[0], rows[1]);
+        assert_eq!(rows[0].2, values);
     }
 }
