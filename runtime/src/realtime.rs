@@ -16,11 +16,11 @@
 //! refused, for the run to report. On systems other than Linux nothing
 //! changes.
 
+use std::time::Duration;
+
 /// The priority a loop asks for by default: above the kernel's threaded
 /// interrupts of ordinary devices (50) and below the watchdogs (99).
 pub const DEFAULT_PRIORITY: u8 = 80;
-
-use std::time::Duration;
 
 /// How long before each cycle's deadline a paced loop stops sleeping and
 /// spins, when it does not have a CPU to itself: time to wake and to warm
@@ -142,8 +142,8 @@ impl RealTime {
 
     /// How long before each deadline a loop at `cycle` under these
     /// settings spins, for `mode`: [`SpinMode::Auto`] spins long only for a
-    /// loop that has `SCHED_FIFO` and a CPU of its own (it takes no CPU
-    /// time from anything else).
+    /// loop that has `SCHED_FIFO` and a CPU of its own (the process's other
+    /// threads kept off it: the spin takes nothing from them).
     pub fn spin(&self, mode: SpinMode, cycle: Duration) -> Duration {
         let long = match mode {
             SpinMode::Auto => self.priority.is_some() && self.cpu.is_some(),
