@@ -41,7 +41,9 @@
 //! `cargo bench -p hilc --bench run`; `HILC_BENCH_PART=step,loop,recording,spin,memory`
 //! picks parts; for parts 3 and 4, `HILC_BENCH_RECORDING_STEPS=N` sets the steps
 //! per condition (20 000) and `HILC_BENCH_ONLY=TEXT` keeps the scenarios
-//! whose `model / scenario` label contains TEXT; `HILC_BENCH_QUICK=1` for a short run (a tenth of the
+//! whose `model / scenario` label contains TEXT, and
+//! `HILC_BENCH_COMPRESSION=none` records the real loops' chunks
+//! uncompressed (LZ4 by default); `HILC_BENCH_QUICK=1` for a short run (a tenth of the
 //! steps, a twentieth of the paced steps, runs lengthened 3× instead of
 //! 100×).
 
@@ -54,7 +56,7 @@ use hilc_runtime::integrate::{Integrator, Simulation};
 use hilc_runtime::inverse_run::{InverseRun, inverse_topics, run_inverse_coupled};
 use hilc_runtime::motion::Table;
 use hilc_runtime::realtime::{CpuSetAside, DEFAULT_PRIORITY, RealTime, SpinMode};
-use hilc_runtime::record::{RecorderConfig, start};
+use hilc_runtime::record::{Compression, RecorderConfig, start};
 use hilc_runtime::rig::coupling::Sequence;
 use hilc_runtime::run::{ForwardRun, Pacing, Progress, RecordSteps, RunSummary, StepTimes, StopReason, rig_topics, run_forward_coupled, topics};
 use std::path::{Path, PathBuf};
@@ -191,7 +193,7 @@ fn real_run(p: &Prepared, job: &Job, out: Option<&Path>, realtime: bool, spin: S
     }
     // `/rig_sequence` is written only during start-up and stop.
     let width = topics.iter().filter(|t| t.name != "/rig_sequence").map(|t| t.fields.len()).sum();
-    let mut recorder = out.map(|path| start(path, topics, p.metadata.clone(), RecorderConfig::default()).expect("recorder"));
+    let mut recorder = out.map(|path| start(path, topics, p.metadata.clone(), recorder_config()).expect("recorder"));
     if recorder.is_some() {
         // In a session the rig's start-up sequence (tare, approach, load,
         // settle) takes seconds, while the writer writes the file's header,
@@ -349,6 +351,30 @@ fn realtime_settings() -> String {
     format!("{}, spinning the last {} µs of each 1 ms cycle", rt.describe(), rt.spin(SpinMode::Auto, cycle).as_micros())
 }
 
+/// The recorder's settings: the default, or chunks left uncompressed with
+/// `HILC_BENCH_COMPRESSION=none`.
+fn recorder_config() -> RecorderConfig {
+    match std::env::var("HILC_BENCH_COMPRESSION").as_deref() {
+        Ok("none") => RecorderConfig { compression: Compression::None, ..RecorderConfig::default() },
+        _ => RecorderConfig::default(),
+    }
+}
+
+/// The scenarios that name a rig, with their `model / scenario` labels,
+/// those whose label contains `HILC_BENCH_ONLY` if it is set.
+fn rig_scenarios() -> Vec<(PathBuf, String, String)> {
+    let only = std::env::var("HILC_BENCH_ONLY").ok();
+    scenarios()
+        .into_iter()
+        .filter(|(_, _, has_rig)| *has_rig)
+        .map(|(path, scenario, _)| {
+            let label = format!("{} / {scenario}", file_name(&path));
+            (path, scenario, label)
+        })
+        .filter(|(_, _, label)| only.as_ref().is_none_or(|o| label.contains(o.as_str())))
+        .collect()
+}
+
 /// The scenario at `path` paced at 1 kHz against the clock: its sim rig's
 /// cycle set to the 1 ms model step (the rate limits scaled to bound the
 /// same motion), no start-up sequence.
@@ -380,12 +406,7 @@ fn report_recording_effect(scratch: &Scratch, steps: usize) {
         "== effect of recording on the real loop at 1 kHz, every scenario with a rig (the coupling's real-time pacing with the cycle set to 1 ms, one model step per cycle; the scenario's sim rig, no start-up sequence; the loop's thread as `hilc run` sets it for a paced run: {settings}; the writer an ordinary thread at nice 10), two ways, each until both conditions have at least {steps} steps: (1) runs recording every topic on about half of the steps, each chosen at random (an alternation would not do: the kernel's 250 Hz tick falls on every fourth cycle at one phase, so on one parity of steps for a whole run), the steps that record against those that do not, then the recorded steps against themselves less their own recording work (the outputs only a recording needs and the pushes, timed in the step at two clock reads, taken in every step alike and by runs outside the bench not at all) and that against the steps that do not record (what is left: recording's effect on caches and other steps); (2) runs recording every topic alternating with runs recording nothing. The ratio of the pooled p99 with a 90 % interval from resampling the pairs (the two halves of a run, or a run and the next); target: p99 on / off < 1.05"
     );
     let out = scratch.0.join("paced.mcap");
-    let only = std::env::var("HILC_BENCH_ONLY").ok();
-    for (path, scenario, has_rig) in scenarios() {
-        let label = format!("{} / {scenario}", file_name(&path));
-        if !has_rig || only.as_ref().is_some_and(|o| !label.contains(o.as_str())) {
-            continue;
-        }
+    for (path, scenario, label) in rig_scenarios() {
         let (p, job) = paced_at_1khz(&path, &scenario);
         // 1. Within runs: about half of the steps record, the others do
         // not — the same machine, the same moments, the writer running;
@@ -465,13 +486,8 @@ fn report_spin(scratch: &Scratch, steps: usize) {
         "== the paced loop's wait at 1 kHz, every scenario with a rig (paced as in the recording part: {settings}), every topic recorded: runs that sleep until 150 µs before each deadline (`--spin short`) alternating with runs that sleep a tenth of each cycle and spin the rest (`--spin long`), each until both have at least {steps} steps; the ratio of the pooled p99 with a 90 % interval from resampling the pairs of runs, and the deadlines missed"
     );
     let out = scratch.0.join("spin.mcap");
-    let only = std::env::var("HILC_BENCH_ONLY").ok();
     let count = |runs: &[Vec<f64>]| runs.iter().map(Vec::len).sum::<usize>();
-    for (path, scenario, has_rig) in scenarios() {
-        let label = format!("{} / {scenario}", file_name(&path));
-        if !has_rig || only.as_ref().is_some_and(|o| !label.contains(o.as_str())) {
-            continue;
-        }
+    for (path, scenario, label) in rig_scenarios() {
         let (p, job) = paced_at_1khz(&path, &scenario);
         let (mut short, mut long): (Vec<Vec<f64>>, Vec<Vec<f64>>) = (Vec::new(), Vec::new());
         let (mut misses, mut runs, mut last) = ([0u64; 2], 0, None);
