@@ -14,11 +14,13 @@
 //!    runs that record nothing, the loop's thread under the real-time
 //!    settings `hilc run` gives a paced run (`SCHED_FIFO` 80, memory
 //!    locked, on a CPU of its own, where permitted), and within runs that
-//!    record about half of the steps, chosen at random, the steps that
-//!    record against those that do not (the same machine at the same
-//!    moments), split into the recording's own work (the recorded steps
-//!    against themselves less it, timed in the step: a paired comparison)
-//!    and the rest; the ratio of their pooled p99, with a 90 % interval
+//!    record about half of their blocks of 64 steps, chosen at random (in
+//!    pairs of runs recording complementary blocks), the steps that record
+//!    against those that do not (the same machine at the same moments and
+//!    the same steps of the scenario, the writer working in the recorded
+//!    blocks and idle in the others), split into the recording's own work (the
+//!    recorded steps against themselves less it, timed in the step: a
+//!    paired comparison) and the rest; the ratio of their pooled p99, with a 90 % interval
 //!    from resampling the pairs, against the target 1.05 (the loop waits as
 //!    `hilc run --spin auto` makes it);
 //! 4. the paced loop's wait, in the same loops at 1 kHz recording every
@@ -43,7 +45,8 @@
 //! per condition (20 000) and `HILC_BENCH_ONLY=TEXT` keeps the scenarios
 //! whose `model / scenario` label contains TEXT, and
 //! `HILC_BENCH_COMPRESSION=none` records the real loops' chunks
-//! uncompressed (LZ4 by default); `HILC_BENCH_QUICK=1` for a short run (a tenth of the
+//! uncompressed (LZ4 by default), `HILC_BENCH_BLOCK=N` sets the block
+//! length of part 3's within-run comparison (64 steps); `HILC_BENCH_QUICK=1` for a short run (a tenth of the
 //! steps, a twentieth of the paced steps, runs lengthened 3× instead of
 //! 100×).
 
@@ -179,7 +182,59 @@ fn report_step(steps: usize) {
 /// `default_coupling` opens it from `p`), recording every topic to `out`
 /// when given; paced (`realtime`) as `hilc run --spin` does for `spin`.
 /// Returns the summary and the values recorded per step.
+/// Interrupts taken by one CPU, by kind: the rows of `/proc/interrupts`
+/// that are not devices (`LOC` timer, `RES` rescheduling, `CAL` function
+/// calls, `TLB` shootdowns, …) by their label, the devices' summed as
+/// `dev`.
+#[derive(Clone, Debug, Default)]
+struct Interrupts(std::collections::BTreeMap<String, u64>);
+
+impl Interrupts {
+    /// The counts of `cpu` so far (empty where `/proc/interrupts` is not).
+    fn of(cpu: usize) -> Interrupts {
+        let mut counts = std::collections::BTreeMap::new();
+        let Ok(text) = std::fs::read_to_string("/proc/interrupts") else { return Interrupts(counts) };
+        let mut lines = text.lines();
+        let Some(header) = lines.next() else { return Interrupts(counts) };
+        let Some(column) = header.split_whitespace().position(|c| c == format!("CPU{cpu}")) else { return Interrupts(counts) };
+        for line in lines {
+            let Some((label, rest)) = line.split_once(':') else { continue };
+            let Some(Ok(n)) = rest.split_whitespace().nth(column).map(str::parse::<u64>) else { continue };
+            let label = label.trim();
+            let key = if label.parse::<u32>().is_ok() { "dev" } else { label };
+            *counts.entry(key.to_string()).or_default() += n;
+        }
+        Interrupts(counts)
+    }
+
+    /// What `self` took more than `before`.
+    fn since(&self, before: &Interrupts) -> Interrupts {
+        Interrupts(self.0.iter().map(|(k, &n)| (k.clone(), n.saturating_sub(before.0.get(k).copied().unwrap_or(0)))).collect())
+    }
+
+    fn add(&mut self, other: &Interrupts) {
+        for (k, &n) in &other.0 {
+            *self.0.entry(k.clone()).or_default() += n;
+        }
+    }
+
+    /// The kinds taken, per 1000 steps of `steps`.
+    fn per_1000(&self, steps: usize) -> String {
+        let per = |n: u64| n as f64 * 1000.0 / steps.max(1) as f64;
+        let kinds: Vec<String> = self.0.iter().filter(|&(_, &n)| n > 0).map(|(k, &n)| format!("{k} {:.1}", per(n))).collect();
+        if kinds.is_empty() { "none".into() } else { kinds.join(" ") }
+    }
+}
+
 fn real_run(p: &Prepared, job: &Job, out: Option<&Path>, realtime: bool, spin: SpinMode) -> (RunSummary, usize) {
+    let (summary, width, _) = real_run_counted(p, job, out, realtime, spin, &recorder_config());
+    (summary, width)
+}
+
+/// [`real_run`] recording with `config`, with the interrupts the loop's
+/// CPU took during the loop (none counted for a loop without a CPU of its
+/// own).
+fn real_run_counted(p: &Prepared, job: &Job, out: Option<&Path>, realtime: bool, spin: SpinMode, config: &RecorderConfig) -> (RunSummary, usize, Interrupts) {
     // As `hilc run` does for a paced run: a CPU for the loop, taken before
     // the writer starts.
     let aside = if realtime { CpuSetAside::take(None) } else { None };
@@ -193,7 +248,7 @@ fn real_run(p: &Prepared, job: &Job, out: Option<&Path>, realtime: bool, spin: S
     }
     // `/rig_sequence` is written only during start-up and stop.
     let width = topics.iter().filter(|t| t.name != "/rig_sequence").map(|t| t.fields.len()).sum();
-    let mut recorder = out.map(|path| start(path, topics, p.metadata.clone(), recorder_config()).expect("recorder"));
+    let mut recorder = out.map(|path| start(path, topics, p.metadata.clone(), config.clone()).expect("recorder"));
     if recorder.is_some() {
         // In a session the rig's start-up sequence (tare, approach, load,
         // settle) takes seconds, while the writer writes the file's header,
@@ -211,10 +266,13 @@ fn real_run(p: &Prepared, job: &Job, out: Option<&Path>, realtime: bool, spin: S
         let cycle = std::time::Duration::from_secs_f64(c.binding().setup.cycle);
         c.set_spin(rt.spin(spin, cycle));
     }
+    let cpu = aside.as_ref().map(CpuSetAside::cpu);
+    let before = cpu.map(Interrupts::of).unwrap_or_default();
     let summary = match job {
         Job::Forward(run) => run_forward_coupled(&p.compiled, run, coupling.as_mut(), sink, &stop, &progress),
         Job::Inverse(run) => run_inverse_coupled(&p.compiled, run, coupling.as_mut(), sink, &stop, &progress),
     };
+    let interrupts = cpu.map(|c| Interrupts::of(c).since(&before)).unwrap_or_default();
     drop(rt);
     drop(aside);
     if let Some((recorder, sink)) = recorder {
@@ -224,7 +282,7 @@ fn real_run(p: &Prepared, job: &Job, out: Option<&Path>, realtime: bool, spin: S
     if let Some(path) = out {
         let _ = std::fs::remove_file(path);
     }
-    (summary, width)
+    (summary, width, interrupts)
 }
 
 /// The step times a run's histogram holds, one value per step (each the
@@ -402,45 +460,60 @@ fn paced_at_1khz(path: &Path, scenario: &str) -> (Prepared, Job) {
 
 fn report_recording_effect(scratch: &Scratch, steps: usize) {
     let settings = realtime_settings();
+    let block = std::env::var("HILC_BENCH_BLOCK").ok().and_then(|v| v.parse().ok()).unwrap_or(64u32);
+    // Chunks closed when full only, not after a time: a chunk left open at
+    // the end of a recorded block would otherwise be closed by the writer
+    // in a block that records nothing.
+    let by_size = RecorderConfig { flush_interval: std::time::Duration::from_secs(3600), ..recorder_config() };
     println!(
-        "== effect of recording on the real loop at 1 kHz, every scenario with a rig (the coupling's real-time pacing with the cycle set to 1 ms, one model step per cycle; the scenario's sim rig, no start-up sequence; the loop's thread as `hilc run` sets it for a paced run: {settings}; the writer an ordinary thread at nice 10), two ways, each until both conditions have at least {steps} steps: (1) runs recording every topic on about half of the steps, each chosen at random (an alternation would not do: the kernel's 250 Hz tick falls on every fourth cycle at one phase, so on one parity of steps for a whole run), the steps that record against those that do not, then the recorded steps against themselves less their own recording work (the outputs only a recording needs and the pushes, timed in the step at two clock reads, taken in every step alike and by runs outside the bench not at all) and that against the steps that do not record (what is left: recording's effect on caches and other steps); (2) runs recording every topic alternating with runs recording nothing. The ratio of the pooled p99 with a 90 % interval from resampling the pairs (the two halves of a run, or a run and the next); target: p99 on / off < 1.05"
+        "== effect of recording on the real loop at 1 kHz, every scenario with a rig (the coupling's real-time pacing with the cycle set to 1 ms, one model step per cycle; the scenario's sim rig, no start-up sequence; the loop's thread as `hilc run` sets it for a paced run: {settings}; the writer an ordinary thread at nice 10), two ways, each until both conditions have at least {steps} steps: (1) runs recording every topic in about half of their blocks of {block} steps, each block chosen at random (an alternation would not do: the kernel's 250 Hz tick falls on every fourth cycle at one phase, so on one parity of steps for a whole run), with chunks closed by size only so that the writer works in the recorded blocks and is idle in the others, in pairs of runs recording complementary blocks (both sets then hold the same steps of the scenario): the steps that record against those that do not, each as the step before (a step after a recorded one may share the machine with the writer still at work, one that starts recording finds it idle: both left out) — the whole effect, the writer's work included, with the machine's changes of load shared by both — then the recorded steps against themselves less their own recording work (the outputs only a recording needs and the pushes, timed in the step at two clock reads, taken in every step alike and by runs outside the bench not at all) and the steps that do not record against those (what is left: the writer's work next to the loop, recording's effect on caches); (2) runs recording every topic alternating with runs recording nothing, with the interrupts the loop's CPU took. The ratio of the pooled p99 with a 90 % interval from resampling the pairs (the two sets of a pair of runs, or a run and the next); target: p99 on / off < 1.05"
     );
     let out = scratch.0.join("paced.mcap");
     for (path, scenario, label) in rig_scenarios() {
         let (p, job) = paced_at_1khz(&path, &scenario);
-        // 1. Within runs: about half of the steps record, the others do
-        // not — the same machine, the same moments, the writer running;
-        // each run's two sets of steps form a pair.
-        let half = |seed: u64| {
-            let record_steps = RecordSteps::Half { seed };
+        // 1. Within runs: about half of the blocks record, the others do
+        // not — the same machine, the same moments. Runs come in pairs
+        // recording complementary blocks, so that both sets hold the same
+        // steps of the scenario (an inverse run's step time follows its
+        // motion); each pair's two sets form a pair for the bootstrap.
+        let half = |seed: u64, complement: bool| {
+            let record_steps = RecordSteps::Blocks { len: block, seed, complement };
             match &job {
                 Job::Forward(run) => Job::Forward(ForwardRun { record_steps, time_recording: true, ..run.clone() }),
                 Job::Inverse(run) => Job::Inverse(InverseRun { record_steps, time_recording: true, ..run.clone() }),
             }
         };
-        let (mut skipped, mut recorded, mut less): (Vec<Vec<f64>>, Vec<Vec<f64>>, Vec<Vec<f64>>) = (Vec::new(), Vec::new(), Vec::new());
+        let (mut unrecorded, mut recorded, mut less): (Vec<Vec<f64>>, Vec<Vec<f64>>, Vec<Vec<f64>>) = (Vec::new(), Vec::new(), Vec::new());
         let count = |runs: &[Vec<f64>]| runs.iter().map(Vec::len).sum::<usize>();
         let mut runs = 0;
-        while (count(&skipped) < steps || count(&recorded) < steps) && runs < 200 * steps.div_ceil(20_000) {
-            let (s, _) = real_run(&p, &half(runs as u64), Some(out.as_path()), true, SpinMode::Auto);
-            runs += 1;
-            if s.steps < 2 {
-                break;
+        'pairs: while (count(&unrecorded) < steps || count(&recorded) < steps) && runs < 200 * steps.div_ceil(20_000) {
+            let (mut r, mut u, mut l) = (Vec::new(), Vec::new(), Vec::new());
+            for complement in [false, true] {
+                let (s, _, _) = real_run_counted(&p, &half(runs as u64 / 2, complement), Some(out.as_path()), true, SpinMode::Auto, &by_size);
+                runs += 1;
+                if s.steps < 2 {
+                    break 'pairs;
+                }
+                r.extend(histogram_samples(&s.recorded_step_times));
+                u.extend(histogram_samples(&s.unrecorded_step_times));
+                l.extend(histogram_samples(&s.step_times_less_recording));
             }
-            recorded.push(histogram_samples(&s.step_times.minus(&s.unrecorded_step_times)));
-            skipped.push(histogram_samples(&s.unrecorded_step_times));
-            less.push(histogram_samples(&s.step_times_less_recording));
+            recorded.push(r);
+            unrecorded.push(u);
+            less.push(l);
         }
-        println!("{label:<38} half of the steps recorded ({runs} runs)  {}", comparison(("not", &skipped), ("recorded", &recorded)));
+        println!("{label:<38} half of the blocks recorded ({runs} runs)  {}", comparison(("not", &unrecorded), ("recorded", &recorded)));
         println!("{label:<38}   the recorded steps, their own recording work taken out  {}", comparison(("less", &less), ("recorded", &recorded)));
-        println!("{label:<38}   the rest: steps that do not record against the recorded ones without that work  {}", comparison(("not", &skipped), ("less", &less)));
+        println!("{label:<38}   the rest: steps that do not record against the recorded ones without that work  {}", comparison(("not", &unrecorded), ("less", &less)));
         // 2. Alternating runs, so that a change in the machine's load
         // affects both conditions alike; the k-th runs of both form a pair.
         let (mut off, mut on): (Vec<Vec<f64>>, Vec<Vec<f64>>) = (Vec::new(), Vec::new());
         let (mut width, mut runs, mut dropped, mut misses, mut last) = (0, 0, 0, 0, None);
+        let mut taken = [Interrupts::default(), Interrupts::default()];
         while (count(&off) < steps || count(&on) < steps) && runs < 400 * steps.div_ceil(20_000) {
             for (record, into) in [(false, &mut off), (true, &mut on)] {
-                let (s, w) = real_run(&p, &job, record.then_some(out.as_path()), true, SpinMode::Auto);
+                let (s, w, interrupts) = real_run_counted(&p, &job, record.then_some(out.as_path()), true, SpinMode::Auto, &recorder_config());
+                taken[usize::from(record)].add(&interrupts);
                 into.push(samples(&s));
                 width = w;
                 runs += 1;
@@ -456,6 +529,11 @@ fn report_recording_effect(scratch: &Scratch, steps: usize) {
             "{label:<38} whole runs alternating, {width:>4} values/step  {} | {runs} runs, {dropped} records dropped, {misses} deadlines missed{}",
             comparison(("off", &off), ("on", &on)),
             last.as_ref().map(ended).unwrap_or_default()
+        );
+        println!(
+            "{label:<38}   interrupts of the loop's CPU per 1000 steps: off {} | on {}",
+            taken[0].per_1000(count(&off)),
+            taken[1].per_1000(count(&on))
         );
     }
 }

@@ -150,36 +150,43 @@ fn a_recorded_run_reads_back_bit_for_bit_against_a_simulation_stepped_alongside(
     }
 }
 
-/// A run recording some steps only — every third (0, 3, 6, …) or about
-/// half, chosen at random — records each of those steps' rows as the full
-/// run does, times the other steps apart and, when asked, the recorded ones
-/// also less their recording work, and still ends with the stop event.
+/// A run recording some steps only — every third (0, 3, 6, …), about
+/// half chosen at random one by one, or in blocks — records each of those
+/// steps' rows as the full run does, times the recorded steps and the
+/// unrecorded ones (each as the step before) apart and, when asked, the
+/// recorded ones also less their recording work, and still ends with the
+/// stop event.
 #[test]
 fn recording_some_steps_keeps_those_rows_and_times_the_others_apart() {
     let dir = temp_dir("some-steps");
     let p = prepared(&model("fourbar.hil"), "swing");
     let full = ForwardRun { duration: 0.5, ..forward_run(&p) };
     let expected = expected_rows(&p, &full);
-    for record_steps in [RecordSteps::Every(3), RecordSteps::Half { seed: 5 }] {
+    let blocks = |len, complement| RecordSteps::Blocks { len, seed: 5, complement };
+    for record_steps in [RecordSteps::Every(3), blocks(1, false), blocks(16, false), blocks(16, true)] {
         let out = dir.join("some.mcap");
         let (summary, stats) = record_run(&p, &ForwardRun { record_steps, time_recording: true, ..full.clone() }, &out, RecorderConfig::default());
         assert_eq!((summary.steps, stats.dropped), (500, 0));
         // States 0..=500 are evaluated, 500 steps timed (each records its
         // state, then advances); the last state records untimed.
         let kept: Vec<usize> = (0..=500).filter(|&k| record_steps.records(k as u64)).collect();
-        let timed_and_recorded = kept.len() as u64 - u64::from(record_steps.records(500));
+        let count = |recorded: bool| (0..500u64).filter(|&k| record_steps.records(k) == recorded && record_steps.settled(k)).count() as u64;
+        let (recorded_settled, unrecorded_settled) = (count(true), count(false));
         if record_steps == RecordSteps::Every(3) {
-            assert_eq!(kept.len(), 167);
+            // Only the first step records as the one before (there is none).
+            assert_eq!((kept.len(), recorded_settled, unrecorded_settled), (167, 1, 166));
         } else {
-            assert!((200..300).contains(&kept.len()), "{record_steps:?}: {} of 501", kept.len());
+            assert!((150..350).contains(&kept.len()), "{record_steps:?}: {} of 501", kept.len());
+            assert!(recorded_settled > 80 && unrecorded_settled > 80, "{record_steps:?}: {recorded_settled}, {unrecorded_settled}");
         }
         assert_eq!(summary.step_times.count(), 500);
-        assert_eq!(summary.unrecorded_step_times.count(), 500 - timed_and_recorded, "{record_steps:?}");
+        assert_eq!(summary.recorded_step_times.count(), recorded_settled, "{record_steps:?}");
+        assert_eq!(summary.unrecorded_step_times.count(), unrecorded_settled, "{record_steps:?}");
         // Each recorded step less its recording is shorter than itself, so
         // every quantile of those is at most the recorded steps' one.
-        let recorded = summary.step_times.minus(&summary.unrecorded_step_times);
+        let recorded = &summary.recorded_step_times;
         let less = &summary.step_times_less_recording;
-        assert_eq!(less.count(), timed_and_recorded);
+        assert_eq!(less.count(), recorded_settled);
         for p in [0.1, 0.5, 0.9, 0.99, 1.0] {
             assert!(less.quantile(p) <= recorded.quantile(p), "{record_steps:?} at {p}");
         }

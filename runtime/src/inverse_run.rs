@@ -290,6 +290,7 @@ pub fn run_inverse_coupled(
     let mut status = [0.0; 7];
     let mut times = StepTimes::default();
     let mut unrecorded_times = StepTimes::default();
+    let mut recorded_times = StepTimes::default();
     let mut times_less_recording = StepTimes::default();
     // The whole compute time of the last step, for the next one's /status.
     let mut last_step_ns = 0.0;
@@ -443,10 +444,15 @@ pub fn run_inverse_coupled(
         let ns = started.until(ended).as_secs_f64() * 1e9;
         last_step_ns = ns;
         times.add(ns);
-        if !record && sink.is_some() {
+        // Compared, the steps that record or not as the step before.
+        let settled = sink.is_some() && run.record_steps.settled(steps - 1);
+        if settled && !record {
             unrecorded_times.add(ns);
         }
-        if let Some(took) = recording_took.filter(|_| record) {
+        if settled && record {
+            recorded_times.add(ns);
+        }
+        if let Some(took) = recording_took.filter(|_| settled && record) {
             times_less_recording.add(ns - took);
         }
         // The step's records are queued: the writer takes them while the
@@ -469,6 +475,7 @@ pub fn run_inverse_coupled(
         reason,
         step_times: times,
         unrecorded_step_times: unrecorded_times,
+        recorded_step_times: recorded_times,
         step_times_less_recording: times_less_recording,
         dropped_records,
         max_constraint_error,

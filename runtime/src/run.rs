@@ -50,13 +50,20 @@ pub struct ForwardRun {
 pub enum RecordSteps {
     /// Every `n`-th step, from the first.
     Every(u32),
-    /// About half of the steps, each chosen by a hash of its number and
-    /// `seed`: for comparing steps that record with steps that do not under
-    /// the same machine ([`RunSummary::unrecorded_step_times`]) — a choice
-    /// no periodic disturbance can follow, as it can follow an alternation
-    /// (at 1 kHz the kernel's 250 Hz tick falls on every fourth cycle at the
-    /// same phase, so on one parity of steps only for a whole run).
-    Half { seed: u64 },
+    /// About half of the steps, in blocks of `len` consecutive steps (the
+    /// k-th step in block ⌊k / len⌋), each block chosen by a hash of its
+    /// number and `seed` — with `complement`, exactly the blocks the same
+    /// seed leaves out, so that two runs, one of each, record every block
+    /// once: for comparing steps that record with steps that do not under
+    /// the same machine ([`RunSummary::unrecorded_step_times`] against
+    /// [`RunSummary::recorded_step_times`]) — a choice no periodic
+    /// disturbance can follow, as it can follow an alternation (at 1 kHz
+    /// the kernel's 250 Hz tick falls on every fourth cycle at the same
+    /// phase, so on one parity of steps only for a whole run). With `len` 1
+    /// each step is its own coin toss and the writer works throughout; with
+    /// longer blocks it is idle in the blocks that do not record, so the
+    /// comparison takes in its work as well.
+    Blocks { len: u32, seed: u64, complement: bool },
 }
 
 impl RecordSteps {
@@ -67,15 +74,28 @@ impl RecordSteps {
     pub fn records(self, k: u64) -> bool {
         match self {
             RecordSteps::Every(n) => k % u64::from(n.max(1)) == 0,
-            RecordSteps::Half { seed } => {
-                // splitmix64's finaliser of the step number mixed with the
-                // seed: the top bit is a fair coin for each step.
-                let mut z = seed ^ k.wrapping_mul(0x9E37_79B9_7F4A_7C15);
+            RecordSteps::Blocks { len, seed, complement } => {
+                // splitmix64's finaliser of the block number mixed with the
+                // seed: the top bit is a fair coin for each block.
+                let block = k / u64::from(len.max(1));
+                let mut z = seed ^ block.wrapping_mul(0x9E37_79B9_7F4A_7C15);
                 z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
                 z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-                (z ^ (z >> 31)) >> 63 == 1
+                ((z ^ (z >> 31)) >> 63 == 1) != complement
             }
         }
+    }
+
+    /// Whether step `k` records as the step before it does (or is the
+    /// first): the steps a comparison of recorded and unrecorded steps
+    /// keeps ([`RunSummary::recorded_step_times`],
+    /// [`RunSummary::unrecorded_step_times`]). A step right after one that
+    /// recorded may share the machine with the writer still writing that
+    /// step's records, and one that starts recording after a pause finds
+    /// the writer idle; left out of both sets — the same steps in a run
+    /// and in its complement — the two cover the same steps of the run.
+    pub fn settled(self, k: u64) -> bool {
+        k == 0 || self.records(k) == self.records(k - 1)
     }
 }
 
@@ -285,9 +305,9 @@ mod tests {
     }
 
     #[test]
-    fn half_records_half_of_every_periodic_class_of_steps() {
+    fn blocks_of_one_record_half_of_every_periodic_class_of_steps() {
         let n = 40_000u64;
-        let half = RecordSteps::Half { seed: 11 };
+        let half = RecordSteps::Blocks { len: 1, seed: 11, complement: false };
         let recorded = (0..n).filter(|&k| half.records(k)).count() as f64;
         assert!((recorded / n as f64 - 0.5).abs() < 0.01, "{recorded} of {n}");
         // Whatever period a disturbance has, it falls on recording and
@@ -309,9 +329,42 @@ mod tests {
             .0;
         assert!(longest < 30, "{longest} steps in a row alike");
         // Another seed, another choice.
-        let other = RecordSteps::Half { seed: 12 };
+        let other = RecordSteps::Blocks { len: 1, seed: 12, complement: false };
         let differ = (0..n).filter(|&k| half.records(k) != other.records(k)).count() as f64;
         assert!((differ / n as f64 - 0.5).abs() < 0.02, "{differ}");
+    }
+
+    #[test]
+    fn longer_blocks_record_whole_blocks_and_a_run_and_its_complement_compare_the_same_steps() {
+        let (n, len) = (64_000u64, 64u32);
+        let blocks = RecordSteps::Blocks { len, seed: 5, complement: false };
+        let complement = RecordSteps::Blocks { len, seed: 5, complement: true };
+        let len = u64::from(len);
+        // Alike within a block.
+        for b in 0..n / len {
+            let first = blocks.records(b * len);
+            assert!((b * len..(b + 1) * len).all(|k| blocks.records(k) == first), "block {b}");
+        }
+        // About half of the blocks.
+        let recorded = (0..n / len).filter(|&b| blocks.records(b * len)).count() as f64;
+        assert!((recorded / (n / len) as f64 - 0.5).abs() < 0.07, "{recorded} blocks");
+        // The complement records every step the run leaves out; both leave
+        // the same steps out of the comparison: those that record
+        // otherwise than the step before.
+        let mut changes = 0;
+        for k in 0..n {
+            assert_ne!(blocks.records(k), complement.records(k), "step {k}");
+            assert_eq!(blocks.settled(k), complement.settled(k), "step {k}");
+            let changed = k > 0 && blocks.records(k) != blocks.records(k - 1);
+            assert_eq!(blocks.settled(k), !changed, "step {k}");
+            if changed {
+                assert_eq!(k % len, 0, "a change within a block at {k}");
+                changes += 1;
+            }
+        }
+        assert!(changes > 300, "{changes} changes in {} blocks", n / len);
+        // Every step recording: all are compared.
+        assert!((0..100).all(|k| RecordSteps::ALL.settled(k)));
     }
 
     #[test]
@@ -357,10 +410,15 @@ pub struct RunSummary {
     /// Compute time per step (rig exchange, evaluation, recording,
     /// integration; an offline run's waits for the writer left out), ns.
     pub step_times: StepTimes,
-    /// Of those, the steps that recorded nothing while a recording ran
-    /// (not every step records, [`RecordSteps`]); empty otherwise.
+    /// Of those, while a recording ran, the steps that recorded nothing
+    /// right after a step that recorded nothing (not every step records,
+    /// [`RecordSteps::settled`]); empty otherwise.
     pub unrecorded_step_times: StepTimes,
-    /// Of the steps that recorded, each one's compute time less the time
+    /// Of those, the steps that recorded their samples right after a step
+    /// that recorded (or first); empty without a recording. The steps in
+    /// neither set are those that record otherwise than the step before.
+    pub recorded_step_times: StepTimes,
+    /// Of the steps in `recorded_step_times`, each one's compute time less the time
     /// its own recording took (the outputs only a recording needs, copying
     /// the step's records into the queue): the same steps, at the same
     /// moments, without their recording work — what recording does to the
@@ -798,6 +856,7 @@ pub fn run_forward_coupled(
     let mut status = [0.0; 3];
     let mut times = StepTimes::default();
     let mut unrecorded_times = StepTimes::default();
+    let mut recorded_times = StepTimes::default();
     let mut times_less_recording = StepTimes::default();
     let steps_total = (run.duration / run.step).round() as u64;
     let mut steps = 0u64;
@@ -908,10 +967,15 @@ pub fn run_forward_coupled(
         // Compute time: what the step took, less its waits for the writer.
         last_step_ns = started.until(Mark::now(sink.as_deref())).as_secs_f64() * 1e9;
         times.add(last_step_ns);
-        if !record && sink.is_some() {
+        // Compared, the steps that record or not as the step before.
+        let settled = sink.is_some() && run.record_steps.settled(steps - 1);
+        if settled && !record {
             unrecorded_times.add(last_step_ns);
         }
-        if let Some(took) = recording_took.filter(|_| record) {
+        if settled && record {
+            recorded_times.add(last_step_ns);
+        }
+        if let Some(took) = recording_took.filter(|_| settled && record) {
             times_less_recording.add(last_step_ns - took);
         }
         // The step's records are queued: the writer takes them while the
@@ -933,6 +997,7 @@ pub fn run_forward_coupled(
         reason,
         step_times: times,
         unrecorded_step_times: unrecorded_times,
+        recorded_step_times: recorded_times,
         step_times_less_recording: times_less_recording,
         dropped_records,
         max_constraint_error,
