@@ -185,7 +185,8 @@ fn report_step(steps: usize) {
 /// Interrupts taken by one CPU, by kind: the rows of `/proc/interrupts`
 /// that are not devices (`LOC` timer, `RES` rescheduling, `CAL` function
 /// calls, `TLB` shootdowns, …) by their label, the devices' summed as
-/// `dev`.
+/// `dev`; and the time it spent in interrupts, in softirqs and stolen by
+/// the host (`/proc/stat`), in ms.
 #[derive(Clone, Debug, Default)]
 struct Interrupts(std::collections::BTreeMap<String, u64>);
 
@@ -203,6 +204,19 @@ impl Interrupts {
             let label = label.trim();
             let key = if label.parse::<u32>().is_ok() { "dev" } else { label };
             *counts.entry(key.to_string()).or_default() += n;
+        }
+        // Time the CPU spent stolen by the host, in interrupts and softirqs
+        // (/proc/stat, in 10 ms ticks), as ms.
+        if let Ok(stat) = std::fs::read_to_string("/proc/stat") {
+            let label = format!("cpu{cpu}");
+            if let Some(line) = stat.lines().find(|l| l.split_whitespace().next() == Some(label.as_str())) {
+                let v: Vec<u64> = line.split_whitespace().skip(1).filter_map(|x| x.parse().ok()).collect();
+                for (key, i) in [("irq_ms", 5), ("softirq_ms", 6), ("steal_ms", 7)] {
+                    if let Some(&ticks) = v.get(i) {
+                        counts.insert(key.to_string(), ticks * 10);
+                    }
+                }
+            }
         }
         Interrupts(counts)
     }
