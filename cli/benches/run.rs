@@ -178,10 +178,6 @@ fn report_step(steps: usize) {
 
 // ---------------------------------------------------------- 2., 3. loop
 
-/// One run of the real loop of `job` with the scenario's rig (as
-/// `default_coupling` opens it from `p`), recording every topic to `out`
-/// when given; paced (`realtime`) as `hilc run --spin` does for `spin`.
-/// Returns the summary and the values recorded per step.
 /// Interrupts taken by one CPU, by kind: the rows of `/proc/interrupts`
 /// that are not devices (`LOC` timer, `RES` rescheduling, `CAL` function
 /// calls, `TLB` shootdowns, …) by their label, the devices' summed as
@@ -240,6 +236,10 @@ impl Interrupts {
     }
 }
 
+/// One run of the real loop of `job` with the scenario's rig (as
+/// `default_coupling` opens it from `p`), recording every topic to `out`
+/// when given; paced (`realtime`) as `hilc run --spin` does for `spin`.
+/// Returns the summary and the values recorded per step.
 fn real_run(p: &Prepared, job: &Job, out: Option<&Path>, realtime: bool, spin: SpinMode) -> (RunSummary, usize) {
     let (summary, width, _) = real_run_counted(p, job, out, realtime, spin, &recorder_config());
     (summary, width)
@@ -409,7 +409,6 @@ fn p99_ratio(off: &[Vec<f64>], on: &[Vec<f64>]) -> (f64, f64, f64) {
     (ratio, at(0.05), at(0.95))
 }
 
-/// Recording on vs. off in the real loop paced at 1 kHz.
 /// What `hilc run` gets for a paced loop here (`SCHED_FIFO`, locking, a
 /// CPU of its own, the wait of `--spin auto`), as one line, with what was
 /// refused printed.
@@ -472,6 +471,7 @@ fn paced_at_1khz(path: &Path, scenario: &str) -> (Prepared, Job) {
     (p, job)
 }
 
+/// Part `recording`: recording on vs. off in the real loop paced at 1 kHz.
 fn report_recording_effect(scratch: &Scratch, steps: usize) {
     let settings = realtime_settings();
     let block = std::env::var("HILC_BENCH_BLOCK").ok().and_then(|v| v.parse().ok()).unwrap_or(64u32);

@@ -268,24 +268,6 @@ impl StepTimes {
         self.max_ns
     }
 
-    /// The steps of `self` that are not in `part` (a histogram of some of
-    /// the same steps, e.g. [`RunSummary::unrecorded_step_times`] of
-    /// [`RunSummary::step_times`]), bucket by bucket; its max is the
-    /// largest step left (its bucket's top when that is below `self`'s).
-    pub fn minus(&self, part: &StepTimes) -> StepTimes {
-        let mut out = StepTimes::default();
-        for (k, (a, b)) in self.buckets.iter().zip(&part.buckets).enumerate() {
-            let n = a.saturating_sub(*b);
-            out.buckets[k] = n;
-            out.count += n;
-            if n > 0 {
-                let top = 10.0 * 10f64.powf((k as f64 + 1.0) / Self::PER_DECADE);
-                out.max_ns = top.min(self.max_ns);
-            }
-        }
-        out
-    }
-
     pub fn count(&self) -> u64 {
         self.count
     }
@@ -380,23 +362,6 @@ mod tests {
         assert_eq!(h.max(), 10_000.0);
         assert_eq!(h.count(), 1000);
         assert_eq!(StepTimes::default().quantile(0.5), 0.0);
-    }
-
-    #[test]
-    fn a_part_taken_out_of_a_histogram_leaves_the_rest() {
-        let (mut all, mut slow) = (StepTimes::default(), StepTimes::default());
-        for k in 1..=1000 {
-            let ns = f64::from(k) * 10.0;
-            all.add(ns);
-            if k > 500 {
-                slow.add(ns);
-            }
-        }
-        let fast = all.minus(&slow);
-        assert_eq!(fast.count(), 500);
-        assert!((fast.quantile(0.5) / 2500.0 - 1.0).abs() < 0.007, "{}", fast.quantile(0.5));
-        assert!((fast.max() / 5000.0 - 1.0).abs() < 0.012, "{}", fast.max());
-        assert_eq!(all.minus(&all).count(), 0);
     }
 }
 
