@@ -59,7 +59,7 @@ use hilc_runtime::integrate::{Integrator, Simulation};
 use hilc_runtime::inverse_run::{InverseRun, inverse_topics, run_inverse_coupled};
 use hilc_runtime::motion::Table;
 use hilc_runtime::realtime::{CpuSetAside, DEFAULT_PRIORITY, RealTime, SpinMode};
-use hilc_runtime::record::{Compression, RecorderConfig, start};
+use hilc_runtime::record::{Compression, RecorderConfig, start_deriving};
 use hilc_runtime::rig::coupling::Sequence;
 use hilc_runtime::run::{ForwardRun, Pacing, Progress, RecordSteps, RunSummary, StepTimes, StopReason, rig_topics, run_forward_coupled, topics};
 use std::path::{Path, PathBuf};
@@ -112,7 +112,7 @@ fn scenarios() -> Vec<(PathBuf, String, bool)> {
 /// to the per-step stages).
 fn prepared(path: &Path, scenario: &str) -> Prepared {
     let mut p = prepare(path, Some(scenario), &[]).unwrap_or_else(|f| panic!("{}", f.message));
-    p.compiled = compile_with(&p.loaded.model, &CompileOptions { force_jacobians: true }).expect("compiles");
+    p.compiled = std::sync::Arc::new(compile_with(&p.loaded.model, &CompileOptions { force_jacobians: true }).expect("compiles"));
     p
 }
 
@@ -262,7 +262,7 @@ fn real_run_counted(p: &Prepared, job: &Job, out: Option<&Path>, realtime: bool,
     }
     // `/rig_sequence` is written only during start-up and stop.
     let width = topics.iter().filter(|t| t.name != "/rig_sequence").map(|t| t.fields.len()).sum();
-    let mut recorder = out.map(|path| start(path, topics, p.metadata.clone(), config.clone()).expect("recorder"));
+    let mut recorder = out.map(|path| start_deriving(path, topics, p.metadata.clone(), config.clone(), p.derive()).expect("recorder"));
     if recorder.is_some() {
         // In a session the rig's start-up sequence (tare, approach, load,
         // settle) takes seconds, while the writer writes the file's header,

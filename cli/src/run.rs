@@ -16,10 +16,10 @@ use hilc_runtime::rig::sim::{self, SimKind, SimOptions};
 use hilc_runtime::rig::udp::{UdpRig, UdpRigOptions};
 use hilc_runtime::realtime::{CpuSetAside, RealTime, SpinMode};
 use hilc_runtime::rig::{Channel, Rig, RigSetup};
-use hilc_runtime::inverse_run::{InverseRun, inverse_topics_with_loops, run_inverse_coupled, worst_loop_violation};
+use hilc_runtime::inverse_run::{InverseRun, derive_outputs, inverse_topics_with_loops, run_inverse_coupled, worst_loop_violation};
 use hilc_runtime::rig::coupling::RigStop;
 use hilc_runtime::motion::{ColumnMap, MotionError, Smoothing, Table, Trajectory};
-use hilc_runtime::record::{RecordStats, RecorderConfig, export_csv, start};
+use hilc_runtime::record::{RecordStats, RecorderConfig, export_csv, start_deriving};
 use hilc_runtime::run::{
     ChannelUnits, ForwardRun, Pacing, Progress, RecordSteps, RunSummary, StopReason, rig_topics, run_forward_coupled,
     topics_with_loops,
@@ -77,7 +77,9 @@ pub struct Prepared {
     /// The scenario's rig, if it names one.
     pub rig: Option<RigPlan>,
     pub loaded: LoadedModel,
-    pub compiled: CompiledModel,
+    /// Shared with the recording's writer thread where it derives records
+    /// ([`Prepared::derive`]).
+    pub compiled: Arc<CompiledModel>,
     pub scenario: String,
     pub job: Job,
     pub units: ChannelUnits,
@@ -254,7 +256,7 @@ pub fn prepare(file: &Path, scenario: Option<&str>, sets: &[(String, String)]) -
         None => None,
     };
     let scenario = sc.name.clone();
-    Ok(Prepared { rig, compiled, scenario, job, units, loop_units, metadata, loaded })
+    Ok(Prepared { rig, compiled: Arc::new(compiled), scenario, job, units, loop_units, metadata, loaded })
 }
 
 /// The unit of each loop-constraint row's residual, in the order the
@@ -274,6 +276,16 @@ impl Prepared {
         match &self.job {
             Job::Forward(_) => topics_with_loops(&self.compiled, &self.units, &self.loop_units),
             Job::Inverse(_) => inverse_topics_with_loops(&self.compiled, &self.units, &self.loop_units),
+        }
+    }
+
+    /// The records a recording of this scenario computes on its writer
+    /// thread rather than in the step: an inverse run's outputs and
+    /// ligament tensions ([`derive_outputs`]).
+    pub fn derive(&self) -> Option<Box<dyn hilc_runtime::record::Derive>> {
+        match &self.job {
+            Job::Forward(_) => None,
+            Job::Inverse(_) => derive_outputs(Arc::clone(&self.compiled)),
         }
     }
 }
@@ -727,7 +739,7 @@ pub fn run(file: &Path, options: &RunOptions) -> Result<(), Failure> {
     }
     let mut recorder = match out {
         Some(path) => {
-            let (recorder, sink) = start(path, topics, metadata, RecorderConfig::default())
+            let (recorder, sink) = start_deriving(path, topics, metadata, RecorderConfig::default(), prepared.derive())
                 .map_err(|e| Failure::usage(format!("error: cannot record to `{}`: {e}", path.display())))?;
             Some((recorder, sink))
         }

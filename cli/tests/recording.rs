@@ -271,6 +271,133 @@ fn a_paced_run_computes_and_records_what_an_unpaced_run_does() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// A standing leg in inverse dynamics with everything an inverse run
+/// records besides its muscles: a loop (λ, g), a ligament, reactions and
+/// an output of the time itself (`t`, which `/state` carries only rounded
+/// to the nanosecond). Its motion: the three joints swaying.
+const SWAYING: &str = r#"
+import "stdlib/ligaments.hil";
+model swaying {
+  gravity [0, -9.80665, 0] m/s^2;
+  body shank { mass 3.5 kg; com [0.01, 0.22, 0] m; inertia diag(0.05, 0.004, 0.05) kg*m^2; }
+  body thigh { mass 8 kg; com [0, 0.2, 0] m; inertia diag(0.1, 0.02, 0.1) kg*m^2; }
+  body trunk { mass 30 kg; com [0.02, 0.3, 0] m; inertia diag(1.2, 0.3, 1.1) kg*m^2; }
+  joint ankle: ground -> shank { rotate z free ankle_flex = 5 deg; }
+  joint knee: shank -> thigh { parent at [0, 0.43, 0] m; rotate z free knee_flex = -12 deg; }
+  joint hip: thigh -> trunk {
+    parent at [0, 0.42, 0] m;
+    translate x measured z1; translate y measured z2; translate z measured z3;
+    rotate z free hip_flex = 9 deg;
+  }
+  loop upright: ground -> trunk { hold translate x; }
+  muscle soleus { path ground [-0.05, 0.02, 0] m, shank [-0.02, 0.3, 0] m; max_force 3000 N; }
+  muscle tibialis { path ground [0.06, 0.02, 0] m, shank [0.02, 0.3, 0] m; max_force 1500 N; }
+  muscle vasti { path thigh [0.03, 0.2, 0] m, shank [0.04, 0.05, 0] m; max_force 5000 N; }
+  muscle hamstrings { path trunk [-0.06, 0, 0] m, shank [-0.03, 0.38, 0] m; max_force 3000 N; }
+  muscle gluteus { path trunk [-0.07, 0.05, 0] m, thigh [-0.03, 0.3, 0] m; max_force 3000 N; }
+  muscle iliopsoas { path trunk [0.05, 0.1, 0] m, thigh [0.02, 0.35, 0] m; max_force 2000 N; }
+  ligament patellar { path thigh [0.04, 0.02, 0] m, shank [0.04, 0.38, 0] m; ref_strain 0.02; law blankevoort(stiffness = 2000 N, spread = 0.03, damping = 3 N*s/m); }
+  output hip_force = reaction(hip);
+  output hip_in_thigh = reaction(hip) in thigh;
+  output soleus_activation = activation(soleus);
+  output vasti_force = force(vasti);
+  output clock = t;
+  output knee = position(thigh, [0, 0, 0] m) in ground;
+  motion swaying "swaying.csv" { ankle_flex = ankle deg; knee_flex = knee deg; hip_flex = hip deg; }
+  scenario sway { inverse motion swaying; step 1 ms; }
+}
+"#;
+
+/// An inverse run records its outputs and ligament tensions from the
+/// writer thread (`Prepared::derive`, as `hilc run` does), computed there
+/// from the step's records: every topic is what the run records when the
+/// step computes them itself, bit for bit but the wall-clock fields — for
+/// the swaying leg (loop, ligament, an output of t), every third step of
+/// it, and the shipped inverse scenarios on their simulated rigs.
+#[test]
+fn an_inverse_run_derives_its_outputs_on_the_writer_thread_bit_for_bit() {
+    let dir = temp_dir("derived");
+    std::fs::write(dir.join("swaying.hil"), SWAYING).expect("model written");
+    let mut motion = String::from("time,ankle,knee,hip\n");
+    // The loop holds the hip (the trunk's origin) where the initial pose
+    // has it in x: 0.43 sin(ankle) + 0.42 sin(ankle + knee) stays as at
+    // ankle 5°, knee −12°.
+    let held = 0.43 * 5f64.to_radians().sin() + 0.42 * (-7f64).to_radians().sin();
+    for i in 0..=120 {
+        let t = 0.005 * f64::from(i);
+        let w = 2.0 * std::f64::consts::PI * t;
+        let ankle = (5.0 + 3.0 * w.sin()).to_radians();
+        let knee = ((held - 0.43 * ankle.sin()) / 0.42).asin() - ankle;
+        motion += &format!("{t:.3},{:.9},{:.9},{:.9}\n", ankle.to_degrees(), knee.to_degrees(), 9.0 + 6.0 * w.sin());
+    }
+    std::fs::write(dir.join("swaying.csv"), motion).expect("motion written");
+    let cases = [
+        (dir.join("swaying.hil"), "sway", RecordSteps::ALL),
+        (dir.join("swaying.hil"), "sway", RecordSteps::Every(3)),
+        (model("thr_lever_out.hil"), "lever_out", RecordSteps::ALL),
+        (model("thr_hip.hil"), "walk_single_support", RecordSteps::ALL),
+    ];
+    for (file, scenario, record_steps) in cases {
+        let mut p = prepared(&file, scenario);
+        if let Some(plan) = p.rig.as_mut() {
+            plan.binding.sequence = Sequence::immediate();
+        }
+        let Job::Inverse(run) = &p.job else { panic!("{scenario}: expected an inverse scenario") };
+        let run = InverseRun { record_steps, ..run.clone() };
+        let record = |derive: bool, out: &Path| -> (RunSummary, record::RecordStats) {
+            let mut coupling = default_coupling(&p).unwrap_or_else(|f| panic!("{}", f.message));
+            let topics = [p.topics(), coupling.as_ref().map(rig_topics).unwrap_or_default()].concat();
+            let derived = if derive { p.derive() } else { None };
+            assert_eq!(derived.is_some(), derive, "{scenario}: the model has outputs to derive");
+            let (recorder, mut sink) = record::start_deriving(out, topics, Vec::new(), RecorderConfig::default(), derived).expect("recorder");
+            let summary = run_inverse_coupled(&p.compiled, &run, coupling.as_mut(), Some(&mut sink), &AtomicBool::new(false), &Progress::default());
+            drop(sink);
+            (summary, recorder.finish().expect("the recording closes"))
+        };
+        let (in_step, in_step_stats) = record(false, &dir.join("in_step.mcap"));
+        let (derived, derived_stats) = record(true, &dir.join("derived.mcap"));
+        // (The lever-out manoeuvre ends in the dislocation it provokes.)
+        assert!(in_step.steps >= 250, "{scenario}: {} steps, {}", in_step.steps, in_step.reason);
+        assert_eq!((derived.steps, &derived.reason), (in_step.steps, &in_step.reason), "{scenario}");
+        assert_eq!(derived_stats.records, in_step_stats.records, "{scenario}");
+        let (a, b) = (record::read_recording(&dir.join("in_step.mcap")).unwrap(), record::read_recording(&dir.join("derived.mcap")).unwrap());
+        assert!(a.complete && b.complete, "{scenario}");
+        let names = |r: &Recording| r.topics.iter().map(|t| t.topic.name.clone()).collect::<Vec<_>>();
+        assert_eq!(names(&a), names(&b), "{scenario}");
+        let recorded = topic(&a, "/state").time_ns.len();
+        let expected_rows = (0..in_step.steps).filter(|&k| record_steps.records(k)).count();
+        assert_eq!(recorded, expected_rows, "{scenario} {record_steps:?}");
+        if file.ends_with("swaying.hil") {
+            assert!(names(&a).iter().any(|n| n == "/ligament_forces") && names(&a).iter().any(|n| n == "/loops"), "{:?}", names(&a));
+            // The ligament is taut and the clock goes on: the rows compared
+            // below are not zeros.
+            let ligament = topic(&b, "/ligament_forces");
+            assert!((0..ligament.time_ns.len()).any(|i| ligament.row(i)[0] > 0.0), "{scenario}: the ligament never pulls");
+        }
+        for (x, y) in a.topics.iter().zip(&b.topics) {
+            let name = &x.topic.name;
+            assert_eq!(x.time_ns, y.time_ns, "{scenario} {name}");
+            if ["/state", "/outputs", "/ligament_forces"].contains(&name.as_str()) {
+                assert_eq!(x.time_ns.len(), recorded, "{scenario} {name} {record_steps:?}");
+            }
+            let wall_clock: Vec<usize> =
+                (0..x.topic.fields.len()).filter(|&k| ["step_time", "round_trip"].iter().any(|w| x.topic.fields[k].name.starts_with(w))).collect();
+            for i in 0..x.time_ns.len() {
+                let keep = |row: &[f64]| -> Vec<u64> { row.iter().enumerate().filter(|(k, _)| !wall_clock.contains(k)).map(|(_, v)| v.to_bits()).collect() };
+                assert_eq!(keep(x.row(i)), keep(y.row(i)), "{scenario} {name} row {i}");
+            }
+        }
+        let outputs = topic(&b, "/outputs");
+        let clock = outputs.topic.fields.iter().position(|f| f.name == "clock");
+        if let Some(k) = clock {
+            // t itself, not t rounded to the nanosecond and back.
+            let t = |i: usize| run.motion.time(i * if record_steps == RecordSteps::ALL { 1 } else { 3 });
+            assert!((0..outputs.time_ns.len()).all(|i| outputs.row(i)[k].to_bits() == t(i).to_bits()), "{scenario}: /outputs clock is not t");
+        }
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 #[test]
 fn loop_rows_carry_newtons_or_newton_metres_and_their_residuals_metres_or_radians() {
     let unit_of = |p: &Prepared, topic: &str, field: &str| -> String {

@@ -8,7 +8,9 @@
 //! initial value at rest) — and z̄ (held), run
 //! [`InverseDynamics::step`] — stage 1, stage 2, reactions — then fill the
 //! outputs the runtime owns (`activation(m)`, `force(m)` of a muscle) and
-//! record the step.
+//! record the step. A recording started with [`derive_outputs`] (as `hilc
+//! run` starts one) computes the outputs and the ligaments' tensions on its
+//! writer thread instead, from the step's records, bit for bit the same.
 //!
 //! Recorded topics ([`inverse_topics`], in [`TopicId`] order): `/state`
 //! (q, q̇, q̈, z̄ as in a forward run), `/net_torques` (τ_needed, the
@@ -24,7 +26,7 @@
 //! ‖reserves‖). The `step_time` recorded with step k is the whole compute
 //! time of step k − 1 (0 with the first): the motion sample, the rig
 //! exchange, both stages of static optimisation, the reactions, the
-//! outputs and the pushes — a step's own is known only once its records
+//! outputs (unless the writer derives them) and the pushes — a step's own is known only once its records
 //! are queued, as in a forward run; waits of an offline run for the writer
 //! are left out.
 //!
@@ -41,7 +43,7 @@ use crate::integrate::State;
 use crate::inverse::InverseDynamics;
 use crate::motion::Motion;
 use crate::optimize::MuscleStatus;
-use crate::record::{RecordSink, Topic, TopicId, field_name};
+use crate::record::{Derive, DeriveInput, RecordSink, Topic, TopicId, field_name};
 use crate::rig::coupling::Coupling;
 use crate::run::{
     ChannelUnits, InverseSummary, Mark, Pacing, Progress, RecordSteps, RunSummary, StepTimes, StopReason, flags, loops_topic, push,
@@ -49,6 +51,7 @@ use crate::run::{
 };
 use crate::reactions::Reactions;
 use hilc_compiler::{CompiledModel, Data, Stage};
+use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 /// What an inverse run does.
@@ -180,6 +183,121 @@ impl Ids {
     }
 }
 
+/// The records of an inverse run only the recording needs — `/outputs`
+/// (the outputs stage, then the joint reactions, activations and forces
+/// the runtime fills) and `/ligament_forces` — computed on the recording's
+/// writer thread instead of in the step, for a recording started with
+/// [`crate::record::start_deriving`]: `None` for a model with neither.
+///
+/// They are the same bit for bit as the step's own would be: the
+/// derivation runs the same compiled code on a workspace of its own at
+/// the step's t, q, q̇, q̈ and z̄ (`/state`), activations, muscle forces and
+/// multipliers (`/activations`, `/muscle_forces`, `/loops`) — everything
+/// the step's outputs are computed from. t, which `/state` carries only
+/// rounded to the nanosecond, comes on the derivation's private input 0,
+/// which the loop pushes where it would push `/outputs`; the derived
+/// records are written there. A run whose sink has that input
+/// ([`RecordSink::private_topic`]) leaves both records to the writer.
+pub fn derive_outputs(model: Arc<CompiledModel>) -> Option<Box<dyn Derive>> {
+    let layout = model.layout();
+    if layout.outputs.is_empty() && layout.ligaments.is_empty() {
+        return None;
+    }
+    let (f, bz) = (model.free_count(), model.names().measured_coords.len());
+    let ids = Ids::new(&model);
+    let mut derived = Vec::new();
+    derived.extend(ids.ligaments);
+    derived.extend(ids.outputs);
+    Some(Box::new(DerivedOutputs {
+        data: model.new_data(),
+        reactions: Reactions::new(&model),
+        ligament_forces: LigamentForces::new(&model),
+        activations: vec![0.0; layout.muscles.len()],
+        forces: vec![0.0; layout.muscles.len()],
+        multipliers: vec![0.0; model.constraint_count()],
+        f,
+        bz,
+        ids,
+        derived,
+        model,
+    }))
+}
+
+/// See [`derive_outputs`].
+struct DerivedOutputs {
+    model: Arc<CompiledModel>,
+    data: Data,
+    reactions: Reactions,
+    ligament_forces: LigamentForces,
+    activations: Vec<f64>,
+    forces: Vec<f64>,
+    multipliers: Vec<f64>,
+    f: usize,
+    bz: usize,
+    ids: Ids,
+    /// The topics it writes, in order: ligaments, outputs.
+    derived: Vec<TopicId>,
+}
+
+impl Derive for DerivedOutputs {
+    fn inputs(&self) -> Vec<u16> {
+        vec![1]
+    }
+
+    fn take(&mut self, input: DeriveInput, _time_ns: u64, values: &[f64]) -> usize {
+        let ids = &self.ids;
+        match input {
+            DeriveInput::Topic(topic) if topic == ids.state && values.len() == 3 * self.f + self.bz => {
+                let (q, rest) = values.split_at(self.f);
+                let (qd, rest) = rest.split_at(self.f);
+                let (qdd, z) = rest.split_at(self.f);
+                self.data.set_q(q);
+                self.data.set_qd(qd);
+                self.data.set_qdd(qdd);
+                self.data.set_z(z);
+                0
+            }
+            DeriveInput::Topic(topic) if topic == ids.activations && values.len() == self.activations.len() => {
+                self.activations.copy_from_slice(values);
+                0
+            }
+            DeriveInput::Topic(topic) if topic == ids.forces && values.len() == self.forces.len() => {
+                self.forces.copy_from_slice(values);
+                0
+            }
+            DeriveInput::Topic(topic) if Some(topic) == ids.loops && values.len() >= self.multipliers.len() => {
+                let n = self.multipliers.len();
+                self.multipliers.copy_from_slice(&values[..n]);
+                0
+            }
+            DeriveInput::Private(0) if values.len() == 1 => {
+                // The step's sequence: its model evaluation, then the
+                // outputs and what the runtime fills of them.
+                let (model, data) = (&*self.model, &mut self.data);
+                data.set_time(values[0]);
+                model.run(data, Evaluator::Jit.engine());
+                model.run_stage(Stage::Acceleration, data, Evaluator::Jit.engine());
+                if ids.outputs.is_some() {
+                    model.run_stage(Stage::Outputs, data, Evaluator::Jit.engine());
+                    self.reactions.complete_outputs(data, Some(&self.activations), &self.forces, &self.multipliers);
+                }
+                self.ligament_forces.fill(model, data);
+                self.derived.len()
+            }
+            _ => 0,
+        }
+    }
+
+    fn derived(&self, k: usize) -> (TopicId, &[f64]) {
+        let topic = self.derived[k];
+        if Some(topic) == self.ids.ligaments {
+            (topic, &self.ligament_forces.0)
+        } else {
+            (topic, self.data.slice(self.model.layout().all_outputs))
+        }
+    }
+}
+
 /// The ligaments' tensions, the one record whose values are not side by
 /// side somewhere already (the others are pushed from where they are).
 struct LigamentForces(Vec<f64>);
@@ -288,6 +406,9 @@ pub fn run_inverse_coupled(
     let (mut q, mut qd, mut qdd) = (vec![0.0; f], vec![0.0; f], vec![0.0; f]);
     let mut ligament_forces = LigamentForces::new(model);
     let mut status = [0.0; 7];
+    // Outputs and ligament tensions derived on the writer thread, from t
+    // on this input (`derive_outputs`)?
+    let derived = sink.as_deref().and_then(|s| s.private_topic(0).filter(|&id| s.width(id) == Some(1)));
     let mut times = StepTimes::default();
     let mut unrecorded_times = StepTimes::default();
     let mut recorded_times = StepTimes::default();
@@ -343,12 +464,14 @@ pub fn run_inverse_coupled(
                 model.run(&mut data, evaluator.engine());
                 model.run_stage(Stage::Acceleration, &mut data, evaluator.engine());
                 if let Some(s) = sink.as_deref_mut().filter(|_| record) {
-                    let last = solver.last();
-                    if ids.outputs.is_some() {
-                        model.run_stage(Stage::Outputs, &mut data, evaluator.engine());
-                        reactions.complete_outputs(&mut data, Some(&last.recruitment.activations), &last.muscle_forces, &last.multipliers);
+                    if derived.is_none() {
+                        let last = solver.last();
+                        if ids.outputs.is_some() {
+                            model.run_stage(Stage::Outputs, &mut data, evaluator.engine());
+                            reactions.complete_outputs(&mut data, Some(&last.recruitment.activations), &last.muscle_forces, &last.multipliers);
+                        }
+                        ligament_forces.fill(model, &data);
                     }
-                    ligament_forces.fill(model, &data);
                     s.prepare();
                 }
             });
@@ -396,11 +519,11 @@ pub fn run_inverse_coupled(
         if !(constraint_error <= run.loop_tolerance) {
             step_flags |= flags::LOOP_VIOLATED;
         }
-        // The recording's own work: the outputs, which nothing else needs,
-        // and the records.
+        // The recording's own work: the outputs, which nothing else needs
+        // (unless the writer derives them), and the records.
         let recording_started = (run.time_recording && sink.is_some()).then(|| Mark::now(sink.as_deref()));
         if let Some(sink) = sink.as_deref_mut().filter(|_| record) {
-            if ids.outputs.is_some() {
+            if ids.outputs.is_some() && derived.is_none() {
                 model.run_stage(Stage::Outputs, &mut data, evaluator.engine());
                 reactions.complete_outputs(&mut data, Some(&r.activations), &solved.muscle_forces, &solved.multipliers);
             }
@@ -411,7 +534,7 @@ pub fn run_inverse_coupled(
             push(sink, pacing, ids.activations, ns, &r.activations);
             push(sink, pacing, ids.forces, ns, &solved.muscle_forces);
             push(sink, pacing, ids.reserves, ns, &r.reserves);
-            if let Some(topic) = ids.ligaments {
+            if let Some(topic) = ids.ligaments.filter(|_| derived.is_none()) {
                 push(sink, pacing, topic, ns, ligament_forces.fill(model, &data));
             }
             if let Some(topic) = ids.reactions {
@@ -420,8 +543,10 @@ pub fn run_inverse_coupled(
             if let Some(topic) = ids.loops {
                 push_parts(sink, pacing, topic, ns, &[&solved.multipliers, model.loop_residual(&data)]);
             }
-            if let Some(topic) = ids.outputs {
-                push(sink, pacing, topic, ns, data.slice(model.layout().all_outputs));
+            match (derived, ids.outputs) {
+                (Some(input), _) => push(sink, pacing, input, ns, &[t]),
+                (None, Some(topic)) => push(sink, pacing, topic, ns, data.slice(model.layout().all_outputs)),
+                (None, None) => {}
             }
             if sink.dropped() > 0 {
                 step_flags |= flags::RECORD_DROPPED;

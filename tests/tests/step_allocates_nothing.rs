@@ -26,7 +26,7 @@ use hilc_runtime::forward::Evaluator;
 use hilc_runtime::integrate::{Integrator, Simulation, State};
 use hilc_runtime::inverse_run::{InverseRun, run_inverse_coupled};
 use hilc_runtime::motion::Motion;
-use hilc_runtime::record::{RecorderConfig, Topic, TopicId, start};
+use hilc_runtime::record::{RecorderConfig, Topic, TopicId, start, start_deriving};
 use hilc_runtime::rig::coupling::Coupling;
 use hilc_runtime::run::{ChannelUnits, ForwardRun, Pacing, Progress, RecordSteps, RunSummary, StopReason, rig_topics, run_forward_coupled, topics_with_loops};
 use hilc_tests::shipped_models;
@@ -181,16 +181,17 @@ fn first_steps(run: &InverseRun, n: usize) -> InverseRun {
 }
 
 /// One recorded inverse run of `run` as `hilc run` makes it for `prepared`
-/// (recorder, sink, `Prepared::topics` then the rig's, optionally the rig):
-/// the allocations on this thread from the call into the loop to its
-/// return, the summary, and how many records reached the file.
+/// (a recorder deriving the outputs, sink, `Prepared::topics` then the
+/// rig's, optionally the rig): the allocations on this thread from the
+/// call into the loop to its return, the summary, and how many records
+/// reached the file.
 fn counted_inverse_run(prepared: &Prepared, run: &InverseRun, mut coupling: Option<Coupling>, out: &Path) -> (u64, RunSummary, u64) {
     let mut topics = prepared.topics();
     let model_topics = topics.len() as u64;
     if let Some(c) = &coupling {
         topics.extend(rig_topics(c));
     }
-    let (recorder, mut sink) = start(out, topics, prepared.metadata.clone(), RecorderConfig::default()).expect("recorder");
+    let (recorder, mut sink) = start_deriving(out, topics, prepared.metadata.clone(), RecorderConfig::default(), prepared.derive()).expect("recorder");
     let (stop, progress) = (AtomicBool::new(false), Progress::default());
     let mut summary = None;
     let allocations = allocations_in(|| {

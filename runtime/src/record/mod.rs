@@ -99,6 +99,18 @@
 //! time of the step k−1 → k that produced the state (0 at t_0), in an
 //! inverse run the step's own up to its recording.
 //!
+//! # Records derived on the writer thread
+//!
+//! Work only the recording needs may leave the step altogether:
+//! [`start_deriving`] gives the writer a [`Derive`], which sees every
+//! sample the loop queues, in push order, and computes further records
+//! from them (an inverse run's `/outputs` from its state, activations,
+//! forces and multipliers: `crate::inverse_run::derive_outputs`), written
+//! right after the sample that completed their inputs. A derivation may
+//! take private inputs besides — samples the sink accepts on topics after
+//! the recording's own ([`RecordSink::private_topic`]), handed to it and
+//! never written.
+//!
 //! # Files
 //!
 //! - `schema.rs` — names, units, the ROS 2 message definitions, CDR.
@@ -123,7 +135,7 @@ pub use export::{ExportStats, export_csv};
 pub use queue::{RecordSink, event_message_bytes, sample_message_bytes};
 pub use read::{Recording, TopicData, read_recording};
 pub use schema::{field_name, is_valid_field_name};
-pub use writer::{Recorder, start};
+pub use writer::{Recorder, start, start_deriving};
 
 /// Name of the built-in topic that carries [`Event`]s.
 pub const EVENTS_TOPIC: &str = "/events";
@@ -186,6 +198,36 @@ impl Topic {
 /// first).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub struct TopicId(pub u16);
+
+/// Records a recording computes on its writer thread from those the loop
+/// queues (see the module documentation): the writer hands each queued
+/// sample to [`Derive::take`] in push order and writes the records that
+/// returns right after it, with its time. Runs on the writer thread, next
+/// to the real-time loop: it should allocate nothing after it is built.
+pub trait Derive: Send {
+    /// The number of fields of each private input, in order: the sink's
+    /// [`RecordSink::private_topic`]`(i)` takes samples of `inputs()[i]`
+    /// values.
+    fn inputs(&self) -> Vec<u16>;
+
+    /// Takes a queued sample — of a recording topic, or of a private input
+    /// — and returns how many records ([`Self::derived`]) it has to write
+    /// now.
+    fn take(&mut self, input: DeriveInput, time_ns: u64, values: &[f64]) -> usize;
+
+    /// Record `k` of those [`Self::take`] just announced: its topic and
+    /// values (as many as the topic has fields).
+    fn derived(&self, k: usize) -> (TopicId, &[f64]);
+}
+
+/// What a sample handed to [`Derive::take`] was queued on.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum DeriveInput {
+    /// A topic of the recording (written to the file as well).
+    Topic(TopicId),
+    /// Private input `i` of the derivation (not written).
+    Private(usize),
+}
 
 /// Chunk compression.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -102,8 +102,11 @@ const _: fn() = || {
 /// preallocated ring and updates counters.
 pub struct RecordSink {
     producer: Producer<u64>,
-    /// Number of fields of each topic, by [`TopicId`].
+    /// Number of fields of each topic, by [`TopicId`], then of each
+    /// private input of a derivation.
     widths: Box<[u16]>,
+    /// How many of `widths` are the recording's topics.
+    topics: usize,
     dropped: u64,
     rejected: u64,
     /// Message bytes of every record queued so far.
@@ -125,12 +128,14 @@ impl RecordSink {
     pub(crate) fn new(
         producer: Producer<u64>,
         widths: Box<[u16]>,
+        topics: usize,
         unflushed_limit: u64,
         shared: Arc<Shared>,
     ) -> Self {
         RecordSink {
             producer,
             widths,
+            topics,
             dropped: 0,
             rejected: 0,
             queued_bytes: 0,
@@ -371,6 +376,14 @@ impl RecordSink {
         !self.shared.finished.load(Ordering::Acquire) && !self.shared.failed.load(Ordering::Relaxed)
     }
 
+    /// The topic id the sink takes private input `i` of the recording's
+    /// [`super::Derive`] on, if it has one (see [`super::start_deriving`]):
+    /// pushed like any topic, handed to the derivation, never written.
+    pub fn private_topic(&self, i: usize) -> Option<TopicId> {
+        let k = self.topics.checked_add(i)?;
+        (k < self.widths.len()).then_some(TopicId(k as u16))
+    }
+
     /// Number of fields of `topic`, if it exists.
     pub fn width(&self, topic: TopicId) -> Option<usize> {
         self.widths
@@ -504,7 +517,7 @@ mod tests {
     fn sink(widths: &[u16], words: usize) -> (RecordSink, Consumer<u64>) {
         let (p, c) = rtrb::RingBuffer::new(words);
         (
-            RecordSink::new(p, widths.into(), u64::MAX, Arc::default()),
+            RecordSink::new(p, widths.into(), widths.len(), u64::MAX, Arc::default()),
             c,
         )
     }

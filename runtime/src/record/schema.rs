@@ -234,6 +234,15 @@ pub(crate) fn encode_sample(bits: &[u64], out: &mut Vec<u8>) {
     }
 }
 
+/// [`encode_sample`] of the values themselves.
+pub(crate) fn encode_values(values: &[f64], out: &mut Vec<u8>) {
+    out.clear();
+    out.extend_from_slice(&CDR_LE);
+    for v in values {
+        out.extend_from_slice(&v.to_bits().to_le_bytes());
+    }
+}
+
 /// Decodes the CDR message of a sample of `width` values into `out`.
 /// `None` if the message is not exactly such a sample.
 pub(crate) fn decode_sample(data: &[u8], width: usize, out: &mut Vec<f64>) -> Option<()> {

@@ -27,7 +27,7 @@ use mcap::{WriteOptions, Writer};
 use super::queue::{self, MESSAGE_OVERHEAD, Popped, RecordSink, Shared};
 use super::schema::{self, EVENTS_KEY, MESSAGE_ENCODING, SCHEMA_ENCODING, TOPIC_INDEX_KEY};
 use super::{
-    Compression, EVENT_RECORDS_DROPPED, EVENTS_TOPIC, RecordError, RecordStats, RecorderConfig,
+    Compression, Derive, DeriveInput, EVENT_RECORDS_DROPPED, EVENTS_TOPIC, RecordError, RecordStats, RecorderConfig,
     Topic, TopicId,
 };
 
@@ -62,7 +62,26 @@ pub fn start(
     metadata: Vec<(String, String)>,
     cfg: RecorderConfig,
 ) -> Result<(Recorder, RecordSink), RecordError> {
+    start_deriving(path, topics, metadata, cfg, None)
+}
+
+/// [`start`] with records derived on the writer thread by `derive` (see
+/// [`Derive`]): the sink takes its private inputs besides the topics.
+pub fn start_deriving(
+    path: &Path,
+    topics: Vec<Topic>,
+    metadata: Vec<(String, String)>,
+    cfg: RecorderConfig,
+    derive: Option<Box<dyn Derive>>,
+) -> Result<(Recorder, RecordSink), RecordError> {
     schema::validate_topics(&topics)?;
+    let private: Vec<u16> = derive.as_ref().map(|d| d.inputs()).unwrap_or_default();
+    if topics.len() + private.len() > usize::from(u16::MAX) {
+        return Err(RecordError::invalid(
+            format!("expected at most {} topics and private inputs, found {}", u16::MAX, topics.len() + private.len()),
+            None,
+        ));
+    }
     let mut meta = BTreeMap::new();
     for (key, value) in metadata {
         if key.is_empty() {
@@ -85,7 +104,12 @@ pub fn start(
             Some("start from `RecorderConfig::default()`".into()),
         ));
     }
-    let max_width = topics.iter().map(|t| t.fields.len()).max().unwrap_or(0);
+    let max_width = topics
+        .iter()
+        .map(|t| t.fields.len())
+        .chain(private.iter().map(|&w| usize::from(w)))
+        .max()
+        .unwrap_or(0);
     let ring_words = cfg
         .queue_capacity
         .checked_mul(queue::ring_words_per_record(max_width))
@@ -162,7 +186,12 @@ pub fn start(
         .map_err(mcap_err)?;
     writer.flush().map_err(mcap_err)?;
 
-    let widths: Box<[u16]> = topics.iter().map(|t| t.fields.len() as u16).collect();
+    // The recording's topics, then the derivation's private inputs.
+    let widths: Box<[u16]> = topics
+        .iter()
+        .map(|t| t.fields.len() as u16)
+        .chain(private.iter().copied())
+        .collect();
     let (mut producer, mut consumer) = rtrb::RingBuffer::new(ring_words);
     // Touch every page of the ring now, so that no push in the step takes
     // a page fault on fresh memory.
@@ -173,12 +202,14 @@ pub fn start(
         chunk.commit_all();
     }
     let shared = Arc::new(Shared::default());
-    let sink = RecordSink::new(producer, widths.clone(), cfg.chunk_size, shared.clone());
+    let sink = RecordSink::new(producer, widths.clone(), topics.len(), cfg.chunk_size, shared.clone());
     let state = WriterThread {
         path: path.to_path_buf(),
         writer,
         consumer,
         scratch: vec![0; queue::ring_words_per_record(max_width)],
+        values: vec![0.0; max_width],
+        derive,
         message: Vec::with_capacity(4 + 8 * max_width.max(16)),
         sequences: vec![0; topics.len()],
         widths,
@@ -269,6 +300,9 @@ struct WriterThread {
     writer: Writer<BufWriter<File>>,
     consumer: rtrb::Consumer<u64>,
     scratch: Vec<u64>,
+    /// A popped sample's values, for `derive`.
+    values: Vec<f64>,
+    derive: Option<Box<dyn Derive>>,
     message: Vec<u8>,
     sequences: Vec<u32>,
     widths: Box<[u16]>,
@@ -344,21 +378,51 @@ impl WriterThread {
         }
     }
 
-    /// Writes every record in the queue; returns how many.
+    /// Writes every record in the queue and those derived from them;
+    /// returns how many records it took from the queue.
     fn drain(&mut self) -> Result<u64, RecordError> {
+        let mut derive = self.derive.take();
+        let drained = self.drain_into(derive.as_deref_mut());
+        self.derive = derive;
+        drained
+    }
+
+    fn drain_into(&mut self, mut derive: Option<&mut (dyn Derive + 'static)>) -> Result<u64, RecordError> {
         let mut n = 0;
+        let files = self.channels.len();
         while let Some(record) = queue::pop(&mut self.consumer, &self.widths, &mut self.scratch) {
+            n += 1;
+            let mut derived = 0;
             let (channel_id, sequence, time_ns) = match record {
                 Popped::Sample {
                     topic,
                     time_ns,
                     bits,
                 } => {
-                    schema::encode_sample(bits, &mut self.message);
-                    let seq = &mut self.sequences[topic];
-                    *seq = seq.wrapping_add(1);
-                    self.stats.records += 1;
-                    (self.channels[topic], *seq, time_ns)
+                    if let Some(d) = derive.as_deref_mut() {
+                        let values = &mut self.values[..bits.len()];
+                        for (v, b) in values.iter_mut().zip(bits) {
+                            *v = f64::from_bits(*b);
+                        }
+                        let input = if topic < files {
+                            DeriveInput::Topic(TopicId(topic as u16))
+                        } else {
+                            DeriveInput::Private(topic - files)
+                        };
+                        derived = d.take(input, time_ns, values);
+                    }
+                    if topic < files {
+                        schema::encode_sample(bits, &mut self.message);
+                        let seq = &mut self.sequences[topic];
+                        *seq = seq.wrapping_add(1);
+                        self.stats.records += 1;
+                        (Some(self.channels[topic]), *seq, time_ns)
+                    } else {
+                        // Private: counted as the sink counted it, so
+                        // that the flushed count keeps up with the queued.
+                        self.open_queued_bytes += queue::sample_message_bytes(bits.len());
+                        (None, 0, time_ns)
+                    }
                 }
                 Popped::Event {
                     time_ns,
@@ -369,12 +433,32 @@ impl WriterThread {
                     schema::encode_event(code, &text[..len], &mut self.message);
                     self.events_sequence = self.events_sequence.wrapping_add(1);
                     self.stats.events += 1;
-                    (self.events_channel, self.events_sequence, time_ns)
+                    (Some(self.events_channel), self.events_sequence, time_ns)
                 }
             };
-            self.open_queued_bytes += MESSAGE_OVERHEAD + self.message.len() as u64;
-            self.write_message(channel_id, sequence, time_ns)?;
-            n += 1;
+            if let Some(channel_id) = channel_id {
+                self.open_queued_bytes += MESSAGE_OVERHEAD + self.message.len() as u64;
+                self.write_message(channel_id, sequence, time_ns)?;
+            }
+            if let Some(d) = derive.as_deref() {
+                for k in 0..derived {
+                    let (topic, values) = d.derived(k);
+                    let i = usize::from(topic.0);
+                    if i >= files || values.len() != usize::from(self.widths[i]) {
+                        return Err(RecordError::invalid(
+                            format!("a derived record of {} values for topic {i} fits no topic of the recording", values.len()),
+                            None,
+                        ));
+                    }
+                    // Not from the queue: in the chunk, not in the queued count.
+                    schema::encode_values(values, &mut self.message);
+                    let seq = &mut self.sequences[i];
+                    *seq = seq.wrapping_add(1);
+                    self.stats.records += 1;
+                    let sequence = *seq;
+                    self.write_message(self.channels[i], sequence, time_ns)?;
+                }
+            }
         }
         Ok(n)
     }
