@@ -16,7 +16,7 @@ use hilc_runtime::rig::sim::{self, SimKind, SimOptions};
 use hilc_runtime::rig::udp::{UdpRig, UdpRigOptions};
 use hilc_runtime::realtime::{CpuSetAside, RealTime, SpinMode};
 use hilc_runtime::rig::{Channel, Rig, RigSetup};
-use hilc_runtime::inverse_run::{InverseRun, derive_outputs, inverse_topics_with_loops, run_inverse_coupled, worst_loop_violation};
+use hilc_runtime::inverse_run::{InverseRun, inverse_topics_with_loops, step_records, run_inverse_coupled, worst_loop_violation};
 use hilc_runtime::rig::coupling::RigStop;
 use hilc_runtime::motion::{ColumnMap, MotionError, Smoothing, Table, Trajectory};
 use hilc_runtime::record::{RecordStats, RecorderConfig, export_csv, start_deriving};
@@ -279,13 +279,13 @@ impl Prepared {
         }
     }
 
-    /// The records a recording of this scenario computes on its writer
-    /// thread rather than in the step: an inverse run's outputs and
-    /// ligament tensions ([`derive_outputs`]).
+    /// What a recording of this scenario makes on its writer thread rather
+    /// than in the step: an inverse run's records, from one sample per
+    /// step ([`step_records`]).
     pub fn derive(&self) -> Option<Box<dyn hilc_runtime::record::Derive>> {
         match &self.job {
             Job::Forward(_) => None,
-            Job::Inverse(_) => derive_outputs(Arc::clone(&self.compiled)),
+            Job::Inverse(_) => Some(step_records(Arc::clone(&self.compiled))),
         }
     }
 }

@@ -360,11 +360,16 @@ fn an_inverse_run_derives_its_outputs_on_the_writer_thread_bit_for_bit() {
         assert!(in_step.steps >= 250, "{scenario}: {} steps, {}", in_step.steps, in_step.reason);
         assert_eq!((derived.steps, &derived.reason), (in_step.steps, &in_step.reason), "{scenario}");
         assert_eq!(derived_stats.records, in_step_stats.records, "{scenario}");
+        assert_eq!(in_step_stats.derived, 0, "{scenario}");
         let (a, b) = (record::read_recording(&dir.join("in_step.mcap")).unwrap(), record::read_recording(&dir.join("derived.mcap")).unwrap());
         assert!(a.complete && b.complete, "{scenario}");
         let names = |r: &Recording| r.topics.iter().map(|t| t.topic.name.clone()).collect::<Vec<_>>();
         assert_eq!(names(&a), names(&b), "{scenario}");
         let recorded = topic(&a, "/state").time_ns.len();
+        // The writer made every record of the model's topics (the rig's
+        // are pushed as they are) from the sample the step pushed.
+        let model_rows: usize = b.topics.iter().filter(|t| !t.topic.name.starts_with("/rig")).map(|t| t.time_ns.len()).sum();
+        assert_eq!(derived_stats.derived, model_rows as u64, "{scenario}");
         let expected_rows = (0..in_step.steps).filter(|&k| record_steps.records(k)).count();
         assert_eq!(recorded, expected_rows, "{scenario} {record_steps:?}");
         if file.ends_with("swaying.hil") {

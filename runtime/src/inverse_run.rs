@@ -8,9 +8,10 @@
 //! initial value at rest) — and z̄ (held), run
 //! [`InverseDynamics::step`] — stage 1, stage 2, reactions — then fill the
 //! outputs the runtime owns (`activation(m)`, `force(m)` of a muscle) and
-//! record the step. A recording started with [`derive_outputs`] (as `hilc
-//! run` starts one) computes the outputs and the ligaments' tensions on its
-//! writer thread instead, from the step's records, bit for bit the same.
+//! record the step. To a recording started with [`step_records`] (as `hilc
+//! run` starts one) the step pushes one sample instead, from which the
+//! writer thread makes the records, the outputs and the ligaments'
+//! tensions computed there, bit for bit the same.
 //!
 //! Recorded topics ([`inverse_topics`], in [`TopicId`] order): `/state`
 //! (q, q̇, q̈, z̄ as in a forward run), `/net_torques` (τ_needed, the
@@ -43,7 +44,7 @@ use crate::integrate::State;
 use crate::inverse::InverseDynamics;
 use crate::motion::Motion;
 use crate::optimize::MuscleStatus;
-use crate::record::{Derive, DeriveInput, RecordSink, Topic, TopicId, field_name};
+use crate::record::{Derive, PrivateInput, RecordSink, Topic, TopicId, field_name, sample_message_bytes};
 use crate::rig::coupling::Coupling;
 use crate::run::{
     ChannelUnits, InverseSummary, Mark, Pacing, Progress, RecordSteps, RunSummary, StepTimes, StopReason, flags, loops_topic, push,
@@ -183,118 +184,135 @@ impl Ids {
     }
 }
 
-/// The records of an inverse run only the recording needs — `/outputs`
-/// (the outputs stage, then the joint reactions, activations and forces
-/// the runtime fills) and `/ligament_forces` — computed on the recording's
-/// writer thread instead of in the step, for a recording started with
-/// [`crate::record::start_deriving`]: `None` for a model with neither.
+/// The derivation that writes an inverse run's records on the recording's
+/// writer thread (for [`crate::record::start_deriving`]; `hilc run`
+/// records inverse runs so): the step pushes one sample on its private
+/// input 0 — t, then the values of `/state`, `/net_torques`,
+/// `/muscle_torques`, `/activations`, `/muscle_forces`, `/reserves`,
+/// `/reactions`, `/loops` and `/status` side by side, as the step has
+/// them — and the derivation writes those topics from it, in the order a
+/// step pushes them itself, with the two only the recording needs
+/// computed there: `/ligament_forces` and `/outputs` (the outputs stage,
+/// then the joint reactions, activations and forces the runtime fills).
+/// One push in the step instead of a dozen, and none of that work.
 ///
-/// They are the same bit for bit as the step's own would be: the
-/// derivation runs the same compiled code on a workspace of its own at
-/// the step's t, q, q̇, q̈ and z̄ (`/state`), activations, muscle forces and
-/// multipliers (`/activations`, `/muscle_forces`, `/loops`) — everything
-/// the step's outputs are computed from. t, which `/state` carries only
-/// rounded to the nanosecond, comes on the derivation's private input 0,
-/// which the loop pushes where it would push `/outputs`; the derived
-/// records are written there. A run whose sink has that input
-/// ([`RecordSink::private_topic`]) leaves both records to the writer.
-pub fn derive_outputs(model: Arc<CompiledModel>) -> Option<Box<dyn Derive>> {
-    let layout = model.layout();
-    if layout.outputs.is_empty() && layout.ligaments.is_empty() {
-        return None;
-    }
-    let (f, bz) = (model.free_count(), model.names().measured_coords.len());
+/// The records are the step's own bit for bit: the values are copied, and
+/// the derived ones come from the same compiled code run on a workspace
+/// of the derivation's own at the step's t (exact, not the nanoseconds of
+/// the record's time), q, q̇, q̈, z̄, activations, muscle forces and
+/// multipliers — everything the step computes them from. A run whose sink
+/// has that private input, of that width ([`RecordSink::private_topic`]),
+/// pushes so; any other records topic by topic itself.
+pub fn step_records(model: Arc<CompiledModel>) -> Box<dyn Derive> {
+    let (f, bz, bc) = (model.free_count(), model.names().measured_coords.len(), model.constraint_count());
+    let muscles = model.layout().muscles.len();
     let ids = Ids::new(&model);
-    let mut derived = Vec::new();
-    derived.extend(ids.ligaments);
-    derived.extend(ids.outputs);
-    Some(Box::new(DerivedOutputs {
+    let topics = inverse_topics(&model, &ChannelUnits::default());
+    let width = |id: TopicId| topics.get(usize::from(id.0)).map_or(0, |t| t.fields.len());
+    // The step's sample: t, then the pushed topics in order.
+    let mut at = 1;
+    let mut take = |n: usize| {
+        at += n;
+        at - n..at
+    };
+    let state = take(width(ids.state));
+    let pushed = [ids.net, ids.muscle_torques, ids.activations, ids.forces, ids.reserves].map(|id| (id, take(width(id))));
+    let reactions = take(bz);
+    let loops = take(2 * bc);
+    let status = take(width(ids.status));
+    let mut records = vec![(ids.state, Source::Step(state.clone()))];
+    records.extend(pushed.iter().map(|(id, r)| (*id, Source::Step(r.clone()))));
+    records.extend(ids.ligaments.map(|id| (id, Source::Ligaments)));
+    records.extend(ids.reactions.map(|id| (id, Source::Step(reactions))));
+    records.extend(ids.loops.map(|id| (id, Source::Step(loops.clone()))));
+    records.extend(ids.outputs.map(|id| (id, Source::Outputs)));
+    records.push((ids.status, Source::Step(status)));
+    let message_bytes = records.iter().map(|(id, _)| sample_message_bytes(width(*id))).sum();
+    Box::new(StepRecords {
         data: model.new_data(),
         reactions: Reactions::new(&model),
         ligament_forces: LigamentForces::new(&model),
-        activations: vec![0.0; layout.muscles.len()],
-        forces: vec![0.0; layout.muscles.len()],
-        multipliers: vec![0.0; model.constraint_count()],
-        f,
-        bz,
-        ids,
-        derived,
+        step: vec![0.0; at],
+        q: 1..1 + f,
+        qd: 1 + f..1 + 2 * f,
+        qdd: 1 + 2 * f..1 + 3 * f,
+        z: 1 + 3 * f..1 + 3 * f + bz,
+        activations: pushed[2].1.clone(),
+        forces: pushed[3].1.clone(),
+        multipliers: loops.start..loops.start + bc,
+        muscles,
+        records,
+        message_bytes,
         model,
-    }))
+    })
 }
 
-/// See [`derive_outputs`].
-struct DerivedOutputs {
+/// Where a record of [`StepRecords`] comes from.
+enum Source {
+    /// Values of the step's sample.
+    Step(std::ops::Range<usize>),
+    Ligaments,
+    Outputs,
+}
+
+/// See [`step_records`].
+struct StepRecords {
     model: Arc<CompiledModel>,
     data: Data,
     reactions: Reactions,
     ligament_forces: LigamentForces,
-    activations: Vec<f64>,
-    forces: Vec<f64>,
-    multipliers: Vec<f64>,
-    f: usize,
-    bz: usize,
-    ids: Ids,
-    /// The topics it writes, in order: ligaments, outputs.
-    derived: Vec<TopicId>,
+    /// The last sample: t, then the records' values.
+    step: Vec<f64>,
+    q: std::ops::Range<usize>,
+    qd: std::ops::Range<usize>,
+    qdd: std::ops::Range<usize>,
+    z: std::ops::Range<usize>,
+    activations: std::ops::Range<usize>,
+    forces: std::ops::Range<usize>,
+    multipliers: std::ops::Range<usize>,
+    muscles: usize,
+    /// The records it writes, in the order a step pushes them.
+    records: Vec<(TopicId, Source)>,
+    message_bytes: u64,
 }
 
-impl Derive for DerivedOutputs {
-    fn inputs(&self) -> Vec<u16> {
-        vec![1]
+impl Derive for StepRecords {
+    fn inputs(&self) -> Vec<PrivateInput> {
+        vec![PrivateInput { width: self.step.len() as u16, message_bytes: self.message_bytes }]
     }
 
-    fn take(&mut self, input: DeriveInput, _time_ns: u64, values: &[f64]) -> usize {
-        let ids = &self.ids;
-        match input {
-            DeriveInput::Topic(topic) if topic == ids.state && values.len() == 3 * self.f + self.bz => {
-                let (q, rest) = values.split_at(self.f);
-                let (qd, rest) = rest.split_at(self.f);
-                let (qdd, z) = rest.split_at(self.f);
-                self.data.set_q(q);
-                self.data.set_qd(qd);
-                self.data.set_qdd(qdd);
-                self.data.set_z(z);
-                0
-            }
-            DeriveInput::Topic(topic) if topic == ids.activations && values.len() == self.activations.len() => {
-                self.activations.copy_from_slice(values);
-                0
-            }
-            DeriveInput::Topic(topic) if topic == ids.forces && values.len() == self.forces.len() => {
-                self.forces.copy_from_slice(values);
-                0
-            }
-            DeriveInput::Topic(topic) if Some(topic) == ids.loops && values.len() >= self.multipliers.len() => {
-                let n = self.multipliers.len();
-                self.multipliers.copy_from_slice(&values[..n]);
-                0
-            }
-            DeriveInput::Private(0) if values.len() == 1 => {
-                // The step's sequence: its model evaluation, then the
-                // outputs and what the runtime fills of them.
-                let (model, data) = (&*self.model, &mut self.data);
-                data.set_time(values[0]);
-                model.run(data, Evaluator::Jit.engine());
-                model.run_stage(Stage::Acceleration, data, Evaluator::Jit.engine());
-                if ids.outputs.is_some() {
-                    model.run_stage(Stage::Outputs, data, Evaluator::Jit.engine());
-                    self.reactions.complete_outputs(data, Some(&self.activations), &self.forces, &self.multipliers);
-                }
-                self.ligament_forces.fill(model, data);
-                self.derived.len()
-            }
-            _ => 0,
+    fn take(&mut self, input: usize, values: &[f64]) -> usize {
+        if input != 0 || values.len() != self.step.len() || self.activations.len() != self.muscles {
+            return 0;
         }
+        self.step.copy_from_slice(values);
+        // The step's sequence: its model evaluation, then the outputs and
+        // what the runtime fills of them.
+        let (model, data, step) = (&*self.model, &mut self.data, &self.step);
+        data.set_time(step[0]);
+        data.set_q(&step[self.q.clone()]);
+        data.set_qd(&step[self.qd.clone()]);
+        data.set_qdd(&step[self.qdd.clone()]);
+        data.set_z(&step[self.z.clone()]);
+        model.run(data, Evaluator::Jit.engine());
+        model.run_stage(Stage::Acceleration, data, Evaluator::Jit.engine());
+        if !model.layout().outputs.is_empty() {
+            model.run_stage(Stage::Outputs, data, Evaluator::Jit.engine());
+            let (activations, forces, multipliers) = (&step[self.activations.clone()], &step[self.forces.clone()], &step[self.multipliers.clone()]);
+            self.reactions.complete_outputs(data, Some(activations), forces, multipliers);
+        }
+        self.ligament_forces.fill(model, data);
+        self.records.len()
     }
 
     fn derived(&self, k: usize) -> (TopicId, &[f64]) {
-        let topic = self.derived[k];
-        if Some(topic) == self.ids.ligaments {
-            (topic, &self.ligament_forces.0)
-        } else {
-            (topic, self.data.slice(self.model.layout().all_outputs))
-        }
+        let (topic, source) = &self.records[k];
+        let values = match source {
+            Source::Step(r) => &self.step[r.clone()],
+            Source::Ligaments => &self.ligament_forces.0,
+            Source::Outputs => self.data.slice(self.model.layout().all_outputs),
+        };
+        (*topic, values)
     }
 }
 
@@ -406,9 +424,14 @@ pub fn run_inverse_coupled(
     let (mut q, mut qd, mut qdd) = (vec![0.0; f], vec![0.0; f], vec![0.0; f]);
     let mut ligament_forces = LigamentForces::new(model);
     let mut status = [0.0; 7];
-    // Outputs and ligament tensions derived on the writer thread, from t
-    // on this input (`derive_outputs`)?
-    let derived = sink.as_deref().and_then(|s| s.private_topic(0).filter(|&id| s.width(id) == Some(1)));
+    // The step's records made by the writer from one sample on this input
+    // (`step_records`): t and the pushed topics' values side by side.
+    let step_width = {
+        let last = solver.last();
+        let parts = [3 * f + bz, f, f, 2 * last.muscle_forces.len(), last.recruitment.reserves.len(), bz, 2 * model.constraint_count(), status.len()];
+        1 + parts.iter().sum::<usize>()
+    };
+    let derived = sink.as_deref().and_then(|s| s.private_topic(0).filter(|&id| s.width(id) == Some(step_width)));
     let mut times = StepTimes::default();
     let mut unrecorded_times = StepTimes::default();
     let mut recorded_times = StepTimes::default();
@@ -522,8 +545,46 @@ pub fn run_inverse_coupled(
         // The recording's own work: the outputs, which nothing else needs
         // (unless the writer derives them), and the records.
         let recording_started = (run.time_recording && sink.is_some()).then(|| Mark::now(sink.as_deref()));
-        if let Some(sink) = sink.as_deref_mut().filter(|_| record) {
-            if ids.outputs.is_some() && derived.is_none() {
+        let status_row = |status: &mut [f64; 7], step_flags: u32| {
+            status[0] = last_step_ns * 1e-9;
+            status[1] = constraint_error;
+            status[2] = f64::from(step_flags);
+            status[3] = status_code(r.status);
+            status[4] = r.kkt.max();
+            status[5] = f64::from(r.iterations);
+            status[6] = r.reserve_norm;
+        };
+        if let (Some(sink), Some(input)) = (sink.as_deref_mut().filter(|_| record), derived) {
+            // One sample for the writer to make the step's records of
+            // (`step_records`); the drop flag as of the steps before, since
+            // this step's records go or stay together.
+            if sink.dropped() > 0 {
+                step_flags |= flags::RECORD_DROPPED;
+            }
+            status_row(&mut status, step_flags);
+            let ns = time_ns(t - time_origin);
+            let values: [&[f64]; 14] = [
+                &[t],
+                &q,
+                &qd,
+                &qdd,
+                &measured,
+                &solved.net_torques,
+                &solved.muscle_torques,
+                &r.activations,
+                &solved.muscle_forces,
+                &r.reserves,
+                &solved.reaction,
+                &solved.multipliers,
+                model.loop_residual(&data),
+                &status,
+            ];
+            push_parts(sink, run.pacing, input, ns, &values);
+            if let Some(c) = coupling.as_deref() {
+                push(sink, run.pacing, ids.rig, ns, c.record());
+            }
+        } else if let Some(sink) = sink.as_deref_mut().filter(|_| record) {
+            if ids.outputs.is_some() {
                 model.run_stage(Stage::Outputs, &mut data, evaluator.engine());
                 reactions.complete_outputs(&mut data, Some(&r.activations), &solved.muscle_forces, &solved.multipliers);
             }
@@ -534,7 +595,7 @@ pub fn run_inverse_coupled(
             push(sink, pacing, ids.activations, ns, &r.activations);
             push(sink, pacing, ids.forces, ns, &solved.muscle_forces);
             push(sink, pacing, ids.reserves, ns, &r.reserves);
-            if let Some(topic) = ids.ligaments.filter(|_| derived.is_none()) {
+            if let Some(topic) = ids.ligaments {
                 push(sink, pacing, topic, ns, ligament_forces.fill(model, &data));
             }
             if let Some(topic) = ids.reactions {
@@ -543,21 +604,13 @@ pub fn run_inverse_coupled(
             if let Some(topic) = ids.loops {
                 push_parts(sink, pacing, topic, ns, &[&solved.multipliers, model.loop_residual(&data)]);
             }
-            match (derived, ids.outputs) {
-                (Some(input), _) => push(sink, pacing, input, ns, &[t]),
-                (None, Some(topic)) => push(sink, pacing, topic, ns, data.slice(model.layout().all_outputs)),
-                (None, None) => {}
+            if let Some(topic) = ids.outputs {
+                push(sink, pacing, topic, ns, data.slice(model.layout().all_outputs));
             }
             if sink.dropped() > 0 {
                 step_flags |= flags::RECORD_DROPPED;
             }
-            status[0] = last_step_ns * 1e-9;
-            status[1] = constraint_error;
-            status[2] = f64::from(step_flags);
-            status[3] = status_code(r.status);
-            status[4] = r.kkt.max();
-            status[5] = f64::from(r.iterations);
-            status[6] = r.reserve_norm;
+            status_row(&mut status, step_flags);
             push(sink, pacing, ids.status, ns, &status);
             if let Some(c) = coupling.as_deref() {
                 push(sink, pacing, ids.rig, ns, c.record());

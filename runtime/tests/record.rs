@@ -460,38 +460,34 @@ fn waiting_pushes_hold_less_than_a_chunk_unflushed() {
     );
 }
 
-/// A derivation for the tests: from the last `/state` and a factor on its
-/// private input, `/rig/forces` = [factor × Σ state, factor]; `width` is
-/// how many values it claims that record has.
+/// A derivation for the tests: from a private sample [factor, a, b, c],
+/// `/state` = [a, b, c] and `/rig/forces` = [factor × (a + b + c),
+/// factor]; `width` is how many values it claims the second record has.
 struct Scaled {
-    state: [f64; 3],
-    record: [f64; 3],
+    sample: [f64; 4],
+    forces: [f64; 3],
     width: usize,
 }
 
 impl record::Derive for Scaled {
-    fn inputs(&self) -> Vec<u16> {
-        vec![1]
+    fn inputs(&self) -> Vec<record::PrivateInput> {
+        let message_bytes = record::sample_message_bytes(3) + record::sample_message_bytes(2);
+        vec![record::PrivateInput { width: 4, message_bytes }]
     }
 
-    fn take(&mut self, input: record::DeriveInput, _time_ns: u64, values: &[f64]) -> usize {
-        match input {
-            record::DeriveInput::Topic(TopicId(0)) => {
-                self.state.copy_from_slice(values);
-                0
-            }
-            record::DeriveInput::Private(0) => {
-                self.record[0] = values[0] * self.state.iter().sum::<f64>();
-                self.record[1] = values[0];
-                1
-            }
-            _ => 0,
-        }
+    fn take(&mut self, input: usize, values: &[f64]) -> usize {
+        assert_eq!((input, values.len()), (0, 4));
+        self.sample.copy_from_slice(values);
+        self.forces[0] = values[0] * (values[1] + values[2] + values[3]);
+        self.forces[1] = values[0];
+        2
     }
 
     fn derived(&self, k: usize) -> (TopicId, &[f64]) {
-        assert_eq!(k, 0);
-        (TopicId(1), &self.record[..self.width])
+        match k {
+            0 => (TopicId(0), &self.sample[1..]),
+            _ => (TopicId(1), &self.forces[..self.width]),
+        }
     }
 }
 
@@ -503,45 +499,50 @@ fn records_derived_on_the_writer_thread_follow_their_inputs_and_private_inputs_s
         chunk_size: 2048,
         ..Default::default()
     };
-    let scaled = Scaled { state: [0.0; 3], record: [0.0; 3], width: 2 };
+    let scaled = Scaled { sample: [0.0; 4], forces: [0.0; 3], width: 2 };
     let (recorder, mut sink) = record::start_deriving(&path, topics(), metadata(), cfg.clone(), Some(Box::new(scaled))).unwrap();
     let private = sink.private_topic(0).expect("the private input");
-    assert_eq!((private, sink.width(private)), (TopicId(2), Some(1)));
+    assert_eq!((private, sink.width(private)), (TopicId(2), Some(4)));
     assert_eq!(sink.private_topic(1), None);
     let mut values = Values(7);
-    let mut want = Vec::new();
+    let (mut states, mut forces) = (Vec::new(), Vec::new());
+    let pair = record::sample_message_bytes(3) + record::sample_message_bytes(2);
+    let mut most = 0;
     for i in 0..3000u64 {
         let state = [values.next(), values.next(), values.next()];
-        assert!(sink.push_waiting(TopicId(0), i, &state));
-        // Every other state gets a factor; the record derived from it
-        // has that time.
-        if i % 2 == 1 {
+        // Every other state is pushed as it is, the others in a private
+        // sample with a factor: the records derived from one have its time.
+        if i % 2 == 0 {
+            assert!(sink.push_waiting(TopicId(0), i, &state));
+        } else {
             let factor = 0.5 + i as f64;
-            assert!(sink.push_waiting(private, i, &[factor]));
-            want.push((i, [factor * state.iter().sum::<f64>(), factor]));
+            assert!(sink.push_waiting(private, i, &[factor, state[0], state[1], state[2]]));
+            forces.push((i, [factor * (state[0] + state[1] + state[2]), factor]));
         }
-        // The private input counts towards what may be unflushed, as
-        // written records do: the bound holds.
-        assert!(sink.unflushed_bytes() < cfg.chunk_size + record::sample_message_bytes(3));
+        states.push((i, state));
+        // A private sample counts as the records it becomes: the bound
+        // on what is unflushed holds for them.
+        most = most.max(sink.unflushed_bytes());
+        assert!(sink.unflushed_bytes() < cfg.chunk_size + pair);
     }
+    assert!(most >= cfg.chunk_size, "at most {most} bytes were ever unflushed");
     let stats = recorder.finish().unwrap();
-    assert_eq!((stats.records, stats.dropped, stats.rejected), (3000 + 1500, 0, 0));
+    assert_eq!((stats.records, stats.derived, stats.dropped, stats.rejected), (1500 + 2 * 1500, 2 * 1500, 0, 0));
     let rec = record::read_recording(&path).unwrap();
     assert!(rec.complete);
     assert_eq!(rec.topics.iter().map(|t| t.topic.name.as_str()).collect::<Vec<_>>(), ["/state", "/rig/forces"]);
-    let forces = &rec.topics[1];
-    assert_eq!(forces.time_ns, want.iter().map(|w| w.0).collect::<Vec<_>>());
-    for (i, (_, row)) in want.iter().enumerate() {
-        assert_eq!(bits(forces.row(i)), bits(row), "row {i}");
+    for (topic, want) in [(&rec.topics[0], states.iter().map(|(i, v)| (*i, v.to_vec())).collect::<Vec<_>>()), (&rec.topics[1], forces.iter().map(|(i, v)| (*i, v.to_vec())).collect())] {
+        assert_eq!(topic.time_ns, want.iter().map(|w| w.0).collect::<Vec<_>>(), "{}", topic.topic.name);
+        for (i, (_, row)) in want.iter().enumerate() {
+            assert_eq!(bits(topic.row(i)), bits(row), "{} row {i}", topic.topic.name);
+        }
     }
 
-    // A derivation whose record fits no topic fails the recording, with
-    // what it wrote before.
+    // A derivation whose record fits no topic fails the recording.
     let path = dir.join("misfit.mcap");
-    let misfit = Scaled { state: [0.0; 3], record: [0.0; 3], width: 3 };
+    let misfit = Scaled { sample: [0.0; 4], forces: [0.0; 3], width: 3 };
     let (recorder, mut sink) = record::start_deriving(&path, topics(), Vec::new(), cfg, Some(Box::new(misfit))).unwrap();
-    sink.push_waiting(TopicId(0), 0, &[1.0, 2.0, 3.0]);
-    sink.push_waiting(TopicId(2), 0, &[1.0]);
+    sink.push_waiting(TopicId(2), 0, &[1.0, 2.0, 3.0, 4.0]);
     match recorder.finish() {
         Err(RecordError::Invalid { message, .. }) => assert!(message.contains("fits no topic"), "{message}"),
         other => panic!("expected an invalid derived record, got {other:?}"),

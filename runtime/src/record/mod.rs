@@ -102,14 +102,15 @@
 //! # Records derived on the writer thread
 //!
 //! Work only the recording needs may leave the step altogether:
-//! [`start_deriving`] gives the writer a [`Derive`], which sees every
-//! sample the loop queues, in push order, and computes further records
-//! from them (an inverse run's `/outputs` from its state, activations,
-//! forces and multipliers: `crate::inverse_run::derive_outputs`), written
-//! right after the sample that completed their inputs. A derivation may
-//! take private inputs besides — samples the sink accepts on topics after
-//! the recording's own ([`RecordSink::private_topic`]), handed to it and
-//! never written.
+//! [`start_deriving`] gives the writer a [`Derive`], which takes private
+//! inputs — samples the sink accepts on topics after the recording's own
+//! ([`RecordSink::private_topic`]), handed to the derivation and never
+//! written — and computes the records to write from them, with their
+//! time. An inverse run pushes one such sample per step, everything the
+//! step computed side by side, and its derivation writes the run's
+//! topics from it, `/outputs` and `/ligament_forces` computed there
+//! (`crate::inverse_run::step_records`): one push in the step instead of
+//! a dozen, and no work in it only the recording needs.
 //!
 //! # Files
 //!
@@ -199,34 +200,36 @@ impl Topic {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub struct TopicId(pub u16);
 
-/// Records a recording computes on its writer thread from those the loop
-/// queues (see the module documentation): the writer hands each queued
-/// sample to [`Derive::take`] in push order and writes the records that
-/// returns right after it, with its time. Runs on the writer thread, next
-/// to the real-time loop: it should allocate nothing after it is built.
+/// Records a recording computes on its writer thread from private inputs
+/// the loop queues (see the module documentation): the writer hands each
+/// such sample to [`Derive::take`], in push order among the other
+/// records, and writes the records that returns right after, with the
+/// sample's time. Runs on the writer thread, next to the real-time loop:
+/// it should allocate nothing after it is built.
 pub trait Derive: Send {
-    /// The number of fields of each private input, in order: the sink's
-    /// [`RecordSink::private_topic`]`(i)` takes samples of `inputs()[i]`
-    /// values.
-    fn inputs(&self) -> Vec<u16>;
+    /// The private inputs, in order: [`RecordSink::private_topic`]`(i)`
+    /// takes samples of `inputs()[i]`.
+    fn inputs(&self) -> Vec<PrivateInput>;
 
-    /// Takes a queued sample — of a recording topic, or of a private input
-    /// — and returns how many records ([`Self::derived`]) it has to write
-    /// now.
-    fn take(&mut self, input: DeriveInput, time_ns: u64, values: &[f64]) -> usize;
+    /// Takes a sample of private input `input` and returns how many
+    /// records ([`Self::derived`]) it has to write now.
+    fn take(&mut self, input: usize, values: &[f64]) -> usize;
 
     /// Record `k` of those [`Self::take`] just announced: its topic and
     /// values (as many as the topic has fields).
     fn derived(&self, k: usize) -> (TopicId, &[f64]);
 }
 
-/// What a sample handed to [`Derive::take`] was queued on.
+/// A private input of a [`Derive`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum DeriveInput {
-    /// A topic of the recording (written to the file as well).
-    Topic(TopicId),
-    /// Private input `i` of the derivation (not written).
-    Private(usize),
+pub struct PrivateInput {
+    /// Values in a sample.
+    pub width: u16,
+    /// Message bytes ([`sample_message_bytes`]) of the records a sample
+    /// becomes: what the sink counts for it in [`RecordSink::unflushed_bytes`],
+    /// so that an offline run's bound on what a SIGKILL loses holds for
+    /// the records derived from it too.
+    pub message_bytes: u64,
 }
 
 /// Chunk compression.
@@ -295,6 +298,8 @@ pub struct Event {
 pub struct RecordStats {
     /// Sample messages written (all topics, events not included).
     pub records: u64,
+    /// Of those, the ones a [`Derive`] made.
+    pub derived: u64,
     /// Event messages written, the recorder's own included.
     pub events: u64,
     /// Records and events dropped because the queue was full.

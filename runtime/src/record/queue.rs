@@ -107,6 +107,8 @@ pub struct RecordSink {
     widths: Box<[u16]>,
     /// How many of `widths` are the recording's topics.
     topics: usize,
+    /// Message bytes counted for a sample of each private input.
+    private_bytes: Box<[u64]>,
     dropped: u64,
     rejected: u64,
     /// Message bytes of every record queued so far.
@@ -129,6 +131,7 @@ impl RecordSink {
         producer: Producer<u64>,
         widths: Box<[u16]>,
         topics: usize,
+        private_bytes: Box<[u64]>,
         unflushed_limit: u64,
         shared: Arc<Shared>,
     ) -> Self {
@@ -136,6 +139,7 @@ impl RecordSink {
             producer,
             widths,
             topics,
+            private_bytes,
             dropped: 0,
             rejected: 0,
             queued_bytes: 0,
@@ -179,7 +183,11 @@ impl RecordSink {
                 fill(a, b, [u64::from(topic.0), time_ns], parts);
                 // SAFETY: `fill` wrote every slot of the chunk.
                 unsafe { chunk.commit_all() };
-                self.queued_bytes += sample_message_bytes(len);
+                let k = usize::from(topic.0);
+                self.queued_bytes += match k.checked_sub(self.topics) {
+                    None => sample_message_bytes(len),
+                    Some(i) => self.private_bytes.get(i).copied().unwrap_or(0),
+                };
                 self.cycle_words += HEADER_WORDS + len;
                 true
             }
@@ -517,7 +525,7 @@ mod tests {
     fn sink(widths: &[u16], words: usize) -> (RecordSink, Consumer<u64>) {
         let (p, c) = rtrb::RingBuffer::new(words);
         (
-            RecordSink::new(p, widths.into(), widths.len(), u64::MAX, Arc::default()),
+            RecordSink::new(p, widths.into(), widths.len(), Box::default(), u64::MAX, Arc::default()),
             c,
         )
     }

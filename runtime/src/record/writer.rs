@@ -27,7 +27,7 @@ use mcap::{WriteOptions, Writer};
 use super::queue::{self, MESSAGE_OVERHEAD, Popped, RecordSink, Shared};
 use super::schema::{self, EVENTS_KEY, MESSAGE_ENCODING, SCHEMA_ENCODING, TOPIC_INDEX_KEY};
 use super::{
-    Compression, Derive, DeriveInput, EVENT_RECORDS_DROPPED, EVENTS_TOPIC, RecordError, RecordStats, RecorderConfig,
+    PrivateInput, Compression, Derive, EVENT_RECORDS_DROPPED, EVENTS_TOPIC, RecordError, RecordStats, RecorderConfig,
     Topic, TopicId,
 };
 
@@ -75,7 +75,7 @@ pub fn start_deriving(
     derive: Option<Box<dyn Derive>>,
 ) -> Result<(Recorder, RecordSink), RecordError> {
     schema::validate_topics(&topics)?;
-    let private: Vec<u16> = derive.as_ref().map(|d| d.inputs()).unwrap_or_default();
+    let private: Vec<PrivateInput> = derive.as_ref().map(|d| d.inputs()).unwrap_or_default();
     if topics.len() + private.len() > usize::from(u16::MAX) {
         return Err(RecordError::invalid(
             format!("expected at most {} topics and private inputs, found {}", u16::MAX, topics.len() + private.len()),
@@ -107,7 +107,7 @@ pub fn start_deriving(
     let max_width = topics
         .iter()
         .map(|t| t.fields.len())
-        .chain(private.iter().map(|&w| usize::from(w)))
+        .chain(private.iter().map(|p| usize::from(p.width)))
         .max()
         .unwrap_or(0);
     let ring_words = cfg
@@ -190,8 +190,9 @@ pub fn start_deriving(
     let widths: Box<[u16]> = topics
         .iter()
         .map(|t| t.fields.len() as u16)
-        .chain(private.iter().copied())
+        .chain(private.iter().map(|p| p.width))
         .collect();
+    let private_bytes: Box<[u64]> = private.iter().map(|p| p.message_bytes).collect();
     let (mut producer, mut consumer) = rtrb::RingBuffer::new(ring_words);
     // Touch every page of the ring now, so that no push in the step takes
     // a page fault on fresh memory.
@@ -202,7 +203,7 @@ pub fn start_deriving(
         chunk.commit_all();
     }
     let shared = Arc::new(Shared::default());
-    let sink = RecordSink::new(producer, widths.clone(), topics.len(), cfg.chunk_size, shared.clone());
+    let sink = RecordSink::new(producer, widths.clone(), topics.len(), private_bytes.clone(), cfg.chunk_size, shared.clone());
     let state = WriterThread {
         path: path.to_path_buf(),
         writer,
@@ -210,6 +211,7 @@ pub fn start_deriving(
         scratch: vec![0; queue::ring_words_per_record(max_width)],
         values: vec![0.0; max_width],
         derive,
+        private_bytes,
         message: Vec::with_capacity(4 + 8 * max_width.max(16)),
         sequences: vec![0; topics.len()],
         widths,
@@ -303,6 +305,8 @@ struct WriterThread {
     /// A popped sample's values, for `derive`.
     values: Vec<f64>,
     derive: Option<Box<dyn Derive>>,
+    /// The message bytes the sink counts for a sample of each private input.
+    private_bytes: Box<[u64]>,
     message: Vec<u8>,
     sequences: Vec<u32>,
     widths: Box<[u16]>,
@@ -399,18 +403,6 @@ impl WriterThread {
                     time_ns,
                     bits,
                 } => {
-                    if let Some(d) = derive.as_deref_mut() {
-                        let values = &mut self.values[..bits.len()];
-                        for (v, b) in values.iter_mut().zip(bits) {
-                            *v = f64::from_bits(*b);
-                        }
-                        let input = if topic < files {
-                            DeriveInput::Topic(TopicId(topic as u16))
-                        } else {
-                            DeriveInput::Private(topic - files)
-                        };
-                        derived = d.take(input, time_ns, values);
-                    }
                     if topic < files {
                         schema::encode_sample(bits, &mut self.message);
                         let seq = &mut self.sequences[topic];
@@ -418,9 +410,17 @@ impl WriterThread {
                         self.stats.records += 1;
                         (Some(self.channels[topic]), *seq, time_ns)
                     } else {
-                        // Private: counted as the sink counted it, so
-                        // that the flushed count keeps up with the queued.
-                        self.open_queued_bytes += queue::sample_message_bytes(bits.len());
+                        let input = topic - files;
+                        if let Some(d) = derive.as_deref_mut() {
+                            let values = &mut self.values[..bits.len()];
+                            for (v, b) in values.iter_mut().zip(bits) {
+                                *v = f64::from_bits(*b);
+                            }
+                            derived = d.take(input, values);
+                        }
+                        // Counted as the sink counted it, so that the
+                        // flushed count keeps up with the queued.
+                        self.open_queued_bytes += self.private_bytes.get(input).copied().unwrap_or(0);
                         (None, 0, time_ns)
                     }
                 }
@@ -450,12 +450,13 @@ impl WriterThread {
                             None,
                         ));
                     }
-                    // Not from the queue: in the chunk, not in the queued count.
+                    // In the queued count through the private input's bytes.
                     schema::encode_values(values, &mut self.message);
                     let seq = &mut self.sequences[i];
                     *seq = seq.wrapping_add(1);
                     self.stats.records += 1;
                     let sequence = *seq;
+                    self.stats.derived += 1;
                     self.write_message(self.channels[i], sequence, time_ns)?;
                 }
             }
