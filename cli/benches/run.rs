@@ -60,7 +60,7 @@ use hilc_runtime::inverse_run::{InverseRun, inverse_topics, run_inverse_coupled}
 use hilc_runtime::motion::Table;
 use hilc_runtime::realtime::{CpuSetAside, DEFAULT_PRIORITY, RealTime, SpinMode};
 use hilc_runtime::record::{Compression, RecorderConfig, start_deriving};
-use hilc_runtime::rig::coupling::Sequence;
+use hilc_runtime::rig::coupling::{Coupling, Sequence};
 use hilc_runtime::run::{ForwardRun, Pacing, Progress, RecordSteps, RunSummary, StepTimes, StopReason, rig_topics, run_forward_coupled, topics};
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -241,14 +241,18 @@ impl Interrupts {
 /// when given; paced (`realtime`) as `hilc run --spin` does for `spin`.
 /// Returns the summary and the values recorded per step.
 fn real_run(p: &Prepared, job: &Job, out: Option<&Path>, realtime: bool, spin: SpinMode) -> (RunSummary, usize) {
-    let (summary, width, _) = real_run_counted(p, job, out, realtime, spin, &recorder_config());
+    let (summary, width, _) = real_run_counted(p, job, out, realtime, spin, &recorder_config(), false);
     (summary, width)
 }
 
 /// [`real_run`] recording with `config`, with the interrupts the loop's
 /// CPU took during the loop (none counted for a loop without a CPU of its
-/// own).
-fn real_run_counted(p: &Prepared, job: &Job, out: Option<&Path>, realtime: bool, spin: SpinMode, config: &RecorderConfig) -> (RunSummary, usize, Interrupts) {
+/// own); after a `warm_up` run of the same job on a rig of its own, paced
+/// and recorded alike, if asked — as a session's rig start-up sequence
+/// runs the loop for seconds before its first step, so that the steps
+/// counted find the loop's and the writer's code and data as a session's
+/// steps do, not cold from setting the recording up.
+fn real_run_counted(p: &Prepared, job: &Job, out: Option<&Path>, realtime: bool, spin: SpinMode, config: &RecorderConfig, warm_up: bool) -> (RunSummary, usize, Interrupts) {
     // As `hilc run` does for a paced run: a CPU for the loop, taken before
     // the writer starts.
     let aside = if realtime { CpuSetAside::take(None) } else { None };
@@ -272,14 +276,25 @@ fn real_run_counted(p: &Prepared, job: &Job, out: Option<&Path>, realtime: bool,
     }
     let stop = AtomicBool::new(false);
     let progress = Progress::default();
-    let sink = recorder.as_mut().map(|(_, s)| s);
+    let mut sink = recorder.as_mut().map(|(_, s)| s);
     // As `hilc run` does for a paced run: after the writer is started, on
     // the loop's thread only, left after the loop.
     let rt = realtime.then(|| RealTime::enter(DEFAULT_PRIORITY, aside.as_ref().map(CpuSetAside::cpu)));
-    if let (Some(c), Some(rt)) = (coupling.as_mut(), &rt) {
-        let cycle = std::time::Duration::from_secs_f64(c.binding().setup.cycle);
-        c.set_spin(rt.spin(spin, cycle));
+    let paced = |c: &mut Coupling| {
+        if let Some(rt) = &rt {
+            let cycle = std::time::Duration::from_secs_f64(c.binding().setup.cycle);
+            c.set_spin(rt.spin(spin, cycle));
+        }
+    };
+    if warm_up {
+        let mut rig = default_coupling(p).unwrap_or_else(|f| panic!("{}", f.message));
+        rig.as_mut().map(paced);
+        let _ = match job {
+            Job::Forward(run) => run_forward_coupled(&p.compiled, run, rig.as_mut(), sink.as_deref_mut(), &stop, &progress),
+            Job::Inverse(run) => run_inverse_coupled(&p.compiled, run, rig.as_mut(), sink.as_deref_mut(), &stop, &progress),
+        };
     }
+    coupling.as_mut().map(paced);
     let cpu = aside.as_ref().map(CpuSetAside::cpu);
     let before = cpu.map(Interrupts::of).unwrap_or_default();
     let summary = match job {
@@ -480,7 +495,7 @@ fn report_recording_effect(scratch: &Scratch, steps: usize) {
     // in a block that records nothing.
     let by_size = RecorderConfig { flush_interval: std::time::Duration::from_secs(3600), ..recorder_config() };
     println!(
-        "== effect of recording on the real loop at 1 kHz, every scenario with a rig (the coupling's real-time pacing with the cycle set to 1 ms, one model step per cycle; the scenario's sim rig, no start-up sequence; the loop's thread as `hilc run` sets it for a paced run: {settings}; the writer an ordinary thread at nice 10), two ways, each until both conditions have at least {steps} steps: (1) runs recording every topic in about half of their blocks of {block} steps, each block chosen at random (an alternation would not do: the kernel's 250 Hz tick falls on every fourth cycle at one phase, so on one parity of steps for a whole run), with chunks closed by size only so that the writer works in the recorded blocks and is idle in the others, in pairs of runs recording complementary blocks (both sets then hold the same steps of the scenario): the steps that record against those that do not, each as the step before (a step after a recorded one may share the machine with the writer still at work, one that starts recording finds it idle: both left out) — the whole effect, the writer's work included, with the machine's changes of load shared by both — then the recorded steps against themselves less their own recording work (the outputs only a recording needs and the pushes, timed in the step at two clock reads, taken in every step alike and by runs outside the bench not at all) and the steps that do not record against those (what is left: the writer's work next to the loop, recording's effect on caches); (2) runs recording every topic alternating with runs recording nothing, with the interrupts the loop's CPU took. The ratio of the pooled p99 with a 90 % interval from resampling the pairs (the two sets of a pair of runs, or a run and the next); target: p99 on / off < 1.05"
+        "== effect of recording on the real loop at 1 kHz, every scenario with a rig (the coupling's real-time pacing with the cycle set to 1 ms, one model step per cycle; the scenario's sim rig, no start-up sequence; the loop's thread as `hilc run` sets it for a paced run: {settings}; the writer an ordinary thread at nice 10), two ways, each until both conditions have at least {steps} steps: (1) runs recording every topic in about half of their blocks of {block} steps, each block chosen at random (an alternation would not do: the kernel's 250 Hz tick falls on every fourth cycle at one phase, so on one parity of steps for a whole run), with chunks closed by size only so that the writer works in the recorded blocks and is idle in the others, in pairs of runs recording complementary blocks (both sets then hold the same steps of the scenario): the steps that record against those that do not, each as the step before (a step after a recorded one may share the machine with the writer still at work, one that starts recording finds it idle: both left out) — the whole effect, the writer's work included, with the machine's changes of load shared by both — then the recorded steps against themselves less their own recording work (the outputs only a recording needs and the pushes, timed in the step at two clock reads, taken in every step alike and by runs outside the bench not at all) and the steps that do not record against those (what is left: the writer's work next to the loop, recording's effect on caches); (2) runs recording every topic alternating with runs recording nothing, each after a run of its own condition to warm up (as a session's rig start-up sequence runs the loop for seconds before its first step), with the interrupts the loop's CPU took. The ratio of the pooled p99 with a 90 % interval from resampling the pairs (the two sets of a pair of runs, or a run and the next); target: p99 on / off < 1.05"
     );
     let out = scratch.0.join("paced.mcap");
     for (path, scenario, label) in rig_scenarios() {
@@ -503,7 +518,7 @@ fn report_recording_effect(scratch: &Scratch, steps: usize) {
         'pairs: while (count(&unrecorded) < steps || count(&recorded) < steps) && runs < 200 * steps.div_ceil(20_000) {
             let (mut r, mut u, mut l) = (Vec::new(), Vec::new(), Vec::new());
             for complement in [false, true] {
-                let (s, _, _) = real_run_counted(&p, &half(runs as u64 / 2, complement), Some(out.as_path()), true, SpinMode::Auto, &by_size);
+                let (s, _, _) = real_run_counted(&p, &half(runs as u64 / 2, complement), Some(out.as_path()), true, SpinMode::Auto, &by_size, false);
                 runs += 1;
                 if s.steps < 2 {
                     break 'pairs;
@@ -526,7 +541,7 @@ fn report_recording_effect(scratch: &Scratch, steps: usize) {
         let mut taken = [Interrupts::default(), Interrupts::default()];
         while (count(&off) < steps || count(&on) < steps) && runs < 400 * steps.div_ceil(20_000) {
             for (record, into) in [(false, &mut off), (true, &mut on)] {
-                let (s, w, interrupts) = real_run_counted(&p, &job, record.then_some(out.as_path()), true, SpinMode::Auto, &recorder_config());
+                let (s, w, interrupts) = real_run_counted(&p, &job, record.then_some(out.as_path()), true, SpinMode::Auto, &recorder_config(), true);
                 taken[usize::from(record)].add(&interrupts);
                 into.push(samples(&s));
                 width = w;

@@ -27,9 +27,9 @@
 //! ‖reserves‖). The `step_time` recorded with step k is the whole compute
 //! time of step k − 1 (0 with the first): the motion sample, the rig
 //! exchange, both stages of static optimisation, the reactions, the
-//! outputs (unless the writer derives them) and the pushes — a step's own is known only once its records
-//! are queued, as in a forward run; waits of an offline run for the writer
-//! are left out.
+//! outputs (unless the writer makes them) and the pushes — a step's own is
+//! known only once its records are queued, as in a forward run; waits of
+//! an offline run for the writer are left out.
 //!
 //! A step whose stage 2 is infeasible is not an error: its reserves are
 //! recorded and flagged ([`flags::RESERVES_USED`]) and the run goes on. A
@@ -205,7 +205,6 @@ impl Ids {
 /// pushes so; any other records topic by topic itself.
 pub fn step_records(model: Arc<CompiledModel>) -> Box<dyn Derive> {
     let (f, bz, bc) = (model.free_count(), model.names().measured_coords.len(), model.constraint_count());
-    let muscles = model.layout().muscles.len();
     let ids = Ids::new(&model);
     let topics = inverse_topics(&model, &ChannelUnits::default());
     let width = |id: TopicId| topics.get(usize::from(id.0)).map_or(0, |t| t.fields.len());
@@ -240,7 +239,6 @@ pub fn step_records(model: Arc<CompiledModel>) -> Box<dyn Derive> {
         activations: pushed[2].1.clone(),
         forces: pushed[3].1.clone(),
         multipliers: loops.start..loops.start + bc,
-        muscles,
         records,
         message_bytes,
         model,
@@ -270,7 +268,6 @@ struct StepRecords {
     activations: std::ops::Range<usize>,
     forces: std::ops::Range<usize>,
     multipliers: std::ops::Range<usize>,
-    muscles: usize,
     /// The records it writes, in the order a step pushes them.
     records: Vec<(TopicId, Source)>,
     message_bytes: u64,
@@ -278,11 +275,13 @@ struct StepRecords {
 
 impl Derive for StepRecords {
     fn inputs(&self) -> Vec<PrivateInput> {
-        vec![PrivateInput { width: self.step.len() as u16, message_bytes: self.message_bytes }]
+        // None for a step too wide for a record: the loop then pushes the
+        // topics itself.
+        u16::try_from(self.step.len()).map_or(Vec::new(), |width| vec![PrivateInput { width, message_bytes: self.message_bytes }])
     }
 
     fn take(&mut self, input: usize, values: &[f64]) -> usize {
-        if input != 0 || values.len() != self.step.len() || self.activations.len() != self.muscles {
+        if input != 0 || values.len() != self.step.len() {
             return 0;
         }
         self.step.copy_from_slice(values);
