@@ -46,7 +46,9 @@
 //! whose `model / scenario` label contains TEXT, and
 //! `HILC_BENCH_COMPRESSION=none` records the real loops' chunks
 //! uncompressed (LZ4 by default), `HILC_BENCH_BLOCK=N` sets the block
-//! length of part 3's within-run comparison (64 steps); `HILC_BENCH_QUICK=1` for a short run (a tenth of the
+//! length of part 3's within-run comparison (64 steps) and
+//! `HILC_BENCH_RECORDING_WAYS=blocks|whole` runs only one of its two
+//! comparisons (both by default); `HILC_BENCH_QUICK=1` for a short run (a tenth of the
 //! steps, a twentieth of the paced steps, runs lengthened 3× instead of
 //! 100×).
 
@@ -490,81 +492,98 @@ fn paced_at_1khz(path: &Path, scenario: &str) -> (Prepared, Job) {
 fn report_recording_effect(scratch: &Scratch, steps: usize) {
     let settings = realtime_settings();
     let block = std::env::var("HILC_BENCH_BLOCK").ok().and_then(|v| v.parse().ok()).unwrap_or(64u32);
-    // Chunks closed when full only, not after a time: a chunk left open at
-    // the end of a recorded block would otherwise be closed by the writer
-    // in a block that records nothing.
-    let by_size = RecorderConfig { flush_interval: std::time::Duration::from_secs(3600), ..recorder_config() };
     println!(
         "== effect of recording on the real loop at 1 kHz, every scenario with a rig (the coupling's real-time pacing with the cycle set to 1 ms, one model step per cycle; the scenario's sim rig, no start-up sequence; the loop's thread as `hilc run` sets it for a paced run: {settings}; the writer an ordinary thread at nice 10), two ways, each until both conditions have at least {steps} steps: (1) runs recording every topic in about half of their blocks of {block} steps, each block chosen at random (an alternation would not do: the kernel's 250 Hz tick falls on every fourth cycle at one phase, so on one parity of steps for a whole run), with chunks closed by size only so that the writer works in the recorded blocks and is idle in the others, in pairs of runs recording complementary blocks (both sets then hold the same steps of the scenario): the steps that record against those that do not, each as the step before (a step after a recorded one may share the machine with the writer still at work, one that starts recording finds it idle: both left out) — the whole effect, the writer's work included, with the machine's changes of load shared by both — then the recorded steps against themselves less their own recording work (the outputs only a recording needs and the pushes, timed in the step at two clock reads, taken in every step alike and by runs outside the bench not at all) and the steps that do not record against those (what is left: the writer's work next to the loop, recording's effect on caches); (2) runs recording every topic alternating with runs recording nothing, each after a run of its own condition to warm up (as a session's rig start-up sequence runs the loop for seconds before its first step), with the interrupts the loop's CPU took. The ratio of the pooled p99 with a 90 % interval from resampling the pairs (the two sets of a pair of runs, or a run and the next); target: p99 on / off < 1.05"
     );
     let out = scratch.0.join("paced.mcap");
+    let ways = std::env::var("HILC_BENCH_RECORDING_WAYS").unwrap_or_default();
+    let (blocks, whole) = (ways != "whole", ways != "blocks");
     for (path, scenario, label) in rig_scenarios() {
         let (p, job) = paced_at_1khz(&path, &scenario);
-        // 1. Within runs: about half of the blocks record, the others do
-        // not — the same machine, the same moments. Runs come in pairs
-        // recording complementary blocks, so that both sets hold the same
-        // steps of the scenario (an inverse run's step time follows its
-        // motion); each pair's two sets form a pair for the bootstrap.
-        let half = |seed: u64, complement: bool| {
-            let record_steps = RecordSteps::Blocks { len: block, seed, complement };
-            match &job {
-                Job::Forward(run) => Job::Forward(ForwardRun { record_steps, time_recording: true, ..run.clone() }),
-                Job::Inverse(run) => Job::Inverse(InverseRun { record_steps, time_recording: true, ..run.clone() }),
-            }
-        };
-        let (mut unrecorded, mut recorded, mut less): (Vec<Vec<f64>>, Vec<Vec<f64>>, Vec<Vec<f64>>) = (Vec::new(), Vec::new(), Vec::new());
-        let count = |runs: &[Vec<f64>]| runs.iter().map(Vec::len).sum::<usize>();
-        let mut runs = 0;
-        'pairs: while (count(&unrecorded) < steps || count(&recorded) < steps) && runs < 200 * steps.div_ceil(20_000) {
-            let (mut r, mut u, mut l) = (Vec::new(), Vec::new(), Vec::new());
-            for complement in [false, true] {
-                let (s, _, _) = real_run_counted(&p, &half(runs as u64 / 2, complement), Some(out.as_path()), true, SpinMode::Auto, &by_size, false);
-                runs += 1;
-                if s.steps < 2 {
-                    break 'pairs;
-                }
-                r.extend(histogram_samples(&s.recorded_step_times));
-                u.extend(histogram_samples(&s.unrecorded_step_times));
-                l.extend(histogram_samples(&s.step_times_less_recording));
-            }
-            recorded.push(r);
-            unrecorded.push(u);
-            less.push(l);
+        if blocks {
+            compare_blocks(&p, &job, &label, &out, block, steps);
         }
-        println!("{label:<38} half of the blocks recorded ({runs} runs)  {}", comparison(("not", &unrecorded), ("recorded", &recorded)));
-        println!("{label:<38}   the recorded steps, their own recording work taken out  {}", comparison(("less", &less), ("recorded", &recorded)));
-        println!("{label:<38}   the rest: steps that do not record against the recorded ones without that work  {}", comparison(("not", &unrecorded), ("less", &less)));
-        // 2. Alternating runs, so that a change in the machine's load
-        // affects both conditions alike; the k-th runs of both form a pair.
-        let (mut off, mut on): (Vec<Vec<f64>>, Vec<Vec<f64>>) = (Vec::new(), Vec::new());
-        let (mut width, mut runs, mut dropped, mut misses, mut last) = (0, 0, 0, 0, None);
-        let mut taken = [Interrupts::default(), Interrupts::default()];
-        while (count(&off) < steps || count(&on) < steps) && runs < 400 * steps.div_ceil(20_000) {
-            for (record, into) in [(false, &mut off), (true, &mut on)] {
-                let (s, w, interrupts) = real_run_counted(&p, &job, record.then_some(out.as_path()), true, SpinMode::Auto, &recorder_config(), true);
-                taken[usize::from(record)].add(&interrupts);
-                into.push(samples(&s));
-                width = w;
-                runs += 1;
-                dropped += s.dropped_records;
-                misses += s.rig.as_ref().map_or(0, |r| r.deadline_misses);
-                last = Some(s);
-            }
-            if last.as_ref().is_some_and(|s| s.steps == 0) {
-                break;
-            }
+        if whole {
+            compare_whole_runs(&p, &job, &label, &out, steps);
         }
-        println!(
-            "{label:<38} whole runs alternating, {width:>4} values/step  {} | {runs} runs, {dropped} records dropped, {misses} deadlines missed{}",
-            comparison(("off", &off), ("on", &on)),
-            last.as_ref().map(ended).unwrap_or_default()
-        );
-        println!(
-            "{label:<38}   interrupts of the loop's CPU per 1000 steps: off {} | on {}",
-            taken[0].per_1000(count(&off)),
-            taken[1].per_1000(count(&on))
-        );
     }
+}
+
+/// Part `recording`, way 1: blocks recorded or not within runs.
+fn compare_blocks(p: &Prepared, job: &Job, label: &str, out: &Path, block: u32, steps: usize) {
+    // Chunks closed when full only, not after a time: a chunk left open at
+    // the end of a recorded block would otherwise be closed by the writer
+    // in a block that records nothing.
+    let by_size = RecorderConfig { flush_interval: std::time::Duration::from_secs(3600), ..recorder_config() };
+    let count = |runs: &[Vec<f64>]| runs.iter().map(Vec::len).sum::<usize>();
+    // Within runs: about half of the blocks record, the others do
+    // not — the same machine, the same moments. Runs come in pairs
+    // recording complementary blocks, so that both sets hold the same
+    // steps of the scenario (an inverse run's step time follows its
+    // motion); each pair's two sets form a pair for the bootstrap.
+    let half = |seed: u64, complement: bool| {
+        let record_steps = RecordSteps::Blocks { len: block, seed, complement };
+        match job {
+            Job::Forward(run) => Job::Forward(ForwardRun { record_steps, time_recording: true, ..run.clone() }),
+            Job::Inverse(run) => Job::Inverse(InverseRun { record_steps, time_recording: true, ..run.clone() }),
+        }
+    };
+    let (mut unrecorded, mut recorded, mut less): (Vec<Vec<f64>>, Vec<Vec<f64>>, Vec<Vec<f64>>) = (Vec::new(), Vec::new(), Vec::new());
+    let mut runs = 0;
+    'pairs: while (count(&unrecorded) < steps || count(&recorded) < steps) && runs < 200 * steps.div_ceil(20_000) {
+        let (mut r, mut u, mut l) = (Vec::new(), Vec::new(), Vec::new());
+        for complement in [false, true] {
+            let (s, _, _) = real_run_counted(p, &half(runs as u64 / 2, complement), Some(out), true, SpinMode::Auto, &by_size, false);
+            runs += 1;
+            if s.steps < 2 {
+                break 'pairs;
+            }
+            r.extend(histogram_samples(&s.recorded_step_times));
+            u.extend(histogram_samples(&s.unrecorded_step_times));
+            l.extend(histogram_samples(&s.step_times_less_recording));
+        }
+        recorded.push(r);
+        unrecorded.push(u);
+        less.push(l);
+    }
+    println!("{label:<38} half of the blocks recorded ({runs} runs)  {}", comparison(("not", &unrecorded), ("recorded", &recorded)));
+    println!("{label:<38}   the recorded steps, their own recording work taken out  {}", comparison(("less", &less), ("recorded", &recorded)));
+    println!("{label:<38}   the rest: steps that do not record against the recorded ones without that work  {}", comparison(("not", &unrecorded), ("less", &less)));
+}
+
+/// Part `recording`, way 2: whole runs recording or not.
+fn compare_whole_runs(p: &Prepared, job: &Job, label: &str, out: &Path, steps: usize) {
+    let count = |runs: &[Vec<f64>]| runs.iter().map(Vec::len).sum::<usize>();
+    // Alternating runs, so that a change in the machine's load
+    // affects both conditions alike; the k-th runs of both form a pair.
+    let (mut off, mut on): (Vec<Vec<f64>>, Vec<Vec<f64>>) = (Vec::new(), Vec::new());
+    let (mut width, mut runs, mut dropped, mut misses, mut last) = (0, 0, 0, 0, None);
+    let mut taken = [Interrupts::default(), Interrupts::default()];
+    while (count(&off) < steps || count(&on) < steps) && runs < 400 * steps.div_ceil(20_000) {
+        for (record, into) in [(false, &mut off), (true, &mut on)] {
+            let (s, w, interrupts) = real_run_counted(p, job, record.then_some(out), true, SpinMode::Auto, &recorder_config(), true);
+            taken[usize::from(record)].add(&interrupts);
+            into.push(samples(&s));
+            width = w;
+            runs += 1;
+            dropped += s.dropped_records;
+            misses += s.rig.as_ref().map_or(0, |r| r.deadline_misses);
+            last = Some(s);
+        }
+        if last.as_ref().is_some_and(|s| s.steps == 0) {
+            break;
+        }
+    }
+    println!(
+        "{label:<38} whole runs alternating, {width:>4} values/step  {} | {runs} runs, {dropped} records dropped, {misses} deadlines missed{}",
+        comparison(("off", &off), ("on", &on)),
+        last.as_ref().map(ended).unwrap_or_default()
+    );
+    println!(
+        "{label:<38}   interrupts of the loop's CPU per 1000 steps: off {} | on {}",
+        taken[0].per_1000(count(&off)),
+        taken[1].per_1000(count(&on))
+    );
 }
 
 /// Median, p99 and max of both sets of runs' pooled steps, and the ratio
