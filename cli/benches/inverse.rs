@@ -20,8 +20,8 @@ use hilc_compiler::{CompiledModel, Stage};
 use hilc_runtime::forward::Evaluator;
 use hilc_runtime::inverse::InverseDynamics;
 use hilc_runtime::inverse_run::InverseRun;
-use hilc_runtime::reactions::Reactions;
 use hilc_runtime::optimize::{ClarabelReference, MuscleModel, MuscleSolution};
+use hilc_runtime::reactions::Reactions;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -33,7 +33,12 @@ fn quantiles(mut ns: Vec<f64>) -> (f64, f64, f64) {
 
 fn row(what: &str, ns: Vec<f64>) {
     let (m, p, x) = quantiles(ns);
-    println!("  {what:<28} median {:>8.2} µs   p99 {:>8.2} µs   max {:>8.2} µs", m * 1e-3, p * 1e-3, x * 1e-3);
+    println!(
+        "  {what:<28} median {:>8.2} µs   p99 {:>8.2} µs   max {:>8.2} µs",
+        m * 1e-3,
+        p * 1e-3,
+        x * 1e-3
+    );
 }
 
 /// thr_hip with `extra` more muscles: copies of the first ones, every point
@@ -45,11 +50,16 @@ fn augmented(extra: usize) -> PathBuf {
     let mut taken = 0;
     let mut rest = text.as_str();
     while taken < extra {
-        let Some(start) = rest.find("\n  muscle ") else { break };
+        let Some(start) = rest.find("\n  muscle ") else {
+            break;
+        };
         let block = &rest[start + 1..];
         let end = block.find("\n  }\n").expect("muscle block end") + 4;
         let muscle = &block[..end];
-        let name = muscle["  muscle ".len()..].split_whitespace().next().expect("name");
+        let name = muscle["  muscle ".len()..]
+            .split_whitespace()
+            .next()
+            .expect("name");
         let mut copy = muscle.replacen(&format!("muscle {name} "), &format!("muscle {name}_b "), 1);
         // Move every point: `[x, y, z] m` → `[x + 0.005, y, z] m`.
         let mut out = String::new();
@@ -84,17 +94,34 @@ fn augmented(extra: usize) -> PathBuf {
 fn bench(label: &str, cm: &CompiledModel, run: &InverseRun, rounds: usize) {
     let f = cm.free_count();
     let n = cm.layout().muscles.len();
-    println!("{label}: f = {f}, n = {n} muscles, b_c = {}, b_z = {}", cm.constraint_count(), cm.names().measured_coords.len());
+    println!(
+        "{label}: f = {f}, n = {n} muscles, b_c = {}, b_z = {}",
+        cm.constraint_count(),
+        cm.names().measured_coords.len()
+    );
     let mut data = cm.new_data();
     let mut evaluator = Evaluator::Jit;
     data.set_q(&run.rest);
     let mut solver = InverseDynamics::new(cm, &mut data, &mut evaluator);
-    let weights: Vec<f64> = cm.layout().muscles.iter().map(|m| data.slice(m.weight)[0]).collect();
-    let mut clarabel = ClarabelReference::new(&MuscleModel::new(f, n, &weights, None).expect("weights"));
+    let weights: Vec<f64> = cm
+        .layout()
+        .muscles
+        .iter()
+        .map(|m| data.slice(m.weight)[0])
+        .collect();
+    let mut clarabel =
+        ClarabelReference::new(&MuscleModel::new(f, n, &weights, None).expect("weights"));
     let mut reference = MuscleSolution::new(f, n);
     let applied = vec![0.0; f];
-    let (mut whole, mut model, mut stage1, mut stage2, mut reactions, mut iterations, mut clarabel_ns) =
-        (vec![], vec![], vec![], vec![], vec![], vec![], vec![]);
+    let (
+        mut whole,
+        mut model,
+        mut stage1,
+        mut stage2,
+        mut reactions,
+        mut iterations,
+        mut clarabel_ns,
+    ) = (vec![], vec![], vec![], vec![], vec![], vec![], vec![]);
     let mut completed = Reactions::new(cm);
     let mut outputs = Vec::new();
     let (mut clarabel_iterations, mut max_gap) = (Vec::new(), 0.0f64);
@@ -106,17 +133,26 @@ fn bench(label: &str, cm: &CompiledModel, run: &InverseRun, rounds: usize) {
             run.motion.row_into(i, &mut mq, &mut mqd, &mut mqdd);
             for k in 0..f {
                 let on = run.motion.prescribed(k);
-                (q[k], qd[k], qdd[k]) = if on { (mq[k], mqd[k], mqdd[k]) } else { (run.rest[k], 0.0, 0.0) };
+                (q[k], qd[k], qdd[k]) = if on {
+                    (mq[k], mqd[k], mqdd[k])
+                } else {
+                    (run.rest[k], 0.0, 0.0)
+                };
             }
             data.set_time(run.motion.time(i));
             data.set_q(&q);
             data.set_qd(&qd);
             data.set_qdd(&qdd);
             let started = Instant::now();
-            let step = solver.step(cm, &mut data, &mut evaluator, &applied).expect("solves");
+            let step = solver
+                .step(cm, &mut data, &mut evaluator, &applied)
+                .expect("solves");
             whole.push(started.elapsed().as_secs_f64() * 1e9);
             iterations.push(f64::from(step.recruitment.iterations));
-            let (activations, torques) = (step.recruitment.activations.clone(), step.muscle_torques.clone());
+            let (activations, torques) = (
+                step.recruitment.activations.clone(),
+                step.muscle_torques.clone(),
+            );
             let (forces, multipliers) = (step.muscle_forces.clone(), step.multipliers.clone());
             let t = solver.last_timing();
             // What only a recorded step of a run adds: the outputs.
@@ -130,7 +166,10 @@ fn bench(label: &str, cm: &CompiledModel, run: &InverseRun, rounds: usize) {
             reactions.push(t.reactions);
             if round == 0 {
                 for (j, slots) in cm.layout().muscles.iter().enumerate() {
-                    let (arms, fmax) = (data.slice(slots.moment_arms), data.slice(slots.max_force)[0]);
+                    let (arms, fmax) = (
+                        data.slice(slots.moment_arms),
+                        data.slice(slots.max_force)[0],
+                    );
                     for k in 0..f {
                         r[k * n + j] = arms[k] * fmax;
                     }
@@ -139,7 +178,11 @@ fn bench(label: &str, cm: &CompiledModel, run: &InverseRun, rounds: usize) {
                 clarabel.solve(&r, &torques, &mut reference);
                 clarabel_ns.push(started.elapsed().as_secs_f64() * 1e9);
                 clarabel_iterations.push(f64::from(reference.iterations));
-                let gap = activations.iter().zip(&reference.activations).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+                let gap = activations
+                    .iter()
+                    .zip(&reference.activations)
+                    .map(|(a, b)| (a - b).abs())
+                    .fold(0.0, f64::max);
                 max_gap = max_gap.max(gap);
             }
         }
@@ -153,7 +196,9 @@ fn bench(label: &str, cm: &CompiledModel, run: &InverseRun, rounds: usize) {
     row("stage 2, Clarabel", clarabel_ns);
     let (im, ip, ix) = quantiles(iterations);
     let (cm_, cp, cx) = quantiles(clarabel_iterations);
-    println!("  iterations per step: active set median {im} p99 {ip} max {ix}; Clarabel median {cm_} p99 {cp} max {cx}");
+    println!(
+        "  iterations per step: active set median {im} p99 {ip} max {ix}; Clarabel median {cm_} p99 {cp} max {cx}"
+    );
     println!("  largest |a_active_set − a_Clarabel| over the motion: {max_gap:.2e}");
 }
 
@@ -161,9 +206,15 @@ fn main() {
     let quick = std::env::var_os("HILC_BENCH_QUICK").is_some();
     let rounds = if quick { 3 } else { 50 };
     let models = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models");
-    for (label, path) in [("thr_hip walk_single_support", models.join("thr_hip.hil")), ("thr_hip + 21 muscles", augmented(21))] {
-        let prepared = prepare(&path, Some("walk_single_support"), &[]).unwrap_or_else(|f| panic!("{}", f.message));
-        let Job::Inverse(run) = &prepared.job else { panic!("an inverse scenario") };
+    for (label, path) in [
+        ("thr_hip walk_single_support", models.join("thr_hip.hil")),
+        ("thr_hip + 21 muscles", augmented(21)),
+    ] {
+        let prepared = prepare(&path, Some("walk_single_support"), &[])
+            .unwrap_or_else(|f| panic!("{}", f.message));
+        let Job::Inverse(run) = &prepared.job else {
+            panic!("an inverse scenario")
+        };
         bench(label, &prepared.compiled, run, rounds);
     }
 }

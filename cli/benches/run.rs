@@ -63,14 +63,21 @@ use hilc_runtime::motion::Table;
 use hilc_runtime::realtime::{CpuSetAside, DEFAULT_PRIORITY, RealTime, SpinMode};
 use hilc_runtime::record::{Compression, RecorderConfig, start_deriving};
 use hilc_runtime::rig::coupling::{Coupling, Sequence};
-use hilc_runtime::run::{ForwardRun, Pacing, Progress, RecordSteps, RunSummary, StepTimes, StopReason, rig_topics, run_forward_coupled, topics};
+use hilc_runtime::run::{
+    ForwardRun, Pacing, Progress, RecordSteps, RunSummary, StepTimes, StopReason, rig_topics,
+    run_forward_coupled, topics,
+};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
-const INTEGRATORS: [Integrator; 4] =
-    [Integrator::Euler, Integrator::SemiImplicitEuler, Integrator::Rk4, Integrator::LinearImplicitEuler];
+const INTEGRATORS: [Integrator; 4] = [
+    Integrator::Euler,
+    Integrator::SemiImplicitEuler,
+    Integrator::Rk4,
+    Integrator::LinearImplicitEuler,
+];
 
 /// Median, p99 and max of `ns`.
 fn quantiles(mut ns: Vec<f64>) -> (f64, f64, f64) {
@@ -94,7 +101,9 @@ fn models() -> Vec<PathBuf> {
 }
 
 fn file_name(path: &Path) -> String {
-    path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default()
+    path.file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default()
 }
 
 /// Every scenario of a shipped model: (model file, scenario name, names a rig).
@@ -114,7 +123,15 @@ fn scenarios() -> Vec<(PathBuf, String, bool)> {
 /// to the per-step stages).
 fn prepared(path: &Path, scenario: &str) -> Prepared {
     let mut p = prepare(path, Some(scenario), &[]).unwrap_or_else(|f| panic!("{}", f.message));
-    p.compiled = std::sync::Arc::new(compile_with(&p.loaded.model, &CompileOptions { force_jacobians: true }).expect("compiles"));
+    p.compiled = std::sync::Arc::new(
+        compile_with(
+            &p.loaded.model,
+            &CompileOptions {
+                force_jacobians: true,
+            },
+        )
+        .expect("compiles"),
+    );
     p
 }
 
@@ -157,10 +174,18 @@ fn step_times(cm: &CompiledModel, integrator: Integrator, steps: usize) -> Vec<f
 
 /// `Simulation::step` alone, from the model's initial pose.
 fn report_step(steps: usize) {
-    println!("== `Simulation::step` alone per model and integrator ({steps} steps of 1 ms from the initial pose)");
+    println!(
+        "== `Simulation::step` alone per model and integrator ({steps} steps of 1 ms from the initial pose)"
+    );
     for path in models() {
         let loaded = load_model(&path, &[]).unwrap_or_else(|f| panic!("{}", f.message));
-        let cm = compile_with(&loaded.model, &CompileOptions { force_jacobians: true }).expect("compiles");
+        let cm = compile_with(
+            &loaded.model,
+            &CompileOptions {
+                force_jacobians: true,
+            },
+        )
+        .expect("compiles");
         for integrator in INTEGRATORS {
             let times = step_times(&cm, integrator, steps);
             let n = times.len();
@@ -172,7 +197,11 @@ fn report_step(steps: usize) {
                 us(median),
                 us(p99),
                 us(max),
-                if n < steps { format!("  [the dynamics failed after {n} steps]") } else { String::new() }
+                if n < steps {
+                    format!("  [the dynamics failed after {n} steps]")
+                } else {
+                    String::new()
+                }
             );
         }
     }
@@ -192,23 +221,47 @@ impl Interrupts {
     /// The counts of `cpu` so far (empty where `/proc/interrupts` is not).
     fn of(cpu: usize) -> Interrupts {
         let mut counts = std::collections::BTreeMap::new();
-        let Ok(text) = std::fs::read_to_string("/proc/interrupts") else { return Interrupts(counts) };
+        let Ok(text) = std::fs::read_to_string("/proc/interrupts") else {
+            return Interrupts(counts);
+        };
         let mut lines = text.lines();
-        let Some(header) = lines.next() else { return Interrupts(counts) };
-        let Some(column) = header.split_whitespace().position(|c| c == format!("CPU{cpu}")) else { return Interrupts(counts) };
+        let Some(header) = lines.next() else {
+            return Interrupts(counts);
+        };
+        let Some(column) = header
+            .split_whitespace()
+            .position(|c| c == format!("CPU{cpu}"))
+        else {
+            return Interrupts(counts);
+        };
         for line in lines {
-            let Some((label, rest)) = line.split_once(':') else { continue };
-            let Some(Ok(n)) = rest.split_whitespace().nth(column).map(str::parse::<u64>) else { continue };
+            let Some((label, rest)) = line.split_once(':') else {
+                continue;
+            };
+            let Some(Ok(n)) = rest.split_whitespace().nth(column).map(str::parse::<u64>) else {
+                continue;
+            };
             let label = label.trim();
-            let key = if label.parse::<u32>().is_ok() { "dev" } else { label };
+            let key = if label.parse::<u32>().is_ok() {
+                "dev"
+            } else {
+                label
+            };
             *counts.entry(key.to_string()).or_default() += n;
         }
         // Time the CPU spent stolen by the host, in interrupts and softirqs
         // (/proc/stat, in 10 ms ticks), as ms.
         if let Ok(stat) = std::fs::read_to_string("/proc/stat") {
             let label = format!("cpu{cpu}");
-            if let Some(line) = stat.lines().find(|l| l.split_whitespace().next() == Some(label.as_str())) {
-                let v: Vec<u64> = line.split_whitespace().skip(1).filter_map(|x| x.parse().ok()).collect();
+            if let Some(line) = stat
+                .lines()
+                .find(|l| l.split_whitespace().next() == Some(label.as_str()))
+            {
+                let v: Vec<u64> = line
+                    .split_whitespace()
+                    .skip(1)
+                    .filter_map(|x| x.parse().ok())
+                    .collect();
                 for (key, i) in [("irq_ms", 5), ("softirq_ms", 6), ("steal_ms", 7)] {
                     if let Some(&ticks) = v.get(i) {
                         counts.insert(key.to_string(), ticks * 10);
@@ -221,7 +274,17 @@ impl Interrupts {
 
     /// What `self` took more than `before`.
     fn since(&self, before: &Interrupts) -> Interrupts {
-        Interrupts(self.0.iter().map(|(k, &n)| (k.clone(), n.saturating_sub(before.0.get(k).copied().unwrap_or(0)))).collect())
+        Interrupts(
+            self.0
+                .iter()
+                .map(|(k, &n)| {
+                    (
+                        k.clone(),
+                        n.saturating_sub(before.0.get(k).copied().unwrap_or(0)),
+                    )
+                })
+                .collect(),
+        )
     }
 
     fn add(&mut self, other: &Interrupts) {
@@ -233,8 +296,17 @@ impl Interrupts {
     /// The kinds taken, per 1000 steps of `steps`.
     fn per_1000(&self, steps: usize) -> String {
         let per = |n: u64| n as f64 * 1000.0 / steps.max(1) as f64;
-        let kinds: Vec<String> = self.0.iter().filter(|&(_, &n)| n > 0).map(|(k, &n)| format!("{k} {:.1}", per(n))).collect();
-        if kinds.is_empty() { "none".into() } else { kinds.join(" ") }
+        let kinds: Vec<String> = self
+            .0
+            .iter()
+            .filter(|&(_, &n)| n > 0)
+            .map(|(k, &n)| format!("{k} {:.1}", per(n)))
+            .collect();
+        if kinds.is_empty() {
+            "none".into()
+        } else {
+            kinds.join(" ")
+        }
     }
 }
 
@@ -242,8 +314,15 @@ impl Interrupts {
 /// `default_coupling` opens it from `p`), recording every topic to `out`
 /// when given; paced (`realtime`) as `hilc run --spin` does for `spin`.
 /// Returns the summary and the values recorded per step.
-fn real_run(p: &Prepared, job: &Job, out: Option<&Path>, realtime: bool, spin: SpinMode) -> (RunSummary, usize) {
-    let (summary, width, _) = real_run_counted(p, job, out, realtime, spin, &recorder_config(), false);
+fn real_run(
+    p: &Prepared,
+    job: &Job,
+    out: Option<&Path>,
+    realtime: bool,
+    spin: SpinMode,
+) -> (RunSummary, usize) {
+    let (summary, width, _) =
+        real_run_counted(p, job, out, realtime, spin, &recorder_config(), false);
     (summary, width)
 }
 
@@ -254,10 +333,22 @@ fn real_run(p: &Prepared, job: &Job, out: Option<&Path>, realtime: bool, spin: S
 /// runs the loop for seconds before its first step, so that the steps
 /// counted find the loop's and the writer's code and data as a session's
 /// steps do, not cold from setting the recording up.
-fn real_run_counted(p: &Prepared, job: &Job, out: Option<&Path>, realtime: bool, spin: SpinMode, config: &RecorderConfig, warm_up: bool) -> (RunSummary, usize, Interrupts) {
+fn real_run_counted(
+    p: &Prepared,
+    job: &Job,
+    out: Option<&Path>,
+    realtime: bool,
+    spin: SpinMode,
+    config: &RecorderConfig,
+    warm_up: bool,
+) -> (RunSummary, usize, Interrupts) {
     // As `hilc run` does for a paced run: a CPU for the loop, taken before
     // the writer starts.
-    let aside = if realtime { CpuSetAside::take(None) } else { None };
+    let aside = if realtime {
+        CpuSetAside::take(None)
+    } else {
+        None
+    };
     let mut coupling = default_coupling(p).unwrap_or_else(|f| panic!("{}", f.message));
     let mut topics = match job {
         Job::Forward(_) => topics(&p.compiled, &p.units),
@@ -267,8 +358,15 @@ fn real_run_counted(p: &Prepared, job: &Job, out: Option<&Path>, realtime: bool,
         topics.extend(rig_topics(c));
     }
     // `/rig_sequence` is written only during start-up and stop.
-    let width = topics.iter().filter(|t| t.name != "/rig_sequence").map(|t| t.fields.len()).sum();
-    let mut recorder = out.map(|path| start_deriving(path, topics, p.metadata.clone(), config.clone(), p.derive()).expect("recorder"));
+    let width = topics
+        .iter()
+        .filter(|t| t.name != "/rig_sequence")
+        .map(|t| t.fields.len())
+        .sum();
+    let mut recorder = out.map(|path| {
+        start_deriving(path, topics, p.metadata.clone(), config.clone(), p.derive())
+            .expect("recorder")
+    });
     if recorder.is_some() {
         // In a session the rig's start-up sequence (tare, approach, load,
         // settle) takes seconds, while the writer writes the file's header,
@@ -281,7 +379,8 @@ fn real_run_counted(p: &Prepared, job: &Job, out: Option<&Path>, realtime: bool,
     let mut sink = recorder.as_mut().map(|(_, s)| s);
     // As `hilc run` does for a paced run: after the writer is started, on
     // the loop's thread only, left after the loop.
-    let rt = realtime.then(|| RealTime::enter(DEFAULT_PRIORITY, aside.as_ref().map(CpuSetAside::cpu)));
+    let rt =
+        realtime.then(|| RealTime::enter(DEFAULT_PRIORITY, aside.as_ref().map(CpuSetAside::cpu)));
     let paced = |c: &mut Coupling| {
         if let Some(rt) = &rt {
             let cycle = std::time::Duration::from_secs_f64(c.binding().setup.cycle);
@@ -292,18 +391,38 @@ fn real_run_counted(p: &Prepared, job: &Job, out: Option<&Path>, realtime: bool,
         let mut rig = default_coupling(p).unwrap_or_else(|f| panic!("{}", f.message));
         rig.as_mut().map(paced);
         let _ = match job {
-            Job::Forward(run) => run_forward_coupled(&p.compiled, run, rig.as_mut(), sink.as_deref_mut(), &stop, &progress),
-            Job::Inverse(run) => run_inverse_coupled(&p.compiled, run, rig.as_mut(), sink.as_deref_mut(), &stop, &progress),
+            Job::Forward(run) => run_forward_coupled(
+                &p.compiled,
+                run,
+                rig.as_mut(),
+                sink.as_deref_mut(),
+                &stop,
+                &progress,
+            ),
+            Job::Inverse(run) => run_inverse_coupled(
+                &p.compiled,
+                run,
+                rig.as_mut(),
+                sink.as_deref_mut(),
+                &stop,
+                &progress,
+            ),
         };
     }
     coupling.as_mut().map(paced);
     let cpu = aside.as_ref().map(CpuSetAside::cpu);
     let before = cpu.map(Interrupts::of).unwrap_or_default();
     let summary = match job {
-        Job::Forward(run) => run_forward_coupled(&p.compiled, run, coupling.as_mut(), sink, &stop, &progress),
-        Job::Inverse(run) => run_inverse_coupled(&p.compiled, run, coupling.as_mut(), sink, &stop, &progress),
+        Job::Forward(run) => {
+            run_forward_coupled(&p.compiled, run, coupling.as_mut(), sink, &stop, &progress)
+        }
+        Job::Inverse(run) => {
+            run_inverse_coupled(&p.compiled, run, coupling.as_mut(), sink, &stop, &progress)
+        }
     };
-    let interrupts = cpu.map(|c| Interrupts::of(c).since(&before)).unwrap_or_default();
+    let interrupts = cpu
+        .map(|c| Interrupts::of(c).since(&before))
+        .unwrap_or_default();
     drop(rt);
     drop(aside);
     if let Some((recorder, sink)) = recorder {
@@ -326,13 +445,21 @@ fn samples(s: &RunSummary) -> Vec<f64> {
 /// The values of a step-time histogram, as [`samples`].
 fn histogram_samples(t: &StepTimes) -> Vec<f64> {
     let n = t.count();
-    (1..=n).map(|j| t.quantile((j as f64 - 0.5) / n as f64)).collect()
+    (1..=n)
+        .map(|j| t.quantile((j as f64 - 0.5) / n as f64))
+        .collect()
 }
 
 /// Runs `job` until at least `steps` steps are done (a run that stops early
 /// is run again, at most `max_runs` times); the pooled step times, the
 /// values recorded per step, the number of runs and the last summary.
-fn pooled(p: &Prepared, job: &Job, out: Option<&Path>, steps: usize, max_runs: usize) -> (Vec<f64>, usize, usize, RunSummary) {
+fn pooled(
+    p: &Prepared,
+    job: &Job,
+    out: Option<&Path>,
+    steps: usize,
+    max_runs: usize,
+) -> (Vec<f64>, usize, usize, RunSummary) {
     let mut times = Vec::new();
     let mut runs = 0;
     loop {
@@ -368,7 +495,16 @@ fn report_real_loop(scratch: &Scratch, steps: usize) {
         let jobs: Vec<(&str, Job)> = match &p.job {
             Job::Forward(run) => INTEGRATORS
                 .iter()
-                .map(|&i| (i.name(), Job::Forward(ForwardRun { integrator: i, duration: steps as f64 * run.step, ..run.clone() })))
+                .map(|&i| {
+                    (
+                        i.name(),
+                        Job::Forward(ForwardRun {
+                            integrator: i,
+                            duration: steps as f64 * run.step,
+                            ..run.clone()
+                        }),
+                    )
+                })
                 .collect(),
             Job::Inverse(run) => vec![("inverse dynamics", Job::Inverse(run.clone()))],
         };
@@ -436,14 +572,21 @@ fn realtime_settings() -> String {
         println!("real-time settings: {problem}");
     }
     let cycle = std::time::Duration::from_millis(1);
-    format!("{}, spinning the last {} µs of each 1 ms cycle", rt.describe(), rt.spin(SpinMode::Auto, cycle).as_micros())
+    format!(
+        "{}, spinning the last {} µs of each 1 ms cycle",
+        rt.describe(),
+        rt.spin(SpinMode::Auto, cycle).as_micros()
+    )
 }
 
 /// The recorder's settings: the default, or chunks left uncompressed with
 /// `HILC_BENCH_COMPRESSION=none`.
 fn recorder_config() -> RecorderConfig {
     match std::env::var("HILC_BENCH_COMPRESSION").as_deref() {
-        Ok("none") => RecorderConfig { compression: Compression::None, ..RecorderConfig::default() },
+        Ok("none") => RecorderConfig {
+            compression: Compression::None,
+            ..RecorderConfig::default()
+        },
         _ => RecorderConfig::default(),
     }
 }
@@ -477,13 +620,24 @@ fn paced_at_1khz(path: &Path, scenario: &str) -> (Prepared, Job) {
         b.real_time = true;
         b.sequence = Sequence::immediate();
         let l = &mut b.limits;
-        for rate in [&mut l.max_angular_rate, &mut l.max_linear_rate, &mut l.max_force_rate, &mut l.max_torque_rate] {
+        for rate in [
+            &mut l.max_angular_rate,
+            &mut l.max_linear_rate,
+            &mut l.max_force_rate,
+            &mut l.max_torque_rate,
+        ] {
             *rate *= scale;
         }
     }
     let job = match &p.job {
-        Job::Forward(run) => Job::Forward(ForwardRun { pacing: Pacing::RealTime, ..run.clone() }),
-        Job::Inverse(run) => Job::Inverse(InverseRun { pacing: Pacing::RealTime, ..run.clone() }),
+        Job::Forward(run) => Job::Forward(ForwardRun {
+            pacing: Pacing::RealTime,
+            ..run.clone()
+        }),
+        Job::Inverse(run) => Job::Inverse(InverseRun {
+            pacing: Pacing::RealTime,
+            ..run.clone()
+        }),
     };
     (p, job)
 }
@@ -491,7 +645,10 @@ fn paced_at_1khz(path: &Path, scenario: &str) -> (Prepared, Job) {
 /// Part `recording`: recording on vs. off in the real loop paced at 1 kHz.
 fn report_recording_effect(scratch: &Scratch, steps: usize) {
     let settings = realtime_settings();
-    let block = std::env::var("HILC_BENCH_BLOCK").ok().and_then(|v| v.parse().ok()).unwrap_or(64u32);
+    let block = std::env::var("HILC_BENCH_BLOCK")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(64u32);
     println!(
         "== effect of recording on the real loop at 1 kHz, every scenario with a rig (the coupling's real-time pacing with the cycle set to 1 ms, one model step per cycle; the scenario's sim rig, no start-up sequence; the loop's thread as `hilc run` sets it for a paced run: {settings}; the writer an ordinary thread at nice 10), two ways, each until both conditions have at least {steps} steps: (1) runs recording every topic in about half of their blocks of {block} steps, each block chosen at random (an alternation would not do: the kernel's 250 Hz tick falls on every fourth cycle at one phase, so on one parity of steps for a whole run), with chunks closed by size only so that the writer works in the recorded blocks and is idle in the others, in pairs of runs recording complementary blocks (both sets then hold the same steps of the scenario): the steps that record against those that do not, each as the step before (a step after a recorded one may share the machine with the writer still at work, one that starts recording finds it idle: both left out) — the whole effect, the writer's work included, with the machine's changes of load shared by both — then the recorded steps against themselves less their own recording work (the outputs only a recording needs and the pushes, timed in the step at two clock reads, taken in every step alike and by runs outside the bench not at all) and the steps that do not record against those (what is left: the writer's work next to the loop, recording's effect on caches); (2) runs recording every topic alternating with runs recording nothing, each after a run of its own condition to warm up (as a session's rig start-up sequence runs the loop for seconds before its first step), with the interrupts the loop's CPU took. The ratio of the pooled p99 with a 90 % interval from resampling the pairs (the two sets of a pair of runs, or a run and the next); target: p99 on / off < 1.05"
     );
@@ -514,7 +671,10 @@ fn compare_blocks(p: &Prepared, job: &Job, label: &str, out: &Path, block: u32, 
     // Chunks closed when full only, not after a time: a chunk left open at
     // the end of a recorded block would otherwise be closed by the writer
     // in a block that records nothing.
-    let by_size = RecorderConfig { flush_interval: std::time::Duration::from_secs(3600), ..recorder_config() };
+    let by_size = RecorderConfig {
+        flush_interval: std::time::Duration::from_secs(3600),
+        ..recorder_config()
+    };
     let count = |runs: &[Vec<f64>]| runs.iter().map(Vec::len).sum::<usize>();
     // Within runs: about half of the blocks record, the others do
     // not — the same machine, the same moments. Runs come in pairs
@@ -522,18 +682,41 @@ fn compare_blocks(p: &Prepared, job: &Job, label: &str, out: &Path, block: u32, 
     // steps of the scenario (an inverse run's step time follows its
     // motion); each pair's two sets form a pair for the bootstrap.
     let half = |seed: u64, complement: bool| {
-        let record_steps = RecordSteps::Blocks { len: block, seed, complement };
+        let record_steps = RecordSteps::Blocks {
+            len: block,
+            seed,
+            complement,
+        };
         match job {
-            Job::Forward(run) => Job::Forward(ForwardRun { record_steps, time_recording: true, ..run.clone() }),
-            Job::Inverse(run) => Job::Inverse(InverseRun { record_steps, time_recording: true, ..run.clone() }),
+            Job::Forward(run) => Job::Forward(ForwardRun {
+                record_steps,
+                time_recording: true,
+                ..run.clone()
+            }),
+            Job::Inverse(run) => Job::Inverse(InverseRun {
+                record_steps,
+                time_recording: true,
+                ..run.clone()
+            }),
         }
     };
-    let (mut unrecorded, mut recorded, mut less): (Vec<Vec<f64>>, Vec<Vec<f64>>, Vec<Vec<f64>>) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut unrecorded, mut recorded, mut less): (Vec<Vec<f64>>, Vec<Vec<f64>>, Vec<Vec<f64>>) =
+        (Vec::new(), Vec::new(), Vec::new());
     let mut runs = 0;
-    'pairs: while (count(&unrecorded) < steps || count(&recorded) < steps) && runs < 200 * steps.div_ceil(20_000) {
+    'pairs: while (count(&unrecorded) < steps || count(&recorded) < steps)
+        && runs < 200 * steps.div_ceil(20_000)
+    {
         let (mut r, mut u, mut l) = (Vec::new(), Vec::new(), Vec::new());
         for complement in [false, true] {
-            let (s, _, _) = real_run_counted(p, &half(runs as u64 / 2, complement), Some(out), true, SpinMode::Auto, &by_size, false);
+            let (s, _, _) = real_run_counted(
+                p,
+                &half(runs as u64 / 2, complement),
+                Some(out),
+                true,
+                SpinMode::Auto,
+                &by_size,
+                false,
+            );
             runs += 1;
             if s.steps < 2 {
                 break 'pairs;
@@ -546,9 +729,18 @@ fn compare_blocks(p: &Prepared, job: &Job, label: &str, out: &Path, block: u32, 
         unrecorded.push(u);
         less.push(l);
     }
-    println!("{label:<38} half of the blocks recorded ({runs} runs)  {}", comparison(("not", &unrecorded), ("recorded", &recorded)));
-    println!("{label:<38}   the recorded steps, their own recording work taken out  {}", comparison(("less", &less), ("recorded", &recorded)));
-    println!("{label:<38}   the rest: steps that do not record against the recorded ones without that work  {}", comparison(("not", &unrecorded), ("less", &less)));
+    println!(
+        "{label:<38} half of the blocks recorded ({runs} runs)  {}",
+        comparison(("not", &unrecorded), ("recorded", &recorded))
+    );
+    println!(
+        "{label:<38}   the recorded steps, their own recording work taken out  {}",
+        comparison(("less", &less), ("recorded", &recorded))
+    );
+    println!(
+        "{label:<38}   the rest: steps that do not record against the recorded ones without that work  {}",
+        comparison(("not", &unrecorded), ("less", &less))
+    );
 }
 
 /// Part `recording`, way 2: whole runs recording or not.
@@ -561,7 +753,15 @@ fn compare_whole_runs(p: &Prepared, job: &Job, label: &str, out: &Path, steps: u
     let mut taken = [Interrupts::default(), Interrupts::default()];
     while (count(&off) < steps || count(&on) < steps) && runs < 400 * steps.div_ceil(20_000) {
         for (record, into) in [(false, &mut off), (true, &mut on)] {
-            let (s, w, interrupts) = real_run_counted(p, job, record.then_some(out), true, SpinMode::Auto, &recorder_config(), true);
+            let (s, w, interrupts) = real_run_counted(
+                p,
+                job,
+                record.then_some(out),
+                true,
+                SpinMode::Auto,
+                &recorder_config(),
+                true,
+            );
             taken[usize::from(record)].add(&interrupts);
             into.push(samples(&s));
             width = w;
@@ -590,7 +790,11 @@ fn compare_whole_runs(p: &Prepared, job: &Job, label: &str, out: &Path, steps: u
 /// of their p99 (`on` over `off`) with its interval, against the target.
 fn comparison(off: (&str, &[Vec<f64>]), on: (&str, &[Vec<f64>])) -> String {
     let ratio = p99_ratio(off.1, on.1).0;
-    format!("{} ({})", ratios(off, on), if ratio < 1.05 { "met" } else { "not met" })
+    format!(
+        "{} ({})",
+        ratios(off, on),
+        if ratio < 1.05 { "met" } else { "not met" }
+    )
 }
 
 /// Median, p99 and max of both sets of runs' pooled steps, and the ratio
@@ -599,9 +803,18 @@ fn ratios((off_name, off): (&str, &[Vec<f64>]), (on_name, on): (&str, &[Vec<f64>
     let (ratio, low, high) = p99_ratio(off, on);
     let describe = |runs: &[Vec<f64>]| {
         let (median, p99, max) = quantiles(runs.concat());
-        format!("median {:>7.2} µs p99 {:>7.2} µs max {:>8.2} µs", us(median), us(p99), us(max))
+        format!(
+            "median {:>7.2} µs p99 {:>7.2} µs max {:>8.2} µs",
+            us(median),
+            us(p99),
+            us(max)
+        )
     };
-    format!("{off_name}: {} | {on_name}: {} | p99 {on_name}/{off_name} {ratio:.3} [{low:.3}, {high:.3}]", describe(off), describe(on))
+    format!(
+        "{off_name}: {} | {on_name}: {} | p99 {on_name}/{off_name} {ratio:.3} [{low:.3}, {high:.3}]",
+        describe(off),
+        describe(on)
+    )
 }
 
 /// Part `spin`: how the paced loop's wait changes its steps (`hilc run
@@ -617,8 +830,13 @@ fn report_spin(scratch: &Scratch, steps: usize) {
         let (p, job) = paced_at_1khz(&path, &scenario);
         let (mut short, mut long): (Vec<Vec<f64>>, Vec<Vec<f64>>) = (Vec::new(), Vec::new());
         let (mut misses, mut runs, mut last) = ([0u64; 2], 0, None);
-        'runs: while (count(&short) < steps || count(&long) < steps) && runs < 400 * steps.div_ceil(20_000) {
-            for (k, (mode, into)) in [(SpinMode::Short, &mut short), (SpinMode::Long, &mut long)].into_iter().enumerate() {
+        'runs: while (count(&short) < steps || count(&long) < steps)
+            && runs < 400 * steps.div_ceil(20_000)
+        {
+            for (k, (mode, into)) in [(SpinMode::Short, &mut short), (SpinMode::Long, &mut long)]
+                .into_iter()
+                .enumerate()
+            {
                 let (s, _) = real_run(&p, &job, Some(out.as_path()), true, mode);
                 into.push(samples(&s));
                 misses[k] += s.rig.as_ref().map_or(0, |r| r.deadline_misses);
@@ -655,23 +873,59 @@ struct RunReport {
 
 fn hilc_run(file: &Path, scenario: &str, rig: &str, out: &Path) -> Result<RunReport, String> {
     let result = Command::new(env!("CARGO_BIN_EXE_hilc"))
-        .args(["run", &file.to_string_lossy(), "--scenario", scenario, "--rig", rig, "--out", &out.to_string_lossy()])
+        .args([
+            "run",
+            &file.to_string_lossy(),
+            "--scenario",
+            scenario,
+            "--rig",
+            rig,
+            "--out",
+            &out.to_string_lossy(),
+        ])
         .output()
         .map_err(|e| format!("cannot start hilc: {e}"))?;
     let recorded_mb = std::fs::metadata(out).map_or(f64::NAN, |m| m.len() as f64 / 1e6);
     let _ = std::fs::remove_file(out);
     let text = String::from_utf8_lossy(&result.stdout);
-    let first = text.lines().next().ok_or_else(|| String::from_utf8_lossy(&result.stderr).lines().next().unwrap_or("no output").to_string())?;
+    let first = text.lines().next().ok_or_else(|| {
+        String::from_utf8_lossy(&result.stderr)
+            .lines()
+            .next()
+            .unwrap_or("no output")
+            .to_string()
+    })?;
     // `MODEL / SCENARIO: REASON after N steps, t = T s (…)`
-    let (head, rest) = first.rsplit_once(" after ").ok_or_else(|| first.to_string())?;
+    let (head, rest) = first
+        .rsplit_once(" after ")
+        .ok_or_else(|| first.to_string())?;
     let reason = head.split_once(": ").map_or("", |(_, r)| r);
-    let steps = rest.split_whitespace().next().and_then(|n| n.parse().ok()).ok_or_else(|| first.to_string())?;
-    let time = rest.split("t = ").nth(1).and_then(|t| t.split_whitespace().next()).and_then(|t| t.parse().ok()).unwrap_or(0.0);
+    let steps = rest
+        .split_whitespace()
+        .next()
+        .and_then(|n| n.parse().ok())
+        .ok_or_else(|| first.to_string())?;
+    let time = rest
+        .split("t = ")
+        .nth(1)
+        .and_then(|t| t.split_whitespace().next())
+        .and_then(|t| t.parse().ok())
+        .unwrap_or(0.0);
     let number_after = |prefix: &str, index: usize| {
-        text.lines().find(|l| l.starts_with(prefix)).and_then(|l| l.split_whitespace().nth(index)).and_then(|v| v.parse::<f64>().ok())
+        text.lines()
+            .find(|l| l.starts_with(prefix))
+            .and_then(|l| l.split_whitespace().nth(index))
+            .and_then(|v| v.parse::<f64>().ok())
     };
-    let peak_mb = number_after("peak resident memory:", 3).ok_or("no peak resident memory reported")?;
-    Ok(RunReport { steps, time, stopped: (reason != "completed").then(|| reason.to_string()), peak_mb, recorded_mb })
+    let peak_mb =
+        number_after("peak resident memory:", 3).ok_or("no peak resident memory reported")?;
+    Ok(RunReport {
+        steps,
+        time,
+        stopped: (reason != "completed").then(|| reason.to_string()),
+        peak_mb,
+        recorded_mb,
+    })
 }
 
 /// `text` with every `forward for EXPR;` statement lasting `factor` times
@@ -684,7 +938,10 @@ fn lengthen_forward(text: &str, factor: usize) -> String {
             (Some(_), Some(end)) => {
                 let indent = &line[..line.len() - body.len()];
                 let expr = &body["forward for ".len()..end];
-                out.push_str(&format!("{indent}forward for ({expr}) * {factor}{}", &body[end..]));
+                out.push_str(&format!(
+                    "{indent}forward for ({expr}) * {factor}{}",
+                    &body[end..]
+                ));
             }
             _ => out.push_str(line),
         }
@@ -702,7 +959,9 @@ fn lengthen_motion(text: &str, factor: usize) -> Option<String> {
     if n < 2 {
         return None;
     }
-    let columns: Vec<&[f64]> = (0..table.data_labels().len()).map(|j| table.column_at(j)).collect();
+    let columns: Vec<&[f64]> = (0..table.data_labels().len())
+        .map(|j| table.column_at(j))
+        .collect();
     let mut csv = table.labels().join(",");
     csv.push('\n');
     let span = times[n - 1] - times[0];
@@ -733,19 +992,31 @@ fn lengthen_motion(text: &str, factor: usize) -> Option<String> {
 fn lengthened(dir: &Path, path: &Path, scenario: &str, factor: usize) -> Result<PathBuf, String> {
     let loaded = load_model(path, &[]).map_err(|f| f.message)?;
     let model = &loaded.model;
-    let sc = model.scenarios.iter().find(|s| s.name == scenario).ok_or("no such scenario")?;
+    let sc = model
+        .scenarios
+        .iter()
+        .find(|s| s.name == scenario)
+        .ok_or("no such scenario")?;
     let mut text = std::fs::read_to_string(path).map_err(|e| e.to_string())?;
-    let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    let stem = path
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
     match &sc.kind {
         ScenarioKind::Forward { .. } => text = lengthen_forward(&text, factor),
         ScenarioKind::Inverse { motion } => {
             let mf = &model.motions[motion.index()];
             let quoted = format!("\"{}\"", mf.path);
             if !text.contains(&quoted) {
-                return Err(format!("the motion `{}` is not named in the model file itself", mf.name));
+                return Err(format!(
+                    "the motion `{}` is not named in the model file itself",
+                    mf.name
+                ));
             }
-            let motion_text = std::fs::read_to_string(&mf.resolved_path).map_err(|e| e.to_string())?;
-            let long = lengthen_motion(&motion_text, factor).ok_or("the motion file does not parse")?;
+            let motion_text =
+                std::fs::read_to_string(&mf.resolved_path).map_err(|e| e.to_string())?;
+            let long =
+                lengthen_motion(&motion_text, factor).ok_or("the motion file does not parse")?;
             let name = format!("{stem}-{}-long.csv", mf.name);
             std::fs::write(dir.join(&name), long).map_err(|e| e.to_string())?;
             text = text.replace(&quoted, &format!("\"{name}\""));
@@ -767,7 +1038,10 @@ fn report_memory(scratch: &Scratch, factor: usize) {
             r.peak_mb,
             r.steps,
             r.recorded_mb / (r.time / 60.0),
-            r.stopped.as_ref().map(|s| format!(" [{s}]")).unwrap_or_default()
+            r.stopped
+                .as_ref()
+                .map(|s| format!(" [{s}]"))
+                .unwrap_or_default()
         ),
         Err(e) => format!("failed: {e}"),
     };
@@ -777,7 +1051,10 @@ fn report_memory(scratch: &Scratch, factor: usize) {
         loop {
             let rig = rigs[rigs.len() - 1];
             let short = hilc_run(&path, &scenario, rig, &out);
-            let long = long_file.as_ref().map_err(Clone::clone).and_then(|f| hilc_run(f, &scenario, rig, &out));
+            let long = long_file
+                .as_ref()
+                .map_err(Clone::clone)
+                .and_then(|f| hilc_run(f, &scenario, rig, &out));
             let verdict = match (&short, &long) {
                 (Ok(s), Ok(l)) => {
                     let lengthened = l.steps as f64 >= 2.0 * s.steps as f64;
@@ -792,9 +1069,14 @@ fn report_memory(scratch: &Scratch, factor: usize) {
                     );
                     format!(
                         "< 64 MB {}; {}",
-                        if s.peak_mb.max(l.peak_mb) < 64.0 { "met" } else { "not met" },
+                        if s.peak_mb.max(l.peak_mb) < 64.0 {
+                            "met"
+                        } else {
+                            "not met"
+                        },
                         match (lengthened, flat) {
-                            (false, _) => "not lengthened: the longer run stopped as early".to_string(),
+                            (false, _) =>
+                                "not lengthened: the longer run stopped as early".to_string(),
                             (true, true) => format!("flat ({change})"),
                             (true, false) => format!("grows ({change})"),
                         }
@@ -802,8 +1084,20 @@ fn report_memory(scratch: &Scratch, factor: usize) {
                 }
                 _ => String::new(),
             };
-            let label = format!("{} / {scenario}{}", file_name(&path), if rig == "sim" { String::new() } else { format!(", --rig {rig}") });
-            println!("{label:<44} as written {} | {factor}× longer {} | {verdict}", show(&short), show(&long));
+            let label = format!(
+                "{} / {scenario}{}",
+                file_name(&path),
+                if rig == "sim" {
+                    String::new()
+                } else {
+                    format!(", --rig {rig}")
+                }
+            );
+            println!(
+                "{label:<44} as written {} | {factor}× longer {} | {verdict}",
+                show(&short),
+                show(&long)
+            );
             let stopped_early = matches!((&short, &long), (Ok(s), Ok(l)) if (l.steps as f64) < 2.0 * s.steps as f64);
             if has_rig && stopped_early && rig == "sim" {
                 rigs.push("none");
@@ -818,7 +1112,9 @@ fn main() {
     let quick = std::env::var_os("HILC_BENCH_QUICK").is_some();
     let steps = if quick { 2_000 } else { 20_000 };
     let scratch = Scratch::new();
-    let part = |name: &str| std::env::var("HILC_BENCH_PART").map_or(true, |v| v.split(',').any(|p| p.trim() == name));
+    let part = |name: &str| {
+        std::env::var("HILC_BENCH_PART").map_or(true, |v| v.split(',').any(|p| p.trim() == name))
+    };
     if part("step") {
         report_step(steps);
     }
@@ -826,12 +1122,22 @@ fn main() {
         report_real_loop(&scratch, steps);
     }
     if part("recording") {
-        let steps = std::env::var("HILC_BENCH_RECORDING_STEPS").ok().and_then(|v| v.parse().ok());
-        report_recording_effect(&scratch, steps.unwrap_or(if quick { 1_000 } else { 20_000 }));
+        let steps = std::env::var("HILC_BENCH_RECORDING_STEPS")
+            .ok()
+            .and_then(|v| v.parse().ok());
+        report_recording_effect(
+            &scratch,
+            steps.unwrap_or(if quick { 1_000 } else { 20_000 }),
+        );
     }
     if part("spin") {
-        let steps = std::env::var("HILC_BENCH_RECORDING_STEPS").ok().and_then(|v| v.parse().ok());
-        report_spin(&scratch, steps.unwrap_or(if quick { 1_000 } else { 20_000 }));
+        let steps = std::env::var("HILC_BENCH_RECORDING_STEPS")
+            .ok()
+            .and_then(|v| v.parse().ok());
+        report_spin(
+            &scratch,
+            steps.unwrap_or(if quick { 1_000 } else { 20_000 }),
+        );
     }
     if part("memory") {
         report_memory(&scratch, if quick { 3 } else { 100 });

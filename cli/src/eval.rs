@@ -10,7 +10,10 @@ use serde_json::{Map, Value, json};
 use std::path::Path;
 use std::time::Instant;
 
-fn compile_file(file: &Path, sets: &[(String, String)]) -> Result<(CompiledModel, std::time::Duration), Failure> {
+fn compile_file(
+    file: &Path,
+    sets: &[(String, String)],
+) -> Result<(CompiledModel, std::time::Duration), Failure> {
     let started = Instant::now();
     let loaded = load_model(file, sets)?;
     let check_time = started.elapsed();
@@ -37,7 +40,11 @@ pub fn compile_report(file: &Path, sets: &[(String, String)]) -> Result<(), Fail
         names.muscles.len(),
         names.ligaments.len()
     );
-    report += &format!("parse and check: {:.1} ms\n{}", check_time.as_secs_f64() * 1e3, compiled.stats());
+    report += &format!(
+        "parse and check: {:.1} ms\n{}",
+        check_time.as_secs_f64() * 1e3,
+        compiled.stats()
+    );
     print_out(&report)
 }
 
@@ -50,7 +57,10 @@ struct State {
 }
 
 fn bad_state(path: &Path, what: impl std::fmt::Display) -> Failure {
-    Failure::usage(format!("error: in the state file `{}`: {what}", path.display()))
+    Failure::usage(format!(
+        "error: in the state file `{}`: {what}",
+        path.display()
+    ))
 }
 
 /// Reads `{NAME: v}` entries of `key` into `values` (ordered like `names`).
@@ -61,22 +71,37 @@ fn read_named(
     names: &[String],
     values: &mut [f64],
 ) -> Result<(), Failure> {
-    let Some(entry) = obj.get(key) else { return Ok(()) };
+    let Some(entry) = obj.get(key) else {
+        return Ok(());
+    };
     let Some(map) = entry.as_object() else {
-        return Err(bad_state(path, format!("expected an object of name: value under \"{key}\", found {entry}")));
+        return Err(bad_state(
+            path,
+            format!("expected an object of name: value under \"{key}\", found {entry}"),
+        ));
     };
     for (name, v) in map {
         let Some(i) = names.iter().position(|n| n == name) else {
             let hint = match suggest(name, names.iter().map(String::as_str)) {
                 Some(s) => format!("; did you mean \"{s}\"?"),
-                None if names.is_empty() => format!("; the model has no coordinates of this kind under \"{key}\""),
+                None if names.is_empty() => {
+                    format!("; the model has no coordinates of this kind under \"{key}\"")
+                }
                 None => format!("; the names are {}", names.join(", ")),
             };
-            return Err(bad_state(path, format!("\"{name}\" under \"{key}\" is not a coordinate of that kind{hint}")));
+            return Err(bad_state(
+                path,
+                format!("\"{name}\" under \"{key}\" is not a coordinate of that kind{hint}"),
+            ));
         };
         match v.as_f64() {
             Some(x) if x.is_finite() => values[i] = x,
-            _ => return Err(bad_state(path, format!("expected a finite number for \"{key}\".\"{name}\", found {v}"))),
+            _ => {
+                return Err(bad_state(
+                    path,
+                    format!("expected a finite number for \"{key}\".\"{name}\", found {v}"),
+                ));
+            }
         }
     }
     Ok(())
@@ -95,17 +120,28 @@ fn read_state(path: Option<&Path>, compiled: &CompiledModel) -> Result<State, Fa
         .map_err(|e| Failure::usage(format!("error: cannot read `{}`: {e}", path.display())))?;
     let value: Value = serde_json::from_str(&text).map_err(|e| bad_state(path, e))?;
     let Some(obj) = value.as_object() else {
-        return Err(bad_state(path, "expected an object `{\"t\": …, \"q\": {…}, \"qd\": {…}, \"z\": {…}}`"));
+        return Err(bad_state(
+            path,
+            "expected an object `{\"t\": …, \"q\": {…}, \"qd\": {…}, \"z\": {…}}`",
+        ));
     };
     for key in obj.keys() {
         if !["t", "q", "qd", "z"].contains(&key.as_str()) {
-            return Err(bad_state(path, format!("unknown key \"{key}\"; the keys are \"t\", \"q\", \"qd\" and \"z\"")));
+            return Err(bad_state(
+                path,
+                format!("unknown key \"{key}\"; the keys are \"t\", \"q\", \"qd\" and \"z\""),
+            ));
         }
     }
     if let Some(t) = obj.get("t") {
         match t.as_f64() {
             Some(x) if x.is_finite() => state.t = x,
-            _ => return Err(bad_state(path, format!("expected a finite number for \"t\", found {t}"))),
+            _ => {
+                return Err(bad_state(
+                    path,
+                    format!("expected a finite number for \"t\", found {t}"),
+                ));
+            }
         }
     }
     read_named(path, obj, "q", &names.free_coords, &mut state.q)?;
@@ -116,7 +152,11 @@ fn read_state(path: Option<&Path>, compiled: &CompiledModel) -> Result<State, Fa
 
 /// A row-major `rows × cols` matrix as nested JSON arrays.
 fn matrix(values: &[f64], rows: usize, cols: usize) -> Value {
-    Value::Array((0..rows).map(|i| json!(values[i * cols..(i + 1) * cols])).collect())
+    Value::Array(
+        (0..rows)
+            .map(|i| json!(values[i * cols..(i + 1) * cols]))
+            .collect(),
+    )
 }
 
 /// The JSON document of `hilc eval` for an evaluated `data` (position and
@@ -187,7 +227,10 @@ pub fn evaluation_json(compiled: &CompiledModel, data: &Data) -> Value {
         let mut contacts = Map::new();
         for (j, name) in names.contacts.iter().enumerate() {
             let c = compiled.contact(data, ContactId(j as u32));
-            contacts.insert(name.clone(), json!({ "penetration": c.penetration, "force": c.force }));
+            contacts.insert(
+                name.clone(),
+                json!({ "penetration": c.penetration, "force": c.force }),
+            );
         }
         out.insert("contacts".into(), Value::Object(contacts));
     }
@@ -214,7 +257,12 @@ pub fn evaluation_json(compiled: &CompiledModel, data: &Data) -> Value {
 }
 
 /// `hilc eval FILE [--state STATE.json]`.
-pub fn eval(file: &Path, state: Option<&Path>, sets: &[(String, String)], interpret: bool) -> Result<(), Failure> {
+pub fn eval(
+    file: &Path,
+    state: Option<&Path>,
+    sets: &[(String, String)],
+    interpret: bool,
+) -> Result<(), Failure> {
     let (compiled, _) = compile_file(file, sets)?;
     let state = read_state(state, &compiled)?;
     let mut data = compiled.new_data();

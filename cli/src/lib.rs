@@ -20,7 +20,11 @@ use std::process::ExitCode;
 pub use load::{FsLoader, LoadedModel, compile_diagnostic, compile_model, load_model};
 
 #[derive(Parser, Debug)]
-#[command(name = "hilc", version, about = "Model, compile and run hardware-in-the-loop tests of artificial joints")]
+#[command(
+    name = "hilc",
+    version,
+    about = "Model, compile and run hardware-in-the-loop tests of artificial joints"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -147,11 +151,17 @@ pub struct Failure {
 impl Failure {
     /// A usage or I/O problem (exit 2).
     pub fn usage(message: impl Into<String>) -> Failure {
-        Failure { message: message.into(), status: 2 }
+        Failure {
+            message: message.into(),
+            status: 2,
+        }
     }
     /// The model has errors that were already printed (exit 1).
     pub fn model_errors() -> Failure {
-        Failure { message: String::new(), status: 1 }
+        Failure {
+            message: String::new(),
+            status: 1,
+        }
     }
 }
 
@@ -163,7 +173,9 @@ pub fn print_out(text: &str) -> Result<(), Failure> {
     match writeln!(out, "{text}").and_then(|()| out.flush()) {
         Ok(()) => Ok(()),
         Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
-        Err(e) => Err(Failure::usage(format!("error: cannot write the output: {e}"))),
+        Err(e) => Err(Failure::usage(format!(
+            "error: cannot write the output: {e}"
+        ))),
     }
 }
 
@@ -206,13 +218,22 @@ pub fn main_with_args(args: impl IntoIterator<Item = OsString>) -> ExitCode {
             return ExitCode::from(if e.use_stderr() { 2 } else { 0 });
         }
     };
-    let worker = std::thread::Builder::new().name("hilc".into()).stack_size(WORKER_STACK).spawn(move || run(cli));
+    let worker = std::thread::Builder::new()
+        .name("hilc".into())
+        .stack_size(WORKER_STACK)
+        .spawn(move || run(cli));
     let result = match worker {
         Ok(handle) => match handle.join() {
             Ok(r) => r,
-            Err(_) => Err(Failure { message: "error: internal error (a bug in hilc); please report it with the input".into(), status: 101 }),
+            Err(_) => Err(Failure {
+                message: "error: internal error (a bug in hilc); please report it with the input"
+                    .into(),
+                status: 101,
+            }),
         },
-        Err(e) => Err(Failure::usage(format!("error: cannot start the worker thread: {e}"))),
+        Err(e) => Err(Failure::usage(format!(
+            "error: cannot start the worker thread: {e}"
+        ))),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -243,8 +264,25 @@ fn run(cli: Cli) -> Result<(), Failure> {
             ))
         }
         Command::Compile { file, sets } => eval::compile_report(&file, &parse_sets(&sets)?),
-        Command::Eval { file, state, sets, interpret } => eval::eval(&file, state.as_deref(), &parse_sets(&sets)?, interpret),
-        Command::Run { file, scenario, out, rig, seed, rig_sets, sets, progress, priority, cpu, spin } => {
+        Command::Eval {
+            file,
+            state,
+            sets,
+            interpret,
+        } => eval::eval(&file, state.as_deref(), &parse_sets(&sets)?, interpret),
+        Command::Run {
+            file,
+            scenario,
+            out,
+            rig,
+            seed,
+            rig_sets,
+            sets,
+            progress,
+            priority,
+            cpu,
+            spin,
+        } => {
             let rig_sets = parse_numbers(&parse_sets(&rig_sets)?)?;
             let sets = parse_sets(&sets)?;
             let options = run::RunOptions {

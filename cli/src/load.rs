@@ -53,21 +53,35 @@ pub struct LoadedModel {
 impl LoadedModel {
     /// The warnings as a user sees them (empty if none).
     pub fn warnings_rendered(&self) -> String {
-        if self.diagnostics.is_empty() { String::new() } else { render_all(&self.diagnostics, &self.sources) }
+        if self.diagnostics.is_empty() {
+            String::new()
+        } else {
+            render_all(&self.diagnostics, &self.sources)
+        }
     }
 }
 
 /// Reads and checks the model in `path` with `--set` overrides. On errors
 /// the diagnostics are printed to stderr and the failure has exit status 1.
 pub fn load_model(path: &Path, overrides: &[(String, String)]) -> Result<LoadedModel, Failure> {
-    let text = read_text(path).map_err(|e| Failure::usage(format!("error: cannot read `{}`: {e}", path.display())))?;
+    let text = read_text(path)
+        .map_err(|e| Failure::usage(format!("error: cannot read `{}`: {e}", path.display())))?;
     let mut sources = SourceMap::new();
     let root = sources.add(path.to_string_lossy().into_owned(), text);
-    let opts = CheckOptions { overrides: overrides.to_vec() };
+    let opts = CheckOptions {
+        overrides: overrides.to_vec(),
+    };
     let out = check(&mut sources, root, &mut FsLoader, &opts);
-    let has_errors = out.diagnostics.iter().any(|d| d.severity == Severity::Error);
+    let has_errors = out
+        .diagnostics
+        .iter()
+        .any(|d| d.severity == Severity::Error);
     match out.model {
-        Some(model) if !has_errors => Ok(LoadedModel { sources, model, diagnostics: out.diagnostics }),
+        Some(model) if !has_errors => Ok(LoadedModel {
+            sources,
+            model,
+            diagnostics: out.diagnostics,
+        }),
         _ => {
             eprint!("{}", render_all(&out.diagnostics, &sources));
             Err(Failure::model_errors())
@@ -79,19 +93,34 @@ pub fn load_model(path: &Path, overrides: &[(String, String)]) -> Result<LoadedM
 /// did not catch (or a bug in it): it comes back as a located diagnostic
 /// rendered against the loaded sources (exit status 1). A code-generator
 /// failure has no place in the model and stays a plain message.
-pub fn compile_model(loaded: &LoadedModel, options: &CompileOptions) -> Result<CompiledModel, Failure> {
-    compile_with(&loaded.model, options).map_err(|e| match compile_diagnostic(&loaded.model, &loaded.sources, &e) {
-        Some(d) => Failure { message: render_all(&[d], &loaded.sources).trim_end().to_string(), status: 1 },
-        None => {
-            let file = &loaded.sources.file(loaded.model.span.file).name;
-            Failure { message: format!("error: cannot compile `{file}`: {e}"), status: 1 }
+pub fn compile_model(
+    loaded: &LoadedModel,
+    options: &CompileOptions,
+) -> Result<CompiledModel, Failure> {
+    compile_with(&loaded.model, options).map_err(|e| {
+        match compile_diagnostic(&loaded.model, &loaded.sources, &e) {
+            Some(d) => Failure {
+                message: render_all(&[d], &loaded.sources).trim_end().to_string(),
+                status: 1,
+            },
+            None => {
+                let file = &loaded.sources.file(loaded.model.span.file).name;
+                Failure {
+                    message: format!("error: cannot compile `{file}`: {e}"),
+                    status: 1,
+                }
+            }
         }
     })
 }
 
 /// The diagnostic of a compile error, or `None` when it has no usable span
 /// in `sources` (JIT errors, or a span the compiler could not attribute).
-pub fn compile_diagnostic(model: &Model, sources: &SourceMap, e: &CompileError) -> Option<Diagnostic> {
+pub fn compile_diagnostic(
+    model: &Model,
+    sources: &SourceMap,
+    e: &CompileError,
+) -> Option<Diagnostic> {
     let span = e.span();
     if !in_sources(span, sources) || span == Span::default() {
         return None;
@@ -144,5 +173,7 @@ pub fn compile_diagnostic(model: &Model, sources: &SourceMap, e: &CompileError) 
 
 /// Whether `span` lies within a file of `sources`.
 fn in_sources(span: Span, sources: &SourceMap) -> bool {
-    (span.file.0 as usize) < sources.len() && span.lo <= span.hi && span.hi as usize <= sources.file(span.file).text.len()
+    (span.file.0 as usize) < sources.len()
+        && span.lo <= span.hi
+        && span.hi as usize <= sources.file(span.file).text.len()
 }

@@ -55,7 +55,11 @@ fn serve_sim(args: ServeArgs) -> Result<(), Failure> {
         Failure::usage(format!(
             "error: there is no simulated rig `{}`\n  = hint: choose one of {}",
             args.sim,
-            SimKind::NAMES.iter().map(|n| format!("`{n}`")).collect::<Vec<_>>().join(", ")
+            SimKind::NAMES
+                .iter()
+                .map(|n| format!("`{n}`"))
+                .collect::<Vec<_>>()
+                .join(", ")
         ))
     })?;
     let addr: SocketAddr = args.listen.parse().map_err(|_| {
@@ -78,10 +82,17 @@ fn serve_sim(args: ServeArgs) -> Result<(), Failure> {
         })?;
         params.push((name, v));
     }
-    let options = SimOptions { seed: args.seed, params, ..SimOptions::default() };
+    let options = SimOptions {
+        seed: args.seed,
+        params,
+        ..SimOptions::default()
+    };
     let rig = sim::create(kind, &options).map_err(|e| Failure::usage(format!("error: {e}")))?;
-    let socket = UdpSocket::bind(addr).map_err(|e| Failure::usage(format!("error: cannot listen on {addr}: {e}")))?;
-    let bound = socket.local_addr().map_err(|e| Failure::usage(format!("error: cannot listen on {addr}: {e}")))?;
+    let socket = UdpSocket::bind(addr)
+        .map_err(|e| Failure::usage(format!("error: cannot listen on {addr}: {e}")))?;
+    let bound = socket
+        .local_addr()
+        .map_err(|e| Failure::usage(format!("error: cannot listen on {addr}: {e}")))?;
 
     let stop = Arc::new(AtomicBool::new(false));
     let flag = stop.clone();
@@ -89,10 +100,18 @@ fn serve_sim(args: ServeArgs) -> Result<(), Failure> {
         eprintln!("warning: cannot catch Ctrl-C ({e}); stop the server by ending the process");
     }
     print_out(&format!("listening on {bound}"))?;
-    eprintln!("serving sim:{} (seed {}) over UDP protocol version 1; Ctrl-C stops", kind.name(), args.seed);
+    eprintln!(
+        "serving sim:{} (seed {}) over UDP protocol version 1; Ctrl-C stops",
+        kind.name(),
+        args.seed
+    );
 
-    let serve_options = ServeOptions { max_sessions: args.sessions, ..ServeOptions::default() };
-    let summary = serve(socket, rig, serve_options, &stop).map_err(|e| Failure::usage(format!("error: {e}")))?;
+    let serve_options = ServeOptions {
+        max_sessions: args.sessions,
+        ..ServeOptions::default()
+    };
+    let summary = serve(socket, rig, serve_options, &stop)
+        .map_err(|e| Failure::usage(format!("error: {e}")))?;
     let c = summary.counters;
     eprintln!(
         "served {} session(s), {} command(s); received {}, sent {}; dropped: {} bad CRC, {} bad length, {} wrong session, {} old, {} stranger, {} other",

@@ -4,25 +4,27 @@
 use crate::{Failure, LoadedModel, load_model, print_out};
 use hilc_compiler::{CompileOptions, CompiledModel};
 use hilc_lang::diag::suggest;
+use hilc_lang::diag::{Diagnostic, codes, render};
 use hilc_lang::eval::eval;
+use hilc_lang::model::MotionFile;
 use hilc_lang::model::{Integrator as ModelIntegrator, Model, ScenarioKind, Value};
 use hilc_lang::units::Dim;
-use hilc_lang::diag::{Diagnostic, codes, render};
-use hilc_lang::model::MotionFile;
 use hilc_lang::{SourceMap, Span};
 use hilc_runtime::integrate::{Integrator, State};
+use hilc_runtime::inverse_run::{
+    InverseRun, inverse_topics_with_loops, run_inverse_coupled, step_records, worst_loop_violation,
+};
+use hilc_runtime::motion::{ColumnMap, MotionError, Smoothing, Table, Trajectory};
+use hilc_runtime::realtime::{CpuSetAside, RealTime, SpinMode};
+use hilc_runtime::record::{RecordStats, RecorderConfig, export_csv, start_deriving};
+use hilc_runtime::rig::coupling::RigStop;
 use hilc_runtime::rig::coupling::{Coupling, Limits, RigBinding, Sequence};
 use hilc_runtime::rig::sim::{self, SimKind, SimOptions};
 use hilc_runtime::rig::udp::{UdpRig, UdpRigOptions};
-use hilc_runtime::realtime::{CpuSetAside, RealTime, SpinMode};
 use hilc_runtime::rig::{Channel, Rig, RigSetup};
-use hilc_runtime::inverse_run::{InverseRun, inverse_topics_with_loops, step_records, run_inverse_coupled, worst_loop_violation};
-use hilc_runtime::rig::coupling::RigStop;
-use hilc_runtime::motion::{ColumnMap, MotionError, Smoothing, Table, Trajectory};
-use hilc_runtime::record::{RecordStats, RecorderConfig, export_csv, start_deriving};
 use hilc_runtime::run::{
-    ChannelUnits, ForwardRun, Pacing, Progress, RecordSteps, RunSummary, StopReason, rig_topics, run_forward_coupled,
-    topics_with_loops,
+    ChannelUnits, ForwardRun, Pacing, Progress, RecordSteps, RunSummary, StopReason, rig_topics,
+    run_forward_coupled, topics_with_loops,
 };
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -98,31 +100,56 @@ fn model_error(message: String) -> Failure {
 fn scenario_index(model: &Model, name: Option<&str>, file: &Path) -> Result<usize, Failure> {
     let names: Vec<&str> = model.scenarios.iter().map(|s| s.name.as_str()).collect();
     match name {
-        Some(name) => model.scenarios.iter().position(|s| s.name == name).ok_or_else(|| {
-            let hint = match suggest(name, names.iter().copied()) {
-                Some(s) => format!("did you mean `{s}`?"),
-                None if names.is_empty() => "the model defines no scenario; add a `scenario NAME { … }` block".into(),
-                None => format!("the scenarios are {}", names.iter().map(|n| format!("`{n}`")).collect::<Vec<_>>().join(", ")),
-            };
-            Failure::usage(format!("error: `{}` has no scenario `{name}`\n  = hint: {hint}", file.display()))
-        }),
+        Some(name) => model
+            .scenarios
+            .iter()
+            .position(|s| s.name == name)
+            .ok_or_else(|| {
+                let hint = match suggest(name, names.iter().copied()) {
+                    Some(s) => format!("did you mean `{s}`?"),
+                    None if names.is_empty() => {
+                        "the model defines no scenario; add a `scenario NAME { … }` block".into()
+                    }
+                    None => format!(
+                        "the scenarios are {}",
+                        names
+                            .iter()
+                            .map(|n| format!("`{n}`"))
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    ),
+                };
+                Failure::usage(format!(
+                    "error: `{}` has no scenario `{name}`\n  = hint: {hint}",
+                    file.display()
+                ))
+            }),
         None if names.len() == 1 => Ok(0),
         None => Err(Failure::usage(format!(
             "error: `{}` has {} scenarios; choose one with `--scenario NAME`{}",
             file.display(),
             names.len(),
-            if names.is_empty() { String::new() } else { format!(" ({})", names.join(", ")) }
+            if names.is_empty() {
+                String::new()
+            } else {
+                format!(" ({})", names.join(", "))
+            }
         ))),
     }
 }
 
 fn constant(model: &Model, id: hilc_lang::model::ExprId) -> Result<Value, Failure> {
     let params: Vec<Value> = model.params.iter().map(|p| p.value).collect();
-    eval(&model.exprs, &model.fns, &params, id).map_err(|_| model_error("error: a scenario value is not constant".into()))
+    eval(&model.exprs, &model.fns, &params, id)
+        .map_err(|_| model_error("error: a scenario value is not constant".into()))
 }
 
 fn unit_of(dim: Dim) -> String {
-    if dim.is_none() { "rad".to_string() } else { dim.si_unit() }
+    if dim.is_none() {
+        "rad".to_string()
+    } else {
+        dim.si_unit()
+    }
 }
 
 /// FNV-1a (64 bit) over the text of every file the model was read from
@@ -147,7 +174,11 @@ fn source_hash(loaded: &LoadedModel) -> String {
 
 /// Checks and compiles `file` for `scenario` with `--set` overrides; the
 /// scenario's own `set` statements apply first, the command line's win.
-pub fn prepare(file: &Path, scenario: Option<&str>, sets: &[(String, String)]) -> Result<Prepared, Failure> {
+pub fn prepare(
+    file: &Path,
+    scenario: Option<&str>,
+    sets: &[(String, String)],
+) -> Result<Prepared, Failure> {
     let first = load_model(file, sets)?;
     let index = scenario_index(&first.model, scenario, file)?;
     let sc = &first.model.scenarios[index];
@@ -157,8 +188,17 @@ pub fn prepare(file: &Path, scenario: Option<&str>, sets: &[(String, String)]) -
         let mut all: Vec<(String, String)> = sc
             .sets
             .iter()
-            .filter(|(p, _)| !sets.iter().any(|(n, _)| *n == first.model.params[p.index()].name))
-            .map(|(p, e)| (first.model.params[p.index()].name.clone(), first.sources.text(first.model.exprs.span(*e)).to_string()))
+            .filter(|(p, _)| {
+                !sets
+                    .iter()
+                    .any(|(n, _)| *n == first.model.params[p.index()].name)
+            })
+            .map(|(p, e)| {
+                (
+                    first.model.params[p.index()].name.clone(),
+                    first.sources.text(first.model.exprs.span(*e)).to_string(),
+                )
+            })
             .collect();
         all.extend(sets.iter().cloned());
         load_model(file, &all)?
@@ -181,17 +221,27 @@ pub fn prepare(file: &Path, scenario: Option<&str>, sets: &[(String, String)]) -
     };
     let step = constant(model, sc.step)?.scalar();
     if !(step > 0.0 && step.is_finite() && duration >= 0.0 && duration.is_finite()) {
-        return Err(model_error(format!("error: scenario `{}` needs a positive step and a non-negative duration", sc.name)));
+        return Err(model_error(format!(
+            "error: scenario `{}` needs a positive step and a non-negative duration",
+            sc.name
+        )));
     }
     let cycle = constant(model, sc.cycle)?.scalar();
     let span = |e: hilc_lang::model::ExprId| model.exprs.span(e);
-    for (what, value, id, lo, hi) in [("model step", step, sc.step, 1e-7, 10.0), ("control cycle", cycle, sc.cycle, 1e-6, 10.0)] {
+    for (what, value, id, lo, hi) in [
+        ("model step", step, sc.step, 1e-7, 10.0),
+        ("control cycle", cycle, sc.cycle, 1e-6, 10.0),
+    ] {
         if !(lo..=hi).contains(&value) {
             return Err(diagnostic(
                 &loaded,
-                Diagnostic::error(codes::RANGE, span(id), format!("expected a {what} between {lo:e} s and {hi} s, found {value:e} s"))
-                    .label(format!("the {what}"))
-                    .hint("a real-time step is typically 1 ms; the robot cycle 1–8 ms"),
+                Diagnostic::error(
+                    codes::RANGE,
+                    span(id),
+                    format!("expected a {what} between {lo:e} s and {hi} s, found {value:e} s"),
+                )
+                .label(format!("the {what}"))
+                .hint("a real-time step is typically 1 ms; the robot cycle 1–8 ms"),
             ));
         }
     }
@@ -205,7 +255,9 @@ pub fn prepare(file: &Path, scenario: Option<&str>, sets: &[(String, String)]) -
     }
     // The force Jacobians only for the scheme that uses them: they are the
     // largest part of the code.
-    let options = CompileOptions { force_jacobians: integrator == Integrator::LinearImplicitEuler };
+    let options = CompileOptions {
+        force_jacobians: integrator == Integrator::LinearImplicitEuler,
+    };
     let compiled = crate::compile_model(&loaded, &options)?;
     let free = model.free_coords();
     let mut q = compiled.initial_q().to_vec();
@@ -214,14 +266,26 @@ pub fn prepare(file: &Path, scenario: Option<&str>, sets: &[(String, String)]) -
             q[i] = constant(model, *value)?.scalar();
         }
     }
-    let initial = State { t: 0.0, q, qd: vec![0.0; free.len()], z: vec![0.0; model.measured_coords().len()] };
+    let initial = State {
+        t: 0.0,
+        q,
+        qd: vec![0.0; free.len()],
+        z: vec![0.0; model.measured_coords().len()],
+    };
     let units = ChannelUnits {
         free: free.iter().map(|c| unit_of(model.coord(*c).dim)).collect(),
-        measured: model.measured_coords().iter().map(|c| unit_of(model.coord(*c).dim)).collect(),
+        measured: model
+            .measured_coords()
+            .iter()
+            .map(|c| unit_of(model.coord(*c).dim))
+            .collect(),
     };
     let loop_units = loop_units(model);
     let mut metadata = vec![
-        ("hilc_version".to_string(), env!("CARGO_PKG_VERSION").to_string()),
+        (
+            "hilc_version".to_string(),
+            env!("CARGO_PKG_VERSION").to_string(),
+        ),
         ("model".to_string(), model.name.clone()),
         ("model_file".to_string(), file.display().to_string()),
         ("model_source_hash".to_string(), source_hash(&loaded)),
@@ -231,16 +295,31 @@ pub fn prepare(file: &Path, scenario: Option<&str>, sets: &[(String, String)]) -
         ("duration".to_string(), format!("{duration:e} s")),
     ];
     for p in &model.params {
-        let v = p.value.components().iter().map(|x| format!("{x:e}")).collect::<Vec<_>>().join(" ");
-        metadata.push((format!("param.{}", p.name), format!("{v} {}", p.ty.dim.si_unit())));
+        let v = p
+            .value
+            .components()
+            .iter()
+            .map(|x| format!("{x:e}"))
+            .collect::<Vec<_>>()
+            .join(" ");
+        metadata.push((
+            format!("param.{}", p.name),
+            format!("{v} {}", p.ty.dim.si_unit()),
+        ));
     }
     if let Some(rig) = sc.rig {
         metadata.push(("rig".to_string(), model.rigs[rig.index()].name.clone()));
     }
     let job = match &sc.kind {
-        ScenarioKind::Forward { .. } => {
-            Job::Forward(ForwardRun { step, duration, integrator, initial: Some(initial), pacing: Pacing::Offline, record_steps: RecordSteps::ALL, time_recording: false })
-        }
+        ScenarioKind::Forward { .. } => Job::Forward(ForwardRun {
+            step,
+            duration,
+            integrator,
+            initial: Some(initial),
+            pacing: Pacing::Offline,
+            record_steps: RecordSteps::ALL,
+            time_recording: false,
+        }),
         ScenarioKind::Inverse { motion } => {
             let mf = &model.motions[motion.index()];
             metadata.retain(|(k, _)| k != "integrator" && k != "duration");
@@ -256,7 +335,16 @@ pub fn prepare(file: &Path, scenario: Option<&str>, sets: &[(String, String)]) -
         None => None,
     };
     let scenario = sc.name.clone();
-    Ok(Prepared { rig, compiled: Arc::new(compiled), scenario, job, units, loop_units, metadata, loaded })
+    Ok(Prepared {
+        rig,
+        compiled: Arc::new(compiled),
+        scenario,
+        job,
+        units,
+        loop_units,
+        metadata,
+        loaded,
+    })
 }
 
 /// The unit of each loop-constraint row's residual, in the order the
@@ -266,7 +354,14 @@ fn loop_units(model: &Model) -> Vec<String> {
         .loops
         .iter()
         .flat_map(|l| &l.holds)
-        .map(|h| if h.kind == hilc_lang::model::MotionKind::Translate { "m" } else { "rad" }.to_string())
+        .map(|h| {
+            if h.kind == hilc_lang::model::MotionKind::Translate {
+                "m"
+            } else {
+                "rad"
+            }
+            .to_string()
+        })
         .collect()
 }
 
@@ -275,7 +370,9 @@ impl Prepared {
     pub fn topics(&self) -> Vec<hilc_runtime::record::Topic> {
         match &self.job {
             Job::Forward(_) => topics_with_loops(&self.compiled, &self.units, &self.loop_units),
-            Job::Inverse(_) => inverse_topics_with_loops(&self.compiled, &self.units, &self.loop_units),
+            Job::Inverse(_) => {
+                inverse_topics_with_loops(&self.compiled, &self.units, &self.loop_units)
+            }
         }
     }
 
@@ -291,14 +388,29 @@ impl Prepared {
 }
 
 /// The exchange a model's rig block describes.
-fn rig_plan(loaded: &LoadedModel, id: hilc_lang::model::RigId, step: f64, cycle: f64) -> Result<RigPlan, Failure> {
+fn rig_plan(
+    loaded: &LoadedModel,
+    id: hilc_lang::model::RigId,
+    step: f64,
+    cycle: f64,
+) -> Result<RigPlan, Failure> {
     let model = &loaded.model;
     let rig = &model.rigs[id.index()];
     let free = model.free_coords();
     let measured = model.measured_coords();
-    let channel = |c: hilc_lang::model::CoordId| Channel::new(model.coord(c).name.clone(), unit_of(model.coord(c).dim));
-    let position: Vec<usize> = rig.position.iter().filter_map(|c| free.iter().position(|x| x == c)).collect();
-    let force: Vec<usize> = rig.force.iter().filter_map(|c| measured.iter().position(|x| x == c)).collect();
+    let channel = |c: hilc_lang::model::CoordId| {
+        Channel::new(model.coord(c).name.clone(), unit_of(model.coord(c).dim))
+    };
+    let position: Vec<usize> = rig
+        .position
+        .iter()
+        .filter_map(|c| free.iter().position(|x| x == c))
+        .collect();
+    let force: Vec<usize> = rig
+        .force
+        .iter()
+        .filter_map(|c| measured.iter().position(|x| x == c))
+        .collect();
     let setup = RigSetup {
         cycle,
         position: rig.position.iter().map(|&c| channel(c)).collect(),
@@ -325,26 +437,40 @@ fn rig_plan(loaded: &LoadedModel, id: hilc_lang::model::RigId, step: f64, cycle:
         {
             return Err(diagnostic(
                 loaded,
-                Diagnostic::error(codes::DIMENSION, model.exprs.span(*value), format!("expected {}, found {}", want.name(), found.name()))
-                    .label(format!("the rig limit `{key}`"))
-                    .hint(match key.as_str() {
-                        "max_angle" => "an angle, e.g. `max_angle 150 deg;`".to_string(),
-                        "late_hold" | "late_stop" | "bad_stop" => format!("a count of cycles, e.g. `{key} 5;`"),
-                        _ => format!("a value in a unit of {}", want.name()),
-                    }),
+                Diagnostic::error(
+                    codes::DIMENSION,
+                    model.exprs.span(*value),
+                    format!("expected {}, found {}", want.name(), found.name()),
+                )
+                .label(format!("the rig limit `{key}`"))
+                .hint(match key.as_str() {
+                    "max_angle" => "an angle, e.g. `max_angle 150 deg;`".to_string(),
+                    "late_hold" | "late_stop" | "bad_stop" => {
+                        format!("a count of cycles, e.g. `{key} 5;`")
+                    }
+                    _ => format!("a value in a unit of {}", want.name()),
+                }),
             ));
         }
         let v = constant(model, *value)?.scalar();
         limits.set(key, v).map_err(|e| {
             diagnostic(
                 loaded,
-                Diagnostic::error(codes::STATEMENT, rig.span, format!("rig `{}`: {e}", rig.name))
-                    .label("in this rig")
-                    .hint(format!("the limits are {}", Limits::NAMES.join(", "))),
+                Diagnostic::error(
+                    codes::STATEMENT,
+                    rig.span,
+                    format!("rig `{}`: {e}", rig.name),
+                )
+                .label("in this rig")
+                .hint(format!("the limits are {}", Limits::NAMES.join(", "))),
             )
         })?;
     }
-    let dislocation = rig.dislocation.map(|d| constant(model, d)).transpose()?.map(|v| v.scalar());
+    let dislocation = rig
+        .dislocation
+        .map(|d| constant(model, d))
+        .transpose()?
+        .map(|v| v.scalar());
     let mut params: Vec<(String, f64)> = model
         .params
         .iter()
@@ -359,7 +485,8 @@ fn rig_plan(loaded: &LoadedModel, id: hilc_lang::model::RigId, step: f64, cycle:
     let joint = model.joint(rig.joint);
     let mut axes = Vec::new();
     for m in &joint.motions {
-        if let (hilc_lang::model::MotionKind::Rotate, hilc_lang::model::Amount::Coord(c)) = (m.kind, m.amount)
+        if let (hilc_lang::model::MotionKind::Rotate, hilc_lang::model::Amount::Coord(c)) =
+            (m.kind, m.amount)
             && rig.position.contains(&c)
             && let Ok(Value::Vec3(a)) = constant(model, m.axis)
         {
@@ -367,15 +494,32 @@ fn rig_plan(loaded: &LoadedModel, id: hilc_lang::model::RigId, step: f64, cycle:
             axes.push(a.map(|x| x / n));
         }
     }
-    let close = |a: &[[f64; 3]], b: [[f64; 3]; 3]| a.len() == 3 && a.iter().zip(b).all(|(x, y)| (0..3).all(|i| (x[i] - y[i]).abs() < 1e-12));
-    if close(&axes, [[0.0, -1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, -1.0]]) {
+    let close = |a: &[[f64; 3]], b: [[f64; 3]; 3]| {
+        a.len() == 3
+            && a.iter()
+                .zip(b)
+                .all(|(x, y)| (0..3).all(|i| (x[i] - y[i]).abs() < 1e-12))
+    };
+    if close(
+        &axes,
+        [[0.0, -1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, -1.0]],
+    ) {
         params.push(("axes".to_string(), 0.0));
     } else if close(&axes, [[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]) {
         params.push(("axes".to_string(), 1.0));
     }
     Ok(RigPlan {
         name: rig.name.clone(),
-        binding: RigBinding { setup, position, force, dislocation, limits, sequence: Sequence::default(), step, real_time: false },
+        binding: RigBinding {
+            setup,
+            position,
+            force,
+            dislocation,
+            limits,
+            sequence: Sequence::default(),
+            step,
+            real_time: false,
+        },
         params,
     })
 }
@@ -391,13 +535,25 @@ enum RigChoice {
 }
 
 fn rig_choice(rig: &str) -> Result<RigChoice, Failure> {
-    let kinds = || SimKind::NAMES.iter().map(|n| format!("`sim:{n}`")).collect::<Vec<_>>().join(", ");
+    let kinds = || {
+        SimKind::NAMES
+            .iter()
+            .map(|n| format!("`sim:{n}`"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
     match rig {
         "none" => Ok(RigChoice::None),
         "sim" => Ok(RigChoice::Sim(None)),
-        _ if rig.starts_with("sim:") => SimKind::from_name(&rig[4..]).map(|k| RigChoice::Sim(Some(k))).ok_or_else(|| {
-            Failure::usage(format!("error: there is no simulated rig `{}`\n  = hint: choose one of {}", &rig[4..], kinds()))
-        }),
+        _ if rig.starts_with("sim:") => SimKind::from_name(&rig[4..])
+            .map(|k| RigChoice::Sim(Some(k)))
+            .ok_or_else(|| {
+                Failure::usage(format!(
+                    "error: there is no simulated rig `{}`\n  = hint: choose one of {}",
+                    &rig[4..],
+                    kinds()
+                ))
+            }),
         _ if rig.starts_with("udp://") => {
             use std::net::ToSocketAddrs;
             let addr = rig[6..].to_socket_addrs().ok().and_then(|mut a| a.next()).ok_or_else(|| {
@@ -419,7 +575,12 @@ pub fn default_coupling(prepared: &Prepared) -> Result<Option<Coupling>, Failure
 }
 
 /// Opens the scenario's rig as `--rig` asks (`None`: run the model alone).
-fn open_rig(prepared: &Prepared, choice: RigChoice, seed: u64, rig_sets: &[(String, f64)]) -> Result<Option<Coupling>, Failure> {
+fn open_rig(
+    prepared: &Prepared,
+    choice: RigChoice,
+    seed: u64,
+    rig_sets: &[(String, f64)],
+) -> Result<Option<Coupling>, Failure> {
     let Some(plan) = &prepared.rig else {
         return match choice {
             RigChoice::None | RigChoice::Sim(None) => Ok(None),
@@ -439,17 +600,31 @@ fn open_rig(prepared: &Prepared, choice: RigChoice, seed: u64, rig_sets: &[(Stri
                     return Err(Failure::usage(format!(
                         "error: no simulated rig is called `{}`\n  = hint: choose one with {}, or `--rig none`",
                         plan.name,
-                        SimKind::NAMES.iter().map(|n| format!("`--rig sim:{n}`")).collect::<Vec<_>>().join(", ")
+                        SimKind::NAMES
+                            .iter()
+                            .map(|n| format!("`--rig sim:{n}`"))
+                            .collect::<Vec<_>>()
+                            .join(", ")
                     )));
                 }
             };
             // The model's implant parameters the sim knows (head and cup
             // geometry, …), then the command line's.
-            let mut params: Vec<(String, f64)> =
-                plan.params.iter().filter(|(n, _)| kind.params().contains(&n.as_str())).cloned().collect();
+            let mut params: Vec<(String, f64)> = plan
+                .params
+                .iter()
+                .filter(|(n, _)| kind.params().contains(&n.as_str()))
+                .cloned()
+                .collect();
             params.extend(rig_sets.iter().cloned());
-            let options = SimOptions { seed, params, ..SimOptions::default() };
-            sim::create(kind, &options).map_err(|e| Failure::usage(format!("error: cannot build the simulated rig: {e}")))?
+            let options = SimOptions {
+                seed,
+                params,
+                ..SimOptions::default()
+            };
+            sim::create(kind, &options).map_err(|e| {
+                Failure::usage(format!("error: cannot build the simulated rig: {e}"))
+            })?
         }
         RigChoice::Udp(addr) => {
             binding.real_time = true;
@@ -478,8 +653,12 @@ fn diagnostic(loaded: &LoadedModel, d: Diagnostic) -> Failure {
 /// place there (`path:line:col` with the cell underlined).
 fn motion_error(loaded: &LoadedModel, mf: &MotionFile, text: &str, e: &MotionError) -> Failure {
     let Some(line) = e.line else {
-        let mut d = Diagnostic::error(codes::SCENARIO, mf.span, format!("motion `{}`: {}", mf.name, e.message()))
-            .label(format!("reading `{}`", mf.path));
+        let mut d = Diagnostic::error(
+            codes::SCENARIO,
+            mf.span,
+            format!("motion `{}`: {}", mf.name, e.message()),
+        )
+        .label(format!("reading `{}`", mf.path));
         if let Some(h) = e.hint() {
             d = d.hint(h);
         }
@@ -487,18 +666,35 @@ fn motion_error(loaded: &LoadedModel, mf: &MotionFile, text: &str, e: &MotionErr
     };
     let mut sources = SourceMap::new();
     let file = sources.add(mf.resolved_path.clone(), text.to_string());
-    let start = text.split_inclusive('\n').take(line - 1).map(str::len).sum::<usize>();
-    let line_text = text[start..].split('\n').next().unwrap_or("").trim_end_matches('\r');
+    let start = text
+        .split_inclusive('\n')
+        .take(line - 1)
+        .map(str::len)
+        .sum::<usize>();
+    let line_text = text[start..]
+        .split('\n')
+        .next()
+        .unwrap_or("")
+        .trim_end_matches('\r');
     let (lo, hi) = match e.column {
         Some(col) => {
-            let lo = line_text.char_indices().nth(col.saturating_sub(1)).map_or(line_text.len(), |(i, _)| i);
-            let cell = line_text[lo..].find([',', '\t', ' ']).unwrap_or(line_text.len() - lo);
+            let lo = line_text
+                .char_indices()
+                .nth(col.saturating_sub(1))
+                .map_or(line_text.len(), |(i, _)| i);
+            let cell = line_text[lo..]
+                .find([',', '\t', ' '])
+                .unwrap_or(line_text.len() - lo);
             (start + lo, start + lo + cell.max(1))
         }
         None => (start, start + line_text.len().max(1)),
     };
-    let mut d = Diagnostic::error(codes::SCENARIO, Span::new(file, lo, hi.min(text.len()).max(lo)), e.message())
-        .label(format!("in motion `{}`", mf.name));
+    let mut d = Diagnostic::error(
+        codes::SCENARIO,
+        Span::new(file, lo, hi.min(text.len()).max(lo)),
+        e.message(),
+    )
+    .label(format!("in motion `{}`", mf.name));
     if let Some(h) = e.hint() {
         d = d.hint(h);
     }
@@ -506,50 +702,89 @@ fn motion_error(loaded: &LoadedModel, mf: &MotionFile, text: &str, e: &MotionErr
 }
 
 /// Reads, maps, smooths and resamples the motion of an inverse scenario.
-fn inverse_job(loaded: &LoadedModel, mf: &MotionFile, step: f64, initial: State) -> Result<InverseRun, Failure> {
+fn inverse_job(
+    loaded: &LoadedModel,
+    mf: &MotionFile,
+    step: f64,
+    initial: State,
+) -> Result<InverseRun, Failure> {
     let model = &loaded.model;
     let text = std::fs::read_to_string(&mf.resolved_path).map_err(|e| {
         diagnostic(
             loaded,
-            Diagnostic::error(codes::SCENARIO, mf.span, format!("cannot read the motion file `{}`: {e}", mf.resolved_path))
-                .label(format!("motion `{}`", mf.name))
-                .hint("the path is relative to the model file"),
+            Diagnostic::error(
+                codes::SCENARIO,
+                mf.span,
+                format!("cannot read the motion file `{}`: {e}", mf.resolved_path),
+            )
+            .label(format!("motion `{}`", mf.name))
+            .hint("the path is relative to the model file"),
         )
     })?;
     let table = Table::parse(&text).map_err(|e| motion_error(loaded, mf, &text, &e))?;
     let free = model.free_coords();
     let mut maps = Vec::new();
     for m in &mf.maps {
-        let Some(index) = free.iter().position(|c| *c == m.coord) else { continue };
+        let Some(index) = free.iter().position(|c| *c == m.coord) else {
+            continue;
+        };
         let coord = model.coord(m.coord);
         if table.in_degrees() == Some(true) && coord.dim.is_none() && m.scale.abs() == 1.0 {
             return Err(diagnostic(
                 loaded,
-                Diagnostic::error(codes::DIMENSION, m.span, format!("`{}` would read degrees as radians", m.column))
-                    .label("no unit on an angle column")
-                    .hint(format!("the file's header says `inDegrees=yes`; write `{} = {} deg;`", coord.name, m.column)),
+                Diagnostic::error(
+                    codes::DIMENSION,
+                    m.span,
+                    format!("`{}` would read degrees as radians", m.column),
+                )
+                .label("no unit on an angle column")
+                .hint(format!(
+                    "the file's header says `inDegrees=yes`; write `{} = {} deg;`",
+                    coord.name, m.column
+                )),
             ));
         }
         if table.column_index(&m.column).is_none() {
             let suggestion = suggest(&m.column, table.data_labels().iter().map(String::as_str));
             return Err(diagnostic(
                 loaded,
-                Diagnostic::error(codes::UNKNOWN_NAME, m.span, format!("expected a column of `{}`, found `{}`", mf.path, m.column))
-                    .label("no such column")
-                    .hint(match suggestion {
-                        Some(s) => format!("did you mean `{s}`?"),
-                        None => format!("the file has {} columns, e.g. {}", table.data_labels().len(), table.data_labels().iter().take(4).map(|l| format!("`{l}`")).collect::<Vec<_>>().join(", ")),
-                    }),
+                Diagnostic::error(
+                    codes::UNKNOWN_NAME,
+                    m.span,
+                    format!("expected a column of `{}`, found `{}`", mf.path, m.column),
+                )
+                .label("no such column")
+                .hint(match suggestion {
+                    Some(s) => format!("did you mean `{s}`?"),
+                    None => format!(
+                        "the file has {} columns, e.g. {}",
+                        table.data_labels().len(),
+                        table
+                            .data_labels()
+                            .iter()
+                            .take(4)
+                            .map(|l| format!("`{l}`"))
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    ),
+                }),
             ));
         }
         maps.push(ColumnMap::new(index, m.column.clone(), m.scale));
     }
     let smoothing = match mf.smooth {
-        Some(id) => Smoothing::Butterworth { cutoff_hz: constant(model, id)?.scalar() },
+        Some(id) => Smoothing::Butterworth {
+            cutoff_hz: constant(model, id)?.scalar(),
+        },
         None => Smoothing::None,
     };
     let fail = |e: MotionError| {
-        let mut d = Diagnostic::error(codes::SCENARIO, mf.span, format!("motion `{}`: {}", mf.name, e.message())).label(format!("`{}`", mf.path));
+        let mut d = Diagnostic::error(
+            codes::SCENARIO,
+            mf.span,
+            format!("motion `{}`: {}", mf.name, e.message()),
+        )
+        .label(format!("`{}`", mf.path));
         if let Some(h) = e.hint() {
             d = d.hint(h);
         }
@@ -560,19 +795,41 @@ fn inverse_job(loaded: &LoadedModel, mf: &MotionFile, step: f64, initial: State)
     if !(samples <= 1e8) {
         return Err(diagnostic(
             loaded,
-            Diagnostic::error(codes::SCENARIO, mf.span, format!("motion `{}` spans {samples:.3e} model steps; at most 1e8", mf.name))
-                .label("this motion")
-                .hint("a longer step, or a shorter motion file"),
+            Diagnostic::error(
+                codes::SCENARIO,
+                mf.span,
+                format!(
+                    "motion `{}` spans {samples:.3e} model steps; at most 1e8",
+                    mf.name
+                ),
+            )
+            .label("this motion")
+            .hint("a longer step, or a shorter motion file"),
         ));
     }
     let motion = trajectory.resample(step).map_err(fail)?;
-    Ok(InverseRun { motion, rest: initial.q, measured: initial.z, loop_tolerance: LOOP_TOLERANCE, pacing: Pacing::Offline, record_steps: RecordSteps::ALL, time_recording: false })
+    Ok(InverseRun {
+        motion,
+        rest: initial.q,
+        measured: initial.z,
+        loop_tolerance: LOOP_TOLERANCE,
+        pacing: Pacing::Offline,
+        record_steps: RecordSteps::ALL,
+        time_recording: false,
+    })
 }
 
 /// Refuses a motion that violates the model's loop constraints beyond
 /// [`LOOP_TOLERANCE`], naming the worst time and constraint.
-fn check_loops(loaded: &LoadedModel, compiled: &CompiledModel, mf: &MotionFile, run: &InverseRun) -> Result<(), Failure> {
-    let Some(worst) = worst_loop_violation(compiled, run) else { return Ok(()) };
+fn check_loops(
+    loaded: &LoadedModel,
+    compiled: &CompiledModel,
+    mf: &MotionFile,
+    run: &InverseRun,
+) -> Result<(), Failure> {
+    let Some(worst) = worst_loop_violation(compiled, run) else {
+        return Ok(());
+    };
     if worst.residual.abs() <= LOOP_TOLERANCE {
         return Ok(());
     }
@@ -584,8 +841,19 @@ fn check_loops(loaded: &LoadedModel, compiled: &CompiledModel, mf: &MotionFile, 
     for l in &model.loops {
         for h in &l.holds {
             if at == worst.constraint {
-                let unit = if h.kind == hilc_lang::model::MotionKind::Translate { "m" } else { "rad" };
-                place = (h.span, format!("`{}` of loop `{}`", loaded.sources.text(h.span).trim_end_matches(';'), l.name));
+                let unit = if h.kind == hilc_lang::model::MotionKind::Translate {
+                    "m"
+                } else {
+                    "rad"
+                };
+                place = (
+                    h.span,
+                    format!(
+                        "`{}` of loop `{}`",
+                        loaded.sources.text(h.span).trim_end_matches(';'),
+                        l.name
+                    ),
+                );
                 residual_unit = unit;
             }
             at += 1;
@@ -641,11 +909,19 @@ pub enum ProgressMode {
 fn progress_line(progress: &Progress, duration: f64, elapsed: f64) -> String {
     let steps = progress.steps();
     let time = progress.time();
-    format!("t = {time:.3} s of {duration:.3} s, {steps} steps, {:.0} steps/s", steps as f64 / elapsed.max(1e-9))
+    format!(
+        "t = {time:.3} s of {duration:.3} s, {steps} steps, {:.0} steps/s",
+        steps as f64 / elapsed.max(1e-9)
+    )
 }
 
 /// Prints progress to stderr as `mode` asks, every 0.1 s until `done`.
-fn progress_thread(mode: ProgressMode, progress: Arc<Progress>, done: Arc<AtomicBool>, duration: f64) -> Option<std::thread::JoinHandle<()>> {
+fn progress_thread(
+    mode: ProgressMode,
+    progress: Arc<Progress>,
+    done: Arc<AtomicBool>,
+    duration: f64,
+) -> Option<std::thread::JoinHandle<()>> {
     let terminal = std::io::stderr().is_terminal();
     let (delay, show) = match mode {
         ProgressMode::Never => return None,
@@ -676,7 +952,11 @@ fn progress_thread(mode: ProgressMode, progress: Arc<Progress>, done: Arc<Atomic
                 shown = true;
             }
             if shown {
-                print(progress_line(&progress, duration, started.elapsed().as_secs_f64()));
+                print(progress_line(
+                    &progress,
+                    duration,
+                    started.elapsed().as_secs_f64(),
+                ));
                 if terminal {
                     eprintln!();
                 }
@@ -708,7 +988,18 @@ pub struct RunOptions<'a> {
 
 /// `hilc run FILE --scenario NAME --out RUN.mcap [--rig …]`.
 pub fn run(file: &Path, options: &RunOptions) -> Result<(), Failure> {
-    let &RunOptions { scenario, out, sets, rig, seed, rig_sets, progress: progress_mode, priority, cpu, spin } = options;
+    let &RunOptions {
+        scenario,
+        out,
+        sets,
+        rig,
+        seed,
+        rig_sets,
+        progress: progress_mode,
+        priority,
+        cpu,
+        spin,
+    } = options;
     let choice = rig_choice(rig)?;
     let prepared = prepare(file, scenario, sets)?;
     let mut coupling = open_rig(&prepared, choice, seed, rig_sets)?;
@@ -724,33 +1015,59 @@ pub fn run(file: &Path, options: &RunOptions) -> Result<(), Failure> {
     if let Some(c) = &coupling {
         topics.extend(rig_topics(c));
         metadata.push(("rig_link".to_string(), c.rig_name()));
-        metadata.push(("cycle".to_string(), format!("{:e} s", c.binding().setup.cycle)));
+        metadata.push((
+            "cycle".to_string(),
+            format!("{:e} s", c.binding().setup.cycle),
+        ));
     }
     let real_time = coupling.as_ref().is_some_and(|c| c.binding().real_time);
     // A CPU for the loop alone, taken before the writer and the progress
     // printer are started so that they run on the others.
-    let aside = if real_time && priority > 0 { CpuSetAside::take(cpu) } else { None };
+    let aside = if real_time && priority > 0 {
+        CpuSetAside::take(cpu)
+    } else {
+        None
+    };
     if let Some(c) = cpu
         && real_time
         && priority > 0
         && aside.is_none()
     {
-        eprintln!("warning: the loop cannot have CPU {c} to itself (not one of the process's CPUs, or the only one); it runs on any");
+        eprintln!(
+            "warning: the loop cannot have CPU {c} to itself (not one of the process's CPUs, or the only one); it runs on any"
+        );
     }
     let mut recorder = match out {
         Some(path) => {
-            let (recorder, sink) = start_deriving(path, topics, metadata, RecorderConfig::default(), prepared.derive())
-                .map_err(|e| Failure::usage(format!("error: cannot record to `{}`: {e}", path.display())))?;
+            let (recorder, sink) = start_deriving(
+                path,
+                topics,
+                metadata,
+                RecorderConfig::default(),
+                prepared.derive(),
+            )
+            .map_err(|e| {
+                Failure::usage(format!("error: cannot record to `{}`: {e}", path.display()))
+            })?;
             Some((recorder, sink))
         }
         None => None,
     };
     let progress = Arc::new(Progress::default());
     let done = Arc::new(AtomicBool::new(false));
-    let printer = progress_thread(progress_mode, Arc::clone(&progress), Arc::clone(&done), prepared.job.duration());
+    let printer = progress_thread(
+        progress_mode,
+        Arc::clone(&progress),
+        Arc::clone(&done),
+        prepared.job.duration(),
+    );
     let started = Instant::now();
     let sink = recorder.as_mut().map(|(_, s)| s);
-    let pacing = if real_time { Pacing::RealTime } else { Pacing::Offline };
+    let pacing = if real_time {
+        Pacing::RealTime
+    } else {
+        Pacing::Offline
+    };
     // The loop's thread only, and after the writer and the progress printer
     // are started (they must not inherit SCHED_FIFO); left after the loop.
     let rt = real_time.then(|| RealTime::enter(priority, aside.as_ref().map(CpuSetAside::cpu)));
@@ -762,17 +1079,41 @@ pub fn run(file: &Path, options: &RunOptions) -> Result<(), Failure> {
         if let Some(c) = coupling.as_mut() {
             let cycle = Duration::from_secs_f64(c.binding().setup.cycle);
             c.set_spin(rt.spin(spin, cycle));
-            spin_report = format!(", spinning the last {} µs of each {} µs cycle", c.spin().as_micros(), cycle.as_micros());
+            spin_report = format!(
+                ", spinning the last {} µs of each {} µs cycle",
+                c.spin().as_micros(),
+                cycle.as_micros()
+            );
         }
     }
     let summary = match &prepared.job {
         Job::Forward(run) => {
-            let run = ForwardRun { pacing, ..run.clone() };
-            run_forward_coupled(&prepared.compiled, &run, coupling.as_mut(), sink, &stop, &progress)
+            let run = ForwardRun {
+                pacing,
+                ..run.clone()
+            };
+            run_forward_coupled(
+                &prepared.compiled,
+                &run,
+                coupling.as_mut(),
+                sink,
+                &stop,
+                &progress,
+            )
         }
         Job::Inverse(run) => {
-            let run = InverseRun { pacing, ..run.clone() };
-            run_inverse_coupled(&prepared.compiled, &run, coupling.as_mut(), sink, &stop, &progress)
+            let run = InverseRun {
+                pacing,
+                ..run.clone()
+            };
+            run_inverse_coupled(
+                &prepared.compiled,
+                &run,
+                coupling.as_mut(),
+                sink,
+                &stop,
+                &progress,
+            )
         }
     };
     let wall = started.elapsed();
@@ -789,7 +1130,12 @@ pub fn run(file: &Path, options: &RunOptions) -> Result<(), Failure> {
         let path: PathBuf = recorder.path().to_path_buf();
         match recorder.finish() {
             Ok(stats) => report += &format!("\n{}", recording_report(&stats, &path)),
-            Err(e) => return Err(Failure::usage(format!("error: the recording `{}` failed: {e}", path.display()))),
+            Err(e) => {
+                return Err(Failure::usage(format!(
+                    "error: the recording `{}` failed: {e}",
+                    path.display()
+                )));
+            }
         }
     }
     print_out(&report)?;
@@ -797,7 +1143,10 @@ pub fn run(file: &Path, options: &RunOptions) -> Result<(), Failure> {
         StopReason::Completed | StopReason::Interrupted => Ok(()),
         // A dislocation is a result of the test, not a failure of the tool.
         StopReason::Rig(RigStop::Dislocation { .. }) => Ok(()),
-        StopReason::DynamicsFailed(_) | StopReason::Rig(_) => Err(Failure { message: String::new(), status: 1 }),
+        StopReason::DynamicsFailed(_) | StopReason::Rig(_) => Err(Failure {
+            message: String::new(),
+            status: 1,
+        }),
     }
 }
 
@@ -848,7 +1197,10 @@ fn summarise(p: &Prepared, s: &RunSummary, wall: Duration) -> String {
         s.steps as f64 / wall.as_secs_f64().max(1e-9)
     );
     if p.compiled.constraint_count() > 0 {
-        text += &format!("\nlargest loop residual ‖g‖: {:.3e}", s.max_constraint_error);
+        text += &format!(
+            "\nlargest loop residual ‖g‖: {:.3e}",
+            s.max_constraint_error
+        );
     }
     if let Some(inv) = &s.inverse {
         text += &format!(
@@ -859,13 +1211,25 @@ fn summarise(p: &Prepared, s: &RunSummary, wall: Duration) -> String {
     if let Some(r) = &s.rig {
         text += &format!(
             "\nrig: {} cycles, {} late, {} held, {} saturated, {} rate-limited, {} non-finite commands held back; latency up to {} cycles, round trip up to {:.1} µs",
-            r.cycles, r.late, r.held, r.saturated, r.rate_limited, r.not_finite, r.max_latency_ticks, r.max_round_trip * 1e6
+            r.cycles,
+            r.late,
+            r.held,
+            r.saturated,
+            r.rate_limited,
+            r.not_finite,
+            r.max_latency_ticks,
+            r.max_round_trip * 1e6
         );
         if r.deadline_misses > 0 {
-            text += &format!("; {} deadlines missed (worst by {:.3} ms)", r.deadline_misses, r.max_lateness * 1e3);
+            text += &format!(
+                "; {} deadlines missed (worst by {:.3} ms)",
+                r.deadline_misses,
+                r.max_lateness * 1e3
+            );
         }
         let l = &r.link;
-        let dropped = l.bad_crc + l.bad_length + l.wrong_session + l.old_sequence + l.stranger + l.other;
+        let dropped =
+            l.bad_crc + l.bad_length + l.wrong_session + l.old_sequence + l.stranger + l.other;
         if dropped > 0 {
             text += &format!(
                 "\nrig link: {dropped} packets dropped ({} bad CRC, {} bad length, {} wrong session, {} old, {} from strangers, {} other)",
@@ -881,9 +1245,18 @@ fn summarise(p: &Prepared, s: &RunSummary, wall: Duration) -> String {
 
 /// `hilc export RUN.mcap --csv DIR`.
 pub fn export(recording: &Path, dir: &Path) -> Result<(), Failure> {
-    let stats = export_csv(recording, dir)
-        .map_err(|e| Failure::usage(format!("error: cannot export `{}`: {e}", recording.display())))?;
-    let mut text = format!("wrote {} rows to {} files in {}", stats.rows, stats.files.len(), dir.display());
+    let stats = export_csv(recording, dir).map_err(|e| {
+        Failure::usage(format!(
+            "error: cannot export `{}`: {e}",
+            recording.display()
+        ))
+    })?;
+    let mut text = format!(
+        "wrote {} rows to {} files in {}",
+        stats.rows,
+        stats.files.len(),
+        dir.display()
+    );
     if !stats.complete {
         text += "\nnote: the recording was not closed (the run was killed); exported what it holds";
     }

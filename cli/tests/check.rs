@@ -13,7 +13,10 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 fn hilc(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_hilc")).args(args).output().expect("the hilc binary runs")
+    Command::new(env!("CARGO_BIN_EXE_hilc"))
+        .args(args)
+        .output()
+        .expect("the hilc binary runs")
 }
 
 fn temp_dir(name: &str) -> PathBuf {
@@ -42,16 +45,32 @@ fn write(dir: &Path, name: &str, text: &str) -> String {
 #[test]
 fn a_runtime_quantity_inside_an_output_is_located_by_check_and_eval() {
     let dir = temp_dir("runtime-query");
-    let file = write(&dir, "doubled.hil", &MODEL.replace("OUTPUT", "output a = activation(iliacus);\n  output doubled = 2 * activation(iliacus);"));
+    let file = write(
+        &dir,
+        "doubled.hil",
+        &MODEL.replace(
+            "OUTPUT",
+            "output a = activation(iliacus);\n  output doubled = 2 * activation(iliacus);",
+        ),
+    );
     for command in ["check", "eval", "compile"] {
         let out = hilc(&[command, &file]);
         let err = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(1), "hilc {command}: {err}");
         assert!(err.contains("error[E0104]: expected `activation(iliacus)` as a whole output, found it inside an expression"), "{command}: {err}");
         assert!(err.contains("doubled.hil:7:24"), "{command}: {err}");
-        assert!(err.contains("|                        ^^^^^^^^^^^^^^^^^^^ filled in by the runtime"), "{command}: {err}");
-        assert!(err.contains("hint: a muscle's force and activation come from static optimisation"), "{command}: {err}");
-        assert!(err.contains("`output NAME = activation(iliacus);`"), "{command}: {err}");
+        assert!(
+            err.contains("|                        ^^^^^^^^^^^^^^^^^^^ filled in by the runtime"),
+            "{command}: {err}"
+        );
+        assert!(
+            err.contains("hint: a muscle's force and activation come from static optimisation"),
+            "{command}: {err}"
+        );
+        assert!(
+            err.contains("`output NAME = activation(iliacus);`"),
+            "{command}: {err}"
+        );
         assert!(!err.contains("cannot compile"), "{command}: {err}");
         assert!(out.stdout.is_empty(), "{command}");
     }
@@ -66,14 +85,33 @@ fn what_check_accepts_eval_compiles() {
         &MODEL.replace("OUTPUT", "output a = activation(iliacus);\n  output hip = reaction(hip) in femur;\n  output load = norm(reaction(ground)) + length(iliacus) * 1 N/m;"),
     );
     let out = hilc(&["check", &file]);
-    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
-    assert_eq!(String::from_utf8_lossy(&out.stdout).trim(), format!("{file}: ok (1 bodies, 1 free coordinates)"));
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(
+        String::from_utf8_lossy(&out.stdout).trim(),
+        format!("{file}: ok (1 bodies, 1 free coordinates)")
+    );
     let out = hilc(&["eval", &file]);
-    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let json: serde_json::Value = serde_json::from_slice(&out.stdout).expect("eval prints JSON");
     // The runtime fills `a` and `hip`; the compiled `load` has a value.
     assert!(json["outputs"]["a"].is_null(), "{}", json["outputs"]);
-    assert!(json["outputs"]["load"].as_f64().is_some_and(|x| x.is_finite() && x > 0.0), "{}", json["outputs"]);
+    assert!(
+        json["outputs"]["load"]
+            .as_f64()
+            .is_some_and(|x| x.is_finite() && x > 0.0),
+        "{}",
+        json["outputs"]
+    );
 }
 
 #[test]
@@ -89,18 +127,33 @@ fn an_unsorted_table_is_located_by_check_and_eval() {
         let out = hilc(&[command, &file]);
         let err = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(1), "hilc {command}: {err}");
-        assert!(err.contains("path.csv` line 4: expected `flex` to increase, found 20 after 30"), "{command}: {err}");
+        assert!(
+            err.contains("path.csv` line 4: expected `flex` to increase, found 20 after 30"),
+            "{command}: {err}"
+        );
         assert!(err.contains("knee.hil:2:12"), "{command}: {err}");
-        assert!(err.contains("^^^^^^^^^^ in this table file"), "{command}: {err}");
-        assert!(err.contains("hint: the first column is the abscissa"), "{command}: {err}");
+        assert!(
+            err.contains("^^^^^^^^^^ in this table file"),
+            "{command}: {err}"
+        );
+        assert!(
+            err.contains("hint: the first column is the abscissa"),
+            "{command}: {err}"
+        );
     }
 }
 
 /// A checked model and its sources, as `hilc` loads them.
 fn loaded(text: &str) -> LoadedModel {
     let (sources, out) = check_text("m.hil", text, &CheckOptions::default());
-    let model = out.model.unwrap_or_else(|| panic!("the test model checks: {:#?}", out.diagnostics));
-    LoadedModel { sources, model, diagnostics: Vec::new() }
+    let model = out
+        .model
+        .unwrap_or_else(|| panic!("the test model checks: {:#?}", out.diagnostics));
+    LoadedModel {
+        sources,
+        model,
+        diagnostics: Vec::new(),
+    }
 }
 
 // The checker refuses what the compiler cannot compile, so the compiler's
@@ -112,15 +165,29 @@ fn an_unsupported_output_from_the_compiler_is_a_located_diagnostic() {
     let mut l = loaded(&MODEL.replace("OUTPUT", "output doubled = activation(iliacus);"));
     let q = l.model.outputs[0].expr;
     let span = l.model.exprs.span(q);
-    let two = l.model.exprs.push(Ex::Num(2.0), Ty::scalar(Dim::NONE), span);
-    l.model.outputs[0].expr = l.model.exprs.push(Ex::Bin(BinOp::Mul, two, q), Ty::scalar(Dim::NONE), span);
-    let failure = compile_model(&l, &CompileOptions::default()).err().expect("the compiler refuses the output");
+    let two = l
+        .model
+        .exprs
+        .push(Ex::Num(2.0), Ty::scalar(Dim::NONE), span);
+    l.model.outputs[0].expr =
+        l.model
+            .exprs
+            .push(Ex::Bin(BinOp::Mul, two, q), Ty::scalar(Dim::NONE), span);
+    let failure = compile_model(&l, &CompileOptions::default())
+        .err()
+        .expect("the compiler refuses the output");
     assert_eq!(failure.status, 1);
     let text = failure.message;
     assert!(text.starts_with("error[E0501]: not supported by the compiler yet: `force`/`activation` of muscle `iliacus` inside an expression"), "{text}");
     assert!(text.contains(" --> m.hil:6:3\n"), "{text}");
-    assert!(text.contains("  |   ^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^ not supported"), "{text}");
-    assert!(text.contains("= hint: the runtime fills an output that is exactly `force(MUSCLE)`"), "{text}");
+    assert!(
+        text.contains("  |   ^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^ not supported"),
+        "{text}"
+    );
+    assert!(
+        text.contains("= hint: the runtime fills an output that is exactly `force(MUSCLE)`"),
+        "{text}"
+    );
 }
 
 #[test]
@@ -131,31 +198,62 @@ fn a_table_the_splines_cannot_use_is_a_located_diagnostic() {
         .replace("PATH", &dir.join("path.csv").to_string_lossy());
     let mut sources = hilc_lang::SourceMap::new();
     let root = sources.add("knee.hil", text);
-    let out = hilc_lang::check(&mut sources, root, &mut hilc_cli::FsLoader, &CheckOptions::default());
-    let mut l = LoadedModel { sources, model: out.model.expect("the knee checks"), diagnostics: Vec::new() };
+    let out = hilc_lang::check(
+        &mut sources,
+        root,
+        &mut hilc_cli::FsLoader,
+        &CheckOptions::default(),
+    );
+    let mut l = LoadedModel {
+        sources,
+        model: out.model.expect("the knee checks"),
+        diagnostics: Vec::new(),
+    };
     l.model.tables[0].columns[0].values[2] = 0.0;
-    let failure = compile_model(&l, &CompileOptions::default()).err().expect("the compiler refuses the table");
+    let failure = compile_model(&l, &CompileOptions::default())
+        .err()
+        .expect("the compiler refuses the table");
     assert_eq!(failure.status, 1);
     let text = failure.message;
     assert!(text.starts_with("error[E0308]: expected the first column of table `pf` to increase, found row 3 not above row 2"), "{text}");
     assert!(text.contains(" --> knee.hil:6:20\n"), "{text}");
-    assert!(text.contains("|                    ^^^^^^^^^^^^^^^ interpolates column `y`"), "{text}");
+    assert!(
+        text.contains("|                    ^^^^^^^^^^^^^^^ interpolates column `y`"),
+        "{text}"
+    );
     assert!(text.contains("--- the table\n"), "{text}");
-    assert!(text.contains("= hint: the first column is the abscissa of the splines; sort the rows by it"), "{text}");
+    assert!(
+        text.contains(
+            "= hint: the first column is the abscissa of the splines; sort the rows by it"
+        ),
+        "{text}"
+    );
 }
 
 #[test]
 fn compile_errors_without_a_place_in_the_model_stay_plain() {
     let l = loaded(&MODEL.replace("OUTPUT", ""));
-    let nowhere = CompileError::Malformed { what: "x".into(), span: Span::default() };
+    let nowhere = CompileError::Malformed {
+        what: "x".into(),
+        span: Span::default(),
+    };
     assert!(compile_diagnostic(&l.model, &l.sources, &nowhere).is_none());
-    let outside = CompileError::Malformed { what: "x".into(), span: Span::new(l.model.span.file, 0, 1 << 20) };
+    let outside = CompileError::Malformed {
+        what: "x".into(),
+        span: Span::new(l.model.span.file, 0, 1 << 20),
+    };
     assert!(compile_diagnostic(&l.model, &l.sources, &outside).is_none());
-    let inside = CompileError::Malformed { what: "body 7 does not exist".into(), span: l.model.span };
+    let inside = CompileError::Malformed {
+        what: "body 7 does not exist".into(),
+        span: l.model.span,
+    };
     let d = compile_diagnostic(&l.model, &l.sources, &inside).expect("a located diagnostic");
     assert_eq!(d.code, codes::INTERNAL);
     let text = render_all(&[d], &l.sources);
-    assert!(text.contains("internal error: the checked model is inconsistent: body 7 does not exist"), "{text}");
+    assert!(
+        text.contains("internal error: the checked model is inconsistent: body 7 does not exist"),
+        "{text}"
+    );
     assert!(text.contains(" --> m.hil:1:1\n"), "{text}");
     assert!(text.contains("hint: this is a bug in hilc"), "{text}");
 }

@@ -7,7 +7,10 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 fn hilc(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_hilc")).args(args).output().expect("the hilc binary runs")
+    Command::new(env!("CARGO_BIN_EXE_hilc"))
+        .args(args)
+        .output()
+        .expect("the hilc binary runs")
 }
 
 fn models() -> PathBuf {
@@ -31,7 +34,12 @@ fn check_accepts_the_shipped_models() {
         let path = entry.expect("entry").path();
         if path.extension().is_some_and(|e| e == "hil") {
             let out = hilc(&["check", &path.to_string_lossy()]);
-            assert!(out.status.success(), "{}: {}", path.display(), String::from_utf8_lossy(&out.stderr));
+            assert!(
+                out.status.success(),
+                "{}: {}",
+                path.display(),
+                String::from_utf8_lossy(&out.stderr)
+            );
             assert!(String::from_utf8_lossy(&out.stdout).contains(": ok"));
         }
     }
@@ -46,7 +54,10 @@ fn a_wrong_model_exits_1_with_located_diagnostics() {
     let out = hilc(&["check", &file.to_string_lossy()]);
     assert_eq!(out.status.code(), Some(1));
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("error[E0201]: expected mass, found dimensionless"), "{err}");
+    assert!(
+        err.contains("error[E0201]: expected mass, found dimensionless"),
+        "{err}"
+    );
     assert!(err.contains("wrong.hil:2:17"), "{err}");
     assert!(err.contains("^"), "{err}");
     assert!(err.contains("hint: did you mean `1 kg`?"), "{err}");
@@ -55,7 +66,10 @@ fn a_wrong_model_exits_1_with_located_diagnostics() {
 
 #[test]
 fn usage_errors_exit_2() {
-    assert_eq!(hilc(&["check", "/nonexistent/model.hil"]).status.code(), Some(2));
+    assert_eq!(
+        hilc(&["check", "/nonexistent/model.hil"]).status.code(),
+        Some(2)
+    );
     assert_eq!(hilc(&["frobnicate"]).status.code(), Some(2));
     let out = hilc(&["eval", &model("pendulum.hil"), "--set", "no_equals_sign"]);
     assert_eq!(out.status.code(), Some(2));
@@ -73,7 +87,11 @@ fn overrides_are_unit_checked() {
 
 fn eval_json(args: &[&str]) -> serde_json::Value {
     let out = hilc(args);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     serde_json::from_slice(&out.stdout).expect("eval prints JSON")
 }
 
@@ -81,13 +99,27 @@ fn eval_json(args: &[&str]) -> serde_json::Value {
 fn eval_prints_the_tool_contract() {
     let dir = temp_dir("eval");
     let state = dir.join("state.json");
-    std::fs::write(&state, r#"{"t": 0, "q": {"theta": 0.5}, "qd": {"theta": 2.0}}"#).expect("write");
-    let v = eval_json(&["eval", &model("pendulum.hil"), "--state", &state.to_string_lossy(), "--set", "bob_mass=2kg"]);
+    std::fs::write(
+        &state,
+        r#"{"t": 0, "q": {"theta": 0.5}, "qd": {"theta": 2.0}}"#,
+    )
+    .expect("write");
+    let v = eval_json(&[
+        "eval",
+        &model("pendulum.hil"),
+        "--state",
+        &state.to_string_lossy(),
+        "--set",
+        "bob_mass=2kg",
+    ]);
     assert_eq!(v["coords"], serde_json::json!(["theta"]));
     let m = v["M"][0][0].as_f64().expect("M");
     assert!((m - (2.0 * 1.0 + 0.02)).abs() < 1e-14, "M = {m}");
     let tau_g = v["tau_g"][0].as_f64().expect("tau_g");
-    assert!((tau_g + 2.0 * 9.80665 * 0.5f64.sin()).abs() < 1e-12, "τg = {tau_g}");
+    assert!(
+        (tau_g + 2.0 * 9.80665 * 0.5f64.sin()).abs() < 1e-12,
+        "τg = {tau_g}"
+    );
     assert!(v["tau_c"][0].as_f64().expect("tau_c").abs() < 1e-12);
     let bob = &v["bodies"]["bob"];
     assert!((bob["r"][0].as_f64().expect("r") - 0.5f64.sin()).abs() < 1e-15);
@@ -96,12 +128,24 @@ fn eval_prints_the_tool_contract() {
     // Keys in the contract's order.
     let keys: Vec<&String> = v.as_object().expect("object").keys().collect();
     let pos = |k: &str| keys.iter().position(|x| *x == k).unwrap_or(usize::MAX);
-    assert!(pos("coords") < pos("M") && pos("M") < pos("tau_c") && pos("tau_c") < pos("tau_g") && pos("tau_g") < pos("tau_l") && pos("tau_l") < pos("bodies"));
+    assert!(
+        pos("coords") < pos("M")
+            && pos("M") < pos("tau_c")
+            && pos("tau_c") < pos("tau_g")
+            && pos("tau_g") < pos("tau_l")
+            && pos("tau_l") < pos("bodies")
+    );
 
     let v = eval_json(&["eval", &model("leg_loop.hil")]);
     assert_eq!(v["G"].as_array().expect("G").len(), 3);
     assert!(v["muscles"]["glmax1_r"]["length"].as_f64().expect("length") > 0.0);
-    assert_eq!(v["muscles"]["glmax1_r"]["JtB"].as_array().expect("JtB").len(), 9);
+    assert_eq!(
+        v["muscles"]["glmax1_r"]["JtB"]
+            .as_array()
+            .expect("JtB")
+            .len(),
+        9
+    );
     let interpreted = eval_json(&["eval", &model("leg_loop.hil"), "--interpret"]);
     assert_eq!(v["M"], interpreted["M"]);
 }
@@ -117,7 +161,12 @@ fn a_bad_state_file_is_a_clear_error() {
     ] {
         let state = dir.join("state.json");
         std::fs::write(&state, text).expect("write");
-        let out = hilc(&["eval", &model("pendulum.hil"), "--state", &state.to_string_lossy()]);
+        let out = hilc(&[
+            "eval",
+            &model("pendulum.hil"),
+            "--state",
+            &state.to_string_lossy(),
+        ]);
         assert_eq!(out.status.code(), Some(2), "{text}");
         let err = String::from_utf8_lossy(&out.stderr);
         assert!(err.contains(expect), "{text}: {err}");
@@ -128,17 +177,42 @@ fn a_bad_state_file_is_a_clear_error() {
 fn run_records_and_export_writes_csv() {
     let dir = temp_dir("run");
     let mcap = dir.join("fourbar.mcap");
-    let out = hilc(&["run", &model("fourbar.hil"), "--scenario", "swing", "--out", &mcap.to_string_lossy()]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = hilc(&[
+        "run",
+        &model("fourbar.hil"),
+        "--scenario",
+        "swing",
+        "--out",
+        &mcap.to_string_lossy(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(text.contains("completed after 10000 steps"), "{text}");
     assert!(text.contains("(0 dropped)"), "{text}");
     let csv = dir.join("csv");
-    let out = hilc(&["export", &mcap.to_string_lossy(), "--csv", &csv.to_string_lossy()]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = hilc(&[
+        "export",
+        &mcap.to_string_lossy(),
+        "--csv",
+        &csv.to_string_lossy(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let state = std::fs::read_to_string(csv.join("state.csv")).expect("state.csv");
     let mut lines = state.lines();
-    assert!(lines.next().expect("header").starts_with("t [s],crank_angle [rad],coupler_angle [rad]"));
+    assert!(
+        lines
+            .next()
+            .expect("header")
+            .starts_with("t [s],crank_angle [rad],coupler_angle [rad]")
+    );
     assert_eq!(state.lines().count(), 1 + 10_001);
     let first: Vec<&str> = lines.next().expect("row").split(',').collect();
     assert_eq!(first[0], "0.000000000");
@@ -153,7 +227,9 @@ fn run_records_and_export_writes_csv() {
 /// recording to `out` if given, with `extra` arguments; stdout and stderr
 /// piped.
 fn spawn_long_run(dir: &Path, out: Option<&Path>, extra: &[&str]) -> std::process::Child {
-    let text = std::fs::read_to_string(models().join("pendulum.hil")).expect("model").replace("forward for 10 s;", "forward for 86400 s;");
+    let text = std::fs::read_to_string(models().join("pendulum.hil"))
+        .expect("model")
+        .replace("forward for 10 s;", "forward for 86400 s;");
     let file = dir.join("long.hil");
     std::fs::write(&file, text).expect("write");
     let mut args = vec!["run".to_string(), file.to_string_lossy().into_owned()];
@@ -174,7 +250,10 @@ fn start_long_run(dir: &Path, out: &Path, bytes: u64) -> std::process::Child {
     let child = spawn_long_run(dir, Some(out), &[]);
     let started = std::time::Instant::now();
     while std::fs::metadata(out).map_or(0, |m| m.len()) < bytes {
-        assert!(started.elapsed().as_secs() < 60, "the recording did not grow");
+        assert!(
+            started.elapsed().as_secs() < 60,
+            "the recording did not grow"
+        );
         std::thread::sleep(std::time::Duration::from_millis(20));
     }
     child
@@ -193,9 +272,17 @@ fn progress_line(line: &str) -> Option<(f64, u64, f64)> {
 /// The `/state` rows of a recording: times strictly increasing, one step
 /// apart, values finite.
 fn check_rows(recording: &hilc_runtime::record::Recording) -> usize {
-    let state = recording.topics.iter().find(|t| t.topic.name == "/state").expect("/state");
+    let state = recording
+        .topics
+        .iter()
+        .find(|t| t.topic.name == "/state")
+        .expect("/state");
     for i in 0..state.len() {
-        assert_eq!(state.time_ns[i], i as u64 * 1_000_000, "row {i} is one step after the previous one");
+        assert_eq!(
+            state.time_ns[i],
+            i as u64 * 1_000_000,
+            "row {i} is one step after the previous one"
+        );
         assert!(state.row(i).iter().all(|v| v.is_finite()));
     }
     state.len()
@@ -214,9 +301,13 @@ fn a_killed_run_loses_at_most_one_chunk() {
     let mut previous = 0;
     for line in stderr.lines() {
         let line = line.expect("a progress line");
-        let (t, steps, rate) = progress_line(&line).unwrap_or_else(|| panic!("not a progress line: {line}"));
+        let (t, steps, rate) =
+            progress_line(&line).unwrap_or_else(|| panic!("not a progress line: {line}"));
         assert!(steps >= previous && rate > 0.0, "{line}");
-        assert!((t - steps as f64 * 1e-3).abs() < 1e-9, "t is the time of the last step recorded: {line}");
+        assert!(
+            (t - steps as f64 * 1e-3).abs() < 1e-9,
+            "t is the time of the last step recorded: {line}"
+        );
         previous = steps;
         if t >= 10.0 {
             child.kill().expect("SIGKILL");
@@ -235,7 +326,11 @@ fn a_killed_run_loses_at_most_one_chunk() {
     // record, 4 of CDR header and 8 per field; a step is one message per
     // topic.
     let message = |width: usize| 31 + 4 + 8 * width as u64;
-    let widths: Vec<usize> = recording.topics.iter().map(|t| t.topic.fields.len()).collect();
+    let widths: Vec<usize> = recording
+        .topics
+        .iter()
+        .map(|t| t.topic.fields.len())
+        .collect();
     for &w in &widths {
         assert_eq!(message(w), hilc_runtime::record::sample_message_bytes(w));
     }
@@ -246,7 +341,10 @@ fn a_killed_run_loses_at_most_one_chunk() {
     // Every message ending at most chunk + largest bytes before the end of
     // the reported step is on disk; /state opens each step.
     let lost_at_most = (chunk + largest + state).div_ceil(per_step) - 1;
-    assert!(lost_at_most < 700, "one chunk is about {lost_at_most} pendulum steps");
+    assert!(
+        lost_at_most < 700,
+        "one chunk is about {lost_at_most} pendulum steps"
+    );
     let last = rows - 1;
     assert!(
         last + lost_at_most >= reported,
@@ -262,22 +360,36 @@ fn progress_is_quiet_when_piped_unless_asked_for() {
     let started = std::time::Instant::now();
     let child = spawn_long_run(&dir, None, &["--progress", "auto"]);
     std::thread::sleep(std::time::Duration::from_millis(1500));
-    let status = Command::new("kill").args(["-INT", &child.id().to_string()]).status().expect("kill -INT");
+    let status = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .expect("kill -INT");
     assert!(status.success());
     let output = child.wait_with_output().expect("hilc run ends");
     assert!(started.elapsed().as_secs_f64() > 1.5);
     assert!(output.status.success());
     assert!(String::from_utf8_lossy(&output.stdout).contains("interrupted after"));
-    assert_eq!(String::from_utf8_lossy(&output.stderr), "", "piped stderr stays empty");
+    assert_eq!(
+        String::from_utf8_lossy(&output.stderr),
+        "",
+        "piped stderr stays empty"
+    );
 
     // `always` shows it piped too, one line each, and at the end the
     // whole run: simulated time, steps and steps/s.
     let out = hilc(&["run", &model("pendulum.hil"), "--progress", "always"]);
     assert!(out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
-    let last = err.lines().last().unwrap_or_else(|| panic!("no progress line: {err:?}"));
-    let (t, steps, rate) = progress_line(last).unwrap_or_else(|| panic!("not a progress line: {last}"));
-    assert!(last.starts_with("t = 10.000 s of 10.000 s, 10000 steps, "), "{last}");
+    let last = err
+        .lines()
+        .last()
+        .unwrap_or_else(|| panic!("no progress line: {err:?}"));
+    let (t, steps, rate) =
+        progress_line(last).unwrap_or_else(|| panic!("not a progress line: {last}"));
+    assert!(
+        last.starts_with("t = 10.000 s of 10.000 s, 10000 steps, "),
+        "{last}"
+    );
     assert_eq!((t, steps), (10.0, 10_000));
     assert!(rate > 0.0);
 
@@ -293,10 +405,17 @@ fn ctrl_c_ends_a_run_with_a_complete_recording() {
     let dir = temp_dir("interrupt");
     let out = dir.join("interrupted.mcap");
     let child = start_long_run(&dir, &out, 300_000);
-    let status = Command::new("kill").args(["-INT", &child.id().to_string()]).status().expect("kill -INT");
+    let status = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .expect("kill -INT");
     assert!(status.success());
     let output = child.wait_with_output().expect("hilc run ends");
-    assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
     let text = String::from_utf8_lossy(&output.stdout);
     assert!(text.contains("interrupted after"), "{text}");
     let recording = hilc_runtime::record::read_recording(&out).expect("reads");
@@ -304,7 +423,11 @@ fn ctrl_c_ends_a_run_with_a_complete_recording() {
     let rows = check_rows(&recording);
     let last = recording.events.last().expect("a stop event");
     assert_eq!(last.text, "interrupted");
-    assert_eq!(last.time_ns, (rows as u64 - 1) * 1_000_000, "the stop event is at the last recorded step");
+    assert_eq!(
+        last.time_ns,
+        (rows as u64 - 1) * 1_000_000,
+        "the stop event is at the last recorded step"
+    );
 }
 
 /// `models/fourbar.hil` with `extra` added to the model block, written next
@@ -331,15 +454,32 @@ fn crank_motion(dir: &Path) {
 fn an_inverse_scenario_runs_and_records_the_static_optimisation() {
     let dir = temp_dir("inverse");
     let mcap = dir.join("walk.mcap");
-    let out = hilc(&["run", &model("thr_hip.hil"), "--scenario", "walk_single_support", "--out", &mcap.to_string_lossy()]);
+    let out = hilc(&[
+        "run",
+        &model("thr_hip.hil"),
+        "--scenario",
+        "walk_single_support",
+        "--out",
+        &mcap.to_string_lossy(),
+    ]);
     let text = String::from_utf8_lossy(&out.stdout);
-    assert!(out.status.success(), "{}{text}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}{text}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     assert!(text.contains("completed after 401 steps"), "{text}");
     assert!(text.contains("401 steps solved, 0 with reserves"), "{text}");
     let csv = dir.join("csv");
-    let out = hilc(&["export", &mcap.to_string_lossy(), "--csv", &csv.to_string_lossy()]);
+    let out = hilc(&[
+        "export",
+        &mcap.to_string_lossy(),
+        "--csv",
+        &csv.to_string_lossy(),
+    ]);
     assert!(out.status.success());
-    let activations = std::fs::read_to_string(csv.join("activations.csv")).expect("activations.csv");
+    let activations =
+        std::fs::read_to_string(csv.join("activations.csv")).expect("activations.csv");
     let header = activations.lines().next().expect("header");
     assert_eq!(header.split(',').count(), 1 + 49, "{header}");
     assert!(header.contains("glut_max1_r [1]"));
@@ -349,8 +489,23 @@ fn an_inverse_scenario_runs_and_records_the_static_optimisation() {
             assert!((0.0..=1.0).contains(&a), "activation {a}");
         }
     }
-    for file in ["muscle_forces.csv", "reactions.csv", "net_torques.csv", "reserves.csv", "loops.csv", "status.csv", "outputs.csv"] {
-        assert_eq!(std::fs::read_to_string(csv.join(file)).expect(file).lines().count(), 1 + 401, "{file}");
+    for file in [
+        "muscle_forces.csv",
+        "reactions.csv",
+        "net_torques.csv",
+        "reserves.csv",
+        "loops.csv",
+        "status.csv",
+        "outputs.csv",
+    ] {
+        assert_eq!(
+            std::fs::read_to_string(csv.join(file))
+                .expect(file)
+                .lines()
+                .count(),
+            1 + 401,
+            "{file}"
+        );
     }
 }
 
@@ -365,7 +520,10 @@ fn a_motion_that_breaks_a_loop_is_refused_with_the_worst_time_and_constraint() {
     let out = hilc(&["run", &file, "--scenario", "turn"]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(1), "{err}");
-    assert!(err.contains("motion `crank_only` violates `hold translate"), "{err}");
+    assert!(
+        err.contains("motion `crank_only` violates `hold translate"),
+        "{err}"
+    );
     assert!(err.contains("of loop `pin`"), "{err}");
     // The crank moves away from the closed pose steadily: worst at the end.
     assert!(err.contains("at t = 1.0000 s"), "{err}");
@@ -384,10 +542,17 @@ fn motion_file_mistakes_are_located_diagnostics() {
     let out = hilc(&["run", &file, "--scenario", "turn"]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(1), "{err}");
-    assert!(err.contains("found `crank_dge`") && err.contains("did you mean `crank_deg`?"), "{err}");
+    assert!(
+        err.contains("found `crank_dge`") && err.contains("did you mean `crank_deg`?"),
+        "{err}"
+    );
     assert!(err.contains("fourbar_inverse.hil:"), "{err}");
     // A cell that is not a number: located in the motion file itself.
-    std::fs::write(dir.join("crank.csv"), "time,crank_deg\n0,60\n0.05,6O.5\n0.1,61\n0.15,61.5\n").expect("write");
+    std::fs::write(
+        dir.join("crank.csv"),
+        "time,crank_deg\n0,60\n0.05,6O.5\n0.1,61\n0.15,61.5\n",
+    )
+    .expect("write");
     let file = fourbar_with(
         &dir,
         "  motion m \"crank.csv\" { crank_angle = crank_deg deg; }\n  scenario turn { inverse motion m; step 10 ms; }",

@@ -25,7 +25,11 @@ fn models() -> PathBuf {
 }
 
 fn hilc(dir: &Path, args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_hilc")).args(args).current_dir(dir).output().expect("the hilc binary runs")
+    Command::new(env!("CARGO_BIN_EXE_hilc"))
+        .args(args)
+        .current_dir(dir)
+        .output()
+        .expect("the hilc binary runs")
 }
 
 fn copy_dir(from: &Path, to: &Path) {
@@ -51,7 +55,11 @@ impl Rng {
         self.0
     }
     fn below(&mut self, n: usize) -> usize {
-        if n == 0 { 0 } else { (self.next() % n as u64) as usize }
+        if n == 0 {
+            0
+        } else {
+            (self.next() % n as u64) as usize
+        }
     }
 }
 
@@ -59,7 +67,9 @@ impl Rng {
 /// that joining them gives the text back.
 fn tokens(text: &str) -> Vec<String> {
     let chars: Vec<char> = text.chars().collect();
-    let word = |c: char, next: Option<&char>| c.is_alphanumeric() || c == '_' || c == '.' && next.is_some_and(|d| d.is_ascii_digit());
+    let word = |c: char, next: Option<&char>| {
+        c.is_alphanumeric() || c == '_' || c == '.' && next.is_some_and(|d| d.is_ascii_digit())
+    };
     let mut out = Vec::new();
     let mut i = 0;
     while i < chars.len() {
@@ -84,9 +94,13 @@ fn tokens(text: &str) -> Vec<String> {
     out
 }
 
-const NUMBERS: &[&str] = &["0", "-1", "2", "0.5", "1e-9", "1e308", "1e400", "-0", "64", "nan"];
+const NUMBERS: &[&str] = &[
+    "0", "-1", "2", "0.5", "1e-9", "1e308", "1e400", "-0", "64", "nan",
+];
 const UNITS: &[&str] = &["m", "mm", "kg", "s", "deg", "rad", "N", "Nm", "Hz", "m/s^2"];
-const PUNCT: &[&str] = &["", "[", "]", "(", ")", ";", "{", "}", ",", "^", "*", "-", "/", "->"];
+const PUNCT: &[&str] = &[
+    "", "[", "]", "(", ")", ";", "{", "}", ",", "^", "*", "-", "/", "->",
+];
 
 const FACTORS: &[f64] = &[2.0, 0.5, 10.0, 0.1, -1.0, 0.0, 1e6, 1e-6];
 
@@ -96,10 +110,22 @@ const FACTORS: &[f64] = &[2.0, 0.5, 10.0, 0.1, -1.0, 0.0, 1e6, 1e-6];
 /// (tokens deleted, doubled, swapped or replaced).
 fn mutate(text: &str, rng: &mut Rng) -> String {
     let mut toks = tokens(text);
-    let sig: Vec<usize> = toks.iter().enumerate().filter(|(_, t)| !t.trim().is_empty() && !t.starts_with("//")).map(|(i, _)| i).collect();
-    let numbers: Vec<usize> = sig.iter().copied().filter(|&i| toks[i].parse::<f64>().is_ok()).collect();
-    let idents: Vec<String> =
-        sig.iter().map(|&i| toks[i].clone()).filter(|t| t.starts_with(|c: char| c.is_alphabetic() || c == '_')).collect();
+    let sig: Vec<usize> = toks
+        .iter()
+        .enumerate()
+        .filter(|(_, t)| !t.trim().is_empty() && !t.starts_with("//"))
+        .map(|(i, _)| i)
+        .collect();
+    let numbers: Vec<usize> = sig
+        .iter()
+        .copied()
+        .filter(|&i| toks[i].parse::<f64>().is_ok())
+        .collect();
+    let idents: Vec<String> = sig
+        .iter()
+        .map(|&i| toks[i].clone())
+        .filter(|t| t.starts_with(|c: char| c.is_alphabetic() || c == '_'))
+        .collect();
     if sig.is_empty() {
         return text.to_string();
     }
@@ -150,11 +176,17 @@ fn unlocated(stderr: &str) -> Option<String> {
         if !line.starts_with("error[E") {
             return Some(format!("an error without a code: {line}"));
         }
-        let location = lines.get(k + 1).and_then(|l| l.trim_start().strip_prefix("--> "));
+        let location = lines
+            .get(k + 1)
+            .and_then(|l| l.trim_start().strip_prefix("--> "));
         let located = location.is_some_and(|at| {
             let mut parts = at.rsplitn(3, ':');
-            let col = parts.next().is_some_and(|c| c.parse::<usize>().is_ok_and(|c| c > 0));
-            let line = parts.next().is_some_and(|l| l.parse::<usize>().is_ok_and(|l| l > 0));
+            let col = parts
+                .next()
+                .is_some_and(|c| c.parse::<usize>().is_ok_and(|c| c > 0));
+            let line = parts
+                .next()
+                .is_some_and(|l| l.parse::<usize>().is_ok_and(|l| l > 0));
             col && line && parts.next().is_some_and(|f| !f.is_empty())
         });
         if !located {
@@ -164,8 +196,16 @@ fn unlocated(stderr: &str) -> Option<String> {
     if errors == 0 {
         return Some("exit 1 without an error".to_string());
     }
-    let underlined = lines.iter().any(|l| l.split_once(" | ").is_some_and(|(gutter, rest)| gutter.trim().is_empty() && rest.trim_start().starts_with('^')));
-    if !underlined { Some("nothing is underlined".to_string()) } else { None }
+    let underlined = lines.iter().any(|l| {
+        l.split_once(" | ").is_some_and(|(gutter, rest)| {
+            gutter.trim().is_empty() && rest.trim_start().starts_with('^')
+        })
+    });
+    if !underlined {
+        Some("nothing is underlined".to_string())
+    } else {
+        None
+    }
 }
 
 #[test]
@@ -180,7 +220,10 @@ fn the_located_check_rejects_bare_messages() {
 
 #[test]
 fn mutated_models_never_crash_the_binary() {
-    let cases: usize = std::env::var("HILC_FUZZ_CASES").ok().and_then(|v| v.parse().ok()).map_or(DEFAULT_CASES, |n: usize| n / 10);
+    let cases: usize = std::env::var("HILC_FUZZ_CASES")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .map_or(DEFAULT_CASES, |n: usize| n / 10);
     let dir = std::env::temp_dir().join(format!("hilc-mutations-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     copy_dir(&models().join("data"), &dir.join("data"));
@@ -189,10 +232,19 @@ fn mutated_models_never_crash_the_binary() {
         .flatten()
         .map(|e| e.path())
         .filter(|p| p.extension().is_some_and(|x| x == "hil"))
-        .map(|p| (p.file_name().unwrap().to_string_lossy().into_owned(), std::fs::read_to_string(&p).expect("read a model")))
+        .map(|p| {
+            (
+                p.file_name().unwrap().to_string_lossy().into_owned(),
+                std::fs::read_to_string(&p).expect("read a model"),
+            )
+        })
         .collect();
     inputs.sort();
-    assert!(inputs.len() >= 9, "expected every shipped model, found {}", inputs.len());
+    assert!(
+        inputs.len() >= 9,
+        "expected every shipped model, found {}",
+        inputs.len()
+    );
     let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
     let (mut accepted, mut rejected) = (vec![0usize; inputs.len()], 0);
     for case in 0..cases {
@@ -205,7 +257,11 @@ fn mutated_models_never_crash_the_binary() {
         for command in ["check", "eval"] {
             let out = hilc(&dir, &[command, &file]);
             let stderr = String::from_utf8_lossy(&out.stderr);
-            let fail = |why: &str| -> ! { panic!("case {case} ({name}), `hilc {command}`: {why}\n{stderr}\n--- input ---\n{mutant}") };
+            let fail = |why: &str| -> ! {
+                panic!(
+                    "case {case} ({name}), `hilc {command}`: {why}\n{stderr}\n--- input ---\n{mutant}"
+                )
+            };
             match out.status.code() {
                 Some(0) => {}
                 Some(1) => {
@@ -229,13 +285,26 @@ fn mutated_models_never_crash_the_binary() {
         }
     }
     let _ = std::fs::remove_dir_all(&dir);
-    eprintln!("accepted per model: {:?}", inputs.iter().map(|(n, _)| n.as_str()).zip(&accepted).collect::<Vec<_>>());
+    eprintln!(
+        "accepted per model: {:?}",
+        inputs
+            .iter()
+            .map(|(n, _)| n.as_str())
+            .zip(&accepted)
+            .collect::<Vec<_>>()
+    );
     let total: usize = accepted.iter().sum();
-    assert!(total + rejected == cases && rejected > 0, "{total} accepted, {rejected} rejected");
+    assert!(
+        total + rejected == cases && rejected > 0,
+        "{total} accepted, {rejected} rejected"
+    );
     // Valid mutants reach the compiler and the evaluation of each model.
     if cases >= 10 * inputs.len() {
         for ((name, _), n) in inputs.iter().zip(&accepted) {
-            assert!(*n > 0, "no mutant of {name} was accepted, so none was compiled and evaluated");
+            assert!(
+                *n > 0,
+                "no mutant of {name} was accepted, so none was compiled and evaluated"
+            );
         }
     }
 }

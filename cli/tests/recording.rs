@@ -9,24 +9,32 @@
 use hilc_cli::run::{Job, Prepared, default_coupling, prepare, recording_report};
 use hilc_runtime::forward::Evaluator;
 use hilc_runtime::integrate::Simulation;
+use hilc_runtime::inverse_run::{InverseRun, run_inverse_coupled};
 use hilc_runtime::reactions::Reactions;
 use hilc_runtime::record::{self, EVENT_RECORDS_DROPPED, RecorderConfig, Recording, TopicData};
-use hilc_runtime::inverse_run::{InverseRun, run_inverse_coupled};
 use hilc_runtime::rig::coupling::{Coupling, Sequence};
 use hilc_runtime::rig::sim::{self, SimKind, SimOptions};
 use hilc_runtime::rig::{self as rigs, Exchange, Measurement, Rig, RigError, RigSetup, StopCode};
-use hilc_runtime::run::{ForwardRun, Pacing, Progress, RecordSteps, RunSummary, StopReason, flags, rig_topics, run_forward, run_forward_coupled};
+use hilc_runtime::run::{
+    ForwardRun, Pacing, Progress, RecordSteps, RunSummary, StopReason, flags, rig_topics,
+    run_forward, run_forward_coupled,
+};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::sync::atomic::AtomicBool;
 
 fn hilc(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_hilc")).args(args).output().expect("the hilc binary runs")
+    Command::new(env!("CARGO_BIN_EXE_hilc"))
+        .args(args)
+        .output()
+        .expect("the hilc binary runs")
 }
 
 fn model(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../models").join(name)
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../models")
+        .join(name)
 }
 
 fn temp_dir(name: &str) -> PathBuf {
@@ -48,15 +56,30 @@ fn forward_run(p: &Prepared) -> ForwardRun {
 }
 
 /// Records `run` of `p` through `run_forward` into `path` with `cfg`.
-fn record_run(p: &Prepared, run: &ForwardRun, path: &Path, cfg: RecorderConfig) -> (RunSummary, record::RecordStats) {
-    let (recorder, mut sink) = record::start(path, p.topics(), p.metadata.clone(), cfg).expect("recorder");
-    let summary = run_forward(&p.compiled, run, Some(&mut sink), &AtomicBool::new(false), &Progress::default());
+fn record_run(
+    p: &Prepared,
+    run: &ForwardRun,
+    path: &Path,
+    cfg: RecorderConfig,
+) -> (RunSummary, record::RecordStats) {
+    let (recorder, mut sink) =
+        record::start(path, p.topics(), p.metadata.clone(), cfg).expect("recorder");
+    let summary = run_forward(
+        &p.compiled,
+        run,
+        Some(&mut sink),
+        &AtomicBool::new(false),
+        &Progress::default(),
+    );
     drop(sink);
     (summary, recorder.finish().expect("the recording closes"))
 }
 
 fn topic<'r>(rec: &'r Recording, name: &str) -> &'r TopicData {
-    rec.topics.iter().find(|t| t.topic.name == name).unwrap_or_else(|| panic!("no topic `{name}`"))
+    rec.topics
+        .iter()
+        .find(|t| t.topic.name == name)
+        .unwrap_or_else(|| panic!("no topic `{name}`"))
 }
 
 fn bits(values: &[f64]) -> Vec<u64> {
@@ -87,17 +110,27 @@ fn expected_rows(p: &Prepared, run: &ForwardRun) -> BTreeMap<String, (Vec<u64>, 
         reactions.complete(model, sim.data_mut(), None, &passive, &multipliers);
         let s = sim.state().clone();
         let t = s.t;
-        add("/state", t, [s.q.as_slice(), &s.qd, sim.accelerations(), &s.z].concat());
+        add(
+            "/state",
+            t,
+            [s.q.as_slice(), &s.qd, sim.accelerations(), &s.z].concat(),
+        );
         add("/applied", t, sim.applied().to_vec());
         if !model.names().measured_coords.is_empty() {
             add("/reactions", t, reactions.measured().to_vec());
         }
         if !model.layout().outputs.is_empty() {
-            let outputs = (0..model.layout().outputs.len()).flat_map(|i| model.output(sim.data(), i).to_vec()).collect();
+            let outputs = (0..model.layout().outputs.len())
+                .flat_map(|i| model.output(sim.data(), i).to_vec())
+                .collect();
             add("/outputs", t, outputs);
         }
         if model.constraint_count() > 0 {
-            add("/loops", t, [multipliers.as_slice(), model.loop_residual(sim.data())].concat());
+            add(
+                "/loops",
+                t,
+                [multipliers.as_slice(), model.loop_residual(sim.data())].concat(),
+            );
         }
         add("/status", t, vec![sim.constraint_error(), 0.0]);
         if k < steps {
@@ -113,11 +146,18 @@ fn a_recorded_run_reads_back_bit_for_bit_against_a_simulation_stepped_alongside(
     for (file, scenario, loops) in [("pendulum.hil", "swing", 0), ("fourbar.hil", "swing", 2)] {
         let p = prepared(&model(file), scenario);
         // Two simulated seconds are enough to swing and to fill chunks.
-        let run = ForwardRun { duration: 2.0, ..forward_run(&p) };
+        let run = ForwardRun {
+            duration: 2.0,
+            ..forward_run(&p)
+        };
         let path = dir.join(format!("{file}.mcap"));
         let (summary, stats) = record_run(&p, &run, &path, RecorderConfig::default());
         assert_eq!(summary.reason, StopReason::Completed);
-        assert_eq!((summary.steps, stats.dropped, stats.rejected), (2000, 0, 0), "{file}");
+        assert_eq!(
+            (summary.steps, stats.dropped, stats.rejected),
+            (2000, 0, 0),
+            "{file}"
+        );
         assert!(stats.chunks > 1, "{file}: {} chunks", stats.chunks);
         assert_eq!(p.compiled.constraint_count(), loops);
 
@@ -125,9 +165,17 @@ fn a_recorded_run_reads_back_bit_for_bit_against_a_simulation_stepped_alongside(
         assert!(rec.complete);
         // The schemas carry the topics' field names and units.
         let topics = p.topics();
-        assert_eq!(rec.topics.iter().map(|t| &t.topic).collect::<Vec<_>>(), topics.iter().collect::<Vec<_>>(), "{file}");
+        assert_eq!(
+            rec.topics.iter().map(|t| &t.topic).collect::<Vec<_>>(),
+            topics.iter().collect::<Vec<_>>(),
+            "{file}"
+        );
         let expected = expected_rows(&p, &run);
-        assert_eq!(rec.topics.len(), expected.len(), "{file}: every topic is checked");
+        assert_eq!(
+            rec.topics.len(),
+            expected.len(),
+            "{file}: every topic is checked"
+        );
         for data in &rec.topics {
             let name = &data.topic.name;
             let (times, rows) = &expected[name];
@@ -137,16 +185,32 @@ fn a_recorded_run_reads_back_bit_for_bit_against_a_simulation_stepped_alongside(
                 if name == "/status" {
                     // step_time: the compute time of the step that led
                     // here (none before the first record).
-                    assert!(got[0] >= 0.0 && got[0] < 1.0, "{file}: step_time {}", got[0]);
-                    assert_eq!(i == 0, got[0] == 0.0, "{file} row {i}: step_time {}", got[0]);
+                    assert!(
+                        got[0] >= 0.0 && got[0] < 1.0,
+                        "{file}: step_time {}",
+                        got[0]
+                    );
+                    assert_eq!(
+                        i == 0,
+                        got[0] == 0.0,
+                        "{file} row {i}: step_time {}",
+                        got[0]
+                    );
                     assert_eq!(bits(&got[1..]), bits(want), "{file} /status row {i}");
                 } else {
-                    assert_eq!(bits(got), bits(want), "{file} {name} row {i}: {got:?} vs {want:?}");
+                    assert_eq!(
+                        bits(got),
+                        bits(want),
+                        "{file} {name} row {i}: {got:?} vs {want:?}"
+                    );
                 }
             }
         }
         let last = rec.events.last().expect("a stop event");
-        assert_eq!((last.time_ns, last.text.as_str()), (2_000_000_000, "completed"));
+        assert_eq!(
+            (last.time_ns, last.text.as_str()),
+            (2_000_000_000, "completed")
+        );
     }
 }
 
@@ -160,35 +224,83 @@ fn a_recorded_run_reads_back_bit_for_bit_against_a_simulation_stepped_alongside(
 fn recording_some_steps_keeps_those_rows_and_times_the_others_apart() {
     let dir = temp_dir("some-steps");
     let p = prepared(&model("fourbar.hil"), "swing");
-    let full = ForwardRun { duration: 0.5, ..forward_run(&p) };
+    let full = ForwardRun {
+        duration: 0.5,
+        ..forward_run(&p)
+    };
     let expected = expected_rows(&p, &full);
-    let blocks = |len, complement| RecordSteps::Blocks { len, seed: 5, complement };
-    for record_steps in [RecordSteps::Every(3), blocks(1, false), blocks(16, false), blocks(16, true)] {
+    let blocks = |len, complement| RecordSteps::Blocks {
+        len,
+        seed: 5,
+        complement,
+    };
+    for record_steps in [
+        RecordSteps::Every(3),
+        blocks(1, false),
+        blocks(16, false),
+        blocks(16, true),
+    ] {
         let out = dir.join("some.mcap");
-        let (summary, stats) = record_run(&p, &ForwardRun { record_steps, time_recording: true, ..full.clone() }, &out, RecorderConfig::default());
+        let (summary, stats) = record_run(
+            &p,
+            &ForwardRun {
+                record_steps,
+                time_recording: true,
+                ..full.clone()
+            },
+            &out,
+            RecorderConfig::default(),
+        );
         assert_eq!((summary.steps, stats.dropped), (500, 0));
         // States 0..=500 are evaluated, 500 steps timed (each records its
         // state, then advances); the last state records untimed.
-        let kept: Vec<usize> = (0..=500).filter(|&k| record_steps.records(k as u64)).collect();
-        let count = |recorded: bool| (0..500u64).filter(|&k| record_steps.records(k) == recorded && record_steps.settled(k)).count() as u64;
+        let kept: Vec<usize> = (0..=500)
+            .filter(|&k| record_steps.records(k as u64))
+            .collect();
+        let count = |recorded: bool| {
+            (0..500u64)
+                .filter(|&k| record_steps.records(k) == recorded && record_steps.settled(k))
+                .count() as u64
+        };
         let (recorded_settled, unrecorded_settled) = (count(true), count(false));
         if record_steps == RecordSteps::Every(3) {
             // Only the first step records as the one before (there is none).
-            assert_eq!((kept.len(), recorded_settled, unrecorded_settled), (167, 1, 166));
+            assert_eq!(
+                (kept.len(), recorded_settled, unrecorded_settled),
+                (167, 1, 166)
+            );
         } else {
-            assert!((150..350).contains(&kept.len()), "{record_steps:?}: {} of 501", kept.len());
-            assert!(recorded_settled > 80 && unrecorded_settled > 80, "{record_steps:?}: {recorded_settled}, {unrecorded_settled}");
+            assert!(
+                (150..350).contains(&kept.len()),
+                "{record_steps:?}: {} of 501",
+                kept.len()
+            );
+            assert!(
+                recorded_settled > 80 && unrecorded_settled > 80,
+                "{record_steps:?}: {recorded_settled}, {unrecorded_settled}"
+            );
         }
         assert_eq!(summary.step_times.count(), 500);
-        assert_eq!(summary.recorded_step_times.count(), recorded_settled, "{record_steps:?}");
-        assert_eq!(summary.unrecorded_step_times.count(), unrecorded_settled, "{record_steps:?}");
+        assert_eq!(
+            summary.recorded_step_times.count(),
+            recorded_settled,
+            "{record_steps:?}"
+        );
+        assert_eq!(
+            summary.unrecorded_step_times.count(),
+            unrecorded_settled,
+            "{record_steps:?}"
+        );
         // Each recorded step less its recording is shorter than itself, so
         // every quantile of those is at most the recorded steps' one.
         let recorded = &summary.recorded_step_times;
         let less = &summary.step_times_less_recording;
         assert_eq!(less.count(), recorded_settled);
         for p in [0.1, 0.5, 0.9, 0.99, 1.0] {
-            assert!(less.quantile(p) <= recorded.quantile(p), "{record_steps:?} at {p}");
+            assert!(
+                less.quantile(p) <= recorded.quantile(p),
+                "{record_steps:?} at {p}"
+            );
         }
         assert!(less.max() <= recorded.max());
         let rec = record::read_recording(&out).expect("reads");
@@ -196,18 +308,35 @@ fn recording_some_steps_keeps_those_rows_and_times_the_others_apart() {
             let name = &data.topic.name;
             let (times, rows) = &expected[name];
             assert_eq!(times.len(), 501, "{name}");
-            assert_eq!(data.time_ns, kept.iter().map(|&i| times[i]).collect::<Vec<_>>(), "{record_steps:?} {name}: times");
+            assert_eq!(
+                data.time_ns,
+                kept.iter().map(|&i| times[i]).collect::<Vec<_>>(),
+                "{record_steps:?} {name}: times"
+            );
             if name != "/status" {
                 for (row, &i) in kept.iter().enumerate() {
-                    assert_eq!(bits(data.row(row)), bits(&rows[i]), "{record_steps:?} {name} step {i}");
+                    assert_eq!(
+                        bits(data.row(row)),
+                        bits(&rows[i]),
+                        "{record_steps:?} {name} step {i}"
+                    );
                 }
             }
         }
-        assert_eq!(rec.events.last().map(|e| e.text.as_str()), Some("completed"));
+        assert_eq!(
+            rec.events.last().map(|e| e.text.as_str()),
+            Some("completed")
+        );
     }
     // Unasked, a forward run does not time its recording work.
     let (summary, _) = record_run(&p, &full, &dir.join("all.mcap"), RecorderConfig::default());
-    assert_eq!((summary.step_times.count(), summary.step_times_less_recording.count()), (500, 0));
+    assert_eq!(
+        (
+            summary.step_times.count(),
+            summary.step_times_less_recording.count()
+        ),
+        (500, 0)
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -219,21 +348,51 @@ fn recording_some_steps_keeps_those_rows_and_times_the_others_apart() {
 #[test]
 fn a_paced_run_computes_and_records_what_an_unpaced_run_does() {
     let dir = temp_dir("paced");
-    for (file, scenario) in [("oscillator_hil.hil", "ring_down"), ("thr_hip.hil", "walk_single_support")] {
+    for (file, scenario) in [
+        ("oscillator_hil.hil", "ring_down"),
+        ("thr_hip.hil", "walk_single_support"),
+    ] {
         let mut p = prepared(&model(file), scenario);
         let plan = p.rig.as_mut().expect("a rig");
         plan.binding.sequence = Sequence::immediate();
         let record = |p: &Prepared, pacing: Pacing, out: &Path| -> RunSummary {
             let mut coupling = default_coupling(p).unwrap_or_else(|f| panic!("{}", f.message));
-            let topics = [p.topics(), rig_topics(coupling.as_ref().expect("a coupling"))].concat();
-            let (recorder, mut sink) = record::start(out, topics, Vec::new(), RecorderConfig::default()).expect("recorder");
+            let topics = [
+                p.topics(),
+                rig_topics(coupling.as_ref().expect("a coupling")),
+            ]
+            .concat();
+            let (recorder, mut sink) =
+                record::start(out, topics, Vec::new(), RecorderConfig::default())
+                    .expect("recorder");
             let stop = AtomicBool::new(false);
             let summary = match &p.job {
                 Job::Forward(run) => {
-                    let run = ForwardRun { duration: 0.3, pacing, ..run.clone() };
-                    run_forward_coupled(&p.compiled, &run, coupling.as_mut(), Some(&mut sink), &stop, &Progress::default())
+                    let run = ForwardRun {
+                        duration: 0.3,
+                        pacing,
+                        ..run.clone()
+                    };
+                    run_forward_coupled(
+                        &p.compiled,
+                        &run,
+                        coupling.as_mut(),
+                        Some(&mut sink),
+                        &stop,
+                        &Progress::default(),
+                    )
                 }
-                Job::Inverse(run) => run_inverse_coupled(&p.compiled, &InverseRun { pacing, ..run.clone() }, coupling.as_mut(), Some(&mut sink), &stop, &Progress::default()),
+                Job::Inverse(run) => run_inverse_coupled(
+                    &p.compiled,
+                    &InverseRun {
+                        pacing,
+                        ..run.clone()
+                    },
+                    coupling.as_mut(),
+                    Some(&mut sink),
+                    &stop,
+                    &Progress::default(),
+                ),
             };
             drop(sink);
             recorder.finish().expect("the recording closes");
@@ -242,29 +401,63 @@ fn a_paced_run_computes_and_records_what_an_unpaced_run_does() {
         let offline = record(&p, Pacing::Offline, &dir.join("offline.mcap"));
         p.rig.as_mut().unwrap().binding.real_time = true;
         let paced = record(&p, Pacing::RealTime, &dir.join("paced.mcap"));
-        assert_eq!((paced.steps, &paced.reason), (offline.steps, &offline.reason), "{file}");
-        let (a, b) = (record::read_recording(&dir.join("offline.mcap")).unwrap(), record::read_recording(&dir.join("paced.mcap")).unwrap());
+        assert_eq!(
+            (paced.steps, &paced.reason),
+            (offline.steps, &offline.reason),
+            "{file}"
+        );
+        let (a, b) = (
+            record::read_recording(&dir.join("offline.mcap")).unwrap(),
+            record::read_recording(&dir.join("paced.mcap")).unwrap(),
+        );
         assert_eq!(a.topics.len(), b.topics.len());
         let late = paced.rig.as_ref().map_or(0, |r| r.deadline_misses);
         // `/status` step_time at t_k: the whole compute time of step k−1
         // (0 at the first), in both runs.
         for rec in [&a, &b] {
-            let status = rec.topics.iter().find(|t| t.topic.name == "/status").expect("/status");
-            let times: Vec<f64> = (0..status.time_ns.len()).map(|i| status.row(i)[0]).collect();
+            let status = rec
+                .topics
+                .iter()
+                .find(|t| t.topic.name == "/status")
+                .expect("/status");
+            let times: Vec<f64> = (0..status.time_ns.len())
+                .map(|i| status.row(i)[0])
+                .collect();
             assert_eq!(times[0], 0.0, "{file}");
-            assert!(times[1..].iter().all(|&t| t > 0.0 && t < 0.1), "{file}: {:?}", &times[..5]);
+            assert!(
+                times[1..].iter().all(|&t| t > 0.0 && t < 0.1),
+                "{file}: {:?}",
+                &times[..5]
+            );
             let slowest = offline.step_times.max().max(paced.step_times.max()) * 1e-9;
-            assert!(times.iter().all(|&t| t <= slowest * 1.0001), "{file}: a step_time beyond the slowest step, {slowest} s");
+            assert!(
+                times.iter().all(|&t| t <= slowest * 1.0001),
+                "{file}: a step_time beyond the slowest step, {slowest} s"
+            );
         }
         for (x, y) in a.topics.iter().zip(&b.topics) {
             let name = &x.topic.name;
             assert_eq!(x.time_ns, y.time_ns, "{file} {name}");
             let wall_clock: Vec<usize> = (0..x.topic.fields.len())
-                .filter(|&k| ["step_time", "round_trip", "flags"].iter().any(|w| x.topic.fields[k].name.starts_with(w)))
+                .filter(|&k| {
+                    ["step_time", "round_trip", "flags"]
+                        .iter()
+                        .any(|w| x.topic.fields[k].name.starts_with(w))
+                })
                 .collect();
             for i in 0..x.time_ns.len() {
-                let keep = |row: &[f64]| -> Vec<u64> { row.iter().enumerate().filter(|(k, _)| !wall_clock.contains(k)).map(|(_, v)| v.to_bits()).collect() };
-                assert_eq!(keep(x.row(i)), keep(y.row(i)), "{file} {name} row {i} ({late} deadlines missed)");
+                let keep = |row: &[f64]| -> Vec<u64> {
+                    row.iter()
+                        .enumerate()
+                        .filter(|(k, _)| !wall_clock.contains(k))
+                        .map(|(_, v)| v.to_bits())
+                        .collect()
+                };
+                assert_eq!(
+                    keep(x.row(i)),
+                    keep(y.row(i)),
+                    "{file} {name} row {i} ({late} deadlines missed)"
+                );
             }
         }
     }
@@ -328,67 +521,145 @@ fn an_inverse_run_derives_its_outputs_on_the_writer_thread_bit_for_bit() {
         let w = 2.0 * std::f64::consts::PI * t;
         let ankle = (5.0 + 3.0 * w.sin()).to_radians();
         let knee = ((held - 0.43 * ankle.sin()) / 0.42).asin() - ankle;
-        motion += &format!("{t:.3},{:.9},{:.9},{:.9}\n", ankle.to_degrees(), knee.to_degrees(), 9.0 + 6.0 * w.sin());
+        motion += &format!(
+            "{t:.3},{:.9},{:.9},{:.9}\n",
+            ankle.to_degrees(),
+            knee.to_degrees(),
+            9.0 + 6.0 * w.sin()
+        );
     }
     std::fs::write(dir.join("swaying.csv"), motion).expect("motion written");
     let cases = [
         (dir.join("swaying.hil"), "sway", RecordSteps::ALL),
         (dir.join("swaying.hil"), "sway", RecordSteps::Every(3)),
         (model("thr_lever_out.hil"), "lever_out", RecordSteps::ALL),
-        (model("thr_hip.hil"), "walk_single_support", RecordSteps::ALL),
+        (
+            model("thr_hip.hil"),
+            "walk_single_support",
+            RecordSteps::ALL,
+        ),
     ];
     for (file, scenario, record_steps) in cases {
         let mut p = prepared(&file, scenario);
         if let Some(plan) = p.rig.as_mut() {
             plan.binding.sequence = Sequence::immediate();
         }
-        let Job::Inverse(run) = &p.job else { panic!("{scenario}: expected an inverse scenario") };
-        let run = InverseRun { record_steps, ..run.clone() };
+        let Job::Inverse(run) = &p.job else {
+            panic!("{scenario}: expected an inverse scenario")
+        };
+        let run = InverseRun {
+            record_steps,
+            ..run.clone()
+        };
         let record = |derive: bool, out: &Path| -> (RunSummary, record::RecordStats) {
             let mut coupling = default_coupling(&p).unwrap_or_else(|f| panic!("{}", f.message));
-            let topics = [p.topics(), coupling.as_ref().map(rig_topics).unwrap_or_default()].concat();
+            let topics = [
+                p.topics(),
+                coupling.as_ref().map(rig_topics).unwrap_or_default(),
+            ]
+            .concat();
             let derived = if derive { p.derive() } else { None };
-            assert_eq!(derived.is_some(), derive, "{scenario}: the model has outputs to derive");
-            let (recorder, mut sink) = record::start_deriving(out, topics, Vec::new(), RecorderConfig::default(), derived).expect("recorder");
-            let summary = run_inverse_coupled(&p.compiled, &run, coupling.as_mut(), Some(&mut sink), &AtomicBool::new(false), &Progress::default());
+            assert_eq!(
+                derived.is_some(),
+                derive,
+                "{scenario}: the model has outputs to derive"
+            );
+            let (recorder, mut sink) =
+                record::start_deriving(out, topics, Vec::new(), RecorderConfig::default(), derived)
+                    .expect("recorder");
+            let summary = run_inverse_coupled(
+                &p.compiled,
+                &run,
+                coupling.as_mut(),
+                Some(&mut sink),
+                &AtomicBool::new(false),
+                &Progress::default(),
+            );
             drop(sink);
             (summary, recorder.finish().expect("the recording closes"))
         };
         let (in_step, in_step_stats) = record(false, &dir.join("in_step.mcap"));
         let (derived, derived_stats) = record(true, &dir.join("derived.mcap"));
         // (The lever-out manoeuvre ends in the dislocation it provokes.)
-        assert!(in_step.steps >= 250, "{scenario}: {} steps, {}", in_step.steps, in_step.reason);
-        assert_eq!((derived.steps, &derived.reason), (in_step.steps, &in_step.reason), "{scenario}");
+        assert!(
+            in_step.steps >= 250,
+            "{scenario}: {} steps, {}",
+            in_step.steps,
+            in_step.reason
+        );
+        assert_eq!(
+            (derived.steps, &derived.reason),
+            (in_step.steps, &in_step.reason),
+            "{scenario}"
+        );
         assert_eq!(derived_stats.records, in_step_stats.records, "{scenario}");
         assert_eq!(in_step_stats.derived, 0, "{scenario}");
-        let (a, b) = (record::read_recording(&dir.join("in_step.mcap")).unwrap(), record::read_recording(&dir.join("derived.mcap")).unwrap());
+        let (a, b) = (
+            record::read_recording(&dir.join("in_step.mcap")).unwrap(),
+            record::read_recording(&dir.join("derived.mcap")).unwrap(),
+        );
         assert!(a.complete && b.complete, "{scenario}");
-        let names = |r: &Recording| r.topics.iter().map(|t| t.topic.name.clone()).collect::<Vec<_>>();
+        let names = |r: &Recording| {
+            r.topics
+                .iter()
+                .map(|t| t.topic.name.clone())
+                .collect::<Vec<_>>()
+        };
         assert_eq!(names(&a), names(&b), "{scenario}");
         let recorded = topic(&a, "/state").time_ns.len();
         // The writer made every record of the model's topics (the rig's
         // are pushed as they are) from the sample the step pushed.
-        let model_rows: usize = b.topics.iter().filter(|t| !t.topic.name.starts_with("/rig")).map(|t| t.time_ns.len()).sum();
+        let model_rows: usize = b
+            .topics
+            .iter()
+            .filter(|t| !t.topic.name.starts_with("/rig"))
+            .map(|t| t.time_ns.len())
+            .sum();
         assert_eq!(derived_stats.derived, model_rows as u64, "{scenario}");
-        let expected_rows = (0..in_step.steps).filter(|&k| record_steps.records(k)).count();
+        let expected_rows = (0..in_step.steps)
+            .filter(|&k| record_steps.records(k))
+            .count();
         assert_eq!(recorded, expected_rows, "{scenario} {record_steps:?}");
         if file.ends_with("swaying.hil") {
-            assert!(names(&a).iter().any(|n| n == "/ligament_forces") && names(&a).iter().any(|n| n == "/loops"), "{:?}", names(&a));
+            assert!(
+                names(&a).iter().any(|n| n == "/ligament_forces")
+                    && names(&a).iter().any(|n| n == "/loops"),
+                "{:?}",
+                names(&a)
+            );
             // The ligament is taut and the clock goes on: the rows compared
             // below are not zeros.
             let ligament = topic(&b, "/ligament_forces");
-            assert!((0..ligament.time_ns.len()).any(|i| ligament.row(i)[0] > 0.0), "{scenario}: the ligament never pulls");
+            assert!(
+                (0..ligament.time_ns.len()).any(|i| ligament.row(i)[0] > 0.0),
+                "{scenario}: the ligament never pulls"
+            );
         }
         for (x, y) in a.topics.iter().zip(&b.topics) {
             let name = &x.topic.name;
             assert_eq!(x.time_ns, y.time_ns, "{scenario} {name}");
             if ["/state", "/outputs", "/ligament_forces"].contains(&name.as_str()) {
-                assert_eq!(x.time_ns.len(), recorded, "{scenario} {name} {record_steps:?}");
+                assert_eq!(
+                    x.time_ns.len(),
+                    recorded,
+                    "{scenario} {name} {record_steps:?}"
+                );
             }
-            let wall_clock: Vec<usize> =
-                (0..x.topic.fields.len()).filter(|&k| ["step_time", "round_trip"].iter().any(|w| x.topic.fields[k].name.starts_with(w))).collect();
+            let wall_clock: Vec<usize> = (0..x.topic.fields.len())
+                .filter(|&k| {
+                    ["step_time", "round_trip"]
+                        .iter()
+                        .any(|w| x.topic.fields[k].name.starts_with(w))
+                })
+                .collect();
             for i in 0..x.time_ns.len() {
-                let keep = |row: &[f64]| -> Vec<u64> { row.iter().enumerate().filter(|(k, _)| !wall_clock.contains(k)).map(|(_, v)| v.to_bits()).collect() };
+                let keep = |row: &[f64]| -> Vec<u64> {
+                    row.iter()
+                        .enumerate()
+                        .filter(|(k, _)| !wall_clock.contains(k))
+                        .map(|(_, v)| v.to_bits())
+                        .collect()
+                };
                 assert_eq!(keep(x.row(i)), keep(y.row(i)), "{scenario} {name} row {i}");
             }
         }
@@ -396,8 +667,19 @@ fn an_inverse_run_derives_its_outputs_on_the_writer_thread_bit_for_bit() {
         let clock = outputs.topic.fields.iter().position(|f| f.name == "clock");
         if let Some(k) = clock {
             // t itself, not t rounded to the nanosecond and back.
-            let t = |i: usize| run.motion.time(i * if record_steps == RecordSteps::ALL { 1 } else { 3 });
-            assert!((0..outputs.time_ns.len()).all(|i| outputs.row(i)[k].to_bits() == t(i).to_bits()), "{scenario}: /outputs clock is not t");
+            let t = |i: usize| {
+                run.motion.time(
+                    i * if record_steps == RecordSteps::ALL {
+                        1
+                    } else {
+                        3
+                    },
+                )
+            };
+            assert!(
+                (0..outputs.time_ns.len()).all(|i| outputs.row(i)[k].to_bits() == t(i).to_bits()),
+                "{scenario}: /outputs clock is not t"
+            );
         }
     }
     let _ = std::fs::remove_dir_all(&dir);
@@ -407,8 +689,16 @@ fn an_inverse_run_derives_its_outputs_on_the_writer_thread_bit_for_bit() {
 fn loop_rows_carry_newtons_or_newton_metres_and_their_residuals_metres_or_radians() {
     let unit_of = |p: &Prepared, topic: &str, field: &str| -> String {
         let topics = p.topics();
-        let t = topics.iter().find(|t| t.name == topic).unwrap_or_else(|| panic!("`{topic}`"));
-        t.fields.iter().find(|f| f.name == field).unwrap_or_else(|| panic!("`{topic}` `{field}`")).unit.clone()
+        let t = topics
+            .iter()
+            .find(|t| t.name == topic)
+            .unwrap_or_else(|| panic!("`{topic}`"));
+        t.fields
+            .iter()
+            .find(|f| f.name == field)
+            .unwrap_or_else(|| panic!("`{topic}` `{field}`"))
+            .unit
+            .clone()
     };
     // The four-bar's pin holds two translations.
     let p = prepared(&model("fourbar.hil"), "swing");
@@ -421,20 +711,43 @@ fn loop_rows_carry_newtons_or_newton_metres_and_their_residuals_metres_or_radian
     // The leg's sagittal loop (`planar(z)`) mixes a translation with
     // rotations: each λ in its own unit, the norm says it mixes them.
     let p = prepared(&model("leg_loop.hil"), "stand");
-    assert!(p.loop_units.contains(&"m".to_string()) && p.loop_units.contains(&"rad".to_string()), "{:?}", p.loop_units);
+    assert!(
+        p.loop_units.contains(&"m".to_string()) && p.loop_units.contains(&"rad".to_string()),
+        "{:?}",
+        p.loop_units
+    );
     for (k, u) in p.loop_units.iter().enumerate() {
         let want = if u == "m" { "N" } else { "N*m" };
-        assert_eq!(unit_of(&p, "/loops", &format!("lambda_{k}")), want, "row {k}");
-        assert_eq!(&unit_of(&p, "/loops", &format!("residual_{k}")), u, "row {k}");
+        assert_eq!(
+            unit_of(&p, "/loops", &format!("lambda_{k}")),
+            want,
+            "row {k}"
+        );
+        assert_eq!(
+            &unit_of(&p, "/loops", &format!("residual_{k}")),
+            u,
+            "row {k}"
+        );
     }
     assert_eq!(unit_of(&p, "/status", "constraint_error"), "m and rad");
-    let units: Vec<String> = p.topics().iter().flat_map(|t| t.fields.iter().map(|f| f.unit.clone())).collect();
-    assert!(!units.iter().any(|u| u.contains(" or ")), "every unit is known: {units:?}");
+    let units: Vec<String> = p
+        .topics()
+        .iter()
+        .flat_map(|t| t.fields.iter().map(|f| f.unit.clone()))
+        .collect();
+    assert!(
+        !units.iter().any(|u| u.contains(" or ")),
+        "every unit is known: {units:?}"
+    );
 }
 
 /// The `hilc` metadata record of a recording, by key.
 fn metadata(path: &Path) -> BTreeMap<String, String> {
-    record::read_recording(path).expect("reads").metadata.into_iter().collect()
+    record::read_recording(path)
+        .expect("reads")
+        .metadata
+        .into_iter()
+        .collect()
 }
 
 #[test]
@@ -442,10 +755,19 @@ fn a_hilc_run_file_names_its_model_source_version_parameters_and_scenario() {
     let dir = temp_dir("metadata");
     let mcap = dir.join("run.mcap");
     let run = |file: &Path, extra: &[&str]| {
-        let mut args = vec!["run", file.to_str().expect("path"), "--out", mcap.to_str().expect("path")];
+        let mut args = vec![
+            "run",
+            file.to_str().expect("path"),
+            "--out",
+            mcap.to_str().expect("path"),
+        ];
         args.extend(extra);
         let out = hilc(&args);
-        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
         metadata(&mcap)
     };
     let meta = run(&model("pendulum.hil"), &["--set", "bob_mass=2 kg"]);
@@ -459,8 +781,13 @@ fn a_hilc_run_file_names_its_model_source_version_parameters_and_scenario() {
     assert_eq!(meta["param.bob_mass"], "2e0 kg");
     assert_eq!(meta["param.rod_length"], "1e0 m");
     let hash = &meta["model_source_hash"];
-    let hex = hash.strip_prefix("fnv1a64:").unwrap_or_else(|| panic!("{hash}"));
-    assert!(hex.len() == 16 && hex.chars().all(|c| c.is_ascii_hexdigit()), "{hash}");
+    let hex = hash
+        .strip_prefix("fnv1a64:")
+        .unwrap_or_else(|| panic!("{hash}"));
+    assert!(
+        hex.len() == 16 && hex.chars().all(|c| c.is_ascii_hexdigit()),
+        "{hash}"
+    );
     // The hash names the source text: the same text hashes the same
     // (whatever the overrides, wherever the file lies), an edited one
     // differently.
@@ -470,7 +797,11 @@ fn a_hilc_run_file_names_its_model_source_version_parameters_and_scenario() {
     std::fs::write(&copy, &text).expect("write");
     assert_eq!(&run(&copy, &[])["model_source_hash"], hash);
     let edited = dir.join("pendulum.hil");
-    std::fs::write(&edited, text.replace("param bob_mass = 1 kg;", "param bob_mass = 1.5 kg;")).expect("write");
+    std::fs::write(
+        &edited,
+        text.replace("param bob_mass = 1 kg;", "param bob_mass = 1.5 kg;"),
+    )
+    .expect("write");
     let other = run(&edited, &[]);
     assert_ne!(&other["model_source_hash"], hash);
     assert_eq!(other["param.bob_mass"], "1.5e0 kg");
@@ -484,8 +815,15 @@ fn a_real_time_run_whose_writer_falls_behind_drops_counts_flags_and_says_so() {
     // Paced in real time with room for one record in the queue: a step's
     // four records never all fit before the writer (polling every
     // millisecond) takes them, and the loop does not wait.
-    let run = ForwardRun { duration: 100.0, pacing: Pacing::RealTime, ..forward_run(&p) };
-    let cfg = RecorderConfig { queue_capacity: 1, ..RecorderConfig::default() };
+    let run = ForwardRun {
+        duration: 100.0,
+        pacing: Pacing::RealTime,
+        ..forward_run(&p)
+    };
+    let cfg = RecorderConfig {
+        queue_capacity: 1,
+        ..RecorderConfig::default()
+    };
     let (summary, stats) = record_run(&p, &run, &path, cfg);
     assert_eq!(summary.reason, StopReason::Completed);
     assert_eq!(summary.steps, 100_000, "the loop ran every step");
@@ -496,33 +834,71 @@ fn a_real_time_run_whose_writer_falls_behind_drops_counts_flags_and_says_so() {
     assert_eq!(rec.dropped, Some(stats.dropped));
     let status = topic(&rec, "/status");
     let state = topic(&rec, "/state");
-    assert!(state.len() < 100_001, "{} /state rows of 100001 steps", state.len());
-    assert_eq!(stats.records + stats.dropped, 4 * 100_001, "every record is written or counted");
+    assert!(
+        state.len() < 100_001,
+        "{} /state rows of 100001 steps",
+        state.len()
+    );
+    assert_eq!(
+        stats.records + stats.dropped,
+        4 * 100_001,
+        "every record is written or counted"
+    );
     // The flag is raised from the first drop on: once set in a recorded
     // row it stays set, and the rows written after the drops carry it.
     let flag = |i: usize| status.row(i)[2] as u32 & flags::RECORD_DROPPED != 0;
-    let first = (0..status.len()).find(|&i| flag(i)).expect("a recorded /status row flags the drops");
-    assert!((first..status.len()).all(flag), "the flag stays set after row {first}");
+    let first = (0..status.len())
+        .find(|&i| flag(i))
+        .expect("a recorded /status row flags the drops");
+    assert!(
+        (first..status.len()).all(flag),
+        "the flag stays set after row {first}"
+    );
     // The writer notes the drops as events; together they count them all.
     let noted: u64 = rec
         .events
         .iter()
         .filter(|e| e.code == EVENT_RECORDS_DROPPED)
-        .map(|e| e.text.strip_suffix(" records dropped, queue full").expect(&e.text).parse::<u64>().expect("a count"))
+        .map(|e| {
+            e.text
+                .strip_suffix(" records dropped, queue full")
+                .expect(&e.text)
+                .parse::<u64>()
+                .expect("a count")
+        })
         .sum();
     assert_eq!(noted, stats.dropped);
     // What `hilc run` prints about it.
     let report = recording_report(&stats, &path);
-    assert!(report.contains(&format!("({} dropped)", stats.dropped)), "{report}");
-    assert!(report.contains(&format!("warning: the recorder fell behind the real-time loop and dropped {} records", stats.dropped)), "{report}");
+    assert!(
+        report.contains(&format!("({} dropped)", stats.dropped)),
+        "{report}"
+    );
+    assert!(
+        report.contains(&format!(
+            "warning: the recorder fell behind the real-time loop and dropped {} records",
+            stats.dropped
+        )),
+        "{report}"
+    );
     assert!(report.contains("`/status` flags bit 1"), "{report}");
 
     // Offline, the same queue drops nothing: the loop waits for the writer
     // (about a poll interval per step here).
-    let run = ForwardRun { duration: 0.5, pacing: Pacing::Offline, ..forward_run(&p) };
-    let cfg = RecorderConfig { queue_capacity: 1, ..RecorderConfig::default() };
+    let run = ForwardRun {
+        duration: 0.5,
+        pacing: Pacing::Offline,
+        ..forward_run(&p)
+    };
+    let cfg = RecorderConfig {
+        queue_capacity: 1,
+        ..RecorderConfig::default()
+    };
     let (summary, stats) = record_run(&p, &run, &dir.join("offline.mcap"), cfg);
-    assert_eq!((summary.dropped_records, stats.dropped, stats.records), (0, 0, 4 * 501));
+    assert_eq!(
+        (summary.dropped_records, stats.dropped, stats.records),
+        (0, 0, 4 * 501)
+    );
     let report = recording_report(&stats, &dir.join("offline.mcap"));
     assert!(report.ends_with("(0 dropped)"), "{report}");
 }
@@ -531,8 +907,15 @@ fn a_real_time_run_whose_writer_falls_behind_drops_counts_flags_and_says_so() {
 fn csv(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
     let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     let mut lines = text.lines();
-    let header = lines.next().expect("header").split(',').map(str::to_string).collect();
-    let rows = lines.map(|l| l.split(',').map(|c| c.parse().expect("a number")).collect()).collect();
+    let header = lines
+        .next()
+        .expect("header")
+        .split(',')
+        .map(str::to_string)
+        .collect();
+    let rows = lines
+        .map(|l| l.split(',').map(|c| c.parse().expect("a number")).collect())
+        .collect();
     (header, rows)
 }
 
@@ -540,15 +923,41 @@ fn csv(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
 /// of `/state` (θ, θ̇, θ̈ of a pendulum).
 fn first_pendulum_state(dir: &Path, file: &Path, args: &[&str]) -> [f64; 3] {
     let mcap = dir.join("run.mcap");
-    let mut run = vec!["run", file.to_str().expect("path"), "--out", mcap.to_str().expect("path")];
+    let mut run = vec![
+        "run",
+        file.to_str().expect("path"),
+        "--out",
+        mcap.to_str().expect("path"),
+    ];
     run.extend(args);
     let out = hilc(&run);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let csv_dir = dir.join("csv");
-    let out = hilc(&["export", mcap.to_str().expect("path"), "--csv", csv_dir.to_str().expect("path")]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = hilc(&[
+        "export",
+        mcap.to_str().expect("path"),
+        "--csv",
+        csv_dir.to_str().expect("path"),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let (header, rows) = csv(&csv_dir.join("state.csv"));
-    assert_eq!(header, ["t [s]", "theta [rad]", "theta_rate [rad/s]", "theta_acceleration [rad/s^2]"]);
+    assert_eq!(
+        header,
+        [
+            "t [s]",
+            "theta [rad]",
+            "theta_rate [rad/s]",
+            "theta_acceleration [rad/s^2]"
+        ]
+    );
     assert_eq!(rows[0][0], 0.0);
     [rows[0][1], rows[0][2], rows[0][3]]
 }
@@ -559,7 +968,10 @@ fn pendulum_acceleration(mass: f64, length: f64, theta: f64) -> f64 {
 }
 
 fn assert_close(got: f64, want: f64, what: &str) {
-    assert!((got - want).abs() <= 1e-12 * want.abs().max(1.0), "{what}: {got} vs {want}");
+    assert!(
+        (got - want).abs() <= 1e-12 * want.abs().max(1.0),
+        "{what}: {got} vs {want}"
+    );
 }
 
 #[test]
@@ -571,17 +983,36 @@ fn set_overrides_and_scenario_initial_values_reach_the_recording() {
     assert_eq!((theta, rate), (theta0, 0.0));
     assert_close(acc, pendulum_acceleration(1.0, 1.0, theta0), "θ̈ at l = 1 m");
     // A longer rod swings slower: θ̈ at the same angle is about halved.
-    let [theta, _, acc] = first_pendulum_state(&dir, &pendulum, &["--set", "rod_length=2 m", "--set", "bob_mass=3kg"]);
+    let [theta, _, acc] = first_pendulum_state(
+        &dir,
+        &pendulum,
+        &["--set", "rod_length=2 m", "--set", "bob_mass=3kg"],
+    );
     assert_eq!(theta, theta0);
-    assert_close(acc, pendulum_acceleration(3.0, 2.0, theta0), "θ̈ at l = 2 m, m = 3 kg");
+    assert_close(
+        acc,
+        pendulum_acceleration(3.0, 2.0, theta0),
+        "θ̈ at l = 2 m, m = 3 kg",
+    );
 
     // A scenario's `initial` statement sets the first /state row.
     let text = std::fs::read_to_string(&pendulum).expect("model");
     let file = dir.join("released.hil");
-    std::fs::write(&file, text.replace("integrator rk4;", "integrator rk4;\n    initial theta = -75 deg;")).expect("write");
+    std::fs::write(
+        &file,
+        text.replace(
+            "integrator rk4;",
+            "integrator rk4;\n    initial theta = -75 deg;",
+        ),
+    )
+    .expect("write");
     let [theta, rate, acc] = first_pendulum_state(&dir, &file, &[]);
     assert_eq!((theta, rate), ((-75f64).to_radians(), 0.0));
-    assert_close(acc, pendulum_acceleration(1.0, 1.0, (-75f64).to_radians()), "θ̈ at −75°");
+    assert_close(
+        acc,
+        pendulum_acceleration(1.0, 1.0, (-75f64).to_radians()),
+        "θ̈ at −75°",
+    );
 }
 
 #[test]
@@ -599,8 +1030,17 @@ fn an_independent_mcap_reader_and_cdr_decoder_read_the_recording() {
     }
     let dir = temp_dir("independent");
     let mcap = dir.join("pendulum.mcap");
-    let out = hilc(&["run", model("pendulum.hil").to_str().expect("path"), "--out", mcap.to_str().expect("path")]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = hilc(&[
+        "run",
+        model("pendulum.hil").to_str().expect("path"),
+        "--out",
+        mcap.to_str().expect("path"),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let ours = record::read_recording(&mcap).expect("reads");
     let state = topic(&ours, "/state");
 
@@ -610,7 +1050,10 @@ fn an_independent_mcap_reader_and_cdr_decoder_read_the_recording() {
         let message = message.expect("a message");
         let channel = &message.channel;
         let schema = channel.schema.as_ref().expect("every channel has a schema");
-        assert_eq!((schema.encoding.as_str(), channel.message_encoding.as_str()), ("ros2msg", "cdr"));
+        assert_eq!(
+            (schema.encoding.as_str(), channel.message_encoding.as_str()),
+            ("ros2msg", "cdr")
+        );
         let text = std::str::from_utf8(&schema.data).expect("UTF-8");
         // ROS 2 message definitions: `TYPE name` lines, comments after `#`.
         let fields: Vec<(&str, &str)> = text
@@ -622,8 +1065,18 @@ fn an_independent_mcap_reader_and_cdr_decoder_read_the_recording() {
         match channel.topic.as_str() {
             "/state" => {
                 assert_eq!(schema.name, "hilc/msg/State");
-                assert_eq!(fields, [("float64", "theta"), ("float64", "theta_rate"), ("float64", "theta_acceleration")]);
-                states.push((message.log_time, cdr::deserialize::<State>(&message.data).expect("CDR")));
+                assert_eq!(
+                    fields,
+                    [
+                        ("float64", "theta"),
+                        ("float64", "theta_rate"),
+                        ("float64", "theta_acceleration")
+                    ]
+                );
+                states.push((
+                    message.log_time,
+                    cdr::deserialize::<State>(&message.data).expect("CDR"),
+                ));
             }
             "/events" => {
                 assert_eq!(fields, [("uint32", "code"), ("string", "text")]);
@@ -636,10 +1089,17 @@ fn an_independent_mcap_reader_and_cdr_decoder_read_the_recording() {
     for (i, (t, s)) in states.iter().enumerate() {
         let row = state.row(i);
         assert_eq!(*t, state.time_ns[i]);
-        assert_eq!(bits(&[s.theta, s.theta_rate, s.theta_acceleration]), bits(row), "row {i}");
+        assert_eq!(
+            bits(&[s.theta, s.theta_rate, s.theta_acceleration]),
+            bits(row),
+            "row {i}"
+        );
     }
     let last = events.last().expect("a stop event");
-    assert_eq!((last.code, last.text.as_str()), (hilc_runtime::run::events::STOP, "completed"));
+    assert_eq!(
+        (last.code, last.text.as_str()),
+        (hilc_runtime::run::events::STOP, "completed")
+    );
 }
 
 /// A rig that answers as the scenario's simulated one for its first
@@ -682,33 +1142,89 @@ fn a_step_whose_dynamics_fail_after_the_exchange_still_records_its_rig_row() {
         plan.binding.sequence = Sequence::immediate();
         plan.binding.dislocation = None;
         let kind = SimKind::from_name(&plan.name).expect("a simulated rig");
-        let params = plan.params.iter().filter(|(n, _)| kind.params().contains(&n.as_str())).cloned().collect();
-        let inner = sim::create(kind, &SimOptions { params, ..SimOptions::default() }).expect("the sim rig");
-        let (f, bz) = (p.compiled.free_count(), p.compiled.names().measured_coords.len());
-        let rig = FarAfter { inner, good, exchanges: 0 };
-        let mut coupling = Coupling::connect(Box::new(rig), plan.binding.clone(), f, bz).expect("connects");
+        let params = plan
+            .params
+            .iter()
+            .filter(|(n, _)| kind.params().contains(&n.as_str()))
+            .cloned()
+            .collect();
+        let inner = sim::create(
+            kind,
+            &SimOptions {
+                params,
+                ..SimOptions::default()
+            },
+        )
+        .expect("the sim rig");
+        let (f, bz) = (
+            p.compiled.free_count(),
+            p.compiled.names().measured_coords.len(),
+        );
+        let rig = FarAfter {
+            inner,
+            good,
+            exchanges: 0,
+        };
+        let mut coupling =
+            Coupling::connect(Box::new(rig), plan.binding.clone(), f, bz).expect("connects");
         let out = dir.join(format!("{scenario}.mcap"));
         let topics = [p.topics(), rig_topics(&coupling)].concat();
-        let (recorder, mut sink) = record::start(&out, topics, Vec::new(), RecorderConfig::default()).expect("recorder");
+        let (recorder, mut sink) =
+            record::start(&out, topics, Vec::new(), RecorderConfig::default()).expect("recorder");
         let stop = AtomicBool::new(false);
         let summary = match &p.job {
-            Job::Forward(run) => run_forward_coupled(&p.compiled, run, Some(&mut coupling), Some(&mut sink), &stop, &Progress::default()),
-            Job::Inverse(run) => run_inverse_coupled(&p.compiled, run, Some(&mut coupling), Some(&mut sink), &stop, &Progress::default()),
+            Job::Forward(run) => run_forward_coupled(
+                &p.compiled,
+                run,
+                Some(&mut coupling),
+                Some(&mut sink),
+                &stop,
+                &Progress::default(),
+            ),
+            Job::Inverse(run) => run_inverse_coupled(
+                &p.compiled,
+                run,
+                Some(&mut coupling),
+                Some(&mut sink),
+                &stop,
+                &Progress::default(),
+            ),
         };
         drop(sink);
         recorder.finish().expect("the recording closes");
-        assert!(matches!(summary.reason, StopReason::DynamicsFailed(_)), "{scenario}: {}", summary.reason);
+        assert!(
+            matches!(summary.reason, StopReason::DynamicsFailed(_)),
+            "{scenario}: {}",
+            summary.reason
+        );
         let cycles = coupling.stats().cycles;
         let rec = record::read_recording(&out).expect("the recording reads back");
-        let (state, rig, sequence) = (topic(&rec, "/state"), topic(&rec, "/rig"), topic(&rec, "/rig_sequence"));
+        let (state, rig, sequence) = (
+            topic(&rec, "/state"),
+            topic(&rec, "/rig"),
+            topic(&rec, "/rig_sequence"),
+        );
         // Every exchange has its row — the start-up's and the stop's on
         // /rig_sequence, the run's on /rig, the failing cycle's too; the
         // failing step has no /state row.
-        assert_eq!((rig.time_ns.len() + sequence.time_ns.len()) as u64, cycles, "{scenario}");
+        assert_eq!(
+            (rig.time_ns.len() + sequence.time_ns.len()) as u64,
+            cycles,
+            "{scenario}"
+        );
         assert_eq!(rig.time_ns.len(), state.time_ns.len() + 1, "{scenario}");
-        assert_eq!(&rig.time_ns[..state.time_ns.len()], &state.time_ns[..], "{scenario}");
+        assert_eq!(
+            &rig.time_ns[..state.time_ns.len()],
+            &state.time_ns[..],
+            "{scenario}"
+        );
         assert!(rig.time_ns.last() > state.time_ns.last(), "{scenario}");
-        let measured: Vec<usize> = (0..rig.topic.fields.len()).filter(|&k| rig.topic.fields[k].name.ends_with("_measured") && !rig.topic.fields[k].name.ends_with("_torque_measured")).collect();
+        let measured: Vec<usize> = (0..rig.topic.fields.len())
+            .filter(|&k| {
+                rig.topic.fields[k].name.ends_with("_measured")
+                    && !rig.topic.fields[k].name.ends_with("_torque_measured")
+            })
+            .collect();
         assert!(!measured.is_empty(), "{scenario}");
         let last = rig.time_ns.len() - 1;
         for i in 0..=last {

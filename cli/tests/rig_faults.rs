@@ -26,7 +26,9 @@
 
 use hilc_runtime::rig::protocol::{self, Envelope, MessageType};
 use hilc_runtime::rig::udp::{UdpRig, UdpRigOptions};
-use hilc_runtime::rig::{Channel, Command, Exchange, Measurement, Rig, RigCounters, RigSetup, StopCode};
+use hilc_runtime::rig::{
+    Channel, Command, Exchange, Measurement, Rig, RigCounters, RigSetup, StopCode,
+};
 use std::collections::HashSet;
 use std::fs::File;
 use std::io::{BufRead, BufReader, Read};
@@ -58,7 +60,10 @@ impl Proc {
             if let Some(status) = self.0.try_wait().expect("try_wait") {
                 return (status.code().unwrap_or(-1), start.elapsed());
             }
-            assert!(start.elapsed() < limit, "the process did not end within {limit:?}");
+            assert!(
+                start.elapsed() < limit,
+                "the process did not end within {limit:?}"
+            );
             std::thread::sleep(Duration::from_millis(10));
         }
     }
@@ -89,9 +94,17 @@ impl Server {
             .expect("hilc starts");
         let mut proc = Proc(child);
         let mut line = String::new();
-        BufReader::new(proc.0.stdout.take().unwrap()).read_line(&mut line).expect("the first line");
-        let addr = line.trim().strip_prefix("listening on ").unwrap_or_else(|| panic!("first line: {line:?}"));
-        Server { addr: addr.parse().expect("an address"), proc }
+        BufReader::new(proc.0.stdout.take().unwrap())
+            .read_line(&mut line)
+            .expect("the first line");
+        let addr = line
+            .trim()
+            .strip_prefix("listening on ")
+            .unwrap_or_else(|| panic!("first line: {line:?}"));
+        Server {
+            addr: addr.parse().expect("an address"),
+            proc,
+        }
     }
 
     /// The matrix's server: no dead time (a measurement echoes the tick it
@@ -105,7 +118,13 @@ impl Server {
     fn finish(mut self) -> Served {
         let (status, _) = self.proc.wait(Duration::from_secs(5));
         let mut err = String::new();
-        self.proc.0.stderr.take().unwrap().read_to_string(&mut err).unwrap();
+        self.proc
+            .0
+            .stderr
+            .take()
+            .unwrap()
+            .read_to_string(&mut err)
+            .unwrap();
         assert_eq!(status, 0, "the server failed: {err}");
         assert!(!err.contains("panicked"), "{err}");
         Served::parse(&err)
@@ -123,8 +142,14 @@ struct Served {
 
 impl Served {
     fn parse(stderr: &str) -> Served {
-        let line = stderr.lines().find(|l| l.starts_with("served ")).unwrap_or_else(|| panic!("no report: {stderr}"));
-        let n: Vec<u64> = line.split(|c: char| !c.is_ascii_digit()).filter_map(|w| w.parse().ok()).collect();
+        let line = stderr
+            .lines()
+            .find(|l| l.starts_with("served "))
+            .unwrap_or_else(|| panic!("no report: {stderr}"));
+        let n: Vec<u64> = line
+            .split(|c: char| !c.is_ascii_digit())
+            .filter_map(|w| w.parse().ok())
+            .collect();
         assert_eq!(n.len(), 10, "{line}");
         let c = RigCounters {
             received: n[2],
@@ -136,22 +161,38 @@ impl Served {
             stranger: n[8],
             other: n[9],
         };
-        Served { sessions: n[0], commands: n[1], c }
+        Served {
+            sessions: n[0],
+            commands: n[1],
+            c,
+        }
     }
 }
 
 fn drops(c: &RigCounters) -> [u64; 6] {
-    [c.bad_crc, c.bad_length, c.wrong_session, c.old_sequence, c.stranger, c.other]
+    [
+        c.bad_crc,
+        c.bad_length,
+        c.wrong_session,
+        c.old_sequence,
+        c.stranger,
+        c.other,
+    ]
 }
-
 
 // ------------------------------------------------------------- the model side
 
 fn hip() -> RigSetup {
     RigSetup {
         cycle: CYCLE,
-        position: ["flexion", "adduction", "rotation"].iter().map(|n| Channel::new(*n, "rad")).collect(),
-        force: ["x", "y", "z"].iter().map(|n| Channel::new(*n, "m")).collect(),
+        position: ["flexion", "adduction", "rotation"]
+            .iter()
+            .map(|n| Channel::new(*n, "rad"))
+            .collect(),
+        force: ["x", "y", "z"]
+            .iter()
+            .map(|n| Channel::new(*n, "m"))
+            .collect(),
         torque_feedback: true,
     }
 }
@@ -168,7 +209,11 @@ fn command_for(tick: u64, c: &mut Command) {
     }
     let n = c.forces.len();
     for (k, f) in c.forces.iter_mut().enumerate() {
-        *f = if k + 1 == n { 800.0 + 400.0 * (3.0 * t).sin() } else { 20.0 * (5.0 * t + k as f64).sin() };
+        *f = if k + 1 == n {
+            800.0 + 400.0 * (3.0 * t).sin()
+        } else {
+            20.0 * (5.0 * t + k as f64).sin()
+        };
     }
 }
 
@@ -211,14 +256,23 @@ fn run(rig: &mut UdpRig, ticks: std::ops::Range<u64>) -> Vec<Cycle> {
         .map(|tick| {
             command_for(tick, &mut c);
             let result = rig.exchange(&c, &mut m);
-            Cycle { tick, result, m: m.clone() }
+            Cycle {
+                tick,
+                result,
+                m: m.clone(),
+            }
         })
         .collect()
 }
 
 fn bits(m: &Measurement) -> Vec<u64> {
     let mut v = vec![m.tick_echo, m.time.to_bits(), u64::from(m.status)];
-    v.extend(m.displacements.iter().chain(&m.torques).map(|x| x.to_bits()));
+    v.extend(
+        m.displacements
+            .iter()
+            .chain(&m.torques)
+            .map(|x| x.to_bits()),
+    );
     v
 }
 
@@ -234,18 +288,43 @@ fn check(cycles: &[Cycle], not_applied: &HashSet<u64>) {
         match cy.result {
             Exchange::Lost => panic!("tick {}: lost", cy.tick),
             Exchange::Fresh => {
-                assert!(cy.m.tick_echo <= cy.tick, "tick {}: an echo from the future", cy.tick);
+                assert!(
+                    cy.m.tick_echo <= cy.tick,
+                    "tick {}: an echo from the future",
+                    cy.tick
+                );
                 if let Some(p) = last_fresh {
-                    assert!(cy.m.tick_echo > p.m.tick_echo, "tick {}: a stale or duplicate measurement applied", cy.tick);
-                    assert!(cy.applied() > p.applied(), "tick {}: an older measurement applied", cy.tick);
+                    assert!(
+                        cy.m.tick_echo > p.m.tick_echo,
+                        "tick {}: a stale or duplicate measurement applied",
+                        cy.tick
+                    );
+                    assert!(
+                        cy.applied() > p.applied(),
+                        "tick {}: an older measurement applied",
+                        cy.tick
+                    );
                 }
-                let expect = cy.m.tick_echo + 1 - not_applied.iter().filter(|&&t| t <= cy.m.tick_echo).count() as u64;
-                assert_eq!(cy.applied(), expect, "tick {}: the server applied {} commands up to tick {}", cy.tick, cy.applied(), cy.m.tick_echo);
+                let expect = cy.m.tick_echo + 1
+                    - not_applied.iter().filter(|&&t| t <= cy.m.tick_echo).count() as u64;
+                assert_eq!(
+                    cy.applied(),
+                    expect,
+                    "tick {}: the server applied {} commands up to tick {}",
+                    cy.tick,
+                    cy.applied(),
+                    cy.m.tick_echo
+                );
                 last_fresh = Some(cy);
             }
             Exchange::Late => {
                 if let Some(p) = last {
-                    assert_eq!(bits(&cy.m), bits(&p.m), "tick {}: a late cycle changed the measurement", cy.tick);
+                    assert_eq!(
+                        bits(&cy.m),
+                        bits(&p.m),
+                        "tick {}: a late cycle changed the measurement",
+                        cy.tick
+                    );
                 }
             }
         }
@@ -268,7 +347,11 @@ fn late_exactly_on(cycles: &[Cycle], faulted: &HashSet<u64>) {
     let mut misses = Vec::new();
     for cy in cycles {
         if faulted.contains(&cy.tick) {
-            assert!(!cy.on_time(), "tick {}: on time although its packet was lost", cy.tick);
+            assert!(
+                !cy.on_time(),
+                "tick {}: on time although its packet was lost",
+                cy.tick
+            );
             if cy.result != Exchange::Late {
                 misses.push((cy.tick, cy.result, cy.m.tick_echo));
             }
@@ -279,7 +362,10 @@ fn late_exactly_on(cycles: &[Cycle], faulted: &HashSet<u64>) {
     if !misses.is_empty() {
         eprintln!("cycles missed by timing (tick, result, echo): {misses:?}");
     }
-    assert!(misses.len() <= allowed_misses(cycles.len()), "too many cycles not as expected: {misses:?}");
+    assert!(
+        misses.len() <= allowed_misses(cycles.len()),
+        "too many cycles not as expected: {misses:?}"
+    );
 }
 
 /// A clean session on the same server (directly, no proxy): every cycle
@@ -336,7 +422,12 @@ impl Proxy {
         let addr = front.local_addr().unwrap();
         let stop = Arc::new(AtomicBool::new(false));
         let client: Arc<Mutex<Option<SocketAddr>>> = Arc::default();
-        let (rx, tx, s, cl) = (front.try_clone().unwrap(), back.try_clone().unwrap(), stop.clone(), client.clone());
+        let (rx, tx, s, cl) = (
+            front.try_clone().unwrap(),
+            back.try_clone().unwrap(),
+            stop.clone(),
+            client.clone(),
+        );
         let up = std::thread::spawn(move || {
             forward(rx, tx, s, to_server, move |from| {
                 *cl.lock().unwrap() = Some(from);
@@ -344,8 +435,14 @@ impl Proxy {
             })
         });
         let s = stop.clone();
-        let down = std::thread::spawn(move || forward(back, front, s, to_client, move |_| *client.lock().unwrap()));
-        Proxy { addr, stop, threads: vec![up, down] }
+        let down = std::thread::spawn(move || {
+            forward(back, front, s, to_client, move |_| *client.lock().unwrap())
+        });
+        Proxy {
+            addr,
+            stop,
+            threads: vec![up, down],
+        }
     }
 
     /// Stops forwarding (what is still delayed is dropped).
@@ -357,7 +454,13 @@ impl Proxy {
     }
 }
 
-fn forward(rx: UdpSocket, tx: UdpSocket, stop: Arc<AtomicBool>, mut fault: Fault, mut dest: impl FnMut(SocketAddr) -> Option<SocketAddr>) {
+fn forward(
+    rx: UdpSocket,
+    tx: UdpSocket,
+    stop: Arc<AtomicBool>,
+    mut fault: Fault,
+    mut dest: impl FnMut(SocketAddr) -> Option<SocketAddr>,
+) {
     let mut pending: Vec<(Instant, Vec<u8>, SocketAddr)> = Vec::new();
     let mut buf = vec![0u8; 65_536];
     rx.set_read_timeout(Some(Duration::from_millis(1))).unwrap();
@@ -370,7 +473,9 @@ fn forward(rx: UdpSocket, tx: UdpSocket, stop: Arc<AtomicBool>, mut fault: Fault
             }
             !due
         });
-        let Ok((len, from)) = rx.recv_from(&mut buf) else { continue };
+        let Ok((len, from)) = rx.recv_from(&mut buf) else {
+            continue;
+        };
         let Some(to) = dest(from) else { continue };
         for (delay, packet) in fault(buf[..len].to_vec()) {
             if delay.is_zero() {
@@ -406,11 +511,19 @@ fn set(t: &Ticks) -> HashSet<u64> {
 
 /// Applies `change` to the packets of the ticks `pick` selects (returning
 /// false drops the packet) and records those ticks.
-fn on_ticks(hit: Ticks, mut pick: impl FnMut(u64) -> bool + Send + 'static, mut change: impl FnMut(&mut Vec<u8>) -> bool + Send + 'static) -> Fault {
+fn on_ticks(
+    hit: Ticks,
+    mut pick: impl FnMut(u64) -> bool + Send + 'static,
+    mut change: impl FnMut(&mut Vec<u8>) -> bool + Send + 'static,
+) -> Fault {
     Box::new(move |mut p| match tick_of(&p) {
         Some(t) if pick(t) => {
             hit.lock().unwrap().insert(t);
-            if change(&mut p) { vec![(Duration::ZERO, p)] } else { vec![] }
+            if change(&mut p) {
+                vec![(Duration::ZERO, p)]
+            } else {
+                vec![]
+            }
         }
         _ => vec![(Duration::ZERO, p)],
     })
@@ -422,7 +535,11 @@ fn lose(hit: Ticks, pick: impl FnMut(u64) -> bool + Send + 'static) -> Fault {
 
 /// One faulted session through the proxy, then a clean one: the cycles of
 /// the faulted session, this side's counters and the server's report.
-fn through_proxy(to_server: Fault, to_client: Fault, ticks: u64) -> (Vec<Cycle>, RigCounters, Served) {
+fn through_proxy(
+    to_server: Fault,
+    to_client: Fault,
+    ticks: u64,
+) -> (Vec<Cycle>, RigCounters, Served) {
     let server = Server::for_matrix();
     let proxy = Proxy::start(server.addr, to_server, to_client);
     let mut rig = client(proxy.addr);
@@ -445,10 +562,18 @@ fn union(a: &HashSet<u64>, b: &HashSet<u64>) -> HashSet<u64> {
 fn random_loss_makes_exactly_the_lost_cycles_late() {
     let (up, down) = (Ticks::default(), Ticks::default());
     let (mut r_up, mut r_down) = (Rng(7), Rng(11));
-    let (cycles, counters, served) =
-        through_proxy(lose(up.clone(), move |_| r_up.chance(0.04)), lose(down.clone(), move |_| r_down.chance(0.04)), 300);
+    let (cycles, counters, served) = through_proxy(
+        lose(up.clone(), move |_| r_up.chance(0.04)),
+        lose(down.clone(), move |_| r_down.chance(0.04)),
+        300,
+    );
     let (up, down) = (set(&up), set(&down));
-    assert!(up.len() >= 4 && down.len() >= 4, "the seeds lose something: {} {}", up.len(), down.len());
+    assert!(
+        up.len() >= 4 && down.len() >= 4,
+        "the seeds lose something: {} {}",
+        up.len(),
+        down.len()
+    );
     check(&cycles, &up);
     late_exactly_on(&cycles, &union(&up, &down));
     // a lost packet is no malformed one: nothing is counted as dropped
@@ -504,13 +629,25 @@ fn delayed_measurements_are_taken_later_in_order_and_overtaken_ones_dropped_as_o
     late_exactly_on(&cycles[..100], &HashSet::new());
     // (a stall longer than the delay could take one on time)
     assert!(cycles[100..120].iter().filter(|cy| cy.on_time()).count() <= allowed_misses(20));
-    let behind = cycles[100..120].iter().filter(|cy| cy.result == Exchange::Fresh && cy.m.tick_echo < cy.tick).count();
-    assert!(behind >= 5, "delayed answers are taken in later cycles ({behind})");
+    let behind = cycles[100..120]
+        .iter()
+        .filter(|cy| cy.result == Exchange::Fresh && cy.m.tick_echo < cy.tick)
+        .count();
+    assert!(
+        behind >= 5,
+        "delayed answers are taken in later cycles ({behind})"
+    );
     // on time again once the delay ends
     late_exactly_on(&cycles[120..], &HashSet::new());
-    assert!(counters.old_sequence >= 1 && counters.old_sequence <= 20, "answers overtaken by newer ones are dropped as old: {counters:?}");
+    assert!(
+        counters.old_sequence >= 1 && counters.old_sequence <= 20,
+        "answers overtaken by newer ones are dropped as old: {counters:?}"
+    );
     // each delayed answer is either taken once or dropped as old
-    assert!(counters.old_sequence as usize + behind <= 20, "{counters:?}");
+    assert!(
+        counters.old_sequence as usize + behind <= 20,
+        "{counters:?}"
+    );
     assert_eq!(drops(&served.c), [0; 6], "{served:?}");
     assert_eq!(served.commands, 210 + CLEAN);
 }
@@ -536,7 +673,11 @@ fn reorder(held_ticks: Ticks, pick: fn(u64) -> bool) -> Fault {
 #[test]
 fn reordered_packets_are_never_applied_after_newer_ones() {
     let (up, down) = (Ticks::default(), Ticks::default());
-    let (cycles, counters, served) = through_proxy(reorder(up.clone(), |t| t % 10 == 3), reorder(down.clone(), |t| t % 10 == 7), 202);
+    let (cycles, counters, served) = through_proxy(
+        reorder(up.clone(), |t| t % 10 == 3),
+        reorder(down.clone(), |t| t % 10 == 7),
+        202,
+    );
     let (up, down) = (set(&up), set(&down));
     assert_eq!((up.len(), down.len()), (20, 20));
     check(&cycles, &up);
@@ -544,12 +685,18 @@ fn reordered_packets_are_never_applied_after_newer_ones() {
     // every held packet came after a newer one and was dropped as old
     assert_eq!(counters.old_sequence, 20, "{counters:?}");
     assert_eq!(served.c.old_sequence, 20, "{served:?}");
-    assert_eq!(served.commands, 202 - 20 + CLEAN, "an old command is never applied");
+    assert_eq!(
+        served.commands,
+        202 - 20 + CLEAN,
+        "an old command is never applied"
+    );
 }
 
 #[test]
 fn duplicates_are_dropped_on_both_sides_and_never_applied_twice() {
-    let twice = || -> Fault { Box::new(|p: Vec<u8>| vec![(Duration::ZERO, p.clone()), (Duration::ZERO, p)]) };
+    let twice = || -> Fault {
+        Box::new(|p: Vec<u8>| vec![(Duration::ZERO, p.clone()), (Duration::ZERO, p)])
+    };
     let (cycles, counters, served) = through_proxy(twice(), twice(), 200);
     // each command applied once (`check`)
     check(&cycles, &HashSet::new());
@@ -557,7 +704,10 @@ fn duplicates_are_dropped_on_both_sides_and_never_applied_twice() {
     // the copies of the accept and the measurements; the last copy may not
     // have been read yet
     assert!(counters.old_sequence >= 200, "{counters:?}");
-    assert_eq!(counters.bad_crc + counters.bad_length + counters.wrong_session + counters.stranger, 0);
+    assert_eq!(
+        counters.bad_crc + counters.bad_length + counters.wrong_session + counters.stranger,
+        0
+    );
     // the copies of the hello (and of any hello sent again) and of 200
     // commands; the stop's copy comes after the session ended
     let hellos = counters.sent - 200;
@@ -585,8 +735,11 @@ fn a_corrupted_byte_fails_the_crc_and_its_cycle_is_late() {
             true
         }
     };
-    let (cycles, counters, served) =
-        through_proxy(on_ticks(up.clone(), |t| t % 11 == 6, flip(3)), on_ticks(down.clone(), |t| t % 9 == 4, flip(5)), 200);
+    let (cycles, counters, served) = through_proxy(
+        on_ticks(up.clone(), |t| t % 11 == 6, flip(3)),
+        on_ticks(down.clone(), |t| t % 9 == 4, flip(5)),
+        200,
+    );
     let (up, down) = (set(&up), set(&down));
     check(&cycles, &up);
     late_exactly_on(&cycles, &union(&up, &down));
@@ -595,7 +748,10 @@ fn a_corrupted_byte_fails_the_crc_and_its_cycle_is_late() {
     assert_eq!(served.c.bad_crc, n_up, "{served:?}");
     assert_eq!(counters.bad_crc, n_down, "{counters:?}");
     assert_eq!(served.commands, 200 - n_up + CLEAN);
-    assert_eq!(counters.bad_crc + counters.bad_length + counters.wrong_session + counters.old_sequence, n_down);
+    assert_eq!(
+        counters.bad_crc + counters.bad_length + counters.wrong_session + counters.old_sequence,
+        n_down
+    );
 }
 
 #[test]
@@ -603,12 +759,19 @@ fn truncated_packets_are_refused_for_their_length() {
     let (up, down) = (Ticks::default(), Ticks::default());
     // cut by a few bytes, or shorter than a header
     let cut = |p: &mut Vec<u8>| {
-        let n = if p[16].is_multiple_of(2) { p.len() - 5 } else { 30 };
+        let n = if p[16].is_multiple_of(2) {
+            p.len() - 5
+        } else {
+            30
+        };
         p.truncate(n);
         true
     };
-    let (cycles, counters, served) =
-        through_proxy(on_ticks(up.clone(), |t| t % 13 == 5, cut), on_ticks(down.clone(), |t| t % 8 == 3, cut), 200);
+    let (cycles, counters, served) = through_proxy(
+        on_ticks(up.clone(), |t| t % 13 == 5, cut),
+        on_ticks(down.clone(), |t| t % 8 == 3, cut),
+        200,
+    );
     let (up, down) = (set(&up), set(&down));
     check(&cycles, &up);
     late_exactly_on(&cycles, &union(&up, &down));
@@ -627,8 +790,11 @@ fn packets_with_another_session_id_are_dropped() {
         reseal(p);
         true
     };
-    let (cycles, counters, served) =
-        through_proxy(on_ticks(up.clone(), |t| t % 12 == 2, other), on_ticks(down.clone(), |t| t % 10 == 7, other), 200);
+    let (cycles, counters, served) = through_proxy(
+        on_ticks(up.clone(), |t| t % 12 == 2, other),
+        on_ticks(down.clone(), |t| t % 10 == 7, other),
+        200,
+    );
     let (up, down) = (set(&up), set(&down));
     check(&cycles, &up);
     late_exactly_on(&cycles, &union(&up, &down));
@@ -644,7 +810,9 @@ fn a_strangers_packets_are_dropped_and_its_hello_is_told_busy() {
     let server = Server::for_matrix();
     let mut rig = client(server.addr);
     let stranger = UdpSocket::bind("127.0.0.1:0").unwrap();
-    stranger.set_read_timeout(Some(Duration::from_millis(500))).unwrap();
+    stranger
+        .set_read_timeout(Some(Duration::from_millis(500)))
+        .unwrap();
     let model = rig.local_addr().unwrap();
     let s = hip();
     let (mut c, mut fake) = (Command::new(&s), Measurement::new(&s));
@@ -655,7 +823,12 @@ fn a_strangers_packets_are_dropped_and_its_hello_is_told_busy() {
     for tick in 0..150 {
         // well-formed and "newer" packets of the session, from elsewhere: a
         // command to the rig, a measurement to the model; and noise
-        let env = Envelope { session: rig.session(), sequence: 1_000_000 + tick, model_time: 0.0, timestamp_ns: 0 };
+        let env = Envelope {
+            session: rig.session(),
+            sequence: 1_000_000 + tick,
+            model_time: 0.0,
+            timestamp_ns: 0,
+        };
         command_for(tick + 500, &mut c);
         let n = protocol::encode_command(&mut buf, &env, &c).unwrap();
         stranger.send_to(&buf[..n], server.addr).unwrap();
@@ -669,15 +842,28 @@ fn a_strangers_packets_are_dropped_and_its_hello_is_told_busy() {
         cycles.extend(run(&mut rig, tick..tick + 1));
     }
     // a stranger's hello is answered: busy
-    let env = Envelope { session: 99, sequence: 1, model_time: 0.0, timestamp_ns: 0 };
+    let env = Envelope {
+        session: 99,
+        sequence: 1,
+        model_time: 0.0,
+        timestamp_ns: 0,
+    };
     let n = protocol::encode_hello(&mut buf, &env, &hip()).unwrap();
     stranger.send_to(&buf[..n], server.addr).unwrap();
-    let (len, from) = stranger.recv_from(&mut buf).expect("an answer to the hello");
+    let (len, from) = stranger
+        .recv_from(&mut buf)
+        .expect("an answer to the hello");
     assert_eq!(from, server.addr);
     let packet = protocol::decode_packet(&buf[..len]).unwrap();
-    assert_eq!((packet.header.kind, packet.header.envelope.session), (MessageType::Reject, 99));
+    assert_eq!(
+        (packet.header.kind, packet.header.envelope.session),
+        (MessageType::Reject, 99)
+    );
     let reason = protocol::decode_reject(&packet).unwrap();
-    assert!(reason.starts_with("busy: the rig serves a session for"), "{reason}");
+    assert!(
+        reason.starts_with("busy: the rig serves a session for"),
+        "{reason}"
+    );
 
     // no stranger's command applied (`check`)
     check(&cycles, &HashSet::new());
@@ -710,7 +896,13 @@ fn start_run(addr: SocketAddr, dir: &Path) -> Proc {
     let child = Process::new(HILC)
         .arg("run")
         .arg(models().join("thr_hip.hil"))
-        .args(["--scenario", "walk_single_support", "--rig", &format!("udp://{addr}"), "--out"])
+        .args([
+            "--scenario",
+            "walk_single_support",
+            "--rig",
+            &format!("udp://{addr}"),
+            "--out",
+        ])
         .arg(dir.join("run.mcap"))
         .stdin(Stdio::null())
         .stdout(File::create(dir.join("stdout")).unwrap())
@@ -728,10 +920,23 @@ fn read(path: &Path) -> String {
 /// recording; returns the directory.
 fn export(dir: &Path) -> PathBuf {
     let csv = dir.join("csv");
-    let out = Process::new(HILC).arg("export").arg(dir.join("run.mcap")).arg("--csv").arg(&csv).output().expect("hilc runs");
-    let text = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    let out = Process::new(HILC)
+        .arg("export")
+        .arg(dir.join("run.mcap"))
+        .arg("--csv")
+        .arg(&csv)
+        .output()
+        .expect("hilc runs");
+    let text = format!(
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
     assert_eq!(out.status.code(), Some(0), "{text}");
-    assert!(!text.contains("was not closed"), "the recording is complete: {text}");
+    assert!(
+        !text.contains("was not closed"),
+        "the recording is complete: {text}"
+    );
     csv
 }
 
@@ -742,8 +947,17 @@ fn rows(path: &Path) -> usize {
 
 /// The first number after `key` in `text`.
 fn number_after(text: &str, key: &str) -> u64 {
-    let at = text.find(key).unwrap_or_else(|| panic!("no `{key}` in {text}")) + key.len();
-    text[at..].trim_start().split(|c: char| !c.is_ascii_digit()).next().unwrap().parse().unwrap()
+    let at = text
+        .find(key)
+        .unwrap_or_else(|| panic!("no `{key}` in {text}"))
+        + key.len();
+    text[at..]
+        .trim_start()
+        .split(|c: char| !c.is_ascii_digit())
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap()
 }
 
 #[test]
@@ -755,7 +969,10 @@ fn hilc_run_over_udp_completes_and_its_recording_reads_back() {
     let out = read(&dir.join("stdout"));
     let err = read(&dir.join("stderr"));
     assert_eq!(status, 0, "{out}\n{err}");
-    assert!(out.contains("walk_single_support: completed after"), "{out}");
+    assert!(
+        out.contains("walk_single_support: completed after"),
+        "{out}"
+    );
     let steps = number_after(&out, "completed after");
     let cycles = number_after(&out, "\nrig:");
     let late = number_after(&out, "cycles,");
@@ -764,7 +981,10 @@ fn hilc_run_over_udp_completes_and_its_recording_reads_back() {
     // (a loaded machine makes some late: the reply timeout is 0.8 cycle)
     eprintln!("hilc run over UDP: {cycles} cycles, {late} late, {took:?}");
     // paced in real time: the run's 401 cycles and the sequences at 8 ms
-    assert!(took > Duration::from_secs_f64(cycles as f64 * 0.008 * 0.9), "{took:?} for {cycles} cycles");
+    assert!(
+        took > Duration::from_secs_f64(cycles as f64 * 0.008 * 0.9),
+        "{took:?} for {cycles} cycles"
+    );
     let served = server.finish();
     assert_eq!(served.sessions, 1);
     // every command reached the rig, a late answer too
@@ -772,7 +992,11 @@ fn hilc_run_over_udp_completes_and_its_recording_reads_back() {
     assert_eq!(drops(&served.c), [0; 6], "{served:?}");
 
     let csv = export(&dir);
-    assert_eq!(rows(&csv.join("rig.csv")), steps as usize, "one /rig record per step");
+    assert_eq!(
+        rows(&csv.join("rig.csv")),
+        steps as usize,
+        "one /rig record per step"
+    );
     assert!(rows(&csv.join("rig_sequence.csv")) > 200);
     let events = read(&csv.join("events.csv"));
     assert!(events.contains("completed"), "{events}");
@@ -791,12 +1015,24 @@ fn wait_for_recording(run: &mut Proc, dir: &Path, limit: Duration, ready: impl F
     let start = Instant::now();
     let peek = dir.join("peek");
     loop {
-        assert!(run.0.try_wait().unwrap().is_none(), "the run ended early: {}", read(&dir.join("stdout")));
-        let _ = Process::new(HILC).arg("export").arg(dir.join("run.mcap")).arg("--csv").arg(&peek).output();
+        assert!(
+            run.0.try_wait().unwrap().is_none(),
+            "the run ended early: {}",
+            read(&dir.join("stdout"))
+        );
+        let _ = Process::new(HILC)
+            .arg("export")
+            .arg(dir.join("run.mcap"))
+            .arg("--csv")
+            .arg(&peek)
+            .output();
         if ready(&peek) {
             return;
         }
-        assert!(start.elapsed() < limit, "the recording never got there within {limit:?}");
+        assert!(
+            start.elapsed() < limit,
+            "the recording never got there within {limit:?}"
+        );
         std::thread::sleep(Duration::from_millis(100));
     }
 }
@@ -822,7 +1058,10 @@ fn kill_the_rig(after: Duration, ready: impl Fn(&Path) -> bool, name: &str) -> (
     assert_eq!(status, 1, "{out}\n{err}");
     // UdpRigOptions::default().lost_after is 0.5 s; the closed port is
     // usually seen at once
-    assert!(took < Duration::from_secs(3), "the run took {took:?} after the rig was killed");
+    assert!(
+        took < Duration::from_secs(3),
+        "the run took {took:?} after the rig was killed"
+    );
     assert!(out.contains("stopped: rig lost"), "{out}");
     assert!(!err.contains("panicked"), "{err}");
     let csv = export(&dir);
@@ -836,7 +1075,9 @@ fn kill_the_rig(after: Duration, ready: impl Fn(&Path) -> bool, name: &str) -> (
 #[test]
 fn a_rig_killed_during_the_start_up_ends_the_run_with_a_complete_recording() {
     // start-up cycles recorded, the run proper not begun
-    let in_start_up = |csv: &Path| rows_if_any(&csv.join("rig_sequence.csv")) > 10 && rows_if_any(&csv.join("rig.csv")) == 0;
+    let in_start_up = |csv: &Path| {
+        rows_if_any(&csv.join("rig_sequence.csv")) > 10 && rows_if_any(&csv.join("rig.csv")) == 0
+    };
     let (csv, out) = kill_the_rig(Duration::from_secs(1), in_start_up, "kill-startup");
     assert!(out.contains("rig lost after 0 steps"), "{out}");
     // the start-up cycles up to the kill are recorded
@@ -849,7 +1090,11 @@ fn a_rig_killed_during_the_start_up_ends_the_run_with_a_complete_recording() {
 fn a_rig_killed_during_the_run_ends_it_with_a_complete_recording() {
     // the start-up takes about 1.75 s of 8 ms cycles, the run 3.2 s: kill
     // it once 50 of its 401 steps are recorded
-    let (csv, out) = kill_the_rig(Duration::ZERO, |csv: &Path| rows_if_any(&csv.join("rig.csv")) >= 50, "kill-run");
+    let (csv, out) = kill_the_rig(
+        Duration::ZERO,
+        |csv: &Path| rows_if_any(&csv.join("rig.csv")) >= 50,
+        "kill-run",
+    );
     let steps = number_after(&out, "rig lost after");
     assert!((50..400).contains(&steps), "{out}");
     // every step's cycle, and the cycle that found the rig gone

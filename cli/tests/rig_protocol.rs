@@ -28,9 +28,17 @@ impl Server {
             .spawn()
             .expect("hilc starts");
         let mut line = String::new();
-        BufReader::new(child.stdout.take().unwrap()).read_line(&mut line).expect("the first line");
-        let addr = line.trim().strip_prefix("listening on ").unwrap_or_else(|| panic!("first line: {line:?}"));
-        Server { addr: addr.parse().expect("an address"), child }
+        BufReader::new(child.stdout.take().unwrap())
+            .read_line(&mut line)
+            .expect("the first line");
+        let addr = line
+            .trim()
+            .strip_prefix("listening on ")
+            .unwrap_or_else(|| panic!("first line: {line:?}"));
+        Server {
+            addr: addr.parse().expect("an address"),
+            child,
+        }
     }
 
     /// Waits for the process to end by itself; returns its status and stderr.
@@ -39,7 +47,8 @@ impl Server {
         loop {
             if let Some(status) = self.child.try_wait().unwrap() {
                 let mut err = String::new();
-                std::io::Read::read_to_string(self.child.stderr.as_mut().unwrap(), &mut err).unwrap();
+                std::io::Read::read_to_string(self.child.stderr.as_mut().unwrap(), &mut err)
+                    .unwrap();
                 return (status.code().unwrap_or(-1), err);
             }
             assert!(Instant::now() < deadline, "hilc rig serve did not end");
@@ -58,14 +67,25 @@ impl Drop for Server {
 fn hip() -> RigSetup {
     RigSetup {
         cycle: 0.002,
-        position: ["flexion", "adduction", "rotation"].iter().map(|n| Channel::new(*n, "rad")).collect(),
-        force: ["x", "y", "z"].iter().map(|n| Channel::new(*n, "m")).collect(),
+        position: ["flexion", "adduction", "rotation"]
+            .iter()
+            .map(|n| Channel::new(*n, "rad"))
+            .collect(),
+        force: ["x", "y", "z"]
+            .iter()
+            .map(|n| Channel::new(*n, "m"))
+            .collect(),
         torque_feedback: true,
     }
 }
 
 fn oscillator() -> RigSetup {
-    RigSetup { cycle: 0.001, position: vec![], force: vec![Channel::new("z", "m")], torque_feedback: false }
+    RigSetup {
+        cycle: 0.001,
+        position: vec![],
+        force: vec![Channel::new("z", "m")],
+        torque_feedback: false,
+    }
 }
 
 /// The command of cycle `tick`: a slow swing under a varying load.
@@ -80,7 +100,11 @@ fn command_for(tick: u64, cycle: f64, c: &mut Command) {
     }
     let n = c.forces.len();
     for (k, f) in c.forces.iter_mut().enumerate() {
-        *f = if k + 1 == n { 800.0 + 400.0 * (3.0 * t).sin() } else { 20.0 * (5.0 * t + k as f64).sin() };
+        *f = if k + 1 == n {
+            800.0 + 400.0 * (3.0 * t).sin()
+        } else {
+            20.0 * (5.0 * t + k as f64).sin()
+        };
     }
 }
 
@@ -99,7 +123,12 @@ fn client(addr: SocketAddr, setup: &RigSetup) -> UdpRig {
 
 fn bits(m: &Measurement) -> Vec<u64> {
     let mut v = vec![m.tick_echo, m.time.to_bits(), u64::from(m.status)];
-    v.extend(m.displacements.iter().chain(&m.torques).map(|x| x.to_bits()));
+    v.extend(
+        m.displacements
+            .iter()
+            .chain(&m.torques)
+            .map(|x| x.to_bits()),
+    );
     v
 }
 
@@ -110,13 +139,21 @@ fn compare(kind: SimKind, args: &[&str], options: SimOptions, setup: RigSetup, c
     assert_eq!(remote.rig_name(), format!("sim:{}", kind.name()));
     let mut local = sim::create(kind, &options).unwrap();
     local.connect(&setup).unwrap();
-    let (mut c, mut m_remote, mut m_local) = (Command::new(&setup), Measurement::new(&setup), Measurement::new(&setup));
+    let (mut c, mut m_remote, mut m_local) = (
+        Command::new(&setup),
+        Measurement::new(&setup),
+        Measurement::new(&setup),
+    );
     for tick in 0..cycles {
         command_for(tick, setup.cycle, &mut c);
         let r = remote.exchange(&c, &mut m_remote);
         let l = local.exchange(&c, &mut m_local);
         assert_eq!((r, l), (Exchange::Fresh, Exchange::Fresh), "tick {tick}");
-        assert_eq!(bits(&m_remote), bits(&m_local), "tick {tick}: over UDP {m_remote:?}, in process {m_local:?}");
+        assert_eq!(
+            bits(&m_remote),
+            bits(&m_local),
+            "tick {tick}: over UDP {m_remote:?}, in process {m_local:?}"
+        );
     }
     let counters = remote.counters();
     assert_eq!(counters.received, cycles + 1, "{counters:?}");
@@ -125,14 +162,40 @@ fn compare(kind: SimKind, args: &[&str], options: SimOptions, setup: RigSetup, c
 
 #[test]
 fn a_served_thr_is_bit_identical_to_the_thr_in_process() {
-    let options = SimOptions { seed: 7, ..SimOptions::default() };
-    compare(SimKind::Thr, &["--sim", "thr", "--seed", "7"], options, hip(), 300);
+    let options = SimOptions {
+        seed: 7,
+        ..SimOptions::default()
+    };
+    compare(
+        SimKind::Thr,
+        &["--sim", "thr", "--seed", "7"],
+        options,
+        hip(),
+        300,
+    );
 }
 
 #[test]
 fn a_served_oscillator_with_overrides_is_bit_identical() {
-    let options = SimOptions { seed: 3, params: vec![("stiffness".into(), 800.0)], ..SimOptions::default() };
-    compare(SimKind::Oscillator, &["--sim", "oscillator", "--seed", "3", "--set", "stiffness=800"], options, oscillator(), 300);
+    let options = SimOptions {
+        seed: 3,
+        params: vec![("stiffness".into(), 800.0)],
+        ..SimOptions::default()
+    };
+    compare(
+        SimKind::Oscillator,
+        &[
+            "--sim",
+            "oscillator",
+            "--seed",
+            "3",
+            "--set",
+            "stiffness=800",
+        ],
+        options,
+        oscillator(),
+        300,
+    );
 }
 
 #[test]
@@ -140,8 +203,16 @@ fn a_killed_server_is_lost_within_the_configured_time() {
     let mut server = Server::start(&["--sim", "tkr"]);
     let setup = RigSetup {
         cycle: 0.002,
-        position: ["flexion", "rotation"].iter().map(|n| Channel::new(*n, "rad")).collect(),
-        force: vec![Channel::new("x", "m"), Channel::new("y", "m"), Channel::new("z", "m"), Channel::new("varus", "rad")],
+        position: ["flexion", "rotation"]
+            .iter()
+            .map(|n| Channel::new(*n, "rad"))
+            .collect(),
+        force: vec![
+            Channel::new("x", "m"),
+            Channel::new("y", "m"),
+            Channel::new("z", "m"),
+            Channel::new("varus", "rad"),
+        ],
         torque_feedback: false,
     };
     let mut rig = client(server.addr, &setup);
@@ -165,7 +236,11 @@ fn a_killed_server_is_lost_within_the_configured_time() {
         tick += 1;
     }
     // `lost_after` is 300 ms; the closed port is usually reported at once
-    assert!(killed.elapsed() < Duration::from_millis(300 + 150), "lost after {:?}", killed.elapsed());
+    assert!(
+        killed.elapsed() < Duration::from_millis(300 + 150),
+        "lost after {:?}",
+        killed.elapsed()
+    );
 }
 
 #[test]
@@ -191,7 +266,10 @@ fn ctrl_c_ends_the_server_cleanly() {
     command_for(0, 0.001, &mut c);
     assert_eq!(rig.exchange(&c, &mut m), Exchange::Fresh);
     let pid = server.child.id().to_string();
-    let sent = Process::new("kill").args(["-INT", &pid]).status().expect("kill runs");
+    let sent = Process::new("kill")
+        .args(["-INT", &pid])
+        .status()
+        .expect("kill runs");
     assert!(sent.success());
     let (status, err) = server.wait();
     assert_eq!(status, 0, "{err}");
@@ -205,11 +283,17 @@ fn ctrl_c_ends_the_server_cleanly() {
         }
     }
     assert!(lost);
-    assert_eq!(rig.stop_received().map(|s| s.0), Some(StopCode::Interrupted));
+    assert_eq!(
+        rig.stop_received().map(|s| s.0),
+        Some(StopCode::Interrupted)
+    );
 }
 
 fn usage_error(args: &[&str]) -> String {
-    let out = Process::new(env!("CARGO_BIN_EXE_hilc")).args(args).output().expect("hilc runs");
+    let out = Process::new(env!("CARGO_BIN_EXE_hilc"))
+        .args(args)
+        .output()
+        .expect("hilc runs");
     assert_eq!(out.status.code(), Some(2), "{args:?}");
     assert!(out.stdout.is_empty());
     String::from_utf8_lossy(&out.stderr).into_owned()
@@ -218,15 +302,43 @@ fn usage_error(args: &[&str]) -> String {
 #[test]
 fn bad_arguments_exit_2_with_a_hint() {
     let err = usage_error(&["rig", "serve", "--sim", "hip", "--listen", "127.0.0.1:0"]);
-    assert!(err.contains("there is no simulated rig `hip`") && err.contains("`thr`, `tkr`, `oscillator`"), "{err}");
+    assert!(
+        err.contains("there is no simulated rig `hip`")
+            && err.contains("`thr`, `tkr`, `oscillator`"),
+        "{err}"
+    );
     let err = usage_error(&["rig", "serve", "--sim", "thr", "--listen", "0.0.0.0:0"]);
-    assert!(err.contains("not a loopback address") && err.contains("--allow-remote"), "{err}");
+    assert!(
+        err.contains("not a loopback address") && err.contains("--allow-remote"),
+        "{err}"
+    );
     let err = usage_error(&["rig", "serve", "--sim", "thr", "--listen", "localhost"]);
     assert!(err.contains("not an address with a port"), "{err}");
-    let err = usage_error(&["rig", "serve", "--sim", "thr", "--listen", "127.0.0.1:0", "--set", "stiffness=soft"]);
+    let err = usage_error(&[
+        "rig",
+        "serve",
+        "--sim",
+        "thr",
+        "--listen",
+        "127.0.0.1:0",
+        "--set",
+        "stiffness=soft",
+    ]);
     assert!(err.contains("expected a number in SI units"), "{err}");
-    let err = usage_error(&["rig", "serve", "--sim", "thr", "--listen", "127.0.0.1:0", "--set", "no_such_parameter=1"]);
-    assert!(err.contains("unknown parameter `no_such_parameter`"), "{err}");
+    let err = usage_error(&[
+        "rig",
+        "serve",
+        "--sim",
+        "thr",
+        "--listen",
+        "127.0.0.1:0",
+        "--set",
+        "no_such_parameter=1",
+    ]);
+    assert!(
+        err.contains("unknown parameter `no_such_parameter`"),
+        "{err}"
+    );
 }
 
 /// `hilc run` against the simulated THR in process and against the same
@@ -245,19 +357,38 @@ fn a_run_over_the_protocol_records_what_the_in_process_rig_records() {
     let model = concat!(env!("CARGO_MANIFEST_DIR"), "/../models/thr_hip.hil");
     let run = |rig: &str, out: &str| {
         let o = Process::new(env!("CARGO_BIN_EXE_hilc"))
-            .args(["run", model, "--scenario", "walk_single_support", "--rig", rig, "--out"])
+            .args([
+                "run",
+                model,
+                "--scenario",
+                "walk_single_support",
+                "--rig",
+                rig,
+                "--out",
+            ])
             .arg(dir.join(out))
             .output()
             .expect("hilc runs");
-        let (stdout, stderr) = (String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+        let (stdout, stderr) = (
+            String::from_utf8_lossy(&o.stdout),
+            String::from_utf8_lossy(&o.stderr),
+        );
         assert!(o.status.success(), "--rig {rig}: {stdout}{stderr}");
         // Only a run paced by the robot's clock takes the real-time
         // settings, and it says which it got; what was refused is warned.
         let line = stdout.lines().find(|l| l.starts_with("real time: "));
         if rig.starts_with("udp://") {
             let line = line.unwrap_or_else(|| panic!("no `real time:` line in\n{stdout}"));
-            assert_eq!(line.contains("SCHED_FIFO priority 80"), !stderr.contains("warning: no real-time priority"), "{line}\n{stderr}");
-            assert_eq!(line.contains("memory locked"), !stderr.contains("warning: memory not locked"), "{line}\n{stderr}");
+            assert_eq!(
+                line.contains("SCHED_FIFO priority 80"),
+                !stderr.contains("warning: no real-time priority"),
+                "{line}\n{stderr}"
+            );
+            assert_eq!(
+                line.contains("memory locked"),
+                !stderr.contains("warning: memory not locked"),
+                "{line}\n{stderr}"
+            );
             // With two CPUs or more the loop has one to itself.
             let cpus = std::thread::available_parallelism().map_or(1, |n| n.get());
             assert_eq!(line.contains(" on CPU "), cpus >= 2, "{line}");
@@ -265,19 +396,41 @@ fn a_run_over_the_protocol_records_what_the_in_process_rig_records() {
             // sleeps a tenth of each 8 ms cycle and spins the rest.
             let long = line.contains("SCHED_FIFO") && line.contains(" on CPU ");
             let spin = if long { 7200 } else { 150 };
-            assert!(line.ends_with(&format!(", spinning the last {spin} µs of each 8000 µs cycle")), "{line}");
+            assert!(
+                line.ends_with(&format!(
+                    ", spinning the last {spin} µs of each 8000 µs cycle"
+                )),
+                "{line}"
+            );
             // Locking must not make resident what the process only maps
             // (the checker's deep stack): the run stays as small as offline.
             let peak: f64 = stdout
                 .lines()
-                .find_map(|l| l.strip_prefix("peak resident memory: ")?.strip_suffix(" MB")?.parse().ok())
+                .find_map(|l| {
+                    l.strip_prefix("peak resident memory: ")?
+                        .strip_suffix(" MB")?
+                        .parse()
+                        .ok()
+                })
                 .unwrap_or_else(|| panic!("no peak memory in\n{stdout}"));
-            assert!(peak < 64.0, "peak resident memory {peak} MB with the real-time settings");
+            assert!(
+                peak < 64.0,
+                "peak resident memory {peak} MB with the real-time settings"
+            );
         } else {
-            assert!(line.is_none(), "an offline run took real-time settings: {stdout}");
+            assert!(
+                line.is_none(),
+                "an offline run took real-time settings: {stdout}"
+            );
         }
         let csv = dir.join(format!("{out}.csv.d"));
-        let e = Process::new(env!("CARGO_BIN_EXE_hilc")).arg("export").arg(dir.join(out)).arg("--csv").arg(&csv).output().unwrap();
+        let e = Process::new(env!("CARGO_BIN_EXE_hilc"))
+            .arg("export")
+            .arg(dir.join(out))
+            .arg("--csv")
+            .arg(&csv)
+            .output()
+            .unwrap();
         assert!(e.status.success());
         csv
     };
@@ -287,20 +440,41 @@ fn a_run_over_the_protocol_records_what_the_in_process_rig_records() {
     let (status, err) = server.wait();
     assert_eq!(status, 0, "{err}");
     let table = |dir: &std::path::Path, name: &str| -> (Vec<String>, Vec<Vec<String>>) {
-        let text = std::fs::read_to_string(dir.join(name)).unwrap_or_else(|_| panic!("{name} missing"));
+        let text =
+            std::fs::read_to_string(dir.join(name)).unwrap_or_else(|_| panic!("{name} missing"));
         let mut lines = text.lines();
-        let header = lines.next().unwrap().split(',').map(str::to_string).collect();
+        let header = lines
+            .next()
+            .unwrap()
+            .split(',')
+            .map(str::to_string)
+            .collect();
         // The link's own statistics (packets sent and received) and missed
         // deadlines are the wall clock's.
-        let rows = lines.filter(|l| !l.contains("rig link:") && !l.contains("deadline")).map(|l| l.split(',').map(str::to_string).collect()).collect();
+        let rows = lines
+            .filter(|l| !l.contains("rig link:") && !l.contains("deadline"))
+            .map(|l| l.split(',').map(str::to_string).collect())
+            .collect();
         (header, rows)
     };
     // The first run cycle whose answer came late over UDP, if any.
     let (rig_header, rig_rows) = table(&remote, "rig.csv");
-    let flags_at = rig_header.iter().position(|h| h.starts_with("flags")).unwrap();
-    let late: Vec<usize> = (0..rig_rows.len()).filter(|&i| rig_rows[i][flags_at].parse::<f64>().unwrap() as u64 & LATE != 0).collect();
-    assert!(late.len() * 20 <= rig_rows.len(), "{} of {} cycles late over loopback", late.len(), rig_rows.len());
-    let cut = late.first().map_or(f64::INFINITY, |&i| rig_rows[i][0].parse::<f64>().unwrap());
+    let flags_at = rig_header
+        .iter()
+        .position(|h| h.starts_with("flags"))
+        .unwrap();
+    let late: Vec<usize> = (0..rig_rows.len())
+        .filter(|&i| rig_rows[i][flags_at].parse::<f64>().unwrap() as u64 & LATE != 0)
+        .collect();
+    assert!(
+        late.len() * 20 <= rig_rows.len(),
+        "{} of {} cycles late over loopback",
+        late.len(),
+        rig_rows.len()
+    );
+    let cut = late
+        .first()
+        .map_or(f64::INFINITY, |&i| rig_rows[i][0].parse::<f64>().unwrap());
     if cut.is_finite() {
         eprintln!("a late answer at t = {cut} s; comparing the run up to it");
     }
@@ -314,7 +488,11 @@ fn a_run_over_the_protocol_records_what_the_in_process_rig_records() {
         // the start-up's own clock when nothing was late).
         let keep = |rows: &[Vec<String>]| -> Vec<Vec<String>> {
             rows.iter()
-                .filter(|r| name == "rig_sequence.csv" && cut.is_infinite() || name != "rig_sequence.csv" && r[0].parse::<f64>().map_or(true, |t| t < cut))
+                .filter(|r| {
+                    name == "rig_sequence.csv" && cut.is_infinite()
+                        || name != "rig_sequence.csv"
+                            && r[0].parse::<f64>().map_or(true, |t| t < cut)
+                })
                 .map(|r| {
                     r.iter()
                         .enumerate()
@@ -327,7 +505,11 @@ fn a_run_over_the_protocol_records_what_the_in_process_rig_records() {
                 })
                 .collect()
         };
-        assert_eq!(keep(&a), keep(&b), "{name} differs between the in-process and the UDP rig");
+        assert_eq!(
+            keep(&a),
+            keep(&b),
+            "{name} differs between the in-process and the UDP rig"
+        );
         compared += 1;
     }
     assert!(compared >= 10, "only {compared} CSV files");

@@ -34,9 +34,9 @@ use crate::expr::ExprId;
 use crate::force_jacobians;
 use crate::interp::Interpreter;
 use crate::jit::JitProgram;
+use crate::joint_reactions;
 use crate::kinematics;
 use crate::layout::{Layout, LayoutSizes, OutputSource, RuntimeQuantity, SlotRange};
-use crate::joint_reactions;
 use crate::loops;
 use crate::lower::{Lowering, StateSlots, input_params};
 use crate::outputs;
@@ -76,8 +76,13 @@ impl Stage {
     pub const ALL: [Stage; 2] = [Stage::Position, Stage::Velocity];
 
     /// Every stage of the program, in program order.
-    pub const EVERY: [Stage; 5] =
-        [Stage::Position, Stage::Velocity, Stage::Acceleration, Stage::Outputs, Stage::ForceJacobians];
+    pub const EVERY: [Stage; 5] = [
+        Stage::Position,
+        Stage::Velocity,
+        Stage::Acceleration,
+        Stage::Outputs,
+        Stage::ForceJacobians,
+    ];
 
     pub fn name(self) -> &'static str {
         match self {
@@ -143,7 +148,11 @@ impl fmt::Display for CompileStats {
         for (name, insts, ops) in &self.stage_instructions {
             writeln!(f, "stage {name}: {insts} instructions ({ops} operations)")?;
         }
-        writeln!(f, "carried between stages: {} values; machine code: {} bytes", self.carried_values, self.code_bytes)?;
+        writeln!(
+            f,
+            "carried between stages: {} values; machine code: {} bytes",
+            self.carried_values, self.code_bytes
+        )?;
         write!(
             f,
             "time: derivation {:.1} ms, scheduling {:.1} ms, code generation {:.1} ms",
@@ -235,14 +244,24 @@ pub enum DataError {
     /// parameters, which are then the ones to set).
     UnknownParam(String),
     /// The value has the wrong number of components.
-    WrongLength { name: String, expected: usize, found: usize },
+    WrongLength {
+        name: String,
+        expected: usize,
+        found: usize,
+    },
 }
 
 impl fmt::Display for DataError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            DataError::UnknownParam(n) => write!(f, "`{n}` is not an input parameter of the compiled model"),
-            DataError::WrongLength { name, expected, found } => {
+            DataError::UnknownParam(n) => {
+                write!(f, "`{n}` is not an input parameter of the compiled model")
+            }
+            DataError::WrongLength {
+                name,
+                expected,
+                found,
+            } => {
                 write!(f, "`{name}` takes {expected} value(s), {found} given")
             }
         }
@@ -409,12 +428,17 @@ pub struct CompileOptions {
 
 impl Default for CompileOptions {
     fn default() -> CompileOptions {
-        CompileOptions { force_jacobians: false }
+        CompileOptions {
+            force_jacobians: false,
+        }
     }
 }
 
 /// [`compile`] with options.
-pub fn compile_with(model: &Model, options: &CompileOptions) -> Result<CompiledModel, CompileError> {
+pub fn compile_with(
+    model: &Model,
+    options: &CompileOptions,
+) -> Result<CompiledModel, CompileError> {
     let start = Instant::now();
     let free = model.free_coords();
     let measured = model.measured_coords();
@@ -446,13 +470,22 @@ pub fn compile_with(model: &Model, options: &CompileOptions) -> Result<CompiledM
         ligaments: model.ligaments.len(),
         contacts: model.contacts.len(),
         outputs: outputs::describe(model),
-        reaction_joints: joint_reactions::reaction_joints(model).iter().map(|j| model.joint(*j).name.clone()).collect(),
+        reaction_joints: joint_reactions::reaction_joints(model)
+            .iter()
+            .map(|j| model.joint(*j).name.clone())
+            .collect(),
     };
     let mut layout = Layout::new(&sizes);
     let mut params = layout.params.iter();
     let param_slots: Vec<Option<SlotRange>> = is_input
         .iter()
-        .map(|&input| if input { params.next().map(|p| p.slots) } else { None })
+        .map(|&input| {
+            if input {
+                params.next().map(|p| p.slots)
+            } else {
+                None
+            }
+        })
         .collect();
     let state = StateSlots {
         time: layout.time,
@@ -474,11 +507,20 @@ pub fn compile_with(model: &Model, options: &CompileOptions) -> Result<CompiledM
     let tau_contact = contacts::contact_forces(&mut lw, &contact_terms);
     let qdd_slots: Vec<u32> = (0..free.len()).map(|k| layout.qdd.slot(k)).collect();
     let wrenches = reactions::body_wrenches(&mut lw, &bodies, &qdd_slots)?;
-    let reaction = reactions::measured_reactions(&mut lw, &frames, &bodies, &wrenches, &ligaments, &contact_terms)?;
-    let (muscle_arms_z, constraint_jacobian_z) = reactions::measured_force_directions(&mut lw, &muscles, &cons.residual);
+    let reaction = reactions::measured_reactions(
+        &mut lw,
+        &frames,
+        &bodies,
+        &wrenches,
+        &ligaments,
+        &contact_terms,
+    )?;
+    let (muscle_arms_z, constraint_jacobian_z) =
+        reactions::measured_force_directions(&mut lw, &muscles, &cons.residual);
     let reaction_joints = joint_reactions::reaction_joints(model);
-    let eps: Vec<[u32; 6]> =
-        (0..reaction_joints.len()).map(|r| std::array::from_fn(|k| layout.virtual_displacements.slot(6 * r + k))).collect();
+    let eps: Vec<[u32; 6]> = (0..reaction_joints.len())
+        .map(|r| std::array::from_fn(|k| layout.virtual_displacements.slot(6 * r + k)))
+        .collect();
     let joint_terms = joint_reactions::joint_reactions(
         &mut lw,
         &frames,
@@ -492,10 +534,24 @@ pub fn compile_with(model: &Model, options: &CompileOptions) -> Result<CompiledM
         &eps,
     )?;
     let ground = joint_reactions::ground_reaction(&mut lw, &bodies, &wrenches);
-    let output_values = outputs::outputs(&mut lw, &frames, &muscles, &ligaments, &contact_terms, ground, &joint_terms)?;
-    let jacobians = options
-        .force_jacobians
-        .then(|| force_jacobians::force_jacobians(&mut lw, &dyn_terms.tau_g, &tau_l, &tau_contact, &dyn_terms.tau_c));
+    let output_values = outputs::outputs(
+        &mut lw,
+        &frames,
+        &muscles,
+        &ligaments,
+        &contact_terms,
+        ground,
+        &joint_terms,
+    )?;
+    let jacobians = options.force_jacobians.then(|| {
+        force_jacobians::force_jacobians(
+            &mut lw,
+            &dyn_terms.tau_g,
+            &tau_l,
+            &tau_contact,
+            &dyn_terms.tau_c,
+        )
+    });
 
     // Stage outputs.
     let mut position: Vec<(ExprId, u32)> = Vec::new();
@@ -509,7 +565,9 @@ pub fn compile_with(model: &Model, options: &CompileOptions) -> Result<CompiledM
     };
     let flat = |cols: &[[ExprId; 3]]| -> Vec<ExprId> {
         // Columns → 3×f row-major.
-        (0..3).flat_map(|row| cols.iter().map(move |c| c[row])).collect()
+        (0..3)
+            .flat_map(|row| cols.iter().map(move |c| c[row]))
+            .collect()
     };
     put(&mut position, layout.mass_matrix, &dyn_terms.mass_matrix);
     put(&mut position, layout.tau_g, &dyn_terms.tau_g);
@@ -520,12 +578,28 @@ pub fn compile_with(model: &Model, options: &CompileOptions) -> Result<CompiledM
         put(&mut position, s.com_position, &b.com);
         put(&mut position, s.rotation, &b.pose.rotation);
         put(&mut position, s.origin, &b.pose.origin);
-        put(&mut position, s.translational_jacobian, &flat(&b.translational_jacobian));
-        put(&mut position, s.rotational_jacobian, &flat(&b.rotational_jacobian));
+        put(
+            &mut position,
+            s.translational_jacobian,
+            &flat(&b.translational_jacobian),
+        );
+        put(
+            &mut position,
+            s.rotational_jacobian,
+            &flat(&b.rotational_jacobian),
+        );
         put(&mut velocity, s.com_velocity, &b.com_velocity);
         put(&mut velocity, s.angular_velocity, &b.angular_velocity);
-        put(&mut velocity, s.com_acceleration_bias, &b.com_acceleration_bias);
-        put(&mut velocity, s.angular_acceleration_bias, &b.angular_acceleration_bias);
+        put(
+            &mut velocity,
+            s.com_acceleration_bias,
+            &b.com_acceleration_bias,
+        );
+        put(
+            &mut velocity,
+            s.angular_acceleration_bias,
+            &b.angular_acceleration_bias,
+        );
     }
     put(&mut position, layout.constraint_residual, &cons.residual);
     put(&mut position, layout.constraint_jacobian, &cons.jacobian);
@@ -553,7 +627,11 @@ pub fn compile_with(model: &Model, options: &CompileOptions) -> Result<CompiledM
         put(&mut velocity, s.force, &[c.force]);
     }
     put(&mut acceleration, layout.reaction, &reaction);
-    put(&mut acceleration, layout.constraint_jacobian_measured, &constraint_jacobian_z);
+    put(
+        &mut acceleration,
+        layout.constraint_jacobian_measured,
+        &constraint_jacobian_z,
+    );
     for (arms, s) in muscle_arms_z.iter().zip(&layout.muscles) {
         put(&mut acceleration, s.measured_moment_arms, arms);
     }
@@ -562,18 +640,32 @@ pub fn compile_with(model: &Model, options: &CompileOptions) -> Result<CompiledM
         put(&mut position, s.axes, &t.axes);
         put(&mut acceleration, s.wrench, &t.wrench);
         put(&mut acceleration, s.muscle_arms, &t.muscle_arms.concat());
-        put(&mut acceleration, s.constraint_jacobian, &t.constraint_jacobian.concat());
+        put(
+            &mut acceleration,
+            s.constraint_jacobian,
+            &t.constraint_jacobian.concat(),
+        );
     }
     for (values, s) in output_values.iter().zip(&layout.outputs) {
         match s.source {
             OutputSource::Compiled => put(&mut output_stage, s.slots, values),
-            OutputSource::Runtime(RuntimeQuantity::JointReaction { transform, .. }) => put(&mut output_stage, transform, values),
+            OutputSource::Runtime(RuntimeQuantity::JointReaction { transform, .. }) => {
+                put(&mut output_stage, transform, values)
+            }
             OutputSource::Runtime(_) => {}
         }
     }
     if let Some(jacobians) = &jacobians {
-        put(&mut force_jacobian_stage, layout.force_stiffness, &jacobians.stiffness);
-        put(&mut force_jacobian_stage, layout.force_damping, &jacobians.damping);
+        put(
+            &mut force_jacobian_stage,
+            layout.force_stiffness,
+            &jacobians.stiffness,
+        );
+        put(
+            &mut force_jacobian_stage,
+            layout.force_damping,
+            &jacobians.damping,
+        );
     }
 
     // Initial q at the default parameters (constant expressions of them).
@@ -602,7 +694,13 @@ pub fn compile_with(model: &Model, options: &CompileOptions) -> Result<CompiledM
     };
 
     let t_schedule = Instant::now();
-    let stage_outputs = [position, velocity, acceleration, output_stage, force_jacobian_stage];
+    let stage_outputs = [
+        position,
+        velocity,
+        acceleration,
+        output_stage,
+        force_jacobian_stage,
+    ];
     let specs: Vec<StageSpec> = Stage::EVERY
         .iter()
         .zip(stage_outputs)
@@ -642,8 +740,15 @@ pub fn compile_with(model: &Model, options: &CompileOptions) -> Result<CompiledM
 
     let names = Names {
         free_coords: free.iter().map(|&c| model.coord(c).name.clone()).collect(),
-        measured_coords: measured.iter().map(|&c| model.coord(c).name.clone()).collect(),
-        driven_coords: model.driven_coords().iter().map(|&c| model.coord(c).name.clone()).collect(),
+        measured_coords: measured
+            .iter()
+            .map(|&c| model.coord(c).name.clone())
+            .collect(),
+        driven_coords: model
+            .driven_coords()
+            .iter()
+            .map(|&c| model.coord(c).name.clone())
+            .collect(),
         bodies: model.bodies.iter().map(|b| b.name.clone()).collect(),
         muscles: model.muscles.iter().map(|m| m.name.clone()).collect(),
         ligaments: model.ligaments.iter().map(|l| l.name.clone()).collect(),

@@ -14,15 +14,37 @@ const FD_TOL: f64 = 1e-6;
 fn pendulum(m: f64, l: f64, izz: f64) -> ModelBuilder {
     let mut b = ModelBuilder::new("pendulum");
     let mass = b.num(m);
-    let bob = b.body("bob", mass, [0.0, -l, 0.0], [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, izz]);
-    b.joint("pivot", FrameRef::Ground, bob, [0.0; 3], [0.0; 3], vec![rotate([0.0, 0.0, 1.0], TestAmount::Free("theta", 0.5))], [0.0; 3], [0.0; 3]);
+    let bob = b.body(
+        "bob",
+        mass,
+        [0.0, -l, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, izz],
+    );
+    b.joint(
+        "pivot",
+        FrameRef::Ground,
+        bob,
+        [0.0; 3],
+        [0.0; 3],
+        vec![rotate([0.0, 0.0, 1.0], TestAmount::Free("theta", 0.5))],
+        [0.0; 3],
+        [0.0; 3],
+    );
     b
 }
 
 fn inertia(rng: &mut Rng) -> [f64; 9] {
     // A diagonal-dominant symmetric tensor with the triangle inequality.
-    let (a, b, c) = (rng.range(0.01, 0.05), rng.range(0.01, 0.05), rng.range(0.01, 0.05));
-    let (xy, xz, yz) = (rng.range(-0.003, 0.003), rng.range(-0.003, 0.003), rng.range(-0.003, 0.003));
+    let (a, b, c) = (
+        rng.range(0.01, 0.05),
+        rng.range(0.01, 0.05),
+        rng.range(0.01, 0.05),
+    );
+    let (xy, xz, yz) = (
+        rng.range(-0.003, 0.003),
+        rng.range(-0.003, 0.003),
+        rng.range(-0.003, 0.003),
+    );
     [b + c, xy, xz, xy, a + c, yz, xz, yz, a + b]
 }
 
@@ -106,7 +128,12 @@ fn driven_pendulum(m: f64, l: f64, amplitude: f64, omega: f64) -> ModelBuilder {
     b
 }
 
-fn body_vec(cm: &CompiledModel, d: &Data, i: usize, pick: impl Fn(&crate::layout::BodySlots) -> crate::layout::SlotRange) -> Vec<f64> {
+fn body_vec(
+    cm: &CompiledModel,
+    d: &Data,
+    i: usize,
+    pick: impl Fn(&crate::layout::BodySlots) -> crate::layout::SlotRange,
+) -> Vec<f64> {
     d.slice(pick(&cm.layout().bodies[i])).to_vec()
 }
 
@@ -118,7 +145,11 @@ fn omega_from(s: &[f64], s_dot: &[f64]) -> [f64; 3] {
             w[3 * i + j] = (0..3).map(|k| s_dot[3 * i + k] * s[3 * j + k]).sum();
         }
     }
-    [0.5 * (w[7] - w[5]), 0.5 * (w[2] - w[6]), 0.5 * (w[3] - w[1])]
+    [
+        0.5 * (w[7] - w[5]),
+        0.5 * (w[2] - w[6]),
+        0.5 * (w[3] - w[1]),
+    ]
 }
 
 fn column(m: &[f64], rows: usize, cols: usize, k: usize) -> Vec<f64> {
@@ -141,7 +172,10 @@ fn check_generic(cm: &CompiledModel, seed: u64, states: usize) {
         di.set_z(&s.z);
         cm.run(&mut di, Engine::Interpreter(&mut interp));
         for (i, (a, b)) in d.values().iter().zip(di.values()).enumerate() {
-            assert!(a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan()), "slot {i}: jit {a} vs interpreter {b}");
+            assert!(
+                a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan()),
+                "slot {i}: jit {a} vs interpreter {b}"
+            );
         }
         // M symmetric positive definite (Cholesky succeeds).
         let m = cm.mass_matrix(&d).to_vec();
@@ -157,23 +191,63 @@ fn check_generic(cm: &CompiledModel, seed: u64, states: usize) {
             let jr = body_vec(cm, &d, i, |b| b.rotational_jacobian);
             let rot = body_vec(cm, &d, i, |b| b.rotation);
             for k in 0..f {
-                let fd = central(cm, |h| s.nudged(k, h), |d| body_vec(cm, d, i, |b| b.com_position), H);
-                assert_close(&format!("body {i} J_T column {k}"), &column(&jt, 3, f, k), &fd, FD_TOL);
-                let ds = central(cm, |h| s.nudged(k, h), |d| body_vec(cm, d, i, |b| b.rotation), H);
-                assert_close(&format!("body {i} J_R column {k}"), &column(&jr, 3, f, k), &omega_from(&rot, &ds), FD_TOL);
+                let fd = central(
+                    cm,
+                    |h| s.nudged(k, h),
+                    |d| body_vec(cm, d, i, |b| b.com_position),
+                    H,
+                );
+                assert_close(
+                    &format!("body {i} J_T column {k}"),
+                    &column(&jt, 3, f, k),
+                    &fd,
+                    FD_TOL,
+                );
+                let ds = central(
+                    cm,
+                    |h| s.nudged(k, h),
+                    |d| body_vec(cm, d, i, |b| b.rotation),
+                    H,
+                );
+                assert_close(
+                    &format!("body {i} J_R column {k}"),
+                    &column(&jr, 3, f, k),
+                    &omega_from(&rot, &ds),
+                    FD_TOL,
+                );
             }
             // Velocities and accelerations along the motion (q̈ = 0).
             let v = body_vec(cm, &d, i, |b| b.com_velocity);
-            let fd_v = central(cm, |h| s.advanced(h), |d| body_vec(cm, d, i, |b| b.com_position), H);
+            let fd_v = central(
+                cm,
+                |h| s.advanced(h),
+                |d| body_vec(cm, d, i, |b| b.com_position),
+                H,
+            );
             assert_close(&format!("body {i} v"), &v, &fd_v, FD_TOL);
             let w = body_vec(cm, &d, i, |b| b.angular_velocity);
-            let ds = central(cm, |h| s.advanced(h), |d| body_vec(cm, d, i, |b| b.rotation), H);
+            let ds = central(
+                cm,
+                |h| s.advanced(h),
+                |d| body_vec(cm, d, i, |b| b.rotation),
+                H,
+            );
             assert_close(&format!("body {i} ω"), &w, &omega_from(&rot, &ds), FD_TOL);
             let a = body_vec(cm, &d, i, |b| b.com_acceleration_bias);
-            let fd_a = central(cm, |h| s.advanced(h), |d| body_vec(cm, d, i, |b| b.com_velocity), H);
+            let fd_a = central(
+                cm,
+                |h| s.advanced(h),
+                |d| body_vec(cm, d, i, |b| b.com_velocity),
+                H,
+            );
             assert_close(&format!("body {i} ā"), &a, &fd_a, FD_TOL);
             let al = body_vec(cm, &d, i, |b| b.angular_acceleration_bias);
-            let fd_al = central(cm, |h| s.advanced(h), |d| body_vec(cm, d, i, |b| b.angular_velocity), H);
+            let fd_al = central(
+                cm,
+                |h| s.advanced(h),
+                |d| body_vec(cm, d, i, |b| b.angular_velocity),
+                H,
+            );
             assert_close(&format!("body {i} ᾱ"), &al, &fd_al, FD_TOL);
         }
         // Loops: G = ∂g/∂q, ġ and η̄ along the motion.
@@ -183,7 +257,12 @@ fn check_generic(cm: &CompiledModel, seed: u64, states: usize) {
             let res = cm.layout().constraint_residual;
             for k in 0..f {
                 let fd = central(cm, |h| s.nudged(k, h), |d| d.slice(res).to_vec(), H);
-                assert_close(&format!("G column {k}"), &column(&gj, bc, f, k), &fd, FD_TOL);
+                assert_close(
+                    &format!("G column {k}"),
+                    &column(&gj, bc, f, k),
+                    &fd,
+                    FD_TOL,
+                );
             }
             let rate = d.slice(cm.layout().constraint_rate).to_vec();
             let fd = central(cm, |h| s.advanced(h), |d| d.slice(res).to_vec(), H);
@@ -199,10 +278,20 @@ fn check_generic(cm: &CompiledModel, seed: u64, states: usize) {
             let ls = cm.layout().muscles[j].length;
             for k in 0..f {
                 let fd = central(cm, |h| s.nudged(k, h), |d| d.slice(ls).to_vec(), H);
-                assert_close(&format!("muscle {j} moment arm {k}"), &[mu.moment_arms[k]], &[-fd[0]], FD_TOL);
+                assert_close(
+                    &format!("muscle {j} moment arm {k}"),
+                    &[mu.moment_arms[k]],
+                    &[-fd[0]],
+                    FD_TOL,
+                );
             }
             let fd = central(cm, |h| s.advanced(h), |d| d.slice(ls).to_vec(), H);
-            assert_close(&format!("muscle {j} length rate"), &[mu.length_rate], &fd, FD_TOL);
+            assert_close(
+                &format!("muscle {j} length rate"),
+                &[mu.length_rate],
+                &fd,
+                FD_TOL,
+            );
         }
     }
 }
@@ -262,7 +351,9 @@ fn check_lagrange(cm: &CompiledModel, masses: &[f64], gravity: [f64; 3], seed: u
                 .sum();
             vec![v]
         };
-        let fd: Vec<f64> = (0..f).map(|k| -central(cm, |h| s.nudged(k, h), potential, H)[0]).collect();
+        let fd: Vec<f64> = (0..f)
+            .map(|k| -central(cm, |h| s.nudged(k, h), potential, H)[0])
+            .collect();
         assert_close("τg (potential)", cm.tau_g(&d), &fd, FD_TOL);
     }
 }
@@ -274,14 +365,29 @@ fn pendulum_matches_the_analytic_solution() {
     assert_eq!(cm.names().free_coords, ["theta"]);
     assert_eq!(cm.initial_q(), [0.5]);
     for theta in [-2.0, -0.3, 0.0, 0.5, 1.9] {
-        let s = State { t: 0.0, q: vec![theta], qd: vec![1.7], z: vec![] };
+        let s = State {
+            t: 0.0,
+            q: vec![theta],
+            qd: vec![1.7],
+            z: vec![],
+        };
         let d = run(&cm, &s);
         assert_close("M", cm.mass_matrix(&d), &[m * l * l + izz], 1e-15);
         assert_close("τg", cm.tau_g(&d), &[-m * G * l * theta.sin()], 1e-15);
         assert_close("τc", cm.tau_c(&d), &[0.0], 1e-15);
         let bk = cm.body(&d, BodyId(0));
-        assert_close("r", bk.com_position, &[l * theta.sin(), -l * theta.cos(), 0.0], 1e-15);
-        assert_close("J_T", bk.translational_jacobian, &[l * theta.cos(), l * theta.sin(), 0.0], 1e-15);
+        assert_close(
+            "r",
+            bk.com_position,
+            &[l * theta.sin(), -l * theta.cos(), 0.0],
+            1e-15,
+        );
+        assert_close(
+            "J_T",
+            bk.translational_jacobian,
+            &[l * theta.cos(), l * theta.sin(), 0.0],
+            1e-15,
+        );
         assert_close("J_R", bk.rotational_jacobian, &[0.0, 0.0, 1.0], 0.0);
     }
     check_generic(&cm, 1, 3);
@@ -291,15 +397,42 @@ fn pendulum_matches_the_analytic_solution() {
 fn prismatic_joint_along_an_oblique_axis() {
     let mut b = ModelBuilder::new("slider");
     let mass = b.num(3.0);
-    let body = b.body("s", mass, [0.1, 0.2, 0.3], [0.1, 0.0, 0.0, 0.0, 0.1, 0.0, 0.0, 0.0, 0.1]);
-    b.joint("j", FrameRef::Ground, body, [0.0; 3], [0.0; 3], vec![translate([1.0, 1.0, 0.0], TestAmount::Free("s", 0.0))], [0.0; 3], [0.0; 3]);
+    let body = b.body(
+        "s",
+        mass,
+        [0.1, 0.2, 0.3],
+        [0.1, 0.0, 0.0, 0.0, 0.1, 0.0, 0.0, 0.0, 0.1],
+    );
+    b.joint(
+        "j",
+        FrameRef::Ground,
+        body,
+        [0.0; 3],
+        [0.0; 3],
+        vec![translate([1.0, 1.0, 0.0], TestAmount::Free("s", 0.0))],
+        [0.0; 3],
+        [0.0; 3],
+    );
     let cm = b.compile();
-    let d = run(&cm, &State { t: 0.0, q: vec![0.4], qd: vec![2.0], z: vec![] });
+    let d = run(
+        &cm,
+        &State {
+            t: 0.0,
+            q: vec![0.4],
+            qd: vec![2.0],
+            z: vec![],
+        },
+    );
     let u = std::f64::consts::FRAC_1_SQRT_2;
     assert_close("M", cm.mass_matrix(&d), &[3.0], 1e-15);
     assert_close("τg", cm.tau_g(&d), &[-3.0 * G * u], 1e-15);
     assert_close("τc", cm.tau_c(&d), &[0.0], 1e-15);
-    assert_close("r", cm.body(&d, BodyId(0)).com_position, &[0.1 + 0.4 * u, 0.2 + 0.4 * u, 0.3], 1e-15);
+    assert_close(
+        "r",
+        cm.body(&d, BodyId(0)).com_position,
+        &[0.1 + 0.4 * u, 0.2 + 0.4 * u, 0.3],
+        1e-15,
+    );
 }
 
 #[test]
@@ -319,14 +452,27 @@ fn driven_pivot_adds_its_inertial_force() {
     assert_eq!(cm.names().driven_coords, ["d"]);
     assert_eq!(cm.free_count(), 1);
     for (t, theta, thd) in [(0.0, 0.3, 1.0), (0.4, -1.0, -2.0), (1.3, 2.0, 0.5)] {
-        let d = run(&cm, &State { t, q: vec![theta], qd: vec![thd], z: vec![] });
+        let d = run(
+            &cm,
+            &State {
+                t,
+                q: vec![theta],
+                qd: vec![thd],
+                z: vec![],
+            },
+        );
         // τc = m l cos θ · d̈ with d̈ = −a ω² sin(ω t).
         let dd = -a * w * w * (w * t).sin();
         assert_close("τc", cm.tau_c(&d), &[m * l * theta.cos() * dd], 1e-14);
         assert_close("M", cm.mass_matrix(&d), &[m * l * l], 1e-15);
         let v = body_vec(&cm, &d, 0, |b| b.com_velocity);
         let dv = a * w * (w * t).cos();
-        assert_close("v", &v, &[dv + l * theta.cos() * thd, l * theta.sin() * thd, 0.0], 1e-14);
+        assert_close(
+            "v",
+            &v,
+            &[dv + l * theta.cos() * thd, l * theta.sin() * thd, 0.0],
+            1e-14,
+        );
     }
     check_generic(&cm, 4, 3);
 }
@@ -343,9 +489,19 @@ fn loop_constraints_and_their_derivatives() {
         b.hold(MotionKind::Translate, [1.0, 0.0, 1.0], None),
         b.hold(MotionKind::Rotate, [0.0, 0.0, 1.0], Some(0.2)),
     ];
-    b.add_loop("l", FrameRef::Body(BodyId(1)), FrameRef::Body(BodyId(2)), holds);
+    b.add_loop(
+        "l",
+        FrameRef::Body(BodyId(1)),
+        FrameRef::Body(BodyId(2)),
+        holds,
+    );
     let ground_hold = vec![b.hold(MotionKind::Rotate, [1.0, 0.0, 0.0], None)];
-    b.add_loop("g", FrameRef::Ground, FrameRef::Body(BodyId(2)), ground_hold);
+    b.add_loop(
+        "g",
+        FrameRef::Ground,
+        FrameRef::Body(BodyId(2)),
+        ground_hold,
+    );
     let cm = b.compile();
     assert_eq!(cm.constraint_count(), 5);
     assert_eq!(cm.layout().loops[1].first, 4);
@@ -384,12 +540,28 @@ fn muscle_paths_with_via_and_moving_points() {
     let y = b.num(0.1);
     let z = b.num(0.0);
     let moving = b.ex(Ex::Vec3([x, y, z]), Shape::Vec3);
-    path.push(PathPoint { frame: FrameRef::Body(BodyId(2)), location: moving, when: None, span: Default::default() });
+    path.push(PathPoint {
+        frame: FrameRef::Body(BodyId(2)),
+        location: moving,
+        when: None,
+        span: Default::default(),
+    });
     b.muscle("m1", path, 500.0);
-    let straight = b.path(&[(FrameRef::Body(BodyId(1)), [0.0, 0.1, 0.0]), (FrameRef::Body(BodyId(2)), [0.1, 0.0, 0.0])]);
+    let straight = b.path(&[
+        (FrameRef::Body(BodyId(1)), [0.0, 0.1, 0.0]),
+        (FrameRef::Body(BodyId(2)), [0.1, 0.0, 0.0]),
+    ]);
     b.muscle("m2", straight, 300.0);
     let cm = b.compile();
-    let d = run(&cm, &State { t: 0.0, q: vec![0.0; 6], qd: vec![0.0; 6], z: vec![0.0] });
+    let d = run(
+        &cm,
+        &State {
+            t: 0.0,
+            q: vec![0.0; 6],
+            qd: vec![0.0; 6],
+            z: vec![0.0],
+        },
+    );
     assert_eq!(cm.muscle(&d, MuscleId(1)).max_force, 300.0);
     check_generic(&cm, 7, 3);
 }
@@ -410,25 +582,51 @@ fn conditional_path_points_join_the_active_neighbours() {
     b.muscle("m", path, 1.0);
     let cm = b.compile();
     for theta in [-0.5, 0.5] {
-        let d = run(&cm, &State { t: 0.0, q: vec![theta], qd: vec![0.0], z: vec![] });
+        let d = run(
+            &cm,
+            &State {
+                t: 0.0,
+                q: vec![theta],
+                qd: vec![0.0],
+                z: vec![],
+            },
+        );
         let bob = [theta.sin(), -theta.cos()];
-        let dist = |a: [f64; 2], b: [f64; 2]| ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt();
+        let dist =
+            |a: [f64; 2], b: [f64; 2]| ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt();
         let expected = if theta < 0.0 {
             1.0 + dist([1.0, -1.0], bob)
         } else {
             dist([1.0, 0.0], bob)
         };
-        assert_close("L", &[cm.muscle(&d, MuscleId(0)).length], &[expected], 1e-15);
+        assert_close(
+            "L",
+            &[cm.muscle(&d, MuscleId(0)).length],
+            &[expected],
+            1e-15,
+        );
     }
 }
 
 #[test]
 fn ligament_force_strain_and_generalised_force() {
     let mut b = tree3();
-    let path = b.path(&[(FrameRef::Ground, [0.3, 0.4, 0.1]), (FrameRef::Body(BodyId(1)), [0.1, -0.1, 0.2])]);
+    let path = b.path(&[
+        (FrameRef::Ground, [0.3, 0.4, 0.1]),
+        (FrameRef::Body(BodyId(1)), [0.1, -0.1, 0.2]),
+    ]);
     let eps = b.num(-0.05);
-    b.ligament("slack_at_start", path, SlackSpec::RefStrain(eps), 2000.0, 5.0);
-    let path = b.path(&[(FrameRef::Body(BodyId(0)), [0.0, 0.2, 0.0]), (FrameRef::Body(BodyId(2)), [0.1, 0.1, 0.0])]);
+    b.ligament(
+        "slack_at_start",
+        path,
+        SlackSpec::RefStrain(eps),
+        2000.0,
+        5.0,
+    );
+    let path = b.path(&[
+        (FrameRef::Body(BodyId(0)), [0.0, 0.2, 0.0]),
+        (FrameRef::Body(BodyId(2)), [0.1, 0.1, 0.0]),
+    ]);
     let l0 = b.num(0.05);
     b.ligament("short", path, SlackSpec::Length(l0), 1000.0, 2.0);
     let cm = b.compile();
@@ -447,14 +645,33 @@ fn ligament_force_strain_and_generalised_force() {
         for j in 0..2 {
             let l = cm.ligament(&d, LigamentId(j));
             let (k, c) = if j == 0 { (2000.0, 5.0) } else { (1000.0, 2.0) };
-            let force = if l.length > l.slack_length { k * (l.length - l.slack_length) + c * l.length_rate } else { 0.0 };
+            let force = if l.length > l.slack_length {
+                k * (l.length - l.slack_length) + c * l.length_rate
+            } else {
+                0.0
+            };
             assert_close("F", &[l.force], &[force], 1e-13);
-            assert_close("ε", &[l.strain], &[(l.length - l.slack_length) / l.slack_length], 1e-14);
-            assert_close("ε̇", &[l.strain_rate], &[l.length_rate / l.slack_length], 1e-14);
+            assert_close(
+                "ε",
+                &[l.strain],
+                &[(l.length - l.slack_length) / l.slack_length],
+                1e-14,
+            );
+            assert_close(
+                "ε̇",
+                &[l.strain_rate],
+                &[l.length_rate / l.slack_length],
+                1e-14,
+            );
             let ls = cm.layout().ligaments[j as usize].length;
             for (k, t) in tau.iter_mut().enumerate() {
                 let fd = central(&cm, |h| s.nudged(k, h), |d| d.slice(ls).to_vec(), H);
-                assert_close("ligament moment arm", &[l.moment_arms[k]], &[-fd[0]], FD_TOL);
+                assert_close(
+                    "ligament moment arm",
+                    &[l.moment_arms[k]],
+                    &[-fd[0]],
+                    FD_TOL,
+                );
                 *t += l.force * l.moment_arms[k];
             }
         }
@@ -477,8 +694,26 @@ fn parameters_are_inputs_and_derived_ones_follow() {
     let m1 = b.param_ref(derived);
     let b0 = b.body("b0", m0, [0.0, -1.0, 0.0], [0.0; 9]);
     let b1 = b.body("b1", m1, [0.0, -1.0, 0.0], [0.0; 9]);
-    b.joint("j0", FrameRef::Ground, b0, [0.0; 3], [0.0; 3], vec![translate([1.0, 0.0, 0.0], TestAmount::Free("x", 0.0))], [0.0; 3], [0.0; 3]);
-    b.joint("j1", FrameRef::Ground, b1, [0.0; 3], [0.0; 3], vec![translate([0.0, 0.0, 1.0], TestAmount::Free("y", 0.0))], [0.0; 3], [0.0; 3]);
+    b.joint(
+        "j0",
+        FrameRef::Ground,
+        b0,
+        [0.0; 3],
+        [0.0; 3],
+        vec![translate([1.0, 0.0, 0.0], TestAmount::Free("x", 0.0))],
+        [0.0; 3],
+        [0.0; 3],
+    );
+    b.joint(
+        "j1",
+        FrameRef::Ground,
+        b1,
+        [0.0; 3],
+        [0.0; 3],
+        vec![translate([0.0, 0.0, 1.0], TestAmount::Free("y", 0.0))],
+        [0.0; 3],
+        [0.0; 3],
+    );
     // The initial value of y is the parameter `start`.
     let start = b.param_ref(angle);
     if let CoordKind::Free { initial } = &mut b.m.coords[1].kind {
@@ -512,7 +747,8 @@ fn stages_run_separately_and_stats_are_reported() {
     d2.set_qd(&[0.1, 0.2, 0.3, 0.4, 0.5, 0.6]);
     cm.run(&mut d2, Engine::Jit);
     // Bit for bit (slots of stages not compiled hold NaN in both).
-    let bits = |d: &crate::compiled::Data| d.values().iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+    let bits =
+        |d: &crate::compiled::Data| d.values().iter().map(|v| v.to_bits()).collect::<Vec<_>>();
     assert_eq!(bits(&d1), bits(&d2));
     // Changing only q̇ needs only the velocity stage.
     d1.set_qd(&[0.0; 6]);
@@ -528,14 +764,34 @@ fn generalised_joint_with_a_spline_path() {
         span: Default::default(),
         path: "path.csv".into(),
         columns: vec![
-            Column { name: "flex".into(), dim: hilc_lang::units::Dim::NONE, values: vec![-2.0, -1.0, 0.0, 0.5, 1.0, 2.0] },
-            Column { name: "y".into(), dim: hilc_lang::units::Dim::LENGTH, values: vec![0.0, 0.01, 0.015, 0.02, 0.03, 0.02] },
+            Column {
+                name: "flex".into(),
+                dim: hilc_lang::units::Dim::NONE,
+                values: vec![-2.0, -1.0, 0.0, 0.5, 1.0, 2.0],
+            },
+            Column {
+                name: "y".into(),
+                dim: hilc_lang::units::Dim::LENGTH,
+                values: vec![0.0, 0.01, 0.015, 0.02, 0.03, 0.02],
+            },
         ],
     });
     let mass = b.num(0.4);
-    let patella = b.body("patella", mass, [0.01, 0.02, 0.0], [0.001, 0.0, 0.0, 0.0, 0.002, 0.0, 0.0, 0.0, 0.0025]);
+    let patella = b.body(
+        "patella",
+        mass,
+        [0.01, 0.02, 0.0],
+        [0.001, 0.0, 0.0, 0.0, 0.002, 0.0, 0.0, 0.0, 0.0025],
+    );
     let q4 = b.coord_expr("q4");
-    let y = b.ex(Ex::Spline { table: TableId(0), column: 1, x: q4 }, Shape::Scalar);
+    let y = b.ex(
+        Ex::Spline {
+            table: TableId(0),
+            column: 1,
+            x: q4,
+        },
+        Shape::Scalar,
+    );
     let half = b.num(0.5);
     let tilt = b.bin(BinOp::Mul, half, q4, Shape::Scalar);
     let tilt = b.builtin(Builtin::Sin, vec![tilt], Shape::Scalar);
@@ -545,7 +801,10 @@ fn generalised_joint_with_a_spline_path() {
         patella,
         [0.02, -0.3, 0.0],
         [0.0; 3],
-        vec![translate([0.0, 1.0, 0.0], TestAmount::By(y)), rotate([0.0, 0.0, 1.0], TestAmount::By(tilt))],
+        vec![
+            translate([0.0, 1.0, 0.0], TestAmount::By(y)),
+            rotate([0.0, 0.0, 1.0], TestAmount::By(tilt)),
+        ],
         [0.0; 3],
         [0.0; 3],
     );
@@ -560,11 +819,20 @@ fn generalised_joint_with_a_spline_path() {
 fn long_chain(n: usize) -> ModelBuilder {
     let mut rng = Rng::new(99);
     let mut b = ModelBuilder::new("chain");
-    let names = ["q0", "q1", "q2", "q3", "q4", "q5", "q6", "q7", "q8", "q9", "q10", "q11", "q12", "q13", "q14", "q15", "q16", "q17", "q18", "q19", "q20"];
+    let names = [
+        "q0", "q1", "q2", "q3", "q4", "q5", "q6", "q7", "q8", "q9", "q10", "q11", "q12", "q13",
+        "q14", "q15", "q16", "q17", "q18", "q19", "q20",
+    ];
     let mut parent = FrameRef::Ground;
     for i in 0..n {
         let mass = b.num(rng.range(0.5, 3.0));
-        let r = |rng: &mut Rng| [rng.range(-0.3, 0.3), rng.range(-0.3, 0.3), rng.range(-0.3, 0.3)];
+        let r = |rng: &mut Rng| {
+            [
+                rng.range(-0.3, 0.3),
+                rng.range(-0.3, 0.3),
+                rng.range(-0.3, 0.3),
+            ]
+        };
         let body = b.body(&format!("b{i}"), mass, r(&mut rng), inertia(&mut rng));
         let motions = vec![
             rotate(r(&mut rng), TestAmount::Free(names[3 * i], 0.0)),

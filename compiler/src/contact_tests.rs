@@ -6,7 +6,9 @@
 //! and of the force Jacobians, the `force(contact)` output, and JIT against
 //! the interpreter.
 
-use crate::compiled::{CompileOptions, CompiledModel, ContactState, Data, Engine, Stage, compile_with};
+use crate::compiled::{
+    CompileOptions, CompiledModel, ContactState, Data, Engine, Stage, compile_with,
+};
 use crate::expr::testgen::Rng;
 use crate::layout::OutputSource;
 use crate::testmodel::*;
@@ -26,7 +28,13 @@ fn compile_text(text: &str) -> CompiledModel {
     let Some(model) = out.model else {
         panic!("the test model does not check:\n{:#?}", out.diagnostics);
     };
-    compile_with(&model, &CompileOptions { force_jacobians: true }).unwrap_or_else(|e| panic!("compile failed: {e}"))
+    compile_with(
+        &model,
+        &CompileOptions {
+            force_jacobians: true,
+        },
+    )
+    .unwrap_or_else(|e| panic!("compile failed: {e}"))
 }
 
 /// A 2 kg ball on a vertical slide; its bottom (0.1 m below the centre)
@@ -62,7 +70,11 @@ fn law(delta: f64, rate: f64) -> f64 {
     } else {
         K * (delta - S / 2.0)
     };
-    let viscous = if delta > 0.0 { C * rate * (delta / S).min(1.0) } else { 0.0 };
+    let viscous = if delta > 0.0 {
+        C * rate * (delta / S).min(1.0)
+    } else {
+        0.0
+    };
     (elastic + viscous).max(0.0)
 }
 
@@ -71,7 +83,13 @@ fn the_force_at_hand_computed_penetrations_in_every_region() {
     let cm = compile_text(DROP);
     assert_eq!(cm.names().contacts, ["floor"]);
     // (δ, F by hand at δ̇ = 0): apart, toe k δ²/(2s), linear k (δ − s/2).
-    for (delta, force) in [(-0.01, 0.0), (0.0, 0.0), (1e-3, 5.0), (2e-3, 20.0), (5e-3, 80.0)] {
+    for (delta, force) in [
+        (-0.01, 0.0),
+        (0.0, 0.0),
+        (1e-3, 5.0),
+        (2e-3, 20.0),
+        (5e-3, 80.0),
+    ] {
         let (c, d) = drop_at(&cm, delta, 0.0);
         assert_close(&format!("δ at {delta}"), &[c.penetration], &[delta], 1e-14);
         assert_close(&format!("F at δ = {delta}"), &[c.force], &[force], 1e-12);
@@ -98,8 +116,18 @@ fn damping_acts_only_in_contact_and_the_contact_never_pulls() {
     ];
     for (delta, rate, force) in cases {
         let (c, d) = drop_at(&cm, delta, rate);
-        assert_close(&format!("δ̇ at {delta}, {rate}"), &[c.penetration_rate], &[rate], 1e-14);
-        assert_close(&format!("F at {delta}, {rate}"), &[c.force], &[force], 1e-12);
+        assert_close(
+            &format!("δ̇ at {delta}, {rate}"),
+            &[c.penetration_rate],
+            &[rate],
+            1e-14,
+        );
+        assert_close(
+            &format!("F at {delta}, {rate}"),
+            &[c.force],
+            &[force],
+            1e-12,
+        );
         assert_close("law", &[c.force], &[law(delta, rate)], 1e-12);
         assert!(c.force >= 0.0);
         assert_close("τ_contact", cm.tau_contact(&d), &[force], 1e-12);
@@ -125,18 +153,30 @@ fn the_elastic_force_is_continuously_differentiable_at_touch_down_and_at_the_smo
     for (at, slope) in [(0.0, 0.0), (S, K)] {
         // Value: the same from both sides.
         let (below, above) = (force(at - e), force(at + e));
-        assert!((above - below).abs() <= 2.5 * K * e, "jump of F at δ = {at}: {below} → {above}");
+        assert!(
+            (above - below).abs() <= 2.5 * K * e,
+            "jump of F at δ = {at}: {below} → {above}"
+        );
         // Slope: one-sided differences from both sides agree with each other
         // and with the law's slope there (0 at touch-down, k at s).
         let left = (force(at) - force(at - e)) / e;
         let right = (force(at + e) - force(at)) / e;
-        assert!((left - slope).abs() <= 1e-3 * K, "left slope at δ = {at}: {left}");
-        assert!((right - slope).abs() <= 1e-3 * K, "right slope at δ = {at}: {right}");
+        assert!(
+            (left - slope).abs() <= 1e-3 * K,
+            "left slope at δ = {at}: {left}"
+        );
+        assert!(
+            (right - slope).abs() <= 1e-3 * K,
+            "right slope at δ = {at}: {right}"
+        );
         // The symbolic stiffness agrees on both sides: K = ∂τ/∂h = −dF/dδ.
         for delta in [at - 1e-9, at + 1e-9] {
             let (_, mut d) = drop_at(&cm, delta, 0.0);
             cm.run_stage(Stage::ForceJacobians, &mut d, Engine::Jit);
-            assert!((cm.force_stiffness(&d)[0] + slope).abs() <= 1e-3 * K, "K at δ = {delta}");
+            assert!(
+                (cm.force_stiffness(&d)[0] + slope).abs() <= 1e-3 * K,
+                "K at δ = {delta}"
+            );
         }
     }
     // The damping part is continuous at touch-down: zero on both sides.
@@ -156,11 +196,19 @@ fn force_jacobians_of_the_contact_hold_its_slopes() {
     let (delta, rate) = (1e-3, 0.1);
     let (_, mut d) = drop_at(&cm, delta, rate);
     cm.run_stage(Stage::ForceJacobians, &mut d, Engine::Jit);
-    assert_close("K toe", cm.force_stiffness(&d), &[-K * delta / S - C * rate / S], 1e-12);
+    assert_close(
+        "K toe",
+        cm.force_stiffness(&d),
+        &[-K * delta / S - C * rate / S],
+        1e-12,
+    );
     assert_close("D toe", cm.force_damping(&d), &[-C * delta / S], 1e-12);
     let (_, mut d) = drop_at(&cm, -1e-3, 0.1);
     cm.run_stage(Stage::ForceJacobians, &mut d, Engine::Jit);
-    assert_eq!((cm.force_stiffness(&d)[0], cm.force_damping(&d)[0]), (0.0, 0.0));
+    assert_eq!(
+        (cm.force_stiffness(&d)[0], cm.force_damping(&d)[0]),
+        (0.0, 0.0)
+    );
 }
 
 #[test]
@@ -207,9 +255,17 @@ fn table_state(cm: &CompiledModel, rng: &mut Rng, delta: f64) -> State {
         *v *= 0.01;
     }
     let penetration = |s: &State| cm.contact(&run(cm, s), ContactId(0)).penetration;
-    let slope = central(cm, |h| s.nudged(Y, h), |d| vec![cm.contact(d, ContactId(0)).penetration], 1e-3)[0];
+    let slope = central(
+        cm,
+        |h| s.nudged(Y, h),
+        |d| vec![cm.contact(d, ContactId(0)).penetration],
+        1e-3,
+    )[0];
     s.q[Y] += (delta - penetration(&s)) / slope;
-    assert!((penetration(&s) - delta).abs() < 1e-12, "state at δ = {delta}");
+    assert!(
+        (penetration(&s) - delta).abs() < 1e-12,
+        "state at δ = {delta}"
+    );
     s
 }
 
@@ -230,11 +286,16 @@ fn a_plane_on_moving_bodies_pushes_along_the_penetration_gradient() {
         assert_close("δ̇", &[c.penetration_rate], &[rate], FD_TOL);
         assert_close("F", &[c.force], &[law(delta, c.penetration_rate)], 1e-9);
         // τ_contact = −F ∂δ/∂q, on the table's coordinates and the ball's.
-        let grad: Vec<f64> = (0..f).map(|k| central(&cm, |h| s.nudged(k, h), penetration, H)[0]).collect();
+        let grad: Vec<f64> = (0..f)
+            .map(|k| central(&cm, |h| s.nudged(k, h), penetration, H)[0])
+            .collect();
         let expected: Vec<f64> = grad.iter().map(|g| -c.force * g).collect();
         assert_close("τ_contact", cm.tau_contact(&d), &expected, FD_TOL);
         // It acts on both bodies: the table's lift and the ball's height.
-        assert!(grad[0].abs() > 0.1 && grad[Y].abs() > 0.1, "∂δ/∂q = {grad:?}");
+        assert!(
+            grad[0].abs() > 0.1 && grad[Y].abs() > 0.1,
+            "∂δ/∂q = {grad:?}"
+        );
         // The interpreter computes the same bits.
         let mut di = cm.new_data();
         di.values_mut().copy_from_slice(d.values());
@@ -262,7 +323,10 @@ fn force_jacobians_with_a_contact_match_central_differences() {
         let mut d = run(&cm, &s);
         assert!(cm.contact(&d, ContactId(0)).force > 0.0);
         cm.run_stage(Stage::ForceJacobians, &mut d, Engine::Jit);
-        let (k, dmp) = (cm.force_stiffness(&d).to_vec(), cm.force_damping(&d).to_vec());
+        let (k, dmp) = (
+            cm.force_stiffness(&d).to_vec(),
+            cm.force_damping(&d).to_vec(),
+        );
         for j in 0..f {
             let col = |m: &[f64]| (0..f).map(|i| m[i * f + j]).collect::<Vec<_>>();
             let fd_q = central(&cm, |h| s.nudged(j, h), |d| tau(&cm, d), H);
@@ -273,7 +337,12 @@ fn force_jacobians_with_a_contact_match_central_differences() {
                 t
             };
             let fd_qd = central(&cm, at, |d| tau(&cm, d), H);
-            assert_close(&format!("∂τ/∂q̇{j} at δ = {delta}"), &col(&dmp), &fd_qd, FD_TOL);
+            assert_close(
+                &format!("∂τ/∂q̇{j} at δ = {delta}"),
+                &col(&dmp),
+                &fd_qd,
+                FD_TOL,
+            );
         }
     }
 }
@@ -297,7 +366,12 @@ model plate {
 "#;
     let cm = compile_text(text);
     let mut d = cm.new_data();
-    for (z, h, hd) in [(0.01, 0.2, 0.0), (0.01, 0.157, 0.0), (0.02, 0.166, -0.2), (-0.01, 0.139, 0.1)] {
+    for (z, h, hd) in [
+        (0.01, 0.2, 0.0),
+        (0.01, 0.157, 0.0),
+        (0.02, 0.166, -0.2),
+        (-0.01, 0.139, 0.1),
+    ] {
         d.set_z(&[z]);
         d.set_q(&[h]);
         d.set_qd(&[hd]);
@@ -310,7 +384,12 @@ model plate {
         let c = cm.contact(&d, ContactId(0));
         assert_close("δ", &[c.penetration], &[delta], 1e-14);
         assert_close("F", &[c.force], &[force], 1e-10);
-        assert_close(&format!("Q_z at z = {z}, h = {h}"), cm.reaction(&d), &[9.81 + force], 1e-12);
+        assert_close(
+            &format!("Q_z at z = {z}, h = {h}"),
+            cm.reaction(&d),
+            &[9.81 + force],
+            1e-12,
+        );
         // The ball is pushed up by the same force.
         assert_close("τ_contact", cm.tau_contact(&d), &[force], 1e-12);
     }

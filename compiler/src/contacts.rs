@@ -56,7 +56,11 @@ pub(crate) struct ContactTerms {
 }
 
 /// δ = n_w · (o_w − p_w) of contact `c` with the frames placed by `frames`.
-pub(crate) fn penetration(lw: &mut Lowering, frames: &Frames, c: &hilc_lang::model::Contact) -> Result<ExprId, CompileError> {
+pub(crate) fn penetration(
+    lw: &mut Lowering,
+    frames: &Frames,
+    c: &hilc_lang::model::Contact,
+) -> Result<ExprId, CompileError> {
     let point_local = lw.vector(c.point)?;
     let point = frames.point(lw, c.point_frame, point_local)?;
     let origin_local = lw.vector(c.plane_origin)?;
@@ -71,7 +75,10 @@ pub(crate) fn penetration(lw: &mut Lowering, frames: &Frames, c: &hilc_lang::mod
 }
 
 /// δ, δ̇ and F of every contact, in model order (see the module docs).
-pub(crate) fn contacts(lw: &mut Lowering, frames: &Frames) -> Result<Vec<ContactTerms>, CompileError> {
+pub(crate) fn contacts(
+    lw: &mut Lowering,
+    frames: &Frames,
+) -> Result<Vec<ContactTerms>, CompileError> {
     let model = lw.model;
     let mut out = Vec::with_capacity(model.contacts.len());
     for c in &model.contacts {

@@ -253,7 +253,14 @@ mod tests {
         let reference = g.add(s01, pt);
         for k in 0..20 {
             let x = f64::from(k);
-            let inputs = [0.1 * x, 0.3 + 0.05 * x, -0.2 + 0.1 * x, 0.7, -1.3 + 0.1 * x, 2.0];
+            let inputs = [
+                0.1 * x,
+                0.3 + 0.05 * x,
+                -0.2 + 0.1 * x,
+                0.7,
+                -1.3 + 0.1 * x,
+                2.0,
+            ];
             let v = g.eval(&[d, reference], &inputs);
             assert!((v[0] - v[1]).abs() <= 1e-13 * v[1].abs().max(1.0), "{v:?}");
         }

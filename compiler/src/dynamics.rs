@@ -110,7 +110,12 @@ impl SpatialInertia {
 /// Adds every body's value into its parent's so that entry b holds the
 /// sum over b's subtree, each taken at its body's centre of mass `com[b]`:
 /// `add(g, parent's, child's, com[child] − com[parent])`.
-fn subtree_sums<T: Copy>(lw: &mut Lowering, com: &[Vec3], own: Vec<T>, add: impl Fn(&mut Graph, &T, &T, Vec3) -> T) -> Vec<T> {
+fn subtree_sums<T: Copy>(
+    lw: &mut Lowering,
+    com: &[Vec3],
+    own: Vec<T>,
+    add: impl Fn(&mut Graph, &T, &T, Vec3) -> T,
+) -> Vec<T> {
     let model = lw.model;
     let mut sums = own;
     for &jid in model.joint_order.iter().rev() {
@@ -125,7 +130,11 @@ fn subtree_sums<T: Copy>(lw: &mut Lowering, com: &[Vec3], own: Vec<T>, add: impl
     sums
 }
 
-pub(crate) fn dynamics(lw: &mut Lowering, frames: &Frames, bodies: &[BodyMotion]) -> Result<Dynamics, CompileError> {
+pub(crate) fn dynamics(
+    lw: &mut Lowering,
+    frames: &Frames,
+    bodies: &[BodyMotion],
+) -> Result<Dynamics, CompileError> {
     let model = lw.model;
     let f = lw.state.q.len();
     let gravity = lw.vector(model.gravity)?;
@@ -141,7 +150,11 @@ pub(crate) fn dynamics(lw: &mut Lowering, frames: &Frames, bodies: &[BodyMotion]
         let inertia_body: Mat3 = lw.matrix(body.inertia)?;
         let g = &mut lw.graph;
         let inertia = geometry::congruence_symmetric(g, &motion.pose.rotation, &inertia_body);
-        inertias.push(SpatialInertia { rotational: inertia, moment: geometry::zero_vec(g), mass });
+        inertias.push(SpatialInertia {
+            rotational: inertia,
+            moment: geometry::zero_vec(g),
+            mass,
+        });
 
         // Inertial force at q̈ = 0 and moment about the centre of mass.
         let force = geometry::scale(g, mass, motion.com_acceleration_bias);
@@ -149,9 +162,15 @@ pub(crate) fn dynamics(lw: &mut Lowering, frames: &Frames, bodies: &[BodyMotion]
         let iw = geometry::mat_vec(g, &inertia, w);
         let i_alpha = geometry::mat_vec(g, &inertia, motion.angular_acceleration_bias);
         let gyro = geometry::cross(g, w, iw);
-        inertial.push(Twist { w: geometry::add(g, i_alpha, gyro), v: force });
+        inertial.push(Twist {
+            w: geometry::add(g, i_alpha, gyro),
+            v: force,
+        });
         let weight = geometry::scale(g, mass, gravity);
-        weights.push(Twist { w: geometry::zero_vec(g), v: weight });
+        weights.push(Twist {
+            w: geometry::zero_vec(g),
+            v: weight,
+        });
     }
     let com: Vec<Vec3> = bodies.iter().map(|b| b.com).collect();
     let composite = subtree_sums(lw, &com, inertias, |g, a, b, d| a.add_moved(g, b, d));

@@ -68,9 +68,15 @@ impl fmt::Display for CompileError {
                 column,
                 reason,
                 ..
-            } => write!(f, "column `{column}` of table `{table}` cannot be interpolated: {reason}"),
+            } => write!(
+                f,
+                "column `{column}` of table `{table}` cannot be interpolated: {reason}"
+            ),
             CompileError::Malformed { what, .. } => {
-                write!(f, "internal error: the checked model is inconsistent: {what}")
+                write!(
+                    f,
+                    "internal error: the checked model is inconsistent: {what}"
+                )
             }
             CompileError::Jit(e) => write!(f, "{e}"),
         }

@@ -88,7 +88,11 @@ pub fn mat_mul(g: &mut Graph, a: &Mat3, b: &Mat3) -> Mat3 {
     let mut c = *a;
     for i in 0..3 {
         for j in 0..3 {
-            c[3 * i + j] = dot(g, [a[3 * i], a[3 * i + 1], a[3 * i + 2]], [b[j], b[3 + j], b[6 + j]]);
+            c[3 * i + j] = dot(
+                g,
+                [a[3 * i], a[3 * i + 1], a[3 * i + 2]],
+                [b[j], b[3 + j], b[6 + j]],
+            );
         }
     }
     c
@@ -122,7 +126,11 @@ pub fn congruence_symmetric(g: &mut Graph, s: &Mat3, inertia: &Mat3) -> Mat3 {
     let mut c = *s;
     for i in 0..3 {
         for j in i..3 {
-            let v = dot(g, [si[3 * i], si[3 * i + 1], si[3 * i + 2]], [s[3 * j], s[3 * j + 1], s[3 * j + 2]]);
+            let v = dot(
+                g,
+                [si[3 * i], si[3 * i + 1], si[3 * i + 2]],
+                [s[3 * j], s[3 * j + 1], s[3 * j + 2]],
+            );
             c[3 * i + j] = v;
             c[3 * j + i] = v;
         }

@@ -23,12 +23,7 @@ pub struct Interpreter {
 impl Interpreter {
     /// Prepares an interpreter for `program` (copies its tapes).
     pub fn new(program: &Program) -> Interpreter {
-        let max_regs = program
-            .stages
-            .iter()
-            .map(Tape::num_regs)
-            .max()
-            .unwrap_or(0);
+        let max_regs = program.stages.iter().map(Tape::num_regs).max().unwrap_or(0);
         Interpreter {
             stages: program.stages.clone(),
             splines: Arc::clone(&program.splines),

@@ -388,7 +388,11 @@ impl Compiler {
         flags
             .set(
                 "enable_verifier",
-                if cfg!(debug_assertions) { "true" } else { "false" },
+                if cfg!(debug_assertions) {
+                    "true"
+                } else {
+                    "false"
+                },
             )
             .map_err(host)?;
         let isa_builder = cranelift_native::builder().map_err(|m| JitError::Host(m.to_string()))?;
@@ -629,7 +633,13 @@ impl<'t> Lowerer<'t> {
         Ok(())
     }
 
-    fn call(&self, b: &mut FunctionBuilder, refs: &mut FuncRefs, c: Callee, args: &[Value]) -> Value {
+    fn call(
+        &self,
+        b: &mut FunctionBuilder,
+        refs: &mut FuncRefs,
+        c: Callee,
+        args: &[Value],
+    ) -> Value {
         let f = refs.get(b, c);
         let call = b.ins().call(f, args);
         b.inst_results(call)[0]
@@ -643,7 +653,9 @@ impl<'t> Lowerer<'t> {
     ) -> Result<(), JitError> {
         for inst in insts {
             let value = match *inst {
-                Inst::Load { slot, .. } => b.ins().load(types::F64, FLAGS, self.data, offset(slot)?),
+                Inst::Load { slot, .. } => {
+                    b.ins().load(types::F64, FLAGS, self.data, offset(slot)?)
+                }
                 Inst::LoadBool { slot, .. } => {
                     let x = b.ins().load(types::F64, FLAGS, self.data, offset(slot)?);
                     let zero = b.ins().f64const(0.0);
@@ -850,7 +862,9 @@ fn compile_all(isa: &dyn TargetIsa, jobs: Vec<Job>) -> Vec<Result<Compiled, JitE
     results
         .into_iter()
         .zip(names)
-        .map(|(r, name)| r.unwrap_or_else(|| Err(codegen_err(&name, "the compiler thread panicked"))))
+        .map(|(r, name)| {
+            r.unwrap_or_else(|| Err(codegen_err(&name, "the compiler thread panicked")))
+        })
         .collect()
 }
 
@@ -980,7 +994,12 @@ mod tests {
 
     /// A random multi-stage program over `3 · stages` inputs; returns the
     /// graph, the stage specs and the input slots.
-    fn random_program(rng: &mut Rng, n_stages: usize, nodes_per_stage: usize, outputs_per_stage: usize) -> (Graph, Vec<StageSpec>) {
+    fn random_program(
+        rng: &mut Rng,
+        n_stages: usize,
+        nodes_per_stage: usize,
+        outputs_per_stage: usize,
+    ) -> (Graph, Vec<StageSpec>) {
         let mut g = Graph::new();
         let splines = [test_spline(&mut g, rng), test_spline(&mut g, rng)];
         let mut pool: Vec<ExprId> = Vec::new();
@@ -991,7 +1010,17 @@ mod tests {
             for s in 0..3 {
                 pool.push(g.input((3 * k + s) as u32));
             }
-            bools.extend(grow(&mut g, rng, &mut pool, nodes_per_stage, &splines, Ops { kinks: true, bools: true }));
+            bools.extend(grow(
+                &mut g,
+                rng,
+                &mut pool,
+                nodes_per_stage,
+                &splines,
+                Ops {
+                    kinks: true,
+                    bools: true,
+                },
+            ));
             let mut outputs = Vec::new();
             for j in 0..outputs_per_stage {
                 // The newest node always, so the whole stage is exercised.
@@ -1024,7 +1053,10 @@ mod tests {
     fn assert_bits_equal(a: &[f64], b: &[f64], what: &str) {
         assert_eq!(a.len(), b.len());
         for (i, (x, y)) in a.iter().zip(b).enumerate() {
-            assert!(x.to_bits() == y.to_bits(), "{what}: slot {i}: {x:e} vs {y:e}");
+            assert!(
+                x.to_bits() == y.to_bits(),
+                "{what}: slot {i}: {x:e} vs {y:e}"
+            );
         }
     }
 
@@ -1086,7 +1118,8 @@ mod tests {
         let mut g = Graph::new();
         let x = g.input(0);
         let y = g.input(1);
-        let s = crate::spline::Spline::natural(&[0.0, 1.0, 2.0, 4.0], &[0.0, 2.0, -1.0, 0.5]).unwrap();
+        let s =
+            crate::spline::Spline::natural(&[0.0, 1.0, 2.0, 4.0], &[0.0, 2.0, -1.0, 0.5]).unwrap();
         let s_copy = s.clone();
         let sid = g.add_spline(s);
         let c = g.lt(x, y);
@@ -1128,7 +1161,11 @@ mod tests {
         ];
         let spec = StageSpec {
             name: "ops".into(),
-            outputs: outs.iter().enumerate().map(|(i, &e)| (e, 2 + i as u32)).collect(),
+            outputs: outs
+                .iter()
+                .enumerate()
+                .map(|(i, &e)| (e, 2 + i as u32))
+                .collect(),
         };
         let p = schedule(&g, &[spec], 100);
         let jit = JitProgram::compile(&p).unwrap();
@@ -1183,7 +1220,10 @@ mod tests {
             ];
             for (i, w) in want.iter().enumerate() {
                 let got = data[2 + i];
-                assert!(got.to_bits() == w.to_bits(), "output {i} at ({a}, {b}): jit {got:e}, direct {w:e}");
+                assert!(
+                    got.to_bits() == w.to_bits(),
+                    "output {i} at ({a}, {b}): jit {got:e}, direct {w:e}"
+                );
             }
         }
     }
@@ -1205,12 +1245,22 @@ mod tests {
         ];
         let spec = StageSpec {
             name: "edge".into(),
-            outputs: outs.iter().enumerate().map(|(i, &e)| (e, 2 + i as u32)).collect(),
+            outputs: outs
+                .iter()
+                .enumerate()
+                .map(|(i, &e)| (e, 2 + i as u32))
+                .collect(),
         };
         let p = schedule(&g, &[spec], 20);
         let jit = JitProgram::compile(&p).unwrap();
         let mut interp = Interpreter::new(&p);
-        for &(a, b) in &[(-1.0, 0.0), (f64::NAN, 1.0), (1.0, f64::NAN), (f64::INFINITY, f64::INFINITY), (0.0, -0.0)] {
+        for &(a, b) in &[
+            (-1.0, 0.0),
+            (f64::NAN, 1.0),
+            (1.0, f64::NAN),
+            (f64::INFINITY, f64::INFINITY),
+            (0.0, -0.0),
+        ] {
             let mut d1 = vec![0.0; p.data_len as usize];
             d1[0] = a;
             d1[1] = b;
@@ -1226,7 +1276,14 @@ mod tests {
         let mut g = Graph::new();
         let x = g.input(0);
         let s = g.sin(x);
-        let p = schedule(&g, &[StageSpec { name: "s".into(), outputs: vec![(s, 1)] }], 2);
+        let p = schedule(
+            &g,
+            &[StageSpec {
+                name: "s".into(),
+                outputs: vec![(s, 1)],
+            }],
+            2,
+        );
         let jit = Arc::new(JitProgram::compile(&p).unwrap());
         let handles: Vec<_> = (0..4)
             .map(|i| {
@@ -1265,7 +1322,14 @@ mod tests {
         let mut g = Graph::new();
         let x = g.input(3);
         let s = g.sin(x);
-        let p = schedule(&g, &[StageSpec { name: "s".into(), outputs: vec![(s, 4)] }], 5);
+        let p = schedule(
+            &g,
+            &[StageSpec {
+                name: "s".into(),
+                outputs: vec![(s, 4)],
+            }],
+            5,
+        );
         let jit = JitProgram::compile(&p).unwrap();
         let mut data = [0.0; 3];
         jit.run_all(&mut data);
@@ -1275,7 +1339,10 @@ mod tests {
     fn errors_display_their_cause() {
         let e = JitError::DataTooLarge { data_len: u32::MAX };
         assert!(e.to_string().contains("too large"));
-        let e = JitError::Codegen { function: "stage 'x'".into(), message: "verifier".into() };
+        let e = JitError::Codegen {
+            function: "stage 'x'".into(),
+            message: "verifier".into(),
+        };
         assert!(e.to_string().contains("stage 'x'") && e.to_string().contains("verifier"));
     }
 
@@ -1377,9 +1444,18 @@ mod tests {
         let mut s0 = outs(&pos);
         s0.extend(outs(&jac));
         let specs = vec![
-            StageSpec { name: "position".into(), outputs: s0 },
-            StageSpec { name: "velocity".into(), outputs: outs(&vel) },
-            StageSpec { name: "acceleration".into(), outputs: outs(&acc) },
+            StageSpec {
+                name: "position".into(),
+                outputs: s0,
+            },
+            StageSpec {
+                name: "velocity".into(),
+                outputs: outs(&vel),
+            },
+            StageSpec {
+                name: "acceleration".into(),
+                outputs: outs(&acc),
+            },
         ];
         (g, specs, 2 * n_q)
     }
@@ -1393,7 +1469,10 @@ mod tests {
         let p = schedule(&g, &specs, 10_000);
         let t_sched = t1.elapsed();
         let n_inst = p.len();
-        assert!(n_inst >= 20_000, "workload too small: {n_inst} instructions");
+        assert!(
+            n_inst >= 20_000,
+            "workload too small: {n_inst} instructions"
+        );
         let t2 = Instant::now();
         let jit = JitProgram::compile(&p).unwrap();
         let t_jit = t2.elapsed();

@@ -49,9 +49,9 @@ use crate::error::CompileError;
 use crate::expr::{ExprId, Graph};
 use crate::geometry::{self, Mat3, Vec3};
 use crate::kinematics::{BodyMotion, Frames, Pose};
+use crate::loops;
 use crate::lower::Lowering;
 use crate::paths::{LigamentTerms, MuscleTerms, Pull};
-use crate::loops;
 use hilc_lang::model::{Ex, FrameRef, JointId, Model, Query};
 use std::collections::HashMap;
 
@@ -73,7 +73,8 @@ pub(crate) struct JointReactionTerms {
 pub(crate) fn reaction_joints(model: &Model) -> Vec<JointId> {
     let mut out: Vec<JointId> = Vec::new();
     for o in &model.outputs {
-        if let Ex::Query(Query::ReactionForce(j) | Query::ReactionMoment(j)) = *model.exprs.get(o.expr)
+        if let Ex::Query(Query::ReactionForce(j) | Query::ReactionMoment(j)) =
+            *model.exprs.get(o.expr)
             && !out.contains(&j)
         {
             out.push(j);
@@ -83,10 +84,17 @@ pub(crate) fn reaction_joints(model: &Model) -> Vec<JointId> {
 }
 
 /// The joint frame of `joint`: p_J and A_J.
-pub(crate) fn joint_frame(lw: &mut Lowering, frames: &Frames, j: JointId) -> Result<(Vec3, Mat3), CompileError> {
+pub(crate) fn joint_frame(
+    lw: &mut Lowering,
+    frames: &Frames,
+    j: JointId,
+) -> Result<(Vec3, Mat3), CompileError> {
     let model = lw.model;
     let Some(joint) = model.joints.get(j.index()) else {
-        return Err(CompileError::malformed(format!("joint {} does not exist", j.0), model.span));
+        return Err(CompileError::malformed(
+            format!("joint {} does not exist", j.0),
+            model.span,
+        ));
     };
     let parent = frames.pose(lw, joint.parent)?;
     let at = lw.vector(joint.parent_at)?;
@@ -100,12 +108,16 @@ pub(crate) fn joint_frame(lw: &mut Lowering, frames: &Frames, j: JointId) -> Res
 /// Which bodies joint `j` carries (index = `BodyId`).
 fn subtree(model: &Model, j: JointId) -> Vec<bool> {
     let mut inside = vec![false; model.bodies.len()];
-    let Some(joint) = model.joints.get(j.index()) else { return inside };
+    let Some(joint) = model.joints.get(j.index()) else {
+        return inside;
+    };
     if let Some(slot) = inside.get_mut(joint.child.index()) {
         *slot = true;
     }
     for &k in &model.joint_order {
-        let Some(other) = model.joints.get(k.index()) else { continue };
+        let Some(other) = model.joints.get(k.index()) else {
+            continue;
+        };
         if let FrameRef::Body(b) = other.parent
             && inside.get(b.index()).copied().unwrap_or(false)
             && let Some(slot) = inside.get_mut(other.child.index())
@@ -165,7 +177,10 @@ pub(crate) fn joint_reactions(
                 }
                 let d = geometry::sub(g, p.origin, point);
                 let turned = geometry::mat_vec(g, &big_e, d);
-                Pose { origin: geometry::add(g, base, turned), rotation: geometry::mat_mul(g, &big_e, &p.rotation) }
+                Pose {
+                    origin: geometry::add(g, base, turned),
+                    rotation: geometry::mat_mul(g, &big_e, &p.rotation),
+                }
             })
             .collect();
         let displaced = Frames {
@@ -226,7 +241,13 @@ pub(crate) fn joint_reactions(
         }
         let residual = loops::residuals(lw, &displaced, &reference)?;
         let constraint_jacobian = residual.iter().map(|&r| along(lw, r)).collect();
-        out.push(JointReactionTerms { point, axes, wrench, muscle_arms, constraint_jacobian });
+        out.push(JointReactionTerms {
+            point,
+            axes,
+            wrench,
+            muscle_arms,
+            constraint_jacobian,
+        });
     }
     Ok(out)
 }
@@ -235,11 +256,18 @@ pub(crate) fn joint_reactions(
 /// `∂x'/∂ε_t = A_J`, `∂x'/∂ε_r,k = (A_J e_k) × (x − p_J)`, so with
 /// `(M, F) = Σ_{points inside} ((p − p_J) × ∂L/∂p, ∂L/∂p)` it is
 /// `(A_Jᵀ F, A_Jᵀ M)` with the moment taken about p_J.
-fn path_along(g: &mut Graph, inside: &[bool], point: Vec3, axes: &Mat3, pulls: &[Pull]) -> [ExprId; 6] {
+fn path_along(
+    g: &mut Graph,
+    inside: &[bool],
+    point: Vec3,
+    axes: &Mat3,
+    pulls: &[Pull],
+) -> [ExprId; 6] {
     // A path with every point inside does not change length (its pulls
     // sum to zero, see `paths::length_gradient`): exactly 0.
-    let all_inside =
-        pulls.iter().all(|p| matches!(p.frame, FrameRef::Body(b) if inside.get(b.index()).copied().unwrap_or(false)));
+    let all_inside = pulls.iter().all(
+        |p| matches!(p.frame, FrameRef::Body(b) if inside.get(b.index()).copied().unwrap_or(false)),
+    );
     if all_inside {
         return [g.constant(0.0); 6];
     }
@@ -261,7 +289,11 @@ fn path_along(g: &mut Graph, inside: &[bool], point: Vec3, axes: &Mat3, pulls: &
 }
 
 /// `reaction(ground)` and `reaction_moment(ground)` (see the module docs).
-pub(crate) fn ground_reaction(lw: &mut Lowering, bodies: &[BodyMotion], wrenches: &[(Vec3, Vec3)]) -> (Vec3, Vec3) {
+pub(crate) fn ground_reaction(
+    lw: &mut Lowering,
+    bodies: &[BodyMotion],
+    wrenches: &[(Vec3, Vec3)],
+) -> (Vec3, Vec3) {
     let g = &mut lw.graph;
     let mut force = geometry::zero_vec(g);
     let mut moment = geometry::zero_vec(g);

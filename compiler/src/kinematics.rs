@@ -184,11 +184,9 @@ impl Frames {
                 origin: geometry::zero_vec(&mut lw.graph),
                 rotation: geometry::identity(&mut lw.graph),
             }),
-            FrameRef::Body(b) => self
-                .poses
-                .get(b.index())
-                .copied()
-                .ok_or_else(|| CompileError::malformed(format!("body {} does not exist", b.0), lw.model.span)),
+            FrameRef::Body(b) => self.poses.get(b.index()).copied().ok_or_else(|| {
+                CompileError::malformed(format!("body {} does not exist", b.0), lw.model.span)
+            }),
         }
     }
 
@@ -220,7 +218,10 @@ pub(crate) fn frames(lw: &mut Lowering) -> Result<Frames, CompileError> {
     let mut paths: Vec<Vec<usize>> = vec![Vec::new(); n];
     for &jid in &model.joint_order {
         let Some(joint) = model.joints.get(jid.index()) else {
-            return Err(CompileError::malformed(format!("joint {} does not exist", jid.0), model.span));
+            return Err(CompileError::malformed(
+                format!("joint {} does not exist", jid.0),
+                model.span,
+            ));
         };
         let (parent, parent_omega) = match joint.parent {
             FrameRef::Ground => (
@@ -230,11 +231,17 @@ pub(crate) fn frames(lw: &mut Lowering) -> Result<Frames, CompileError> {
                 },
                 geometry::zero_vec(&mut lw.graph),
             ),
-            FrameRef::Body(b) => match (poses.get(b.index()).copied().flatten(), omegas.get(b.index()).copied().flatten()) {
+            FrameRef::Body(b) => match (
+                poses.get(b.index()).copied().flatten(),
+                omegas.get(b.index()).copied().flatten(),
+            ) {
                 (Some(p), Some(w)) => (p, w),
                 _ => {
                     return Err(CompileError::malformed(
-                        format!("joint `{}` comes before the joint that places its parent", joint.name),
+                        format!(
+                            "joint `{}` comes before the joint that places its parent",
+                            joint.name
+                        ),
                         joint.span,
                     ));
                 }
@@ -315,7 +322,10 @@ pub(crate) fn frames(lw: &mut Lowering) -> Result<Frames, CompileError> {
         let sc = geometry::mat_vec(g, &body_rotation, child_at);
         let body_origin = geometry::sub(g, origin, sc);
         let Some(slot) = poses.get_mut(joint.child.index()) else {
-            return Err(CompileError::malformed(format!("joint `{}` places a missing body", joint.name), joint.span));
+            return Err(CompileError::malformed(
+                format!("joint `{}` places a missing body", joint.name),
+                joint.span,
+            ));
         };
         *slot = Some(Pose {
             origin: body_origin,
@@ -346,7 +356,10 @@ pub(crate) fn frames(lw: &mut Lowering) -> Result<Frames, CompileError> {
 }
 
 /// The full kinematics of every body (see the module docs).
-pub(crate) fn body_motions(lw: &mut Lowering, frames: &Frames) -> Result<Vec<BodyMotion>, CompileError> {
+pub(crate) fn body_motions(
+    lw: &mut Lowering,
+    frames: &Frames,
+) -> Result<Vec<BodyMotion>, CompileError> {
     let model = lw.model;
     let qd_slots = lw.state.qd.clone();
     let mut out = Vec::with_capacity(model.bodies.len());
@@ -364,7 +377,10 @@ pub(crate) fn body_motions(lw: &mut Lowering, frames: &Frames) -> Result<Vec<Bod
             let t = m.twist_at(g, com);
             for &(k, d) in &m.free {
                 columns[k] = Some(match columns[k] {
-                    None => Twist { w: geometry::scale(g, d, t.w), v: geometry::scale(g, d, t.v) },
+                    None => Twist {
+                        w: geometry::scale(g, d, t.w),
+                        v: geometry::scale(g, d, t.v),
+                    },
                     Some(c) => c.add_scaled(g, d, &t),
                 });
             }

@@ -37,7 +37,11 @@ impl SlotRange {
 
     /// Slot `i` of the range.
     pub fn slot(self, i: usize) -> u32 {
-        debug_assert!(i < self.len as usize, "slot {i} beyond a range of {}", self.len);
+        debug_assert!(
+            i < self.len as usize,
+            "slot {i} beyond a range of {}",
+            self.len
+        );
         self.start + i as u32
     }
 
@@ -162,7 +166,11 @@ pub enum RuntimeQuantity {
     /// `transform · w` (3 slots), w the force or moment part of the
     /// complete wrench in the joint axes. `transform` (9, row-major) is
     /// written by the **outputs** stage.
-    JointReaction { reaction: usize, moment: bool, transform: SlotRange },
+    JointReaction {
+        reaction: usize,
+        moment: bool,
+        transform: SlotRange,
+    },
 }
 
 /// The terms of one joint's reaction (see `compiler/src/joint_reactions.rs`):
@@ -356,8 +364,11 @@ impl Layout {
             .collect();
         let constraint_residual = a.take(constraints);
         let constraint_jacobian = a.take(constraints * f);
-        let reaction_frames: Vec<(SlotRange, SlotRange)> =
-            sizes.reaction_joints.iter().map(|_| (a.take(3), a.take(9))).collect();
+        let reaction_frames: Vec<(SlotRange, SlotRange)> = sizes
+            .reaction_joints
+            .iter()
+            .map(|_| (a.take(3), a.take(9)))
+            .collect();
         let mut muscles: Vec<MuscleSlots> = (0..sizes.muscles)
             .map(|_| MuscleSlots {
                 length: a.take(1),
@@ -425,8 +436,15 @@ impl Layout {
             .collect();
         // The outputs side by side (a recording takes them in one slice),
         // then the joint reactions' transforms.
-        let output_slots: Vec<SlotRange> = sizes.outputs.iter().map(|(_, len, _, _)| a.take(*len)).collect();
-        let all_outputs = SlotRange { start: output_slots.first().map_or(a.next(), |r| r.start), len: output_slots.iter().map(|r| r.len).sum() };
+        let output_slots: Vec<SlotRange> = sizes
+            .outputs
+            .iter()
+            .map(|(_, len, _, _)| a.take(*len))
+            .collect();
+        let all_outputs = SlotRange {
+            start: output_slots.first().map_or(a.next(), |r| r.start),
+            len: output_slots.iter().map(|r| r.len).sum(),
+        };
         let outputs = sizes
             .outputs
             .iter()
@@ -436,9 +454,15 @@ impl Layout {
                 slots,
                 unit: unit.clone(),
                 source: match *source {
-                    OutputSource::Runtime(RuntimeQuantity::JointReaction { reaction, moment, .. }) => {
-                        OutputSource::Runtime(RuntimeQuantity::JointReaction { reaction, moment, transform: a.take(9) })
-                    }
+                    OutputSource::Runtime(RuntimeQuantity::JointReaction {
+                        reaction,
+                        moment,
+                        ..
+                    }) => OutputSource::Runtime(RuntimeQuantity::JointReaction {
+                        reaction,
+                        moment,
+                        transform: a.take(9),
+                    }),
                     other => other,
                 },
             })
@@ -540,19 +564,31 @@ mod tests {
             contacts: 2,
             outputs: vec![
                 ("a".into(), 3, "m".into(), OutputSource::Compiled),
-                ("b".into(), 1, "N".into(), OutputSource::Runtime(RuntimeQuantity::MuscleForce(0))),
+                (
+                    "b".into(),
+                    1,
+                    "N".into(),
+                    OutputSource::Runtime(RuntimeQuantity::MuscleForce(0)),
+                ),
                 (
                     "c".into(),
                     3,
                     "N".into(),
-                    OutputSource::Runtime(RuntimeQuantity::JointReaction { reaction: 1, moment: false, transform: SlotRange::default() }),
+                    OutputSource::Runtime(RuntimeQuantity::JointReaction {
+                        reaction: 1,
+                        moment: false,
+                        transform: SlotRange::default(),
+                    }),
                 ),
             ],
             reaction_joints: vec!["j0".into(), "j1".into()],
         };
         let l = Layout::new(&sizes);
         let mut ranges = vec![
-            SlotRange { start: l.time, len: 1 },
+            SlotRange {
+                start: l.time,
+                len: 1,
+            },
             l.q,
             l.qd,
             l.z,
@@ -580,9 +616,14 @@ mod tests {
             assert_eq!(pair[0].slots.end(), pair[1].slots.start);
         }
         assert_eq!(l.all_outputs.start, l.outputs[0].slots.start);
-        assert_eq!(l.all_outputs.end(), l.outputs[l.outputs.len() - 1].slots.end());
+        assert_eq!(
+            l.all_outputs.end(),
+            l.outputs[l.outputs.len() - 1].slots.end()
+        );
         for o in &l.outputs {
-            if let OutputSource::Runtime(RuntimeQuantity::JointReaction { transform, .. }) = o.source {
+            if let OutputSource::Runtime(RuntimeQuantity::JointReaction { transform, .. }) =
+                o.source
+            {
                 assert_eq!(transform.len, 9);
                 ranges.push(transform);
             }
@@ -590,8 +631,17 @@ mod tests {
         assert_eq!(l.joint_reactions.len(), 2);
         assert_eq!(l.virtual_displacements.len, 12);
         for r in &l.joint_reactions {
-            assert_eq!((r.wrench.len, r.muscle_arms.len, r.constraint_jacobian.len), (6, 6, 18));
-            ranges.extend([r.point, r.axes, r.wrench, r.muscle_arms, r.constraint_jacobian]);
+            assert_eq!(
+                (r.wrench.len, r.muscle_arms.len, r.constraint_jacobian.len),
+                (6, 6, 18)
+            );
+            ranges.extend([
+                r.point,
+                r.axes,
+                r.wrench,
+                r.muscle_arms,
+                r.constraint_jacobian,
+            ]);
         }
         for b in &l.bodies {
             ranges.extend([
@@ -607,10 +657,25 @@ mod tests {
             ]);
         }
         for m in &l.muscles {
-            ranges.extend([m.length, m.moment_arms, m.max_force, m.weight, m.length_rate, m.measured_moment_arms]);
+            ranges.extend([
+                m.length,
+                m.moment_arms,
+                m.max_force,
+                m.weight,
+                m.length_rate,
+                m.measured_moment_arms,
+            ]);
         }
         for g in &l.ligaments {
-            ranges.extend([g.length, g.moment_arms, g.slack_length, g.strain, g.length_rate, g.strain_rate, g.force]);
+            ranges.extend([
+                g.length,
+                g.moment_arms,
+                g.slack_length,
+                g.strain,
+                g.length_rate,
+                g.strain_rate,
+                g.force,
+            ]);
         }
         for c in &l.contacts {
             ranges.extend([c.penetration, c.penetration_rate, c.force]);

@@ -45,12 +45,13 @@ pub mod spline;
 pub mod tape;
 
 pub use compiled::{
-    BodyKinematics, CompileOptions, CompileStats, CompiledModel, ContactState, Data, DataError, Engine, LigamentState,
-    MusclePath, Names, Stage, compile, compile_with,
+    BodyKinematics, CompileOptions, CompileStats, CompiledModel, ContactState, Data, DataError,
+    Engine, LigamentState, MusclePath, Names, Stage, compile, compile_with,
 };
 pub use error::CompileError;
 pub use layout::{
-    BodySlots, ContactSlots, JointReactionSlots, Layout, LigamentSlots, LoopRows, MuscleSlots, OutputSlots, OutputSource, ParamSlots, RuntimeQuantity, SlotRange,
+    BodySlots, ContactSlots, JointReactionSlots, Layout, LigamentSlots, LoopRows, MuscleSlots,
+    OutputSlots, OutputSource, ParamSlots, RuntimeQuantity, SlotRange,
 };
 
 #[cfg(test)]

@@ -163,7 +163,11 @@ fn refers_to_param(model: &Model, root: m::ExprId) -> bool {
 impl<'m> Lowering<'m> {
     /// A context whose input parameters live at `param_slots[p]` (`None`:
     /// inlined).
-    pub fn new(model: &'m Model, state: StateSlots, param_slots: Vec<Option<SlotRange>>) -> Lowering<'m> {
+    pub fn new(
+        model: &'m Model,
+        state: StateSlots,
+        param_slots: Vec<Option<SlotRange>>,
+    ) -> Lowering<'m> {
         let mut graph = Graph::new();
         let one = graph.constant(1.0);
         let mut rates: Vec<(u32, ExprId)> = vec![(state.time, one)];
@@ -282,11 +286,17 @@ impl<'m> Lowering<'m> {
     /// expression of a driven coordinate.
     pub fn coord(&mut self, c: m::CoordId, span: Span) -> Result<ExprId, CompileError> {
         let Some(&source) = self.coords.get(c.index()) else {
-            return Err(CompileError::malformed(format!("coordinate {} does not exist", c.0), span));
+            return Err(CompileError::malformed(
+                format!("coordinate {} does not exist", c.0),
+                span,
+            ));
         };
         match source {
             CoordSource::Input(u32::MAX) => Err(CompileError::malformed(
-                format!("coordinate `{}` has no slot", self.model.coords[c.index()].name),
+                format!(
+                    "coordinate `{}` has no slot",
+                    self.model.coords[c.index()].name
+                ),
                 span,
             )),
             CoordSource::Input(slot) => Ok(self.graph.input(slot)),
@@ -300,7 +310,10 @@ impl<'m> Lowering<'m> {
                 };
                 if !self.in_progress.insert((false, c.0)) {
                     return Err(CompileError::malformed(
-                        format!("driven coordinate `{}` is defined in terms of itself", coord.name),
+                        format!(
+                            "driven coordinate `{}` is defined in terms of itself",
+                            coord.name
+                        ),
                         coord.span,
                     ));
                 }
@@ -314,20 +327,36 @@ impl<'m> Lowering<'m> {
     }
 
     /// Inlines `func(args…)`.
-    pub fn call(&mut self, func: FnId, args: Vec<Lowered>, span: Span) -> Result<Lowered, CompileError> {
+    pub fn call(
+        &mut self,
+        func: FnId,
+        args: Vec<Lowered>,
+        span: Span,
+    ) -> Result<Lowered, CompileError> {
         let model = self.model;
         let Some(def) = model.fns.get(func.index()) else {
-            return Err(CompileError::malformed(format!("function {} does not exist", func.0), span));
+            return Err(CompileError::malformed(
+                format!("function {} does not exist", func.0),
+                span,
+            ));
         };
         if args.len() != def.params.len() {
             return Err(CompileError::malformed(
-                format!("`{}` takes {} arguments, {} given", def.name, def.params.len(), args.len()),
+                format!(
+                    "`{}` takes {} arguments, {} given",
+                    def.name,
+                    def.params.len(),
+                    args.len()
+                ),
                 span,
             ));
         }
         if self.call_depth >= MAX_CALL_DEPTH {
             return Err(CompileError::malformed(
-                format!("calls nest deeper than {MAX_CALL_DEPTH} (is `{}` recursive?)", def.name),
+                format!(
+                    "calls nest deeper than {MAX_CALL_DEPTH} (is `{}` recursive?)",
+                    def.name
+                ),
                 span,
             ));
         }
@@ -371,13 +400,18 @@ impl<'m> Lowering<'m> {
     fn param(&mut self, p: ParamId, span: Span) -> Result<Lowered, CompileError> {
         let model = self.model;
         let Some(param) = model.params.get(p.index()) else {
-            return Err(CompileError::malformed(format!("parameter {} does not exist", p.0), span));
+            return Err(CompileError::malformed(
+                format!("parameter {} does not exist", p.0),
+                span,
+            ));
         };
         if let Some(v) = self.param_memo[p.index()] {
             return Ok(v);
         }
         let v = if let Some(slots) = self.param_slots[p.index()] {
-            let ids: Vec<ExprId> = (0..slots.len as usize).map(|i| self.graph.input(slots.slot(i))).collect();
+            let ids: Vec<ExprId> = (0..slots.len as usize)
+                .map(|i| self.graph.input(slots.slot(i)))
+                .collect();
             match (param.ty.shape, ids.as_slice()) {
                 (Shape::Scalar, [x]) => Lowered::Scalar(*x),
                 (Shape::Vec3, [a, b, c]) => Lowered::Vector([*a, *b, *c]),
@@ -389,7 +423,11 @@ impl<'m> Lowering<'m> {
                 }
                 _ => {
                     return Err(CompileError::malformed(
-                        format!("parameter `{}` has {} slots for its shape", param.name, ids.len()),
+                        format!(
+                            "parameter `{}` has {} slots for its shape",
+                            param.name,
+                            ids.len()
+                        ),
                         param.span,
                     ));
                 }
@@ -409,13 +447,21 @@ impl<'m> Lowering<'m> {
         Ok(v)
     }
 
-    fn spline(&mut self, table: TableId, column: u32, span: Span) -> Result<SplineId, CompileError> {
+    fn spline(
+        &mut self,
+        table: TableId,
+        column: u32,
+        span: Span,
+    ) -> Result<SplineId, CompileError> {
         if let Some(&s) = self.splines.get(&(table, column)) {
             return Ok(s);
         }
         let model = self.model;
         let Some(t) = model.tables.get(table.index()) else {
-            return Err(CompileError::malformed(format!("table {} does not exist", table.0), span));
+            return Err(CompileError::malformed(
+                format!("table {} does not exist", table.0),
+                span,
+            ));
         };
         let (Some(xs), Some(ys)) = (t.columns.first(), t.columns.get(column as usize)) else {
             return Err(CompileError::malformed(
@@ -423,20 +469,28 @@ impl<'m> Lowering<'m> {
                 span,
             ));
         };
-        let spline = Spline::natural(&xs.values, &ys.values).map_err(|reason| CompileError::Table {
-            table: t.name.clone(),
-            column: ys.name.clone(),
-            reason,
-            span,
-        })?;
+        let spline =
+            Spline::natural(&xs.values, &ys.values).map_err(|reason| CompileError::Table {
+                table: t.name.clone(),
+                column: ys.name.clone(),
+                reason,
+                span,
+            })?;
         let id = self.graph.add_spline(spline);
         self.splines.insert((table, column), id);
         Ok(id)
     }
 
-    fn lower_in(&mut self, id: m::ExprId, frame: Option<&[Lowered]>) -> Result<Lowered, CompileError> {
+    fn lower_in(
+        &mut self,
+        id: m::ExprId,
+        frame: Option<&[Lowered]>,
+    ) -> Result<Lowered, CompileError> {
         if id.index() >= self.model.exprs.len() {
-            return Err(CompileError::malformed(format!("expression {} does not exist", id.0), Span::default()));
+            return Err(CompileError::malformed(
+                format!("expression {} does not exist", id.0),
+                Span::default(),
+            ));
         }
         if frame.is_none()
             && let Some(&v) = self.memo.get(&id)
@@ -450,26 +504,42 @@ impl<'m> Lowering<'m> {
         Ok(v)
     }
 
-    fn sub_scalar(&mut self, id: m::ExprId, frame: Option<&[Lowered]>) -> Result<ExprId, CompileError> {
+    fn sub_scalar(
+        &mut self,
+        id: m::ExprId,
+        frame: Option<&[Lowered]>,
+    ) -> Result<ExprId, CompileError> {
         let v = self.lower_in(id, frame)?;
         self.expect_scalar(v, id)
     }
 
-    fn sub_vector(&mut self, id: m::ExprId, frame: Option<&[Lowered]>) -> Result<Vec3, CompileError> {
+    fn sub_vector(
+        &mut self,
+        id: m::ExprId,
+        frame: Option<&[Lowered]>,
+    ) -> Result<Vec3, CompileError> {
         match self.lower_in(id, frame)? {
             Lowered::Vector(v) => Ok(v),
             other => Err(self.shape_error(id, "a 3-vector", other)),
         }
     }
 
-    fn sub_bool(&mut self, id: m::ExprId, frame: Option<&[Lowered]>) -> Result<ExprId, CompileError> {
+    fn sub_bool(
+        &mut self,
+        id: m::ExprId,
+        frame: Option<&[Lowered]>,
+    ) -> Result<ExprId, CompileError> {
         match self.lower_in(id, frame)? {
             Lowered::Bool(v) => Ok(v),
             other => Err(self.shape_error(id, "a condition", other)),
         }
     }
 
-    fn lower_node(&mut self, id: m::ExprId, frame: Option<&[Lowered]>) -> Result<Lowered, CompileError> {
+    fn lower_node(
+        &mut self,
+        id: m::ExprId,
+        frame: Option<&[Lowered]>,
+    ) -> Result<Lowered, CompileError> {
         let model = self.model;
         let span = model.exprs.span(id);
         let ex = model.exprs.get(id);
@@ -482,7 +552,10 @@ impl<'m> Lowering<'m> {
             Ex::Local(i) => match frame.and_then(|f| f.get(*i as usize)) {
                 Some(&v) => v,
                 None => {
-                    return Err(CompileError::malformed(format!("local {i} outside its function"), span));
+                    return Err(CompileError::malformed(
+                        format!("local {i} outside its function"),
+                        span,
+                    ));
                 }
             },
             Ex::Vec3(c) => {
@@ -535,7 +608,12 @@ impl<'m> Lowering<'m> {
                 let v = self.sub_vector(*a, frame)?;
                 match v.get(*i as usize) {
                     Some(&x) => Lowered::Scalar(x),
-                    None => return Err(CompileError::malformed(format!("component {i} of a 3-vector"), span)),
+                    None => {
+                        return Err(CompileError::malformed(
+                            format!("component {i} of a 3-vector"),
+                            span,
+                        ));
+                    }
                 }
             }
             Ex::If(c, a, b) => {
@@ -543,7 +621,9 @@ impl<'m> Lowering<'m> {
                 let (x, y) = (self.lower_in(*a, frame)?, self.lower_in(*b, frame)?);
                 let g = &mut self.graph;
                 match (x, y) {
-                    (Lowered::Scalar(x), Lowered::Scalar(y)) => Lowered::Scalar(g.select(cond, x, y)),
+                    (Lowered::Scalar(x), Lowered::Scalar(y)) => {
+                        Lowered::Scalar(g.select(cond, x, y))
+                    }
                     (Lowered::Bool(x), Lowered::Bool(y)) => Lowered::Bool(g.select(cond, x, y)),
                     (Lowered::Vector(x), Lowered::Vector(y)) => {
                         Lowered::Vector(std::array::from_fn(|i| g.select(cond, x[i], y[i])))
@@ -564,7 +644,12 @@ impl<'m> Lowering<'m> {
     }
 
     /// The value of a query from [`Lowering::queries`].
-    fn query(&mut self, q: Query, frame: Option<&[Lowered]>, span: Span) -> Result<Lowered, CompileError> {
+    fn query(
+        &mut self,
+        q: Query,
+        frame: Option<&[Lowered]>,
+        span: Span,
+    ) -> Result<Lowered, CompileError> {
         let Some(values) = &self.queries else {
             return Err(CompileError::unsupported(
                 "queries (`reaction`, `force`, `position`, …) outside outputs",
@@ -576,7 +661,12 @@ impl<'m> Lowering<'m> {
                 FrameRef::Ground => None,
                 FrameRef::Body(b) => match values.poses.get(b.index()) {
                     Some(&p) => Some(p),
-                    None => return Err(CompileError::malformed(format!("body {} does not exist", b.0), span)),
+                    None => {
+                        return Err(CompileError::malformed(
+                            format!("body {} does not exist", b.0),
+                            span,
+                        ));
+                    }
                 },
             };
             let v = self.sub_vector(local, frame)?;
@@ -592,11 +682,21 @@ impl<'m> Lowering<'m> {
         if let Some(&v) = values.values.get(&q) {
             return Ok(v);
         }
-        let why = values.unsupported.get(&q).cloned().unwrap_or_else(|| format!("the query {q:?} in outputs"));
+        let why = values
+            .unsupported
+            .get(&q)
+            .cloned()
+            .unwrap_or_else(|| format!("the query {q:?} in outputs"));
         Err(CompileError::unsupported(why, span))
     }
 
-    fn binary(&mut self, op: BinOp, x: Lowered, y: Lowered, span: Span) -> Result<Lowered, CompileError> {
+    fn binary(
+        &mut self,
+        op: BinOp,
+        x: Lowered,
+        y: Lowered,
+        span: Span,
+    ) -> Result<Lowered, CompileError> {
         use Lowered::{Bool, Matrix, Scalar, Vector};
         let g = &mut self.graph;
         let mismatch = |x: Lowered, y: Lowered| {
@@ -607,7 +707,13 @@ impl<'m> Lowering<'m> {
         };
         Ok(match op {
             BinOp::Add | BinOp::Sub => {
-                let f = |g: &mut Graph, a, b| if op == BinOp::Add { g.add(a, b) } else { g.sub(a, b) };
+                let f = |g: &mut Graph, a, b| {
+                    if op == BinOp::Add {
+                        g.add(a, b)
+                    } else {
+                        g.sub(a, b)
+                    }
+                };
                 match (x, y) {
                     (Scalar(a), Scalar(b)) => Scalar(f(g, a, b)),
                     (Vector(a), Vector(b)) => Vector(std::array::from_fn(|i| f(g, a[i], b[i]))),
@@ -618,7 +724,9 @@ impl<'m> Lowering<'m> {
             BinOp::Mul => match (x, y) {
                 (Scalar(a), Scalar(b)) => Scalar(g.mul(a, b)),
                 (Scalar(s), Vector(v)) | (Vector(v), Scalar(s)) => Vector(geometry::scale(g, s, v)),
-                (Scalar(s), Matrix(m)) | (Matrix(m), Scalar(s)) => Matrix(geometry::mat_scale(g, s, &m)),
+                (Scalar(s), Matrix(m)) | (Matrix(m), Scalar(s)) => {
+                    Matrix(geometry::mat_scale(g, s, &m))
+                }
                 (Matrix(m), Vector(v)) => Vector(geometry::mat_vec(g, &m, v)),
                 (Matrix(a), Matrix(b)) => Matrix(geometry::mat_mul(g, &a, &b)),
                 _ => return Err(mismatch(x, y)),
@@ -654,14 +762,31 @@ impl<'m> Lowering<'m> {
                 let (Bool(a), Bool(b)) = (x, y) else {
                     return Err(mismatch(x, y));
                 };
-                Bool(if op == BinOp::And { g.and(a, b) } else { g.or(a, b) })
+                Bool(if op == BinOp::And {
+                    g.and(a, b)
+                } else {
+                    g.or(a, b)
+                })
             }
         })
     }
 
-    fn builtin(&mut self, f: Builtin, args: &[Lowered], span: Span) -> Result<Lowered, CompileError> {
+    fn builtin(
+        &mut self,
+        f: Builtin,
+        args: &[Lowered],
+        span: Span,
+    ) -> Result<Lowered, CompileError> {
         use Lowered::{Matrix, Scalar, Vector};
-        let bad = || CompileError::malformed(format!("`{f:?}` applied to {} argument(s) of the wrong shape", args.len()), span);
+        let bad = || {
+            CompileError::malformed(
+                format!(
+                    "`{f:?}` applied to {} argument(s) of the wrong shape",
+                    args.len()
+                ),
+                span,
+            )
+        };
         let g = &mut self.graph;
         Ok(match (f, args) {
             (Builtin::Sin, [Scalar(a)]) => Scalar(g.sin(*a)),
@@ -680,7 +805,11 @@ impl<'m> Lowering<'m> {
                 let mut acc = *first;
                 for r in rest {
                     let Scalar(x) = r else { return Err(bad()) };
-                    acc = if f == Builtin::Min { g.min(acc, *x) } else { g.max(acc, *x) };
+                    acc = if f == Builtin::Min {
+                        g.min(acc, *x)
+                    } else {
+                        g.max(acc, *x)
+                    };
                 }
                 Scalar(acc)
             }

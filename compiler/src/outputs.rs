@@ -41,9 +41,9 @@ use crate::contacts::ContactTerms;
 use crate::error::CompileError;
 use crate::expr::ExprId;
 use crate::geometry::{self, Vec3};
+use crate::joint_reactions::JointReactionTerms;
 use crate::kinematics::Frames;
 use crate::layout::{OutputSource, RuntimeQuantity, SlotRange};
-use crate::joint_reactions::JointReactionTerms;
 use crate::lower::{Lowered, Lowering, QueryValues};
 use crate::paths::{LigamentTerms, MuscleTerms};
 use hilc_lang::model::{Ex, FrameRef, JointId, Model, Query, Shape};
@@ -64,11 +64,19 @@ pub(crate) fn describe(model: &Model) -> Vec<(String, usize, String, OutputSourc
             };
             let reaction = |j: JointId, moment: bool| {
                 let reaction = joints.iter().position(|&x| x == j).unwrap_or(usize::MAX);
-                OutputSource::Runtime(RuntimeQuantity::JointReaction { reaction, moment, transform: SlotRange::default() })
+                OutputSource::Runtime(RuntimeQuantity::JointReaction {
+                    reaction,
+                    moment,
+                    transform: SlotRange::default(),
+                })
             };
             let source = match *model.exprs.get(o.expr) {
-                Ex::Query(Query::MuscleForce(m)) => OutputSource::Runtime(RuntimeQuantity::MuscleForce(m.index())),
-                Ex::Query(Query::Activation(m)) => OutputSource::Runtime(RuntimeQuantity::Activation(m.index())),
+                Ex::Query(Query::MuscleForce(m)) => {
+                    OutputSource::Runtime(RuntimeQuantity::MuscleForce(m.index()))
+                }
+                Ex::Query(Query::Activation(m)) => {
+                    OutputSource::Runtime(RuntimeQuantity::Activation(m.index()))
+                }
                 Ex::Query(Query::ReactionForce(j)) => reaction(j, false),
                 Ex::Query(Query::ReactionMoment(j)) => reaction(j, true),
                 _ => OutputSource::Compiled,
@@ -95,31 +103,49 @@ pub(crate) fn outputs(
         return Ok(Vec::new());
     }
     let mut values = QueryValues {
-        poses: frames.poses.iter().map(|p| (p.origin, p.rotation)).collect(),
+        poses: frames
+            .poses
+            .iter()
+            .map(|p| (p.origin, p.rotation))
+            .collect(),
         ..QueryValues::default()
     };
     for (j, m) in muscles.iter().enumerate() {
         let id = hilc_lang::model::MuscleId(j as u32);
-        values.values.insert(Query::MuscleLength(id), Lowered::Scalar(m.path.length));
+        values
+            .values
+            .insert(Query::MuscleLength(id), Lowered::Scalar(m.path.length));
         let why = format!(
             "`force`/`activation` of muscle `{}` inside an expression (they come from static optimisation; \
              an output that is exactly the query is filled by the runtime)",
             model.muscles[j].name
         );
-        values.unsupported.insert(Query::MuscleForce(id), why.clone());
+        values
+            .unsupported
+            .insert(Query::MuscleForce(id), why.clone());
         values.unsupported.insert(Query::Activation(id), why);
     }
     for (j, l) in ligaments.iter().enumerate() {
         let id = hilc_lang::model::LigamentId(j as u32);
-        values.values.insert(Query::LigamentLength(id), Lowered::Scalar(l.path.length));
-        values.values.insert(Query::LigamentForce(id), Lowered::Scalar(l.force));
+        values
+            .values
+            .insert(Query::LigamentLength(id), Lowered::Scalar(l.path.length));
+        values
+            .values
+            .insert(Query::LigamentForce(id), Lowered::Scalar(l.force));
     }
     for (j, c) in contacts.iter().enumerate() {
         let id = hilc_lang::model::ContactId(j as u32);
-        values.values.insert(Query::ContactForce(id), Lowered::Scalar(c.force));
+        values
+            .values
+            .insert(Query::ContactForce(id), Lowered::Scalar(c.force));
     }
-    values.values.insert(Query::GroundReactionForce, Lowered::Vector(ground.0));
-    values.values.insert(Query::GroundReactionMoment, Lowered::Vector(ground.1));
+    values
+        .values
+        .insert(Query::GroundReactionForce, Lowered::Vector(ground.0));
+    values
+        .values
+        .insert(Query::GroundReactionMoment, Lowered::Vector(ground.1));
     for (j, joint) in model.joints.iter().enumerate() {
         let why = format!(
             "`reaction({0})`/`reaction_moment({0})` inside an expression (they need the muscle and loop forces; \
@@ -127,7 +153,9 @@ pub(crate) fn outputs(
             joint.name
         );
         let id = JointId(j as u32);
-        values.unsupported.insert(Query::ReactionForce(id), why.clone());
+        values
+            .unsupported
+            .insert(Query::ReactionForce(id), why.clone());
         values.unsupported.insert(Query::ReactionMoment(id), why);
     }
     lw.queries = Some(values);
@@ -139,14 +167,21 @@ pub(crate) fn outputs(
             OutputSource::Runtime(RuntimeQuantity::JointReaction { reaction, .. }) => {
                 // The map from the joint axes to the output's frame: S_Fᵀ A_J.
                 let Some(terms) = joint_reactions.get(reaction) else {
-                    return Err(CompileError::malformed(format!("output `{}` has no joint reaction", o.name), o.span));
+                    return Err(CompileError::malformed(
+                        format!("output `{}` has no joint reaction", o.name),
+                        o.span,
+                    ));
                 };
                 let axes = terms.axes;
                 let map = match o.frame {
                     FrameRef::Ground => axes,
                     f => {
                         let pose = frames.pose(lw, f)?;
-                        geometry::mat_mul(&mut lw.graph, &geometry::transpose(&pose.rotation), &axes)
+                        geometry::mat_mul(
+                            &mut lw.graph,
+                            &geometry::transpose(&pose.rotation),
+                            &axes,
+                        )
                     }
                 };
                 out.push(map.to_vec());
@@ -181,7 +216,11 @@ pub(crate) fn outputs(
         };
         if values.len() != len {
             return Err(CompileError::malformed(
-                format!("output `{}` has {} components for its type", o.name, values.len()),
+                format!(
+                    "output `{}` has {} components for its type",
+                    o.name,
+                    values.len()
+                ),
                 o.span,
             ));
         }

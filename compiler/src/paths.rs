@@ -81,7 +81,11 @@ struct Placed {
     active: ExprId,
 }
 
-fn place_points(lw: &mut Lowering, frames: &Frames, points: &[PathPoint]) -> Result<Vec<Placed>, CompileError> {
+fn place_points(
+    lw: &mut Lowering,
+    frames: &Frames,
+    points: &[PathPoint],
+) -> Result<Vec<Placed>, CompileError> {
     points
         .iter()
         .map(|pt| {
@@ -91,7 +95,12 @@ fn place_points(lw: &mut Lowering, frames: &Frames, points: &[PathPoint]) -> Res
                 Some(c) => lw.boolean(c)?,
                 None => lw.graph.constant(1.0),
             };
-            Ok(Placed { frame: pt.frame, local, place, active })
+            Ok(Placed {
+                frame: pt.frame,
+                local,
+                place,
+                active,
+            })
         })
         .collect()
 }
@@ -127,13 +136,22 @@ const PLACE_SLOTS: u32 = 0xF000_0000;
 /// the places, differentiated, and the places substituted back (which
 /// gives the nodes of the length itself, so the gradients share them).
 fn pulls(g: &mut Graph, placed: &[Placed]) -> Result<Vec<Pull>, CompileError> {
-    let slot = |j: usize, c: usize| u32::try_from(3 * j + c).ok().and_then(|o| PLACE_SLOTS.checked_add(o));
+    let slot = |j: usize, c: usize| {
+        u32::try_from(3 * j + c)
+            .ok()
+            .and_then(|o| PLACE_SLOTS.checked_add(o))
+    };
     let mut stand_in = Vec::with_capacity(placed.len());
     let mut back: HashMap<u32, ExprId> = HashMap::new();
     for (j, p) in placed.iter().enumerate() {
         let mut x = p.place;
         for (c, xc) in x.iter_mut().enumerate() {
-            let s = slot(j, c).ok_or_else(|| CompileError::unsupported("a path with this many points", hilc_lang::Span::default()))?;
+            let s = slot(j, c).ok_or_else(|| {
+                CompileError::unsupported(
+                    "a path with this many points",
+                    hilc_lang::Span::default(),
+                )
+            })?;
             *xc = g.input(s);
             back.insert(s, p.place[c]);
         }
@@ -147,21 +165,36 @@ fn pulls(g: &mut Graph, placed: &[Placed]) -> Result<Vec<Pull>, CompileError> {
             let d = g.diff(length, s);
             g.substitute(d, &back)
         });
-        out.push(Pull { frame: p.frame, local: p.local, place: p.place, gradient });
+        out.push(Pull {
+            frame: p.frame,
+            local: p.local,
+            place: p.place,
+            gradient,
+        });
     }
     Ok(out)
 }
 
 /// The force system `(Σ (p − at) × ∂L/∂p, Σ ∂L/∂p)` taken at `at` of the
 /// pulls on each body (`None`: no point of the path on it).
-pub(crate) fn pulls_by_body(g: &mut Graph, n_bodies: usize, pulls: &[Pull], at: Vec3) -> Vec<Option<Twist>> {
+pub(crate) fn pulls_by_body(
+    g: &mut Graph,
+    n_bodies: usize,
+    pulls: &[Pull],
+    at: Vec3,
+) -> Vec<Option<Twist>> {
     let mut out: Vec<Option<Twist>> = vec![None; n_bodies];
     for p in pulls {
         let FrameRef::Body(b) = p.frame else { continue };
-        let Some(slot) = out.get_mut(b.index()) else { continue };
+        let Some(slot) = out.get_mut(b.index()) else {
+            continue;
+        };
         let arm = geometry::sub(g, p.place, at);
         let moment = geometry::cross(g, arm, p.gradient);
-        let t = Twist { w: moment, v: p.gradient };
+        let t = Twist {
+            w: moment,
+            v: p.gradient,
+        };
         *slot = Some(match *slot {
             None => t,
             Some(s) => s.add(g, &t),
@@ -176,7 +209,11 @@ pub(crate) fn pulls_by_body(g: &mut Graph, n_bodies: usize, pulls: &[Pull], at: 
 /// motion: `Σ_m d_mk s_m(Q)ᵀ (Σ pulls on the bodies m moves, taken at Q)`,
 /// with Q the path's first point (so only offsets along the path and from
 /// it to the joints enter, never positions from the ground origin).
-fn length_gradient(lw: &mut Lowering, frames: &Frames, pulls: &[Pull]) -> Result<Vec<ExprId>, CompileError> {
+fn length_gradient(
+    lw: &mut Lowering,
+    frames: &Frames,
+    pulls: &[Pull],
+) -> Result<Vec<ExprId>, CompileError> {
     let q_slots = lw.state.q.clone();
     let g = &mut lw.graph;
     let at = match pulls.first() {
@@ -234,7 +271,12 @@ fn length_gradient(lw: &mut Lowering, frames: &Frames, pulls: &[Pull]) -> Result
                 FrameRef::Ground => dlocal,
                 FrameRef::Body(b) => match frames.poses.get(b.index()) {
                     Some(pose) => geometry::mat_vec(g, &pose.rotation, dlocal),
-                    None => return Err(CompileError::malformed(format!("body {} does not exist", b.0), hilc_lang::Span::default())),
+                    None => {
+                        return Err(CompileError::malformed(
+                            format!("body {} does not exist", b.0),
+                            hilc_lang::Span::default(),
+                        ));
+                    }
                 },
             };
             let t = geometry::dot(g, p.gradient, dplace);
@@ -244,7 +286,11 @@ fn length_gradient(lw: &mut Lowering, frames: &Frames, pulls: &[Pull]) -> Result
     Ok(dl)
 }
 
-fn path_geometry(lw: &mut Lowering, frames: &Frames, points: &[PathPoint]) -> Result<PathGeometry, CompileError> {
+fn path_geometry(
+    lw: &mut Lowering,
+    frames: &Frames,
+    points: &[PathPoint],
+) -> Result<PathGeometry, CompileError> {
     let placed = place_points(lw, frames, points)?;
     let length = length_through(&mut lw.graph, placed.iter().map(|p| (p.place, p.active)));
     let pulls = pulls(&mut lw.graph, &placed)?;
@@ -267,7 +313,10 @@ fn path_geometry(lw: &mut Lowering, frames: &Frames, points: &[PathPoint]) -> Re
     })
 }
 
-pub(crate) fn muscles(lw: &mut Lowering, frames: &Frames) -> Result<Vec<MuscleTerms>, CompileError> {
+pub(crate) fn muscles(
+    lw: &mut Lowering,
+    frames: &Frames,
+) -> Result<Vec<MuscleTerms>, CompileError> {
     let model = lw.model;
     model
         .muscles
@@ -327,7 +376,10 @@ pub(crate) fn ligaments(
             Lowered::Scalar(x) => x,
             _ => {
                 return Err(CompileError::malformed(
-                    format!("the law of ligament `{}` does not return a scalar", lig.name),
+                    format!(
+                        "the law of ligament `{}` does not return a scalar",
+                        lig.name
+                    ),
                     lig.law.span,
                 ));
             }

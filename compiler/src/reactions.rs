@@ -43,13 +43,13 @@
 //! into free ones, evaluated at q̇_z = q̈_z = 0 (tested in
 //! `tests/tests/reactions.rs`).
 
+use crate::contacts::ContactTerms;
+use crate::error::CompileError;
 use crate::expr::ExprId;
 use crate::geometry::{self, Mat3, Vec3};
 use crate::kinematics::{BodyMotion, Frames};
 use crate::lower::Lowering;
-use crate::contacts::ContactTerms;
 use crate::paths::{LigamentTerms, MuscleTerms};
-use crate::error::CompileError;
 
 /// `−∂L_j/∂z̄` of every muscle (b_z each) and `G_z = ∂g/∂z̄` (b_c×b_z,
 /// row-major) for the loop residuals `residual`: the muscle and loop terms
@@ -73,7 +73,11 @@ pub(crate) fn measured_force_directions(
                 .collect()
         })
         .collect();
-    let jacobian = residual.iter().flat_map(|&r| z_slots.iter().map(move |&s| (r, s))).map(|(r, s)| g.diff(r, s)).collect();
+    let jacobian = residual
+        .iter()
+        .flat_map(|&r| z_slots.iter().map(move |&s| (r, s)))
+        .map(|(r, s)| g.diff(r, s))
+        .collect();
     (arms, jacobian)
 }
 
@@ -81,7 +85,11 @@ pub(crate) fn measured_force_directions(
 /// `m_i (v̇_i − g)` through its centre of mass and the moment
 /// `I_i ω̇_i + ω_i × I_i ω_i` about it (ground axes), at the q̈ of the input
 /// slots `qdd`.
-pub(crate) fn body_wrenches(lw: &mut Lowering, bodies: &[BodyMotion], qdd: &[u32]) -> Result<Vec<(Vec3, Vec3)>, CompileError> {
+pub(crate) fn body_wrenches(
+    lw: &mut Lowering,
+    bodies: &[BodyMotion],
+    qdd: &[u32],
+) -> Result<Vec<(Vec3, Vec3)>, CompileError> {
     let model = lw.model;
     let gravity = lw.vector(model.gravity)?;
     let qdd: Vec<ExprId> = qdd.iter().map(|&s| lw.graph.input(s)).collect();
@@ -128,9 +136,13 @@ pub(crate) fn measured_reactions(
     for (i, (motion, (force, moment))) in bodies.iter().zip(wrenches).enumerate() {
         let g = &mut lw.graph;
         // J_T,z and J_R,z: a body that z̄ does not move adds nothing.
-        let jt_z: Vec<[ExprId; 3]> = z_slots.iter().map(|&s| motion.com.map(|c| g.diff(c, s))).collect();
+        let jt_z: Vec<[ExprId; 3]> = z_slots
+            .iter()
+            .map(|&s| motion.com.map(|c| g.diff(c, s)))
+            .collect();
         let jr_z = &frames.measured_rate_jacobians[i];
-        let moves = |v: &[ExprId; 3], g: &crate::expr::Graph| v.iter().any(|&x| g.as_const(x) != Some(0.0));
+        let moves =
+            |v: &[ExprId; 3], g: &crate::expr::Graph| v.iter().any(|&x| g.as_const(x) != Some(0.0));
         if !jt_z.iter().chain(jr_z).any(|v| moves(v, g)) {
             continue;
         }

@@ -30,7 +30,10 @@ impl fmt::Display for SplineError {
                 write!(f, "a spline needs at least 2 points, got {len}")
             }
             SplineError::LengthMismatch { xs, ys } => {
-                write!(f, "a spline needs as many y values as x values ({xs} x, {ys} y)")
+                write!(
+                    f,
+                    "a spline needs as many y values as x values ({xs} x, {ys} y)"
+                )
             }
             SplineError::NonFinite { index } => {
                 write!(f, "spline point {index} is not finite")
@@ -239,7 +242,10 @@ mod tests {
             for d in 0..3u8 {
                 let fd = (s.eval(x + h, d) - s.eval(x - h, d)) / (2.0 * h);
                 let an = s.eval(x, d + 1);
-                assert!((fd - an).abs() < 1e-5 * (1.0 + an.abs()), "d={d} x={x}: {fd} vs {an}");
+                assert!(
+                    (fd - an).abs() < 1e-5 * (1.0 + an.abs()),
+                    "d={d} x={x}: {fd} vs {an}"
+                );
             }
         }
         assert_eq!(s.eval(1.0, 4), 0.0);

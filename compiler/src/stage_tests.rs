@@ -23,7 +23,13 @@ fn model_from(text: &str) -> Model {
 }
 
 fn compile_text(text: &str) -> CompiledModel {
-    compile_with(&model_from(text), &CompileOptions { force_jacobians: true }).unwrap_or_else(|e| panic!("compile failed: {e}"))
+    compile_with(
+        &model_from(text),
+        &CompileOptions {
+            force_jacobians: true,
+        },
+    )
+    .unwrap_or_else(|e| panic!("compile failed: {e}"))
 }
 
 /// τ = τg + τl − τc after the velocity stage.
@@ -44,7 +50,10 @@ fn check_force_jacobians(cm: &CompiledModel, seed: u64) {
         let s = State::random(cm, &mut rng);
         let mut d = run(cm, &s);
         cm.run_stage(Stage::ForceJacobians, &mut d, Engine::Jit);
-        let (k, dmp) = (cm.force_stiffness(&d).to_vec(), cm.force_damping(&d).to_vec());
+        let (k, dmp) = (
+            cm.force_stiffness(&d).to_vec(),
+            cm.force_damping(&d).to_vec(),
+        );
         for j in 0..f {
             let fd_q = central(cm, |h| s.nudged(j, h), |d| tau(cm, d), H);
             assert_close(&format!("∂τ/∂q{j}"), &col(&k, f, j), &fd_q, FD_TOL);
@@ -148,7 +157,12 @@ model hang {
     d.set_qdd(&[5.0]);
     cm.run(&mut d, Engine::Jit);
     cm.run_stage(Stage::Acceleration, &mut d, Engine::Jit);
-    assert_close("Q_z swinging", cm.reaction(&d), &[3.0 * (9.81 + 4.0 * 1.0)], 1e-13);
+    assert_close(
+        "Q_z swinging",
+        cm.reaction(&d),
+        &[3.0 * (9.81 + 4.0 * 1.0)],
+        1e-13,
+    );
 }
 
 /// Q_z from a direct Newton balance for a point mass carried by a measured
@@ -176,7 +190,11 @@ model slide {
     cm.run_stage(Stage::Acceleration, &mut d, Engine::Jit);
     // com = R_y(θ) [0.3, 0, 0] = 0.3 (cos θ, 0, −sin θ).
     let (c, s) = (th.cos(), th.sin());
-    let acc = [0.3 * (-s * al - c * w * w), 0.0, 0.3 * (-c * al + s * w * w)];
+    let acc = [
+        0.3 * (-s * al - c * w * w),
+        0.0,
+        0.3 * (-c * al + s * w * w),
+    ];
     let f = [2.0 * acc[0], 2.0 * (acc[1] + 9.81), 2.0 * acc[2]];
     let r2 = std::f64::consts::FRAC_1_SQRT_2;
     assert_close("Q_z", cm.reaction(&d), &[r2 * (f[0] + f[1]), f[2]], 1e-13);
@@ -233,23 +251,39 @@ fn random_state(cm: &CompiledModel, d: &mut Data, rng: &mut Rng) {
 
 /// Sᵀ v for a row-major S.
 fn t_mul(s: &[f64], v: &[f64]) -> Vec<f64> {
-    (0..3).map(|j| (0..3).map(|i| s[3 * i + j] * v[i]).sum()).collect()
+    (0..3)
+        .map(|j| (0..3).map(|i| s[3 * i + j] * v[i]).sum())
+        .collect()
 }
 
 fn mul(s: &[f64], v: &[f64]) -> Vec<f64> {
-    (0..3).map(|i| (0..3).map(|j| s[3 * i + j] * v[j]).sum()).collect()
+    (0..3)
+        .map(|i| (0..3).map(|j| s[3 * i + j] * v[j]).sum())
+        .collect()
 }
 
 #[test]
 fn outputs_agree_with_the_readers() {
     let cm = compile_text(HIP);
     let names = cm.names();
-    let index = |n: &str| names.outputs.iter().position(|o| o == n).unwrap_or_else(|| panic!("no output `{n}`"));
+    let index = |n: &str| {
+        names
+            .outputs
+            .iter()
+            .position(|o| o == n)
+            .unwrap_or_else(|| panic!("no output `{n}`"))
+    };
     let layout = cm.layout();
     assert_eq!(layout.outputs[index("hip_force")].unit, "N");
     assert_eq!(layout.outputs[index("trochanter")].unit, "m");
-    assert_eq!(layout.outputs[index("glmax_force")].source, OutputSource::Runtime(RuntimeQuantity::MuscleForce(0)));
-    assert_eq!(layout.outputs[index("glmax_act")].source, OutputSource::Runtime(RuntimeQuantity::Activation(0)));
+    assert_eq!(
+        layout.outputs[index("glmax_force")].source,
+        OutputSource::Runtime(RuntimeQuantity::MuscleForce(0))
+    );
+    assert_eq!(
+        layout.outputs[index("glmax_act")].source,
+        OutputSource::Runtime(RuntimeQuantity::Activation(0))
+    );
     assert_eq!(layout.outputs[index("pelvis_rot")].slots.len, 9);
     let femur = BodyId(0);
     let pelvis = BodyId(1);
@@ -258,27 +292,59 @@ fn outputs_agree_with_the_readers() {
     let mut interp = cm.interpreter();
     for _ in 0..4 {
         random_state(&cm, &mut d, &mut rng);
-        for s in [Stage::Position, Stage::Velocity, Stage::Acceleration, Stage::Outputs] {
+        for s in [
+            Stage::Position,
+            Stage::Velocity,
+            Stage::Acceleration,
+            Stage::Outputs,
+        ] {
             cm.run_stage(s, &mut d, Engine::Jit);
         }
         let v = d.values().to_vec();
         let ls = &cm.layout().bodies;
-        let (s_f, o_f) = (d.slice(ls[femur.index()].rotation), d.slice(ls[femur.index()].origin));
+        let (s_f, o_f) = (
+            d.slice(ls[femur.index()].rotation),
+            d.slice(ls[femur.index()].origin),
+        );
         let gt = mul(s_f, &[-0.01, 0.38, 0.05]);
         let gt: Vec<f64> = (0..3).map(|i| o_f[i] + gt[i]).collect();
         assert_close("trochanter", cm.output(&d, index("trochanter")), &gt, 1e-14);
         let s_p = d.slice(ls[pelvis.index()].rotation);
-        assert_close("trochanter in pelvis", cm.output(&d, index("trochanter_in_pelvis")), &t_mul(s_p, &gt), 1e-14);
+        assert_close(
+            "trochanter in pelvis",
+            cm.output(&d, index("trochanter_in_pelvis")),
+            &t_mul(s_p, &gt),
+            1e-14,
+        );
         let q = d.q();
-        assert_close("angle_sum", cm.output(&d, index("angle_sum")), &[2.0 * q[0] + q[2]], 1e-15);
-        assert_eq!(cm.output(&d, index("bent")), [if q[0] > 0.5 { 1.0 } else { 0.0 }]);
+        assert_close(
+            "angle_sum",
+            cm.output(&d, index("angle_sum")),
+            &[2.0 * q[0] + q[2]],
+            1e-15,
+        );
+        assert_eq!(
+            cm.output(&d, index("bent")),
+            [if q[0] > 0.5 { 1.0 } else { 0.0 }]
+        );
         let lig = cm.ligament(&d, LigamentId(0));
         assert_eq!(cm.output(&d, index("capsule_force")), [lig.force]);
         assert_eq!(cm.output(&d, index("capsule_length")), [lig.length]);
-        assert_eq!(cm.output(&d, index("glmax_length")), [cm.muscle(&d, MuscleId(0)).length]);
-        assert!(cm.output(&d, index("glmax_force"))[0].is_nan(), "filled by the runtime");
+        assert_eq!(
+            cm.output(&d, index("glmax_length")),
+            [cm.muscle(&d, MuscleId(0)).length]
+        );
+        assert!(
+            cm.output(&d, index("glmax_force"))[0].is_nan(),
+            "filled by the runtime"
+        );
         let (c, s) = (q[2].cos(), q[2].sin());
-        assert_close("pelvis_rot", cm.output(&d, index("pelvis_rot")), &[c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0], 1e-15);
+        assert_close(
+            "pelvis_rot",
+            cm.output(&d, index("pelvis_rot")),
+            &[c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0],
+            1e-15,
+        );
         // The joint reaction's force (virtual displacement at the joint,
         // muscles passive, no loops) projects onto the measured axes as Q_z
         // (differentiation along z̄): two derivations of the same force.
@@ -287,28 +353,60 @@ fn outputs_agree_with_the_readers() {
         let force = mul(d.slice(hip.axes), &w[..3]);
         let r = 1.0 / 1.04f64.sqrt();
         let axes = [[1.0, 0.0, 0.0], [0.0, r, 0.2 * r], [0.0, 0.0, 1.0]].map(|a| mul(s_f, &a));
-        let proj: Vec<f64> = axes.iter().map(|a| (0..3).map(|i| a[i] * force[i]).sum()).collect();
+        let proj: Vec<f64> = axes
+            .iter()
+            .map(|a| (0..3).map(|i| a[i] * force[i]).sum())
+            .collect();
         assert_close("a_k · F", &proj, cm.reaction(&d), 1e-12);
         // The output transforms map the joint axes into each output's frame.
         let transform = |name: &str| match layout.outputs[index(name)].source {
-            OutputSource::Runtime(RuntimeQuantity::JointReaction { transform, .. }) => d.slice(transform).to_vec(),
+            OutputSource::Runtime(RuntimeQuantity::JointReaction { transform, .. }) => {
+                d.slice(transform).to_vec()
+            }
             other => panic!("{name}: {other:?}"),
         };
-        assert_close("reaction in ground", &mul(&transform("hip_force"), &w[..3]), &force, 1e-12);
-        assert_close("reaction in pelvis", &mul(&transform("hip_force_pelvis"), &w[..3]), &t_mul(s_p, &force), 1e-12);
-        assert!(cm.output(&d, index("hip_force"))[0].is_nan(), "completed by the runtime");
+        assert_close(
+            "reaction in ground",
+            &mul(&transform("hip_force"), &w[..3]),
+            &force,
+            1e-12,
+        );
+        assert_close(
+            "reaction in pelvis",
+            &mul(&transform("hip_force_pelvis"), &w[..3]),
+            &t_mul(s_p, &force),
+            1e-12,
+        );
+        assert!(
+            cm.output(&d, index("hip_force"))[0].is_nan(),
+            "completed by the runtime"
+        );
         // The interpreter computes the same bits.
         let mut e = d.clone();
-        for s in [Stage::Position, Stage::Velocity, Stage::Acceleration, Stage::Outputs, Stage::ForceJacobians] {
+        for s in [
+            Stage::Position,
+            Stage::Velocity,
+            Stage::Acceleration,
+            Stage::Outputs,
+            Stage::ForceJacobians,
+        ] {
             cm.run_stage(s, &mut e, Engine::Interpreter(&mut interp));
         }
         cm.run_stage(Stage::ForceJacobians, &mut d, Engine::Jit);
         for (i, (a, b)) in d.values().iter().zip(e.values()).enumerate() {
-            assert!(a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan()), "slot {i}: {a} vs {b}");
+            assert!(
+                a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan()),
+                "slot {i}: {a} vs {b}"
+            );
         }
         // The force-Jacobian stage writes nothing below K and D.
         let fs = cm.layout().force_stiffness.start as usize;
-        assert!(v[..fs].iter().zip(&d.values()[..fs]).all(|(a, b)| a.to_bits() == b.to_bits()));
+        assert!(
+            v[..fs]
+                .iter()
+                .zip(&d.values()[..fs])
+                .all(|(a, b)| a.to_bits() == b.to_bits())
+        );
     }
 }
 
@@ -321,12 +419,22 @@ fn the_weight_on_a_resting_hip_is_the_reaction() {
     let mut d = cm.new_data();
     d.set_q(&[0.3, -0.1, 0.5, 0.2, -0.4]);
     d.set_z(&[0.001, -0.002, 0.0005]);
-    for s in [Stage::Position, Stage::Velocity, Stage::Acceleration, Stage::Outputs] {
+    for s in [
+        Stage::Position,
+        Stage::Velocity,
+        Stage::Acceleration,
+        Stage::Outputs,
+    ] {
         cm.run_stage(s, &mut d, Engine::Jit);
     }
     let hip = &cm.layout().joint_reactions[0];
     let w = d.slice(hip.wrench);
-    assert_close("F", &mul(d.slice(hip.axes), &w[..3]), &[0.0, 5.0 * 9.80665, 0.0], 1e-12);
+    assert_close(
+        "F",
+        &mul(d.slice(hip.axes), &w[..3]),
+        &[0.0, 5.0 * 9.80665, 0.0],
+        1e-12,
+    );
 }
 
 #[test]
@@ -378,13 +486,21 @@ model m {
 }
 "#;
     let twice: fn(&mut Model, ExprId) -> Ex = |m, q| {
-        let two = m.exprs.push(Ex::Num(2.0), Ty::scalar(hilc_lang::units::Dim::NONE), m.exprs.span(q));
+        let two = m.exprs.push(
+            Ex::Num(2.0),
+            Ty::scalar(hilc_lang::units::Dim::NONE),
+            m.exprs.span(q),
+        );
         Ex::Bin(BinOp::Mul, two, q)
     };
     for (output, wrap, needle) in [
         ("output r = reaction(j);", twice, "inside an expression"),
         ("output a2 = activation(mu);", twice, "static optimisation"),
-        ("output mom = reaction_moment(j);", (|_, q| Ex::Bin(BinOp::Add, q, q)) as fn(&mut Model, ExprId) -> Ex, "reaction_moment(j)"),
+        (
+            "output mom = reaction_moment(j);",
+            (|_, q| Ex::Bin(BinOp::Add, q, q)) as fn(&mut Model, ExprId) -> Ex,
+            "reaction_moment(j)",
+        ),
     ] {
         let (what, span, m) = unsupported(&base.replace("OUTPUT", output), wrap);
         assert!(what.contains(needle), "{what}");
@@ -408,23 +524,55 @@ fn pendulum_like() -> CompiledModel {
     let mut b = ModelBuilder::new("p");
     let mass = b.num(1.0);
     let bob = b.body("bob", mass, [0.0, -1.0, 0.0], [0.0; 9]);
-    b.joint("pivot", FrameRef::Ground, bob, [0.0; 3], [0.0; 3], vec![rotate([0.0, 0.0, 1.0], TestAmount::Free("th", 0.5))], [0.0; 3], [0.0; 3]);
+    b.joint(
+        "pivot",
+        FrameRef::Ground,
+        bob,
+        [0.0; 3],
+        [0.0; 3],
+        vec![rotate([0.0, 0.0, 1.0], TestAmount::Free("th", 0.5))],
+        [0.0; 3],
+        [0.0; 3],
+    );
     b.compile()
 }
 
 #[test]
 fn force_jacobians_can_be_left_out() {
     let m = model_from(HIP);
-    let full = compile_with(&m, &CompileOptions { force_jacobians: true }).expect("compiles");
-    let lean = compile_with(&m, &CompileOptions { force_jacobians: false }).expect("compiles");
-    let insts = |cm: &CompiledModel| cm.program().stages.iter().map(|t| t.len()).collect::<Vec<_>>();
+    let full = compile_with(
+        &m,
+        &CompileOptions {
+            force_jacobians: true,
+        },
+    )
+    .expect("compiles");
+    let lean = compile_with(
+        &m,
+        &CompileOptions {
+            force_jacobians: false,
+        },
+    )
+    .expect("compiles");
+    let insts = |cm: &CompiledModel| {
+        cm.program()
+            .stages
+            .iter()
+            .map(|t| t.len())
+            .collect::<Vec<_>>()
+    };
     let (a, b) = (insts(&full), insts(&lean));
     assert_eq!(a[..4], b[..4], "the other stages are the same");
     assert_eq!(b[4], 0);
     let mut d = lean.new_data();
     lean.run(&mut d, Engine::Jit);
     lean.run_stage(Stage::ForceJacobians, &mut d, Engine::Jit);
-    assert!(lean.force_stiffness(&d).iter().chain(lean.force_damping(&d)).all(|x| x.is_nan()));
+    assert!(
+        lean.force_stiffness(&d)
+            .iter()
+            .chain(lean.force_damping(&d))
+            .all(|x| x.is_nan())
+    );
 }
 
 #[test]

@@ -51,7 +51,12 @@ pub enum Inst {
     /// `dst ← op(a)`.
     Unary { dst: Reg, op: UnaryOp, a: Reg },
     /// `dst ← op(a, b)`.
-    Binary { dst: Reg, op: BinaryOp, a: Reg, b: Reg },
+    Binary {
+        dst: Reg,
+        op: BinaryOp,
+        a: Reg,
+        b: Reg,
+    },
     /// `dst ← a^n` by [`num::powi`].
     PowI { dst: Reg, a: Reg, n: i32 },
     /// `dst ← op(a, b)` (boolean).
@@ -65,7 +70,12 @@ pub enum Inst {
     /// `dst ← if cond { a } else { b }` (`a`, `b`, `dst` share one type).
     Select { dst: Reg, cond: Reg, a: Reg, b: Reg },
     /// `dst ← d^deriv s/dx^deriv (x)` for spline index `spline`.
-    Spline { dst: Reg, spline: u32, deriv: u8, x: Reg },
+    Spline {
+        dst: Reg,
+        spline: u32,
+        deriv: u8,
+        x: Reg,
+    },
     /// `dst ← (a ≠ 0)`: a numeric value used as a boolean.
     ToBool { dst: Reg, a: Reg },
     /// `dst ← if a { 1.0 } else { 0.0 }`: a boolean used as a number.
@@ -230,7 +240,12 @@ pub enum StageReuse {
 ///
 /// Panics (a programming error) if `reuse` has the wrong length or a
 /// stage relies on itself or a later one.
-pub fn schedule_with_reuse(graph: &Graph, stages: &[StageSpec], reuse: &[StageReuse], carry_base: u32) -> Program {
+pub fn schedule_with_reuse(
+    graph: &Graph,
+    stages: &[StageSpec],
+    reuse: &[StageReuse],
+    carry_base: u32,
+) -> Program {
     assert_eq!(reuse.len(), stages.len(), "one reuse policy per stage");
     for (k, r) in reuse.iter().enumerate() {
         if let StageReuse::OutputsOf(p) = *r {
@@ -648,9 +663,27 @@ mod tests {
         );
         assert_eq!(p.stages.len(), 2);
         assert_eq!(p.data_len, carry_base + 1, "one carry slot");
-        let count = |k: usize, f: &dyn Fn(&Inst) -> bool| p.stages[k].insts().iter().filter(|i| f(i)).count();
-        let is_sin = |i: &Inst| matches!(i, Inst::Unary { op: UnaryOp::Sin, .. });
-        let is_mul = |i: &Inst| matches!(i, Inst::Binary { op: BinaryOp::Mul, .. });
+        let count = |k: usize, f: &dyn Fn(&Inst) -> bool| {
+            p.stages[k].insts().iter().filter(|i| f(i)).count()
+        };
+        let is_sin = |i: &Inst| {
+            matches!(
+                i,
+                Inst::Unary {
+                    op: UnaryOp::Sin,
+                    ..
+                }
+            )
+        };
+        let is_mul = |i: &Inst| {
+            matches!(
+                i,
+                Inst::Binary {
+                    op: BinaryOp::Mul,
+                    ..
+                }
+            )
+        };
         assert_eq!(count(0, &is_sin) + count(1, &is_sin), 1);
         assert_eq!(count(0, &is_mul) + count(1, &is_mul), 1);
         // Stage 0: load x, sin, load y, mul, store carry, store output.
@@ -691,19 +724,68 @@ mod tests {
         let b1 = g.add(b0, u);
         let b = g.add(b1, e); // stage 2 needs `a` (skipped stage), `u` (an output), `e` (internal)
         let carry_base = 10;
-        let specs = [stage("pos", vec![(s, 3), (u, 6)]), stage("acc", vec![(a, 4)]), stage("jac", vec![(b, 5)])];
-        let reuse = [StageReuse::Carried, StageReuse::Carried, StageReuse::OutputsOf(1)];
+        let specs = [
+            stage("pos", vec![(s, 3), (u, 6)]),
+            stage("acc", vec![(a, 4)]),
+            stage("jac", vec![(b, 5)]),
+        ];
+        let reuse = [
+            StageReuse::Carried,
+            StageReuse::Carried,
+            StageReuse::OutputsOf(1),
+        ];
         let p = schedule_with_reuse(&g, &specs, &reuse, carry_base);
         for t in &p.stages {
             assert_well_formed(t);
         }
         let plain = schedule(&g, &specs[..2], carry_base);
-        assert_eq!(p.stages[0].insts(), plain.stages[0].insts(), "stage 0 is unchanged");
-        let count = |k: usize, f: &dyn Fn(&Inst) -> bool| p.stages[k].insts().iter().filter(|i| f(i)).count();
-        assert_eq!(count(2, &|i| matches!(i, Inst::Binary { op: BinaryOp::Mul, .. })), 1, "`a` recomputed");
-        assert_eq!(count(2, &|i| matches!(i, Inst::Unary { op: UnaryOp::Exp, .. })), 1, "`e` recomputed");
-        assert_eq!(count(2, &|i| matches!(i, Inst::Unary { op: UnaryOp::Sqrt, .. })), 0, "`u` loaded");
-        assert!(p.stages[2].insts().iter().any(|i| matches!(i, Inst::Load { slot: 6, .. })));
+        assert_eq!(
+            p.stages[0].insts(),
+            plain.stages[0].insts(),
+            "stage 0 is unchanged"
+        );
+        let count = |k: usize, f: &dyn Fn(&Inst) -> bool| {
+            p.stages[k].insts().iter().filter(|i| f(i)).count()
+        };
+        assert_eq!(
+            count(2, &|i| matches!(
+                i,
+                Inst::Binary {
+                    op: BinaryOp::Mul,
+                    ..
+                }
+            )),
+            1,
+            "`a` recomputed"
+        );
+        assert_eq!(
+            count(2, &|i| matches!(
+                i,
+                Inst::Unary {
+                    op: UnaryOp::Exp,
+                    ..
+                }
+            )),
+            1,
+            "`e` recomputed"
+        );
+        assert_eq!(
+            count(2, &|i| matches!(
+                i,
+                Inst::Unary {
+                    op: UnaryOp::Sqrt,
+                    ..
+                }
+            )),
+            0,
+            "`u` loaded"
+        );
+        assert!(
+            p.stages[2]
+                .insts()
+                .iter()
+                .any(|i| matches!(i, Inst::Load { slot: 6, .. }))
+        );
         assert_eq!(p.data_len, carry_base + 1, "only sin(x) is carried");
         let mut data = vec![f64::NAN; p.data_len as usize];
         data[0] = 0.7;
@@ -715,7 +797,6 @@ mod tests {
         let v = g.eval(&[b], &[0.7, -1.5]);
         assert_eq!(data[5], v[0]);
     }
-
 
     #[test]
     fn only_reachable_nodes_are_scheduled() {
@@ -811,7 +892,11 @@ mod tests {
         let x = g.input(0);
         let s = g.sin(x);
         let c = g.cos(x);
-        schedule(&g, &[stage("a", vec![(s, 1)]), stage("b", vec![(s, 3), (c, 2)])], 2);
+        schedule(
+            &g,
+            &[stage("a", vec![(s, 1)]), stage("b", vec![(s, 3), (c, 2)])],
+            2,
+        );
     }
 
     #[test]
@@ -830,7 +915,17 @@ mod tests {
                 for s in 0..3 {
                     pool.push(g.input((3 * k + s) as u32));
                 }
-                bools.extend(grow(&mut g, &mut rng, &mut pool, 25, &[sp], Ops { kinks: true, bools: true }));
+                bools.extend(grow(
+                    &mut g,
+                    &mut rng,
+                    &mut pool,
+                    25,
+                    &[sp],
+                    Ops {
+                        kinks: true,
+                        bools: true,
+                    },
+                ));
                 let mut outputs = Vec::new();
                 for _ in 0..4 {
                     let e = if !bools.is_empty() && rng.chance(0.2) {

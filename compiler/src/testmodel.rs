@@ -82,7 +82,10 @@ impl ModelBuilder {
     }
 
     pub fn ex(&mut self, ex: Ex, shape: Shape) -> ExprId {
-        let ty = Ty { shape, dim: Dim::NONE };
+        let ty = Ty {
+            shape,
+            dim: Dim::NONE,
+        };
         self.m.exprs.push(ex, ty, sp())
     }
 
@@ -128,7 +131,10 @@ impl ModelBuilder {
         self.m.params.push(Param {
             name: name.to_string(),
             span: sp(),
-            ty: Ty { shape, dim: Dim::NONE },
+            ty: Ty {
+                shape,
+                dim: Dim::NONE,
+            },
             expr,
             value,
             overridden: false,
@@ -205,7 +211,9 @@ impl ModelBuilder {
                     Amount::Coord(self.coord(n, CoordKind::Free { initial }, id))
                 }
                 TestAmount::Measured(n) => Amount::Coord(self.coord(n, CoordKind::Measured, id)),
-                TestAmount::Driven(n, value) => Amount::Coord(self.coord(n, CoordKind::Driven { value }, id)),
+                TestAmount::Driven(n, value) => {
+                    Amount::Coord(self.coord(n, CoordKind::Driven { value }, id))
+                }
                 TestAmount::Fixed(v) => Amount::Fixed(self.num(v)),
                 TestAmount::By(e) => Amount::By(e),
             };
@@ -262,7 +270,13 @@ impl ModelBuilder {
     /// damping) = if length > slack_length { k (l − l0) + c l̇ } else { 0 }`.
     pub fn linear_spring_fn(&mut self) -> FnId {
         let local = |b: &mut ModelBuilder, i: u32| b.ex(Ex::Local(i), Shape::Scalar);
-        let (l, ld, l0, k, c) = (local(self, 0), local(self, 1), local(self, 2), local(self, 3), local(self, 4));
+        let (l, ld, l0, k, c) = (
+            local(self, 0),
+            local(self, 1),
+            local(self, 2),
+            local(self, 3),
+            local(self, 4),
+        );
         let taut = self.bin(BinOp::Gt, l, l0, Shape::Bool);
         let stretch = self.bin(BinOp::Sub, l, l0, Shape::Scalar);
         let elastic = self.bin(BinOp::Mul, k, stretch, Shape::Scalar);
@@ -270,14 +284,23 @@ impl ModelBuilder {
         let sum = self.bin(BinOp::Add, elastic, viscous, Shape::Scalar);
         let zero = self.num(0.0);
         let body = self.ex(Ex::If(taut, sum, zero), Shape::Scalar);
-        let scalar = Ty { shape: Shape::Scalar, dim: Dim::NONE };
+        let scalar = Ty {
+            shape: Shape::Scalar,
+            dim: Dim::NONE,
+        };
         self.m.fns.push(FnDef {
             name: "linear_spring".into(),
             span: sp(),
-            params: ["length", "length_rate", "slack_length", "stiffness", "damping"]
-                .iter()
-                .map(|n| (n.to_string(), scalar))
-                .collect(),
+            params: [
+                "length",
+                "length_rate",
+                "slack_length",
+                "stiffness",
+                "damping",
+            ]
+            .iter()
+            .map(|n| (n.to_string(), scalar))
+            .collect(),
             ret: scalar,
             lets: vec![],
             body,
@@ -285,7 +308,14 @@ impl ModelBuilder {
         FnId(self.m.fns.len() as u32 - 1)
     }
 
-    pub fn ligament(&mut self, name: &str, path: Vec<PathPoint>, slack: SlackSpec, stiffness: f64, damping: f64) -> LigamentId {
+    pub fn ligament(
+        &mut self,
+        name: &str,
+        path: Vec<PathPoint>,
+        slack: SlackSpec,
+        stiffness: f64,
+        damping: f64,
+    ) -> LigamentId {
         let func = self.linear_spring_fn();
         let args = vec![self.num(stiffness), self.num(damping)];
         self.m.ligaments.push(Ligament {
@@ -295,7 +325,11 @@ impl ModelBuilder {
             slack,
             law: Law {
                 func,
-                inputs: vec![LawInput::Length, LawInput::LengthRate, LawInput::SlackLength],
+                inputs: vec![
+                    LawInput::Length,
+                    LawInput::LengthRate,
+                    LawInput::SlackLength,
+                ],
                 args,
                 span: sp(),
             },
@@ -312,7 +346,13 @@ impl ModelBuilder {
         }
     }
 
-    pub fn add_loop(&mut self, name: &str, from: FrameRef, to: FrameRef, holds: Vec<Hold>) -> LoopId {
+    pub fn add_loop(
+        &mut self,
+        name: &str,
+        from: FrameRef,
+        to: FrameRef,
+        holds: Vec<Hold>,
+    ) -> LoopId {
         self.m.loops.push(Loop {
             name: name.to_string(),
             span: sp(),
@@ -352,7 +392,12 @@ impl State {
     pub fn advanced(&self, h: f64) -> State {
         State {
             t: self.t + h,
-            q: self.q.iter().zip(&self.qd).map(|(q, qd)| q + h * qd).collect(),
+            q: self
+                .q
+                .iter()
+                .zip(&self.qd)
+                .map(|(q, qd)| q + h * qd)
+                .collect(),
             qd: self.qd.clone(),
             z: self.z.clone(),
         }
@@ -378,10 +423,18 @@ pub fn run(cm: &CompiledModel, s: &State) -> Data {
 }
 
 /// Central difference of `f` along a one-parameter family of states.
-pub fn central<F: Fn(&Data) -> Vec<f64>>(cm: &CompiledModel, at: impl Fn(f64) -> State, f: F, h: f64) -> Vec<f64> {
+pub fn central<F: Fn(&Data) -> Vec<f64>>(
+    cm: &CompiledModel,
+    at: impl Fn(f64) -> State,
+    f: F,
+    h: f64,
+) -> Vec<f64> {
     let plus = f(&run(cm, &at(h)));
     let minus = f(&run(cm, &at(-h)));
-    plus.iter().zip(&minus).map(|(p, m)| (p - m) / (2.0 * h)).collect()
+    plus.iter()
+        .zip(&minus)
+        .map(|(p, m)| (p - m) / (2.0 * h))
+        .collect()
 }
 
 /// `|a − b| ≤ tol · max(1, |b|)` entry by entry.

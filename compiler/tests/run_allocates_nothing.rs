@@ -40,7 +40,13 @@ fn compiled_model_runs_allocate_nothing() {
     let Some(model) = out.model else {
         panic!("the test model does not check: {:#?}", out.diagnostics);
     };
-    let cm = hilc_compiler::compile_with(&model, &hilc_compiler::CompileOptions { force_jacobians: true }).expect("compiles");
+    let cm = hilc_compiler::compile_with(
+        &model,
+        &hilc_compiler::CompileOptions {
+            force_jacobians: true,
+        },
+    )
+    .expect("compiles");
     let mut data = cm.new_data();
     let mut interp = cm.interpreter();
     let mut sum = 0.0;
@@ -51,7 +57,8 @@ fn compiled_model_runs_allocate_nothing() {
             data.set_q(&[x, -x, 0.5 * x]);
             data.set_qd(&[1.0, 0.5, -0.3]);
             data.set_z(&[0.001]);
-            data.set_param("arm", &[0.4 + x]).expect("arm is an input parameter");
+            data.set_param("arm", &[0.4 + x])
+                .expect("arm is an input parameter");
             cm.run(&mut data, Engine::Jit);
             cm.run_stage(Stage::Position, &mut data, Engine::Interpreter(&mut interp));
             cm.run_stage(Stage::Velocity, &mut data, Engine::Interpreter(&mut interp));
@@ -82,8 +89,14 @@ fn tape_runs_allocate_nothing() {
     let p = schedule(
         &g,
         &[
-            StageSpec { name: "a".into(), outputs: vec![(s, 1)] },
-            StageSpec { name: "b".into(), outputs: vec![(y, 2)] },
+            StageSpec {
+                name: "a".into(),
+                outputs: vec![(s, 1)],
+            },
+            StageSpec {
+                name: "b".into(),
+                outputs: vec![(y, 2)],
+            },
         ],
         3,
     );

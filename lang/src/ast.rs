@@ -85,18 +85,43 @@ pub struct Arg {
 #[derive(Clone, Debug, PartialEq)]
 pub enum ExprKind {
     /// `45 deg`; `value` as written (before the unit's factor).
-    Number { value: f64, text: String, unit: Option<Unit> },
+    Number {
+        value: f64,
+        text: String,
+        unit: Option<Unit>,
+    },
     Bool(bool),
     Name(Ident),
     /// `[a, b, c] unit`
-    List { items: Vec<Expr>, unit: Option<Unit> },
+    List {
+        items: Vec<Expr>,
+        unit: Option<Unit>,
+    },
     /// `f(a, name = b) unit`
-    Call { func: Ident, args: Vec<Arg>, unit: Option<Unit> },
+    Call {
+        func: Ident,
+        args: Vec<Arg>,
+        unit: Option<Unit>,
+    },
     /// `v.x`, `femur.greater_trochanter`, `table.column`
-    Field { base: Box<Expr>, field: Ident },
-    Unary { op: UnaryOp, operand: Box<Expr> },
-    Binary { op: BinaryOp, lhs: Box<Expr>, rhs: Box<Expr> },
-    If { cond: Box<Expr>, then: Box<Expr>, otherwise: Box<Expr> },
+    Field {
+        base: Box<Expr>,
+        field: Ident,
+    },
+    Unary {
+        op: UnaryOp,
+        operand: Box<Expr>,
+    },
+    Binary {
+        op: BinaryOp,
+        lhs: Box<Expr>,
+        rhs: Box<Expr>,
+    },
+    If {
+        cond: Box<Expr>,
+        then: Box<Expr>,
+        otherwise: Box<Expr>,
+    },
     Paren(Box<Expr>),
 }
 
@@ -246,7 +271,11 @@ pub enum MotionKind {
 #[derive(Clone, Debug, PartialEq)]
 pub enum AxisSpec {
     /// `x`, `y`, `z`, `-x`, …: index 0..3.
-    Named { index: usize, negative: bool, span: Span },
+    Named {
+        index: usize,
+        negative: bool,
+        span: Span,
+    },
     Vector(Expr),
 }
 
@@ -261,9 +290,17 @@ impl AxisSpec {
 
 #[derive(Clone, Debug, PartialEq)]
 pub enum Amount {
-    Free { name: Ident, initial: Option<Expr> },
-    Measured { name: Ident },
-    Driven { name: Ident, value: Expr },
+    Free {
+        name: Ident,
+        initial: Option<Expr>,
+    },
+    Measured {
+        name: Ident,
+    },
+    Driven {
+        name: Ident,
+        value: Expr,
+    },
     Fixed(Expr),
     By(Expr),
     /// A coordinate declared on its own line in the same joint.
@@ -313,7 +350,10 @@ pub enum JointStmt {
     Placement(Placement),
     Motion(MotionStmt),
     /// A coordinate on its own line: `driven q3 = …;`, `free q3;`.
-    Coord { amount: Amount, span: Span },
+    Coord {
+        amount: Amount,
+        span: Span,
+    },
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -415,14 +455,36 @@ pub struct MotionDef {
 
 #[derive(Clone, Debug, PartialEq)]
 pub enum ScenarioStmt {
-    Inverse { motion: Ident, span: Span },
-    Forward { duration: Expr, span: Span },
-    Initial { coord: Ident, value: Expr, span: Span },
-    Set { param: Ident, value: Expr, span: Span },
+    Inverse {
+        motion: Ident,
+        span: Span,
+    },
+    Forward {
+        duration: Expr,
+        span: Span,
+    },
+    Initial {
+        coord: Ident,
+        value: Expr,
+        span: Span,
+    },
+    Set {
+        param: Ident,
+        value: Expr,
+        span: Span,
+    },
     /// `rig thr;`, `integrator euler;`
-    Word { key: Ident, value: Ident, span: Span },
+    Word {
+        key: Ident,
+        value: Ident,
+        span: Span,
+    },
     /// `step 1 ms;`, `cycle 8 ms;`
-    Value { key: Ident, value: Expr, span: Span },
+    Value {
+        key: Ident,
+        value: Expr,
+        span: Span,
+    },
 }
 
 #[derive(Clone, Debug, PartialEq)]

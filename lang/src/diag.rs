@@ -116,7 +116,10 @@ impl Diagnostic {
     }
 
     pub fn warning(code: &'static str, span: Span, message: impl Into<String>) -> Diagnostic {
-        Diagnostic { severity: Severity::Warning, ..Diagnostic::error(code, span, message) }
+        Diagnostic {
+            severity: Severity::Warning,
+            ..Diagnostic::error(code, span, message)
+        }
     }
 
     pub fn label(mut self, label: impl Into<String>) -> Diagnostic {
@@ -154,7 +157,14 @@ pub fn render(diag: &Diagnostic, sources: &SourceMap) -> String {
     // The gutter is as wide as the largest line number shown.
     let width = spans
         .iter()
-        .map(|(s, _, _)| sources.file(s.file).line_col(s.lo as usize).0.to_string().len())
+        .map(|(s, _, _)| {
+            sources
+                .file(s.file)
+                .line_col(s.lo as usize)
+                .0
+                .to_string()
+                .len()
+        })
         .max()
         .unwrap_or(1);
     let pad = " ".repeat(width);
@@ -177,9 +187,17 @@ pub fn render(diag: &Diagnostic, sources: &SourceMap) -> String {
         let _ = writeln!(out, "{pad} |");
         let _ = writeln!(out, "{:>width$} | {}", l1, text.replace('\t', " "));
         // A span over several lines is underlined to the end of its first line.
-        let end_col = if l2 == l1 { c2 } else { text.chars().count() + 1 };
+        let end_col = if l2 == l1 {
+            c2
+        } else {
+            text.chars().count() + 1
+        };
         let len = end_col.saturating_sub(c1).max(1);
-        let mut underline = format!("{pad} | {}{}", " ".repeat(c1 - 1), mark.to_string().repeat(len));
+        let mut underline = format!(
+            "{pad} | {}{}",
+            " ".repeat(c1 - 1),
+            mark.to_string().repeat(len)
+        );
         if let Some(label) = label {
             underline.push(' ');
             underline.push_str(label);
@@ -251,7 +269,9 @@ pub fn edit_distance(a: &str, b: &str) -> usize {
         d[i * w] = i;
         for j in 1..=b.len() {
             let cost = usize::from(a[i - 1] != b[j - 1]);
-            let mut best = (d[(i - 1) * w + j] + 1).min(d[i * w + j - 1] + 1).min(d[(i - 1) * w + j - 1] + cost);
+            let mut best = (d[(i - 1) * w + j] + 1)
+                .min(d[i * w + j - 1] + 1)
+                .min(d[(i - 1) * w + j - 1] + cost);
             if i > 1 && j > 1 && a[i - 1] == b[j - 2] && a[i - 2] == b[j - 1] {
                 best = best.min(d[(i - 2) * w + j - 2] + 1);
             }
@@ -269,9 +289,13 @@ mod tests {
     fn renders_location_underline_and_hint() {
         let mut sm = SourceMap::new();
         let f = sm.add("m.hil", "model m {\n    com [0, -1, 0];\n}\n");
-        let d = Diagnostic::error(codes::DIMENSION, Span::new(f, 18, 28), "expected length, found dimensionless")
-            .label("expected length")
-            .hint("did you mean `[0, -1, 0] m`?");
+        let d = Diagnostic::error(
+            codes::DIMENSION,
+            Span::new(f, 18, 28),
+            "expected length, found dimensionless",
+        )
+        .label("expected length")
+        .hint("did you mean `[0, -1, 0] m`?");
         let text = render(&d, &sm);
         let expected = "\
 error[E0201]: expected length, found dimensionless

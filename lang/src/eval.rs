@@ -21,7 +21,12 @@ pub enum EvalError {
 /// The walk is iterative (an explicit stack per function call, and a stack
 /// of calls), so arbitrarily deep expressions and long call chains cannot
 /// exhaust the thread's stack; shared operands are evaluated once per call.
-pub fn eval(exprs: &Exprs, fns: &[FnDef], params: &[Value], id: ExprId) -> Result<Value, EvalError> {
+pub fn eval(
+    exprs: &Exprs,
+    fns: &[FnDef],
+    params: &[Value],
+    id: ExprId,
+) -> Result<Value, EvalError> {
     Evaluator { exprs, fns, params }.run(id)
 }
 
@@ -46,13 +51,26 @@ struct Frame<'a> {
 }
 
 impl<'a> Frame<'a> {
-    fn new(func: Option<&'a FnDef>, locals: Vec<Value>, root: ExprId, call: Option<ExprId>) -> Frame<'a> {
+    fn new(
+        func: Option<&'a FnDef>,
+        locals: Vec<Value>,
+        root: ExprId,
+        call: Option<ExprId>,
+    ) -> Frame<'a> {
         let next = 0;
         let root = match func {
             Some(f) => f.lets.first().copied().unwrap_or(f.body),
             None => root,
         };
-        Frame { func, locals, next, root, memo: HashMap::new(), stack: vec![(root, false)], call }
+        Frame {
+            func,
+            locals,
+            next,
+            root,
+            memo: HashMap::new(),
+            stack: vec![(root, false)],
+            call,
+        }
     }
 }
 
@@ -109,14 +127,20 @@ pub fn axis_angle(axis: [f64; 3], angle: f64) -> [f64; 9] {
 
 impl<'a> Evaluator<'a> {
     fn node(&self, id: ExprId) -> Result<&'a Ex, EvalError> {
-        if id.index() < self.exprs.len() { Ok(self.exprs.get(id)) } else { Err(EvalError::NotConstant(id)) }
+        if id.index() < self.exprs.len() {
+            Ok(self.exprs.get(id))
+        } else {
+            Err(EvalError::NotConstant(id))
+        }
     }
 
     fn run(&self, root: ExprId) -> Result<Value, EvalError> {
         let mut frames: Vec<Frame<'a>> = vec![Frame::new(None, Vec::new(), root, None)];
         loop {
             let depth = frames.len();
-            let Some(f) = frames.last_mut() else { return Err(EvalError::NotConstant(root)) };
+            let Some(f) = frames.last_mut() else {
+                return Err(EvalError::NotConstant(root));
+            };
             if let Some((id, expanded)) = f.stack.pop() {
                 if f.memo.contains_key(&id.0) {
                     continue;
@@ -134,7 +158,10 @@ impl<'a> Evaluator<'a> {
                 let arg = |o: &ExprId| f.memo.get(&o.0).copied().ok_or(EvalError::NotConstant(*o));
                 let v = match ex {
                     Ex::Call(fid, args) => {
-                        let def = self.fns.get(fid.index()).ok_or(EvalError::NotConstant(id))?;
+                        let def = self
+                            .fns
+                            .get(fid.index())
+                            .ok_or(EvalError::NotConstant(id))?;
                         let locals = args.iter().map(arg).collect::<Result<Vec<_>, _>>()?;
                         if depth >= MAX_CALLS {
                             return Err(EvalError::NotConstant(id));
@@ -148,7 +175,11 @@ impl<'a> Evaluator<'a> {
                 continue;
             }
             // The frame's current root is evaluated.
-            let v = f.memo.get(&f.root.0).copied().ok_or(EvalError::NotConstant(f.root))?;
+            let v = f
+                .memo
+                .get(&f.root.0)
+                .copied()
+                .ok_or(EvalError::NotConstant(f.root))?;
             match f.func {
                 Some(def) if f.next < def.lets.len() => {
                     f.locals.push(v);
@@ -172,15 +203,30 @@ impl<'a> Evaluator<'a> {
         }
     }
 
-    fn apply(&self, id: ExprId, ex: &Ex, locals: &[Value], arg: &dyn Fn(&ExprId) -> Result<Value, EvalError>) -> Result<Value, EvalError> {
+    fn apply(
+        &self,
+        id: ExprId,
+        ex: &Ex,
+        locals: &[Value],
+        arg: &dyn Fn(&ExprId) -> Result<Value, EvalError>,
+    ) -> Result<Value, EvalError> {
         use Value::*;
         let s = |o: &ExprId| arg(o).map(|v| v.scalar());
         Ok(match ex {
             Ex::Num(x) => Scalar(*x),
             Ex::Bool(b) => Bool(*b),
-            Ex::Time | Ex::Coord(_) | Ex::Spline { .. } | Ex::Query(_) => return Err(EvalError::NotConstant(id)),
-            Ex::Param(p) => self.params.get(p.index()).copied().ok_or(EvalError::NotConstant(id))?,
-            Ex::Local(i) => locals.get(*i as usize).copied().ok_or(EvalError::NotConstant(id))?,
+            Ex::Time | Ex::Coord(_) | Ex::Spline { .. } | Ex::Query(_) => {
+                return Err(EvalError::NotConstant(id));
+            }
+            Ex::Param(p) => self
+                .params
+                .get(p.index())
+                .copied()
+                .ok_or(EvalError::NotConstant(id))?,
+            Ex::Local(i) => locals
+                .get(*i as usize)
+                .copied()
+                .ok_or(EvalError::NotConstant(id))?,
             Ex::Vec3(c) => Vec3([s(&c[0])?, s(&c[1])?, s(&c[2])?]),
             Ex::Mat3(c) => {
                 let mut m = [0.0; 9];
@@ -198,7 +244,12 @@ impl<'a> Evaluator<'a> {
             Ex::Not(a) => Bool(!matches!(arg(a)?, Bool(true))),
             Ex::PowI(a, n) => Scalar(s(a)?.powi(*n)),
             Ex::Bin(op, a, b) => binary(*op, arg(a)?, arg(b)?),
-            Ex::Component(a, k) => Scalar(vec_of(arg(a)?).get(*k as usize).copied().unwrap_or(f64::NAN)),
+            Ex::Component(a, k) => Scalar(
+                vec_of(arg(a)?)
+                    .get(*k as usize)
+                    .copied()
+                    .unwrap_or(f64::NAN),
+            ),
             Ex::If(c, a, b) => {
                 if matches!(arg(c)?, Bool(true)) {
                     arg(a)?
@@ -225,8 +276,12 @@ fn binary(op: BinOp, x: Value, y: Value) -> Value {
         (BinOp::Sub, Vec3(a), Vec3(b)) => Vec3([a[0] - b[0], a[1] - b[1], a[2] - b[2]]),
         (BinOp::Sub, Mat3(a), Mat3(b)) => Mat3(std::array::from_fn(|k| a[k] - b[k])),
         (BinOp::Mul, Scalar(a), Scalar(b)) => Scalar(a * b),
-        (BinOp::Mul, Scalar(a), Vec3(v)) | (BinOp::Mul, Vec3(v), Scalar(a)) => Vec3(v.map(|x| a * x)),
-        (BinOp::Mul, Scalar(a), Mat3(m)) | (BinOp::Mul, Mat3(m), Scalar(a)) => Mat3(m.map(|x| a * x)),
+        (BinOp::Mul, Scalar(a), Vec3(v)) | (BinOp::Mul, Vec3(v), Scalar(a)) => {
+            Vec3(v.map(|x| a * x))
+        }
+        (BinOp::Mul, Scalar(a), Mat3(m)) | (BinOp::Mul, Mat3(m), Scalar(a)) => {
+            Mat3(m.map(|x| a * x))
+        }
         (BinOp::Mul, Mat3(m), Vec3(v)) => Vec3(mat_vec(&m, &v)),
         (BinOp::Mul, Mat3(a), Mat3(b)) => Mat3(mat_mul(&a, &b)),
         (BinOp::Div, Scalar(a), Scalar(b)) => Scalar(a / b),
@@ -270,7 +325,11 @@ fn builtin(b: Builtin, v: &[Value]) -> Value {
         }
         Builtin::Cross => {
             let (a, b) = (vv(0), vv(1));
-            Vec3([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+            Vec3([
+                a[1] * b[2] - a[2] * b[1],
+                a[2] * b[0] - a[0] * b[2],
+                a[0] * b[1] - a[1] * b[0],
+            ])
         }
         Builtin::Norm => {
             let a = vv(0);

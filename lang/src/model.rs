@@ -69,15 +69,27 @@ pub struct Ty {
 }
 
 impl Ty {
-    pub const BOOL: Ty = Ty { shape: Shape::Bool, dim: Dim::NONE };
+    pub const BOOL: Ty = Ty {
+        shape: Shape::Bool,
+        dim: Dim::NONE,
+    };
     pub fn scalar(dim: Dim) -> Ty {
-        Ty { shape: Shape::Scalar, dim }
+        Ty {
+            shape: Shape::Scalar,
+            dim,
+        }
     }
     pub fn vec3(dim: Dim) -> Ty {
-        Ty { shape: Shape::Vec3, dim }
+        Ty {
+            shape: Shape::Vec3,
+            dim,
+        }
     }
     pub fn mat3(dim: Dim) -> Ty {
-        Ty { shape: Shape::Mat3, dim }
+        Ty {
+            shape: Shape::Mat3,
+            dim,
+        }
     }
 
     /// How a user names this type: `length`, `length3`, `rot3`, `bool`, …
@@ -189,7 +201,11 @@ pub enum Ex {
     If(ExprId, ExprId, ExprId),
     /// Column `column` of a table as a natural cubic spline over its first
     /// column, or its `deriv`-th derivative, at `x`.
-    Spline { table: TableId, column: u32, x: ExprId },
+    Spline {
+        table: TableId,
+        column: u32,
+        x: ExprId,
+    },
     Query(Query),
 }
 
@@ -198,7 +214,9 @@ impl Ex {
     /// function body; a position query's point).
     pub fn operands(&self) -> Vec<ExprId> {
         match self {
-            Ex::Num(_) | Ex::Bool(_) | Ex::Time | Ex::Param(_) | Ex::Coord(_) | Ex::Local(_) => Vec::new(),
+            Ex::Num(_) | Ex::Bool(_) | Ex::Time | Ex::Param(_) | Ex::Coord(_) | Ex::Local(_) => {
+                Vec::new()
+            }
             Ex::Vec3(c) => c.to_vec(),
             Ex::Mat3(c) => c.to_vec(),
             Ex::Neg(a) | Ex::Not(a) | Ex::PowI(a, _) | Ex::Component(a, _) => vec![*a],
@@ -582,7 +600,12 @@ pub enum Integrator {
 }
 
 impl Integrator {
-    pub const NAMES: &'static [&'static str] = &["euler", "semi_implicit_euler", "rk4", "linear_implicit_euler"];
+    pub const NAMES: &'static [&'static str] = &[
+        "euler",
+        "semi_implicit_euler",
+        "rk4",
+        "linear_implicit_euler",
+    ];
     pub fn from_name(s: &str) -> Option<Integrator> {
         Some(match s {
             "euler" => Integrator::Euler,
@@ -675,7 +698,10 @@ impl Model {
         }
     }
     fn coords_where(&self, pred: impl Fn(&CoordKind) -> bool) -> Vec<CoordId> {
-        (0..self.coords.len() as u32).map(CoordId).filter(|c| pred(&self.coords[c.index()].kind)).collect()
+        (0..self.coords.len() as u32)
+            .map(CoordId)
+            .filter(|c| pred(&self.coords[c.index()].kind))
+            .collect()
     }
     /// Free coordinates q, in order.
     pub fn free_coords(&self) -> Vec<CoordId> {
@@ -690,12 +716,21 @@ impl Model {
         self.coords_where(|k| matches!(k, CoordKind::Driven { .. }))
     }
     pub fn find_param(&self, name: &str) -> Option<ParamId> {
-        self.params.iter().position(|p| p.name == name).map(|i| ParamId(i as u32))
+        self.params
+            .iter()
+            .position(|p| p.name == name)
+            .map(|i| ParamId(i as u32))
     }
     pub fn find_coord(&self, name: &str) -> Option<CoordId> {
-        self.coords.iter().position(|c| c.name == name).map(|i| CoordId(i as u32))
+        self.coords
+            .iter()
+            .position(|c| c.name == name)
+            .map(|i| CoordId(i as u32))
     }
     pub fn find_scenario(&self, name: &str) -> Option<ScenarioId> {
-        self.scenarios.iter().position(|s| s.name == name).map(|i| ScenarioId(i as u32))
+        self.scenarios
+            .iter()
+            .position(|s| s.name == name)
+            .map(|i| ScenarioId(i as u32))
     }
 }

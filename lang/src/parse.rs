@@ -25,7 +25,11 @@ pub const MAX_NESTING: usize = 96;
 /// Parses one file. Never fails: returns what parsed and the diagnostics.
 pub fn parse_file(file: FileId, text: &str) -> (File, Vec<Diagnostic>) {
     pest::set_error_detail(true);
-    let mut p = ItemParser { file, text, diags: Vec::new() };
+    let mut p = ItemParser {
+        file,
+        text,
+        diags: Vec::new(),
+    };
     if let Some(d) = check_nesting(file, text) {
         return (File { items: Vec::new() }, vec![d]);
     }
@@ -39,7 +43,11 @@ pub fn parse_expr(file: FileId, text: &str) -> Result<Expr, Diagnostic> {
     if let Some(d) = check_nesting(file, text) {
         return Err(d);
     }
-    let p = ItemParser { file, text, diags: Vec::new() };
+    let p = ItemParser {
+        file,
+        text,
+        diags: Vec::new(),
+    };
     match HilParser::parse(Rule::expr_only, text) {
         Ok(mut pairs) => {
             let whole = pairs.next().expect("expr_only yields one pair");
@@ -49,7 +57,9 @@ pub fn parse_expr(file: FileId, text: &str) -> Result<Expr, Diagnostic> {
         Err(e) => {
             let mut d = p.syntax_error(0, &e);
             if d.message.contains("found the end of the file") {
-                d.message = d.message.replace("found the end of the file", "found the end of the value");
+                d.message = d
+                    .message
+                    .replace("found the end of the file", "found the end of the value");
             }
             Err(d)
         }
@@ -61,9 +71,13 @@ pub fn parse_expr(file: FileId, text: &str) -> Result<Expr, Diagnostic> {
 pub const MAX_CHAIN: usize = 256;
 
 fn too_deep(file: FileId, at: usize, label: String) -> Diagnostic {
-    Diagnostic::error(codes::TOO_DEEP, Span::new(file, at, at + 1), "expression nested too deeply")
-        .label(label)
-        .hint("split the expression with `let` bindings in a `fn`, or into several `param`s")
+    Diagnostic::error(
+        codes::TOO_DEEP,
+        Span::new(file, at, at + 1),
+        "expression nested too deeply",
+    )
+    .label(label)
+    .hint("split the expression with `let` bindings in a `fn`, or into several `param`s")
 }
 
 fn check_nesting(file: FileId, text: &str) -> Option<Diagnostic> {
@@ -115,17 +129,28 @@ fn check_nesting(file: FileId, text: &str) -> Option<Diagnostic> {
             b'^' => {
                 powers += 1;
                 if powers > MAX_CHAIN {
-                    return Some(too_deep(file, i, format!("more than {MAX_CHAIN} `^` in one statement")));
+                    return Some(too_deep(
+                        file,
+                        i,
+                        format!("more than {MAX_CHAIN} `^` in one statement"),
+                    ));
                 }
             }
             _ => {}
         }
         // A prefix run: `-` or `not` with only blanks and `(` between them.
-        let is_not = bytes[i..].starts_with(b"not") && !bytes.get(i + 3).is_some_and(|c| c.is_ascii_alphanumeric() || *c == b'_');
+        let is_not = bytes[i..].starts_with(b"not")
+            && !bytes
+                .get(i + 3)
+                .is_some_and(|c| c.is_ascii_alphanumeric() || *c == b'_');
         if bytes[i] == b'-' || is_not {
             prefix_run += 1;
             if prefix_run > MAX_CHAIN {
-                return Some(too_deep(file, i, format!("more than {MAX_CHAIN} prefix operators in a row")));
+                return Some(too_deep(
+                    file,
+                    i,
+                    format!("more than {MAX_CHAIN} prefix operators in a row"),
+                ));
             }
             if is_not {
                 i += 2;
@@ -172,7 +197,10 @@ struct Conv {
 
 impl<'t> ItemParser<'t> {
     fn with_base(&self, base: usize) -> Conv {
-        Conv { file: self.file, base }
+        Conv {
+            file: self.file,
+            base,
+        }
     }
 
     /// Skips whitespace and comments from `pos`.
@@ -199,7 +227,11 @@ impl<'t> ItemParser<'t> {
                             let name = conv.ident(inner.next().expect("model name"));
                             let (model_items, close) = self.model_items(end);
                             let span = Span::new(self.file, pos, close);
-                            items.push(Item::Model(ModelDef { name, items: model_items, span }));
+                            items.push(Item::Model(ModelDef {
+                                name,
+                                items: model_items,
+                                span,
+                            }));
                             pos = self.skip_trivia(close);
                             continue;
                         }
@@ -226,10 +258,17 @@ impl<'t> ItemParser<'t> {
             if pos >= self.text.len() {
                 let at = self.text.len();
                 self.diags.push(
-                    Diagnostic::error(codes::SYNTAX, Span::new(self.file, at, at), "expected `}`, found the end of the file")
-                        .label("the model block is not closed")
-                        .note(Span::new(self.file, start.saturating_sub(1), start), "the block opened here")
-                        .hint("add `}` at the end of the model"),
+                    Diagnostic::error(
+                        codes::SYNTAX,
+                        Span::new(self.file, at, at),
+                        "expected `}`, found the end of the file",
+                    )
+                    .label("the model block is not closed")
+                    .note(
+                        Span::new(self.file, start.saturating_sub(1), start),
+                        "the block opened here",
+                    )
+                    .hint("add `}` at the end of the model"),
                 );
                 return (items, at);
             }
@@ -270,7 +309,8 @@ impl<'t> ItemParser<'t> {
                 }
                 b'/' if bytes.get(i + 1) == Some(&b'*') => {
                     i += 2;
-                    while i < bytes.len() && !(bytes[i] == b'*' && bytes.get(i + 1) == Some(&b'/')) {
+                    while i < bytes.len() && !(bytes[i] == b'*' && bytes.get(i + 1) == Some(&b'/'))
+                    {
                         i += 1;
                     }
                     i += 2;
@@ -346,8 +386,19 @@ impl<'t> ItemParser<'t> {
             }
         };
         let span = Span::new(self.file, at, at + found_len(rest));
-        let mut d = Diagnostic::error(codes::SYNTAX, span, format!("expected {what}, found {found}"))
-            .label(format!("expected {}", if expected.len() == 1 { what.as_str() } else { "something else here" }));
+        let mut d = Diagnostic::error(
+            codes::SYNTAX,
+            span,
+            format!("expected {what}, found {found}"),
+        )
+        .label(format!(
+            "expected {}",
+            if expected.len() == 1 {
+                what.as_str()
+            } else {
+                "something else here"
+            }
+        ));
         if let Some(h) = syntax_hint(&expected, rest, &self.text[..at]) {
             d = d.hint(h);
         }
@@ -365,13 +416,23 @@ fn push_unique(v: &mut Vec<String>, s: String) {
 /// noise when something else was clearly due.
 fn simplify_expected(expected: Vec<String>) -> Vec<String> {
     const NOISE: &[&str] = &[
-        "`+`", "`-`", "`*`", "`/`", "`^`", "`<`", "`<=`", "`>`", "`>=`", "`==`", "`!=`", "`and`", "`or`", "`.`",
-        "`(`", "a unit",
+        "`+`", "`-`", "`*`", "`/`", "`^`", "`<`", "`<=`", "`>`", "`>=`", "`==`", "`!=`", "`and`",
+        "`or`", "`.`", "`(`", "a unit",
     ];
-    let meaningful: Vec<String> = expected.iter().filter(|e| !NOISE.contains(&e.as_str())).cloned().collect();
-    let mut out = if meaningful.is_empty() { expected } else { meaningful };
+    let meaningful: Vec<String> = expected
+        .iter()
+        .filter(|e| !NOISE.contains(&e.as_str()))
+        .cloned()
+        .collect();
+    let mut out = if meaningful.is_empty() {
+        expected
+    } else {
+        meaningful
+    };
     // Tokens that can only start an expression say nothing more than "an expression".
-    const STARTS_EXPR: &[&str] = &["`not`", "`[`", "`(`", "`-`", "`true`", "`false`", "`if`", "a number", "a name"];
+    const STARTS_EXPR: &[&str] = &[
+        "`not`", "`[`", "`(`", "`-`", "`true`", "`false`", "`if`", "a number", "a name",
+    ];
     if out.iter().any(|e| e == "an expression") {
         out.retain(|e| !STARTS_EXPR.contains(&e.as_str()));
     }
@@ -383,7 +444,10 @@ fn simplify_expected(expected: Vec<String>) -> Vec<String> {
 }
 
 fn syntax_hint(expected: &[String], rest: &str, before: &str) -> Option<String> {
-    let word: String = rest.chars().take_while(|c| c.is_alphanumeric() || *c == '_').collect();
+    let word: String = rest
+        .chars()
+        .take_while(|c| c.is_alphanumeric() || *c == '_')
+        .collect();
     if expected.iter().any(|e| e == "`;`") {
         let prev_line_end = before.trim_end();
         if !prev_line_end.ends_with(';') && before.ends_with('\n') || rest.starts_with('}') {
@@ -399,7 +463,22 @@ fn syntax_hint(expected: &[String], rest: &str, before: &str) -> Option<String> 
 fn is_keyword(w: &str) -> bool {
     matches!(
         w,
-        "model" | "body" | "joint" | "param" | "fn" | "import" | "let" | "if" | "else" | "and" | "or" | "not" | "in" | "on" | "true" | "false"
+        "model"
+            | "body"
+            | "joint"
+            | "param"
+            | "fn"
+            | "import"
+            | "let"
+            | "if"
+            | "else"
+            | "and"
+            | "or"
+            | "not"
+            | "in"
+            | "on"
+            | "true"
+            | "false"
     )
 }
 
@@ -428,19 +507,29 @@ fn found_len(rest: &str) -> usize {
             .unwrap_or(rest.len()),
         Some((_, c)) => {
             let two: String = rest.chars().take(2).collect();
-            if ["->", "<=", ">=", "==", "!="].contains(&two.as_str()) { 2 } else { c.len_utf8() }
+            if ["->", "<=", ">=", "==", "!="].contains(&two.as_str()) {
+                2
+            } else {
+                c.len_utf8()
+            }
         }
     }
 }
 
 fn describe_literal(tok: &str) -> Option<String> {
-    if tok.trim().is_empty() || tok.starts_with("/") && tok.len() > 1 && (tok.starts_with("//") || tok.starts_with("/*")) {
+    if tok.trim().is_empty()
+        || tok.starts_with("/") && tok.len() > 1 && (tok.starts_with("//") || tok.starts_with("/*"))
+    {
         return None;
     }
     if tok == "\"" {
         return Some("a string".to_string());
     }
-    if tok.chars().all(|c| c.is_ascii_digit() || c == '.') && !tok.is_empty() && tok != "." && tok != "1" {
+    if tok.chars().all(|c| c.is_ascii_digit() || c == '.')
+        && !tok.is_empty()
+        && tok != "."
+        && tok != "1"
+    {
         return None;
     }
     match tok {
@@ -460,23 +549,44 @@ fn describe_rule(r: Rule) -> Option<String> {
         Rule::ident | Rule::coord_use => "a name",
         Rule::number | Rule::int => "a number",
         Rule::string | Rule::string_body => "a string",
-        Rule::expr | Rule::quantity | Rule::list | Rule::call | Rule::paren | Rule::if_expr | Rule::postfixed
-        | Rule::bool_lit | Rule::arg => "an expression",
+        Rule::expr
+        | Rule::quantity
+        | Rule::list
+        | Rule::call
+        | Rule::paren
+        | Rule::if_expr
+        | Rule::postfixed
+        | Rule::bool_lit
+        | Rule::arg => "an expression",
         Rule::unit | Rule::unit_first | Rule::unit_next | Rule::unit_word => "a unit",
         Rule::axis | Rule::axis_name | Rule::axis_vector => "an axis (`x`, `y`, `z` or a vector)",
         Rule::type_name => "a type",
-        Rule::free_coord | Rule::measured_coord | Rule::driven_coord | Rule::fixed_amount | Rule::by_amount => {
-            "`free`, `measured`, `driven`, `fixed` or `by`"
+        Rule::free_coord
+        | Rule::measured_coord
+        | Rule::driven_coord
+        | Rule::fixed_amount
+        | Rule::by_amount => "`free`, `measured`, `driven`, `fixed` or `by`",
+        Rule::import | Rule::fn_def | Rule::param | Rule::table | Rule::model => {
+            "an item (`model`, `param`, `fn`, `import`)"
         }
-        Rule::import | Rule::fn_def | Rule::param | Rule::table | Rule::model => "an item (`model`, `param`, `fn`, `import`)",
-        Rule::body | Rule::joint | Rule::rig | Rule::loop_def | Rule::muscle | Rule::ligament | Rule::contact
-        | Rule::motion | Rule::scenario | Rule::output | Rule::setting | Rule::setting_kw => {
-            "a model item (`body`, `joint`, `muscle`, `output`, …)"
-        }
+        Rule::body
+        | Rule::joint
+        | Rule::rig
+        | Rule::loop_def
+        | Rule::muscle
+        | Rule::ligament
+        | Rule::contact
+        | Rule::motion
+        | Rule::scenario
+        | Rule::output
+        | Rule::setting
+        | Rule::setting_kw => "a model item (`body`, `joint`, `muscle`, `output`, …)",
         Rule::marker | Rule::body_prop | Rule::body_kw => "`mass`, `com`, `inertia` or `marker`",
-        Rule::placement | Rule::placement_kw | Rule::motion_stmt | Rule::motion_kw | Rule::coord_decl => {
-            "`parent`, `child`, `rotate`, `translate` or a coordinate"
-        }
+        Rule::placement
+        | Rule::placement_kw
+        | Rule::motion_stmt
+        | Rule::motion_kw
+        | Rule::coord_decl => "`parent`, `child`, `rotate`, `translate` or a coordinate",
         Rule::path | Rule::element_law | Rule::element_prop => "`path`, `law` or a property",
         Rule::shorthand => "a joint shorthand",
         Rule::hold | Rule::loop_shorthand => "`hold`",
@@ -507,12 +617,19 @@ impl Conv {
     }
 
     fn ident(&self, pair: Pair<Rule>) -> Ident {
-        Ident { name: pair.as_str().to_string(), span: self.span(&pair) }
+        Ident {
+            name: pair.as_str().to_string(),
+            span: self.span(&pair),
+        }
     }
 
     fn string(&self, pair: Pair<Rule>) -> StrLit {
         let span = self.span(&pair);
-        let body = pair.into_inner().next().map(|p| p.as_str().to_string()).unwrap_or_default();
+        let body = pair
+            .into_inner()
+            .next()
+            .map(|p| p.as_str().to_string())
+            .unwrap_or_default();
         StrLit { value: body, span }
     }
 
@@ -554,11 +671,23 @@ impl Conv {
                         let sspan = self.span(&p);
                         let mut si = p.into_inner();
                         let key = self.ident(si.next().expect("key"));
-                        let args = si.filter(|p| p.as_rule() == Rule::expr).map(|p| self.expr(p)).collect();
-                        stmts.push(RigStmt { key, args, span: sspan });
+                        let args = si
+                            .filter(|p| p.as_rule() == Rule::expr)
+                            .map(|p| self.expr(p))
+                            .collect();
+                        stmts.push(RigStmt {
+                            key,
+                            args,
+                            span: sspan,
+                        });
                     }
                 }
-                ModelItem::Rig(RigDef { name, joint, stmts, span })
+                ModelItem::Rig(RigDef {
+                    name,
+                    joint,
+                    stmts,
+                    span,
+                })
             }
             Rule::loop_def => {
                 let mut it = pair.into_inner();
@@ -575,17 +704,29 @@ impl Conv {
                             let mut hi = p.into_inner();
                             let kind = motion_kind(hi.next().expect("kind").as_str());
                             let axis = self.axis(hi.next().expect("axis"));
-                            let target = hi.find(|p| p.as_rule() == Rule::expr).map(|p| self.expr(p));
-                            holds.push(Hold { kind, axis, target, span: hspan });
+                            let target =
+                                hi.find(|p| p.as_rule() == Rule::expr).map(|p| self.expr(p));
+                            holds.push(Hold {
+                                kind,
+                                axis,
+                                target,
+                                span: hspan,
+                            });
                         }
                         Rule::shorthand => shorthands.push(self.shorthand(p)),
-                        Rule::loop_shorthand => {
-                            shorthands.push(self.shorthand(p.into_inner().next().expect("shorthand")))
-                        }
+                        Rule::loop_shorthand => shorthands
+                            .push(self.shorthand(p.into_inner().next().expect("shorthand"))),
                         _ => {}
                     }
                 }
-                ModelItem::Loop(LoopDef { name, from, to, holds, shorthands, span })
+                ModelItem::Loop(LoopDef {
+                    name,
+                    from,
+                    to,
+                    holds,
+                    shorthands,
+                    span,
+                })
             }
             Rule::muscle => ModelItem::Muscle(self.element(pair)),
             Rule::ligament => ModelItem::Ligament(self.element(pair)),
@@ -596,8 +737,19 @@ impl Conv {
                 let plane_body = self.ident(it.next().expect("plane body"));
                 let origin = self.expr(it.next().expect("origin"));
                 let normal = self.expr(it.next().expect("normal"));
-                let props = it.filter(|p| p.as_rule() == Rule::element_prop).map(|p| self.prop(p)).collect();
-                ModelItem::Contact(ContactDef { name, point, plane_body, origin, normal, props, span })
+                let props = it
+                    .filter(|p| p.as_rule() == Rule::element_prop)
+                    .map(|p| self.prop(p))
+                    .collect();
+                ModelItem::Contact(ContactDef {
+                    name,
+                    point,
+                    plane_body,
+                    origin,
+                    normal,
+                    props,
+                    span,
+                })
             }
             Rule::motion => {
                 let mut it = pair.into_inner();
@@ -622,26 +774,48 @@ impl Conv {
                             }
                             let column = idents.pop().expect("column");
                             let coord = idents.pop().expect("coordinate");
-                            maps.push(ColumnMap { coord, negate, column, unit, span: mspan });
+                            maps.push(ColumnMap {
+                                coord,
+                                negate,
+                                column,
+                                unit,
+                                span: mspan,
+                            });
                         }
                         Rule::element_prop => props.push(self.prop(p)),
                         _ => {}
                     }
                 }
-                ModelItem::Motion(MotionDef { name, path, maps, props, span })
+                ModelItem::Motion(MotionDef {
+                    name,
+                    path,
+                    maps,
+                    props,
+                    span,
+                })
             }
             Rule::scenario => {
                 let mut it = pair.into_inner();
                 let name = self.ident(it.next().expect("name"));
-                let stmts = it.filter(|p| p.as_rule() != Rule::lbrace && p.as_rule() != Rule::rbrace).map(|p| self.scenario_stmt(p)).collect();
+                let stmts = it
+                    .filter(|p| p.as_rule() != Rule::lbrace && p.as_rule() != Rule::rbrace)
+                    .map(|p| self.scenario_stmt(p))
+                    .collect();
                 ModelItem::Scenario(ScenarioDef { name, stmts, span })
             }
             Rule::output => {
                 let mut it = pair.into_inner();
                 let name = self.ident(it.next().expect("name"));
                 let value = self.expr(it.next().expect("value"));
-                let frame = it.find(|p| p.as_rule() == Rule::ident).map(|p| self.ident(p));
-                ModelItem::Output(OutputDef { name, value, frame, span })
+                let frame = it
+                    .find(|p| p.as_rule() == Rule::ident)
+                    .map(|p| self.ident(p));
+                ModelItem::Output(OutputDef {
+                    name,
+                    value,
+                    frame,
+                    span,
+                })
             }
             r => unreachable!("model item rule {r:?}"),
         }
@@ -652,23 +826,45 @@ impl Conv {
         let rule = p.as_rule();
         let mut it = p.into_inner();
         match rule {
-            Rule::sc_inverse => ScenarioStmt::Inverse { motion: self.ident(it.next().expect("motion")), span },
-            Rule::sc_forward => ScenarioStmt::Forward { duration: self.expr(it.next().expect("duration")), span },
+            Rule::sc_inverse => ScenarioStmt::Inverse {
+                motion: self.ident(it.next().expect("motion")),
+                span,
+            },
+            Rule::sc_forward => ScenarioStmt::Forward {
+                duration: self.expr(it.next().expect("duration")),
+                span,
+            },
             Rule::sc_initial => {
                 let coord = self.ident(it.next().expect("coord"));
-                ScenarioStmt::Initial { coord, value: self.expr(it.next().expect("value")), span }
+                ScenarioStmt::Initial {
+                    coord,
+                    value: self.expr(it.next().expect("value")),
+                    span,
+                }
             }
             Rule::sc_set => {
                 let param = self.ident(it.next().expect("param"));
-                ScenarioStmt::Set { param, value: self.expr(it.next().expect("value")), span }
+                ScenarioStmt::Set {
+                    param,
+                    value: self.expr(it.next().expect("value")),
+                    span,
+                }
             }
             Rule::sc_word => {
                 let key = self.ident(it.next().expect("key"));
-                ScenarioStmt::Word { key, value: self.ident(it.next().expect("value")), span }
+                ScenarioStmt::Word {
+                    key,
+                    value: self.ident(it.next().expect("value")),
+                    span,
+                }
             }
             Rule::sc_value => {
                 let key = self.ident(it.next().expect("key"));
-                ScenarioStmt::Value { key, value: self.expr(it.next().expect("value")), span }
+                ScenarioStmt::Value {
+                    key,
+                    value: self.expr(it.next().expect("value")),
+                    span,
+                }
             }
             r => unreachable!("scenario rule {r:?}"),
         }
@@ -687,7 +883,12 @@ impl Conv {
                 _ => {}
             }
         }
-        ParamDef { name, ty, value: value.expect("param value"), span }
+        ParamDef {
+            name,
+            ty,
+            value: value.expect("param value"),
+            span,
+        }
     }
 
     fn fn_def(&self, pair: Pair<Rule>) -> FnDef {
@@ -724,7 +925,14 @@ impl Conv {
                 _ => {}
             }
         }
-        FnDef { name, params, ret: ret.expect("return type"), lets, body: body.expect("body"), span }
+        FnDef {
+            name,
+            params,
+            ret: ret.expect("return type"),
+            lets,
+            body: body.expect("body"),
+            span,
+        }
     }
 
     fn table(&self, pair: Pair<Rule>) -> TableDef {
@@ -741,7 +949,12 @@ impl Conv {
                 columns.push((col, ty));
             }
         }
-        TableDef { name, path, columns, span }
+        TableDef {
+            name,
+            path,
+            columns,
+            span,
+        }
     }
 
     fn type_name(&self, pair: Pair<Rule>) -> TypeName {
@@ -766,12 +979,21 @@ impl Conv {
                     let mut mi = p.into_inner();
                     let name = self.ident(mi.next().expect("name"));
                     let location = self.expr(mi.next().expect("location"));
-                    markers.push(Marker { name, location, span: mspan });
+                    markers.push(Marker {
+                        name,
+                        location,
+                        span: mspan,
+                    });
                 }
                 _ => {}
             }
         }
-        BodyDef { name, props, markers, span }
+        BodyDef {
+            name,
+            props,
+            markers,
+            span,
+        }
     }
 
     fn prop(&self, pair: Pair<Rule>) -> Prop {
@@ -800,7 +1022,11 @@ impl Conv {
                         match s.as_rule() {
                             Rule::placement => {
                                 let mut pi = s.into_inner();
-                                let side = if pi.next().expect("side").as_str() == "parent" { Side::Parent } else { Side::Child };
+                                let side = if pi.next().expect("side").as_str() == "parent" {
+                                    Side::Parent
+                                } else {
+                                    Side::Child
+                                };
                                 let at = self.expr(pi.next().expect("at"));
                                 let orient = match (pi.next(), pi.next()) {
                                     (Some(seq), Some(angles)) if seq.as_rule() == Rule::ident => {
@@ -808,18 +1034,32 @@ impl Conv {
                                     }
                                     _ => None,
                                 };
-                                stmts.push(JointStmt::Placement(Placement { side, at, orient, span: sspan }));
+                                stmts.push(JointStmt::Placement(Placement {
+                                    side,
+                                    at,
+                                    orient,
+                                    span: sspan,
+                                }));
                             }
                             Rule::motion_stmt => {
                                 let mut mi = s.into_inner();
                                 let kind = motion_kind(mi.next().expect("kind").as_str());
                                 let axis = self.axis(mi.next().expect("axis"));
                                 let amount = self.amount(mi.next().expect("amount"));
-                                stmts.push(JointStmt::Motion(MotionStmt { kind, axis, amount, span: sspan }));
+                                stmts.push(JointStmt::Motion(MotionStmt {
+                                    kind,
+                                    axis,
+                                    amount,
+                                    span: sspan,
+                                }));
                             }
                             Rule::coord_decl => {
-                                let amount = self.amount(s.into_inner().next().expect("coordinate"));
-                                stmts.push(JointStmt::Coord { amount, span: sspan });
+                                let amount =
+                                    self.amount(s.into_inner().next().expect("coordinate"));
+                                stmts.push(JointStmt::Coord {
+                                    amount,
+                                    span: sspan,
+                                });
                             }
                             _ => {}
                         }
@@ -828,7 +1068,14 @@ impl Conv {
                 _ => {}
             }
         }
-        JointDef { name, parent, child, shorthand, stmts, span }
+        JointDef {
+            name,
+            parent,
+            child,
+            shorthand,
+            stmts,
+            span,
+        }
     }
 
     fn amount(&self, p: Pair<Rule>) -> Amount {
@@ -841,10 +1088,15 @@ impl Conv {
                 let initial = it.next().map(|e| self.expr(e));
                 Amount::Free { name, initial }
             }
-            Rule::measured_coord => Amount::Measured { name: self.ident(it.next().expect("name")) },
+            Rule::measured_coord => Amount::Measured {
+                name: self.ident(it.next().expect("name")),
+            },
             Rule::driven_coord => {
                 let name = self.ident(it.next().expect("name"));
-                Amount::Driven { name, value: self.expr(it.next().expect("value")) }
+                Amount::Driven {
+                    name,
+                    value: self.expr(it.next().expect("value")),
+                }
             }
             Rule::fixed_amount => Amount::Fixed(self.expr(it.next().expect("value"))),
             Rule::by_amount => Amount::By(self.expr(it.next().expect("value"))),
@@ -863,7 +1115,10 @@ impl Conv {
             Rule::axis_vector => {
                 let span = self.span(&inner);
                 let items = inner.into_inner().map(|e| self.expr(e)).collect();
-                AxisSpec::Vector(Expr { kind: ExprKind::List { items, unit: None }, span })
+                AxisSpec::Vector(Expr {
+                    kind: ExprKind::List { items, unit: None },
+                    span,
+                })
             }
             _ => AxisSpec::Vector(self.expr(inner)),
         }
@@ -877,7 +1132,11 @@ impl Conv {
             "y" => 1,
             _ => 2,
         };
-        AxisSpec::Named { index, negative, span: self.span(&p) }
+        AxisSpec::Named {
+            index,
+            negative,
+            span: self.span(&p),
+        }
     }
 
     fn shorthand(&self, p: Pair<Rule>) -> Shorthand {
@@ -925,7 +1184,12 @@ impl Conv {
                         let body = self.ident(pi.next().expect("body"));
                         let location = self.expr(pi.next().expect("location"));
                         let when = pi.next().map(|w| self.expr(w));
-                        points.push(PathPoint { body, location, when, span: ptspan });
+                        points.push(PathPoint {
+                            body,
+                            location,
+                            when,
+                            span: ptspan,
+                        });
                     }
                     paths.push((points, pspan));
                 }
@@ -934,14 +1198,27 @@ impl Conv {
                     let cspan = self.span(&call);
                     let mut ci = call.into_inner();
                     let func = self.ident(ci.next().expect("fn"));
-                    let args = ci.filter(|a| a.as_rule() == Rule::arg).map(|a| self.arg(a)).collect();
-                    laws.push(LawCall { func, args, span: cspan });
+                    let args = ci
+                        .filter(|a| a.as_rule() == Rule::arg)
+                        .map(|a| self.arg(a))
+                        .collect();
+                    laws.push(LawCall {
+                        func,
+                        args,
+                        span: cspan,
+                    });
                 }
                 Rule::element_prop => props.push(self.prop(p)),
                 _ => {}
             }
         }
-        ElementDef { name, paths, laws, props, span }
+        ElementDef {
+            name,
+            paths,
+            laws,
+            props,
+            span,
+        }
     }
 
     fn arg(&self, a: Pair<Rule>) -> Arg {
@@ -954,7 +1231,10 @@ impl Conv {
                 _ => {}
             }
         }
-        Arg { name, value: value.expect("argument value") }
+        Arg {
+            name,
+            value: value.expect("argument value"),
+        }
     }
 
     fn unit(&self, pair: Pair<Rule>) -> Unit {
@@ -974,7 +1254,12 @@ impl Conv {
                         .and_then(|pw| pw.into_inner().next())
                         .and_then(|i| i.as_str().parse::<i32>().ok())
                         .unwrap_or(1);
-                    factors.push(UnitFactor { name, power, divide, span: fspan });
+                    factors.push(UnitFactor {
+                        name,
+                        power,
+                        divide,
+                        span: fspan,
+                    });
                 }
                 _ => {}
             }
@@ -988,8 +1273,18 @@ impl Conv {
             .map_primary(|p| self.postfixed(p))
             .map_prefix(|op, rhs| {
                 let span = self.span(&op).to(rhs.span);
-                let op = if op.as_rule() == Rule::neg { UnaryOp::Neg } else { UnaryOp::Not };
-                Expr { kind: ExprKind::Unary { op, operand: Box::new(rhs) }, span }
+                let op = if op.as_rule() == Rule::neg {
+                    UnaryOp::Neg
+                } else {
+                    UnaryOp::Not
+                };
+                Expr {
+                    kind: ExprKind::Unary {
+                        op,
+                        operand: Box::new(rhs),
+                    },
+                    span,
+                }
             })
             .map_infix(|lhs, op, rhs| {
                 let span = lhs.span.to(rhs.span);
@@ -1009,7 +1304,14 @@ impl Conv {
                     Rule::or_op => BinaryOp::Or,
                     r => unreachable!("infix rule {r:?}"),
                 };
-                Expr { kind: ExprKind::Binary { op, lhs: Box::new(lhs), rhs: Box::new(rhs) }, span }
+                Expr {
+                    kind: ExprKind::Binary {
+                        op,
+                        lhs: Box::new(lhs),
+                        rhs: Box::new(rhs),
+                    },
+                    span,
+                }
             })
             .parse(pair.into_inner())
     }
@@ -1020,7 +1322,13 @@ impl Conv {
         for f in it {
             let field = self.ident(f.into_inner().next().expect("field name"));
             let span = e.span.to(field.span);
-            e = Expr { kind: ExprKind::Field { base: Box::new(e), field }, span };
+            e = Expr {
+                kind: ExprKind::Field {
+                    base: Box::new(e),
+                    field,
+                },
+                span,
+            };
         }
         e
     }
@@ -1041,7 +1349,9 @@ impl Conv {
             }
             Rule::bool_lit => ExprKind::Bool(p.as_str() == "true"),
             Rule::ident => ExprKind::Name(self.ident(p)),
-            Rule::paren => ExprKind::Paren(Box::new(self.expr(p.into_inner().next().expect("inner")))),
+            Rule::paren => {
+                ExprKind::Paren(Box::new(self.expr(p.into_inner().next().expect("inner"))))
+            }
             Rule::list => {
                 let mut items = Vec::new();
                 let mut unit = None;
@@ -1082,7 +1392,11 @@ impl Conv {
                 let cond = exprs.next().expect("condition");
                 let then = exprs.next().expect("then");
                 let otherwise = nested.or_else(|| exprs.next()).expect("else");
-                ExprKind::If { cond: Box::new(cond), then: Box::new(then), otherwise: Box::new(otherwise) }
+                ExprKind::If {
+                    cond: Box::new(cond),
+                    then: Box::new(then),
+                    otherwise: Box::new(otherwise),
+                }
             }
             Rule::postfixed => return self.postfixed(p),
             Rule::expr => return self.expr(p),
@@ -1093,7 +1407,11 @@ impl Conv {
 }
 
 fn motion_kind(s: &str) -> MotionKind {
-    if s == "rotate" { MotionKind::Rotate } else { MotionKind::Translate }
+    if s == "rotate" {
+        MotionKind::Rotate
+    } else {
+        MotionKind::Translate
+    }
 }
 
 #[cfg(test)]
@@ -1113,7 +1431,15 @@ mod tests {
             ExprKind::Number { text, unit, .. } => match unit {
                 Some(u) => format!(
                     "{text}[{}]",
-                    u.factors.iter().map(|f| format!("{}{}^{}", if f.divide { "/" } else { "" }, f.name, f.power)).collect::<String>()
+                    u.factors
+                        .iter()
+                        .map(|f| format!(
+                            "{}{}^{}",
+                            if f.divide { "/" } else { "" },
+                            f.name,
+                            f.power
+                        ))
+                        .collect::<String>()
                 ),
                 None => text.clone(),
             },
@@ -1122,16 +1448,46 @@ mod tests {
             ExprKind::List { items, unit } => format!(
                 "[{}]{}",
                 items.iter().map(expr_str).collect::<Vec<_>>().join(","),
-                unit.as_ref().map(|u| format!("[{}]", u.factors.iter().map(|f| format!("{}^{}", f.name, f.power)).collect::<String>())).unwrap_or_default()
+                unit.as_ref()
+                    .map(|u| format!(
+                        "[{}]",
+                        u.factors
+                            .iter()
+                            .map(|f| format!("{}^{}", f.name, f.power))
+                            .collect::<String>()
+                    ))
+                    .unwrap_or_default()
             ),
             ExprKind::Call { func, args, .. } => {
-                format!("{}({})", func.name, args.iter().map(|a| expr_str(&a.value)).collect::<Vec<_>>().join(","))
+                format!(
+                    "{}({})",
+                    func.name,
+                    args.iter()
+                        .map(|a| expr_str(&a.value))
+                        .collect::<Vec<_>>()
+                        .join(",")
+                )
             }
             ExprKind::Field { base, field } => format!("{}.{}", expr_str(base), field.name),
-            ExprKind::Unary { op, operand } => format!("({}{})", if *op == UnaryOp::Neg { "-" } else { "not " }, expr_str(operand)),
-            ExprKind::Binary { op, lhs, rhs } => format!("({} {} {})", expr_str(lhs), op.symbol(), expr_str(rhs)),
-            ExprKind::If { cond, then, otherwise } => {
-                format!("if {} {{{}}} else {{{}}}", expr_str(cond), expr_str(then), expr_str(otherwise))
+            ExprKind::Unary { op, operand } => format!(
+                "({}{})",
+                if *op == UnaryOp::Neg { "-" } else { "not " },
+                expr_str(operand)
+            ),
+            ExprKind::Binary { op, lhs, rhs } => {
+                format!("({} {} {})", expr_str(lhs), op.symbol(), expr_str(rhs))
+            }
+            ExprKind::If {
+                cond,
+                then,
+                otherwise,
+            } => {
+                format!(
+                    "if {} {{{}}} else {{{}}}",
+                    expr_str(cond),
+                    expr_str(then),
+                    expr_str(otherwise)
+                )
             }
             ExprKind::Paren(e) => expr_str(e),
         }
@@ -1155,18 +1511,35 @@ mod tests {
         assert_eq!(pe("9.81 m/s^2"), "9.81[m^1/s^2]");
         assert_eq!(pe("5 N*s/m"), "5[N^1s^1/m^1]");
         assert_eq!(pe("2 m * width"), "(2[m^1] * width)");
-        assert_eq!(pe("45 deg * (1 - cos(pi * t / 10 s))"), "(45[deg^1] * (1 - cos(((pi * t) / 10[s^1]))))");
+        assert_eq!(
+            pe("45 deg * (1 - cos(pi * t / 10 s))"),
+            "(45[deg^1] * (1 - cos(((pi * t) / 10[s^1]))))"
+        );
         assert_eq!(pe("not a < b and c"), "((not (a < b)) and c)");
-        assert_eq!(pe("if x > 0 m { 1 } else { 2 }"), "if (x > 0[m^1]) {1} else {2}");
-        assert_eq!(pe("if a { 1 } else if b { 2 } else { 3 }"), "if a {1} else {if b {2} else {3}}");
+        assert_eq!(
+            pe("if x > 0 m { 1 } else { 2 }"),
+            "if (x > 0[m^1]) {1} else {2}"
+        );
+        assert_eq!(
+            pe("if a { 1 } else if b { 2 } else { 3 }"),
+            "if a {1} else {if b {2} else {3}}"
+        );
         assert_eq!(pe("[0, -1, 0] m"), "[0,(-1),0][m^1]");
         assert_eq!(pe("femur.greater_trochanter"), "femur.greater_trochanter");
         assert_eq!(pe("v.x + 1e-3 m"), "(v.x + 1e-3[m^1])");
         assert_eq!(pe("50deg"), "50[deg^1]");
         assert_eq!(pe("diag(1, 2, 3) kg*m^2"), "diag(1,2,3)");
-        assert!(pe("1 +").starts_with("error: expected an expression"), "{}", pe("1 +"));
+        assert!(
+            pe("1 +").starts_with("error: expected an expression"),
+            "{}",
+            pe("1 +")
+        );
         assert!(pe("1 2").starts_with("error: expected"), "{}", pe("1 2"));
-        assert!(pe("1 +").ends_with("found the end of the value"), "{}", pe("1 +"));
+        assert!(
+            pe("1 +").ends_with("found the end of the value"),
+            "{}",
+            pe("1 +")
+        );
     }
 
     #[test]
@@ -1207,12 +1580,28 @@ model pendulum {
         );
         assert!(diags.is_empty(), "{diags:?}");
         assert_eq!(file.items.len(), 4);
-        let Item::Model(m) = &file.items[3] else { panic!("model expected") };
+        let Item::Model(m) = &file.items[3] else {
+            panic!("model expected")
+        };
         assert_eq!(m.items.len(), 15);
-        let ModelItem::Joint(j) = &m.items[2] else { panic!("joint expected") };
+        let ModelItem::Joint(j) = &m.items[2] else {
+            panic!("joint expected")
+        };
         assert_eq!(j.stmts.len(), 6);
-        assert!(matches!(&j.stmts[5], JointStmt::Motion(MotionStmt { amount: Amount::By(_), .. })));
-        assert!(matches!(&j.stmts[4], JointStmt::Coord { amount: Amount::Driven { .. }, .. }));
+        assert!(matches!(
+            &j.stmts[5],
+            JointStmt::Motion(MotionStmt {
+                amount: Amount::By(_),
+                ..
+            })
+        ));
+        assert!(matches!(
+            &j.stmts[4],
+            JointStmt::Coord {
+                amount: Amount::Driven { .. },
+                ..
+            }
+        ));
     }
 
     #[test]
@@ -1221,10 +1610,18 @@ model pendulum {
             "model m {\n  body a { mass 1 kg }\n  body b { mass 2 kg; }\n  joint j: ground -> b { rotate z free q = ; }\n  body c { mass 3 kg; }\n}\nparam p = 1 m\n",
         );
         assert_eq!(diags.len(), 3, "{diags:#?}");
-        assert!(diags[0].message.contains("expected `;`"), "{}", diags[0].message);
-        let (line, _) = sm.file(diags[1].span.file).line_col(diags[1].span.lo as usize);
+        assert!(
+            diags[0].message.contains("expected `;`"),
+            "{}",
+            diags[0].message
+        );
+        let (line, _) = sm
+            .file(diags[1].span.file)
+            .line_col(diags[1].span.lo as usize);
         assert_eq!(line, 4);
-        let Item::Model(m) = &file.items[0] else { panic!() };
+        let Item::Model(m) = &file.items[0] else {
+            panic!()
+        };
         assert_eq!(m.items.len(), 2, "bodies b and c survive");
     }
 
@@ -1263,12 +1660,38 @@ model pendulum {
             "model m { joint j: ground -> b { free q5; rotate [1, 1, 0] q5; translate [0, 1, 0] * 2 fixed 1 m; } }",
         );
         assert!(diags.is_empty(), "{diags:?}");
-        let Some(Item::Model(m)) = file.items.first() else { panic!("a model") };
-        let Some(ModelItem::Joint(j)) = m.items.first() else { panic!("a joint") };
-        let motions: Vec<&MotionStmt> = j.stmts.iter().filter_map(|s| if let JointStmt::Motion(m) = s { Some(m) } else { None }).collect();
-        assert!(matches!(&motions[0].axis, AxisSpec::Vector(Expr { kind: ExprKind::List { unit: None, .. }, .. })));
+        let Some(Item::Model(m)) = file.items.first() else {
+            panic!("a model")
+        };
+        let Some(ModelItem::Joint(j)) = m.items.first() else {
+            panic!("a joint")
+        };
+        let motions: Vec<&MotionStmt> = j
+            .stmts
+            .iter()
+            .filter_map(|s| {
+                if let JointStmt::Motion(m) = s {
+                    Some(m)
+                } else {
+                    None
+                }
+            })
+            .collect();
+        assert!(matches!(
+            &motions[0].axis,
+            AxisSpec::Vector(Expr {
+                kind: ExprKind::List { unit: None, .. },
+                ..
+            })
+        ));
         assert!(matches!(&motions[0].amount, Amount::Use(id) if id.name == "q5"));
-        assert!(matches!(&motions[1].axis, AxisSpec::Vector(Expr { kind: ExprKind::Binary { .. }, .. })));
+        assert!(matches!(
+            &motions[1].axis,
+            AxisSpec::Vector(Expr {
+                kind: ExprKind::Binary { .. },
+                ..
+            })
+        ));
     }
 
     #[test]

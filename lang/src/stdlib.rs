@@ -15,7 +15,10 @@ pub const FILES: &[(&str, &str)] = &[
 pub fn get(path: &str) -> Option<&'static str> {
     let name = path.strip_prefix("./").unwrap_or(path);
     let name = name.strip_prefix("stdlib/").unwrap_or(name);
-    FILES.iter().find(|(n, _)| *n == name).map(|(_, text)| *text)
+    FILES
+        .iter()
+        .find(|(n, _)| *n == name)
+        .map(|(_, text)| *text)
 }
 
 #[cfg(test)]

@@ -80,15 +80,29 @@ impl Dim {
         let mut den = Vec::new();
         for (k, sym) in ["m", "kg", "s"].iter().enumerate() {
             let e = self.0[k];
-            let part = |e: i8| if e == 1 { sym.to_string() } else { format!("{sym}^{e}") };
+            let part = |e: i8| {
+                if e == 1 {
+                    sym.to_string()
+                } else {
+                    format!("{sym}^{e}")
+                }
+            };
             if e > 0 {
                 num.push(part(e));
             } else if e < 0 {
                 den.push(part(-e));
             }
         }
-        let num = if num.is_empty() { "1".to_string() } else { num.join("*") };
-        if den.is_empty() { num } else { format!("{num}/{}", den.join("/")) }
+        let num = if num.is_empty() {
+            "1".to_string()
+        } else {
+            num.join("*")
+        };
+        if den.is_empty() {
+            num
+        } else {
+            format!("{num}/{}", den.join("/"))
+        }
     }
 }
 
@@ -119,7 +133,11 @@ pub const NAMED_DIMS: &[(&str, Dim)] = &[
 /// Type names a signature may use besides the dimension names: `angle` is
 /// dimensionless, `1` too; `…3` is a 3-vector; `vec3` a dimensionless one;
 /// `rot3` a rotation matrix.
-pub const TYPE_ALIASES: &[(&str, Dim)] = &[("angle", Dim::NONE), ("strain", Dim::NONE), ("angular_velocity", Dim::FREQUENCY)];
+pub const TYPE_ALIASES: &[(&str, Dim)] = &[
+    ("angle", Dim::NONE),
+    ("strain", Dim::NONE),
+    ("angular_velocity", Dim::FREQUENCY),
+];
 
 const PREFERRED_UNITS: &[(Dim, &str)] = &[
     (Dim::NONE, "1"),
@@ -140,7 +158,10 @@ const PREFERRED_UNITS: &[(Dim, &str)] = &[
 
 /// A unit word: its factor to SI and its dimension.
 pub fn lookup_unit(word: &str) -> Option<(f64, Dim)> {
-    UNITS.iter().find(|(w, _, _)| *w == word).map(|(_, f, d)| (*f, *d))
+    UNITS
+        .iter()
+        .find(|(w, _, _)| *w == word)
+        .map(|(_, f, d)| (*f, *d))
 }
 
 /// Every unit word, for suggestions.

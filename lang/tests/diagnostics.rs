@@ -21,12 +21,24 @@ fn render(dir: &Path, name: &str, text: &str) -> String {
     let overrides = text
         .lines()
         .map_while(|l| l.strip_prefix("// --set "))
-        .filter_map(|l| l.split_once('=').map(|(a, b)| (a.to_string(), b.to_string())))
+        .filter_map(|l| {
+            l.split_once('=')
+                .map(|(a, b)| (a.to_string(), b.to_string()))
+        })
         .collect();
     let mut sources = SourceMap::new();
     let root = sources.add(name, text);
-    let out = check(&mut sources, root, &mut Dir(dir.to_path_buf()), &CheckOptions { overrides });
-    assert_eq!(out.model.is_some(), !out.has_errors(), "{name}: a model comes back exactly when there is no error");
+    let out = check(
+        &mut sources,
+        root,
+        &mut Dir(dir.to_path_buf()),
+        &CheckOptions { overrides },
+    );
+    assert_eq!(
+        out.model.is_some(),
+        !out.has_errors(),
+        "{name}: a model comes back exactly when there is no error"
+    );
     render_all(&out.diagnostics, &sources)
 }
 
@@ -38,16 +50,28 @@ fn diagnostics_match_snapshots() {
         .expect("tests/diagnostics exists")
         .flatten()
         .map(|e| e.path())
-        .filter(|p| p.extension().is_some_and(|x| x == "hil") && !p.file_stem().is_some_and(|s| s.to_string_lossy().starts_with("lib_")))
+        .filter(|p| {
+            p.extension().is_some_and(|x| x == "hil")
+                && !p
+                    .file_stem()
+                    .is_some_and(|s| s.to_string_lossy().starts_with("lib_"))
+        })
         .collect();
     cases.sort();
-    assert!(cases.len() >= 20, "expected at least 20 cases, found {}", cases.len());
+    assert!(
+        cases.len() >= 20,
+        "expected at least 20 cases, found {}",
+        cases.len()
+    );
     let mut failures = Vec::new();
     for case in &cases {
         let name = case.file_name().unwrap().to_string_lossy().to_string();
         let text = std::fs::read_to_string(case).unwrap();
         let got = render(&dir, &name, &text);
-        assert!(got.contains("error"), "{name}: every case shows at least one error");
+        assert!(
+            got.contains("error"),
+            "{name}: every case shows at least one error"
+        );
         let snap = case.with_extension("txt");
         if bless {
             std::fs::write(&snap, &got).unwrap();
@@ -55,7 +79,11 @@ fn diagnostics_match_snapshots() {
         }
         let want = std::fs::read_to_string(&snap).unwrap_or_default();
         if got != want {
-            let first = got.lines().zip(want.lines()).position(|(a, b)| a != b).unwrap_or(got.lines().count().min(want.lines().count()));
+            let first = got
+                .lines()
+                .zip(want.lines())
+                .position(|(a, b)| a != b)
+                .unwrap_or(got.lines().count().min(want.lines().count()));
             failures.push(format!(
                 "{name}: differs from {} at line {}\n--- expected\n{want}\n--- found\n{got}",
                 snap.file_name().unwrap().to_string_lossy(),
@@ -63,5 +91,9 @@ fn diagnostics_match_snapshots() {
             ));
         }
     }
-    assert!(failures.is_empty(), "{}\nrun with HILC_BLESS=1 to accept", failures.join("\n"));
+    assert!(
+        failures.is_empty(),
+        "{}\nrun with HILC_BLESS=1 to accept",
+        failures.join("\n")
+    );
 }

@@ -26,8 +26,17 @@ fn language_reference_examples_check() {
         let name = path.file_name().unwrap().to_string_lossy().to_string();
         let mut sources = SourceMap::new();
         let root = sources.add(name.clone(), std::fs::read_to_string(&path).unwrap());
-        let out = check(&mut sources, root, &mut Dir(dir.clone()), &CheckOptions::default());
-        assert!(out.diagnostics.is_empty() && out.model.is_some(), "{name}:\n{}", render_all(&out.diagnostics, &sources));
+        let out = check(
+            &mut sources,
+            root,
+            &mut Dir(dir.clone()),
+            &CheckOptions::default(),
+        );
+        assert!(
+            out.diagnostics.is_empty() && out.model.is_some(),
+            "{name}:\n{}",
+            render_all(&out.diagnostics, &sources)
+        );
         n += 1;
     }
     assert!(n >= 6, "found {n} examples");

@@ -24,7 +24,11 @@ struct Dir(PathBuf);
 impl Loader for Dir {
     fn load(&mut self, path: &str) -> Result<String, String> {
         let p = self.0.join(path);
-        if p.is_file() { std::fs::read_to_string(p).map_err(|e| e.to_string()) } else { Err("not found".into()) }
+        if p.is_file() {
+            std::fs::read_to_string(p).map_err(|e| e.to_string())
+        } else {
+            Err("not found".into())
+        }
     }
 }
 
@@ -38,7 +42,11 @@ impl Rng {
         self.0
     }
     fn below(&mut self, n: usize) -> usize {
-        if n == 0 { 0 } else { (self.next() % n as u64) as usize }
+        if n == 0 {
+            0
+        } else {
+            (self.next() % n as u64) as usize
+        }
     }
 }
 
@@ -59,8 +67,15 @@ fn tokens(text: &str) -> Vec<String> {
             while i < chars.len() && chars[i] != '\n' {
                 i += 1;
             }
-        } else if c.is_alphanumeric() || c == '_' || c == '.' && chars.get(i + 1).is_some_and(|d| d.is_ascii_digit()) {
-            while i < chars.len() && (chars[i].is_alphanumeric() || chars[i] == '_' || chars[i] == '.' && chars.get(i + 1).is_some_and(|d| d.is_ascii_digit())) {
+        } else if c.is_alphanumeric()
+            || c == '_'
+            || c == '.' && chars.get(i + 1).is_some_and(|d| d.is_ascii_digit())
+        {
+            while i < chars.len()
+                && (chars[i].is_alphanumeric()
+                    || chars[i] == '_'
+                    || chars[i] == '.' && chars.get(i + 1).is_some_and(|d| d.is_ascii_digit()))
+            {
                 i += 1;
             }
         } else {
@@ -71,12 +86,24 @@ fn tokens(text: &str) -> Vec<String> {
     out
 }
 
-const UNITS: &[&str] = &["m", "mm", "kg", "s", "ms", "N", "Nm", "deg", "rad", "Hz", "MPa", "kgs", "N*s/m", "m/s^2", "cm^2", "m^127", "degs"];
-const NUMBERS: &[&str] = &["0", "-1", "1e308", "1e400", "3.5", "-0", "1e-320", "64", "127", "2", "0.0"];
-const WORDS: &[&str] = &["ground", "t", "pi", "free", "measured", "driven", "fixed", "by", "x", "model", "body", "joint", "param", "weld", "planar", "spline", "reaction", "if", "true"];
+const UNITS: &[&str] = &[
+    "m", "mm", "kg", "s", "ms", "N", "Nm", "deg", "rad", "Hz", "MPa", "kgs", "N*s/m", "m/s^2",
+    "cm^2", "m^127", "degs",
+];
+const NUMBERS: &[&str] = &[
+    "0", "-1", "1e308", "1e400", "3.5", "-0", "1e-320", "64", "127", "2", "0.0",
+];
+const WORDS: &[&str] = &[
+    "ground", "t", "pi", "free", "measured", "driven", "fixed", "by", "x", "model", "body",
+    "joint", "param", "weld", "planar", "spline", "reaction", "if", "true",
+];
 
 fn significant(toks: &[String]) -> Vec<usize> {
-    toks.iter().enumerate().filter(|(_, t)| !t.trim().is_empty() && !t.starts_with("//")).map(|(i, _)| i).collect()
+    toks.iter()
+        .enumerate()
+        .filter(|(_, t)| !t.trim().is_empty() && !t.starts_with("//"))
+        .map(|(i, _)| i)
+        .collect()
 }
 
 const FACTORS: &[f64] = &[2.0, 0.5, 10.0, 0.1, -1.0, 0.0, 1e6, 1e-6];
@@ -85,7 +112,10 @@ const FACTORS: &[f64] = &[2.0, 0.5, 10.0, 0.1, -1.0, 0.0, 1e6, 1e-6];
 /// model), otherwise one to three structural edits.
 fn mutate(text: &str, rng: &mut Rng) -> String {
     let mut toks = tokens(text);
-    let numbers: Vec<usize> = significant(&toks).into_iter().filter(|&i| toks[i].parse::<f64>().is_ok()).collect();
+    let numbers: Vec<usize> = significant(&toks)
+        .into_iter()
+        .filter(|&i| toks[i].parse::<f64>().is_ok())
+        .collect();
     if !numbers.is_empty() && rng.below(2) == 0 {
         for _ in 0..1 + rng.below(2) {
             let i = numbers[rng.below(numbers.len())];
@@ -101,7 +131,15 @@ fn mutate(text: &str, rng: &mut Rng) -> String {
             break;
         }
         let i = sig[rng.below(sig.len())];
-        let idents: Vec<String> = sig.iter().map(|&k| toks[k].clone()).filter(|t| t.chars().next().is_some_and(|c| c.is_alphabetic() || c == '_')).collect();
+        let idents: Vec<String> = sig
+            .iter()
+            .map(|&k| toks[k].clone())
+            .filter(|t| {
+                t.chars()
+                    .next()
+                    .is_some_and(|c| c.is_alphabetic() || c == '_')
+            })
+            .collect();
         match rng.below(8) {
             0 => toks[i].clear(),
             1 => {
@@ -139,9 +177,19 @@ fn mutate(text: &str, rng: &mut Rng) -> String {
 fn inputs() -> Vec<(String, String, PathBuf)> {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let mut out = Vec::new();
-    for dir in [root.join("../models"), root.join("tests/examples"), root.join("tests/diagnostics")] {
-        let Ok(entries) = std::fs::read_dir(&dir) else { continue };
-        let mut paths: Vec<PathBuf> = entries.flatten().map(|e| e.path()).filter(|p| p.extension().is_some_and(|x| x == "hil")).collect();
+    for dir in [
+        root.join("../models"),
+        root.join("tests/examples"),
+        root.join("tests/diagnostics"),
+    ] {
+        let Ok(entries) = std::fs::read_dir(&dir) else {
+            continue;
+        };
+        let mut paths: Vec<PathBuf> = entries
+            .flatten()
+            .map(|e| e.path())
+            .filter(|p| p.extension().is_some_and(|x| x == "hil"))
+            .collect();
         paths.sort();
         for p in paths {
             let name = p.file_name().unwrap().to_string_lossy().to_string();
@@ -153,12 +201,20 @@ fn inputs() -> Vec<(String, String, PathBuf)> {
 
 /// Overrides no model can take: an impossible mass and a broken expression.
 fn bad_overrides() -> Vec<(String, String)> {
-    vec![("body_mass".into(), "-1 kg".into()), ("nope".into(), "1 +".into())]
+    vec![
+        ("body_mass".into(), "-1 kg".into()),
+        ("nope".into(), "1 +".into()),
+    ]
 }
 
 /// Checks one text; `Ok(true)` if a model came back. An `Err` says which
 /// guarantee broke (a panic, a misplaced span, a model despite errors).
-fn check_one(name: &str, text: &str, dir: &Path, overrides: Vec<(String, String)>) -> Result<bool, String> {
+fn check_one(
+    name: &str,
+    text: &str,
+    dir: &Path,
+    overrides: Vec<(String, String)>,
+) -> Result<bool, String> {
     let opts = CheckOptions { overrides };
     let (sources, out) = catch_unwind(AssertUnwindSafe(|| {
         let mut sources = SourceMap::new();
@@ -168,46 +224,72 @@ fn check_one(name: &str, text: &str, dir: &Path, overrides: Vec<(String, String)
     }))
     .map_err(|_| "the checker panicked".to_string())?;
     if out.model.is_some() == out.has_errors() {
-        return Err(format!("a model came back: {}, errors: {}", out.model.is_some(), out.has_errors()));
+        return Err(format!(
+            "a model came back: {}, errors: {}",
+            out.model.is_some(),
+            out.has_errors()
+        ));
     }
     for d in &out.diagnostics {
-        for (k, span) in std::iter::once(d.span).chain(d.notes.iter().map(|(s, _)| *s)).enumerate() {
+        for (k, span) in std::iter::once(d.span)
+            .chain(d.notes.iter().map(|(s, _)| *s))
+            .enumerate()
+        {
             if span.file.0 as usize >= sources.len() {
                 return Err(format!("{}: span in unknown file", d.message));
             }
             let file = sources.file(span.file);
             let len = file.text.len() as u32;
             if !(span.lo <= span.hi && span.hi <= len) {
-                return Err(format!("{}: span {}..{} outside `{}` ({len} bytes)", d.message, span.lo, span.hi, file.name));
+                return Err(format!(
+                    "{}: span {}..{} outside `{}` ({len} bytes)",
+                    d.message, span.lo, span.hi, file.name
+                ));
             }
             // An empty primary span is a place in the text only at the end
             // ("found the end of the file"); anywhere else, and above all at
             // 0..0, it is a location that got lost.
             let rest = &file.text[(span.lo as usize).min(file.text.len())..];
-            let at_end = rest.lines().all(|l| l.trim().is_empty() || l.trim_start().starts_with("//"));
+            let at_end = rest
+                .lines()
+                .all(|l| l.trim().is_empty() || l.trim_start().starts_with("//"));
             if d.is_error() && k == 0 && span.is_empty() && !at_end {
-                return Err(format!("{}: empty span at {}..{} of `{}`", d.message, span.lo, span.hi, file.name));
+                return Err(format!(
+                    "{}: empty span at {}..{} of `{}`",
+                    d.message, span.lo, span.hi, file.name
+                ));
             }
         }
     }
-    catch_unwind(AssertUnwindSafe(|| render_all(&out.diagnostics, &sources))).map_err(|_| "rendering panicked".to_string())?;
+    catch_unwind(AssertUnwindSafe(|| render_all(&out.diagnostics, &sources)))
+        .map_err(|_| "rendering panicked".to_string())?;
     Ok(out.model.is_some())
 }
 
 #[test]
 fn mutated_models_never_panic() {
-    let cases: usize = std::env::var("HILC_FUZZ_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(1500);
+    let cases: usize = std::env::var("HILC_FUZZ_CASES")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(1500);
     let inputs = inputs();
     assert!(!inputs.is_empty());
     // Mutants of inputs that check as they are (models and examples) count
     // towards the share that must still check.
-    let valid: Vec<bool> = inputs.iter().map(|(name, text, dir)| check_one(name, text, dir, Vec::new()) == Ok(true)).collect();
+    let valid: Vec<bool> = inputs
+        .iter()
+        .map(|(name, text, dir)| check_one(name, text, dir, Vec::new()) == Ok(true))
+        .collect();
     let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
     let (mut plain, mut models) = (0, 0);
     for k in 0..cases {
         let (name, text, dir) = &inputs[k % inputs.len()];
         let mutated = mutate(text, &mut rng);
-        let overrides = if k % 5 == 4 { bad_overrides() } else { Vec::new() };
+        let overrides = if k % 5 == 4 {
+            bad_overrides()
+        } else {
+            Vec::new()
+        };
         let with_overrides = !overrides.is_empty();
         match check_one(name, &mutated, dir, overrides) {
             Ok(model) => {
@@ -216,12 +298,22 @@ fn mutated_models_never_panic() {
                     models += usize::from(model);
                 }
             }
-            Err(why) => panic!("case {k} ({name}{}): {why}\n--- input ---\n{mutated}", if with_overrides { ", bad overrides" } else { "" }),
+            Err(why) => panic!(
+                "case {k} ({name}{}): {why}\n--- input ---\n{mutated}",
+                if with_overrides {
+                    ", bad overrides"
+                } else {
+                    ""
+                }
+            ),
         }
     }
     eprintln!("{models} of {plain} mutants of valid inputs without overrides checked");
     // The path where a model is assembled and comes back is exercised.
-    assert!(cases < 100 || models * 5 >= plain, "only {models} of {plain} mutants of valid inputs without overrides checked");
+    assert!(
+        cases < 100 || models * 5 >= plain,
+        "only {models} of {plain} mutants of valid inputs without overrides checked"
+    );
 }
 
 #[test]
@@ -234,7 +326,11 @@ fn unmutated_inputs_check_cleanly_or_with_errors_only_in_bounds() {
             }
             // The shipped models and the examples check without overrides.
             if !with_overrides && !dir.ends_with("diagnostics") {
-                assert_eq!(check_one(&name, &text, &dir, Vec::new()), Ok(true), "{name} checks");
+                assert_eq!(
+                    check_one(&name, &text, &dir, Vec::new()),
+                    Ok(true),
+                    "{name} checks"
+                );
             }
         }
     }

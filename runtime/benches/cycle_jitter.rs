@@ -44,7 +44,12 @@ const MODEL_WORK: Duration = Duration::from_micros(10);
 const WARMUP: u64 = 50;
 
 fn setup(cycle: f64) -> RigSetup {
-    RigSetup { cycle, position: vec![Channel::new("x", "m")], force: Vec::new(), torque_feedback: true }
+    RigSetup {
+        cycle,
+        position: vec![Channel::new("x", "m")],
+        force: Vec::new(),
+        torque_feedback: true,
+    }
 }
 
 /// Sleeps until ~`SPIN_BEFORE` before `deadline`, then spins to it.
@@ -125,12 +130,25 @@ fn diff(a: Instant, b: Instant) -> i64 {
 
 fn measure(label: String, cycle: f64, cycles: usize) -> Result<Run, String> {
     let socket = UdpSocket::bind("127.0.0.1:0").map_err(|e| format!("cannot bind: {e}"))?;
-    let addr = socket.local_addr().map_err(|e| format!("no address: {e}"))?;
-    let options = SimOptions { robot: RobotConfig::ideal(), ..SimOptions::default() };
+    let addr = socket
+        .local_addr()
+        .map_err(|e| format!("no address: {e}"))?;
+    let options = SimOptions {
+        robot: RobotConfig::ideal(),
+        ..SimOptions::default()
+    };
     let rig_sim = sim::create(SimKind::Oscillator, &options).map_err(|e| e.message)?;
     let server = std::thread::spawn(move || {
         let stop = AtomicBool::new(false);
-        serve(socket, rig_sim, ServeOptions { max_sessions: Some(1), ..ServeOptions::default() }, &stop)
+        serve(
+            socket,
+            rig_sim,
+            ServeOptions {
+                max_sessions: Some(1),
+                ..ServeOptions::default()
+            },
+            &stop,
+        )
     });
     let s = setup(cycle);
     let mut rig = UdpRig::new(addr, UdpRigOptions::default());
@@ -219,7 +237,13 @@ fn measure(label: String, cycle: f64, cycles: usize) -> Result<Run, String> {
 }
 
 fn print_table(runs: &[Run], quick: bool) {
-    let w = runs.iter().map(|r| r.label.chars().count()).max().unwrap_or(0).max(12) + 3;
+    let w = runs
+        .iter()
+        .map(|r| r.label.chars().count())
+        .max()
+        .unwrap_or(0)
+        .max(12)
+        + 3;
     let head = format!("{:<34}", "");
     let mut line = head.clone();
     for r in runs {
@@ -237,25 +261,41 @@ fn print_table(runs: &[Run], quick: bool) {
     let stat = |s: &Option<[i64; 3]>, i: usize| s.map_or("—".to_string(), |s| us(s[i]));
     row("cycles", &|r| format!("{}", r.cycles));
     for (name, pick) in [
-        ("wake-up lateness", (|r: &Run| r.lateness) as fn(&Run) -> Option<[i64; 3]>),
+        (
+            "wake-up lateness",
+            (|r: &Run| r.lateness) as fn(&Run) -> Option<[i64; 3]>,
+        ),
         ("period jitter |period − T|", |r: &Run| r.jitter),
         ("round trip", |r: &Run| r.round_trip),
     ] {
         for (i, q) in ["median", "p99", "max"].iter().enumerate() {
-            let label = if i == 0 { format!("{name}  {q}") } else { format!("{:>w$}", q, w = name.chars().count() + 2 + q.len()) };
+            let label = if i == 0 {
+                format!("{name}  {q}")
+            } else {
+                format!("{:>w$}", q, w = name.chars().count() + 2 + q.len())
+            };
             row(&label, &|r| stat(&pick(r), i));
         }
     }
     row("exchange timeouts", &|r| format!("{}", r.timeouts));
     row("deadline misses", &|r| format!("{}", r.misses));
     let mark = if quick { " *" } else { "" };
-    row(&format!("missed per 10⁵ cycles{mark}"), &|r| format!("{:.0}", r.misses as f64 * 1e5 / r.cycles as f64));
-    row("worst miss: end past next deadline", &|r| r.worst_ns.map_or("—".to_string(), us));
+    row(&format!("missed per 10⁵ cycles{mark}"), &|r| {
+        format!("{:.0}", r.misses as f64 * 1e5 / r.cycles as f64)
+    });
+    row("worst miss: end past next deadline", &|r| {
+        r.worst_ns.map_or("—".to_string(), us)
+    });
     if runs.iter().any(|r| r.lost_at.is_some()) {
-        row("link lost at cycle", &|r| r.lost_at.map_or("—".to_string(), |k| k.to_string()));
+        row("link lost at cycle", &|r| {
+            r.lost_at.map_or("—".to_string(), |k| k.to_string())
+        });
     }
     if quick {
-        println!("* HILC_BENCH_QUICK=1: extrapolated from {} cycles per run", runs.iter().map(|r| r.cycles).min().unwrap_or(0));
+        println!(
+            "* HILC_BENCH_QUICK=1: extrapolated from {} cycles per run",
+            runs.iter().map(|r| r.cycles).min().unwrap_or(0)
+        );
     }
 }
 
@@ -271,7 +311,11 @@ fn main() {
         SPIN_BEFORE.as_micros(),
         MODEL_WORK.as_micros(),
         std::thread::available_parallelism().map_or(0, |n| n.get()),
-        if quick { "; HILC_BENCH_QUICK=1 (1/10 of the cycles)" } else { "" },
+        if quick {
+            "; HILC_BENCH_QUICK=1 (1/10 of the cycles)"
+        } else {
+            ""
+        },
     );
     let mut runs = Vec::new();
     let run_all = |settings: &str, runs: &mut Vec<Run>| {
@@ -293,7 +337,10 @@ fn main() {
     if !on {
         println!("real-time settings: none in effect; only the default-scheduling runs were made");
     } else {
-        println!("real-time settings in effect: {} (the server's thread inherits the scheduling)", rt.describe());
+        println!(
+            "real-time settings in effect: {} (the server's thread inherits the scheduling)",
+            rt.describe()
+        );
         run_all("RT", &mut runs);
     }
     println!();

@@ -114,7 +114,9 @@ fn paced(n: usize, period: Duration, mut body: impl FnMut(u64) -> u64) -> Vec<u6
 fn main() {
     let dir = scratch();
     println!("hilc-runtime recorder, {WIDTH}-field records\n");
-    let part = |name: &str| std::env::var("HILC_BENCH_PART").map_or(true, |v| v.split(',').any(|p| p.trim() == name));
+    let part = |name: &str| {
+        std::env::var("HILC_BENCH_PART").map_or(true, |v| v.split(',').any(|p| p.trim() == name))
+    };
     if part("throughput") {
         throughput(&dir);
     }
@@ -131,7 +133,6 @@ fn main() {
 }
 
 fn throughput(dir: &Path) {
-
     println!("sustained throughput (200 000 records, smooth signals)");
     for compression in [Compression::None, Compression::Lz4, Compression::Zstd] {
         let (secs, bytes) = record_all(&dir.join("throughput.mcap"), 200_000, compression, smooth);
@@ -142,7 +143,6 @@ fn throughput(dir: &Path) {
             bytes as f64 / secs / 1e6
         );
     }
-
 }
 
 fn size(dir: &Path) {
@@ -160,7 +160,6 @@ fn size(dir: &Path) {
             );
         }
     }
-
 }
 
 fn latency(dir: &Path) {
@@ -225,7 +224,10 @@ fn cycle_pushes(dir: &Path) {
         .enumerate()
         .map(|(t, &w)| Topic::new(format!("/t{t}"), (0..w).map(|k| (format!("x{k}"), "1"))))
         .collect();
-    let values: Vec<Vec<f64>> = WIDTHS.iter().map(|&w| (0..w).map(|k| k as f64 * 0.25).collect()).collect();
+    let values: Vec<Vec<f64>> = WIDTHS
+        .iter()
+        .map(|&w| (0..w).map(|k| k as f64 * 0.25).collect())
+        .collect();
     println!(
         "\none cycle's pushes at 1 kHz ({} records, {} values), sleep-then-spin pacing, {} cycles, in ns",
         WIDTHS.len(),
@@ -233,14 +235,20 @@ fn cycle_pushes(dir: &Path) {
         CYCLES
     );
     let aside = CpuSetAside::take(None);
-    let (recorder, mut sink) =
-        record::start(&dir.join("cycle.mcap"), topics, Vec::new(), RecorderConfig::default()).unwrap();
+    let (recorder, mut sink) = record::start(
+        &dir.join("cycle.mcap"),
+        topics,
+        Vec::new(),
+        RecorderConfig::default(),
+    )
+    .unwrap();
     std::thread::sleep(Duration::from_millis(50));
     let rt = RealTime::enter(DEFAULT_PRIORITY, aside.as_ref().map(CpuSetAside::cpu));
     println!("  loop thread: {}", rt.describe());
     // The kinds of cycle in turn, so that each sees the same machine.
     const KINDS: usize = 4;
-    let mut times: [Vec<u64>; KINDS] = std::array::from_fn(|_| Vec::with_capacity(CYCLES / KINDS + 1));
+    let mut times: [Vec<u64>; KINDS] =
+        std::array::from_fn(|_| Vec::with_capacity(CYCLES / KINDS + 1));
     let mut scratch = vec![0u64; WIDTHS.iter().map(|w| w + 2).sum()];
     let start = Instant::now();
     for i in 0..CYCLES {
@@ -287,10 +295,18 @@ fn cycle_pushes(dir: &Path) {
     let dropped = sink.dropped();
     drop(sink);
     recorder.finish().unwrap();
-    let names = ["no recording", "pushes", "pushes, prepared", "copy to a local buffer"];
+    let names = [
+        "no recording",
+        "pushes",
+        "pushes, prepared",
+        "copy to a local buffer",
+    ];
     for (name, ns) in names.iter().zip(times) {
         let d = distribution(ns);
-        println!("  {name:<18} median {:>6}  p99 {:>6}  p99.9 {:>6}  max {:>7}", d.median, d.p99, d.p999, d.max);
+        println!(
+            "  {name:<18} median {:>6}  p99 {:>6}  p99.9 {:>6}  max {:>7}",
+            d.median, d.p99, d.p999, d.max
+        );
     }
     println!("  dropped: {dropped}");
 }

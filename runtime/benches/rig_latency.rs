@@ -12,7 +12,9 @@
 
 use hilc_runtime::rig::protocol::{self, Envelope};
 use hilc_runtime::rig::udp::{ServeOptions, UdpRig, UdpRigOptions, serve};
-use hilc_runtime::rig::{Channel, Command, Exchange, Measurement, Rig, RigError, RigSetup, StopCode};
+use hilc_runtime::rig::{
+    Channel, Command, Exchange, Measurement, Rig, RigError, RigSetup, StopCode,
+};
 use std::hint::black_box;
 use std::net::UdpSocket;
 use std::sync::atomic::AtomicBool;
@@ -44,8 +46,14 @@ impl Rig for Echo {
 fn setup(cycle: f64) -> RigSetup {
     RigSetup {
         cycle,
-        position: ["flexion", "adduction", "rotation"].iter().map(|n| Channel::new(*n, "rad")).collect(),
-        force: ["x", "y", "z"].iter().map(|n| Channel::new(*n, "m")).collect(),
+        position: ["flexion", "adduction", "rotation"]
+            .iter()
+            .map(|n| Channel::new(*n, "rad"))
+            .collect(),
+        force: ["x", "y", "z"]
+            .iter()
+            .map(|n| Channel::new(*n, "m"))
+            .collect(),
         torque_feedback: true,
     }
 }
@@ -64,7 +72,15 @@ fn measure(cycle: f64, cycles: usize) -> Row {
     let addr = socket.local_addr().unwrap();
     let server = std::thread::spawn(move || {
         let stop = AtomicBool::new(false);
-        serve(socket, Box::new(Echo), ServeOptions { max_sessions: Some(1), ..ServeOptions::default() }, &stop)
+        serve(
+            socket,
+            Box::new(Echo),
+            ServeOptions {
+                max_sessions: Some(1),
+                ..ServeOptions::default()
+            },
+            &stop,
+        )
     });
     let s = setup(cycle);
     let mut rig = UdpRig::new(addr, UdpRigOptions::default());
@@ -99,7 +115,12 @@ fn measure(cycle: f64, cycles: usize) -> Row {
     server.join().unwrap().unwrap();
     times.sort();
     let us = |d: Duration| d.as_secs_f64() * 1e6;
-    let at = |q: f64| times.get(((times.len() as f64 - 1.0) * q).round() as usize).copied().map_or(f64::NAN, us);
+    let at = |q: f64| {
+        times
+            .get(((times.len() as f64 - 1.0) * q).round() as usize)
+            .copied()
+            .map_or(f64::NAN, us)
+    };
     Row {
         cycle_ms: cycle * 1e3,
         cycles,
@@ -119,7 +140,12 @@ fn codec_ns() -> (f64, f64) {
     let t0 = Instant::now();
     for tick in 0..n {
         c.tick = tick;
-        let env = Envelope { session: 1, sequence: tick, model_time: 0.0, timestamp_ns: 0 };
+        let env = Envelope {
+            session: 1,
+            sequence: tick,
+            model_time: 0.0,
+            timestamp_ns: 0,
+        };
         let len = protocol::encode_command(&mut buf, &env, black_box(&c)).unwrap();
         let p = protocol::decode_packet(black_box(&buf[..len])).unwrap();
         protocol::decode_command(&p, &mut c).unwrap();
@@ -128,7 +154,12 @@ fn codec_ns() -> (f64, f64) {
     let t0 = Instant::now();
     for tick in 0..n {
         m.tick_echo = tick;
-        let env = Envelope { session: 1, sequence: tick, model_time: 0.0, timestamp_ns: 0 };
+        let env = Envelope {
+            session: 1,
+            sequence: tick,
+            model_time: 0.0,
+            timestamp_ns: 0,
+        };
         let len = protocol::encode_measurement(&mut buf, &env, black_box(&m)).unwrap();
         let p = protocol::decode_packet(black_box(&buf[..len])).unwrap();
         protocol::decode_measurement(&p, &mut m).unwrap();
@@ -141,7 +172,10 @@ fn main() {
     // `cargo bench` passes `--bench`; nothing else is taken
     let rows = [measure(0.001, 3000), measure(0.004, 1000)];
     println!("UDP rig round trip over loopback (exchange → serve → echo rig → measurement)");
-    println!("{:>8} {:>7} {:>11} {:>9} {:>9} {:>6}", "cycle", "cycles", "median", "p99", "max", "late");
+    println!(
+        "{:>8} {:>7} {:>11} {:>9} {:>9} {:>6}",
+        "cycle", "cycles", "median", "p99", "max", "late"
+    );
     for r in &rows {
         println!(
             "{:>6.0} ms {:>7} {:>8.1} µs {:>6.1} µs {:>6.1} µs {:>6}",
@@ -149,5 +183,7 @@ fn main() {
         );
     }
     let (command, measurement) = codec_ns();
-    println!("encode + decode: command {command:.0} ns, measurement {measurement:.0} ns (3 + 3 channels)");
+    println!(
+        "encode + decode: command {command:.0} ns, measurement {measurement:.0} ns (3 + 3 channels)"
+    );
 }

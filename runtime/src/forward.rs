@@ -15,7 +15,9 @@
 //! Everything is computed in buffers allocated by [`ForwardDynamics::new`];
 //! no call here allocates.
 
-use crate::linalg::{NotPositiveDefinite, cholesky_in_place, cholesky_solve, lu_in_place, lu_solve, mat_vec, norm};
+use crate::linalg::{
+    NotPositiveDefinite, cholesky_in_place, cholesky_solve, lu_in_place, lu_solve, mat_vec, norm,
+};
 use hilc_compiler::interp::Interpreter;
 use hilc_compiler::{CompiledModel, Data, Engine, Stage};
 use std::fmt;
@@ -56,13 +58,24 @@ pub enum DynamicsError {
 impl fmt::Display for DynamicsError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            DynamicsError::SingularMass(e) => write!(f, "the mass matrix is singular (pivot {} at row {})", e.pivot, e.row),
+            DynamicsError::SingularMass(e) => write!(
+                f,
+                "the mass matrix is singular (pivot {} at row {})",
+                e.pivot, e.row
+            ),
             DynamicsError::SingularConstraints(e) => {
-                write!(f, "the loop constraints are singular or redundant (pivot {} at row {})", e.pivot, e.row)
+                write!(
+                    f,
+                    "the loop constraints are singular or redundant (pivot {} at row {})",
+                    e.pivot, e.row
+                )
             }
             DynamicsError::NotFinite => write!(f, "the accelerations are not finite"),
             DynamicsError::NoForceJacobians => {
-                write!(f, "linear-implicit integration needs the force Jacobians; compile with `force_jacobians`")
+                write!(
+                    f,
+                    "linear-implicit integration needs the force Jacobians; compile with `force_jacobians`"
+                )
             }
         }
     }
@@ -83,7 +96,10 @@ impl Default for Baumgarte {
     /// Critically damped at 20 rad/s: slow against a 1 ms step, fast
     /// against the drift of one step.
     fn default() -> Baumgarte {
-        Baumgarte { alpha: 20.0, beta: 20.0 }
+        Baumgarte {
+            alpha: 20.0,
+            beta: 20.0,
+        }
     }
 }
 
@@ -181,14 +197,23 @@ impl ForwardDynamics {
     ) -> Result<(), DynamicsError> {
         let f = self.f;
         model.run_stage(Stage::ForceJacobians, data, evaluator.engine());
-        let (m, k, d) = (model.mass_matrix(data), model.force_stiffness(data), model.force_damping(data));
+        let (m, k, d) = (
+            model.mass_matrix(data),
+            model.force_stiffness(data),
+            model.force_damping(data),
+        );
         if k.first().is_some_and(|v| v.is_nan()) {
             return Err(DynamicsError::NoForceJacobians);
         }
         for i in 0..f * f {
             self.mass[i] = m[i] - h * d[i] - h * h * k[i];
         }
-        let (tg, tl, tc, qd) = (model.tau_g(data), model.tau_l(data), model.tau_c(data), data.qd());
+        let (tg, tl, tc, qd) = (
+            model.tau_g(data),
+            model.tau_l(data),
+            model.tau_c(data),
+            data.qd(),
+        );
         for i in 0..f {
             let kv: f64 = (0..f).map(|j| k[i * f + j] * qd[j]).sum();
             self.rhs[i] = tg[i] + tl[i] + model.tau_contact(data)[i] + applied[i] - tc[i] + h * kv;
@@ -199,9 +224,17 @@ impl ForwardDynamics {
     /// Solves `A q̈ − Gᵀ λ = rhs`, `G q̈ = −η̄ − 2α ġ − β² g` with A in
     /// `self.mass` and rhs in `self.rhs` (both overwritten), through the
     /// Schur complement (see the module docs).
-    fn solve(&mut self, model: &CompiledModel, data: &Data, method: Factorisation, qdd: &mut [f64]) -> Result<(), DynamicsError> {
+    fn solve(
+        &mut self,
+        model: &CompiledModel,
+        data: &Data,
+        method: Factorisation,
+        qdd: &mut [f64],
+    ) -> Result<(), DynamicsError> {
         let (f, bc) = (self.f, self.bc);
-        method.factor(&mut self.mass, f, &mut self.pivots).map_err(DynamicsError::SingularMass)?;
+        method
+            .factor(&mut self.mass, f, &mut self.pivots)
+            .map_err(DynamicsError::SingularMass)?;
         method.solve(&self.mass, f, &self.pivots, &mut self.rhs);
         qdd[..f].copy_from_slice(&self.rhs);
         if bc > 0 {
@@ -213,12 +246,19 @@ impl ForwardDynamics {
             }
             for i in 0..bc {
                 for c in 0..bc {
-                    self.schur[i * bc + c] = (0..f).map(|j| g_jac[i * f + j] * self.x[c * f + j]).sum();
+                    self.schur[i * bc + c] =
+                        (0..f).map(|j| g_jac[i * f + j] * self.x[c * f + j]).sum();
                 }
             }
-            method.factor(&mut self.schur, bc, &mut self.schur_pivots).map_err(DynamicsError::SingularConstraints)?;
+            method
+                .factor(&mut self.schur, bc, &mut self.schur_pivots)
+                .map_err(DynamicsError::SingularConstraints)?;
             mat_vec(g_jac, bc, f, &self.rhs, &mut self.gy);
-            let (g, gdot, eta) = (model.loop_residual(data), data.slice(model.layout().constraint_rate), model.loop_bias(data));
+            let (g, gdot, eta) = (
+                model.loop_residual(data),
+                data.slice(model.layout().constraint_rate),
+                model.loop_bias(data),
+            );
             let Baumgarte { alpha, beta } = self.baumgarte;
             for i in 0..bc {
                 self.lambda[i] = -eta[i] - 2.0 * alpha * gdot[i] - beta * beta * g[i] - self.gy[i];
@@ -230,7 +270,11 @@ impl ForwardDynamics {
                 }
             }
         }
-        if qdd[..f].iter().all(|v| v.is_finite()) { Ok(()) } else { Err(DynamicsError::NotFinite) }
+        if qdd[..f].iter().all(|v| v.is_finite()) {
+            Ok(())
+        } else {
+            Err(DynamicsError::NotFinite)
+        }
     }
 }
 
@@ -243,10 +287,18 @@ enum Factorisation {
 }
 
 impl Factorisation {
-    fn factor(self, a: &mut [f64], n: usize, pivots: &mut [usize]) -> Result<(), NotPositiveDefinite> {
+    fn factor(
+        self,
+        a: &mut [f64],
+        n: usize,
+        pivots: &mut [usize],
+    ) -> Result<(), NotPositiveDefinite> {
         match self {
             Factorisation::Cholesky => cholesky_in_place(a, n),
-            Factorisation::Lu => lu_in_place(a, n, pivots).map_err(|e| NotPositiveDefinite { row: e.column, pivot: 0.0 }),
+            Factorisation::Lu => lu_in_place(a, n, pivots).map_err(|e| NotPositiveDefinite {
+                row: e.column,
+                pivot: 0.0,
+            }),
         }
     }
 
@@ -303,14 +355,18 @@ impl Projection {
         let (f, bc) = (self.f, self.bc);
         for i in 0..bc {
             for k in 0..bc {
-                self.ggt[i * bc + k] = (0..f).map(|j| self.g_jac[i * f + j] * self.g_jac[k * f + j]).sum();
+                self.ggt[i * bc + k] = (0..f)
+                    .map(|j| self.g_jac[i * f + j] * self.g_jac[k * f + j])
+                    .sum();
             }
         }
         cholesky_in_place(&mut self.ggt, bc).map_err(DynamicsError::SingularConstraints)?;
         self.mu.copy_from_slice(&self.g);
         cholesky_solve(&self.ggt, bc, &mut self.mu);
         for j in 0..f {
-            self.state[j] -= (0..bc).map(|i| self.g_jac[i * f + j] * self.mu[i]).sum::<f64>();
+            self.state[j] -= (0..bc)
+                .map(|i| self.g_jac[i * f + j] * self.mu[i])
+                .sum::<f64>();
         }
         Ok(())
     }
@@ -319,7 +375,12 @@ impl Projection {
     /// without loops). Returns ‖g‖ after the projection and leaves both
     /// stages of `data` evaluated at the projected state. When not
     /// [`Projection::enabled`], leaves the state as it is and returns its ‖g‖.
-    pub fn project(&mut self, model: &CompiledModel, data: &mut Data, evaluator: &mut Evaluator) -> Result<f64, DynamicsError> {
+    pub fn project(
+        &mut self,
+        model: &CompiledModel,
+        data: &mut Data,
+        evaluator: &mut Evaluator,
+    ) -> Result<f64, DynamicsError> {
         if self.bc == 0 {
             return Ok(0.0);
         }
@@ -327,7 +388,11 @@ impl Projection {
         if !self.enabled {
             let residual = norm(model.loop_residual(data));
             model.run_stage(Stage::Velocity, data, evaluator.engine());
-            return if residual.is_finite() { Ok(residual) } else { Err(DynamicsError::NotFinite) };
+            return if residual.is_finite() {
+                Ok(residual)
+            } else {
+                Err(DynamicsError::NotFinite)
+            };
         }
         for _ in 0..self.max_iterations {
             if norm(model.loop_residual(data)) <= self.tolerance {
@@ -342,12 +407,17 @@ impl Projection {
         }
         let residual = norm(model.loop_residual(data));
         model.run_stage(Stage::Velocity, data, evaluator.engine());
-        self.g.copy_from_slice(data.slice(model.layout().constraint_rate));
+        self.g
+            .copy_from_slice(data.slice(model.layout().constraint_rate));
         self.g_jac.copy_from_slice(model.loop_jacobian(data));
         self.state.copy_from_slice(data.qd());
         self.correct()?;
         data.set_qd(&self.state);
         model.run_stage(Stage::Velocity, data, evaluator.engine());
-        if residual.is_finite() { Ok(residual) } else { Err(DynamicsError::NotFinite) }
+        if residual.is_finite() {
+            Ok(residual)
+        } else {
+            Err(DynamicsError::NotFinite)
+        }
     }
 }

@@ -82,11 +82,20 @@ pub struct Simulation<'m> {
 
 impl<'m> Simulation<'m> {
     /// Starts at t = 0 in the model's initial pose at rest, z̄ = 0.
-    pub fn new(model: &'m CompiledModel, integrator: Integrator, evaluator: Evaluator) -> Simulation<'m> {
+    pub fn new(
+        model: &'m CompiledModel,
+        integrator: Integrator,
+        evaluator: Evaluator,
+    ) -> Simulation<'m> {
         let f = model.free_count();
         let bz = model.names().measured_coords.len();
         let mut data = model.new_data();
-        let state = State { t: 0.0, q: model.initial_q().to_vec(), qd: vec![0.0; f], z: vec![0.0; bz] };
+        let state = State {
+            t: 0.0,
+            q: model.initial_q().to_vec(),
+            qd: vec![0.0; f],
+            z: vec![0.0; bz],
+        };
         data.set_time(0.0);
         data.set_q(&state.q);
         data.set_qd(&state.qd);
@@ -187,8 +196,19 @@ impl<'m> Simulation<'m> {
     /// Evaluates the model and q̈ at the current state (as the start of a
     /// step does).
     pub fn evaluate(&mut self) -> Result<(), DynamicsError> {
-        let Simulation { model, data, evaluator, dynamics, state, qdd, applied, .. } = self;
-        accelerations_at(model, data, evaluator, dynamics, applied, state.t, &state.q, &state.qd, &state.z, qdd)
+        let Simulation {
+            model,
+            data,
+            evaluator,
+            dynamics,
+            state,
+            qdd,
+            applied,
+            ..
+        } = self;
+        accelerations_at(
+            model, data, evaluator, dynamics, applied, state.t, &state.q, &state.qd, &state.z, qdd,
+        )
     }
 
     /// After [`Simulation::evaluate`]: the reactions along the measured
@@ -197,7 +217,13 @@ impl<'m> Simulation<'m> {
     /// [`CompiledModel::reaction`] and [`CompiledModel::output`] on
     /// [`Simulation::data`].
     pub fn evaluate_outputs(&mut self) {
-        let Simulation { model, data, evaluator, qdd, .. } = self;
+        let Simulation {
+            model,
+            data,
+            evaluator,
+            qdd,
+            ..
+        } = self;
         data.set_qdd(qdd);
         model.run_stage(Stage::Acceleration, data, evaluator.engine());
         model.run_stage(Stage::Outputs, data, evaluator.engine());
@@ -232,8 +258,18 @@ impl<'m> Simulation<'m> {
             Integrator::LinearImplicitEuler => {
                 // `qdd` keeps the explicit accelerations of the evaluation
                 // (what is recorded); the step uses the linearised ones.
-                let Simulation { model, data, evaluator, dynamics, applied, tmp_v, state, .. } = self;
-                dynamics.linear_implicit_accelerations(model, data, evaluator, applied, h, tmp_v)?;
+                let Simulation {
+                    model,
+                    data,
+                    evaluator,
+                    dynamics,
+                    applied,
+                    tmp_v,
+                    state,
+                    ..
+                } = self;
+                dynamics
+                    .linear_implicit_accelerations(model, data, evaluator, applied, h, tmp_v)?;
                 for i in 0..f {
                     state.qd[i] += h * tmp_v[i];
                     state.q[i] += h * state.qd[i];
@@ -241,7 +277,14 @@ impl<'m> Simulation<'m> {
             }
         }
         self.state.t += h;
-        let Simulation { model, data, evaluator, projection, state, .. } = self;
+        let Simulation {
+            model,
+            data,
+            evaluator,
+            projection,
+            state,
+            ..
+        } = self;
         data.set_time(state.t);
         data.set_q(&state.q);
         data.set_qd(&state.qd);
@@ -262,21 +305,46 @@ impl<'m> Simulation<'m> {
         // Stage 1 is the evaluation at the start of the step.
         self.kq[0].copy_from_slice(&self.v0);
         self.kv[0].copy_from_slice(&self.qdd);
-        for (stage, (c, weight_from)) in [(0.5, 0usize), (0.5, 1), (1.0, 2)].into_iter().enumerate() {
+        for (stage, (c, weight_from)) in [(0.5, 0usize), (0.5, 1), (1.0, 2)].into_iter().enumerate()
+        {
             let k = stage + 1;
             for i in 0..f {
                 self.tmp_q[i] = self.q0[i] + c * h * self.kq[weight_from][i];
                 self.tmp_v[i] = self.v0[i] + c * h * self.kv[weight_from][i];
             }
-            let Simulation { model, data, evaluator, dynamics, state, applied, kv, tmp_q, tmp_v, .. } = self;
-            accelerations_at(model, data, evaluator, dynamics, applied, t0 + c * h, tmp_q, tmp_v, &state.z, &mut kv[k])?;
+            let Simulation {
+                model,
+                data,
+                evaluator,
+                dynamics,
+                state,
+                applied,
+                kv,
+                tmp_q,
+                tmp_v,
+                ..
+            } = self;
+            accelerations_at(
+                model,
+                data,
+                evaluator,
+                dynamics,
+                applied,
+                t0 + c * h,
+                tmp_q,
+                tmp_v,
+                &state.z,
+                &mut kv[k],
+            )?;
             self.kq[k].copy_from_slice(&self.tmp_v);
         }
         for i in 0..f {
             self.state.q[i] = self.q0[i]
-                + h / 6.0 * (self.kq[0][i] + 2.0 * self.kq[1][i] + 2.0 * self.kq[2][i] + self.kq[3][i]);
+                + h / 6.0
+                    * (self.kq[0][i] + 2.0 * self.kq[1][i] + 2.0 * self.kq[2][i] + self.kq[3][i]);
             self.state.qd[i] = self.v0[i]
-                + h / 6.0 * (self.kv[0][i] + 2.0 * self.kv[1][i] + 2.0 * self.kv[2][i] + self.kv[3][i]);
+                + h / 6.0
+                    * (self.kv[0][i] + 2.0 * self.kv[1][i] + 2.0 * self.kv[2][i] + self.kv[3][i]);
         }
         Ok(())
     }

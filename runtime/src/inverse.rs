@@ -24,7 +24,9 @@
 
 use crate::forward::{DynamicsError, Evaluator};
 use crate::linalg::NotPositiveDefinite;
-use crate::optimize::{ActiveSetSettings, ActiveSetSolver, LoopRedundancy, MuscleModel, MuscleSolution, MuscleStatus};
+use crate::optimize::{
+    ActiveSetSettings, ActiveSetSolver, LoopRedundancy, MuscleModel, MuscleSolution, MuscleStatus,
+};
 use hilc_compiler::{CompiledModel, Data, Stage};
 
 /// What one inverse-dynamics step found.
@@ -78,7 +80,11 @@ pub struct StepTiming {
 impl InverseDynamics {
     /// Sizes everything for `model`; the recruitment weights O are the
     /// muscles' `weight`s at the parameters of `data`.
-    pub fn new(model: &CompiledModel, data: &mut Data, evaluator: &mut Evaluator) -> InverseDynamics {
+    pub fn new(
+        model: &CompiledModel,
+        data: &mut Data,
+        evaluator: &mut Evaluator,
+    ) -> InverseDynamics {
         let f = model.free_count();
         let bc = model.constraint_count();
         let bz = model.names().measured_coords.len();
@@ -91,7 +97,8 @@ impl InverseDynamics {
             .map(|m| data.slice(m.weight)[0])
             .map(|w| if w > 0.0 && w.is_finite() { w } else { 1.0 })
             .collect();
-        let muscle_model = MuscleModel::new(f, n, &weights, None).unwrap_or_else(|_| MuscleModel::unweighted(f, n));
+        let muscle_model = MuscleModel::new(f, n, &weights, None)
+            .unwrap_or_else(|_| MuscleModel::unweighted(f, n));
         InverseDynamics {
             f,
             bz,
@@ -147,7 +154,12 @@ impl InverseDynamics {
         r.net_torques.copy_from_slice(&self.needed);
         let t_model = started.elapsed();
         self.stage1
-            .solve(model.loop_jacobian(data), &self.needed, &mut r.muscle_torques, &mut r.multipliers)
+            .solve(
+                model.loop_jacobian(data),
+                &self.needed,
+                &mut r.muscle_torques,
+                &mut r.multipliers,
+            )
             .map_err(DynamicsError::SingularConstraints)?;
         let t_stage1 = started.elapsed();
         for (j, slots) in model.layout().muscles.iter().enumerate() {
@@ -157,10 +169,17 @@ impl InverseDynamics {
                 self.torque_per_activation[i * n + j] = arms[i] * max_force;
             }
         }
-        let status = self.stage2.solve(&self.torque_per_activation, &r.muscle_torques, &mut r.recruitment);
+        let status = self.stage2.solve(
+            &self.torque_per_activation,
+            &r.muscle_torques,
+            &mut r.recruitment,
+        );
         let t_stage2 = started.elapsed();
         if status == MuscleStatus::NumericalFailure {
-            return Err(DynamicsError::SingularConstraints(NotPositiveDefinite { row: 0, pivot: f64::NAN }));
+            return Err(DynamicsError::SingularConstraints(NotPositiveDefinite {
+                row: 0,
+                pivot: f64::NAN,
+            }));
         }
         // Reactions: Q_z − Σ a_j F_j (−∂L_j/∂z) − G_zᵀ λc.
         r.reaction.copy_from_slice(model.reaction(data));
@@ -174,7 +193,9 @@ impl InverseDynamics {
         }
         let g_z = model.loop_jacobian_measured(data);
         for k in 0..bz {
-            r.reaction[k] -= (0..r.multipliers.len()).map(|c| g_z[c * bz + k] * r.multipliers[c]).sum::<f64>();
+            r.reaction[k] -= (0..r.multipliers.len())
+                .map(|c| g_z[c * bz + k] * r.multipliers[c])
+                .sum::<f64>();
         }
         let t_end = started.elapsed();
         let ns = |d: std::time::Duration| d.as_secs_f64() * 1e9;
@@ -184,6 +205,14 @@ impl InverseDynamics {
             stage2: ns(t_stage2 - t_stage1),
             reactions: ns(t_end - t_stage2),
         };
-        if r.reaction.iter().chain(&r.muscle_torques).all(|v| v.is_finite()) { Ok(&self.result) } else { Err(DynamicsError::NotFinite) }
+        if r.reaction
+            .iter()
+            .chain(&r.muscle_torques)
+            .all(|v| v.is_finite())
+        {
+            Ok(&self.result)
+        } else {
+            Err(DynamicsError::NotFinite)
+        }
     }
 }

@@ -44,13 +44,16 @@ use crate::integrate::State;
 use crate::inverse::InverseDynamics;
 use crate::motion::Motion;
 use crate::optimize::MuscleStatus;
-use crate::record::{Derive, PrivateInput, RecordSink, Topic, TopicId, field_name, sample_message_bytes};
+use crate::reactions::Reactions;
+use crate::record::{
+    Derive, PrivateInput, RecordSink, Topic, TopicId, field_name, sample_message_bytes,
+};
 use crate::rig::coupling::Coupling;
 use crate::run::{
-    ChannelUnits, InverseSummary, Mark, Pacing, Progress, RecordSteps, RunSummary, StepTimes, StopReason, flags, loops_topic, push,
-    push_parts, residual_norm_unit, rig_cycle, rig_row_of_failed_step, rig_start, rig_stop, stop_event, time_ns,
+    ChannelUnits, InverseSummary, Mark, Pacing, Progress, RecordSteps, RunSummary, StepTimes,
+    StopReason, flags, loops_topic, push, push_parts, residual_norm_unit, rig_cycle,
+    rig_row_of_failed_step, rig_start, rig_stop, stop_event, time_ns,
 };
-use crate::reactions::Reactions;
 use hilc_compiler::{CompiledModel, Data, Stage};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -123,7 +126,11 @@ pub fn worst_loop_violation(model: &CompiledModel, run: &InverseRun) -> Option<L
                 Some(w) => !(g.abs() <= w.residual.abs()),
             };
             if worse {
-                worst = Some(LoopViolation { time: t, constraint: c, residual: g });
+                worst = Some(LoopViolation {
+                    time: t,
+                    constraint: c,
+                    residual: g,
+                });
             }
         }
     }
@@ -180,7 +187,21 @@ impl Ids {
         let status = take(true).unwrap_or(TopicId(0));
         let rig = take(true).unwrap_or(TopicId(0));
         let sequence = take(true).unwrap_or(TopicId(0));
-        Ids { state, net, muscle_torques, activations, forces, reserves, ligaments, reactions, loops, outputs, status, rig, sequence }
+        Ids {
+            state,
+            net,
+            muscle_torques,
+            activations,
+            forces,
+            reserves,
+            ligaments,
+            reactions,
+            loops,
+            outputs,
+            status,
+            rig,
+            sequence,
+        }
     }
 }
 
@@ -204,7 +225,11 @@ impl Ids {
 /// has that private input, of that width ([`RecordSink::private_topic`]),
 /// pushes so; any other records topic by topic itself.
 pub fn step_records(model: Arc<CompiledModel>) -> Box<dyn Derive> {
-    let (f, bz, bc) = (model.free_count(), model.names().measured_coords.len(), model.constraint_count());
+    let (f, bz, bc) = (
+        model.free_count(),
+        model.names().measured_coords.len(),
+        model.constraint_count(),
+    );
     let ids = Ids::new(&model);
     let topics = inverse_topics(&model, &ChannelUnits::default());
     let width = |id: TopicId| topics.get(usize::from(id.0)).map_or(0, |t| t.fields.len());
@@ -215,7 +240,14 @@ pub fn step_records(model: Arc<CompiledModel>) -> Box<dyn Derive> {
         at - n..at
     };
     let state = take(width(ids.state));
-    let pushed = [ids.net, ids.muscle_torques, ids.activations, ids.forces, ids.reserves].map(|id| (id, take(width(id))));
+    let pushed = [
+        ids.net,
+        ids.muscle_torques,
+        ids.activations,
+        ids.forces,
+        ids.reserves,
+    ]
+    .map(|id| (id, take(width(id))));
     let reactions = take(bz);
     let loops = take(2 * bc);
     let status = take(width(ids.status));
@@ -226,7 +258,10 @@ pub fn step_records(model: Arc<CompiledModel>) -> Box<dyn Derive> {
     records.extend(ids.loops.map(|id| (id, Source::Step(loops.clone()))));
     records.extend(ids.outputs.map(|id| (id, Source::Outputs)));
     records.push((ids.status, Source::Step(status)));
-    let message_bytes = records.iter().map(|(id, _)| sample_message_bytes(width(*id))).sum();
+    let message_bytes = records
+        .iter()
+        .map(|(id, _)| sample_message_bytes(width(*id)))
+        .sum();
     Box::new(StepRecords {
         data: model.new_data(),
         reactions: Reactions::new(&model),
@@ -277,7 +312,12 @@ impl Derive for StepRecords {
     fn inputs(&self) -> Vec<PrivateInput> {
         // None for a step too wide for a record: the loop then pushes the
         // topics itself.
-        u16::try_from(self.step.len()).map_or(Vec::new(), |width| vec![PrivateInput { width, message_bytes: self.message_bytes }])
+        u16::try_from(self.step.len()).map_or(Vec::new(), |width| {
+            vec![PrivateInput {
+                width,
+                message_bytes: self.message_bytes,
+            }]
+        })
     }
 
     fn take(&mut self, input: usize, values: &[f64]) -> usize {
@@ -297,8 +337,13 @@ impl Derive for StepRecords {
         model.run_stage(Stage::Acceleration, data, Evaluator::Jit.engine());
         if !model.layout().outputs.is_empty() {
             model.run_stage(Stage::Outputs, data, Evaluator::Jit.engine());
-            let (activations, forces, multipliers) = (&step[self.activations.clone()], &step[self.forces.clone()], &step[self.multipliers.clone()]);
-            self.reactions.complete_outputs(data, Some(activations), forces, multipliers);
+            let (activations, forces, multipliers) = (
+                &step[self.activations.clone()],
+                &step[self.forces.clone()],
+                &step[self.multipliers.clone()],
+            );
+            self.reactions
+                .complete_outputs(data, Some(activations), forces, multipliers);
         }
         self.ligament_forces.fill(model, data);
         self.records.len()
@@ -341,25 +386,60 @@ pub fn inverse_topics(model: &CompiledModel, units: &ChannelUnits) -> Vec<Topic>
 
 /// The topics an inverse run records (see the module docs); `loop_units`
 /// as for [`crate::run::topics_with_loops`].
-pub fn inverse_topics_with_loops(model: &CompiledModel, units: &ChannelUnits, loop_units: &[String]) -> Vec<Topic> {
+pub fn inverse_topics_with_loops(
+    model: &CompiledModel,
+    units: &ChannelUnits,
+    loop_units: &[String],
+) -> Vec<Topic> {
     let forward = crate::run::topics_with_loops(model, units, loop_units);
     let find = |name: &str| forward.iter().find(|t| t.name == name).cloned();
     let names = model.names();
-    let unit = |i: usize| units.free.get(i).cloned().unwrap_or_else(|| "1".to_string());
-    let force_unit = |i: usize| if unit(i) == "m" { "N".to_string() } else { "N*m".to_string() };
+    let unit = |i: usize| {
+        units
+            .free
+            .get(i)
+            .cloned()
+            .unwrap_or_else(|| "1".to_string())
+    };
+    let force_unit = |i: usize| {
+        if unit(i) == "m" {
+            "N".to_string()
+        } else {
+            "N*m".to_string()
+        }
+    };
     let per_coord = |topic: &str| {
-        Topic::new(topic, names.free_coords.iter().enumerate().map(|(i, n)| (field_name(n), force_unit(i))))
+        Topic::new(
+            topic,
+            names
+                .free_coords
+                .iter()
+                .enumerate()
+                .map(|(i, n)| (field_name(n), force_unit(i))),
+        )
     };
     let muscles = &names.muscles;
     let mut topics = Vec::new();
     topics.extend(find("/state"));
     topics.push(per_coord("/net_torques"));
     topics.push(per_coord("/muscle_torques"));
-    topics.push(Topic::new("/activations", muscles.iter().map(|m| (field_name(m), "1".to_string()))));
-    topics.push(Topic::new("/muscle_forces", muscles.iter().map(|m| (field_name(m), "N".to_string()))));
+    topics.push(Topic::new(
+        "/activations",
+        muscles.iter().map(|m| (field_name(m), "1".to_string())),
+    ));
+    topics.push(Topic::new(
+        "/muscle_forces",
+        muscles.iter().map(|m| (field_name(m), "N".to_string())),
+    ));
     topics.push(per_coord("/reserves"));
     if !names.ligaments.is_empty() {
-        topics.push(Topic::new("/ligament_forces", names.ligaments.iter().map(|l| (field_name(l), "N".to_string()))));
+        topics.push(Topic::new(
+            "/ligament_forces",
+            names
+                .ligaments
+                .iter()
+                .map(|l| (field_name(l), "N".to_string())),
+        ));
     }
     topics.extend(find("/reactions"));
     if model.constraint_count() > 0 {
@@ -370,7 +450,10 @@ pub fn inverse_topics_with_loops(model: &CompiledModel, units: &ChannelUnits, lo
         "/status",
         [
             ("step_time", "s".to_string()),
-            ("constraint_error", residual_norm_unit(model.constraint_count(), loop_units)),
+            (
+                "constraint_error",
+                residual_norm_unit(model.constraint_count(), loop_units),
+            ),
             ("flags", "1".to_string()),
             ("solver", "1".to_string()),
             ("kkt_residual", "1".to_string()),
@@ -427,10 +510,22 @@ pub fn run_inverse_coupled(
     // (`step_records`): t and the pushed topics' values side by side.
     let step_width = {
         let last = solver.last();
-        let parts = [3 * f + bz, f, f, 2 * last.muscle_forces.len(), last.recruitment.reserves.len(), bz, 2 * model.constraint_count(), status.len()];
+        let parts = [
+            3 * f + bz,
+            f,
+            f,
+            2 * last.muscle_forces.len(),
+            last.recruitment.reserves.len(),
+            bz,
+            2 * model.constraint_count(),
+            status.len(),
+        ];
         1 + parts.iter().sum::<usize>()
     };
-    let derived = sink.as_deref().and_then(|s| s.private_topic(0).filter(|&id| s.width(id) == Some(step_width)));
+    let derived = sink.as_deref().and_then(|s| {
+        s.private_topic(0)
+            .filter(|&id| s.width(id) == Some(step_width))
+    });
     let mut times = StepTimes::default();
     let mut unrecorded_times = StepTimes::default();
     let mut recorded_times = StepTimes::default();
@@ -467,180 +562,230 @@ pub fn run_inverse_coupled(
             }
         }
     }
-    let reason = if let Some(r) = early { r } else { loop {
-        if steps as usize >= n {
-            break StopReason::Completed;
-        }
-        if stop.load(Ordering::Relaxed) {
-            break StopReason::Interrupted;
-        }
-        let record = run.record_steps.records(steps);
-        if let Some(c) = coupling.as_deref_mut() {
-            // While the loop spins on the deadline: the compiled model runs
-            // once at the last step's inputs (the step runs it again at its
-            // own; the solvers' warm starts are not touched) and, before a
-            // step that records, so do the outputs and the gathering of the
-            // ligaments' tensions, and the recording's ring is warmed — so
-            // that the step starts with its code and data in the cache.
-            c.wait_for_cycle_then(|| {
-                model.run(&mut data, evaluator.engine());
-                model.run_stage(Stage::Acceleration, &mut data, evaluator.engine());
-                if let Some(s) = sink.as_deref_mut().filter(|_| record) {
-                    if derived.is_none() {
-                        let last = solver.last();
-                        if ids.outputs.is_some() {
-                            model.run_stage(Stage::Outputs, &mut data, evaluator.engine());
-                            reactions.complete_outputs(&mut data, Some(&last.recruitment.activations), &last.muscle_forces, &last.multipliers);
+    let reason = if let Some(r) = early {
+        r
+    } else {
+        loop {
+            if steps as usize >= n {
+                break StopReason::Completed;
+            }
+            if stop.load(Ordering::Relaxed) {
+                break StopReason::Interrupted;
+            }
+            let record = run.record_steps.records(steps);
+            if let Some(c) = coupling.as_deref_mut() {
+                // While the loop spins on the deadline: the compiled model runs
+                // once at the last step's inputs (the step runs it again at its
+                // own; the solvers' warm starts are not touched) and, before a
+                // step that records, so do the outputs and the gathering of the
+                // ligaments' tensions, and the recording's ring is warmed — so
+                // that the step starts with its code and data in the cache.
+                c.wait_for_cycle_then(|| {
+                    model.run(&mut data, evaluator.engine());
+                    model.run_stage(Stage::Acceleration, &mut data, evaluator.engine());
+                    if let Some(s) = sink.as_deref_mut().filter(|_| record) {
+                        if derived.is_none() {
+                            let last = solver.last();
+                            if ids.outputs.is_some() {
+                                model.run_stage(Stage::Outputs, &mut data, evaluator.engine());
+                                reactions.complete_outputs(
+                                    &mut data,
+                                    Some(&last.recruitment.activations),
+                                    &last.muscle_forces,
+                                    &last.multipliers,
+                                );
+                            }
+                            ligament_forces.fill(model, &data);
                         }
-                        ligament_forces.fill(model, &data);
+                        s.prepare();
                     }
-                    s.prepare();
+                });
+            }
+            let started = Mark::now(sink.as_deref());
+            t = motion_step(run, steps as usize, &mut q, &mut qd, &mut qdd);
+            if let Some(c) = coupling.as_deref_mut() {
+                if let Err(stop) = rig_cycle(
+                    c,
+                    t - time_origin,
+                    &q,
+                    &qd,
+                    &last_reaction,
+                    &mut sink,
+                    ids.rig,
+                    run.pacing,
+                    &mut rig_flags_before,
+                    record,
+                ) {
+                    break StopReason::Rig(stop);
                 }
-            });
-        }
-        let started = Mark::now(sink.as_deref());
-        t = motion_step(run, steps as usize, &mut q, &mut qd, &mut qdd);
-        if let Some(c) = coupling.as_deref_mut() {
-            if let Err(stop) = rig_cycle(c, t - time_origin, &q, &qd, &last_reaction, &mut sink, ids.rig, run.pacing, &mut rig_flags_before, record) {
-                break StopReason::Rig(stop);
+                measured.copy_from_slice(c.measured());
+                applied.copy_from_slice(c.applied());
             }
-            measured.copy_from_slice(c.measured());
-            applied.copy_from_slice(c.applied());
-        }
-        data.set_time(t);
-        data.set_q(&q);
-        data.set_qd(&qd);
-        data.set_qdd(&qdd);
-        data.set_z(&measured);
-        let solved = match solver.step(model, &mut data, &mut evaluator, &applied) {
-            Ok(s) => s,
-            Err(e) => {
-                rig_row_of_failed_step(&mut sink, coupling.as_deref(), run.pacing, ids.rig, t - time_origin, record);
-                break StopReason::DynamicsFailed(e);
+            data.set_time(t);
+            data.set_q(&q);
+            data.set_qd(&qd);
+            data.set_qdd(&qdd);
+            data.set_z(&measured);
+            let solved = match solver.step(model, &mut data, &mut evaluator, &applied) {
+                Ok(s) => s,
+                Err(e) => {
+                    rig_row_of_failed_step(
+                        &mut sink,
+                        coupling.as_deref(),
+                        run.pacing,
+                        ids.rig,
+                        t - time_origin,
+                        record,
+                    );
+                    break StopReason::DynamicsFailed(e);
+                }
+            };
+            let constraint_error = model
+                .loop_residual(&data)
+                .iter()
+                .map(|g| g * g)
+                .sum::<f64>()
+                .sqrt();
+            max_constraint_error = max_constraint_error.max(constraint_error);
+            last_reaction.copy_from_slice(&solved.reaction);
+            let r = &solved.recruitment;
+            match r.status {
+                MuscleStatus::Solved => tally.solved += 1,
+                MuscleStatus::InfeasibleWithReserves => tally.with_reserves += 1,
+                MuscleStatus::IterationLimit => tally.iteration_limit += 1,
+                MuscleStatus::NumericalFailure => {}
             }
-        };
-        let constraint_error = model.loop_residual(&data).iter().map(|g| g * g).sum::<f64>().sqrt();
-        max_constraint_error = max_constraint_error.max(constraint_error);
-        last_reaction.copy_from_slice(&solved.reaction);
-        let r = &solved.recruitment;
-        match r.status {
-            MuscleStatus::Solved => tally.solved += 1,
-            MuscleStatus::InfeasibleWithReserves => tally.with_reserves += 1,
-            MuscleStatus::IterationLimit => tally.iteration_limit += 1,
-            MuscleStatus::NumericalFailure => {}
-        }
-        tally.max_kkt = tally.max_kkt.max(r.kkt.max());
-        tally.max_reserve_norm = tally.max_reserve_norm.max(r.reserve_norm);
-        let mut step_flags = 0u32;
-        if r.infeasible {
-            step_flags |= flags::RESERVES_USED;
-        }
-        if r.status == MuscleStatus::IterationLimit {
-            step_flags |= flags::SOLVER_LIMIT;
-        }
-        if !(constraint_error <= run.loop_tolerance) {
-            step_flags |= flags::LOOP_VIOLATED;
-        }
-        // The recording's own work: the outputs, which nothing else needs
-        // (unless the writer derives them), and the records.
-        let recording_started = (run.time_recording && sink.is_some()).then(|| Mark::now(sink.as_deref()));
-        let status_row = |status: &mut [f64; 7], step_flags: u32| {
-            status[0] = last_step_ns * 1e-9;
-            status[1] = constraint_error;
-            status[2] = f64::from(step_flags);
-            status[3] = status_code(r.status);
-            status[4] = r.kkt.max();
-            status[5] = f64::from(r.iterations);
-            status[6] = r.reserve_norm;
-        };
-        if let (Some(sink), Some(input)) = (sink.as_deref_mut().filter(|_| record), derived) {
-            // One sample for the writer to make the step's records of
-            // (`step_records`); the drop flag as of the steps before, since
-            // this step's records go or stay together.
-            if sink.dropped() > 0 {
-                step_flags |= flags::RECORD_DROPPED;
+            tally.max_kkt = tally.max_kkt.max(r.kkt.max());
+            tally.max_reserve_norm = tally.max_reserve_norm.max(r.reserve_norm);
+            let mut step_flags = 0u32;
+            if r.infeasible {
+                step_flags |= flags::RESERVES_USED;
             }
-            status_row(&mut status, step_flags);
-            let ns = time_ns(t - time_origin);
-            let values: [&[f64]; 14] = [
-                &[t],
-                &q,
-                &qd,
-                &qdd,
-                &measured,
-                &solved.net_torques,
-                &solved.muscle_torques,
-                &r.activations,
-                &solved.muscle_forces,
-                &r.reserves,
-                &solved.reaction,
-                &solved.multipliers,
-                model.loop_residual(&data),
-                &status,
-            ];
-            push_parts(sink, run.pacing, input, ns, &values);
-            if let Some(c) = coupling.as_deref() {
-                push(sink, run.pacing, ids.rig, ns, c.record());
+            if r.status == MuscleStatus::IterationLimit {
+                step_flags |= flags::SOLVER_LIMIT;
             }
-        } else if let Some(sink) = sink.as_deref_mut().filter(|_| record) {
-            if ids.outputs.is_some() {
-                model.run_stage(Stage::Outputs, &mut data, evaluator.engine());
-                reactions.complete_outputs(&mut data, Some(&r.activations), &solved.muscle_forces, &solved.multipliers);
+            if !(constraint_error <= run.loop_tolerance) {
+                step_flags |= flags::LOOP_VIOLATED;
             }
-            let (ns, pacing) = (time_ns(t - time_origin), run.pacing);
-            push_parts(sink, pacing, ids.state, ns, &[&q, &qd, &qdd, &measured]);
-            push(sink, pacing, ids.net, ns, &solved.net_torques);
-            push(sink, pacing, ids.muscle_torques, ns, &solved.muscle_torques);
-            push(sink, pacing, ids.activations, ns, &r.activations);
-            push(sink, pacing, ids.forces, ns, &solved.muscle_forces);
-            push(sink, pacing, ids.reserves, ns, &r.reserves);
-            if let Some(topic) = ids.ligaments {
-                push(sink, pacing, topic, ns, ligament_forces.fill(model, &data));
+            // The recording's own work: the outputs, which nothing else needs
+            // (unless the writer derives them), and the records.
+            let recording_started =
+                (run.time_recording && sink.is_some()).then(|| Mark::now(sink.as_deref()));
+            let status_row = |status: &mut [f64; 7], step_flags: u32| {
+                status[0] = last_step_ns * 1e-9;
+                status[1] = constraint_error;
+                status[2] = f64::from(step_flags);
+                status[3] = status_code(r.status);
+                status[4] = r.kkt.max();
+                status[5] = f64::from(r.iterations);
+                status[6] = r.reserve_norm;
+            };
+            if let (Some(sink), Some(input)) = (sink.as_deref_mut().filter(|_| record), derived) {
+                // One sample for the writer to make the step's records of
+                // (`step_records`); the drop flag as of the steps before, since
+                // this step's records go or stay together.
+                if sink.dropped() > 0 {
+                    step_flags |= flags::RECORD_DROPPED;
+                }
+                status_row(&mut status, step_flags);
+                let ns = time_ns(t - time_origin);
+                let values: [&[f64]; 14] = [
+                    &[t],
+                    &q,
+                    &qd,
+                    &qdd,
+                    &measured,
+                    &solved.net_torques,
+                    &solved.muscle_torques,
+                    &r.activations,
+                    &solved.muscle_forces,
+                    &r.reserves,
+                    &solved.reaction,
+                    &solved.multipliers,
+                    model.loop_residual(&data),
+                    &status,
+                ];
+                push_parts(sink, run.pacing, input, ns, &values);
+                if let Some(c) = coupling.as_deref() {
+                    push(sink, run.pacing, ids.rig, ns, c.record());
+                }
+            } else if let Some(sink) = sink.as_deref_mut().filter(|_| record) {
+                if ids.outputs.is_some() {
+                    model.run_stage(Stage::Outputs, &mut data, evaluator.engine());
+                    reactions.complete_outputs(
+                        &mut data,
+                        Some(&r.activations),
+                        &solved.muscle_forces,
+                        &solved.multipliers,
+                    );
+                }
+                let (ns, pacing) = (time_ns(t - time_origin), run.pacing);
+                push_parts(sink, pacing, ids.state, ns, &[&q, &qd, &qdd, &measured]);
+                push(sink, pacing, ids.net, ns, &solved.net_torques);
+                push(sink, pacing, ids.muscle_torques, ns, &solved.muscle_torques);
+                push(sink, pacing, ids.activations, ns, &r.activations);
+                push(sink, pacing, ids.forces, ns, &solved.muscle_forces);
+                push(sink, pacing, ids.reserves, ns, &r.reserves);
+                if let Some(topic) = ids.ligaments {
+                    push(sink, pacing, topic, ns, ligament_forces.fill(model, &data));
+                }
+                if let Some(topic) = ids.reactions {
+                    push(sink, pacing, topic, ns, &solved.reaction);
+                }
+                if let Some(topic) = ids.loops {
+                    push_parts(
+                        sink,
+                        pacing,
+                        topic,
+                        ns,
+                        &[&solved.multipliers, model.loop_residual(&data)],
+                    );
+                }
+                if let Some(topic) = ids.outputs {
+                    push(
+                        sink,
+                        pacing,
+                        topic,
+                        ns,
+                        data.slice(model.layout().all_outputs),
+                    );
+                }
+                if sink.dropped() > 0 {
+                    step_flags |= flags::RECORD_DROPPED;
+                }
+                status_row(&mut status, step_flags);
+                push(sink, pacing, ids.status, ns, &status);
+                if let Some(c) = coupling.as_deref() {
+                    push(sink, pacing, ids.rig, ns, c.record());
+                }
             }
-            if let Some(topic) = ids.reactions {
-                push(sink, pacing, topic, ns, &solved.reaction);
+            let ended = Mark::now(sink.as_deref());
+            let recording_took = recording_started.map(|m| m.until(ended).as_secs_f64() * 1e9);
+            steps += 1;
+            let ns = started.until(ended).as_secs_f64() * 1e9;
+            last_step_ns = ns;
+            times.add(ns);
+            // Compared, the steps that record or not as the step before.
+            let settled = sink.is_some() && run.record_steps.settled(steps - 1);
+            if settled && !record {
+                unrecorded_times.add(ns);
             }
-            if let Some(topic) = ids.loops {
-                push_parts(sink, pacing, topic, ns, &[&solved.multipliers, model.loop_residual(&data)]);
+            if settled && record {
+                recorded_times.add(ns);
             }
-            if let Some(topic) = ids.outputs {
-                push(sink, pacing, topic, ns, data.slice(model.layout().all_outputs));
+            if let Some(took) = recording_took.filter(|_| settled && record) {
+                times_less_recording.add(ns - took);
             }
-            if sink.dropped() > 0 {
-                step_flags |= flags::RECORD_DROPPED;
+            // The step's records are queued: the writer takes them while the
+            // loop waits for the next cycle (after the step time is taken).
+            if run.pacing == Pacing::RealTime
+                && let Some(s) = sink.as_deref_mut().filter(|_| record)
+            {
+                s.nudge();
             }
-            status_row(&mut status, step_flags);
-            push(sink, pacing, ids.status, ns, &status);
-            if let Some(c) = coupling.as_deref() {
-                push(sink, pacing, ids.rig, ns, c.record());
-            }
+            progress.set(steps, t);
         }
-        let ended = Mark::now(sink.as_deref());
-        let recording_took = recording_started.map(|m| m.until(ended).as_secs_f64() * 1e9);
-        steps += 1;
-        let ns = started.until(ended).as_secs_f64() * 1e9;
-        last_step_ns = ns;
-        times.add(ns);
-        // Compared, the steps that record or not as the step before.
-        let settled = sink.is_some() && run.record_steps.settled(steps - 1);
-        if settled && !record {
-            unrecorded_times.add(ns);
-        }
-        if settled && record {
-            recorded_times.add(ns);
-        }
-        if let Some(took) = recording_took.filter(|_| settled && record) {
-            times_less_recording.add(ns - took);
-        }
-        // The step's records are queued: the writer takes them while the
-        // loop waits for the next cycle (after the step time is taken).
-        if run.pacing == Pacing::RealTime
-            && let Some(s) = sink.as_deref_mut().filter(|_| record)
-        {
-            s.nudge();
-        }
-        progress.set(steps, t);
-    } };
+    };
     let dropped_records = sink.as_deref().map_or(0, RecordSink::dropped);
     stop_event(&mut sink, t - time_origin, &reason);
     if let Some(c) = coupling.as_deref_mut() {
@@ -656,7 +801,12 @@ pub fn run_inverse_coupled(
         step_times_less_recording: times_less_recording,
         dropped_records,
         max_constraint_error,
-        state: State { t, q, qd, z: measured },
+        state: State {
+            t,
+            q,
+            qd,
+            z: measured,
+        },
         inverse: Some(tally),
         rig: coupling.as_deref().map(Coupling::stats),
     }

@@ -173,7 +173,8 @@ mod tests {
             let mut a = vec![0.0; n * n];
             for i in 0..n {
                 for j in 0..n {
-                    a[i * n + j] = (0..n).map(|k| b[i * n + k] * b[j * n + k]).sum::<f64>() + if i == j { n as f64 } else { 0.0 };
+                    a[i * n + j] = (0..n).map(|k| b[i * n + k] * b[j * n + k]).sum::<f64>()
+                        + if i == j { n as f64 } else { 0.0 };
                 }
             }
             let x: Vec<f64> = (0..n).map(|_| rnd()).collect();
@@ -183,7 +184,12 @@ mod tests {
             cholesky_in_place(&mut l, n).unwrap();
             cholesky_solve(&l, n, &mut rhs);
             for i in 0..n {
-                assert!((rhs[i] - x[i]).abs() < 1e-12, "n={n}: {} vs {}", rhs[i], x[i]);
+                assert!(
+                    (rhs[i] - x[i]).abs() < 1e-12,
+                    "n={n}: {} vs {}",
+                    rhs[i],
+                    x[i]
+                );
             }
         }
     }
@@ -191,7 +197,13 @@ mod tests {
     #[test]
     fn indefinite_and_nan_matrices_are_rejected() {
         let mut a = [1.0, 2.0, 2.0, 1.0];
-        assert_eq!(cholesky_in_place(&mut a, 2), Err(NotPositiveDefinite { row: 1, pivot: -3.0 }));
+        assert_eq!(
+            cholesky_in_place(&mut a, 2),
+            Err(NotPositiveDefinite {
+                row: 1,
+                pivot: -3.0
+            })
+        );
         let mut a = [f64::NAN];
         assert!(cholesky_in_place(&mut a, 1).is_err());
     }

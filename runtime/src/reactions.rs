@@ -41,9 +41,19 @@ struct Terms {
 /// An output the runtime writes, with its slots in the model's data.
 enum Owned {
     /// `transform · w[part..part + 3]` of the completed wrenches.
-    Reaction { part: usize, transform: Range<usize>, output: Range<usize> },
-    Activation { muscle: usize, output: Range<usize> },
-    Force { muscle: usize, output: Range<usize> },
+    Reaction {
+        part: usize,
+        transform: Range<usize>,
+        output: Range<usize>,
+    },
+    Activation {
+        muscle: usize,
+        output: Range<usize>,
+    },
+    Force {
+        muscle: usize,
+        output: Range<usize>,
+    },
 }
 
 impl Reactions {
@@ -52,19 +62,35 @@ impl Reactions {
         let terms = layout
             .joint_reactions
             .iter()
-            .map(|r| Terms { wrench: r.wrench.range(), muscle_arms: r.muscle_arms.range(), constraint_jacobian: r.constraint_jacobian.range() })
+            .map(|r| Terms {
+                wrench: r.wrench.range(),
+                muscle_arms: r.muscle_arms.range(),
+                constraint_jacobian: r.constraint_jacobian.range(),
+            })
             .collect();
         let owned = layout
             .outputs
             .iter()
             .filter_map(|out| {
-                let OutputSource::Runtime(q) = out.source else { return None };
+                let OutputSource::Runtime(q) = out.source else {
+                    return None;
+                };
                 let output = out.slots.range();
                 Some(match q {
-                    RuntimeQuantity::JointReaction { reaction, .. } if reaction >= layout.joint_reactions.len() => return None,
-                    RuntimeQuantity::JointReaction { reaction, moment, transform } => {
-                        Owned::Reaction { part: 6 * reaction + if moment { 3 } else { 0 }, transform: transform.range(), output }
+                    RuntimeQuantity::JointReaction { reaction, .. }
+                        if reaction >= layout.joint_reactions.len() =>
+                    {
+                        return None;
                     }
+                    RuntimeQuantity::JointReaction {
+                        reaction,
+                        moment,
+                        transform,
+                    } => Owned::Reaction {
+                        part: 6 * reaction + if moment { 3 } else { 0 },
+                        transform: transform.range(),
+                        output,
+                    },
                     RuntimeQuantity::Activation(muscle) => Owned::Activation { muscle, output },
                     RuntimeQuantity::MuscleForce(muscle) => Owned::Force { muscle, output },
                 })
@@ -96,7 +122,11 @@ impl Reactions {
         self.measured.copy_from_slice(model.reaction(data));
         if tensed(forces) {
             for (slots, &f) in layout.muscles.iter().zip(forces) {
-                for (m, a) in self.measured.iter_mut().zip(data.slice(slots.measured_moment_arms)) {
+                for (m, a) in self
+                    .measured
+                    .iter_mut()
+                    .zip(data.slice(slots.measured_moment_arms))
+                {
                     *m -= f * a;
                 }
             }
@@ -129,7 +159,10 @@ impl Reactions {
                 // Σ_j F_j · arms_j, six sums side by side (a vector
                 // register's worth), then taken from W.
                 let mut pull = [0.0f64; 6];
-                for (arms, &f) in values[terms.muscle_arms.clone()].chunks_exact(6).zip(forces) {
+                for (arms, &f) in values[terms.muscle_arms.clone()]
+                    .chunks_exact(6)
+                    .zip(forces)
+                {
                     for (p, a) in pull.iter_mut().zip(arms) {
                         *p += f * a;
                     }
@@ -147,10 +180,16 @@ impl Reactions {
         }
         for owned in &self.owned {
             match owned {
-                Owned::Reaction { part, transform, output } => {
+                Owned::Reaction {
+                    part,
+                    transform,
+                    output,
+                } => {
                     let w = &self.wrenches[*part..*part + 3];
                     let t = &values[transform.clone()];
-                    let value: [f64; 3] = std::array::from_fn(|row| t[3 * row] * w[0] + t[3 * row + 1] * w[1] + t[3 * row + 2] * w[2]);
+                    let value: [f64; 3] = std::array::from_fn(|row| {
+                        t[3 * row] * w[0] + t[3 * row + 1] * w[1] + t[3 * row + 2] * w[2]
+                    });
                     values[output.clone()].copy_from_slice(&value);
                 }
                 Owned::Activation { muscle, output } => {

@@ -94,14 +94,18 @@ impl RealTime {
                         rt.previous_affinity = Some(before);
                         rt.cpu = Some(cpu);
                     }
-                    (_, Err(e)) | (Err(e), _) => rt.problems.push(format!("not pinned to CPU {cpu} ({e})")),
+                    (_, Err(e)) | (Err(e), _) => {
+                        rt.problems.push(format!("not pinned to CPU {cpu} ({e})"))
+                    }
                 }
             }
         }
         #[cfg(not(target_os = "linux"))]
         {
             let _ = (priority, cpu);
-            rt.problems.push("real-time scheduling and memory locking are implemented for Linux only".into());
+            rt.problems.push(
+                "real-time scheduling and memory locking are implemented for Linux only".into(),
+            );
         }
         rt
     }
@@ -159,9 +163,15 @@ impl RealTime {
             Some(p) => format!("SCHED_FIFO priority {p}"),
             None => "ordinary scheduling".to_string(),
         };
-        let memory = if self.memory_locked { "memory locked" } else { "memory not locked" };
+        let memory = if self.memory_locked {
+            "memory locked"
+        } else {
+            "memory not locked"
+        };
         match self.cpu {
-            Some(cpu) => format!("{scheduling}, {memory}, on CPU {cpu} (the process's other threads kept off it)"),
+            Some(cpu) => format!(
+                "{scheduling}, {memory}, on CPU {cpu} (the process's other threads kept off it)"
+            ),
             None => format!("{scheduling}, {memory}"),
         }
     }
@@ -175,7 +185,8 @@ impl RealTime {
         // already (its buffers are written before the first step) or is the
         // stack, prefaulted below.
         // SAFETY: mlockall takes flags only.
-        if unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE | libc::MCL_ONFAULT) } == 0 {
+        if unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE | libc::MCL_ONFAULT) } == 0
+        {
             self.memory_locked = true;
             prefault_stack();
         } else {
@@ -205,7 +216,9 @@ impl RealTime {
         if policy >= 0 && unsafe { libc::sched_getparam(0, &mut param) } == 0 {
             self.previous = Some((policy, param));
         }
-        let wanted = libc::sched_param { sched_priority: libc::c_int::from(priority) };
+        let wanted = libc::sched_param {
+            sched_priority: libc::c_int::from(priority),
+        };
         // SAFETY: `wanted` is a valid sched_param for the call; pid 0 is the
         // calling thread.
         if unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &wanted) } == 0 {
@@ -272,14 +285,19 @@ impl CpuSetAside {
             let chosen = match cpu {
                 Some(c) => cpus.contains(&c).then_some(c)?,
                 None => {
-                    let load = std::fs::read_to_string("/proc/interrupts").map(|t| device_interrupts(&t)).unwrap_or_default();
+                    let load = std::fs::read_to_string("/proc/interrupts")
+                        .map(|t| device_interrupts(&t))
+                        .unwrap_or_default();
                     let of = |c: usize| load.get(c).copied().unwrap_or(0);
                     *cpus.iter().rev().min_by_key(|&&c| of(c))?
                 }
             };
             let others: Vec<usize> = cpus.into_iter().filter(|&c| c != chosen).collect();
             pin(&others).ok()?;
-            Some(CpuSetAside { cpu: chosen, previous: before })
+            Some(CpuSetAside {
+                cpu: chosen,
+                previous: before,
+            })
         }
         #[cfg(not(target_os = "linux"))]
         {
@@ -307,11 +325,18 @@ impl Drop for CpuSetAside {
 #[cfg_attr(not(target_os = "linux"), allow(dead_code))]
 fn device_interrupts(text: &str) -> Vec<u64> {
     let mut lines = text.lines();
-    let Some(header) = lines.next() else { return Vec::new() };
-    let cpus: Vec<usize> = header.split_whitespace().filter_map(|c| c.strip_prefix("CPU")?.parse().ok()).collect();
+    let Some(header) = lines.next() else {
+        return Vec::new();
+    };
+    let cpus: Vec<usize> = header
+        .split_whitespace()
+        .filter_map(|c| c.strip_prefix("CPU")?.parse().ok())
+        .collect();
     let mut load = vec![0u64; cpus.iter().max().map_or(0, |m| m + 1)];
     for line in lines {
-        let Some((label, rest)) = line.split_once(':') else { continue };
+        let Some((label, rest)) = line.split_once(':') else {
+            continue;
+        };
         if label.trim().parse::<u32>().is_err() {
             continue;
         }
@@ -330,7 +355,8 @@ fn affinity() -> std::io::Result<libc::cpu_set_t> {
     // SAFETY: an all-zero cpu_set_t is the empty set; the call writes at
     // most its size.
     let mut set: libc::cpu_set_t = unsafe { std::mem::zeroed() };
-    if unsafe { libc::sched_getaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &mut set) } == 0 {
+    if unsafe { libc::sched_getaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &mut set) } == 0
+    {
         Ok(set)
     } else {
         Err(std::io::Error::last_os_error())
@@ -407,10 +433,18 @@ mod tests {
             rt
         };
         let rt = granted(None, Some(0));
-        assert_eq!(rt.spin(SpinMode::Auto, us(1000)), SHORT_SPIN, "no SCHED_FIFO: short");
+        assert_eq!(
+            rt.spin(SpinMode::Auto, us(1000)),
+            SHORT_SPIN,
+            "no SCHED_FIFO: short"
+        );
         assert_eq!(rt.spin(SpinMode::Long, us(1000)), us(900));
         let rt = granted(Some(80), None);
-        assert_eq!(rt.spin(SpinMode::Auto, us(1000)), SHORT_SPIN, "no CPU of its own: short");
+        assert_eq!(
+            rt.spin(SpinMode::Auto, us(1000)),
+            SHORT_SPIN,
+            "no CPU of its own: short"
+        );
         let rt = granted(Some(80), Some(1));
         assert_eq!(rt.spin(SpinMode::Auto, us(1000)), us(900));
         assert_eq!(rt.spin(SpinMode::Short, us(1000)), SHORT_SPIN);
@@ -431,9 +465,18 @@ mod tests {
                     assert_eq!(unsafe { libc::sched_getscheduler(0) }, libc::SCHED_FIFO);
                     assert!(rt.describe().contains("SCHED_FIFO priority 80"));
                 }
-                None => assert!(rt.problems().iter().any(|p| p.contains("SCHED_FIFO") || p.contains("Linux"))),
+                None => assert!(
+                    rt.problems()
+                        .iter()
+                        .any(|p| p.contains("SCHED_FIFO") || p.contains("Linux"))
+                ),
             }
-            assert_eq!(rt.memory_locked(), !rt.problems().iter().any(|p| p.contains("memory not locked") || p.contains("Linux")));
+            assert_eq!(
+                rt.memory_locked(),
+                !rt.problems()
+                    .iter()
+                    .any(|p| p.contains("memory not locked") || p.contains("Linux"))
+            );
         }
         #[cfg(target_os = "linux")]
         assert_eq!(unsafe { libc::sched_getscheduler(0) }, before);
@@ -466,7 +509,9 @@ mod tests {
     #[test]
     fn a_cpu_set_aside_is_the_loops_alone() {
         let on = |set: &libc::cpu_set_t| -> Vec<usize> {
-            (0..libc::CPU_SETSIZE as usize).filter(|&c| unsafe { libc::CPU_ISSET(c, set) }).collect()
+            (0..libc::CPU_SETSIZE as usize)
+                .filter(|&c| unsafe { libc::CPU_ISSET(c, set) })
+                .collect()
         };
         let before = on(&affinity().unwrap());
         let Some(aside) = CpuSetAside::take(None) else {
@@ -475,8 +520,13 @@ mod tests {
         };
         let cpu = aside.cpu();
         assert!(before.contains(&cpu));
-        let started = std::thread::spawn(move || on(&affinity().unwrap())).join().unwrap();
-        assert!(!started.contains(&cpu) && !started.is_empty(), "{started:?}");
+        let started = std::thread::spawn(move || on(&affinity().unwrap()))
+            .join()
+            .unwrap();
+        assert!(
+            !started.contains(&cpu) && !started.is_empty(),
+            "{started:?}"
+        );
         {
             let rt = RealTime::enter(0, Some(cpu));
             assert_eq!(rt.cpu(), Some(cpu));

@@ -63,7 +63,11 @@ pub enum RecordSteps {
     /// each step is its own coin toss and the writer works throughout; with
     /// longer blocks it is idle in the blocks that do not record, so the
     /// comparison takes in its work as well.
-    Blocks { len: u32, seed: u64, complement: bool },
+    Blocks {
+        len: u32,
+        seed: u64,
+        complement: bool,
+    },
 }
 
 impl RecordSteps {
@@ -74,7 +78,11 @@ impl RecordSteps {
     pub fn records(self, k: u64) -> bool {
         match self {
             RecordSteps::Every(n) => k % u64::from(n.max(1)) == 0,
-            RecordSteps::Blocks { len, seed, complement } => {
+            RecordSteps::Blocks {
+                len,
+                seed,
+                complement,
+            } => {
                 // splitmix64's finaliser of the block number mixed with the
                 // seed: the top bit is a fair coin for each block.
                 let block = k / u64::from(len.max(1));
@@ -235,7 +243,11 @@ pub struct StepTimes {
 
 impl Default for StepTimes {
     fn default() -> StepTimes {
-        StepTimes { buckets: [0; StepTimes::BUCKETS], count: 0, max_ns: 0.0 }
+        StepTimes {
+            buckets: [0; StepTimes::BUCKETS],
+            count: 0,
+            max_ns: 0.0,
+        }
     }
 }
 
@@ -245,7 +257,11 @@ impl StepTimes {
 
     /// Adds one step time, ns.
     pub fn add(&mut self, ns: f64) {
-        let k = if ns <= 10.0 { 0.0 } else { ((ns / 10.0).log10() * Self::PER_DECADE).floor() };
+        let k = if ns <= 10.0 {
+            0.0
+        } else {
+            ((ns / 10.0).log10() * Self::PER_DECADE).floor()
+        };
         self.buckets[(k as usize).min(Self::BUCKETS - 1)] += 1;
         self.count += 1;
         self.max_ns = self.max_ns.max(ns);
@@ -279,7 +295,9 @@ mod tests {
 
     #[test]
     fn every_nth_records_the_first_step_and_each_nth_after_it() {
-        let every_third: Vec<u64> = (0..10).filter(|&k| RecordSteps::Every(3).records(k)).collect();
+        let every_third: Vec<u64> = (0..10)
+            .filter(|&k| RecordSteps::Every(3).records(k))
+            .collect();
         assert_eq!(every_third, [0, 3, 6, 9]);
         assert!((0..10).all(|k| RecordSteps::ALL.records(k)));
         // 0 means 1.
@@ -289,16 +307,27 @@ mod tests {
     #[test]
     fn blocks_of_one_record_half_of_every_periodic_class_of_steps() {
         let n = 40_000u64;
-        let half = RecordSteps::Blocks { len: 1, seed: 11, complement: false };
+        let half = RecordSteps::Blocks {
+            len: 1,
+            seed: 11,
+            complement: false,
+        };
         let recorded = (0..n).filter(|&k| half.records(k)).count() as f64;
-        assert!((recorded / n as f64 - 0.5).abs() < 0.01, "{recorded} of {n}");
+        assert!(
+            (recorded / n as f64 - 0.5).abs() < 0.01,
+            "{recorded} of {n}"
+        );
         // Whatever period a disturbance has, it falls on recording and
         // non-recording steps alike.
         for period in 2..=8u64 {
             for phase in 0..period {
                 let class: Vec<u64> = (phase..n).step_by(period as usize).collect();
-                let share = class.iter().filter(|&&k| half.records(k)).count() as f64 / class.len() as f64;
-                assert!((share - 0.5).abs() < 0.03, "period {period}, phase {phase}: {share}");
+                let share =
+                    class.iter().filter(|&&k| half.records(k)).count() as f64 / class.len() as f64;
+                assert!(
+                    (share - 0.5).abs() < 0.03,
+                    "period {period}, phase {phase}: {share}"
+                );
             }
         }
         // Runs of one kind are as short as a fair coin's.
@@ -311,25 +340,45 @@ mod tests {
             .0;
         assert!(longest < 30, "{longest} steps in a row alike");
         // Another seed, another choice.
-        let other = RecordSteps::Blocks { len: 1, seed: 12, complement: false };
-        let differ = (0..n).filter(|&k| half.records(k) != other.records(k)).count() as f64;
+        let other = RecordSteps::Blocks {
+            len: 1,
+            seed: 12,
+            complement: false,
+        };
+        let differ = (0..n)
+            .filter(|&k| half.records(k) != other.records(k))
+            .count() as f64;
         assert!((differ / n as f64 - 0.5).abs() < 0.02, "{differ}");
     }
 
     #[test]
     fn longer_blocks_record_whole_blocks_and_a_run_and_its_complement_compare_the_same_steps() {
         let (n, len) = (64_000u64, 64u32);
-        let blocks = RecordSteps::Blocks { len, seed: 5, complement: false };
-        let complement = RecordSteps::Blocks { len, seed: 5, complement: true };
+        let blocks = RecordSteps::Blocks {
+            len,
+            seed: 5,
+            complement: false,
+        };
+        let complement = RecordSteps::Blocks {
+            len,
+            seed: 5,
+            complement: true,
+        };
         let len = u64::from(len);
         // Alike within a block.
         for b in 0..n / len {
             let first = blocks.records(b * len);
-            assert!((b * len..(b + 1) * len).all(|k| blocks.records(k) == first), "block {b}");
+            assert!(
+                (b * len..(b + 1) * len).all(|k| blocks.records(k) == first),
+                "block {b}"
+            );
         }
         // About half of the blocks.
         let recorded = (0..n / len).filter(|&b| blocks.records(b * len)).count() as f64;
-        assert!((recorded / (n / len) as f64 - 0.5).abs() < 0.07, "{recorded} blocks");
+        assert!(
+            (recorded / (n / len) as f64 - 0.5).abs() < 0.07,
+            "{recorded} blocks"
+        );
         // The complement records every step the run leaves out; both leave
         // the same steps out of the comparison: those that record
         // otherwise than the step before.
@@ -455,7 +504,11 @@ pub fn topics(model: &CompiledModel, units: &ChannelUnits) -> Vec<Topic> {
 /// rows in their own units: `m` or `rad` when the rows agree, `m and rad`
 /// when the model mixes them (the norm then adds metres and radians as
 /// numbers; `/loops` has each row in its unit).
-pub fn topics_with_loops(model: &CompiledModel, units: &ChannelUnits, loop_units: &[String]) -> Vec<Topic> {
+pub fn topics_with_loops(
+    model: &CompiledModel,
+    units: &ChannelUnits,
+    loop_units: &[String],
+) -> Vec<Topic> {
     let names = model.names();
     let unit = |list: &[String], i: usize| list.get(i).cloned().unwrap_or_else(|| "1".to_string());
     let mut state = Vec::new();
@@ -463,21 +516,41 @@ pub fn topics_with_loops(model: &CompiledModel, units: &ChannelUnits, loop_units
         state.push((field_name(n), unit(&units.free, i)));
     }
     for (i, n) in names.free_coords.iter().enumerate() {
-        state.push((field_name(&format!("{n}_rate")), format!("{}/s", unit(&units.free, i))));
+        state.push((
+            field_name(&format!("{n}_rate")),
+            format!("{}/s", unit(&units.free, i)),
+        ));
     }
     for (i, n) in names.free_coords.iter().enumerate() {
-        state.push((field_name(&format!("{n}_acceleration")), format!("{}/s^2", unit(&units.free, i))));
+        state.push((
+            field_name(&format!("{n}_acceleration")),
+            format!("{}/s^2", unit(&units.free, i)),
+        ));
     }
     for (i, n) in names.measured_coords.iter().enumerate() {
         state.push((field_name(n), unit(&units.measured, i)));
     }
-    let force_unit = |u: String| if u == "rad" { "N*m".to_string() } else { "N".to_string() };
-    let applied = names.free_coords.iter().enumerate().map(|(i, n)| (field_name(n), force_unit(unit(&units.free, i))));
+    let force_unit = |u: String| {
+        if u == "rad" {
+            "N*m".to_string()
+        } else {
+            "N".to_string()
+        }
+    };
+    let applied = names
+        .free_coords
+        .iter()
+        .enumerate()
+        .map(|(i, n)| (field_name(n), force_unit(unit(&units.free, i))));
     let mut topics = vec![Topic::new("/state", state), Topic::new("/applied", applied)];
     if !names.measured_coords.is_empty() {
         topics.push(Topic::new(
             "/reactions",
-            names.measured_coords.iter().enumerate().map(|(i, n)| (field_name(n), force_unit(unit(&units.measured, i)))),
+            names
+                .measured_coords
+                .iter()
+                .enumerate()
+                .map(|(i, n)| (field_name(n), force_unit(unit(&units.measured, i)))),
         ));
     }
     let outputs = &model.layout().outputs;
@@ -491,7 +564,10 @@ pub fn topics_with_loops(model: &CompiledModel, units: &ChannelUnits, loop_units
                 _ => format!("_{}{}", k / 3, k % 3),
             };
             for k in 0..n {
-                fields.push((field_name(&format!("{}{}", o.name, suffix(k))), o.unit.clone()));
+                fields.push((
+                    field_name(&format!("{}{}", o.name, suffix(k))),
+                    o.unit.clone(),
+                ));
             }
         }
         topics.push(Topic::new("/outputs", fields));
@@ -501,8 +577,15 @@ pub fn topics_with_loops(model: &CompiledModel, units: &ChannelUnits, loop_units
     }
     topics.push(Topic::new(
         "/status",
-        [("step_time", "s".to_string()), ("constraint_error", residual_norm_unit(model.constraint_count(), loop_units)), ("flags", "1".to_string())]
-            .map(|(n, u)| (n.to_string(), u)),
+        [
+            ("step_time", "s".to_string()),
+            (
+                "constraint_error",
+                residual_norm_unit(model.constraint_count(), loop_units),
+            ),
+            ("flags", "1".to_string()),
+        ]
+        .map(|(n, u)| (n.to_string(), u)),
     ));
     topics
 }
@@ -536,7 +619,8 @@ pub(crate) fn residual_norm_unit(rows: usize, loop_units: &[String]) -> String {
         "m".to_string()
     } else if known("rad") {
         "rad".to_string()
-    } else if loop_units.len() >= rows && loop_units[..rows].iter().all(|x| x == "m" || x == "rad") {
+    } else if loop_units.len() >= rows && loop_units[..rows].iter().all(|x| x == "m" || x == "rad")
+    {
         "m and rad".to_string()
     } else {
         "m or rad".to_string()
@@ -551,7 +635,13 @@ pub(crate) fn push(sink: &mut RecordSink, pacing: Pacing, topic: TopicId, ns: u6
 }
 
 /// [`push`] of a record whose values are `parts` one after the other.
-pub(crate) fn push_parts(sink: &mut RecordSink, pacing: Pacing, topic: TopicId, ns: u64, parts: &[&[f64]]) {
+pub(crate) fn push_parts(
+    sink: &mut RecordSink,
+    pacing: Pacing,
+    topic: TopicId,
+    ns: u64,
+    parts: &[&[f64]],
+) {
     match pacing {
         Pacing::RealTime => {
             sink.push_parts(topic, ns, parts);
@@ -606,24 +696,45 @@ impl std::fmt::Write for EventText {
 fn rig_events(sink: &mut RecordSink, pacing: Pacing, ns: u64, cycle: u64, flags: u32, before: u32) {
     use std::fmt::Write;
     const WHAT: [(u32, &str); 14] = [
-        (rig_flags::LATE, "measurement late or missing; the last one is used"),
+        (
+            rig_flags::LATE,
+            "measurement late or missing; the last one is used",
+        ),
         (rig_flags::HOLD, "the robot is told to hold"),
-        (rig_flags::NOT_FINITE, "non-finite command held back; the last good one is sent"),
+        (
+            rig_flags::NOT_FINITE,
+            "non-finite command held back; the last good one is sent",
+        ),
         (rig_flags::RATE_LIMITED, "force set-point rate-limited"),
-        (rig_flags::SATURATED, "force set-point saturated at its limit"),
+        (
+            rig_flags::SATURATED,
+            "force set-point saturated at its limit",
+        ),
         (rig_flags::SEPARATED, "the rig reports the implant apart"),
         (rig_flags::DEADLINE_MISS, "cycle started after its deadline"),
         (rig_flags::BAD_MEASUREMENT, "non-finite measurement ignored"),
         (rig_flags::DROPPED_BAD_CRC, "packet dropped: bad CRC"),
         (rig_flags::DROPPED_BAD_LENGTH, "packet dropped: bad length"),
-        (rig_flags::DROPPED_WRONG_SESSION, "packet dropped: wrong session"),
-        (rig_flags::DROPPED_OLD_SEQUENCE, "packet dropped: old or duplicate sequence number"),
-        (rig_flags::DROPPED_STRANGER, "packet dropped: from a stranger"),
+        (
+            rig_flags::DROPPED_WRONG_SESSION,
+            "packet dropped: wrong session",
+        ),
+        (
+            rig_flags::DROPPED_OLD_SEQUENCE,
+            "packet dropped: old or duplicate sequence number",
+        ),
+        (
+            rig_flags::DROPPED_STRANGER,
+            "packet dropped: from a stranger",
+        ),
         (rig_flags::DROPPED_OTHER, "packet dropped: malformed"),
     ];
     for (bit, what) in WHAT {
         if flags & bit != 0 && before & bit == 0 {
-            let mut text = EventText { buf: [0; 96], len: 0 };
+            let mut text = EventText {
+                buf: [0; 96],
+                len: 0,
+            };
             let _ = write!(text, "cycle {cycle}: {what}");
             let s = std::str::from_utf8(&text.buf[..text.len]).unwrap_or(what);
             push_event(sink, pacing, ns, events::RIG, s);
@@ -668,7 +779,13 @@ pub(crate) fn rig_start(
 
 /// The stop sequence of a coupled run, recorded on `/rig_sequence` from
 /// the run's end at `t_end` on the run's clock, one model step per cycle.
-pub(crate) fn rig_stop(coupling: &mut Coupling, code: StopCode, sink: &mut Option<&mut RecordSink>, seq_topic: TopicId, t_end: f64) {
+pub(crate) fn rig_stop(
+    coupling: &mut Coupling,
+    code: StopCode,
+    sink: &mut Option<&mut RecordSink>,
+    seq_topic: TopicId,
+    t_end: f64,
+) {
     let mut k = 1u64;
     let mut values = vec![0.0; coupling.record().len() + 1];
     // One model step per cycle, as in the run.
@@ -681,7 +798,11 @@ pub(crate) fn rig_stop(coupling: &mut Coupling, code: StopCode, sink: &mut Optio
             values[1..].copy_from_slice(c.record());
             if values[0] != phase_before {
                 phase_before = values[0];
-                let name = if phase == Phase::Hold { "stop: hold" } else { "stop: ramp the force down" };
+                let name = if phase == Phase::Hold {
+                    "stop: hold"
+                } else {
+                    "stop: ramp the force down"
+                };
                 push_event(sink, Pacing::Offline, ns, events::SEQUENCE, name);
             }
             push(sink, Pacing::Offline, seq_topic, ns, &values);
@@ -694,7 +815,18 @@ pub(crate) fn rig_stop(coupling: &mut Coupling, code: StopCode, sink: &mut Optio
         let l = &s.link;
         let text = format!(
             "rig link: {} cycles, {} late, {} held; packets sent {}, received {}, dropped {} bad CRC, {} bad length, {} wrong session, {} old, {} stranger, {} other; {} deadlines missed",
-            s.cycles, s.late, s.held, l.sent, l.received, l.bad_crc, l.bad_length, l.wrong_session, l.old_sequence, l.stranger, l.other, s.deadline_misses
+            s.cycles,
+            s.late,
+            s.held,
+            l.sent,
+            l.received,
+            l.bad_crc,
+            l.bad_length,
+            l.wrong_session,
+            l.old_sequence,
+            l.stranger,
+            l.other,
+            s.deadline_misses
         );
         let ns = time_ns(t_end + k as f64 * step);
         sink.push_event_waiting(ns, events::RIG, &text);
@@ -722,7 +854,14 @@ pub(crate) fn rig_cycle(
         if sample && result.is_err() {
             push(sink, pacing, rig_topic, ns, coupling.record());
         }
-        rig_events(sink, pacing, ns, coupling.stats().cycles, coupling.flags(), *flags_before);
+        rig_events(
+            sink,
+            pacing,
+            ns,
+            coupling.stats().cycles,
+            coupling.flags(),
+            *flags_before,
+        );
     }
     *flags_before = coupling.flags();
     result
@@ -731,7 +870,14 @@ pub(crate) fn rig_cycle(
 /// The `/rig` row of a cycle whose step fails before its records are
 /// pushed (the dynamics failed), when the step was to record: every cycle
 /// of a run is recorded, the one that ends it too.
-pub(crate) fn rig_row_of_failed_step(sink: &mut Option<&mut RecordSink>, coupling: Option<&Coupling>, pacing: Pacing, rig_topic: TopicId, t: f64, record: bool) {
+pub(crate) fn rig_row_of_failed_step(
+    sink: &mut Option<&mut RecordSink>,
+    coupling: Option<&Coupling>,
+    pacing: Pacing,
+    rig_topic: TopicId,
+    t: f64,
+    record: bool,
+) {
     if let (Some(sink), Some(c), true) = (sink.as_deref_mut(), coupling, record) {
         push(sink, pacing, rig_topic, time_ns(t), c.record());
     }
@@ -760,13 +906,19 @@ pub(crate) struct Mark {
 
 impl Mark {
     pub(crate) fn now(sink: Option<&RecordSink>) -> Mark {
-        Mark { at: Instant::now(), waited: sink.map_or(Duration::ZERO, RecordSink::waited) }
+        Mark {
+            at: Instant::now(),
+            waited: sink.map_or(Duration::ZERO, RecordSink::waited),
+        }
     }
 
     /// The compute time from `self` to `later`: the time between, less
     /// the waits for the writer.
     pub(crate) fn until(self, later: Mark) -> Duration {
-        later.at.saturating_duration_since(self.at).saturating_sub(later.waited.saturating_sub(self.waited))
+        later
+            .at
+            .saturating_duration_since(self.at)
+            .saturating_sub(later.waited.saturating_sub(self.waited))
     }
 }
 
@@ -846,111 +998,161 @@ pub fn run_forward_coupled(
             Err(e) => early = Some(StopReason::DynamicsFailed(e)),
         }
     }
-    let reason = if let Some(r) = early { r } else { loop {
-        let record = run.record_steps.records(steps);
-        if let Some(c) = coupling.as_deref_mut() {
-            // While the loop spins on the deadline: the model is evaluated
-            // once at the last step's state and inputs (the step evaluates
-            // it again at its own, so nothing depends on it) and the
-            // recording's ring is warmed, so that the step starts with its
-            // code and data in the cache.
-            c.wait_for_cycle_then(|| {
-                let _ = sim.evaluate();
-                if let Some(s) = sink.as_deref_mut().filter(|_| record) {
-                    s.prepare();
+    let reason = if let Some(r) = early {
+        r
+    } else {
+        loop {
+            let record = run.record_steps.records(steps);
+            if let Some(c) = coupling.as_deref_mut() {
+                // While the loop spins on the deadline: the model is evaluated
+                // once at the last step's state and inputs (the step evaluates
+                // it again at its own, so nothing depends on it) and the
+                // recording's ring is warmed, so that the step starts with its
+                // code and data in the cache.
+                c.wait_for_cycle_then(|| {
+                    let _ = sim.evaluate();
+                    if let Some(s) = sink.as_deref_mut().filter(|_| record) {
+                        s.prepare();
+                    }
+                });
+            }
+            let started = Mark::now(sink.as_deref());
+            if let Some(c) = coupling.as_deref_mut() {
+                let s = sim.state();
+                if let Err(stop) = rig_cycle(
+                    c,
+                    s.t,
+                    &s.q,
+                    &s.qd,
+                    &last_reaction,
+                    &mut sink,
+                    rig_topic,
+                    run.pacing,
+                    &mut rig_flags_before,
+                    record,
+                ) {
+                    break StopReason::Rig(stop);
                 }
-            });
-        }
-        let started = Mark::now(sink.as_deref());
-        if let Some(c) = coupling.as_deref_mut() {
-            let s = sim.state();
-            if let Err(stop) = rig_cycle(c, s.t, &s.q, &s.qd, &last_reaction, &mut sink, rig_topic, run.pacing, &mut rig_flags_before, record) {
-                break StopReason::Rig(stop);
+                sim.set_measured(c.measured());
+                sim.applied_mut().copy_from_slice(c.applied());
             }
-            sim.set_measured(c.measured());
-            sim.applied_mut().copy_from_slice(c.applied());
-        }
-        if let Err(e) = sim.evaluate() {
-            rig_row_of_failed_step(&mut sink, coupling.as_deref(), run.pacing, rig_topic, sim.state().t, record);
-            break StopReason::DynamicsFailed(e);
-        }
-        let t = sim.state().t;
-        // The recording's own work starts here: with a rig the outputs and
-        // reactions are needed for the next command, without one only for
-        // the records.
-        let timed = sink.is_some() && run.time_recording;
-        let mut recording_started = (timed && coupling.is_none()).then(|| Mark::now(sink.as_deref()));
-        if coupling.is_some() || (record && sink.is_some() && (reactions_topic.is_some() || outputs_topic.is_some())) {
-            sim.evaluate_outputs();
-            // Forward dynamics has no muscle activations: the muscles
-            // are passive; the loops carry the forward multipliers.
-            multipliers.copy_from_slice(sim.multipliers());
-            reactions.complete(model, sim.data_mut(), None, &passive, &multipliers);
-            last_reaction.copy_from_slice(reactions.measured());
-        }
-        if coupling.is_some() {
-            recording_started = timed.then(|| Mark::now(sink.as_deref()));
-        }
-        if let Some(sink) = sink.as_deref_mut().filter(|_| record) {
-            let s = sim.state();
-            let ns = time_ns(t);
-            push_parts(sink, run.pacing, TopicId(0), ns, &[&s.q, &s.qd, sim.accelerations(), &s.z]);
-            push(sink, run.pacing, applied_topic, ns, sim.applied());
-            if let Some(topic) = reactions_topic {
-                push(sink, run.pacing, topic, ns, reactions.measured());
+            if let Err(e) = sim.evaluate() {
+                rig_row_of_failed_step(
+                    &mut sink,
+                    coupling.as_deref(),
+                    run.pacing,
+                    rig_topic,
+                    sim.state().t,
+                    record,
+                );
+                break StopReason::DynamicsFailed(e);
             }
-            if let Some(topic) = outputs_topic {
-                push(sink, run.pacing, topic, ns, sim.data().slice(model.layout().all_outputs));
+            let t = sim.state().t;
+            // The recording's own work starts here: with a rig the outputs and
+            // reactions are needed for the next command, without one only for
+            // the records.
+            let timed = sink.is_some() && run.time_recording;
+            let mut recording_started =
+                (timed && coupling.is_none()).then(|| Mark::now(sink.as_deref()));
+            if coupling.is_some()
+                || (record
+                    && sink.is_some()
+                    && (reactions_topic.is_some() || outputs_topic.is_some()))
+            {
+                sim.evaluate_outputs();
+                // Forward dynamics has no muscle activations: the muscles
+                // are passive; the loops carry the forward multipliers.
+                multipliers.copy_from_slice(sim.multipliers());
+                reactions.complete(model, sim.data_mut(), None, &passive, &multipliers);
+                last_reaction.copy_from_slice(reactions.measured());
             }
-            if let Some(topic) = loops_topic {
-                push_parts(sink, run.pacing, topic, ns, &[sim.multipliers(), model.loop_residual(sim.data())]);
+            if coupling.is_some() {
+                recording_started = timed.then(|| Mark::now(sink.as_deref()));
             }
-            status[0] = last_step_ns * 1e-9;
-            status[1] = sim.constraint_error();
-            status[2] = if sink.dropped() > 0 { f64::from(flags::RECORD_DROPPED) } else { 0.0 };
-            push(sink, run.pacing, status_topic, ns, &status);
-            if let Some(c) = coupling.as_deref() {
-                push(sink, run.pacing, rig_topic, ns, c.record());
+            if let Some(sink) = sink.as_deref_mut().filter(|_| record) {
+                let s = sim.state();
+                let ns = time_ns(t);
+                push_parts(
+                    sink,
+                    run.pacing,
+                    TopicId(0),
+                    ns,
+                    &[&s.q, &s.qd, sim.accelerations(), &s.z],
+                );
+                push(sink, run.pacing, applied_topic, ns, sim.applied());
+                if let Some(topic) = reactions_topic {
+                    push(sink, run.pacing, topic, ns, reactions.measured());
+                }
+                if let Some(topic) = outputs_topic {
+                    push(
+                        sink,
+                        run.pacing,
+                        topic,
+                        ns,
+                        sim.data().slice(model.layout().all_outputs),
+                    );
+                }
+                if let Some(topic) = loops_topic {
+                    push_parts(
+                        sink,
+                        run.pacing,
+                        topic,
+                        ns,
+                        &[sim.multipliers(), model.loop_residual(sim.data())],
+                    );
+                }
+                status[0] = last_step_ns * 1e-9;
+                status[1] = sim.constraint_error();
+                status[2] = if sink.dropped() > 0 {
+                    f64::from(flags::RECORD_DROPPED)
+                } else {
+                    0.0
+                };
+                push(sink, run.pacing, status_topic, ns, &status);
+                if let Some(c) = coupling.as_deref() {
+                    push(sink, run.pacing, rig_topic, ns, c.record());
+                }
+            }
+            let recording_took =
+                recording_started.map(|m| m.until(Mark::now(sink.as_deref())).as_secs_f64() * 1e9);
+            // The state at t is evaluated and its records are queued.
+            progress.set(steps, t);
+            if steps >= steps_total {
+                break StopReason::Completed;
+            }
+            if stop.load(Ordering::Relaxed) {
+                break StopReason::Interrupted;
+            }
+            if let Err(e) = sim.advance(run.step) {
+                break StopReason::DynamicsFailed(e);
+            }
+            // The step count, not the accumulated time, decides the end: no
+            // round-off in t can add or lose a step.
+            steps += 1;
+            max_constraint_error = max_constraint_error.max(sim.constraint_error());
+            // Compute time: what the step took, less its waits for the writer.
+            last_step_ns = started.until(Mark::now(sink.as_deref())).as_secs_f64() * 1e9;
+            times.add(last_step_ns);
+            // Compared, the steps that record or not as the step before.
+            let settled = sink.is_some() && run.record_steps.settled(steps - 1);
+            if settled && !record {
+                unrecorded_times.add(last_step_ns);
+            }
+            if settled && record {
+                recorded_times.add(last_step_ns);
+            }
+            if let Some(took) = recording_took.filter(|_| settled && record) {
+                times_less_recording.add(last_step_ns - took);
+            }
+            // The step's records are queued: the writer takes them while the
+            // loop waits for the next cycle (after the step time is taken).
+            if run.pacing == Pacing::RealTime
+                && let Some(s) = sink.as_deref_mut().filter(|_| record)
+            {
+                s.nudge();
             }
         }
-        let recording_took = recording_started.map(|m| m.until(Mark::now(sink.as_deref())).as_secs_f64() * 1e9);
-        // The state at t is evaluated and its records are queued.
-        progress.set(steps, t);
-        if steps >= steps_total {
-            break StopReason::Completed;
-        }
-        if stop.load(Ordering::Relaxed) {
-            break StopReason::Interrupted;
-        }
-        if let Err(e) = sim.advance(run.step) {
-            break StopReason::DynamicsFailed(e);
-        }
-        // The step count, not the accumulated time, decides the end: no
-        // round-off in t can add or lose a step.
-        steps += 1;
-        max_constraint_error = max_constraint_error.max(sim.constraint_error());
-        // Compute time: what the step took, less its waits for the writer.
-        last_step_ns = started.until(Mark::now(sink.as_deref())).as_secs_f64() * 1e9;
-        times.add(last_step_ns);
-        // Compared, the steps that record or not as the step before.
-        let settled = sink.is_some() && run.record_steps.settled(steps - 1);
-        if settled && !record {
-            unrecorded_times.add(last_step_ns);
-        }
-        if settled && record {
-            recorded_times.add(last_step_ns);
-        }
-        if let Some(took) = recording_took.filter(|_| settled && record) {
-            times_less_recording.add(last_step_ns - took);
-        }
-        // The step's records are queued: the writer takes them while the
-        // loop waits for the next cycle (after the step time is taken).
-        if run.pacing == Pacing::RealTime
-            && let Some(s) = sink.as_deref_mut().filter(|_| record)
-        {
-            s.nudge();
-        }
-    } };
+    };
     let dropped_records = sink.as_deref().map_or(0, RecordSink::dropped);
     stop_event(&mut sink, sim.state().t, &reason);
     if let Some(c) = coupling.as_deref_mut() {

@@ -28,11 +28,31 @@ const CYCLES: usize = 5000;
 
 /// z̄ per cycle of the force-controlled loop with force time constant `tau`.
 fn run(tau: f64) -> Vec<f64> {
-    let robot = RobotConfig { force_time_constant: tau, ..RobotConfig::ideal() };
-    let params = vec![("stiffness".into(), K_RIG), ("damping".into(), C), ("rig_mass".into(), M)];
-    let rig = sim::create(SimKind::Oscillator, &SimOptions { robot, params, ..SimOptions::default() }).expect("sim");
+    let robot = RobotConfig {
+        force_time_constant: tau,
+        ..RobotConfig::ideal()
+    };
+    let params = vec![
+        ("stiffness".into(), K_RIG),
+        ("damping".into(), C),
+        ("rig_mass".into(), M),
+    ];
+    let rig = sim::create(
+        SimKind::Oscillator,
+        &SimOptions {
+            robot,
+            params,
+            ..SimOptions::default()
+        },
+    )
+    .expect("sim");
     let binding = RigBinding {
-        setup: RigSetup { cycle: T, position: vec![], force: vec![Channel::new("z", "m")], torque_feedback: false },
+        setup: RigSetup {
+            cycle: T,
+            position: vec![],
+            force: vec![Channel::new("z", "m")],
+            torque_feedback: false,
+        },
         position: vec![],
         force: vec![0],
         dislocation: None,
@@ -82,7 +102,11 @@ fn force_controlled_oscillator_against_the_closed_form() {
     // constants 2m/c of the step response).
     let z = run(0.0);
     let held = z[(RELEASE / T) as usize - 1];
-    assert!((held + F0 / k).abs() < 0.01 * F0 / k, "static deflection {held} vs {}", -F0 / k);
+    assert!(
+        (held + F0 / k).abs() < 0.01 * F0 / k,
+        "static deflection {held} vs {}",
+        -F0 / k
+    );
     let (c0, w0, first0) = fit(&z);
     // Ideal robot: the closed form within the loop's discretisation (the
     // model's spring held over a cycle, −k_m T/2, and the rig's own
@@ -95,8 +119,17 @@ fn force_controlled_oscillator_against_the_closed_form() {
         let (c_tau, w_tau, first) = fit(&run(tau));
         let expected = c0 - K_MODEL * tau;
         assert!(c_tau < c0, "τ_f = {tau}: damping {c_tau} not below {c0}");
-        assert!((c_tau - expected).abs() < 0.25 * K_MODEL * tau, "τ_f = {tau}: c_eff {c_tau} vs {expected}");
-        assert!((w_tau / w_closed - 1.0).abs() < 0.02, "τ_f = {tau}: ω {w_tau} vs {w_closed}");
-        assert!(first > first0, "τ_f = {tau}: the first peak comes later ({first} vs {first0})");
+        assert!(
+            (c_tau - expected).abs() < 0.25 * K_MODEL * tau,
+            "τ_f = {tau}: c_eff {c_tau} vs {expected}"
+        );
+        assert!(
+            (w_tau / w_closed - 1.0).abs() < 0.02,
+            "τ_f = {tau}: ω {w_tau} vs {w_closed}"
+        );
+        assert!(
+            first > first0,
+            "τ_f = {tau}: the first peak comes later ({first} vs {first0})"
+        );
     }
 }

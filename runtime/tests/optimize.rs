@@ -439,7 +439,10 @@ fn active_bounds_match_clarabel() {
         most_iterations <= 30,
         "cold solves took up to {most_iterations} iterations"
     );
-    assert_eq!(loose_cases, 0, "solved problems agree with Clarabel to 1e-8");
+    assert_eq!(
+        loose_cases, 0,
+        "solved problems agree with Clarabel to 1e-8"
+    );
 }
 
 /// A motion: R and the demanded torques drift smoothly at 1 kHz (moment

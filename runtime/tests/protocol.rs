@@ -10,14 +10,27 @@ use hilc_runtime::rig::{Channel, Command, Measurement, RigSetup, StopCode};
 use proptest::prelude::*;
 
 fn env() -> Envelope {
-    Envelope { session: 0x1122_3344_5566_7788, sequence: 42, model_time: 0.125, timestamp_ns: 987_654_321 }
+    Envelope {
+        session: 0x1122_3344_5566_7788,
+        sequence: 42,
+        model_time: 0.125,
+        timestamp_ns: 987_654_321,
+    }
 }
 
 fn hip_setup(torque_feedback: bool) -> RigSetup {
     RigSetup {
         cycle: 0.004,
-        position: vec![Channel::new("hip_flexion", "rad"), Channel::new("hip_adduction", "rad"), Channel::new("hip_rotation", "rad")],
-        force: vec![Channel::new("head_x", "m"), Channel::new("head_y", "m"), Channel::new("head_z", "m")],
+        position: vec![
+            Channel::new("hip_flexion", "rad"),
+            Channel::new("hip_adduction", "rad"),
+            Channel::new("hip_rotation", "rad"),
+        ],
+        force: vec![
+            Channel::new("head_x", "m"),
+            Channel::new("head_y", "m"),
+            Channel::new("head_z", "m"),
+        ],
         torque_feedback,
     }
 }
@@ -61,7 +74,10 @@ fn reseal(packet: &mut [u8]) {
 #[test]
 fn crc32_check_value() {
     assert_eq!(crc32(b"123456789"), 0xCBF4_3926);
-    assert_eq!(crc32(b"The quick brown fox jumps over the lazy dog"), 0x414F_A339);
+    assert_eq!(
+        crc32(b"The quick brown fox jumps over the lazy dog"),
+        0x414F_A339
+    );
 }
 
 #[test]
@@ -71,10 +87,19 @@ fn command_round_trip_and_layout() {
     assert_eq!(bytes.len(), packet_len(command_payload_len(3, 3)));
     assert_eq!(&bytes[0..4], b"HILC");
     assert_eq!(u16::from_le_bytes([bytes[4], bytes[5]]), 1);
-    assert_eq!(u16::from_le_bytes([bytes[6], bytes[7]]), MessageType::Command as u16);
+    assert_eq!(
+        u16::from_le_bytes([bytes[6], bytes[7]]),
+        MessageType::Command as u16
+    );
     let p = decode_packet(&bytes).unwrap();
     assert_eq!(p.header.kind, MessageType::Command);
-    assert_eq!(p.header.envelope, Envelope { model_time: c.time, ..env() });
+    assert_eq!(
+        p.header.envelope,
+        Envelope {
+            model_time: c.time,
+            ..env()
+        }
+    );
     let mut d = Command::new(&hip_setup(false));
     decode_command(&p, &mut d).unwrap();
     assert_eq!(d, c);
@@ -96,15 +121,30 @@ fn handshake_messages_round_trip() {
     for tf in [false, true] {
         let setup = hip_setup(tf);
         let bytes = encode(|b| encode_hello(b, &env(), &setup));
-        assert_eq!(decode_hello(&decode_packet(&bytes).unwrap()).unwrap(), setup);
+        assert_eq!(
+            decode_hello(&decode_packet(&bytes).unwrap()).unwrap(),
+            setup
+        );
     }
-    let a = Accept { cycle: 0.001, positions: 3, forces: 3, torques: 0, rig_name: "sim:thr — bench 2" };
+    let a = Accept {
+        cycle: 0.001,
+        positions: 3,
+        forces: 3,
+        torques: 0,
+        rig_name: "sim:thr — bench 2",
+    };
     let bytes = encode(|b| encode_accept(b, &env(), &a));
     assert_eq!(decode_accept(&decode_packet(&bytes).unwrap()).unwrap(), a);
     let bytes = encode(|b| encode_reject(b, &env(), "no force channel `head_w`"));
-    assert_eq!(decode_reject(&decode_packet(&bytes).unwrap()).unwrap(), "no force channel `head_w`");
+    assert_eq!(
+        decode_reject(&decode_packet(&bytes).unwrap()).unwrap(),
+        "no force channel `head_w`"
+    );
     let bytes = encode(|b| encode_stop(b, &env(), StopCode::Dislocation, "head out of the cup"));
-    assert_eq!(decode_stop(&decode_packet(&bytes).unwrap()).unwrap(), (StopCode::Dislocation, "head out of the cup"));
+    assert_eq!(
+        decode_stop(&decode_packet(&bytes).unwrap()).unwrap(),
+        (StopCode::Dislocation, "head out of the cup")
+    );
     let bytes = encode(|b| encode_heartbeat(b, &env()));
     assert_eq!(bytes.len(), 48);
     decode_heartbeat(&decode_packet(&bytes).unwrap()).unwrap();
@@ -122,8 +162,14 @@ fn every_refusal_has_its_kind() {
     let c = sample_command();
     let good = encode(|b| encode_command(b, &env(), &c));
 
-    assert_eq!(decode_packet(&good[..47]).unwrap_err(), DecodeError::TooShort { len: 47 });
-    assert_eq!(decode_packet(&[]).unwrap_err(), DecodeError::TooShort { len: 0 });
+    assert_eq!(
+        decode_packet(&good[..47]).unwrap_err(),
+        DecodeError::TooShort { len: 47 }
+    );
+    assert_eq!(
+        decode_packet(&[]).unwrap_err(),
+        DecodeError::TooShort { len: 0 }
+    );
 
     let mut p = good.clone();
     p[0] = b'X';
@@ -131,44 +177,81 @@ fn every_refusal_has_its_kind() {
 
     let mut p = good.clone();
     p[4] = 2;
-    assert_eq!(decode_packet(&p).unwrap_err(), DecodeError::BadVersion { version: 2 });
+    assert_eq!(
+        decode_packet(&p).unwrap_err(),
+        DecodeError::BadVersion { version: 2 }
+    );
 
     let mut p = good.clone();
     p.pop();
-    assert!(matches!(decode_packet(&p).unwrap_err(), DecodeError::BadLength { declared: 84, .. }));
+    assert!(matches!(
+        decode_packet(&p).unwrap_err(),
+        DecodeError::BadLength { declared: 84, .. }
+    ));
     let mut p = good.clone();
     p.push(0);
-    assert!(matches!(decode_packet(&p).unwrap_err(), DecodeError::BadLength { .. }));
+    assert!(matches!(
+        decode_packet(&p).unwrap_err(),
+        DecodeError::BadLength { .. }
+    ));
 
     let mut p = good.clone();
     p[60] ^= 0x40;
-    assert!(matches!(decode_packet(&p).unwrap_err(), DecodeError::BadCrc { .. }));
+    assert!(matches!(
+        decode_packet(&p).unwrap_err(),
+        DecodeError::BadCrc { .. }
+    ));
     let mut p = good.clone();
     let last = p.len() - 1;
     p[last] ^= 1;
-    assert!(matches!(decode_packet(&p).unwrap_err(), DecodeError::BadCrc { .. }));
+    assert!(matches!(
+        decode_packet(&p).unwrap_err(),
+        DecodeError::BadCrc { .. }
+    ));
 
     let mut p = good.clone();
     p[6] = 99;
     reseal(&mut p);
-    assert_eq!(decode_packet(&p).unwrap_err(), DecodeError::UnknownType { code: 99 });
+    assert_eq!(
+        decode_packet(&p).unwrap_err(),
+        DecodeError::UnknownType { code: 99 }
+    );
 
     let mut p = good.clone();
     p[24..32].copy_from_slice(&f64::NAN.to_bits().to_le_bytes());
     reseal(&mut p);
-    assert_eq!(decode_packet(&p).unwrap_err(), DecodeError::NonFinite { field: "model time" });
+    assert_eq!(
+        decode_packet(&p).unwrap_err(),
+        DecodeError::NonFinite {
+            field: "model time"
+        }
+    );
 
     let packet = decode_packet(&good).unwrap();
     let mut m = Measurement::new(&hip_setup(false));
     assert_eq!(
         decode_measurement(&packet, &mut m).unwrap_err(),
-        DecodeError::UnexpectedType { expected: MessageType::Measurement, found: MessageType::Command }
+        DecodeError::UnexpectedType {
+            expected: MessageType::Measurement,
+            found: MessageType::Command
+        }
     );
 
     // a session with other channel counts
-    let mut narrow = Command { positions: vec![0.0; 2], rates: vec![0.0; 2], forces: vec![0.0; 3], ..sample_command() };
+    let mut narrow = Command {
+        positions: vec![0.0; 2],
+        rates: vec![0.0; 2],
+        forces: vec![0.0; 3],
+        ..sample_command()
+    };
     let before = narrow.clone();
-    assert_eq!(decode_command(&packet, &mut narrow).unwrap_err(), DecodeError::WrongCounts { expected: 68, found: 84 });
+    assert_eq!(
+        decode_command(&packet, &mut narrow).unwrap_err(),
+        DecodeError::WrongCounts {
+            expected: 68,
+            found: 84
+        }
+    );
     assert_eq!(narrow, before, "untouched on error");
 
     // a non-finite force: refused, and nothing written
@@ -178,7 +261,10 @@ fn every_refusal_has_its_kind() {
     reseal(&mut p);
     let mut d = Command::new(&hip_setup(false));
     let before = d.clone();
-    assert_eq!(decode_command(&decode_packet(&p).unwrap(), &mut d).unwrap_err(), DecodeError::NonFinite { field: "forces" });
+    assert_eq!(
+        decode_command(&decode_packet(&p).unwrap(), &mut d).unwrap_err(),
+        DecodeError::NonFinite { field: "forces" }
+    );
     assert_eq!(d, before);
 
     // a non-finite displacement
@@ -189,7 +275,9 @@ fn every_refusal_has_its_kind() {
     let mut d = Measurement::new(&hip_setup(false));
     assert_eq!(
         decode_measurement(&decode_packet(&p).unwrap(), &mut d).unwrap_err(),
-        DecodeError::NonFinite { field: "displacements" }
+        DecodeError::NonFinite {
+            field: "displacements"
+        }
     );
 }
 
@@ -199,19 +287,30 @@ fn malformed_handshake_payloads_are_refused() {
     let mut p = encode(|b| encode_stop(b, &env(), StopCode::Completed, "done"));
     p[HEADER_LEN] = 77;
     reseal(&mut p);
-    assert_eq!(decode_stop(&decode_packet(&p).unwrap()).unwrap_err(), DecodeError::BadPayload { what: "unknown stop code" });
+    assert_eq!(
+        decode_stop(&decode_packet(&p).unwrap()).unwrap_err(),
+        DecodeError::BadPayload {
+            what: "unknown stop code"
+        }
+    );
 
     // a reason that is not UTF-8
     let mut p = encode(|b| encode_reject(b, &env(), "ab"));
     p[HEADER_LEN + 2] = 0xFF;
     reseal(&mut p);
-    assert_eq!(decode_reject(&decode_packet(&p).unwrap()).unwrap_err(), DecodeError::BadText { field: "reason" });
+    assert_eq!(
+        decode_reject(&decode_packet(&p).unwrap()).unwrap_err(),
+        DecodeError::BadText { field: "reason" }
+    );
 
     // a text length running past the payload
     let mut p = encode(|b| encode_reject(b, &env(), "ab"));
     p[HEADER_LEN] = 200;
     reseal(&mut p);
-    assert_eq!(decode_reject(&decode_packet(&p).unwrap()).unwrap_err(), DecodeError::BadPayload { what: "cut short" });
+    assert_eq!(
+        decode_reject(&decode_packet(&p).unwrap()).unwrap_err(),
+        DecodeError::BadPayload { what: "cut short" }
+    );
 
     // torque channels that are not the position channels
     let mut setup = hip_setup(true);
@@ -220,38 +319,75 @@ fn malformed_handshake_payloads_are_refused() {
     let pos = p[..at].iter().rposition(|&b| b == b'n').unwrap();
     p[pos] = b'N';
     reseal(&mut p);
-    assert!(matches!(decode_hello(&decode_packet(&p).unwrap()).unwrap_err(), DecodeError::BadPayload { .. }));
+    assert!(matches!(
+        decode_hello(&decode_packet(&p).unwrap()).unwrap_err(),
+        DecodeError::BadPayload { .. }
+    ));
 
     // an empty channel name, a non-positive cycle: refused when encoding
     setup.force[0].name.clear();
-    assert!(matches!(encode_hello(&mut [0; 2048], &env(), &setup), Err(EncodeError::BadValue { .. })));
-    let setup = RigSetup { cycle: 0.0, ..hip_setup(false) };
-    assert!(matches!(encode_hello(&mut [0; 2048], &env(), &setup), Err(EncodeError::BadValue { .. })));
+    assert!(matches!(
+        encode_hello(&mut [0; 2048], &env(), &setup),
+        Err(EncodeError::BadValue { .. })
+    ));
+    let setup = RigSetup {
+        cycle: 0.0,
+        ..hip_setup(false)
+    };
+    assert!(matches!(
+        encode_hello(&mut [0; 2048], &env(), &setup),
+        Err(EncodeError::BadValue { .. })
+    ));
 }
 
 #[test]
 fn encoding_refuses_what_a_receiver_would_refuse() {
     let mut c = sample_command();
-    assert_eq!(encode_command(&mut [0; 100], &env(), &c), Err(EncodeError::BufferTooSmall { needed: 132 }));
+    assert_eq!(
+        encode_command(&mut [0; 100], &env(), &c),
+        Err(EncodeError::BufferTooSmall { needed: 132 })
+    );
     c.rates[1] = f64::NAN;
-    assert_eq!(encode_command(&mut [0; 200], &env(), &c), Err(EncodeError::NonFinite { field: "rates" }));
+    assert_eq!(
+        encode_command(&mut [0; 200], &env(), &c),
+        Err(EncodeError::NonFinite { field: "rates" })
+    );
     c.rates.pop();
-    assert!(matches!(encode_command(&mut [0; 200], &env(), &c), Err(EncodeError::BadValue { .. })));
+    assert!(matches!(
+        encode_command(&mut [0; 200], &env(), &c),
+        Err(EncodeError::BadValue { .. })
+    ));
     let mut m = sample_measurement();
     m.time = f64::INFINITY;
-    assert_eq!(encode_measurement(&mut [0; 200], &env(), &m), Err(EncodeError::NonFinite { field: "rig time" }));
+    assert_eq!(
+        encode_measurement(&mut [0; 200], &env(), &m),
+        Err(EncodeError::NonFinite { field: "rig time" })
+    );
     let long = "x".repeat(MAX_TEXT + 1);
-    assert!(matches!(encode_reject(&mut [0; 2048], &env(), &long), Err(EncodeError::BadValue { .. })));
+    assert!(matches!(
+        encode_reject(&mut [0; 2048], &env(), &long),
+        Err(EncodeError::BadValue { .. })
+    ));
 }
 
 #[test]
 fn error_texts_say_what_was_expected() {
-    assert_eq!(DecodeError::BadVersion { version: 7 }.to_string(), "unsupported protocol version: expected 1, found 7");
     assert_eq!(
-        DecodeError::WrongCounts { expected: 68, found: 84 }.to_string(),
+        DecodeError::BadVersion { version: 7 }.to_string(),
+        "unsupported protocol version: expected 1, found 7"
+    );
+    assert_eq!(
+        DecodeError::WrongCounts {
+            expected: 68,
+            found: 84
+        }
+        .to_string(),
         "payload does not match the session's channel counts: expected 68 bytes, found 84"
     );
-    assert_eq!(DecodeError::TooShort { len: 3 }.to_string(), "packet too short: expected at least 48 bytes, found 3");
+    assert_eq!(
+        DecodeError::TooShort { len: 3 }.to_string(),
+        "packet too short: expected at least 48 bytes, found 3"
+    );
 }
 
 // ------------------------------------------------------------- the document
@@ -259,7 +395,12 @@ fn error_texts_say_what_was_expected() {
 /// The example of `docs/protocol.md`: the command of [`sample_command`] in a
 /// session of three position and three force channels.
 fn example_packet() -> Vec<u8> {
-    let env = Envelope { session: 0x1122_3344_5566_7788, sequence: 1001, model_time: 0.0, timestamp_ns: 4_000_123_456 };
+    let env = Envelope {
+        session: 0x1122_3344_5566_7788,
+        sequence: 1001,
+        model_time: 0.0,
+        timestamp_ns: 4_000_123_456,
+    };
     encode(|b| encode_command(b, &env, &sample_command()))
 }
 
@@ -315,7 +456,10 @@ fn the_documented_example_is_what_the_code_sends() {
 // ------------------------------------------------------------- properties
 
 fn cases() -> u32 {
-    std::env::var("HILC_FUZZ_CASES").ok().and_then(|s| s.parse().ok()).unwrap_or(512)
+    std::env::var("HILC_FUZZ_CASES")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(512)
 }
 
 fn finite() -> impl Strategy<Value = f64> {
@@ -323,8 +467,14 @@ fn finite() -> impl Strategy<Value = f64> {
 }
 
 fn envelope() -> impl Strategy<Value = Envelope> {
-    (any::<u64>(), any::<u64>(), finite(), any::<u64>())
-        .prop_map(|(session, sequence, model_time, timestamp_ns)| Envelope { session, sequence, model_time, timestamp_ns })
+    (any::<u64>(), any::<u64>(), finite(), any::<u64>()).prop_map(
+        |(session, sequence, model_time, timestamp_ns)| Envelope {
+            session,
+            sequence,
+            model_time,
+            timestamp_ns,
+        },
+    )
 }
 
 fn command() -> impl Strategy<Value = Command> {
@@ -337,15 +487,35 @@ fn command() -> impl Strategy<Value = Command> {
             prop::collection::vec(finite(), m),
             any::<u32>(),
         )
-            .prop_map(|(tick, time, positions, rates, forces, flags)| Command { tick, time, positions, rates, forces, flags })
+            .prop_map(|(tick, time, positions, rates, forces, flags)| Command {
+                tick,
+                time,
+                positions,
+                rates,
+                forces,
+                flags,
+            })
     })
 }
 
 fn measurement() -> impl Strategy<Value = Measurement> {
     (0usize..8, 0usize..8).prop_flat_map(|(n, m)| {
-        (any::<u64>(), finite(), prop::collection::vec(finite(), m), prop::collection::vec(finite(), n), any::<u32>()).prop_map(
-            |(tick_echo, time, displacements, torques, status)| Measurement { tick_echo, time, displacements, torques, status },
+        (
+            any::<u64>(),
+            finite(),
+            prop::collection::vec(finite(), m),
+            prop::collection::vec(finite(), n),
+            any::<u32>(),
         )
+            .prop_map(
+                |(tick_echo, time, displacements, torques, status)| Measurement {
+                    tick_echo,
+                    time,
+                    displacements,
+                    torques,
+                    status,
+                },
+            )
     })
 }
 
@@ -375,10 +545,27 @@ fn valid_packet() -> impl Strategy<Value = Vec<u8>> {
         (envelope(), measurement()).prop_map(|(e, m)| encode(|b| encode_measurement(b, &e, &m))),
         (envelope(), setup()).prop_map(|(e, s)| encode(|b| encode_hello(b, &e, &s))),
         (envelope(), text(), 0u16..5).prop_map(|(e, name, k)| {
-            encode(|b| encode_accept(b, &e, &Accept { cycle: 0.001, positions: k, forces: k, torques: 0, rig_name: &name }))
+            encode(|b| {
+                encode_accept(
+                    b,
+                    &e,
+                    &Accept {
+                        cycle: 0.001,
+                        positions: k,
+                        forces: k,
+                        torques: 0,
+                        rig_name: &name,
+                    },
+                )
+            })
         }),
         (envelope(), text()).prop_map(|(e, t)| encode(|b| encode_reject(b, &e, &t))),
-        (envelope(), 0u16..6, text()).prop_map(|(e, c, t)| encode(|b| encode_stop(b, &e, StopCode::from_u16(c).unwrap(), &t))),
+        (envelope(), 0u16..6, text()).prop_map(|(e, c, t)| encode(|b| encode_stop(
+            b,
+            &e,
+            StopCode::from_u16(c).unwrap(),
+            &t
+        ))),
         envelope().prop_map(|e| encode(|b| encode_heartbeat(b, &e))),
     ]
 }
@@ -386,7 +573,9 @@ fn valid_packet() -> impl Strategy<Value = Vec<u8>> {
 /// Runs every decoder that applies; returns whether the whole packet was
 /// accepted by the decoder of its type (for channel counts 3/3).
 fn decode_everything(bytes: &[u8]) -> bool {
-    let Ok(p) = decode_packet(bytes) else { return false };
+    let Ok(p) = decode_packet(bytes) else {
+        return false;
+    };
     let setup = hip_setup(true);
     let mut c = Command::new(&setup);
     let mut m = Measurement::new(&setup);
@@ -542,7 +731,11 @@ fn the_crc_table_matches_the_bitwise_definition() {
         for &b in bytes {
             c ^= u32::from(b);
             for _ in 0..8 {
-                c = if c & 1 != 0 { (c >> 1) ^ 0xEDB8_8320 } else { c >> 1 };
+                c = if c & 1 != 0 {
+                    (c >> 1) ^ 0xEDB8_8320
+                } else {
+                    c >> 1
+                };
             }
         }
         !c
@@ -557,6 +750,10 @@ fn the_crc_table_matches_the_bitwise_definition() {
         })
         .collect();
     for len in [0, 1, 2, 7, 64, 1000, 4096] {
-        assert_eq!(protocol::crc32(&data[..len]), bitwise(&data[..len]), "length {len}");
+        assert_eq!(
+            protocol::crc32(&data[..len]),
+            bitwise(&data[..len]),
+            "length {len}"
+        );
     }
 }

@@ -6,7 +6,9 @@
 
 use hilc_runtime::rig::protocol::{self, Envelope};
 use hilc_runtime::rig::udp::{ServeOptions, UdpRig, UdpRigOptions, serve};
-use hilc_runtime::rig::{Channel, Command, Exchange, Measurement, Rig, RigError, RigSetup, StopCode};
+use hilc_runtime::rig::{
+    Channel, Command, Exchange, Measurement, Rig, RigError, RigSetup, StopCode,
+};
 use hilc_tests::alloc::{Counting, allocations_in};
 use std::net::UdpSocket;
 use std::sync::atomic::AtomicBool;
@@ -45,7 +47,9 @@ impl Rig for Echo {
 fn setup() -> RigSetup {
     RigSetup {
         cycle: 0.001,
-        position: (0..3).map(|i| Channel::new(format!("q{i}"), "rad")).collect(),
+        position: (0..3)
+            .map(|i| Channel::new(format!("q{i}"), "rad"))
+            .collect(),
         force: (0..3).map(|i| Channel::new(format!("z{i}"), "m")).collect(),
         torque_feedback: true,
     }
@@ -69,7 +73,12 @@ fn encoding_and_decoding_allocate_nothing() {
         for tick in 0..1000u64 {
             c.tick = tick;
             c.positions[0] = tick as f64;
-            let env = Envelope { session: 1, sequence: tick, model_time: 0.0, timestamp_ns: tick };
+            let env = Envelope {
+                session: 1,
+                sequence: tick,
+                model_time: 0.0,
+                timestamp_ns: tick,
+            };
             let len = protocol::encode_command(&mut buf, &env, &c).unwrap();
             let p = protocol::decode_packet(&buf[..len]).unwrap();
             protocol::decode_command(&p, &mut c).unwrap();
@@ -90,10 +99,17 @@ fn exchange_allocates_nothing() {
     let addr = socket.local_addr().unwrap();
     let server = std::thread::spawn(move || {
         let stop = AtomicBool::new(false);
-        let options = ServeOptions { max_sessions: Some(1), ..ServeOptions::default() };
+        let options = ServeOptions {
+            max_sessions: Some(1),
+            ..ServeOptions::default()
+        };
         serve(socket, Box::new(Echo), options, &stop)
     });
-    let options = UdpRigOptions { reply_timeout: Some(Duration::from_millis(2)), lost_after: Duration::from_millis(100), ..UdpRigOptions::default() };
+    let options = UdpRigOptions {
+        reply_timeout: Some(Duration::from_millis(2)),
+        lost_after: Duration::from_millis(100),
+        ..UdpRigOptions::default()
+    };
     let mut rig = UdpRig::new(addr, options);
     rig.connect(&setup()).unwrap();
     let s = setup();
@@ -133,13 +149,22 @@ fn serve_allocations(commands: u64) -> u64 {
     let addr = socket.local_addr().unwrap();
     let server = std::thread::spawn(move || {
         let stop = AtomicBool::new(false);
-        let options = ServeOptions { max_sessions: Some(1), ..ServeOptions::default() };
+        let options = ServeOptions {
+            max_sessions: Some(1),
+            ..ServeOptions::default()
+        };
         let rig: Box<dyn Rig> = Box::new(Echo);
         allocations_in(|| {
             serve(socket, rig, options, &stop).unwrap();
         })
     });
-    let mut rig = UdpRig::new(addr, UdpRigOptions { reply_timeout: Some(Duration::from_millis(2)), ..UdpRigOptions::default() });
+    let mut rig = UdpRig::new(
+        addr,
+        UdpRigOptions {
+            reply_timeout: Some(Duration::from_millis(2)),
+            ..UdpRigOptions::default()
+        },
+    );
     rig.connect(&setup()).unwrap();
     let s = setup();
     let (mut c, mut m) = (Command::new(&s), Measurement::new(&s));
@@ -156,4 +181,3 @@ fn serving_a_command_allocates_nothing() {
     let long = serve_allocations(1000);
     assert_eq!(short, long, "allocations grow with the commands served");
 }
-

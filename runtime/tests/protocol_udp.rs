@@ -12,7 +12,10 @@
 
 use hilc_runtime::rig::protocol::{self, MessageType};
 use hilc_runtime::rig::udp::{ServeOptions, ServeSummary, UdpRig, UdpRigOptions, serve};
-use hilc_runtime::rig::{Channel, Command, Exchange, Measurement, Rig, RigCounters, RigError, RigSetup, StopCode, rig_status};
+use hilc_runtime::rig::{
+    Channel, Command, Exchange, Measurement, Rig, RigCounters, RigError, RigSetup, StopCode,
+    rig_status,
+};
 use std::collections::HashSet;
 use std::net::{SocketAddr, UdpSocket};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -38,7 +41,10 @@ impl Rig for EchoRig {
     }
     fn connect(&mut self, setup: &RigSetup) -> Result<(), RigError> {
         if self.refuse {
-            return Err(RigError::new(format!("echo rig: cannot serve {} force channels", setup.force.len())));
+            return Err(RigError::new(format!(
+                "echo rig: cannot serve {} force channels",
+                setup.force.len()
+            )));
         }
         Ok(())
     }
@@ -67,8 +73,16 @@ impl Rig for EchoRig {
 fn setup() -> RigSetup {
     RigSetup {
         cycle: 0.002,
-        position: vec![Channel::new("flexion", "rad"), Channel::new("adduction", "rad"), Channel::new("rotation", "rad")],
-        force: vec![Channel::new("x", "m"), Channel::new("y", "m"), Channel::new("z", "m")],
+        position: vec![
+            Channel::new("flexion", "rad"),
+            Channel::new("adduction", "rad"),
+            Channel::new("rotation", "rad"),
+        ],
+        force: vec![
+            Channel::new("x", "m"),
+            Channel::new("y", "m"),
+            Channel::new("z", "m"),
+        ],
         torque_feedback: true,
     }
 }
@@ -94,8 +108,14 @@ fn consistent(m: &Measurement) -> bool {
     let mut c = Command::new(&setup());
     command_for(m.tick_echo, &mut c);
     m.time.to_bits() == c.time.to_bits()
-        && m.displacements.iter().zip(&c.forces).all(|(d, f)| d.to_bits() == (f * 1e-6).to_bits())
-        && m.torques.iter().zip(&c.positions).all(|(t, p)| t.to_bits() == (-p).to_bits())
+        && m.displacements
+            .iter()
+            .zip(&c.forces)
+            .all(|(d, f)| d.to_bits() == (f * 1e-6).to_bits())
+        && m.torques
+            .iter()
+            .zip(&c.positions)
+            .all(|(t, p)| t.to_bits() == (-p).to_bits())
 }
 
 // ------------------------------------------------------------- the server
@@ -117,12 +137,19 @@ impl Server {
     }
     fn finish(self) -> ServeSummary {
         self.stop.store(true, Ordering::Relaxed);
-        self.handle.join().expect("the server does not panic").expect("the server's socket works")
+        self.handle
+            .join()
+            .expect("the server does not panic")
+            .expect("the server's socket works")
     }
 }
 
 fn serve_options() -> ServeOptions {
-    ServeOptions { session_timeout: Duration::from_secs(2), poll: Duration::from_millis(5), max_sessions: None }
+    ServeOptions {
+        session_timeout: Duration::from_secs(2),
+        poll: Duration::from_millis(5),
+        max_sessions: None,
+    }
 }
 
 fn client(addr: SocketAddr, reply_ms: u64) -> UdpRig {
@@ -156,7 +183,11 @@ fn run(rig: &mut UdpRig, ticks: std::ops::Range<u64>) -> Vec<Cycle> {
     for tick in ticks {
         command_for(tick, &mut c);
         let result = rig.exchange(&c, &mut m);
-        out.push(Cycle { tick, result, measurement: m.clone() });
+        out.push(Cycle {
+            tick,
+            result,
+            measurement: m.clone(),
+        });
         if result == Exchange::Lost {
             break;
         }
@@ -173,16 +204,32 @@ fn check_invariants(cycles: &[Cycle]) {
     for cy in cycles {
         match cy.result {
             Exchange::Fresh => {
-                assert!(consistent(&cy.measurement), "tick {}: a measurement not of one command", cy.tick);
-                assert!(cy.measurement.tick_echo <= cy.tick, "tick {}: echo from the future", cy.tick);
+                assert!(
+                    consistent(&cy.measurement),
+                    "tick {}: a measurement not of one command",
+                    cy.tick
+                );
+                assert!(
+                    cy.measurement.tick_echo <= cy.tick,
+                    "tick {}: echo from the future",
+                    cy.tick
+                );
                 if let Some(e) = last_echo {
-                    assert!(cy.measurement.tick_echo > e, "tick {}: stale or duplicate measurement applied", cy.tick);
+                    assert!(
+                        cy.measurement.tick_echo > e,
+                        "tick {}: stale or duplicate measurement applied",
+                        cy.tick
+                    );
                 }
                 last_echo = Some(cy.measurement.tick_echo);
             }
             Exchange::Late | Exchange::Lost => {
                 if let Some(prev) = last {
-                    assert_eq!(&cy.measurement, prev, "tick {}: a late cycle changed the measurement", cy.tick);
+                    assert_eq!(
+                        &cy.measurement, prev,
+                        "tick {}: a late cycle changed the measurement",
+                        cy.tick
+                    );
                 }
             }
         }
@@ -235,7 +282,12 @@ impl Proxy {
         let stop = Arc::new(AtomicBool::new(false));
         let client: Arc<Mutex<Option<SocketAddr>>> = Arc::default();
         let t1 = {
-            let (rx, tx, stop, client) = (front.try_clone().unwrap(), back.try_clone().unwrap(), stop.clone(), client.clone());
+            let (rx, tx, stop, client) = (
+                front.try_clone().unwrap(),
+                back.try_clone().unwrap(),
+                stop.clone(),
+                client.clone(),
+            );
             std::thread::spawn(move || {
                 forward(rx, tx, stop, to_server, move |from| {
                     *client.lock().unwrap() = Some(from);
@@ -245,9 +297,17 @@ impl Proxy {
         };
         let t2 = {
             let (stop, client) = (stop.clone(), client.clone());
-            std::thread::spawn(move || forward(back, front, stop, to_client, move |_| *client.lock().unwrap()))
+            std::thread::spawn(move || {
+                forward(back, front, stop, to_client, move |_| {
+                    *client.lock().unwrap()
+                })
+            })
         };
-        Proxy { addr, stop, threads: vec![t1, t2] }
+        Proxy {
+            addr,
+            stop,
+            threads: vec![t1, t2],
+        }
     }
 
     /// Stops forwarding and closes both sockets.
@@ -279,7 +339,9 @@ fn forward(
                 true
             }
         });
-        let Ok((len, from)) = rx.recv_from(&mut buf) else { continue };
+        let Ok((len, from)) = rx.recv_from(&mut buf) else {
+            continue;
+        };
         let Some(to) = dest(from) else { continue };
         for (delay, packet) in fault(buf[..len].to_vec()) {
             if delay.is_zero() {
@@ -308,7 +370,10 @@ impl Rng {
 }
 
 /// Drops packets of the ticks `pick` selects and records the ticks.
-fn drop_ticks(dropped: Arc<Mutex<HashSet<u64>>>, mut pick: impl FnMut(u64) -> bool + Send + 'static) -> Fault {
+fn drop_ticks(
+    dropped: Arc<Mutex<HashSet<u64>>>,
+    mut pick: impl FnMut(u64) -> bool + Send + 'static,
+) -> Fault {
     Box::new(move |p| match tick_of(&p) {
         Some(t) if pick(t) => {
             dropped.lock().unwrap().insert(t);
@@ -333,21 +398,38 @@ fn drops_only(counters: &RigCounters) -> bool {
 fn a_clean_link_is_bit_identical_to_the_rig_in_process() {
     let late_on: fn(u64) -> bool = |t| t % 97 == 13;
     let calls = Arc::new(AtomicU64::new(0));
-    let server = Server::start(EchoRig { calls: calls.clone(), late_on: Some(late_on), ..EchoRig::default() }, serve_options());
+    let server = Server::start(
+        EchoRig {
+            calls: calls.clone(),
+            late_on: Some(late_on),
+            ..EchoRig::default()
+        },
+        serve_options(),
+    );
     let mut remote = client(server.addr, 50);
     assert_eq!(remote.rig_name(), "echo");
-    let mut local = EchoRig { late_on: Some(late_on), ..EchoRig::default() };
+    let mut local = EchoRig {
+        late_on: Some(late_on),
+        ..EchoRig::default()
+    };
     local.connect(&setup()).unwrap();
 
     let s = setup();
-    let (mut c, mut m_remote, mut m_local) = (Command::new(&s), Measurement::new(&s), Measurement::new(&s));
+    let (mut c, mut m_remote, mut m_local) =
+        (Command::new(&s), Measurement::new(&s), Measurement::new(&s));
     for tick in 0..400 {
         command_for(tick, &mut c);
         let r = remote.exchange(&c, &mut m_remote);
         let l = local.exchange(&c, &mut m_local);
         assert_eq!(r, l, "tick {tick}");
         assert_eq!(m_remote, m_local, "tick {tick}");
-        let bits = |m: &Measurement| m.displacements.iter().chain(&m.torques).map(|x| x.to_bits()).collect::<Vec<_>>();
+        let bits = |m: &Measurement| {
+            m.displacements
+                .iter()
+                .chain(&m.torques)
+                .map(|x| x.to_bits())
+                .collect::<Vec<_>>()
+        };
         assert_eq!(bits(&m_remote), bits(&m_local), "tick {tick}");
     }
     let counters = remote.counters();
@@ -381,7 +463,11 @@ fn random_loss_makes_exactly_the_lost_cycles_late() {
     for cy in &cycles {
         if dropped.contains(&cy.tick) {
             assert_ne!(cy.result, Exchange::Lost);
-            assert!(!fresh_on_time(cy), "tick {}: its packet was dropped", cy.tick);
+            assert!(
+                !fresh_on_time(cy),
+                "tick {}: its packet was dropped",
+                cy.tick
+            );
         } else {
             assert!(fresh_on_time(cy), "tick {}: {:?}", cy.tick, cy.result);
         }
@@ -396,14 +482,21 @@ fn random_loss_makes_exactly_the_lost_cycles_late() {
 fn a_burst_of_loss_is_late_then_recovers() {
     let server = Server::start(EchoRig::default(), serve_options());
     let dropped = Arc::new(Mutex::new(HashSet::new()));
-    let proxy = Proxy::start(server.addr, pass(), drop_ticks(dropped.clone(), |t| (40..60).contains(&t)));
+    let proxy = Proxy::start(
+        server.addr,
+        pass(),
+        drop_ticks(dropped.clone(), |t| (40..60).contains(&t)),
+    );
     let mut rig = client(proxy.addr, 10);
     let cycles = run(&mut rig, 0..100);
     check_invariants(&cycles);
     for cy in &cycles {
         if (40..60).contains(&cy.tick) {
             assert_eq!(cy.result, Exchange::Late, "tick {}", cy.tick);
-            assert_eq!(cy.measurement.tick_echo, 39, "the last good measurement is held");
+            assert_eq!(
+                cy.measurement.tick_echo, 39,
+                "the last good measurement is held"
+            );
         } else {
             assert!(fresh_on_time(cy), "tick {}: {:?}", cy.tick, cy.result);
         }
@@ -430,12 +523,27 @@ fn delayed_measurements_are_applied_late_and_in_order_then_dropped_as_old() {
     check_invariants(&cycles);
     assert!(cycles[..20].iter().all(fresh_on_time));
     assert!(cycles[20..40].iter().all(|cy| !fresh_on_time(cy)));
-    let behind = cycles[20..42].iter().filter(|cy| cy.result == Exchange::Fresh && cy.measurement.tick_echo < cy.tick).count();
-    assert!(behind >= 5, "delayed answers are taken in later cycles ({behind})");
-    assert!(cycles[45..].iter().all(fresh_on_time), "on time again once the delay ends");
+    let behind = cycles[20..42]
+        .iter()
+        .filter(|cy| cy.result == Exchange::Fresh && cy.measurement.tick_echo < cy.tick)
+        .count();
+    assert!(
+        behind >= 5,
+        "delayed answers are taken in later cycles ({behind})"
+    );
+    assert!(
+        cycles[45..].iter().all(fresh_on_time),
+        "on time again once the delay ends"
+    );
     let counters = rig.counters();
-    assert!(counters.old_sequence >= 1, "answers overtaken by newer ones are dropped as old: {counters:?}");
-    assert_eq!(counters.bad_crc + counters.bad_length + counters.wrong_session + counters.stranger, 0);
+    assert!(
+        counters.old_sequence >= 1,
+        "answers overtaken by newer ones are dropped as old: {counters:?}"
+    );
+    assert_eq!(
+        counters.bad_crc + counters.bad_length + counters.wrong_session + counters.stranger,
+        0
+    );
     rig.disconnect(StopCode::Completed);
     proxy.close();
     server.finish();
@@ -461,8 +569,18 @@ fn reorder(pick: fn(u64) -> bool) -> Fault {
 #[test]
 fn reordered_packets_are_never_applied_after_newer_ones() {
     let calls = Arc::new(AtomicU64::new(0));
-    let server = Server::start(EchoRig { calls: calls.clone(), ..EchoRig::default() }, serve_options());
-    let proxy = Proxy::start(server.addr, reorder(|t| t % 10 == 3), reorder(|t| t % 10 == 7));
+    let server = Server::start(
+        EchoRig {
+            calls: calls.clone(),
+            ..EchoRig::default()
+        },
+        serve_options(),
+    );
+    let proxy = Proxy::start(
+        server.addr,
+        reorder(|t| t % 10 == 3),
+        reorder(|t| t % 10 == 7),
+    );
     let mut rig = client(proxy.addr, 10);
     let cycles = run(&mut rig, 0..100);
     check_invariants(&cycles);
@@ -480,16 +598,34 @@ fn reordered_packets_are_never_applied_after_newer_ones() {
     rig.disconnect(StopCode::Completed);
     proxy.close();
     let summary = server.finish();
-    assert_eq!(counters.old_sequence, 10, "measurements of ticks ≡ 7 mod 10 came after newer ones: {counters:?}");
-    assert_eq!(summary.counters.old_sequence, 10, "commands of ticks ≡ 3 mod 10 came after newer ones");
-    assert_eq!(calls.load(Ordering::Relaxed), 102 - 10, "an old command is never applied");
+    assert_eq!(
+        counters.old_sequence, 10,
+        "measurements of ticks ≡ 7 mod 10 came after newer ones: {counters:?}"
+    );
+    assert_eq!(
+        summary.counters.old_sequence, 10,
+        "commands of ticks ≡ 3 mod 10 came after newer ones"
+    );
+    assert_eq!(
+        calls.load(Ordering::Relaxed),
+        102 - 10,
+        "an old command is never applied"
+    );
 }
 
 #[test]
 fn duplicates_are_dropped_on_both_sides_and_never_applied_twice() {
     let calls = Arc::new(AtomicU64::new(0));
-    let server = Server::start(EchoRig { calls: calls.clone(), ..EchoRig::default() }, serve_options());
-    let twice = || -> Fault { Box::new(|p: Vec<u8>| vec![(Duration::ZERO, p.clone()), (Duration::ZERO, p)]) };
+    let server = Server::start(
+        EchoRig {
+            calls: calls.clone(),
+            ..EchoRig::default()
+        },
+        serve_options(),
+    );
+    let twice = || -> Fault {
+        Box::new(|p: Vec<u8>| vec![(Duration::ZERO, p.clone()), (Duration::ZERO, p)])
+    };
     let proxy = Proxy::start(server.addr, twice(), twice());
     let mut rig = client(proxy.addr, 20);
     let cycles = run(&mut rig, 0..120);
@@ -504,12 +640,24 @@ fn duplicates_are_dropped_on_both_sides_and_never_applied_twice() {
     // the accept is duplicated too (its copy has the same sequence number:
     // `old_sequence`)
     assert!(counters.old_sequence >= 120, "{counters:?}");
-    assert_eq!(counters.bad_crc + counters.bad_length + counters.wrong_session + counters.stranger, 0);
+    assert_eq!(
+        counters.bad_crc + counters.bad_length + counters.wrong_session + counters.stranger,
+        0
+    );
     // the hello and 121 commands twice; the stop's copy comes after the
     // session ended
-    assert_eq!(summary.counters.old_sequence, 1 + 121, "{:?}", summary.counters);
+    assert_eq!(
+        summary.counters.old_sequence,
+        1 + 121,
+        "{:?}",
+        summary.counters
+    );
     assert_eq!(summary.counters.wrong_session, 1, "{:?}", summary.counters);
-    assert_eq!(calls.load(Ordering::Relaxed), 121, "each command applied once");
+    assert_eq!(
+        calls.load(Ordering::Relaxed),
+        121,
+        "each command applied once"
+    );
 }
 
 /// Applies `change` to the packets of the ticks `pick` selects.
@@ -524,7 +672,13 @@ fn mangle(pick: fn(u64) -> bool, change: fn(&mut Vec<u8>)) -> Fault {
 
 fn run_mangled(to_server: Fault, to_client: Fault) -> (Vec<Cycle>, RigCounters, ServeSummary, u64) {
     let calls = Arc::new(AtomicU64::new(0));
-    let server = Server::start(EchoRig { calls: calls.clone(), ..EchoRig::default() }, serve_options());
+    let server = Server::start(
+        EchoRig {
+            calls: calls.clone(),
+            ..EchoRig::default()
+        },
+        serve_options(),
+    );
     let proxy = Proxy::start(server.addr, to_server, to_client);
     let mut rig = client(proxy.addr, 10);
     let cycles = run(&mut rig, 0..100);
@@ -544,9 +698,18 @@ fn corrupted_packets_fail_the_crc_and_their_cycles_are_late() {
     let flip: fn(&mut Vec<u8>) = |p| p[60] ^= 0x10;
     let (cycles, counters, summary, calls) = run_mangled(mangle(up, flip), mangle(down, flip));
     for cy in &cycles {
-        assert_eq!(fresh_on_time(cy), !(up(cy.tick) || down(cy.tick)), "tick {}: {:?}", cy.tick, cy.result);
+        assert_eq!(
+            fresh_on_time(cy),
+            !(up(cy.tick) || down(cy.tick)),
+            "tick {}: {:?}",
+            cy.tick,
+            cy.result
+        );
     }
-    let (n_up, n_down) = ((0..100).filter(|&t| up(t)).count() as u64, (0..100).filter(|&t| down(t)).count() as u64);
+    let (n_up, n_down) = (
+        (0..100).filter(|&t| up(t)).count() as u64,
+        (0..100).filter(|&t| down(t)).count() as u64,
+    );
     assert_eq!(summary.counters.bad_crc, n_up);
     // a corrupted command is not answered, so its measurement is never corrupted
     let n_down_answered = (0..100).filter(|&t| down(t) && !up(t)).count() as u64;
@@ -565,10 +728,21 @@ fn truncated_packets_are_refused_for_their_length() {
     };
     let (cycles, counters, summary, _) = run_mangled(mangle(up, cut), mangle(down, cut));
     for cy in &cycles {
-        assert_eq!(fresh_on_time(cy), !(up(cy.tick) || down(cy.tick)), "tick {}", cy.tick);
+        assert_eq!(
+            fresh_on_time(cy),
+            !(up(cy.tick) || down(cy.tick)),
+            "tick {}",
+            cy.tick
+        );
     }
-    assert_eq!(summary.counters.bad_length, (0..100).filter(|&t| up(t)).count() as u64);
-    assert_eq!(counters.bad_length, (0..100).filter(|&t| down(t) && !up(t)).count() as u64);
+    assert_eq!(
+        summary.counters.bad_length,
+        (0..100).filter(|&t| up(t)).count() as u64
+    );
+    assert_eq!(
+        counters.bad_length,
+        (0..100).filter(|&t| down(t) && !up(t)).count() as u64
+    );
 }
 
 #[test]
@@ -581,21 +755,37 @@ fn packets_of_another_session_are_dropped() {
     };
     let (cycles, counters, summary, calls) = run_mangled(mangle(up, other), mangle(down, other));
     for cy in &cycles {
-        assert_eq!(fresh_on_time(cy), !(up(cy.tick) || down(cy.tick)), "tick {}", cy.tick);
+        assert_eq!(
+            fresh_on_time(cy),
+            !(up(cy.tick) || down(cy.tick)),
+            "tick {}",
+            cy.tick
+        );
     }
     let n_up = (0..100).filter(|&t| up(t)).count() as u64;
     assert_eq!(summary.counters.wrong_session, n_up);
-    assert_eq!(counters.wrong_session, (0..100).filter(|&t| down(t) && !up(t)).count() as u64);
+    assert_eq!(
+        counters.wrong_session,
+        (0..100).filter(|&t| down(t) && !up(t)).count() as u64
+    );
     assert_eq!(calls, 100 - n_up);
 }
 
 #[test]
 fn strangers_are_dropped_and_a_second_model_is_told_the_rig_is_busy() {
     let calls = Arc::new(AtomicU64::new(0));
-    let server = Server::start(EchoRig { calls: calls.clone(), ..EchoRig::default() }, serve_options());
+    let server = Server::start(
+        EchoRig {
+            calls: calls.clone(),
+            ..EchoRig::default()
+        },
+        serve_options(),
+    );
     let mut rig = client(server.addr, 20);
     let stranger = UdpSocket::bind("127.0.0.1:0").unwrap();
-    stranger.set_read_timeout(Some(Duration::from_millis(500))).unwrap();
+    stranger
+        .set_read_timeout(Some(Duration::from_millis(500)))
+        .unwrap();
     let local = rig.local_addr().unwrap();
     let s = setup();
     let mut c = Command::new(&s);
@@ -604,7 +794,12 @@ fn strangers_are_dropped_and_a_second_model_is_told_the_rig_is_busy() {
     for tick in 0..60 {
         // a stranger sends a well-formed command of the session to the rig
         // and a well-formed measurement to the model, both "newer"
-        let env = protocol::Envelope { session: rig.session(), sequence: 1_000_000 + tick, model_time: 0.0, timestamp_ns: 0 };
+        let env = protocol::Envelope {
+            session: rig.session(),
+            sequence: 1_000_000 + tick,
+            model_time: 0.0,
+            timestamp_ns: 0,
+        };
         command_for(tick + 500, &mut c);
         let n = protocol::encode_command(&mut buf, &env, &c).unwrap();
         stranger.send_to(&buf[..n], server.addr).unwrap();
@@ -619,14 +814,24 @@ fn strangers_are_dropped_and_a_second_model_is_told_the_rig_is_busy() {
     assert!(cycles.iter().all(fresh_on_time));
 
     // a second model while the session is open
-    let mut second = UdpRig::new(server.addr, UdpRigOptions { connect_timeout: Duration::from_millis(500), ..UdpRigOptions::default() });
+    let mut second = UdpRig::new(
+        server.addr,
+        UdpRigOptions {
+            connect_timeout: Duration::from_millis(500),
+            ..UdpRigOptions::default()
+        },
+    );
     let err = second.connect(&setup()).unwrap_err();
     assert!(err.message.contains("refused the session: busy"), "{err}");
 
     rig.disconnect(StopCode::Completed);
     let summary = server.finish();
     assert_eq!(summary.counters.stranger, 60, "{:?}", summary.counters);
-    assert_eq!(calls.load(Ordering::Relaxed), 60, "no stranger's command applied");
+    assert_eq!(
+        calls.load(Ordering::Relaxed),
+        60,
+        "no stranger's command applied"
+    );
     // the model's socket is connected: the kernel drops strangers before
     // the model sees them, so nothing of theirs is counted or applied
     assert_eq!(rig.counters().stranger + rig.counters().old_sequence, 0);
@@ -634,16 +839,28 @@ fn strangers_are_dropped_and_a_second_model_is_told_the_rig_is_busy() {
 
 #[test]
 fn a_stop_from_the_rig_is_lost_at_once_and_for_good() {
-    let server = Server::start(EchoRig { lost_at: Some(50), ..EchoRig::default() }, serve_options());
+    let server = Server::start(
+        EchoRig {
+            lost_at: Some(50),
+            ..EchoRig::default()
+        },
+        serve_options(),
+    );
     let mut rig = client(server.addr, 500);
     let start = Instant::now();
     let cycles = run(&mut rig, 0..100);
-    assert!(start.elapsed() < Duration::from_millis(400), "a stop is not waited out");
+    assert!(
+        start.elapsed() < Duration::from_millis(400),
+        "a stop is not waited out"
+    );
     check_invariants(&cycles);
     assert_eq!(cycles.len(), 51);
     assert!(cycles[..50].iter().all(fresh_on_time));
     assert_eq!(cycles[50].result, Exchange::Lost);
-    assert_eq!(rig.stop_received(), Some((StopCode::RigLost, "the rig is lost")));
+    assert_eq!(
+        rig.stop_received(),
+        Some((StopCode::RigLost, "the rig is lost"))
+    );
     assert_eq!(run(&mut rig, 51..52)[0].result, Exchange::Lost);
     rig.disconnect(StopCode::RigLost);
     let summary = server.finish();
@@ -660,7 +877,10 @@ fn stopping_the_server_stops_the_session() {
     assert_eq!(summary.last_stop, Some(StopCode::Interrupted));
     let cycles = run(&mut rig, 20..30);
     assert_eq!(cycles.last().unwrap().result, Exchange::Lost);
-    assert_eq!(rig.stop_received().map(|s| s.0), Some(StopCode::Interrupted));
+    assert_eq!(
+        rig.stop_received().map(|s| s.0),
+        Some(StopCode::Interrupted)
+    );
 }
 
 #[test]
@@ -671,7 +891,11 @@ fn silence_is_lost_after_the_configured_time() {
     let lost_after = Duration::from_millis(100);
     let mut rig = UdpRig::new(
         proxy.addr,
-        UdpRigOptions { reply_timeout: Some(Duration::from_millis(5)), lost_after, ..UdpRigOptions::default() },
+        UdpRigOptions {
+            reply_timeout: Some(Duration::from_millis(5)),
+            lost_after,
+            ..UdpRigOptions::default()
+        },
     );
     rig.connect(&setup()).unwrap();
     let s = setup();
@@ -692,7 +916,10 @@ fn silence_is_lost_after_the_configured_time() {
     let (tick, after) = lost.expect("the rig is lost");
     assert!(tick > 30);
     assert!(after >= lost_after, "lost after {after:?}");
-    assert!(after < lost_after + Duration::from_millis(60), "lost only after {after:?}");
+    assert!(
+        after < lost_after + Duration::from_millis(60),
+        "lost only after {after:?}"
+    );
     rig.disconnect(StopCode::RigLost);
     proxy.close();
     // the server times the silent session out by itself
@@ -705,7 +932,11 @@ fn an_unreachable_rig_is_lost_at_once() {
     let proxy = Proxy::start(server.addr, pass(), pass());
     let mut rig = UdpRig::new(
         proxy.addr,
-        UdpRigOptions { reply_timeout: Some(Duration::from_millis(20)), lost_after: Duration::from_secs(30), ..UdpRigOptions::default() },
+        UdpRigOptions {
+            reply_timeout: Some(Duration::from_millis(20)),
+            lost_after: Duration::from_secs(30),
+            ..UdpRigOptions::default()
+        },
     );
     rig.connect(&setup()).unwrap();
     assert!(run(&mut rig, 0..10).iter().all(fresh_on_time));
@@ -714,27 +945,51 @@ fn an_unreachable_rig_is_lost_at_once() {
     let start = Instant::now();
     let cycles = run(&mut rig, 10..100);
     assert_eq!(cycles.last().unwrap().result, Exchange::Lost);
-    assert!(start.elapsed() < Duration::from_millis(500), "the port-unreachable is seen: {:?}", start.elapsed());
+    assert!(
+        start.elapsed() < Duration::from_millis(500),
+        "the port-unreachable is seen: {:?}",
+        start.elapsed()
+    );
     server.finish();
 }
 
 #[test]
 fn a_rig_that_cannot_serve_rejects_with_its_reason() {
-    let server = Server::start(EchoRig { refuse: true, ..EchoRig::default() }, serve_options());
+    let server = Server::start(
+        EchoRig {
+            refuse: true,
+            ..EchoRig::default()
+        },
+        serve_options(),
+    );
     let mut rig = UdpRig::new(server.addr, UdpRigOptions::default());
     let err = rig.connect(&setup()).unwrap_err();
-    assert!(err.message.contains("refused the session: echo rig: cannot serve 3 force channels"), "{err}");
-    assert_eq!(rig.exchange(&Command::new(&setup()), &mut Measurement::new(&setup())), Exchange::Lost);
+    assert!(
+        err.message
+            .contains("refused the session: echo rig: cannot serve 3 force channels"),
+        "{err}"
+    );
+    assert_eq!(
+        rig.exchange(&Command::new(&setup()), &mut Measurement::new(&setup())),
+        Exchange::Lost
+    );
     let summary = server.finish();
     assert_eq!(summary.sessions, 0);
 }
 
 #[test]
 fn no_rig_at_the_address_times_out() {
-    let nobody = UdpSocket::bind("127.0.0.1:0").unwrap().local_addr().unwrap();
+    let nobody = UdpSocket::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap();
     let mut rig = UdpRig::new(
         nobody,
-        UdpRigOptions { connect_timeout: Duration::from_millis(200), hello_interval: Duration::from_millis(50), ..UdpRigOptions::default() },
+        UdpRigOptions {
+            connect_timeout: Duration::from_millis(200),
+            hello_interval: Duration::from_millis(50),
+            ..UdpRigOptions::default()
+        },
     );
     let start = Instant::now();
     let err = rig.connect(&setup()).unwrap_err();
@@ -745,7 +1000,16 @@ fn no_rig_at_the_address_times_out() {
 #[test]
 fn sessions_follow_one_another_and_a_late_accept_is_repeated() {
     let calls = Arc::new(AtomicU64::new(0));
-    let server = Server::start(EchoRig { calls: calls.clone(), ..EchoRig::default() }, ServeOptions { max_sessions: Some(3), ..serve_options() });
+    let server = Server::start(
+        EchoRig {
+            calls: calls.clone(),
+            ..EchoRig::default()
+        },
+        ServeOptions {
+            max_sessions: Some(3),
+            ..serve_options()
+        },
+    );
     for k in 0..2 {
         let mut rig = client(server.addr, 20);
         let cycles = run(&mut rig, 0..50);
@@ -756,7 +1020,11 @@ fn sessions_follow_one_another_and_a_late_accept_is_repeated() {
     let mut first = true;
     let lose_first_accept: Fault = Box::new(move |p| {
         let accept = p.get(6..8) == Some(&(MessageType::Accept as u16).to_le_bytes()[..]);
-        if accept && std::mem::take(&mut first) { vec![] } else { vec![(Duration::ZERO, p)] }
+        if accept && std::mem::take(&mut first) {
+            vec![]
+        } else {
+            vec![(Duration::ZERO, p)]
+        }
     });
     let proxy = Proxy::start(server.addr, pass(), lose_first_accept);
     let mut rig = client(proxy.addr, 20);
@@ -777,7 +1045,12 @@ fn garbage_does_not_stop_the_server() {
     let mut rng = Rng(99);
     let mut buf = vec![0u8; 4096];
     let mut hello = vec![0u8; 4096];
-    let env = protocol::Envelope { session: 5, sequence: 1, model_time: 0.0, timestamp_ns: 0 };
+    let env = protocol::Envelope {
+        session: 5,
+        sequence: 1,
+        model_time: 0.0,
+        timestamp_ns: 0,
+    };
     let hello_len = protocol::encode_hello(&mut hello, &env, &setup()).unwrap();
     for i in 0..2000 {
         let packet: &[u8] = if i % 2 == 0 {
@@ -805,7 +1078,12 @@ fn garbage_does_not_stop_the_server() {
     std::thread::sleep(Duration::from_millis(50));
     // a mangled hello may have opened a session for the noise socket: a
     // fresh model then waits for it to time out, so end it with a stop
-    let stop_env = protocol::Envelope { session: 5, sequence: u64::MAX, model_time: 0.0, timestamp_ns: 0 };
+    let stop_env = protocol::Envelope {
+        session: 5,
+        sequence: u64::MAX,
+        model_time: 0.0,
+        timestamp_ns: 0,
+    };
     let n = protocol::encode_stop(&mut buf, &stop_env, StopCode::Completed, "").unwrap();
     noise.send_to(&buf[..n], server.addr).unwrap();
     std::thread::sleep(Duration::from_millis(20));
@@ -815,5 +1093,8 @@ fn garbage_does_not_stop_the_server() {
     let summary = server.finish();
     let c = summary.counters;
     assert!(c.received >= 2000);
-    assert!(c.bad_crc + c.bad_length + c.other + c.wrong_session > 1000, "{c:?}");
+    assert!(
+        c.bad_crc + c.bad_length + c.other + c.wrong_session > 1000,
+        "{c:?}"
+    );
 }

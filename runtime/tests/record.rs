@@ -472,7 +472,10 @@ struct Scaled {
 impl record::Derive for Scaled {
     fn inputs(&self) -> Vec<record::PrivateInput> {
         let message_bytes = record::sample_message_bytes(3) + record::sample_message_bytes(2);
-        vec![record::PrivateInput { width: 4, message_bytes }]
+        vec![record::PrivateInput {
+            width: 4,
+            message_bytes,
+        }]
     }
 
     fn take(&mut self, input: usize, values: &[f64]) -> usize {
@@ -499,8 +502,19 @@ fn records_derived_on_the_writer_thread_follow_their_inputs_and_private_inputs_s
         chunk_size: 2048,
         ..Default::default()
     };
-    let scaled = Scaled { sample: [0.0; 4], forces: [0.0; 3], width: 2 };
-    let (recorder, mut sink) = record::start_deriving(&path, topics(), metadata(), cfg.clone(), Some(Box::new(scaled))).unwrap();
+    let scaled = Scaled {
+        sample: [0.0; 4],
+        forces: [0.0; 3],
+        width: 2,
+    };
+    let (recorder, mut sink) = record::start_deriving(
+        &path,
+        topics(),
+        metadata(),
+        cfg.clone(),
+        Some(Box::new(scaled)),
+    )
+    .unwrap();
     let private = sink.private_topic(0).expect("the private input");
     assert_eq!((private, sink.width(private)), (TopicId(2), Some(4)));
     assert_eq!(sink.private_topic(1), None);
@@ -525,26 +539,67 @@ fn records_derived_on_the_writer_thread_follow_their_inputs_and_private_inputs_s
         most = most.max(sink.unflushed_bytes());
         assert!(sink.unflushed_bytes() < cfg.chunk_size + pair);
     }
-    assert!(most >= cfg.chunk_size, "at most {most} bytes were ever unflushed");
+    assert!(
+        most >= cfg.chunk_size,
+        "at most {most} bytes were ever unflushed"
+    );
     let stats = recorder.finish().unwrap();
-    assert_eq!((stats.records, stats.derived, stats.dropped, stats.rejected), (1500 + 2 * 1500, 2 * 1500, 0, 0));
+    assert_eq!(
+        (stats.records, stats.derived, stats.dropped, stats.rejected),
+        (1500 + 2 * 1500, 2 * 1500, 0, 0)
+    );
     let rec = record::read_recording(&path).unwrap();
     assert!(rec.complete);
-    assert_eq!(rec.topics.iter().map(|t| t.topic.name.as_str()).collect::<Vec<_>>(), ["/state", "/rig/forces"]);
-    for (topic, want) in [(&rec.topics[0], states.iter().map(|(i, v)| (*i, v.to_vec())).collect::<Vec<_>>()), (&rec.topics[1], forces.iter().map(|(i, v)| (*i, v.to_vec())).collect())] {
-        assert_eq!(topic.time_ns, want.iter().map(|w| w.0).collect::<Vec<_>>(), "{}", topic.topic.name);
+    assert_eq!(
+        rec.topics
+            .iter()
+            .map(|t| t.topic.name.as_str())
+            .collect::<Vec<_>>(),
+        ["/state", "/rig/forces"]
+    );
+    for (topic, want) in [
+        (
+            &rec.topics[0],
+            states
+                .iter()
+                .map(|(i, v)| (*i, v.to_vec()))
+                .collect::<Vec<_>>(),
+        ),
+        (
+            &rec.topics[1],
+            forces.iter().map(|(i, v)| (*i, v.to_vec())).collect(),
+        ),
+    ] {
+        assert_eq!(
+            topic.time_ns,
+            want.iter().map(|w| w.0).collect::<Vec<_>>(),
+            "{}",
+            topic.topic.name
+        );
         for (i, (_, row)) in want.iter().enumerate() {
-            assert_eq!(bits(topic.row(i)), bits(row), "{} row {i}", topic.topic.name);
+            assert_eq!(
+                bits(topic.row(i)),
+                bits(row),
+                "{} row {i}",
+                topic.topic.name
+            );
         }
     }
 
     // A derivation whose record fits no topic fails the recording.
     let path = dir.join("misfit.mcap");
-    let misfit = Scaled { sample: [0.0; 4], forces: [0.0; 3], width: 3 };
-    let (recorder, mut sink) = record::start_deriving(&path, topics(), Vec::new(), cfg, Some(Box::new(misfit))).unwrap();
+    let misfit = Scaled {
+        sample: [0.0; 4],
+        forces: [0.0; 3],
+        width: 3,
+    };
+    let (recorder, mut sink) =
+        record::start_deriving(&path, topics(), Vec::new(), cfg, Some(Box::new(misfit))).unwrap();
     sink.push_waiting(TopicId(2), 0, &[1.0, 2.0, 3.0, 4.0]);
     match recorder.finish() {
-        Err(RecordError::Invalid { message, .. }) => assert!(message.contains("fits no topic"), "{message}"),
+        Err(RecordError::Invalid { message, .. }) => {
+            assert!(message.contains("fits no topic"), "{message}")
+        }
         other => panic!("expected an invalid derived record, got {other:?}"),
     }
 }

@@ -62,7 +62,11 @@ fn measure(samples: usize, mut f: impl FnMut()) -> Distribution {
         .collect();
     times.sort_by(f64::total_cmp);
     let at = |p: f64| times[((times.len() - 1) as f64 * p).round() as usize];
-    Distribution { median: at(0.5), p99: at(0.99), max: times[times.len() - 1] }
+    Distribution {
+        median: at(0.5),
+        p99: at(0.99),
+        max: times[times.len() - 1],
+    }
 }
 
 fn median_duration(mut d: Vec<Duration>) -> Duration {
@@ -103,7 +107,12 @@ struct Outcome {
     reference_over_jit: Option<f64>,
 }
 
-fn compile_row(name: String, check_once: &mut dyn FnMut() -> Model, repeats: usize, reference: Result<Reference, String>) -> Row {
+fn compile_row(
+    name: String,
+    check_once: &mut dyn FnMut() -> Model,
+    repeats: usize,
+    reference: Result<Reference, String>,
+) -> Row {
     let mut check_times = Vec::new();
     let mut model = None;
     for _ in 0..repeats {
@@ -146,7 +155,11 @@ fn report_compile(row: &Row) -> f64 {
         ms(schedule),
         ms(jit),
         ms(total),
-        if s.tree_nodes < 1e10 { format!("{:.0}", s.tree_nodes) } else { format!("{:.3e}", s.tree_nodes) },
+        if s.tree_nodes < 1e10 {
+            format!("{:.0}", s.tree_nodes)
+        } else {
+            format!("{:.3e}", s.tree_nodes)
+        },
         s.dag_nodes
     );
     ms(total)
@@ -154,7 +167,11 @@ fn report_compile(row: &Row) -> f64 {
 
 /// ‖a − b‖∞ / ‖b‖∞ (absolute when b is zero).
 fn relative_error(a: &[f64], b: &[f64]) -> f64 {
-    let diff = a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
+    let diff = a
+        .iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max);
     let scale = b.iter().map(|y| y.abs()).fold(0.0, f64::max);
     if scale > 0.0 { diff / scale } else { diff }
 }
@@ -166,7 +183,11 @@ fn report_eval(row: &Row, samples: usize) -> (f64, Option<f64>) {
     let mut rng = Rng::new(5);
     let f = cm.free_count();
     let bz = cm.names().measured_coords.len();
-    let q: Vec<f64> = cm.initial_q().iter().map(|q| q + rng.uniform(-0.5, 0.5)).collect();
+    let q: Vec<f64> = cm
+        .initial_q()
+        .iter()
+        .map(|q| q + rng.uniform(-0.5, 0.5))
+        .collect();
     let qd: Vec<f64> = (0..f).map(|_| rng.uniform(-1.0, 1.0)).collect();
     let z: Vec<f64> = (0..bz).map(|_| rng.uniform(-0.003, 0.003)).collect();
     let mut data = cm.new_data();
@@ -201,8 +222,16 @@ fn report_eval(row: &Row, samples: usize) -> (f64, Option<f64>) {
     };
     // The state in the reference's coordinate order.
     let names = cm.names();
-    let free_at: Vec<usize> =
-        names.free_coords.iter().map(|n| r.free.iter().position(|m| m == n).expect("the reference has every free coordinate")).collect();
+    let free_at: Vec<usize> = names
+        .free_coords
+        .iter()
+        .map(|n| {
+            r.free
+                .iter()
+                .position(|m| m == n)
+                .expect("the reference has every free coordinate")
+        })
+        .collect();
     let mut rq = vec![0.0; f];
     let mut rqd = vec![0.0; f];
     for (i, &k) in free_at.iter().enumerate() {
@@ -211,7 +240,10 @@ fn report_eval(row: &Row, samples: usize) -> (f64, Option<f64>) {
     }
     let mut rz = vec![0.0; bz];
     for (i, n) in names.measured_coords.iter().enumerate() {
-        rz[r.measured.iter().position(|m| m == n).expect("the reference has every measured coordinate")] = z[i];
+        rz[r.measured
+            .iter()
+            .position(|m| m == n)
+            .expect("the reference has every measured coordinate")] = z[i];
     }
     // Same system? The compiled M, τc, τg against the reference's, in the
     // compiled order.
@@ -219,7 +251,9 @@ fn report_eval(row: &Row, samples: usize) -> (f64, Option<f64>) {
     let m_ref = reference::crba(&r.tree, &rq, &rz);
     let c_ref = reference::tau_c(&r.tree, &rq, &rqd, &rz);
     let g_ref = reference::tau_g(&r.tree, &rq, &rz);
-    let m_ref: Vec<f64> = (0..f * f).map(|ij| m_ref[(free_at[ij / f], free_at[ij % f])]).collect();
+    let m_ref: Vec<f64> = (0..f * f)
+        .map(|ij| m_ref[(free_at[ij / f], free_at[ij % f])])
+        .collect();
     let c_ref: Vec<f64> = free_at.iter().map(|&k| c_ref[k]).collect();
     let g_ref: Vec<f64> = free_at.iter().map(|&k| g_ref[k]).collect();
     let errors = [
@@ -231,7 +265,14 @@ fn report_eval(row: &Row, samples: usize) -> (f64, Option<f64>) {
     let agreement = if worst <= 1e-9 {
         format!("agree to {worst:.1e}")
     } else {
-        format!("DIFFER: {}", errors.iter().map(|(n, e)| format!("{n} {e:.1e}")).collect::<Vec<_>>().join(", "))
+        format!(
+            "DIFFER: {}",
+            errors
+                .iter()
+                .map(|(n, e)| format!("{n} {e:.1e}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        )
     };
     let timed = measure(samples.min(2000), || {
         black_box(reference::crba(&r.tree, &rq, &rz));
@@ -305,35 +346,55 @@ fn reference_of(loaded: &LoadedModel) -> Result<Reference, String> {
         let mut rb = RefBody::new(&body.name, parent);
         let mut constant = |what: &str, v: Option<()>| {
             if v.is_none() {
-                why.push(format!("joint `{}`: its {what} is not a constant", joint.name));
+                why.push(format!(
+                    "joint `{}`: its {what} is not a constant",
+                    joint.name
+                ));
             }
         };
-        let placement = (vec3(joint.parent_at), mat3(joint.parent_orient).and_then(|m| xyz_angles(&m)));
-        constant("parent placement", placement.0.zip(placement.1).map(|(at, orient)| {
-            rb.parent_at = at;
-            rb.parent_orient = orient;
-        }));
-        let placement = (vec3(joint.child_at), mat3(joint.child_orient).and_then(|m| xyz_angles(&m)));
-        constant("child placement", placement.0.zip(placement.1).map(|(at, orient)| {
-            rb.child_at = at;
-            rb.child_orient = orient;
-        }));
+        let placement = (
+            vec3(joint.parent_at),
+            mat3(joint.parent_orient).and_then(|m| xyz_angles(&m)),
+        );
+        constant(
+            "parent placement",
+            placement.0.zip(placement.1).map(|(at, orient)| {
+                rb.parent_at = at;
+                rb.parent_orient = orient;
+            }),
+        );
+        let placement = (
+            vec3(joint.child_at),
+            mat3(joint.child_orient).and_then(|m| xyz_angles(&m)),
+        );
+        constant(
+            "child placement",
+            placement.0.zip(placement.1).map(|(at, orient)| {
+                rb.child_at = at;
+                rb.child_orient = orient;
+            }),
+        );
         let inertia = (scalar(body.mass), vec3(body.com), mat3(body.inertia));
-        constant("body's mass properties", match inertia {
-            (Some(m), Some(c), Some(i)) => {
-                rb.mass = m;
-                rb.com = c;
-                rb.inertia = Matrix3::from_row_slice(&i);
-                Some(())
-            }
-            _ => None,
-        });
+        constant(
+            "body's mass properties",
+            match inertia {
+                (Some(m), Some(c), Some(i)) => {
+                    rb.mass = m;
+                    rb.com = c;
+                    rb.inertia = Matrix3::from_row_slice(&i);
+                    Some(())
+                }
+                _ => None,
+            },
+        );
         for m in &joint.motions {
             let text = loaded.sources.text(m.span).trim_end_matches(';').trim();
             let amount = match m.amount {
                 model::Amount::Coord(c) => match &model.coord(c).kind {
                     CoordKind::Free { .. } => free.iter().position(|&x| x == c).map(Amount::Free),
-                    CoordKind::Measured => measured.iter().position(|&x| x == c).map(Amount::Measured),
+                    CoordKind::Measured => {
+                        measured.iter().position(|&x| x == c).map(Amount::Measured)
+                    }
                     CoordKind::Driven { .. } => {
                         driven.push(format!("`{text}` (joint `{}`)", joint.name));
                         None
@@ -350,7 +411,10 @@ fn reference_of(loaded: &LoadedModel) -> Result<Reference, String> {
                 },
             };
             let Some(axis) = vec3(m.axis) else {
-                why.push(format!("`{text}` (joint `{}`): the axis is not a constant", joint.name));
+                why.push(format!(
+                    "`{text}` (joint `{}`): the axis is not a constant",
+                    joint.name
+                ));
                 continue;
             };
             let Some(amount) = amount else { continue };
@@ -370,9 +434,15 @@ fn reference_of(loaded: &LoadedModel) -> Result<Reference, String> {
         ));
     }
     if !driven.is_empty() {
-        why.push(format!("the reference has no rheonomic motions; {} {} driven", driven.join(", "), if driven.len() == 1 { "is" } else { "are" }));
+        why.push(format!(
+            "the reference has no rheonomic motions; {} {} driven",
+            driven.join(", "),
+            if driven.len() == 1 { "is" } else { "are" }
+        ));
     }
-    let Some(gravity) = vec3(model.gravity) else { return Err("gravity is not a constant".into()) };
+    let Some(gravity) = vec3(model.gravity) else {
+        return Err("gravity is not a constant".into());
+    };
     if !why.is_empty() {
         return Err(why.join("; "));
     }
@@ -389,12 +459,23 @@ fn reference_of(loaded: &LoadedModel) -> Result<Reference, String> {
     let covers = if not_compared.is_empty() {
         "M, τc, τg (the whole model)".to_string()
     } else {
-        format!("M, τc, τg of the tree (not compared: {})", not_compared.join(", "))
+        format!(
+            "M, τc, τg of the tree (not compared: {})",
+            not_compared.join(", ")
+        )
     };
     Ok(Reference {
-        tree: RefTree { gravity, bodies, n_free: free.len(), n_measured: measured.len() },
+        tree: RefTree {
+            gravity,
+            bodies,
+            n_free: free.len(),
+            n_measured: measured.len(),
+        },
         free: free.iter().map(|&c| model.coord(c).name.clone()).collect(),
-        measured: measured.iter().map(|&c| model.coord(c).name.clone()).collect(),
+        measured: measured
+            .iter()
+            .map(|&c| model.coord(c).name.clone())
+            .collect(),
         covers,
     })
 }
@@ -417,14 +498,22 @@ fn main() {
 
     let mut rows = Vec::new();
     for path in &paths {
-        let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        let name = path
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
         let load = || load_model(path, &[]).unwrap_or_else(|f| panic!("{}", f.message));
         let reference = reference_of(&load());
         let mut check = || load().model;
         rows.push(compile_row(name, &mut check, repeats, reference));
     }
     for bodies in [10usize, 20] {
-        let opts = TreeOptions { min_bodies: bodies, max_bodies: bodies, max_motions: 2, ..TreeOptions::default() };
+        let opts = TreeOptions {
+            min_bodies: bodies,
+            max_bodies: bodies,
+            max_motions: 2,
+            ..TreeOptions::default()
+        };
         let tree = reference::random_tree(1000 + bodies as u64, &opts);
         let text = reference::to_hil(&tree, &format!("tree{bodies}"));
         let mut check = || {
@@ -437,7 +526,12 @@ fn main() {
             covers: "M, τc, τg (the whole model)".to_string(),
             tree,
         };
-        rows.push(compile_row(format!("random tree, {bodies} bodies"), &mut check, repeats, Ok(reference)));
+        rows.push(compile_row(
+            format!("random tree, {bodies} bodies"),
+            &mut check,
+            repeats,
+            Ok(reference),
+        ));
     }
 
     println!("== compile (median of {repeats}; target: whole compile of a 10-body model < 100 ms)");
@@ -450,11 +544,17 @@ fn main() {
         .zip(&totals)
         .map(|(row, &total_ms)| {
             let (jit_over_interpreter, reference_over_jit) = report_eval(row, samples);
-            Outcome { total_ms, jit_over_interpreter, reference_over_jit }
+            Outcome {
+                total_ms,
+                jit_over_interpreter,
+                reference_over_jit,
+            }
         })
         .collect();
 
-    println!("== targets (reported, not enforced; the 100 ms target is stated for a 10-body model)");
+    println!(
+        "== targets (reported, not enforced; the 100 ms target is stated for a 10-body model)"
+    );
     for (row, o) in rows.iter().zip(&outcomes) {
         println!(
             "{:<28} compile {:>7.2} ms < 100 ms: {:<7} | JIT {:>6.1}× interpreter ≥ 8×: {:<7} | JIT faster than the reference: {}",

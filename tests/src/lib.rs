@@ -20,6 +20,10 @@ pub fn shipped_models() -> Vec<PathBuf> {
         .filter(|p| p.extension().is_some_and(|x| x == "hil"))
         .collect();
     models.sort();
-    assert!(models.len() >= 9, "expected the shipped models in {}", dir.display());
+    assert!(
+        models.len() >= 9,
+        "expected the shipped models in {}",
+        dir.display()
+    );
     models
 }

@@ -467,7 +467,15 @@ fn newton_euler(
         .first_node
         .iter()
         .zip(&kin.joint_point)
-        .map(|(first, &p)| first.map(|i| (force[i], moment[i] + (nodes[i].origin - p).cross(&force[i]), p)))
+        .map(|(first, &p)| {
+            first.map(|i| {
+                (
+                    force[i],
+                    moment[i] + (nodes[i].origin - p).cross(&force[i]),
+                    p,
+                )
+            })
+        })
         .collect();
     (tau, wrenches)
 }

@@ -37,22 +37,35 @@ model ball_drop {
 
 /// The model in a file of its own per caller (tests run in parallel).
 fn model_file(tag: &str) -> PathBuf {
-    let path = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("ball_drop-{}-{tag}.hil", std::process::id()));
+    let path = PathBuf::from(env!("CARGO_TARGET_TMPDIR"))
+        .join(format!("ball_drop-{}-{tag}.hil", std::process::id()));
     std::fs::write(&path, BALL).expect("writes the test model");
     path
 }
 
 fn compile(mass: f64, tag: &str) -> CompiledModel {
     let path = model_file(tag);
-    let loaded = load_model(&path, &[("ball_mass".into(), format!("{mass} kg"))]).unwrap_or_else(|f| panic!("{}", f.message));
-    compile_with(&loaded.model, &CompileOptions { force_jacobians: true }).expect("compiles")
+    let loaded = load_model(&path, &[("ball_mass".into(), format!("{mass} kg"))])
+        .unwrap_or_else(|f| panic!("{}", f.message));
+    compile_with(
+        &loaded.model,
+        &CompileOptions {
+            force_jacobians: true,
+        },
+    )
+    .expect("compiles")
 }
 
 /// Drops the ball and returns (penetration, rate, force) after `seconds`,
 /// and the deepest penetration on the way.
 fn settle(cm: &CompiledModel, integrator: Integrator, h: f64, seconds: f64) -> ([f64; 3], f64) {
     let mut sim = Simulation::new(cm, integrator, Evaluator::Jit);
-    sim.set_state(&State { t: 0.0, q: vec![0.15], qd: vec![0.0], z: vec![] });
+    sim.set_state(&State {
+        t: 0.0,
+        q: vec![0.15],
+        qd: vec![0.0],
+        z: vec![],
+    });
     let mut deepest: f64 = f64::NEG_INFINITY;
     while sim.state().t < seconds {
         sim.step(h).expect("dynamics");
@@ -70,12 +83,24 @@ fn a_light_ball_rests_in_the_toe_region() {
     let resting = (2.0 * S * mass * G / K).sqrt();
     assert!(resting < S);
     let cm = compile(mass, "toe");
-    for (integrator, h) in [(Integrator::Rk4, 1e-4), (Integrator::LinearImplicitEuler, 1e-4)] {
+    for (integrator, h) in [
+        (Integrator::Rk4, 1e-4),
+        (Integrator::LinearImplicitEuler, 1e-4),
+    ] {
         let ([delta, rate, force], deepest) = settle(&cm, integrator, h, 3.0);
-        assert!(deepest > resting, "{integrator:?}: the drop overshoots the resting depth");
-        assert!((delta - resting).abs() < 1e-6, "{integrator:?}: δ = {delta}, expected {resting}");
+        assert!(
+            deepest > resting,
+            "{integrator:?}: the drop overshoots the resting depth"
+        );
+        assert!(
+            (delta - resting).abs() < 1e-6,
+            "{integrator:?}: δ = {delta}, expected {resting}"
+        );
         assert!(rate.abs() < 1e-6, "{integrator:?}: δ̇ = {rate}");
-        assert!((force - mass * G).abs() < 1e-6 * K, "{integrator:?}: F = {force}");
+        assert!(
+            (force - mass * G).abs() < 1e-6 * K,
+            "{integrator:?}: F = {force}"
+        );
     }
 }
 
@@ -86,7 +111,10 @@ fn a_heavy_ball_rests_in_the_linear_region() {
     assert!(resting > S);
     let cm = compile(mass, "linear");
     let ([delta, rate, force], _) = settle(&cm, Integrator::Rk4, 1e-4, 3.0);
-    assert!((delta - resting).abs() < 1e-6, "δ = {delta}, expected {resting}");
+    assert!(
+        (delta - resting).abs() < 1e-6,
+        "δ = {delta}, expected {resting}"
+    );
     assert!(rate.abs() < 1e-6, "δ̇ = {rate}");
     assert!((force - mass * G).abs() < 1e-6 * K, "F = {force}");
 }
@@ -100,8 +128,24 @@ fn hilc_eval_reports_the_contact() {
     cm.run(&mut data, hilc_compiler::Engine::Jit);
     let json = hilc_cli::eval::evaluation_json(&cm, &data);
     let close = |v: &serde_json::Value, x: f64| (v.as_f64().expect("a number") - x).abs() < 1e-9;
-    assert!(close(&json["tau_contact"][0], 5.0), "{}", json["tau_contact"]);
-    assert!(close(&json["contacts"]["floor"]["penetration"], 1e-3), "{}", json["contacts"]);
-    assert!(close(&json["contacts"]["floor"]["force"], 5.0), "{}", json["contacts"]);
-    assert!(close(&json["outputs"]["floor_force"], 5.0), "{}", json["outputs"]);
+    assert!(
+        close(&json["tau_contact"][0], 5.0),
+        "{}",
+        json["tau_contact"]
+    );
+    assert!(
+        close(&json["contacts"]["floor"]["penetration"], 1e-3),
+        "{}",
+        json["contacts"]
+    );
+    assert!(
+        close(&json["contacts"]["floor"]["force"], 5.0),
+        "{}",
+        json["contacts"]
+    );
+    assert!(
+        close(&json["outputs"]["floor_force"], 5.0),
+        "{}",
+        json["outputs"]
+    );
 }

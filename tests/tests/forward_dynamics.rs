@@ -15,8 +15,8 @@
 
 use hilc_cli::load_model;
 use hilc_compiler::CompiledModel;
-use hilc_lang::model::BodyId;
 use hilc_lang::check::{CheckOptions, check_text};
+use hilc_lang::model::BodyId;
 use hilc_runtime::forward::{Baumgarte, Evaluator, Projection};
 use hilc_runtime::integrate::{Integrator, Simulation, State};
 use std::path::Path;
@@ -24,10 +24,18 @@ use std::path::Path;
 const G: f64 = 9.80665;
 
 fn model(name: &str) -> CompiledModel {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models").join(name);
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../models")
+        .join(name);
     let loaded = load_model(&path, &[]).unwrap_or_else(|f| panic!("{name}: {}", f.message));
     // The force Jacobians too, for the linear-implicit scheme.
-    hilc_compiler::compile_with(&loaded.model, &hilc_compiler::CompileOptions { force_jacobians: true }).expect("compiles")
+    hilc_compiler::compile_with(
+        &loaded.model,
+        &hilc_compiler::CompileOptions {
+            force_jacobians: true,
+        },
+    )
+    .expect("compiles")
 }
 
 /// Kinetic plus potential energy at the simulation's current state;
@@ -36,7 +44,11 @@ fn energy(sim: &mut Simulation, masses: &[f64]) -> f64 {
     sim.evaluate().expect("dynamics");
     let cm = sim.model();
     let data = sim.data();
-    let potential: f64 = masses.iter().enumerate().map(|(i, m)| m * G * cm.body(data, BodyId(i as u32)).com_position[1]).sum();
+    let potential: f64 = masses
+        .iter()
+        .enumerate()
+        .map(|(i, m)| m * G * cm.body(data, BodyId(i as u32)).com_position[1])
+        .sum();
     kinetic_energy(sim) + potential
 }
 
@@ -46,7 +58,12 @@ fn pendulum_small_angle_period() {
     let (m, l, izz) = (1.0, 1.0, 0.02);
     let expected = 2.0 * std::f64::consts::PI * ((m * l * l + izz) / (m * G * l)).sqrt();
     let mut sim = Simulation::new(&cm, Integrator::Rk4, Evaluator::Jit);
-    sim.set_state(&State { t: 0.0, q: vec![0.01], qd: vec![0.0], z: vec![] });
+    sim.set_state(&State {
+        t: 0.0,
+        q: vec![0.01],
+        qd: vec![0.0],
+        z: vec![],
+    });
     let h = 1e-3;
     let mut crossings = Vec::new();
     let mut previous = 0.01;
@@ -62,9 +79,15 @@ fn pendulum_small_angle_period() {
     assert!(crossings.len() >= 5);
     let period = (crossings[crossings.len() - 1] - crossings[0]) / (crossings.len() - 1) as f64;
     let error = (period - expected).abs() / expected;
-    assert!(error < 1e-3, "period {period} s, expected {expected} s (error {error:e})");
+    assert!(
+        error < 1e-3,
+        "period {period} s, expected {expected} s (error {error:e})"
+    );
     // At 0.01 rad the amplitude correction (θ0²/16 ≈ 6e-6) is far below the bound.
-    assert!(error < 2e-5, "period {period} s, expected {expected} s (error {error:e})");
+    assert!(
+        error < 2e-5,
+        "period {period} s, expected {expected} s (error {error:e})"
+    );
 }
 
 /// The double pendulum's bodies (upper, lower), kg.
@@ -100,9 +123,19 @@ fn rk4_conserves_the_double_pendulum_energy() {
         e0.abs(),
         worst / kinetic_max
     );
-    assert!(kinetic_max > 5.0, "the pendulum swings (largest kinetic energy {kinetic_max} J)");
-    assert!(worst / e0.abs() < 1e-6, "energy drift {worst:e} J of |E0| = {} J", e0.abs());
-    assert!(worst / kinetic_max < 1e-6, "energy drift {worst:e} J of the largest kinetic energy {kinetic_max} J");
+    assert!(
+        kinetic_max > 5.0,
+        "the pendulum swings (largest kinetic energy {kinetic_max} J)"
+    );
+    assert!(
+        worst / e0.abs() < 1e-6,
+        "energy drift {worst:e} J of |E0| = {} J",
+        e0.abs()
+    );
+    assert!(
+        worst / kinetic_max < 1e-6,
+        "energy drift {worst:e} J of the largest kinetic energy {kinetic_max} J"
+    );
 }
 
 /// ½ q̇ᵀ M q̇ at the simulation's last evaluation.
@@ -112,7 +145,9 @@ fn kinetic_energy(sim: &Simulation) -> f64 {
     let f = cm.free_count();
     let m = cm.mass_matrix(data);
     let qd = data.qd();
-    0.5 * (0..f).map(|i| (0..f).map(|j| qd[i] * m[i * f + j] * qd[j]).sum::<f64>()).sum::<f64>()
+    0.5 * (0..f)
+        .map(|i| (0..f).map(|j| qd[i] * m[i * f + j] * qd[j]).sum::<f64>())
+        .sum::<f64>()
 }
 
 /// Energy gained by explicit Euler on the double pendulum at step `h`,
@@ -141,15 +176,30 @@ fn explicit_euler_energy_error_is_first_order() {
     let coarse = euler_energy_gain(&cm, 1e-3, 1.0, 10.0);
     let fine = euler_energy_gain(&cm, 5e-4, 1.0, 10.0);
     for (k, (c, f)) in coarse.iter().zip(&fine).enumerate() {
-        eprintln!("explicit Euler, double pendulum, t = {:>2} s: gain {c:.6e} J at 1 ms, {f:.6e} J at 0.5 ms, ratio {:.4}", k + 1, c / f);
+        eprintln!(
+            "explicit Euler, double pendulum, t = {:>2} s: gain {c:.6e} J at 1 ms, {f:.6e} J at 0.5 ms, ratio {:.4}",
+            k + 1,
+            c / f
+        );
     }
     let (c, f) = (coarse[9], fine[9]);
-    assert!(c > 0.0 && f > 0.0, "explicit Euler gains energy: {c} J, {f} J");
+    assert!(
+        c > 0.0 && f > 0.0,
+        "explicit Euler gains energy: {c} J, {f} J"
+    );
     let ratio = c / f;
-    assert!((ratio - 2.0).abs() <= 0.4, "halving the step changed the 10 s energy gain by {ratio} (expected 2 ± 20 %)");
+    assert!(
+        (ratio - 2.0).abs() <= 0.4,
+        "halving the step changed the 10 s energy gain by {ratio} (expected 2 ± 20 %)"
+    );
     // First order all along, not just at the end.
     for (k, (c, f)) in coarse.iter().zip(&fine).enumerate() {
-        assert!((c / f - 2.0).abs() <= 0.4, "t = {} s: ratio {} (expected 2 ± 20 %)", k + 1, c / f);
+        assert!(
+            (c / f - 2.0).abs() <= 0.4,
+            "t = {} s: ratio {} (expected 2 ± 20 %)",
+            k + 1,
+            c / f
+        );
     }
 }
 
@@ -197,14 +247,23 @@ fn loop_drift(
         sim.projection_mut().enabled = false;
     }
     if hold == Hold::Nothing {
-        *sim.baumgarte_mut() = Baumgarte { alpha: 0.0, beta: 0.0 };
+        *sim.baumgarte_mut() = Baumgarte {
+            alpha: 0.0,
+            beta: 0.0,
+        };
     }
     let q0 = sim.state().q.clone();
     let mut travel = vec![0.0f64; q0.len()];
     let mut worst = 0.0f64;
     for _ in 0..(duration / h).round() as usize {
         before_step(&mut sim);
-        sim.step(h).unwrap_or_else(|e| panic!("{} with {hold:?} at t = {} s: {e}", integrator.name(), sim.state().t));
+        sim.step(h).unwrap_or_else(|e| {
+            panic!(
+                "{} with {hold:?} at t = {} s: {e}",
+                integrator.name(),
+                sim.state().t
+            )
+        });
         worst = worst.max(sim.constraint_error());
         for (k, q) in sim.state().q.iter().enumerate() {
             travel[k] = travel[k].max((q - q0[k]).abs());
@@ -225,9 +284,19 @@ fn closed_pose(cm: &CompiledModel, z: &[f64]) -> State {
     data.set_qd(&vec![0.0; f]);
     data.set_z(z);
     let mut evaluator = Evaluator::Jit;
-    let residual = Projection::new(cm).project(cm, &mut data, &mut evaluator).expect("the initial pose projects");
-    assert!(residual < 1e-12, "the initial pose does not close: ‖g‖ = {residual:e}");
-    State { t: 0.0, q: data.q().to_vec(), qd: vec![0.0; f], z: z.to_vec() }
+    let residual = Projection::new(cm)
+        .project(cm, &mut data, &mut evaluator)
+        .expect("the initial pose projects");
+    assert!(
+        residual < 1e-12,
+        "the initial pose does not close: ‖g‖ = {residual:e}"
+    );
+    State {
+        t: 0.0,
+        q: data.q().to_vec(),
+        qd: vec![0.0; f],
+        z: z.to_vec(),
+    }
 }
 
 /// What holds `models/leg_loop.hil` up in these tests, in place of its
@@ -252,10 +321,24 @@ fn fourbar_loop_constraints_stay_closed_for_ten_seconds() {
     assert_eq!(cm.constraint_count(), 2);
     // The default scheme and the model's own.
     for integrator in [Integrator::Euler, Integrator::Rk4] {
-        let (worst, travel) = loop_drift(&cm, integrator, Hold::ProjectionAndBaumgarte, 1e-3, 10.0, &no_rig);
-        eprintln!("four-bar, {} at 1 ms: largest ‖g‖ over 10 s {worst:e}", integrator.name());
+        let (worst, travel) = loop_drift(
+            &cm,
+            integrator,
+            Hold::ProjectionAndBaumgarte,
+            1e-3,
+            10.0,
+            &no_rig,
+        );
+        eprintln!(
+            "four-bar, {} at 1 ms: largest ‖g‖ over 10 s {worst:e}",
+            integrator.name()
+        );
         assert!(worst < 1e-9, "{}: ‖g‖ reached {worst:e}", integrator.name());
-        assert!(travel[0] > 0.5, "the linkage should swing under gravity (crank moved {} rad)", travel[0]);
+        assert!(
+            travel[0] > 0.5,
+            "the linkage should swing under gravity (crank moved {} rad)",
+            travel[0]
+        );
     }
     // The projection removes constraint drift, not energy: the closed
     // linkage still conserves its energy to RK4's accuracy.
@@ -267,7 +350,10 @@ fn fourbar_loop_constraints_stay_closed_for_ten_seconds() {
     }
     let drift = (energy(&mut sim, &masses) - e0).abs();
     eprintln!("four-bar energy drift over 10 s: {drift:e} J");
-    assert!(drift < 1e-3 * (2.0 * G * 4.0), "energy drift of the closed linkage {drift} J");
+    assert!(
+        drift < 1e-3 * (2.0 * G * 4.0),
+        "energy drift of the closed linkage {drift} J"
+    );
 }
 
 /// `models/leg_loop.hil` — a loop (the pelvis held in the sagittal plane),
@@ -280,11 +366,24 @@ fn leg_loop_constraints_stay_closed_for_ten_seconds() {
     assert!(!cm.names().measured_coords.is_empty());
     let q0 = cm.initial_q().to_vec();
     for integrator in [Integrator::Euler, Integrator::Rk4] {
-        let (worst, travel) = loop_drift(&cm, integrator, Hold::ProjectionAndBaumgarte, 1e-3, 10.0, &leg_loop_rig(&q0));
+        let (worst, travel) = loop_drift(
+            &cm,
+            integrator,
+            Hold::ProjectionAndBaumgarte,
+            1e-3,
+            10.0,
+            &leg_loop_rig(&q0),
+        );
         let most = travel.iter().copied().fold(0.0, f64::max);
-        eprintln!("leg_loop, {} at 1 ms: largest ‖g‖ over 10 s {worst:e}, largest coordinate travel {most:.3} ({travel:.3?})", integrator.name());
+        eprintln!(
+            "leg_loop, {} at 1 ms: largest ‖g‖ over 10 s {worst:e}, largest coordinate travel {most:.3} ({travel:.3?})",
+            integrator.name()
+        );
         assert!(worst < 1e-9, "{}: ‖g‖ reached {worst:e}", integrator.name());
-        assert!(most > 0.03, "the leg should sway (largest travel {most} rad)");
+        assert!(
+            most > 0.03,
+            "the leg should sway (largest travel {most} rad)"
+        );
     }
 }
 
@@ -305,9 +404,10 @@ fn baumgarte_alone_bounds_the_loop_drift() {
     let four = model("fourbar.hil");
     // Bounds on the Euler residual at 1 ms: about twice the measured
     // 2.3e-3 (four-bar) and 2.4e-8 (leg, whose loop the hold keeps slow).
-    for (name, cm, rig, euler_bound) in
-        [("fourbar", &four, &no_rig as &dyn Fn(&mut Simulation), 5e-3), ("leg_loop", &leg, &leg_rig, 5e-8)]
-    {
+    for (name, cm, rig, euler_bound) in [
+        ("fourbar", &four, &no_rig as &dyn Fn(&mut Simulation), 5e-3),
+        ("leg_loop", &leg, &leg_rig, 5e-8),
+    ] {
         let residual = |integrator: Integrator, h: f64| {
             let (baumgarte, _) = loop_drift(cm, integrator, Hold::Baumgarte, h, 10.0, rig);
             let (nothing, _) = loop_drift(cm, integrator, Hold::Nothing, h, 10.0, rig);
@@ -317,16 +417,39 @@ fn baumgarte_alone_bounds_the_loop_drift() {
                 h * 1e3,
                 nothing / baumgarte
             );
-            assert!(nothing > 5.0 * baumgarte, "{name}, {}: Baumgarte {baumgarte:e}, neither {nothing:e}", integrator.name());
+            assert!(
+                nothing > 5.0 * baumgarte,
+                "{name}, {}: Baumgarte {baumgarte:e}, neither {nothing:e}",
+                integrator.name()
+            );
             baumgarte
         };
-        let (euler, euler_half) = (residual(Integrator::Euler, 1e-3), residual(Integrator::Euler, 5e-4));
-        assert!(euler < euler_bound, "{name}, euler: ‖g‖ reached {euler:e} with Baumgarte alone");
+        let (euler, euler_half) = (
+            residual(Integrator::Euler, 1e-3),
+            residual(Integrator::Euler, 5e-4),
+        );
+        assert!(
+            euler < euler_bound,
+            "{name}, euler: ‖g‖ reached {euler:e} with Baumgarte alone"
+        );
         let ratio = euler / euler_half;
-        assert!((ratio - 2.0).abs() <= 0.4, "{name}, euler: halving h changed the residual by {ratio} (expected 2 ± 20 %)");
-        let (rk4, rk4_half) = (residual(Integrator::Rk4, 1e-3), residual(Integrator::Rk4, 5e-4));
-        assert!(rk4 < 1e-9, "{name}, rk4: ‖g‖ reached {rk4:e} with Baumgarte alone");
-        assert!(rk4 / rk4_half > 8.0, "{name}, rk4: halving h shrank the residual only {}×", rk4 / rk4_half);
+        assert!(
+            (ratio - 2.0).abs() <= 0.4,
+            "{name}, euler: halving h changed the residual by {ratio} (expected 2 ± 20 %)"
+        );
+        let (rk4, rk4_half) = (
+            residual(Integrator::Rk4, 1e-3),
+            residual(Integrator::Rk4, 5e-4),
+        );
+        assert!(
+            rk4 < 1e-9,
+            "{name}, rk4: ‖g‖ reached {rk4:e} with Baumgarte alone"
+        );
+        assert!(
+            rk4 / rk4_half > 8.0,
+            "{name}, rk4: halving h shrank the residual only {}×",
+            rk4 / rk4_half
+        );
     }
 }
 
@@ -350,7 +473,9 @@ model driven_pivot {
 /// RK4 at `h` (independent of the compiler's derivation).
 fn driven_pivot_by_hand(t_end: f64, h: f64) -> Vec<(f64, f64)> {
     let (m, l, izz, a, w) = (1.0, 0.5, 0.02, 0.1, 2.0 * std::f64::consts::PI * 1.5);
-    let accel = |t: f64, th: f64| -m * l * (G * th.sin() - a * w * w * (w * t).sin() * th.cos()) / (m * l * l + izz);
+    let accel = |t: f64, th: f64| {
+        -m * l * (G * th.sin() - a * w * w * (w * t).sin() * th.cos()) / (m * l * l + izz)
+    };
     let (mut t, mut th, mut om) = (0.0, 20f64.to_radians(), 0.0);
     let mut out = vec![(t, th)];
     for _ in 0..(t_end / h).round() as usize {
@@ -369,7 +494,9 @@ fn driven_pivot_by_hand(t_end: f64, h: f64) -> Vec<(f64, f64)> {
 #[test]
 fn a_driven_pivot_shakes_the_pendulum_as_its_equation_of_motion_says() {
     let (_, out) = check_text("driven_pivot.hil", DRIVEN_PIVOT, &CheckOptions::default());
-    let model = out.model.unwrap_or_else(|| panic!("{:#?}", out.diagnostics));
+    let model = out
+        .model
+        .unwrap_or_else(|| panic!("{:#?}", out.diagnostics));
     let cm = hilc_compiler::compile(&model).expect("compiles");
     assert_eq!(cm.free_count(), 1);
     // The reference at a tenth of the step: its own error is ~1e4 below the model's.
@@ -380,7 +507,10 @@ fn a_driven_pivot_shakes_the_pendulum_as_its_equation_of_motion_says() {
     // the drive must matter for the comparison to test it.
     let mut driven_effect = 0.0f64;
     let mut still = Simulation::new(&cm, Integrator::Rk4, Evaluator::Jit);
-    still.data_mut().set_param("amplitude", &[0.0]).expect("amplitude is a parameter input");
+    still
+        .data_mut()
+        .set_param("amplitude", &[0.0])
+        .expect("amplitude is a parameter input");
     for k in 1..=5000 {
         sim.step(1e-3).unwrap();
         still.step(1e-3).unwrap();
@@ -388,10 +518,18 @@ fn a_driven_pivot_shakes_the_pendulum_as_its_equation_of_motion_says() {
         worst = worst.max((sim.state().q[0] - expected).abs());
         driven_effect = driven_effect.max((still.state().q[0] - expected).abs());
     }
-    eprintln!("driven pivot, RK4 at 1 ms over 5 s: largest |θ − θ_ref| {worst:e} rad; a fixed pivot is off by up to {driven_effect:.3} rad");
-    assert!(driven_effect > 0.1, "the drive should matter: {driven_effect} rad");
+    eprintln!(
+        "driven pivot, RK4 at 1 ms over 5 s: largest |θ − θ_ref| {worst:e} rad; a fixed pivot is off by up to {driven_effect:.3} rad"
+    );
+    assert!(
+        driven_effect > 0.1,
+        "the drive should matter: {driven_effect} rad"
+    );
     // RK4 at 1 ms against RK4 at 0.1 ms: the model's own O(h⁴) error.
-    assert!(worst < 1e-9, "θ deviates from its equation of motion by {worst:e} rad");
+    assert!(
+        worst < 1e-9,
+        "θ deviates from its equation of motion by {worst:e} rad"
+    );
 }
 
 /// x(t) of m ẍ + c ẋ + k x = 0 from x(0) = x0, ẋ(0) = 0.
@@ -417,7 +555,9 @@ fn spring_damper_oscillator_matches_its_closed_form() {
     // ζ = 0.1 (underdamped, the model's default) and ζ = 2.5 (overdamped).
     for c in [8.0, 200.0] {
         let mut sim = Simulation::new(&cm, Integrator::Rk4, Evaluator::Jit);
-        sim.data_mut().set_param("damping", &[c]).expect("damping is a parameter input");
+        sim.data_mut()
+            .set_param("damping", &[c])
+            .expect("damping is a parameter input");
         assert_eq!(sim.state().q, [x0]);
         let mut worst = 0.0f64;
         for _ in 0..2000 {
@@ -449,12 +589,20 @@ fn linear_implicit_euler_is_stable_where_explicit_euler_diverges() {
         out
     };
     let explicit = run(Integrator::Euler, 1e6, 0.0, 1e-3, 1.0);
-    let blown_up = explicit.iter().any(|(_, x)| !x.is_finite() || x.abs() > 1.0);
+    let blown_up = explicit
+        .iter()
+        .any(|(_, x)| !x.is_finite() || x.abs() > 1.0);
     assert!(blown_up, "explicit Euler at ω h = 0.71 grows without bound");
     let implicit = run(Integrator::LinearImplicitEuler, 1e6, 0.0, 1e-3, 1.0);
     assert_eq!(implicit.len(), 1000);
-    let peak_late = implicit[900..].iter().map(|(_, x)| x.abs()).fold(0.0, f64::max);
-    assert!(peak_late <= 0.02, "linear-implicit Euler stays bounded (|x| ≤ x0): {peak_late}");
+    let peak_late = implicit[900..]
+        .iter()
+        .map(|(_, x)| x.abs())
+        .fold(0.0, f64::max);
+    assert!(
+        peak_late <= 0.02,
+        "linear-implicit Euler stays bounded (|x| ≤ x0): {peak_late}"
+    );
 
     // On the soft, damped oscillator it converges to the closed form at
     // first order: halving the step halves the error.
@@ -476,6 +624,8 @@ fn linear_implicit_euler_without_force_jacobians_is_an_error() {
     let loaded = load_model(&path, &[]).unwrap_or_else(|f| panic!("{}", f.message));
     let lean = hilc_compiler::compile(&loaded.model).expect("compiles");
     let mut sim = Simulation::new(&lean, Integrator::LinearImplicitEuler, Evaluator::Jit);
-    assert_eq!(sim.step(1e-3), Err(hilc_runtime::forward::DynamicsError::NoForceJacobians));
+    assert_eq!(
+        sim.step(1e-3),
+        Err(hilc_runtime::forward::DynamicsError::NoForceJacobians)
+    );
 }
-

@@ -35,7 +35,8 @@ struct Trajectory {
 /// Runs one scenario and returns its subsampled trajectory (see the module
 /// docs for the topics).
 fn run_scenario(model: &Path, scenario: &str) -> Trajectory {
-    let prepared = prepare(model, Some(scenario), &[]).unwrap_or_else(|f| panic!("{}: {}", model.display(), f.message));
+    let prepared = prepare(model, Some(scenario), &[])
+        .unwrap_or_else(|f| panic!("{}: {}", model.display(), f.message));
     let dir = std::env::temp_dir().join(format!("hilc-golden-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("temp dir");
     let file = dir.join(format!("{}-{scenario}.mcap", prepared.loaded.model.name));
@@ -46,22 +47,47 @@ fn run_scenario(model: &Path, scenario: &str) -> Trajectory {
         Job::Inverse(_) => &["/net_torques", "/reactions", "/activations"][..],
     };
     // As `hilc run` runs it: against the simulated rig the scenario names.
-    let mut coupling = default_coupling(&prepared).unwrap_or_else(|f| panic!("{}: {}", model.display(), f.message));
+    let mut coupling = default_coupling(&prepared)
+        .unwrap_or_else(|f| panic!("{}: {}", model.display(), f.message));
     if let Some(c) = &coupling {
         topics.extend(rig_topics(c));
     }
-    let (recorder, mut sink) = start(&file, topics, prepared.metadata.clone(), RecorderConfig::default()).expect("recorder");
+    let (recorder, mut sink) = start(
+        &file,
+        topics,
+        prepared.metadata.clone(),
+        RecorderConfig::default(),
+    )
+    .expect("recorder");
     let (stop, progress) = (AtomicBool::new(false), Progress::default());
     let summary = match &prepared.job {
-        Job::Forward(run) => run_forward_coupled(&prepared.compiled, run, coupling.as_mut(), Some(&mut sink), &stop, &progress),
-        Job::Inverse(run) => run_inverse_coupled(&prepared.compiled, run, coupling.as_mut(), Some(&mut sink), &stop, &progress),
+        Job::Forward(run) => run_forward_coupled(
+            &prepared.compiled,
+            run,
+            coupling.as_mut(),
+            Some(&mut sink),
+            &stop,
+            &progress,
+        ),
+        Job::Inverse(run) => run_inverse_coupled(
+            &prepared.compiled,
+            run,
+            coupling.as_mut(),
+            Some(&mut sink),
+            &stop,
+            &progress,
+        ),
     };
     drop(sink);
     recorder.finish().expect("recording finishes");
     // A test may end on a dislocation (a result, not a failure); its
     // golden trajectory ends there, and a moved stop shows as a length change.
     assert!(
-        matches!(summary.reason, StopReason::Completed | StopReason::Rig(hilc_runtime::rig::coupling::RigStop::Dislocation { .. })),
+        matches!(
+            summary.reason,
+            StopReason::Completed
+                | StopReason::Rig(hilc_runtime::rig::coupling::RigStop::Dislocation { .. })
+        ),
         "{}/{scenario}: {}",
         model.display(),
         summary.reason
@@ -72,14 +98,31 @@ fn run_scenario(model: &Path, scenario: &str) -> Trajectory {
         .iter()
         .filter_map(|name| recording.topics.iter().find(|t| t.topic.name == *name))
         .collect();
-    assert!(!chosen.is_empty(), "{scenario}: none of {compared:?} recorded");
+    assert!(
+        !chosen.is_empty(),
+        "{scenario}: none of {compared:?} recorded"
+    );
     let n = chosen[0].len();
-    assert!(chosen.iter().all(|t| t.len() == n && t.time_ns == chosen[0].time_ns), "{scenario}: topics out of step");
+    assert!(
+        chosen
+            .iter()
+            .all(|t| t.len() == n && t.time_ns == chosen[0].time_ns),
+        "{scenario}: topics out of step"
+    );
     let every = n.div_ceil(MAX_ROWS).max(1);
     let mut columns = vec!["t [s]".to_string()];
     for t in &chosen {
-        let prefix = if chosen.len() > 1 { format!("{}.", &t.topic.name[1..]) } else { String::new() };
-        columns.extend(t.topic.fields.iter().map(|f| format!("{prefix}{} [{}]", f.name, f.unit)));
+        let prefix = if chosen.len() > 1 {
+            format!("{}.", &t.topic.name[1..])
+        } else {
+            String::new()
+        };
+        columns.extend(
+            t.topic
+                .fields
+                .iter()
+                .map(|f| format!("{prefix}{} [{}]", f.name, f.unit)),
+        );
     }
     let rows = (0..n)
         .filter(|i| i % every == 0 || *i == n - 1)
@@ -117,15 +160,23 @@ struct Golden {
 }
 
 fn parse(text: &str) -> Result<Golden, String> {
-    let mut g = Golden { tolerance: DEFAULT_TOLERANCE, columns: Vec::new(), rows: Vec::new() };
+    let mut g = Golden {
+        tolerance: DEFAULT_TOLERANCE,
+        columns: Vec::new(),
+        rows: Vec::new(),
+    };
     for (n, line) in text.lines().enumerate() {
         if let Some(rest) = line.strip_prefix("# tolerance ") {
-            g.tolerance = rest.trim().parse().map_err(|_| format!("line {}: bad tolerance", n + 1))?;
+            g.tolerance = rest
+                .trim()
+                .parse()
+                .map_err(|_| format!("line {}: bad tolerance", n + 1))?;
         } else if let Some(rest) = line.strip_prefix("# columns: ") {
             g.columns = rest.split(", ").map(str::to_string).collect();
         } else if !line.starts_with('#') && !line.trim().is_empty() {
             let row: Result<Vec<f64>, _> = line.split_whitespace().map(str::parse).collect();
-            g.rows.push(row.map_err(|_| format!("line {}: not numbers", n + 1))?);
+            g.rows
+                .push(row.map_err(|_| format!("line {}: not numbers", n + 1))?);
         }
     }
     Ok(g)
@@ -134,13 +185,29 @@ fn parse(text: &str) -> Result<Golden, String> {
 /// The first difference beyond tolerance, as a message.
 fn compare(golden: &Golden, got: &Trajectory) -> Option<String> {
     if golden.columns != got.columns {
-        return Some(format!("the channels changed:\n  golden: {}\n  now:    {}", golden.columns.join(", "), got.columns.join(", ")));
+        return Some(format!(
+            "the channels changed:\n  golden: {}\n  now:    {}",
+            golden.columns.join(", "),
+            got.columns.join(", ")
+        ));
     }
     if golden.rows.len() != got.rows.len() {
-        return Some(format!("{} samples in the golden file, {} now", golden.rows.len(), got.rows.len()));
+        return Some(format!(
+            "{} samples in the golden file, {} now",
+            golden.rows.len(),
+            got.rows.len()
+        ));
     }
     let width = golden.columns.len();
-    let scale: Vec<f64> = (0..width).map(|c| golden.rows.iter().map(|r| r.get(c).map_or(0.0, |v| v.abs())).fold(0.0, f64::max)).collect();
+    let scale: Vec<f64> = (0..width)
+        .map(|c| {
+            golden
+                .rows
+                .iter()
+                .map(|r| r.get(c).map_or(0.0, |v| v.abs()))
+                .fold(0.0, f64::max)
+        })
+        .collect();
     for (expected, actual) in golden.rows.iter().zip(&got.rows) {
         for c in 0..width {
             let (b, a) = (expected.get(c).copied().unwrap_or(f64::NAN), actual[c]);
@@ -167,8 +234,12 @@ fn every_scenario_of_every_shipped_model_matches_its_golden_trajectory() {
     let mut failures = Vec::new();
     let mut checked = 0;
     for model in &models {
-        let loaded = hilc_cli::load_model(model, &[]).unwrap_or_else(|f| panic!("{}: {}", model.display(), f.message));
-        let stem = model.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+        let loaded = hilc_cli::load_model(model, &[])
+            .unwrap_or_else(|f| panic!("{}: {}", model.display(), f.message));
+        let stem = model
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default();
         for scenario in &loaded.model.scenarios {
             let name = format!("{stem}__{}.txt", scenario.name);
             let path = repo().join("tests/golden").join(&name);
@@ -176,8 +247,12 @@ fn every_scenario_of_every_shipped_model_matches_its_golden_trajectory() {
             let shown = format!("models/{stem}.hil");
             let existing = std::fs::read_to_string(&path).ok();
             if bless {
-                let tolerance = existing.as_deref().and_then(|t| parse(t).ok()).map_or(DEFAULT_TOLERANCE, |g| g.tolerance);
-                std::fs::write(&path, render(&shown, &scenario.name, tolerance, &got)).expect("write golden file");
+                let tolerance = existing
+                    .as_deref()
+                    .and_then(|t| parse(t).ok())
+                    .map_or(DEFAULT_TOLERANCE, |g| g.tolerance);
+                std::fs::write(&path, render(&shown, &scenario.name, tolerance, &got))
+                    .expect("write golden file");
                 continue;
             }
             checked += 1;
@@ -202,12 +277,25 @@ fn every_scenario_of_every_shipped_model_matches_its_golden_trajectory() {
 
 #[test]
 fn a_changed_trajectory_is_reported_with_channel_and_time() {
-    let got = Trajectory { columns: vec!["t [s]".into(), "x [m]".into()], rows: vec![vec![0.0, 1.0], vec![0.5, 2.0]] };
+    let got = Trajectory {
+        columns: vec!["t [s]".into(), "x [m]".into()],
+        rows: vec![vec![0.0, 1.0], vec![0.5, 2.0]],
+    };
     let golden = parse(&render("m.hil", "s", 1e-9, &got)).expect("parses");
     assert!(compare(&golden, &got).is_none());
-    let drifted = Trajectory { columns: got.columns.clone(), rows: vec![vec![0.0, 1.0], vec![0.5, 2.001]] };
+    let drifted = Trajectory {
+        columns: got.columns.clone(),
+        rows: vec![vec![0.0, 1.0], vec![0.5, 2.001]],
+    };
     let message = compare(&golden, &drifted).expect("a difference");
     assert!(message.contains("`x [m]` at t = 0.500000 s"), "{message}");
-    let renamed = Trajectory { columns: vec!["t [s]".into(), "y [m]".into()], rows: got.rows.clone() };
-    assert!(compare(&golden, &renamed).expect("a difference").contains("channels changed"));
+    let renamed = Trajectory {
+        columns: vec!["t [s]".into(), "y [m]".into()],
+        rows: got.rows.clone(),
+    };
+    assert!(
+        compare(&golden, &renamed)
+            .expect("a difference")
+            .contains("channels changed")
+    );
 }

@@ -14,7 +14,7 @@ use hilc_cli::run::{Job, Prepared, prepare};
 use hilc_runtime::forward::Evaluator;
 use hilc_runtime::integrate::{Integrator, Simulation};
 use hilc_runtime::inverse_run::run_inverse_coupled;
-use hilc_runtime::record::{Recording, RecorderConfig, read_recording, start};
+use hilc_runtime::record::{RecorderConfig, Recording, read_recording, start};
 use hilc_runtime::rig::coupling::Coupling;
 use hilc_runtime::rig::sim::{self, RobotConfig, SimKind, SimOptions};
 use hilc_runtime::run::{Progress, StopReason, rig_topics, run_forward_coupled};
@@ -22,27 +22,66 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 
 fn model(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../models").join(name)
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../models")
+        .join(name)
 }
 
 /// Runs `prepared` coupled to `kind` (seeded `options`), recorded and read back.
-fn run_coupled(prepared: &Prepared, kind: SimKind, options: &SimOptions, label: &str) -> (StopReason, Recording) {
+fn run_coupled(
+    prepared: &Prepared,
+    kind: SimKind,
+    options: &SimOptions,
+    label: &str,
+) -> (StopReason, Recording) {
     let plan = prepared.rig.as_ref().expect("the scenario names a rig");
-    let mut params: Vec<(String, f64)> = plan.params.iter().filter(|(n, _)| kind.params().contains(&n.as_str())).cloned().collect();
+    let mut params: Vec<(String, f64)> = plan
+        .params
+        .iter()
+        .filter(|(n, _)| kind.params().contains(&n.as_str()))
+        .cloned()
+        .collect();
     params.extend(options.params.iter().cloned());
-    let rig = sim::create(kind, &SimOptions { params, ..options.clone() }).expect("the sim builds");
+    let rig = sim::create(
+        kind,
+        &SimOptions {
+            params,
+            ..options.clone()
+        },
+    )
+    .expect("the sim builds");
     let cm = &prepared.compiled;
-    let mut coupling =
-        Coupling::connect(rig, plan.binding.clone(), cm.free_count(), cm.names().measured_coords.len()).expect("connects");
+    let mut coupling = Coupling::connect(
+        rig,
+        plan.binding.clone(),
+        cm.free_count(),
+        cm.names().measured_coords.len(),
+    )
+    .expect("connects");
     let file = std::env::temp_dir().join(format!("hilc-hil-{}-{label}.mcap", std::process::id()));
     // As `hilc run` records it: the scenario's topics, then the rig's.
     let mut topics = prepared.topics();
     topics.extend(rig_topics(&coupling));
-    let (recorder, mut sink) = start(&file, topics, Vec::new(), RecorderConfig::default()).expect("recorder");
+    let (recorder, mut sink) =
+        start(&file, topics, Vec::new(), RecorderConfig::default()).expect("recorder");
     let (stop, progress) = (AtomicBool::new(false), Progress::default());
     let summary = match &prepared.job {
-        Job::Forward(run) => run_forward_coupled(cm, run, Some(&mut coupling), Some(&mut sink), &stop, &progress),
-        Job::Inverse(run) => run_inverse_coupled(cm, run, Some(&mut coupling), Some(&mut sink), &stop, &progress),
+        Job::Forward(run) => run_forward_coupled(
+            cm,
+            run,
+            Some(&mut coupling),
+            Some(&mut sink),
+            &stop,
+            &progress,
+        ),
+        Job::Inverse(run) => run_inverse_coupled(
+            cm,
+            run,
+            Some(&mut coupling),
+            Some(&mut sink),
+            &stop,
+            &progress,
+        ),
     };
     drop(sink);
     recorder.finish().expect("recording finishes");
@@ -53,17 +92,28 @@ fn run_coupled(prepared: &Prepared, kind: SimKind, options: &SimOptions, label: 
 }
 
 fn topic<'r>(r: &'r Recording, name: &str) -> &'r hilc_runtime::record::TopicData {
-    r.topics.iter().find(|t| t.topic.name == name).unwrap_or_else(|| panic!("no topic {name}"))
+    r.topics
+        .iter()
+        .find(|t| t.topic.name == name)
+        .unwrap_or_else(|| panic!("no topic {name}"))
 }
 
 fn column(t: &hilc_runtime::record::TopicData, field: &str) -> Vec<f64> {
-    let k = t.topic.fields.iter().position(|f| f.name == field).unwrap_or_else(|| panic!("no field {field}"));
+    let k = t
+        .topic
+        .fields
+        .iter()
+        .position(|f| f.name == field)
+        .unwrap_or_else(|| panic!("no field {field}"));
     t.rows().map(|(_, row)| row[k]).collect()
 }
 
 /// An ideal robot with `dead_time` cycles of delay.
 fn robot(dead_time: u32) -> RobotConfig {
-    RobotConfig { dead_time, ..RobotConfig::ideal() }
+    RobotConfig {
+        dead_time,
+        ..RobotConfig::ideal()
+    }
 }
 
 const K: f64 = 800.0;
@@ -74,7 +124,8 @@ const H: f64 = 1e-3;
 /// x(t) of the oscillator with its spring–damper in the model (ligament),
 /// explicit Euler at 1 ms, from x0 = 20 mm.
 fn pure_oscillator() -> Vec<f64> {
-    let loaded = hilc_cli::load_model(&model("oscillator.hil"), &[]).unwrap_or_else(|f| panic!("{}", f.message));
+    let loaded = hilc_cli::load_model(&model("oscillator.hil"), &[])
+        .unwrap_or_else(|f| panic!("{}", f.message));
     let cm = hilc_compiler::compile(&loaded.model).expect("compiles");
     let mut sim = Simulation::new(&cm, Integrator::Euler, Evaluator::Jit);
     let mut x = Vec::new();
@@ -88,9 +139,19 @@ fn pure_oscillator() -> Vec<f64> {
 
 /// x(t) and the rig's record of oscillator_hil with `dead_time` cycles.
 fn hil_oscillator(dead_time: u32) -> (Vec<f64>, Recording) {
-    let prepared = prepare(&model("oscillator_hil.hil"), Some("ring_down"), &[]).unwrap_or_else(|f| panic!("{}", f.message));
-    let options = SimOptions { robot: robot(dead_time), params: vec![("stiffness".into(), K), ("damping".into(), C)], ..SimOptions::default() };
-    let (reason, rec) = run_coupled(&prepared, SimKind::Oscillator, &options, &format!("osc{dead_time}"));
+    let prepared = prepare(&model("oscillator_hil.hil"), Some("ring_down"), &[])
+        .unwrap_or_else(|f| panic!("{}", f.message));
+    let options = SimOptions {
+        robot: robot(dead_time),
+        params: vec![("stiffness".into(), K), ("damping".into(), C)],
+        ..SimOptions::default()
+    };
+    let (reason, rec) = run_coupled(
+        &prepared,
+        SimKind::Oscillator,
+        &options,
+        &format!("osc{dead_time}"),
+    );
     assert_eq!(reason, StopReason::Completed, "dead time {dead_time}");
     let x = column(topic(&rec, "/state"), "x");
     (x, rec)
@@ -112,7 +173,10 @@ fn fit(x: &[f64]) -> (f64, f64) {
     let (first, last) = (peaks[0], peaks[peaks.len() - 1]);
     let periods = (peaks.len() - 1) as f64;
     let sigma = (first.1 / last.1).ln() / (last.0 - first.0);
-    (2.0 * M * sigma, std::f64::consts::TAU * periods / (last.0 - first.0))
+    (
+        2.0 * M * sigma,
+        std::f64::consts::TAU * periods / (last.0 - first.0),
+    )
 }
 
 #[test]
@@ -120,8 +184,15 @@ fn oscillator_hil_without_delay_is_the_pure_simulation() {
     let pure = pure_oscillator();
     let (hil, _) = hil_oscillator(0);
     assert_eq!(hil.len(), pure.len());
-    let worst = hil.iter().zip(&pure).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
-    assert!(worst <= 1e-12, "HiL and pure simulation differ by {worst:e} m");
+    let worst = hil
+        .iter()
+        .zip(&pure)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    assert!(
+        worst <= 1e-12,
+        "HiL and pure simulation differ by {worst:e} m"
+    );
 }
 
 #[test]
@@ -129,8 +200,14 @@ fn oscillator_hil_with_dead_time_lags_and_loses_damping_as_the_closed_form_says(
     let (c_pure, w_pure) = fit(&pure_oscillator());
     // Closed form: ω_d = √(k/m − (c/2m)²); explicit Euler adds −k h to c.
     let w_closed = (K / M - (C / (2.0 * M)).powi(2)).sqrt();
-    assert!((w_pure / w_closed - 1.0).abs() < 0.01, "ω {w_pure} vs {w_closed}");
-    assert!((c_pure - (C - K * H)).abs() < 0.15 * K * H, "c_eff of the pure Euler run {c_pure}");
+    assert!(
+        (w_pure / w_closed - 1.0).abs() < 0.01,
+        "ω {w_pure} vs {w_closed}"
+    );
+    assert!(
+        (c_pure - (C - K * H)).abs() < 0.15 * K * H,
+        "c_eff of the pure Euler run {c_pure}"
+    );
     for n in [1u32, 2, 4] {
         let (x, rec) = hil_oscillator(n);
         let (c_eff, w) = fit(&x);
@@ -147,13 +224,24 @@ fn oscillator_hil_with_dead_time_lags_and_loses_damping_as_the_closed_form_says(
         let td = H * f64::from(n);
         let m_eff = M - C * td + K * td * td / 2.0;
         let w_expected = (K / m_eff - (expected / (2.0 * m_eff)).powi(2)).sqrt();
-        assert!((w / w_expected - 1.0).abs() < 0.005, "dead time {n}: ω {w} vs {w_expected}");
+        assert!(
+            (w / w_expected - 1.0).abs() < 0.005,
+            "dead time {n}: ω {w} vs {w_expected}"
+        );
         // The force measured in cycle j answers the command of cycle j − N.
         let r = topic(&rec, "/rig");
-        let (xc, vc, f) = (column(r, "x_command"), column(r, "x_rate_command"), column(r, "x_torque_measured"));
+        let (xc, vc, f) = (
+            column(r, "x_command"),
+            column(r, "x_rate_command"),
+            column(r, "x_torque_measured"),
+        );
         for j in n as usize..xc.len() {
             let lagged = -K * xc[j - n as usize] - C * vc[j - n as usize];
-            assert!((f[j] - lagged).abs() <= 1e-9 * K * 0.02, "dead time {n}, cycle {j}: {} vs {lagged}", f[j]);
+            assert!(
+                (f[j] - lagged).abs() <= 1e-9 * K * 0.02,
+                "dead time {n}, cycle {j}: {} vs {lagged}",
+                f[j]
+            );
         }
         assert!(column(r, "latency").iter().all(|&l| l == f64::from(n)));
     }
@@ -161,63 +249,140 @@ fn oscillator_hil_with_dead_time_lags_and_loses_damping_as_the_closed_form_says(
 
 #[test]
 fn walking_on_the_simulated_hip_keeps_the_head_in_the_cup() {
-    let prepared = prepare(&model("thr_hip.hil"), Some("walk_single_support"), &[]).unwrap_or_else(|f| panic!("{}", f.message));
-    let (reason, rec) = run_coupled(&prepared, SimKind::Thr, &SimOptions { seed: 3, ..SimOptions::default() }, "walk");
+    let prepared = prepare(&model("thr_hip.hil"), Some("walk_single_support"), &[])
+        .unwrap_or_else(|f| panic!("{}", f.message));
+    let (reason, rec) = run_coupled(
+        &prepared,
+        SimKind::Thr,
+        &SimOptions {
+            seed: 3,
+            ..SimOptions::default()
+        },
+        "walk",
+    );
     assert_eq!(reason, StopReason::Completed);
     let r = topic(&rec, "/rig");
     let z: Vec<[f64; 3]> = {
-        let (a, b, c) = (column(r, "z1_measured"), column(r, "z2_measured"), column(r, "z3_measured"));
-        a.iter().zip(&b).zip(&c).map(|((x, y), z)| [*x, *y, *z]).collect()
+        let (a, b, c) = (
+            column(r, "z1_measured"),
+            column(r, "z2_measured"),
+            column(r, "z3_measured"),
+        );
+        a.iter()
+            .zip(&b)
+            .zip(&c)
+            .map(|((x, y), z)| [*x, *y, *z])
+            .collect()
     };
-    let worst = z.iter().map(|v| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()).fold(0.0, f64::max);
-    assert!(worst < 1e-4, "|z̄| up to {worst:e} m under concentric loading");
+    let worst = z
+        .iter()
+        .map(|v| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt())
+        .fold(0.0, f64::max);
+    assert!(
+        worst < 1e-4,
+        "|z̄| up to {worst:e} m under concentric loading"
+    );
     // The hip is loaded: f^r of several hundred newtons reaches the rig.
     let fy = column(r, "z2_force_command");
-    assert!(fy.iter().all(|&f| f > 200.0), "the joint force presses the cup onto the head");
+    assert!(
+        fy.iter().all(|&f| f > 200.0),
+        "the joint force presses the cup onto the head"
+    );
     // The friction torque (μ |F| r, μ = 0.05, r = 14 mm: ~0.3–1.7 N·m) comes back.
     let tau = column(r, "hip_flex_applied");
     let peak = tau.iter().fold(0.0f64, |m, t| m.max(t.abs()));
     assert!(peak > 0.1 && peak < 3.0, "friction torque up to {peak} N·m");
     let status = column(topic(&rec, "/status"), "flags");
     assert_eq!(status.len(), 401);
-    assert!(rec.events.iter().any(|e| e.text.starts_with("start-up: tare")));
+    assert!(
+        rec.events
+            .iter()
+            .any(|e| e.text.starts_with("start-up: tare"))
+    );
     assert!(rec.events.iter().any(|e| e.text == "completed"));
 }
 
 #[test]
 fn a_maneuver_past_impingement_levers_the_head_out_and_stops_on_dislocation() {
     use hilc_runtime::rig::coupling::RigStop;
-    let prepared = prepare(&model("thr_lever_out.hil"), Some("lever_out"), &[]).unwrap_or_else(|f| panic!("{}", f.message));
+    let prepared = prepare(&model("thr_lever_out.hil"), Some("lever_out"), &[])
+        .unwrap_or_else(|f| panic!("{}", f.message));
     let (reason, rec) = run_coupled(&prepared, SimKind::Thr, &SimOptions::default(), "lever-out");
-    let StopReason::Rig(RigStop::Dislocation { displacement, threshold }) = reason else {
+    let StopReason::Rig(RigStop::Dislocation {
+        displacement,
+        threshold,
+    }) = reason
+    else {
         panic!("expected a dislocation, found {reason:?}");
     };
     assert!((threshold - 3e-3).abs() < 1e-15 && displacement > threshold);
     // The reason is recorded, then the stop sequence.
-    let stop = rec.events.iter().find(|e| e.code == hilc_runtime::run::events::STOP).expect("a stop event");
-    assert!(stop.text.starts_with("stopped: dislocation"), "{}", stop.text);
-    let hold = rec.events.iter().find(|e| e.text == "stop: hold").expect("hold");
-    assert!(hold.time_ns >= stop.time_ns, "the stop sequence follows the stop");
+    let stop = rec
+        .events
+        .iter()
+        .find(|e| e.code == hilc_runtime::run::events::STOP)
+        .expect("a stop event");
+    assert!(
+        stop.text.starts_with("stopped: dislocation"),
+        "{}",
+        stop.text
+    );
+    let hold = rec
+        .events
+        .iter()
+        .find(|e| e.text == "stop: hold")
+        .expect("hold");
+    assert!(
+        hold.time_ns >= stop.time_ns,
+        "the stop sequence follows the stop"
+    );
     assert!(rec.events.iter().any(|e| e.text == "stop: hold"));
-    assert!(rec.events.iter().any(|e| e.text == "stop: ramp the force down"));
+    assert!(
+        rec.events
+            .iter()
+            .any(|e| e.text == "stop: ramp the force down")
+    );
     let seq = topic(&rec, "/rig_sequence");
     let forces = column(seq, "z2_force_command");
-    assert_eq!(*forces.last().expect("ramp"), 0.0, "the force is ramped to zero");
+    assert_eq!(
+        *forces.last().expect("ramp"),
+        0.0,
+        "the force is ramped to zero"
+    );
     // Until impingement the head stays seated; then it levers out against
     // a resisting torque far above friction.
     let r = topic(&rec, "/rig");
     let t: Vec<f64> = r.rows().map(|(ns, _)| ns as f64 * 1e-9).collect();
     let z = |i: usize| {
-        let v = [column(r, "z1_measured")[i], column(r, "z2_measured")[i], column(r, "z3_measured")[i]];
+        let v = [
+            column(r, "z1_measured")[i],
+            column(r, "z2_measured")[i],
+            column(r, "z3_measured")[i],
+        ];
         (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()
     };
     // (The sitting-up phase loads the hip with up to ~4 kN: the liner's
     // compliance gives ~0.1 mm.)
-    let seated = (0..t.len()).filter(|&i| t[i] < 2.5).map(z).fold(0.0, f64::max);
+    let seated = (0..t.len())
+        .filter(|&i| t[i] < 2.5)
+        .map(z)
+        .fold(0.0, f64::max);
     assert!(seated < 1.5e-4, "before impingement |z̄| up to {seated:e} m");
     let torque = |name: &str| column(r, name);
-    let (ta, tr) = (torque("hip_add_torque_measured"), torque("hip_rot_torque_measured"));
-    let early = (0..t.len()).filter(|&i| t[i] < 2.5).map(|i| ta[i].hypot(tr[i])).fold(0.0, f64::max);
-    let late = (0..t.len()).filter(|&i| t[i] > 3.0).map(|i| ta[i].hypot(tr[i])).fold(0.0, f64::max);
-    assert!(late > 3.0 * early.max(0.1), "resisting torque {late} N·m after impingement, {early} N·m before");
+    let (ta, tr) = (
+        torque("hip_add_torque_measured"),
+        torque("hip_rot_torque_measured"),
+    );
+    let early = (0..t.len())
+        .filter(|&i| t[i] < 2.5)
+        .map(|i| ta[i].hypot(tr[i]))
+        .fold(0.0, f64::max);
+    let late = (0..t.len())
+        .filter(|&i| t[i] > 3.0)
+        .map(|i| ta[i].hypot(tr[i]))
+        .fold(0.0, f64::max);
+    assert!(
+        late > 3.0 * early.max(0.1),
+        "resisting torque {late} N·m after impingement, {early} N·m before"
+    );
 }

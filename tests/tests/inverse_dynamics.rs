@@ -21,14 +21,18 @@ fn elbow(muscles: usize, max_force: f64) -> String {
         "model elbow {\n  gravity [0, -9.80665, 0] m/s^2;\n  body forearm { mass 2 kg; com [0.3, 0, 0] m; inertia diag(1e-4, 1e-4, 1e-4) kg*m^2; }\n  joint elbow: ground -> forearm { rotate z free flex; }\n",
     );
     for k in 0..muscles {
-        text += &format!("  muscle biceps{k} {{ path ground [0, 0.25, 0] m, forearm [0.05, 0, 0] m; max_force {max_force} N; }}\n");
+        text += &format!(
+            "  muscle biceps{k} {{ path ground [0, 0.25, 0] m, forearm [0.05, 0, 0] m; max_force {max_force} N; }}\n"
+        );
     }
     text + "}\n"
 }
 
 fn run(text: &str) -> (Vec<f64>, MuscleStatus, bool, Vec<f64>) {
     let (_, out) = check_text("elbow.hil", text, &CheckOptions::default());
-    let model = out.model.unwrap_or_else(|| panic!("{:#?}", out.diagnostics));
+    let model = out
+        .model
+        .unwrap_or_else(|| panic!("{:#?}", out.diagnostics));
     let cm = compile(&model).expect("compiles");
     let mut data = cm.new_data();
     let mut evaluator = Evaluator::Jit;
@@ -36,9 +40,16 @@ fn run(text: &str) -> (Vec<f64>, MuscleStatus, bool, Vec<f64>) {
     data.set_q(&[0.0]);
     data.set_qd(&[0.0]);
     data.set_qdd(&[0.0]);
-    let step = inverse.step(&cm, &mut data, &mut evaluator, &[0.0]).expect("solves");
+    let step = inverse
+        .step(&cm, &mut data, &mut evaluator, &[0.0])
+        .expect("solves");
     let r = &step.recruitment;
-    (r.activations.clone(), r.status, r.infeasible, step.muscle_torques.clone())
+    (
+        r.activations.clone(),
+        r.status,
+        r.infeasible,
+        step.muscle_torques.clone(),
+    )
 }
 
 /// The flexors' moment arm at the horizontal pose: r = ri h / √(ri² + h²).
@@ -55,7 +66,11 @@ fn one_muscle_holds_the_load_with_the_hand_computed_activation() {
     assert!(!infeasible);
     assert!((tau_m[0] - m * G * d).abs() < 1e-12, "τm = {}", tau_m[0]);
     let expected = m * G * d / (moment_arm() * f_max);
-    assert!((a[0] - expected).abs() < 1e-10, "a = {}, expected {expected}", a[0]);
+    assert!(
+        (a[0] - expected).abs() < 1e-10,
+        "a = {}, expected {expected}",
+        a[0]
+    );
 }
 
 #[test]
@@ -65,7 +80,10 @@ fn two_identical_muscles_share_the_load_equally() {
     assert_eq!(status, MuscleStatus::Solved);
     let expected = m * G * d / (moment_arm() * f_max) / 2.0;
     for (k, ak) in a.iter().enumerate() {
-        assert!((ak - expected).abs() < 1e-10, "a{k} = {ak}, expected {expected}");
+        assert!(
+            (ak - expected).abs() < 1e-10,
+            "a{k} = {ak}, expected {expected}"
+        );
     }
 }
 
@@ -75,7 +93,11 @@ fn a_load_beyond_the_muscle_uses_reserves_and_says_so() {
     let (a, status, infeasible, _) = run(&elbow(1, 100.0));
     assert_eq!(status, MuscleStatus::InfeasibleWithReserves);
     assert!(infeasible);
-    assert!((a[0] - 1.0).abs() < 1e-9, "the muscle gives all it has: a = {}", a[0]);
+    assert!(
+        (a[0] - 1.0).abs() < 1e-9,
+        "the muscle gives all it has: a = {}",
+        a[0]
+    );
 }
 
 /// A planar stance held still: foot on ground (ankle), shank, thigh (knee),
@@ -117,7 +139,9 @@ fn static_standing_reactions_and_ground_force_balance_the_weight() {
     use hilc_runtime::reactions::Reactions;
     use nalgebra::{Matrix3, Vector3};
     let (_, out) = check_text("standing.hil", STANDING, &CheckOptions::default());
-    let model = out.model.unwrap_or_else(|| panic!("{:#?}", out.diagnostics));
+    let model = out
+        .model
+        .unwrap_or_else(|| panic!("{:#?}", out.diagnostics));
     let cm = compile(&model).expect("compiles");
     let names = cm.names().clone();
     let mut data = cm.new_data();
@@ -126,13 +150,31 @@ fn static_standing_reactions_and_ground_force_balance_the_weight() {
     data.set_q(cm.initial_q());
     data.set_qd(&[0.0; 3]);
     data.set_qdd(&[0.0; 3]);
-    let step = inverse.step(&cm, &mut data, &mut evaluator, &[0.0; 3]).expect("solves").clone();
+    let step = inverse
+        .step(&cm, &mut data, &mut evaluator, &[0.0; 3])
+        .expect("solves")
+        .clone();
     assert_eq!(step.recruitment.status, MuscleStatus::Solved);
-    assert!(step.recruitment.activations.iter().all(|a| (0.0..=1.0).contains(a)));
+    assert!(
+        step.recruitment
+            .activations
+            .iter()
+            .all(|a| (0.0..=1.0).contains(a))
+    );
     cm.run_stage(Stage::Outputs, &mut data, Engine::Jit);
     let mut reactions = Reactions::new(&cm);
-    reactions.complete(&cm, &mut data, Some(&step.recruitment.activations), &step.muscle_forces, &step.multipliers);
-    let output = |n: &str| Vector3::from_column_slice(cm.output(&data, names.outputs.iter().position(|o| o == n).expect(n)));
+    reactions.complete(
+        &cm,
+        &mut data,
+        Some(&step.recruitment.activations),
+        &step.muscle_forces,
+        &step.multipliers,
+    );
+    let output = |n: &str| {
+        Vector3::from_column_slice(
+            cm.output(&data, names.outputs.iter().position(|o| o == n).expect(n)),
+        )
+    };
 
     // Statics by hand: the pull of each muscle on each of its ends, from
     // the attachment points in ground.
@@ -140,7 +182,11 @@ fn static_standing_reactions_and_ground_force_balance_the_weight() {
         let k = BodyId(names.bodies.iter().position(|x| x == b).expect(b) as u32);
         let body = cm.body(&data, k);
         let s = &cm.layout().bodies[k.index()];
-        (Matrix3::from_row_slice(body.rotation), Vector3::from_column_slice(data.slice(s.origin)), Vector3::from_column_slice(body.com_position))
+        (
+            Matrix3::from_row_slice(body.rotation),
+            Vector3::from_column_slice(data.slice(s.origin)),
+            Vector3::from_column_slice(body.com_position),
+        )
     };
     let at = |b: &str, p: [f64; 3]| {
         if b == "ground" {
@@ -163,52 +209,120 @@ fn static_standing_reactions_and_ground_force_balance_the_weight() {
     let sway = Vector3::new(step.multipliers[0], 0.0, 0.0);
 
     // Whole body: ankle reaction + ground-anchored muscles + loop + gravity = 0.
-    let soleus = pull("soleus", "shank", [-0.02, 0.3, 0.0], "ground", [-0.05, 0.02, 0.0]).0;
-    let tibialis = pull("tibialis", "shank", [0.02, 0.3, 0.0], "ground", [0.06, 0.02, 0.0]).0;
-    let residual = output("ankle_force") + soleus + tibialis + sway + g * (m_shank + m_thigh + m_trunk);
-    assert!(residual.norm() <= 1e-9 * weight, "whole-body balance off by {residual:?}");
+    let soleus = pull(
+        "soleus",
+        "shank",
+        [-0.02, 0.3, 0.0],
+        "ground",
+        [-0.05, 0.02, 0.0],
+    )
+    .0;
+    let tibialis = pull(
+        "tibialis",
+        "shank",
+        [0.02, 0.3, 0.0],
+        "ground",
+        [0.06, 0.02, 0.0],
+    )
+    .0;
+    let residual =
+        output("ankle_force") + soleus + tibialis + sway + g * (m_shank + m_thigh + m_trunk);
+    assert!(
+        residual.norm() <= 1e-9 * weight,
+        "whole-body balance off by {residual:?}"
+    );
     // The ground force balances the weight.
     let ground = output("ground_force");
-    assert!((ground - Vector3::new(0.0, weight, 0.0)).norm() <= 1e-9 * weight, "ground force {ground:?}");
+    assert!(
+        (ground - Vector3::new(0.0, weight, 0.0)).norm() <= 1e-9 * weight,
+        "ground force {ground:?}"
+    );
 
     // The trunk: hip reaction + muscles crossing the hip + loop + gravity = 0,
     // forces and moments about the hip point.
     let crossing = [
-        pull("hamstrings", "trunk", [-0.06, 0.0, 0.0], "shank", [-0.03, 0.38, 0.0]),
-        pull("gluteus", "trunk", [-0.07, 0.05, 0.0], "thigh", [-0.03, 0.3, 0.0]),
-        pull("iliopsoas", "trunk", [0.05, 0.1, 0.0], "thigh", [0.02, 0.35, 0.0]),
+        pull(
+            "hamstrings",
+            "trunk",
+            [-0.06, 0.0, 0.0],
+            "shank",
+            [-0.03, 0.38, 0.0],
+        ),
+        pull(
+            "gluteus",
+            "trunk",
+            [-0.07, 0.05, 0.0],
+            "thigh",
+            [-0.03, 0.3, 0.0],
+        ),
+        pull(
+            "iliopsoas",
+            "trunk",
+            [0.05, 0.1, 0.0],
+            "thigh",
+            [0.02, 0.35, 0.0],
+        ),
     ];
     let hip_point = at("thigh", [0.0, 0.42, 0.0]);
     let (_, trunk_origin, trunk_com) = pose("trunk");
     let mut f = output("hip_force") + sway + g * m_trunk;
-    let mut n = output("hip_moment") + (trunk_origin - hip_point).cross(&sway) + (trunk_com - hip_point).cross(&(g * m_trunk));
+    let mut n = output("hip_moment")
+        + (trunk_origin - hip_point).cross(&sway)
+        + (trunk_com - hip_point).cross(&(g * m_trunk));
     for (pull, point) in crossing {
         f += pull;
         n += (point - hip_point).cross(&pull);
     }
-    assert!(f.norm() <= 1e-9 * weight, "trunk force balance off by {f:?}");
-    assert!(n.norm() <= 1e-9 * weight, "trunk moment balance off by {n:?}");
+    assert!(
+        f.norm() <= 1e-9 * weight,
+        "trunk force balance off by {f:?}"
+    );
+    assert!(
+        n.norm() <= 1e-9 * weight,
+        "trunk moment balance off by {n:?}"
+    );
 
     // f^r along the measured translations (the thigh's axes) is the same
     // force seen from the thigh.
     let (r_thigh, _, _) = pose("thigh");
     let in_thigh = output("hip_in_thigh");
     assert!((in_thigh - r_thigh.transpose() * output("hip_force")).norm() <= 1e-9 * weight);
-    assert!((Vector3::from_column_slice(&step.reaction) - in_thigh).norm() <= 1e-9 * weight, "f^r {:?} vs {in_thigh:?}", step.reaction);
+    assert!(
+        (Vector3::from_column_slice(&step.reaction) - in_thigh).norm() <= 1e-9 * weight,
+        "f^r {:?} vs {in_thigh:?}",
+        step.reaction
+    );
     // The runtime's f^r is the step's, to round-off; so an inverse run
     // completes the outputs only, and they are the same as completing
     // everything.
     for (a, b) in reactions.measured().iter().zip(&step.reaction) {
-        assert!((a - b).abs() <= 1e-12 * weight, "f^r {:?} vs the step's {:?}", reactions.measured(), step.reaction);
+        assert!(
+            (a - b).abs() <= 1e-12 * weight,
+            "f^r {:?} vs the step's {:?}",
+            reactions.measured(),
+            step.reaction
+        );
     }
-    let all: Vec<Vec<f64>> = (0..names.outputs.len()).map(|k| cm.output(&data, k).to_vec()).collect();
+    let all: Vec<Vec<f64>> = (0..names.outputs.len())
+        .map(|k| cm.output(&data, k).to_vec())
+        .collect();
     for k in 0..names.outputs.len() {
         data.output_mut(k).fill(f64::NAN);
     }
     cm.run_stage(Stage::Outputs, &mut data, Engine::Jit);
-    Reactions::new(&cm).complete_outputs(&mut data, Some(&step.recruitment.activations), &step.muscle_forces, &step.multipliers);
+    Reactions::new(&cm).complete_outputs(
+        &mut data,
+        Some(&step.recruitment.activations),
+        &step.muscle_forces,
+        &step.multipliers,
+    );
     for (k, want) in all.iter().enumerate() {
         let got = cm.output(&data, k);
-        assert_eq!(got.iter().map(|v| v.to_bits()).collect::<Vec<_>>(), want.iter().map(|v| v.to_bits()).collect::<Vec<_>>(), "{}", names.outputs[k]);
+        assert_eq!(
+            got.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+            want.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+            "{}",
+            names.outputs[k]
+        );
     }
 }

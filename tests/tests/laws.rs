@@ -21,7 +21,9 @@ fn model(law: &str) -> CompiledModel {
         "import \"stdlib/ligaments.hil\";\nmodel m {{\n  gravity [0, 0, 0] m/s^2;\n  body b {{ mass 1 kg; inertia diag(1, 1, 1) kg*m^2; }}\n  joint j: ground -> b {{ translate x free x = 0.1 m; }}\n  ligament lig {{ path ground [0, 0, 0] m, b [0, 0, 0] m; slack_length {L0} m; law {law}; }}\n}}\n"
     );
     let (_, out) = check_text("laws.hil", &text, &CheckOptions::default());
-    let m = out.model.unwrap_or_else(|| panic!("{:#?}", out.diagnostics));
+    let m = out
+        .model
+        .unwrap_or_else(|| panic!("{:#?}", out.diagnostics));
     compile(&m).expect("compiles")
 }
 
@@ -43,36 +45,62 @@ fn blankevoort_by_hand(strain: f64, strain_rate_positive: bool, length_rate: f64
     } else {
         K * (strain - et / 2.0)
     };
-    let viscous = if strain > 0.0 && strain_rate_positive { C * length_rate } else { 0.0 };
+    let viscous = if strain > 0.0 && strain_rate_positive {
+        C * length_rate
+    } else {
+        0.0
+    };
     elastic + viscous
 }
 
 #[test]
 fn blankevoort_matches_the_formulas_in_every_region() {
-    let cm = model(&format!("blankevoort(stiffness = {K} N, spread = {SPREAD}, damping = {C} N*s/m)"));
-    for strain in [-0.05, -1e-9, 0.0, 1e-4, 0.01, 0.03, 0.059, 0.06, 0.061, 0.1, 0.3] {
+    let cm = model(&format!(
+        "blankevoort(stiffness = {K} N, spread = {SPREAD}, damping = {C} N*s/m)"
+    ));
+    for strain in [
+        -0.05, -1e-9, 0.0, 1e-4, 0.01, 0.03, 0.059, 0.06, 0.061, 0.1, 0.3,
+    ] {
         let l = L0 * (1.0 + strain);
         for rate in [-0.2, 0.0, 0.2] {
             let got = force(&cm, l, rate);
             let expected = blankevoort_by_hand(strain, rate > 0.0, rate);
-            assert!((got - expected).abs() <= 1e-12 * expected.abs().max(1.0), "ε = {strain}, l̇ = {rate}: {got} vs {expected}");
+            assert!(
+                (got - expected).abs() <= 1e-12 * expected.abs().max(1.0),
+                "ε = {strain}, l̇ = {rate}: {got} vs {expected}"
+            );
         }
     }
 }
 
 #[test]
 fn blankevoort_force_and_slope_are_continuous_at_slack_and_transition() {
-    let cm = model(&format!("blankevoort(stiffness = {K} N, spread = {SPREAD}, damping = {C} N*s/m)"));
+    let cm = model(&format!(
+        "blankevoort(stiffness = {K} N, spread = {SPREAD}, damping = {C} N*s/m)"
+    ));
     let h = 1e-9;
     for strain in [0.0, 2.0 * SPREAD] {
         let l = L0 * (1.0 + strain);
-        let (below, at, above) = (force(&cm, l - h, 0.0), force(&cm, l, 0.0), force(&cm, l + h, 0.0));
+        let (below, at, above) = (
+            force(&cm, l - h, 0.0),
+            force(&cm, l, 0.0),
+            force(&cm, l + h, 0.0),
+        );
         // Across 2h the force may change by the slope (≤ k/l0) times 2h, no more.
-        assert!((above - below).abs() <= 2.5 * h * K / L0, "force jumps at ε = {strain}: {below} → {above}");
+        assert!(
+            (above - below).abs() <= 2.5 * h * K / L0,
+            "force jumps at ε = {strain}: {below} → {above}"
+        );
         // One-sided slopes (dF/dl) agree: the law is C¹.
-        let (left, right) = ((at - force(&cm, l - 1e-6, 0.0)) / 1e-6, (force(&cm, l + 1e-6, 0.0) - at) / 1e-6);
+        let (left, right) = (
+            (at - force(&cm, l - 1e-6, 0.0)) / 1e-6,
+            (force(&cm, l + 1e-6, 0.0) - at) / 1e-6,
+        );
         let scale = K / L0;
-        assert!((left - right).abs() < 1e-2 * scale, "slope jumps at ε = {strain}: {left} vs {right}");
+        assert!(
+            (left - right).abs() < 1e-2 * scale,
+            "slope jumps at ε = {strain}: {left} vs {right}"
+        );
     }
     // Slope in the linear region is k per unit strain, k/l0 per metre.
     let slope = (force(&cm, L0 * 1.2 + 1e-6, 0.0) - force(&cm, L0 * 1.2, 0.0)) / 1e-6;

@@ -15,12 +15,21 @@ const H: f64 = 1e-6;
 const FD_TOL: f64 = 1e-5;
 
 fn model_path(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../models").join(name)
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../models")
+        .join(name)
 }
 
 fn compile_file(path: &Path) -> CompiledModel {
-    let loaded = load_model(path, &[]).unwrap_or_else(|f| panic!("{} does not check: {}", path.display(), f.message));
-    hilc_compiler::compile_with(&loaded.model, &hilc_compiler::CompileOptions { force_jacobians: true }).unwrap_or_else(|e| panic!("{} does not compile: {e}", path.display()))
+    let loaded = load_model(path, &[])
+        .unwrap_or_else(|f| panic!("{} does not check: {}", path.display(), f.message));
+    hilc_compiler::compile_with(
+        &loaded.model,
+        &hilc_compiler::CompileOptions {
+            force_jacobians: true,
+        },
+    )
+    .unwrap_or_else(|e| panic!("{} does not compile: {e}", path.display()))
 }
 
 struct State {
@@ -35,10 +44,16 @@ fn random_state(cm: &CompiledModel, rng: &mut Rng) -> State {
     let f = cm.free_count();
     State {
         t: rng.uniform(0.0, 3.0),
-        q: cm.initial_q().iter().map(|q0| q0 + rng.uniform(-0.3, 0.3)).collect(),
+        q: cm
+            .initial_q()
+            .iter()
+            .map(|q0| q0 + rng.uniform(-0.3, 0.3))
+            .collect(),
         qd: (0..f).map(|_| rng.uniform(-1.0, 1.0)).collect(),
         qdd: (0..f).map(|_| rng.uniform(-3.0, 3.0)).collect(),
-        z: (0..cm.names().measured_coords.len()).map(|_| rng.uniform(-0.003, 0.003)).collect(),
+        z: (0..cm.names().measured_coords.len())
+            .map(|_| rng.uniform(-0.003, 0.003))
+            .collect(),
     }
 }
 
@@ -59,7 +74,12 @@ fn tau_at(cm: &CompiledModel, data: &mut Data, s: &State) -> Vec<f64> {
 
 #[test]
 fn force_jacobians_of_the_shipped_models_match_central_differences() {
-    for name in ["pendulum.hil", "double_pendulum.hil", "fourbar.hil", "leg_loop.hil"] {
+    for name in [
+        "pendulum.hil",
+        "double_pendulum.hil",
+        "fourbar.hil",
+        "leg_loop.hil",
+    ] {
         let cm = compile_file(&model_path(name));
         let f = cm.free_count();
         let mut rng = Rng::new(41);
@@ -69,13 +89,26 @@ fn force_jacobians_of_the_shipped_models_match_central_differences() {
             set(&mut data, &s);
             cm.run(&mut data, Engine::Jit);
             cm.run_stage(Stage::ForceJacobians, &mut data, Engine::Jit);
-            let (k, d) = (cm.force_stiffness(&data).to_vec(), cm.force_damping(&data).to_vec());
+            let (k, d) = (
+                cm.force_stiffness(&data).to_vec(),
+                cm.force_damping(&data).to_vec(),
+            );
             let scale = k.iter().chain(&d).fold(1.0f64, |m, x| m.max(x.abs()));
             for j in 0..f {
                 for (wrt_rate, jac) in [(false, &k), (true, &d)] {
                     let moved = |h: f64| {
-                        let mut t = State { q: s.q.clone(), qd: s.qd.clone(), qdd: s.qdd.clone(), z: s.z.clone(), t: s.t };
-                        if wrt_rate { t.qd[j] += h } else { t.q[j] += h }
+                        let mut t = State {
+                            q: s.q.clone(),
+                            qd: s.qd.clone(),
+                            qdd: s.qdd.clone(),
+                            z: s.z.clone(),
+                            t: s.t,
+                        };
+                        if wrt_rate {
+                            t.qd[j] += h
+                        } else {
+                            t.q[j] += h
+                        }
                         t
                     };
                     let plus = tau_at(&cm, &mut data, &moved(H));
@@ -94,7 +127,6 @@ fn force_jacobians_of_the_shipped_models_match_central_differences() {
         }
     }
 }
-
 
 /// Every stage, the on-demand ones included, of every shipped model at
 /// random states: the JIT and the interpreter agree to 1e-14 relative in
@@ -120,7 +152,11 @@ fn all_stages_of_the_shipped_models_agree_between_jit_and_interpreter() {
                         continue;
                     }
                     let (diff, scale) = ((x - y).abs(), x.abs().max(y.abs()));
-                    assert!(diff <= 1e-14 * scale, "{name}, after the {} stage: slot {i}: JIT {x} vs interpreter {y}", stage.name());
+                    assert!(
+                        diff <= 1e-14 * scale,
+                        "{name}, after the {} stage: slot {i}: JIT {x} vs interpreter {y}",
+                        stage.name()
+                    );
                     compared += 1;
                     if diff > 0.0 {
                         differing += 1;
@@ -129,23 +165,32 @@ fn all_stages_of_the_shipped_models_agree_between_jit_and_interpreter() {
                 }
             }
         }
-        eprintln!("{name}: {compared} slot comparisons over 10 states and every stage, {differing} not bit-identical, largest relative difference {worst:e}");
+        eprintln!(
+            "{name}: {compared} slot comparisons over 10 states and every stage, {differing} not bit-identical, largest relative difference {worst:e}"
+        );
     }
 }
 
 fn mul(s: &[f64], v: &[f64]) -> Vec<f64> {
-    (0..3).map(|i| (0..3).map(|j| s[3 * i + j] * v[j]).sum()).collect()
+    (0..3)
+        .map(|i| (0..3).map(|j| s[3 * i + j] * v[j]).sum())
+        .collect()
 }
 
 fn t_mul(s: &[f64], v: &[f64]) -> Vec<f64> {
-    (0..3).map(|j| (0..3).map(|i| s[3 * i + j] * v[i]).sum()).collect()
+    (0..3)
+        .map(|j| (0..3).map(|i| s[3 * i + j] * v[i]).sum())
+        .collect()
 }
 
 #[track_caller]
 fn assert_close(what: &str, a: &[f64], b: &[f64]) {
     assert_eq!(a.len(), b.len(), "{what}");
     for (x, y) in a.iter().zip(b) {
-        assert!((x - y).abs() <= 1e-12 * y.abs().max(1.0), "{what}: {a:?} vs {b:?}");
+        assert!(
+            (x - y).abs() <= 1e-12 * y.abs().max(1.0),
+            "{what}: {a:?} vs {b:?}"
+        );
     }
 }
 
@@ -153,7 +198,13 @@ fn assert_close(what: &str, a: &[f64], b: &[f64]) {
 fn leg_loop_outputs_match_the_readers() {
     let cm = compile_file(&model_path("leg_loop.hil"));
     let names = cm.names().clone();
-    let index = |n: &str| names.outputs.iter().position(|o| o == n).unwrap_or_else(|| panic!("no output `{n}`"));
+    let index = |n: &str| {
+        names
+            .outputs
+            .iter()
+            .position(|o| o == n)
+            .unwrap_or_else(|| panic!("no output `{n}`"))
+    };
     let body = |n: &str| BodyId(names.bodies.iter().position(|b| b == n).expect("body") as u32);
     let (femur, pelvis) = (body("femur"), body("pelvis"));
     assert_eq!(cm.layout().outputs[index("hip_force")].unit, "N");
@@ -176,13 +227,21 @@ fn leg_loop_outputs_match_the_readers() {
         let m = mul(&s_f, &[-0.01, 0.4222 - 0.02, 0.05]);
         let p: Vec<f64> = (0..3).map(|i| o_f[i] + m[i]).collect();
         assert_close("trochanter", cm.output(&data, index("trochanter")), &p);
-        let knee = names.free_coords.iter().position(|c| c == "knee_flex").expect("knee_flex");
+        let knee = names
+            .free_coords
+            .iter()
+            .position(|c| c == "knee_flex")
+            .expect("knee_flex");
         assert_eq!(cm.output(&data, index("knee_angle")), [data.q()[knee]]);
         // The hip translates along the femur's axes, so the force on the
         // pelvis in ground is S_femur Q_z, and in pelvis axes S_pelvisᵀ S_femur Q_z
         // (Q_z by differentiation along z̄, the reaction along virtual
         // displacements: two derivations).
         let f_ground = mul(&s_f, cm.reaction(&data));
-        assert_close("hip_force in pelvis", cm.output(&data, index("hip_force")), &t_mul(&s_p, &f_ground));
+        assert_close(
+            "hip_force in pelvis",
+            cm.output(&data, index("hip_force")),
+            &t_mul(&s_p, &f_ground),
+        );
     }
 }

@@ -15,11 +15,11 @@
 //! sum over the joints on ground plus the weight of bodies welded to it.
 
 use hilc_compiler::{CompiledModel, Engine, Stage, compile};
-use hilc_runtime::reactions::Reactions;
-use nalgebra::Vector3;
 use hilc_lang::check::{CheckOptions, check_text};
+use hilc_runtime::reactions::Reactions;
 use hilc_tests::reference::{self, Amount, RefTree, TreeOptions};
 use hilc_tests::rng::Rng;
+use nalgebra::Vector3;
 
 const SEEDS: u64 = 100;
 const STATES: usize = 3;
@@ -29,7 +29,10 @@ fn compile_tree(tree: &RefTree, seed: u64) -> CompiledModel {
     let text = reference::to_hil(tree, &format!("tree{seed}"));
     let (_, out) = check_text(&format!("tree{seed}.hil"), &text, &CheckOptions::default());
     let Some(model) = out.model else {
-        panic!("seed {seed}: the random tree does not check:\n{:#?}\n{text}", out.diagnostics);
+        panic!(
+            "seed {seed}: the random tree does not check:\n{:#?}\n{text}",
+            out.diagnostics
+        );
     };
     compile(&model).unwrap_or_else(|e| panic!("seed {seed}: compile failed: {e}\n{text}"))
 }
@@ -63,16 +66,24 @@ fn reactions_along_measured_coordinates_match_the_inverse_dynamics_of_the_freed_
         let ext = measured_made_free(&tree);
         let cm = compile_tree(&tree, seed);
         let (f, bz) = (tree.n_free, tree.n_measured);
-        let index = |name: &str| name[1..].parse::<usize>().expect("coordinate names are q{k} / z{k}");
+        let index = |name: &str| {
+            name[1..]
+                .parse::<usize>()
+                .expect("coordinate names are q{k} / z{k}")
+        };
         let names = cm.names().clone();
         let mut rng = Rng::new(seed ^ 0x2eac710);
         let mut data = cm.new_data();
         for _ in 0..STATES {
-            let q: Vec<f64> = (0..f).map(|_| rng.uniform(-std::f64::consts::PI, std::f64::consts::PI)).collect();
+            let q: Vec<f64> = (0..f)
+                .map(|_| rng.uniform(-std::f64::consts::PI, std::f64::consts::PI))
+                .collect();
             let qd: Vec<f64> = (0..f).map(|_| rng.uniform(-2.0, 2.0)).collect();
             let qdd: Vec<f64> = (0..f).map(|_| rng.uniform(-3.0, 3.0)).collect();
             let z: Vec<f64> = (0..bz).map(|_| rng.uniform(-0.1, 0.1)).collect();
-            let pick = |v: &[f64], names: &[String]| names.iter().map(|n| v[index(n)]).collect::<Vec<f64>>();
+            let pick = |v: &[f64], names: &[String]| {
+                names.iter().map(|n| v[index(n)]).collect::<Vec<f64>>()
+            };
             data.set_q(&pick(&q, &names.free_coords));
             data.set_qd(&pick(&qd, &names.free_coords));
             data.set_qdd(&pick(&qdd, &names.free_coords));
@@ -82,7 +93,14 @@ fn reactions_along_measured_coordinates_match_the_inverse_dynamics_of_the_freed_
 
             let cat = |a: &[f64], b: &[f64]| a.iter().chain(b).copied().collect::<Vec<f64>>();
             let rest = vec![0.0; bz];
-            let tau = reference::rnea(&ext, &cat(&q, &z), &cat(&qd, &rest), &cat(&qdd, &rest), &[], ext.gravity);
+            let tau = reference::rnea(
+                &ext,
+                &cat(&q, &z),
+                &cat(&qd, &rest),
+                &cat(&qdd, &rest),
+                &[],
+                ext.gravity,
+            );
             let got = cm.reaction(&data);
             assert_eq!(got.len(), bz, "seed {seed}");
             for (slot, name) in names.measured_coords.iter().enumerate() {
@@ -96,7 +114,10 @@ fn reactions_along_measured_coordinates_match_the_inverse_dynamics_of_the_freed_
             }
         }
     }
-    assert!(checked >= 20, "only {checked} trees had measured coordinates");
+    assert!(
+        checked >= 20,
+        "only {checked} trees had measured coordinates"
+    );
 }
 
 /// A bob of mass m hanging from a measured vertical translation: the rig
@@ -129,20 +150,32 @@ fn joint_and_ground_reactions_match_the_forces_the_newton_euler_backward_pass_tr
         let end = text.rfind('}').expect("closing brace");
         let mut outputs = String::new();
         for (k, b) in tree.bodies.iter().enumerate() {
-            outputs += &format!("  output rf{k} = reaction(j{k});\n  output rm{k} = reaction_moment(j{k});\n");
+            outputs += &format!(
+                "  output rf{k} = reaction(j{k});\n  output rm{k} = reaction_moment(j{k});\n"
+            );
             outputs += &format!("  output rb{k} = reaction(j{k}) in {};\n", b.name);
         }
         outputs += "  output gf = reaction(ground);\n  output gm = reaction_moment(ground);\n";
         let text = format!("{}{outputs}}}\n", &text[..end]);
         let (_, out) = check_text("tree.hil", &text, &CheckOptions::default());
-        let model = out.model.unwrap_or_else(|| panic!("seed {seed}: {:#?}", out.diagnostics));
+        let model = out
+            .model
+            .unwrap_or_else(|| panic!("seed {seed}: {:#?}", out.diagnostics));
         let cm = compile(&model).unwrap_or_else(|e| panic!("seed {seed}: {e}"));
         let names = cm.names().clone();
         let output = |d: &hilc_compiler::Data, n: &str| {
-            let i = names.outputs.iter().position(|o| o == n).unwrap_or_else(|| panic!("output {n}"));
+            let i = names
+                .outputs
+                .iter()
+                .position(|o| o == n)
+                .unwrap_or_else(|| panic!("output {n}"));
             Vector3::from_column_slice(cm.output(d, i))
         };
-        let index = |name: &str| name[1..].parse::<usize>().expect("coordinate names are q{k} / z{k}");
+        let index = |name: &str| {
+            name[1..]
+                .parse::<usize>()
+                .expect("coordinate names are q{k} / z{k}")
+        };
         let (f, bz) = (tree.n_free, tree.n_measured);
         let mut rng = Rng::new(seed ^ 0x7e4c);
         let mut data = cm.new_data();
@@ -152,28 +185,50 @@ fn joint_and_ground_reactions_match_the_forces_the_newton_euler_backward_pass_tr
             let qd: Vec<f64> = (0..f).map(|_| rng.uniform(-2.0, 2.0)).collect();
             let qdd: Vec<f64> = (0..f).map(|_| rng.uniform(-3.0, 3.0)).collect();
             let z: Vec<f64> = (0..bz).map(|_| rng.uniform(-0.1, 0.1)).collect();
-            let pick = |v: &[f64], names: &[String]| names.iter().map(|n| v[index(n)]).collect::<Vec<f64>>();
+            let pick = |v: &[f64], names: &[String]| {
+                names.iter().map(|n| v[index(n)]).collect::<Vec<f64>>()
+            };
             data.set_q(&pick(&q, &names.free_coords));
             data.set_qd(&pick(&qd, &names.free_coords));
             data.set_qdd(&pick(&qdd, &names.free_coords));
             data.set_z(&pick(&z, &names.measured_coords));
-            for s in [Stage::Position, Stage::Velocity, Stage::Acceleration, Stage::Outputs] {
+            for s in [
+                Stage::Position,
+                Stage::Velocity,
+                Stage::Acceleration,
+                Stage::Outputs,
+            ] {
                 cm.run_stage(s, &mut data, Engine::Jit);
             }
             reactions.complete(&cm, &mut data, None, &[], &[]);
             let wrenches = reference::joint_wrenches(&tree, &q, &qd, &qdd, &z, tree.gravity);
             let frames = reference::body_frames(&tree, &q, &z);
             let close = |what: String, a: Vector3<f64>, b: Vector3<f64>| {
-                assert!((a - b).norm() <= 1e-9 * b.norm().max(1.0), "seed {seed}: {what} = {a:?}, reference {b:?}");
+                assert!(
+                    (a - b).norm() <= 1e-9 * b.norm().max(1.0),
+                    "seed {seed}: {what} = {a:?}, reference {b:?}"
+                );
             };
             let mut ground_force = Vector3::zeros();
             let mut ground_moment = Vector3::zeros();
             for (k, b) in tree.bodies.iter().enumerate() {
                 match wrenches[k] {
                     Some((force, moment, point)) => {
-                        close(format!("reaction(j{k})"), output(&data, &format!("rf{k}")), force);
-                        close(format!("reaction_moment(j{k})"), output(&data, &format!("rm{k}")), moment);
-                        close(format!("reaction(j{k}) in {}", b.name), output(&data, &format!("rb{k}")), frames[k].0.transpose() * force);
+                        close(
+                            format!("reaction(j{k})"),
+                            output(&data, &format!("rf{k}")),
+                            force,
+                        );
+                        close(
+                            format!("reaction_moment(j{k})"),
+                            output(&data, &format!("rm{k}")),
+                            moment,
+                        );
+                        close(
+                            format!("reaction(j{k}) in {}", b.name),
+                            output(&data, &format!("rb{k}")),
+                            frames[k].0.transpose() * force,
+                        );
                         if b.parent.is_none() {
                             ground_force += force;
                             ground_moment += moment + point.cross(&force);
@@ -196,7 +251,11 @@ fn joint_and_ground_reactions_match_the_forces_the_newton_euler_backward_pass_tr
                 }
             }
             close("reaction(ground)".into(), output(&data, "gf"), ground_force);
-            close("reaction_moment(ground)".into(), output(&data, "gm"), ground_moment);
+            close(
+                "reaction_moment(ground)".into(),
+                output(&data, "gm"),
+                ground_moment,
+            );
         }
     }
 }

@@ -32,8 +32,20 @@ impl Worst {
     /// `‖got − expected‖ ≤ TOL · ‖expected‖ + floor`, noting the ratio
     /// under `what` (where the reference is above the floor).
     #[track_caller]
-    fn check(&mut self, what: &'static str, detail: &str, seed: u64, got: &[f64], expected: &[f64], floor: f64) {
-        assert_eq!(got.len(), expected.len(), "seed {seed}: {what}{detail}: lengths differ");
+    fn check(
+        &mut self,
+        what: &'static str,
+        detail: &str,
+        seed: u64,
+        got: &[f64],
+        expected: &[f64],
+        floor: f64,
+    ) {
+        assert_eq!(
+            got.len(),
+            expected.len(),
+            "seed {seed}: {what}{detail}: lengths differ"
+        );
         let norm = |v: &mut dyn Iterator<Item = f64>| v.map(|x| x * x).sum::<f64>().sqrt();
         let scale = norm(&mut expected.iter().copied());
         let difference = norm(&mut got.iter().zip(expected).map(|(a, b)| a - b));
@@ -41,7 +53,11 @@ impl Worst {
             difference <= TOL * scale + floor,
             "seed {seed}: {what}{detail}: ‖difference‖ {difference:e} against ‖reference‖ {scale:e} (floor {floor:e})\n  compiled  {got:?}\n  reference {expected:?}"
         );
-        let ratio = if scale > floor { difference / scale } else { 0.0 };
+        let ratio = if scale > floor {
+            difference / scale
+        } else {
+            0.0
+        };
         match self.0.iter_mut().find(|(w, _)| *w == what) {
             Some((_, worst)) => *worst = worst.max(ratio),
             None => self.0.push((what, ratio)),
@@ -65,28 +81,43 @@ impl Features {
         use reference::{Amount, MotionKind};
         let motions = || tree.bodies.iter().flat_map(|b| &b.motions);
         let any = |p: &dyn Fn(&reference::Motion) -> bool| u32::from(motions().any(p));
-        self.revolute += any(&|m| m.kind == MotionKind::Rotate && matches!(m.amount, Amount::Free(_)));
-        self.prismatic += any(&|m| m.kind == MotionKind::Translate && matches!(m.amount, Amount::Free(_)));
+        self.revolute +=
+            any(&|m| m.kind == MotionKind::Rotate && matches!(m.amount, Amount::Free(_)));
+        self.prismatic +=
+            any(&|m| m.kind == MotionKind::Translate && matches!(m.amount, Amount::Free(_)));
         self.measured += any(&|m| matches!(m.amount, Amount::Measured(_)));
         self.fixed += any(&|m| matches!(m.amount, Amount::Fixed(_)));
-        let unit_axes = [nalgebra::Vector3::x(), nalgebra::Vector3::y(), nalgebra::Vector3::z()];
+        let unit_axes = [
+            nalgebra::Vector3::x(),
+            nalgebra::Vector3::y(),
+            nalgebra::Vector3::z(),
+        ];
         self.arbitrary_axis += any(&|m| !unit_axes.contains(&m.axis));
         // Some body (or ground) carries two or more children.
         let parents: Vec<Option<usize>> = tree.bodies.iter().map(|b| b.parent).collect();
-        self.branching += u32::from(parents.iter().any(|p| parents.iter().filter(|q| *q == p).count() >= 2));
+        self.branching += u32::from(
+            parents
+                .iter()
+                .any(|p| parents.iter().filter(|q| *q == p).count() >= 2),
+        );
     }
 }
 
 /// A row-major copy of an nalgebra matrix.
 fn row_major(m: &nalgebra::DMatrix<f64>) -> Vec<f64> {
-    (0..m.nrows()).flat_map(|r| (0..m.ncols()).map(move |c| m[(r, c)])).collect()
+    (0..m.nrows())
+        .flat_map(|r| (0..m.ncols()).map(move |c| m[(r, c)]))
+        .collect()
 }
 
 fn compile_tree(tree: &RefTree, seed: u64) -> CompiledModel {
     let text = reference::to_hil(tree, &format!("tree{seed}"));
     let (_, out) = check_text(&format!("tree{seed}.hil"), &text, &CheckOptions::default());
     let Some(model) = out.model else {
-        panic!("seed {seed}: the random tree does not check:\n{:#?}\n{text}", out.diagnostics);
+        panic!(
+            "seed {seed}: the random tree does not check:\n{:#?}\n{text}",
+            out.diagnostics
+        );
     };
     compile(&model).unwrap_or_else(|e| panic!("seed {seed}: compile failed: {e}\n{text}"))
 }
@@ -94,7 +125,11 @@ fn compile_tree(tree: &RefTree, seed: u64) -> CompiledModel {
 /// q, q̇, z̄ at random, and their position in the compiled model's order
 /// (the names are `q{k}` and `z{k}`, k the reference's index).
 fn set_state(cm: &CompiledModel, data: &mut Data, q: &[f64], qd: &[f64], z: &[f64]) {
-    let index = |name: &str| name[1..].parse::<usize>().expect("coordinate names are q{k} / z{k}");
+    let index = |name: &str| {
+        name[1..]
+            .parse::<usize>()
+            .expect("coordinate names are q{k} / z{k}")
+    };
     let names = cm.names();
     let q_c: Vec<f64> = names.free_coords.iter().map(|n| q[index(n)]).collect();
     let qd_c: Vec<f64> = names.free_coords.iter().map(|n| qd[index(n)]).collect();
@@ -139,9 +174,13 @@ fn random_trees_match_the_recursive_reference() {
         let mut rng = Rng::new(seed ^ 0x5eed);
         let mut data = cm.new_data();
         for _ in 0..STATES {
-            let q: Vec<f64> = (0..f).map(|_| rng.uniform(-std::f64::consts::PI, std::f64::consts::PI)).collect();
+            let q: Vec<f64> = (0..f)
+                .map(|_| rng.uniform(-std::f64::consts::PI, std::f64::consts::PI))
+                .collect();
             let qd: Vec<f64> = (0..f).map(|_| rng.uniform(-2.0, 2.0)).collect();
-            let z: Vec<f64> = (0..tree.n_measured).map(|_| rng.uniform(-0.1, 0.1)).collect();
+            let z: Vec<f64> = (0..tree.n_measured)
+                .map(|_| rng.uniform(-0.1, 0.1))
+                .collect();
             set_state(&cm, &mut data, &q, &qd, &z);
             cm.run(&mut data, Engine::Jit);
 
@@ -153,10 +192,19 @@ fn random_trees_match_the_recursive_reference() {
                 let r = rot * body.com + origin;
                 let at = format!("[{}]", body.name);
                 worst.check("r", &at, seed, b.com_position, r.as_slice(), 0.0);
-                let rot_rm: Vec<f64> = (0..3).flat_map(|r| (0..3).map(move |c| rot[(r, c)])).collect();
+                let rot_rm: Vec<f64> = (0..3)
+                    .flat_map(|r| (0..3).map(move |c| rot[(r, c)]))
+                    .collect();
                 worst.check("R", &at, seed, b.rotation, &rot_rm, 0.0);
                 let (jt, jr) = &jacobians[i];
-                worst.check("J_T", &at, seed, b.translational_jacobian, &row_major(jt), 0.0);
+                worst.check(
+                    "J_T",
+                    &at,
+                    seed,
+                    b.translational_jacobian,
+                    &row_major(jt),
+                    0.0,
+                );
                 worst.check("J_R", &at, seed, b.rotational_jacobian, &row_major(jr), 0.0);
             }
             let m = reference::crba(&tree, &q, &z);
@@ -168,17 +216,36 @@ fn random_trees_match_the_recursive_reference() {
             // 3e-5 of that size on these trees, so the floor stays below
             // 1e-10 ‖τc‖ (6e-11 at that smallest, 1e-13 typically).
             let terms = m.norm() * qd.iter().map(|v| v * v).sum::<f64>();
-            worst.check("tau_c", "", seed, cm.tau_c(&data), tc.as_slice(), 2e-15 * terms);
+            worst.check(
+                "tau_c",
+                "",
+                seed,
+                cm.tau_c(&data),
+                tc.as_slice(),
+                2e-15 * terms,
+            );
             let tg = reference::tau_g(&tree, &q, &z);
             worst.check("tau_g", "", seed, cm.tau_g(&data), tg.as_slice(), 0.0);
         }
     }
     eprintln!(
         "largest ‖compiled − reference‖ / ‖reference‖: {}",
-        worst.0.iter().map(|(w, r)| format!("{w} {r:.2e}")).collect::<Vec<_>>().join(", ")
+        worst
+            .0
+            .iter()
+            .map(|(w, r)| format!("{w} {r:.2e}"))
+            .collect::<Vec<_>>()
+            .join(", ")
     );
     eprintln!("trees with each feature, of {SEEDS}: {features:?}");
-    let Features { revolute, prismatic, measured, fixed, arbitrary_axis, branching } = features;
+    let Features {
+        revolute,
+        prismatic,
+        measured,
+        fixed,
+        arbitrary_axis,
+        branching,
+    } = features;
     for (what, n) in [
         ("revolute motions", revolute),
         ("prismatic motions", prismatic),

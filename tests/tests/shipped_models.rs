@@ -16,9 +16,9 @@ use hilc_tests::rng::Rng;
 use hilc_tests::shipped_models;
 use std::path::Path;
 
-
 fn compile_file(path: &Path) -> CompiledModel {
-    let loaded = load_model(path, &[]).unwrap_or_else(|f| panic!("{} does not check: {}", path.display(), f.message));
+    let loaded = load_model(path, &[])
+        .unwrap_or_else(|f| panic!("{} does not check: {}", path.display(), f.message));
     compile(&loaded.model).unwrap_or_else(|e| panic!("{} does not compile: {e}", path.display()))
 }
 
@@ -35,7 +35,11 @@ fn random_state(cm: &CompiledModel, rng: &mut Rng) -> State {
     let bz = cm.names().measured_coords.len();
     State {
         t: rng.uniform(0.0, 3.0),
-        q: cm.initial_q().iter().map(|q0| q0 + rng.uniform(-0.5, 0.5)).collect(),
+        q: cm
+            .initial_q()
+            .iter()
+            .map(|q0| q0 + rng.uniform(-0.5, 0.5))
+            .collect(),
         qd: (0..f).map(|_| rng.uniform(-2.0, 2.0)).collect(),
         z: (0..bz).map(|_| rng.uniform(-0.004, 0.004)).collect(),
     }
@@ -59,7 +63,11 @@ fn assert_close(what: &str, got: &[f64], expected: &[f64], tol: f64, scale: f64)
     assert_eq!(got.len(), expected.len(), "{what}: lengths differ");
     for (i, (a, b)) in got.iter().zip(expected).enumerate() {
         let bound = tol * scale.max(a.abs()).max(b.abs());
-        assert!((a - b).abs() <= bound, "{what}[{i}]: {a} vs {b} (difference {:e}, bound {bound:e})", (a - b).abs());
+        assert!(
+            (a - b).abs() <= bound,
+            "{what}[{i}]: {a} vs {b} (difference {:e}, bound {bound:e})",
+            (a - b).abs()
+        );
     }
 }
 
@@ -82,7 +90,11 @@ fn jit_and_interpreter_agree_on_every_shipped_model() {
             }
             cm.run(&mut jit, Engine::Jit);
             cm.run(&mut interp, Engine::Interpreter(&mut interpreter));
-            for (i, (a, b)) in jit.values()[..outputs].iter().zip(&interp.values()[..outputs]).enumerate() {
+            for (i, (a, b)) in jit.values()[..outputs]
+                .iter()
+                .zip(&interp.values()[..outputs])
+                .enumerate()
+            {
                 // Slots of stages not compiled (force Jacobians by default)
                 // hold NaN in both.
                 if a.is_nan() && b.is_nan() {
@@ -90,19 +102,30 @@ fn jit_and_interpreter_agree_on_every_shipped_model() {
                 }
                 let scale = a.abs().max(b.abs());
                 let diff = (a - b).abs();
-                assert!(diff <= 1e-14 * scale, "{}: slot {i}: JIT {a} vs interpreter {b}", path.display());
+                assert!(
+                    diff <= 1e-14 * scale,
+                    "{}: slot {i}: JIT {a} vs interpreter {b}",
+                    path.display()
+                );
                 if scale > 0.0 {
                     worst = worst.max(diff / scale);
                 }
             }
         }
-        eprintln!("{}: largest relative JIT–interpreter difference {worst:e}", path.display());
+        eprintln!(
+            "{}: largest relative JIT–interpreter difference {worst:e}",
+            path.display()
+        );
     }
 }
 
 /// vee(A) of a (nearly) skew-symmetric row-major 3×3 matrix.
 fn vee(a: &[f64; 9]) -> [f64; 3] {
-    [0.5 * (a[7] - a[5]), 0.5 * (a[2] - a[6]), 0.5 * (a[3] - a[1])]
+    [
+        0.5 * (a[7] - a[5]),
+        0.5 * (a[2] - a[6]),
+        0.5 * (a[3] - a[1]),
+    ]
 }
 
 /// (Ṡ) Sᵀ for row-major 3×3 matrices.
@@ -136,34 +159,68 @@ fn jacobians_are_the_derivatives_of_positions_orientations_and_path_lengths() {
                 evaluate(&cm, &mut plus, s.t, &qp, &s.qd, &s.z);
                 evaluate(&cm, &mut minus, s.t, &qm, &s.qd, &s.z);
                 let d = |r: SlotRange| -> Vec<f64> {
-                    plus.slice(r).iter().zip(minus.slice(r)).map(|(a, b)| (a - b) / (2.0 * h)).collect()
+                    plus.slice(r)
+                        .iter()
+                        .zip(minus.slice(r))
+                        .map(|(a, b)| (a - b) / (2.0 * h))
+                        .collect()
                 };
                 for (i, body) in layout.bodies.iter().enumerate() {
                     let name = &cm.names().bodies[i];
                     let jt = cm.body(&data, BodyId(i as u32)).translational_jacobian;
                     let column: Vec<f64> = (0..3).map(|row| jt[row * f + k]).collect();
-                    assert_close(&format!("{}: J_T of {name}, column {k}", path.display()), &column, &d(body.com_position), 1e-6, 1.0);
+                    assert_close(
+                        &format!("{}: J_T of {name}, column {k}", path.display()),
+                        &column,
+                        &d(body.com_position),
+                        1e-6,
+                        1.0,
+                    );
                     let s_dot: Vec<f64> = d(body.rotation);
                     let omega = vee(&mul_transposed(&s_dot, data.slice(body.rotation)));
                     let jr = cm.body(&data, BodyId(i as u32)).rotational_jacobian;
                     let column: Vec<f64> = (0..3).map(|row| jr[row * f + k]).collect();
-                    assert_close(&format!("{}: J_R of {name}, column {k}", path.display()), &column, &omega, 1e-6, 1.0);
+                    assert_close(
+                        &format!("{}: J_R of {name}, column {k}", path.display()),
+                        &column,
+                        &omega,
+                        1e-6,
+                        1.0,
+                    );
                 }
                 let bc = cm.constraint_count();
                 if bc > 0 {
                     let g_jac = cm.loop_jacobian(&data);
                     let column: Vec<f64> = (0..bc).map(|row| g_jac[row * f + k]).collect();
-                    assert_close(&format!("{}: G column {k}", path.display()), &column, &d(layout.constraint_residual), 1e-6, 1.0);
+                    assert_close(
+                        &format!("{}: G column {k}", path.display()),
+                        &column,
+                        &d(layout.constraint_residual),
+                        1e-6,
+                        1.0,
+                    );
                 }
                 for (j, m) in layout.muscles.iter().enumerate() {
                     let arm = cm.muscle(&data, MuscleId(j as u32)).moment_arms[k];
                     let fd = -d(m.length)[0];
-                    assert_close(&format!("{}: moment arm {j}, coordinate {k}", path.display()), &[arm], &[fd], 1e-6, 1e-3);
+                    assert_close(
+                        &format!("{}: moment arm {j}, coordinate {k}", path.display()),
+                        &[arm],
+                        &[fd],
+                        1e-6,
+                        1e-3,
+                    );
                 }
                 for (j, l) in layout.ligaments.iter().enumerate() {
                     let arm = cm.ligament(&data, LigamentId(j as u32)).moment_arms[k];
                     let fd = -d(l.length)[0];
-                    assert_close(&format!("{}: ligament arm {j}, coordinate {k}", path.display()), &[arm], &[fd], 1e-6, 1e-3);
+                    assert_close(
+                        &format!("{}: ligament arm {j}, coordinate {k}", path.display()),
+                        &[arm],
+                        &[fd],
+                        1e-6,
+                        1e-3,
+                    );
                 }
             }
         }
@@ -187,23 +244,63 @@ fn velocity_products_are_the_time_derivatives_along_the_motion() {
             evaluate(&cm, &mut plus, s.t + h, &qp, &s.qd, &s.z);
             evaluate(&cm, &mut minus, s.t - h, &qm, &s.qd, &s.z);
             let d = |r: SlotRange| -> Vec<f64> {
-                plus.slice(r).iter().zip(minus.slice(r)).map(|(a, b)| (a - b) / (2.0 * h)).collect()
+                plus.slice(r)
+                    .iter()
+                    .zip(minus.slice(r))
+                    .map(|(a, b)| (a - b) / (2.0 * h))
+                    .collect()
             };
             for (i, body) in layout.bodies.iter().enumerate() {
                 let name = &cm.names().bodies[i];
                 let p = path.display();
-                assert_close(&format!("{p}: v of {name}"), &slice(&data, body.com_velocity), &d(body.com_position), 1e-6, 1.0);
-                assert_close(&format!("{p}: ā of {name}"), &slice(&data, body.com_acceleration_bias), &d(body.com_velocity), 1e-6, 1.0);
-                assert_close(&format!("{p}: ᾱ of {name}"), &slice(&data, body.angular_acceleration_bias), &d(body.angular_velocity), 1e-6, 1.0);
+                assert_close(
+                    &format!("{p}: v of {name}"),
+                    &slice(&data, body.com_velocity),
+                    &d(body.com_position),
+                    1e-6,
+                    1.0,
+                );
+                assert_close(
+                    &format!("{p}: ā of {name}"),
+                    &slice(&data, body.com_acceleration_bias),
+                    &d(body.com_velocity),
+                    1e-6,
+                    1.0,
+                );
+                assert_close(
+                    &format!("{p}: ᾱ of {name}"),
+                    &slice(&data, body.angular_acceleration_bias),
+                    &d(body.angular_velocity),
+                    1e-6,
+                    1.0,
+                );
             }
             if cm.constraint_count() > 0 {
                 let p = path.display();
-                assert_close(&format!("{p}: ġ"), &slice(&data, layout.constraint_rate), &d(layout.constraint_residual), 1e-6, 1.0);
-                assert_close(&format!("{p}: η̄"), &slice(&data, layout.constraint_bias), &d(layout.constraint_rate), 1e-6, 1.0);
+                assert_close(
+                    &format!("{p}: ġ"),
+                    &slice(&data, layout.constraint_rate),
+                    &d(layout.constraint_residual),
+                    1e-6,
+                    1.0,
+                );
+                assert_close(
+                    &format!("{p}: η̄"),
+                    &slice(&data, layout.constraint_bias),
+                    &d(layout.constraint_rate),
+                    1e-6,
+                    1.0,
+                );
             }
             for (j, m) in layout.muscles.iter().enumerate() {
                 let p = path.display();
-                assert_close(&format!("{p}: dL/dt of muscle {j}"), &slice(&data, m.length_rate), &d(m.length), 1e-6, 1e-3);
+                assert_close(
+                    &format!("{p}: dL/dt of muscle {j}"),
+                    &slice(&data, m.length_rate),
+                    &d(m.length),
+                    1e-6,
+                    1e-3,
+                );
             }
         }
     }
@@ -222,11 +319,21 @@ fn mass_matrices_are_symmetric_positive_definite() {
             let m = cm.mass_matrix(&data).to_vec();
             for i in 0..f {
                 for j in 0..f {
-                    assert_eq!(m[i * f + j], m[j * f + i], "{}: M not symmetric at ({i}, {j})", path.display());
+                    assert_eq!(
+                        m[i * f + j],
+                        m[j * f + i],
+                        "{}: M not symmetric at ({i}, {j})",
+                        path.display()
+                    );
                 }
             }
             let mut l = m.clone();
-            assert!(cholesky_in_place(&mut l, f).is_ok(), "{}: M not positive definite at q = {:?}", path.display(), s.q);
+            assert!(
+                cholesky_in_place(&mut l, f).is_ok(),
+                "{}: M not positive definite at q = {:?}",
+                path.display(),
+                s.q
+            );
         }
     }
 }

@@ -28,17 +28,24 @@ use hilc_runtime::inverse_run::{InverseRun, run_inverse_coupled};
 use hilc_runtime::motion::Motion;
 use hilc_runtime::record::{RecorderConfig, Topic, TopicId, start, start_deriving};
 use hilc_runtime::rig::coupling::Coupling;
-use hilc_runtime::run::{ChannelUnits, ForwardRun, Pacing, Progress, RecordSteps, RunSummary, StopReason, rig_topics, run_forward_coupled, topics_with_loops};
-use hilc_tests::shipped_models;
+use hilc_runtime::run::{
+    ChannelUnits, ForwardRun, Pacing, Progress, RecordSteps, RunSummary, StopReason, rig_topics,
+    run_forward_coupled, topics_with_loops,
+};
 use hilc_tests::alloc::{Counting, allocations_in};
+use hilc_tests::shipped_models;
 use std::path::Path;
 use std::sync::atomic::AtomicBool;
 
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
-const INTEGRATORS: [Integrator; 4] = [Integrator::Euler, Integrator::SemiImplicitEuler, Integrator::Rk4, Integrator::LinearImplicitEuler];
-
+const INTEGRATORS: [Integrator; 4] = [
+    Integrator::Euler,
+    Integrator::SemiImplicitEuler,
+    Integrator::Rk4,
+    Integrator::LinearImplicitEuler,
+];
 
 /// The units `hilc run` records the channels of `path` in (free and
 /// measured coordinates, each loop row's residual), as it prepares
@@ -52,23 +59,46 @@ fn recorded_units(path: &Path, scenario: &str) -> (ChannelUnits, Vec<String>) {
 /// makes it (recorder, sink, `topics` — the model's, then the rig's —,
 /// optionally a rig): the allocations on this thread from the call into the
 /// loop to its return, the summary, and how many records reached the file.
-fn counted_run(cm: &CompiledModel, run: &ForwardRun, mut coupling: Option<Coupling>, mut topics: Vec<Topic>, out: &Path) -> (u64, RunSummary, u64) {
+fn counted_run(
+    cm: &CompiledModel,
+    run: &ForwardRun,
+    mut coupling: Option<Coupling>,
+    mut topics: Vec<Topic>,
+    out: &Path,
+) -> (u64, RunSummary, u64) {
     let model_topics = topics.len() as u64;
     if let Some(c) = &coupling {
         topics.extend(rig_topics(c));
     }
-    let (recorder, mut sink) = start(out, topics, Vec::new(), RecorderConfig::default()).expect("recorder");
+    let (recorder, mut sink) =
+        start(out, topics, Vec::new(), RecorderConfig::default()).expect("recorder");
     let (stop, progress) = (AtomicBool::new(false), Progress::default());
     let mut summary = None;
     let allocations = allocations_in(|| {
-        summary = Some(run_forward_coupled(cm, run, coupling.as_mut(), Some(&mut sink), &stop, &progress));
+        summary = Some(run_forward_coupled(
+            cm,
+            run,
+            coupling.as_mut(),
+            Some(&mut sink),
+            &stop,
+            &progress,
+        ));
     });
     drop(sink);
     let stats = recorder.finish().expect("recording");
-    assert_eq!((stats.dropped, stats.rejected), (0, 0), "every record of the run is written");
+    assert_eq!(
+        (stats.dropped, stats.rejected),
+        (0, 0),
+        "every record of the run is written"
+    );
     let summary = summary.expect("the run returned");
     // Each model topic gets one record per evaluated state, 0..=steps.
-    assert!(stats.records >= model_topics * (summary.steps + 1), "{} records for {} steps", stats.records, summary.steps);
+    assert!(
+        stats.records >= model_topics * (summary.steps + 1),
+        "{} records for {} steps",
+        stats.records,
+        summary.steps
+    );
     (allocations, summary, stats.records)
 }
 
@@ -86,27 +116,42 @@ fn the_run_loop_allocates_the_same_over_n_and_2n_steps() {
     for path in shipped_models() {
         let name = path.file_name().unwrap().to_string_lossy().into_owned();
         let loaded = load_model(&path, &[]).unwrap_or_else(|f| panic!("{}", f.message));
-        let options = hilc_compiler::CompileOptions { force_jacobians: true };
+        let options = hilc_compiler::CompileOptions {
+            force_jacobians: true,
+        };
         let cm = hilc_compiler::compile_with(&loaded.model, &options).expect("compiles");
         // Alone, from the initial pose at rest.
-        let mut cases: Vec<(String, CompiledModel, Option<State>, Option<Prepared>)> = vec![("alone".to_string(), cm, None, None)];
+        let mut cases: Vec<(String, CompiledModel, Option<State>, Option<Prepared>)> =
+            vec![("alone".to_string(), cm, None, None)];
         // On the simulated rig of each forward scenario that names one, as
         // `hilc run` runs it (the scenario's sets and initial values).
         for sc in &loaded.model.scenarios {
             if !matches!(sc.kind, ScenarioKind::Forward { .. }) || sc.rig.is_none() {
                 continue;
             }
-            let prepared = prepare(&path, Some(&sc.name), &[]).unwrap_or_else(|f| panic!("{}", f.message));
-            let Job::Forward(run) = &prepared.job else { unreachable!("a forward scenario") };
+            let prepared =
+                prepare(&path, Some(&sc.name), &[]).unwrap_or_else(|f| panic!("{}", f.message));
+            let Job::Forward(run) = &prepared.job else {
+                unreachable!("a forward scenario")
+            };
             let initial = run.initial.clone();
-            let cm = hilc_compiler::compile_with(&prepared.loaded.model, &options).expect("compiles");
-            cases.push((format!("scenario `{}` on its rig", sc.name), cm, initial, Some(prepared)));
+            let cm =
+                hilc_compiler::compile_with(&prepared.loaded.model, &options).expect("compiles");
+            cases.push((
+                format!("scenario `{}` on its rig", sc.name),
+                cm,
+                initial,
+                Some(prepared),
+            ));
         }
         // The units `hilc run` records in; a model run alone takes them from
         // any of its scenarios.
         let (units, loop_units) = match cases.iter().find_map(|c| c.3.as_ref()) {
             Some(p) => (p.units.clone(), p.loop_units.clone()),
-            None => recorded_units(&path, &loaded.model.scenarios.first().expect("a scenario").name),
+            None => recorded_units(
+                &path,
+                &loaded.model.scenarios.first().expect("a scenario").name,
+            ),
         };
         for (what, cm, initial, prepared) in &cases {
             // What `Prepared::topics` gives a forward run, for this
@@ -115,8 +160,20 @@ fn the_run_loop_allocates_the_same_over_n_and_2n_steps() {
             let model_topics = topics_with_loops(cm, &units, &loop_units);
             for integrator in INTEGRATORS {
                 let counted = |steps: u64| {
-                    let coupling = prepared.as_ref().map(|p| default_coupling(p).unwrap_or_else(|f| panic!("{}", f.message)).expect("a rig"));
-                    let run = ForwardRun { step: 1e-3, duration: steps as f64 * 1e-3, integrator, initial: initial.clone(), pacing: Pacing::Offline, record_steps: RecordSteps::ALL, time_recording: false };
+                    let coupling = prepared.as_ref().map(|p| {
+                        default_coupling(p)
+                            .unwrap_or_else(|f| panic!("{}", f.message))
+                            .expect("a rig")
+                    });
+                    let run = ForwardRun {
+                        step: 1e-3,
+                        duration: steps as f64 * 1e-3,
+                        integrator,
+                        initial: initial.clone(),
+                        pacing: Pacing::Offline,
+                        record_steps: RecordSteps::ALL,
+                        time_recording: false,
+                    };
                     counted_run(cm, &run, coupling, model_topics.clone(), &out)
                 };
                 // A rig may end a run early (the leg's hip dislocates on
@@ -125,15 +182,36 @@ fn the_run_loop_allocates_the_same_over_n_and_2n_steps() {
                 let (mut twice, mut long, mut records_twice) = counted(2 * N);
                 let mut n = N;
                 if long.reason != StopReason::Completed {
-                    assert!(matches!(long.reason, StopReason::Rig(_)), "{name}, {what}, {}: {}", integrator.name(), long.reason);
+                    assert!(
+                        matches!(long.reason, StopReason::Rig(_)),
+                        "{name}, {what}, {}: {}",
+                        integrator.name(),
+                        long.reason
+                    );
                     n = (long.steps - 1) / 2;
-                    assert!(n >= 100, "{name}, {what}, {}: the rig stopped after {} steps", integrator.name(), long.steps);
+                    assert!(
+                        n >= 100,
+                        "{name}, {what}, {}: the rig stopped after {} steps",
+                        integrator.name(),
+                        long.steps
+                    );
                     (twice, long, records_twice) = counted(2 * n);
                 }
                 let (once, short, records_once) = counted(n);
                 for (summary, steps) in [(&short, n), (&long, 2 * n)] {
-                    assert_eq!(summary.reason, StopReason::Completed, "{name}, {what}, {} after {} steps", integrator.name(), summary.steps);
-                    assert_eq!(summary.steps, steps, "{name}, {what}, {}", integrator.name());
+                    assert_eq!(
+                        summary.reason,
+                        StopReason::Completed,
+                        "{name}, {what}, {} after {} steps",
+                        integrator.name(),
+                        summary.steps
+                    );
+                    assert_eq!(
+                        summary.steps,
+                        steps,
+                        "{name}, {what}, {}",
+                        integrator.name()
+                    );
                 }
                 eprintln!(
                     "{name}, {what}, {}: {once} allocations over {n} steps ({records_once} records), {twice} over {} ({records_twice})",
@@ -141,8 +219,17 @@ fn the_run_loop_allocates_the_same_over_n_and_2n_steps() {
                     2 * n
                 );
                 assert!(once > 0, "{name}: the counter sees the run's set-up");
-                assert!(records_twice > records_once, "{name}: the longer run records more");
-                assert_eq!(once, twice, "{name}, {what}, {}: the steps allocate ({once} allocations over {n} steps, {twice} over {})", integrator.name(), 2 * n);
+                assert!(
+                    records_twice > records_once,
+                    "{name}: the longer run records more"
+                );
+                assert_eq!(
+                    once,
+                    twice,
+                    "{name}, {what}, {}: the steps allocate ({once} allocations over {n} steps, {twice} over {})",
+                    integrator.name(),
+                    2 * n
+                );
                 runs += 1;
             }
         }
@@ -165,19 +252,35 @@ fn the_run_loop_allocates_the_same_over_n_and_2n_steps() {
 fn first_steps(run: &InverseRun, n: usize) -> InverseRun {
     let motion = &run.motion;
     let f = motion.n_coords();
-    assert!(n <= motion.n_samples(), "{n} steps of a motion of {} samples", motion.n_samples());
-    let (mut q, mut qd, mut qdd) = (Vec::with_capacity(n * f), Vec::with_capacity(n * f), Vec::with_capacity(n * f));
+    assert!(
+        n <= motion.n_samples(),
+        "{n} steps of a motion of {} samples",
+        motion.n_samples()
+    );
+    let (mut q, mut qd, mut qdd) = (
+        Vec::with_capacity(n * f),
+        Vec::with_capacity(n * f),
+        Vec::with_capacity(n * f),
+    );
     for i in 0..n {
         let (mq, mqd, mqdd) = motion.row(i);
         for k in 0..f {
-            let (a, b, c) = if motion.prescribed(k) { (mq[k], mqd[k], mqdd[k]) } else { (run.rest[k], 0.0, 0.0) };
+            let (a, b, c) = if motion.prescribed(k) {
+                (mq[k], mqd[k], mqdd[k])
+            } else {
+                (run.rest[k], 0.0, 0.0)
+            };
             q.push(a);
             qd.push(b);
             qdd.push(c);
         }
     }
-    let motion = Motion::from_samples(motion.times()[..n].to_vec(), f, q, qd, qdd).expect("a prefix of a motion is a motion");
-    InverseRun { motion, ..run.clone() }
+    let motion = Motion::from_samples(motion.times()[..n].to_vec(), f, q, qd, qdd)
+        .expect("a prefix of a motion is a motion");
+    InverseRun {
+        motion,
+        ..run.clone()
+    }
 }
 
 /// One recorded inverse run of `run` as `hilc run` makes it for `prepared`
@@ -185,28 +288,60 @@ fn first_steps(run: &InverseRun, n: usize) -> InverseRun {
 /// rig's, optionally the rig): the allocations on this thread from the
 /// call into the loop to its return, the summary, and how many records
 /// reached the file.
-fn counted_inverse_run(prepared: &Prepared, run: &InverseRun, mut coupling: Option<Coupling>, out: &Path) -> (u64, RunSummary, u64) {
+fn counted_inverse_run(
+    prepared: &Prepared,
+    run: &InverseRun,
+    mut coupling: Option<Coupling>,
+    out: &Path,
+) -> (u64, RunSummary, u64) {
     let mut topics = prepared.topics();
     let model_topics = topics.len() as u64;
     if let Some(c) = &coupling {
         topics.extend(rig_topics(c));
     }
-    let (recorder, mut sink) = start_deriving(out, topics, prepared.metadata.clone(), RecorderConfig::default(), prepared.derive()).expect("recorder");
+    let (recorder, mut sink) = start_deriving(
+        out,
+        topics,
+        prepared.metadata.clone(),
+        RecorderConfig::default(),
+        prepared.derive(),
+    )
+    .expect("recorder");
     let (stop, progress) = (AtomicBool::new(false), Progress::default());
     let mut summary = None;
     let allocations = allocations_in(|| {
-        summary = Some(run_inverse_coupled(&prepared.compiled, run, coupling.as_mut(), Some(&mut sink), &stop, &progress));
+        summary = Some(run_inverse_coupled(
+            &prepared.compiled,
+            run,
+            coupling.as_mut(),
+            Some(&mut sink),
+            &stop,
+            &progress,
+        ));
     });
     drop(sink);
     let stats = recorder.finish().expect("recording");
     let summary = summary.expect("the run returned");
-    assert_eq!((stats.dropped, stats.rejected, summary.dropped_records), (0, 0, 0), "every record of the run is written");
+    assert_eq!(
+        (stats.dropped, stats.rejected, summary.dropped_records),
+        (0, 0, 0),
+        "every record of the run is written"
+    );
     // Each model topic gets one record per step; the rig adds its own.
     let expected = model_topics * summary.steps;
     if coupling.is_none() {
-        assert_eq!(stats.records, expected, "{} records for {} steps of {model_topics} topics", stats.records, summary.steps);
+        assert_eq!(
+            stats.records, expected,
+            "{} records for {} steps of {model_topics} topics",
+            stats.records, summary.steps
+        );
     } else {
-        assert!(stats.records > expected, "{} records for {} steps of {model_topics} topics and the rig's", stats.records, summary.steps);
+        assert!(
+            stats.records > expected,
+            "{} records for {} steps of {model_topics} topics and the rig's",
+            stats.records,
+            summary.steps
+        );
     }
     (allocations, summary, stats.records)
 }
@@ -225,16 +360,27 @@ fn the_inverse_run_loop_allocates_the_same_over_n_and_2n_steps() {
         let name = path.file_name().unwrap().to_string_lossy().into_owned();
         let loaded = load_model(&path, &[]).unwrap_or_else(|f| panic!("{}", f.message));
         for sc in &loaded.model.scenarios {
-            let prepared = prepare(&path, Some(&sc.name), &[]).unwrap_or_else(|f| panic!("{}", f.message));
-            let Job::Inverse(full) = &prepared.job else { continue };
+            let prepared =
+                prepare(&path, Some(&sc.name), &[]).unwrap_or_else(|f| panic!("{}", f.message));
+            let Job::Inverse(full) = &prepared.job else {
+                continue;
+            };
             let samples = full.motion.n_samples();
             for on_rig in [false, true] {
                 if on_rig && prepared.rig.is_none() {
                     continue;
                 }
-                let what = format!("scenario `{}`{}", sc.name, if on_rig { " on its rig" } else { " alone" });
+                let what = format!(
+                    "scenario `{}`{}",
+                    sc.name,
+                    if on_rig { " on its rig" } else { " alone" }
+                );
                 let counted = |steps: usize| {
-                    let coupling = on_rig.then(|| default_coupling(&prepared).unwrap_or_else(|f| panic!("{}", f.message)).expect("a rig"));
+                    let coupling = on_rig.then(|| {
+                        default_coupling(&prepared)
+                            .unwrap_or_else(|f| panic!("{}", f.message))
+                            .expect("a rig")
+                    });
                     counted_inverse_run(&prepared, &first_steps(full, steps), coupling, &out)
                 };
                 // At most half the motion, so that 2N steps fit in it.
@@ -243,22 +389,55 @@ fn the_inverse_run_loop_allocates_the_same_over_n_and_2n_steps() {
                 // A rig may end the run early (the head levering out of the
                 // cup): then 2N stays short of where it did.
                 if long.reason != StopReason::Completed {
-                    assert!(matches!(long.reason, StopReason::Rig(_)), "{name}, {what}: {}", long.reason);
+                    assert!(
+                        matches!(long.reason, StopReason::Rig(_)),
+                        "{name}, {what}: {}",
+                        long.reason
+                    );
                     n = (long.steps as usize - 1) / 2;
                     (twice, long, records_twice) = counted(2 * n);
                 }
-                assert!(n >= 100, "{name}, {what}: only {n} steps to compare ({samples} samples)");
+                assert!(
+                    n >= 100,
+                    "{name}, {what}: only {n} steps to compare ({samples} samples)"
+                );
                 let (once, short, records_once) = counted(n);
                 for (summary, steps) in [(&short, n), (&long, 2 * n)] {
-                    assert_eq!(summary.reason, StopReason::Completed, "{name}, {what} after {} steps", summary.steps);
+                    assert_eq!(
+                        summary.reason,
+                        StopReason::Completed,
+                        "{name}, {what} after {} steps",
+                        summary.steps
+                    );
                     assert_eq!(summary.steps, steps as u64, "{name}, {what}");
-                    let tally = summary.inverse.as_ref().expect("an inverse run's statistics");
-                    assert_eq!(tally.solved + tally.with_reserves + tally.iteration_limit, steps as u64, "{name}, {what}: no step's static optimisation failed numerically");
+                    let tally = summary
+                        .inverse
+                        .as_ref()
+                        .expect("an inverse run's statistics");
+                    assert_eq!(
+                        tally.solved + tally.with_reserves + tally.iteration_limit,
+                        steps as u64,
+                        "{name}, {what}: no step's static optimisation failed numerically"
+                    );
                 }
-                eprintln!("{name}, {what}: {once} allocations over {n} steps ({records_once} records), {twice} over {} ({records_twice})", 2 * n);
-                assert!(once > 0, "{name}, {what}: the counter sees the run's set-up");
-                assert!(records_twice > records_once, "{name}, {what}: the longer run records more");
-                assert_eq!(once, twice, "{name}, {what}: the steps allocate ({once} allocations over {n} steps, {twice} over {})", 2 * n);
+                eprintln!(
+                    "{name}, {what}: {once} allocations over {n} steps ({records_once} records), {twice} over {} ({records_twice})",
+                    2 * n
+                );
+                assert!(
+                    once > 0,
+                    "{name}, {what}: the counter sees the run's set-up"
+                );
+                assert!(
+                    records_twice > records_once,
+                    "{name}, {what}: the longer run records more"
+                );
+                assert_eq!(
+                    once,
+                    twice,
+                    "{name}, {what}: the steps allocate ({once} allocations over {n} steps, {twice} over {})",
+                    2 * n
+                );
                 runs.push(format!("{name} {what}"));
             }
         }
@@ -277,12 +456,32 @@ fn steps_of_every_model_and_integrator_allocate_nothing() {
     let out = std::env::temp_dir().join(format!("hilc-alloc-{}.mcap", std::process::id()));
     for path in &models {
         let loaded = load_model(path, &[]).unwrap_or_else(|f| panic!("{}", f.message));
-        let cm = hilc_compiler::compile_with(&loaded.model, &hilc_compiler::CompileOptions { force_jacobians: true }).expect("compiles");
+        let cm = hilc_compiler::compile_with(
+            &loaded.model,
+            &hilc_compiler::CompileOptions {
+                force_jacobians: true,
+            },
+        )
+        .expect("compiles");
         let f = cm.free_count();
-        let (units, loop_units) = recorded_units(path, &loaded.model.scenarios.first().expect("a scenario").name);
-        let (recorder, mut sink) = start(&out, topics_with_loops(&cm, &units, &loop_units), Vec::new(), RecorderConfig::default()).expect("recorder");
+        let (units, loop_units) = recorded_units(
+            path,
+            &loaded.model.scenarios.first().expect("a scenario").name,
+        );
+        let (recorder, mut sink) = start(
+            &out,
+            topics_with_loops(&cm, &units, &loop_units),
+            Vec::new(),
+            RecorderConfig::default(),
+        )
+        .expect("recorder");
         let mut record = vec![0.0; 3 * f + cm.names().measured_coords.len()];
-        for integrator in [Integrator::Euler, Integrator::SemiImplicitEuler, Integrator::Rk4, Integrator::LinearImplicitEuler] {
+        for integrator in [
+            Integrator::Euler,
+            Integrator::SemiImplicitEuler,
+            Integrator::Rk4,
+            Integrator::LinearImplicitEuler,
+        ] {
             let mut sim = Simulation::new(&cm, integrator, Evaluator::Jit);
             sim.step(1e-3).expect("first step");
             let during = allocations_in(|| {
@@ -295,7 +494,13 @@ fn steps_of_every_model_and_integrator_allocate_nothing() {
                     sim.advance(1e-3).expect("advance");
                 }
             });
-            assert_eq!(during, 0, "{} with {}: {during} allocations in 1000 steps", path.display(), integrator.name());
+            assert_eq!(
+                during,
+                0,
+                "{} with {}: {during} allocations in 1000 steps",
+                path.display(),
+                integrator.name()
+            );
         }
         drop(sink);
         recorder.finish().expect("recording");
@@ -346,14 +551,23 @@ fn inverse_steps_of_every_model_allocate_nothing() {
                 // A pose off a model's loop is still a step to solve.
                 if let Ok(step) = inverse.step(&cm, &mut data, &mut evaluator, &applied) {
                     solved += 1;
-                    let (a, forces, lambda) = (&step.recruitment.activations, &step.muscle_forces, &step.multipliers);
+                    let (a, forces, lambda) = (
+                        &step.recruitment.activations,
+                        &step.muscle_forces,
+                        &step.multipliers,
+                    );
                     cm.run_stage(Stage::Outputs, &mut data, Engine::Jit);
                     reactions.complete(&cm, &mut data, Some(a), forces, lambda);
                 }
             }
         });
         assert!(solved > 0, "{}: no step solved", path.display());
-        assert_eq!(during, 0, "{}: {during} allocations in 1000 inverse steps", path.display());
+        assert_eq!(
+            during,
+            0,
+            "{}: {during} allocations in 1000 inverse steps",
+            path.display()
+        );
     }
 }
 
@@ -364,11 +578,20 @@ fn inverse_steps_of_every_model_allocate_nothing() {
 fn coupled_steps_allocate_nothing() {
     use hilc_runtime::reactions::Reactions;
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models");
-    for (file, scenario) in [("thr_hip.hil", "stand"), ("oscillator_hil.hil", "ring_down"), ("leg_loop.hil", "stand")] {
-        let prepared = prepare(&dir.join(file), Some(scenario), &[]).unwrap_or_else(|f| panic!("{}", f.message));
-        let Job::Forward(run) = &prepared.job else { panic!("a forward scenario") };
+    for (file, scenario) in [
+        ("thr_hip.hil", "stand"),
+        ("oscillator_hil.hil", "ring_down"),
+        ("leg_loop.hil", "stand"),
+    ] {
+        let prepared = prepare(&dir.join(file), Some(scenario), &[])
+            .unwrap_or_else(|f| panic!("{}", f.message));
+        let Job::Forward(run) = &prepared.job else {
+            panic!("a forward scenario")
+        };
         let cm = &prepared.compiled;
-        let mut coupling = default_coupling(&prepared).unwrap_or_else(|f| panic!("{}", f.message)).expect("a rig");
+        let mut coupling = default_coupling(&prepared)
+            .unwrap_or_else(|f| panic!("{}", f.message))
+            .expect("a rig");
         let mut sim = Simulation::new(cm, run.integrator, Evaluator::Jit);
         let mut reactions = Reactions::new(cm);
         let passive = vec![0.0; cm.layout().muscles.len()];
@@ -392,7 +615,13 @@ fn coupled_steps_allocate_nothing() {
                 cycles += 1;
             }
         });
-        assert!(cycles >= 300, "{file}: only {cycles} cycles before the rig stopped");
-        assert_eq!(during, 0, "{file}: {during} allocations in {cycles} coupled steps");
+        assert!(
+            cycles >= 300,
+            "{file}: only {cycles} cycles before the rig stopped"
+        );
+        assert_eq!(
+            during, 0,
+            "{file}: {during} allocations in {cycles} coupled steps"
+        );
     }
 }

@@ -112,7 +112,11 @@ pub enum Node {
     /// `if cond { a } else { b }`; both branches are evaluated.
     Select(ExprId, ExprId, ExprId),
     /// `d^deriv y / dx^deriv` of a registered spline at `x`.
-    Spline { spline: SplineId, deriv: u8, x: ExprId },
+    Spline {
+        spline: SplineId,
+        deriv: u8,
+        x: ExprId,
+    },
 }
 
 impl PartialEq for Node {
@@ -764,7 +768,11 @@ impl Graph {
     /// The nodes reachable from `roots` (each once), sorted by id, i.e. in
     /// topological order. `descend(id)` decides whether to visit a node's
     /// operands.
-    fn reachable(&self, roots: &[ExprId], mut descend: impl FnMut(&Graph, ExprId) -> bool) -> Vec<ExprId> {
+    fn reachable(
+        &self,
+        roots: &[ExprId],
+        mut descend: impl FnMut(&Graph, ExprId) -> bool,
+    ) -> Vec<ExprId> {
         let mut seen: FxHashSet<ExprId> = FxHashSet::default();
         let mut order = Vec::new();
         let mut stack: Vec<ExprId> = roots.to_vec();
@@ -774,7 +782,11 @@ impl Graph {
             }
             order.push(n);
             if descend(self, n) {
-                stack.extend(self.nodes[n.0 as usize].operands().filter(|o| !seen.contains(o)));
+                stack.extend(
+                    self.nodes[n.0 as usize]
+                        .operands()
+                        .filter(|o| !seen.contains(o)),
+                );
             }
         }
         order.sort_unstable();
@@ -967,9 +979,7 @@ impl Graph {
     /// constants folds). Subgraphs that read none of the mapped slots are
     /// returned unchanged without being visited.
     pub fn substitute(&mut self, e: ExprId, map: &HashMap<u32, ExprId>) -> ExprId {
-        let mask = map
-            .keys()
-            .fold([0, 0], |m, &s| mask_or(m, slot_mask(s)));
+        let mask = map.keys().fold([0, 0], |m, &s| mask_or(m, slot_mask(s)));
         let order = self.reachable(&[e], |g, n| g.may_depend(n, mask));
         let mut new: FxHashMap<ExprId, ExprId> = FxHashMap::default();
         for n in order {
@@ -1010,7 +1020,10 @@ impl Graph {
             Node::Const(c) => c,
             Node::Input(s) => {
                 let Some(&x) = inputs.get(s as usize) else {
-                    panic!("eval: input slot {s} is beyond the {} inputs given", inputs.len())
+                    panic!(
+                        "eval: input slot {s} is beyond the {} inputs given",
+                        inputs.len()
+                    )
                 };
                 x
             }

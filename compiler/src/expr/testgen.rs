@@ -132,7 +132,11 @@ pub fn grow(
                 let s = squash(g, a);
                 let k = g.constant(0.9);
                 let t = g.mul(k, s);
-                if rng.chance(0.5) { g.asin(t) } else { g.acos(t) }
+                if rng.chance(0.5) {
+                    g.asin(t)
+                } else {
+                    g.acos(t)
+                }
             }
             10 => g.atan(a),
             11 => {
@@ -192,7 +196,14 @@ pub fn grow(
 
 /// A random boolean over three numeric operands.
 fn random_condition(g: &mut Graph, rng: &mut Rng, a: ExprId, b: ExprId, c: ExprId) -> ExprId {
-    let ops = [CmpOp::Lt, CmpOp::Le, CmpOp::Gt, CmpOp::Ge, CmpOp::Eq, CmpOp::Ne];
+    let ops = [
+        CmpOp::Lt,
+        CmpOp::Le,
+        CmpOp::Gt,
+        CmpOp::Ge,
+        CmpOp::Eq,
+        CmpOp::Ne,
+    ];
     let c1 = g.cmp(ops[rng.below(6)], a, b);
     match rng.below(4) {
         0 => c1,

@@ -121,7 +121,17 @@ fn random_chains_differentiate_like_finite_differences() {
         let s = test_spline(&mut g, &mut rng);
         let mut pool: Vec<ExprId> = (0..3).map(|i| g.input(i)).collect();
         let kinks = trial % 2 == 1;
-        grow(&mut g, &mut rng, &mut pool, 30, &[s], Ops { kinks, bools: false });
+        grow(
+            &mut g,
+            &mut rng,
+            &mut pool,
+            30,
+            &[s],
+            Ops {
+                kinks,
+                bools: false,
+            },
+        );
         let root = *pool.last().unwrap();
         let pt: Vec<f64> = (0..3).map(|_| rng.range(-1.0, 1.0)).collect();
         // With kinks a finite difference can straddle a switch; such a
@@ -257,10 +267,14 @@ fn constant_folding_equals_direct_f64_evaluation() {
             (g.ne(ca, cb), f64::from(u8::from(a != b))),
         ];
         for (i, (e, want)) in unary.into_iter().enumerate() {
-            let got = g.as_const(e).unwrap_or_else(|| panic!("case {i} did not fold"));
+            let got = g
+                .as_const(e)
+                .unwrap_or_else(|| panic!("case {i} did not fold"));
             // NaN (acos/asin of b > 1) compares by NaN-ness.
             assert!(
-                got.to_bits() == want.to_bits() || (got.is_nan() && want.is_nan()) || (got == 0.0 && want == 0.0),
+                got.to_bits() == want.to_bits()
+                    || (got.is_nan() && want.is_nan())
+                    || (got == 0.0 && want == 0.0),
                 "case {i}: folded {got}, direct {want}"
             );
         }
@@ -354,7 +368,10 @@ fn simplification_identities() {
     assert_eq!(g.div(x, one), x);
     assert_eq!(g.div(zero, x), zero);
     let xx = g.div(x, x);
-    assert!(matches!(g.node(xx), Node::Binary(BinaryOp::Div, ..)), "x/x must not fold");
+    assert!(
+        matches!(g.node(xx), Node::Binary(BinaryOp::Div, ..)),
+        "x/x must not fold"
+    );
     assert_eq!(g.powi(x, 0), one);
     assert_eq!(g.powi(x, 1), x);
     let c = g.lt(x, y);

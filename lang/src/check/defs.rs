@@ -39,29 +39,41 @@ impl<'a> Checker<'a> {
             TypeName::Unit(u) => u,
         };
         if let [f] = u.factors.as_slice()
-            && f.power == 1 && !f.divide {
-                let name = f.name.as_str();
-                let named = |n: &str| NAMED_DIMS.iter().chain(TYPE_ALIASES).find(|(w, _)| *w == n).map(|(_, d)| *d);
-                if let Some(d) = named(name) {
-                    return Some((1.0, Ty::scalar(d)));
-                }
-                match name {
-                    "vec3" => return Some((1.0, Ty::vec3(Dim::NONE))),
-                    "rot3" | "mat3" => return Some((1.0, Ty::mat3(Dim::NONE))),
-                    "bool" => return Some((1.0, Ty::BOOL)),
-                    _ => {}
-                }
-                if let Some(d) = name.strip_suffix('3').and_then(named) {
-                    return Some((1.0, Ty::vec3(d)));
-                }
+            && f.power == 1
+            && !f.divide
+        {
+            let name = f.name.as_str();
+            let named = |n: &str| {
+                NAMED_DIMS
+                    .iter()
+                    .chain(TYPE_ALIASES)
+                    .find(|(w, _)| *w == n)
+                    .map(|(_, d)| *d)
+            };
+            if let Some(d) = named(name) {
+                return Some((1.0, Ty::scalar(d)));
             }
+            match name {
+                "vec3" => return Some((1.0, Ty::vec3(Dim::NONE))),
+                "rot3" | "mat3" => return Some((1.0, Ty::mat3(Dim::NONE))),
+                "bool" => return Some((1.0, Ty::BOOL)),
+                _ => {}
+            }
+            if let Some(d) = name.strip_suffix('3').and_then(named) {
+                return Some((1.0, Ty::vec3(d)));
+            }
+        }
         let mut factor = 1.0;
         let mut dim = Dim::NONE;
         for f in &u.factors {
             let Some((k, d)) = lookup_unit(&f.name) else {
                 let words = type_words();
-                let mut d = Diagnostic::error(codes::UNKNOWN_UNIT, f.span, format!("unknown type `{}`", f.name))
-                    .label("not a dimension name or a unit");
+                let mut d = Diagnostic::error(
+                    codes::UNKNOWN_UNIT,
+                    f.span,
+                    format!("unknown type `{}`", f.name),
+                )
+                .label("not a dimension name or a unit");
                 if let Some(s) = suggest(&f.name, words.iter().map(String::as_str)) {
                     d = d.hint(format!("did you mean `{s}`?"));
                 } else {
@@ -71,7 +83,14 @@ impl<'a> Checker<'a> {
                 return None;
             };
             let Some(dp) = d.pow(f.power) else {
-                self.error(Diagnostic::error(codes::UNKNOWN_UNIT, f.span, format!("the power of `{}` is too large", f.name)).label("power too large"));
+                self.error(
+                    Diagnostic::error(
+                        codes::UNKNOWN_UNIT,
+                        f.span,
+                        format!("the power of `{}` is too large", f.name),
+                    )
+                    .label("power too large"),
+                );
                 return None;
             };
             let kp = k.powi(f.power);
@@ -98,7 +117,11 @@ impl<'a> Checker<'a> {
         let mut values = self.param_values();
         for node in order {
             if node < self.params.len() {
-                self.lower_param(ParamId(node as u32), overrides.get(&node).copied(), &mut values);
+                self.lower_param(
+                    ParamId(node as u32),
+                    overrides.get(&node).copied(),
+                    &mut values,
+                );
             } else {
                 self.lower_fn(FnId((node - self.params.len()) as u32));
             }
@@ -115,9 +138,16 @@ impl<'a> Checker<'a> {
             if let Some((_, _, first)) = params.iter().find(|(n, _, _)| *n == p.name.name) {
                 let first = first.span;
                 self.error(
-                    Diagnostic::error(codes::DUPLICATE, p.name.span, format!("parameter `{}` of `{}` is declared twice", p.name.name, def.name.name))
-                        .label("second declaration")
-                        .note(first, "first declared here"),
+                    Diagnostic::error(
+                        codes::DUPLICATE,
+                        p.name.span,
+                        format!(
+                            "parameter `{}` of `{}` is declared twice",
+                            p.name.name, def.name.name
+                        ),
+                    )
+                    .label("second declaration")
+                    .note(first, "first declared here"),
                 );
                 ok = false;
             }
@@ -126,11 +156,17 @@ impl<'a> Checker<'a> {
         let ret = self.type_of(&def.ret).map(|(_, t)| t);
         ok &= ret.is_some();
         let slot = &mut self.fns[f.index()];
-        slot.params = params.iter().map(|(n, t, i)| (n.clone(), *t, i.span)).collect();
+        slot.params = params
+            .iter()
+            .map(|(n, t, i)| (n.clone(), *t, i.span))
+            .collect();
         slot.ret = ret;
         slot.callable = ok;
         let fd = &mut self.fn_defs[f.index()];
-        fd.params = params.iter().map(|(n, t, _)| (n.clone(), t.unwrap_or(Ty::scalar(Dim::NONE)))).collect();
+        fd.params = params
+            .iter()
+            .map(|(n, t, _)| (n.clone(), t.unwrap_or(Ty::scalar(Dim::NONE))))
+            .collect();
         fd.ret = ret.unwrap_or(Ty::scalar(Dim::NONE));
     }
 
@@ -139,28 +175,46 @@ impl<'a> Checker<'a> {
         let mut columns = Vec::new();
         let mut ok = true;
         for (name, ty) in &def.columns {
-            if columns.iter().any(|(n, _, _): &(String, Option<(f64, Ty)>, _)| *n == name.name) {
+            if columns
+                .iter()
+                .any(|(n, _, _): &(String, Option<(f64, Ty)>, _)| *n == name.name)
+            {
                 self.error(
-                    Diagnostic::error(codes::DUPLICATE, name.span, format!("column `{}` of table `{}` is declared twice", name.name, def.name.name))
-                        .label("second declaration"),
+                    Diagnostic::error(
+                        codes::DUPLICATE,
+                        name.span,
+                        format!(
+                            "column `{}` of table `{}` is declared twice",
+                            name.name, def.name.name
+                        ),
+                    )
+                    .label("second declaration"),
                 );
                 ok = false;
                 continue;
             }
             let unit = self.type_of(ty);
             if let Some((_, t)) = unit
-                && t.shape != Shape::Scalar {
-                    self.error(
-                        Diagnostic::error(codes::SHAPE, ty.span(), format!("expected a unit or a dimension, found {}", t.describe()))
-                            .label("a column holds numbers"),
-                    );
-                    ok = false;
-                    continue;
-                }
+                && t.shape != Shape::Scalar
+            {
+                self.error(
+                    Diagnostic::error(
+                        codes::SHAPE,
+                        ty.span(),
+                        format!("expected a unit or a dimension, found {}", t.describe()),
+                    )
+                    .label("a column holds numbers"),
+                );
+                ok = false;
+                continue;
+            }
             ok &= unit.is_some();
             columns.push((name.name.clone(), unit, name.span));
         }
-        self.tables[t.index()].columns = columns.iter().map(|(n, u, _)| (n.clone(), u.map(|(_, ty)| ty.dim))).collect();
+        self.tables[t.index()].columns = columns
+            .iter()
+            .map(|(n, u, _)| (n.clone(), u.map(|(_, ty)| ty.dim)))
+            .collect();
         if columns.len() < 2 {
             self.error(
                 Diagnostic::error(codes::TABLE, def.name.span, format!("table `{}` needs at least two columns, found {}", def.name.name, columns.len()))
@@ -178,20 +232,40 @@ impl<'a> Checker<'a> {
             Ok(text) => text,
             Err(_) => {
                 self.error(
-                    Diagnostic::error(codes::TABLE, def.path.span, format!("cannot read table file `{path}`"))
-                        .label("no such file")
-                        .hint("the path is relative to the file that declares the table"),
+                    Diagnostic::error(
+                        codes::TABLE,
+                        def.path.span,
+                        format!("cannot read table file `{path}`"),
+                    )
+                    .label("no such file")
+                    .hint("the path is relative to the file that declares the table"),
                 );
                 return;
             }
         };
-        let decl: Vec<(String, f64, Dim)> =
-            columns.iter().map(|(n, u, _)| (n.clone(), u.map(|(k, _)| k).unwrap_or(1.0), u.map(|(_, t)| t.dim).unwrap_or(Dim::NONE))).collect();
+        let decl: Vec<(String, f64, Dim)> = columns
+            .iter()
+            .map(|(n, u, _)| {
+                (
+                    n.clone(),
+                    u.map(|(k, _)| k).unwrap_or(1.0),
+                    u.map(|(_, t)| t.dim).unwrap_or(Dim::NONE),
+                )
+            })
+            .collect();
         match table::parse(&text, &decl) {
             Ok(cols) => self.table_data[t.index()].columns = cols,
             Err(e) => {
-                let mut d = Diagnostic::error(codes::TABLE, def.path.span, format!("`{path}`{}: {}", e.line.map(|l| format!(" line {l}")).unwrap_or_default(), e.message))
-                    .label("in this table file");
+                let mut d = Diagnostic::error(
+                    codes::TABLE,
+                    def.path.span,
+                    format!(
+                        "`{path}`{}: {}",
+                        e.line.map(|l| format!(" line {l}")).unwrap_or_default(),
+                        e.message
+                    ),
+                )
+                .label("in this table file");
                 if let Some(h) = e.hint {
                     d = d.hint(h);
                 }
@@ -208,25 +282,42 @@ impl<'a> Checker<'a> {
                 Some(Sym::Param(p)) => {
                     if by_param.insert(p.index(), i).is_some() {
                         self.error(
-                            Diagnostic::error(codes::OVERRIDE, o.span, format!("`{}` is set twice", o.name))
-                                .label("second `--set`")
-                                .hint("give each parameter one `--set`"),
+                            Diagnostic::error(
+                                codes::OVERRIDE,
+                                o.span,
+                                format!("`{}` is set twice", o.name),
+                            )
+                            .label("second `--set`")
+                            .hint("give each parameter one `--set`"),
                         );
                     }
                 }
                 other => {
-                    let mut d = Diagnostic::error(codes::OVERRIDE, o.span, format!("`--set {}`: expected a parameter, found {}", o.name, match other {
-                        Some(s) => format!("a {} `{}`", s.kind(), o.name),
-                        None => "no such name".to_string(),
-                    }))
+                    let mut d = Diagnostic::error(
+                        codes::OVERRIDE,
+                        o.span,
+                        format!(
+                            "`--set {}`: expected a parameter, found {}",
+                            o.name,
+                            match other {
+                                Some(s) => format!("a {} `{}`", s.kind(), o.name),
+                                None => "no such name".to_string(),
+                            }
+                        ),
+                    )
                     .label(format!("no parameter `{}` to set", o.name));
                     if let Some(s) = self.suggestion(&o.name, &[], |s| matches!(s, Sym::Param(_))) {
                         d = d.hint(s);
                     } else {
                         let names = self.names_where(|s| matches!(s, Sym::Param(_)));
                         if !names.is_empty() {
-                            let shown: Vec<String> = names.iter().take(8).map(|n| format!("`{n}`")).collect();
-                            d = d.hint(format!("parameters: {}{}", shown.join(", "), if names.len() > 8 { ", …" } else { "" }));
+                            let shown: Vec<String> =
+                                names.iter().take(8).map(|n| format!("`{n}`")).collect();
+                            d = d.hint(format!(
+                                "parameters: {}{}",
+                                shown.join(", "),
+                                if names.len() > 8 { ", …" } else { "" }
+                            ));
                         }
                     }
                     self.error(d);
@@ -248,7 +339,11 @@ impl<'a> Checker<'a> {
             let mut locals: Vec<&str> = Vec::new();
             if v < np {
                 collect_names(&self.params[v].def.value, &mut names);
-                if let Some(o) = overrides.get(&v).and_then(|&i| self.prog.overrides.get(i)).and_then(|o| o.expr.as_ref()) {
+                if let Some(o) = overrides
+                    .get(&v)
+                    .and_then(|&i| self.prog.overrides.get(i))
+                    .and_then(|o| o.expr.as_ref())
+                {
                     collect_names(o, &mut names);
                 }
             } else {
@@ -293,7 +388,15 @@ impl<'a> Checker<'a> {
                             let pos = stack.iter().position(|(x, _)| *x == w).unwrap_or(0);
                             let members: Vec<(usize, crate::source::Span)> = stack[pos..]
                                 .iter()
-                                .map(|(x, e)| (*x, edges[*x].get(e.wrapping_sub(1)).map(|(_, s)| *s).unwrap_or(span)))
+                                .map(|(x, e)| {
+                                    (
+                                        *x,
+                                        edges[*x]
+                                            .get(e.wrapping_sub(1))
+                                            .map(|(_, s)| *s)
+                                            .unwrap_or(span),
+                                    )
+                                })
                                 .collect();
                             if !members.iter().all(|(x, _)| cyclic[*x]) {
                                 self.report_cycle(&members);
@@ -326,22 +429,34 @@ impl<'a> Checker<'a> {
 
     fn node_name(&self, v: usize) -> (&'a ast::Ident, bool) {
         let np = self.params.len();
-        if v < np { (&self.params[v].def.name, false) } else { (&self.fns[v - np].def.name, true) }
+        if v < np {
+            (&self.params[v].def.name, false)
+        } else {
+            (&self.fns[v - np].def.name, true)
+        }
     }
 
     /// `members`: the nodes of the cycle in order, each with the span where
     /// it uses the next.
     fn report_cycle(&mut self, members: &[(usize, crate::source::Span)]) {
-        let names: Vec<(&ast::Ident, bool)> = members.iter().map(|(v, _)| self.node_name(*v)).collect();
-        let Some((first, _)) = names.first() else { return };
+        let names: Vec<(&ast::Ident, bool)> =
+            members.iter().map(|(v, _)| self.node_name(*v)).collect();
+        let Some((first, _)) = names.first() else {
+            return;
+        };
         let all_fns = names.iter().all(|(_, f)| *f);
         let list: Vec<String> = names.iter().map(|(n, _)| format!("`{}`", n.name)).collect();
         let message = match list.len() {
             1 => format!("{} depends on itself", list[0]),
             2 => format!("{} and {} depend on each other", list[0], list[1]),
-            _ => format!("{} and {} depend on each other in a cycle", list[..list.len() - 1].join(", "), list[list.len() - 1]),
+            _ => format!(
+                "{} and {} depend on each other in a cycle",
+                list[..list.len() - 1].join(", "),
+                list[list.len() - 1]
+            ),
         };
-        let mut d = Diagnostic::error(codes::CYCLE, first.span, message).label("defined in terms of itself");
+        let mut d = Diagnostic::error(codes::CYCLE, first.span, message)
+            .label("defined in terms of itself");
         for (k, (_, span)) in members.iter().enumerate() {
             let from = &names[k].0.name;
             let to = &names[(k + 1) % names.len()].0.name;
@@ -377,31 +492,58 @@ impl<'a> Checker<'a> {
         };
         let what = format!("parameter `{}`", def.name.name);
         if let Some(i) = id
-            && !self.require_const(i, &what) {
-                id = None;
-            }
+            && !self.require_const(i, &what)
+        {
+            id = None;
+        }
         let Some(ty) = ty else { return };
         let mut overridden = false;
         if let Some(o) = over.and_then(|i| self.prog.overrides.get(i)) {
             let Some(oe) = o.expr.as_ref() else { return };
-            let Some(ov) = self.lower(oe, &cx) else { return };
+            let Some(ov) = self.lower(oe, &cx) else {
+                return;
+            };
             if ov.ty != ty {
                 let shown = self.text(o.span);
                 let mut d = Diagnostic::error(
                     codes::OVERRIDE,
                     o.span,
                     if ov.ty.shape == ty.shape {
-                        format!("`--set {}`: expected {}, found {}", o.name, ty.dim.name(), ov.ty.dim.name())
+                        format!(
+                            "`--set {}`: expected {}, found {}",
+                            o.name,
+                            ty.dim.name(),
+                            ov.ty.dim.name()
+                        )
                     } else {
-                        format!("`--set {}`: expected {}, found {}", o.name, ty.describe(), ov.ty.describe())
+                        format!(
+                            "`--set {}`: expected {}, found {}",
+                            o.name,
+                            ty.describe(),
+                            ov.ty.describe()
+                        )
                     },
                 )
                 .label(format!("`{}` is {}", o.name, ty.describe()))
                 .note(def.name.span, "declared here");
-                if ov.ty.shape == ty.shape && ov.ty.dim.is_none() && !ty.dim.is_none() && super::expr::is_bare_literal(oe) {
-                    d = d.hint(format!("did you mean `--set {}={} {}`?", o.name, shown.trim(), ty.dim.si_unit()));
+                if ov.ty.shape == ty.shape
+                    && ov.ty.dim.is_none()
+                    && !ty.dim.is_none()
+                    && super::expr::is_bare_literal(oe)
+                {
+                    d = d.hint(format!(
+                        "did you mean `--set {}={} {}`?",
+                        o.name,
+                        shown.trim(),
+                        ty.dim.si_unit()
+                    ));
                 } else {
-                    d = d.hint(format!("give a value of {}, e.g. `--set {}=1 {}`", ty.dim.name(), o.name, ty.dim.si_unit()));
+                    d = d.hint(format!(
+                        "give a value of {}, e.g. `--set {}=1 {}`",
+                        ty.dim.name(),
+                        o.name,
+                        ty.dim.si_unit()
+                    ));
                 }
                 self.error(d);
                 return;
@@ -413,7 +555,9 @@ impl<'a> Checker<'a> {
             overridden = true;
         }
         let Some(id) = id else { return };
-        let Ok(value) = eval(&self.exprs, &self.fn_defs, values, id) else { return };
+        let Ok(value) = eval(&self.exprs, &self.fn_defs, values, id) else {
+            return;
+        };
         if !value.is_finite() {
             self.error(
                 Diagnostic::error(codes::NOT_FINITE, self.exprs.span(id), format!("parameter `{}` is not finite", def.name.name))
@@ -445,25 +589,45 @@ impl<'a> Checker<'a> {
             .params
             .iter()
             .enumerate()
-            .map(|(i, (n, t, _))| Local { name: n.clone(), ty: *t, slot: i as u32 })
+            .map(|(i, (n, t, _))| Local {
+                name: n.clone(),
+                ty: *t,
+                slot: i as u32,
+            })
             .collect();
         let mut lets = Vec::new();
         let mut flags = 0u8;
         let mut ok = true;
         for l in &def.lets {
-            if let Some(prev) = def.lets.iter().take_while(|x| !std::ptr::eq(*x, l)).find(|x| x.name.name == l.name.name) {
+            if let Some(prev) = def
+                .lets
+                .iter()
+                .take_while(|x| !std::ptr::eq(*x, l))
+                .find(|x| x.name.name == l.name.name)
+            {
                 self.error(
-                    Diagnostic::error(codes::DUPLICATE, l.name.span, format!("`{}` is bound twice in `{}`", l.name.name, def.name.name))
-                        .label("second `let`")
-                        .note(prev.name.span, "first bound here")
-                        .hint("give each `let` a name of its own"),
+                    Diagnostic::error(
+                        codes::DUPLICATE,
+                        l.name.span,
+                        format!("`{}` is bound twice in `{}`", l.name.name, def.name.name),
+                    )
+                    .label("second `let`")
+                    .note(prev.name.span, "first bound here")
+                    .hint("give each `let` a name of its own"),
                 );
                 ok = false;
             }
-            let cx = Ctx { locals: &locals, ..Ctx::FN };
+            let cx = Ctx {
+                locals: &locals,
+                ..Ctx::FN
+            };
             let v = self.lower(&l.value, &cx);
             let slot = locals.len() as u32;
-            locals.push(Local { name: l.name.name.clone(), ty: v.map(|v| v.ty), slot });
+            locals.push(Local {
+                name: l.name.name.clone(),
+                ty: v.map(|v| v.ty),
+                slot,
+            });
             match v {
                 Some(v) => {
                     flags |= self.flags[v.id.index()];
@@ -475,11 +639,19 @@ impl<'a> Checker<'a> {
                 }
             }
         }
-        let cx = Ctx { locals: &locals, ..Ctx::FN };
+        let cx = Ctx {
+            locals: &locals,
+            ..Ctx::FN
+        };
         let body = self.lower(&def.body, &cx);
         let ret = self.fns[f.index()].ret;
         let body = match (body, ret) {
-            (Some(b), Some(r)) => self.expect_labelled(Some(b), r, &def.body, format!("`{}` returns {}", def.name.name, r.describe())),
+            (Some(b), Some(r)) => self.expect_labelled(
+                Some(b),
+                r,
+                &def.body,
+                format!("`{}` returns {}", def.name.name, r.describe()),
+            ),
             _ => None,
         };
         let Some(body) = body else {
@@ -516,7 +688,11 @@ pub(crate) fn collect_names<'e>(e: &'e ast::Expr, out: &mut Vec<&'e ast::Ident>)
                 stack.push(lhs);
                 stack.push(rhs);
             }
-            ExprKind::If { cond, then, otherwise } => {
+            ExprKind::If {
+                cond,
+                then,
+                otherwise,
+            } => {
                 stack.push(cond);
                 stack.push(then);
                 stack.push(otherwise);

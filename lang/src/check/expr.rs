@@ -8,7 +8,7 @@
 //! the shape the parser gives) are walked iteratively; all other nesting is
 //! bounded by [`MAX_DEPTH`].
 
-use super::{Checker, Sym, TE, R, QUERIES, builtin_names};
+use super::{Checker, QUERIES, R, Sym, TE, builtin_names};
 use crate::ast::{self, BinaryOp, Expr, ExprKind, Ident, UnaryOp};
 use crate::diag::{Diagnostic, codes, suggest};
 use crate::model::*;
@@ -44,10 +44,30 @@ pub(crate) struct Ctx<'c> {
 }
 
 impl Ctx<'static> {
-    pub const ITEM: Ctx<'static> = Ctx { locals: &[], in_fn: false, in_param: false, queries: false };
-    pub const PARAM: Ctx<'static> = Ctx { locals: &[], in_fn: false, in_param: true, queries: false };
-    pub const FN: Ctx<'static> = Ctx { locals: &[], in_fn: true, in_param: false, queries: false };
-    pub const OUTPUT: Ctx<'static> = Ctx { locals: &[], in_fn: false, in_param: false, queries: true };
+    pub const ITEM: Ctx<'static> = Ctx {
+        locals: &[],
+        in_fn: false,
+        in_param: false,
+        queries: false,
+    };
+    pub const PARAM: Ctx<'static> = Ctx {
+        locals: &[],
+        in_fn: false,
+        in_param: true,
+        queries: false,
+    };
+    pub const FN: Ctx<'static> = Ctx {
+        locals: &[],
+        in_fn: true,
+        in_param: false,
+        queries: false,
+    };
+    pub const OUTPUT: Ctx<'static> = Ctx {
+        locals: &[],
+        in_fn: false,
+        in_param: false,
+        queries: true,
+    };
 }
 
 /// What an expression may depend on.
@@ -68,7 +88,10 @@ pub(crate) fn is_bare_literal(e: &Expr) -> bool {
     match &e.kind {
         ExprKind::Number { unit: None, .. } => true,
         ExprKind::List { items, unit: None } => {
-            items.len() <= 9 && items.iter().all(|i| matches!(strip_sign(i).kind, ExprKind::Number { unit: None, .. }))
+            items.len() <= 9
+                && items
+                    .iter()
+                    .all(|i| matches!(strip_sign(i).kind, ExprKind::Number { unit: None, .. }))
         }
         _ => false,
     }
@@ -78,7 +101,10 @@ pub(crate) fn is_bare_literal(e: &Expr) -> bool {
 fn strip_sign(mut e: &Expr) -> &Expr {
     loop {
         match &e.kind {
-            ExprKind::Unary { op: UnaryOp::Neg, operand } => e = operand,
+            ExprKind::Unary {
+                op: UnaryOp::Neg,
+                operand,
+            } => e = operand,
             ExprKind::Paren(inner) => e = inner,
             _ => return e,
         }
@@ -91,8 +117,13 @@ fn int_literal(e: &Expr) -> Option<i32> {
     let mut e = e;
     loop {
         match &e.kind {
-            ExprKind::Number { value, unit: None, .. } if value.fract() == 0.0 && value.abs() <= 64.0 => return Some(sign * *value as i32),
-            ExprKind::Unary { op: UnaryOp::Neg, operand } => {
+            ExprKind::Number {
+                value, unit: None, ..
+            } if value.fract() == 0.0 && value.abs() <= 64.0 => return Some(sign * *value as i32),
+            ExprKind::Unary {
+                op: UnaryOp::Neg,
+                operand,
+            } => {
                 sign = -sign;
                 e = operand;
             }
@@ -150,7 +181,8 @@ impl<'a> Checker<'a> {
     }
 
     pub(crate) fn identity(&mut self, span: Span) -> ExprId {
-        let c: [ExprId; 9] = std::array::from_fn(|k| self.num(if k % 4 == 0 { 1.0 } else { 0.0 }, Dim::NONE, span));
+        let c: [ExprId; 9] =
+            std::array::from_fn(|k| self.num(if k % 4 == 0 { 1.0 } else { 0.0 }, Dim::NONE, span));
         self.push(Ex::Mat3(c), Ty::mat3(Dim::NONE), span)
     }
 
@@ -197,9 +229,13 @@ impl<'a> Checker<'a> {
                     UnaryOp::Neg => {
                         if r.ty.shape == Shape::Bool {
                             self.error(
-                                Diagnostic::error(codes::SHAPE, operand.span, "expected a number, found a condition")
-                                    .label("cannot negate a condition")
-                                    .hint("use `not` to negate a condition"),
+                                Diagnostic::error(
+                                    codes::SHAPE,
+                                    operand.span,
+                                    "expected a number, found a condition",
+                                )
+                                .label("cannot negate a condition")
+                                .hint("use `not` to negate a condition"),
                             );
                             return None;
                         }
@@ -216,14 +252,21 @@ impl<'a> Checker<'a> {
                 }
             }
             ExprKind::Binary { .. } => self.binary_chain(e, cx, d),
-            ExprKind::If { cond, then, otherwise } => {
+            ExprKind::If {
+                cond,
+                then,
+                otherwise,
+            } => {
                 let c = self.lower_at(cond, cx, d);
                 let c = self.expect(c, Ty::BOOL, cond, None);
                 let a = self.lower_at(then, cx, d);
                 let b = self.lower_at(otherwise, cx, d);
                 let (c, a, b) = (c?, a?, b?);
                 if a.ty != b.ty {
-                    let mut diag = self.mismatch(a.ty, b.ty, otherwise).label(format!("expected {}, like the first branch", a.ty.describe()));
+                    let mut diag = self.mismatch(a.ty, b.ty, otherwise).label(format!(
+                        "expected {}, like the first branch",
+                        a.ty.describe()
+                    ));
                     diag = diag.note(then.span, format!("this is {}", a.ty.describe()));
                     self.error(diag);
                     return None;
@@ -241,12 +284,21 @@ impl<'a> Checker<'a> {
         let mut ok = true;
         for f in &u.factors {
             let Some((k, d)) = lookup_unit(&f.name) else {
-                let mut diag = Diagnostic::error(codes::UNKNOWN_UNIT, f.span, format!("unknown unit `{}`", f.name)).label("not a unit");
+                let mut diag = Diagnostic::error(
+                    codes::UNKNOWN_UNIT,
+                    f.span,
+                    format!("unknown unit `{}`", f.name),
+                )
+                .label("not a unit");
                 if let Some(s) = suggest(&f.name, unit_words()) {
                     diag = diag.hint(format!("did you mean `{s}`?"));
                 }
                 if let Some(e) = self.scope.get(f.name.as_str()) {
-                    diag = diag.hint(format!("`{}` is a {}; multiply with `*` to use it", f.name, e.sym.kind()));
+                    diag = diag.hint(format!(
+                        "`{}` is a {}; multiply with `*` to use it",
+                        f.name,
+                        e.sym.kind()
+                    ));
                 } else if suggest(&f.name, unit_words()).is_none() {
                     diag = diag.hint("units: m, cm, mm, kg, g, s, ms, N, Nm, Pa, kPa, MPa, GPa, rad, deg, Hz, combined with `*`, `/`, `^`");
                 }
@@ -255,7 +307,14 @@ impl<'a> Checker<'a> {
                 continue;
             };
             let Some(dp) = d.pow(f.power) else {
-                self.error(Diagnostic::error(codes::UNKNOWN_UNIT, f.span, format!("the power of `{}` is too large", f.name)).label("power too large"));
+                self.error(
+                    Diagnostic::error(
+                        codes::UNKNOWN_UNIT,
+                        f.span,
+                        format!("the power of `{}` is too large", f.name),
+                    )
+                    .label("power too large"),
+                );
                 ok = false;
                 continue;
             };
@@ -278,7 +337,10 @@ impl<'a> Checker<'a> {
         };
         let v = value * factor;
         if !v.is_finite() {
-            self.error(Diagnostic::error(codes::NOT_FINITE, span, "number too large").label("beyond the range of a 64-bit float"));
+            self.error(
+                Diagnostic::error(codes::NOT_FINITE, span, "number too large")
+                    .label("beyond the range of a 64-bit float"),
+            );
             return None;
         }
         self.te(Ex::Num(v), Ty::scalar(dim), span)
@@ -289,14 +351,31 @@ impl<'a> Checker<'a> {
         let (r, (k, d)) = (r?, u?);
         if let Ex::Num(v) = self.exprs.get(r.id) {
             let v = *v * k;
-            return self.te(Ex::Num(v), Ty { shape: r.ty.shape, dim: r.ty.dim.mul(d) }, span);
+            return self.te(
+                Ex::Num(v),
+                Ty {
+                    shape: r.ty.shape,
+                    dim: r.ty.dim.mul(d),
+                },
+                span,
+            );
         }
         if r.ty.shape == Shape::Bool {
-            self.error(Diagnostic::error(codes::SHAPE, span, "expected a number, found a condition").label("a condition takes no unit"));
+            self.error(
+                Diagnostic::error(codes::SHAPE, span, "expected a number, found a condition")
+                    .label("a condition takes no unit"),
+            );
             return None;
         }
         let n = self.num(k, d, span);
-        self.te(Ex::Bin(BinOp::Mul, n, r.id), Ty { shape: r.ty.shape, dim: r.ty.dim.mul(d) }, span)
+        self.te(
+            Ex::Bin(BinOp::Mul, n, r.id),
+            Ty {
+                shape: r.ty.shape,
+                dim: r.ty.dim.mul(d),
+            },
+            span,
+        )
     }
 
     pub(crate) fn name(&mut self, id: &'a Ident, cx: &Ctx) -> R {
@@ -308,18 +387,42 @@ impl<'a> Checker<'a> {
         match name {
             "t" => {
                 if cx.in_fn || cx.in_param {
-                    let (what, fix) = if cx.in_fn { ("a function", "pass the time in as an argument") } else { ("a parameter", "a parameter is a constant; use `t` in a `driven` coordinate or a `by` amount") };
+                    let (what, fix) = if cx.in_fn {
+                        ("a function", "pass the time in as an argument")
+                    } else {
+                        (
+                            "a parameter",
+                            "a parameter is a constant; use `t` in a `driven` coordinate or a `by` amount",
+                        )
+                    };
                     self.error(
-                        Diagnostic::error(codes::NOT_CONSTANT, id.span, format!("{what} cannot depend on the time `t`")).label("time used here").hint(fix),
+                        Diagnostic::error(
+                            codes::NOT_CONSTANT,
+                            id.span,
+                            format!("{what} cannot depend on the time `t`"),
+                        )
+                        .label("time used here")
+                        .hint(fix),
                     );
                     return None;
                 }
                 return self.te(Ex::Time, Ty::scalar(Dim::TIME), id.span);
             }
-            "pi" => return self.te(Ex::Num(std::f64::consts::PI), Ty::scalar(Dim::NONE), id.span),
+            "pi" => {
+                return self.te(
+                    Ex::Num(std::f64::consts::PI),
+                    Ty::scalar(Dim::NONE),
+                    id.span,
+                );
+            }
             "ground" => {
                 self.error(
-                    Diagnostic::error(codes::WRONG_KIND, id.span, "expected a value, found the frame `ground`").label("a frame, not a value"),
+                    Diagnostic::error(
+                        codes::WRONG_KIND,
+                        id.span,
+                        "expected a value, found the frame `ground`",
+                    )
+                    .label("a frame, not a value"),
                 );
                 return None;
             }
@@ -341,9 +444,13 @@ impl<'a> Checker<'a> {
                         ("a parameter", "a parameter is a constant; use coordinates in `by` amounts, path points and outputs".to_string())
                     };
                     self.error(
-                        Diagnostic::error(codes::NOT_CONSTANT, id.span, format!("{what} cannot depend on the coordinate `{name}`"))
-                            .label("coordinate used here")
-                            .hint(fix),
+                        Diagnostic::error(
+                            codes::NOT_CONSTANT,
+                            id.span,
+                            format!("{what} cannot depend on the coordinate `{name}`"),
+                        )
+                        .label("coordinate used here")
+                        .hint(fix),
                     );
                     return None;
                 }
@@ -353,24 +460,38 @@ impl<'a> Checker<'a> {
             }
             Sym::Fn(_) => {
                 self.error(
-                    Diagnostic::error(codes::WRONG_KIND, id.span, format!("expected a value, found the function `{name}`"))
-                        .label("a function")
-                        .hint(format!("call it: `{name}(…)`")),
+                    Diagnostic::error(
+                        codes::WRONG_KIND,
+                        id.span,
+                        format!("expected a value, found the function `{name}`"),
+                    )
+                    .label("a function")
+                    .hint(format!("call it: `{name}(…)`")),
                 );
                 None
             }
             Sym::Table(_) => {
                 self.error(
-                    Diagnostic::error(codes::WRONG_KIND, id.span, format!("expected a value, found the table `{name}`"))
-                        .label("a table")
-                        .hint(format!("spline one of its columns: `spline({name}.COLUMN, x)`")),
+                    Diagnostic::error(
+                        codes::WRONG_KIND,
+                        id.span,
+                        format!("expected a value, found the table `{name}`"),
+                    )
+                    .label("a table")
+                    .hint(format!(
+                        "spline one of its columns: `spline({name}.COLUMN, x)`"
+                    )),
                 );
                 None
             }
             other => {
-                let mut d = Diagnostic::error(codes::WRONG_KIND, id.span, format!("expected a value, found the {} `{name}`", other.kind()))
-                    .label(format!("a {}", other.kind()))
-                    .note(entry.span, "defined here");
+                let mut d = Diagnostic::error(
+                    codes::WRONG_KIND,
+                    id.span,
+                    format!("expected a value, found the {} `{name}`", other.kind()),
+                )
+                .label(format!("a {}", other.kind()))
+                .note(entry.span, "defined here");
                 d = match other {
                     Sym::Body(_) => d.hint(format!("a point of a body is a marker, `{name}.MARKER`, or `position({name}, [x, y, z] m)` in an output")),
                     Sym::Joint(_) => d.hint(format!("in an output, `reaction({name})` is the joint's reaction force")),
@@ -394,17 +515,32 @@ impl<'a> Checker<'a> {
         cands.extend(extra);
         let mut all: Vec<&str> = cands.clone();
         all.extend(locals.iter().copied());
-        let mut d = Diagnostic::error(codes::UNKNOWN_NAME, id.span, format!("unknown name `{}`", id.name)).label("not found in this model");
+        let mut d = Diagnostic::error(
+            codes::UNKNOWN_NAME,
+            id.span,
+            format!("unknown name `{}`", id.name),
+        )
+        .label("not found in this model");
         if let Some(s) = suggest(&id.name, all.iter().copied()) {
             d = d.hint(format!("did you mean `{s}`?"));
         } else if lookup_unit(&id.name).is_some() {
-            d = d.hint(format!("`{}` is a unit; write it after a number, e.g. `1 {}`", id.name, id.name));
+            d = d.hint(format!(
+                "`{}` is a unit; write it after a number, e.g. `1 {}`",
+                id.name, id.name
+            ));
         }
         self.error(d);
         None
     }
 
-    fn list(&mut self, items: &'a [Expr], unit: Option<&ast::Unit>, span: Span, cx: &Ctx, d: usize) -> R {
+    fn list(
+        &mut self,
+        items: &'a [Expr],
+        unit: Option<&ast::Unit>,
+        span: Span,
+        cx: &Ctx,
+        d: usize,
+    ) -> R {
         let u = match unit {
             Some(u) => Some(self.unit(u)?),
             None => None,
@@ -419,9 +555,13 @@ impl<'a> Checker<'a> {
         }
         if items.len() != 3 {
             self.error(
-                Diagnostic::error(codes::SHAPE, span, format!("expected 3 components, found {}", items.len()))
-                    .label("a vector has three components")
-                    .hint("write `[x, y, z]`"),
+                Diagnostic::error(
+                    codes::SHAPE,
+                    span,
+                    format!("expected 3 components, found {}", items.len()),
+                )
+                .label("a vector has three components")
+                .hint("write `[x, y, z]`"),
             );
             return None;
         }
@@ -431,7 +571,9 @@ impl<'a> Checker<'a> {
             // Three rows: a matrix.
             for (c, it) in comps.iter().zip(items).skip(1) {
                 if c.ty != first {
-                    let diag = self.mismatch(first, c.ty, it).label(format!("expected {}, like the first row", first.dim.name()));
+                    let diag = self
+                        .mismatch(first, c.ty, it)
+                        .label(format!("expected {}, like the first row", first.dim.name()));
                     self.error(diag);
                     return None;
                 }
@@ -439,7 +581,8 @@ impl<'a> Checker<'a> {
             let mut m = [self.err; 9];
             for (r, c) in comps.iter().enumerate() {
                 for k in 0..3 {
-                    m[3 * r + k] = self.push(Ex::Component(c.id, k as u8), Ty::scalar(first.dim), span);
+                    m[3 * r + k] =
+                        self.push(Ex::Component(c.id, k as u8), Ty::scalar(first.dim), span);
                 }
             }
             return self.te(Ex::Mat3(m), Ty::mat3(first.dim), span);
@@ -447,19 +590,30 @@ impl<'a> Checker<'a> {
         for (c, it) in comps.iter().zip(items) {
             if c.ty.shape != Shape::Scalar {
                 self.error(
-                    Diagnostic::error(codes::SHAPE, it.span, format!("expected a scalar component, found {}", c.ty.describe()))
-                        .label("a component of a vector is a number"),
+                    Diagnostic::error(
+                        codes::SHAPE,
+                        it.span,
+                        format!("expected a scalar component, found {}", c.ty.describe()),
+                    )
+                    .label("a component of a vector is a number"),
                 );
                 return None;
             }
         }
         // The first dimensioned component sets the dimension: `[0, y, 0] m`
         // style mistakes are then reported on the bare number.
-        let want = comps.iter().map(|c| c.ty.dim).find(|d| !d.is_none()).unwrap_or(Dim::NONE);
+        let want = comps
+            .iter()
+            .map(|c| c.ty.dim)
+            .find(|d| !d.is_none())
+            .unwrap_or(Dim::NONE);
         let mut ok = true;
         for (c, it) in comps.iter().zip(items) {
             if c.ty.dim != want {
-                let diag = self.mismatch(Ty::scalar(want), c.ty, it).label(format!("expected {}, like the other components", want.name()));
+                let diag = self.mismatch(Ty::scalar(want), c.ty, it).label(format!(
+                    "expected {}, like the other components",
+                    want.name()
+                ));
                 self.error(diag);
                 ok = false;
             }
@@ -467,25 +621,45 @@ impl<'a> Checker<'a> {
         if !ok {
             return None;
         }
-        self.te(Ex::Vec3([comps[0].id, comps[1].id, comps[2].id]), Ty::vec3(want), span)
+        self.te(
+            Ex::Vec3([comps[0].id, comps[1].id, comps[2].id]),
+            Ty::vec3(want),
+            span,
+        )
     }
 
     /// A diagnostic for "expected `want`, found `got`" at `at`, with a unit
     /// hint where a bare literal is given a dimension.
     pub(crate) fn mismatch(&self, want: Ty, got: Ty, at: &Expr) -> Diagnostic {
         if want.shape != got.shape {
-            let mut d = Diagnostic::error(codes::SHAPE, at.span, format!("expected {}, found {}", want.describe(), got.describe()));
+            let mut d = Diagnostic::error(
+                codes::SHAPE,
+                at.span,
+                format!("expected {}, found {}", want.describe(), got.describe()),
+            );
             if want.shape == Shape::Vec3 && got.shape == Shape::Scalar {
                 d = d.hint("write a vector as `[x, y, z] UNIT`");
             }
             return d;
         }
-        let mut d = Diagnostic::error(codes::DIMENSION, at.span, format!("expected {}, found {}", want.dim.name(), got.dim.name()));
+        let mut d = Diagnostic::error(
+            codes::DIMENSION,
+            at.span,
+            format!("expected {}, found {}", want.dim.name(), got.dim.name()),
+        );
         if got.dim.is_none() && !want.dim.is_none() && is_bare_literal(at) {
-            d = d.hint(format!("did you mean `{} {}`?", self.text(at.span).trim(), want.dim.si_unit()));
+            d = d.hint(format!(
+                "did you mean `{} {}`?",
+                self.text(at.span).trim(),
+                want.dim.si_unit()
+            ));
         } else if let Some(u) = literal_unit(at) {
             let shown = self.text(u.span);
-            let of = if got.dim.is_none() { "angle (dimensionless)".to_string() } else { got.dim.name() };
+            let of = if got.dim.is_none() {
+                "angle (dimensionless)".to_string()
+            } else {
+                got.dim.name()
+            };
             d = d.hint(if want.dim.is_none() {
                 format!("`{shown}` is a unit of {of}; an angle takes `deg` or `rad`, a plain number no unit")
             } else {
@@ -496,15 +670,41 @@ impl<'a> Checker<'a> {
     }
 
     /// Checks `r` against `want`; reports a mismatch (label: "expected …").
-    pub(crate) fn expect(&mut self, r: R, want: Ty, at: &Expr, what: Option<&str>) -> Option<ExprId> {
+    pub(crate) fn expect(
+        &mut self,
+        r: R,
+        want: Ty,
+        at: &Expr,
+        what: Option<&str>,
+    ) -> Option<ExprId> {
         let label = match what {
-            Some(w) => format!("expected {} for {w}", if want.shape == Shape::Scalar { want.dim.name() } else { want.describe() }),
-            None => format!("expected {}", if want.shape == Shape::Scalar { want.dim.name() } else { want.describe() }),
+            Some(w) => format!(
+                "expected {} for {w}",
+                if want.shape == Shape::Scalar {
+                    want.dim.name()
+                } else {
+                    want.describe()
+                }
+            ),
+            None => format!(
+                "expected {}",
+                if want.shape == Shape::Scalar {
+                    want.dim.name()
+                } else {
+                    want.describe()
+                }
+            ),
         };
         self.expect_labelled(r, want, at, label)
     }
 
-    pub(crate) fn expect_labelled(&mut self, r: R, want: Ty, at: &Expr, label: String) -> Option<ExprId> {
+    pub(crate) fn expect_labelled(
+        &mut self,
+        r: R,
+        want: Ty,
+        at: &Expr,
+        label: String,
+    ) -> Option<ExprId> {
         let r = r?;
         if r.ty == want {
             return Some(r.id);
@@ -527,14 +727,26 @@ impl<'a> Checker<'a> {
         }
         let (wspan, desc) = self.witness(id, f);
         let mut d = match allow {
-            Allow::Const => Diagnostic::error(codes::NOT_CONSTANT, self.exprs.span(id), format!("{what} must be constant, found an expression of {desc}"))
-                .label("not constant")
-                .hint("a constant may use numbers, parameters and functions of them"),
-            Allow::Driven => Diagnostic::error(codes::NOT_CONSTANT, self.exprs.span(id), format!("{what} may depend only on `t` and parameters, found {desc}"))
-                .label("depends on the model's state")
-                .hint("use `by EXPR` for an amount that depends on coordinates"),
-            Allow::Dynamic => Diagnostic::error(codes::NOT_CONSTANT, self.exprs.span(id), format!("{what} cannot use {desc}"))
-                .label("only an `output` can use this"),
+            Allow::Const => Diagnostic::error(
+                codes::NOT_CONSTANT,
+                self.exprs.span(id),
+                format!("{what} must be constant, found an expression of {desc}"),
+            )
+            .label("not constant")
+            .hint("a constant may use numbers, parameters and functions of them"),
+            Allow::Driven => Diagnostic::error(
+                codes::NOT_CONSTANT,
+                self.exprs.span(id),
+                format!("{what} may depend only on `t` and parameters, found {desc}"),
+            )
+            .label("depends on the model's state")
+            .hint("use `by EXPR` for an amount that depends on coordinates"),
+            Allow::Dynamic => Diagnostic::error(
+                codes::NOT_CONSTANT,
+                self.exprs.span(id),
+                format!("{what} cannot use {desc}"),
+            )
+            .label("only an `output` can use this"),
         };
         if wspan != self.exprs.span(id) {
             d = d.note(wspan, format!("{desc} used here"));
@@ -553,17 +765,30 @@ impl<'a> Checker<'a> {
             match self.exprs.get(id) {
                 Ex::Time => return (self.exprs.span(id), "the time `t`".to_string()),
                 Ex::Coord(c) => {
-                    let name = self.coords.get(c.index()).map(|s| s.name.name.as_str()).unwrap_or("?");
+                    let name = self
+                        .coords
+                        .get(c.index())
+                        .map(|s| s.name.name.as_str())
+                        .unwrap_or("?");
                     return (self.exprs.span(id), format!("the coordinate `{name}`"));
                 }
                 Ex::Spline { .. } => return (self.exprs.span(id), "a spline".to_string()),
-                Ex::Query(_) => return (self.exprs.span(id), "a query of the simulation".to_string()),
+                Ex::Query(_) => {
+                    return (self.exprs.span(id), "a query of the simulation".to_string());
+                }
                 ex => {
-                    let next = operands(ex).into_iter().find(|o| self.flags.get(o.index()).copied().unwrap_or(0) & flags != 0);
+                    let next = operands(ex)
+                        .into_iter()
+                        .find(|o| self.flags.get(o.index()).copied().unwrap_or(0) & flags != 0);
                     match next {
                         Some(n) if n != id => id = n,
                         // A call whose function body uses a spline.
-                        _ => return (self.exprs.span(id), "a spline (inside a function)".to_string()),
+                        _ => {
+                            return (
+                                self.exprs.span(id),
+                                "a spline (inside a function)".to_string(),
+                            );
+                        }
                     }
                 }
             }
@@ -580,14 +805,25 @@ impl<'a> Checker<'a> {
         }
         let mut acc = self.lower_at(cur, cx, d);
         for node in spine.into_iter().rev() {
-            let ExprKind::Binary { op, lhs, rhs } = &node.kind else { continue };
+            let ExprKind::Binary { op, lhs, rhs } = &node.kind else {
+                continue;
+            };
             acc = self.binary(*op, acc, lhs, rhs, node.span, cx, d);
         }
         acc
     }
 
     #[allow(clippy::too_many_arguments)]
-    fn binary(&mut self, op: BinaryOp, l: R, lhs: &'a Expr, rhs: &'a Expr, span: Span, cx: &Ctx, d: usize) -> R {
+    fn binary(
+        &mut self,
+        op: BinaryOp,
+        l: R,
+        lhs: &'a Expr,
+        rhs: &'a Expr,
+        span: Span,
+        cx: &Ctx,
+        d: usize,
+    ) -> R {
         if op == BinaryOp::Pow {
             return self.power(l, lhs, rhs, span, cx, d);
         }
@@ -611,26 +847,66 @@ impl<'a> Checker<'a> {
         };
         let sym = op.symbol();
         match op {
-            BinaryOp::Add | BinaryOp::Sub | BinaryOp::Lt | BinaryOp::Le | BinaryOp::Gt | BinaryOp::Ge => {
+            BinaryOp::Add
+            | BinaryOp::Sub
+            | BinaryOp::Lt
+            | BinaryOp::Le
+            | BinaryOp::Gt
+            | BinaryOp::Ge => {
                 let comparison = !matches!(op, BinaryOp::Add | BinaryOp::Sub);
                 for (t, at) in [(l.ty, lhs), (r.ty, rhs)] {
                     if !num(t) || (comparison && t.shape != Shape::Scalar) {
                         self.error(
-                            Diagnostic::error(codes::SHAPE, at.span, format!("expected {}, found {}", if comparison { "a scalar" } else { "a number" }, t.describe()))
-                                .label(format!("`{sym}` needs {}", if comparison { "scalars" } else { "numbers" })),
+                            Diagnostic::error(
+                                codes::SHAPE,
+                                at.span,
+                                format!(
+                                    "expected {}, found {}",
+                                    if comparison { "a scalar" } else { "a number" },
+                                    t.describe()
+                                ),
+                            )
+                            .label(format!(
+                                "`{sym}` needs {}",
+                                if comparison { "scalars" } else { "numbers" }
+                            )),
                         );
                         return None;
                     }
                 }
                 if l.ty != r.ty {
                     // Blame the side that is a bare literal, if one is.
-                    let (want, got, at, other) =
-                        if is_bare_literal(lhs) && !is_bare_literal(rhs) { (r.ty, l.ty, lhs, rhs) } else { (l.ty, r.ty, rhs, lhs) };
-                    let side = if std::ptr::eq(at, rhs) { "the left-hand side" } else { "the right-hand side" };
+                    let (want, got, at, other) = if is_bare_literal(lhs) && !is_bare_literal(rhs) {
+                        (r.ty, l.ty, lhs, rhs)
+                    } else {
+                        (l.ty, r.ty, rhs, lhs)
+                    };
+                    let side = if std::ptr::eq(at, rhs) {
+                        "the left-hand side"
+                    } else {
+                        "the right-hand side"
+                    };
                     let diag = self
                         .mismatch(want, got, at)
-                        .label(format!("expected {}, like {side}", if want.shape == Shape::Scalar { want.dim.name() } else { want.describe() }))
-                        .note(other.span, format!("this is {}", if want.shape == Shape::Scalar { want.dim.name() } else { want.describe() }));
+                        .label(format!(
+                            "expected {}, like {side}",
+                            if want.shape == Shape::Scalar {
+                                want.dim.name()
+                            } else {
+                                want.describe()
+                            }
+                        ))
+                        .note(
+                            other.span,
+                            format!(
+                                "this is {}",
+                                if want.shape == Shape::Scalar {
+                                    want.dim.name()
+                                } else {
+                                    want.describe()
+                                }
+                            ),
+                        );
                     self.error(diag);
                     return None;
                 }
@@ -646,8 +922,16 @@ impl<'a> Checker<'a> {
                     _ => None,
                 };
                 let Some(shape) = shape else {
-                    let mut diag = Diagnostic::error(codes::SHAPE, span, format!("cannot multiply {} by {}", shape_word(l.ty.shape), shape_word(r.ty.shape)))
-                        .label("no such product");
+                    let mut diag = Diagnostic::error(
+                        codes::SHAPE,
+                        span,
+                        format!(
+                            "cannot multiply {} by {}",
+                            shape_word(l.ty.shape),
+                            shape_word(r.ty.shape)
+                        ),
+                    )
+                    .label("no such product");
                     diag = match (l.ty.shape, r.ty.shape) {
                         (Vec3, Vec3) => diag.hint("use `dot(a, b)` for the scalar product or `cross(a, b)` for the vector product"),
                         (Vec3, Mat3) => diag.hint("a matrix applies to a vector from the left: `R * v`"),
@@ -656,21 +940,45 @@ impl<'a> Checker<'a> {
                     self.error(diag);
                     return None;
                 };
-                self.te(Ex::Bin(BinOp::Mul, l.id, r.id), Ty { shape, dim: l.ty.dim.mul(r.ty.dim) }, span)
+                self.te(
+                    Ex::Bin(BinOp::Mul, l.id, r.id),
+                    Ty {
+                        shape,
+                        dim: l.ty.dim.mul(r.ty.dim),
+                    },
+                    span,
+                )
             }
             BinaryOp::Div => {
                 if r.ty.shape != Shape::Scalar || !num(l.ty) {
-                    let diag = Diagnostic::error(codes::SHAPE, span, format!("cannot divide {} by {}", shape_word(l.ty.shape), shape_word(r.ty.shape)))
-                        .label("the divisor must be a scalar");
+                    let diag = Diagnostic::error(
+                        codes::SHAPE,
+                        span,
+                        format!(
+                            "cannot divide {} by {}",
+                            shape_word(l.ty.shape),
+                            shape_word(r.ty.shape)
+                        ),
+                    )
+                    .label("the divisor must be a scalar");
                     self.error(diag);
                     return None;
                 }
-                self.te(Ex::Bin(BinOp::Div, l.id, r.id), Ty { shape: l.ty.shape, dim: l.ty.dim.div(r.ty.dim) }, span)
+                self.te(
+                    Ex::Bin(BinOp::Div, l.id, r.id),
+                    Ty {
+                        shape: l.ty.shape,
+                        dim: l.ty.dim.div(r.ty.dim),
+                    },
+                    span,
+                )
             }
             BinaryOp::Eq | BinaryOp::Ne => {
                 let ok = l.ty == r.ty && matches!(l.ty.shape, Shape::Scalar | Shape::Bool);
                 if !ok {
-                    let diag = self.mismatch(l.ty, r.ty, rhs).label(format!("`{sym}` compares two scalars of one dimension, or two conditions"));
+                    let diag = self.mismatch(l.ty, r.ty, rhs).label(format!(
+                        "`{sym}` compares two scalars of one dimension, or two conditions"
+                    ));
                     self.error(diag);
                     return None;
                 }
@@ -688,17 +996,33 @@ impl<'a> Checker<'a> {
 
     fn power(&mut self, l: R, lhs: &'a Expr, rhs: &'a Expr, span: Span, cx: &Ctx, d: usize) -> R {
         let n = int_literal(rhs);
-        let r = if n.is_none() { self.lower_at(rhs, cx, d) } else { None };
+        let r = if n.is_none() {
+            self.lower_at(rhs, cx, d)
+        } else {
+            None
+        };
         let l = l?;
         if l.ty.shape != Shape::Scalar {
             self.error(
-                Diagnostic::error(codes::SHAPE, lhs.span, format!("expected a scalar, found {}", l.ty.describe())).label("`^` raises scalars to a power"),
+                Diagnostic::error(
+                    codes::SHAPE,
+                    lhs.span,
+                    format!("expected a scalar, found {}", l.ty.describe()),
+                )
+                .label("`^` raises scalars to a power"),
             );
             return None;
         }
         if let Some(n) = n {
             let Some(dim) = l.ty.dim.pow(n) else {
-                self.error(Diagnostic::error(codes::DIMENSION, rhs.span, "exponent too large for a dimensioned base").label("too large"));
+                self.error(
+                    Diagnostic::error(
+                        codes::DIMENSION,
+                        rhs.span,
+                        "exponent too large for a dimensioned base",
+                    )
+                    .label("too large"),
+                );
                 return None;
             };
             return self.te(Ex::PowI(l.id, n), Ty::scalar(dim), span);
@@ -720,22 +1044,40 @@ impl<'a> Checker<'a> {
     fn field(&mut self, base: &'a Expr, field: &'a Ident, span: Span, cx: &Ctx, d: usize) -> R {
         if let ExprKind::Name(b) = &base.kind {
             let local = cx.locals.iter().any(|l| l.name == b.name);
-            let sym = if local { None } else { self.scope.get(b.name.as_str()).map(|e| e.sym) };
+            let sym = if local {
+                None
+            } else {
+                self.scope.get(b.name.as_str()).map(|e| e.sym)
+            };
             match sym {
                 Some(Sym::Body(body)) => return self.marker(body, b, field, cx),
                 Some(Sym::Table(_)) => {
                     self.error(
-                        Diagnostic::error(codes::WRONG_KIND, span, format!("expected a value, found the column `{}` of table `{}`", field.name, b.name))
-                            .label("a table column")
-                            .hint(format!("spline it over the table's first column: `spline({}.{}, x)`", b.name, field.name)),
+                        Diagnostic::error(
+                            codes::WRONG_KIND,
+                            span,
+                            format!(
+                                "expected a value, found the column `{}` of table `{}`",
+                                field.name, b.name
+                            ),
+                        )
+                        .label("a table column")
+                        .hint(format!(
+                            "spline it over the table's first column: `spline({}.{}, x)`",
+                            b.name, field.name
+                        )),
                     );
                     return None;
                 }
                 _ if !local && b.name == "ground" => {
                     self.error(
-                        Diagnostic::error(codes::UNKNOWN_NAME, field.span, format!("`ground` has no marker `{}`", field.name))
-                            .label("not a marker")
-                            .hint("a point fixed in ground is written as a vector: `[x, y, z] m`"),
+                        Diagnostic::error(
+                            codes::UNKNOWN_NAME,
+                            field.span,
+                            format!("`ground` has no marker `{}`", field.name),
+                        )
+                        .label("not a marker")
+                        .hint("a point fixed in ground is written as a vector: `[x, y, z] m`"),
                     );
                     return None;
                 }
@@ -748,7 +1090,12 @@ impl<'a> Checker<'a> {
             "y" => 1,
             "z" => 2,
             other => {
-                let mut diag = Diagnostic::error(codes::UNKNOWN_NAME, field.span, format!("unknown component `{other}`")).label("not a component");
+                let mut diag = Diagnostic::error(
+                    codes::UNKNOWN_NAME,
+                    field.span,
+                    format!("unknown component `{other}`"),
+                )
+                .label("not a component");
                 diag = diag.hint("a 3-vector has the components `x`, `y` and `z`");
                 self.error(diag);
                 return None;
@@ -756,8 +1103,12 @@ impl<'a> Checker<'a> {
         };
         if v.ty.shape != Shape::Vec3 {
             self.error(
-                Diagnostic::error(codes::SHAPE, base.span, format!("expected a 3-vector, found {}", v.ty.describe()))
-                    .label(format!("`.{}` takes a component of a vector", field.name)),
+                Diagnostic::error(
+                    codes::SHAPE,
+                    base.span,
+                    format!("expected a 3-vector, found {}", v.ty.describe()),
+                )
+                .label(format!("`.{}` takes a component of a vector", field.name)),
             );
             return None;
         }
@@ -768,9 +1119,18 @@ impl<'a> Checker<'a> {
     pub(crate) fn marker(&mut self, body: BodyId, b: &Ident, field: &Ident, cx: &Ctx) -> R {
         if cx.in_fn || cx.in_param {
             self.error(
-                Diagnostic::error(codes::WRONG_KIND, b.span.to(field.span), format!("a {} cannot use the marker `{}.{}`", if cx.in_fn { "function" } else { "parameter" }, b.name, field.name))
-                    .label("marker used here")
-                    .hint("markers are points of bodies; use them in placements, paths and outputs"),
+                Diagnostic::error(
+                    codes::WRONG_KIND,
+                    b.span.to(field.span),
+                    format!(
+                        "a {} cannot use the marker `{}.{}`",
+                        if cx.in_fn { "function" } else { "parameter" },
+                        b.name,
+                        field.name
+                    ),
+                )
+                .label("marker used here")
+                .hint("markers are points of bodies; use them in placements, paths and outputs"),
             );
             return None;
         }
@@ -779,11 +1139,19 @@ impl<'a> Checker<'a> {
             return *loc;
         }
         let names: Vec<&str> = slot.markers.iter().map(|(n, _, _)| n.as_str()).collect();
-        let mut d = Diagnostic::error(codes::UNKNOWN_NAME, field.span, format!("body `{}` has no marker `{}`", b.name, field.name)).label("unknown marker");
+        let mut d = Diagnostic::error(
+            codes::UNKNOWN_NAME,
+            field.span,
+            format!("body `{}` has no marker `{}`", b.name, field.name),
+        )
+        .label("unknown marker");
         if let Some(s) = suggest(&field.name, names.iter().copied()) {
             d = d.hint(format!("did you mean `{}.{s}`?", b.name));
         } else if names.is_empty() {
-            d = d.hint(format!("declare it in the body: `marker {} [x, y, z] m;`", field.name));
+            d = d.hint(format!(
+                "declare it in the body: `marker {} [x, y, z] m;`",
+                field.name
+            ));
         }
         self.error(d);
         None
@@ -800,9 +1168,13 @@ impl<'a> Checker<'a> {
         if QUERIES.contains(&name) {
             if !cx.queries {
                 self.error(
-                    Diagnostic::error(codes::WRONG_KIND, func.span, format!("`{name}(…)` is only available in an `output`"))
-                        .label("a quantity of the running simulation")
-                        .hint(format!("record it with `output NAME = {name}(…);`")),
+                    Diagnostic::error(
+                        codes::WRONG_KIND,
+                        func.span,
+                        format!("`{name}(…)` is only available in an `output`"),
+                    )
+                    .label("a quantity of the running simulation")
+                    .hint(format!("record it with `output NAME = {name}(…);`")),
                 );
                 return None;
             }
@@ -812,9 +1184,13 @@ impl<'a> Checker<'a> {
             Some((Sym::Fn(f), _)) => self.user_call(f, func, args, span, cx, d),
             Some((other, at)) => {
                 self.error(
-                    Diagnostic::error(codes::WRONG_KIND, func.span, format!("expected a function, found the {} `{name}`", other.kind()))
-                        .label("not a function")
-                        .note(at, "defined here"),
+                    Diagnostic::error(
+                        codes::WRONG_KIND,
+                        func.span,
+                        format!("expected a function, found the {} `{name}`", other.kind()),
+                    )
+                    .label("not a function")
+                    .note(at, "defined here"),
                 );
                 None
             }
@@ -824,11 +1200,18 @@ impl<'a> Checker<'a> {
                 if cx.queries {
                     cands.extend(QUERIES.iter().copied());
                 }
-                let mut diag = Diagnostic::error(codes::UNKNOWN_NAME, func.span, format!("unknown function `{name}`")).label("not found");
+                let mut diag = Diagnostic::error(
+                    codes::UNKNOWN_NAME,
+                    func.span,
+                    format!("unknown function `{name}`"),
+                )
+                .label("not found");
                 if let Some(s) = suggest(name, cands.iter().copied()) {
                     diag = diag.hint(format!("did you mean `{s}`?"));
                 } else if name == "blankevoort" || name == "linear_spring" {
-                    diag = diag.hint("it is in the standard library: add `import \"stdlib/ligaments.hil\";`");
+                    diag = diag.hint(
+                        "it is in the standard library: add `import \"stdlib/ligaments.hil\";`",
+                    );
                 }
                 self.error(diag);
                 None
@@ -857,18 +1240,31 @@ impl<'a> Checker<'a> {
                 None => {
                     if seen_named {
                         self.error(
-                            Diagnostic::error(codes::ARGUMENTS, a.value.span, "expected a named argument, found a positional one")
-                                .label("after a named argument")
-                                .hint("give positional arguments first"),
+                            Diagnostic::error(
+                                codes::ARGUMENTS,
+                                a.value.span,
+                                "expected a named argument, found a positional one",
+                            )
+                            .label("after a named argument")
+                            .hint("give positional arguments first"),
                         );
                         ok = false;
                         continue;
                     }
                     if pos >= rest.len() {
                         self.error(
-                            Diagnostic::error(codes::ARGUMENTS, a.value.span, format!("`{fname}` takes {} argument{}, found {}", rest.len(), if rest.len() == 1 { "" } else { "s" }, args.len()))
-                                .label("one too many")
-                                .note(decl, "declared here"),
+                            Diagnostic::error(
+                                codes::ARGUMENTS,
+                                a.value.span,
+                                format!(
+                                    "`{fname}` takes {} argument{}, found {}",
+                                    rest.len(),
+                                    if rest.len() == 1 { "" } else { "s" },
+                                    args.len()
+                                ),
+                            )
+                            .label("one too many")
+                            .note(decl, "declared here"),
                         );
                         return None;
                     }
@@ -880,19 +1276,37 @@ impl<'a> Checker<'a> {
                     match rest.iter().position(|(p, _, _)| *p == n.name) {
                         Some(i) if bound[i].is_some() => {
                             self.error(
-                                Diagnostic::error(codes::ARGUMENTS, n.span, format!("argument `{}` given twice", n.name)).label("second time"),
+                                Diagnostic::error(
+                                    codes::ARGUMENTS,
+                                    n.span,
+                                    format!("argument `{}` given twice", n.name),
+                                )
+                                .label("second time"),
                             );
                             ok = false;
                         }
                         Some(i) => bound[i] = Some(a),
                         None => {
-                            let supplied = params.get(..skip).unwrap_or(&[]).iter().any(|(p, _, _)| *p == n.name);
-                            let mut diag = Diagnostic::error(codes::ARGUMENTS, n.span, format!("`{fname}` has no parameter `{}`", n.name))
-                                .label("unknown argument")
-                                .note(decl, "declared here");
+                            let supplied = params
+                                .get(..skip)
+                                .unwrap_or(&[])
+                                .iter()
+                                .any(|(p, _, _)| *p == n.name);
+                            let mut diag = Diagnostic::error(
+                                codes::ARGUMENTS,
+                                n.span,
+                                format!("`{fname}` has no parameter `{}`", n.name),
+                            )
+                            .label("unknown argument")
+                            .note(decl, "declared here");
                             if supplied {
-                                diag = diag.hint(format!("`{}` is supplied by the compiler from the element's state", n.name));
-                            } else if let Some(s) = suggest(&n.name, rest.iter().map(|(p, _, _)| p.as_str())) {
+                                diag = diag.hint(format!(
+                                    "`{}` is supplied by the compiler from the element's state",
+                                    n.name
+                                ));
+                            } else if let Some(s) =
+                                suggest(&n.name, rest.iter().map(|(p, _, _)| p.as_str()))
+                            {
                                 diag = diag.hint(format!("did you mean `{s}`?"));
                             }
                             self.error(diag);
@@ -902,14 +1316,39 @@ impl<'a> Checker<'a> {
                 }
             }
         }
-        let missing: Vec<&str> = rest.iter().zip(&bound).filter(|(_, b)| b.is_none()).map(|((p, _, _), _)| p.as_str()).collect();
+        let missing: Vec<&str> = rest
+            .iter()
+            .zip(&bound)
+            .filter(|(_, b)| b.is_none())
+            .map(|((p, _, _), _)| p.as_str())
+            .collect();
         if !missing.is_empty() && ok {
             let list: Vec<String> = missing.iter().map(|m| format!("`{m}`")).collect();
             self.error(
-                Diagnostic::error(codes::ARGUMENTS, span, format!("`{fname}` is missing the argument{} {}", if missing.len() == 1 { "" } else { "s" }, list.join(", ")))
-                    .label(format!("{} argument{} given, {} expected", args.len(), if args.len() == 1 { "" } else { "s" }, rest.len()))
-                    .note(decl, "declared here")
-                    .hint(format!("add {}", missing.iter().map(|m| format!("`{m} = …`")).collect::<Vec<_>>().join(", "))),
+                Diagnostic::error(
+                    codes::ARGUMENTS,
+                    span,
+                    format!(
+                        "`{fname}` is missing the argument{} {}",
+                        if missing.len() == 1 { "" } else { "s" },
+                        list.join(", ")
+                    ),
+                )
+                .label(format!(
+                    "{} argument{} given, {} expected",
+                    args.len(),
+                    if args.len() == 1 { "" } else { "s" },
+                    rest.len()
+                ))
+                .note(decl, "declared here")
+                .hint(format!(
+                    "add {}",
+                    missing
+                        .iter()
+                        .map(|m| format!("`{m} = …`"))
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                )),
             );
             return None;
         }
@@ -919,7 +1358,15 @@ impl<'a> Checker<'a> {
         bound.into_iter().collect()
     }
 
-    fn user_call(&mut self, f: FnId, func: &'a Ident, args: &'a [ast::Arg], span: Span, cx: &Ctx, d: usize) -> R {
+    fn user_call(
+        &mut self,
+        f: FnId,
+        func: &'a Ident,
+        args: &'a [ast::Arg],
+        span: Span,
+        cx: &Ctx,
+        d: usize,
+    ) -> R {
         let params = self.fns.get(f.index())?.params.clone();
         let decl = self.fns[f.index()].def.name.span;
         let bound = self.bind_args(&func.name, &params, 0, args, span, decl);
@@ -938,8 +1385,17 @@ impl<'a> Checker<'a> {
                 ok = false;
                 continue;
             };
-            let tyname = def.params.get(i).map(|p| self.text(p.ty.span())).unwrap_or("");
-            match self.expect_labelled(r, *pty, &a.value, format!("expected {tyname} for `{pname}`")) {
+            let tyname = def
+                .params
+                .get(i)
+                .map(|p| self.text(p.ty.span()))
+                .unwrap_or("");
+            match self.expect_labelled(
+                r,
+                *pty,
+                &a.value,
+                format!("expected {tyname} for `{pname}`"),
+            ) {
                 Some(id) => ids.push(id),
                 None => ok = false,
             }
@@ -951,22 +1407,53 @@ impl<'a> Checker<'a> {
         self.te(Ex::Call(f, ids), ret, span)
     }
 
-    fn builtin(&mut self, b: Builtin, func: &'a Ident, args: &'a [ast::Arg], span: Span, cx: &Ctx, d: usize) -> R {
+    fn builtin(
+        &mut self,
+        b: Builtin,
+        func: &'a Ident,
+        args: &'a [ast::Arg],
+        span: Span,
+        cx: &Ctx,
+        d: usize,
+    ) -> R {
         let name = func.name.as_str();
         if let Some(n) = args.iter().find_map(|a| a.name.as_ref()) {
-            self.error(Diagnostic::error(codes::ARGUMENTS, n.span, format!("`{name}` takes no named arguments")).label("named argument"));
+            self.error(
+                Diagnostic::error(
+                    codes::ARGUMENTS,
+                    n.span,
+                    format!("`{name}` takes no named arguments"),
+                )
+                .label("named argument"),
+            );
             return None;
         }
         let arity = match b {
-            Builtin::Atan2 | Builtin::Min | Builtin::Max | Builtin::Dot | Builtin::Cross | Builtin::AxisAngle => 2,
+            Builtin::Atan2
+            | Builtin::Min
+            | Builtin::Max
+            | Builtin::Dot
+            | Builtin::Cross
+            | Builtin::AxisAngle => 2,
             Builtin::Diag => 3,
             _ => 1,
         };
-        let vals: Vec<R> = args.iter().map(|a| self.lower_at(&a.value, cx, d)).collect();
+        let vals: Vec<R> = args
+            .iter()
+            .map(|a| self.lower_at(&a.value, cx, d))
+            .collect();
         if args.len() != arity {
             self.error(
-                Diagnostic::error(codes::ARGUMENTS, span, format!("`{name}` takes {arity} argument{}, found {}", if arity == 1 { "" } else { "s" }, args.len()))
-                    .label(format!("{} given", args.len())),
+                Diagnostic::error(
+                    codes::ARGUMENTS,
+                    span,
+                    format!(
+                        "`{name}` takes {arity} argument{}, found {}",
+                        if arity == 1 { "" } else { "s" },
+                        args.len()
+                    ),
+                )
+                .label(format!("{} given", args.len())),
             );
             return None;
         }
@@ -975,21 +1462,58 @@ impl<'a> Checker<'a> {
         let none = Ty::scalar(Dim::NONE);
         let angle_label = format!("`{name}` takes an angle or a dimensionless number");
         let (ids, ty): (Vec<ExprId>, Ty) = match b {
-            Builtin::Sin | Builtin::Cos | Builtin::Tan | Builtin::Asin | Builtin::Acos | Builtin::Atan | Builtin::Exp | Builtin::Log => {
+            Builtin::Sin
+            | Builtin::Cos
+            | Builtin::Tan
+            | Builtin::Asin
+            | Builtin::Acos
+            | Builtin::Atan
+            | Builtin::Exp
+            | Builtin::Log => {
                 let a = self.expect_labelled(Some(vals[0]), none, at(0), angle_label)?;
                 (vec![a], none)
             }
             Builtin::RotX | Builtin::RotY | Builtin::RotZ => {
-                let a = self.expect_labelled(Some(vals[0]), none, at(0), format!("`{name}` takes an angle"))?;
+                let a = self.expect_labelled(
+                    Some(vals[0]),
+                    none,
+                    at(0),
+                    format!("`{name}` takes an angle"),
+                )?;
                 (vec![a], Ty::mat3(Dim::NONE))
             }
             Builtin::Atan2 | Builtin::Min | Builtin::Max => {
-                let a = self.expect_labelled(Some(vals[0]), Ty::scalar(vals[0].ty.dim), at(0), format!("`{name}` takes scalars"))?;
-                let bb = self.expect_labelled(Some(vals[1]), Ty::scalar(vals[0].ty.dim), at(1), format!("expected {}, like the first argument", vals[0].ty.dim.name()))?;
-                (vec![a, bb], if b == Builtin::Atan2 { none } else { vals[0].ty })
+                let a = self.expect_labelled(
+                    Some(vals[0]),
+                    Ty::scalar(vals[0].ty.dim),
+                    at(0),
+                    format!("`{name}` takes scalars"),
+                )?;
+                let bb = self.expect_labelled(
+                    Some(vals[1]),
+                    Ty::scalar(vals[0].ty.dim),
+                    at(1),
+                    format!(
+                        "expected {}, like the first argument",
+                        vals[0].ty.dim.name()
+                    ),
+                )?;
+                (
+                    vec![a, bb],
+                    if b == Builtin::Atan2 {
+                        none
+                    } else {
+                        vals[0].ty
+                    },
+                )
             }
             Builtin::Sqrt => {
-                let a = self.expect_labelled(Some(vals[0]), Ty::scalar(vals[0].ty.dim), at(0), "`sqrt` takes a scalar".into())?;
+                let a = self.expect_labelled(
+                    Some(vals[0]),
+                    Ty::scalar(vals[0].ty.dim),
+                    at(0),
+                    "`sqrt` takes a scalar".into(),
+                )?;
                 let Some(dim) = vals[0].ty.dim.sqrt() else {
                     self.error(
                         Diagnostic::error(codes::DIMENSION, at(0).span, format!("cannot take the square root of {}", vals[0].ty.dim.name()))
@@ -1001,33 +1525,91 @@ impl<'a> Checker<'a> {
                 (vec![a], Ty::scalar(dim))
             }
             Builtin::Abs => {
-                let a = self.expect_labelled(Some(vals[0]), Ty::scalar(vals[0].ty.dim), at(0), "`abs` takes a scalar".into())?;
+                let a = self.expect_labelled(
+                    Some(vals[0]),
+                    Ty::scalar(vals[0].ty.dim),
+                    at(0),
+                    "`abs` takes a scalar".into(),
+                )?;
                 (vec![a], vals[0].ty)
             }
             Builtin::Dot | Builtin::Cross => {
-                let x = self.expect_labelled(Some(vals[0]), Ty::vec3(vals[0].ty.dim), at(0), format!("`{name}` takes 3-vectors"))?;
-                let y = self.expect_labelled(Some(vals[1]), Ty::vec3(vals[1].ty.dim), at(1), format!("`{name}` takes 3-vectors"))?;
+                let x = self.expect_labelled(
+                    Some(vals[0]),
+                    Ty::vec3(vals[0].ty.dim),
+                    at(0),
+                    format!("`{name}` takes 3-vectors"),
+                )?;
+                let y = self.expect_labelled(
+                    Some(vals[1]),
+                    Ty::vec3(vals[1].ty.dim),
+                    at(1),
+                    format!("`{name}` takes 3-vectors"),
+                )?;
                 let dim = vals[0].ty.dim.mul(vals[1].ty.dim);
-                (vec![x, y], if b == Builtin::Dot { Ty::scalar(dim) } else { Ty::vec3(dim) })
+                (
+                    vec![x, y],
+                    if b == Builtin::Dot {
+                        Ty::scalar(dim)
+                    } else {
+                        Ty::vec3(dim)
+                    },
+                )
             }
             Builtin::Norm | Builtin::Unit => {
-                let x = self.expect_labelled(Some(vals[0]), Ty::vec3(vals[0].ty.dim), at(0), format!("`{name}` takes a 3-vector"))?;
-                (vec![x], if b == Builtin::Norm { Ty::scalar(vals[0].ty.dim) } else { Ty::vec3(Dim::NONE) })
+                let x = self.expect_labelled(
+                    Some(vals[0]),
+                    Ty::vec3(vals[0].ty.dim),
+                    at(0),
+                    format!("`{name}` takes a 3-vector"),
+                )?;
+                (
+                    vec![x],
+                    if b == Builtin::Norm {
+                        Ty::scalar(vals[0].ty.dim)
+                    } else {
+                        Ty::vec3(Dim::NONE)
+                    },
+                )
             }
             Builtin::AxisAngle => {
-                let x = self.expect_labelled(Some(vals[0]), Ty::vec3(vals[0].ty.dim), at(0), "the axis is a 3-vector".into())?;
-                let a = self.expect_labelled(Some(vals[1]), none, at(1), "the angle of the rotation".into())?;
+                let x = self.expect_labelled(
+                    Some(vals[0]),
+                    Ty::vec3(vals[0].ty.dim),
+                    at(0),
+                    "the axis is a 3-vector".into(),
+                )?;
+                let a = self.expect_labelled(
+                    Some(vals[1]),
+                    none,
+                    at(1),
+                    "the angle of the rotation".into(),
+                )?;
                 (vec![x, a], Ty::mat3(Dim::NONE))
             }
             Builtin::Transpose => {
-                let x = self.expect_labelled(Some(vals[0]), Ty::mat3(vals[0].ty.dim), at(0), "`transpose` takes a 3×3 matrix".into())?;
+                let x = self.expect_labelled(
+                    Some(vals[0]),
+                    Ty::mat3(vals[0].ty.dim),
+                    at(0),
+                    "`transpose` takes a 3×3 matrix".into(),
+                )?;
                 (vec![x], vals[0].ty)
             }
             Builtin::Diag => {
-                let dim = vals.iter().map(|v| v.ty.dim).find(|d| !d.is_none()).unwrap_or(Dim::NONE);
+                let dim = vals
+                    .iter()
+                    .map(|v| v.ty.dim)
+                    .find(|d| !d.is_none())
+                    .unwrap_or(Dim::NONE);
                 let mut ids = Vec::new();
                 for (i, v) in vals.iter().enumerate() {
-                    ids.push(self.expect_labelled(Some(*v), Ty::scalar(dim), at(i), format!("expected {}, like the other entries", dim.name()))?);
+                    ids.push(self.expect_labelled(
+                        Some(*v),
+                        Ty::scalar(dim),
+                        at(i),
+                        format!("expected {}, like the other entries", dim.name()),
+                    )?);
                 }
                 (ids, Ty::mat3(dim))
             }
@@ -1035,15 +1617,26 @@ impl<'a> Checker<'a> {
         self.te(Ex::Builtin(b, ids), ty, span)
     }
 
-    fn spline(&mut self, func: &'a Ident, args: &'a [ast::Arg], span: Span, cx: &Ctx, d: usize) -> R {
+    fn spline(
+        &mut self,
+        func: &'a Ident,
+        args: &'a [ast::Arg],
+        span: Span,
+        cx: &Ctx,
+        d: usize,
+    ) -> R {
         if args.len() != 2 || args.iter().any(|a| a.name.is_some()) {
             for a in args {
                 let _ = self.lower_at(&a.value, cx, d);
             }
             self.error(
-                Diagnostic::error(codes::ARGUMENTS, span, format!("`spline` takes 2 arguments, found {}", args.len()))
-                    .label("expected `spline(TABLE.COLUMN, x)`")
-                    .hint("the first argument names a table column, the second is the abscissa value"),
+                Diagnostic::error(
+                    codes::ARGUMENTS,
+                    span,
+                    format!("`spline` takes 2 arguments, found {}", args.len()),
+                )
+                .label("expected `spline(TABLE.COLUMN, x)`")
+                .hint("the first argument names a table column, the second is the abscissa value"),
             );
             return None;
         }
@@ -1051,26 +1644,51 @@ impl<'a> Checker<'a> {
         let col = &args[0].value;
         let ExprKind::Field { base, field } = &col.kind else {
             self.error(
-                Diagnostic::error(codes::WRONG_KIND, col.span, "expected a table column `TABLE.COLUMN`")
-                    .label("not a table column")
-                    .note(func.span, "in this spline"),
+                Diagnostic::error(
+                    codes::WRONG_KIND,
+                    col.span,
+                    "expected a table column `TABLE.COLUMN`",
+                )
+                .label("not a table column")
+                .note(func.span, "in this spline"),
             );
             return None;
         };
         let ExprKind::Name(tname) = &base.kind else {
-            self.error(Diagnostic::error(codes::WRONG_KIND, col.span, "expected a table column `TABLE.COLUMN`").label("not a table column"));
+            self.error(
+                Diagnostic::error(
+                    codes::WRONG_KIND,
+                    col.span,
+                    "expected a table column `TABLE.COLUMN`",
+                )
+                .label("not a table column"),
+            );
             return None;
         };
         let table = match self.scope.get(tname.name.as_str()).map(|e| e.sym) {
             Some(Sym::Table(t)) => t,
             Some(other) => {
                 self.error(
-                    Diagnostic::error(codes::WRONG_KIND, tname.span, format!("expected a table, found the {} `{}`", other.kind(), tname.name)).label("not a table"),
+                    Diagnostic::error(
+                        codes::WRONG_KIND,
+                        tname.span,
+                        format!(
+                            "expected a table, found the {} `{}`",
+                            other.kind(),
+                            tname.name
+                        ),
+                    )
+                    .label("not a table"),
                 );
                 return None;
             }
             None => {
-                let mut diag = Diagnostic::error(codes::UNKNOWN_NAME, tname.span, format!("unknown table `{}`", tname.name)).label("not found");
+                let mut diag = Diagnostic::error(
+                    codes::UNKNOWN_NAME,
+                    tname.span,
+                    format!("unknown table `{}`", tname.name),
+                )
+                .label("not found");
                 if let Some(s) = self.suggestion(&tname.name, &[], |s| matches!(s, Sym::Table(_))) {
                     diag = diag.hint(s);
                 }
@@ -1080,7 +1698,12 @@ impl<'a> Checker<'a> {
         };
         let columns = self.tables.get(table.index())?.columns.clone();
         let Some(k) = columns.iter().position(|(n, _)| *n == field.name) else {
-            let mut diag = Diagnostic::error(codes::UNKNOWN_NAME, field.span, format!("table `{}` has no column `{}`", tname.name, field.name)).label("unknown column");
+            let mut diag = Diagnostic::error(
+                codes::UNKNOWN_NAME,
+                field.span,
+                format!("table `{}` has no column `{}`", tname.name, field.name),
+            )
+            .label("unknown column");
             if let Some(s) = suggest(&field.name, columns.iter().map(|(n, _)| n.as_str())) {
                 diag = diag.hint(format!("did you mean `{}.{s}`?", tname.name));
             }
@@ -1089,15 +1712,36 @@ impl<'a> Checker<'a> {
         };
         if k == 0 {
             self.error(
-                Diagnostic::error(codes::WRONG_KIND, field.span, format!("`{}` is the abscissa of table `{}`", field.name, tname.name))
-                    .label("the first column is what the others are splined over")
-                    .hint("spline one of the other columns"),
+                Diagnostic::error(
+                    codes::WRONG_KIND,
+                    field.span,
+                    format!("`{}` is the abscissa of table `{}`", field.name, tname.name),
+                )
+                .label("the first column is what the others are splined over")
+                .hint("spline one of the other columns"),
             );
             return None;
         }
         let (x_dim, y_dim) = (columns.first()?.1?, columns.get(k)?.1?);
-        let x = self.expect_labelled(x, Ty::scalar(x_dim), &args[1].value, format!("expected {}, like the column `{}`", x_dim.name(), columns[0].0))?;
-        self.te(Ex::Spline { table, column: k as u32, x }, Ty::scalar(y_dim), span)
+        let x = self.expect_labelled(
+            x,
+            Ty::scalar(x_dim),
+            &args[1].value,
+            format!(
+                "expected {}, like the column `{}`",
+                x_dim.name(),
+                columns[0].0
+            ),
+        )?;
+        self.te(
+            Ex::Spline {
+                table,
+                column: k as u32,
+                x,
+            },
+            Ty::scalar(y_dim),
+            span,
+        )
     }
 
     /// A frame name: `ground` or a body.
@@ -1109,18 +1753,32 @@ impl<'a> Checker<'a> {
             Some((Sym::Body(b), _)) => Some(FrameRef::Body(b)),
             Some((other, at)) => {
                 self.error(
-                    Diagnostic::error(codes::WRONG_KIND, id.span, format!("expected a body, found the {} `{}`", other.kind(), id.name))
-                        .label("not a body")
-                        .note(at, "defined here"),
+                    Diagnostic::error(
+                        codes::WRONG_KIND,
+                        id.span,
+                        format!("expected a body, found the {} `{}`", other.kind(), id.name),
+                    )
+                    .label("not a body")
+                    .note(at, "defined here"),
                 );
                 None
             }
             None => {
-                let mut d = Diagnostic::error(codes::UNKNOWN_NAME, id.span, format!("unknown body `{}`", id.name)).label("no body of this name");
-                if let Some(s) = self.suggestion(&id.name, &["ground"], |s| matches!(s, Sym::Body(_))) {
+                let mut d = Diagnostic::error(
+                    codes::UNKNOWN_NAME,
+                    id.span,
+                    format!("unknown body `{}`", id.name),
+                )
+                .label("no body of this name");
+                if let Some(s) =
+                    self.suggestion(&id.name, &["ground"], |s| matches!(s, Sym::Body(_)))
+                {
                     d = d.hint(s);
                 } else {
-                    d = d.hint(format!("declare it: `body {} {{ mass …; inertia …; }}`", id.name));
+                    d = d.hint(format!(
+                        "declare it: `body {} {{ mass …; inertia …; }}`",
+                        id.name
+                    ));
                 }
                 self.error(d);
                 None
@@ -1129,21 +1787,35 @@ impl<'a> Checker<'a> {
     }
 
     /// A name that must be of one kind (`kind` names it for messages).
-    pub(crate) fn lookup_kind<T>(&mut self, id: &Ident, kind: &str, pick: impl Fn(Sym) -> Option<T>) -> Option<T> {
+    pub(crate) fn lookup_kind<T>(
+        &mut self,
+        id: &Ident,
+        kind: &str,
+        pick: impl Fn(Sym) -> Option<T>,
+    ) -> Option<T> {
         match self.scope.get(id.name.as_str()).map(|e| (e.sym, e.span)) {
             Some((s, at)) => match pick(s) {
                 Some(t) => Some(t),
                 None => {
                     self.error(
-                        Diagnostic::error(codes::WRONG_KIND, id.span, format!("expected a {kind}, found the {} `{}`", s.kind(), id.name))
-                            .label(format!("not a {kind}"))
-                            .note(at, "defined here"),
+                        Diagnostic::error(
+                            codes::WRONG_KIND,
+                            id.span,
+                            format!("expected a {kind}, found the {} `{}`", s.kind(), id.name),
+                        )
+                        .label(format!("not a {kind}"))
+                        .note(at, "defined here"),
                     );
                     None
                 }
             },
             None => {
-                let mut d = Diagnostic::error(codes::UNKNOWN_NAME, id.span, format!("unknown {kind} `{}`", id.name)).label("not found");
+                let mut d = Diagnostic::error(
+                    codes::UNKNOWN_NAME,
+                    id.span,
+                    format!("unknown {kind} `{}`", id.name),
+                )
+                .label("not found");
                 if let Some(s) = self.suggestion(&id.name, &[], |s| pick(s).is_some()) {
                     d = d.hint(s);
                 }
@@ -1153,23 +1825,45 @@ impl<'a> Checker<'a> {
         }
     }
 
-    fn query(&mut self, func: &'a Ident, args: &'a [ast::Arg], span: Span, cx: &Ctx, d: usize) -> R {
+    fn query(
+        &mut self,
+        func: &'a Ident,
+        args: &'a [ast::Arg],
+        span: Span,
+        cx: &Ctx,
+        d: usize,
+    ) -> R {
         let name = func.name.as_str();
         let want = if name == "position" { 2 } else { 1 };
         if args.len() != want || args.iter().any(|a| a.name.is_some()) {
             self.error(
-                Diagnostic::error(codes::ARGUMENTS, span, format!("`{name}` takes {want} argument{}, found {}", if want == 1 { "" } else { "s" }, args.len()))
-                    .label(match name {
-                        "position" => "expected `position(BODY, [x, y, z] m)`",
-                        "reaction" | "reaction_moment" => "expected the name of a joint, or `ground`",
-                        "activation" => "expected the name of a muscle",
-                        _ => "expected the name of a muscle or ligament",
-                    }),
+                Diagnostic::error(
+                    codes::ARGUMENTS,
+                    span,
+                    format!(
+                        "`{name}` takes {want} argument{}, found {}",
+                        if want == 1 { "" } else { "s" },
+                        args.len()
+                    ),
+                )
+                .label(match name {
+                    "position" => "expected `position(BODY, [x, y, z] m)`",
+                    "reaction" | "reaction_moment" => "expected the name of a joint, or `ground`",
+                    "activation" => "expected the name of a muscle",
+                    _ => "expected the name of a muscle or ligament",
+                }),
             );
             return None;
         }
         let ExprKind::Name(target) = &args[0].value.kind else {
-            self.error(Diagnostic::error(codes::WRONG_KIND, args[0].value.span, "expected a name, found an expression".to_string()).label(format!("`{name}` takes a name")));
+            self.error(
+                Diagnostic::error(
+                    codes::WRONG_KIND,
+                    args[0].value.span,
+                    "expected a name, found an expression".to_string(),
+                )
+                .label(format!("`{name}` takes a name")),
+            );
             return None;
         };
         let q = match name {
@@ -1181,7 +1875,9 @@ impl<'a> Checker<'a> {
                 }
             }
             "reaction" | "reaction_moment" => {
-                let j = self.lookup_kind(target, "joint", |s| if let Sym::Joint(j) = s { Some(j) } else { None })?;
+                let j = self.lookup_kind(target, "joint", |s| {
+                    if let Sym::Joint(j) = s { Some(j) } else { None }
+                })?;
                 if name == "reaction" {
                     (Query::ReactionForce(j), Ty::vec3(Dim::FORCE))
                 } else {
@@ -1189,15 +1885,33 @@ impl<'a> Checker<'a> {
                 }
             }
             "activation" => {
-                let m = self.lookup_kind(target, "muscle", |s| if let Sym::Muscle(m) = s { Some(m) } else { None })?;
+                let m = self.lookup_kind(target, "muscle", |s| {
+                    if let Sym::Muscle(m) = s {
+                        Some(m)
+                    } else {
+                        None
+                    }
+                })?;
                 (Query::Activation(m), Ty::scalar(Dim::NONE))
             }
             "force" | "length" => {
-                let kind = if name == "force" { "muscle, ligament or contact" } else { "muscle or ligament" };
+                let kind = if name == "force" {
+                    "muscle, ligament or contact"
+                } else {
+                    "muscle or ligament"
+                };
                 let force = name == "force";
                 let q = self.lookup_kind(target, kind, |s| match s {
-                    Sym::Muscle(m) => Some(if force { Query::MuscleForce(m) } else { Query::MuscleLength(m) }),
-                    Sym::Ligament(l) => Some(if force { Query::LigamentForce(l) } else { Query::LigamentLength(l) }),
+                    Sym::Muscle(m) => Some(if force {
+                        Query::MuscleForce(m)
+                    } else {
+                        Query::MuscleLength(m)
+                    }),
+                    Sym::Ligament(l) => Some(if force {
+                        Query::LigamentForce(l)
+                    } else {
+                        Query::LigamentLength(l)
+                    }),
                     Sym::Contact(c) if force => Some(Query::ContactForce(c)),
                     _ => None,
                 })?;
@@ -1215,22 +1929,33 @@ impl<'a> Checker<'a> {
 
     /// A point given in `frame`: a length3 expression, or a marker that must
     /// belong to `frame`'s body.
-    pub(crate) fn point_in(&mut self, frame: FrameRef, e: &'a Expr, cx: &Ctx, d: usize) -> Option<ExprId> {
+    pub(crate) fn point_in(
+        &mut self,
+        frame: FrameRef,
+        e: &'a Expr,
+        cx: &Ctx,
+        d: usize,
+    ) -> Option<ExprId> {
         if let ExprKind::Field { base, field } = &e.kind
             && let ExprKind::Name(b) = &base.kind
-                && let Some(Sym::Body(owner)) = self.scope.get(b.name.as_str()).map(|x| x.sym)
-                    && frame != FrameRef::Body(owner) {
-                        let fname = match frame {
-                            FrameRef::Ground => "ground".to_string(),
-                            FrameRef::Body(fb) => self.bodies.get(fb.index()).map(|s| s.def.name.name.clone()).unwrap_or_default(),
-                        };
-                        self.error(
+            && let Some(Sym::Body(owner)) = self.scope.get(b.name.as_str()).map(|x| x.sym)
+            && frame != FrameRef::Body(owner)
+        {
+            let fname = match frame {
+                FrameRef::Ground => "ground".to_string(),
+                FrameRef::Body(fb) => self
+                    .bodies
+                    .get(fb.index())
+                    .map(|s| s.def.name.name.clone())
+                    .unwrap_or_default(),
+            };
+            self.error(
                             Diagnostic::error(codes::WRONG_KIND, e.span, format!("expected a point of `{fname}`, found the marker `{}.{}` of `{}`", b.name, field.name, b.name))
                                 .label(format!("a marker of `{}`", b.name))
                                 .hint(format!("use a marker of `{fname}`, or give the point in `{fname}`'s frame as `[x, y, z] m`")),
                         );
-                        return None;
-                    }
+            return None;
+        }
         let r = self.lower_at(e, cx, d);
         self.expect(r, Ty::vec3(Dim::LENGTH), e, None)
     }
@@ -1268,7 +1993,9 @@ fn builtin(name: &str) -> Option<Builtin> {
 /// The unit written on a literal (`3 mm`, `[1, 2, 3] mm`), if any.
 fn literal_unit(e: &Expr) -> Option<&ast::Unit> {
     match &strip_sign(e).kind {
-        ExprKind::Number { unit: Some(u), .. } | ExprKind::List { unit: Some(u), .. } | ExprKind::Call { unit: Some(u), .. } => Some(u),
+        ExprKind::Number { unit: Some(u), .. }
+        | ExprKind::List { unit: Some(u), .. }
+        | ExprKind::Call { unit: Some(u), .. } => Some(u),
         _ => None,
     }
 }

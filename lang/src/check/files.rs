@@ -49,7 +49,11 @@ pub(super) fn dir_of(path: &str) -> &str {
 /// `dir` joined with `rel`, with `.` and `x/..` removed. Absolute `rel`
 /// stands alone.
 pub(super) fn join(dir: &str, rel: &str) -> String {
-    let full = if rel.starts_with('/') || dir.is_empty() { rel.to_string() } else { format!("{dir}/{rel}") };
+    let full = if rel.starts_with('/') || dir.is_empty() {
+        rel.to_string()
+    } else {
+        format!("{dir}/{rel}")
+    };
     let absolute = full.starts_with('/');
     let mut parts: Vec<&str> = Vec::new();
     for part in full.split('/') {
@@ -62,12 +66,21 @@ pub(super) fn join(dir: &str, rel: &str) -> String {
         }
     }
     let joined = parts.join("/");
-    if absolute { format!("/{joined}") } else { joined }
+    if absolute {
+        format!("/{joined}")
+    } else {
+        joined
+    }
 }
 
 const STDLIB_PREFIX: &str = "stdlib/";
 
-pub(super) fn load(sources: &mut SourceMap, root: FileId, loader: &mut dyn Loader, diags: &mut Vec<Diagnostic>) -> Program {
+pub(super) fn load(
+    sources: &mut SourceMap,
+    root: FileId,
+    loader: &mut dyn Loader,
+    diags: &mut Vec<Diagnostic>,
+) -> Program {
     let root_text = sources.file(root).text.clone();
     let (ast, d) = parse_file(root, &root_text);
     diags.extend(d);
@@ -105,11 +118,12 @@ pub(super) fn load(sources: &mut SourceMap, root: FileId, loader: &mut dyn Loade
                 }
             }
             if loaded.is_none()
-                && let Some(text) = stdlib::get(&path.value) {
-                    let bare = path.value.strip_prefix("./").unwrap_or(&path.value);
-                    let bare = bare.strip_prefix(STDLIB_PREFIX).unwrap_or(bare);
-                    loaded = Some((format!("{STDLIB_PREFIX}{bare}"), text.to_string(), true));
-                }
+                && let Some(text) = stdlib::get(&path.value)
+            {
+                let bare = path.value.strip_prefix("./").unwrap_or(&path.value);
+                let bare = bare.strip_prefix(STDLIB_PREFIX).unwrap_or(bare);
+                loaded = Some((format!("{STDLIB_PREFIX}{bare}"), text.to_string(), true));
+            }
             let Some((name, text, from_stdlib)) = loaded else {
                 diags.push(missing_import(&path, &dir, reason));
                 continue;
@@ -162,12 +176,24 @@ pub(super) fn load(sources: &mut SourceMap, root: FileId, loader: &mut dyn Loade
                 .hint("add `model NAME { … }`; a file with only `fn`s and `param`s is a library to `import`"),
         );
     }
-    Program { files, model, overrides: Vec::new() }
+    Program {
+        files,
+        model,
+        overrides: Vec::new(),
+    }
 }
 
 fn missing_import(path: &ast::StrLit, dir: &str, reason: Option<String>) -> Diagnostic {
-    let mut d = Diagnostic::error(codes::IMPORT_NOT_FOUND, path.span, format!("cannot find `{}`", path.value))
-        .label(if dir.is_empty() { "not next to this file, nor in the standard library".to_string() } else { format!("not in `{dir}/`, nor in the standard library") });
+    let mut d = Diagnostic::error(
+        codes::IMPORT_NOT_FOUND,
+        path.span,
+        format!("cannot find `{}`", path.value),
+    )
+    .label(if dir.is_empty() {
+        "not next to this file, nor in the standard library".to_string()
+    } else {
+        format!("not in `{dir}/`, nor in the standard library")
+    });
     let _ = reason;
     let bare = path.value.rsplit('/').next().unwrap_or(&path.value);
     if let Some(s) = suggest(bare, stdlib::FILES.iter().map(|(n, _)| *n)) {
@@ -177,7 +203,11 @@ fn missing_import(path: &ast::StrLit, dir: &str, reason: Option<String>) -> Diag
 }
 
 /// Parses each `--set NAME=VALUE` value into a file named `--set NAME`.
-pub(super) fn overrides(sources: &mut SourceMap, opts: &CheckOptions, diags: &mut Vec<Diagnostic>) -> Vec<Override> {
+pub(super) fn overrides(
+    sources: &mut SourceMap,
+    opts: &CheckOptions,
+    diags: &mut Vec<Diagnostic>,
+) -> Vec<Override> {
     let mut out = Vec::new();
     for (name, value) in &opts.overrides {
         let name = name.trim().to_string();
@@ -186,7 +216,9 @@ pub(super) fn overrides(sources: &mut SourceMap, opts: &CheckOptions, diags: &mu
         let expr = match parse_expr(fid, value) {
             Ok(e) => Some(e),
             Err(d) => {
-                diags.push(d.hint(format!("a value is written as in the model, e.g. `--set {name}=50deg`")));
+                diags.push(d.hint(format!(
+                    "a value is written as in the model, e.g. `--set {name}=50deg`"
+                )));
                 None
             }
         };

@@ -17,7 +17,11 @@ use std::collections::HashMap;
 
 /// Where a motion's axis comes from.
 enum AxisSrc<'a> {
-    Named { index: usize, negative: bool, span: Span },
+    Named {
+        index: usize,
+        negative: bool,
+        span: Span,
+    },
     Expr(&'a ast::Expr),
     Name(&'a ast::Ident),
 }
@@ -51,7 +55,13 @@ impl<'a> Checker<'a> {
     }
 
     /// Lowers `e`, checks it against `want` and what it may depend on.
-    pub(crate) fn value(&mut self, e: &'a ast::Expr, want: Ty, allow: Allow, what: &str) -> Option<ExprId> {
+    pub(crate) fn value(
+        &mut self,
+        e: &'a ast::Expr,
+        want: Ty,
+        allow: Allow,
+        what: &str,
+    ) -> Option<ExprId> {
         let r = self.lower(e, &Ctx::ITEM);
         let id = self.expect(r, want, e, None)?;
         self.require(id, allow, what).then_some(id)
@@ -63,15 +73,32 @@ impl<'a> Checker<'a> {
     }
 
     /// The properties of a block by key; reports unknown and repeated keys.
-    fn props(&mut self, props: &'a [Prop], known: &[&str], owner: &str) -> HashMap<&'a str, &'a Prop> {
+    fn props(
+        &mut self,
+        props: &'a [Prop],
+        known: &[&str],
+        owner: &str,
+    ) -> HashMap<&'a str, &'a Prop> {
         let mut out: HashMap<&'a str, &'a Prop> = HashMap::new();
         for p in props {
             let key = p.key.name.as_str();
             if !known.contains(&key) {
-                let mut d = Diagnostic::error(codes::STATEMENT, p.key.span, format!("unknown property `{key}` of {owner}")).label("not a property here");
+                let mut d = Diagnostic::error(
+                    codes::STATEMENT,
+                    p.key.span,
+                    format!("unknown property `{key}` of {owner}"),
+                )
+                .label("not a property here");
                 d = match suggest(key, known.iter().copied()) {
                     Some(s) => d.hint(format!("did you mean `{s}`?")),
-                    None => d.hint(format!("{owner} takes {}", known.iter().map(|k| format!("`{k}`")).collect::<Vec<_>>().join(", "))),
+                    None => d.hint(format!(
+                        "{owner} takes {}",
+                        known
+                            .iter()
+                            .map(|k| format!("`{k}`"))
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    )),
                 };
                 self.error(d);
                 continue;
@@ -79,10 +106,14 @@ impl<'a> Checker<'a> {
             if let Some(first) = out.get(key) {
                 let first = first.key.span;
                 self.error(
-                    Diagnostic::error(codes::STATEMENT, p.key.span, format!("`{key}` is given twice in {owner}"))
-                        .label("second time")
-                        .note(first, "first given here")
-                        .hint("remove one of them"),
+                    Diagnostic::error(
+                        codes::STATEMENT,
+                        p.key.span,
+                        format!("`{key}` is given twice in {owner}"),
+                    )
+                    .label("second time")
+                    .note(first, "first given here")
+                    .hint("remove one of them"),
                 );
                 continue;
             }
@@ -97,32 +128,86 @@ impl<'a> Checker<'a> {
         for b in 0..self.bodies.len() {
             self.markers(BodyId(b as u32));
         }
-        let bodies: Vec<Body> = (0..self.bodies.len()).map(|b| self.body(BodyId(b as u32))).collect();
+        let bodies: Vec<Body> = (0..self.bodies.len())
+            .map(|b| self.body(BodyId(b as u32)))
+            .collect();
         self.coord_pass();
-        let joints: Vec<Joint> = (0..self.joints.len()).map(|j| self.joint(JointId(j as u32))).collect();
+        let joints: Vec<Joint> = (0..self.joints.len())
+            .map(|j| self.joint(JointId(j as u32)))
+            .collect();
         let rigs = self.rigs.clone().into_iter().map(|r| self.rig(r)).collect();
-        let loops = self.loops.clone().into_iter().map(|l| self.loop_(l)).collect();
-        let muscles = self.muscles.clone().into_iter().map(|el| self.muscle(el, muscle_stress, activation_weight)).collect();
-        let ligaments = self.ligaments.clone().into_iter().map(|el| self.ligament(el)).collect();
-        let contacts = self.contacts.clone().into_iter().map(|c| self.contact(c)).collect();
-        let motions = self.motions.clone().into_iter().map(|mo| self.motion_file(mo)).collect();
-        let scenarios = self.scenarios.clone().into_iter().map(|s| self.scenario(s, span)).collect();
+        let loops = self
+            .loops
+            .clone()
+            .into_iter()
+            .map(|l| self.loop_(l))
+            .collect();
+        let muscles = self
+            .muscles
+            .clone()
+            .into_iter()
+            .map(|el| self.muscle(el, muscle_stress, activation_weight))
+            .collect();
+        let ligaments = self
+            .ligaments
+            .clone()
+            .into_iter()
+            .map(|el| self.ligament(el))
+            .collect();
+        let contacts = self
+            .contacts
+            .clone()
+            .into_iter()
+            .map(|c| self.contact(c))
+            .collect();
+        let motions = self
+            .motions
+            .clone()
+            .into_iter()
+            .map(|mo| self.motion_file(mo))
+            .collect();
+        let scenarios = self
+            .scenarios
+            .clone()
+            .into_iter()
+            .map(|s| self.scenario(s, span))
+            .collect();
         let outputs = self.outputs(m);
-        Parts { gravity, muscle_stress, loop_weight, bodies, joints, muscles, ligaments, loops, rigs, contacts, motions, scenarios, outputs }
+        Parts {
+            gravity,
+            muscle_stress,
+            loop_weight,
+            bodies,
+            joints,
+            muscles,
+            ligaments,
+            loops,
+            rigs,
+            contacts,
+            motions,
+            scenarios,
+            outputs,
+        }
     }
 
     fn settings(&mut self, m: &'a ast::ModelDef) -> (ExprId, ExprId, ExprId, ExprId) {
         let mut got: HashMap<&'a str, (Span, ExprId)> = HashMap::new();
         for item in &m.items {
-            let ModelItem::Setting(s) = item else { continue };
+            let ModelItem::Setting(s) = item else {
+                continue;
+            };
             let key = s.key.name.as_str();
             if let Some((first, _)) = got.get(key) {
                 let first = *first;
                 self.error(
-                    Diagnostic::error(codes::STATEMENT, s.key.span, format!("`{key}` is set twice"))
-                        .label("second setting")
-                        .note(first, "first set here")
-                        .hint("remove one of them"),
+                    Diagnostic::error(
+                        codes::STATEMENT,
+                        s.key.span,
+                        format!("`{key}` is set twice"),
+                    )
+                    .label("second setting")
+                    .note(first, "first set here")
+                    .hint("remove one of them"),
                 );
                 continue;
             }
@@ -133,7 +218,8 @@ impl<'a> Checker<'a> {
             };
             let id = self.constant(&s.value, want, what);
             if key == "muscle_stress" {
-                self.deferred.push((id, Deferred::Positive("the muscle stress", Dim::PRESSURE)));
+                self.deferred
+                    .push((id, Deferred::Positive("the muscle stress", Dim::PRESSURE)));
             }
             got.insert(key, (s.key.span, id));
         }
@@ -160,19 +246,35 @@ impl<'a> Checker<'a> {
     fn markers(&mut self, b: BodyId) {
         let def = self.bodies[b.index()].def;
         for mk in &def.markers {
-            if let Some((_, first, _)) = self.bodies[b.index()].markers.iter().find(|(n, _, _)| *n == mk.name.name) {
+            if let Some((_, first, _)) = self.bodies[b.index()]
+                .markers
+                .iter()
+                .find(|(n, _, _)| *n == mk.name.name)
+            {
                 let first = *first;
                 self.error(
-                    Diagnostic::error(codes::DUPLICATE, mk.name.span, format!("marker `{}` of body `{}` is defined twice", mk.name.name, def.name.name))
-                        .label("second definition")
-                        .note(first, "first defined here"),
+                    Diagnostic::error(
+                        codes::DUPLICATE,
+                        mk.name.span,
+                        format!(
+                            "marker `{}` of body `{}` is defined twice",
+                            mk.name.name, def.name.name
+                        ),
+                    )
+                    .label("second definition")
+                    .note(first, "first defined here"),
                 );
                 continue;
             }
             let what = format!("marker `{}.{}`", def.name.name, mk.name.name);
             let id = self.value(&mk.location, Ty::vec3(Dim::LENGTH), Allow::Const, &what);
-            let r = id.map(|id| super::TE { id, ty: Ty::vec3(Dim::LENGTH) });
-            self.bodies[b.index()].markers.push((mk.name.name.clone(), mk.name.span, r));
+            let r = id.map(|id| super::TE {
+                id,
+                ty: Ty::vec3(Dim::LENGTH),
+            });
+            self.bodies[b.index()]
+                .markers
+                .push((mk.name.name.clone(), mk.name.span, r));
         }
     }
 
@@ -182,21 +284,33 @@ impl<'a> Checker<'a> {
         let props = self.props(&def.props, &["mass", "com", "inertia"], &owner);
         let mass = match props.get("mass") {
             Some(p) => {
-                let id = self.constant(&p.value, Ty::scalar(Dim::MASS), &format!("the mass of `{}`", def.name.name));
+                let id = self.constant(
+                    &p.value,
+                    Ty::scalar(Dim::MASS),
+                    &format!("the mass of `{}`", def.name.name),
+                );
                 self.deferred.push((id, Deferred::Mass(b)));
                 id
             }
             None => {
                 self.error(
-                    Diagnostic::error(codes::STATEMENT, def.name.span, format!("body `{}` has no `mass`", def.name.name))
-                        .label("mass missing")
-                        .hint("add e.g. `mass 1 kg;`"),
+                    Diagnostic::error(
+                        codes::STATEMENT,
+                        def.name.span,
+                        format!("body `{}` has no `mass`", def.name.name),
+                    )
+                    .label("mass missing")
+                    .hint("add e.g. `mass 1 kg;`"),
                 );
                 self.err
             }
         };
         let com = match props.get("com") {
-            Some(p) => self.constant(&p.value, Ty::vec3(Dim::LENGTH), &format!("the centre of mass of `{}`", def.name.name)),
+            Some(p) => self.constant(
+                &p.value,
+                Ty::vec3(Dim::LENGTH),
+                &format!("the centre of mass of `{}`", def.name.name),
+            ),
             None => self.vec_const([0.0; 3], Dim::LENGTH, def.name.span),
         };
         let inertia = match props.get("inertia") {
@@ -219,9 +333,21 @@ impl<'a> Checker<'a> {
             .markers
             .clone()
             .into_iter()
-            .map(|(name, span, r)| Marker { name, span, location: r.map_or(self.err, |r| r.id) })
+            .map(|(name, span, r)| Marker {
+                name,
+                span,
+                location: r.map_or(self.err, |r| r.id),
+            })
             .collect();
-        Body { name: def.name.name.clone(), span: def.span, mass, com, inertia, markers, joint: JointId(u32::MAX) }
+        Body {
+            name: def.name.name.clone(),
+            span: def.span,
+            mass,
+            com,
+            inertia,
+            markers,
+            joint: JointId(u32::MAX),
+        }
     }
 
     /// `[Ixx, Iyy, Izz, Ixy, Ixz, Iyz] UNIT` or any 3×3 inertia expression.
@@ -229,40 +355,55 @@ impl<'a> Checker<'a> {
         let what = format!("the inertia of `{body}`");
         let want = Ty::mat3(Dim::INERTIA);
         if let ExprKind::List { items, unit } = &e.kind
-            && items.len() == 6 {
-                let u = match unit {
-                    Some(u) => Some(self.unit(u)?),
-                    None => None,
-                };
-                let mut c = Vec::with_capacity(6);
-                for it in items {
-                    let mut r = self.lower(it, &Ctx::ITEM);
-                    if let (Some(v), Some((k, d))) = (r, u) {
-                        if let Ex::Num(x) = self.exprs.get(v.id) {
-                            let x = *x * k;
-                            r = self.te(Ex::Num(x), Ty::scalar(v.ty.dim.mul(d)), it.span);
-                        } else {
-                            let n = self.num(k, d, it.span);
-                            r = self.te(Ex::Bin(BinOp::Mul, n, v.id), Ty::scalar(v.ty.dim.mul(d)), it.span);
-                        }
+            && items.len() == 6
+        {
+            let u = match unit {
+                Some(u) => Some(self.unit(u)?),
+                None => None,
+            };
+            let mut c = Vec::with_capacity(6);
+            for it in items {
+                let mut r = self.lower(it, &Ctx::ITEM);
+                if let (Some(v), Some((k, d))) = (r, u) {
+                    if let Ex::Num(x) = self.exprs.get(v.id) {
+                        let x = *x * k;
+                        r = self.te(Ex::Num(x), Ty::scalar(v.ty.dim.mul(d)), it.span);
+                    } else {
+                        let n = self.num(k, d, it.span);
+                        r = self.te(
+                            Ex::Bin(BinOp::Mul, n, v.id),
+                            Ty::scalar(v.ty.dim.mul(d)),
+                            it.span,
+                        );
                     }
-                    c.push(self.expect(r, Ty::scalar(Dim::INERTIA), it, None));
                 }
-                let c: Vec<ExprId> = c.into_iter().collect::<Option<Vec<_>>>()?;
-                let m = [c[0], c[3], c[4], c[3], c[1], c[5], c[4], c[5], c[2]];
-                let id = self.push(Ex::Mat3(m), want, e.span);
-                return self.require_const(id, &what).then_some(id);
+                c.push(self.expect(r, Ty::scalar(Dim::INERTIA), it, None));
             }
+            let c: Vec<ExprId> = c.into_iter().collect::<Option<Vec<_>>>()?;
+            let m = [c[0], c[3], c[4], c[3], c[1], c[5], c[4], c[5], c[2]];
+            let id = self.push(Ex::Mat3(m), want, e.span);
+            return self.require_const(id, &what).then_some(id);
+        }
         let r = self.lower(e, &Ctx::ITEM);
         if let Some(v) = r
-            && v.ty.shape != Shape::Mat3 {
-                self.error(
-                    Diagnostic::error(codes::SHAPE, e.span, format!("expected a 3×3 matrix of inertia, found {}", v.ty.describe()))
-                        .label("expected an inertia matrix")
-                        .hint("write `[Ixx, Iyy, Izz, Ixy, Ixz, Iyz] kg*m^2` or `diag(Ixx, Iyy, Izz) kg*m^2`"),
-                );
-                return None;
-            }
+            && v.ty.shape != Shape::Mat3
+        {
+            self.error(
+                Diagnostic::error(
+                    codes::SHAPE,
+                    e.span,
+                    format!(
+                        "expected a 3×3 matrix of inertia, found {}",
+                        v.ty.describe()
+                    ),
+                )
+                .label("expected an inertia matrix")
+                .hint(
+                    "write `[Ixx, Iyy, Izz, Ixy, Ixz, Iyz] kg*m^2` or `diag(Ixx, Iyy, Izz) kg*m^2`",
+                ),
+            );
+            return None;
+        }
         let id = self.expect(r, want, e, None)?;
         self.require_const(id, &what).then_some(id)
     }
@@ -294,7 +435,9 @@ impl<'a> Checker<'a> {
                 CoordDecl::Driven(e) => {
                     let what = format!("driven coordinate `{}`", name.name);
                     let id = self.coord_value(i, e, fixed_dim, Allow::Driven, &what);
-                    CoordKind::Driven { value: self.or_err(id) }
+                    CoordKind::Driven {
+                        value: self.or_err(id),
+                    }
                 }
             };
             self.coord_kinds.push((CoordId(i as u32), kind));
@@ -303,24 +446,47 @@ impl<'a> Checker<'a> {
 
     /// A coordinate's initial value or drive; a coordinate no motion types
     /// takes its dimension from it.
-    fn coord_value(&mut self, i: usize, e: &'a ast::Expr, dim: Option<Dim>, allow: Allow, what: &str) -> Option<ExprId> {
+    fn coord_value(
+        &mut self,
+        i: usize,
+        e: &'a ast::Expr,
+        dim: Option<Dim>,
+        allow: Allow,
+        what: &str,
+    ) -> Option<ExprId> {
         let r = self.lower(e, &Ctx::ITEM);
         let want = match (dim, r) {
             (Some(d), _) => Ty::scalar(d),
-            (None, Some(v)) if v.ty.shape == Shape::Scalar && (v.ty.dim == Dim::NONE || v.ty.dim == Dim::LENGTH) => {
+            (None, Some(v))
+                if v.ty.shape == Shape::Scalar
+                    && (v.ty.dim == Dim::NONE || v.ty.dim == Dim::LENGTH) =>
+            {
                 self.coords[i].dim = Some(v.ty.dim);
                 v.ty
             }
             (None, Some(v)) => {
                 self.error(
-                    Diagnostic::error(codes::COORDINATE, e.span, format!("expected an angle or a length, found {}", v.ty.describe()))
-                        .label("a coordinate is an angle or a length"),
+                    Diagnostic::error(
+                        codes::COORDINATE,
+                        e.span,
+                        format!("expected an angle or a length, found {}", v.ty.describe()),
+                    )
+                    .label("a coordinate is an angle or a length"),
                 );
                 return None;
             }
             (None, None) => return None,
         };
-        let label = format!("expected {}: `{}` {}", want.dim.name(), self.coords[i].name.name, if want.dim.is_none() { "is an angle" } else { "is a length" });
+        let label = format!(
+            "expected {}: `{}` {}",
+            want.dim.name(),
+            self.coords[i].name.name,
+            if want.dim.is_none() {
+                "is an angle"
+            } else {
+                "is a length"
+            }
+        );
         let id = self.expect_labelled(r, want, e, label)?;
         self.require(id, allow, what).then_some(id)
     }
@@ -330,9 +496,16 @@ impl<'a> Checker<'a> {
         let parent = self.frame(&def.parent);
         let child = if def.child.name == "ground" {
             self.error(
-                Diagnostic::error(codes::TOPOLOGY, def.child.span, "`ground` cannot be the child of a joint")
-                    .label("the inertial frame does not move")
-                    .hint(format!("swap the frames: `joint {}: {} -> ground` is written `{}: ground -> {}`", def.name.name, def.parent.name, def.name.name, def.parent.name)),
+                Diagnostic::error(
+                    codes::TOPOLOGY,
+                    def.child.span,
+                    "`ground` cannot be the child of a joint",
+                )
+                .label("the inertial frame does not move")
+                .hint(format!(
+                    "swap the frames: `joint {}: {} -> ground` is written `{}: ground -> {}`",
+                    def.name.name, def.parent.name, def.name.name, def.parent.name
+                )),
             );
             None
         } else {
@@ -347,18 +520,28 @@ impl<'a> Checker<'a> {
 
         let mut placements: [Option<(ExprId, ExprId, Span)>; 2] = [None, None];
         for stmt in &def.stmts {
-            let JointStmt::Placement(p) = stmt else { continue };
+            let JointStmt::Placement(p) = stmt else {
+                continue;
+            };
             let k = usize::from(p.side == ast::Side::Child);
             let word = if k == 0 { "parent" } else { "child" };
             if let Some((_, _, first)) = placements[k] {
                 self.error(
-                    Diagnostic::error(codes::STATEMENT, p.span, format!("`{word} at` is given twice in joint `{jname}`"))
-                        .label("second placement")
-                        .note(first, "first given here"),
+                    Diagnostic::error(
+                        codes::STATEMENT,
+                        p.span,
+                        format!("`{word} at` is given twice in joint `{jname}`"),
+                    )
+                    .label("second placement")
+                    .note(first, "first given here"),
                 );
                 continue;
             }
-            let frame = if k == 0 { parent } else { child.map(FrameRef::Body) };
+            let frame = if k == 0 {
+                parent
+            } else {
+                child.map(FrameRef::Body)
+            };
             let what = format!("the placement of joint `{jname}`");
             let at = match frame {
                 Some(f) => self.point_in(f, &p.at, &Ctx::ITEM, 0),
@@ -381,11 +564,17 @@ impl<'a> Checker<'a> {
         let span = def.name.span;
         let (parent_at, parent_orient) = match placements[0] {
             Some((a, o, _)) => (a, o),
-            None => (self.vec_const([0.0; 3], Dim::LENGTH, span), self.identity(span)),
+            None => (
+                self.vec_const([0.0; 3], Dim::LENGTH, span),
+                self.identity(span),
+            ),
         };
         let (child_at, child_orient) = match placements[1] {
             Some((a, o, _)) => (a, o),
-            None => (self.vec_const([0.0; 3], Dim::LENGTH, span), self.identity(span)),
+            None => (
+                self.vec_const([0.0; 3], Dim::LENGTH, span),
+                self.identity(span),
+            ),
         };
 
         let mut motions = Vec::new();
@@ -399,11 +588,21 @@ impl<'a> Checker<'a> {
         for stmt in &def.stmts {
             let JointStmt::Motion(m) = stmt else { continue };
             let axis = match &m.axis {
-                AxisSpec::Named { index, negative, span } => AxisSrc::Named { index: *index, negative: *negative, span: *span },
+                AxisSpec::Named {
+                    index,
+                    negative,
+                    span,
+                } => AxisSrc::Named {
+                    index: *index,
+                    negative: *negative,
+                    span: *span,
+                },
                 AxisSpec::Vector(e) => AxisSrc::Expr(e),
             };
             let amount = match &m.amount {
-                ast::Amount::Free { name, .. } | ast::Amount::Measured { name } | ast::Amount::Driven { name, .. } => AmountSrc::Decl(name),
+                ast::Amount::Free { name, .. }
+                | ast::Amount::Measured { name }
+                | ast::Amount::Driven { name, .. } => AmountSrc::Decl(name),
                 ast::Amount::Fixed(e) => AmountSrc::Fixed(e),
                 ast::Amount::By(e) => AmountSrc::By(e),
                 ast::Amount::Use(id) => AmountSrc::Use(id),
@@ -426,7 +625,12 @@ impl<'a> Checker<'a> {
     }
 
     /// `orient SEQ [a, b, c] UNIT`: R = R_SEQ[0](a) · R_SEQ[1](b) · R_SEQ[2](c).
-    fn orientation(&mut self, seq: &'a ast::Ident, angles: &'a ast::Expr, what: &str) -> Option<ExprId> {
+    fn orientation(
+        &mut self,
+        seq: &'a ast::Ident,
+        angles: &'a ast::Expr,
+        what: &str,
+    ) -> Option<ExprId> {
         let axes: Vec<Builtin> = seq
             .name
             .chars()
@@ -460,11 +664,19 @@ impl<'a> Checker<'a> {
         acc
     }
 
-    fn expand_shorthand(&mut self, sh: &'a ast::Shorthand) -> Vec<(ast::MotionKind, AxisSrc<'a>, AmountSrc<'a>)> {
+    fn expand_shorthand(
+        &mut self,
+        sh: &'a ast::Shorthand,
+    ) -> Vec<(ast::MotionKind, AxisSrc<'a>, AmountSrc<'a>)> {
         use ast::MotionKind::{Rotate, Translate};
         let name = sh.name.name.as_str();
         let Some((_, sig)) = SHORTHANDS.iter().find(|(n, _)| *n == name) else {
-            let mut d = Diagnostic::error(codes::UNKNOWN_NAME, sh.name.span, format!("unknown joint shorthand `{name}`")).label("not a shorthand");
+            let mut d = Diagnostic::error(
+                codes::UNKNOWN_NAME,
+                sh.name.span,
+                format!("unknown joint shorthand `{name}`"),
+            )
+            .label("not a shorthand");
             d = match suggest(name, SHORTHANDS.iter().map(|(n, _)| *n)) {
                 Some(s) => d.hint(format!("did you mean `{s}`?")),
                 None => d.hint("joint shorthands: `revolute(AXIS, NAME)`, `prismatic(AXIS, NAME)`, `universal(A1, A2, N1, N2)`, `spherical(N1, N2, N3)`, `weld`"),
@@ -480,18 +692,47 @@ impl<'a> Checker<'a> {
         };
         if sh.args.len() != arity {
             self.error(
-                Diagnostic::error(codes::ARGUMENTS, sh.span, format!("`{name}` takes {arity} argument{}, found {}", if arity == 1 { "" } else { "s" }, sh.args.len()))
-                    .label(format!("expected `{name}{sig}`")),
+                Diagnostic::error(
+                    codes::ARGUMENTS,
+                    sh.span,
+                    format!(
+                        "`{name}` takes {arity} argument{}, found {}",
+                        if arity == 1 { "" } else { "s" },
+                        sh.args.len()
+                    ),
+                )
+                .label(format!("expected `{name}{sig}`")),
             );
             return Vec::new();
         }
         let axis = |ck: &mut Checker<'a>, a: &'a ShArg| -> Option<AxisSrc<'a>> {
             match a {
-                ShArg::Axis(AxisSpec::Named { index, negative, span }) => Some(AxisSrc::Named { index: *index, negative: *negative, span: *span }),
+                ShArg::Axis(AxisSpec::Named {
+                    index,
+                    negative,
+                    span,
+                }) => Some(AxisSrc::Named {
+                    index: *index,
+                    negative: *negative,
+                    span: *span,
+                }),
                 ShArg::Axis(AxisSpec::Vector(e)) | ShArg::Expr(e) => Some(AxisSrc::Expr(e)),
-                ShArg::Coord { name, initial: None } => Some(AxisSrc::Name(name)),
-                ShArg::Coord { name, initial: Some(_) } => {
-                    ck.error(Diagnostic::error(codes::ARGUMENTS, name.span, "expected an axis, found a coordinate").label("an axis goes here"));
+                ShArg::Coord {
+                    name,
+                    initial: None,
+                } => Some(AxisSrc::Name(name)),
+                ShArg::Coord {
+                    name,
+                    initial: Some(_),
+                } => {
+                    ck.error(
+                        Diagnostic::error(
+                            codes::ARGUMENTS,
+                            name.span,
+                            "expected an axis, found a coordinate",
+                        )
+                        .label("an axis goes here"),
+                    );
                     None
                 }
             }
@@ -501,14 +742,28 @@ impl<'a> Checker<'a> {
                 ShArg::Coord { name, .. } => Some(AmountSrc::Decl(name)),
                 ShArg::Axis(AxisSpec::Named { span, .. }) => {
                     ck.error(
-                        Diagnostic::error(codes::ARGUMENTS, *span, format!("expected a coordinate name, found the axis `{}`", ck.text(*span)))
-                            .label("a coordinate name goes here")
-                            .hint("`x`, `y` and `z` are axes; give the coordinate another name"),
+                        Diagnostic::error(
+                            codes::ARGUMENTS,
+                            *span,
+                            format!(
+                                "expected a coordinate name, found the axis `{}`",
+                                ck.text(*span)
+                            ),
+                        )
+                        .label("a coordinate name goes here")
+                        .hint("`x`, `y` and `z` are axes; give the coordinate another name"),
                     );
                     None
                 }
                 ShArg::Axis(AxisSpec::Vector(e)) | ShArg::Expr(e) => {
-                    ck.error(Diagnostic::error(codes::ARGUMENTS, e.span, "expected a coordinate name, found an expression").label("a coordinate name goes here"));
+                    ck.error(
+                        Diagnostic::error(
+                            codes::ARGUMENTS,
+                            e.span,
+                            "expected a coordinate name, found an expression",
+                        )
+                        .label("a coordinate name goes here"),
+                    );
                     None
                 }
             }
@@ -516,7 +771,11 @@ impl<'a> Checker<'a> {
         let mut out = Vec::new();
         match name {
             "revolute" | "prismatic" => {
-                let kind = if name == "revolute" { Rotate } else { Translate };
+                let kind = if name == "revolute" {
+                    Rotate
+                } else {
+                    Translate
+                };
                 if let (Some(a), Some(c)) = (axis(self, &sh.args[0]), coord(self, &sh.args[1])) {
                     out.push((kind, a, c));
                 }
@@ -534,7 +793,15 @@ impl<'a> Checker<'a> {
             "spherical" => {
                 for (k, index) in [2usize, 0, 1].into_iter().enumerate() {
                     if let Some(c) = coord(self, &sh.args[k]) {
-                        out.push((Rotate, AxisSrc::Named { index, negative: false, span: sh.name.span }, c));
+                        out.push((
+                            Rotate,
+                            AxisSrc::Named {
+                                index,
+                                negative: false,
+                                span: sh.name.span,
+                            },
+                            c,
+                        ));
                     }
                 }
             }
@@ -543,16 +810,32 @@ impl<'a> Checker<'a> {
         out
     }
 
-    fn motion(&mut self, j: JointId, kind: ast::MotionKind, axis: AxisSrc<'a>, amount: AmountSrc<'a>, span: Span) -> Option<Motion> {
+    fn motion(
+        &mut self,
+        j: JointId,
+        kind: ast::MotionKind,
+        axis: AxisSrc<'a>,
+        amount: AmountSrc<'a>,
+        span: Span,
+    ) -> Option<Motion> {
         let jname = self.joints[j.index()].def.name.name.clone();
         let axis = match axis {
-            AxisSrc::Named { index, negative, span } => {
+            AxisSrc::Named {
+                index,
+                negative,
+                span,
+            } => {
                 let mut v = [0.0; 3];
                 v[index.min(2)] = if negative { -1.0 } else { 1.0 };
                 Some(self.vec_const(v, Dim::NONE, span))
             }
             AxisSrc::Expr(e) => {
-                let id = self.value(e, Ty::vec3(Dim::NONE), Allow::Const, &format!("an axis of joint `{jname}`"));
+                let id = self.value(
+                    e,
+                    Ty::vec3(Dim::NONE),
+                    Allow::Const,
+                    &format!("an axis of joint `{jname}`"),
+                );
                 if let Some(id) = id {
                     self.deferred.push((id, Deferred::Axis));
                 }
@@ -560,17 +843,23 @@ impl<'a> Checker<'a> {
             }
             AxisSrc::Name(n) => {
                 let r = self.name(n, &Ctx::ITEM);
-                let fake = ast::Expr { kind: ExprKind::Name(n.clone()), span: n.span };
+                let fake = ast::Expr {
+                    kind: ExprKind::Name(n.clone()),
+                    span: n.span,
+                };
                 let id = r.and_then(|r| {
                     if r.ty == Ty::vec3(Dim::NONE) {
                         Some(r.id)
                     } else {
-                        let d = self.mismatch(Ty::vec3(Dim::NONE), r.ty, &fake).label("expected an axis");
+                        let d = self
+                            .mismatch(Ty::vec3(Dim::NONE), r.ty, &fake)
+                            .label("expected an axis");
                         self.error(d);
                         None
                     }
                 });
-                let id = id.filter(|id| self.require_const(*id, &format!("an axis of joint `{jname}`")));
+                let id =
+                    id.filter(|id| self.require_const(*id, &format!("an axis of joint `{jname}`")));
                 if let Some(id) = id {
                     self.deferred.push((id, Deferred::Axis));
                 }
@@ -586,7 +875,8 @@ impl<'a> Checker<'a> {
             }
             AmountSrc::Fixed(e) => {
                 let what = format!("a `fixed` {}", motion_word(kind));
-                self.value(e, Ty::scalar(dim), Allow::Const, &what).map(Amount::Fixed)
+                self.value(e, Ty::scalar(dim), Allow::Const, &what)
+                    .map(Amount::Fixed)
             }
             AmountSrc::By(e) => {
                 let mark = self.coord_uses.len();
@@ -603,14 +893,24 @@ impl<'a> Checker<'a> {
             AmountSrc::Use(id) => self.coord_use(j, id, kind).map(Amount::Coord),
         };
         let axis = axis?;
-        Some(Motion { kind: match kind {
-            ast::MotionKind::Rotate => MotionKind::Rotate,
-            ast::MotionKind::Translate => MotionKind::Translate,
-        }, axis, amount: amount?, span })
+        Some(Motion {
+            kind: match kind {
+                ast::MotionKind::Rotate => MotionKind::Rotate,
+                ast::MotionKind::Translate => MotionKind::Translate,
+            },
+            axis,
+            amount: amount?,
+            span,
+        })
     }
 
     /// `rotate x q`: a coordinate declared elsewhere in the same joint.
-    fn coord_use(&mut self, j: JointId, id: &'a ast::Ident, kind: ast::MotionKind) -> Option<CoordId> {
+    fn coord_use(
+        &mut self,
+        j: JointId,
+        id: &'a ast::Ident,
+        kind: ast::MotionKind,
+    ) -> Option<CoordId> {
         let jname = self.joints[j.index()].def.name.name.clone();
         match self.scope.get(id.name.as_str()).map(|e| (e.sym, e.span)) {
             Some((Sym::Coord(c), at)) => {
@@ -618,10 +918,20 @@ impl<'a> Checker<'a> {
                 if owner != j {
                     let other = self.joints[owner.index()].def.name.name.clone();
                     self.error(
-                        Diagnostic::error(codes::COORDINATE, id.span, format!("`{}` is a coordinate of joint `{other}`, not of `{jname}`", id.name))
-                            .label("declared in another joint")
-                            .note(at, "declared here")
-                            .hint(format!("declare a coordinate of `{jname}`, or couple the motion with `by {}`", id.name)),
+                        Diagnostic::error(
+                            codes::COORDINATE,
+                            id.span,
+                            format!(
+                                "`{}` is a coordinate of joint `{other}`, not of `{jname}`",
+                                id.name
+                            ),
+                        )
+                        .label("declared in another joint")
+                        .note(at, "declared here")
+                        .hint(format!(
+                            "declare a coordinate of `{jname}`, or couple the motion with `by {}`",
+                            id.name
+                        )),
                     );
                     return None;
                 }
@@ -634,19 +944,48 @@ impl<'a> Checker<'a> {
             }
             Some((other, at)) => {
                 self.error(
-                    Diagnostic::error(codes::WRONG_KIND, id.span, format!("expected a coordinate, found the {} `{}`", other.kind(), id.name))
-                        .label("not a coordinate")
-                        .note(at, "defined here")
-                        .hint(format!("write `fixed {}` for a constant amount or `by {}` for an expression", id.name, id.name)),
+                    Diagnostic::error(
+                        codes::WRONG_KIND,
+                        id.span,
+                        format!(
+                            "expected a coordinate, found the {} `{}`",
+                            other.kind(),
+                            id.name
+                        ),
+                    )
+                    .label("not a coordinate")
+                    .note(at, "defined here")
+                    .hint(format!(
+                        "write `fixed {}` for a constant amount or `by {}` for an expression",
+                        id.name, id.name
+                    )),
                 );
                 None
             }
             None => {
-                let local: Vec<&'a str> = self.joints[j.index()].coords.iter().map(|c| self.coords[c.index()].name.name.as_str()).collect();
-                let mut d = Diagnostic::error(codes::UNKNOWN_NAME, id.span, format!("unknown coordinate `{}`", id.name)).label("not declared in this joint");
+                let local: Vec<&'a str> = self.joints[j.index()]
+                    .coords
+                    .iter()
+                    .map(|c| self.coords[c.index()].name.name.as_str())
+                    .collect();
+                let mut d = Diagnostic::error(
+                    codes::UNKNOWN_NAME,
+                    id.span,
+                    format!("unknown coordinate `{}`", id.name),
+                )
+                .label("not declared in this joint");
                 d = match suggest(&id.name, local.iter().copied()) {
                     Some(s) => d.hint(format!("did you mean `{s}`?")),
-                    None => d.hint(format!("declare it: `{} {} free {};`", if kind == ast::MotionKind::Rotate { "rotate" } else { "translate" }, "z", id.name)),
+                    None => d.hint(format!(
+                        "declare it: `{} {} free {};`",
+                        if kind == ast::MotionKind::Rotate {
+                            "rotate"
+                        } else {
+                            "translate"
+                        },
+                        "z",
+                        id.name
+                    )),
                 };
                 self.error(d);
                 None
@@ -655,7 +994,9 @@ impl<'a> Checker<'a> {
     }
 
     fn rig(&mut self, r: &'a ast::RigDef) -> Rig {
-        let joint = self.lookup_kind(&r.joint, "joint", |s| if let Sym::Joint(j) = s { Some(j) } else { None });
+        let joint = self.lookup_kind(&r.joint, "joint", |s| {
+            if let Sym::Joint(j) = s { Some(j) } else { None }
+        });
         let mut position: Vec<CoordId> = Vec::new();
         let mut force: Vec<CoordId> = Vec::new();
         let mut listed: HashMap<CoordId, Span> = HashMap::new();
@@ -670,10 +1011,14 @@ impl<'a> Checker<'a> {
             if let Some(first) = seen.get(key) {
                 let first = *first;
                 self.error(
-                    Diagnostic::error(codes::STATEMENT, st.key.span, format!("`{key}` is given twice in rig `{rname}`"))
-                        .label("second time")
-                        .note(first, "first given here")
-                        .hint("list all coordinates in one statement"),
+                    Diagnostic::error(
+                        codes::STATEMENT,
+                        st.key.span,
+                        format!("`{key}` is given twice in rig `{rname}`"),
+                    )
+                    .label("second time")
+                    .note(first, "first given here")
+                    .hint("list all coordinates in one statement"),
                 );
                 continue;
             }
@@ -684,10 +1029,19 @@ impl<'a> Checker<'a> {
                     let want_measured = key == "force";
                     for a in &st.args {
                         let ExprKind::Name(n) = &a.kind else {
-                            self.error(Diagnostic::error(codes::RIG, a.span, "expected a coordinate name, found an expression").label("not a name"));
+                            self.error(
+                                Diagnostic::error(
+                                    codes::RIG,
+                                    a.span,
+                                    "expected a coordinate name, found an expression",
+                                )
+                                .label("not a name"),
+                            );
                             continue;
                         };
-                        let Some(c) = self.rig_coord(j, n, want_measured) else { continue };
+                        let Some(c) = self.rig_coord(j, n, want_measured) else {
+                            continue;
+                        };
                         if let Some(first) = listed.get(&c) {
                             let first = *first;
                             self.error(
@@ -699,40 +1053,69 @@ impl<'a> Checker<'a> {
                             continue;
                         }
                         listed.insert(c, n.span);
-                        if want_measured { force.push(c) } else { position.push(c) }
+                        if want_measured {
+                            force.push(c)
+                        } else {
+                            position.push(c)
+                        }
                     }
                 }
                 "torque_feedback" => {
                     if let Some(a) = st.args.first() {
-                        self.error(Diagnostic::error(codes::STATEMENT, a.span, "`torque_feedback` takes no value").label("remove this"));
+                        self.error(
+                            Diagnostic::error(
+                                codes::STATEMENT,
+                                a.span,
+                                "`torque_feedback` takes no value",
+                            )
+                            .label("remove this"),
+                        );
                     }
                     torque_feedback = true;
                 }
                 _ => {
                     if key != "dislocation"
-                        && let Some(s) = suggest(key, KEYS.iter().copied()) {
-                            self.error(
-                                Diagnostic::error(codes::STATEMENT, st.key.span, format!("unknown rig statement `{key}`"))
-                                    .label("not a rig statement")
-                                    .hint(format!("did you mean `{s}`?")),
-                            );
-                            continue;
-                        }
+                        && let Some(s) = suggest(key, KEYS.iter().copied())
+                    {
+                        self.error(
+                            Diagnostic::error(
+                                codes::STATEMENT,
+                                st.key.span,
+                                format!("unknown rig statement `{key}`"),
+                            )
+                            .label("not a rig statement")
+                            .hint(format!("did you mean `{s}`?")),
+                        );
+                        continue;
+                    }
                     let [value] = st.args.as_slice() else {
                         self.error(
-                            Diagnostic::error(codes::STATEMENT, st.span, format!("expected one value for `{key}`, found {}", st.args.len()))
-                                .label("one value expected")
-                                .hint(format!("write `{key} VALUE;`")),
+                            Diagnostic::error(
+                                codes::STATEMENT,
+                                st.span,
+                                format!("expected one value for `{key}`, found {}", st.args.len()),
+                            )
+                            .label("one value expected")
+                            .hint(format!("write `{key} VALUE;`")),
                         );
                         continue;
                     };
                     if key == "dislocation" {
-                        let id = self.constant(value, Ty::scalar(Dim::LENGTH), "the dislocation threshold");
-                        self.deferred.push((id, Deferred::Positive("the dislocation threshold", Dim::LENGTH)));
+                        let id = self.constant(
+                            value,
+                            Ty::scalar(Dim::LENGTH),
+                            "the dislocation threshold",
+                        );
+                        self.deferred.push((
+                            id,
+                            Deferred::Positive("the dislocation threshold", Dim::LENGTH),
+                        ));
                         dislocation = Some(id);
                     } else {
                         let rr = self.lower(value, &Ctx::ITEM);
-                        let id = rr.map(|v| v.id).filter(|id| self.require_const(*id, &format!("the rig limit `{key}`")));
+                        let id = rr.map(|v| v.id).filter(|id| {
+                            self.require_const(*id, &format!("the rig limit `{key}`"))
+                        });
                         limits.push((key.to_string(), self.or_err(id)));
                     }
                 }
@@ -744,7 +1127,10 @@ impl<'a> Checker<'a> {
             let mut missing = Vec::new();
             for c in coords {
                 let slot = &self.coords[c.index()];
-                if slot.duplicate || matches!(slot.decl, CoordDecl::Driven(_)) || listed.contains_key(&c) {
+                if slot.duplicate
+                    || matches!(slot.decl, CoordDecl::Driven(_))
+                    || listed.contains_key(&c)
+                {
                     continue;
                 }
                 missing.push(c);
@@ -754,10 +1140,25 @@ impl<'a> Checker<'a> {
                 let measured = matches!(slot.decl, CoordDecl::Measured);
                 let (name, at) = (slot.name.name.clone(), slot.name.span);
                 self.error(
-                    Diagnostic::error(codes::RIG, r.name.span, format!("rig `{rname}` does not cover `{name}` of joint `{jname}`"))
-                        .label(format!("`{name}` is neither position- nor force-controlled"))
-                        .note(at, format!("{} coordinate of `{jname}`", if measured { "measured" } else { "free" }))
-                        .hint(format!("add `{name}` to `{}`", if measured { "force" } else { "position" })),
+                    Diagnostic::error(
+                        codes::RIG,
+                        r.name.span,
+                        format!("rig `{rname}` does not cover `{name}` of joint `{jname}`"),
+                    )
+                    .label(format!(
+                        "`{name}` is neither position- nor force-controlled"
+                    ))
+                    .note(
+                        at,
+                        format!(
+                            "{} coordinate of `{jname}`",
+                            if measured { "measured" } else { "free" }
+                        ),
+                    )
+                    .hint(format!(
+                        "add `{name}` to `{}`",
+                        if measured { "force" } else { "position" }
+                    )),
                 );
             }
         }
@@ -779,8 +1180,20 @@ impl<'a> Checker<'a> {
         let c = match self.scope.get(n.name.as_str()).map(|e| e.sym) {
             Some(Sym::Coord(c)) => c,
             _ => {
-                let own: Vec<&'a str> = self.joints[j.index()].coords.iter().map(|c| self.coords[c.index()].name.name.as_str()).collect();
-                let mut d = Diagnostic::error(codes::RIG, n.span, format!("expected a coordinate of joint `{jname}`, found `{}`", n.name)).label("not a coordinate of the joint");
+                let own: Vec<&'a str> = self.joints[j.index()]
+                    .coords
+                    .iter()
+                    .map(|c| self.coords[c.index()].name.name.as_str())
+                    .collect();
+                let mut d = Diagnostic::error(
+                    codes::RIG,
+                    n.span,
+                    format!(
+                        "expected a coordinate of joint `{jname}`, found `{}`",
+                        n.name
+                    ),
+                )
+                .label("not a coordinate of the joint");
                 if let Some(s) = suggest(&n.name, own.iter().copied()) {
                     d = d.hint(format!("did you mean `{s}`?"));
                 }
@@ -792,24 +1205,42 @@ impl<'a> Checker<'a> {
         if slot.joint != j {
             let other = self.joints[slot.joint.index()].def.name.name.clone();
             self.error(
-                Diagnostic::error(codes::RIG, n.span, format!("`{}` is a coordinate of joint `{other}`, not of `{jname}`", n.name))
-                    .label("another joint's coordinate")
-                    .note(slot.name.span, "declared here"),
+                Diagnostic::error(
+                    codes::RIG,
+                    n.span,
+                    format!(
+                        "`{}` is a coordinate of joint `{other}`, not of `{jname}`",
+                        n.name
+                    ),
+                )
+                .label("another joint's coordinate")
+                .note(slot.name.span, "declared here"),
             );
             return None;
         }
         let (kind, fix) = match slot.decl {
             CoordDecl::Measured if !want_measured => ("measured", "move it to `force`"),
             CoordDecl::Free(_) if want_measured => ("free", "move it to `position`"),
-            CoordDecl::Driven(_) => ("driven", "a driven coordinate follows its expression; the rig controls free and measured ones"),
+            CoordDecl::Driven(_) => (
+                "driven",
+                "a driven coordinate follows its expression; the rig controls free and measured ones",
+            ),
             _ => return Some(c),
         };
         let at = slot.name.span;
         self.error(
-            Diagnostic::error(codes::RIG, n.span, format!("expected a {} coordinate in `{list}`, found the {kind} coordinate `{}`", if want_measured { "measured" } else { "free" }, n.name))
-                .label(format!("{kind} coordinate"))
-                .note(at, "declared here")
-                .hint(fix),
+            Diagnostic::error(
+                codes::RIG,
+                n.span,
+                format!(
+                    "expected a {} coordinate in `{list}`, found the {kind} coordinate `{}`",
+                    if want_measured { "measured" } else { "free" },
+                    n.name
+                ),
+            )
+            .label(format!("{kind} coordinate"))
+            .note(at, "declared here")
+            .hint(fix),
         );
         None
     }
@@ -818,17 +1249,30 @@ impl<'a> Checker<'a> {
         let from = self.frame(&l.from);
         let to = self.frame(&l.to);
         if let (Some(a), Some(b)) = (from, to)
-            && a == b {
-                self.error(
-                    Diagnostic::error(codes::LOOP, l.to.span, format!("loop `{}` closes `{}` on itself", l.name.name, l.to.name))
-                        .label("the same frame on both sides")
-                        .hint("a loop holds the motion of one frame relative to another"),
-                );
-            }
+            && a == b
+        {
+            self.error(
+                Diagnostic::error(
+                    codes::LOOP,
+                    l.to.span,
+                    format!("loop `{}` closes `{}` on itself", l.name.name, l.to.name),
+                )
+                .label("the same frame on both sides")
+                .hint("a loop holds the motion of one frame relative to another"),
+            );
+        }
         let mut holds: Vec<Hold> = Vec::new();
         let mut named: HashMap<(bool, usize, bool), Span> = HashMap::new();
-        let mut add = |ck: &mut Checker<'a>, kind: ast::MotionKind, axis: AxisSrc<'a>, target: Option<&'a ast::Expr>, span: Span, holds: &mut Vec<Hold>| {
-            if let AxisSrc::Named { index, negative, .. } = axis {
+        let mut add = |ck: &mut Checker<'a>,
+                       kind: ast::MotionKind,
+                       axis: AxisSrc<'a>,
+                       target: Option<&'a ast::Expr>,
+                       span: Span,
+                       holds: &mut Vec<Hold>| {
+            if let AxisSrc::Named {
+                index, negative, ..
+            } = axis
+            {
                 let key = (kind == ast::MotionKind::Rotate, index, negative);
                 if let Some(first) = named.get(&key) {
                     let first = *first;
@@ -843,7 +1287,11 @@ impl<'a> Checker<'a> {
                 named.insert(key, span);
             }
             let axis_id = match axis {
-                AxisSrc::Named { index, negative, span } => {
+                AxisSrc::Named {
+                    index,
+                    negative,
+                    span,
+                } => {
                     let mut v = [0.0; 3];
                     v[index.min(2)] = if negative { -1.0 } else { 1.0 };
                     ck.vec_const(v, Dim::NONE, span)
@@ -858,11 +1306,20 @@ impl<'a> Checker<'a> {
                 }
             };
             let target = target.map(|e| {
-                let id = ck.value(e, Ty::scalar(motion_dim(kind)), Allow::Driven, "the target of a hold");
+                let id = ck.value(
+                    e,
+                    Ty::scalar(motion_dim(kind)),
+                    Allow::Driven,
+                    "the target of a hold",
+                );
                 ck.or_err(id)
             });
             holds.push(Hold {
-                kind: if kind == ast::MotionKind::Rotate { MotionKind::Rotate } else { MotionKind::Translate },
+                kind: if kind == ast::MotionKind::Rotate {
+                    MotionKind::Rotate
+                } else {
+                    MotionKind::Translate
+                },
                 axis: axis_id,
                 target,
                 span,
@@ -870,41 +1327,99 @@ impl<'a> Checker<'a> {
         };
         for h in &l.holds {
             let axis = match &h.axis {
-                AxisSpec::Named { index, negative, span } => AxisSrc::Named { index: *index, negative: *negative, span: *span },
+                AxisSpec::Named {
+                    index,
+                    negative,
+                    span,
+                } => AxisSrc::Named {
+                    index: *index,
+                    negative: *negative,
+                    span: *span,
+                },
                 AxisSpec::Vector(e) => AxisSrc::Expr(e),
             };
             add(self, h.kind, axis, h.target.as_ref(), h.span, &mut holds);
         }
         for sh in &l.shorthands {
             if sh.name.name != "planar" {
-                let mut d = Diagnostic::error(codes::LOOP, sh.name.span, format!("unknown loop shorthand `{}`", sh.name.name)).label("not a loop shorthand");
+                let mut d = Diagnostic::error(
+                    codes::LOOP,
+                    sh.name.span,
+                    format!("unknown loop shorthand `{}`", sh.name.name),
+                )
+                .label("not a loop shorthand");
                 d = match suggest(&sh.name.name, ["planar"]) {
                     Some(s) => d.hint(format!("did you mean `{s}`?")),
-                    None => d.hint("loops take `hold rotate|translate AXIS;` statements or `= planar(AXIS)`"),
+                    None => d.hint(
+                        "loops take `hold rotate|translate AXIS;` statements or `= planar(AXIS)`",
+                    ),
                 };
                 self.error(d);
                 continue;
             }
-            let [ShArg::Axis(AxisSpec::Named { index, negative, span })] = sh.args.as_slice() else {
+            let [
+                ShArg::Axis(AxisSpec::Named {
+                    index,
+                    negative,
+                    span,
+                }),
+            ] = sh.args.as_slice()
+            else {
                 self.error(
-                    Diagnostic::error(codes::LOOP, sh.span, "expected `planar(x)`, `planar(y)` or `planar(z)`")
-                        .label("`planar` takes the plane's normal axis"),
+                    Diagnostic::error(
+                        codes::LOOP,
+                        sh.span,
+                        "expected `planar(x)`, `planar(y)` or `planar(z)`",
+                    )
+                    .label("`planar` takes the plane's normal axis"),
                 );
                 continue;
             };
-            add(self, ast::MotionKind::Translate, AxisSrc::Named { index: *index, negative: *negative, span: *span }, None, sh.span, &mut holds);
+            add(
+                self,
+                ast::MotionKind::Translate,
+                AxisSrc::Named {
+                    index: *index,
+                    negative: *negative,
+                    span: *span,
+                },
+                None,
+                sh.span,
+                &mut holds,
+            );
             for k in (0..3).filter(|k| k != index) {
-                add(self, ast::MotionKind::Rotate, AxisSrc::Named { index: k, negative: false, span: *span }, None, sh.span, &mut holds);
+                add(
+                    self,
+                    ast::MotionKind::Rotate,
+                    AxisSrc::Named {
+                        index: k,
+                        negative: false,
+                        span: *span,
+                    },
+                    None,
+                    sh.span,
+                    &mut holds,
+                );
             }
         }
         if l.holds.is_empty() && l.shorthands.is_empty() {
             self.error(
-                Diagnostic::error(codes::LOOP, l.name.span, format!("loop `{}` holds nothing", l.name.name))
-                    .label("no `hold`")
-                    .hint("add `hold translate z;` statements, or write `= planar(z);`"),
+                Diagnostic::error(
+                    codes::LOOP,
+                    l.name.span,
+                    format!("loop `{}` holds nothing", l.name.name),
+                )
+                .label("no `hold`")
+                .hint("add `hold translate z;` statements, or write `= planar(z);`"),
             );
         }
-        Loop { name: l.name.name.clone(), span: l.span, from: from.unwrap_or(FrameRef::Ground), to: to.unwrap_or(FrameRef::Ground), holds }
+        Loop {
+            name: l.name.name.clone(),
+            span: l.span,
+            from: from.unwrap_or(FrameRef::Ground),
+            to: to.unwrap_or(FrameRef::Ground),
+            holds,
+        }
     }
 
     fn path(&mut self, el: &'a ast::ElementDef, what: &str) -> Vec<PathPoint> {
@@ -912,19 +1427,27 @@ impl<'a> Checker<'a> {
         let points = match el.paths.as_slice() {
             [] => {
                 self.error(
-                    Diagnostic::error(codes::STATEMENT, el.name.span, format!("{owner} has no `path`"))
-                        .label("path missing")
-                        .hint("add `path BODY [x, y, z] m, BODY [x, y, z] m;`"),
+                    Diagnostic::error(
+                        codes::STATEMENT,
+                        el.name.span,
+                        format!("{owner} has no `path`"),
+                    )
+                    .label("path missing")
+                    .hint("add `path BODY [x, y, z] m, BODY [x, y, z] m;`"),
                 );
                 return Vec::new();
             }
             [(points, _)] => points,
             [(points, first), (_, second), ..] => {
                 self.error(
-                    Diagnostic::error(codes::STATEMENT, *second, format!("`path` is given twice in {owner}"))
-                        .label("second path")
-                        .note(*first, "first path")
-                        .hint("list all points, in order, in one `path`"),
+                    Diagnostic::error(
+                        codes::STATEMENT,
+                        *second,
+                        format!("`path` is given twice in {owner}"),
+                    )
+                    .label("second path")
+                    .note(*first, "first path")
+                    .hint("list all points, in order, in one `path`"),
                 );
                 points
             }
@@ -936,14 +1459,21 @@ impl<'a> Checker<'a> {
                 ok = false;
                 continue;
             };
-            let loc = self.point_in(frame, &p.location, &Ctx::ITEM, 0).filter(|id| self.require(*id, Allow::Dynamic, "a path point"));
+            let loc = self
+                .point_in(frame, &p.location, &Ctx::ITEM, 0)
+                .filter(|id| self.require(*id, Allow::Dynamic, "a path point"));
             let when = p.when.as_ref().map(|w| {
                 let r = self.lower(w, &Ctx::ITEM);
                 let id = self.expect(r, Ty::BOOL, w, None);
                 self.or_err(id)
             });
             let location = self.or_err(loc);
-            out.push(PathPoint { frame, location, when, span: p.span });
+            out.push(PathPoint {
+                frame,
+                location,
+                when,
+                span: p.span,
+            });
         }
         if points.len() < 2 {
             let span = el.paths.first().map_or(el.name.span, |(_, s)| *s);
@@ -955,39 +1485,72 @@ impl<'a> Checker<'a> {
         } else if ok && out.windows(2).all(|w| w[0].frame == w[1].frame) {
             let frame = out.first().map(|p| p.frame);
             let fname = match frame {
-                Some(FrameRef::Body(b)) => self.bodies.get(b.index()).map(|s| s.def.name.name.clone()).unwrap_or_default(),
+                Some(FrameRef::Body(b)) => self
+                    .bodies
+                    .get(b.index())
+                    .map(|s| s.def.name.name.clone())
+                    .unwrap_or_default(),
                 _ => "ground".to_string(),
             };
             let span = el.paths.first().map_or(el.name.span, |(_, s)| *s);
             self.error(
-                Diagnostic::error(codes::PATH, span, format!("{owner} spans no joint: all its points are on `{fname}`"))
-                    .label("every point on one body")
-                    .hint("attach one end to another body, so that the element crosses a joint"),
+                Diagnostic::error(
+                    codes::PATH,
+                    span,
+                    format!("{owner} spans no joint: all its points are on `{fname}`"),
+                )
+                .label("every point on one body")
+                .hint("attach one end to another body, so that the element crosses a joint"),
             );
         }
         out
     }
 
-    fn muscle(&mut self, el: &'a ast::ElementDef, stress: ExprId, default_weight: ExprId) -> Muscle {
+    fn muscle(
+        &mut self,
+        el: &'a ast::ElementDef,
+        stress: ExprId,
+        default_weight: ExprId,
+    ) -> Muscle {
         let owner = format!("muscle `{}`", el.name.name);
         let path = self.path(el, "muscle");
         if let Some(law) = el.laws.first() {
             self.error(
-                Diagnostic::error(codes::STATEMENT, law.span, format!("{owner} takes no `law`"))
-                    .label("a muscle's force is its activation times its isometric force")
-                    .hint("give `pcsa` or `max_force`; `law` is for ligaments"),
+                Diagnostic::error(
+                    codes::STATEMENT,
+                    law.span,
+                    format!("{owner} takes no `law`"),
+                )
+                .label("a muscle's force is its activation times its isometric force")
+                .hint("give `pcsa` or `max_force`; `law` is for ligaments"),
             );
         }
         let props = self.props(&el.props, &["pcsa", "max_force", "weight"], &owner);
         let max_force = match (props.get("pcsa"), props.get("max_force")) {
             (Some(p), None) => {
-                let a = self.constant(&p.value, Ty::scalar(Dim::AREA), "the cross-section of a muscle");
-                self.deferred.push((a, Deferred::Positive("a muscle's cross-section", Dim::AREA)));
-                self.push(Ex::Bin(BinOp::Mul, a, stress), Ty::scalar(Dim::FORCE), p.span)
+                let a = self.constant(
+                    &p.value,
+                    Ty::scalar(Dim::AREA),
+                    "the cross-section of a muscle",
+                );
+                self.deferred
+                    .push((a, Deferred::Positive("a muscle's cross-section", Dim::AREA)));
+                self.push(
+                    Ex::Bin(BinOp::Mul, a, stress),
+                    Ty::scalar(Dim::FORCE),
+                    p.span,
+                )
             }
             (None, Some(p)) => {
-                let f = self.constant(&p.value, Ty::scalar(Dim::FORCE), "the isometric force of a muscle");
-                self.deferred.push((f, Deferred::Positive("a muscle's isometric force", Dim::FORCE)));
+                let f = self.constant(
+                    &p.value,
+                    Ty::scalar(Dim::FORCE),
+                    "the isometric force of a muscle",
+                );
+                self.deferred.push((
+                    f,
+                    Deferred::Positive("a muscle's isometric force", Dim::FORCE),
+                ));
                 f
             }
             (Some(a), Some(b)) => {
@@ -1001,9 +1564,13 @@ impl<'a> Checker<'a> {
             }
             (None, None) => {
                 self.error(
-                    Diagnostic::error(codes::STATEMENT, el.name.span, format!("{owner} needs `pcsa` or `max_force`"))
-                        .label("strength missing")
-                        .hint("add e.g. `pcsa 10 cm^2;` or `max_force 500 N;`"),
+                    Diagnostic::error(
+                        codes::STATEMENT,
+                        el.name.span,
+                        format!("{owner} needs `pcsa` or `max_force`"),
+                    )
+                    .label("strength missing")
+                    .hint("add e.g. `pcsa 10 cm^2;` or `max_force 500 N;`"),
                 );
                 self.err
             }
@@ -1012,7 +1579,13 @@ impl<'a> Checker<'a> {
             Some(p) => self.constant(&p.value, Ty::scalar(Dim::NONE), "a muscle's weight"),
             None => default_weight,
         };
-        Muscle { name: el.name.name.clone(), span: el.span, path, max_force, weight }
+        Muscle {
+            name: el.name.name.clone(),
+            span: el.span,
+            path,
+            max_force,
+            weight,
+        }
     }
 
     fn ligament(&mut self, el: &'a ast::ElementDef) -> Ligament {
@@ -1022,17 +1595,30 @@ impl<'a> Checker<'a> {
         let slack = match (props.get("slack_length"), props.get("ref_strain")) {
             (Some(p), None) => {
                 let id = self.constant(&p.value, Ty::scalar(Dim::LENGTH), "a slack length");
-                self.deferred.push((id, Deferred::Positive("a slack length", Dim::LENGTH)));
+                self.deferred
+                    .push((id, Deferred::Positive("a slack length", Dim::LENGTH)));
                 SlackSpec::Length(id)
             }
-            (None, Some(p)) => SlackSpec::RefStrain(self.constant(&p.value, Ty::scalar(Dim::NONE), "a reference strain")),
+            (None, Some(p)) => SlackSpec::RefStrain(self.constant(
+                &p.value,
+                Ty::scalar(Dim::NONE),
+                "a reference strain",
+            )),
             (Some(a), Some(b)) => {
-                let (first, second) = if a.span.lo < b.span.lo { (a, b) } else { (b, a) };
+                let (first, second) = if a.span.lo < b.span.lo {
+                    (a, b)
+                } else {
+                    (b, a)
+                };
                 self.error(
-                    Diagnostic::error(codes::STATEMENT, second.key.span, format!("{owner} has both `slack_length` and `ref_strain`"))
-                        .label("second slack specification")
-                        .note(first.key.span, "first given here")
-                        .hint("give one of them"),
+                    Diagnostic::error(
+                        codes::STATEMENT,
+                        second.key.span,
+                        format!("{owner} has both `slack_length` and `ref_strain`"),
+                    )
+                    .label("second slack specification")
+                    .note(first.key.span, "first given here")
+                    .hint("give one of them"),
                 );
                 SlackSpec::Length(self.err)
             }
@@ -1057,29 +1643,51 @@ impl<'a> Checker<'a> {
             [law, rest @ ..] => {
                 if let Some(second) = rest.first() {
                     self.error(
-                        Diagnostic::error(codes::STATEMENT, second.span, format!("{owner} has two laws"))
-                            .label("second law")
-                            .note(law.span, "first law")
-                            .hint("a ligament has one force law; write a `fn` that combines them"),
+                        Diagnostic::error(
+                            codes::STATEMENT,
+                            second.span,
+                            format!("{owner} has two laws"),
+                        )
+                        .label("second law")
+                        .note(law.span, "first law")
+                        .hint("a ligament has one force law; write a `fn` that combines them"),
                     );
                 }
                 self.law(law)
             }
         };
-        let law = law.unwrap_or(Law { func: FnId(u32::MAX), inputs: Vec::new(), args: Vec::new(), span: el.span });
+        let law = law.unwrap_or(Law {
+            func: FnId(u32::MAX),
+            inputs: Vec::new(),
+            args: Vec::new(),
+            span: el.span,
+        });
         if law.func.0 == u32::MAX {
             self.err_uses += 1;
         }
-        Ligament { name: el.name.name.clone(), span: el.span, path, slack, law }
+        Ligament {
+            name: el.name.name.clone(),
+            span: el.span,
+            path,
+            slack,
+            law,
+        }
     }
 
     fn law(&mut self, call: &'a ast::LawCall) -> Option<Law> {
-        let f = self.lookup_kind(&call.func, "function", |s| if let Sym::Fn(f) = s { Some(f) } else { None });
+        let f = self.lookup_kind(&call.func, "function", |s| {
+            if let Sym::Fn(f) = s { Some(f) } else { None }
+        });
         let Some(f) = f else {
-            if !self.scope.contains_key(call.func.name.as_str()) && (call.func.name == "blankevoort" || call.func.name == "linear_spring")
-                && let Some(last) = self.diags.last_mut() {
-                    last.hints.push("it is in the standard library: add `import \"stdlib/ligaments.hil\";`".to_string());
-                }
+            if !self.scope.contains_key(call.func.name.as_str())
+                && (call.func.name == "blankevoort" || call.func.name == "linear_spring")
+                && let Some(last) = self.diags.last_mut()
+            {
+                last.hints.push(
+                    "it is in the standard library: add `import \"stdlib/ligaments.hil\";`"
+                        .to_string(),
+                );
+            }
             for a in &call.args {
                 let _ = self.lower(&a.value, &Ctx::ITEM);
             }
@@ -1091,16 +1699,30 @@ impl<'a> Checker<'a> {
         let mut inputs = Vec::new();
         let mut ok = true;
         for (name, ty, span) in &params {
-            let Some(input) = LawInput::from_name(name) else { break };
+            let Some(input) = LawInput::from_name(name) else {
+                break;
+            };
             if let Some(ty) = ty
-                && *ty != Ty::scalar(input.dim()) {
-                    self.error(
-                        Diagnostic::error(codes::DIMENSION, call.func.span, format!("expected `{name}` of law `{fname}` to be {}, found {}", input.dim().name(), ty.describe()))
-                            .label("used as a force law here")
-                            .note(*span, format!("the compiler supplies `{name}` as {}", input.dim().name())),
-                    );
-                    ok = false;
-                }
+                && *ty != Ty::scalar(input.dim())
+            {
+                self.error(
+                    Diagnostic::error(
+                        codes::DIMENSION,
+                        call.func.span,
+                        format!(
+                            "expected `{name}` of law `{fname}` to be {}, found {}",
+                            input.dim().name(),
+                            ty.describe()
+                        ),
+                    )
+                    .label("used as a force law here")
+                    .note(
+                        *span,
+                        format!("the compiler supplies `{name}` as {}", input.dim().name()),
+                    ),
+                );
+                ok = false;
+            }
             inputs.push(input);
         }
         let bound = self.bind_args(&fname, &params, inputs.len(), &call.args, call.span, decl);
@@ -1113,22 +1735,36 @@ impl<'a> Checker<'a> {
                 continue;
             };
             let id = self.expect(r, *pty, &a.value, Some(&format!("`{pname}`")));
-            let id = id.filter(|id| self.require_const(*id, &format!("the law argument `{pname}`")));
+            let id =
+                id.filter(|id| self.require_const(*id, &format!("the law argument `{pname}`")));
             match id {
                 Some(id) => args.push(id),
                 None => ok = false,
             }
         }
         if let Some(ret) = self.fns[f.index()].ret
-            && ret != Ty::scalar(Dim::FORCE) {
-                self.error(
-                    Diagnostic::error(codes::DIMENSION, call.func.span, format!("expected a law returning force, found `{fname}` returning {}", ret.describe()))
-                        .label("not a force law")
-                        .note(self.fns[f.index()].def.ret.span(), "declared here"),
-                );
-                ok = false;
-            }
-        (ok && self.fns[f.index()].callable).then_some(Law { func: f, inputs, args, span: call.span })
+            && ret != Ty::scalar(Dim::FORCE)
+        {
+            self.error(
+                Diagnostic::error(
+                    codes::DIMENSION,
+                    call.func.span,
+                    format!(
+                        "expected a law returning force, found `{fname}` returning {}",
+                        ret.describe()
+                    ),
+                )
+                .label("not a force law")
+                .note(self.fns[f.index()].def.ret.span(), "declared here"),
+            );
+            ok = false;
+        }
+        (ok && self.fns[f.index()].callable).then_some(Law {
+            func: f,
+            inputs,
+            args,
+            span: call.span,
+        })
     }
 
     fn contact(&mut self, c: &'a ast::ContactDef) -> Contact {
@@ -1141,42 +1777,75 @@ impl<'a> Checker<'a> {
                         (FrameRef::Body(body), r.map(|r| r.id))
                     }
                     Some(FrameRef::Ground) => {
-                        self.error(Diagnostic::error(codes::WRONG_KIND, c.point.span, "expected a marker of a body, found a point of `ground`").label("ground does not touch itself"));
+                        self.error(
+                            Diagnostic::error(
+                                codes::WRONG_KIND,
+                                c.point.span,
+                                "expected a marker of a body, found a point of `ground`",
+                            )
+                            .label("ground does not touch itself"),
+                        );
                         (FrameRef::Ground, None)
                     }
                     None => (FrameRef::Ground, None),
                 },
                 _ => {
-                    self.error(Diagnostic::error(codes::WRONG_KIND, c.point.span, "expected a marker `BODY.MARKER`").label("not a marker"));
+                    self.error(
+                        Diagnostic::error(
+                            codes::WRONG_KIND,
+                            c.point.span,
+                            "expected a marker `BODY.MARKER`",
+                        )
+                        .label("not a marker"),
+                    );
                     (FrameRef::Ground, None)
                 }
             },
             ExprKind::Name(b) => match self.frame(b) {
-                Some(FrameRef::Body(body)) => (FrameRef::Body(body), Some(self.vec_const([0.0; 3], Dim::LENGTH, b.span))),
+                Some(FrameRef::Body(body)) => (
+                    FrameRef::Body(body),
+                    Some(self.vec_const([0.0; 3], Dim::LENGTH, b.span)),
+                ),
                 _ => (FrameRef::Ground, None),
             },
             _ => {
                 self.error(
-                    Diagnostic::error(codes::WRONG_KIND, c.point.span, "expected a marker `BODY.MARKER`")
-                        .label("the contact point is a marker")
-                        .hint("declare a marker in the body and name it here: `pelvis.tuber`"),
+                    Diagnostic::error(
+                        codes::WRONG_KIND,
+                        c.point.span,
+                        "expected a marker `BODY.MARKER`",
+                    )
+                    .label("the contact point is a marker")
+                    .hint("declare a marker in the body and name it here: `pelvis.tuber`"),
                 );
                 (FrameRef::Ground, None)
             }
         };
         let point = self.or_err(point);
         let plane_frame = self.frame(&c.plane_body).unwrap_or(FrameRef::Ground);
-        let plane_origin = self.constant(&c.origin, Ty::vec3(Dim::LENGTH), "the origin of a contact plane");
-        let plane_normal = self.constant(&c.normal, Ty::vec3(Dim::NONE), "the normal of a contact plane");
+        let plane_origin = self.constant(
+            &c.origin,
+            Ty::vec3(Dim::LENGTH),
+            "the origin of a contact plane",
+        );
+        let plane_normal = self.constant(
+            &c.normal,
+            Ty::vec3(Dim::NONE),
+            "the normal of a contact plane",
+        );
         self.deferred.push((plane_normal, Deferred::Axis));
         let props = self.props(&c.props, &["stiffness", "damping", "smoothing"], &owner);
         let stiffness = match props.get("stiffness") {
             Some(p) => self.constant(&p.value, Ty::scalar(Dim::STIFFNESS), "a contact stiffness"),
             None => {
                 self.error(
-                    Diagnostic::error(codes::STATEMENT, c.name.span, format!("{owner} has no `stiffness`"))
-                        .label("stiffness missing")
-                        .hint("add e.g. `stiffness 2e5 N/m;`"),
+                    Diagnostic::error(
+                        codes::STATEMENT,
+                        c.name.span,
+                        format!("{owner} has no `stiffness`"),
+                    )
+                    .label("stiffness missing")
+                    .hint("add e.g. `stiffness 2e5 N/m;`"),
                 );
                 self.err
             }
@@ -1187,13 +1856,31 @@ impl<'a> Checker<'a> {
         };
         let smoothing = match props.get("smoothing") {
             Some(p) => {
-                let id = self.constant(&p.value, Ty::scalar(Dim::LENGTH), "a contact smoothing length");
-                self.deferred.push((id, Deferred::Positive("a contact smoothing length", Dim::LENGTH)));
+                let id = self.constant(
+                    &p.value,
+                    Ty::scalar(Dim::LENGTH),
+                    "a contact smoothing length",
+                );
+                self.deferred.push((
+                    id,
+                    Deferred::Positive("a contact smoothing length", Dim::LENGTH),
+                ));
                 id
             }
             None => self.num(1e-3, Dim::LENGTH, c.name.span),
         };
-        Contact { name: c.name.name.clone(), span: c.span, point_frame, point, plane_frame, plane_origin, plane_normal, stiffness, damping, smoothing }
+        Contact {
+            name: c.name.name.clone(),
+            span: c.span,
+            point_frame,
+            point,
+            plane_frame,
+            plane_origin,
+            plane_normal,
+            stiffness,
+            damping,
+            smoothing,
+        }
     }
 
     fn motion_file(&mut self, mo: &'a ast::MotionDef) -> MotionFile {
@@ -1202,23 +1889,42 @@ impl<'a> Checker<'a> {
         let resolved_path = super::files::join(&dir, &mo.path.value);
         let mut maps: Vec<ColumnMap> = Vec::new();
         for m in &mo.maps {
-            let Some(c) = self.lookup_kind(&m.coord, "coordinate", |s| if let Sym::Coord(c) = s { Some(c) } else { None }) else { continue };
+            let Some(c) = self.lookup_kind(&m.coord, "coordinate", |s| {
+                if let Sym::Coord(c) = s { Some(c) } else { None }
+            }) else {
+                continue;
+            };
             if let Some(first) = maps.iter().find(|x| x.coord == c) {
                 let first = first.span;
                 self.error(
-                    Diagnostic::error(codes::DUPLICATE, m.coord.span, format!("`{}` is mapped twice in {owner}", m.coord.name))
-                        .label("second mapping")
-                        .note(first, "first mapping"),
+                    Diagnostic::error(
+                        codes::DUPLICATE,
+                        m.coord.span,
+                        format!("`{}` is mapped twice in {owner}", m.coord.name),
+                    )
+                    .label("second mapping")
+                    .note(first, "first mapping"),
                 );
                 continue;
             }
             let slot = &self.coords[c.index()];
             if !matches!(slot.decl, CoordDecl::Free(_)) {
-                let kind = if matches!(slot.decl, CoordDecl::Measured) { "measured" } else { "driven" };
+                let kind = if matches!(slot.decl, CoordDecl::Measured) {
+                    "measured"
+                } else {
+                    "driven"
+                };
                 self.error(
-                    Diagnostic::error(codes::SCENARIO, m.coord.span, format!("expected a free coordinate, found the {kind} coordinate `{}`", m.coord.name))
-                        .label("a motion prescribes free coordinates")
-                        .note(slot.name.span, "declared here"),
+                    Diagnostic::error(
+                        codes::SCENARIO,
+                        m.coord.span,
+                        format!(
+                            "expected a free coordinate, found the {kind} coordinate `{}`",
+                            m.coord.name
+                        ),
+                    )
+                    .label("a motion prescribes free coordinates")
+                    .note(slot.name.span, "declared here"),
                 );
                 continue;
             }
@@ -1233,21 +1939,44 @@ impl<'a> Checker<'a> {
             if udim != dim {
                 let shown = m.unit.as_ref().map(|u| self.text(u.span)).unwrap_or("");
                 self.error(
-                    Diagnostic::error(codes::DIMENSION, m.unit.as_ref().map_or(m.span, |u| u.span), format!("expected {}, found {}", dim.name(), udim.name()))
-                        .label(format!("`{}` is {}", m.coord.name, super::dim_word(dim)))
-                        .hint(format!("`{shown}` is a unit of {}; use e.g. `{}`", udim.name(), if dim.is_none() { "deg" } else { "mm" })),
+                    Diagnostic::error(
+                        codes::DIMENSION,
+                        m.unit.as_ref().map_or(m.span, |u| u.span),
+                        format!("expected {}, found {}", dim.name(), udim.name()),
+                    )
+                    .label(format!("`{}` is {}", m.coord.name, super::dim_word(dim)))
+                    .hint(format!(
+                        "`{shown}` is a unit of {}; use e.g. `{}`",
+                        udim.name(),
+                        if dim.is_none() { "deg" } else { "mm" }
+                    )),
                 );
                 continue;
             }
-            maps.push(ColumnMap { coord: c, column: m.column.name.clone(), scale: if m.negate { -factor } else { factor }, span: m.span });
+            maps.push(ColumnMap {
+                coord: c,
+                column: m.column.name.clone(),
+                scale: if m.negate { -factor } else { factor },
+                span: m.span,
+            });
         }
         let props = self.props(&mo.props, &["smooth"], &owner);
         let smooth = props.get("smooth").map(|p| {
             let id = self.constant(&p.value, Ty::scalar(Dim::FREQUENCY), "a smoothing cut-off");
-            self.deferred.push((id, Deferred::Positive("a smoothing cut-off", Dim::FREQUENCY)));
+            self.deferred.push((
+                id,
+                Deferred::Positive("a smoothing cut-off", Dim::FREQUENCY),
+            ));
             id
         });
-        MotionFile { name: mo.name.name.clone(), span: mo.span, path: mo.path.value.clone(), resolved_path, maps, smooth }
+        MotionFile {
+            name: mo.name.name.clone(),
+            span: mo.span,
+            path: mo.path.value.clone(),
+            resolved_path,
+            maps,
+            smooth,
+        }
     }
 
     fn scenario(&mut self, s: &'a ast::ScenarioDef, model_span: Span) -> Scenario {
@@ -1263,9 +1992,13 @@ impl<'a> Checker<'a> {
         let once = |ck: &mut Checker<'a>, first: Option<Span>, span: Span, what: &str| -> bool {
             if let Some(first) = first {
                 ck.error(
-                    Diagnostic::error(codes::STATEMENT, span, format!("{what} is given twice in {owner}"))
-                        .label("second time")
-                        .note(first, "first given here"),
+                    Diagnostic::error(
+                        codes::STATEMENT,
+                        span,
+                        format!("{what} is given twice in {owner}"),
+                    )
+                    .label("second time")
+                    .note(first, "first given here"),
                 );
                 return false;
             }
@@ -1274,15 +2007,28 @@ impl<'a> Checker<'a> {
         for st in &s.stmts {
             match st {
                 St::Forward { span, .. } | St::Inverse { span, .. } if kind.is_some() => {
-                    once(self, kind.as_ref().map(|k| k.1), *span, "the analysis (`forward` or `inverse`)");
+                    once(
+                        self,
+                        kind.as_ref().map(|k| k.1),
+                        *span,
+                        "the analysis (`forward` or `inverse`)",
+                    );
                 }
                 St::Forward { duration, span } => {
-                    let id = self.constant(duration, Ty::scalar(Dim::TIME), "a scenario's duration");
-                    self.deferred.push((id, Deferred::Positive("a scenario's duration", Dim::TIME)));
+                    let id =
+                        self.constant(duration, Ty::scalar(Dim::TIME), "a scenario's duration");
+                    self.deferred
+                        .push((id, Deferred::Positive("a scenario's duration", Dim::TIME)));
                     kind = Some((ScenarioKind::Forward { duration: id }, *span));
                 }
                 St::Inverse { motion, span } => {
-                    let m = self.lookup_kind(motion, "motion", |x| if let Sym::Motion(m) = x { Some(m) } else { None });
+                    let m = self.lookup_kind(motion, "motion", |x| {
+                        if let Sym::Motion(m) = x {
+                            Some(m)
+                        } else {
+                            None
+                        }
+                    });
                     let m = m.unwrap_or_else(|| {
                         self.err_uses += 1;
                         MotionId(u32::MAX)
@@ -1290,30 +2036,62 @@ impl<'a> Checker<'a> {
                     kind = Some((ScenarioKind::Inverse { motion: m }, *span));
                 }
                 St::Initial { coord, value, span } => {
-                    let Some(c) = self.lookup_kind(coord, "coordinate", |x| if let Sym::Coord(c) = x { Some(c) } else { None }) else { continue };
+                    let Some(c) = self.lookup_kind(coord, "coordinate", |x| {
+                        if let Sym::Coord(c) = x { Some(c) } else { None }
+                    }) else {
+                        continue;
+                    };
                     if !matches!(self.coords[c.index()].decl, CoordDecl::Free(_)) {
                         self.error(
-                            Diagnostic::error(codes::SCENARIO, coord.span, format!("expected a free coordinate, found `{}`", coord.name))
-                                .label("only free coordinates have initial values")
-                                .note(self.coords[c.index()].name.span, "declared here"),
+                            Diagnostic::error(
+                                codes::SCENARIO,
+                                coord.span,
+                                format!("expected a free coordinate, found `{}`", coord.name),
+                            )
+                            .label("only free coordinates have initial values")
+                            .note(self.coords[c.index()].name.span, "declared here"),
                         );
                         continue;
                     }
                     if let Some((_, _)) = initial.iter().find(|(x, _)| *x == c) {
-                        self.error(Diagnostic::error(codes::STATEMENT, *span, format!("`initial {}` is given twice in {owner}", coord.name)).label("second time"));
+                        self.error(
+                            Diagnostic::error(
+                                codes::STATEMENT,
+                                *span,
+                                format!("`initial {}` is given twice in {owner}", coord.name),
+                            )
+                            .label("second time"),
+                        );
                         continue;
                     }
                     let dim = self.coords[c.index()].dim.unwrap_or(Dim::NONE);
-                    let id = self.constant(value, Ty::scalar(dim), &format!("the initial value of `{}`", coord.name));
+                    let id = self.constant(
+                        value,
+                        Ty::scalar(dim),
+                        &format!("the initial value of `{}`", coord.name),
+                    );
                     initial.push((c, id));
                 }
                 St::Set { param, value, span } => {
-                    let Some(p) = self.lookup_kind(param, "parameter", |x| if let Sym::Param(p) = x { Some(p) } else { None }) else { continue };
+                    let Some(p) = self.lookup_kind(param, "parameter", |x| {
+                        if let Sym::Param(p) = x { Some(p) } else { None }
+                    }) else {
+                        continue;
+                    };
                     if sets.iter().any(|(x, _)| *x == p) {
-                        self.error(Diagnostic::error(codes::STATEMENT, *span, format!("`set {}` is given twice in {owner}", param.name)).label("second time"));
+                        self.error(
+                            Diagnostic::error(
+                                codes::STATEMENT,
+                                *span,
+                                format!("`set {}` is given twice in {owner}", param.name),
+                            )
+                            .label("second time"),
+                        );
                         continue;
                     }
-                    let Some(ty) = self.params[p.index()].ty else { continue };
+                    let Some(ty) = self.params[p.index()].ty else {
+                        continue;
+                    };
                     let id = self.constant(value, ty, &format!("the value of `{}`", param.name));
                     sets.push((p, id));
                 }
@@ -1322,7 +2100,9 @@ impl<'a> Checker<'a> {
                         if !once(self, rig.map(|r| r.1), *span, "`rig`") {
                             continue;
                         }
-                        if let Some(r) = self.lookup_kind(value, "rig", |x| if let Sym::Rig(r) = x { Some(r) } else { None }) {
+                        if let Some(r) = self.lookup_kind(value, "rig", |x| {
+                            if let Sym::Rig(r) = x { Some(r) } else { None }
+                        }) {
                             rig = Some((r, *span));
                         }
                     }
@@ -1333,10 +2113,22 @@ impl<'a> Checker<'a> {
                         match Integrator::from_name(&value.name) {
                             Some(i) => integrator = Some((i, *span)),
                             None => {
-                                let mut d = Diagnostic::error(codes::SCENARIO, value.span, format!("unknown integrator `{}`", value.name)).label("not an integrator");
+                                let mut d = Diagnostic::error(
+                                    codes::SCENARIO,
+                                    value.span,
+                                    format!("unknown integrator `{}`", value.name),
+                                )
+                                .label("not an integrator");
                                 d = match suggest(&value.name, Integrator::NAMES.iter().copied()) {
                                     Some(x) => d.hint(format!("did you mean `{x}`?")),
-                                    None => d.hint(format!("integrators: {}", Integrator::NAMES.iter().map(|n| format!("`{n}`")).collect::<Vec<_>>().join(", "))),
+                                    None => d.hint(format!(
+                                        "integrators: {}",
+                                        Integrator::NAMES
+                                            .iter()
+                                            .map(|n| format!("`{n}`"))
+                                            .collect::<Vec<_>>()
+                                            .join(", ")
+                                    )),
                                 };
                                 self.error(d);
                             }
@@ -1349,7 +2141,18 @@ impl<'a> Checker<'a> {
                         if !once(self, slot.map(|x| x.1), *span, &format!("`{}`", key.name)) {
                             continue;
                         }
-                        let id = self.constant(value, Ty::scalar(Dim::TIME), &format!("the {}", if key.name == "step" { "model step" } else { "control cycle" }));
+                        let id = self.constant(
+                            value,
+                            Ty::scalar(Dim::TIME),
+                            &format!(
+                                "the {}",
+                                if key.name == "step" {
+                                    "model step"
+                                } else {
+                                    "control cycle"
+                                }
+                            ),
+                        );
                         if key.name == "step" {
                             step = Some((id, value.span));
                         } else {
@@ -1357,8 +2160,22 @@ impl<'a> Checker<'a> {
                         }
                     }
                     other => {
-                        let mut d = Diagnostic::error(codes::STATEMENT, key.span, format!("unknown scenario statement `{other}`")).label("not a scenario statement");
-                        let words = ["step", "cycle", "rig", "integrator", "initial", "set", "forward", "inverse"];
+                        let mut d = Diagnostic::error(
+                            codes::STATEMENT,
+                            key.span,
+                            format!("unknown scenario statement `{other}`"),
+                        )
+                        .label("not a scenario statement");
+                        let words = [
+                            "step",
+                            "cycle",
+                            "rig",
+                            "integrator",
+                            "initial",
+                            "set",
+                            "forward",
+                            "inverse",
+                        ];
                         d = match suggest(other, words) {
                             Some(x) => d.hint(format!("did you mean `{x}`?")),
                             None => d.hint("a scenario takes `forward for T;` or `inverse motion M;`, `step`, `cycle`, `rig`, `integrator`, `initial` and `set`"),
@@ -1372,9 +2189,13 @@ impl<'a> Checker<'a> {
             Some((k, _)) => k,
             None => {
                 self.error(
-                    Diagnostic::error(codes::STATEMENT, s.name.span, format!("{owner} says neither `forward` nor `inverse`"))
-                        .label("analysis missing")
-                        .hint("add `forward for 10 s;` or `inverse motion NAME;`"),
+                    Diagnostic::error(
+                        codes::STATEMENT,
+                        s.name.span,
+                        format!("{owner} says neither `forward` nor `inverse`"),
+                    )
+                    .label("analysis missing")
+                    .hint("add `forward for 10 s;` or `inverse motion NAME;`"),
                 );
                 ScenarioKind::Forward { duration: self.err }
             }
@@ -1384,9 +2205,11 @@ impl<'a> Checker<'a> {
             None => self.num(1e-3, Dim::TIME, model_span),
         };
         let cycle_id = cycle.map_or(step_id, |c| c.0);
-        self.deferred.push((step_id, Deferred::Positive("the model step", Dim::TIME)));
+        self.deferred
+            .push((step_id, Deferred::Positive("the model step", Dim::TIME)));
         if let Some((c, span)) = cycle {
-            self.deferred.push((c, Deferred::Positive("the control cycle", Dim::TIME)));
+            self.deferred
+                .push((c, Deferred::Positive("the control cycle", Dim::TIME)));
             self.step_cycle.push((step_id, c, span, step.map(|s| s.1)));
         }
         Scenario {
@@ -1411,20 +2234,31 @@ impl<'a> Checker<'a> {
             if let Some(first) = names.get(o.name.name.as_str()) {
                 let first = *first;
                 self.error(
-                    Diagnostic::error(codes::DUPLICATE, o.name.span, format!("output `{}` is defined twice", o.name.name))
-                        .label("second definition")
-                        .note(first, "first defined here"),
+                    Diagnostic::error(
+                        codes::DUPLICATE,
+                        o.name.span,
+                        format!("output `{}` is defined twice", o.name.name),
+                    )
+                    .label("second definition")
+                    .note(first, "first defined here"),
                 );
                 continue;
             }
             names.insert(&o.name.name, o.name.span);
-            let r = self.lower(&o.value, &Ctx::OUTPUT).filter(|t| self.runtime_queries_alone(t.id));
+            let r = self
+                .lower(&o.value, &Ctx::OUTPUT)
+                .filter(|t| self.runtime_queries_alone(t.id));
             let frame = match &o.frame {
                 Some(f) => self.frame(f).unwrap_or(FrameRef::Ground),
                 None => FrameRef::Ground,
             };
             let expr = self.or_err(r.map(|r| r.id));
-            out.push(Output { name: o.name.name.clone(), span: o.span, expr, frame });
+            out.push(Output {
+                name: o.name.name.clone(),
+                span: o.span,
+                expr,
+                frame,
+            });
         }
         out
     }
@@ -1436,12 +2270,24 @@ impl<'a> Checker<'a> {
     /// first one found inside the expression.
     fn runtime_queries_alone(&mut self, root: ExprId) -> bool {
         let runtime = |ex: &Ex| {
-            matches!(ex, Ex::Query(Query::MuscleForce(_) | Query::Activation(_) | Query::ReactionForce(_) | Query::ReactionMoment(_)))
+            matches!(
+                ex,
+                Ex::Query(
+                    Query::MuscleForce(_)
+                        | Query::Activation(_)
+                        | Query::ReactionForce(_)
+                        | Query::ReactionMoment(_)
+                )
+            )
         };
         if runtime(self.exprs.get(root)) {
             return true;
         }
-        let has_query = |c: &Checker, id: ExprId| c.flags.get(id.index()).is_some_and(|f| f & super::expr::QUERY != 0);
+        let has_query = |c: &Checker, id: ExprId| {
+            c.flags
+                .get(id.index())
+                .is_some_and(|f| f & super::expr::QUERY != 0)
+        };
         let mut stack = vec![root];
         let mut seen = vec![false; self.exprs.len()];
         while let Some(id) = stack.pop() {
@@ -1457,7 +2303,9 @@ impl<'a> Checker<'a> {
             let span = self.exprs.span(id);
             let query = self.src.text(span).to_string();
             let why = match ex {
-                Ex::Query(Query::MuscleForce(_) | Query::Activation(_)) => "a muscle's force and activation come from static optimisation",
+                Ex::Query(Query::MuscleForce(_) | Query::Activation(_)) => {
+                    "a muscle's force and activation come from static optimisation"
+                }
                 _ => "a joint's reaction needs the muscle tensions and loop forces",
             };
             self.error(
@@ -1472,4 +2320,3 @@ impl<'a> Checker<'a> {
         true
     }
 }
-

@@ -28,17 +28,17 @@ mod expr;
 mod files;
 mod items;
 mod table;
-mod topology;
 #[cfg(test)]
 mod tests;
+mod topology;
 
 use crate::ast::{self, Item, ModelItem};
 use crate::diag::{Diagnostic, codes, suggest};
 use crate::model::*;
 use crate::source::{FileId, SourceMap, Span};
 use crate::units::Dim;
-use std::collections::HashMap;
 use files::Program;
+use std::collections::HashMap;
 
 pub use expr::MAX_DEPTH;
 
@@ -80,7 +80,12 @@ impl CheckOutput {
 }
 
 /// Checks the model in `root` and everything it imports.
-pub fn check(sources: &mut SourceMap, root: FileId, loader: &mut dyn Loader, opts: &CheckOptions) -> CheckOutput {
+pub fn check(
+    sources: &mut SourceMap,
+    root: FileId,
+    loader: &mut dyn Loader,
+    opts: &CheckOptions,
+) -> CheckOutput {
     let mut diags = Vec::new();
     let mut program = files::load(sources, root, loader, &mut diags);
     program.overrides = files::overrides(sources, opts, &mut diags);
@@ -92,8 +97,15 @@ pub fn check(sources: &mut SourceMap, root: FileId, loader: &mut dyn Loader, opt
     };
     diags.sort_by_key(|d| (d.span.file, d.span.lo, d.span.hi));
     diags.dedup_by(|a, b| a.code == b.code && a.span == b.span && a.message == b.message);
-    let model = if diags.iter().any(|d| d.is_error()) { None } else { model };
-    CheckOutput { model, diagnostics: diags }
+    let model = if diags.iter().any(|d| d.is_error()) {
+        None
+    } else {
+        model
+    };
+    CheckOutput {
+        model,
+        diagnostics: diags,
+    }
 }
 
 /// Checks one text with a loader that knows only the standard library.
@@ -149,8 +161,11 @@ pub(crate) struct Entry {
 }
 
 /// Names that no definition may take.
-pub(crate) const RESERVED: &[(&str, &str)] =
-    &[("ground", "the inertial frame"), ("t", "model time"), ("pi", "the number π")];
+pub(crate) const RESERVED: &[(&str, &str)] = &[
+    ("ground", "the inertial frame"),
+    ("t", "model time"),
+    ("pi", "the number π"),
+];
 
 /// A typed expression in the arena. `None` in its place means: it failed to
 /// check and the error is already reported.
@@ -278,13 +293,42 @@ pub(crate) enum Deferred {
 
 pub(crate) fn builtin_names() -> &'static [&'static str] {
     &[
-        "sin", "cos", "tan", "asin", "acos", "atan", "atan2", "sqrt", "exp", "log", "abs", "min", "max", "dot", "cross", "norm",
-        "unit", "rotx", "roty", "rotz", "axis_angle", "transpose", "diag", "spline",
+        "sin",
+        "cos",
+        "tan",
+        "asin",
+        "acos",
+        "atan",
+        "atan2",
+        "sqrt",
+        "exp",
+        "log",
+        "abs",
+        "min",
+        "max",
+        "dot",
+        "cross",
+        "norm",
+        "unit",
+        "rotx",
+        "roty",
+        "rotz",
+        "axis_angle",
+        "transpose",
+        "diag",
+        "spline",
     ]
 }
 
 /// Functions available in `output`s only.
-pub(crate) const QUERIES: &[&str] = &["reaction", "reaction_moment", "position", "force", "length", "activation"];
+pub(crate) const QUERIES: &[&str] = &[
+    "reaction",
+    "reaction_moment",
+    "position",
+    "force",
+    "length",
+    "activation",
+];
 
 impl<'a> Checker<'a> {
     fn new(src: &'a SourceMap, prog: &'a Program, diags: Vec<Diagnostic>) -> Checker<'a> {
@@ -334,14 +378,20 @@ impl<'a> Checker<'a> {
 
     /// The source text of a span.
     pub(crate) fn text(&self, span: Span) -> &'a str {
-        if (span.file.0 as usize) < self.src.len() { self.src.text(span) } else { "" }
+        if (span.file.0 as usize) < self.src.len() {
+            self.src.text(span)
+        } else {
+            ""
+        }
     }
 
     fn run(&mut self, loader: &mut dyn Loader) -> Option<Model> {
         let prog = self.prog;
-        let model_def = prog.model.and_then(|(fi, ii)| match prog.files.get(fi).and_then(|f| f.ast.items.get(ii)) {
-            Some(Item::Model(m)) => Some(m),
-            _ => None,
+        let model_def = prog.model.and_then(|(fi, ii)| {
+            match prog.files.get(fi).and_then(|f| f.ast.items.get(ii)) {
+                Some(Item::Model(m)) => Some(m),
+                _ => None,
+            }
         });
         self.model_def = model_def;
         self.declare(prog, model_def);
@@ -362,17 +412,26 @@ impl<'a> Checker<'a> {
         let name = ident.name.as_str();
         if let Some((_, what)) = RESERVED.iter().find(|(n, _)| *n == name) {
             self.error(
-                Diagnostic::error(codes::DUPLICATE, ident.span, format!("`{name}` is reserved for {what}"))
-                    .label("reserved name")
-                    .hint(format!("rename it, e.g. `{name}_`")),
+                Diagnostic::error(
+                    codes::DUPLICATE,
+                    ident.span,
+                    format!("`{name}` is reserved for {what}"),
+                )
+                .label("reserved name")
+                .hint(format!("rename it, e.g. `{name}_`")),
             );
             return false;
         }
-        if matches!(sym, Sym::Fn(_)) && (builtin_names().contains(&name) || QUERIES.contains(&name)) {
+        if matches!(sym, Sym::Fn(_)) && (builtin_names().contains(&name) || QUERIES.contains(&name))
+        {
             self.error(
-                Diagnostic::error(codes::DUPLICATE, ident.span, format!("`{name}` is a built-in function"))
-                    .label("already defined by the language")
-                    .hint(format!("rename it, e.g. `my_{name}`")),
+                Diagnostic::error(
+                    codes::DUPLICATE,
+                    ident.span,
+                    format!("`{name}` is a built-in function"),
+                )
+                .label("already defined by the language")
+                .hint(format!("rename it, e.g. `my_{name}`")),
             );
             return false;
         }
@@ -385,7 +444,13 @@ impl<'a> Checker<'a> {
             );
             return false;
         }
-        self.scope.insert(name, Entry { sym, span: ident.span });
+        self.scope.insert(
+            name,
+            Entry {
+                sym,
+                span: ident.span,
+            },
+        );
         true
     }
 
@@ -412,19 +477,32 @@ impl<'a> Checker<'a> {
                 ModelItem::Body(b) => {
                     let id = BodyId(self.bodies.len() as u32);
                     let ok = self.declare_name(&b.name, Sym::Body(id));
-                    self.bodies.push(BodySlot { def: b, duplicate: !ok, markers: Vec::new() });
+                    self.bodies.push(BodySlot {
+                        def: b,
+                        duplicate: !ok,
+                        markers: Vec::new(),
+                    });
                 }
                 ModelItem::Joint(j) => {
                     let id = JointId(self.joints.len() as u32);
                     let ok = self.declare_name(&j.name, Sym::Joint(id));
-                    self.joints.push(JointSlot { def: j, duplicate: !ok, parent: None, child: None, coords: Vec::new() });
+                    self.joints.push(JointSlot {
+                        def: j,
+                        duplicate: !ok,
+                        parent: None,
+                        child: None,
+                        coords: Vec::new(),
+                    });
                 }
                 ModelItem::Muscle(m) => {
                     self.declare_name(&m.name, Sym::Muscle(MuscleId(self.muscles.len() as u32)));
                     self.muscles.push(m);
                 }
                 ModelItem::Ligament(m) => {
-                    self.declare_name(&m.name, Sym::Ligament(LigamentId(self.ligaments.len() as u32)));
+                    self.declare_name(
+                        &m.name,
+                        Sym::Ligament(LigamentId(self.ligaments.len() as u32)),
+                    );
                     self.ligaments.push(m);
                 }
                 ModelItem::Loop(l) => {
@@ -444,7 +522,10 @@ impl<'a> Checker<'a> {
                     self.motions.push(m);
                 }
                 ModelItem::Scenario(s) => {
-                    self.declare_name(&s.name, Sym::Scenario(ScenarioId(self.scenarios.len() as u32)));
+                    self.declare_name(
+                        &s.name,
+                        Sym::Scenario(ScenarioId(self.scenarios.len() as u32)),
+                    );
                     self.scenarios.push(s);
                 }
                 ModelItem::Setting(_) | ModelItem::Output(_) => {}
@@ -458,13 +539,25 @@ impl<'a> Checker<'a> {
     fn declare_param(&mut self, d: &'a ast::ParamDef) {
         let id = ParamId(self.params.len() as u32);
         self.declare_name(&d.name, Sym::Param(id));
-        self.params.push(ParamSlot { def: d, ty: None, expr: self.err, value: Value::Scalar(f64::NAN), overridden: false });
+        self.params.push(ParamSlot {
+            def: d,
+            ty: None,
+            expr: self.err,
+            value: Value::Scalar(f64::NAN),
+            overridden: false,
+        });
     }
 
     fn declare_fn(&mut self, d: &'a ast::FnDef) {
         let id = FnId(self.fns.len() as u32);
         self.declare_name(&d.name, Sym::Fn(id));
-        self.fns.push(FnSlot { def: d, params: Vec::new(), ret: None, flags: 0, callable: false });
+        self.fns.push(FnSlot {
+            def: d,
+            params: Vec::new(),
+            ret: None,
+            flags: 0,
+            callable: false,
+        });
         self.fn_defs.push(FnDef {
             name: d.name.name.clone(),
             span: d.span,
@@ -478,8 +571,16 @@ impl<'a> Checker<'a> {
     fn declare_table(&mut self, d: &'a ast::TableDef) {
         let id = TableId(self.tables.len() as u32);
         self.declare_name(&d.name, Sym::Table(id));
-        self.tables.push(TableSlot { def: d, columns: Vec::new() });
-        self.table_data.push(Table { name: d.name.name.clone(), span: d.span, path: d.path.value.clone(), columns: Vec::new() });
+        self.tables.push(TableSlot {
+            def: d,
+            columns: Vec::new(),
+        });
+        self.table_data.push(Table {
+            name: d.name.name.clone(),
+            span: d.span,
+            path: d.path.value.clone(),
+            columns: Vec::new(),
+        });
     }
 
     /// The coordinate pre-pass of one joint: declares every coordinate it
@@ -488,10 +589,23 @@ impl<'a> Checker<'a> {
     fn declare_coords(&mut self, j: JointId) {
         let def = self.joints[j.index()].def;
         let joint_dup = self.joints[j.index()].duplicate;
-        let add = |ck: &mut Checker<'a>, name: &'a ast::Ident, decl: CoordDecl<'a>, own_line: bool, dim: Option<Dim>| {
+        let add = |ck: &mut Checker<'a>,
+                   name: &'a ast::Ident,
+                   decl: CoordDecl<'a>,
+                   own_line: bool,
+                   dim: Option<Dim>| {
             let id = CoordId(ck.coords.len() as u32);
             let ok = ck.declare_name(name, Sym::Coord(id));
-            ck.coords.push(CoordSlot { name, decl, joint: j, own_line, motion_dim: dim, dim: None, duplicate: !ok || joint_dup, used: false });
+            ck.coords.push(CoordSlot {
+                name,
+                decl,
+                joint: j,
+                own_line,
+                motion_dim: dim,
+                dim: None,
+                duplicate: !ok || joint_dup,
+                used: false,
+            });
             ck.coord_at.insert(name.span, id);
             ck.joints[j.index()].coords.push(id);
         };
@@ -505,7 +619,13 @@ impl<'a> Checker<'a> {
             };
             for &p in positions {
                 if let Some(ast::ShArg::Coord { name, initial }) = sh.args.get(p) {
-                    add(self, name, CoordDecl::Free(initial.as_ref()), false, Some(dim));
+                    add(
+                        self,
+                        name,
+                        CoordDecl::Free(initial.as_ref()),
+                        false,
+                        Some(dim),
+                    );
                 }
             }
         }
@@ -514,16 +634,32 @@ impl<'a> Checker<'a> {
                 ast::JointStmt::Motion(m) => {
                     let dim = motion_dim(m.kind);
                     match &m.amount {
-                        ast::Amount::Free { name, initial } => add(self, name, CoordDecl::Free(initial.as_ref()), false, Some(dim)),
-                        ast::Amount::Measured { name } => add(self, name, CoordDecl::Measured, false, Some(dim)),
-                        ast::Amount::Driven { name, value } => add(self, name, CoordDecl::Driven(value), false, Some(dim)),
+                        ast::Amount::Free { name, initial } => add(
+                            self,
+                            name,
+                            CoordDecl::Free(initial.as_ref()),
+                            false,
+                            Some(dim),
+                        ),
+                        ast::Amount::Measured { name } => {
+                            add(self, name, CoordDecl::Measured, false, Some(dim))
+                        }
+                        ast::Amount::Driven { name, value } => {
+                            add(self, name, CoordDecl::Driven(value), false, Some(dim))
+                        }
                         _ => {}
                     }
                 }
                 ast::JointStmt::Coord { amount, .. } => match amount {
-                    ast::Amount::Free { name, initial } => add(self, name, CoordDecl::Free(initial.as_ref()), true, None),
-                    ast::Amount::Measured { name } => add(self, name, CoordDecl::Measured, true, None),
-                    ast::Amount::Driven { name, value } => add(self, name, CoordDecl::Driven(value), true, None),
+                    ast::Amount::Free { name, initial } => {
+                        add(self, name, CoordDecl::Free(initial.as_ref()), true, None)
+                    }
+                    ast::Amount::Measured { name } => {
+                        add(self, name, CoordDecl::Measured, true, None)
+                    }
+                    ast::Amount::Driven { name, value } => {
+                        add(self, name, CoordDecl::Driven(value), true, None)
+                    }
                     _ => {}
                 },
                 ast::JointStmt::Placement(_) => {}
@@ -531,10 +667,18 @@ impl<'a> Checker<'a> {
         }
         // `rotate x q` uses a coordinate declared elsewhere in the joint.
         for stmt in &def.stmts {
-            let ast::JointStmt::Motion(m) = stmt else { continue };
-            let ast::Amount::Use(name) = &m.amount else { continue };
+            let ast::JointStmt::Motion(m) = stmt else {
+                continue;
+            };
+            let ast::Amount::Use(name) = &m.amount else {
+                continue;
+            };
             let dim = motion_dim(m.kind);
-            let Some(&c) = self.joints[j.index()].coords.iter().find(|c| self.coords[c.index()].name.name == name.name) else {
+            let Some(&c) = self.joints[j.index()]
+                .coords
+                .iter()
+                .find(|c| self.coords[c.index()].name.name == name.name)
+            else {
                 continue;
             };
             let slot = &mut self.coords[c.index()];
@@ -560,13 +704,23 @@ impl<'a> Checker<'a> {
 
     /// The sorted names in scope that satisfy `pred`, for suggestions.
     pub(crate) fn names_where(&self, pred: impl Fn(Sym) -> bool) -> Vec<&'a str> {
-        let mut v: Vec<&'a str> = self.scope.iter().filter(|(_, e)| pred(e.sym)).map(|(n, _)| *n).collect();
+        let mut v: Vec<&'a str> = self
+            .scope
+            .iter()
+            .filter(|(_, e)| pred(e.sym))
+            .map(|(n, _)| *n)
+            .collect();
         v.sort_unstable();
         v
     }
 
     /// "did you mean" for `name` among the names that satisfy `pred` (and `extra`).
-    pub(crate) fn suggestion(&self, name: &str, extra: &[&'a str], pred: impl Fn(Sym) -> bool) -> Option<String> {
+    pub(crate) fn suggestion(
+        &self,
+        name: &str,
+        extra: &[&'a str],
+        pred: impl Fn(Sym) -> bool,
+    ) -> Option<String> {
         let mut cands = self.names_where(pred);
         cands.extend_from_slice(extra);
         suggest(name, cands.iter().copied()).map(|s| format!("did you mean `{s}`?"))
@@ -587,12 +741,26 @@ impl<'a> Checker<'a> {
             let joint = self.joints[c.joint.index()].def.name.name.clone();
             match c.decl {
                 CoordDecl::Driven(_) => self.error(
-                    Diagnostic::warning(codes::COORDINATE, name.span, format!("driven coordinate `{}` is used by no motion of joint `{joint}`", name.name))
-                        .label("declared here, never used")
-                        .hint(format!("use it in a motion, e.g. `rotate z {}`, or remove it", name.name)),
+                    Diagnostic::warning(
+                        codes::COORDINATE,
+                        name.span,
+                        format!(
+                            "driven coordinate `{}` is used by no motion of joint `{joint}`",
+                            name.name
+                        ),
+                    )
+                    .label("declared here, never used")
+                    .hint(format!(
+                        "use it in a motion, e.g. `rotate z {}`, or remove it",
+                        name.name
+                    )),
                 ),
                 CoordDecl::Free(_) | CoordDecl::Measured => {
-                    let kind = if matches!(c.decl, CoordDecl::Measured) { "measured" } else { "free" };
+                    let kind = if matches!(c.decl, CoordDecl::Measured) {
+                        "measured"
+                    } else {
+                        "free"
+                    };
                     self.error(
                         Diagnostic::error(codes::COORDINATE, name.span, format!("{kind} coordinate `{}` is used by no motion of joint `{joint}`", name.name))
                             .label("declared here, never used")
@@ -668,7 +836,14 @@ impl<'a> Checker<'a> {
                 };
                 let index = counts[k];
                 counts[k] += 1;
-                Coord { name: c.name.name.clone(), span: c.name.span, kind, joint: c.joint, dim: c.dim.unwrap_or(Dim::NONE), index }
+                Coord {
+                    name: c.name.name.clone(),
+                    span: c.name.span,
+                    kind,
+                    joint: c.joint,
+                    dim: c.dim.unwrap_or(Dim::NONE),
+                    index,
+                }
             })
             .collect::<Vec<_>>();
         let mut coords = coords;

@@ -9,7 +9,11 @@ pub(crate) struct MemFiles(pub Vec<(String, String)>);
 
 impl Loader for MemFiles {
     fn load(&mut self, path: &str) -> Result<String, String> {
-        self.0.iter().find(|(p, _)| p == path).map(|(_, t)| t.clone()).ok_or_else(|| format!("no file `{path}`"))
+        self.0
+            .iter()
+            .find(|(p, _)| p == path)
+            .map(|(_, t)| t.clone())
+            .ok_or_else(|| format!("no file `{path}`"))
     }
 }
 
@@ -21,7 +25,10 @@ fn ok(text: &str) -> Model {
     let (sm, out) = run(text);
     match out.model {
         Some(m) if !out.has_errors() => m,
-        _ => panic!("expected no errors, got:\n{}", render_all(&out.diagnostics, &sm)),
+        _ => panic!(
+            "expected no errors, got:\n{}",
+            render_all(&out.diagnostics, &sm)
+        ),
     }
 }
 
@@ -40,15 +47,21 @@ fn the_pendulum_checks() {
     assert_eq!(m.bodies.len(), 1);
     assert_eq!(m.free_coords().len(), 1);
     assert_eq!(m.joint_order, vec![JointId(0)]);
-    let CoordKind::Free { initial } = m.coords[0].kind else { panic!() };
-    let v = crate::eval::eval(&m.exprs, &m.fns, &[], initial).unwrap().scalar();
+    let CoordKind::Free { initial } = m.coords[0].kind else {
+        panic!()
+    };
+    let v = crate::eval::eval(&m.exprs, &m.fns, &[], initial)
+        .unwrap()
+        .scalar();
     assert!((v - 30f64.to_radians()).abs() < 1e-15);
 }
 
 #[test]
 fn repo_models_check() {
     let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../models");
-    let Ok(entries) = std::fs::read_dir(dir) else { return };
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
     for e in entries.flatten() {
         let path = e.path();
         if path.extension().and_then(|x| x.to_str()) != Some("hil") {
@@ -65,13 +78,28 @@ fn repo_models_check() {
         let mut sm = SourceMap::new();
         let name = format!("models/{}", path.file_name().unwrap().to_string_lossy());
         let root = sm.add(name.clone(), text);
-        let out = check(&mut sm, root, &mut MemFiles(files), &CheckOptions::default());
-        assert!(out.model.is_some() && out.diagnostics.is_empty(), "{name}:\n{}", render_all(&out.diagnostics, &sm));
+        let out = check(
+            &mut sm,
+            root,
+            &mut MemFiles(files),
+            &CheckOptions::default(),
+        );
+        assert!(
+            out.model.is_some() && out.diagnostics.is_empty(),
+            "{name}:\n{}",
+            render_all(&out.diagnostics, &sm)
+        );
     }
 }
 
 fn value_of(m: &Model, id: ExprId) -> Value {
-    crate::eval::eval(&m.exprs, &m.fns, &m.params.iter().map(|p| p.value).collect::<Vec<_>>(), id).unwrap()
+    crate::eval::eval(
+        &m.exprs,
+        &m.fns,
+        &m.params.iter().map(|p| p.value).collect::<Vec<_>>(),
+        id,
+    )
+    .unwrap()
 }
 
 fn param(m: &Model, name: &str) -> Value {
@@ -80,13 +108,23 @@ fn param(m: &Model, name: &str) -> Value {
 
 /// A model with `extra` items around the pendulum.
 fn with(extra: &str) -> String {
-    format!("model p {{\n  body bob {{ mass 1 kg; com [0, -1, 0] m; inertia diag(0, 0, 0) kg*m^2; }}\n  joint pivot: ground -> bob {{ rotate z free theta = 30 deg; }}\n{extra}\n}}\n")
+    format!(
+        "model p {{\n  body bob {{ mass 1 kg; com [0, -1, 0] m; inertia diag(0, 0, 0) kg*m^2; }}\n  joint pivot: ground -> bob {{ rotate z free theta = 30 deg; }}\n{extra}\n}}\n"
+    )
 }
 
 #[test]
 fn units_convert_to_si() {
-    let m = ok(&with("param a = 45 deg; param b = 9.81 m/s^2; param c = 10 cm^2; param d = 5 N*s/m; param e = 4 ms; param f = 1.0 MPa; param g = 28 mm; param h = 2 Nm;"));
-    let close = |n: &str, v: f64| assert!((param(&m, n).scalar() - v).abs() <= 1e-12 * v.abs(), "{n}: {:?}", param(&m, n));
+    let m = ok(&with(
+        "param a = 45 deg; param b = 9.81 m/s^2; param c = 10 cm^2; param d = 5 N*s/m; param e = 4 ms; param f = 1.0 MPa; param g = 28 mm; param h = 2 Nm;",
+    ));
+    let close = |n: &str, v: f64| {
+        assert!(
+            (param(&m, n).scalar() - v).abs() <= 1e-12 * v.abs(),
+            "{n}: {:?}",
+            param(&m, n)
+        )
+    };
     close("a", std::f64::consts::FRAC_PI_4);
     close("b", 9.81);
     close("c", 1e-3);
@@ -118,10 +156,20 @@ fn operators_are_typed_by_shape_and_dimension() {
     assert_eq!(ty("u"), Ty::vec3(Dim::NONE));
     assert_eq!(ty("q"), Ty::scalar(Dim::AREA));
     assert_eq!(ty("rows"), Ty::mat3(Dim::NONE));
-    let Value::Vec3(w) = param(&m, "w") else { panic!() };
+    let Value::Vec3(w) = param(&m, "w") else {
+        panic!()
+    };
     assert!((w[0] + 2.0).abs() < 1e-12 && (w[1] - 1.0).abs() < 1e-12);
-    assert!(matches!(m.exprs.get(m.params[m.find_param("q").unwrap().index()].expr), Ex::PowI(_, 2)));
-    assert!(matches!(m.exprs.get(m.params[m.find_param("k").unwrap().index()].expr), Ex::Bin(BinOp::Pow, _, _)));
+    assert!(matches!(
+        m.exprs
+            .get(m.params[m.find_param("q").unwrap().index()].expr),
+        Ex::PowI(_, 2)
+    ));
+    assert!(matches!(
+        m.exprs
+            .get(m.params[m.find_param("k").unwrap().index()].expr),
+        Ex::Bin(BinOp::Pow, _, _)
+    ));
     assert_eq!(param(&m, "z").scalar(), 1.0);
 }
 
@@ -130,7 +178,10 @@ fn typing_mistakes_are_reported() {
     let e = errs(&with("param a = 1 m + 1 s;"));
     assert!(e.contains("expected length, found time"), "{e}");
     let e = errs(&with("param a = [1, 2, 3] * [1, 2, 3];"));
-    assert!(e.contains("cannot multiply a 3-vector by a 3-vector") && e.contains("dot(a, b)"), "{e}");
+    assert!(
+        e.contains("cannot multiply a 3-vector by a 3-vector") && e.contains("dot(a, b)"),
+        "{e}"
+    );
     let e = errs(&with("param a = (2 m) ^ 0.5;"));
     assert!(e.contains("expected an integer literal"), "{e}");
     let e = errs(&with("param a = sin(1 m);"));
@@ -142,7 +193,10 @@ fn typing_mistakes_are_reported() {
     let e = errs(&with("param a = [1 m, 0, 2 m];"));
     assert!(e.contains("did you mean `0 m`?"), "{e}");
     let e = errs(&with("param a = theta * 2;"));
-    assert!(e.contains("a parameter cannot depend on the coordinate `theta`"), "{e}");
+    assert!(
+        e.contains("a parameter cannot depend on the coordinate `theta`"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -164,10 +218,15 @@ fn shorthands_expand() {
     assert_eq!(m.joints[0].motions.len(), 2);
     assert_eq!(axis(0, 0), [0.0, 0.0, 1.0]);
     assert_eq!(axis(0, 1), [-1.0, 0.0, 0.0]);
-    let CoordKind::Free { initial } = m.coords[0].kind else { panic!() };
+    let CoordKind::Free { initial } = m.coords[0].kind else {
+        panic!()
+    };
     assert!((value_of(&m, initial).scalar() - 5f64.to_radians()).abs() < 1e-15);
     // spherical: z, then x, then y.
-    assert_eq!([axis(1, 0), axis(1, 1), axis(1, 2)], [[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]);
+    assert_eq!(
+        [axis(1, 0), axis(1, 1), axis(1, 2)],
+        [[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]
+    );
     assert!(m.joints[2].motions.is_empty());
     assert_eq!(m.joints[3].motions[0].kind, MotionKind::Translate);
     assert_eq!(m.coord(m.find_coord("slide").unwrap()).dim, Dim::LENGTH);
@@ -184,7 +243,11 @@ fn joint_order_puts_parents_first() {
       body b1 { mass 1 kg; inertia diag(0, 0, 0) kg*m^2; }
       body b2 { mass 1 kg; inertia diag(0, 0, 0) kg*m^2; }
     }");
-    let names: Vec<&str> = m.joint_order.iter().map(|j| m.joint(*j).name.as_str()).collect();
+    let names: Vec<&str> = m
+        .joint_order
+        .iter()
+        .map(|j| m.joint(*j).name.as_str())
+        .collect();
     assert_eq!(names, ["c1", "c2", "c3"]);
     for (i, b) in m.bodies.iter().enumerate() {
         assert_eq!(m.joint(b.joint).child, BodyId(i as u32));
@@ -193,9 +256,13 @@ fn joint_order_puts_parents_first() {
 
 #[test]
 fn topology_mistakes() {
-    let e = errs("model m { body a { mass 1 kg; inertia diag(0,0,0) kg*m^2; } joint j: a -> a = weld; }");
+    let e = errs(
+        "model m { body a { mass 1 kg; inertia diag(0,0,0) kg*m^2; } joint j: a -> a = weld; }",
+    );
     assert!(e.contains("places `a` relative to itself"), "{e}");
-    let e = errs("model m { body a { mass 1 kg; inertia diag(0,0,0) kg*m^2; } joint j: a -> ground = weld; }");
+    let e = errs(
+        "model m { body a { mass 1 kg; inertia diag(0,0,0) kg*m^2; } joint j: a -> ground = weld; }",
+    );
     assert!(e.contains("`ground` cannot be the child of a joint"), "{e}");
 }
 
@@ -214,8 +281,14 @@ fn rigs_cover_their_joint() {
     assert!((value_of(&m, r.dislocation.unwrap()).scalar() - 3e-3).abs() < 1e-15);
     assert_eq!(r.limits[0].0, "max_force");
     let e = errs(&hip.replace("RIG", "rig r on hip { position flex; force z1, z2, flex; }"));
-    assert!(e.contains("found the free coordinate `flex`") && e.contains("does not cover `add`"), "{e}");
-    let e = errs(&hip.replace("RIG", "rig r on hip { position flex, add, add; force z1, z2; }"));
+    assert!(
+        e.contains("found the free coordinate `flex`") && e.contains("does not cover `add`"),
+        "{e}"
+    );
+    let e = errs(&hip.replace(
+        "RIG",
+        "rig r on hip { position flex, add, add; force z1, z2; }",
+    ));
     assert!(e.contains("lists `add` twice"), "{e}");
     let e = errs(&hip.replace("RIG", "rig r on hip { positon flex, add; force z1, z2; }"));
     assert!(e.contains("did you mean `position`?"), "{e}");
@@ -234,10 +307,19 @@ fn loops_hold_directions() {
     assert_eq!(a.holds[0].kind, MotionKind::Translate);
     assert!(a.holds[1..].iter().all(|h| h.kind == MotionKind::Rotate));
     let axes: Vec<Value> = a.holds.iter().map(|h| value_of(&m, h.axis)).collect();
-    assert_eq!(axes, [Value::Vec3([0.0, 0.0, 1.0]), Value::Vec3([1.0, 0.0, 0.0]), Value::Vec3([0.0, 1.0, 0.0])]);
+    assert_eq!(
+        axes,
+        [
+            Value::Vec3([0.0, 0.0, 1.0]),
+            Value::Vec3([1.0, 0.0, 0.0]),
+            Value::Vec3([0.0, 1.0, 0.0])
+        ]
+    );
     assert!(a.holds.iter().all(|h| h.target.is_none()));
     assert!((value_of(&m, m.loops[1].holds[0].target.unwrap()).scalar() - 0.9).abs() < 1e-15);
-    let e = errs("model m { body p { mass 1 kg; inertia diag(0,0,0) kg*m^2; } joint j: ground -> p = revolute(z, q); loop l: ground -> p = plnar(z); }");
+    let e = errs(
+        "model m { body p { mass 1 kg; inertia diag(0,0,0) kg*m^2; } joint j: ground -> p = revolute(z, q); loop l: ground -> p = plnar(z); }",
+    );
     assert!(e.contains("did you mean `planar`?"), "{e}");
 }
 
@@ -253,10 +335,20 @@ fn laws_bind_inputs_by_name() {
     let l = &m.ligaments[0].law;
     assert_eq!(l.inputs, [LawInput::Strain, LawInput::LengthRate]);
     assert_eq!(l.args.len(), 3);
-    assert!((value_of(&m, l.args[1]).scalar() - 0.03).abs() < 1e-15, "spread comes second, as declared");
+    assert!(
+        (value_of(&m, l.args[1]).scalar() - 0.03).abs() < 1e-15,
+        "spread comes second, as declared"
+    );
     assert!(matches!(m.ligaments[0].slack, SlackSpec::Length(_)));
     let s = &m.ligaments[1].law;
-    assert_eq!(s.inputs, [LawInput::Length, LawInput::LengthRate, LawInput::SlackLength]);
+    assert_eq!(
+        s.inputs,
+        [
+            LawInput::Length,
+            LawInput::LengthRate,
+            LawInput::SlackLength
+        ]
+    );
     assert!((value_of(&m, s.args[0]).scalar() - 1e6).abs() < 1e-6);
     let e = errs("import \"stdlib/ligaments.hil\";
     model m {
@@ -264,15 +356,22 @@ fn laws_bind_inputs_by_name() {
       joint j: ground -> f = revolute(z, q);
       ligament l { path ground [0, 0, 0] m, f [0, -0.3, 0] m; slack_length 30 mm; law blankevoort(stiffness = 9000 N); }
     }");
-    assert!(e.contains("missing the arguments `spread`, `damping`"), "{e}");
+    assert!(
+        e.contains("missing the arguments `spread`, `damping`"),
+        "{e}"
+    );
 }
 
 #[test]
 fn overrides_replace_parameter_values() {
     let text = "model m { param ccd = 130 deg; param half = ccd / 2; body b { mass 1 kg; inertia diag(0,0,0) kg*m^2; } joint j: ground -> b = revolute(z, q = half); }";
-    let opts = CheckOptions { overrides: vec![("ccd".into(), "50deg".into())] };
+    let opts = CheckOptions {
+        overrides: vec![("ccd".into(), "50deg".into())],
+    };
     let (sm, out) = check_text("t.hil", text, &opts);
-    let m = out.model.unwrap_or_else(|| panic!("{}", render_all(&out.diagnostics, &sm)));
+    let m = out
+        .model
+        .unwrap_or_else(|| panic!("{}", render_all(&out.diagnostics, &sm)));
     let p = &m.params[m.find_param("ccd").unwrap().index()];
     assert!(p.overridden);
     assert!((p.value.scalar() - 50f64.to_radians()).abs() < 1e-15);
@@ -283,20 +382,34 @@ fn overrides_replace_parameter_values() {
         ("ccd", "50 +", "expected an expression"),
         ("ccd", "q", "cannot depend on the coordinate `q`"),
     ] {
-        let opts = CheckOptions { overrides: vec![(name.into(), value.into())] };
+        let opts = CheckOptions {
+            overrides: vec![(name.into(), value.into())],
+        };
         let (sm, out) = check_text("t.hil", text, &opts);
         let e = render_all(&out.diagnostics, &sm);
-        assert!(out.model.is_none() && e.contains(needle), "{name}={value}:\n{e}");
+        assert!(
+            out.model.is_none() && e.contains(needle),
+            "{name}={value}:\n{e}"
+        );
     }
 }
 
 #[test]
 fn inertia_entries_are_placed_as_written() {
-    let m = ok("model m { body b { mass 1 kg; inertia [2, 2, 3, 0.1, 0.2, 0.3] kg*m^2; } joint j: ground -> b = weld; }");
-    assert_eq!(value_of(&m, m.bodies[0].inertia), Value::Mat3([2.0, 0.1, 0.2, 0.1, 2.0, 0.3, 0.2, 0.3, 3.0]));
-    let e = errs("model m { body b { mass 1 kg; inertia [1, -2, 3, 0, 0, 0] kg*m^2; } joint j: ground -> b = weld; }");
+    let m = ok(
+        "model m { body b { mass 1 kg; inertia [2, 2, 3, 0.1, 0.2, 0.3] kg*m^2; } joint j: ground -> b = weld; }",
+    );
+    assert_eq!(
+        value_of(&m, m.bodies[0].inertia),
+        Value::Mat3([2.0, 0.1, 0.2, 0.1, 2.0, 0.3, 0.2, 0.3, 3.0])
+    );
+    let e = errs(
+        "model m { body b { mass 1 kg; inertia [1, -2, 3, 0, 0, 0] kg*m^2; } joint j: ground -> b = weld; }",
+    );
     assert!(e.contains("is negative"), "{e}");
-    let e = errs("model m { body b { mass 1 kg; inertia [1, 1, 1] kg*m^2; } joint j: ground -> b = weld; }");
+    let e = errs(
+        "model m { body b { mass 1 kg; inertia [1, 1, 1] kg*m^2; } joint j: ground -> b = weld; }",
+    );
     assert!(e.contains("expected a 3×3 matrix of inertia"), "{e}");
 }
 
@@ -314,7 +427,10 @@ fn coordinates_are_numbered_per_kind_and_typed() {
       output o = f1 + f2;
     }");
     let c = |n: &str| m.coord(m.find_coord(n).unwrap()).clone();
-    assert_eq!((c("z1").index, c("f1").index, c("f2").index, c("d").index), (0, 0, 1, 0));
+    assert_eq!(
+        (c("z1").index, c("f1").index, c("f2").index, c("d").index),
+        (0, 0, 1, 0)
+    );
     assert_eq!(c("d").dim, Dim::LENGTH);
     assert_eq!(c("z1").dim, Dim::LENGTH);
     assert!(matches!(m.joints[0].motions[2].amount, Amount::By(_)));
@@ -330,13 +446,21 @@ fn tables_are_read_through_the_loader() {
     }";
     let mut sm = SourceMap::new();
     let root = sm.add("models/m.hil", text);
-    let mut files = MemFiles(vec![("models/data/t.csv".into(), "flex,y\n0,0\n90,10\n".into())]);
+    let mut files = MemFiles(vec![(
+        "models/data/t.csv".into(),
+        "flex,y\n0,0\n90,10\n".into(),
+    )]);
     let out = check(&mut sm, root, &mut files, &CheckOptions::default());
-    let m = out.model.unwrap_or_else(|| panic!("{}", render_all(&out.diagnostics, &sm)));
+    let m = out
+        .model
+        .unwrap_or_else(|| panic!("{}", render_all(&out.diagnostics, &sm)));
     assert_eq!(m.tables[0].columns[1].values, vec![0.0, 0.01]);
     let mut sm = SourceMap::new();
     let root = sm.add("models/m.hil", text);
-    let mut files = MemFiles(vec![("models/data/t.csv".into(), "flex,y\n0,0\n0,10\n".into())]);
+    let mut files = MemFiles(vec![(
+        "models/data/t.csv".into(),
+        "flex,y\n0,0\n0,10\n".into(),
+    )]);
     let out = check(&mut sm, root, &mut files, &CheckOptions::default());
     assert!(render_all(&out.diagnostics, &sm).contains("line 3: expected `flex` to increase"));
 }
@@ -352,11 +476,17 @@ fn motions_resolve_paths_and_scales() {
     let mut sm = SourceMap::new();
     let root = sm.add("models/m.hil", text);
     let out = check(&mut sm, root, &mut NoFiles, &CheckOptions::default());
-    let m = out.model.unwrap_or_else(|| panic!("{}", render_all(&out.diagnostics, &sm)));
+    let m = out
+        .model
+        .unwrap_or_else(|| panic!("{}", render_all(&out.diagnostics, &sm)));
     assert_eq!(m.motions[0].resolved_path, "data/bend.mot");
     assert!((m.motions[0].maps[0].scale + 1f64.to_radians()).abs() < 1e-15);
     assert!((m.motions[0].maps[1].scale - 1e-3).abs() < 1e-18);
-    assert_eq!(m.scenarios[0].integrator, Integrator::Euler, "explicit Euler is the default");
+    assert_eq!(
+        m.scenarios[0].integrator,
+        Integrator::Euler,
+        "explicit Euler is the default"
+    );
 }
 
 #[test]
@@ -383,7 +513,10 @@ fn a_chain_of_two_thousand_parameters() {
 fn a_chain_of_five_hundred_calls() {
     let mut fns = String::from("fn f0(x: length) -> length { x }\n");
     for i in 1..500 {
-        fns.push_str(&format!("fn f{i}(x: length) -> length {{ f{}(x) + 1 m }}\n", i - 1));
+        fns.push_str(&format!(
+            "fn f{i}(x: length) -> length {{ f{}(x) + 1 m }}\n",
+            i - 1
+        ));
     }
     let m = ok(&with(&format!("{fns} param deep = f499(0 m);")));
     assert_eq!(param(&m, "deep").scalar(), 499.0);
@@ -393,7 +526,11 @@ fn a_chain_of_five_hundred_calls() {
 fn right_nested_chains_are_bounded() {
     let pow = vec!["1"; 1000].join(" ^ ");
     let (_, out) = run(&with(&format!("param p = {pow};")));
-    assert!(out.diagnostics.iter().all(|d| d.code == codes::TOO_DEEP), "{:?}", out.diagnostics);
+    assert!(
+        out.diagnostics.iter().all(|d| d.code == codes::TOO_DEEP),
+        "{:?}",
+        out.diagnostics
+    );
     let neg = format!("param n = {}1;", "- ".repeat(1000));
     let _ = run(&with(&neg));
 }
@@ -401,8 +538,13 @@ fn right_nested_chains_are_bounded() {
 #[test]
 fn cycles_between_functions_and_parameters() {
     let e = errs(&with("fn f(x: length) -> length { f(x) }"));
-    assert!(e.contains("`f` depends on itself") && e.contains("functions cannot call themselves"), "{e}");
-    let e = errs(&with("param a = g(1 m); fn g(x: length) -> length { x + a }"));
+    assert!(
+        e.contains("`f` depends on itself") && e.contains("functions cannot call themselves"),
+        "{e}"
+    );
+    let e = errs(&with(
+        "param a = g(1 m); fn g(x: length) -> length { x + a }",
+    ));
     assert!(e.contains("`a` and `g` depend on each other"), "{e}");
 }
 
@@ -410,7 +552,10 @@ fn cycles_between_functions_and_parameters() {
 fn imports_are_loaded_once_and_libraries_hold_no_model() {
     let mut sm = SourceMap::new();
     let root = sm.add("m/main.hil", "import \"lib.hil\"; import \"./lib.hil\"; import \"stdlib/implant.hil\";\nmodel m { body b { mass lib_mass; inertia diag(0,0,0) kg*m^2; } joint j: ground -> b = weld; output c = cup_axis(45 deg, 15 deg); }");
-    let mut files = MemFiles(vec![("m/lib.hil".into(), "import \"main.hil\"; import \"lib.hil\";\nparam lib_mass = 2 kg;".into())]);
+    let mut files = MemFiles(vec![(
+        "m/lib.hil".into(),
+        "import \"main.hil\"; import \"lib.hil\";\nparam lib_mass = 2 kg;".into(),
+    )]);
     let out = check(&mut sm, root, &mut files, &CheckOptions::default());
     assert!(out.model.is_some(), "{}", render_all(&out.diagnostics, &sm));
     assert_eq!(sm.len(), 3);
@@ -418,8 +563,11 @@ fn imports_are_loaded_once_and_libraries_hold_no_model() {
     let root = sm.add("main.hil", "import \"lib.hil\"; model m { }");
     let mut files = MemFiles(vec![("lib.hil".into(), "model other { }".into())]);
     let out = check(&mut sm, root, &mut files, &CheckOptions::default());
-    assert!(out.diagnostics.iter().any(|d| d.code == codes::NOT_IN_LIBRARY));
+    assert!(
+        out.diagnostics
+            .iter()
+            .any(|d| d.code == codes::NOT_IN_LIBRARY)
+    );
     let (_, out) = run("param a = 1;");
     assert!(out.diagnostics.iter().any(|d| d.code == codes::MODEL_COUNT));
 }
-

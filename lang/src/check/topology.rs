@@ -27,7 +27,11 @@ pub(crate) fn fmt_num(x: f64) -> String {
     }
     let decimals = (5.0 - mag).max(0.0) as usize;
     let s = format!("{x:.decimals$}");
-    if s.contains('.') { s.trim_end_matches('0').trim_end_matches('.').to_string() } else { s }
+    if s.contains('.') {
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        s
+    }
 }
 
 impl<'a> Checker<'a> {
@@ -40,7 +44,9 @@ impl<'a> Checker<'a> {
                 continue;
             }
             let Some(child) = slot.child else { continue };
-            let Some(entry) = placed_by.get_mut(child.index()) else { continue };
+            let Some(entry) = placed_by.get_mut(child.index()) else {
+                continue;
+            };
             match *entry {
                 None => *entry = Some(JointId(j as u32)),
                 Some(first) => {
@@ -58,17 +64,30 @@ impl<'a> Checker<'a> {
         // A joint that did not parse, or names an unknown child, may be the
         // one meant to place a body: then "not placed" would be a cascade.
         let model_file = self.model_def.map(|m| m.span.file);
-        let unsure = self.joints.iter().any(|j| j.child.is_none() && j.def.child.name != "ground")
-            || self.diags.iter().any(|d| d.code == codes::SYNTAX && Some(d.span.file) == model_file);
+        let unsure = self
+            .joints
+            .iter()
+            .any(|j| j.child.is_none() && j.def.child.name != "ground")
+            || self
+                .diags
+                .iter()
+                .any(|d| d.code == codes::SYNTAX && Some(d.span.file) == model_file);
         for (b, slot) in self.bodies.iter().enumerate() {
             if unsure || slot.duplicate || placed_by[b].is_some() {
                 continue;
             }
             let name = &slot.def.name;
             self.diags.push(
-                Diagnostic::error(codes::TOPOLOGY, name.span, format!("body `{}` is not placed by any joint", name.name))
-                    .label("no joint has it as child")
-                    .hint(format!("add a joint, e.g. `joint {}_joint: ground -> {} = weld;`", name.name, name.name)),
+                Diagnostic::error(
+                    codes::TOPOLOGY,
+                    name.span,
+                    format!("body `{}` is not placed by any joint", name.name),
+                )
+                .label("no joint has it as child")
+                .hint(format!(
+                    "add a joint, e.g. `joint {}_joint: ground -> {} = weld;`",
+                    name.name, name.name
+                )),
             );
         }
         // Breadth-first from ground: joints whose parent is already placed.
@@ -91,7 +110,9 @@ impl<'a> Checker<'a> {
         let mut reached = vec![false; nb];
         while let Some(j) = queue.pop_front() {
             order.push(j);
-            let Some(child) = self.joints[j.index()].child else { continue };
+            let Some(child) = self.joints[j.index()].child else {
+                continue;
+            };
             if reached[child.index()] {
                 continue;
             }
@@ -114,7 +135,8 @@ impl<'a> Checker<'a> {
                 }
                 if state[b] == 1 {
                     let pos = walk.iter().position(|x| *x == b).unwrap_or(0);
-                    let cycle: Vec<JointId> = walk[pos..].iter().filter_map(|x| placed_by[*x]).collect();
+                    let cycle: Vec<JointId> =
+                        walk[pos..].iter().filter_map(|x| placed_by[*x]).collect();
                     self.report_cycle_joints(&cycle);
                     break;
                 }
@@ -137,20 +159,39 @@ impl<'a> Checker<'a> {
         let Some(first) = cycle.first() else { return };
         // Report from the joint written first, and list the others in order.
         let mut cycle: Vec<JointId> = cycle.to_vec();
-        let start = cycle.iter().enumerate().min_by_key(|(_, j)| self.joints[j.index()].def.span.lo).map_or(0, |(i, _)| i);
+        let start = cycle
+            .iter()
+            .enumerate()
+            .min_by_key(|(_, j)| self.joints[j.index()].def.span.lo)
+            .map_or(0, |(i, _)| i);
         cycle.rotate_left(start);
         let _ = first;
-        let names: Vec<String> = cycle.iter().map(|j| format!("`{}`", self.joints[j.index()].def.name.name)).collect();
+        let names: Vec<String> = cycle
+            .iter()
+            .map(|j| format!("`{}`", self.joints[j.index()].def.name.name))
+            .collect();
         let head = self.joints[cycle[0].index()].def;
         let message = if cycle.len() == 1 {
-            format!("joint {} places `{}` relative to itself", names[0], head.child.name)
+            format!(
+                "joint {} places `{}` relative to itself",
+                names[0], head.child.name
+            )
         } else {
-            format!("joints {} form a cycle, so their bodies are not reached from `ground`", names.join(", "))
+            format!(
+                "joints {} form a cycle, so their bodies are not reached from `ground`",
+                names.join(", ")
+            )
         };
-        let mut d = Diagnostic::error(codes::TOPOLOGY, head.name.span, message).label(format!("places `{}` from `{}`", head.child.name, head.parent.name));
+        let mut d = Diagnostic::error(codes::TOPOLOGY, head.name.span, message).label(format!(
+            "places `{}` from `{}`",
+            head.child.name, head.parent.name
+        ));
         for j in cycle.iter().skip(1) {
             let def = self.joints[j.index()].def;
-            d = d.note(def.name.span, format!("places `{}` from `{}`", def.child.name, def.parent.name));
+            d = d.note(
+                def.name.span,
+                format!("places `{}` from `{}`", def.child.name, def.parent.name),
+            );
         }
         d = d.hint("every body needs a chain of joints from `ground`; close a kinematic loop with `loop` instead of a joint");
         self.error(d);
@@ -166,7 +207,9 @@ impl<'a> Checker<'a> {
     pub(super) fn physical(&mut self) {
         let values = self.param_values();
         for (id, check) in std::mem::take(&mut self.deferred) {
-            let Some(v) = self.eval_at(id, &values) else { continue };
+            let Some(v) = self.eval_at(id, &values) else {
+                continue;
+            };
             let span = self.exprs.span(id);
             match check {
                 Deferred::Mass(b) => {
@@ -186,9 +229,20 @@ impl<'a> Checker<'a> {
                     let n = (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
                     if !(n > 0.0 && n.is_finite()) {
                         self.error(
-                            Diagnostic::error(codes::ZERO_AXIS, span, format!("expected a non-zero axis, found [{}, {}, {}]", fmt_num(a[0]), fmt_num(a[1]), fmt_num(a[2])))
-                                .label("zero axis")
-                                .hint("an axis gives a direction; write e.g. `[0, 0, 1]` or the name `z`"),
+                            Diagnostic::error(
+                                codes::ZERO_AXIS,
+                                span,
+                                format!(
+                                    "expected a non-zero axis, found [{}, {}, {}]",
+                                    fmt_num(a[0]),
+                                    fmt_num(a[1]),
+                                    fmt_num(a[2])
+                                ),
+                            )
+                            .label("zero axis")
+                            .hint(
+                                "an axis gives a direction; write e.g. `[0, 0, 1]` or the name `z`",
+                            ),
                         );
                     }
                 }
@@ -196,15 +250,26 @@ impl<'a> Checker<'a> {
                     let x = v.scalar();
                     if !(x > 0.0 && x.is_finite()) {
                         self.error(
-                            Diagnostic::error(codes::RANGE, span, format!("{what} must be positive, found {} {}", fmt_num(x), dim.si_unit()))
-                                .label("not positive"),
+                            Diagnostic::error(
+                                codes::RANGE,
+                                span,
+                                format!(
+                                    "{what} must be positive, found {} {}",
+                                    fmt_num(x),
+                                    dim.si_unit()
+                                ),
+                            )
+                            .label("not positive"),
                         );
                     }
                 }
             }
         }
         for (step, cycle, span, _) in std::mem::take(&mut self.step_cycle) {
-            let (Some(s), Some(c)) = (self.eval_at(step, &values), self.eval_at(cycle, &values)) else { continue };
+            let (Some(s), Some(c)) = (self.eval_at(step, &values), self.eval_at(cycle, &values))
+            else {
+                continue;
+            };
             let (s, c) = (s.scalar(), c.scalar());
             if !(s > 0.0 && c > 0.0) {
                 continue;
@@ -215,9 +280,20 @@ impl<'a> Checker<'a> {
                 let ms = |x: f64| format!("{} ms", fmt_num(x * 1e3));
                 let suggestion = (n.max(1.0)) * s;
                 self.error(
-                    Diagnostic::error(codes::SCENARIO, span, format!("expected a whole multiple of the model step {}, found a cycle of {}", ms(s), ms(c)))
-                        .label(format!("{} steps per cycle", fmt_num(ratio)))
-                        .hint(format!("the robot is updated every k-th model step; try `cycle {};`", ms(suggestion))),
+                    Diagnostic::error(
+                        codes::SCENARIO,
+                        span,
+                        format!(
+                            "expected a whole multiple of the model step {}, found a cycle of {}",
+                            ms(s),
+                            ms(c)
+                        ),
+                    )
+                    .label(format!("{} steps per cycle", fmt_num(ratio)))
+                    .hint(format!(
+                        "the robot is updated every k-th model step; try `cycle {};`",
+                        ms(suggestion)
+                    )),
                 );
             }
         }
@@ -225,9 +301,14 @@ impl<'a> Checker<'a> {
             // Every sentinel stands for a reported error; reaching here means
             // a check failed silently, which must not produce a model.
             self.error(
-                Diagnostic::error(codes::STATEMENT, self.model_def.map_or(crate::source::Span::default(), |m| m.name.span), "internal error: part of the model failed to check without a diagnostic")
-                    .label("in this model")
-                    .hint("please report this model; it is a bug in the checker"),
+                Diagnostic::error(
+                    codes::STATEMENT,
+                    self.model_def
+                        .map_or(crate::source::Span::default(), |m| m.name.span),
+                    "internal error: part of the model failed to check without a diagnostic",
+                )
+                .label("in this model")
+                .hint("please report this model; it is a bug in the checker"),
             );
         }
     }
@@ -236,17 +317,30 @@ impl<'a> Checker<'a> {
         let Value::Mat3(m) = v else { return };
         let name = self.bodies[b.index()].def.name.name.clone();
         if !m.iter().all(|x| x.is_finite()) {
-            self.error(Diagnostic::error(codes::INERTIA, span, format!("the inertia of `{name}` is not finite")).label("infinite or NaN entries"));
+            self.error(
+                Diagnostic::error(
+                    codes::INERTIA,
+                    span,
+                    format!("the inertia of `{name}` is not finite"),
+                )
+                .label("infinite or NaN entries"),
+            );
             return;
         }
         let scale = m.iter().fold(0.0f64, |a, x| a.max(x.abs()));
         let tol = 1e-9 * scale;
-        let asym = [(0, 1), (0, 2), (1, 2)].iter().any(|(i, j)| (m[3 * i + j] - m[3 * j + i]).abs() > tol);
+        let asym = [(0, 1), (0, 2), (1, 2)]
+            .iter()
+            .any(|(i, j)| (m[3 * i + j] - m[3 * j + i]).abs() > tol);
         if asym {
             self.error(
-                Diagnostic::error(codes::INERTIA, span, format!("the inertia of `{name}` is not symmetric"))
-                    .label("an inertia matrix equals its transpose")
-                    .hint("give the six entries `[Ixx, Iyy, Izz, Ixy, Ixz, Iyz] kg*m^2`"),
+                Diagnostic::error(
+                    codes::INERTIA,
+                    span,
+                    format!("the inertia of `{name}` is not symmetric"),
+                )
+                .label("an inertia matrix equals its transpose")
+                .hint("give the six entries `[Ixx, Iyy, Izz, Ixy, Ixz, Iyz] kg*m^2`"),
             );
             return;
         }

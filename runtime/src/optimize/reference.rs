@@ -157,7 +157,9 @@ impl ClarabelReference {
                 }
             }
             let lu = normal.clone().lu();
-            let Some(mut y) = lu.solve(&rhs) else { continue };
+            let Some(mut y) = lu.solve(&rhs) else {
+                continue;
+            };
             // Iterative refinement: the reserve problem's system is as
             // ill-conditioned as its weight is large.
             for _ in 0..3 {
@@ -182,7 +184,13 @@ impl ClarabelReference {
                     (rj / (2.0 * o[j]), 0.0)
                 };
                 let slack = 1e-10 * (1.0 + rj.abs());
-                let sign_ok = if lower[j] { zj <= slack } else if upper[j] { zj >= -slack } else { true };
+                let sign_ok = if lower[j] {
+                    zj <= slack
+                } else if upper[j] {
+                    zj >= -slack
+                } else {
+                    true
+                };
                 ok &= (0.0..=1.0).contains(&aj) && sign_ok;
                 candidate.activations[j] = aj;
                 candidate.bound_multipliers[j] = zj;

@@ -236,7 +236,9 @@ impl RecordSink {
     #[inline]
     pub fn try_push_parts(&mut self, topic: TopicId, time_ns: u64, parts: &[&[f64]]) -> bool {
         let len: usize = parts.iter().map(|p| p.len()).sum();
-        if self.width(topic) == Some(len) && (self.producer.slots() < HEADER_WORDS + len || self.backlogged()) {
+        if self.width(topic) == Some(len)
+            && (self.producer.slots() < HEADER_WORDS + len || self.backlogged())
+        {
             return false;
         }
         self.push_parts(topic, time_ns, parts)
@@ -273,7 +275,10 @@ impl RecordSink {
         if self.width(topic) != Some(parts.iter().map(|p| p.len()).sum()) {
             return false; // rejected and counted by `push_parts`
         }
-        self.wait_for_room(|s| s.try_push_parts(topic, time_ns, parts), |s| s.push_parts(topic, time_ns, parts))
+        self.wait_for_room(
+            |s| s.try_push_parts(topic, time_ns, parts),
+            |s| s.push_parts(topic, time_ns, parts),
+        )
     }
 
     /// Queues an event like [`Self::push_event`], waiting as
@@ -282,13 +287,20 @@ impl RecordSink {
         if self.try_push_event(time_ns, code, text) {
             return true;
         }
-        self.wait_for_room(|s| s.try_push_event(time_ns, code, text), |s| s.push_event(time_ns, code, text))
+        self.wait_for_room(
+            |s| s.try_push_event(time_ns, code, text),
+            |s| s.push_event(time_ns, code, text),
+        )
     }
 
     /// Retries `attempt` until it queues the record, waiting between tries;
     /// once the writer is gone, `last` pushes (or drops and counts) it.
     /// The time spent is added to [`Self::waited`].
-    fn wait_for_room(&mut self, mut attempt: impl FnMut(&mut Self) -> bool, last: impl FnOnce(&mut Self) -> bool) -> bool {
+    fn wait_for_room(
+        &mut self,
+        mut attempt: impl FnMut(&mut Self) -> bool,
+        last: impl FnOnce(&mut Self) -> bool,
+    ) -> bool {
         let started = std::time::Instant::now();
         let mut rounds = 0u32;
         let queued = loop {
@@ -416,10 +428,22 @@ impl RecordSink {
 /// chunk of the ring, `a.len() + b.len() == 2 + values.len()`), as plain
 /// slice copies the compiler turns into wide moves.
 #[inline]
-fn fill(a: &mut [MaybeUninit<u64>], b: &mut [MaybeUninit<u64>], header: [u64; HEADER_WORDS], parts: &[&[f64]]) {
-    debug_assert_eq!(a.len() + b.len(), HEADER_WORDS + parts.iter().map(|p| p.len()).sum::<usize>());
+fn fill(
+    a: &mut [MaybeUninit<u64>],
+    b: &mut [MaybeUninit<u64>],
+    header: [u64; HEADER_WORDS],
+    parts: &[&[f64]],
+) {
+    debug_assert_eq!(
+        a.len() + b.len(),
+        HEADER_WORDS + parts.iter().map(|p| p.len()).sum::<usize>()
+    );
     for (k, word) in header.into_iter().enumerate() {
-        let slot = if k < a.len() { &mut a[k] } else { &mut b[k - a.len()] };
+        let slot = if k < a.len() {
+            &mut a[k]
+        } else {
+            &mut b[k - a.len()]
+        };
         slot.write(word);
     }
     // Each part fills what is left of `a`, then goes on in `b`.
@@ -431,7 +455,10 @@ fn fill(a: &mut [MaybeUninit<u64>], b: &mut [MaybeUninit<u64>], header: [u64; HE
         for (slot, v) in a[a_at..].iter_mut().zip(first) {
             slot.write(v.to_bits());
         }
-        for (slot, v) in b[(at + in_a).saturating_sub(a.len())..].iter_mut().zip(rest) {
+        for (slot, v) in b[(at + in_a).saturating_sub(a.len())..]
+            .iter_mut()
+            .zip(rest)
+        {
             slot.write(v.to_bits());
         }
         at += part.len();
@@ -525,7 +552,14 @@ mod tests {
     fn sink(widths: &[u16], words: usize) -> (RecordSink, Consumer<u64>) {
         let (p, c) = rtrb::RingBuffer::new(words);
         (
-            RecordSink::new(p, widths.into(), widths.len(), Box::default(), u64::MAX, Arc::default()),
+            RecordSink::new(
+                p,
+                widths.into(),
+                widths.len(),
+                Box::default(),
+                u64::MAX,
+                Arc::default(),
+            ),
             c,
         )
     }
@@ -618,7 +652,10 @@ mod tests {
     fn fill_writes_a_record_of_parts_split_at_any_point() {
         use std::mem::MaybeUninit;
         let values = [1.5, -0.0, f64::NAN, 7.0, 2.5, -3.0];
-        let want: Vec<u64> = [3, 99].into_iter().chain(values.iter().map(|v| v.to_bits())).collect();
+        let want: Vec<u64> = [3, 99]
+            .into_iter()
+            .chain(values.iter().map(|v| v.to_bits()))
+            .collect();
         let cuts: [&[&[f64]]; 4] = [
             &[&values],
             &[&values[..2], &values[2..]],
@@ -631,7 +668,11 @@ mod tests {
                 let mut b = vec![MaybeUninit::new(u64::MAX); want.len() - split];
                 super::fill(&mut a, &mut b, [3, 99], parts);
                 // SAFETY: every slot was initialised above.
-                let got: Vec<u64> = a.iter().chain(&b).map(|w| unsafe { w.assume_init() }).collect();
+                let got: Vec<u64> = a
+                    .iter()
+                    .chain(&b)
+                    .map(|w| unsafe { w.assume_init() })
+                    .collect();
                 assert_eq!(got, want, "split at {split} of {parts:?}");
             }
         }
@@ -645,13 +686,26 @@ mod tests {
         let values = [1.0, 2.0, 3.0, 4.0, 5.0];
         assert!(s.push(TopicId(0), 7, &values));
         assert!(s.push_parts(TopicId(0), 7, &[&values[..2], &values[2..3], &values[3..]]));
-        assert!(!s.push_parts(TopicId(0), 7, &[&values[..2], &values[3..]]), "four of five values");
+        assert!(
+            !s.push_parts(TopicId(0), 7, &[&values[..2], &values[3..]]),
+            "four of five values"
+        );
         assert_eq!(s.rejected(), 1);
         let mut scratch = vec![0; ring_words_per_record(5)];
         let mut rows = Vec::new();
         while let Some(p) = pop(&mut c, &[5], &mut scratch) {
             match p {
-                Popped::Sample { topic, time_ns, bits } => rows.push((topic, time_ns, bits.iter().map(|&b| f64::from_bits(b)).collect::<Vec<f64>>())),
+                Popped::Sample {
+                    topic,
+                    time_ns,
+                    bits,
+                } => rows.push((
+                    topic,
+                    time_ns,
+                    bits.iter()
+                        .map(|&b| f64::from_bits(b))
+                        .collect::<Vec<f64>>(),
+                )),
                 _ => panic!("expected samples"),
             }
         }

@@ -27,8 +27,8 @@ use mcap::{WriteOptions, Writer};
 use super::queue::{self, MESSAGE_OVERHEAD, Popped, RecordSink, Shared};
 use super::schema::{self, EVENTS_KEY, MESSAGE_ENCODING, SCHEMA_ENCODING, TOPIC_INDEX_KEY};
 use super::{
-    PrivateInput, Compression, Derive, EVENT_RECORDS_DROPPED, EVENTS_TOPIC, RecordError, RecordStats, RecorderConfig,
-    Topic, TopicId,
+    Compression, Derive, EVENT_RECORDS_DROPPED, EVENTS_TOPIC, PrivateInput, RecordError,
+    RecordStats, RecorderConfig, Topic, TopicId,
 };
 
 /// Name of the metadata record holding the caller's key/value pairs.
@@ -78,7 +78,11 @@ pub fn start_deriving(
     let private: Vec<PrivateInput> = derive.as_ref().map(|d| d.inputs()).unwrap_or_default();
     if topics.len() + private.len() > usize::from(u16::MAX) {
         return Err(RecordError::invalid(
-            format!("expected at most {} topics and private inputs, found {}", u16::MAX, topics.len() + private.len()),
+            format!(
+                "expected at most {} topics and private inputs, found {}",
+                u16::MAX,
+                topics.len() + private.len()
+            ),
             None,
         ));
     }
@@ -203,7 +207,14 @@ pub fn start_deriving(
         chunk.commit_all();
     }
     let shared = Arc::new(Shared::default());
-    let sink = RecordSink::new(producer, widths.clone(), topics.len(), private_bytes.clone(), cfg.chunk_size, shared.clone());
+    let sink = RecordSink::new(
+        producer,
+        widths.clone(),
+        topics.len(),
+        private_bytes.clone(),
+        cfg.chunk_size,
+        shared.clone(),
+    );
     let state = WriterThread {
         path: path.to_path_buf(),
         writer,
@@ -373,9 +384,15 @@ impl WriterThread {
                 if nudged {
                     self.last_nudge = Some(Instant::now());
                 }
-                let paced = self.last_nudge.is_some_and(|t| t.elapsed() < Duration::from_millis(100));
+                let paced = self
+                    .last_nudge
+                    .is_some_and(|t| t.elapsed() < Duration::from_millis(100));
                 if !nudged {
-                    let wait = if paced { Duration::from_millis(20) } else { self.cfg.poll_interval };
+                    let wait = if paced {
+                        Duration::from_millis(20)
+                    } else {
+                        self.cfg.poll_interval
+                    };
                     std::thread::park_timeout(wait.max(Duration::from_micros(50)));
                 }
             }
@@ -391,7 +408,10 @@ impl WriterThread {
         drained
     }
 
-    fn drain_into(&mut self, mut derive: Option<&mut (dyn Derive + 'static)>) -> Result<u64, RecordError> {
+    fn drain_into(
+        &mut self,
+        mut derive: Option<&mut (dyn Derive + 'static)>,
+    ) -> Result<u64, RecordError> {
         let mut n = 0;
         let files = self.channels.len();
         while let Some(record) = queue::pop(&mut self.consumer, &self.widths, &mut self.scratch) {
@@ -420,7 +440,8 @@ impl WriterThread {
                         }
                         // Counted as the sink counted it, so that the
                         // flushed count keeps up with the queued.
-                        self.open_queued_bytes += self.private_bytes.get(input).copied().unwrap_or(0);
+                        self.open_queued_bytes +=
+                            self.private_bytes.get(input).copied().unwrap_or(0);
                         (None, 0, time_ns)
                     }
                 }
@@ -446,7 +467,10 @@ impl WriterThread {
                     let i = usize::from(topic.0);
                     if i >= files || values.len() != usize::from(self.widths[i]) {
                         return Err(RecordError::invalid(
-                            format!("a derived record of {} values for topic {i} fits no topic of the recording", values.len()),
+                            format!(
+                                "a derived record of {} values for topic {i} fits no topic of the recording",
+                                values.len()
+                            ),
                             None,
                         ));
                     }

@@ -38,7 +38,10 @@
 //! Everything is sized in [`Coupling::connect`]: `exchange` allocates,
 //! locks and prints nothing (besides what the rig itself does).
 
-use super::{Command, Exchange, Measurement, Rig, RigCounters, RigError, RigSetup, StopCode, command_flags, rig_status};
+use super::{
+    Command, Exchange, Measurement, Rig, RigCounters, RigError, RigSetup, StopCode, command_flags,
+    rig_status,
+};
 use crate::realtime::SHORT_SPIN;
 use std::time::{Duration, Instant};
 
@@ -108,7 +111,9 @@ impl Limits {
     /// positive and finite is an error naming the valid ones.
     pub fn set(&mut self, name: &str, value: f64) -> Result<(), RigError> {
         if !(value > 0.0 && value.is_finite()) {
-            return Err(RigError::new(format!("limit `{name}` must be positive and finite, found {value}")));
+            return Err(RigError::new(format!(
+                "limit `{name}` must be positive and finite, found {value}"
+            )));
         }
         let count = || value.round().clamp(1.0, f64::from(u32::MAX)) as u32;
         match name {
@@ -153,7 +158,14 @@ pub struct Sequence {
 
 impl Default for Sequence {
     fn default() -> Sequence {
-        Sequence { tare: 25, approach: 1.0, load: 0.5, settle_max: 250, hold: 0.2, ramp: 0.5 }
+        Sequence {
+            tare: 25,
+            approach: 1.0,
+            load: 0.5,
+            settle_max: 250,
+            hold: 0.2,
+            ramp: 0.5,
+        }
     }
 }
 
@@ -162,7 +174,14 @@ impl Sequence {
     /// (a rig that starts in the model's initial state, as the simulated
     /// rigs do in tests comparing HiL with the model alone).
     pub fn immediate() -> Sequence {
-        Sequence { tare: 0, approach: 0.0, load: 0.0, settle_max: 0, hold: 0.0, ramp: 0.0 }
+        Sequence {
+            tare: 0,
+            approach: 0.0,
+            load: 0.0,
+            settle_max: 0,
+            hold: 0.0,
+            ramp: 0.0,
+        }
     }
 }
 
@@ -219,7 +238,12 @@ pub enum RigStop {
     /// |z̄| of the translations beyond the rig's threshold, m.
     Dislocation { displacement: f64, threshold: f64 },
     /// A position or rate beyond its limit, or too many bad commands.
-    Safety { what: &'static str, channel: usize, value: f64, limit: f64 },
+    Safety {
+        what: &'static str,
+        channel: usize,
+        value: f64,
+        limit: f64,
+    },
     /// Too many late or missing measurements in a row.
     Watchdog { late: u32 },
     /// The rig is gone (stopped, unreachable, killed).
@@ -232,7 +256,9 @@ impl RigStop {
     pub fn code(&self) -> StopCode {
         match self {
             RigStop::Dislocation { .. } => StopCode::Dislocation,
-            RigStop::Safety { .. } | RigStop::Watchdog { .. } | RigStop::RigFault => StopCode::Safety,
+            RigStop::Safety { .. } | RigStop::Watchdog { .. } | RigStop::RigFault => {
+                StopCode::Safety
+            }
             RigStop::Lost => StopCode::RigLost,
         }
     }
@@ -241,16 +267,30 @@ impl RigStop {
 impl std::fmt::Display for RigStop {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
-            RigStop::Dislocation { displacement, threshold } => write!(
+            RigStop::Dislocation {
+                displacement,
+                threshold,
+            } => write!(
                 f,
                 "dislocation: |z̄| = {:.3} mm beyond the rig's {:.3} mm",
                 displacement * 1e3,
                 threshold * 1e3
             ),
-            RigStop::Safety { what, channel, value, limit } => {
-                write!(f, "safety stop: {what} on channel {channel}: {value:.6e} beyond the limit {limit:.6e}")
+            RigStop::Safety {
+                what,
+                channel,
+                value,
+                limit,
+            } => {
+                write!(
+                    f,
+                    "safety stop: {what} on channel {channel}: {value:.6e} beyond the limit {limit:.6e}"
+                )
             }
-            RigStop::Watchdog { late } => write!(f, "safety stop: watchdog, {late} late or missing measurements in a row"),
+            RigStop::Watchdog { late } => write!(
+                f,
+                "safety stop: watchdog, {late} late or missing measurements in a row"
+            ),
             RigStop::Lost => write!(f, "rig lost"),
             RigStop::RigFault => write!(f, "safety stop: the rig reports a fault"),
         }
@@ -329,16 +369,28 @@ pub struct Coupling {
 impl Coupling {
     /// Opens the session (not real-time) for a model with `f` free and `bz`
     /// measured coordinates.
-    pub fn connect(mut rig: Box<dyn Rig>, binding: RigBinding, f: usize, bz: usize) -> Result<Coupling, RigError> {
+    pub fn connect(
+        mut rig: Box<dyn Rig>,
+        binding: RigBinding,
+        f: usize,
+        bz: usize,
+    ) -> Result<Coupling, RigError> {
         let s = &binding.setup;
         if s.position.len() != binding.position.len() || s.force.len() != binding.force.len() {
-            return Err(RigError::new("the rig binding's channels and indices disagree"));
+            return Err(RigError::new(
+                "the rig binding's channels and indices disagree",
+            ));
         }
         if binding.position.iter().any(|&i| i >= f) || binding.force.iter().any(|&k| k >= bz) {
-            return Err(RigError::new("a rig channel names a coordinate the model does not have"));
+            return Err(RigError::new(
+                "a rig channel names a coordinate the model does not have",
+            ));
         }
-        if !(s.cycle > 0.0 && s.cycle.is_finite() && binding.step > 0.0 && binding.step.is_finite()) {
-            return Err(RigError::new("the rig cycle and the model step must be positive"));
+        if !(s.cycle > 0.0 && s.cycle.is_finite() && binding.step > 0.0 && binding.step.is_finite())
+        {
+            return Err(RigError::new(
+                "the rig cycle and the model step must be positive",
+            ));
         }
         rig.connect(s)?;
         let command = Command::new(s);
@@ -410,7 +462,13 @@ impl Coupling {
     pub fn fields(setup: &RigSetup) -> Vec<(String, String)> {
         let mut out = Vec::new();
         let rate = |u: &str| format!("{u}/s");
-        let force = |u: &str| if u == "m" { "N".to_string() } else { "N*m".to_string() };
+        let force = |u: &str| {
+            if u == "m" {
+                "N".to_string()
+            } else {
+                "N*m".to_string()
+            }
+        };
         for c in &setup.position {
             out.push((format!("{}_command", c.name), c.unit.clone()));
         }
@@ -429,7 +487,12 @@ impl Coupling {
         for c in &setup.position {
             out.push((format!("{}_applied", c.name), force(&c.unit)));
         }
-        for (n, u) in [("status", "1"), ("latency", "1"), ("flags", "1"), ("round_trip", "s")] {
+        for (n, u) in [
+            ("status", "1"),
+            ("latency", "1"),
+            ("flags", "1"),
+            ("round_trip", "s"),
+        ] {
             out.push((n.to_string(), u.to_string()));
         }
         out
@@ -446,11 +509,22 @@ impl Coupling {
         let (np, nf) = (self.command.positions.len(), self.command.forces.len());
         let r = &mut self.record;
         let mut at = 0;
-        for v in self.command.positions.iter().chain(&self.command.rates).chain(&self.command.forces) {
+        for v in self
+            .command
+            .positions
+            .iter()
+            .chain(&self.command.rates)
+            .chain(&self.command.forces)
+        {
             r[at] = *v;
             at += 1;
         }
-        for v in self.measurement.displacements.iter().chain(&self.measurement.torques) {
+        for v in self
+            .measurement
+            .displacements
+            .iter()
+            .chain(&self.measurement.torques)
+        {
             r[at] = *v;
             at += 1;
         }
@@ -550,8 +624,16 @@ impl Coupling {
             let b = &self.link;
             self.flags |= rose(link.bad_crc, b.bad_crc, rig_flags::DROPPED_BAD_CRC)
                 | rose(link.bad_length, b.bad_length, rig_flags::DROPPED_BAD_LENGTH)
-                | rose(link.wrong_session, b.wrong_session, rig_flags::DROPPED_WRONG_SESSION)
-                | rose(link.old_sequence, b.old_sequence, rig_flags::DROPPED_OLD_SEQUENCE)
+                | rose(
+                    link.wrong_session,
+                    b.wrong_session,
+                    rig_flags::DROPPED_WRONG_SESSION,
+                )
+                | rose(
+                    link.old_sequence,
+                    b.old_sequence,
+                    rig_flags::DROPPED_OLD_SEQUENCE,
+                )
                 | rose(link.stranger, b.stranger, rig_flags::DROPPED_STRANGER)
                 | rose(link.other, b.other, rig_flags::DROPPED_OTHER);
             self.link = link;
@@ -561,9 +643,15 @@ impl Coupling {
         match got {
             Exchange::Fresh => {
                 let m = &self.measurement;
-                if m.displacements.iter().chain(&m.torques).all(|v| v.is_finite()) {
+                if m.displacements
+                    .iter()
+                    .chain(&m.torques)
+                    .all(|v| v.is_finite())
+                {
                     self.last_fresh = true;
-                    self.last_measurement.displacements.copy_from_slice(&m.displacements);
+                    self.last_measurement
+                        .displacements
+                        .copy_from_slice(&m.displacements);
                     self.last_measurement.torques.copy_from_slice(&m.torques);
                     self.late_in_row = 0;
                     let latency = self.command.tick.saturating_sub(m.tick_echo);
@@ -574,8 +662,12 @@ impl Coupling {
                     Ok(Exchange::Fresh)
                 } else {
                     // Not used: the last good one is put back.
-                    self.measurement.displacements.copy_from_slice(&self.last_measurement.displacements);
-                    self.measurement.torques.copy_from_slice(&self.last_measurement.torques);
+                    self.measurement
+                        .displacements
+                        .copy_from_slice(&self.last_measurement.displacements);
+                    self.measurement
+                        .torques
+                        .copy_from_slice(&self.last_measurement.torques);
                     self.stats.bad_measurements += 1;
                     self.flags |= rig_flags::BAD_MEASUREMENT | rig_flags::LATE;
                     self.late_in_row += 1;
@@ -616,7 +708,10 @@ impl Coupling {
                 .sum();
             let displacement = d2.sqrt();
             if !(displacement <= threshold) {
-                return Err(RigStop::Dislocation { displacement, threshold });
+                return Err(RigStop::Dislocation {
+                    displacement,
+                    threshold,
+                });
             }
         }
         Ok(())
@@ -626,7 +721,13 @@ impl Coupling {
     /// `q`, `qd` and the force channels of the complete reaction `reaction`
     /// (b_z) go out, z̄ and τ̄f come back ([`Coupling::measured`],
     /// [`Coupling::applied`]). See the module docs.
-    pub fn exchange(&mut self, t: f64, q: &[f64], qd: &[f64], reaction: &[f64]) -> Result<(), RigStop> {
+    pub fn exchange(
+        &mut self,
+        t: f64,
+        q: &[f64],
+        qd: &[f64],
+        reaction: &[f64],
+    ) -> Result<(), RigStop> {
         self.flags = std::mem::take(&mut self.pending_flags);
         let result = self.cycle(t, q, qd, reaction);
         self.fill_record();
@@ -657,19 +758,37 @@ impl Coupling {
             self.bad_in_row += 1;
             self.flags |= rig_flags::NOT_FINITE;
             if self.bad_in_row > l.bad_stop {
-                return Err(RigStop::Safety { what: "non-finite commands", channel: 0, value: f64::NAN, limit: f64::from(l.bad_stop) });
+                return Err(RigStop::Safety {
+                    what: "non-finite commands",
+                    channel: 0,
+                    value: f64::NAN,
+                    limit: f64::from(l.bad_stop),
+                });
             }
         } else {
             self.bad_in_row = 0;
             for i in 0..self.command.positions.len() {
                 let (p, v) = (self.command.positions[i], self.command.rates[i]);
-                let (max_p, max_v) =
-                    if self.position_is_translation[i] { (l.max_translation, l.max_linear_rate) } else { (l.max_angle, l.max_angular_rate) };
+                let (max_p, max_v) = if self.position_is_translation[i] {
+                    (l.max_translation, l.max_linear_rate)
+                } else {
+                    (l.max_angle, l.max_angular_rate)
+                };
                 if p.abs() > max_p {
-                    return Err(RigStop::Safety { what: "position limit", channel: i, value: p, limit: max_p });
+                    return Err(RigStop::Safety {
+                        what: "position limit",
+                        channel: i,
+                        value: p,
+                        limit: max_p,
+                    });
                 }
                 if v.abs() > max_v {
-                    return Err(RigStop::Safety { what: "rate limit", channel: i, value: v, limit: max_v });
+                    return Err(RigStop::Safety {
+                        what: "rate limit",
+                        channel: i,
+                        value: v,
+                        limit: max_v,
+                    });
                 }
                 // The step from the last followed pose (after a hold the
                 // model may be ahead): at most the rate limit's worth.
@@ -682,8 +801,11 @@ impl Coupling {
                 }
             }
             for k in 0..self.command.forces.len() {
-                let (max_f, max_rate) =
-                    if self.is_translation[k] { (l.max_force, l.max_force_rate) } else { (l.max_torque, l.max_torque_rate) };
+                let (max_f, max_rate) = if self.is_translation[k] {
+                    (l.max_force, l.max_force_rate)
+                } else {
+                    (l.max_torque, l.max_torque_rate)
+                };
                 let mut f = self.command.forces[k];
                 if f.abs() > max_f {
                     f = f.clamp(-max_f, max_f);
@@ -718,7 +840,9 @@ impl Coupling {
         }
         let got = self.transfer()?;
         if got == Exchange::Late && self.late_in_row > self.b.limits.late_stop {
-            return Err(RigStop::Watchdog { late: self.late_in_row });
+            return Err(RigStop::Watchdog {
+                late: self.late_in_row,
+            });
         }
         if got == Exchange::Fresh {
             if self.measurement.status & rig_status::FAULT != 0 {
@@ -730,7 +854,12 @@ impl Coupling {
     }
 
     /// One sequence cycle: `positions`, `rates`, `forces` with `flags`.
-    fn sequence_cycle(&mut self, phase: Phase, flags: u32, on_cycle: &mut dyn FnMut(&Coupling, Phase)) -> Result<Exchange, RigStop> {
+    fn sequence_cycle(
+        &mut self,
+        phase: Phase,
+        flags: u32,
+        on_cycle: &mut dyn FnMut(&Coupling, Phase),
+    ) -> Result<Exchange, RigStop> {
         self.wait_for_cycle();
         self.flags = std::mem::take(&mut self.pending_flags);
         self.command.flags = flags;
@@ -743,9 +872,15 @@ impl Coupling {
         on_cycle(self, phase);
         let got = got?;
         if got == Exchange::Late && self.late_in_row > self.b.limits.late_stop {
-            return Err(RigStop::Watchdog { late: self.late_in_row });
+            return Err(RigStop::Watchdog {
+                late: self.late_in_row,
+            });
         }
-        if got == Exchange::Fresh && self.measurement.status & rig_status::FAULT != 0 && phase != Phase::Hold && phase != Phase::RampDown {
+        if got == Exchange::Fresh
+            && self.measurement.status & rig_status::FAULT != 0
+            && phase != Phase::Hold
+            && phase != Phase::RampDown
+        {
             return Err(RigStop::RigFault);
         }
         Ok(got)
@@ -760,14 +895,24 @@ impl Coupling {
     /// rate limits; late answers count towards the watchdog; the robot's
     /// last commanded state is what the stop sequence holds if start-up
     /// fails part-way.
-    pub fn start(&mut self, q0: &[f64], reaction0: &[f64], on_cycle: &mut dyn FnMut(&Coupling, Phase)) -> Result<(), RigStop> {
+    pub fn start(
+        &mut self,
+        q0: &[f64],
+        reaction0: &[f64],
+        on_cycle: &mut dyn FnMut(&Coupling, Phase),
+    ) -> Result<(), RigStop> {
         let seq = self.b.sequence.clone();
         let cycle = self.b.setup.cycle;
         let (np, nf) = (self.command.positions.len(), self.command.forces.len());
         let target: Vec<f64> = self.b.position.iter().map(|&k| q0[k]).collect();
         let force: Vec<f64> = self.b.force.iter().map(|&z| reaction0[z]).collect();
         if !target.iter().chain(&force).all(|v| v.is_finite()) {
-            return Err(RigStop::Safety { what: "non-finite initial state", channel: 0, value: f64::NAN, limit: 0.0 });
+            return Err(RigStop::Safety {
+                what: "non-finite initial state",
+                channel: 0,
+                value: f64::NAN,
+                limit: 0.0,
+            });
         }
         self.command.positions.copy_from_slice(&target);
         self.command.forces.copy_from_slice(&force);
@@ -777,12 +922,20 @@ impl Coupling {
         // π/2 · |target| / duration, the load ramp's |force| / duration.
         let mut approach = seq.approach;
         for (i, &p) in target.iter().enumerate() {
-            let max = if self.position_is_translation[i] { l.max_linear_rate } else { l.max_angular_rate };
+            let max = if self.position_is_translation[i] {
+                l.max_linear_rate
+            } else {
+                l.max_angular_rate
+            };
             approach = approach.max(std::f64::consts::FRAC_PI_2 * p.abs() / max);
         }
         let mut load = seq.load;
         for (k, &f) in force.iter().enumerate() {
-            let max = if self.is_translation[k] { l.max_force_rate } else { l.max_torque_rate };
+            let max = if self.is_translation[k] {
+                l.max_force_rate
+            } else {
+                l.max_torque_rate
+            };
             load = load.max(f.abs() / max);
         }
         let startup = seq.tare > 0 || approach > 0.0 || load > 0.0 || seq.settle_max > 0;
@@ -793,7 +946,9 @@ impl Coupling {
         let mut torque_sum = vec![0.0; np];
         let mut fresh = 0u32;
         for _ in 0..seq.tare {
-            if self.sequence_cycle(Phase::Tare, command_flags::STARTUP, on_cycle)? == Exchange::Fresh {
+            if self.sequence_cycle(Phase::Tare, command_flags::STARTUP, on_cycle)?
+                == Exchange::Fresh
+            {
                 fresh += 1;
                 for (s, t) in torque_sum.iter_mut().zip(&self.measurement.torques) {
                     *s += t;
@@ -805,14 +960,20 @@ impl Coupling {
                 *o = s / f64::from(fresh);
             }
         } else if seq.tare > 0 {
-            return Err(RigStop::Safety { what: "no measurement during the tare", channel: 0, value: 0.0, limit: f64::from(seq.tare) });
+            return Err(RigStop::Safety {
+                what: "no measurement during the tare",
+                channel: 0,
+                value: 0.0,
+                limit: f64::from(seq.tare),
+            });
         }
         // Approach: a smooth (cosine) ramp to the initial pose.
         let n = (approach / cycle).ceil() as u32;
         for k in 1..=n {
             let s = f64::from(k) / f64::from(n);
             let w = 0.5 - 0.5 * (std::f64::consts::PI * s).cos();
-            let dw = 0.5 * std::f64::consts::PI * (std::f64::consts::PI * s).sin() / (f64::from(n) * cycle);
+            let dw = 0.5 * std::f64::consts::PI * (std::f64::consts::PI * s).sin()
+                / (f64::from(n) * cycle);
             for i in 0..np {
                 self.command.positions[i] = w * target[i];
                 self.command.rates[i] = dw * target[i];
@@ -843,9 +1004,19 @@ impl Coupling {
             }
         }
         if startup {
-            match zero.or_else(|| self.last_fresh.then(|| self.measurement.displacements.clone())) {
+            match zero.or_else(|| {
+                self.last_fresh
+                    .then(|| self.measurement.displacements.clone())
+            }) {
                 Some(z) => self.z_offset.copy_from_slice(&z),
-                None => return Err(RigStop::Safety { what: "no measurement to zero the displacements on", channel: 0, value: 0.0, limit: 0.0 }),
+                None => {
+                    return Err(RigStop::Safety {
+                        what: "no measurement to zero the displacements on",
+                        channel: 0,
+                        value: 0.0,
+                        limit: 0.0,
+                    });
+                }
             }
         }
         self.good.positions.copy_from_slice(&target);
@@ -858,15 +1029,33 @@ impl Coupling {
     fn check_startup_limits(&self) -> Result<(), RigStop> {
         let l = &self.b.limits;
         for (i, &p) in self.command.positions.iter().enumerate() {
-            let max = if self.position_is_translation[i] { l.max_translation } else { l.max_angle };
+            let max = if self.position_is_translation[i] {
+                l.max_translation
+            } else {
+                l.max_angle
+            };
             if p.abs() > max {
-                return Err(RigStop::Safety { what: "initial position limit", channel: i, value: p, limit: max });
+                return Err(RigStop::Safety {
+                    what: "initial position limit",
+                    channel: i,
+                    value: p,
+                    limit: max,
+                });
             }
         }
         for (k, &f) in self.command.forces.iter().enumerate() {
-            let max = if self.is_translation[k] { l.max_force } else { l.max_torque };
+            let max = if self.is_translation[k] {
+                l.max_force
+            } else {
+                l.max_torque
+            };
             if f.abs() > max {
-                return Err(RigStop::Safety { what: "initial force limit", channel: k, value: f, limit: max });
+                return Err(RigStop::Safety {
+                    what: "initial force limit",
+                    channel: k,
+                    value: f,
+                    limit: max,
+                });
             }
         }
         Ok(())
@@ -888,7 +1077,8 @@ impl Coupling {
             self.command.positions.copy_from_slice(&held.positions);
             self.command.forces.copy_from_slice(&held.forces);
             self.command.rates.fill(0.0);
-            if self.sequence_cycle(Phase::Hold, command_flags::HOLD, on_cycle) == Err(RigStop::Lost) {
+            if self.sequence_cycle(Phase::Hold, command_flags::HOLD, on_cycle) == Err(RigStop::Lost)
+            {
                 return;
             }
             self.late_in_row = 0;
@@ -900,7 +1090,12 @@ impl Coupling {
             for (f, g) in self.command.forces.iter_mut().zip(&held.forces) {
                 *f = s * g;
             }
-            if self.sequence_cycle(Phase::RampDown, command_flags::RAMP_DOWN | command_flags::HOLD, on_cycle) == Err(RigStop::Lost) {
+            if self.sequence_cycle(
+                Phase::RampDown,
+                command_flags::RAMP_DOWN | command_flags::HOLD,
+                on_cycle,
+            ) == Err(RigStop::Lost)
+            {
                 return;
             }
             self.late_in_row = 0;
@@ -941,7 +1136,11 @@ mod tests {
             let mut log = self.0.lock().unwrap();
             let cycle = log.commands.len() as u64;
             log.commands.push(command.clone());
-            let answer = log.answers.iter().find(|(c, _)| *c == cycle).map_or(Exchange::Fresh, |a| a.1);
+            let answer = log
+                .answers
+                .iter()
+                .find(|(c, _)| *c == cycle)
+                .map_or(Exchange::Fresh, |a| a.1);
             if answer == Exchange::Fresh {
                 m.tick_echo = command.tick;
                 let d = log.displacement.as_ref().map_or(0.0, |f| f(cycle));
@@ -983,11 +1182,18 @@ mod tests {
 
     #[test]
     fn a_cycle_sends_the_last_step_and_feeds_the_measurement_back() {
-        let log = Arc::new(Mutex::new(Log { torque: -0.4, displacement: Some(Box::new(|_| 2e-5)), ..Log::default() }));
+        let log = Arc::new(Mutex::new(Log {
+            torque: -0.4,
+            displacement: Some(Box::new(|_| 2e-5)),
+            ..Log::default()
+        }));
         let mut c = coupled(Sequence::immediate(), &log);
         c.exchange(0.5, &[0.3], &[2.0], &[800.0]).expect("cycle");
         let cmd = &sent(&log)[0];
-        assert_eq!((cmd.positions[0], cmd.forces[0], cmd.time, cmd.flags), (0.3, 800.0, 0.5, 0));
+        assert_eq!(
+            (cmd.positions[0], cmd.forces[0], cmd.time, cmd.flags),
+            (0.3, 800.0, 0.5, 0)
+        );
         // The robot's time runs T/h = 4 times slower.
         assert_eq!(cmd.rates[0], 0.5);
         assert_eq!(c.measured(), [2e-5]);
@@ -1000,9 +1206,14 @@ mod tests {
         let log = Arc::new(Mutex::new(Log::default()));
         let mut c = coupled(Sequence::immediate(), &log);
         c.exchange(0.0, &[0.2], &[0.0], &[500.0]).expect("good");
-        c.exchange(0.001, &[f64::NAN], &[0.0], &[500.0]).expect("held");
+        c.exchange(0.001, &[f64::NAN], &[0.0], &[500.0])
+            .expect("held");
         let cmd = sent(&log)[1].clone();
-        assert_eq!((cmd.positions[0], cmd.forces[0]), (0.2, 500.0), "the last good command again");
+        assert_eq!(
+            (cmd.positions[0], cmd.forces[0]),
+            (0.2, 500.0),
+            "the last good command again"
+        );
         assert_ne!(cmd.flags & command_flags::HOLD, 0);
         assert_ne!(c.flags() & rig_flags::NOT_FINITE, 0);
         let mut stop = None;
@@ -1013,9 +1224,24 @@ mod tests {
             }
         }
         let (k, s) = stop.expect("stops");
-        assert_eq!(k, 9, "bad_stop = 10: ten held cycles in a row (one above, nine here), the eleventh stops");
-        assert!(matches!(s, RigStop::Safety { what: "non-finite commands", .. }));
-        assert!(sent(&log).iter().all(|c| c.positions.iter().chain(&c.rates).chain(&c.forces).all(|v| v.is_finite())));
+        assert_eq!(
+            k, 9,
+            "bad_stop = 10: ten held cycles in a row (one above, nine here), the eleventh stops"
+        );
+        assert!(matches!(
+            s,
+            RigStop::Safety {
+                what: "non-finite commands",
+                ..
+            }
+        ));
+        assert!(sent(&log).iter().all(|c| {
+            c.positions
+                .iter()
+                .chain(&c.rates)
+                .chain(&c.forces)
+                .all(|v| v.is_finite())
+        }));
     }
 
     #[test]
@@ -1024,28 +1250,57 @@ mod tests {
         let mut c = coupled(Sequence::immediate(), &log);
         c.exchange(0.0, &[0.1], &[0.0], &[1000.0]).expect("first");
         // +1000 N in one 4 ms cycle is beyond 60 kN/s: 240 N per cycle.
-        c.exchange(0.001, &[0.1], &[0.0], &[2000.0]).expect("rate-limited");
+        c.exchange(0.001, &[0.1], &[0.0], &[2000.0])
+            .expect("rate-limited");
         assert_eq!(sent(&log)[1].forces[0], 1240.0);
         assert_ne!(c.flags() & rig_flags::RATE_LIMITED, 0);
         // Saturation at 6 kN (reached by rate-limited steps).
         for k in 0..40 {
-            c.exchange(0.002 + f64::from(k) * 1e-3, &[0.1], &[0.0], &[9000.0]).expect("saturated");
+            c.exchange(0.002 + f64::from(k) * 1e-3, &[0.1], &[0.0], &[9000.0])
+                .expect("saturated");
         }
         assert_eq!(sent(&log).last().unwrap().forces[0], 6000.0);
         assert_ne!(c.flags() & rig_flags::SATURATED, 0);
         // A position beyond its limit stops the run; nothing is sent.
         let before = sent(&log).len();
-        let s = c.exchange(0.1, &[3.0], &[0.0], &[6000.0]).expect_err("stops");
-        assert!(matches!(s, RigStop::Safety { what: "position limit", channel: 0, .. }), "{s}");
+        let s = c
+            .exchange(0.1, &[3.0], &[0.0], &[6000.0])
+            .expect_err("stops");
+        assert!(
+            matches!(
+                s,
+                RigStop::Safety {
+                    what: "position limit",
+                    channel: 0,
+                    ..
+                }
+            ),
+            "{s}"
+        );
         assert_eq!(sent(&log).len(), before);
-        let s = c.exchange(0.1, &[0.1], &[40.0], &[6000.0]).expect_err("stops");
-        assert!(matches!(s, RigStop::Safety { what: "rate limit", .. }), "{s}");
+        let s = c
+            .exchange(0.1, &[0.1], &[40.0], &[6000.0])
+            .expect_err("stops");
+        assert!(
+            matches!(
+                s,
+                RigStop::Safety {
+                    what: "rate limit",
+                    ..
+                }
+            ),
+            "{s}"
+        );
     }
 
     #[test]
     fn the_watchdog_holds_then_stops_and_a_lost_rig_ends_the_run() {
         let answers = (1..40).map(|k| (k, Exchange::Late)).collect();
-        let log = Arc::new(Mutex::new(Log { answers, displacement: Some(Box::new(|_| 1e-5)), ..Log::default() }));
+        let log = Arc::new(Mutex::new(Log {
+            answers,
+            displacement: Some(Box::new(|_| 1e-5)),
+            ..Log::default()
+        }));
         let mut c = coupled(Sequence::immediate(), &log);
         let mut result = Ok(());
         let mut cycles = 0;
@@ -1066,9 +1321,14 @@ mod tests {
         assert_eq!(log.lock().unwrap().disconnected, Some(StopCode::Safety));
 
         // … but not to a lost one.
-        let log = Arc::new(Mutex::new(Log { answers: vec![(2, Exchange::Lost)], ..Log::default() }));
+        let log = Arc::new(Mutex::new(Log {
+            answers: vec![(2, Exchange::Lost)],
+            ..Log::default()
+        }));
         let mut c = coupled(Sequence::default(), &log);
-        let s = c.start(&[0.2], &[300.0], &mut |_, _| {}).expect_err("lost during start-up");
+        let s = c
+            .start(&[0.2], &[300.0], &mut |_, _| {})
+            .expect_err("lost during start-up");
         assert_eq!(s, RigStop::Lost);
         let n = sent(&log).len();
         c.stop(StopCode::RigLost, &mut |_, _| {});
@@ -1078,7 +1338,10 @@ mod tests {
 
     #[test]
     fn a_displacement_beyond_the_threshold_is_a_dislocation() {
-        let log = Arc::new(Mutex::new(Log { displacement: Some(Box::new(|k| 2e-4 * k as f64)), ..Log::default() }));
+        let log = Arc::new(Mutex::new(Log {
+            displacement: Some(Box::new(|k| 2e-4 * k as f64)),
+            ..Log::default()
+        }));
         let mut c = coupled(Sequence::immediate(), &log);
         let mut k = 0;
         let stop = loop {
@@ -1087,8 +1350,17 @@ mod tests {
             }
             k += 1;
         };
-        assert_eq!(k, 6, "cycles 0–5 (up to 1.0 mm) pass; 1.2 mm in cycle 6 is the first beyond 1 mm");
-        let RigStop::Dislocation { displacement, threshold } = stop else { panic!("{stop}") };
+        assert_eq!(
+            k, 6,
+            "cycles 0–5 (up to 1.0 mm) pass; 1.2 mm in cycle 6 is the first beyond 1 mm"
+        );
+        let RigStop::Dislocation {
+            displacement,
+            threshold,
+        } = stop
+        else {
+            panic!("{stop}")
+        };
         assert!((displacement - 1.2e-3).abs() < 1e-15 && threshold == 1e-3);
         assert_eq!(stop.code(), StopCode::Dislocation);
     }
@@ -1101,27 +1373,58 @@ mod tests {
             status: rig_status::READY | rig_status::SETTLED,
             ..Log::default()
         }));
-        let seq = Sequence { tare: 5, approach: 0.04, load: 0.02, settle_max: 10, hold: 0.008, ramp: 0.016 };
+        let seq = Sequence {
+            tare: 5,
+            approach: 0.04,
+            load: 0.02,
+            settle_max: 10,
+            hold: 0.008,
+            ramp: 0.016,
+        };
         let mut c = coupled(seq, &log);
         let mut phases = Vec::new();
-        c.start(&[0.6], &[400.0], &mut |_, p| phases.push(p)).expect("starts");
+        c.start(&[0.6], &[400.0], &mut |_, p| phases.push(p))
+            .expect("starts");
         use Phase::*;
         // 5 tare; the approach stretched from 10 cycles to 40 so that its
         // peak rate π/2 · 0.6 rad / 0.16 s stays under 6 rad/s; 5 load;
         // 1 settle (SETTLED at once).
         assert_eq!(phases.len(), 51);
-        assert!(phases[..5].iter().all(|p| *p == Tare) && phases[5..45].iter().all(|p| *p == Approach));
+        assert!(
+            phases[..5].iter().all(|p| *p == Tare) && phases[5..45].iter().all(|p| *p == Approach)
+        );
         assert!(phases[45..50].iter().all(|p| *p == Load) && phases[50] == Settle);
         let cmds = sent(&log);
-        assert!(cmds[..5].iter().all(|c| c.positions[0] == 0.0 && c.forces[0] == 0.0));
-        assert!(cmds[5..45].windows(2).all(|w| w[1].positions[0] > w[0].positions[0]), "a monotonic approach");
-        assert!(cmds[5..45].iter().all(|c| c.rates[0] <= 6.0), "within the rate limit");
-        assert!(cmds[5..45].windows(2).all(|w| (w[1].positions[0] - w[0].positions[0]) <= 6.0 * 0.004));
+        assert!(
+            cmds[..5]
+                .iter()
+                .all(|c| c.positions[0] == 0.0 && c.forces[0] == 0.0)
+        );
+        assert!(
+            cmds[5..45]
+                .windows(2)
+                .all(|w| w[1].positions[0] > w[0].positions[0]),
+            "a monotonic approach"
+        );
+        assert!(
+            cmds[5..45].iter().all(|c| c.rates[0] <= 6.0),
+            "within the rate limit"
+        );
+        assert!(
+            cmds[5..45]
+                .windows(2)
+                .all(|w| (w[1].positions[0] - w[0].positions[0]) <= 6.0 * 0.004)
+        );
         assert!((cmds[44].positions[0] - 0.6).abs() < 1e-15 && cmds[44].forces[0] == 0.0);
         assert_eq!(cmds[49].forces[0], 400.0);
-        assert!(cmds[..51].iter().all(|c| c.flags & command_flags::STARTUP != 0));
+        assert!(
+            cmds[..51]
+                .iter()
+                .all(|c| c.flags & command_flags::STARTUP != 0)
+        );
         // The tare and the zero: the first run cycle sees τ̄f = 0, z̄ = 0.
-        c.exchange(0.0, &[0.6], &[0.0], &[400.0]).expect("first cycle");
+        c.exchange(0.0, &[0.6], &[0.0], &[400.0])
+            .expect("first cycle");
         assert_eq!(c.applied(), [0.0]);
         assert_eq!(c.measured(), [0.0]);
         let mut phases = Vec::new();
@@ -1131,7 +1434,10 @@ mod tests {
         let tail = &cmds[cmds.len() - 6..];
         assert!(tail.iter().all(|c| c.flags & command_flags::HOLD != 0));
         assert!(tail[..2].iter().all(|c| c.forces[0] == 400.0));
-        assert_eq!(tail.iter().skip(2).map(|c| c.forces[0]).collect::<Vec<_>>(), [300.0, 200.0, 100.0, 0.0]);
+        assert_eq!(
+            tail.iter().skip(2).map(|c| c.forces[0]).collect::<Vec<_>>(),
+            [300.0, 200.0, 100.0, 0.0]
+        );
         assert!(tail.iter().all(|c| c.positions[0] == 0.6));
         assert_eq!(log.lock().unwrap().disconnected, Some(StopCode::Completed));
     }
@@ -1157,7 +1463,11 @@ mod tests {
         assert_eq!(s.deadline_misses, 1);
         assert!(s.max_lateness > 0.0, "{s:?}");
         c.exchange(0.0, &[0.1], &[0.0], &[100.0]).expect("cycle");
-        assert_ne!(c.flags() & rig_flags::DEADLINE_MISS, 0, "the late cycle is flagged");
+        assert_ne!(
+            c.flags() & rig_flags::DEADLINE_MISS,
+            0,
+            "the late cycle is flagged"
+        );
     }
 
     #[test]
@@ -1179,8 +1489,14 @@ mod tests {
             // Deadline k is k cycles after the clock started (at or after
             // `before`): the warm-up no earlier than SHORT_SPIN before it,
             // the wait not over before it.
-            assert!(warmed + SHORT_SPIN >= before + cycle * k, "cycle {k}: warmed too early");
-            assert!(warmed <= due && due >= before + cycle * k, "cycle {k}: the wait ended early");
+            assert!(
+                warmed + SHORT_SPIN >= before + cycle * k,
+                "cycle {k}: warmed too early"
+            );
+            assert!(
+                warmed <= due && due >= before + cycle * k,
+                "cycle {k}: the wait ended early"
+            );
             c.exchange(0.0, &[0.1], &[0.0], &[100.0]).expect("cycle");
         }
         assert!(before.elapsed() < Duration::from_secs(10));
@@ -1190,59 +1506,133 @@ mod tests {
     }
 
     #[test]
-    fn a_target_beyond_the_limits_is_refused_before_the_robot_moves_and_a_failed_start_holds_where_it_was() {
+    fn a_target_beyond_the_limits_is_refused_before_the_robot_moves_and_a_failed_start_holds_where_it_was()
+     {
         let log = Arc::new(Mutex::new(Log::default()));
         let mut c = coupled(Sequence::default(), &log);
-        let s = c.start(&[3.0], &[100.0], &mut |_, _| {}).expect_err("beyond max_angle");
-        assert!(matches!(s, RigStop::Safety { what: "initial position limit", .. }), "{s}");
+        let s = c
+            .start(&[3.0], &[100.0], &mut |_, _| {})
+            .expect_err("beyond max_angle");
+        assert!(
+            matches!(
+                s,
+                RigStop::Safety {
+                    what: "initial position limit",
+                    ..
+                }
+            ),
+            "{s}"
+        );
         assert!(sent(&log).is_empty(), "nothing was sent");
-        let s = c.start(&[0.5], &[9000.0], &mut |_, _| {}).expect_err("beyond max_force");
-        assert!(matches!(s, RigStop::Safety { what: "initial force limit", .. }), "{s}");
+        let s = c
+            .start(&[0.5], &[9000.0], &mut |_, _| {})
+            .expect_err("beyond max_force");
+        assert!(
+            matches!(
+                s,
+                RigStop::Safety {
+                    what: "initial force limit",
+                    ..
+                }
+            ),
+            "{s}"
+        );
         assert!(sent(&log).is_empty());
 
         // The rig stops answering during the load: the watchdog stops the
         // start-up, and the stop sequence holds the pose and force the robot
         // was last given — not the home pose — and ramps that force down.
         let answers = (40..200).map(|k| (k, Exchange::Late)).collect();
-        let log = Arc::new(Mutex::new(Log { answers, status: rig_status::READY, ..Log::default() }));
-        let seq = Sequence { tare: 5, approach: 0.1, load: 0.4, settle_max: 10, hold: 0.008, ramp: 0.008 };
+        let log = Arc::new(Mutex::new(Log {
+            answers,
+            status: rig_status::READY,
+            ..Log::default()
+        }));
+        let seq = Sequence {
+            tare: 5,
+            approach: 0.1,
+            load: 0.4,
+            settle_max: 10,
+            hold: 0.008,
+            ramp: 0.008,
+        };
         let mut c = coupled(seq, &log);
-        let s = c.start(&[0.5], &[1000.0], &mut |_, _| {}).expect_err("late answers");
+        let s = c
+            .start(&[0.5], &[1000.0], &mut |_, _| {})
+            .expect_err("late answers");
         assert_eq!(s, RigStop::Watchdog { late: 26 });
         let last = sent(&log).last().unwrap().clone();
         assert_eq!(last.positions[0], 0.5);
-        assert!(last.forces[0] > 0.0 && last.forces[0] < 1000.0, "part-way through the load: {}", last.forces[0]);
+        assert!(
+            last.forces[0] > 0.0 && last.forces[0] < 1000.0,
+            "part-way through the load: {}",
+            last.forces[0]
+        );
         c.stop(s.code(), &mut |_, _| {});
         let cmds = sent(&log);
         let tail = &cmds[cmds.len() - 4..];
-        assert!(tail.iter().all(|c| c.positions[0] == 0.5 && c.flags & command_flags::HOLD != 0));
-        assert_eq!(tail[..2].iter().map(|c| c.forces[0]).collect::<Vec<_>>(), [last.forces[0]; 2]);
+        assert!(
+            tail.iter()
+                .all(|c| c.positions[0] == 0.5 && c.flags & command_flags::HOLD != 0)
+        );
+        assert_eq!(
+            tail[..2].iter().map(|c| c.forces[0]).collect::<Vec<_>>(),
+            [last.forces[0]; 2]
+        );
         assert_eq!(tail[3].forces[0], 0.0);
         assert_eq!(log.lock().unwrap().disconnected, Some(StopCode::Safety));
     }
 
     #[test]
     fn a_fault_of_the_rig_stops_the_run_and_a_hold_keeps_the_pose_the_robot_followed() {
-        let log = Arc::new(Mutex::new(Log { status: rig_status::READY, ..Log::default() }));
+        let log = Arc::new(Mutex::new(Log {
+            status: rig_status::READY,
+            ..Log::default()
+        }));
         let mut c = coupled(Sequence::immediate(), &log);
         c.exchange(0.0, &[0.1], &[0.0], &[100.0]).expect("ready");
         log.lock().unwrap().status = rig_status::FAULT;
-        assert_eq!(c.exchange(0.001, &[0.1], &[0.0], &[100.0]), Err(RigStop::RigFault));
+        assert_eq!(
+            c.exchange(0.001, &[0.1], &[0.0], &[100.0]),
+            Err(RigStop::RigFault)
+        );
 
         // Late answers: from the 4th command on the robot holds 0.1 rad
         // while the model moves on; the stop sequence holds 0.1 rad too.
         let answers = (1..40).map(|k| (k, Exchange::Late)).collect();
-        let log = Arc::new(Mutex::new(Log { answers, ..Log::default() }));
-        let mut c = coupled(Sequence { hold: 0.004, ramp: 0.004, ..Sequence::immediate() }, &log);
+        let log = Arc::new(Mutex::new(Log {
+            answers,
+            ..Log::default()
+        }));
+        let mut c = coupled(
+            Sequence {
+                hold: 0.004,
+                ramp: 0.004,
+                ..Sequence::immediate()
+            },
+            &log,
+        );
         let mut k = 0;
-        while c.exchange(0.0, &[0.1 + 0.01 * f64::from(k)], &[0.0], &[100.0]).is_ok() {
+        while c
+            .exchange(0.0, &[0.1 + 0.01 * f64::from(k)], &[0.0], &[100.0])
+            .is_ok()
+        {
             k += 1;
         }
         let cmds = sent(&log);
-        assert!(cmds[4..].iter().all(|c| c.positions[0] == cmds[3].positions[0]), "held");
+        assert!(
+            cmds[4..]
+                .iter()
+                .all(|c| c.positions[0] == cmds[3].positions[0]),
+            "held"
+        );
         c.stop(StopCode::Safety, &mut |_, _| {});
         let cmds = sent(&log);
-        assert!(cmds[cmds.len() - 2..].iter().all(|c| c.positions[0] == cmds[3].positions[0]));
+        assert!(
+            cmds[cmds.len() - 2..]
+                .iter()
+                .all(|c| c.positions[0] == cmds[3].positions[0])
+        );
     }
 
     #[test]
@@ -1252,14 +1642,30 @@ mod tests {
             displacement: Some(Box::new(|k| if k >= 3 { f64::NAN } else { 2e-5 })),
             ..Log::default()
         }));
-        let seq = Sequence { tare: 2, approach: 0.0, load: 0.0, settle_max: 3, hold: 0.0, ramp: 0.0 };
+        let seq = Sequence {
+            tare: 2,
+            approach: 0.0,
+            load: 0.0,
+            settle_max: 3,
+            hold: 0.0,
+            ramp: 0.0,
+        };
         let mut c = coupled(seq, &log);
-        c.start(&[0.0], &[0.0], &mut |_, _| {}).expect("starts on the last finite measurement");
-        c.exchange(0.0, &[0.0], &[0.0], &[0.0]).expect("late, not used");
-        assert_eq!(c.measured(), [0.0], "z̄ from the last good measurement, less its zero");
+        c.start(&[0.0], &[0.0], &mut |_, _| {})
+            .expect("starts on the last finite measurement");
+        c.exchange(0.0, &[0.0], &[0.0], &[0.0])
+            .expect("late, not used");
+        assert_eq!(
+            c.measured(),
+            [0.0],
+            "z̄ from the last good measurement, less its zero"
+        );
         assert_ne!(c.flags() & rig_flags::BAD_MEASUREMENT, 0);
         // A dislocation check cannot be disabled by NaN.
-        let log = Arc::new(Mutex::new(Log { displacement: Some(Box::new(|_| f64::NAN)), ..Log::default() }));
+        let log = Arc::new(Mutex::new(Log {
+            displacement: Some(Box::new(|_| f64::NAN)),
+            ..Log::default()
+        }));
         let mut c = coupled(Sequence::immediate(), &log);
         for _ in 0..5 {
             c.exchange(0.0, &[0.0], &[0.0], &[0.0]).expect("late");

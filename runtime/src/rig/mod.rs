@@ -41,7 +41,10 @@ pub struct Channel {
 
 impl Channel {
     pub fn new(name: impl Into<String>, unit: impl Into<String>) -> Channel {
-        Channel { name: name.into(), unit: unit.into() }
+        Channel {
+            name: name.into(),
+            unit: unit.into(),
+        }
     }
 }
 
@@ -197,7 +200,9 @@ pub struct RigError {
 
 impl RigError {
     pub fn new(message: impl Into<String>) -> RigError {
-        RigError { message: message.into() }
+        RigError {
+            message: message.into(),
+        }
     }
 }
 

@@ -142,7 +142,10 @@ pub enum DecodeError {
     /// A message type this version does not define.
     UnknownType { code: u16 },
     /// A valid packet of another type than the decoder's.
-    UnexpectedType { expected: MessageType, found: MessageType },
+    UnexpectedType {
+        expected: MessageType,
+        found: MessageType,
+    },
     /// A command or measurement payload of another size than the session's
     /// channel counts give.
     WrongCounts { expected: usize, found: usize },
@@ -160,11 +163,18 @@ impl fmt::Display for DecodeError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match *self {
             DecodeError::TooShort { len } => {
-                write!(f, "packet too short: expected at least {} bytes, found {len}", HEADER_LEN + CRC_LEN)
+                write!(
+                    f,
+                    "packet too short: expected at least {} bytes, found {len}",
+                    HEADER_LEN + CRC_LEN
+                )
             }
             DecodeError::BadMagic => write!(f, "bad magic: expected `HILC`"),
             DecodeError::BadVersion { version } => {
-                write!(f, "unsupported protocol version: expected {VERSION}, found {version}")
+                write!(
+                    f,
+                    "unsupported protocol version: expected {VERSION}, found {version}"
+                )
             }
             DecodeError::BadLength { declared, actual } => write!(
                 f,
@@ -172,11 +182,19 @@ impl fmt::Display for DecodeError {
                 actual.saturating_sub(HEADER_LEN + CRC_LEN)
             ),
             DecodeError::BadCrc { expected, found } => {
-                write!(f, "bad CRC-32: expected {expected:#010x}, found {found:#010x}")
+                write!(
+                    f,
+                    "bad CRC-32: expected {expected:#010x}, found {found:#010x}"
+                )
             }
             DecodeError::UnknownType { code } => write!(f, "unknown message type {code}"),
             DecodeError::UnexpectedType { expected, found } => {
-                write!(f, "expected a `{}` message, found `{}`", expected.name(), found.name())
+                write!(
+                    f,
+                    "expected a `{}` message, found `{}`",
+                    expected.name(),
+                    found.name()
+                )
             }
             DecodeError::WrongCounts { expected, found } => write!(
                 f,
@@ -184,7 +202,9 @@ impl fmt::Display for DecodeError {
             ),
             DecodeError::NonFinite { field } => write!(f, "non-finite value in `{field}`"),
             DecodeError::BadPayload { what } => write!(f, "malformed payload: {what}"),
-            DecodeError::BadText { field } => write!(f, "bad text in `{field}`: not UTF-8, empty or too long"),
+            DecodeError::BadText { field } => {
+                write!(f, "bad text in `{field}`: not UTF-8, empty or too long")
+            }
         }
     }
 }
@@ -209,11 +229,18 @@ pub enum EncodeError {
 impl fmt::Display for EncodeError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match *self {
-            EncodeError::BufferTooSmall { needed } => write!(f, "buffer too small: the packet needs {needed} bytes"),
-            EncodeError::TooLarge { needed } => {
-                write!(f, "packet too large: {needed} bytes, at most {MAX_PACKET} fit one datagram")
+            EncodeError::BufferTooSmall { needed } => {
+                write!(f, "buffer too small: the packet needs {needed} bytes")
             }
-            EncodeError::NonFinite { field } => write!(f, "cannot send a non-finite value in `{field}`"),
+            EncodeError::TooLarge { needed } => {
+                write!(
+                    f,
+                    "packet too large: {needed} bytes, at most {MAX_PACKET} fit one datagram"
+                )
+            }
+            EncodeError::NonFinite { field } => {
+                write!(f, "cannot send a non-finite value in `{field}`")
+            }
             EncodeError::BadValue { what } => write!(f, "cannot encode: {what}"),
         }
     }
@@ -231,7 +258,11 @@ const CRC_TABLE: [u32; 256] = {
         let mut c = i as u32;
         let mut k = 0;
         while k < 8 {
-            c = if c & 1 != 0 { 0xEDB8_8320 ^ (c >> 1) } else { c >> 1 };
+            c = if c & 1 != 0 {
+                0xEDB8_8320 ^ (c >> 1)
+            } else {
+                c >> 1
+            };
             k += 1;
         }
         table[i] = c;
@@ -324,9 +355,14 @@ fn write_packet(
         return Err(EncodeError::BufferTooSmall { needed });
     }
     if !env.model_time.is_finite() {
-        return Err(EncodeError::NonFinite { field: "model time" });
+        return Err(EncodeError::NonFinite {
+            field: "model time",
+        });
     }
-    let mut w = Writer { buf: &mut out[..needed], at: 0 };
+    let mut w = Writer {
+        buf: &mut out[..needed],
+        at: 0,
+    };
     w.bytes(&MAGIC);
     w.u16(VERSION);
     w.u16(kind as u16);
@@ -348,10 +384,14 @@ fn all_finite(v: &[f64]) -> bool {
 
 fn check_text(s: &str, name: bool) -> Result<(), EncodeError> {
     if s.len() > MAX_TEXT {
-        return Err(EncodeError::BadValue { what: "a text is longer than 1024 bytes" });
+        return Err(EncodeError::BadValue {
+            what: "a text is longer than 1024 bytes",
+        });
     }
     if name && s.is_empty() {
-        return Err(EncodeError::BadValue { what: "a channel name or unit is empty" });
+        return Err(EncodeError::BadValue {
+            what: "a channel name or unit is empty",
+        });
     }
     Ok(())
 }
@@ -359,29 +399,57 @@ fn check_text(s: &str, name: bool) -> Result<(), EncodeError> {
 /// Encodes a command packet into `out`; returns its length. The model time
 /// of the header is `command.time` (`env.model_time` is ignored).
 /// Allocation-free.
-pub fn encode_command(out: &mut [u8], env: &Envelope, command: &Command) -> Result<usize, EncodeError> {
+pub fn encode_command(
+    out: &mut [u8],
+    env: &Envelope,
+    command: &Command,
+) -> Result<usize, EncodeError> {
     let n = command.positions.len();
     if command.rates.len() != n {
-        return Err(EncodeError::BadValue { what: "a command has not as many rates as positions" });
+        return Err(EncodeError::BadValue {
+            what: "a command has not as many rates as positions",
+        });
     }
-    for (field, v) in [("positions", &command.positions), ("rates", &command.rates), ("forces", &command.forces)] {
+    for (field, v) in [
+        ("positions", &command.positions),
+        ("rates", &command.rates),
+        ("forces", &command.forces),
+    ] {
         if !all_finite(v) {
             return Err(EncodeError::NonFinite { field });
         }
     }
-    let env = Envelope { model_time: command.time, ..*env };
-    write_packet(out, MessageType::Command, &env, command_payload_len(n, command.forces.len()), |w| {
-        w.u64(command.tick);
-        w.u32(command.flags);
-        for &v in command.positions.iter().chain(&command.rates).chain(&command.forces) {
-            w.f64(v);
-        }
-    })
+    let env = Envelope {
+        model_time: command.time,
+        ..*env
+    };
+    write_packet(
+        out,
+        MessageType::Command,
+        &env,
+        command_payload_len(n, command.forces.len()),
+        |w| {
+            w.u64(command.tick);
+            w.u32(command.flags);
+            for &v in command
+                .positions
+                .iter()
+                .chain(&command.rates)
+                .chain(&command.forces)
+            {
+                w.f64(v);
+            }
+        },
+    )
 }
 
 /// Encodes a measurement packet into `out`; returns its length.
 /// Allocation-free.
-pub fn encode_measurement(out: &mut [u8], env: &Envelope, m: &Measurement) -> Result<usize, EncodeError> {
+pub fn encode_measurement(
+    out: &mut [u8],
+    env: &Envelope,
+    m: &Measurement,
+) -> Result<usize, EncodeError> {
     if !m.time.is_finite() {
         return Err(EncodeError::NonFinite { field: "rig time" });
     }
@@ -414,15 +482,27 @@ pub fn generalised_force_unit(unit: &str) -> String {
 
 /// Encodes a hello for `setup` into `out`; the torque channels carry the
 /// names of the position channels and [`generalised_force_unit`]s.
-pub fn encode_hello(out: &mut [u8], env: &Envelope, setup: &RigSetup) -> Result<usize, EncodeError> {
+pub fn encode_hello(
+    out: &mut [u8],
+    env: &Envelope,
+    setup: &RigSetup,
+) -> Result<usize, EncodeError> {
     if !(setup.cycle.is_finite() && setup.cycle > 0.0) {
-        return Err(EncodeError::BadValue { what: "the cycle must be a positive finite time" });
+        return Err(EncodeError::BadValue {
+            what: "the cycle must be a positive finite time",
+        });
     }
     if setup.position.len() > MAX_CHANNELS || setup.force.len() > MAX_CHANNELS {
-        return Err(EncodeError::BadValue { what: "more than 256 channels of one kind" });
+        return Err(EncodeError::BadValue {
+            what: "more than 256 channels of one kind",
+        });
     }
     let torque_units: Vec<String> = if setup.torque_feedback {
-        setup.position.iter().map(|c| generalised_force_unit(&c.unit)).collect()
+        setup
+            .position
+            .iter()
+            .map(|c| generalised_force_unit(&c.unit))
+            .collect()
     } else {
         Vec::new()
     };
@@ -435,7 +515,11 @@ pub fn encode_hello(out: &mut [u8], env: &Envelope, setup: &RigSetup) -> Result<
     for (c, u) in setup.position.iter().zip(&torque_units) {
         len += 4 + c.name.len() + u.len();
     }
-    let flags = if setup.torque_feedback { HELLO_TORQUE_FEEDBACK } else { 0 };
+    let flags = if setup.torque_feedback {
+        HELLO_TORQUE_FEEDBACK
+    } else {
+        0
+    };
     write_packet(out, MessageType::Hello, env, len, |w| {
         w.f64(setup.cycle);
         w.u32(flags);
@@ -471,28 +555,47 @@ pub struct Accept<'a> {
 }
 
 /// Encodes an accept into `out`.
-pub fn encode_accept(out: &mut [u8], env: &Envelope, accept: &Accept<'_>) -> Result<usize, EncodeError> {
+pub fn encode_accept(
+    out: &mut [u8],
+    env: &Envelope,
+    accept: &Accept<'_>,
+) -> Result<usize, EncodeError> {
     if !(accept.cycle.is_finite() && accept.cycle > 0.0) {
-        return Err(EncodeError::BadValue { what: "the cycle must be a positive finite time" });
+        return Err(EncodeError::BadValue {
+            what: "the cycle must be a positive finite time",
+        });
     }
     check_text(accept.rig_name, false)?;
-    write_packet(out, MessageType::Accept, env, 8 + 6 + 2 + accept.rig_name.len(), |w| {
-        w.f64(accept.cycle);
-        w.u16(accept.positions);
-        w.u16(accept.forces);
-        w.u16(accept.torques);
-        w.text(accept.rig_name);
-    })
+    write_packet(
+        out,
+        MessageType::Accept,
+        env,
+        8 + 6 + 2 + accept.rig_name.len(),
+        |w| {
+            w.f64(accept.cycle);
+            w.u16(accept.positions);
+            w.u16(accept.forces);
+            w.u16(accept.torques);
+            w.text(accept.rig_name);
+        },
+    )
 }
 
 /// Encodes a reject with `reason` into `out`.
 pub fn encode_reject(out: &mut [u8], env: &Envelope, reason: &str) -> Result<usize, EncodeError> {
     check_text(reason, false)?;
-    write_packet(out, MessageType::Reject, env, 2 + reason.len(), |w| w.text(reason))
+    write_packet(out, MessageType::Reject, env, 2 + reason.len(), |w| {
+        w.text(reason)
+    })
 }
 
 /// Encodes a stop with `code` and `reason` into `out`.
-pub fn encode_stop(out: &mut [u8], env: &Envelope, code: StopCode, reason: &str) -> Result<usize, EncodeError> {
+pub fn encode_stop(
+    out: &mut [u8],
+    env: &Envelope,
+    code: StopCode,
+    reason: &str,
+) -> Result<usize, EncodeError> {
     check_text(reason, false)?;
     write_packet(out, MessageType::Stop, env, 2 + 2 + reason.len(), |w| {
         w.u16(code as u16);
@@ -547,7 +650,10 @@ pub fn decode_packet(datagram: &[u8]) -> Result<Packet<'_>, DecodeError> {
     }
     let declared = le_u32(datagram, 40);
     if declared as usize != len - HEADER_LEN - CRC_LEN {
-        return Err(DecodeError::BadLength { declared, actual: len });
+        return Err(DecodeError::BadLength {
+            declared,
+            actual: len,
+        });
     }
     let end = len - CRC_LEN;
     let expected = crc32(&datagram[..end]);
@@ -559,7 +665,9 @@ pub fn decode_packet(datagram: &[u8]) -> Result<Packet<'_>, DecodeError> {
     let kind = MessageType::from_u16(code).ok_or(DecodeError::UnknownType { code })?;
     let model_time = le_f64(datagram, 24);
     if !model_time.is_finite() {
-        return Err(DecodeError::NonFinite { field: "model time" });
+        return Err(DecodeError::NonFinite {
+            field: "model time",
+        });
     }
     Ok(Packet {
         header: Header {
@@ -577,7 +685,10 @@ pub fn decode_packet(datagram: &[u8]) -> Result<Packet<'_>, DecodeError> {
 
 fn expect_kind(packet: &Packet<'_>, expected: MessageType) -> Result<(), DecodeError> {
     if packet.header.kind != expected {
-        return Err(DecodeError::UnexpectedType { expected, found: packet.header.kind });
+        return Err(DecodeError::UnexpectedType {
+            expected,
+            found: packet.header.kind,
+        });
     }
     Ok(())
 }
@@ -607,7 +718,10 @@ pub fn decode_command(packet: &Packet<'_>, command: &mut Command) -> Result<(), 
     let p = packet.payload;
     let expected = command_payload_len(n, m);
     if p.len() != expected || command.rates.len() != n {
-        return Err(DecodeError::WrongCounts { expected, found: p.len() });
+        return Err(DecodeError::WrongCounts {
+            expected,
+            found: p.len(),
+        });
     }
     finite_run(p, 12, n, "positions")?;
     finite_run(p, 12 + 8 * n, n, "rates")?;
@@ -629,7 +743,10 @@ pub fn decode_measurement(packet: &Packet<'_>, m: &mut Measurement) -> Result<()
     let p = packet.payload;
     let expected = measurement_payload_len(n, f);
     if p.len() != expected {
-        return Err(DecodeError::WrongCounts { expected, found: p.len() });
+        return Err(DecodeError::WrongCounts {
+            expected,
+            found: p.len(),
+        });
     }
     let time = le_f64(p, 8);
     if !time.is_finite() {
@@ -654,7 +771,10 @@ struct Reader<'a> {
 
 impl<'a> Reader<'a> {
     fn take(&mut self, n: usize) -> Result<&'a [u8], DecodeError> {
-        let s = self.p.get(self.at..self.at.saturating_add(n)).ok_or(DecodeError::BadPayload { what: "cut short" })?;
+        let s = self
+            .p
+            .get(self.at..self.at.saturating_add(n))
+            .ok_or(DecodeError::BadPayload { what: "cut short" })?;
         self.at += n;
         Ok(s)
     }
@@ -676,14 +796,18 @@ impl<'a> Reader<'a> {
     }
     fn end(&self) -> Result<(), DecodeError> {
         if self.at != self.p.len() {
-            return Err(DecodeError::BadPayload { what: "bytes left over after the last field" });
+            return Err(DecodeError::BadPayload {
+                what: "bytes left over after the last field",
+            });
         }
         Ok(())
     }
     fn channels(&mut self) -> Result<Vec<super::Channel>, DecodeError> {
         let count = self.u16()? as usize;
         if count > MAX_CHANNELS {
-            return Err(DecodeError::BadPayload { what: "more than 256 channels of one kind" });
+            return Err(DecodeError::BadPayload {
+                what: "more than 256 channels of one kind",
+            });
         }
         let mut v = Vec::with_capacity(count);
         for _ in 0..count {
@@ -699,17 +823,24 @@ impl<'a> Reader<'a> {
 /// must be empty or name the position channels in order.
 pub fn decode_hello(packet: &Packet<'_>) -> Result<RigSetup, DecodeError> {
     expect_kind(packet, MessageType::Hello)?;
-    let mut r = Reader { p: packet.payload, at: 0 };
+    let mut r = Reader {
+        p: packet.payload,
+        at: 0,
+    };
     let cycle = r.f64()?;
     if !cycle.is_finite() {
         return Err(DecodeError::NonFinite { field: "cycle" });
     }
     if cycle <= 0.0 {
-        return Err(DecodeError::BadPayload { what: "the cycle is not positive" });
+        return Err(DecodeError::BadPayload {
+            what: "the cycle is not positive",
+        });
     }
     let flags = r.u32()?;
     if flags & !HELLO_TORQUE_FEEDBACK != 0 {
-        return Err(DecodeError::BadPayload { what: "unknown hello flags" });
+        return Err(DecodeError::BadPayload {
+            what: "unknown hello flags",
+        });
     }
     let position = r.channels()?;
     let force = r.channels()?;
@@ -722,13 +853,21 @@ pub fn decode_hello(packet: &Packet<'_>) -> Result<RigSetup, DecodeError> {
             what: "the torque channels must be the position channels with torque feedback, none without",
         });
     }
-    Ok(RigSetup { cycle, position, force, torque_feedback })
+    Ok(RigSetup {
+        cycle,
+        position,
+        force,
+        torque_feedback,
+    })
 }
 
 /// Decodes an accept.
 pub fn decode_accept<'a>(packet: &Packet<'a>) -> Result<Accept<'a>, DecodeError> {
     expect_kind(packet, MessageType::Accept)?;
-    let mut r = Reader { p: packet.payload, at: 0 };
+    let mut r = Reader {
+        p: packet.payload,
+        at: 0,
+    };
     let cycle = r.f64()?;
     if !cycle.is_finite() {
         return Err(DecodeError::NonFinite { field: "cycle" });
@@ -738,13 +877,22 @@ pub fn decode_accept<'a>(packet: &Packet<'a>) -> Result<Accept<'a>, DecodeError>
     let torques = r.u16()?;
     let rig_name = r.text("rig name", false)?;
     r.end()?;
-    Ok(Accept { cycle, positions, forces, torques, rig_name })
+    Ok(Accept {
+        cycle,
+        positions,
+        forces,
+        torques,
+        rig_name,
+    })
 }
 
 /// Decodes a reject; returns its reason.
 pub fn decode_reject<'a>(packet: &Packet<'a>) -> Result<&'a str, DecodeError> {
     expect_kind(packet, MessageType::Reject)?;
-    let mut r = Reader { p: packet.payload, at: 0 };
+    let mut r = Reader {
+        p: packet.payload,
+        at: 0,
+    };
     let reason = r.text("reason", false)?;
     r.end()?;
     Ok(reason)
@@ -753,8 +901,13 @@ pub fn decode_reject<'a>(packet: &Packet<'a>) -> Result<&'a str, DecodeError> {
 /// Decodes a stop; returns its code and reason. Allocation-free.
 pub fn decode_stop<'a>(packet: &Packet<'a>) -> Result<(StopCode, &'a str), DecodeError> {
     expect_kind(packet, MessageType::Stop)?;
-    let mut r = Reader { p: packet.payload, at: 0 };
-    let code = StopCode::from_u16(r.u16()?).ok_or(DecodeError::BadPayload { what: "unknown stop code" })?;
+    let mut r = Reader {
+        p: packet.payload,
+        at: 0,
+    };
+    let code = StopCode::from_u16(r.u16()?).ok_or(DecodeError::BadPayload {
+        what: "unknown stop code",
+    })?;
     let reason = r.text("reason", false)?;
     r.end()?;
     Ok((code, reason))
@@ -764,7 +917,9 @@ pub fn decode_stop<'a>(packet: &Packet<'a>) -> Result<(StopCode, &'a str), Decod
 pub fn decode_heartbeat(packet: &Packet<'_>) -> Result<(), DecodeError> {
     expect_kind(packet, MessageType::Heartbeat)?;
     if !packet.payload.is_empty() {
-        return Err(DecodeError::BadPayload { what: "a heartbeat carries no payload" });
+        return Err(DecodeError::BadPayload {
+            what: "a heartbeat carries no payload",
+        });
     }
     Ok(())
 }
@@ -775,9 +930,9 @@ pub fn decode_heartbeat(packet: &Packet<'_>) -> Result<(), DecodeError> {
 pub fn count_drop(counters: &mut super::RigCounters, error: &DecodeError) {
     match error {
         DecodeError::BadCrc { .. } => counters.bad_crc += 1,
-        DecodeError::TooShort { .. } | DecodeError::BadLength { .. } | DecodeError::WrongCounts { .. } => {
-            counters.bad_length += 1
-        }
+        DecodeError::TooShort { .. }
+        | DecodeError::BadLength { .. }
+        | DecodeError::WrongCounts { .. } => counters.bad_length += 1,
         _ => counters.other += 1,
     }
 }

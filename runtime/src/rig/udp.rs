@@ -167,7 +167,12 @@ impl UdpRig {
 
     /// Waits for the answer to the hello in `link.send[..hello_len]`,
     /// resending it every hello interval.
-    fn handshake(&mut self, link: &mut Link, hello_len: usize, setup: &RigSetup) -> Result<(), RigError> {
+    fn handshake(
+        &mut self,
+        link: &mut Link,
+        hello_len: usize,
+        setup: &RigSetup,
+    ) -> Result<(), RigError> {
         let start = Instant::now();
         let timeout = self.options.connect_timeout;
         let interval = self.options.hello_interval.max(Duration::from_millis(1));
@@ -196,7 +201,9 @@ impl UdpRig {
                 if now >= until {
                     break;
                 }
-                link.socket.set_read_timeout(Some(until - now)).map_err(|e| self.io_error("set a timeout", e))?;
+                link.socket
+                    .set_read_timeout(Some(until - now))
+                    .map_err(|e| self.io_error("set a timeout", e))?;
                 let (len, from) = match link.socket.recv_from(&mut link.recv) {
                     Ok(r) => r,
                     Err(e) if is_unreachable(&e) => {
@@ -236,7 +243,12 @@ impl UdpRig {
                             // the rig opened a session we cannot use: tell it
                             link.next_seq += 1;
                             let env = link.envelope(0.0);
-                            if let Ok(n) = protocol::encode_stop(&mut link.send, &env, StopCode::Interrupted, "the accept does not match the hello") {
+                            if let Ok(n) = protocol::encode_stop(
+                                &mut link.send,
+                                &env,
+                                StopCode::Interrupted,
+                                "the accept does not match the hello",
+                            ) {
                                 let _ = link.socket.send(&link.send[..n]);
                             }
                             return Err(RigError::new(format!("rig `udp://{}`: {m}", self.addr)));
@@ -246,12 +258,21 @@ impl UdpRig {
                         return Ok(());
                     }
                     MessageType::Reject => {
-                        let reason = protocol::decode_reject(&packet).unwrap_or("(unreadable reason)");
-                        return Err(RigError::new(format!("rig `udp://{}` refused the session: {reason}", self.addr)));
+                        let reason =
+                            protocol::decode_reject(&packet).unwrap_or("(unreadable reason)");
+                        return Err(RigError::new(format!(
+                            "rig `udp://{}` refused the session: {reason}",
+                            self.addr
+                        )));
                     }
                     MessageType::Stop => {
-                        let reason = protocol::decode_stop(&packet).map(|(_, r)| r).unwrap_or("(unreadable reason)");
-                        return Err(RigError::new(format!("rig `udp://{}` stopped the session: {reason}", self.addr)));
+                        let reason = protocol::decode_stop(&packet)
+                            .map(|(_, r)| r)
+                            .unwrap_or("(unreadable reason)");
+                        return Err(RigError::new(format!(
+                            "rig `udp://{}` stopped the session: {reason}",
+                            self.addr
+                        )));
                     }
                     _ => self.counters.other += 1,
                 }
@@ -266,11 +287,22 @@ impl UdpRig {
 
 /// Whether the accept fits the hello.
 fn check_accept(accept: &Accept<'_>, setup: &RigSetup) -> Result<(), String> {
-    let torques = if setup.torque_feedback { setup.position.len() } else { 0 };
+    let torques = if setup.torque_feedback {
+        setup.position.len()
+    } else {
+        0
+    };
     if accept.cycle.to_bits() != setup.cycle.to_bits() {
-        return Err(format!("the rig accepted a cycle of {} s, the model runs at {} s", accept.cycle, setup.cycle));
+        return Err(format!(
+            "the rig accepted a cycle of {} s, the model runs at {} s",
+            accept.cycle, setup.cycle
+        ));
     }
-    let counts = (accept.positions as usize, accept.forces as usize, accept.torques as usize);
+    let counts = (
+        accept.positions as usize,
+        accept.forces as usize,
+        accept.torques as usize,
+    );
     if counts != (setup.position.len(), setup.force.len(), torques) {
         return Err(format!(
             "the rig accepted {}/{}/{} position/force/torque channels, the model asked for {}/{}/{}",
@@ -286,11 +318,20 @@ fn check_accept(accept: &Accept<'_>, setup: &RigSetup) -> Result<(), String> {
 }
 
 fn is_unreachable(e: &std::io::Error) -> bool {
-    matches!(e.kind(), ErrorKind::ConnectionRefused | ErrorKind::ConnectionReset | ErrorKind::HostUnreachable | ErrorKind::NetworkUnreachable)
+    matches!(
+        e.kind(),
+        ErrorKind::ConnectionRefused
+            | ErrorKind::ConnectionReset
+            | ErrorKind::HostUnreachable
+            | ErrorKind::NetworkUnreachable
+    )
 }
 
 fn is_timeout(e: &std::io::Error) -> bool {
-    matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut | ErrorKind::Interrupted)
+    matches!(
+        e.kind(),
+        ErrorKind::WouldBlock | ErrorKind::TimedOut | ErrorKind::Interrupted
+    )
 }
 
 /// A fresh random session id, never 0.
@@ -321,7 +362,9 @@ impl Link {
 enum Got {
     Nothing,
     /// A newer measurement was written; whether it answers this command.
-    Measurement { answers: bool },
+    Measurement {
+        answers: bool,
+    },
     Stop,
 }
 
@@ -335,13 +378,22 @@ impl Rig for UdpRig {
         self.stop_code = None;
         self.stop_reason.clear();
         if !(setup.cycle.is_finite() && setup.cycle > 0.0) {
-            return Err(RigError::new(format!("rig `udp://{}`: the cycle must be a positive time, found {}", self.addr, setup.cycle)));
+            return Err(RigError::new(format!(
+                "rig `udp://{}`: the cycle must be a positive time, found {}",
+                self.addr, setup.cycle
+            )));
         }
-        let socket = UdpSocket::bind(self.bind_addr()).map_err(|e| self.io_error("bind a local socket", e))?;
+        let socket = UdpSocket::bind(self.bind_addr())
+            .map_err(|e| self.io_error("bind a local socket", e))?;
         // connecting filters datagrams from other addresses in the kernel
         // and turns an ICMP port-unreachable into ConnectionRefused
-        socket.connect(self.addr).map_err(|e| self.io_error("connect the socket", e))?;
-        let reply_timeout = self.options.reply_timeout.unwrap_or_else(|| Duration::from_secs_f64(0.8 * setup.cycle));
+        socket
+            .connect(self.addr)
+            .map_err(|e| self.io_error("connect the socket", e))?;
+        let reply_timeout = self
+            .options
+            .reply_timeout
+            .unwrap_or_else(|| Duration::from_secs_f64(0.8 * setup.cycle));
         let mut link = Link {
             socket,
             session: new_session_id(),
@@ -362,14 +414,18 @@ impl Rig for UdpRig {
             .map_err(|e| RigError::new(format!("rig `udp://{}`: {e}", self.addr)))?;
         self.handshake(&mut link, len, setup)?;
         link.next_seq += 1;
-        link.socket.set_nonblocking(true).map_err(|e| self.io_error("make the socket non-blocking", e))?;
+        link.socket
+            .set_nonblocking(true)
+            .map_err(|e| self.io_error("make the socket non-blocking", e))?;
         link.last_heard = Instant::now();
         self.link = Some(link);
         Ok(())
     }
 
     fn exchange(&mut self, command: &Command, measurement: &mut Measurement) -> Exchange {
-        let Some(link) = self.link.as_mut() else { return Exchange::Lost };
+        let Some(link) = self.link.as_mut() else {
+            return Exchange::Lost;
+        };
         if link.lost {
             return Exchange::Lost;
         }
@@ -516,9 +572,12 @@ fn receive(
         // (the header's model time is that of the newest command the rig
         // had received), or reflects it already; a rig with dead time
         // echoes an older tick
-        MessageType::Measurement => protocol::decode_measurement(&packet, measurement).map(|()| Got::Measurement {
-            answers: env.model_time.to_bits() == command.time.to_bits() || measurement.tick_echo >= command.tick,
-        }),
+        MessageType::Measurement => {
+            protocol::decode_measurement(&packet, measurement).map(|()| Got::Measurement {
+                answers: env.model_time.to_bits() == command.time.to_bits()
+                    || measurement.tick_echo >= command.tick,
+            })
+        }
         MessageType::Heartbeat => protocol::decode_heartbeat(&packet).map(|()| Got::Nothing),
         MessageType::Stop => protocol::decode_stop(&packet).map(|(code, reason)| {
             *stop_code = Some(code);
@@ -580,7 +639,11 @@ pub struct ServeOptions {
 
 impl Default for ServeOptions {
     fn default() -> ServeOptions {
-        ServeOptions { session_timeout: Duration::from_secs(1), poll: Duration::from_millis(20), max_sessions: None }
+        ServeOptions {
+            session_timeout: Duration::from_secs(1),
+            poll: Duration::from_millis(20),
+            max_sessions: None,
+        }
     }
 }
 
@@ -618,7 +681,12 @@ struct Sender {
 
 impl Sender {
     fn env(&self, session: u64, model_time: f64) -> Envelope {
-        Envelope { session, sequence: self.next_seq, model_time, timestamp_ns: self.epoch.elapsed().as_nanos() as u64 }
+        Envelope {
+            session,
+            sequence: self.next_seq,
+            model_time,
+            timestamp_ns: self.epoch.elapsed().as_nanos() as u64,
+        }
     }
     /// Encodes with `encode` and sends to `to`; false if either failed.
     fn send(
@@ -630,7 +698,9 @@ impl Sender {
         encode: impl FnOnce(&mut [u8], &Envelope) -> Result<usize, protocol::EncodeError>,
     ) -> bool {
         let env = self.env(session, model_time);
-        let Ok(len) = encode(&mut self.buf, &env) else { return false };
+        let Ok(len) = encode(&mut self.buf, &env) else {
+            return false;
+        };
         self.next_seq += 1;
         match self.socket.send_to(&self.buf[..len], to) {
             Ok(_) => {
@@ -663,19 +733,41 @@ fn clip(s: &str) -> &str {
 /// ends with the model's stop, a new hello from the same peer, silence for
 /// `options.session_timeout`, or the stop flag (the model is then sent a
 /// stop with [`StopCode::Interrupted`]). Fails only if the socket does.
-pub fn serve(socket: UdpSocket, mut rig: Box<dyn Rig>, options: ServeOptions, stop: &AtomicBool) -> Result<ServeSummary, RigError> {
-    let local = socket.local_addr().map_err(|e| RigError::new(format!("serve: the socket has no address: {e}")))?;
-    let io = |what: &str, e: std::io::Error| RigError::new(format!("serve on {local}: cannot {what}: {e}"));
-    socket.set_nonblocking(false).map_err(|e| io("make the socket blocking", e))?;
-    socket.set_read_timeout(Some(options.poll.max(Duration::from_millis(1)))).map_err(|e| io("set a timeout", e))?;
+pub fn serve(
+    socket: UdpSocket,
+    mut rig: Box<dyn Rig>,
+    options: ServeOptions,
+    stop: &AtomicBool,
+) -> Result<ServeSummary, RigError> {
+    let local = socket
+        .local_addr()
+        .map_err(|e| RigError::new(format!("serve: the socket has no address: {e}")))?;
+    let io = |what: &str, e: std::io::Error| {
+        RigError::new(format!("serve on {local}: cannot {what}: {e}"))
+    };
+    socket
+        .set_nonblocking(false)
+        .map_err(|e| io("make the socket blocking", e))?;
+    socket
+        .set_read_timeout(Some(options.poll.max(Duration::from_millis(1))))
+        .map_err(|e| io("set a timeout", e))?;
     let mut recv = vec![0u8; RECV_BUF];
-    let mut tx = Sender { socket, buf: vec![0u8; protocol::MAX_PACKET], next_seq: 1, epoch: Instant::now() };
+    let mut tx = Sender {
+        socket,
+        buf: vec![0u8; protocol::MAX_PACKET],
+        next_seq: 1,
+        epoch: Instant::now(),
+    };
     let mut summary = ServeSummary::default();
     let mut session: Option<Session> = None;
     let mut ended = 0u64;
 
     // closes the open session with `code`
-    let close = |rig: &mut Box<dyn Rig>, session: &mut Option<Session>, summary: &mut ServeSummary, ended: &mut u64, code: StopCode| {
+    let close = |rig: &mut Box<dyn Rig>,
+                 session: &mut Option<Session>,
+                 summary: &mut ServeSummary,
+                 ended: &mut u64,
+                 code: StopCode| {
         if session.take().is_some() {
             rig.disconnect(code);
             summary.last_stop = Some(code);
@@ -688,14 +780,34 @@ pub fn serve(socket: UdpSocket, mut rig: Box<dyn Rig>, options: ServeOptions, st
             if let Some(s) = &session {
                 let (peer, id, t) = (s.peer, s.id, s.command.time);
                 tx.send(peer, id, t, &mut summary.counters, |b, e| {
-                    protocol::encode_stop(b, e, StopCode::Interrupted, "the rig's server was stopped")
+                    protocol::encode_stop(
+                        b,
+                        e,
+                        StopCode::Interrupted,
+                        "the rig's server was stopped",
+                    )
                 });
             }
-            close(&mut rig, &mut session, &mut summary, &mut ended, StopCode::Interrupted);
+            close(
+                &mut rig,
+                &mut session,
+                &mut summary,
+                &mut ended,
+                StopCode::Interrupted,
+            );
             return Ok(summary);
         }
-        if session.as_ref().is_some_and(|s| s.last_heard.elapsed() >= options.session_timeout) {
-            close(&mut rig, &mut session, &mut summary, &mut ended, StopCode::RigLost);
+        if session
+            .as_ref()
+            .is_some_and(|s| s.last_heard.elapsed() >= options.session_timeout)
+        {
+            close(
+                &mut rig,
+                &mut session,
+                &mut summary,
+                &mut ended,
+                StopCode::RigLost,
+            );
         }
         if session.is_none() && options.max_sessions.is_some_and(|m| ended >= m) {
             return Ok(summary);
@@ -716,7 +828,9 @@ pub fn serve(socket: UdpSocket, mut rig: Box<dyn Rig>, options: ServeOptions, st
                 Ok(p) if p.header.kind == MessageType::Hello => {
                     let reason = format!("busy: the rig serves a session for {}", s.peer);
                     let id = p.header.envelope.session;
-                    tx.send(from, id, 0.0, &mut summary.counters, |b, e| protocol::encode_reject(b, e, &reason));
+                    tx.send(from, id, 0.0, &mut summary.counters, |b, e| {
+                        protocol::encode_reject(b, e, &reason)
+                    });
                 }
                 _ => summary.counters.stranger += 1,
             }
@@ -734,7 +848,13 @@ pub fn serve(socket: UdpSocket, mut rig: Box<dyn Rig>, options: ServeOptions, st
         if session.as_ref().is_some_and(|s| env.session != s.id) {
             if kind == MessageType::Hello {
                 // the model opens a new session: the old one is over
-                close(&mut rig, &mut session, &mut summary, &mut ended, StopCode::Interrupted);
+                close(
+                    &mut rig,
+                    &mut session,
+                    &mut summary,
+                    &mut ended,
+                    StopCode::Interrupted,
+                );
             } else {
                 summary.counters.wrong_session += 1;
                 continue;
@@ -743,7 +863,9 @@ pub fn serve(socket: UdpSocket, mut rig: Box<dyn Rig>, options: ServeOptions, st
 
         let Some(s) = session.as_mut() else {
             if kind == MessageType::Hello {
-                if let Some(opened) = open_session(rig.as_mut(), &mut tx, &mut summary, &packet, from) {
+                if let Some(opened) =
+                    open_session(rig.as_mut(), &mut tx, &mut summary, &packet, from)
+                {
                     session = Some(opened);
                 }
             } else {
@@ -770,20 +892,40 @@ pub fn serve(socket: UdpSocket, mut rig: Box<dyn Rig>, options: ServeOptions, st
                 match rig.exchange(&s.command, &mut s.measurement) {
                     Exchange::Fresh => {
                         let m = &s.measurement;
-                        let sent = tx.send(peer, id, t, &mut summary.counters, |b, e| protocol::encode_measurement(b, e, m));
+                        let sent = tx.send(peer, id, t, &mut summary.counters, |b, e| {
+                            protocol::encode_measurement(b, e, m)
+                        });
                         if !sent {
                             // a non-finite measurement is not sent
-                            tx.send(peer, id, t, &mut summary.counters, protocol::encode_heartbeat);
+                            tx.send(
+                                peer,
+                                id,
+                                t,
+                                &mut summary.counters,
+                                protocol::encode_heartbeat,
+                            );
                         }
                     }
                     Exchange::Late => {
-                        tx.send(peer, id, t, &mut summary.counters, protocol::encode_heartbeat);
+                        tx.send(
+                            peer,
+                            id,
+                            t,
+                            &mut summary.counters,
+                            protocol::encode_heartbeat,
+                        );
                     }
                     Exchange::Lost => {
                         tx.send(peer, id, t, &mut summary.counters, |b, e| {
                             protocol::encode_stop(b, e, StopCode::RigLost, "the rig is lost")
                         });
-                        close(&mut rig, &mut session, &mut summary, &mut ended, StopCode::RigLost);
+                        close(
+                            &mut rig,
+                            &mut session,
+                            &mut summary,
+                            &mut ended,
+                            StopCode::RigLost,
+                        );
                     }
                 }
             }
@@ -805,9 +947,13 @@ pub fn serve(socket: UdpSocket, mut rig: Box<dyn Rig>, options: ServeOptions, st
                 s.last_heard = Instant::now();
                 let (peer, id) = (s.peer, s.id);
                 let accept = accept_for(&s.setup, &s.rig_name);
-                tx.send(peer, id, 0.0, &mut summary.counters, |b, e| protocol::encode_accept(b, e, &accept));
+                tx.send(peer, id, 0.0, &mut summary.counters, |b, e| {
+                    protocol::encode_accept(b, e, &accept)
+                });
             }
-            MessageType::Accept | MessageType::Reject | MessageType::Measurement => summary.counters.other += 1,
+            MessageType::Accept | MessageType::Reject | MessageType::Measurement => {
+                summary.counters.other += 1
+            }
         }
     }
 }
@@ -817,7 +963,11 @@ fn accept_for<'a>(setup: &RigSetup, rig_name: &'a str) -> Accept<'a> {
         cycle: setup.cycle,
         positions: setup.position.len() as u16,
         forces: setup.force.len() as u16,
-        torques: if setup.torque_feedback { setup.position.len() as u16 } else { 0 },
+        torques: if setup.torque_feedback {
+            setup.position.len() as u16
+        } else {
+            0
+        },
         rig_name: clip(rig_name),
     }
 }
@@ -837,24 +987,32 @@ fn open_session(
         Err(e) => {
             protocol::count_drop(&mut summary.counters, &e);
             let reason = format!("bad hello: {e}");
-            tx.send(from, id, 0.0, &mut summary.counters, |b, e| protocol::encode_reject(b, e, &reason));
+            tx.send(from, id, 0.0, &mut summary.counters, |b, e| {
+                protocol::encode_reject(b, e, &reason)
+            });
             return None;
         }
     };
     if id == 0 {
         summary.counters.other += 1;
-        tx.send(from, id, 0.0, &mut summary.counters, |b, e| protocol::encode_reject(b, e, "the session id must not be 0"));
+        tx.send(from, id, 0.0, &mut summary.counters, |b, e| {
+            protocol::encode_reject(b, e, "the session id must not be 0")
+        });
         return None;
     }
     if let Err(e) = rig.connect(&setup) {
         let reason = clip(&e.message).to_string();
-        tx.send(from, id, 0.0, &mut summary.counters, |b, e| protocol::encode_reject(b, e, &reason));
+        tx.send(from, id, 0.0, &mut summary.counters, |b, e| {
+            protocol::encode_reject(b, e, &reason)
+        });
         return None;
     }
     let rig_name = rig.name();
     summary.sessions += 1;
     let accept = accept_for(&setup, &rig_name);
-    tx.send(from, id, 0.0, &mut summary.counters, |b, e| protocol::encode_accept(b, e, &accept));
+    tx.send(from, id, 0.0, &mut summary.counters, |b, e| {
+        protocol::encode_accept(b, e, &accept)
+    });
     Some(Session {
         peer: from,
         id,

@@ -202,7 +202,15 @@ mod tests {
         let mut z = [0.0, 0.0];
         let q = |z: &[f64; 2]| [-k * z[0], -2.0 * k * z[1]];
         for _ in 0..8 {
-            admittance_step(&mut z, &[3000.0, -100.0], &[5e5, 5e5], &[1.0, 1.0], &[1e-9, 1e-9], 1.0, q);
+            admittance_step(
+                &mut z,
+                &[3000.0, -100.0],
+                &[5e5, 5e5],
+                &[1.0, 1.0],
+                &[1e-9, 1e-9],
+                1.0,
+                q,
+            );
         }
         assert!((z[0] + 3000.0 / k).abs() < 1e-15, "{}", z[0]);
         assert!((z[1] - 100.0 / (2.0 * k)).abs() < 1e-15);
@@ -218,7 +226,15 @@ mod tests {
         let mut z = [0.0, 0.0];
         // K = −∂Q/∂z = [[-1e7, 0], [0, 0]]: softening, not positive definite.
         let q = |z: &[f64; 2]| [1e7 * z[0] + 5.0, 0.0];
-        admittance_step(&mut z, &[0.0, 0.0], &[5e5, 5e5], &[1.0, 1.0], &[1e-9, 1e-9], 1.0, q);
+        admittance_step(
+            &mut z,
+            &[0.0, 0.0],
+            &[5e5, 5e5],
+            &[1.0, 1.0],
+            &[1e-9, 1e-9],
+            1.0,
+            q,
+        );
         assert!(z.iter().all(|v| v.is_finite()));
         assert!(z[0] > 0.0, "moves along Q − f");
     }

@@ -100,7 +100,11 @@ pub struct SimOptions {
 impl Default for SimOptions {
     /// Seed 0, the default robot, no overrides.
     fn default() -> SimOptions {
-        SimOptions { seed: 0, robot: RobotConfig::default(), params: Vec::new() }
+        SimOptions {
+            seed: 0,
+            robot: RobotConfig::default(),
+            params: Vec::new(),
+        }
     }
 }
 
@@ -139,14 +143,21 @@ fn apply(
 ) -> Result<(), RigError> {
     for (name, value) in params {
         if value.is_nan() {
-            return Err(RigError::new(format!("sim:{}: parameter `{name}` is NaN", kind.name())));
+            return Err(RigError::new(format!(
+                "sim:{}: parameter `{name}` is NaN",
+                kind.name()
+            )));
         }
         let result = match robot.set(name, *value) {
             Some(r) => r,
             None => match sim(name, *value) {
                 Some(r) => r,
                 None => {
-                    let valid: Vec<&str> = robot::ROBOT_PARAMS.iter().chain(kind.params()).copied().collect();
+                    let valid: Vec<&str> = robot::ROBOT_PARAMS
+                        .iter()
+                        .chain(kind.params())
+                        .copied()
+                        .collect();
                     return Err(RigError::new(format!(
                         "sim:{}: unknown parameter `{name}`; expected one of {}",
                         kind.name(),
@@ -170,14 +181,19 @@ pub struct JointAxis {
 
 impl JointAxis {
     pub fn new(name: &str, axis: [f64; 3]) -> JointAxis {
-        JointAxis { name: name.to_string(), axis }
+        JointAxis {
+            name: name.to_string(),
+            axis,
+        }
     }
 }
 
 /// `R(axis, angle)` by Rodrigues' formula, `axis` a unit vector.
 pub(crate) fn rotation(axis: &Vector3<f64>, angle: f64) -> Matrix3<f64> {
     let (s, c) = angle.sin_cos();
-    let k = Matrix3::new(0.0, -axis.z, axis.y, axis.z, 0.0, -axis.x, -axis.y, axis.x, 0.0);
+    let k = Matrix3::new(
+        0.0, -axis.z, axis.y, axis.z, 0.0, -axis.x, -axis.y, axis.x, 0.0,
+    );
     Matrix3::identity() + k * s + k * k * (1.0 - c)
 }
 
@@ -186,7 +202,10 @@ pub(crate) fn unit_axis(sim: &str, a: &JointAxis) -> Result<Vector3<f64>, RigErr
     let v = Vector3::from(a.axis);
     let n = v.norm();
     if !(n > 1e-9 && n.is_finite()) {
-        return Err(RigError::new(format!("sim:{sim}: axis of `{}` must be a nonzero vector", a.name)));
+        return Err(RigError::new(format!(
+            "sim:{sim}: axis of `{}` must be a nonzero vector",
+            a.name
+        )));
     }
     Ok(v / n)
 }
@@ -215,17 +234,33 @@ pub(crate) fn map_channels(
 ) -> Result<Vec<usize>, RigError> {
     let n = channels.len();
     if n < min || n > slots.len() {
-        let expected: Vec<String> = slots.iter().map(|(name, unit)| format!("`{name}` ({unit})")).collect();
-        let count = if min == slots.len() { format!("{min}") } else { format!("{min} to {}", slots.len()) };
+        let expected: Vec<String> = slots
+            .iter()
+            .map(|(name, unit)| format!("`{name}` ({unit})"))
+            .collect();
+        let count = if min == slots.len() {
+            format!("{min}")
+        } else {
+            format!("{min} to {}", slots.len())
+        };
         return Err(RigError::new(format!(
             "sim:{sim}: expected {count} {what} channels ({}), found {n}",
             expected.join(", ")
         )));
     }
-    let by_name: Vec<Option<usize>> =
-        channels.iter().map(|c| slots.iter().position(|(name, _)| *name == c.name)).collect();
-    let distinct = by_name.iter().enumerate().all(|(i, s)| s.is_some() && !by_name[..i].contains(s));
-    let map: Vec<usize> = if distinct { by_name.iter().map(|s| s.unwrap_or(0)).collect() } else { (0..n).collect() };
+    let by_name: Vec<Option<usize>> = channels
+        .iter()
+        .map(|c| slots.iter().position(|(name, _)| *name == c.name))
+        .collect();
+    let distinct = by_name
+        .iter()
+        .enumerate()
+        .all(|(i, s)| s.is_some() && !by_name[..i].contains(s));
+    let map: Vec<usize> = if distinct {
+        by_name.iter().map(|s| s.unwrap_or(0)).collect()
+    } else {
+        (0..n).collect()
+    };
     for (c, &s) in channels.iter().zip(&map) {
         let (name, unit) = slots[s];
         if c.unit != unit {
@@ -244,7 +279,12 @@ pub(crate) mod testing {
     use crate::rig::{Channel, Command, Measurement, Rig, RigSetup};
 
     /// A setup of `(name, unit)` position and force channels.
-    pub fn setup(cycle: f64, position: &[(&str, &str)], force: &[(&str, &str)], torque_feedback: bool) -> RigSetup {
+    pub fn setup(
+        cycle: f64,
+        position: &[(&str, &str)],
+        force: &[(&str, &str)],
+        torque_feedback: bool,
+    ) -> RigSetup {
         RigSetup {
             cycle,
             position: position.iter().map(|(n, u)| Channel::new(*n, *u)).collect(),
@@ -263,7 +303,11 @@ pub(crate) mod testing {
     impl<R: Rig> Loop<R> {
         pub fn new(mut rig: R, setup: &RigSetup) -> Loop<R> {
             rig.connect(setup).expect("connects");
-            Loop { rig, command: Command::new(setup), measurement: Measurement::new(setup) }
+            Loop {
+                rig,
+                command: Command::new(setup),
+                measurement: Measurement::new(setup),
+            }
         }
 
         /// Sends `positions`, `rates`, `forces` as the next tick.
@@ -293,16 +337,33 @@ mod tests {
 
     #[test]
     fn unknown_parameter_names_the_valid_ones() {
-        let options = SimOptions { params: vec![("head_diamter".into(), 0.03)], ..SimOptions::default() };
+        let options = SimOptions {
+            params: vec![("head_diamter".into(), 0.03)],
+            ..SimOptions::default()
+        };
         let e = create(SimKind::Thr, &options).err().expect("fails");
         assert!(e.message.contains("`head_diamter`"), "{}", e.message);
-        assert!(e.message.contains("head_diameter") && e.message.contains("dead_time"), "{}", e.message);
-        let options = SimOptions { params: vec![("dead_time".into(), 1.5)], ..SimOptions::default() };
-        assert!(create(SimKind::Oscillator, &options).is_err());
-        let options = SimOptions { params: vec![("stiffness".into(), -1.0)], ..SimOptions::default() };
+        assert!(
+            e.message.contains("head_diameter") && e.message.contains("dead_time"),
+            "{}",
+            e.message
+        );
+        let options = SimOptions {
+            params: vec![("dead_time".into(), 1.5)],
+            ..SimOptions::default()
+        };
         assert!(create(SimKind::Oscillator, &options).is_err());
         let options = SimOptions {
-            params: vec![("head_diameter".into(), 0.032), ("cup_inclination".into(), 0.87), ("dead_time".into(), 2.0)],
+            params: vec![("stiffness".into(), -1.0)],
+            ..SimOptions::default()
+        };
+        assert!(create(SimKind::Oscillator, &options).is_err());
+        let options = SimOptions {
+            params: vec![
+                ("head_diameter".into(), 0.032),
+                ("cup_inclination".into(), 0.87),
+                ("dead_time".into(), 2.0),
+            ],
             ..SimOptions::default()
         };
         assert!(create(SimKind::Thr, &options).is_ok());
@@ -312,11 +373,29 @@ mod tests {
     fn channels_map_by_name_or_order() {
         let slots = [("a", "rad"), ("b", "rad"), ("c", "m")];
         let ch = |n: &str, u: &str| Channel::new(n, u);
-        let by_name = map_channels("t", "position", &[ch("c", "m"), ch("a", "rad"), ch("b", "rad")], &slots, 3);
+        let by_name = map_channels(
+            "t",
+            "position",
+            &[ch("c", "m"), ch("a", "rad"), ch("b", "rad")],
+            &slots,
+            3,
+        );
         assert_eq!(by_name.unwrap(), [2, 0, 1]);
-        let by_order = map_channels("t", "position", &[ch("x", "rad"), ch("y", "rad"), ch("z", "m")], &slots, 3);
+        let by_order = map_channels(
+            "t",
+            "position",
+            &[ch("x", "rad"), ch("y", "rad"), ch("z", "m")],
+            &slots,
+            3,
+        );
         assert_eq!(by_order.unwrap(), [0, 1, 2]);
-        let e = map_channels("t", "position", &[ch("x", "deg"), ch("y", "rad"), ch("z", "m")], &slots, 3);
+        let e = map_channels(
+            "t",
+            "position",
+            &[ch("x", "deg"), ch("y", "rad"), ch("z", "m")],
+            &slots,
+            3,
+        );
         assert!(e.unwrap_err().message.contains("`rad`"));
         let e = map_channels("t", "force", &[ch("x", "rad")], &slots, 3);
         assert!(e.unwrap_err().message.contains("expected 3 force channels"));

@@ -40,7 +40,11 @@ pub struct OscillatorConfig {
 
 impl Default for OscillatorConfig {
     fn default() -> OscillatorConfig {
-        OscillatorConfig { stiffness: 800.0, damping: 8.0, rig_mass: 0.0 }
+        OscillatorConfig {
+            stiffness: 800.0,
+            damping: 8.0,
+            rig_mass: 0.0,
+        }
     }
 }
 
@@ -63,11 +67,16 @@ impl OscillatorConfig {
     /// k > 0, c ≥ 0, m_r ≥ 0, all finite.
     pub fn validate(&self) -> Result<(), RigError> {
         if !(self.stiffness > 0.0 && self.stiffness.is_finite()) {
-            return Err(RigError::new(format!("`stiffness` must be positive and finite, found {}", self.stiffness)));
+            return Err(RigError::new(format!(
+                "`stiffness` must be positive and finite, found {}",
+                self.stiffness
+            )));
         }
         for (name, v) in [("damping", self.damping), ("rig_mass", self.rig_mass)] {
             if !(v >= 0.0 && v.is_finite()) {
-                return Err(RigError::new(format!("`{name}` must be zero or positive and finite, found {v}")));
+                return Err(RigError::new(format!(
+                    "`{name}` must be zero or positive and finite, found {v}"
+                )));
             }
         }
         Ok(())
@@ -102,7 +111,12 @@ pub struct OscillatorRig {
 
 impl OscillatorRig {
     pub fn new(config: OscillatorConfig, robot: RobotConfig, seed: u64) -> OscillatorRig {
-        OscillatorRig { config, robot, seed, session: None }
+        OscillatorRig {
+            config,
+            robot,
+            seed,
+            session: None,
+        }
     }
 
     /// Force mode: the force F_a the robot applies now, N.
@@ -151,10 +165,26 @@ impl Rig for OscillatorRig {
                 tau = tau.min(c.rig_mass / c.damping);
             }
         }
-        let n = if tau.is_finite() { ((setup.cycle / (0.02 * tau)).ceil() as usize).clamp(1, 1000) } else { 1 };
-        let robot = Robot::new(&self.robot, setup, vec![Quantity::Length; setup.force.len()], n, self.seed);
-        self.session =
-            Some(Session { robot, mode, torque_feedback: setup.torque_feedback, applied: 0.0, z: 0.0, zd: 0.0 });
+        let n = if tau.is_finite() {
+            ((setup.cycle / (0.02 * tau)).ceil() as usize).clamp(1, 1000)
+        } else {
+            1
+        };
+        let robot = Robot::new(
+            &self.robot,
+            setup,
+            vec![Quantity::Length; setup.force.len()],
+            n,
+            self.seed,
+        );
+        self.session = Some(Session {
+            robot,
+            mode,
+            torque_feedback: setup.torque_feedback,
+            applied: 0.0,
+            z: 0.0,
+            zd: 0.0,
+        });
         Ok(())
     }
 
@@ -180,7 +210,11 @@ impl Rig for OscillatorRig {
                 if c.rig_mass > 0.0 {
                     force -= c.rig_mass * (v - v0) / robot.cycle;
                 }
-                let out = if s.torque_feedback { robot.sense(force, Quantity::Torque) } else { 0.0 };
+                let out = if s.torque_feedback {
+                    robot.sense(force, Quantity::Torque)
+                } else {
+                    0.0
+                };
                 if let Some(t) = m.torques.first_mut() {
                     *t = out;
                 }
@@ -207,7 +241,11 @@ impl Rig for OscillatorRig {
                         s.z = z_new;
                     }
                     s.z = s.z.clamp(-TRAVEL, TRAVEL);
-                    s.zd = if s.zd.is_finite() { s.zd.clamp(-TRAVEL / h, TRAVEL / h) } else { 0.0 };
+                    s.zd = if s.zd.is_finite() {
+                        s.zd.clamp(-TRAVEL / h, TRAVEL / h)
+                    } else {
+                        0.0
+                    };
                 }
                 let out = robot.sense(s.z, Quantity::Length);
                 if let Some(d) = m.displacements.first_mut() {
@@ -216,7 +254,8 @@ impl Rig for OscillatorRig {
                 (target - s.applied).abs() <= 0.01 * target.abs() + 1e-3 && s.zd.abs() < 1e-4
             }
         };
-        let sized = m.torques.len() == robot.pos.len() && m.displacements.len() == robot.target_force.len();
+        let sized =
+            m.torques.len() == robot.pos.len() && m.displacements.len() == robot.target_force.len();
         let mut status = rig_status::READY;
         if settled {
             status |= rig_status::SETTLED;
@@ -242,7 +281,10 @@ mod tests {
 
     fn position_rig(robot: RobotConfig, cycle: f64) -> Loop<OscillatorRig> {
         let s = setup(cycle, &[("x", "m")], &[], true);
-        Loop::new(OscillatorRig::new(OscillatorConfig::default(), robot, 1), &s)
+        Loop::new(
+            OscillatorRig::new(OscillatorConfig::default(), robot, 1),
+            &s,
+        )
     }
 
     #[test]
@@ -253,7 +295,11 @@ mod tests {
             let (x, v) = (0.02 * (9.0 * t).cos(), -0.18 * (9.0 * t).sin());
             let m = l.step(&[x], &[v], &[]);
             let expect = -800.0 * x - 8.0 * v;
-            assert!((m.torques[0] - expect).abs() <= 1e-12 * expect.abs().max(1.0), "{} vs {expect}", m.torques[0]);
+            assert!(
+                (m.torques[0] - expect).abs() <= 1e-12 * expect.abs().max(1.0),
+                "{} vs {expect}",
+                m.torques[0]
+            );
             assert_eq!(m.tick_echo, i as u64);
             assert_eq!(m.status & rig_status::READY, rig_status::READY);
         }
@@ -262,7 +308,13 @@ mod tests {
     #[test]
     fn dead_time_shows_as_exactly_n_cycles() {
         let n = 3;
-        let mut l = position_rig(RobotConfig { dead_time: n, ..RobotConfig::ideal() }, 0.004);
+        let mut l = position_rig(
+            RobotConfig {
+                dead_time: n,
+                ..RobotConfig::ideal()
+            },
+            0.004,
+        );
         let mut first_change = None;
         for i in 0..20u64 {
             let x = if i >= 5 { 0.01 } else { 0.0 };
@@ -281,7 +333,13 @@ mod tests {
     /// cycle; returns the damping 2 m σ fitted to the decay of the peaks.
     fn closed_loop_damping(dead_time: u32) -> f64 {
         let (m, h) = (2.0, 0.001);
-        let mut l = position_rig(RobotConfig { dead_time, ..RobotConfig::ideal() }, h);
+        let mut l = position_rig(
+            RobotConfig {
+                dead_time,
+                ..RobotConfig::ideal()
+            },
+            h,
+        );
         let (mut x, mut v) = (0.02, 0.0);
         let mut prev = [0.0; 2];
         let mut peaks = Vec::new();
@@ -296,7 +354,9 @@ mod tests {
         }
         // Least-squares slope of ln(peak) over time: −σ.
         let n = peaks.len() as f64;
-        let (st, sy) = peaks.iter().fold((0.0, 0.0), |(a, b), p| (a + p.0, b + p.1));
+        let (st, sy) = peaks
+            .iter()
+            .fold((0.0, 0.0), |(a, b), p| (a + p.0, b + p.1));
         let (mt, my) = (st / n, sy / n);
         let num: f64 = peaks.iter().map(|p| (p.0 - mt) * (p.1 - my)).sum();
         let den: f64 = peaks.iter().map(|p| (p.0 - mt).powi(2)).sum();
@@ -310,17 +370,29 @@ mod tests {
         for n in [0u32, 4] {
             let fitted = closed_loop_damping(n);
             let expect = c - k * (n as f64 + 1.0) * h;
-            assert!((fitted - expect).abs() < 0.15 * expect, "N {n}: fitted {fitted}, expected {expect}");
+            assert!(
+                (fitted - expect).abs() < 0.15 * expect,
+                "N {n}: fitted {fitted}, expected {expect}"
+            );
         }
         let loss = closed_loop_damping(0) - closed_loop_damping(4);
-        assert!((loss - k * 4.0 * h).abs() < 0.15 * k * 4.0 * h, "damping lost {loss}");
+        assert!(
+            (loss - k * 4.0 * h).abs() < 0.15 * k * 4.0 * h,
+            "damping lost {loss}"
+        );
     }
 
     #[test]
     fn force_control_builds_up_with_its_time_constant() {
         let tau = 0.05;
-        let robot = RobotConfig { force_time_constant: tau, ..RobotConfig::ideal() };
-        let config = OscillatorConfig { damping: 0.0, ..OscillatorConfig::default() };
+        let robot = RobotConfig {
+            force_time_constant: tau,
+            ..RobotConfig::ideal()
+        };
+        let config = OscillatorConfig {
+            damping: 0.0,
+            ..OscillatorConfig::default()
+        };
         let s = setup(0.001, &[], &[("z", "m")], false);
         let mut l = Loop::new(OscillatorRig::new(config, robot, 0), &s);
         let mut t63 = None;
@@ -339,7 +411,10 @@ mod tests {
 
     #[test]
     fn force_mode_mass_spring_damper_rings_and_settles() {
-        let config = OscillatorConfig { rig_mass: 2.0, ..OscillatorConfig::default() };
+        let config = OscillatorConfig {
+            rig_mass: 2.0,
+            ..OscillatorConfig::default()
+        };
         let s = setup(0.001, &[], &[("z", "m")], false);
         let mut l = Loop::new(OscillatorRig::new(config, RobotConfig::ideal(), 0), &s);
         let mut min = 0.0f64;
@@ -347,8 +422,12 @@ mod tests {
             min = min.min(l.step(&[], &[], &[8.0]).displacements[0]);
         }
         // A step load −8 N on k = 800 N/m, ζ = 0.1: overshoot e^{−πζ/√(1−ζ²)} ≈ 73 %.
-        let overshoot = (min / -0.01 - 1.0) / (-std::f64::consts::PI * 0.1 / (1.0f64 - 0.01).sqrt()).exp();
-        assert!((overshoot - 1.0).abs() < 0.03, "overshoot ratio {overshoot}");
+        let overshoot =
+            (min / -0.01 - 1.0) / (-std::f64::consts::PI * 0.1 / (1.0f64 - 0.01).sqrt()).exp();
+        assert!(
+            (overshoot - 1.0).abs() < 0.03,
+            "overshoot ratio {overshoot}"
+        );
         assert!((l.measurement.displacements[0] + 0.01).abs() < 1e-5);
     }
 
@@ -356,8 +435,17 @@ mod tests {
     fn same_seed_same_numbers_bad_commands_hold() {
         let run = |seed: u64| {
             let s = setup(0.004, &[("x", "m")], &[], true);
-            let mut l = Loop::new(OscillatorRig::new(OscillatorConfig::default(), RobotConfig::default(), seed), &s);
-            (0..100).map(|i| l.step(&[0.01 * (i as f64 * 0.1).sin()], &[0.0], &[]).torques[0].to_bits()).collect::<Vec<_>>()
+            let mut l = Loop::new(
+                OscillatorRig::new(OscillatorConfig::default(), RobotConfig::default(), seed),
+                &s,
+            );
+            (0..100)
+                .map(|i| {
+                    l.step(&[0.01 * (i as f64 * 0.1).sin()], &[0.0], &[])
+                        .torques[0]
+                        .to_bits()
+                })
+                .collect::<Vec<_>>()
         };
         assert_eq!(run(5), run(5));
         assert_ne!(run(5), run(6));
@@ -374,11 +462,23 @@ mod tests {
     #[test]
     fn connect_checks_the_channels() {
         let mut rig = OscillatorRig::new(OscillatorConfig::default(), RobotConfig::ideal(), 0);
-        assert!(rig.connect(&setup(0.001, &[("x", "rad")], &[], true)).is_err());
-        assert!(rig.connect(&setup(0.001, &[("x", "m")], &[], false)).is_err());
-        assert!(rig.connect(&setup(0.001, &[("x", "m")], &[("z", "m")], true)).is_err());
+        assert!(
+            rig.connect(&setup(0.001, &[("x", "rad")], &[], true))
+                .is_err()
+        );
+        assert!(
+            rig.connect(&setup(0.001, &[("x", "m")], &[], false))
+                .is_err()
+        );
+        assert!(
+            rig.connect(&setup(0.001, &[("x", "m")], &[("z", "m")], true))
+                .is_err()
+        );
         assert!(rig.connect(&setup(0.0, &[("x", "m")], &[], true)).is_err());
-        assert!(rig.connect(&setup(0.001, &[], &[("z", "m")], false)).is_ok());
+        assert!(
+            rig.connect(&setup(0.001, &[], &[("z", "m")], false))
+                .is_ok()
+        );
         assert_eq!(rig.name(), "sim:oscillator");
     }
 }

@@ -29,7 +29,12 @@ impl Rng {
     /// The generator whose whole stream is fixed by `seed`.
     pub fn new(seed: u64) -> Rng {
         let mut st = seed;
-        let s = [splitmix64(&mut st), splitmix64(&mut st), splitmix64(&mut st), splitmix64(&mut st)];
+        let s = [
+            splitmix64(&mut st),
+            splitmix64(&mut st),
+            splitmix64(&mut st),
+            splitmix64(&mut st),
+        ];
         Rng { s, spare: None }
     }
 
@@ -74,7 +79,10 @@ mod tests {
     fn xoshiro_reference_stream() {
         // Reference: the C implementation (prng.di.unimi.it) from the state
         // {1, 2, 3, 4} gives 11520, 0, 1509978240, 1215971899390074240.
-        let mut r = Rng { s: [1, 2, 3, 4], spare: None };
+        let mut r = Rng {
+            s: [1, 2, 3, 4],
+            spare: None,
+        };
         let got: Vec<u64> = (0..4).map(|_| r.next_u64()).collect();
         assert_eq!(got, [11520, 0, 1509978240, 1215971899390074240]);
     }

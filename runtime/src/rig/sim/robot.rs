@@ -163,7 +163,10 @@ impl RobotConfig {
     pub fn set(&mut self, name: &str, value: f64) -> Option<Result<(), RigError>> {
         let field = match name {
             "dead_time" => {
-                let ok = value.is_finite() && value >= 0.0 && value.fract() == 0.0 && value <= MAX_DEAD_TIME as f64;
+                let ok = value.is_finite()
+                    && value >= 0.0
+                    && value.fract() == 0.0
+                    && value <= MAX_DEAD_TIME as f64;
                 if !ok {
                     return Some(Err(RigError::new(format!(
                         "`dead_time` must be a whole number of cycles in 0..={MAX_DEAD_TIME}, found {value}"
@@ -193,7 +196,9 @@ impl RobotConfig {
     /// Checks every value's range.
     pub fn validate(&self) -> Result<(), RigError> {
         if self.dead_time > MAX_DEAD_TIME {
-            return Err(RigError::new(format!("`dead_time` must be at most {MAX_DEAD_TIME} cycles")));
+            return Err(RigError::new(format!(
+                "`dead_time` must be at most {MAX_DEAD_TIME} cycles"
+            )));
         }
         if self.bandwidth.is_nan() || self.bandwidth <= 0.0 {
             return Err(RigError::new(format!(
@@ -203,13 +208,18 @@ impl RobotConfig {
         }
         let positive = [
             ("support_stiffness", self.support_stiffness),
-            ("support_rotational_stiffness", self.support_rotational_stiffness),
+            (
+                "support_rotational_stiffness",
+                self.support_rotational_stiffness,
+            ),
             ("max_speed", self.max_speed),
             ("max_angular_speed", self.max_angular_speed),
         ];
         for (name, v) in positive {
             if !(v > 0.0 && v.is_finite()) {
-                return Err(RigError::new(format!("`{name}` must be positive and finite, found {v}")));
+                return Err(RigError::new(format!(
+                    "`{name}` must be positive and finite, found {v}"
+                )));
             }
         }
         let non_negative = [
@@ -223,7 +233,9 @@ impl RobotConfig {
         ];
         for (name, v) in non_negative {
             if !(v >= 0.0 && v.is_finite()) {
-                return Err(RigError::new(format!("`{name}` must be zero or positive and finite, found {v}")));
+                return Err(RigError::new(format!(
+                    "`{name}` must be zero or positive and finite, found {v}"
+                )));
             }
         }
         Ok(())
@@ -231,7 +243,11 @@ impl RobotConfig {
 
     /// τ_p = 1/(2π f_b), s (0 for ideal tracking).
     pub fn position_time_constant(&self) -> f64 {
-        if self.bandwidth.is_infinite() { 0.0 } else { 1.0 / (2.0 * std::f64::consts::PI * self.bandwidth) }
+        if self.bandwidth.is_infinite() {
+            0.0
+        } else {
+            1.0 / (2.0 * std::f64::consts::PI * self.bandwidth)
+        }
     }
 }
 
@@ -297,16 +313,30 @@ pub struct Robot {
 impl Robot {
     /// Allocates a session for `setup` with `substeps` sub-steps per cycle.
     /// `force_kind` gives each force channel's quantity (checked by the sim).
-    pub fn new(config: &RobotConfig, setup: &RigSetup, force_kind: Vec<Quantity>, substeps: usize, seed: u64) -> Robot {
+    pub fn new(
+        config: &RobotConfig,
+        setup: &RigSetup,
+        force_kind: Vec<Quantity>,
+        substeps: usize,
+        seed: u64,
+    ) -> Robot {
         let n_pos = setup.position.len();
         let n_force = setup.force.len();
         let slots = config.dead_time as usize + 1;
         let substeps = substeps.max(1);
         let substep = setup.cycle / substeps as f64;
         let tau_p = config.position_time_constant();
-        let pos_decay = if tau_p > 0.0 { (-substep / tau_p).exp() } else { 0.0 };
+        let pos_decay = if tau_p > 0.0 {
+            (-substep / tau_p).exp()
+        } else {
+            0.0
+        };
         let tau_f = config.force_time_constant;
-        let force_alpha = if tau_f > 0.0 { -(-substep / tau_f).exp_m1() } else { 1.0 };
+        let force_alpha = if tau_f > 0.0 {
+            -(-substep / tau_f).exp_m1()
+        } else {
+            1.0
+        };
         Robot {
             config: config.clone(),
             cycle: setup.cycle,
@@ -357,7 +387,11 @@ impl Robot {
         c.positions.len() == self.n_pos
             && c.rates.len() == self.n_pos
             && c.forces.len() == self.n_force
-            && c.positions.iter().chain(&c.rates).chain(&c.forces).all(|v| v.is_finite())
+            && c.positions
+                .iter()
+                .chain(&c.rates)
+                .chain(&c.forces)
+                .all(|v| v.is_finite())
     }
 
     /// Takes `command` into the dead-time ring and sets the targets of this
@@ -378,7 +412,11 @@ impl Robot {
         } else {
             self.fault = true;
         }
-        let flags = if ok { command.flags } else { command_flags::HOLD };
+        let flags = if ok {
+            command.flags
+        } else {
+            command_flags::HOLD
+        };
         let slots = self.ring_tick.len();
         if !self.started {
             // The robot stood at the first command's pose before the run.
@@ -405,7 +443,8 @@ impl Robot {
             self.target_pos.copy_from_slice(&self.ring_pos[p..p + n]);
             self.target_rate.copy_from_slice(&self.ring_rate[p..p + n]);
             let (f, n) = (acted * self.n_force, self.n_force);
-            self.target_force.copy_from_slice(&self.ring_force[f..f + n]);
+            self.target_force
+                .copy_from_slice(&self.ring_force[f..f + n]);
         }
         if !self.fault && acted_flags & command_flags::RAMP_DOWN != 0 {
             self.target_force.fill(0.0);
@@ -441,7 +480,11 @@ impl Robot {
 
     /// Largest |r − y| over the position channels.
     pub fn tracking_error(&self) -> f64 {
-        self.target_pos.iter().zip(&self.pos).map(|(r, y)| (r - y).abs()).fold(0.0, f64::max)
+        self.target_pos
+            .iter()
+            .zip(&self.pos)
+            .map(|(r, y)| (r - y).abs())
+            .fold(0.0, f64::max)
     }
 
     /// The measured value of a true `value` of kind `q`: plus noise, rounded
@@ -475,17 +518,25 @@ impl Robot {
     /// [`IDEAL_REGULARISATION`], is only the Levenberg term that keeps it
     /// well-posed where the contact is soft or absent.
     pub fn support(&self, q: Quantity) -> (f64, f64) {
-        let scale = if self.config.force_time_constant > 0.0 { 1.0 } else { IDEAL_REGULARISATION };
+        let scale = if self.config.force_time_constant > 0.0 {
+            1.0
+        } else {
+            IDEAL_REGULARISATION
+        };
         let (k, step) = self.support_physical(q);
         (k * scale, step)
     }
 
     fn support_physical(&self, q: Quantity) -> (f64, f64) {
         match q {
-            Quantity::Angle => {
-                (self.config.support_rotational_stiffness, self.config.max_angular_speed * self.substep)
-            }
-            _ => (self.config.support_stiffness, self.config.max_speed * self.substep),
+            Quantity::Angle => (
+                self.config.support_rotational_stiffness,
+                self.config.max_angular_speed * self.substep,
+            ),
+            _ => (
+                self.config.support_stiffness,
+                self.config.max_speed * self.substep,
+            ),
         }
     }
 }
@@ -505,13 +556,23 @@ mod tests {
     }
 
     fn command(tick: u64, q: f64, f: f64) -> Command {
-        Command { tick, time: 0.0, positions: vec![q], rates: vec![0.0], forces: vec![f], flags: 0 }
+        Command {
+            tick,
+            time: 0.0,
+            positions: vec![q],
+            rates: vec![0.0],
+            forces: vec![f],
+            flags: 0,
+        }
     }
 
     #[test]
     fn dead_time_delays_by_exactly_n_cycles() {
         for n in [0u32, 1, 3] {
-            let cfg = RobotConfig { dead_time: n, ..RobotConfig::ideal() };
+            let cfg = RobotConfig {
+                dead_time: n,
+                ..RobotConfig::ideal()
+            };
             let mut r = Robot::new(&cfg, &setup(0.004), vec![Quantity::Length], 1, 0);
             for k in 0..10u64 {
                 r.begin_cycle(&command(k, k as f64, 0.0));
@@ -527,7 +588,10 @@ mod tests {
     fn first_order_step_reaches_63_percent_after_tau() {
         let f_b = 5.0;
         let tau = 1.0 / (2.0 * std::f64::consts::PI * f_b);
-        let cfg = RobotConfig { bandwidth: f_b, ..RobotConfig::ideal() };
+        let cfg = RobotConfig {
+            bandwidth: f_b,
+            ..RobotConfig::ideal()
+        };
         let cycle = 0.001;
         let mut r = Robot::new(&cfg, &setup(cycle), vec![Quantity::Length], 4, 0);
         r.begin_cycle(&command(0, 0.0, 0.0));
@@ -548,7 +612,11 @@ mod tests {
 
     #[test]
     fn noise_std_and_quantisation_step() {
-        let cfg = RobotConfig { displacement_noise: 1e-5, displacement_resolution: 0.0, ..RobotConfig::ideal() };
+        let cfg = RobotConfig {
+            displacement_noise: 1e-5,
+            displacement_resolution: 0.0,
+            ..RobotConfig::ideal()
+        };
         let mut r = Robot::new(&cfg, &setup(0.001), vec![Quantity::Length], 1, 3);
         let n = 20_000;
         let (mut s1, mut s2) = (0.0, 0.0);
@@ -562,14 +630,20 @@ mod tests {
         assert!((std - 1e-5).abs() < 0.03e-5, "std {std}");
         assert!(mean.abs() < 4.0 * 1e-5 / (n as f64).sqrt(), "mean {mean}");
 
-        let cfg = RobotConfig { torque_resolution: 0.01, ..RobotConfig::ideal() };
+        let cfg = RobotConfig {
+            torque_resolution: 0.01,
+            ..RobotConfig::ideal()
+        };
         let mut r = Robot::new(&cfg, &setup(0.001), vec![Quantity::Length], 1, 3);
         let mut seen = Vec::new();
         for i in 0..1000 {
             let x = -2.0 + i as f64 * 0.00397;
             let v = r.sense(x, Quantity::Torque);
             let steps = v / 0.01;
-            assert!((steps - steps.round()).abs() < 1e-9, "{v} is not a multiple of 0.01");
+            assert!(
+                (steps - steps.round()).abs() < 1e-9,
+                "{v} is not a multiple of 0.01"
+            );
             assert!((v - x).abs() <= 0.005 + 1e-12);
             seen.push((v * 100.0).round() as i64);
         }
@@ -580,7 +654,13 @@ mod tests {
 
     #[test]
     fn hold_ramp_down_and_bad_commands() {
-        let mut r = Robot::new(&RobotConfig::ideal(), &setup(0.001), vec![Quantity::Length], 1, 0);
+        let mut r = Robot::new(
+            &RobotConfig::ideal(),
+            &setup(0.001),
+            vec![Quantity::Length],
+            1,
+            0,
+        );
         r.begin_cycle(&command(0, 0.5, 100.0));
         assert_eq!((r.target_pos[0], r.target_force[0]), (0.5, 100.0));
         let mut hold = command(1, 0.9, 300.0);
@@ -598,9 +678,22 @@ mod tests {
         assert_eq!((r.target_pos[0], r.target_force[0]), (0.6, 50.0));
         r.begin_cycle(&command(5, 0.1, f64::INFINITY));
         r.begin_cycle(&command(6, 0.1, 1.0));
-        assert_eq!((r.target_pos[0], r.target_force[0]), (0.6, 50.0), "a fault holds until reconnect");
-        let wrong = Command { forces: vec![], ..command(7, 0.0, 0.0) };
-        let mut r = Robot::new(&RobotConfig::ideal(), &setup(0.001), vec![Quantity::Length], 1, 0);
+        assert_eq!(
+            (r.target_pos[0], r.target_force[0]),
+            (0.6, 50.0),
+            "a fault holds until reconnect"
+        );
+        let wrong = Command {
+            forces: vec![],
+            ..command(7, 0.0, 0.0)
+        };
+        let mut r = Robot::new(
+            &RobotConfig::ideal(),
+            &setup(0.001),
+            vec![Quantity::Length],
+            1,
+            0,
+        );
         r.begin_cycle(&wrong);
         assert!(r.fault);
     }

@@ -220,7 +220,9 @@ impl ThrConfig {
         ];
         for (name, v) in positive {
             if !(v > 0.0 && v.is_finite()) {
-                return Err(RigError::new(format!("`{name}` must be positive and finite, found {v}")));
+                return Err(RigError::new(format!(
+                    "`{name}` must be positive and finite, found {v}"
+                )));
             }
         }
         let other = [
@@ -230,17 +232,26 @@ impl ThrConfig {
         ];
         for (name, v) in other {
             if !(v >= 0.0 && v.is_finite()) {
-                return Err(RigError::new(format!("`{name}` must be zero or positive and finite, found {v}")));
+                return Err(RigError::new(format!(
+                    "`{name}` must be zero or positive and finite, found {v}"
+                )));
             }
         }
         if self.neck_diameter >= self.head_diameter {
-            return Err(RigError::new("`neck_diameter` must be smaller than `head_diameter`"));
+            return Err(RigError::new(
+                "`neck_diameter` must be smaller than `head_diameter`",
+            ));
         }
         if self.radial_clearance >= 0.1 * self.head_diameter {
-            return Err(RigError::new("`radial_clearance` must be below a tenth of `head_diameter`"));
+            return Err(RigError::new(
+                "`radial_clearance` must be below a tenth of `head_diameter`",
+            ));
         }
         if !(self.ccd > 90f64.to_radians() && self.ccd < 180f64.to_radians()) {
-            return Err(RigError::new(format!("`ccd` must lie between 90° and 180° (in rad), found {}", self.ccd)));
+            return Err(RigError::new(format!(
+                "`ccd` must lie between 90° and 180° (in rad), found {}",
+                self.ccd
+            )));
         }
         for (name, v) in [
             ("antetorsion", self.antetorsion),
@@ -248,7 +259,9 @@ impl ThrConfig {
             ("cup_anteversion", self.cup_anteversion),
         ] {
             if v.is_nan() || v.abs() > std::f64::consts::PI {
-                return Err(RigError::new(format!("`{name}` must be an angle in [-π, π] rad, found {v}")));
+                return Err(RigError::new(format!(
+                    "`{name}` must be an angle in [-π, π] rad, found {v}"
+                )));
             }
         }
         for a in &self.rotations {
@@ -326,7 +339,10 @@ impl Geometry {
         let r1 = rotation(&self.axes[0], q[0]);
         let r12: Matrix3<f64> = r1 * rotation(&self.axes[1], q[1]);
         let r = r12 * rotation(&self.axes[2], q[2]);
-        (r * self.cup_axis, [self.axes[0], r1 * self.axes[1], r12 * self.axes[2]])
+        (
+            r * self.cup_axis,
+            [self.axes[0], r1 * self.axes[1], r12 * self.axes[2]],
+        )
     }
 
     /// The contacts at displacement `z` (C − H) with the cup axis `a`.
@@ -351,7 +367,8 @@ impl Geometry {
                 let v = d - arm;
                 let dist = v.norm();
                 if dist > 1e-12 {
-                    let p = self.contact_stiffness * penalty(self.head_radius - dist, self.smoothing);
+                    let p =
+                        self.contact_stiffness * penalty(self.head_radius - dist, self.smoothing);
                     if p > 0.0 {
                         let f = v * (-p / dist);
                         out.force += f;
@@ -414,7 +431,12 @@ pub struct ThrRig {
 
 impl ThrRig {
     pub fn new(config: ThrConfig, robot: RobotConfig, seed: u64) -> ThrRig {
-        ThrRig { config, robot, seed, session: None }
+        ThrRig {
+            config,
+            robot,
+            seed,
+            session: None,
+        }
     }
 
     /// The true displacement z̄ (m, femur axes) of the running session.
@@ -435,7 +457,11 @@ fn substeps(robot: &RobotConfig, cycle: f64) -> usize {
         .into_iter()
         .filter(|t| *t > 0.0)
         .fold(f64::INFINITY, f64::min);
-    let n = if tau.is_finite() { (cycle / (0.25 * tau)).ceil() } else { 0.0 };
+    let n = if tau.is_finite() {
+        (cycle / (0.25 * tau)).ceil()
+    } else {
+        0.0
+    };
     (n as usize).clamp(8, 64)
 }
 
@@ -447,7 +473,11 @@ impl Rig for ThrRig {
     fn connect(&mut self, setup: &RigSetup) -> Result<(), RigError> {
         check_cycle("thr", setup)?;
         let c = &self.config;
-        let rot: Vec<(&str, &str)> = c.rotations.iter().map(|a| (a.name.as_str(), "rad")).collect();
+        let rot: Vec<(&str, &str)> = c
+            .rotations
+            .iter()
+            .map(|a| (a.name.as_str(), "rad"))
+            .collect();
         let pos_slot = map_channels("thr", "position", &setup.position, &rot, 3)?;
         let tr: Vec<(&str, &str)> = c.translations.iter().map(|n| (n.as_str(), "m")).collect();
         let force_slot = map_channels("thr", "force", &setup.force, &tr, 3)?;
@@ -492,10 +522,18 @@ impl Rig for ThrRig {
             }
             let (a, _) = g.pose(&q);
             let mut z = [s.z.x, s.z.y, s.z.z];
-            residual = admittance_step(&mut z, &f, &[ks; 3], &[max_step; 3], &[FD_STEP; 3], alpha, |z| {
-                let c = g.contact(&Vector3::from(*z), &a);
-                [c.force.x, c.force.y, c.force.z]
-            });
+            residual = admittance_step(
+                &mut z,
+                &f,
+                &[ks; 3],
+                &[max_step; 3],
+                &[FD_STEP; 3],
+                alpha,
+                |z| {
+                    let c = g.contact(&Vector3::from(*z), &a);
+                    [c.force.x, c.force.y, c.force.z]
+                },
+            );
             s.z = Vector3::from(z).map(|v| v.clamp(-TRAVEL, TRAVEL));
         }
         let (a, axes) = g.pose(&q);
@@ -503,7 +541,8 @@ impl Rig for ThrRig {
         let omega = axes[0] * qd[0] + axes[1] * qd[1] + axes[2] * qd[2];
         let cfg = &self.config;
         let w = omega.norm();
-        let coulomb = cfg.friction * c.bearing * g.head_radius / (w * w + cfg.friction_smoothing.powi(2)).sqrt();
+        let coulomb = cfg.friction * c.bearing * g.head_radius
+            / (w * w + cfg.friction_smoothing.powi(2)).sqrt();
         let moment = c.moment - omega * (coulomb + cfg.viscous_friction);
         if s.z.norm() >= cfg.separation_distance {
             s.separated = true;
@@ -513,11 +552,16 @@ impl Rig for ThrRig {
             *out = robot.sense(s.z[slot], Quantity::Length);
         }
         for (out, &slot) in m.torques.iter_mut().zip(&s.pos_slot) {
-            *out = if s.torque_feedback { robot.sense(moment.dot(&axes[slot]), Quantity::Torque) } else { 0.0 };
+            *out = if s.torque_feedback {
+                robot.sense(moment.dot(&axes[slot]), Quantity::Torque)
+            } else {
+                0.0
+            };
         }
         let force_error = residual.iter().map(|r| r.abs()).fold(0.0, f64::max);
         let force_scale = f.iter().map(|v| v.abs()).fold(0.0, f64::max);
-        let sized = m.displacements.len() == s.force_slot.len() && m.torques.len() == s.pos_slot.len();
+        let sized =
+            m.displacements.len() == s.force_slot.len() && m.torques.len() == s.pos_slot.len();
         let mut status = rig_status::READY;
         if robot.tracking_error() < 1e-4 && force_error <= 1.0 + 0.01 * force_scale {
             status |= rig_status::SETTLED;
@@ -613,7 +657,10 @@ mod tests {
                 // Seated: clearance + F/k + w/2, the head pressed along the load.
                 let expect = 25e-6 + load / 6e7 + 2.5e-6;
                 assert!((norm(&z) - expect).abs() < 1e-9, "{} vs {expect}", norm(&z));
-                assert!(dot(z.clone().try_into().unwrap(), f) < 0.0, "the cup moves along the robot's load −f^r");
+                assert!(
+                    dot(z.clone().try_into().unwrap(), f) < 0.0,
+                    "the cup moves along the robot's load −f^r"
+                );
                 assert_eq!(l.measurement.status & rig_status::SEPARATED, 0);
                 assert_ne!(l.measurement.status & rig_status::SETTLED, 0);
             }
@@ -634,8 +681,12 @@ mod tests {
                 l.step(&q, &qd, &f);
             }
             let tau = l.measurement.torques[channel];
-            let expect = -(config.friction * 1000.0 * 0.014 + config.viscous_friction * rate.abs()) * rate.signum();
-            assert!((tau - expect).abs() < 2e-3 * expect.abs(), "channel {channel}: {tau} vs {expect}");
+            let expect = -(config.friction * 1000.0 * 0.014 + config.viscous_friction * rate.abs())
+                * rate.signum();
+            assert!(
+                (tau - expect).abs() < 2e-3 * expect.abs(),
+                "channel {channel}: {tau} vs {expect}"
+            );
             // Hold still: static, no torque left but the vanishing smoothed part.
             for _ in 0..3 {
                 l.step(&q, &[0.0; 3], &f);
@@ -665,7 +716,10 @@ mod tests {
             let (z, tau) = (norm(&m.displacements), m.torques[1]);
             let alpha = dot(u, a).acos();
             if alpha < imp {
-                assert!(z < 1e-4, "within the range the head stays seated: {z} at add {add}");
+                assert!(
+                    z < 1e-4,
+                    "within the range the head stays seated: {z} at add {add}"
+                );
                 // Away from the smoothed onset of the rim contact.
                 if alpha < imp - 1f64.to_radians() {
                     friction_torque = friction_torque.max(tau.abs());
@@ -681,11 +735,18 @@ mod tests {
             }
         }
         let a0 = first_contact.expect("impinges");
-        assert!((a0 - 29f64.to_radians()).abs() < 1.5f64.to_radians(), "impingement at adduction {a0}");
+        assert!(
+            (a0 - 29f64.to_radians()).abs() < 1.5f64.to_radians(),
+            "impingement at adduction {a0}"
+        );
         // Friction alone before: μ N r_h = 0.35 N·m (+ viscous).
         assert!(friction_torque < 0.4, "{friction_torque}");
         let at = |extra_deg: f64| {
-            samples.iter().find(|s| s.0 >= extra_deg.to_radians()).copied().expect("reaches the extra angle")
+            samples
+                .iter()
+                .find(|s| s.0 >= extra_deg.to_radians())
+                .copied()
+                .expect("reaches the extra angle")
         };
         let (_, z5, tau5) = at(5.0);
         let (_, z10, _) = at(10.0);
@@ -693,9 +754,15 @@ mod tests {
         let lever = 10f64.to_radians() * 0.014;
         assert!(z10 > 0.5 * lever && z10 < 2.0 * lever, "z̄ {z10} at +10°");
         assert!(z10 > z5);
-        assert!(tau5 < -5.0 * friction_torque, "resisting torque {tau5} vs friction {friction_torque}");
+        assert!(
+            tau5 < -5.0 * friction_torque,
+            "resisting torque {tau5} vs friction {friction_torque}"
+        );
         let peak = samples.iter().map(|s| -s.2).fold(0.0, f64::max);
-        assert!(peak > 2.0 && peak < 500.0 * 0.015, "peak resisting torque {peak} N·m");
+        assert!(
+            peak > 2.0 && peak < 500.0 * 0.015,
+            "peak resisting torque {peak} N·m"
+        );
         let z_max = samples.iter().map(|s| s.1).fold(0.0, f64::max);
         assert!(z_max > 3e-3, "levered out: {z_max}");
     }
@@ -740,13 +807,30 @@ mod tests {
     #[test]
     fn deterministic_per_seed_and_finite_on_garbage() {
         let run = |seed: u64| {
-            let s = setup(CYCLE, &[("a", "rad"), ("b", "rad"), ("c", "rad")], &[("x", "m"), ("y", "m"), ("z", "m")], true);
-            let mut l = Loop::new(ThrRig::new(ThrConfig::default(), RobotConfig::default(), seed), &s);
+            let s = setup(
+                CYCLE,
+                &[("a", "rad"), ("b", "rad"), ("c", "rad")],
+                &[("x", "m"), ("y", "m"), ("z", "m")],
+                true,
+            );
+            let mut l = Loop::new(
+                ThrRig::new(ThrConfig::default(), RobotConfig::default(), seed),
+                &s,
+            );
             let mut bits = Vec::new();
             for i in 0..100 {
                 let t = i as f64 * CYCLE;
-                let m = l.step(&[0.3 * t, 0.1 * t, -0.2 * t], &[0.3, 0.1, -0.2], &[10.0, 800.0, -200.0]);
-                bits.extend(m.displacements.iter().chain(&m.torques).map(|v| v.to_bits()));
+                let m = l.step(
+                    &[0.3 * t, 0.1 * t, -0.2 * t],
+                    &[0.3, 0.1, -0.2],
+                    &[10.0, 800.0, -200.0],
+                );
+                bits.extend(
+                    m.displacements
+                        .iter()
+                        .chain(&m.torques)
+                        .map(|v| v.to_bits()),
+                );
             }
             bits
         };
@@ -756,14 +840,28 @@ mod tests {
         let mut l = thr(RobotConfig::default(), ThrConfig::default());
         for v in [f64::NAN, f64::INFINITY, 1e300, -1e300] {
             let m = l.step(&[v, 0.0, v], &[v, v, 0.0], &[v, -v, v]);
-            assert!(m.displacements.iter().chain(&m.torques).all(|x| x.is_finite()));
+            assert!(
+                m.displacements
+                    .iter()
+                    .chain(&m.torques)
+                    .all(|x| x.is_finite())
+            );
         }
         assert_ne!(l.measurement.status & rig_status::FAULT, 0);
         // Huge but finite commands alone are clamped, not faults.
         let mut l = thr(RobotConfig::default(), ThrConfig::default());
         for _ in 0..50 {
-            let m = l.step(&[1e300, -1e300, 1e300], &[1e300; 3], &[1e300, -1e300, 1e300]);
-            assert!(m.displacements.iter().chain(&m.torques).all(|x| x.is_finite()));
+            let m = l.step(
+                &[1e300, -1e300, 1e300],
+                &[1e300; 3],
+                &[1e300, -1e300, 1e300],
+            );
+            assert!(
+                m.displacements
+                    .iter()
+                    .chain(&m.torques)
+                    .all(|x| x.is_finite())
+            );
             assert_eq!(m.status & rig_status::FAULT, 0);
         }
     }
@@ -771,14 +869,43 @@ mod tests {
     #[test]
     fn connect_checks_counts_and_units() {
         let mut rig = ThrRig::new(ThrConfig::default(), RobotConfig::ideal(), 0);
-        let ok = setup(CYCLE, &[("a", "rad"), ("b", "rad"), ("c", "rad")], &[("x", "m"), ("y", "m"), ("z", "m")], false);
+        let ok = setup(
+            CYCLE,
+            &[("a", "rad"), ("b", "rad"), ("c", "rad")],
+            &[("x", "m"), ("y", "m"), ("z", "m")],
+            false,
+        );
         assert!(rig.connect(&ok).is_ok());
-        let deg = setup(CYCLE, &[("a", "deg"), ("b", "rad"), ("c", "rad")], &[("x", "m"), ("y", "m"), ("z", "m")], false);
+        let deg = setup(
+            CYCLE,
+            &[("a", "deg"), ("b", "rad"), ("c", "rad")],
+            &[("x", "m"), ("y", "m"), ("z", "m")],
+            false,
+        );
         let e = rig.connect(&deg).unwrap_err();
-        assert!(e.message.contains("`rad`") && e.message.contains("sim:thr"), "{}", e.message);
-        let two = setup(CYCLE, &[("a", "rad"), ("b", "rad")], &[("x", "m"), ("y", "m"), ("z", "m")], false);
-        assert!(rig.connect(&two).unwrap_err().message.contains("expected 3 position channels"));
-        let rotated = setup(CYCLE, &[("a", "rad"), ("b", "rad"), ("c", "rad")], &[("x", "m"), ("y", "rad"), ("z", "m")], false);
+        assert!(
+            e.message.contains("`rad`") && e.message.contains("sim:thr"),
+            "{}",
+            e.message
+        );
+        let two = setup(
+            CYCLE,
+            &[("a", "rad"), ("b", "rad")],
+            &[("x", "m"), ("y", "m"), ("z", "m")],
+            false,
+        );
+        assert!(
+            rig.connect(&two)
+                .unwrap_err()
+                .message
+                .contains("expected 3 position channels")
+        );
+        let rotated = setup(
+            CYCLE,
+            &[("a", "rad"), ("b", "rad"), ("c", "rad")],
+            &[("x", "m"), ("y", "rad"), ("z", "m")],
+            false,
+        );
         assert!(rig.connect(&rotated).is_err());
     }
 

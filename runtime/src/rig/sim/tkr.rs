@@ -132,19 +132,30 @@ impl TkrConfig {
             ("friction_smoothing", self.friction_smoothing),
         ] {
             if !(v > 0.0 && v.is_finite()) {
-                return Err(RigError::new(format!("`{name}` must be positive and finite, found {v}")));
+                return Err(RigError::new(format!(
+                    "`{name}` must be positive and finite, found {v}"
+                )));
             }
         }
-        for (name, v) in [("contact_smoothing", self.contact_smoothing), ("friction", self.friction)] {
+        for (name, v) in [
+            ("contact_smoothing", self.contact_smoothing),
+            ("friction", self.friction),
+        ] {
             if !(v >= 0.0 && v.is_finite()) {
-                return Err(RigError::new(format!("`{name}` must be zero or positive and finite, found {v}")));
+                return Err(RigError::new(format!(
+                    "`{name}` must be zero or positive and finite, found {v}"
+                )));
             }
         }
         if self.dish_radius <= self.condyle_radius {
-            return Err(RigError::new("`dish_radius` must exceed `condyle_radius` (a concave dish around the condyle)"));
+            return Err(RigError::new(
+                "`dish_radius` must exceed `condyle_radius` (a concave dish around the condyle)",
+            ));
         }
         if self.internal_rotation.is_nan() || self.internal_rotation.abs() > std::f64::consts::PI {
-            return Err(RigError::new("`internal_rotation` must be an angle in [-π, π] rad"));
+            return Err(RigError::new(
+                "`internal_rotation` must be an angle in [-π, π] rad",
+            ));
         }
         for a in &self.rotations {
             unit_axis("tkr", a)?;
@@ -188,12 +199,22 @@ impl Geometry {
         let r12 = r1 * rotation(&self.axes[1], z[3]);
         let r = r12 * rotation(&self.axes[2], rot);
         let origin = Vector3::new(z[0], z[1], z[2]);
-        let dish = SIDES.map(|s| origin + r * Vector3::new(0.0, self.offset, 0.5 * s * self.spacing));
-        Pose { origin, dish, axes: [self.axes[0], r1 * self.axes[1], r12 * self.axes[2]], up: r * Vector3::y() }
+        let dish =
+            SIDES.map(|s| origin + r * Vector3::new(0.0, self.offset, 0.5 * s * self.spacing));
+        Pose {
+            origin,
+            dish,
+            axes: [self.axes[0], r1 * self.axes[1], r12 * self.axes[2]],
+            up: r * Vector3::y(),
+        }
     }
 
     fn contact(&self, p: &Pose) -> Contact {
-        let mut out = Contact { q: [0.0; 4], moment: Vector3::zeros(), normal: [0.0; 2] };
+        let mut out = Contact {
+            q: [0.0; 4],
+            moment: Vector3::zeros(),
+            normal: [0.0; 2],
+        };
         for (k, s) in SIDES.iter().enumerate() {
             let condyle = Vector3::new(0.0, 0.0, 0.5 * s * self.spacing);
             let e = condyle - p.dish[k];
@@ -243,7 +264,12 @@ pub struct TkrRig {
 
 impl TkrRig {
     pub fn new(config: TkrConfig, robot: RobotConfig, seed: u64) -> TkrRig {
-        TkrRig { config, robot, seed, session: None }
+        TkrRig {
+            config,
+            robot,
+            seed,
+            session: None,
+        }
     }
 
     /// The true z̄ (m, m, m, rad) of the running session.
@@ -260,7 +286,10 @@ impl Rig for TkrRig {
     fn connect(&mut self, setup: &RigSetup) -> Result<(), RigError> {
         check_cycle("tkr", setup)?;
         let c = &self.config;
-        let pos = [(c.rotations[0].name.as_str(), "rad"), (c.rotations[2].name.as_str(), "rad")];
+        let pos = [
+            (c.rotations[0].name.as_str(), "rad"),
+            (c.rotations[2].name.as_str(), "rad"),
+        ];
         let pos_slot = map_channels("tkr", "position", &setup.position, &pos, 1)?;
         let force = [
             (c.translations[0].as_str(), "m"),
@@ -281,12 +310,28 @@ impl Rig for TkrRig {
                 unit_axis("tkr", &c.rotations[2])?,
             ],
         };
-        let kinds = force_slot.iter().map(|&s| if s == 3 { Quantity::Angle } else { Quantity::Length }).collect();
-        let tau = [self.robot.position_time_constant(), self.robot.force_time_constant]
-            .into_iter()
-            .filter(|t| *t > 0.0)
-            .fold(f64::INFINITY, f64::min);
-        let n = if tau.is_finite() { (setup.cycle / (0.25 * tau)).ceil() as usize } else { 0 };
+        let kinds = force_slot
+            .iter()
+            .map(|&s| {
+                if s == 3 {
+                    Quantity::Angle
+                } else {
+                    Quantity::Length
+                }
+            })
+            .collect();
+        let tau = [
+            self.robot.position_time_constant(),
+            self.robot.force_time_constant,
+        ]
+        .into_iter()
+        .filter(|t| *t > 0.0)
+        .fold(f64::INFINITY, f64::min);
+        let n = if tau.is_finite() {
+            (setup.cycle / (0.25 * tau)).ceil() as usize
+        } else {
+            0
+        };
         let robot = Robot::new(&self.robot, setup, kinds, n.clamp(8, 64), self.seed);
         self.session = Some(Session {
             robot,
@@ -344,15 +389,24 @@ impl Rig for TkrRig {
         ];
 
         for (out, &slot) in m.displacements.iter_mut().zip(&s.force_slot) {
-            let kind = if slot == 3 { Quantity::Angle } else { Quantity::Length };
+            let kind = if slot == 3 {
+                Quantity::Angle
+            } else {
+                Quantity::Length
+            };
             *out = robot.sense(s.z[slot], kind);
         }
         for (out, &slot) in m.torques.iter_mut().zip(&s.pos_slot) {
-            *out = if s.torque_feedback { robot.sense(torque[slot], Quantity::Torque) } else { 0.0 };
+            *out = if s.torque_feedback {
+                robot.sense(torque[slot], Quantity::Torque)
+            } else {
+                0.0
+            };
         }
         let force_error = residual.iter().map(|r| r.abs()).fold(0.0, f64::max);
         let force_scale = f.iter().map(|v| v.abs()).fold(0.0, f64::max);
-        let sized = m.displacements.len() == s.force_slot.len() && m.torques.len() == s.pos_slot.len();
+        let sized =
+            m.displacements.len() == s.force_slot.len() && m.torques.len() == s.pos_slot.len();
         let mut status = rig_status::READY;
         if robot.tracking_error() < 1e-4 && force_error <= 1.0 + 0.01 * force_scale {
             status |= rig_status::SETTLED;
@@ -379,7 +433,12 @@ mod tests {
     const FORCE: [(&str, &str); 4] = [("z1", "m"), ("z2", "m"), ("z3", "m"), ("knee_add", "rad")];
 
     fn tkr(robot: RobotConfig) -> Loop<TkrRig> {
-        let s = setup(0.004, &[("knee_flex", "rad"), ("knee_rot", "rad")], &FORCE, true);
+        let s = setup(
+            0.004,
+            &[("knee_flex", "rad"), ("knee_rot", "rad")],
+            &FORCE,
+            true,
+        );
         Loop::new(TkrRig::new(TkrConfig::default(), robot, 3), &s)
     }
 
@@ -399,10 +458,17 @@ mod tests {
             let z = settle(&mut l, [0.0; 2], [0.0, -load, 0.0, 0.0], 10);
             // Two condyles in parallel: z̄₂ = F/(2k) + w/2.
             let expect = load / (2.0 * 2e7) + 2.5e-6;
-            assert!((z[1] - expect).abs() < 1e-10, "{load} N: {} vs {expect}", z[1]);
+            assert!(
+                (z[1] - expect).abs() < 1e-10,
+                "{load} N: {} vs {expect}",
+                z[1]
+            );
             assert!(z[1] > last);
             last = z[1];
-            assert!(z[0].abs() < 1e-12 && z[2].abs() < 1e-12 && z[3].abs() < 1e-12, "{z:?}");
+            assert!(
+                z[0].abs() < 1e-12 && z[2].abs() < 1e-12 && z[3].abs() < 1e-12,
+                "{z:?}"
+            );
             assert_ne!(l.measurement.status & rig_status::SETTLED, 0);
         }
     }
@@ -415,7 +481,11 @@ mod tests {
             let z = settle(&mut l, [0.0; 2], [0.0, -load, 0.0, moment], 10);
             // Both condyles loaded: Q₄ = −k (w²/2) z̄₄ (small angles).
             let expect = -moment / (k * w * w / 2.0);
-            assert!((z[3] - expect).abs() < 0.03 * expect.abs(), "{moment} N·m: {} vs {expect}", z[3]);
+            assert!(
+                (z[3] - expect).abs() < 0.03 * expect.abs(),
+                "{moment} N·m: {} vs {expect}",
+                z[3]
+            );
         }
         // |M| > F w/2 = 22.5 N·m: the medial condyle lifts off (a positive
         // f₄ needs the lateral one to carry more), nothing holds the moment.
@@ -434,7 +504,11 @@ mod tests {
         let z = settle(&mut l, [0.0; 2], [50.0, -load, 0.0, 0.0], 20);
         // Ball in a bowl: restoring stiffness F/(R_t − R_f).
         let expect = -50.0 * offset / load;
-        assert!((z[0] - expect).abs() < 0.03 * expect.abs(), "{} vs {expect}", z[0]);
+        assert!(
+            (z[0] - expect).abs() < 0.03 * expect.abs(),
+            "{} vs {expect}",
+            z[0]
+        );
         // Flexion rolls the condyles in place: under the same load along the
         // tibia's axis [sin θ, cos θ, 0] the seat turns with the tibia, and
         // there is no torque but friction.
@@ -444,7 +518,10 @@ mod tests {
             let z = settle(&mut l, [flex, 0.0], along(flex), 20);
             let turned = [seat[1] * flex.sin(), seat[1] * flex.cos(), 0.0, 0.0];
             for i in 0..4 {
-                assert!((z[i] - turned[i]).abs() < 1e-9, "flex {flex}: {z:?} vs {turned:?}");
+                assert!(
+                    (z[i] - turned[i]).abs() < 1e-9,
+                    "flex {flex}: {z:?} vs {turned:?}"
+                );
             }
             assert!(l.measurement.torques[0].abs() < 1e-6);
         }
@@ -454,7 +531,11 @@ mod tests {
             l.step(&[flex, 0.0], &[2.5, 0.0], &along(flex));
         }
         let expect = -0.05 * load * 0.022;
-        assert!((l.measurement.torques[0] - expect).abs() < 1e-3 * expect.abs(), "{}", l.measurement.torques[0]);
+        assert!(
+            (l.measurement.torques[0] - expect).abs() < 1e-3 * expect.abs(),
+            "{}",
+            l.measurement.torques[0]
+        );
     }
 
     #[test]
@@ -472,19 +553,48 @@ mod tests {
     #[test]
     fn connect_checks_and_determinism() {
         let mut rig = TkrRig::new(TkrConfig::default(), RobotConfig::ideal(), 0);
-        assert!(rig.connect(&setup(0.004, &[("f", "rad")], &FORCE, false)).is_ok(), "flexion alone");
+        assert!(
+            rig.connect(&setup(0.004, &[("f", "rad")], &FORCE, false))
+                .is_ok(),
+            "flexion alone"
+        );
         assert!(rig.connect(&setup(0.004, &[], &FORCE, false)).is_err());
         let bad = [("a", "m"), ("b", "m"), ("c", "m"), ("d", "m")];
-        assert!(rig.connect(&setup(0.004, &[("f", "rad")], &bad, false)).unwrap_err().message.contains("`rad`"));
-        assert!(rig.connect(&setup(0.004, &[("f", "rad")], &FORCE[..3], false)).is_err());
+        assert!(
+            rig.connect(&setup(0.004, &[("f", "rad")], &bad, false))
+                .unwrap_err()
+                .message
+                .contains("`rad`")
+        );
+        assert!(
+            rig.connect(&setup(0.004, &[("f", "rad")], &FORCE[..3], false))
+                .is_err()
+        );
 
         let run = |seed: u64| {
-            let s = setup(0.004, &[("knee_flex", "rad"), ("knee_rot", "rad")], &FORCE, true);
-            let mut l = Loop::new(TkrRig::new(TkrConfig::default(), RobotConfig::default(), seed), &s);
+            let s = setup(
+                0.004,
+                &[("knee_flex", "rad"), ("knee_rot", "rad")],
+                &FORCE,
+                true,
+            );
+            let mut l = Loop::new(
+                TkrRig::new(TkrConfig::default(), RobotConfig::default(), seed),
+                &s,
+            );
             let mut bits = Vec::new();
             for i in 0..60 {
-                let m = l.step(&[0.01 * i as f64, 0.0], &[2.5, 0.0], &[10.0, -800.0, 5.0, 2.0]);
-                bits.extend(m.displacements.iter().chain(&m.torques).map(|v| v.to_bits()));
+                let m = l.step(
+                    &[0.01 * i as f64, 0.0],
+                    &[2.5, 0.0],
+                    &[10.0, -800.0, 5.0, 2.0],
+                );
+                bits.extend(
+                    m.displacements
+                        .iter()
+                        .chain(&m.torques)
+                        .map(|v| v.to_bits()),
+                );
             }
             bits
         };
