@@ -52,9 +52,9 @@
 //! steps, a twentieth of the paced steps, runs lengthened 3× instead of
 //! 100×).
 
-use hilc_cli::load_model;
-use hilc_cli::run::{Job, Prepared, default_coupling, prepare};
 use hilc_compiler::{CompileOptions, CompiledModel, compile_with};
+use hilc_driver::load_model;
+use hilc_driver::{Job, Prepared, default_coupling, prepare};
 use hilc_lang::model::ScenarioKind;
 use hilc_runtime::forward::Evaluator;
 use hilc_runtime::integrate::{Integrator, Simulation};

@@ -8,7 +8,6 @@
 //! by the runtime rather than hidden.
 
 pub mod eval;
-mod load;
 mod rig;
 pub mod run;
 
@@ -17,7 +16,8 @@ use std::ffi::OsString;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-pub use load::{FsLoader, LoadedModel, compile_diagnostic, compile_model, load_model};
+pub use hilc_driver::Failure;
+use hilc_driver::{check_scenarios, compile_model, load_model};
 
 #[derive(Parser, Debug)]
 #[command(
@@ -142,29 +142,6 @@ enum Command {
     },
 }
 
-/// A failure of a command: what to print and the exit status.
-pub struct Failure {
-    pub message: String,
-    pub status: u8,
-}
-
-impl Failure {
-    /// A usage or I/O problem (exit 2).
-    pub fn usage(message: impl Into<String>) -> Failure {
-        Failure {
-            message: message.into(),
-            status: 2,
-        }
-    }
-    /// The model has errors that were already printed (exit 1).
-    pub fn model_errors() -> Failure {
-        Failure {
-            message: String::new(),
-            status: 1,
-        }
-    }
-}
-
 /// Prints `text` and a newline to stdout. A closed pipe (`hilc eval … |
 /// head`) ends the output quietly instead of failing.
 pub fn print_out(text: &str) -> Result<(), Failure> {
@@ -249,18 +226,19 @@ pub fn main_with_args(args: impl IntoIterator<Item = OsString>) -> ExitCode {
 fn run(cli: Cli) -> Result<(), Failure> {
     match cli.command {
         Command::Check { file, sets } => {
-            let loaded = load_model(&file, &parse_sets(&sets)?)?;
-            let warnings = loaded.warnings_rendered();
-            if !warnings.is_empty() {
-                eprint!("{warnings}");
+            // A model `check` accepts is one `eval` compiles and every
+            // scenario of which `run` prepares.
+            let checked = check_scenarios(&file, &parse_sets(&sets)?)?;
+            if !checked.warnings.is_empty() {
+                eprint!("{}", checked.warnings);
             }
-            // A model `check` accepts is one `eval` and `run` can compile.
-            compile_model(&loaded, &hilc_compiler::CompileOptions::default())?;
+            let model = &checked.loaded.model;
             print_out(&format!(
-                "{}: ok ({} bodies, {} free coordinates)",
+                "{}: ok ({} bodies, {} free coordinates, {} scenarios)",
                 file.display(),
-                loaded.model.bodies.len(),
-                loaded.model.free_coords().len()
+                model.bodies.len(),
+                model.free_coords().len(),
+                checked.scenarios.len()
             ))
         }
         Command::Compile { file, sets } => eval::compile_report(&file, &parse_sets(&sets)?),

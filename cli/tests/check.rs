@@ -3,8 +3,8 @@
 //! compiler — reaches the user as a located diagnostic (`file:line:col`, the
 //! span underlined, a hint) with exit status 1.
 
-use hilc_cli::{LoadedModel, compile_diagnostic, compile_model};
 use hilc_compiler::{CompileError, CompileOptions};
+use hilc_driver::{LoadedModel, compile_diagnostic, compile_model};
 use hilc_lang::diag::{codes, render_all};
 use hilc_lang::model::{BinOp, Ex, Ty};
 use hilc_lang::units::Dim;
@@ -93,7 +93,7 @@ fn what_check_accepts_eval_compiles() {
     );
     assert_eq!(
         String::from_utf8_lossy(&out.stdout).trim(),
-        format!("{file}: ok (1 bodies, 1 free coordinates)")
+        format!("{file}: ok (1 bodies, 1 free coordinates, 0 scenarios)")
     );
     let out = hilc(&["eval", &file]);
     assert_eq!(
@@ -201,7 +201,7 @@ fn a_table_the_splines_cannot_use_is_a_located_diagnostic() {
     let out = hilc_lang::check(
         &mut sources,
         root,
-        &mut hilc_cli::FsLoader,
+        &mut hilc_driver::FsLoader,
         &CheckOptions::default(),
     );
     let mut l = LoadedModel {
@@ -256,4 +256,114 @@ fn compile_errors_without_a_place_in_the_model_stay_plain() {
     );
     assert!(text.contains(" --> m.hil:1:1\n"), "{text}");
     assert!(text.contains("hint: this is a bug in hilc"), "{text}");
+}
+
+/// Runs `hilc` on a thread of its own so that a command that would hang
+/// (reading a FIFO, `/dev/zero`) fails the test instead of stalling it.
+fn hilc_within(args: &[&str], seconds: u64) -> Output {
+    let args: Vec<String> = args.iter().map(|a| a.to_string()).collect();
+    let mut child = Command::new(env!("CARGO_BIN_EXE_hilc"))
+        .args(&args)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("the hilc binary runs");
+    let started = std::time::Instant::now();
+    while child.try_wait().expect("wait").is_none() {
+        if started.elapsed().as_secs() >= seconds {
+            let _ = child.kill();
+            panic!("`hilc {}` did not finish in {seconds} s", args.join(" "));
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    child.wait_with_output().expect("output")
+}
+
+#[test]
+fn files_that_are_not_regular_files_are_refused_at_once() {
+    let out = hilc_within(&["check", "/dev/zero"], 20);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("cannot read `/dev/zero`: it is not a regular file"),
+        "{err}"
+    );
+
+    let dir = temp_dir("irregular");
+    let fifo = dir.join("pipe.hil");
+    let made = Command::new("mkfifo").arg(&fifo).status().expect("mkfifo");
+    assert!(made.success());
+    std::fs::create_dir(dir.join("folder.hil")).expect("a directory");
+    std::fs::write(dir.join("latin1.hil"), b"param x = 1 m; // caf\xe9\n").expect("write");
+    for (import, why) in [
+        ("/dev/zero", "it is not a regular file"),
+        ("pipe.hil", "it is not a regular file"),
+        ("folder.hil", "it is a directory"),
+        ("latin1.hil", "it is not UTF-8 text"),
+    ] {
+        let file = write(
+            &dir,
+            "importer.hil",
+            &MODEL
+                .replace("model m {", &format!("import \"{import}\";\nmodel m {{"))
+                .replace("OUTPUT", ""),
+        );
+        let out = hilc_within(&["check", &file], 20);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{import}: {err}");
+        assert!(
+            err.contains(&format!("cannot read `")) && err.contains(why),
+            "{import}: {err}"
+        );
+        assert!(!err.contains("cannot find"), "{import}: {err}");
+        assert!(err.contains("importer.hil:1:8"), "{import}: {err}");
+        // The same reason as when that file is given as the model.
+        if import != "/dev/zero" {
+            let direct = hilc_within(&["check", &dir.join(import).to_string_lossy()], 20);
+            assert!(
+                String::from_utf8_lossy(&direct.stderr).contains(why),
+                "{import}"
+            );
+        }
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn check_reads_every_file_a_scenario_names_and_binds_its_rig() {
+    let dir = temp_dir("scenario-files");
+    let inverse = MODEL.replace(
+        "OUTPUT",
+        "motion walk \"walk.mot\" { hip_flex = hip_flexion_r deg; }\n  scenario gait { inverse motion walk; step 1 ms; }",
+    );
+    let file = write(&dir, "gait.hil", &inverse);
+    let out = hilc(&["check", &file]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "a missing motion file: {err}");
+    assert!(err.contains("cannot read the motion file"), "{err}");
+    assert!(err.contains("gait.hil:"), "located in the model: {err}");
+
+    // With the file there, `check` maps its columns as `run` does.
+    std::fs::write(
+        dir.join("walk.mot"),
+        "walk\nversion=1\nnRows=5\nnColumns=2\ninDegrees=yes\nendheader\ntime\thip_flexion_r\n0\t1\n0.01\t2\n0.02\t3\n0.03\t4\n0.04\t5\n",
+    )
+    .expect("write");
+    let out = hilc(&["check", &file]);
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let misspelt = write(
+        &dir,
+        "gait2.hil",
+        &inverse.replace("= hip_flexion_r deg", "= hip_flexon_r deg"),
+    );
+    let out = hilc(&["check", &misspelt]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("did you mean `hip_flexion_r`?"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -273,10 +273,13 @@ fn mutated_models_never_crash_the_binary() {
             }
             status.push(out.status.code());
         }
-        assert_eq!(
-            status[0], status[1],
-            "case {case} ({name}): `hilc check` and `hilc eval` disagree (exit {:?} vs {:?})\n--- input ---\n{mutant}",
-            status[0], status[1]
+        // `check` prepares every scenario as `run` would; `eval` only
+        // compiles: what `check` accepts, `eval` must accept too.
+        assert!(
+            status[0] != Some(0) || status[1] == Some(0),
+            "case {case} ({name}): `hilc check` accepts what `hilc eval` refuses (exit {:?} vs {:?})\n--- input ---\n{mutant}",
+            status[0],
+            status[1]
         );
         if status[0] == Some(0) {
             accepted[m] += 1;

@@ -6,7 +6,8 @@
 //! read by decoders that share no code with hilc (the `mcap` crate's
 //! reader, the `cdr` crate's serde decoder).
 
-use hilc_cli::run::{Job, Prepared, default_coupling, prepare, recording_report};
+use hilc_cli::run::recording_report;
+use hilc_driver::{Job, Prepared, default_coupling, prepare};
 use hilc_runtime::forward::Evaluator;
 use hilc_runtime::integrate::Simulation;
 use hilc_runtime::inverse_run::{InverseRun, run_inverse_coupled};

@@ -15,7 +15,7 @@ pub mod source;
 pub mod stdlib;
 pub mod units;
 
-pub use check::{CheckOptions, CheckOutput, Loader, check, check_text};
+pub use check::{CheckOptions, CheckOutput, LoadError, Loader, check, check_text};
 
 pub use diag::{Diagnostic, Severity};
 pub use source::{FileId, SourceMap, Span};

@@ -544,8 +544,101 @@ pub struct Rig {
     pub torque_feedback: bool,
     /// Stop when |z̄| exceeds this (length).
     pub dislocation: Option<ExprId>,
-    /// Further limits by key (`max_force`, …), constant.
-    pub limits: Vec<(String, ExprId)>,
+    /// The rig's safety limits the block sets (`max_force 2 kN;`, …),
+    /// constant, each of its limit's dimension and positive.
+    pub limits: Vec<(RigLimit, ExprId)>,
+}
+
+/// A safety limit a rig block may set: the one catalogue of their names and
+/// dimensions (the runtime's `Limits` holds a field for each).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum RigLimit {
+    /// |q| of a position channel (an angle).
+    MaxAngle,
+    /// |z̄| of a translation channel.
+    MaxTranslation,
+    MaxAngularRate,
+    MaxLinearRate,
+    MaxForce,
+    MaxTorque,
+    MaxForceRate,
+    MaxTorqueRate,
+    /// Late measurements in a row before the robot holds (a count).
+    LateHold,
+    /// … and before the run stops (a count).
+    LateStop,
+    /// Non-finite commands in a row before the run stops (a count).
+    BadStop,
+}
+
+impl RigLimit {
+    pub const ALL: [RigLimit; 11] = [
+        RigLimit::MaxAngle,
+        RigLimit::MaxTranslation,
+        RigLimit::MaxAngularRate,
+        RigLimit::MaxLinearRate,
+        RigLimit::MaxForce,
+        RigLimit::MaxTorque,
+        RigLimit::MaxForceRate,
+        RigLimit::MaxTorqueRate,
+        RigLimit::LateHold,
+        RigLimit::LateStop,
+        RigLimit::BadStop,
+    ];
+
+    /// The key in a rig block.
+    pub fn name(self) -> &'static str {
+        match self {
+            RigLimit::MaxAngle => "max_angle",
+            RigLimit::MaxTranslation => "max_translation",
+            RigLimit::MaxAngularRate => "max_angular_rate",
+            RigLimit::MaxLinearRate => "max_linear_rate",
+            RigLimit::MaxForce => "max_force",
+            RigLimit::MaxTorque => "max_torque",
+            RigLimit::MaxForceRate => "max_force_rate",
+            RigLimit::MaxTorqueRate => "max_torque_rate",
+            RigLimit::LateHold => "late_hold",
+            RigLimit::LateStop => "late_stop",
+            RigLimit::BadStop => "bad_stop",
+        }
+    }
+
+    /// "the rig limit `max_force`", for messages.
+    pub fn described(self) -> &'static str {
+        match self {
+            RigLimit::MaxAngle => "the rig limit `max_angle`",
+            RigLimit::MaxTranslation => "the rig limit `max_translation`",
+            RigLimit::MaxAngularRate => "the rig limit `max_angular_rate`",
+            RigLimit::MaxLinearRate => "the rig limit `max_linear_rate`",
+            RigLimit::MaxForce => "the rig limit `max_force`",
+            RigLimit::MaxTorque => "the rig limit `max_torque`",
+            RigLimit::MaxForceRate => "the rig limit `max_force_rate`",
+            RigLimit::MaxTorqueRate => "the rig limit `max_torque_rate`",
+            RigLimit::LateHold => "the rig limit `late_hold`",
+            RigLimit::LateStop => "the rig limit `late_stop`",
+            RigLimit::BadStop => "the rig limit `bad_stop`",
+        }
+    }
+
+    pub fn from_name(name: &str) -> Option<RigLimit> {
+        RigLimit::ALL.into_iter().find(|l| l.name() == name)
+    }
+
+    /// The dimension its value has.
+    pub fn dim(self) -> Dim {
+        match self {
+            RigLimit::MaxAngle | RigLimit::LateHold | RigLimit::LateStop | RigLimit::BadStop => {
+                Dim::NONE
+            }
+            RigLimit::MaxTranslation => Dim::LENGTH,
+            RigLimit::MaxAngularRate => Dim::FREQUENCY,
+            RigLimit::MaxLinearRate => Dim::VELOCITY,
+            RigLimit::MaxForce => Dim::FORCE,
+            RigLimit::MaxTorque => Dim::TORQUE,
+            RigLimit::MaxForceRate => Dim::FORCE.div(Dim::TIME),
+            RigLimit::MaxTorqueRate => Dim::TORQUE.div(Dim::TIME),
+        }
+    }
 }
 
 #[derive(Clone, Debug)]

@@ -6,14 +6,17 @@
 //! from `tests/diagnostics/`. Set `HILC_BLESS=1` to rewrite the snapshots.
 
 use hilc_lang::diag::render_all;
-use hilc_lang::{CheckOptions, Loader, SourceMap, check};
+use hilc_lang::{CheckOptions, LoadError, Loader, SourceMap, check};
 use std::path::{Path, PathBuf};
 
 struct Dir(PathBuf);
 
 impl Loader for Dir {
-    fn load(&mut self, path: &str) -> Result<String, String> {
-        std::fs::read_to_string(self.0.join(path)).map_err(|e| e.to_string())
+    fn load(&mut self, path: &str) -> Result<String, LoadError> {
+        std::fs::read_to_string(self.0.join(path)).map_err(|e| match e.kind() {
+            std::io::ErrorKind::NotFound => LoadError::NotFound,
+            _ => LoadError::Unreadable(e.to_string()),
+        })
     }
 }
 

@@ -15,19 +15,19 @@
 //! xorshift, so a failure is reproducible; it prints the mutated text.
 
 use hilc_lang::diag::render_all;
-use hilc_lang::{CheckOptions, Loader, SourceMap, check};
+use hilc_lang::{CheckOptions, LoadError, Loader, SourceMap, check};
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::path::{Path, PathBuf};
 
 struct Dir(PathBuf);
 
 impl Loader for Dir {
-    fn load(&mut self, path: &str) -> Result<String, String> {
+    fn load(&mut self, path: &str) -> Result<String, LoadError> {
         let p = self.0.join(path);
         if p.is_file() {
-            std::fs::read_to_string(p).map_err(|e| e.to_string())
+            std::fs::read_to_string(p).map_err(|e| LoadError::Unreadable(e.to_string()))
         } else {
-            Err("not found".into())
+            Err(LoadError::NotFound)
         }
     }
 }

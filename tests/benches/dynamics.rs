@@ -21,8 +21,8 @@
 //! `cargo bench -p hilc-tests --bench dynamics`; `HILC_BENCH_QUICK=1` for a
 //! short run.
 
-use hilc_cli::{LoadedModel, load_model};
 use hilc_compiler::{CompiledModel, Engine, compile};
+use hilc_driver::{LoadedModel, load_model};
 use hilc_lang::check::{CheckOptions, check_text};
 use hilc_lang::eval::eval;
 use hilc_lang::model::{self, CoordKind, ExprId, FrameRef, Model, Value};

@@ -5,8 +5,8 @@
 //! to 1e-6 m by the runtime's RK4 and linear-implicit Euler with the
 //! contact's damping. Also: `hilc eval` reports the contact.
 
-use hilc_cli::load_model;
 use hilc_compiler::{CompileOptions, CompiledModel, compile_with};
+use hilc_driver::load_model;
 use hilc_lang::model::ContactId;
 use hilc_runtime::forward::Evaluator;
 use hilc_runtime::integrate::{Integrator, Simulation, State};

@@ -8,8 +8,8 @@
 //! allows (~|D|/size · 1e-16), not what quantities summed about the
 //! origin would give (~(|D|/size)² · 1e-16 ≈ 1e-6 for M at 1 km).
 
-use hilc_cli::load_model;
 use hilc_compiler::{CompiledModel, Data, Engine, compile};
+use hilc_driver::load_model;
 use hilc_lang::check::{CheckOptions, check_text};
 use hilc_lang::model::{BodyId, FrameRef, MuscleId};
 use hilc_tests::reference::{self, RefTree, TreeOptions};

@@ -13,8 +13,8 @@
 //! - the spring–damper oscillator follows its closed form (under- and
 //!   overdamped).
 
-use hilc_cli::load_model;
 use hilc_compiler::CompiledModel;
+use hilc_driver::load_model;
 use hilc_lang::check::{CheckOptions, check_text};
 use hilc_lang::model::BodyId;
 use hilc_runtime::forward::{Baumgarte, Evaluator, Projection};

@@ -13,7 +13,7 @@
 //! The files change only with `HILC_BLESS=1 cargo test -p hilc-tests --test
 //! golden`; say in the commit why the trajectory changed.
 
-use hilc_cli::run::{Job, default_coupling, prepare};
+use hilc_driver::{Job, default_coupling, prepare};
 use hilc_runtime::inverse_run::run_inverse_coupled;
 use hilc_runtime::record::{RecorderConfig, read_recording, start};
 use hilc_runtime::run::{Progress, StopReason, rig_topics, run_forward_coupled};
@@ -234,7 +234,7 @@ fn every_scenario_of_every_shipped_model_matches_its_golden_trajectory() {
     let mut failures = Vec::new();
     let mut checked = 0;
     for model in &models {
-        let loaded = hilc_cli::load_model(model, &[])
+        let loaded = hilc_driver::load_model(model, &[])
             .unwrap_or_else(|f| panic!("{}: {}", model.display(), f.message));
         let stem = model
             .file_stem()

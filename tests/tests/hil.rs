@@ -10,7 +10,7 @@
 //! - the THR reference model walking against the simulated hip: concentric
 //!   loading keeps |z̄| below 0.1 mm, the friction torque comes back.
 
-use hilc_cli::run::{Job, Prepared, prepare};
+use hilc_driver::{Job, Prepared, prepare};
 use hilc_runtime::forward::Evaluator;
 use hilc_runtime::integrate::{Integrator, Simulation};
 use hilc_runtime::inverse_run::run_inverse_coupled;
@@ -124,7 +124,7 @@ const H: f64 = 1e-3;
 /// x(t) of the oscillator with its spring–damper in the model (ligament),
 /// explicit Euler at 1 ms, from x0 = 20 mm.
 fn pure_oscillator() -> Vec<f64> {
-    let loaded = hilc_cli::load_model(&model("oscillator.hil"), &[])
+    let loaded = hilc_driver::load_model(&model("oscillator.hil"), &[])
         .unwrap_or_else(|f| panic!("{}", f.message));
     let cm = hilc_compiler::compile(&loaded.model).expect("compiles");
     let mut sim = Simulation::new(&cm, Integrator::Euler, Evaluator::Jit);

@@ -4,8 +4,8 @@
 //! (every model in `models/`, random states, every slot after each stage),
 //! and the outputs of `models/leg_loop.hil` against the readers by hand.
 
-use hilc_cli::load_model;
 use hilc_compiler::{CompiledModel, Data, Engine, Stage};
+use hilc_driver::load_model;
 use hilc_lang::model::BodyId;
 use hilc_tests::rng::Rng;
 use hilc_tests::shipped_models;

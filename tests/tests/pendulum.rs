@@ -3,8 +3,8 @@
 //! the shipped parameters, with parameters changed at run time in the
 //! compiled code, and with `--set` overrides in the checker.
 
-use hilc_cli::load_model;
 use hilc_compiler::{CompiledModel, Engine, compile};
+use hilc_driver::load_model;
 use std::path::Path;
 
 const G: f64 = 9.80665;

@@ -8,8 +8,8 @@
 //! - G = ∂g/∂q, and moment arms = −∂L/∂q for muscles and ligaments;
 //! - M is symmetric positive definite.
 
-use hilc_cli::load_model;
 use hilc_compiler::{CompiledModel, Data, Engine, SlotRange, Stage, compile};
+use hilc_driver::load_model;
 use hilc_lang::model::{BodyId, LigamentId, MuscleId};
 use hilc_runtime::linalg::cholesky_in_place;
 use hilc_tests::rng::Rng;

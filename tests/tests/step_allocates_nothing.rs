@@ -17,8 +17,8 @@
 //! Every recording has the topics `hilc run` gives it (`Prepared::topics`,
 //! the loop rows in their own units, then the rig's).
 
-use hilc_cli::load_model;
-use hilc_cli::run::{Job, Prepared, default_coupling, prepare};
+use hilc_driver::load_model;
+use hilc_driver::{Job, Prepared, default_coupling, prepare};
 
 use hilc_compiler::CompiledModel;
 use hilc_lang::model::ScenarioKind;

@@ -10,7 +10,7 @@
 //! parameters is as safe as a short one.
 
 use super::expr::{Ctx, Local, SPLINE};
-use super::{Checker, Sym, table};
+use super::{Checker, LoadError, Sym, table};
 use crate::ast::{self, ExprKind, TypeName};
 use crate::diag::{Diagnostic, codes, suggest};
 use crate::eval::eval;
@@ -230,15 +230,20 @@ impl<'a> Checker<'a> {
         let path = super::files::join(&dir, &def.path.value);
         let text = match loader.load(&path) {
             Ok(text) => text,
-            Err(_) => {
+            Err(e) => {
+                let (message, label) = match e {
+                    LoadError::NotFound => {
+                        (format!("cannot read table file `{path}`"), "no such file")
+                    }
+                    LoadError::Unreadable(why) => (
+                        format!("cannot read table file `{path}`: {why}"),
+                        "this table file",
+                    ),
+                };
                 self.error(
-                    Diagnostic::error(
-                        codes::TABLE,
-                        def.path.span,
-                        format!("cannot read table file `{path}`"),
-                    )
-                    .label("no such file")
-                    .hint("the path is relative to the file that declares the table"),
+                    Diagnostic::error(codes::TABLE, def.path.span, message)
+                        .label(label)
+                        .hint("the path is relative to the file that declares the table"),
                 );
                 return;
             }

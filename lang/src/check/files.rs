@@ -7,7 +7,7 @@
 //! a file already loaded is not loaded again. The loader is asked only for
 //! paths this module resolved, never for anything else.
 
-use super::{CheckOptions, Loader};
+use super::{CheckOptions, LoadError, Loader};
 use crate::ast::{self, Item};
 use crate::diag::{Diagnostic, codes, suggest};
 use crate::parse::{parse_expr, parse_file};
@@ -114,8 +114,23 @@ pub(super) fn load(
                 }
                 match loader.load(&candidate) {
                     Ok(text) => loaded = Some((candidate, text, false)),
-                    Err(e) => reason = Some(e),
+                    Err(LoadError::NotFound) => {}
+                    Err(LoadError::Unreadable(why)) => reason = Some((candidate, why)),
                 }
+            }
+            // A file that is there but unusable is the one meant: say why,
+            // rather than look for another in the standard library.
+            if let Some((candidate, why)) = reason {
+                diags.push(
+                    Diagnostic::error(
+                        codes::IMPORT_NOT_FOUND,
+                        path.span,
+                        format!("cannot read `{candidate}`: {why}"),
+                    )
+                    .label("imported here")
+                    .hint("an import names a `.hil` text file of `fn`s, `param`s and `table`s"),
+                );
+                continue;
             }
             if loaded.is_none()
                 && let Some(text) = stdlib::get(&path.value)
@@ -125,7 +140,7 @@ pub(super) fn load(
                 loaded = Some((format!("{STDLIB_PREFIX}{bare}"), text.to_string(), true));
             }
             let Some((name, text, from_stdlib)) = loaded else {
-                diags.push(missing_import(&path, &dir, reason));
+                diags.push(missing_import(&path, &dir));
                 continue;
             };
             if !seen.insert(name.clone()) {
@@ -183,7 +198,7 @@ pub(super) fn load(
     }
 }
 
-fn missing_import(path: &ast::StrLit, dir: &str, reason: Option<String>) -> Diagnostic {
+fn missing_import(path: &ast::StrLit, dir: &str) -> Diagnostic {
     let mut d = Diagnostic::error(
         codes::IMPORT_NOT_FOUND,
         path.span,
@@ -194,7 +209,6 @@ fn missing_import(path: &ast::StrLit, dir: &str, reason: Option<String>) -> Diag
     } else {
         format!("not in `{dir}/`, nor in the standard library")
     });
-    let _ = reason;
     let bare = path.value.rsplit('/').next().unwrap_or(&path.value);
     if let Some(s) = suggest(bare, stdlib::FILES.iter().map(|(n, _)| *n)) {
         d = d.hint(format!("did you mean `{STDLIB_PREFIX}{s}`?"));

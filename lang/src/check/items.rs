@@ -1074,9 +1074,23 @@ impl<'a> Checker<'a> {
                     torque_feedback = true;
                 }
                 _ => {
-                    if key != "dislocation"
-                        && let Some(s) = suggest(key, KEYS.iter().copied())
-                    {
+                    let limit = RigLimit::from_name(key);
+                    if key != "dislocation" && limit.is_none() {
+                        let names = KEYS
+                            .iter()
+                            .copied()
+                            .chain(RigLimit::ALL.iter().map(|l| l.name()));
+                        let hint = match suggest(key, names) {
+                            Some(s) => format!("did you mean `{s}`?"),
+                            None => format!(
+                                "a rig block takes `position`, `force`, `torque_feedback`, `dislocation` and the limits {}",
+                                RigLimit::ALL
+                                    .iter()
+                                    .map(|l| format!("`{}`", l.name()))
+                                    .collect::<Vec<_>>()
+                                    .join(", ")
+                            ),
+                        };
                         self.error(
                             Diagnostic::error(
                                 codes::STATEMENT,
@@ -1084,7 +1098,7 @@ impl<'a> Checker<'a> {
                                 format!("unknown rig statement `{key}`"),
                             )
                             .label("not a rig statement")
-                            .hint(format!("did you mean `{s}`?")),
+                            .hint(hint),
                         );
                         continue;
                     }
@@ -1111,12 +1125,11 @@ impl<'a> Checker<'a> {
                             Deferred::Positive("the dislocation threshold", Dim::LENGTH),
                         ));
                         dislocation = Some(id);
-                    } else {
-                        let rr = self.lower(value, &Ctx::ITEM);
-                        let id = rr.map(|v| v.id).filter(|id| {
-                            self.require_const(*id, &format!("the rig limit `{key}`"))
-                        });
-                        limits.push((key.to_string(), self.or_err(id)));
+                    } else if let Some(limit) = limit {
+                        let id = self.constant(value, Ty::scalar(limit.dim()), limit.described());
+                        self.deferred
+                            .push((id, Deferred::Positive(limit.described(), limit.dim())));
+                        limits.push((limit, id));
                     }
                 }
             }

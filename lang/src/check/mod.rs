@@ -45,7 +45,19 @@ pub use expr::MAX_DEPTH;
 /// Reads imported files and table files. `path` is resolved by the checker:
 /// relative to the directory of the file that names it, `/`-separated.
 pub trait Loader {
-    fn load(&mut self, path: &str) -> Result<String, String>;
+    fn load(&mut self, path: &str) -> Result<String, LoadError>;
+}
+
+/// Why a [`Loader`] could not hand over a file's text.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum LoadError {
+    /// There is no file at that path (an import then tries the standard
+    /// library).
+    NotFound,
+    /// The file is there but cannot be used: the reason, as a user should
+    /// read it after "cannot read `PATH`: " (a directory, not UTF-8, too
+    /// large, not a regular file, no permission).
+    Unreadable(String),
 }
 
 /// A loader that knows no files: only the embedded standard library can be
@@ -53,8 +65,8 @@ pub trait Loader {
 pub struct NoFiles;
 
 impl Loader for NoFiles {
-    fn load(&mut self, path: &str) -> Result<String, String> {
-        Err(format!("no file `{path}`"))
+    fn load(&mut self, _path: &str) -> Result<String, LoadError> {
+        Err(LoadError::NotFound)
     }
 }
 

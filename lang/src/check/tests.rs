@@ -8,12 +8,12 @@ use crate::diag::render_all;
 pub(crate) struct MemFiles(pub Vec<(String, String)>);
 
 impl Loader for MemFiles {
-    fn load(&mut self, path: &str) -> Result<String, String> {
+    fn load(&mut self, path: &str) -> Result<String, LoadError> {
         self.0
             .iter()
             .find(|(p, _)| p == path)
             .map(|(_, t)| t.clone())
-            .ok_or_else(|| format!("no file `{path}`"))
+            .ok_or(LoadError::NotFound)
     }
 }
 
@@ -279,7 +279,46 @@ fn rigs_cover_their_joint() {
     assert_eq!(r.force.len(), 2);
     assert!(r.torque_feedback);
     assert!((value_of(&m, r.dislocation.unwrap()).scalar() - 3e-3).abs() < 1e-15);
-    assert_eq!(r.limits[0].0, "max_force");
+    assert_eq!(r.limits[0].0, RigLimit::MaxForce);
+    // Limits are checked here, not first when a run binds the rig.
+    let e = errs(&hip.replace(
+        "RIG",
+        "rig r on hip { position flex, add; force z1, z2; max_linar_rate 1 m/s; }",
+    ));
+    assert!(
+        e.contains("unknown rig statement `max_linar_rate`")
+            && e.contains("did you mean `max_linear_rate`?"),
+        "{e}"
+    );
+    let e = errs(&hip.replace(
+        "RIG",
+        "rig r on hip { position flex, add; force z1, z2; max_linear_rate 1 kg; }",
+    ));
+    assert!(
+        e.contains("expected velocity") && e.contains("found mass"),
+        "{e}"
+    );
+    let e = errs(&hip.replace(
+        "RIG",
+        "rig r on hip { position flex, add; force z1, z2; max_force 0 N; }",
+    ));
+    assert!(
+        e.contains("the rig limit `max_force` must be positive"),
+        "{e}"
+    );
+    let e = errs(&hip.replace(
+        "RIG",
+        "rig r on hip { position flex, add; force z1, z2; late_stop 5; late_stop 6; }",
+    ));
+    assert!(e.contains("`late_stop` is given twice in rig `r`"), "{e}");
+    let e = errs(&hip.replace(
+        "RIG",
+        "rig r on hip { position flex, add; force z1, z2; brake_force 1 N; }",
+    ));
+    assert!(
+        e.contains("unknown rig statement `brake_force`") && e.contains("`max_torque_rate`"),
+        "{e}"
+    );
     let e = errs(&hip.replace("RIG", "rig r on hip { position flex; force z1, z2, flex; }"));
     assert!(
         e.contains("found the free coordinate `flex`") && e.contains("does not cover `add`"),

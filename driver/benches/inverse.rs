@@ -15,8 +15,8 @@
 //! `cargo bench -p hilc --bench inverse`; `HILC_BENCH_QUICK=1` for a short
 //! run.
 
-use hilc_cli::run::{Job, prepare};
 use hilc_compiler::{CompiledModel, Stage};
+use hilc_driver::{Job, prepare};
 use hilc_runtime::forward::Evaluator;
 use hilc_runtime::inverse::InverseDynamics;
 use hilc_runtime::inverse_run::InverseRun;

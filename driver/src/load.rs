@@ -10,7 +10,7 @@
 use crate::Failure;
 use hilc_compiler::spline::SplineError;
 use hilc_compiler::{CompileError, CompileOptions, CompiledModel, compile_with};
-use hilc_lang::check::{CheckOptions, Loader, check};
+use hilc_lang::check::{CheckOptions, LoadError, Loader, check};
 use hilc_lang::diag::{codes, render_all};
 use hilc_lang::model::Model;
 use hilc_lang::{Diagnostic, Severity, SourceMap, Span};
@@ -25,20 +25,40 @@ const MAX_FILE_BYTES: u64 = 64 << 20;
 pub struct FsLoader;
 
 impl Loader for FsLoader {
-    fn load(&mut self, path: &str) -> Result<String, String> {
-        read_text(Path::new(path))
+    fn load(&mut self, path: &str) -> Result<String, LoadError> {
+        let path = Path::new(path);
+        if !path.exists() {
+            return Err(LoadError::NotFound);
+        }
+        read_text(path).map_err(LoadError::Unreadable)
     }
 }
 
-fn read_text(path: &Path) -> Result<String, String> {
+/// Reads a text file the model names (the model, an import, a table, a
+/// motion): only a regular file — a device or a FIFO would never end or
+/// block — and at most [`MAX_FILE_BYTES`], counted while reading so a file
+/// that grows meanwhile is caught too.
+pub(crate) fn read_text(path: &Path) -> Result<String, String> {
+    use std::io::Read;
     let meta = std::fs::metadata(path).map_err(|e| e.to_string())?;
     if meta.is_dir() {
         return Err("it is a directory".to_string());
     }
-    if meta.len() > MAX_FILE_BYTES {
-        return Err(format!("it is larger than {} MiB", MAX_FILE_BYTES >> 20));
+    if !meta.is_file() {
+        return Err("it is not a regular file (a device, a FIFO or a socket)".to_string());
     }
-    let bytes = std::fs::read(path).map_err(|e| e.to_string())?;
+    let too_large = || format!("it is larger than {} MiB", MAX_FILE_BYTES >> 20);
+    if meta.len() > MAX_FILE_BYTES {
+        return Err(too_large());
+    }
+    let file = std::fs::File::open(path).map_err(|e| e.to_string())?;
+    let mut bytes = Vec::with_capacity(meta.len() as usize);
+    file.take(MAX_FILE_BYTES + 1)
+        .read_to_end(&mut bytes)
+        .map_err(|e| e.to_string())?;
+    if bytes.len() as u64 > MAX_FILE_BYTES {
+        return Err(too_large());
+    }
     String::from_utf8(bytes).map_err(|_| "it is not UTF-8 text".to_string())
 }
 
@@ -62,7 +82,7 @@ impl LoadedModel {
 }
 
 /// Reads and checks the model in `path` with `--set` overrides. On errors
-/// the diagnostics are printed to stderr and the failure has exit status 1.
+/// the failure holds every diagnostic, rendered (exit status 1).
 pub fn load_model(path: &Path, overrides: &[(String, String)]) -> Result<LoadedModel, Failure> {
     let text = read_text(path)
         .map_err(|e| Failure::usage(format!("error: cannot read `{}`: {e}", path.display())))?;
@@ -82,10 +102,9 @@ pub fn load_model(path: &Path, overrides: &[(String, String)]) -> Result<LoadedM
             model,
             diagnostics: out.diagnostics,
         }),
-        _ => {
-            eprint!("{}", render_all(&out.diagnostics, &sources));
-            Err(Failure::model_errors())
-        }
+        _ => Err(Failure::model(
+            render_all(&out.diagnostics, &sources).trim_end(),
+        )),
     }
 }
 
