@@ -700,8 +700,11 @@ fn compare_blocks(p: &Prepared, job: &Job, label: &str, out: &Path, block: u32, 
             }),
         }
     };
-    let (mut unrecorded, mut recorded, mut less): (Vec<Vec<f64>>, Vec<Vec<f64>>, Vec<Vec<f64>>) =
-        (Vec::new(), Vec::new(), Vec::new());
+    let (mut unrecorded, mut recorded, mut less) = (
+        Vec::<Vec<f64>>::new(),
+        Vec::<Vec<f64>>::new(),
+        Vec::<Vec<f64>>::new(),
+    );
     let mut runs = 0;
     'pairs: while (count(&unrecorded) < steps || count(&recorded) < steps)
         && runs < 200 * steps.div_ceil(20_000)

@@ -173,9 +173,8 @@ fn an_unsupported_output_from_the_compiler_is_a_located_diagnostic() {
         l.model
             .exprs
             .push(Ex::Bin(BinOp::Mul, two, q), Ty::scalar(Dim::NONE), span);
-    let failure = compile_model(&l, &CompileOptions::default())
-        .err()
-        .expect("the compiler refuses the output");
+    let failure =
+        compile_model(&l, &CompileOptions::default()).expect_err("the compiler refuses the output");
     assert_eq!(failure.status, 1);
     let text = failure.message;
     assert!(text.starts_with("error[E0501]: not supported by the compiler yet: `force`/`activation` of muscle `iliacus` inside an expression"), "{text}");
@@ -210,9 +209,8 @@ fn a_table_the_splines_cannot_use_is_a_located_diagnostic() {
         diagnostics: Vec::new(),
     };
     l.model.tables[0].columns[0].values[2] = 0.0;
-    let failure = compile_model(&l, &CompileOptions::default())
-        .err()
-        .expect("the compiler refuses the table");
+    let failure =
+        compile_model(&l, &CompileOptions::default()).expect_err("the compiler refuses the table");
     assert_eq!(failure.status, 1);
     let text = failure.message;
     assert!(text.starts_with("error[E0308]: expected the first column of table `pf` to increase, found row 3 not above row 2"), "{text}");
@@ -312,7 +310,7 @@ fn files_that_are_not_regular_files_are_refused_at_once() {
         let err = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(1), "{import}: {err}");
         assert!(
-            err.contains(&format!("cannot read `")) && err.contains(why),
+            err.contains(&"cannot read `".to_string()) && err.contains(why),
             "{import}: {err}"
         );
         assert!(!err.contains("cannot find"), "{import}: {err}");

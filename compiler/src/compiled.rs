@@ -416,7 +416,7 @@ pub fn compile(model: &Model) -> Result<CompiledModel, CompileError> {
 }
 
 /// What [`compile_with`] derives beyond what every model gets.
-#[derive(Clone, Debug, PartialEq, Eq)]
+#[derive(Clone, Debug, PartialEq, Eq, Default)]
 pub struct CompileOptions {
     /// Derive the force Jacobians K = ∂τ/∂q, D = ∂τ/∂q̇ of
     /// [`Stage::ForceJacobians`] (default: no). They are by far the largest
@@ -424,14 +424,6 @@ pub struct CompileOptions {
     /// others together) and only linear-implicit integration needs them;
     /// without them the stage is empty and their slots hold NaN.
     pub force_jacobians: bool,
-}
-
-impl Default for CompileOptions {
-    fn default() -> CompileOptions {
-        CompileOptions {
-            force_jacobians: false,
-        }
-    }
 }
 
 /// [`compile`] with options.

@@ -14,7 +14,7 @@
 //! The sums are not built body by body (that costs `Σ_i f_i²` products for
 //! bodies moved by `f_i` coordinates, cubic in a chain's length) but in the
 //! shape of the composite-rigid-body algorithm, over the elementary motions
-//! m of [`Frames::motions`] with `d_mk = ∂amount_m/∂q_k`, so that column k
+//! m of `Frames::motions` with `d_mk = ∂amount_m/∂q_k`, so that column k
 //! of body i's Jacobians is `Σ_{m moves i} d_mk s_m`:
 //!
 //! ```text
@@ -24,7 +24,7 @@
 //! τ_m  = s_m(r_b)ᵀ Σ_{i in subtree(b)} (n_i + (r_i − r_b) × F_i, F_i),   τ = Σ_m d_m τ_m
 //! ```
 //!
-//! with `s(P)` a motion's twist taken at P ([`crate::kinematics::MotionAxis::twist_at`]),
+//! with `s(P)` a motion's twist taken at P (`MotionAxis::twist_at`),
 //! `(n_i, F_i)` body i's moment about its centre of mass and force
 //! (`I ᾱ + ω × I ω, m ā` for τc; `0, m g` for τg). This is the same sum
 //! regrouped: it agrees with the body-by-body formula to round-off. The

@@ -22,7 +22,7 @@
 //! ```
 //!
 //! with `f_i = m_i (v̇_i − g)`, `n_i = I_i ω̇_i + ω_i × I_i ω_i`
-//! ([`crate::reactions::body_wrenches`]), ligament tensions F_l, contact
+//! (`reactions::body_wrenches`), ligament tensions F_l, contact
 //! forces F_c, and — known only to a runtime — muscle tensions F_j and loop
 //! forces λc; `−∂L_j/∂ε` and `G_ε = ∂g/∂ε` are compiled for it. Elements
 //! with both ends inside the subtree, or both outside, do not change length
@@ -31,7 +31,7 @@
 //! space.
 //!
 //! The derivatives along ε of muscle and ligament lengths come from the
-//! gradients of the lengths at their points ([`crate::paths::Pull`]);
+//! gradients of the lengths at their points (`paths::Pull`);
 //! those of penetrations and loop residuals from the displaced frames,
 //! differentiated and then evaluated at ε = 0 by substitution, so no
 //! compiled expression reads ε;

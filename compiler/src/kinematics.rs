@@ -17,7 +17,7 @@
 //! Per body i, with the total time derivative D of [`crate::derivative`]:
 //! - `r_i = o_i + S_i · com_i` (m), `S_i` body → ground;
 //! - `J_Ti = ∂r_i/∂q` (3×f) and `J_Ri = ∂ω_i/∂q̇` from the axes of the
-//!   motions that move the body ([`Frames::motions`]): column k is
+//!   motions that move the body (`Frames::motions`): column k is
 //!   `Σ_m ∂amount_m/∂q_k · a_m × (r_i − c_m)` (rotations about the axis
 //!   `a_m` through `c_m`; `a_m` for translations) and `Σ_m ∂amount_m/∂q_k ·
 //!   a_m` over the rotations (a few products per column, where

@@ -14,7 +14,7 @@
 //!   the body, which is lowered in place;
 //! - a table column is a natural cubic spline over the table's first
 //!   column;
-//! - vectors and matrices are lowered component-wise ([`Lowered`]).
+//! - vectors and matrices are lowered component-wise (`Lowered`).
 //!
 //! Guarantees: lowering never panics on a model that satisfies the
 //! invariants documented in [`hilc_lang::model`]; a violated invariant (a

@@ -18,7 +18,7 @@
 //! Per path: `moment_arms = −∂L/∂q` (f; the generalised force of a unit
 //! tension, `JtB` of the CLI contract), taken through the gradient of the
 //! length at each point and the spatial axes of the motions (see
-//! [`Pull`] and `length_gradient`) rather than by differentiating every
+//! `Pull` and `length_gradient`) rather than by differentiating every
 //! point through the chain once per coordinate, and from them
 //! `L̇ = Σ_k q̇_k ∂L/∂q_k + ∂L/∂t`. Per ligament: slack
 //! length l0 (given, or `l0 = L⁰/(1 + ε_ref)` with L⁰ the length in the

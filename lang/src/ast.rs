@@ -213,6 +213,9 @@ pub struct ModelDef {
     pub span: Span,
 }
 
+// One item per parse of a model, never an array of many: the size of the
+// largest variant costs nothing worth a box.
+#[allow(clippy::large_enum_variant)]
 #[derive(Clone, Debug, PartialEq)]
 pub enum ModelItem {
     Param(ParamDef),

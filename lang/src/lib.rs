@@ -1,7 +1,7 @@
 //! hilc-lang: the `.hil` language.
 //!
 //! Text → syntax tree ([`parse`]) → resolved, dimension-checked model
-//! ([`check`]). No I/O: callers hand in file texts and a [`Loader`] for
+//! ([`check()`]). No I/O: callers hand in file texts and a [`Loader`] for
 //! imports and tables; every mistake comes back as a [`diag::Diagnostic`]
 //! with a span, and nothing here panics on any input.
 

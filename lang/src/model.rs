@@ -1,7 +1,7 @@
 //! The checked model: every name resolved, every expression typed.
 //!
 //! This is what the compiler consumes. Invariants that hold for every
-//! `Model` that [`crate::check`] returns:
+//! `Model` that [`crate::check()`] returns:
 //! - every body is the child of exactly one joint, and `joint_order` lists
 //!   the joints so that a joint's parent body is placed by an earlier joint;
 //! - every expression has a type (shape and dimension) that fits where it is

@@ -38,6 +38,8 @@ pub fn parse_file(file: FileId, text: &str) -> (File, Vec<Diagnostic>) {
 }
 
 /// Parses a lone expression (a `--set` value, a test input).
+// The diagnostic is the error a user sees, rare and returned once.
+#[allow(clippy::result_large_err)]
 pub fn parse_expr(file: FileId, text: &str) -> Result<Expr, Diagnostic> {
     pest::set_error_detail(true);
     if let Some(d) = check_nesting(file, text) {
@@ -369,10 +371,11 @@ impl<'t> ItemParser<'t> {
             for t in attempts.expected_tokens() {
                 // Only literal tokens are worth naming; ranges print as `a..z`.
                 let token = t.to_string();
-                if token != "BUILTIN_RULE" && !token.contains("..") {
-                    if let Some(d) = describe_literal(&token) {
-                        push_unique(&mut expected, d);
-                    }
+                if token != "BUILTIN_RULE"
+                    && !token.contains("..")
+                    && let Some(d) = describe_literal(&token)
+                {
+                    push_unique(&mut expected, d);
                 }
             }
         }

@@ -28,11 +28,15 @@ impl Dim {
 
     /// The product's dimension. Exponents saturate at ±127, far beyond any
     /// physical quantity, so no input can overflow them.
+    // Not `ops::Mul`: an inherent method reads as a unit formula
+    // (`Dim::FORCE.mul(Dim::LENGTH)`) where it is used.
+    #[allow(clippy::should_implement_trait)]
     pub fn mul(self, o: Dim) -> Dim {
         Dim([0, 1, 2].map(|k| self.0[k].saturating_add(o.0[k])))
     }
 
     /// The quotient's dimension (saturating like [`Dim::mul`]).
+    #[allow(clippy::should_implement_trait)]
     pub fn div(self, o: Dim) -> Dim {
         Dim([0, 1, 2].map(|k| self.0[k].saturating_sub(o.0[k])))
     }

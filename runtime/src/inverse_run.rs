@@ -50,8 +50,8 @@ use crate::record::{
 };
 use crate::rig::coupling::Coupling;
 use crate::run::{
-    ChannelUnits, InverseSummary, Mark, Pacing, Progress, RecordSteps, RunSummary, StepTimes,
-    StopReason, flags, loops_topic, push, push_parts, residual_norm_unit, rig_cycle,
+    ChannelUnits, InverseSummary, Mark, Pacing, Progress, RecordSteps, RigCommand, RunSummary,
+    StepTimes, StopReason, flags, loops_topic, push, push_parts, residual_norm_unit, rig_cycle,
     rig_row_of_failed_step, rig_start, rig_stop, stop_event, time_ns,
 };
 use hilc_compiler::{CompiledModel, Data, Stage};
@@ -606,10 +606,12 @@ pub fn run_inverse_coupled(
             if let Some(c) = coupling.as_deref_mut() {
                 if let Err(stop) = rig_cycle(
                     c,
-                    t - time_origin,
-                    &q,
-                    &qd,
-                    &last_reaction,
+                    RigCommand {
+                        t: t - time_origin,
+                        q: &q,
+                        qd: &qd,
+                        reaction: &last_reaction,
+                    },
                     &mut sink,
                     ids.rig,
                     run.pacing,

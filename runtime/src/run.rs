@@ -77,7 +77,7 @@ impl RecordSteps {
     /// Whether step `k` (0 for the first) records.
     pub fn records(self, k: u64) -> bool {
         match self {
-            RecordSteps::Every(n) => k % u64::from(n.max(1)) == 0,
+            RecordSteps::Every(n) => k.is_multiple_of(u64::from(n.max(1))),
             RecordSteps::Blocks {
                 len,
                 seed,
@@ -603,10 +603,7 @@ pub(crate) fn loops_topic(rows: usize, loop_units: &[String]) -> Topic {
         (format!("lambda_{k}"), unit.to_string())
     });
     let residual = (0..rows).map(|k| {
-        let unit = match kind(k) {
-            Some(u @ ("m" | "rad")) => u,
-            _ => "m or rad",
-        };
+        let unit = kind(k).unwrap_or("m or rad");
         (format!("residual_{k}"), unit.to_string())
     });
     Topic::new("/loops", lambda.chain(residual).collect::<Vec<_>>())
@@ -833,21 +830,28 @@ pub(crate) fn rig_stop(
     }
 }
 
+/// What the model hands the rig in one cycle: its state at `t` and the
+/// reactions along the measured coordinates.
+pub(crate) struct RigCommand<'a> {
+    pub t: f64,
+    pub q: &'a [f64],
+    pub qd: &'a [f64],
+    pub reaction: &'a [f64],
+}
+
 /// One cycle of a coupled run: the exchange, then its events. The `/rig`
 /// record goes with the step's other records; only a cycle that ends the
 /// run (`sample`: were it to record) pushes its own here.
 pub(crate) fn rig_cycle(
     coupling: &mut Coupling,
-    t: f64,
-    q: &[f64],
-    qd: &[f64],
-    reaction: &[f64],
+    command: RigCommand,
     sink: &mut Option<&mut RecordSink>,
     rig_topic: TopicId,
     pacing: Pacing,
     flags_before: &mut u32,
     sample: bool,
 ) -> Result<(), RigStop> {
+    let RigCommand { t, q, qd, reaction } = command;
     let result = coupling.exchange(t, q, qd, reaction);
     if let Some(sink) = sink.as_deref_mut() {
         let ns = time_ns(t);
@@ -1021,10 +1025,12 @@ pub fn run_forward_coupled(
                 let s = sim.state();
                 if let Err(stop) = rig_cycle(
                     c,
-                    s.t,
-                    &s.q,
-                    &s.qd,
-                    &last_reaction,
+                    RigCommand {
+                        t: s.t,
+                        q: &s.q,
+                        qd: &s.qd,
+                        reaction: &last_reaction,
+                    },
                     &mut sink,
                     rig_topic,
                     run.pacing,

@@ -30,9 +30,9 @@ use std::fmt::Write as _;
 /// Whether an elementary motion rotates about or translates along its axis.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum MotionKind {
-    /// Rotation by the amount [rad] about the axis.
+    /// Rotation by the amount \[rad\] about the axis.
     Rotate,
-    /// Translation by the amount [m] along the axis.
+    /// Translation by the amount \[m\] along the axis.
     Translate,
 }
 
@@ -43,7 +43,7 @@ pub enum Amount {
     Free(usize),
     /// Measured input `z[k]`: sets the geometry, rates are zero.
     Measured(usize),
-    /// Constant [rad] or [m].
+    /// Constant \[rad\] or \[m\].
     Fixed(f64),
 }
 
@@ -55,12 +55,12 @@ pub struct Motion {
     /// Axis in the frame moved so far; need not be unit, it is normalised
     /// (must be non-zero).
     pub axis: Vector3<f64>,
-    /// Magnitude: angle [rad] or displacement [m].
+    /// Magnitude: angle \[rad\] or displacement \[m\].
     pub amount: Amount,
 }
 
 impl Motion {
-    /// Rotation about `axis` by `amount` [rad].
+    /// Rotation about `axis` by `amount` \[rad\].
     pub fn rotate(axis: Vector3<f64>, amount: Amount) -> Self {
         Motion {
             kind: MotionKind::Rotate,
@@ -69,7 +69,7 @@ impl Motion {
         }
     }
 
-    /// Translation along `axis` by `amount` [m].
+    /// Translation along `axis` by `amount` \[m\].
     pub fn translate(axis: Vector3<f64>, amount: Amount) -> Self {
         Motion {
             kind: MotionKind::Translate,
@@ -86,19 +86,19 @@ pub struct RefBody {
     pub name: String,
     /// `None` = ground; otherwise the index of an *earlier* body.
     pub parent: Option<usize>,
-    /// Joint frame origin in the parent body frame [m].
+    /// Joint frame origin in the parent body frame \[m\].
     pub parent_at: Vector3<f64>,
-    /// Body-fixed XYZ angles of the joint frame in the parent body frame [rad].
+    /// Body-fixed XYZ angles of the joint frame in the parent body frame \[rad\].
     pub parent_orient: Vector3<f64>,
     /// Elementary motions, applied in order, each in the frame moved so far.
     pub motions: Vec<Motion>,
-    /// Joint frame origin in the child (this) body frame [m].
+    /// Joint frame origin in the child (this) body frame \[m\].
     pub child_at: Vector3<f64>,
-    /// Body-fixed XYZ angles of the joint frame in this body frame [rad].
+    /// Body-fixed XYZ angles of the joint frame in this body frame \[rad\].
     pub child_orient: Vector3<f64>,
-    /// Mass [kg].
+    /// Mass \[kg\].
     pub mass: f64,
-    /// Centre of mass in the body frame [m].
+    /// Centre of mass in the body frame \[m\].
     pub com: Vector3<f64>,
     /// Inertia tensor about the centre of mass in body axes [kg·m²]
     /// (tensor entries, i.e. `inertia[(0, 1)] = −∫ x·y dm`).
@@ -137,7 +137,7 @@ pub struct RefTree {
     pub n_measured: usize,
 }
 
-/// A rigid transform: rotation body→ground and origin in ground [m].
+/// A rigid transform: rotation body→ground and origin in ground \[m\].
 pub type Frame = (Matrix3<f64>, Vector3<f64>);
 
 /// Name of free coordinate `k` in `.hil` text: `q{k}`.
@@ -150,7 +150,7 @@ pub fn measured_name(k: usize) -> String {
     format!("z{k}")
 }
 
-/// `R = Rx(a)·Ry(b)·Rz(c)` for body-fixed XYZ angles `(a, b, c)` [rad].
+/// `R = Rx(a)·Ry(b)·Rz(c)` for body-fixed XYZ angles `(a, b, c)` \[rad\].
 pub fn xyz_rotation(angles: Vector3<f64>) -> Matrix3<f64> {
     let unit = [Vector3::x(), Vector3::y(), Vector3::z()];
     axis_rotation(unit[0], angles[0])
@@ -158,7 +158,7 @@ pub fn xyz_rotation(angles: Vector3<f64>) -> Matrix3<f64> {
         * axis_rotation(unit[2], angles[2])
 }
 
-/// Rotation by `angle` [rad] about the unit vector `u` (Rodrigues):
+/// Rotation by `angle` \[rad\] about the unit vector `u` (Rodrigues):
 /// `R = I + sin θ·[u]× + (1 − cos θ)·[u]×²`.
 pub fn axis_rotation(u: Vector3<f64>, angle: f64) -> Matrix3<f64> {
     let k = u.cross_matrix();
@@ -291,12 +291,12 @@ fn path_to_root(nodes: &[Node], start: Option<usize>) -> Vec<usize> {
 }
 
 /// Pose of every body frame in ground: `(R_i, o_i)` with `x_ground = R_i·x_body + o_i`
-/// (`R_i` dimensionless, `o_i` [m]).
+/// (`R_i` dimensionless, `o_i` \[m\]).
 pub fn body_frames(tree: &RefTree, q: &[f64], z: &[f64]) -> Vec<Frame> {
     kinematics(tree, q, z).frames
 }
 
-/// Centre of mass of body `i` in ground: `r_i = R_i·com_i + o_i` [m].
+/// Centre of mass of body `i` in ground: `r_i = R_i·com_i + o_i` \[m\].
 pub fn com_position(tree: &RefTree, q: &[f64], z: &[f64], i: usize) -> Vector3<f64> {
     let (r, o) = body_frames(tree, q, z)[i];
     r * tree.bodies[i].com + o
@@ -376,11 +376,12 @@ pub fn joint_wrenches(
     qdd: &[f64],
     z: &[f64],
     gravity: Vector3<f64>,
-) -> Vec<Option<(Vector3<f64>, Vector3<f64>, Vector3<f64>)>> {
+) -> Vec<Option<JointWrench>> {
     newton_euler(tree, q, qd, qdd, z, gravity).1
 }
 
-type JointWrench = Option<(Vector3<f64>, Vector3<f64>, Vector3<f64>)>;
+/// `(force, moment about the joint point, joint point)` in ground axes.
+pub type JointWrench = (Vector3<f64>, Vector3<f64>, Vector3<f64>);
 
 fn newton_euler(
     tree: &RefTree,
@@ -389,7 +390,7 @@ fn newton_euler(
     qdd: &[f64],
     z: &[f64],
     gravity: Vector3<f64>,
-) -> (DVector<f64>, Vec<JointWrench>) {
+) -> (DVector<f64>, Vec<Option<JointWrench>>) {
     assert_eq!(qd.len(), tree.n_free, "q̇ has the wrong length");
     assert_eq!(qdd.len(), tree.n_free, "q̈ has the wrong length");
     let kin = kinematics(tree, q, z);
@@ -563,7 +564,7 @@ pub fn tau_g(tree: &RefTree, q: &[f64], z: &[f64]) -> DVector<f64> {
     -rnea(tree, q, &zero, &zero, z, tree.gravity)
 }
 
-/// Kinetic energy `T = Σ ½·m_i·|v_i|² + ½·ω_iᵀ·I_w,i·ω_i` [J], with the
+/// Kinetic energy `T = Σ ½·m_i·|v_i|² + ½·ω_iᵀ·I_w,i·ω_i` \[J\], with the
 /// velocities from [`jacobians`].
 pub fn kinetic_energy(tree: &RefTree, q: &[f64], qd: &[f64], z: &[f64]) -> f64 {
     let kin = kinematics(tree, q, z);
@@ -581,7 +582,7 @@ pub fn kinetic_energy(tree: &RefTree, q: &[f64], qd: &[f64], z: &[f64]) -> f64 {
         .sum()
 }
 
-/// Gravitational potential energy `V = −Σ m_i·g·r_i` [J] (zero at the
+/// Gravitational potential energy `V = −Σ m_i·g·r_i` \[J\] (zero at the
 /// ground origin).
 pub fn potential_energy(tree: &RefTree, q: &[f64], z: &[f64]) -> f64 {
     let frames = body_frames(tree, q, z);

@@ -91,7 +91,7 @@ impl Rng {
         }
     }
 
-    /// Three angles each uniform in [−π, π) [rad], e.g. body-fixed XYZ angles.
+    /// Three angles each uniform in [−π, π) \[rad\], e.g. body-fixed XYZ angles.
     pub fn angles(&mut self) -> Vector3<f64> {
         self.vector(-PI, PI)
     }

@@ -212,8 +212,9 @@ fn joint_and_ground_reactions_match_the_forces_the_newton_euler_backward_pass_tr
             let mut ground_force = Vector3::zeros();
             let mut ground_moment = Vector3::zeros();
             for (k, b) in tree.bodies.iter().enumerate() {
-                match wrenches[k] {
-                    Some((force, moment, point)) => {
+                // A weld (None) carries its body (and anything on it) rigidly.
+                if let Some((force, moment, point)) = wrenches[k] {
+                    {
                         close(
                             format!("reaction(j{k})"),
                             output(&data, &format!("rf{k}")),
@@ -234,8 +235,6 @@ fn joint_and_ground_reactions_match_the_forces_the_newton_euler_backward_pass_tr
                             ground_moment += moment + point.cross(&force);
                         }
                     }
-                    // A weld carries its body (and anything on it) rigidly.
-                    None => {}
                 }
             }
             // Bodies welded to ground (no motion anywhere above them) rest in

@@ -93,8 +93,8 @@ impl Grid {
     }
 
     /// A time in the motion's unit in seconds of the data.
-    fn to_seconds(&self, t: f64) -> f64 {
-        match *self {
+    fn to_seconds(self, t: f64) -> f64 {
+        match self {
             Grid::Steps { .. } => t,
             Grid::Cycle { start, end, .. } => start + t / 100.0 * (end - start),
         }

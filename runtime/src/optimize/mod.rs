@@ -11,7 +11,7 @@
 //!   both stage-2 solvers.
 //! - [`active_set`]: the real-time stage-2 solver (a warm-started
 //!   primal–dual active-set method, Newton on the dual).
-//! - [`reference`]: stage 2 through Clarabel's interior-point method, the
+//! - [`mod@reference`]: stage 2 through Clarabel's interior-point method, the
 //!   reference the real-time solver is tested against; allocates.
 //!
 //! Guarantees: [`LoopRedundancy::solve`] and [`ActiveSetSolver::solve`]

@@ -41,7 +41,7 @@ pub(crate) const MESSAGE_OVERHEAD: u64 = 1 + 8 + 2 + 4 + 8 + 8;
 const CDR_HEADER: u64 = 4;
 
 /// Uncompressed bytes a sample of `width` fields adds to a chunk: the
-/// message record ([`MESSAGE_OVERHEAD`], 31 bytes) and its CDR data
+/// message record (`MESSAGE_OVERHEAD`, 31 bytes) and its CDR data
 /// (4-byte header, 8 bytes per field). A chunk is closed once the messages
 /// in it reach [`RecorderConfig::chunk_size`](super::RecorderConfig) by
 /// this count.

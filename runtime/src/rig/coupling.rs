@@ -1454,7 +1454,7 @@ mod tests {
         }
         // Cycles 0..4 start at 0, 4, …, 16 ms.
         let elapsed = t0.elapsed().as_secs_f64();
-        assert!(elapsed >= 0.016 && elapsed < 0.2, "{elapsed}");
+        assert!((0.016..0.2).contains(&elapsed), "{elapsed}");
         assert_eq!(c.stats().deadline_misses, 0);
         // A step that overruns its cycle makes the next one start late.
         std::thread::sleep(Duration::from_millis(9));
