@@ -5,10 +5,7 @@ use hilc_compiler::expr::Graph;
 use hilc_compiler::tape::{StageSpec, schedule};
 use hilc_compiler::{Engine, Stage};
 use hilc_lang::model::{BodyId, LigamentId, MuscleId};
-use hilc_tests::alloc::{Counting, allocations_in};
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
+use hilc_tests::alloc::allocations_in;
 
 const MODEL: &str = r#"
 import "stdlib/ligaments.hil";

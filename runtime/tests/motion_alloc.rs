@@ -8,10 +8,7 @@
 //! preparation is done.
 
 use hilc_runtime::motion::{ColumnMap, DEGREE, Motion, Smoothing, Table, Trajectory};
-use hilc_tests::alloc::{Counting, allocations_in};
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
+use hilc_tests::alloc::allocations_in;
 
 #[test]
 fn sample_allocates_nothing() {

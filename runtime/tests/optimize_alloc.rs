@@ -7,10 +7,7 @@ use hilc_runtime::optimize::{
     ActiveSetSettings, ActiveSetSolver, LoopRedundancy, MuscleModel, MuscleSolution, MuscleStatus,
     kkt_residual,
 };
-use hilc_tests::alloc::{Counting, allocations_in};
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
+use hilc_tests::alloc::allocations_in;
 
 /// A 70-muscle, 8-coordinate R that drifts with `t`: each muscle spans
 /// two neighbouring coordinates, moment arms of either sign.

@@ -9,13 +9,10 @@ use hilc_runtime::rig::udp::{ServeOptions, UdpRig, UdpRigOptions, serve};
 use hilc_runtime::rig::{
     Channel, Command, Exchange, Measurement, Rig, RigError, RigSetup, StopCode,
 };
-use hilc_tests::alloc::{Counting, allocations_in};
+use hilc_tests::alloc::allocations_in;
 use std::net::UdpSocket;
 use std::sync::atomic::AtomicBool;
 use std::time::Duration;
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
 
 /// Echoes the command; answers `Late` on every 10th tick.
 struct Echo;

@@ -336,7 +336,8 @@ fn killed_recording_keeps_all_but_the_last_chunk() {
     let mut child = Command::new(std::env::current_exe().unwrap())
         .args([
             "--exact",
-            "killed_recording_keeps_all_but_the_last_chunk",
+            // Its name in the one test binary (tests/all.rs).
+            "record::killed_recording_keeps_all_but_the_last_chunk",
             "--nocapture",
             "--test-threads=1",
         ])

@@ -4,10 +4,7 @@
 //! thread runs (and allocates as it likes) next to it.
 
 use hilc_runtime::record::{self, RecorderConfig, Topic, TopicId};
-use hilc_tests::alloc::{Counting, allocations_in};
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
+use hilc_tests::alloc::allocations_in;
 
 #[test]
 fn push_allocates_nothing() {

@@ -32,13 +32,10 @@ use hilc_runtime::run::{
     ChannelUnits, ForwardRun, Pacing, Progress, RecordSteps, RunSummary, StopReason, rig_topics,
     run_forward_coupled, topics_with_loops,
 };
-use hilc_tests::alloc::{Counting, allocations_in};
+use hilc_tests::alloc::allocations_in;
 use hilc_tests::shipped_models;
 use std::path::Path;
 use std::sync::atomic::AtomicBool;
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
 
 const INTEGRATORS: [Integrator; 4] = [
     Integrator::Euler,
