@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Generate models/thr_hip.hil, the THR reference configuration (SPEC §3)
+"""Generate models/thr_hip.hil, the THR reference configuration (docs/theory.md §10)
 with the right-leg and trunk muscles of OpenSim's Gait2392 model.
 
 Reads the Gait2392 extract in models/data/gait2392/ (see its README.md for
@@ -55,7 +55,7 @@ COORD = {
     "lumbar_extension": ("lumbar_ext", 1.0),
 }
 
-# Implant parameters (SPEC §3 THR), written as `param`s.
+# Implant parameters (docs/theory.md §10), written as `param`s.
 IMPLANT = [
     ("ccd", 131.0, "deg", "neck-to-shaft (CCD) angle ν"),
     ("neck_length", 53.9, "mm", "neck length l"),
@@ -245,7 +245,7 @@ def generate():
     w("// and the moving path points' splines, gait2392_right_leg.json); change the")
     w("// script or the data and run `python3 tools/gen_thr_hip.py` instead.")
     w("//")
-    w("// The THR reference configuration (SPEC §3): a right lower limb on a")
+    w("// The THR reference configuration (docs/theory.md §10): a right lower limb on a")
     w("// ground-fixed foot with an artificial hip, the pelvis kept in the sagittal")
     w("// plane by a loop closure, and the right-leg and trunk muscles of OpenSim's")
     w("// Gait2392 model (Delp et al. 1990, IEEE TBME 37:757; Yamaguchi & Zajac 1989;")
@@ -277,7 +277,7 @@ def generate():
     w("//                Rz(flex) Rx(add) Ry(rot), i.e. Ry(-rot) Rx(-add) Rz(-flex)")
     w("//   lumbar_ext = lumbar_extension (lumbar bending and rotation locked at 0)")
     w("// Pelvis and torso carry half their Gait2392 mass and inertia (one side")
-    w("// modelled, SPEC §3).")
+    w("// modelled, docs/theory.md §10).")
     w("")
     w('import "stdlib/implant.hil";')
     w("")
@@ -285,7 +285,7 @@ def generate():
     g = extract.get("gravity_m_s2", [0.0, -9.80665, 0.0])
     w(f"  gravity {vec(g, 'm/s^2')};")
     w("")
-    w("  // Implant design and positioning (the seed's reference THR).")
+    w("  // Implant design and positioning (the reference THR, docs/theory.md §10).")
     for name, value, unit, what in IMPLANT:
         w(f"  param {name} = {num(value)} {unit};{' ' * max(1, 24 - len(name) - len(num(value)) - len(unit))}// {what}")
     w("")

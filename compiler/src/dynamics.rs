@@ -1,4 +1,4 @@
-//! The equations of motion `M q̈ + τc = τg + τl + …` (seed eqs. 2.12–2.18),
+//! The equations of motion `M q̈ + τc = τg + τl + …` (seed eqs. 2.12–2.18; docs/theory.md §3),
 //!
 //! ```text
 //! M  = Σ_i m_i J_Tiᵀ J_Ti + J_Riᵀ I_i J_Ri                  (f×f, symmetric)

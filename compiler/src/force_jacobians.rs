@@ -1,4 +1,4 @@
-//! Force Jacobians for linear-implicit integration (SPEC §2, forward
+//! Force Jacobians for linear-implicit integration (docs/theory.md §7.3, forward
 //! dynamics: stiff ligaments).
 //!
 //! With the right-hand side of `M q̈ = τ` without applied forces,

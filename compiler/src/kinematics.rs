@@ -1,6 +1,6 @@
 //! Kinematics of the tree in ground axes: body poses, centre-of-mass
 //! positions, Jacobians, velocities and the accelerations at q̈ = 0
-//! (seed eqs. 2.3–2.7).
+//! (seed eqs. 2.3–2.7; docs/theory.md §2).
 //!
 //! Per joint (in `joint_order`, so a parent is placed first) the child's
 //! body frame is

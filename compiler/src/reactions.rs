@@ -1,4 +1,4 @@
-//! Reactions along the measured coordinates (SPEC §2, design note): the
+//! Reactions along the measured coordinates (docs/theory.md §5.1): the
 //! generalised force Q_z the rig must supply along each measured coordinate
 //! z̄_k so that z̄ stays where it was measured (ż̄ = z̈̄ = 0) while the free
 //! coordinates move with the given q̈.

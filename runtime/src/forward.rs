@@ -1,6 +1,6 @@
 //! Forward dynamics: the accelerations of a compiled model at one state.
 //!
-//! Without loops (SPEC §2, seed eq. 4.9):
+//! Without loops (docs/theory.md §7.1, seed eq. 4.9):
 //! `q̈ = M⁻¹ (τg + τl + τ_contact + τa − τc)`, with the compiled gravity,
 //! ligament and contact terms and τa the applied generalised forces (the
 //! measured torques a rig feeds back), via a Cholesky factor of M.

@@ -16,8 +16,8 @@ use hilc_compiler::{CompiledModel, Data, Stage};
 /// Fixed-step schemes.
 #[derive(Copy, Clone, Debug, PartialEq, Eq)]
 pub enum Integrator {
-    /// Explicit Euler: `q ← q + h q̇`, `q̇ ← q̇ + h q̈(q, q̇)` (the seed's
-    /// scheme and the default; first order, gains energy).
+    /// Explicit Euler: `q ← q + h q̇`, `q̇ ← q̇ + h q̈(q, q̇)` (the reference
+    /// results' scheme, docs/theory.md §7.2, and the default; first order, gains energy).
     Euler,
     /// Semi-implicit (symplectic) Euler: `q̇ ← q̇ + h q̈`, then `q ← q + h q̇`
     /// with the new q̇ (first order, bounded energy error).

@@ -1,5 +1,5 @@
 //! One step of inverse dynamics with two-stage static optimisation
-//! (SPEC §2, seed §3.3.2), given q, q̇, q̈ from a motion.
+//! (docs/theory.md §6, seed §3.3.2), given q, q̇, q̈ from a motion.
 //!
 //! Sign convention: the equations of motion are
 //! `M q̈ + τc = τg + τl + τcontact + τ̄f + τm + Gᵀ λc` (seed eq. 2.19, muscles and loop

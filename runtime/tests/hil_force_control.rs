@@ -1,4 +1,4 @@
-//! The force-controlled functional check of the HiL loop (seed §5.1,
+//! The force-controlled functional check of the HiL loop (docs/theory.md §10,
 //! Kaehler et al.): the oscillator split between model and rig. The rig
 //! carries the mass m, the damper c and part of the spring, k_r; the model
 //! is the rest of the spring, k_m, and a step load F0 it releases at

@@ -1,6 +1,6 @@
 //! The HiL loop against simulated rigs, as `hilc run` drives it (the
 //! scenario's rig block → the exchange → recorded and read back):
-//! - the 1-DoF oscillator of Kaehler et al. (seed §5.1) with its
+//! - the 1-DoF oscillator of Kaehler et al. (docs/theory.md §10) with its
 //!   spring–damper on the rig: with a transparent robot and no delay the
 //!   HiL trajectory is the pure simulation's; with a dead time of N cycles
 //!   the measured force lags the commanded position by exactly N cycles, the

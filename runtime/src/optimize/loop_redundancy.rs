@@ -1,4 +1,4 @@
-//! Stage 1 of static optimisation: loop redundancy (seed 3.12–3.13).
+//! Stage 1 of static optimisation: loop redundancy (docs/theory.md §6.2; seed eqs. 3.12–3.13).
 //!
 //! With closed loops, the generalised force the motion needs beyond the
 //! passive and applied forces, `rhs = M q̈ + τc − τg − τl − τcontact − τ̄f`

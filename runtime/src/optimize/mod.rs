@@ -1,5 +1,5 @@
-//! Static optimisation (SPEC §2 "Inverse dynamics with static
-//! optimisation", seed §3.3.2): the two quadratic programs an
+//! Static optimisation (docs/theory.md §6.2–§6.4,
+//! seed §3.3.2): the two quadratic programs an
 //! inverse-dynamics run solves every step.
 //!
 //! - [`loop_redundancy`]: stage 1 (3.12–3.13), the split of the generalised

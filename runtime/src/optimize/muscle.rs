@@ -1,4 +1,4 @@
-//! Stage 2 of static optimisation: muscle redundancy (seed 3.14–3.16), the
+//! Stage 2 of static optimisation: muscle redundancy (docs/theory.md §6.3; seed eqs. 3.14–3.16), the
 //! problem, its infeasibility fallback and what a solver returns.
 //!
 //! With `R = Jᵀ B C` (f×n: column j is muscle j's moment arms about the f

@@ -1,4 +1,4 @@
-//! The runtime's side of the HiL exchange (seed §2.2.2): what a run sends
+//! The runtime's side of the HiL exchange (docs/theory.md §9.2–§9.5): what a run sends
 //! to its rig each cycle, what it takes back, and the safety the runtime
 //! enforces whatever the model says.
 //!

@@ -1,4 +1,4 @@
-//! The HiL coupling (seed §2.1–2.2): what the model and a rig exchange every
+//! The HiL coupling (docs/theory.md §9): what the model and a rig exchange every
 //! control cycle, and the [`Rig`] trait every rig implements — a simulated
 //! one in this process ([`sim`]) or a remote one over the UDP protocol of
 //! `docs/protocol.md` ([`protocol`], [`udp`]).

@@ -10,7 +10,7 @@
 //!   impingement, lever-out, spontaneous separation.
 //! - [`tkr`]: a total knee: two spherical condyles on two dished inlay
 //!   compartments.
-//! - [`oscillator`]: the 1-DoF spring–damper of Kaehler et al. (seed §5.1),
+//! - [`oscillator`]: the 1-DoF spring–damper of Kaehler et al. (docs/theory.md §10),
 //!   position- or force-controlled.
 //! - [`rng`]: the seeded noise source.
 //!

@@ -1,4 +1,4 @@
-//! The 1-DoF spring–damper rig of Kaehler et al. (seed §5.1), the
+//! The 1-DoF spring–damper rig of Kaehler et al. (docs/theory.md §10), the
 //! functional check of the HiL loop against `models/oscillator.hil`.
 //!
 //! A physical spring k (N/m) and damper c (N·s/m), optionally with a mass

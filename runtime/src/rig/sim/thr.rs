@@ -71,7 +71,7 @@ use super::{JointAxis, check_cycle, map_channels, rotation, unit_axis};
 use crate::rig::{Command, Exchange, Measurement, Rig, RigError, RigSetup, StopCode, rig_status};
 use nalgebra::{Matrix3, Vector3};
 
-/// The THR's parameters (SI, angles in rad). Defaults: the seed's reference
+/// The THR's parameters (SI, angles in rad). Defaults: the reference
 /// THR of `models/thr_hip.hil`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ThrConfig {

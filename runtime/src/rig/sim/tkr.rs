@@ -3,7 +3,7 @@
 //!
 //! **Bodies and frames.** Parent: the femur, holding the femoral component;
 //! child: the tibia, holding the inlay (the tibiofemoral joint `femur ->
-//! tibia` of SPEC §3 with the femur ground-fixed). Frames as OpenSim's for a
+//! tibia` of docs/theory.md §10 with the femur ground-fixed). Frames as OpenSim's for a
 //! right knee: x anterior, y proximal, z lateral. Joint: translations z̄₁..₃
 //! of the tibia along femur x, y, z (m), then the Cardan rotations about the
 //! configured axes, applied successively: flexion (free, default −z,
