@@ -8,6 +8,7 @@
 //! by the runtime rather than hidden.
 
 pub mod eval;
+mod output;
 mod rig;
 pub mod run;
 
@@ -69,7 +70,8 @@ enum Command {
     /// (flags bit 1 from the first drop on) and noted on `/events`.
     ///
     /// The recording is complete after a normal end and after Ctrl-C. If
-    /// `hilc run` is killed (`kill -9`), the file keeps all but its last
+    /// `hilc run` is killed (`kill -9`), the partial file
+    /// (`NAME.partial-PID.mcap`) keeps all but its last
     /// records: an offline run loses less than one chunk (128 KiB of
     /// uncompressed messages, a few hundred steps of a small model), a
     /// real-time run that plus what its queue still held; `hilc export`
@@ -81,8 +83,18 @@ enum Command {
         #[arg(long)]
         scenario: Option<String>,
         /// The recording to write (MCAP; opens in Foxglove or Lichtblick).
-        #[arg(long)]
+        /// Without it, a new file `MODEL_SCENARIO_TIME.mcap` in the working
+        /// directory. Written as `NAME.partial-PID.mcap` and given its name
+        /// when the run ends; never over an existing file or an input of
+        /// the run.
+        #[arg(long, conflicts_with = "no_record")]
         out: Option<PathBuf>,
+        /// Replace an existing `--out` file.
+        #[arg(long)]
+        force: bool,
+        /// Record nothing.
+        #[arg(long)]
+        no_record: bool,
         /// The rig: `sim` (the simulated rig the scenario names, in this
         /// process), `sim:thr|tkr|oscillator`, `udp://HOST:PORT` (a rig
         /// across the protocol, paced in real time) or `none` (the model
@@ -252,6 +264,8 @@ fn run(cli: Cli) -> Result<(), Failure> {
             file,
             scenario,
             out,
+            force,
+            no_record,
             rig,
             seed,
             rig_sets,
@@ -266,6 +280,8 @@ fn run(cli: Cli) -> Result<(), Failure> {
             let options = run::RunOptions {
                 scenario: scenario.as_deref(),
                 out: out.as_deref(),
+                force,
+                record: !no_record,
                 sets: &sets,
                 rig: &rig,
                 seed,

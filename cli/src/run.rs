@@ -2,6 +2,7 @@
 //! record every step to MCAP and print the run's summary; turn a recording
 //! into CSV files.
 
+use crate::output::RecordingTarget;
 use crate::print_out;
 use hilc_driver::{Failure, Job, Prepared, RigChoice, open_rig, prepare};
 use hilc_runtime::inverse_run::{InverseRun, run_inverse_coupled};
@@ -113,6 +114,10 @@ fn progress_thread(
 pub struct RunOptions<'a> {
     pub scenario: Option<&'a str>,
     pub out: Option<&'a Path>,
+    /// Replace an existing `out`.
+    pub force: bool,
+    /// Record at all (`--no-record` clears it).
+    pub record: bool,
     /// `--set NAME=VALUE` (with units).
     pub sets: &'a [(String, String)],
     /// `--rig`, as given.
@@ -135,6 +140,8 @@ pub fn run(file: &Path, options: &RunOptions) -> Result<(), Failure> {
     let &RunOptions {
         scenario,
         out,
+        force,
+        record,
         sets,
         rig,
         seed,
@@ -150,6 +157,12 @@ pub fn run(file: &Path, options: &RunOptions) -> Result<(), Failure> {
     if !warnings.is_empty() {
         eprint!("{warnings}");
     }
+    // Every output checked before a rig session is opened.
+    let target = if record {
+        Some(RecordingTarget::choose(out, force, &prepared)?)
+    } else {
+        None
+    };
     let mut coupling = open_rig(&prepared, choice, seed, rig_sets)?;
     let stop = Arc::new(AtomicBool::new(false));
     {
@@ -185,8 +198,9 @@ pub fn run(file: &Path, options: &RunOptions) -> Result<(), Failure> {
             "warning: the loop cannot have CPU {c} to itself (not one of the process's CPUs, or the only one); it runs on any"
         );
     }
-    let mut recorder = match out {
-        Some(path) => {
+    let mut recorder = match &target {
+        Some(target) => {
+            let path = &target.partial;
             let (recorder, sink) = start_deriving(
                 path,
                 topics,
@@ -273,18 +287,26 @@ pub fn run(file: &Path, options: &RunOptions) -> Result<(), Failure> {
     }
     let mut report = summarise(&prepared, &summary, wall);
     report += rt_report.as_deref().unwrap_or_default();
-    if let Some((recorder, sink)) = recorder {
+    if let (Some((recorder, sink)), Some(target)) = (recorder, &target) {
         drop(sink);
         let path: PathBuf = recorder.path().to_path_buf();
         match recorder.finish() {
-            Ok(stats) => report += &format!("\n{}", recording_report(&stats, &path)),
+            Ok(stats) => {
+                target.complete()?;
+                report += &format!("\n{}", recording_report(&stats, &target.destination));
+            }
             Err(e) => {
+                // The run's own account first: what it did is not lost
+                // with its recording.
+                print_out(&report)?;
                 return Err(Failure::usage(format!(
                     "error: the recording `{}` failed: {e}",
                     path.display()
                 )));
             }
         }
+    } else {
+        report += "\nnot recorded (--no-record)";
     }
     print_out(&report)?;
     match summary.reason {

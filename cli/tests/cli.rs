@@ -9,8 +9,17 @@ use std::process::{Command, Output};
 fn hilc(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_hilc"))
         .args(args)
+        .current_dir(scratch_cwd())
         .output()
         .expect("the hilc binary runs")
+}
+
+/// The working directory of the commands, where a run without `--out`
+/// records.
+fn scratch_cwd() -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("hilc-cwd-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("scratch dir");
+    dir
 }
 
 fn models() -> PathBuf {
@@ -239,17 +248,26 @@ fn spawn_long_run(dir: &Path, out: Option<&Path>, extra: &[&str]) -> std::proces
     args.extend(extra.iter().map(|a| a.to_string()));
     Command::new(env!("CARGO_BIN_EXE_hilc"))
         .args(args)
+        .current_dir(dir)
         .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::piped())
         .spawn()
         .expect("hilc run starts")
 }
 
+/// The file a run recording to `out` writes while it runs:
+/// `NAME.partial-PID.mcap` beside `out`.
+fn partial_of(out: &Path, child: &std::process::Child) -> PathBuf {
+    let stem = out.file_stem().expect("a name").to_string_lossy();
+    out.with_file_name(format!("{stem}.partial-{}.mcap", child.id()))
+}
+
 /// [`spawn_long_run`] recording to `out`, once the recording holds `bytes`.
 fn start_long_run(dir: &Path, out: &Path, bytes: u64) -> std::process::Child {
     let child = spawn_long_run(dir, Some(out), &[]);
+    let partial = partial_of(out, &child);
     let started = std::time::Instant::now();
-    while std::fs::metadata(out).map_or(0, |m| m.len()) < bytes {
+    while std::fs::metadata(&partial).map_or(0, |m| m.len()) < bytes {
         assert!(
             started.elapsed().as_secs() < 60,
             "the recording did not grow"
@@ -317,7 +335,15 @@ fn a_killed_run_loses_at_most_one_chunk() {
     }
     let _ = child.wait();
     let reported = reported.expect("hilc run reported 10 s of model time");
-    let recording = hilc_runtime::record::read_recording(&out).expect("a killed recording reads");
+    // A killed run never gave its recording the name asked for: it is
+    // the partial file, under a name that says so.
+    assert!(
+        !out.exists(),
+        "a killed run's recording is not under its final name"
+    );
+    let partial = partial_of(&out, &child);
+    let recording =
+        hilc_runtime::record::read_recording(&partial).expect("a killed recording reads");
     assert!(!recording.complete, "no summary after SIGKILL");
     let rows = check_rows(&recording) as u64;
 

@@ -28,8 +28,17 @@ use std::sync::atomic::AtomicBool;
 fn hilc(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_hilc"))
         .args(args)
+        .current_dir(scratch_cwd())
         .output()
         .expect("the hilc binary runs")
+}
+
+/// The working directory of the commands, where a run without `--out`
+/// records.
+fn scratch_cwd() -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("hilc-cwd-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("scratch dir");
+    dir
 }
 
 fn model(name: &str) -> PathBuf {
@@ -63,6 +72,8 @@ fn record_run(
     path: &Path,
     cfg: RecorderConfig,
 ) -> (RunSummary, record::RecordStats) {
+    // The recorder only ever creates a file.
+    let _ = std::fs::remove_file(path);
     let (recorder, mut sink) =
         record::start(path, p.topics(), p.metadata.clone(), cfg).expect("recorder");
     let summary = run_forward(
@@ -363,6 +374,7 @@ fn a_paced_run_computes_and_records_what_an_unpaced_run_does() {
                 rig_topics(coupling.as_ref().expect("a coupling")),
             ]
             .concat();
+            let _ = std::fs::remove_file(out);
             let (recorder, mut sink) =
                 record::start(out, topics, Vec::new(), RecorderConfig::default())
                     .expect("recorder");
@@ -565,6 +577,7 @@ fn an_inverse_run_derives_its_outputs_on_the_writer_thread_bit_for_bit() {
                 derive,
                 "{scenario}: the model has outputs to derive"
             );
+            let _ = std::fs::remove_file(out);
             let (recorder, mut sink) =
                 record::start_deriving(out, topics, Vec::new(), RecorderConfig::default(), derived)
                     .expect("recorder");
@@ -761,6 +774,7 @@ fn a_hilc_run_file_names_its_model_source_version_parameters_and_scenario() {
             file.to_str().expect("path"),
             "--out",
             mcap.to_str().expect("path"),
+            "--force",
         ];
         args.extend(extra);
         let out = hilc(&args);
@@ -929,6 +943,7 @@ fn first_pendulum_state(dir: &Path, file: &Path, args: &[&str]) -> [f64; 3] {
         file.to_str().expect("path"),
         "--out",
         mcap.to_str().expect("path"),
+        "--force",
     ];
     run.extend(args);
     let out = hilc(&run);

@@ -336,6 +336,25 @@ fn loop_units(model: &Model) -> Vec<String> {
 }
 
 impl Prepared {
+    /// Every file on disk the run reads: the model, its imports and
+    /// tables, and the motion files it names.
+    pub fn input_files(&self) -> Vec<std::path::PathBuf> {
+        let sources = &self.loaded.sources;
+        let mut files: Vec<std::path::PathBuf> = (0..sources.len())
+            .map(|i| sources.file(hilc_lang::FileId(i as u32)).name.clone())
+            .filter(|name| !name.starts_with("--set "))
+            .map(std::path::PathBuf::from)
+            .collect();
+        files.extend(
+            self.loaded
+                .model
+                .motions
+                .iter()
+                .map(|m| std::path::PathBuf::from(&m.resolved_path)),
+        );
+        files
+    }
+
     /// The topics a run of this scenario records (before a rig's).
     pub fn topics(&self) -> Vec<hilc_runtime::record::Topic> {
         match &self.job {

@@ -133,7 +133,13 @@ pub fn start_deriving(
         path: path.to_path_buf(),
         source,
     };
-    let file = File::create(path).map_err(io_err)?;
+    // Never over an existing file: a recording is only ever a new file
+    // (the caller moves it into place when the run has ended).
+    let file = std::fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .open(path)
+        .map_err(io_err)?;
     let options = WriteOptions::new()
         .library(format!(
             "hilc-runtime/{}; {}",
