@@ -428,11 +428,20 @@ fn progress_is_quiet_when_piped_unless_asked_for() {
 
 #[test]
 fn ctrl_c_ends_a_run_with_a_complete_recording() {
-    let dir = temp_dir("interrupt");
+    interrupt_ends_a_run_with_a_complete_recording("-INT");
+}
+
+#[test]
+fn sigterm_ends_a_run_as_ctrl_c_does() {
+    interrupt_ends_a_run_with_a_complete_recording("-TERM");
+}
+
+fn interrupt_ends_a_run_with_a_complete_recording(signal: &str) {
+    let dir = temp_dir(&format!("interrupt{signal}"));
     let out = dir.join("interrupted.mcap");
     let child = start_long_run(&dir, &out, 300_000);
     let status = Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
+        .args([signal, &child.id().to_string()])
         .status()
         .expect("kill -INT");
     assert!(status.success());
