@@ -1020,9 +1020,11 @@ fn wait_for_recording(run: &mut Proc, dir: &Path, limit: Duration, ready: impl F
             "the run ended early: {}",
             read(&dir.join("stdout"))
         );
+        // A running recording is the partial file; `run.mcap` only once
+        // the run has ended.
         let _ = Process::new(HILC)
             .arg("export")
-            .arg(dir.join("run.mcap"))
+            .arg(dir.join(format!("run.partial-{}.mcap", run.0.id())))
             .arg("--csv")
             .arg(&peek)
             .output();
