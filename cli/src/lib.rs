@@ -19,6 +19,7 @@ use std::process::ExitCode;
 
 pub use hilc_driver::Failure;
 use hilc_driver::{check_scenarios, compile_model, load_model};
+use hilc_runtime::record::ExportOptions;
 
 #[derive(Parser, Debug)]
 #[command(
@@ -148,9 +149,17 @@ enum Command {
     /// Export a recording: one CSV per channel, `t` first, SI units.
     Export {
         recording: PathBuf,
-        /// The directory to write the CSV files into.
+        /// The directory to write the CSV files into: a new or empty one.
         #[arg(long)]
         csv: PathBuf,
+        /// Export into a directory that holds files, removing its CSV files
+        /// first.
+        #[arg(long)]
+        force: bool,
+        /// Export what precedes a damaged chunk of the recording instead
+        /// of refusing it.
+        #[arg(long)]
+        salvage: bool,
     },
 }
 
@@ -293,7 +302,12 @@ fn run(cli: Cli) -> Result<(), Failure> {
             };
             run::run(&file, &options)
         }
-        Command::Export { recording, csv } => run::export(&recording, &csv),
+        Command::Export {
+            recording,
+            csv,
+            force,
+            salvage,
+        } => run::export(&recording, &csv, ExportOptions { salvage, force }),
         Command::Rig { command } => rig::rig(command),
     }
 }

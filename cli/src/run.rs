@@ -7,7 +7,9 @@ use crate::print_out;
 use hilc_driver::{Failure, Job, Prepared, RigChoice, open_rig, prepare};
 use hilc_runtime::inverse_run::{InverseRun, run_inverse_coupled};
 use hilc_runtime::realtime::{CpuSetAside, RealTime, SpinMode};
-use hilc_runtime::record::{RecordStats, RecorderConfig, export_csv, start_deriving};
+use hilc_runtime::record::{
+    ExportOptions, RecordStats, RecorderConfig, export_csv, start_deriving,
+};
 use hilc_runtime::rig::coupling::RigStop;
 use hilc_runtime::run::{
     ForwardRun, Pacing, Progress, RunSummary, StopReason, rig_topics, run_forward_coupled,
@@ -413,9 +415,9 @@ fn summarise(p: &Prepared, s: &RunSummary, wall: Duration) -> String {
     text
 }
 
-/// `hilc export RUN.mcap --csv DIR`.
-pub fn export(recording: &Path, dir: &Path) -> Result<(), Failure> {
-    let stats = export_csv(recording, dir).map_err(|e| {
+/// `hilc export RUN.mcap --csv DIR [--force] [--salvage]`.
+pub fn export(recording: &Path, dir: &Path, options: ExportOptions) -> Result<(), Failure> {
+    let stats = export_csv(recording, dir, options).map_err(|e| {
         Failure::usage(format!(
             "error: cannot export `{}`: {e}",
             recording.display()
@@ -427,7 +429,9 @@ pub fn export(recording: &Path, dir: &Path) -> Result<(), Failure> {
         stats.files.len(),
         dir.display()
     );
-    if !stats.complete {
+    if let Some(damage) = &stats.damage {
+        text += &format!("\nwarning: {damage}; exported what precedes it (--salvage)");
+    } else if !stats.complete {
         text += "\nnote: the recording was not closed (the run was killed); exported what it holds";
     }
     print_out(&text)

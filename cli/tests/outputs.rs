@@ -166,3 +166,153 @@ fn a_run_without_out_records_to_a_new_file_it_names_unless_told_not_to() {
     assert_eq!(recordings().len(), 2, "--no-record writes nothing");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A closed recording of the pendulum in `dir`, with its bytes.
+fn closed_recording(dir: &Path) -> (PathBuf, Vec<u8>) {
+    let model = dir.join("pendulum.hil");
+    std::fs::write(&model, model_text("pendulum.hil")).expect("write");
+    let mcap = dir.join("run.mcap");
+    let out = hilc_in(dir, &["run", model.to_str().unwrap(), "--out", "run.mcap"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let bytes = std::fs::read(&mcap).expect("the recording");
+    (mcap, bytes)
+}
+
+/// Where each chunk record starts: MCAP records are an opcode byte and a
+/// little-endian u64 length after the 8-byte magic (opcode 0x06: chunk).
+fn chunk_offsets(bytes: &[u8]) -> Vec<usize> {
+    let (mut at, mut chunks) = (8, Vec::new());
+    while at + 9 <= bytes.len() - 8 {
+        let len = u64::from_le_bytes(bytes[at + 1..at + 9].try_into().unwrap()) as usize;
+        if bytes[at] == 0x06 {
+            chunks.push(at);
+        }
+        at += 9 + len;
+    }
+    chunks
+}
+
+#[test]
+fn export_tells_a_damaged_file_from_a_killed_one() {
+    let dir = temp_dir("damaged");
+    let (mcap, bytes) = closed_recording(&dir);
+    let whole = hilc_in(&dir, &["export", "run.mcap", "--csv", "whole"]);
+    assert!(
+        whole.status.success(),
+        "{}",
+        String::from_utf8_lossy(&whole.stderr)
+    );
+    let rows = |d: &str| {
+        std::fs::read_to_string(dir.join(d).join("state.csv")).map_or(0, |t| t.lines().count())
+    };
+    let all_rows = rows("whole");
+    assert!(all_rows > 1000, "{all_rows}");
+
+    // One flipped bit in the sixth chunk: its CRC fails in a closed file.
+    let mut flipped = bytes.clone();
+    let at = chunk_offsets(&bytes)[5] + 200;
+    flipped[at] ^= 0x10;
+    std::fs::write(dir.join("flipped.mcap"), &flipped).expect("write");
+    let out = hilc_in(&dir, &["export", "flipped.mcap", "--csv", "flipped"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("the file is damaged: chunk"), "{err}");
+    assert!(
+        !dir.join("flipped").join("state.csv").exists(),
+        "nothing written"
+    );
+    let out = hilc_in(
+        &dir,
+        &["export", "flipped.mcap", "--csv", "salvaged", "--salvage"],
+    );
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        text.contains("warning: the file is damaged: chunk") && text.contains("--salvage"),
+        "{text}"
+    );
+    let salvaged = rows("salvaged");
+    assert!(
+        salvaged > 1 && salvaged < all_rows,
+        "{salvaged} of {all_rows}"
+    );
+    assert!(
+        text.contains("chunk 6 "),
+        "the sixth chunk is named: {text}"
+    );
+
+    // A flipped bit between the chunks (a message index) fails the data
+    // section's CRC: damage too, though every chunk reads.
+    let mut between = bytes.clone();
+    let index = chunk_offsets(&bytes)[2] - 100;
+    between[index] ^= 0x01;
+    std::fs::write(dir.join("between.mcap"), &between).expect("write");
+    let out = hilc_in(&dir, &["export", "between.mcap", "--csv", "between"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("damaged outside its chunks"), "{err}");
+
+    // A killed run's file (cut at a chunk's end) is a valid prefix, not damage.
+    std::fs::write(dir.join("cut.mcap"), &bytes[..bytes.len() * 2 / 3]).expect("write");
+    let out = hilc_in(&dir, &["export", "cut.mcap", "--csv", "cut"]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(text.contains("the recording was not closed"), "{text}");
+
+    // 100 bytes hold no chunk: an error, not "wrote 0 rows".
+    std::fs::write(dir.join("short.mcap"), &bytes[..100]).expect("write");
+    let out = hilc_in(&dir, &["export", "short.mcap", "--csv", "short"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("ends before its first complete chunk"),
+        "{err}"
+    );
+    assert!(
+        hilc_runtime::record::read_recording(&mcap)
+            .unwrap()
+            .complete
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn export_never_mixes_its_files_with_another_recordings() {
+    let dir = temp_dir("mixed");
+    let _ = closed_recording(&dir);
+    let csv = dir.join("csv");
+    std::fs::create_dir(&csv).expect("mkdir");
+    std::fs::write(csv.join("activations.csv"), "t [s],other\n0,1\n").expect("write");
+    let out = hilc_in(&dir, &["export", "run.mcap", "--csv", "csv"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("already holds 1 files") && err.contains("--force"),
+        "{err}"
+    );
+    assert!(!csv.join("state.csv").exists());
+    let out = hilc_in(&dir, &["export", "run.mcap", "--csv", "csv", "--force"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(csv.join("state.csv").exists());
+    assert!(
+        !csv.join("activations.csv").exists(),
+        "the other recording's file is gone"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -958,6 +958,7 @@ fn first_pendulum_state(dir: &Path, file: &Path, args: &[&str]) -> [f64; 3] {
         mcap.to_str().expect("path"),
         "--csv",
         csv_dir.to_str().expect("path"),
+        "--force",
     ]);
     assert!(
         out.status.success(),

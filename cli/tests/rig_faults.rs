@@ -1027,6 +1027,7 @@ fn wait_for_recording(run: &mut Proc, dir: &Path, limit: Duration, ready: impl F
             .arg(dir.join(format!("run.partial-{}.mcap", run.0.id())))
             .arg("--csv")
             .arg(&peek)
+            .arg("--force")
             .output();
         if ready(&peek) {
             return;

@@ -673,7 +673,7 @@ fn export_writes_one_csv_per_topic_with_units_and_exact_values() {
     recorder.finish().unwrap();
 
     let out = dir.join("csv");
-    let stats = record::export_csv(&path, &out).unwrap();
+    let stats = record::export_csv(&path, &out, Default::default()).unwrap();
     assert!(stats.complete);
     assert_eq!(stats.rows, 4);
     assert_eq!(

@@ -10,7 +10,12 @@
 //!
 //! The recording is streamed: memory does not grow with its length. A
 //! killed recording exports its valid prefix, as [`super::read_recording`]
-//! reads it.
+//! reads it; a damaged closed one (a chunk whose CRC fails) is an error
+//! naming the chunk unless [`ExportOptions::salvage`], and so is a file
+//! that ends before its first chunk.
+//!
+//! Exports never mix: the CSV files go into a new or empty folder, or, with
+//! [`ExportOptions::force`], one whose earlier CSV files are removed first.
 
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -29,15 +34,83 @@ pub struct ExportStats {
     pub rows: u64,
     /// Whether the recording was complete (see [`super::Recording::complete`]).
     pub complete: bool,
+    /// With [`ExportOptions::salvage`]: the damage the export stopped at.
+    pub damage: Option<String>,
+}
+
+/// How [`export_csv`] treats a damaged recording and a folder in use.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct ExportOptions {
+    /// Export what precedes a damaged chunk instead of failing.
+    pub salvage: bool,
+    /// Export into a folder that holds files, removing its `*.csv` first.
+    pub force: bool,
+}
+
+/// A visitor that writes nothing: the first pass, which finds damage
+/// before any file is written.
+struct Check;
+
+impl Visit for Check {
+    fn topic(&mut self, _: usize, _: &Topic) -> Result<(), RecordError> {
+        Ok(())
+    }
+    fn sample(&mut self, _: usize, _: u64, _: &[f64]) -> Result<(), RecordError> {
+        Ok(())
+    }
+    fn event(&mut self, _: Event) -> Result<(), RecordError> {
+        Ok(())
+    }
+    fn metadata(&mut self, _: &str, _: &BTreeMap<String, String>) {}
+}
+
+/// Refuses a folder with files in it, or (`force`) empties it of CSV files.
+fn prepare_folder(out_dir: &Path, force: bool) -> Result<(), RecordError> {
+    let io = |source| RecordError::Io {
+        path: out_dir.to_path_buf(),
+        source,
+    };
+    let Ok(entries) = std::fs::read_dir(out_dir) else {
+        return std::fs::create_dir_all(out_dir).map_err(io);
+    };
+    let entries: Vec<PathBuf> = entries.flatten().map(|e| e.path()).collect();
+    if entries.is_empty() {
+        return Ok(());
+    }
+    if !force {
+        return Err(RecordError::invalid(
+            format!(
+                "`{}` already holds {} files; an export goes into a new or empty folder, so that no file of another recording is mistaken for this one's",
+                out_dir.display(),
+                entries.len()
+            ),
+            Some("name a new folder, or `--force` to remove its CSV files first".into()),
+        ));
+    }
+    for path in entries
+        .iter()
+        .filter(|p| p.is_file() && p.extension().is_some_and(|x| x == "csv"))
+    {
+        std::fs::remove_file(path).map_err(|source| RecordError::Io {
+            path: path.clone(),
+            source,
+        })?;
+    }
+    Ok(())
 }
 
 /// Writes one CSV per topic of the recording at `recording` into `out_dir`
-/// (created if missing; existing files of the same names are replaced).
-pub fn export_csv(recording: &Path, out_dir: &Path) -> Result<ExportStats, RecordError> {
-    std::fs::create_dir_all(out_dir).map_err(|source| RecordError::Io {
-        path: out_dir.to_path_buf(),
-        source,
-    })?;
+/// (created if missing; see the module for damage and folders in use).
+pub fn export_csv(
+    recording: &Path,
+    out_dir: &Path,
+    options: ExportOptions,
+) -> Result<ExportStats, RecordError> {
+    let first = read::scan(recording, &mut Check)?;
+    if !(options.salvage && first.damage.is_some()) {
+        first.refuse_damage(recording)?;
+    }
+    prepare_folder(out_dir, options.force)?;
     let mut export = Export {
         out_dir,
         topics: BTreeMap::new(),
@@ -61,6 +134,7 @@ pub fn export_csv(recording: &Path, out_dir: &Path) -> Result<ExportStats, Recor
         }
     }
     stats.complete = end.complete;
+    stats.damage = end.damage;
     Ok(stats)
 }
 

@@ -132,7 +132,7 @@ use std::io;
 use std::path::PathBuf;
 use std::time::Duration;
 
-pub use export::{ExportStats, export_csv};
+pub use export::{ExportOptions, ExportStats, export_csv};
 pub use queue::{RecordSink, event_message_bytes, sample_message_bytes};
 pub use read::{Recording, TopicData, read_recording};
 pub use schema::{field_name, is_valid_field_name};
@@ -362,7 +362,7 @@ impl fmt::Display for RecordError {
             RecordError::Invalid { message, hint } => {
                 write!(f, "{message}")?;
                 if let Some(hint) = hint {
-                    write!(f, "\n  hint: {hint}")?;
+                    write!(f, "\n  = hint: {hint}")?;
                 }
                 Ok(())
             }

@@ -83,6 +83,7 @@ impl TopicData {
 pub fn read_recording(path: &Path) -> Result<Recording, RecordError> {
     let mut collect = Collect::default();
     let end = scan(path, &mut collect)?;
+    end.refuse_damage(path)?;
     let mut rec = collect.recording;
     rec.topics = collect.topics.into_values().collect();
     rec.complete = end.complete;
@@ -106,6 +107,50 @@ pub(crate) trait Visit {
 pub(crate) struct ScanEnd {
     pub complete: bool,
     pub truncation: Option<String>,
+    /// A closed file (it ends with MCAP's closing magic) that could not be
+    /// read to its end: corruption, not a killed writer. Names the chunk.
+    pub damage: Option<String>,
+    /// No topic was found before the file ended: nothing to read.
+    pub empty: bool,
+}
+
+impl ScanEnd {
+    /// A damaged file, or a file that ends before its first complete
+    /// chunk, as an error; a killed writer's valid prefix is not one.
+    pub(crate) fn refuse_damage(&self, path: &Path) -> Result<(), RecordError> {
+        let format_err = |message: String| RecordError::Format {
+            path: path.to_path_buf(),
+            message,
+        };
+        if let Some(damage) = &self.damage {
+            return Err(format_err(damage.clone()));
+        }
+        if self.empty && !self.complete {
+            return Err(format_err(format!(
+                "the file ends before its first complete chunk ({}): nothing to read",
+                self.truncation.as_deref().unwrap_or("truncated")
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// The 8 bytes every closed MCAP file ends with.
+const CLOSING_MAGIC: &[u8; 8] = b"\x89MCAP0\r\n";
+
+/// Whether the file at `path` ends with [`CLOSING_MAGIC`].
+fn ends_closed(file: &mut File) -> std::io::Result<bool> {
+    use std::io::{Seek, SeekFrom};
+    let len = file.seek(SeekFrom::End(0))?;
+    if len < 16 {
+        file.seek(SeekFrom::Start(0))?;
+        return Ok(false);
+    }
+    file.seek(SeekFrom::End(-8))?;
+    let mut tail = [0u8; 8];
+    file.read_exact(&mut tail)?;
+    file.seek(SeekFrom::Start(0))?;
+    Ok(&tail == CLOSING_MAGIC)
 }
 
 enum Channel {
@@ -126,10 +171,20 @@ pub(crate) fn scan(path: &Path, visit: &mut impl Visit) -> Result<ScanEnd, Recor
         message,
     };
     let mut file = File::open(path).map_err(io_err)?;
+    let closed = ends_closed(&mut file).map_err(io_err)?;
+    // Where reading got to, to name a damaged chunk: chunks read (a chunk
+    // is used whole, its CRC checked first) and bytes read.
+    let (mut chunks, mut was_in_chunk, mut bytes_read) = (0usize, false, 0u64);
+    let mut any_topic = false;
+    // The damage is in what lies between or after the chunks (their
+    // message indexes, the summary), each chunk's own CRC intact.
+    let mut outside_chunks = false;
     let mut reader = LinearReader::new_with_options(
         LinearReaderOptions::default()
             .with_prevalidate_chunk_crcs(true)
-            .with_validate_chunk_crcs(true),
+            .with_validate_chunk_crcs(true)
+            .with_validate_data_section_crc(true)
+            .with_validate_summary_section_crc(true),
     );
     let mut schemas: HashMap<u16, Vec<u8>> = HashMap::new();
     let mut channels: HashMap<u16, Channel> = HashMap::new();
@@ -142,10 +197,15 @@ pub(crate) fn scan(path: &Path, visit: &mut impl Visit) -> Result<ScanEnd, Recor
             Ok(LinearReadEvent::ReadRequest(n)) => {
                 let read = file.read(reader.insert(n)).map_err(io_err)?;
                 reader.notify_read(read);
+                bytes_read += read as u64;
                 continue;
             }
             Ok(LinearReadEvent::Record { opcode, data }) => (opcode, data),
             Err(e) => {
+                outside_chunks = matches!(
+                    e,
+                    mcap::McapError::BadDataCrc { .. } | mcap::McapError::BadSummaryCrc { .. }
+                );
                 truncation = Some(e.to_string());
                 break;
             }
@@ -157,6 +217,16 @@ pub(crate) fn scan(path: &Path, visit: &mut impl Visit) -> Result<ScanEnd, Recor
                 break;
             }
         };
+        // Schemas, channels and messages live in chunks, everything else
+        // between them: a chunk begins where one of those follows the rest.
+        let in_chunk = matches!(
+            record,
+            Record::Schema { .. } | Record::Channel(_) | Record::Message { .. }
+        );
+        if in_chunk && !was_in_chunk {
+            chunks += 1;
+        }
+        was_in_chunk = in_chunk;
         match record {
             Record::Header(_) => seen_header = true,
             Record::Footer(_) => seen_footer = true,
@@ -186,6 +256,7 @@ pub(crate) fn scan(path: &Path, visit: &mut impl Visit) -> Result<ScanEnd, Recor
                         fields,
                     };
                     visit.topic(index, &topic)?;
+                    any_topic = true;
                     channels.insert(
                         channel.id,
                         Channel::Samples {
@@ -226,9 +297,21 @@ pub(crate) fn scan(path: &Path, visit: &mut impl Visit) -> Result<ScanEnd, Recor
             truncation.as_deref().unwrap_or("no header")
         )));
     }
+    let damage = match (&truncation, closed) {
+        (Some(why), true) if outside_chunks => Some(format!(
+            "the file is damaged outside its chunks ({why}); each of its {chunks} chunks passes its own CRC"
+        )),
+        (Some(why), true) => Some(format!(
+            "the file is damaged: chunk {} (before byte {bytes_read}) cannot be read ({why}); {chunks} chunks before it are intact",
+            chunks + 1
+        )),
+        _ => None,
+    };
     Ok(ScanEnd {
         complete: seen_footer && truncation.is_none(),
         truncation,
+        damage,
+        empty: !any_topic,
     })
 }
 
