@@ -628,13 +628,26 @@ fn a_file_cut_anywhere_reads_as_a_prefix_ending_at_a_chunk() {
     let cut_path = dir.join("cut.mcap");
     let mut previous = 0;
     let mut counts = std::collections::BTreeSet::new();
+    let mut readable = false;
     for len in (0..whole.len()).step_by(97) {
         std::fs::write(&cut_path, &whole[..len]).unwrap();
-        let Ok(rec) = record::read_recording(&cut_path) else {
-            // only a file cut inside its header is not a recording
-            assert!(len < 64, "cut at {len} of {} unreadable", whole.len());
-            continue;
+        let rec = match record::read_recording(&cut_path) {
+            Ok(rec) => rec,
+            // A file cut inside its header, or before its first complete
+            // chunk, holds nothing to read and says so; every longer cut
+            // reads.
+            Err(e) => {
+                assert!(!readable, "cut at {len} of {} unreadable: {e}", whole.len());
+                assert!(
+                    len < 64
+                        || e.to_string()
+                            .contains("ends before its first complete chunk"),
+                    "cut at {len}: {e}"
+                );
+                continue;
+            }
         };
+        readable = true;
         assert!(!rec.complete);
         let Some(state) = rec.topics.first() else {
             continue;

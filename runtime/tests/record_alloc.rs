@@ -9,6 +9,8 @@ use hilc_tests::alloc::allocations_in;
 #[test]
 fn push_allocates_nothing() {
     let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("record_alloc");
+    // A fresh folder: the recorder only ever creates a file.
+    let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     let wide = Topic::new("/state", (0..100).map(|k| (format!("x{k}"), "rad")));
     let narrow = Topic::new("/status", [("step_time", "s"), ("flags", "1")]);

@@ -67,6 +67,7 @@ fn counted_run(
     if let Some(c) = &coupling {
         topics.extend(rig_topics(c));
     }
+    let _ = std::fs::remove_file(out);
     let (recorder, mut sink) =
         start(out, topics, Vec::new(), RecorderConfig::default()).expect("recorder");
     let (stop, progress) = (AtomicBool::new(false), Progress::default());
@@ -296,6 +297,8 @@ fn counted_inverse_run(
     if let Some(c) = &coupling {
         topics.extend(rig_topics(c));
     }
+    // The recorder only ever creates a file.
+    let _ = std::fs::remove_file(out);
     let (recorder, mut sink) = start_deriving(
         out,
         topics,
@@ -465,6 +468,7 @@ fn steps_of_every_model_and_integrator_allocate_nothing() {
             path,
             &loaded.model.scenarios.first().expect("a scenario").name,
         );
+        let _ = std::fs::remove_file(&out);
         let (recorder, mut sink) = start(
             &out,
             topics_with_loops(&cm, &units, &loop_units),
