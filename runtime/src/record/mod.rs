@@ -142,8 +142,11 @@ pub use writer::{Recorder, start, start_deriving};
 pub const EVENTS_TOPIC: &str = "/events";
 
 /// Bytes of text an event carries; longer texts are cut at a character
-/// boundary at or below this length.
-pub const EVENT_TEXT_CAPACITY: usize = 64;
+/// boundary at or below this length. Longer than any event hilc writes:
+/// the longest, a stop of the rig's with its reason (at most 1024 bytes,
+/// `rig::protocol::MAX_TEXT`), or the link's summary at the end of a run.
+/// An event takes the room its text needs in the queue, no more.
+pub const EVENT_TEXT_CAPACITY: usize = 2048;
 
 /// Event code written by the recorder itself when records were dropped
 /// because the queue was full; the text says how many. Codes from
@@ -248,7 +251,8 @@ pub enum Compression {
 pub struct RecorderConfig {
     /// Queue capacity, in records of the widest topic (narrower records take
     /// less room, so more of them fit). Memory: `8 · capacity · max(2 +
-    /// width, 11)` bytes, allocated once.
+    /// width, 11)` bytes, at least the 2 KiB of the longest event,
+    /// allocated once.
     pub queue_capacity: usize,
     /// Uncompressed message bytes ([`sample_message_bytes`],
     /// [`event_message_bytes`]) after which the writer closes a chunk and

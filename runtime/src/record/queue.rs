@@ -7,7 +7,7 @@
 //!
 //! ```text
 //! sample:  [topic index] [time_ns] [value bits × width of the topic]
-//! event:   [EVENT_TAG]   [time_ns] [code | text_len << 32] [text, 8 words]
+//! event:   [EVENT_TAG]   [time_ns] [code | text_len << 32] [text, ⌈text_len / 8⌉ words]
 //! ```
 //!
 //! A record is reserved, filled and committed in one go, so the consumer
@@ -58,8 +58,17 @@ pub fn event_message_bytes(text_len: usize) -> u64 {
 
 /// Words before the values of a sample (topic index, time).
 pub(crate) const HEADER_WORDS: usize = 2;
-/// Words of an event record.
-pub(crate) const EVENT_WORDS: usize = HEADER_WORDS + 1 + EVENT_TEXT_CAPACITY / 8;
+/// Words of an event record with a text of `len` bytes: the tag, the time,
+/// the code and length, then the text, 8 bytes a word.
+pub(crate) const fn event_words(len: usize) -> usize {
+    HEADER_WORDS + 1 + len.div_ceil(8)
+}
+/// Words of the longest event record.
+pub(crate) const MAX_EVENT_WORDS: usize = event_words(EVENT_TEXT_CAPACITY);
+/// Words an event is reckoned at when a queue's capacity is sized in
+/// records: one of a 64-byte text (most are shorter; the longest, rare,
+/// take the room of several).
+const SIZING_EVENT_WORDS: usize = event_words(64);
 /// First word of an event record (never a topic index).
 const EVENT_TAG: u64 = u64::MAX;
 /// Ring words per 64-byte cache line.
@@ -196,24 +205,24 @@ impl RecordSink {
     }
 
     /// Queues an event: `code` and `text`, cut to at most
-    /// [`EVENT_TEXT_CAPACITY`] bytes at a character boundary. Returns
-    /// `false` if the queue was full (counted in [`Self::dropped`]).
+    /// [`EVENT_TEXT_CAPACITY`] bytes at a character boundary (whole, for
+    /// every event hilc writes). The record takes as many words as its
+    /// text needs. Returns `false` if the queue was full (counted in
+    /// [`Self::dropped`]).
     pub fn push_event(&mut self, time_ns: u64, code: u32, text: &str) -> bool {
-        let mut len = text.len().min(EVENT_TEXT_CAPACITY);
-        while !text.is_char_boundary(len) {
-            len -= 1;
-        }
-        let mut packed = [0u8; EVENT_TEXT_CAPACITY];
-        packed[..len].copy_from_slice(&text.as_bytes()[..len]);
-        match self.producer.write_chunk_uninit(EVENT_WORDS) {
+        let len = event_text_len(text);
+        let words = event_words(len);
+        match self.producer.write_chunk_uninit(words) {
             Ok(chunk) => {
                 let head = [EVENT_TAG, time_ns, u64::from(code) | (len as u64) << 32];
-                let text_words = packed
-                    .chunks_exact(8)
-                    .map(|c| u64::from_le_bytes(c.try_into().unwrap_or([0; 8])));
+                let text_words = text.as_bytes()[..len].chunks(8).map(|c| {
+                    let mut word = [0u8; 8];
+                    word[..c.len()].copy_from_slice(c);
+                    u64::from_le_bytes(word)
+                });
                 chunk.fill_from_iter(head.into_iter().chain(text_words));
                 self.queued_bytes += event_message_bytes(len);
-                self.cycle_words += EVENT_WORDS;
+                self.cycle_words += words;
                 true
             }
             Err(_) => self.drop_one(),
@@ -247,7 +256,7 @@ impl RecordSink {
     /// Like [`Self::push_event`], but refuses without counting a drop, as
     /// [`Self::try_push`] does.
     pub fn try_push_event(&mut self, time_ns: u64, code: u32, text: &str) -> bool {
-        if self.producer.slots() < EVENT_WORDS || self.backlogged() {
+        if self.producer.slots() < event_words(event_text_len(text)) || self.backlogged() {
             return false;
         }
         self.push_event(time_ns, code, text)
@@ -465,6 +474,16 @@ fn fill(
     }
 }
 
+/// The bytes of `text` an event keeps: all of it up to
+/// [`EVENT_TEXT_CAPACITY`], else cut at a character boundary below it.
+fn event_text_len(text: &str) -> usize {
+    let mut len = text.len().min(EVENT_TEXT_CAPACITY);
+    while !text.is_char_boundary(len) {
+        len -= 1;
+    }
+    len
+}
+
 /// One round of waiting for the writer: yield first, then sleep a little
 /// (an offline run has no deadline; spinning would take a core from the
 /// writer).
@@ -506,7 +525,13 @@ pub(crate) fn pop<'a>(
         chunk.as_slices().0[0]
     };
     let n = if tag == EVENT_TAG {
-        EVENT_WORDS
+        // The head says how long the text is.
+        let chunk = consumer.read_chunk(HEADER_WORDS + 1).ok()?;
+        let (a, b) = chunk.as_slices();
+        let head = a
+            .get(HEADER_WORDS)
+            .or_else(|| b.get(HEADER_WORDS - a.len()))?;
+        event_words(((head >> 32) as usize).min(EVENT_TEXT_CAPACITY))
     } else {
         HEADER_WORDS + usize::from(*widths.get(tag as usize)?)
     };
@@ -521,7 +546,7 @@ pub(crate) fn pop<'a>(
         let code = scratch[2] as u32;
         let len = ((scratch[2] >> 32) as usize).min(EVENT_TEXT_CAPACITY);
         let mut text = [0u8; EVENT_TEXT_CAPACITY];
-        for (bytes, word) in text.chunks_exact_mut(8).zip(&scratch[3..EVENT_WORDS]) {
+        for (bytes, word) in text.chunks_exact_mut(8).zip(&scratch[3..n]) {
             bytes.copy_from_slice(&word.to_le_bytes());
         }
         Some(Popped::Event {
@@ -539,10 +564,15 @@ pub(crate) fn pop<'a>(
     }
 }
 
-/// Words a ring needs for `capacity` records of `max_width` fields (events
-/// included).
+/// Words a ring needs per record for `capacity` records of `max_width`
+/// fields (events included; the ring holds at least [`MAX_EVENT_WORDS`]).
 pub(crate) fn ring_words_per_record(max_width: usize) -> usize {
-    (HEADER_WORDS + max_width).max(EVENT_WORDS)
+    (HEADER_WORDS + max_width).max(SIZING_EVENT_WORDS)
+}
+
+/// Words the writer's scratch buffer needs to take any record.
+pub(crate) fn scratch_words(max_width: usize) -> usize {
+    (HEADER_WORDS + max_width).max(MAX_EVENT_WORDS)
 }
 
 #[cfg(test)]
@@ -570,7 +600,7 @@ mod tests {
         assert!(s.push(TopicId(0), 10, &[1.0, -2.0]));
         assert!(s.push_event(11, 3, "dislocation détectée"));
         assert!(s.push(TopicId(1), 12, &[f64::NAN]));
-        let mut scratch = vec![0; ring_words_per_record(2)];
+        let mut scratch = vec![0; scratch_words(2)];
         match pop(&mut c, &[2, 1], &mut scratch) {
             Some(Popped::Sample {
                 topic: 0,
@@ -615,7 +645,7 @@ mod tests {
         assert!(!s.push(TopicId(0), 4, &[1.0, 2.0]));
         assert!(!s.push(TopicId(5), 4, &[1.0]));
         assert_eq!(s.rejected(), 2);
-        let mut scratch = vec![0; ring_words_per_record(1)];
+        let mut scratch = vec![0; scratch_words(1)];
         assert!(matches!(
             pop(&mut c, &[1], &mut scratch),
             Some(Popped::Sample { time_ns: 0, .. })
@@ -633,16 +663,74 @@ mod tests {
 
     #[test]
     fn event_text_is_cut_at_a_character_boundary() {
-        let (mut s, mut c) = sink(&[1], 64);
-        let long = "é".repeat(40); // 80 bytes
+        let (mut s, mut c) = sink(&[1], 2 * MAX_EVENT_WORDS);
+        let long = "é".repeat(EVENT_TEXT_CAPACITY / 2 + 8); // 16 bytes too long
         assert!(s.push_event(0, 1, &long));
-        let mut scratch = vec![0; ring_words_per_record(1)];
+        let mut odd = "x".to_string();
+        odd += &"é".repeat(EVENT_TEXT_CAPACITY / 2); // 1 byte too long
+        assert!(s.push_event(1, 1, &odd));
+        let mut scratch = vec![0; scratch_words(1)];
         match pop(&mut c, &[1], &mut scratch) {
             Some(Popped::Event { text, len, .. }) => {
-                assert_eq!(&text[..len], "é".repeat(32).as_bytes())
+                assert_eq!(&text[..len], "é".repeat(EVENT_TEXT_CAPACITY / 2).as_bytes())
             }
             _ => panic!("expected the event"),
         }
+        match pop(&mut c, &[1], &mut scratch) {
+            Some(Popped::Event { text, len, .. }) => {
+                assert_eq!(len, EVENT_TEXT_CAPACITY - 1);
+                assert_eq!(&text[..len], odd.as_bytes()[..len].as_ref());
+            }
+            _ => panic!("expected the event"),
+        }
+    }
+
+    /// An event takes the words its text needs, so that a long one (the
+    /// link summary at the end of a run: several hundred bytes) comes out
+    /// whole, among records before and after it, also where the ring wraps.
+    #[test]
+    fn long_events_come_out_whole_at_any_place_in_the_ring() {
+        let texts: Vec<String> = [
+            0usize,
+            1,
+            7,
+            8,
+            9,
+            63,
+            64,
+            65,
+            300,
+            1500,
+            EVENT_TEXT_CAPACITY,
+        ]
+        .iter()
+        .map(|&n| (0..n).map(|k| char::from(b'a' + (k % 26) as u8)).collect())
+        .collect();
+        let words = MAX_EVENT_WORDS + 7;
+        let (mut s, mut c) = sink(&[3], words);
+        let mut scratch = vec![0; scratch_words(3)];
+        for round in 0..40 {
+            let text = &texts[round % texts.len()];
+            assert!(s.push(TopicId(0), round as u64, &[1.0, 2.0, 3.0]));
+            assert!(s.push_event(round as u64, 2, text), "round {round}");
+            assert!(matches!(
+                pop(&mut c, &[3], &mut scratch),
+                Some(Popped::Sample { topic: 0, .. })
+            ));
+            match pop(&mut c, &[3], &mut scratch) {
+                Some(Popped::Event {
+                    time_ns,
+                    code: 2,
+                    text: t,
+                    len,
+                }) => {
+                    assert_eq!(time_ns, round as u64);
+                    assert_eq!(&t[..len], text.as_bytes(), "round {round}");
+                }
+                _ => panic!("round {round}: expected the event"),
+            }
+        }
+        assert!(pop(&mut c, &[3], &mut scratch).is_none());
     }
 
     /// A record split anywhere between the ring's end and its start — in
@@ -691,7 +779,7 @@ mod tests {
             "four of five values"
         );
         assert_eq!(s.rejected(), 1);
-        let mut scratch = vec![0; ring_words_per_record(5)];
+        let mut scratch = vec![0; scratch_words(5)];
         let mut rows = Vec::new();
         while let Some(p) = pop(&mut c, &[5], &mut scratch) {
             match p {

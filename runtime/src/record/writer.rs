@@ -117,6 +117,7 @@ pub fn start_deriving(
     let ring_words = cfg
         .queue_capacity
         .checked_mul(queue::ring_words_per_record(max_width))
+        .map(|w| w.max(queue::MAX_EVENT_WORDS))
         .filter(|&w| w <= isize::MAX as usize / 8)
         .ok_or_else(|| {
             RecordError::invalid(
@@ -219,7 +220,7 @@ pub fn start_deriving(
         path: path.to_path_buf(),
         writer,
         consumer,
-        scratch: vec![0; queue::ring_words_per_record(max_width)],
+        scratch: vec![0; queue::scratch_words(max_width)],
         values: vec![0.0; max_width],
         derive,
         private_bytes,
