@@ -49,6 +49,7 @@ fn sample_command() -> Command {
 fn sample_measurement() -> Measurement {
     Measurement {
         tick_echo: 999,
+        answers: 1000,
         time: 3.996,
         displacements: vec![1e-6, -2.5e-5, 0.0],
         torques: vec![-0.75, 0.125, 3.0],
@@ -64,7 +65,7 @@ fn encode(f: impl FnOnce(&mut [u8]) -> Result<usize, EncodeError>) -> Vec<u8> {
 }
 
 /// Rewrites the CRC after a deliberate change, so the change itself is what
-/// the decoder sees.
+/// the decoder sees (the tag, zero without a key, is not renewed).
 fn reseal(packet: &mut [u8]) {
     let end = packet.len() - CRC_LEN;
     let crc = crc32(&packet[..end]);
@@ -86,7 +87,7 @@ fn command_round_trip_and_layout() {
     let bytes = encode(|b| encode_command(b, &env(), &c));
     assert_eq!(bytes.len(), packet_len(command_payload_len(3, 3)));
     assert_eq!(&bytes[0..4], b"HILC");
-    assert_eq!(u16::from_le_bytes([bytes[4], bytes[5]]), 1);
+    assert_eq!(u16::from_le_bytes([bytes[4], bytes[5]]), 2);
     assert_eq!(
         u16::from_le_bytes([bytes[6], bytes[7]]),
         MessageType::Command as u16
@@ -146,7 +147,7 @@ fn handshake_messages_round_trip() {
         (StopCode::Dislocation, "head out of the cup")
     );
     let bytes = encode(|b| encode_heartbeat(b, &env()));
-    assert_eq!(bytes.len(), 48);
+    assert_eq!(bytes.len(), 80);
     decode_heartbeat(&decode_packet(&bytes).unwrap()).unwrap();
 }
 
@@ -163,8 +164,8 @@ fn every_refusal_has_its_kind() {
     let good = encode(|b| encode_command(b, &env(), &c));
 
     assert_eq!(
-        decode_packet(&good[..47]).unwrap_err(),
-        DecodeError::TooShort { len: 47 }
+        decode_packet(&good[..79]).unwrap_err(),
+        DecodeError::TooShort { len: 79 }
     );
     assert_eq!(
         decode_packet(&[]).unwrap_err(),
@@ -176,10 +177,10 @@ fn every_refusal_has_its_kind() {
     assert_eq!(decode_packet(&p).unwrap_err(), DecodeError::BadMagic);
 
     let mut p = good.clone();
-    p[4] = 2;
+    p[4] = 1;
     assert_eq!(
         decode_packet(&p).unwrap_err(),
-        DecodeError::BadVersion { version: 2 }
+        DecodeError::BadVersion { version: 1 }
     );
 
     let mut p = good.clone();
@@ -269,7 +270,7 @@ fn every_refusal_has_its_kind() {
 
     // a non-finite displacement
     let mut p = encode(|b| encode_measurement(b, &env(), &sample_measurement()));
-    let at = HEADER_LEN + 20;
+    let at = HEADER_LEN + 28;
     p[at..at + 8].copy_from_slice(&f64::NAN.to_bits().to_le_bytes());
     reseal(&mut p);
     let mut d = Measurement::new(&hip_setup(false));
@@ -315,7 +316,7 @@ fn malformed_handshake_payloads_are_refused() {
     // torque channels that are not the position channels
     let mut setup = hip_setup(true);
     let mut p = encode(|b| encode_hello(b, &env(), &setup));
-    let at = p.len() - CRC_LEN - 4; // the last byte of the last torque channel's name
+    let at = p.len() - CRC_LEN - TAG_LEN - 4; // the last byte of the last torque channel's name
     let pos = p[..at].iter().rposition(|&b| b == b'n').unwrap();
     p[pos] = b'N';
     reseal(&mut p);
@@ -345,7 +346,7 @@ fn encoding_refuses_what_a_receiver_would_refuse() {
     let mut c = sample_command();
     assert_eq!(
         encode_command(&mut [0; 100], &env(), &c),
-        Err(EncodeError::BufferTooSmall { needed: 132 })
+        Err(EncodeError::BufferTooSmall { needed: 164 })
     );
     c.rates[1] = f64::NAN;
     assert_eq!(
@@ -374,7 +375,7 @@ fn encoding_refuses_what_a_receiver_would_refuse() {
 fn error_texts_say_what_was_expected() {
     assert_eq!(
         DecodeError::BadVersion { version: 7 }.to_string(),
-        "unsupported protocol version: expected 1, found 7"
+        "unsupported protocol version: expected 2, found 7"
     );
     assert_eq!(
         DecodeError::WrongCounts {
@@ -386,14 +387,18 @@ fn error_texts_say_what_was_expected() {
     );
     assert_eq!(
         DecodeError::TooShort { len: 3 }.to_string(),
-        "packet too short: expected at least 48 bytes, found 3"
+        "packet too short: expected at least 80 bytes, found 3"
     );
 }
 
 // ------------------------------------------------------------- the document
 
+/// The key of the example in `docs/protocol.md`: these 32 ASCII bytes.
+const EXAMPLE_KEY: &[u8; 32] = b"hilc example key, 32 bytes long!";
+
 /// The example of `docs/protocol.md`: the command of [`sample_command`] in a
-/// session of three position and three force channels.
+/// session of three position and three force channels, tagged under
+/// [`EXAMPLE_KEY`].
 fn example_packet() -> Vec<u8> {
     let env = Envelope {
         session: 0x1122_3344_5566_7788,
@@ -401,7 +406,9 @@ fn example_packet() -> Vec<u8> {
         model_time: 0.0,
         timestamp_ns: 4_000_123_456,
     };
-    encode(|b| encode_command(b, &env, &sample_command()))
+    let mut p = encode(|b| encode_command(b, &env, &sample_command()));
+    sign(&mut p, &Key::new(EXAMPLE_KEY).unwrap());
+    p
 }
 
 fn hex_dump(bytes: &[u8]) -> String {
@@ -451,6 +458,92 @@ fn the_documented_example_is_what_the_code_sends() {
     decode_command(&p, &mut c).unwrap();
     assert_eq!(c, sample_command());
     assert_eq!(p.header.envelope.sequence, 1001);
+    assert!(authentic(&documented, &Key::new(EXAMPLE_KEY).unwrap()));
+    // the tag is HMAC-SHA-256 of the header and payload, as an adapter
+    // computes it from RFC 2104 alone
+    let end = documented.len() - CRC_LEN - TAG_LEN;
+    assert_eq!(
+        &documented[end..end + TAG_LEN],
+        hmac_sha256_by_the_book(EXAMPLE_KEY, &documented[..end])
+    );
+}
+
+/// HMAC-SHA-256 as RFC 2104 defines it, over SHA-256 alone (independent of
+/// the `hmac` crate the code uses): H((K ⊕ opad) ‖ H((K ⊕ ipad) ‖ m)) with
+/// K padded to the 64-byte block (hashed first if longer).
+fn hmac_sha256_by_the_book(key: &[u8], message: &[u8]) -> [u8; 32] {
+    use sha2::{Digest, Sha256};
+    let mut k = [0u8; 64];
+    if key.len() > 64 {
+        k[..32].copy_from_slice(&Sha256::digest(key));
+    } else {
+        k[..key.len()].copy_from_slice(key);
+    }
+    let pad = |byte: u8| k.iter().map(|b| b ^ byte).collect::<Vec<u8>>();
+    let inner = Sha256::new()
+        .chain_update(pad(0x36))
+        .chain_update(message)
+        .finalize();
+    let outer = Sha256::new()
+        .chain_update(pad(0x5c))
+        .chain_update(inner)
+        .finalize();
+    outer.into()
+}
+
+/// RFC 4231 test case 6 (a key longer than the block): the tag function is
+/// HMAC-SHA-256 exactly, so an adapter can check its own against it.
+#[test]
+fn the_tag_is_hmac_sha256() {
+    let key = [0xaau8; 131];
+    let data = b"Test Using Larger Than Block-Size Key - Hash Key First";
+    let want = "60e431591ee0b67f0d8a26aacbf5b77f8e0bc6213728c5140546040f0ee37f54";
+    let hex = |b: &[u8]| b.iter().map(|x| format!("{x:02x}")).collect::<String>();
+    assert_eq!(hex(&hmac_sha256_by_the_book(&key, data)), want);
+    // a packet whose header and payload are `data`'s bytes cannot be
+    // built, so the crate's tag is compared with the book's on packets
+    let k = Key::new(&key).unwrap();
+    for p in [
+        encode(|b| encode_command(b, &env(), &sample_command())),
+        encode(|b| encode_heartbeat(b, &env())),
+        encode(|b| encode_stop(b, &env(), StopCode::Safety, "a reason")),
+    ] {
+        let mut p = p;
+        sign(&mut p, &k);
+        let end = p.len() - CRC_LEN - TAG_LEN;
+        assert_eq!(
+            &p[end..end + TAG_LEN],
+            hmac_sha256_by_the_book(&key, &p[..end])
+        );
+        assert!(decode_packet(&p).is_ok(), "the CRC is renewed");
+    }
+}
+
+#[test]
+fn only_a_tag_under_the_same_key_is_authentic() {
+    let key = Key::new(&[7u8; 32]).unwrap();
+    let other = Key::new(&[8u8; 32]).unwrap();
+    let mut p = encode(|b| encode_command(b, &env(), &sample_command()));
+    assert!(!authentic(&p, &key), "a zero tag is no tag");
+    sign(&mut p, &key);
+    assert!(authentic(&p, &key));
+    assert!(!authentic(&p, &other));
+    // any change to the header, the payload or the tag, CRC renewed: refused
+    for at in 0..p.len() - CRC_LEN {
+        let mut q = p.clone();
+        q[at] ^= 0x01;
+        reseal(&mut q);
+        assert!(!authentic(&q, &key), "byte {at} changed, still authentic");
+    }
+    // a short key is refused, with the way to make a good one
+    let e = Key::new(&[1u8; 31]).unwrap_err();
+    assert!(
+        e.message.contains("31 bytes is too short") && e.message.contains("/dev/urandom"),
+        "{e}"
+    );
+    assert!(Key::new(&[1u8; 32]).is_ok());
+    // nothing of the key in its debug form
+    assert_eq!(format!("{key:?}"), "Key(32 bytes)");
 }
 
 // ------------------------------------------------------------- properties
@@ -501,15 +594,16 @@ fn command() -> impl Strategy<Value = Command> {
 fn measurement() -> impl Strategy<Value = Measurement> {
     (0usize..8, 0usize..8).prop_flat_map(|(n, m)| {
         (
-            any::<u64>(),
+            (any::<u64>(), any::<u64>()),
             finite(),
             prop::collection::vec(finite(), m),
             prop::collection::vec(finite(), n),
             any::<u32>(),
         )
             .prop_map(
-                |(tick_echo, time, displacements, torques, status)| Measurement {
+                |((tick_echo, answers), time, displacements, torques, status)| Measurement {
                     tick_echo,
+                    answers,
                     time,
                     displacements,
                     torques,
@@ -644,12 +738,12 @@ proptest! {
         // this reaches every payload decoder
         let mut p = Vec::new();
         p.extend_from_slice(b"HILC");
-        p.extend_from_slice(&1u16.to_le_bytes());
+        p.extend_from_slice(&VERSION.to_le_bytes());
         p.extend_from_slice(&kind.to_le_bytes());
         p.extend_from_slice(&[0u8; 32]);
         p.extend_from_slice(&(payload.len() as u32).to_le_bytes());
         p.extend_from_slice(&payload);
-        p.extend_from_slice(&[0; 4]);
+        p.extend_from_slice(&[0; TAG_LEN + CRC_LEN]);
         reseal(&mut p);
         let _ = decode_everything(&p);
     }
@@ -704,11 +798,11 @@ proptest! {
         let n = encode_measurement(&mut buf, &e, &m).unwrap();
         let p = decode_packet(&buf[..n]).unwrap();
         prop_assert_eq!(p.header.envelope, e);
-        let mut d = Measurement { displacements: vec![0.0; m.displacements.len()], torques: vec![0.0; m.torques.len()], tick_echo: 0, time: 0.0, status: 0 };
+        let mut d = Measurement { displacements: vec![0.0; m.displacements.len()], torques: vec![0.0; m.torques.len()], tick_echo: 0, answers: 0, time: 0.0, status: 0 };
         decode_measurement(&p, &mut d).unwrap();
         prop_assert_eq!(bits(&d.displacements), bits(&m.displacements));
         prop_assert_eq!(bits(&d.torques), bits(&m.torques));
-        prop_assert_eq!((d.tick_echo, d.time.to_bits(), d.status), (m.tick_echo, m.time.to_bits(), m.status));
+        prop_assert_eq!((d.tick_echo, d.answers, d.time.to_bits(), d.status), (m.tick_echo, m.answers, m.time.to_bits(), m.status));
     }
 
     #[test]

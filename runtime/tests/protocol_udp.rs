@@ -149,6 +149,7 @@ fn serve_options() -> ServeOptions {
         session_timeout: Duration::from_secs(2),
         poll: Duration::from_millis(5),
         max_sessions: None,
+        key: None,
     }
 }
 
@@ -420,7 +421,14 @@ fn a_clean_link_is_bit_identical_to_the_rig_in_process() {
     for tick in 0..400 {
         command_for(tick, &mut c);
         let r = remote.exchange(&c, &mut m_remote);
+        // in process, a fresh measurement answers the command handed in
+        // (the coupling presets `answers` so)
+        let answers = m_local.answers;
+        m_local.answers = c.tick;
         let l = local.exchange(&c, &mut m_local);
+        if l != Exchange::Fresh {
+            m_local.answers = answers;
+        }
         assert_eq!(r, l, "tick {tick}");
         assert_eq!(m_remote, m_local, "tick {tick}");
         let bits = |m: &Measurement| {
@@ -1052,6 +1060,8 @@ fn garbage_does_not_stop_the_server() {
         timestamp_ns: 0,
     };
     let hello_len = protocol::encode_hello(&mut hello, &env, &setup()).unwrap();
+    // the session and sequence of every mangled hello the server may take
+    let mut valid = Vec::new();
     for i in 0..2000 {
         let packet: &[u8] = if i % 2 == 0 {
             let len = (rng.next() % 300) as usize;
@@ -1067,6 +1077,13 @@ fn garbage_does_not_stop_the_server() {
             if i % 4 == 1 {
                 reseal(&mut buf[..hello_len]);
             }
+            if let Ok(p) = protocol::decode_packet(&buf[..hello_len])
+                && p.header.kind == MessageType::Hello
+                && protocol::decode_hello(&p).is_ok()
+                && p.header.envelope.session != 0
+            {
+                valid.push((p.header.envelope.session, p.header.envelope.sequence));
+            }
             &buf[..hello_len]
         };
         noise.send_to(packet, server.addr).unwrap();
@@ -1077,15 +1094,27 @@ fn garbage_does_not_stop_the_server() {
     }
     std::thread::sleep(Duration::from_millis(50));
     // a mangled hello may have opened a session for the noise socket: a
-    // fresh model then waits for it to time out, so end it with a stop
-    let stop_env = protocol::Envelope {
-        session: 5,
-        sequence: u64::MAX,
-        model_time: 0.0,
-        timestamp_ns: 0,
-    };
-    let n = protocol::encode_stop(&mut buf, &stop_env, StopCode::Completed, "").unwrap();
-    noise.send_to(&buf[..n], server.addr).unwrap();
+    // fresh model then waits for it to time out, so end it with a stop —
+    // the session of the last hello taken, with a sequence number just
+    // after one of its hellos (the last the server applied is among them)
+    if let Some(&(open, _)) = valid.last() {
+        let mut seqs: Vec<u64> = valid
+            .iter()
+            .filter(|(s, _)| *s == open)
+            .map(|(_, q)| *q)
+            .collect();
+        seqs.sort_unstable();
+        for q in seqs {
+            let stop_env = protocol::Envelope {
+                session: open,
+                sequence: q.wrapping_add(1),
+                model_time: 0.0,
+                timestamp_ns: 0,
+            };
+            let n = protocol::encode_stop(&mut buf, &stop_env, StopCode::Completed, "").unwrap();
+            noise.send_to(&buf[..n], server.addr).unwrap();
+        }
+    }
     std::thread::sleep(Duration::from_millis(20));
     let mut rig = client(server.addr, 20);
     assert!(run(&mut rig, 0..20).iter().all(fresh_on_time));

@@ -119,6 +119,12 @@ impl Command {
 pub struct Measurement {
     /// The tick of the newest command the rig had applied.
     pub tick_echo: u64,
+    /// The tick of the command this measurement answers: the newest the
+    /// rig had received when it measured. The coupling presets it to the
+    /// tick of the command it hands to [`Rig::exchange`] (an in-process rig
+    /// answers that one); a rig across a link writes the tick its answer
+    /// names, so that an old answer is known as old (`Limits::max_age`).
+    pub answers: u64,
     /// The rig's time of the measurement, s.
     pub time: f64,
     /// z̄ along every force channel (SI).
@@ -133,6 +139,7 @@ impl Measurement {
     pub fn new(setup: &RigSetup) -> Measurement {
         Measurement {
             tick_echo: 0,
+            answers: 0,
             time: 0.0,
             displacements: vec![0.0; setup.force.len()],
             torques: vec![0.0; setup.position.len()],
@@ -165,6 +172,18 @@ pub enum StopCode {
 }
 
 impl StopCode {
+    /// The code's name in `docs/protocol.md` (`Interrupted`, …).
+    pub fn name(self) -> &'static str {
+        match self {
+            StopCode::Completed => "Completed",
+            StopCode::Interrupted => "Interrupted",
+            StopCode::Dislocation => "Dislocation",
+            StopCode::Safety => "Safety",
+            StopCode::RigLost => "RigLost",
+            StopCode::ModelFailed => "ModelFailed",
+        }
+    }
+
     pub fn from_u16(v: u16) -> Option<StopCode> {
         Some(match v {
             0 => StopCode::Completed,
@@ -190,6 +209,25 @@ pub struct RigCounters {
     pub old_sequence: u64,
     pub stranger: u64,
     pub other: u64,
+    /// A sequence number more than [`protocol::SEQUENCE_WINDOW`] ahead of
+    /// the last one applied.
+    pub out_of_window: u64,
+    /// A tag that is not the packet's under the session's key.
+    pub unauthenticated: u64,
+}
+
+impl RigCounters {
+    /// Every packet dropped, whatever why.
+    pub fn dropped(&self) -> u64 {
+        self.bad_crc
+            + self.bad_length
+            + self.wrong_session
+            + self.old_sequence
+            + self.stranger
+            + self.other
+            + self.out_of_window
+            + self.unauthenticated
+    }
 }
 
 /// A rig could not be opened or failed outside the real-time loop.
@@ -235,5 +273,11 @@ pub trait Rig: Send {
     /// Link statistics so far.
     fn counters(&self) -> RigCounters {
         RigCounters::default()
+    }
+
+    /// The stop the rig itself sent, with its reason, if it ended the
+    /// session (a remote rig; `None` for one in process).
+    fn stop_received(&self) -> Option<(StopCode, &str)> {
+        None
     }
 }

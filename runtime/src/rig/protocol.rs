@@ -1,8 +1,11 @@
-//! The binary UDP protocol of `docs/protocol.md` (version 1): packet
-//! encoding and decoding.
+//! The binary UDP protocol of `docs/protocol.md` (version 2): packet
+//! encoding, decoding and authentication.
 //!
-//! A packet is a 44-byte header, a payload and a CRC-32 over both, all
-//! little-endian; `docs/protocol.md` gives every offset. This module only
+//! A packet is a 44-byte header, a payload, a 32-byte authentication tag
+//! and a CRC-32 over all of them, little-endian; `docs/protocol.md` gives
+//! every offset. The tag is HMAC-SHA-256 under a pre-shared [`Key`] over
+//! the header and the payload ([`sign`], [`authentic`]), or zero in a
+//! session without a key. This module only
 //! turns bytes into values and back — it knows no sockets and no clocks
 //! (the caller hands in the session, sequence number and timestamp in an
 //! [`Envelope`]); [`super::udp`] holds the two ends of a link.
@@ -26,7 +29,8 @@
 //!
 //! Decoding order (so that every packet is classified the same way on every
 //! receiver): length of the header → magic → version → declared payload
-//! length against the datagram length → CRC → message type → payload.
+//! length against the datagram length → CRC → message type → (the
+//! receiver: the tag, the session, the sequence window) → payload.
 
 use super::{Command, Measurement, RigSetup, StopCode};
 use std::fmt;
@@ -34,11 +38,22 @@ use std::fmt;
 /// The first four bytes of every packet.
 pub const MAGIC: [u8; 4] = *b"HILC";
 /// The protocol version this module speaks.
-pub const VERSION: u16 = 1;
+pub const VERSION: u16 = 2;
 /// Bytes before the payload.
 pub const HEADER_LEN: usize = 44;
+/// Bytes of the authentication tag after the payload (HMAC-SHA-256).
+pub const TAG_LEN: usize = 32;
 /// Bytes of the trailing CRC-32.
 pub const CRC_LEN: usize = 4;
+/// Bytes of a packet besides its payload.
+pub const OVERHEAD: usize = HEADER_LEN + TAG_LEN + CRC_LEN;
+/// The receivers apply a packet only if its sequence number is at most
+/// this far ahead of the last one applied from the same sender: more than
+/// 1 s of packets at a 1 ms cycle, longer than either side waits in
+/// silence before it gives the session up (`docs/protocol.md` §5).
+pub const SEQUENCE_WINDOW: u64 = 1024;
+/// The fewest bytes a key may have (the output size of SHA-256).
+pub const MIN_KEY_LEN: usize = 32;
 /// The largest UDP payload over IPv4; no packet is longer.
 pub const MAX_PACKET: usize = 65_507;
 /// The most channels of one kind a hello may declare.
@@ -129,7 +144,7 @@ pub struct Packet<'a> {
 /// Why a packet was refused.
 #[derive(Copy, Clone, Debug, PartialEq, Eq)]
 pub enum DecodeError {
-    /// Shorter than a header and a CRC.
+    /// Shorter than a header, a tag and a CRC.
     TooShort { len: usize },
     /// The first four bytes are not `HILC`.
     BadMagic,
@@ -165,8 +180,7 @@ impl fmt::Display for DecodeError {
             DecodeError::TooShort { len } => {
                 write!(
                     f,
-                    "packet too short: expected at least {} bytes, found {len}",
-                    HEADER_LEN + CRC_LEN
+                    "packet too short: expected at least {OVERHEAD} bytes, found {len}"
                 )
             }
             DecodeError::BadMagic => write!(f, "bad magic: expected `HILC`"),
@@ -179,7 +193,7 @@ impl fmt::Display for DecodeError {
             DecodeError::BadLength { declared, actual } => write!(
                 f,
                 "bad length: the header declares {declared} payload bytes, the datagram holds {}",
-                actual.saturating_sub(HEADER_LEN + CRC_LEN)
+                actual.saturating_sub(OVERHEAD)
             ),
             DecodeError::BadCrc { expected, found } => {
                 write!(
@@ -289,16 +303,16 @@ pub const fn command_payload_len(positions: usize, forces: usize) -> usize {
     8 + 4 + 8 * (2 * positions + forces)
 }
 
-/// Payload bytes of a measurement: tick echo, rig time, status,
-/// displacements (one per force channel), torques (one per position
-/// channel, zero without torque feedback).
+/// Payload bytes of a measurement: tick echo, rig time, status, the tick
+/// it answers, displacements (one per force channel), torques (one per
+/// position channel, zero without torque feedback).
 pub const fn measurement_payload_len(positions: usize, forces: usize) -> usize {
-    8 + 8 + 4 + 8 * (forces + positions)
+    8 + 8 + 4 + 8 + 8 * (forces + positions)
 }
 
 /// Bytes of a whole packet with `payload` payload bytes.
 pub const fn packet_len(payload: usize) -> usize {
-    HEADER_LEN + payload + CRC_LEN
+    OVERHEAD + payload
 }
 
 // ---------------------------------------------------------------- writing
@@ -372,9 +386,11 @@ fn write_packet(
     w.u64(env.timestamp_ns);
     w.u32(payload as u32);
     body(&mut w);
+    // No key yet: a zero tag ([`sign`] writes the real one).
     let end = HEADER_LEN + payload;
-    let crc = crc32(&out[..end]);
-    out[end..needed].copy_from_slice(&crc.to_le_bytes());
+    out[end..end + TAG_LEN].fill(0);
+    let crc = crc32(&out[..end + TAG_LEN]);
+    out[end + TAG_LEN..needed].copy_from_slice(&crc.to_le_bytes());
     Ok(needed)
 }
 
@@ -463,6 +479,7 @@ pub fn encode_measurement(
         w.u64(m.tick_echo);
         w.f64(m.time);
         w.u32(m.status);
+        w.u64(m.answers);
         for &v in m.displacements.iter().chain(&m.torques) {
             w.f64(v);
         }
@@ -638,7 +655,7 @@ fn le_f64(b: &[u8], at: usize) -> f64 {
 /// Checks a datagram's header, length and CRC. Allocation-free.
 pub fn decode_packet(datagram: &[u8]) -> Result<Packet<'_>, DecodeError> {
     let len = datagram.len();
-    if len < HEADER_LEN + CRC_LEN {
+    if len < OVERHEAD {
         return Err(DecodeError::TooShort { len });
     }
     if datagram[0..4] != MAGIC {
@@ -649,7 +666,7 @@ pub fn decode_packet(datagram: &[u8]) -> Result<Packet<'_>, DecodeError> {
         return Err(DecodeError::BadVersion { version });
     }
     let declared = le_u32(datagram, 40);
-    if declared as usize != len - HEADER_LEN - CRC_LEN {
+    if declared as usize != len - OVERHEAD {
         return Err(DecodeError::BadLength {
             declared,
             actual: len,
@@ -679,7 +696,7 @@ pub fn decode_packet(datagram: &[u8]) -> Result<Packet<'_>, DecodeError> {
                 timestamp_ns: le_u64(datagram, 32),
             },
         },
-        payload: &datagram[HEADER_LEN..end],
+        payload: &datagram[HEADER_LEN..end - TAG_LEN],
     })
 }
 
@@ -752,13 +769,14 @@ pub fn decode_measurement(packet: &Packet<'_>, m: &mut Measurement) -> Result<()
     if !time.is_finite() {
         return Err(DecodeError::NonFinite { field: "rig time" });
     }
-    finite_run(p, 20, f, "displacements")?;
-    finite_run(p, 20 + 8 * f, n, "torques")?;
+    finite_run(p, 28, f, "displacements")?;
+    finite_run(p, 28 + 8 * f, n, "torques")?;
     m.tick_echo = le_u64(p, 0);
     m.time = time;
     m.status = le_u32(p, 16);
-    read_run(p, 20, &mut m.displacements);
-    read_run(p, 20 + 8 * f, &mut m.torques);
+    m.answers = le_u64(p, 20);
+    read_run(p, 28, &mut m.displacements);
+    read_run(p, 28 + 8 * f, &mut m.torques);
     Ok(())
 }
 
@@ -924,6 +942,96 @@ pub fn decode_heartbeat(packet: &Packet<'_>) -> Result<(), DecodeError> {
     Ok(())
 }
 
+// ---------------------------------------------------------------- authentication
+
+type HmacSha256 = hmac::Hmac<sha2::Sha256>;
+
+/// A pre-shared key: every packet of a session carries an HMAC-SHA-256
+/// tag under it ([`sign`]), and a receiver with a key applies only packets
+/// whose tag it verifies ([`authentic`]). Holds the keyed state, so that
+/// signing and verifying allocate nothing.
+#[derive(Clone)]
+pub struct Key {
+    mac: HmacSha256,
+    len: usize,
+}
+
+impl Key {
+    /// A key of `bytes` (the whole content of a key file); at least
+    /// [`MIN_KEY_LEN`] bytes.
+    pub fn new(bytes: &[u8]) -> Result<Key, super::RigError> {
+        use hmac::KeyInit;
+        if bytes.len() < MIN_KEY_LEN {
+            return Err(super::RigError::new(format!(
+                "a key of {} bytes is too short: expected at least {MIN_KEY_LEN}\n  = hint: make one with `head -c 32 /dev/urandom > rig.key && chmod 600 rig.key`",
+                bytes.len()
+            )));
+        }
+        let mac = HmacSha256::new_from_slice(bytes)
+            .map_err(|_| super::RigError::new("the key cannot key HMAC-SHA-256"))?;
+        Ok(Key {
+            mac,
+            len: bytes.len(),
+        })
+    }
+
+    /// The tag of `data` (header and payload).
+    fn tag(&self, data: &[u8]) -> HmacSha256 {
+        use hmac::Mac;
+        let mut mac = self.mac.clone();
+        mac.update(data);
+        mac
+    }
+}
+
+impl fmt::Debug for Key {
+    // never the key itself
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "Key({} bytes)", self.len)
+    }
+}
+
+impl PartialEq for Key {
+    /// Two keys are equal if they tag alike (compared on a fixed text in
+    /// constant time; for options that derive `PartialEq`).
+    fn eq(&self, other: &Key) -> bool {
+        use hmac::Mac;
+        let probe = b"hilc key comparison";
+        let theirs = other.tag(probe).finalize().into_bytes();
+        self.len == other.len && self.tag(probe).verify_slice(&theirs).is_ok()
+    }
+}
+
+/// Writes the tag of an encoded packet under `key` and renews its CRC.
+/// Allocation-free; a slice shorter than a packet is left as it is.
+pub fn sign(packet: &mut [u8], key: &Key) {
+    use hmac::Mac;
+    let len = packet.len();
+    if len < OVERHEAD {
+        return;
+    }
+    let (at, end) = (len - CRC_LEN - TAG_LEN, len - CRC_LEN);
+    let tag = key.tag(&packet[..at]).finalize().into_bytes();
+    packet[at..end].copy_from_slice(&tag);
+    let crc = crc32(&packet[..end]);
+    packet[end..].copy_from_slice(&crc.to_le_bytes());
+}
+
+/// Whether the tag of `datagram` (a packet [`decode_packet`] accepted) is
+/// that of its header and payload under `key`, compared in constant time.
+/// Allocation-free.
+pub fn authentic(datagram: &[u8], key: &Key) -> bool {
+    use hmac::Mac;
+    let len = datagram.len();
+    if len < OVERHEAD {
+        return false;
+    }
+    let (at, end) = (len - CRC_LEN - TAG_LEN, len - CRC_LEN);
+    key.tag(&datagram[..at])
+        .verify_slice(&datagram[at..end])
+        .is_ok()
+}
+
 /// Adds one dropped packet to `counters` under the field for `error`:
 /// `bad_crc`; `bad_length` for a short, mis-sized or wrong-count packet;
 /// `other` for the rest (magic, version, type, values, texts).
@@ -951,7 +1059,7 @@ mod tests {
     #[test]
     fn layout_constants() {
         assert_eq!(command_payload_len(3, 3), 12 + 72);
-        assert_eq!(measurement_payload_len(3, 3), 20 + 48);
-        assert_eq!(packet_len(0), 48);
+        assert_eq!(measurement_payload_len(3, 3), 28 + 48);
+        assert_eq!(packet_len(0), 80);
     }
 }

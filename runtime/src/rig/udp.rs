@@ -11,10 +11,15 @@
 //!   measurement answering that command, keeping the newest valid one.
 //! - A received packet is applied only if it comes from the session's peer,
 //!   passes [`protocol::decode_packet`] (length, magic, version, CRC),
-//!   carries the session id, has a sequence number greater than the last
-//!   one applied from that peer, and decodes for the session's channel
-//!   counts. Everything else is dropped and counted in [`RigCounters`]; a
-//!   stale or duplicate packet is never applied.
+//!   carries a tag valid under the session's key (with a key:
+//!   [`UdpRigOptions::key`], [`ServeOptions::key`]), carries the session
+//!   id, has a sequence number greater than the last one applied from that
+//!   peer and at most [`protocol::SEQUENCE_WINDOW`] ahead of it, and
+//!   decodes for the session's channel counts. Everything else is dropped
+//!   and counted in [`RigCounters`], and never answered (but for a hello:
+//!   a valid one from another address is told "busy", without naming the
+//!   peer); a stale or duplicate packet is never applied.
+//! - Each side numbers its packets from 1 in every session.
 //! - Over the link a rig's results are bit for bit those of calling it in
 //!   process: every `f64` is carried as raw bits, one command gives one
 //!   call of [`Rig::exchange`] on the serving side, and an
@@ -30,7 +35,7 @@
 //! socket's receive timeout is only as fine as the kernel's tick (up to
 //! 4 ms), far coarser than a 1 ms cycle.
 
-use super::protocol::{self, Accept, DecodeError, Envelope, MessageType, Packet};
+use super::protocol::{self, Accept, DecodeError, Envelope, Key, MessageType, Packet};
 use super::{Command, Exchange, Measurement, Rig, RigCounters, RigError, RigSetup, StopCode};
 use std::io::ErrorKind;
 use std::net::{IpAddr, Ipv4Addr, Ipv6Addr, SocketAddr, UdpSocket};
@@ -65,6 +70,10 @@ pub struct UdpRigOptions {
     pub spin: Duration,
     /// The sleep between two polls after the spin.
     pub poll_interval: Duration,
+    /// The pre-shared key: every packet sent is tagged with it and only
+    /// packets whose tag verifies are taken (`None`: no authentication,
+    /// for a rig on loopback).
+    pub key: Option<Key>,
 }
 
 impl Default for UdpRigOptions {
@@ -77,6 +86,7 @@ impl Default for UdpRigOptions {
             lost_after: Duration::from_millis(500),
             spin: Duration::from_micros(100),
             poll_interval: Duration::from_micros(50),
+            key: None,
         }
     }
 }
@@ -112,6 +122,7 @@ struct Link {
     recv: Vec<u8>,
     /// Set for good on a stop, an unreachable peer or silence.
     lost: bool,
+    key: Option<Key>,
 }
 
 impl UdpRig {
@@ -141,11 +152,6 @@ impl UdpRig {
     /// The local address of the session's socket.
     pub fn local_addr(&self) -> Option<SocketAddr> {
         self.link.as_ref().and_then(|l| l.socket.local_addr().ok())
-    }
-
-    /// The stop the rig sent, if it sent one.
-    pub fn stop_received(&self) -> Option<(StopCode, &str)> {
-        self.stop_code.map(|c| (c, self.stop_reason.as_str()))
     }
 
     fn bind_addr(&self) -> SocketAddr {
@@ -180,8 +186,19 @@ impl UdpRig {
         loop {
             let now = Instant::now();
             if now.duration_since(start) >= timeout {
+                let refused = self.counters.unauthenticated;
+                let hint = if refused > 0 {
+                    format!(
+                        "{refused} answer(s) failed authentication: give the key the rig uses (`--key FILE`)"
+                    )
+                } else if link.key.is_some() {
+                    "is `hilc rig serve` (or the robot's adapter) listening there, with the same key?"
+                        .to_string()
+                } else {
+                    "is `hilc rig serve` (or the robot's adapter) listening there? A rig that listens beyond loopback answers only packets tagged with its key (`--key FILE`)".to_string()
+                };
                 return Err(RigError::new(format!(
-                    "rig `udp://{}`: no answer to {hellos} hello(s) within {:.3} s\n  = hint: is `hilc rig serve` (or the robot's adapter) listening there?",
+                    "rig `udp://{}`: no answer to {hellos} hello(s) within {:.3} s\n  = hint: {hint}",
                     self.addr,
                     timeout.as_secs_f64()
                 )));
@@ -226,8 +243,16 @@ impl UdpRig {
                         continue;
                     }
                 };
+                if !authentic(&link.recv[..len], link.key.as_ref()) {
+                    self.counters.unauthenticated += 1;
+                    continue;
+                }
                 if packet.header.envelope.session != link.session {
                     self.counters.wrong_session += 1;
+                    continue;
+                }
+                if packet.header.envelope.sequence > protocol::SEQUENCE_WINDOW {
+                    self.counters.out_of_window += 1;
                     continue;
                 }
                 match packet.header.kind {
@@ -249,6 +274,7 @@ impl UdpRig {
                                 StopCode::Interrupted,
                                 "the accept does not match the hello",
                             ) {
+                                seal(&mut link.send[..n], link.key.as_ref());
                                 let _ = link.socket.send(&link.send[..n]);
                             }
                             return Err(RigError::new(format!("rig `udp://{}`: {m}", self.addr)));
@@ -279,10 +305,25 @@ impl UdpRig {
             }
             link.next_seq += 1;
             let env = link.envelope(0.0);
-            protocol::encode_hello(&mut link.send, &env, setup)
+            let len = protocol::encode_hello(&mut link.send, &env, setup)
                 .map_err(|e| RigError::new(format!("rig `udp://{}`: {e}", self.addr)))?;
+            seal(&mut link.send[..len], link.key.as_ref());
         }
     }
+}
+
+/// Tags an encoded packet under `key` (a packet without a key keeps its
+/// zero tag).
+fn seal(packet: &mut [u8], key: Option<&Key>) {
+    if let Some(key) = key {
+        protocol::sign(packet, key);
+    }
+}
+
+/// Whether a decoded datagram may be taken: always without a key, with
+/// one if its tag verifies.
+fn authentic(datagram: &[u8], key: Option<&Key>) -> bool {
+    key.is_none_or(|k| protocol::authentic(datagram, k))
 }
 
 /// Whether the accept fits the hello.
@@ -408,10 +449,12 @@ impl Rig for UdpRig {
             send: vec![0; protocol::MAX_PACKET],
             recv: vec![0; RECV_BUF],
             lost: false,
+            key: self.options.key.clone(),
         };
         let env = link.envelope(0.0);
         let len = protocol::encode_hello(&mut link.send, &env, setup)
             .map_err(|e| RigError::new(format!("rig `udp://{}`: {e}", self.addr)))?;
+        seal(&mut link.send[..len], link.key.as_ref());
         self.handshake(&mut link, len, setup)?;
         link.next_seq += 1;
         link.socket
@@ -435,6 +478,7 @@ impl Rig for UdpRig {
         // a command that cannot be encoded (a non-finite value) is not
         // sent: the rig keeps holding the last one
         if let Ok(len) = protocol::encode_command(&mut link.send, &env, command) {
+            seal(&mut link.send[..len], link.key.as_ref());
             link.next_seq += 1;
             match link.socket.send(&link.send[..len]) {
                 Ok(_) => self.counters.sent += 1,
@@ -519,6 +563,7 @@ impl Rig for UdpRig {
         {
             let env = link.envelope(0.0);
             if let Ok(n) = protocol::encode_stop(&mut link.send, &env, reason, stop_text(reason)) {
+                seal(&mut link.send[..n], link.key.as_ref());
                 let _ = link.socket.send(&link.send[..n]);
                 self.counters.sent += 1;
             }
@@ -527,6 +572,10 @@ impl Rig for UdpRig {
 
     fn counters(&self) -> RigCounters {
         self.counters
+    }
+
+    fn stop_received(&self) -> Option<(StopCode, &str)> {
+        self.stop_code.map(|c| (c, self.stop_reason.as_str()))
     }
 }
 
@@ -555,6 +604,10 @@ fn receive(
             return Got::Nothing;
         }
     };
+    if !authentic(&link.recv[..len], link.key.as_ref()) {
+        counters.unauthenticated += 1;
+        return Got::Nothing;
+    }
     let env = packet.header.envelope;
     if env.session != link.session {
         counters.wrong_session += 1;
@@ -564,17 +617,20 @@ fn receive(
         counters.old_sequence += 1;
         return Got::Nothing;
     }
+    if env.sequence - link.last_seq > protocol::SEQUENCE_WINDOW {
+        counters.out_of_window += 1;
+        return Got::Nothing;
+    }
     let result: Result<Got, DecodeError> = match packet.header.kind {
         // the rig is gone: nothing of it is applied any more (its stop is
         // still read, for the report)
         MessageType::Measurement if link.lost => return Got::Nothing,
-        // it answers this command if the rig had received it when sending
-        // (the header's model time is that of the newest command the rig
-        // had received), or reflects it already; a rig with dead time
-        // echoes an older tick
+        // it answers this command if it names it (the newest command the
+        // rig had received when sending), or reflects it already; a rig
+        // with dead time echoes an older tick
         MessageType::Measurement => {
             protocol::decode_measurement(&packet, measurement).map(|()| Got::Measurement {
-                answers: env.model_time.to_bits() == command.time.to_bits()
+                answers: measurement.answers == command.tick
                     || measurement.tick_echo >= command.tick,
             })
         }
@@ -635,6 +691,10 @@ pub struct ServeOptions {
     /// Return after this many sessions have ended (`None`: serve until the
     /// stop flag).
     pub max_sessions: Option<u64>,
+    /// The pre-shared key: only packets whose tag verifies under it are
+    /// taken or answered, and every packet sent is tagged (`None`: no
+    /// authentication, for loopback).
+    pub key: Option<Key>,
 }
 
 impl Default for ServeOptions {
@@ -643,6 +703,7 @@ impl Default for ServeOptions {
             session_timeout: Duration::from_secs(1),
             poll: Duration::from_millis(20),
             max_sessions: None,
+            key: None,
         }
     }
 }
@@ -667,41 +728,45 @@ struct Session {
     command: Command,
     measurement: Measurement,
     last_seq: u64,
+    /// Our next sequence number in this session.
+    next_seq: u64,
     last_heard: Instant,
     rig_name: String,
 }
 
-/// The sending half of the server: one socket, one buffer, one sequence.
+/// The sending half of the server: one socket, one buffer.
 struct Sender {
     socket: UdpSocket,
     buf: Vec<u8>,
-    next_seq: u64,
     epoch: Instant,
+    key: Option<Key>,
 }
 
 impl Sender {
-    fn env(&self, session: u64, model_time: f64) -> Envelope {
-        Envelope {
-            session,
-            sequence: self.next_seq,
-            model_time,
-            timestamp_ns: self.epoch.elapsed().as_nanos() as u64,
-        }
-    }
-    /// Encodes with `encode` and sends to `to`; false if either failed.
+    /// Encodes with `encode` under sequence number `*seq` (which then
+    /// counts on), tags the packet and sends it to `to`; false if either
+    /// failed.
+    #[allow(clippy::too_many_arguments)]
     fn send(
         &mut self,
         to: SocketAddr,
         session: u64,
+        seq: &mut u64,
         model_time: f64,
         counters: &mut RigCounters,
         encode: impl FnOnce(&mut [u8], &Envelope) -> Result<usize, protocol::EncodeError>,
     ) -> bool {
-        let env = self.env(session, model_time);
+        let env = Envelope {
+            session,
+            sequence: *seq,
+            model_time,
+            timestamp_ns: self.epoch.elapsed().as_nanos() as u64,
+        };
         let Ok(len) = encode(&mut self.buf, &env) else {
             return false;
         };
-        self.next_seq += 1;
+        *seq += 1;
+        seal(&mut self.buf[..len], self.key.as_ref());
         match self.socket.send_to(&self.buf[..len], to) {
             Ok(_) => {
                 counters.sent += 1;
@@ -709,6 +774,18 @@ impl Sender {
             }
             Err(_) => false,
         }
+    }
+
+    /// Sends a packet of no session of ours (a reject): sequence number 1,
+    /// the first of the session it answers.
+    fn reply(
+        &mut self,
+        to: SocketAddr,
+        session: u64,
+        counters: &mut RigCounters,
+        encode: impl FnOnce(&mut [u8], &Envelope) -> Result<usize, protocol::EncodeError>,
+    ) -> bool {
+        self.send(to, session, &mut 1, 0.0, counters, encode)
     }
 }
 
@@ -732,7 +809,9 @@ fn clip(s: &str) -> &str {
 /// or a stop ([`Exchange::Lost`], which also ends the session). The session
 /// ends with the model's stop, a new hello from the same peer, silence for
 /// `options.session_timeout`, or the stop flag (the model is then sent a
-/// stop with [`StopCode::Interrupted`]). Fails only if the socket does.
+/// stop with [`StopCode::Interrupted`]). With `options.key`, a packet whose
+/// tag does not verify is counted and dropped without an answer, whatever
+/// it is. Fails only if the socket does.
 pub fn serve(
     socket: UdpSocket,
     mut rig: Box<dyn Rig>,
@@ -755,8 +834,8 @@ pub fn serve(
     let mut tx = Sender {
         socket,
         buf: vec![0u8; protocol::MAX_PACKET],
-        next_seq: 1,
         epoch: Instant::now(),
+        key: options.key.clone(),
     };
     let mut summary = ServeSummary::default();
     let mut session: Option<Session> = None;
@@ -777,16 +856,23 @@ pub fn serve(
 
     loop {
         if stop.load(Ordering::Relaxed) {
-            if let Some(s) = &session {
+            if let Some(s) = session.as_mut() {
                 let (peer, id, t) = (s.peer, s.id, s.command.time);
-                tx.send(peer, id, t, &mut summary.counters, |b, e| {
-                    protocol::encode_stop(
-                        b,
-                        e,
-                        StopCode::Interrupted,
-                        "the rig's server was stopped",
-                    )
-                });
+                tx.send(
+                    peer,
+                    id,
+                    &mut s.next_seq,
+                    t,
+                    &mut summary.counters,
+                    |b, e| {
+                        protocol::encode_stop(
+                            b,
+                            e,
+                            StopCode::Interrupted,
+                            "the rig's server was stopped",
+                        )
+                    },
+                );
             }
             close(
                 &mut rig,
@@ -820,17 +906,27 @@ pub fn serve(
             Err(e) => return Err(io("receive", e)),
         };
         summary.counters.received += 1;
-        let decoded = protocol::decode_packet(&recv[..len]);
+        let datagram = &recv[..len];
+        let decoded = protocol::decode_packet(datagram);
+        let genuine = authentic(datagram, options.key.as_ref());
         if let Some(s) = &session
             && from != s.peer
         {
             match decoded {
-                Ok(p) if p.header.kind == MessageType::Hello => {
-                    let reason = format!("busy: the rig serves a session for {}", s.peer);
+                // another model, with the key if there is one: told that the
+                // rig is taken (not by whom)
+                Ok(p) if p.header.kind == MessageType::Hello && genuine => {
                     let id = p.header.envelope.session;
-                    tx.send(from, id, 0.0, &mut summary.counters, |b, e| {
-                        protocol::encode_reject(b, e, &reason)
+                    tx.reply(from, id, &mut summary.counters, |b, e| {
+                        protocol::encode_reject(
+                            b,
+                            e,
+                            "busy: the rig serves a session for another model",
+                        )
                     });
+                }
+                Ok(p) if p.header.kind == MessageType::Hello => {
+                    summary.counters.unauthenticated += 1
                 }
                 _ => summary.counters.stranger += 1,
             }
@@ -843,6 +939,11 @@ pub fn serve(
                 continue;
             }
         };
+        if !genuine {
+            // never answered, whatever it claims to be
+            summary.counters.unauthenticated += 1;
+            continue;
+        }
         let env = packet.header.envelope;
         let kind = packet.header.kind;
         if session.as_ref().is_some_and(|s| env.session != s.id) {
@@ -879,6 +980,10 @@ pub fn serve(
             summary.counters.old_sequence += 1;
             continue;
         }
+        if env.sequence - s.last_seq > protocol::SEQUENCE_WINDOW {
+            summary.counters.out_of_window += 1;
+            continue;
+        }
         match kind {
             MessageType::Command => {
                 if let Err(e) = protocol::decode_command(&packet, &mut s.command) {
@@ -889,17 +994,26 @@ pub fn serve(
                 s.last_heard = Instant::now();
                 summary.commands += 1;
                 let (peer, id, t) = (s.peer, s.id, s.command.time);
+                // the measurement answers the command just applied
+                let before = s.measurement.answers;
+                s.measurement.answers = s.command.tick;
                 match rig.exchange(&s.command, &mut s.measurement) {
                     Exchange::Fresh => {
                         let m = &s.measurement;
-                        let sent = tx.send(peer, id, t, &mut summary.counters, |b, e| {
-                            protocol::encode_measurement(b, e, m)
-                        });
+                        let sent = tx.send(
+                            peer,
+                            id,
+                            &mut s.next_seq,
+                            t,
+                            &mut summary.counters,
+                            |b, e| protocol::encode_measurement(b, e, m),
+                        );
                         if !sent {
                             // a non-finite measurement is not sent
                             tx.send(
                                 peer,
                                 id,
+                                &mut s.next_seq,
                                 t,
                                 &mut summary.counters,
                                 protocol::encode_heartbeat,
@@ -907,18 +1021,27 @@ pub fn serve(
                         }
                     }
                     Exchange::Late => {
+                        s.measurement.answers = before;
                         tx.send(
                             peer,
                             id,
+                            &mut s.next_seq,
                             t,
                             &mut summary.counters,
                             protocol::encode_heartbeat,
                         );
                     }
                     Exchange::Lost => {
-                        tx.send(peer, id, t, &mut summary.counters, |b, e| {
-                            protocol::encode_stop(b, e, StopCode::RigLost, "the rig is lost")
-                        });
+                        tx.send(
+                            peer,
+                            id,
+                            &mut s.next_seq,
+                            t,
+                            &mut summary.counters,
+                            |b, e| {
+                                protocol::encode_stop(b, e, StopCode::RigLost, "the rig is lost")
+                            },
+                        );
                         close(
                             &mut rig,
                             &mut session,
@@ -947,9 +1070,14 @@ pub fn serve(
                 s.last_heard = Instant::now();
                 let (peer, id) = (s.peer, s.id);
                 let accept = accept_for(&s.setup, &s.rig_name);
-                tx.send(peer, id, 0.0, &mut summary.counters, |b, e| {
-                    protocol::encode_accept(b, e, &accept)
-                });
+                tx.send(
+                    peer,
+                    id,
+                    &mut s.next_seq,
+                    0.0,
+                    &mut summary.counters,
+                    |b, e| protocol::encode_accept(b, e, &accept),
+                );
             }
             MessageType::Accept | MessageType::Reject | MessageType::Measurement => {
                 summary.counters.other += 1
@@ -987,7 +1115,7 @@ fn open_session(
         Err(e) => {
             protocol::count_drop(&mut summary.counters, &e);
             let reason = format!("bad hello: {e}");
-            tx.send(from, id, 0.0, &mut summary.counters, |b, e| {
+            tx.reply(from, id, &mut summary.counters, |b, e| {
                 protocol::encode_reject(b, e, &reason)
             });
             return None;
@@ -995,32 +1123,40 @@ fn open_session(
     };
     if id == 0 {
         summary.counters.other += 1;
-        tx.send(from, id, 0.0, &mut summary.counters, |b, e| {
+        tx.reply(from, id, &mut summary.counters, |b, e| {
             protocol::encode_reject(b, e, "the session id must not be 0")
         });
         return None;
     }
     if let Err(e) = rig.connect(&setup) {
         let reason = clip(&e.message).to_string();
-        tx.send(from, id, 0.0, &mut summary.counters, |b, e| {
+        tx.reply(from, id, &mut summary.counters, |b, e| {
             protocol::encode_reject(b, e, &reason)
         });
         return None;
     }
     let rig_name = rig.name();
     summary.sessions += 1;
-    let accept = accept_for(&setup, &rig_name);
-    tx.send(from, id, 0.0, &mut summary.counters, |b, e| {
-        protocol::encode_accept(b, e, &accept)
-    });
-    Some(Session {
+    let mut session = Session {
         peer: from,
         id,
         command: Command::new(&setup),
         measurement: Measurement::new(&setup),
         setup,
         last_seq: packet.header.envelope.sequence,
+        // the accept is the session's first packet of ours
+        next_seq: 1,
         last_heard: Instant::now(),
         rig_name,
-    })
+    };
+    let accept = accept_for(&session.setup, &session.rig_name);
+    tx.send(
+        from,
+        id,
+        &mut session.next_seq,
+        0.0,
+        &mut summary.counters,
+        |b, e| protocol::encode_accept(b, e, &accept),
+    );
+    Some(session)
 }
