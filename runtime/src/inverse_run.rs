@@ -786,6 +786,7 @@ pub fn run_inverse_coupled(
             progress.set(steps, t);
         }
     };
+    let reason = crate::run::explained(reason, coupling.as_deref());
     let dropped_records = sink.as_deref().map_or(0, RecordSink::dropped);
     stop_event(&mut sink, t - time_origin, &reason);
     if let Some(c) = coupling.as_deref_mut() {

@@ -15,7 +15,7 @@
 
 use crate::forward::DynamicsError;
 use crate::integrate::{Integrator, Simulation, State};
-use crate::record::{RecordSink, Topic, TopicId, field_name};
+use crate::record::{EVENT_TEXT_CAPACITY, RecordSink, Topic, TopicId, field_name};
 use crate::rig::StopCode;
 use crate::rig::coupling::{Coupling, Phase, RigStop, rig_flags};
 use hilc_compiler::CompiledModel;
@@ -677,10 +677,28 @@ pub fn rig_topics(coupling: &Coupling) -> Vec<Topic> {
     vec![Topic::new("/rig", fields), Topic::new("/rig_sequence", seq)]
 }
 
-/// Text of a stack-allocated event: `cycle N: what` (no allocation).
+/// Text of a stack-allocated event: `cycle N: what` (no allocation), as
+/// long as the longest event the recorder keeps.
 struct EventText {
-    buf: [u8; 96],
+    buf: [u8; EVENT_TEXT_CAPACITY],
     len: usize,
+}
+
+impl EventText {
+    fn new() -> EventText {
+        EventText {
+            buf: [0; EVENT_TEXT_CAPACITY],
+            len: 0,
+        }
+    }
+
+    fn as_str(&self) -> &str {
+        // Cut at a character boundary if the text was longer than the buffer.
+        match std::str::from_utf8(&self.buf[..self.len]) {
+            Ok(s) => s,
+            Err(e) => std::str::from_utf8(&self.buf[..e.valid_up_to()]).unwrap_or_default(),
+        }
+    }
 }
 
 impl std::fmt::Write for EventText {
@@ -692,10 +710,18 @@ impl std::fmt::Write for EventText {
     }
 }
 
-/// Records an event for every rig flag newly raised this cycle.
-fn rig_events(sink: &mut RecordSink, pacing: Pacing, ns: u64, cycle: u64, flags: u32, before: u32) {
+/// Records an event for every rig flag newly raised this cycle; a limited
+/// set-point names its channel.
+fn rig_events(
+    sink: &mut RecordSink,
+    pacing: Pacing,
+    ns: u64,
+    coupling: &Coupling,
+    flags: u32,
+    before: u32,
+) {
     use std::fmt::Write;
-    const WHAT: [(u32, &str); 14] = [
+    const WHAT: [(u32, &str); 18] = [
         (
             rig_flags::LATE,
             "measurement late or missing; the last one is used",
@@ -705,6 +731,10 @@ fn rig_events(sink: &mut RecordSink, pacing: Pacing, ns: u64, cycle: u64, flags:
             rig_flags::NOT_FINITE,
             "non-finite command held back; the last good one is sent",
         ),
+        (
+            rig_flags::POSITION_RATE_LIMITED,
+            "position step rate-limited",
+        ),
         (rig_flags::RATE_LIMITED, "force set-point rate-limited"),
         (
             rig_flags::SATURATED,
@@ -713,6 +743,10 @@ fn rig_events(sink: &mut RecordSink, pacing: Pacing, ns: u64, cycle: u64, flags:
         (rig_flags::SEPARATED, "the rig reports the implant apart"),
         (rig_flags::DEADLINE_MISS, "cycle started after its deadline"),
         (rig_flags::BAD_MEASUREMENT, "non-finite measurement ignored"),
+        (
+            rig_flags::STALE,
+            "stale measurement ignored: it answers a command older than `max_age` cycles",
+        ),
         (rig_flags::DROPPED_BAD_CRC, "packet dropped: bad CRC"),
         (rig_flags::DROPPED_BAD_LENGTH, "packet dropped: bad length"),
         (
@@ -728,16 +762,32 @@ fn rig_events(sink: &mut RecordSink, pacing: Pacing, ns: u64, cycle: u64, flags:
             "packet dropped: from a stranger",
         ),
         (rig_flags::DROPPED_OTHER, "packet dropped: malformed"),
+        (
+            rig_flags::DROPPED_OUT_OF_WINDOW,
+            "packet dropped: sequence number beyond the window",
+        ),
+        (
+            rig_flags::DROPPED_UNAUTHENTICATED,
+            "packet dropped: not authenticated by the key",
+        ),
     ];
+    let setup = &coupling.binding().setup;
+    let limited = coupling.limited();
+    let cycle = coupling.stats().cycles;
     for (bit, what) in WHAT {
         if flags & bit != 0 && before & bit == 0 {
-            let mut text = EventText {
-                buf: [0; 96],
-                len: 0,
-            };
+            let mut text = EventText::new();
             let _ = write!(text, "cycle {cycle}: {what}");
-            let s = std::str::from_utf8(&text.buf[..text.len]).unwrap_or(what);
-            push_event(sink, pacing, ns, events::RIG, s);
+            let channel = match bit {
+                rig_flags::POSITION_RATE_LIMITED => limited.position.map(|i| &setup.position[i]),
+                rig_flags::RATE_LIMITED => limited.force_rate.map(|k| &setup.force[k]),
+                rig_flags::SATURATED => limited.force_saturated.map(|k| &setup.force[k]),
+                _ => None,
+            };
+            if let Some(c) = channel {
+                let _ = write!(text, " (`{}`)", c.name);
+            }
+            push_event(sink, pacing, ns, events::RIG, text.as_str());
         }
     }
 }
@@ -814,9 +864,10 @@ pub(crate) fn rig_stop(
         let s = coupling.stats();
         let l = &s.link;
         let text = format!(
-            "rig link: {} cycles, {} late, {} held; packets sent {}, received {}, dropped {} bad CRC, {} bad length, {} wrong session, {} old, {} stranger, {} other; {} deadlines missed",
+            "rig link: {} cycles, {} late, {} stale, {} held; packets sent {}, received {}, dropped {} bad CRC, {} bad length, {} wrong session, {} old, {} beyond the window, {} unauthenticated, {} stranger, {} other; {} deadlines missed",
             s.cycles,
             s.late,
+            s.stale,
             s.held,
             l.sent,
             l.received,
@@ -824,6 +875,8 @@ pub(crate) fn rig_stop(
             l.bad_length,
             l.wrong_session,
             l.old_sequence,
+            l.out_of_window,
+            l.unauthenticated,
             l.stranger,
             l.other,
             s.deadline_misses
@@ -854,14 +907,7 @@ pub(crate) fn rig_cycle(
         if sample && result.is_err() {
             push(sink, pacing, rig_topic, ns, coupling.record());
         }
-        rig_events(
-            sink,
-            pacing,
-            ns,
-            coupling.stats().cycles,
-            coupling.flags(),
-            *flags_before,
-        );
+        rig_events(sink, pacing, ns, coupling, coupling.flags(), *flags_before);
     }
     *flags_before = coupling.flags();
     result
@@ -880,6 +926,15 @@ pub(crate) fn rig_row_of_failed_step(
 ) {
     if let (Some(sink), Some(c), true) = (sink.as_deref_mut(), coupling, record) {
         push(sink, pacing, rig_topic, time_ns(t), c.record());
+    }
+}
+
+/// `reason` with what the rig said if it ended the session itself (after
+/// the loop: allocates).
+pub(crate) fn explained(reason: StopReason, coupling: Option<&Coupling>) -> StopReason {
+    match (reason, coupling) {
+        (StopReason::Rig(stop), Some(c)) => StopReason::Rig(c.explain(stop)),
+        (reason, _) => reason,
     }
 }
 
@@ -1153,6 +1208,7 @@ pub fn run_forward_coupled(
             }
         }
     };
+    let reason = explained(reason, coupling.as_deref());
     let dropped_records = sink.as_deref().map_or(0, RecordSink::dropped);
     stop_event(&mut sink, sim.state().t, &reason);
     if let Some(c) = coupling.as_deref_mut() {

@@ -16,10 +16,12 @@
 //!    or torque beyond its limit is saturated (all flagged); after
 //!    `late_hold` late or missing measurements in a row the robot is told
 //!    to hold what it last followed;
-//! 3. the exchange; a late or non-finite measurement leaves the last good
-//!    one in place (more than `late_stop` in a row stop the run:
-//!    watchdog); a lost rig stops the run, so does a rig reporting `FAULT`
-//!    (`SEPARATED` is only flagged: the dislocation threshold decides);
+//! 3. the exchange; a late, non-finite or stale measurement (one answering
+//!    a command more than `max_age` cycles older than the one just sent)
+//!    leaves the last good one in place (more than `late_stop` in a row
+//!    stop the run: watchdog); a lost rig stops the run, so does a rig
+//!    reporting `FAULT` (`SEPARATED` is only flagged: the dislocation
+//!    threshold decides);
 //! 4. the model takes z̄ = displacements − their start-up zero and, with
 //!    `torque_feedback`, τ̄f = torques − their tare; a dislocation (the norm
 //!    of the translational z̄ beyond the rig's threshold) stops the run.
@@ -66,6 +68,11 @@ pub struct Limits {
     pub max_torque_rate: f64,
     /// Late or missing measurements in a row before the robot is told to hold.
     pub late_hold: u32,
+    /// Most cycles a measurement may lag the command just sent — the tick
+    /// of that command less the tick the measurement answers
+    /// ([`Measurement::answers`]) — to be used; an older one is stale and
+    /// handled as a late one.
+    pub max_age: u32,
     /// … and before the run stops (watchdog).
     pub late_stop: u32,
     /// Non-finite commands in a row before the run stops.
@@ -85,6 +92,7 @@ impl Default for Limits {
             max_force_rate: 60_000.0,
             max_torque_rate: 2000.0,
             late_hold: 3,
+            max_age: 2,
             late_stop: 25,
             bad_stop: 10,
         }
@@ -103,6 +111,7 @@ impl Limits {
         "max_force_rate",
         "max_torque_rate",
         "late_hold",
+        "max_age",
         "late_stop",
         "bad_stop",
     ];
@@ -126,6 +135,7 @@ impl Limits {
             "max_force_rate" => self.max_force_rate = value,
             "max_torque_rate" => self.max_torque_rate = value,
             "late_hold" => self.late_hold = count(),
+            "max_age" => self.max_age = count(),
             "late_stop" => self.late_stop = count(),
             "bad_stop" => self.bad_stop = count(),
             _ => {
@@ -213,7 +223,7 @@ pub mod rig_flags {
     pub const HOLD: u32 = 2;
     /// The model's command was not finite and was not sent.
     pub const NOT_FINITE: u32 = 4;
-    /// A force set-point was rate-limited.
+    /// A force or torque set-point was rate-limited.
     pub const RATE_LIMITED: u32 = 8;
     /// A force set-point was saturated at its limit.
     pub const SATURATED: u32 = 16;
@@ -230,6 +240,13 @@ pub mod rig_flags {
     pub const DROPPED_OLD_SEQUENCE: u32 = 2048;
     pub const DROPPED_STRANGER: u32 = 4096;
     pub const DROPPED_OTHER: u32 = 8192;
+    pub const DROPPED_OUT_OF_WINDOW: u32 = 16384;
+    pub const DROPPED_UNAUTHENTICATED: u32 = 32768;
+    /// The measurement answered a command more than `max_age` cycles old
+    /// and was not used (also [`LATE`]).
+    pub const STALE: u32 = 65536;
+    /// A position step was rate-limited.
+    pub const POSITION_RATE_LIMITED: u32 = 131072;
 }
 
 /// Why the coupling ended a run.
@@ -250,16 +267,22 @@ pub enum RigStop {
     Lost,
     /// The rig reports a fault of its own (`rig_status::FAULT`).
     RigFault,
+    /// The rig ended the session with its own stop: its code and reason.
+    RigStopped { code: StopCode, reason: String },
+    /// The start-up could not take what it needs from the rig (a tare or a
+    /// zero without a usable measurement); the text says what happened.
+    StartUp(String),
 }
 
 impl RigStop {
     pub fn code(&self) -> StopCode {
         match self {
             RigStop::Dislocation { .. } => StopCode::Dislocation,
-            RigStop::Safety { .. } | RigStop::Watchdog { .. } | RigStop::RigFault => {
-                StopCode::Safety
-            }
-            RigStop::Lost => StopCode::RigLost,
+            RigStop::Safety { .. }
+            | RigStop::Watchdog { .. }
+            | RigStop::RigFault
+            | RigStop::StartUp(_) => StopCode::Safety,
+            RigStop::Lost | RigStop::RigStopped { .. } => StopCode::RigLost,
         }
     }
 }
@@ -293,6 +316,13 @@ impl std::fmt::Display for RigStop {
             ),
             RigStop::Lost => write!(f, "rig lost"),
             RigStop::RigFault => write!(f, "safety stop: the rig reports a fault"),
+            RigStop::RigStopped { code, reason } => write!(
+                f,
+                "the rig ended the session with code {} ({}): {reason}",
+                *code as u16,
+                code.name()
+            ),
+            RigStop::StartUp(text) => write!(f, "safety stop: start-up failed: {text}"),
         }
     }
 }
@@ -307,6 +337,9 @@ pub struct CouplingStats {
     pub saturated: u64,
     pub rate_limited: u64,
     pub bad_measurements: u64,
+    /// Measurements not used because they answered a command more than
+    /// `max_age` cycles old.
+    pub stale: u64,
     /// Largest `tick − tick_echo`.
     pub max_latency_ticks: u64,
     /// Largest exchange time, s.
@@ -364,6 +397,23 @@ pub struct Coupling {
     last_fresh: bool,
     /// The last fresh, finite measurement.
     last_measurement: Measurement,
+    /// The first channel whose set-point was rate-limited or saturated
+    /// this cycle (for the events: what was limited).
+    limited: Limited,
+    /// The last measurement that was not finite: on which channel (a
+    /// torque if `true`, else a displacement) and what it read.
+    last_bad: Option<(bool, usize, f64)>,
+}
+
+/// Which set-points a cycle limited, by channel index (first of each).
+#[derive(Copy, Clone, Debug, Default, PartialEq, Eq)]
+pub struct Limited {
+    /// A position channel whose step was rate-limited.
+    pub position: Option<usize>,
+    /// A force channel whose set-point was rate-limited.
+    pub force_rate: Option<usize>,
+    /// A force channel whose set-point was saturated.
+    pub force_saturated: Option<usize>,
 }
 
 impl Coupling {
@@ -423,6 +473,8 @@ impl Coupling {
             pending_flags: 0,
             last_fresh: false,
             last_measurement: Measurement::new(s),
+            limited: Limited::default(),
+            last_bad: None,
             rig,
             b: binding,
         })
@@ -450,6 +502,24 @@ impl Coupling {
     /// Flags of the last cycle ([`rig_flags`]).
     pub fn flags(&self) -> u32 {
         self.flags
+    }
+
+    /// The channels the last cycle rate-limited or saturated.
+    pub fn limited(&self) -> Limited {
+        self.limited
+    }
+
+    /// `stop` with what the rig itself said, if it ended the session: a
+    /// lost rig that sent a stop becomes [`RigStop::RigStopped`] with its
+    /// code and reason. For after the loop (allocates).
+    pub fn explain(&self, stop: RigStop) -> RigStop {
+        match (stop, self.rig.stop_received()) {
+            (RigStop::Lost, Some((code, reason))) => RigStop::RigStopped {
+                code,
+                reason: reason.to_string(),
+            },
+            (stop, _) => stop,
+        }
     }
 
     pub fn stats(&self) -> CouplingStats {
@@ -615,8 +685,15 @@ impl Coupling {
     fn transfer(&mut self) -> Result<Exchange, RigStop> {
         self.command.tick = self.tick;
         self.tick += 1;
+        // An in-process rig answers the command it is handed; one across a
+        // link overwrites this with the tick its answer names.
+        let answers_before = self.measurement.answers;
+        self.measurement.answers = self.command.tick;
         let started = Instant::now();
         let got = self.rig.exchange(&self.command, &mut self.measurement);
+        if got != Exchange::Fresh {
+            self.measurement.answers = answers_before;
+        }
         self.round_trip = started.elapsed().as_secs_f64();
         let link = self.rig.counters();
         if link != self.link {
@@ -635,7 +712,17 @@ impl Coupling {
                     rig_flags::DROPPED_OLD_SEQUENCE,
                 )
                 | rose(link.stranger, b.stranger, rig_flags::DROPPED_STRANGER)
-                | rose(link.other, b.other, rig_flags::DROPPED_OTHER);
+                | rose(link.other, b.other, rig_flags::DROPPED_OTHER)
+                | rose(
+                    link.out_of_window,
+                    b.out_of_window,
+                    rig_flags::DROPPED_OUT_OF_WINDOW,
+                )
+                | rose(
+                    link.unauthenticated,
+                    b.unauthenticated,
+                    rig_flags::DROPPED_UNAUTHENTICATED,
+                );
             self.link = link;
         }
         self.stats.cycles += 1;
@@ -643,11 +730,31 @@ impl Coupling {
         match got {
             Exchange::Fresh => {
                 let m = &self.measurement;
-                if m.displacements
+                let age = self.command.tick.saturating_sub(m.answers);
+                let finite = m
+                    .displacements
                     .iter()
                     .chain(&m.torques)
-                    .all(|v| v.is_finite())
-                {
+                    .all(|v| v.is_finite());
+                if !finite {
+                    let bad = |v: &[f64]| v.iter().position(|x| !x.is_finite());
+                    self.last_bad = bad(&m.displacements)
+                        .map(|k| (false, k, m.displacements[k]))
+                        .or_else(|| bad(&m.torques).map(|i| (true, i, m.torques[i])));
+                }
+                if finite && age > u64::from(self.b.limits.max_age) {
+                    // An answer to an old command: not used, as a late one.
+                    self.measurement
+                        .displacements
+                        .copy_from_slice(&self.last_measurement.displacements);
+                    self.measurement
+                        .torques
+                        .copy_from_slice(&self.last_measurement.torques);
+                    self.stats.stale += 1;
+                    self.flags |= rig_flags::STALE | rig_flags::LATE;
+                    self.late_in_row += 1;
+                    Ok(Exchange::Late)
+                } else if finite {
                     self.last_fresh = true;
                     self.last_measurement
                         .displacements
@@ -729,6 +836,7 @@ impl Coupling {
         reaction: &[f64],
     ) -> Result<(), RigStop> {
         self.flags = std::mem::take(&mut self.pending_flags);
+        self.limited = Limited::default();
         let result = self.cycle(t, q, qd, reaction);
         self.fill_record();
         result
@@ -796,7 +904,8 @@ impl Coupling {
                 let last = self.good.positions[i];
                 if self.stats.cycles > 0 && (p - last).abs() > step {
                     self.command.positions[i] = last + (p - last).clamp(-step, step);
-                    self.flags |= rig_flags::RATE_LIMITED;
+                    self.flags |= rig_flags::POSITION_RATE_LIMITED;
+                    self.limited.position.get_or_insert(i);
                     self.stats.rate_limited += 1;
                 }
             }
@@ -810,6 +919,7 @@ impl Coupling {
                 if f.abs() > max_f {
                     f = f.clamp(-max_f, max_f);
                     self.flags |= rig_flags::SATURATED;
+                    self.limited.force_saturated.get_or_insert(k);
                     self.stats.saturated += 1;
                 }
                 // The first cycle starts from the loaded state.
@@ -819,6 +929,7 @@ impl Coupling {
                     if (f - last).abs() > step {
                         f = last + (f - last).clamp(-step, step);
                         self.flags |= rig_flags::RATE_LIMITED;
+                        self.limited.force_rate.get_or_insert(k);
                         self.stats.rate_limited += 1;
                     }
                 }
@@ -862,6 +973,7 @@ impl Coupling {
     ) -> Result<Exchange, RigStop> {
         self.wait_for_cycle();
         self.flags = std::mem::take(&mut self.pending_flags);
+        self.limited = Limited::default();
         self.command.flags = flags;
         let got = self.transfer();
         // What the robot was last told: what a stop sequence holds.
@@ -945,6 +1057,11 @@ impl Coupling {
         self.command.forces.fill(0.0);
         let mut torque_sum = vec![0.0; np];
         let mut fresh = 0u32;
+        let (late_before, stale_before, bad_before) = (
+            self.stats.late,
+            self.stats.stale,
+            self.stats.bad_measurements,
+        );
         for _ in 0..seq.tare {
             if self.sequence_cycle(Phase::Tare, command_flags::STARTUP, on_cycle)?
                 == Exchange::Fresh
@@ -960,12 +1077,15 @@ impl Coupling {
                 *o = s / f64::from(fresh);
             }
         } else if seq.tare > 0 {
-            return Err(RigStop::Safety {
-                what: "no measurement during the tare",
-                channel: 0,
-                value: 0.0,
-                limit: f64::from(seq.tare),
-            });
+            return Err(RigStop::StartUp(format!(
+                "the tare took no usable measurement in its {} cycles ({})",
+                seq.tare,
+                self.unusable(
+                    self.stats.late - late_before,
+                    self.stats.stale - stale_before,
+                    self.stats.bad_measurements - bad_before
+                )
+            )));
         }
         // Approach: a smooth (cosine) ramp to the initial pose.
         let n = (approach / cycle).ceil() as u32;
@@ -994,6 +1114,11 @@ impl Coupling {
         self.command.forces.copy_from_slice(&force);
         // Settle; then zero the displacements on the last good measurement.
         let mut zero: Option<Vec<f64>> = None;
+        let (late_before, stale_before, bad_before) = (
+            self.stats.late,
+            self.stats.stale,
+            self.stats.bad_measurements,
+        );
         for _ in 0..seq.settle_max {
             let got = self.sequence_cycle(Phase::Settle, command_flags::STARTUP, on_cycle)?;
             if got == Exchange::Fresh {
@@ -1010,12 +1135,15 @@ impl Coupling {
             }) {
                 Some(z) => self.z_offset.copy_from_slice(&z),
                 None => {
-                    return Err(RigStop::Safety {
-                        what: "no measurement to zero the displacements on",
-                        channel: 0,
-                        value: 0.0,
-                        limit: 0.0,
-                    });
+                    return Err(RigStop::StartUp(format!(
+                        "no usable measurement to zero the displacements on in {} settle cycles ({})",
+                        seq.settle_max,
+                        self.unusable(
+                            self.stats.late - late_before,
+                            self.stats.stale - stale_before,
+                            self.stats.bad_measurements - bad_before
+                        )
+                    )));
                 }
             }
         }
@@ -1024,6 +1152,24 @@ impl Coupling {
         self.good.forces.copy_from_slice(&force);
         self.late_in_row = 0;
         Ok(())
+    }
+
+    /// What the start-up's unusable cycles were, for its error: how many
+    /// came late, stale or not finite, and the last non-finite value by
+    /// channel name. Not real-time.
+    fn unusable(&self, late: u64, stale: u64, bad: u64) -> String {
+        let mut text = format!("{late} late, {stale} stale, {bad} not finite");
+        if let (true, Some((torque, i, v))) = (bad > 0, self.last_bad) {
+            let s = &self.b.setup;
+            let (what, channel) = if torque {
+                ("torque about", s.position.get(i))
+            } else {
+                ("displacement along", s.force.get(i))
+            };
+            let name = channel.map_or("?", |c| c.name.as_str());
+            text += &format!("; the last non-finite one measured the {what} `{name}` as {v}");
+        }
+        text
     }
 
     fn check_startup_limits(&self) -> Result<(), RigStop> {
