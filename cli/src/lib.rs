@@ -8,6 +8,7 @@
 //! by the runtime rather than hidden.
 
 pub mod eval;
+mod key;
 mod load;
 mod rig;
 pub mod run;
@@ -127,6 +128,13 @@ enum Command {
         /// SCHED_FIFO on a CPU of its own, `short` otherwise.
         #[arg(long, value_enum, default_value = "auto")]
         spin: run::SpinChoice,
+        /// The pre-shared key of a rig across the protocol (`--rig
+        /// udp://…`): every packet is authenticated with it (HMAC-SHA-256,
+        /// `docs/protocol.md` §6). A file of at least 32 bytes that only
+        /// its owner may read; the rig (`hilc rig serve --key`) uses the
+        /// same file.
+        #[arg(long, value_name = "FILE")]
+        key: Option<PathBuf>,
     },
     /// Put a simulated rig behind the UDP robot protocol (`docs/protocol.md`).
     Rig {
@@ -282,9 +290,11 @@ fn run(cli: Cli) -> Result<(), Failure> {
             priority,
             cpu,
             spin,
+            key,
         } => {
             let rig_sets = parse_numbers(&parse_sets(&rig_sets)?)?;
             let sets = parse_sets(&sets)?;
+            let key = key.as_deref().map(key::read_key).transpose()?;
             let options = run::RunOptions {
                 scenario: scenario.as_deref(),
                 out: out.as_deref(),
@@ -296,6 +306,7 @@ fn run(cli: Cli) -> Result<(), Failure> {
                 priority,
                 cpu,
                 spin: spin.into(),
+                rig_key: key.as_ref(),
             };
             run::run(&file, &options)
         }

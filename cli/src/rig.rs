@@ -4,12 +4,14 @@
 //!
 //! The first line on stdout is `listening on ADDR` (the bound address, so
 //! `--listen 127.0.0.1:0` picks a free port and tells it); everything else
-//! goes to stderr. Listens on loopback unless `--allow-remote`: the
-//! protocol has no authentication. Ends on Ctrl-C (the open session is sent
-//! a stop) or after `--sessions N` sessions.
+//! goes to stderr. Listens on loopback unless `--allow-remote`, and then
+//! only with a key (`--key FILE`): every packet is authenticated with it,
+//! and the rig answers nothing else. Ends on Ctrl-C (the open session is
+//! sent a stop) or after `--sessions N` sessions.
 
-use crate::{Failure, parse_sets, print_out};
+use crate::{Failure, key, parse_sets, print_out};
 use clap::{Args, Subcommand};
+use hilc_runtime::rig::protocol;
 use hilc_runtime::rig::sim::{self, SimKind, SimOptions};
 use hilc_runtime::rig::udp::{ServeOptions, serve};
 use std::net::{SocketAddr, UdpSocket};
@@ -36,9 +38,15 @@ pub struct ServeArgs {
     /// Override a parameter of the sim or its robot, SI units: `--set head_diameter=0.032`.
     #[arg(long = "set", value_name = "NAME=VALUE")]
     sets: Vec<String>,
-    /// Listen on an address other than loopback (the protocol has no authentication).
+    /// Listen on an address other than loopback; needs `--key`.
     #[arg(long)]
     allow_remote: bool,
+    /// The pre-shared key: only packets authenticated with it are taken or
+    /// answered (HMAC-SHA-256, `docs/protocol.md` §6). A file of at least
+    /// 32 bytes that only its owner may read; the model (`hilc run --key`)
+    /// uses the same file. Required beyond loopback.
+    #[arg(long, value_name = "FILE")]
+    key: Option<std::path::PathBuf>,
     /// Return after this many sessions instead of serving until Ctrl-C.
     #[arg(long, value_name = "N")]
     sessions: Option<u64>,
@@ -70,9 +78,15 @@ fn serve_sim(args: ServeArgs) -> Result<(), Failure> {
     })?;
     if !addr.ip().is_loopback() && !args.allow_remote {
         return Err(Failure::usage(format!(
-            "error: `{addr}` is not a loopback address\n  = hint: the protocol has no authentication; add `--allow-remote` to listen on a trusted network"
+            "error: `{addr}` is not a loopback address\n  = hint: add `--allow-remote --key FILE` to listen beyond loopback, authenticated with a pre-shared key"
         )));
     }
+    if !addr.ip().is_loopback() && args.key.is_none() {
+        return Err(Failure::usage(format!(
+            "error: listening on `{addr}`, beyond loopback, needs a key\n  = hint: add `--key FILE` (make one with `head -c 32 /dev/urandom > rig.key && chmod 600 rig.key`) and give the model the same file"
+        )));
+    }
+    let key = args.key.as_deref().map(key::read_key).transpose()?;
     let mut params = Vec::new();
     for (name, value) in parse_sets(&args.sets)? {
         let v: f64 = value.parse().map_err(|_| {
@@ -101,20 +115,27 @@ fn serve_sim(args: ServeArgs) -> Result<(), Failure> {
     }
     print_out(&format!("listening on {bound}"))?;
     eprintln!(
-        "serving sim:{} (seed {}) over UDP protocol version 1; Ctrl-C stops",
+        "serving sim:{} (seed {}) over UDP protocol version {}{}; Ctrl-C stops",
         kind.name(),
-        args.seed
+        args.seed,
+        protocol::VERSION,
+        if key.is_some() {
+            ", packets authenticated with the key"
+        } else {
+            ", unauthenticated (loopback)"
+        }
     );
 
     let serve_options = ServeOptions {
         max_sessions: args.sessions,
+        key,
         ..ServeOptions::default()
     };
     let summary = serve(socket, rig, serve_options, &stop)
         .map_err(|e| Failure::usage(format!("error: {e}")))?;
     let c = summary.counters;
     eprintln!(
-        "served {} session(s), {} command(s); received {}, sent {}; dropped: {} bad CRC, {} bad length, {} wrong session, {} old, {} stranger, {} other",
+        "served {} session(s), {} command(s); received {}, sent {}; dropped: {} bad CRC, {} bad length, {} wrong session, {} old, {} stranger, {} other, {} beyond the window, {} unauthenticated",
         summary.sessions,
         summary.commands,
         c.received,
@@ -124,7 +145,9 @@ fn serve_sim(args: ServeArgs) -> Result<(), Failure> {
         c.wrong_session,
         c.old_sequence,
         c.stranger,
-        c.other
+        c.other,
+        c.out_of_window,
+        c.unauthenticated
     );
     Ok(())
 }

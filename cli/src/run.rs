@@ -19,6 +19,7 @@ use hilc_runtime::realtime::{CpuSetAside, RealTime, SpinMode};
 use hilc_runtime::record::{RecordStats, RecorderConfig, export_csv, start_deriving};
 use hilc_runtime::rig::coupling::RigStop;
 use hilc_runtime::rig::coupling::{Coupling, Limits, RigBinding, Sequence};
+use hilc_runtime::rig::protocol::Key;
 use hilc_runtime::rig::sim::{self, SimKind, SimOptions};
 use hilc_runtime::rig::udp::{UdpRig, UdpRigOptions};
 use hilc_runtime::rig::{Channel, Rig, RigSetup};
@@ -571,7 +572,7 @@ fn rig_choice(rig: &str) -> Result<RigChoice, Failure> {
 /// The rig `hilc run` uses by default: the simulated rig the scenario's rig
 /// block names, seed 0 (`None` for a scenario without a rig).
 pub fn default_coupling(prepared: &Prepared) -> Result<Option<Coupling>, Failure> {
-    open_rig(prepared, RigChoice::Sim(None), 0, &[])
+    open_rig(prepared, RigChoice::Sim(None), 0, &[], None)
 }
 
 /// Opens the scenario's rig as `--rig` asks (`None`: run the model alone).
@@ -580,6 +581,7 @@ fn open_rig(
     choice: RigChoice,
     seed: u64,
     rig_sets: &[(String, f64)],
+    key: Option<&Key>,
 ) -> Result<Option<Coupling>, Failure> {
     let Some(plan) = &prepared.rig else {
         return match choice {
@@ -628,7 +630,14 @@ fn open_rig(
         }
         RigChoice::Udp(addr) => {
             binding.real_time = true;
-            Box::new(UdpRig::new(addr, UdpRigOptions::default()))
+            let key = key.cloned();
+            Box::new(UdpRig::new(
+                addr,
+                UdpRigOptions {
+                    key,
+                    ..UdpRigOptions::default()
+                },
+            ))
         }
     };
     let f = prepared.compiled.free_count();
@@ -984,6 +993,8 @@ pub struct RunOptions<'a> {
     pub cpu: Option<usize>,
     /// How a real-time loop waits for its cycles.
     pub spin: SpinMode,
+    /// `--key`: the key of a rig across the protocol.
+    pub rig_key: Option<&'a Key>,
 }
 
 /// `hilc run FILE --scenario NAME --out RUN.mcap [--rig …]`.
@@ -999,10 +1010,11 @@ pub fn run(file: &Path, options: &RunOptions) -> Result<(), Failure> {
         priority,
         cpu,
         spin,
+        rig_key,
     } = options;
     let choice = rig_choice(rig)?;
     let prepared = prepare(file, scenario, sets)?;
-    let mut coupling = open_rig(&prepared, choice, seed, rig_sets)?;
+    let mut coupling = open_rig(&prepared, choice, seed, rig_sets, rig_key)?;
     let stop = Arc::new(AtomicBool::new(false));
     {
         let stop = Arc::clone(&stop);
@@ -1210,9 +1222,10 @@ fn summarise(p: &Prepared, s: &RunSummary, wall: Duration) -> String {
     }
     if let Some(r) = &s.rig {
         text += &format!(
-            "\nrig: {} cycles, {} late, {} held, {} saturated, {} rate-limited, {} non-finite commands held back; latency up to {} cycles, round trip up to {:.1} µs",
+            "\nrig: {} cycles, {} late, {} stale, {} held, {} saturated, {} rate-limited, {} non-finite commands held back; latency up to {} cycles, round trip up to {:.1} µs",
             r.cycles,
             r.late,
+            r.stale,
             r.held,
             r.saturated,
             r.rate_limited,
@@ -1228,12 +1241,18 @@ fn summarise(p: &Prepared, s: &RunSummary, wall: Duration) -> String {
             );
         }
         let l = &r.link;
-        let dropped =
-            l.bad_crc + l.bad_length + l.wrong_session + l.old_sequence + l.stranger + l.other;
+        let dropped = l.dropped();
         if dropped > 0 {
             text += &format!(
-                "\nrig link: {dropped} packets dropped ({} bad CRC, {} bad length, {} wrong session, {} old, {} from strangers, {} other)",
-                l.bad_crc, l.bad_length, l.wrong_session, l.old_sequence, l.stranger, l.other
+                "\nrig link: {dropped} packets dropped ({} bad CRC, {} bad length, {} wrong session, {} old, {} beyond the window, {} unauthenticated, {} from strangers, {} other)",
+                l.bad_crc,
+                l.bad_length,
+                l.wrong_session,
+                l.old_sequence,
+                l.out_of_window,
+                l.unauthenticated,
+                l.stranger,
+                l.other
             );
         }
     }

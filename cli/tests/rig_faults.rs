@@ -132,7 +132,7 @@ impl Server {
 }
 
 /// The server's closing report: `served S session(s), C command(s);
-/// received R, sent N; dropped: …`.
+/// received R, sent N; dropped: …` (eight counts).
 #[derive(Debug, Default, PartialEq, Eq)]
 struct Served {
     sessions: u64,
@@ -150,7 +150,7 @@ impl Served {
             .split(|c: char| !c.is_ascii_digit())
             .filter_map(|w| w.parse().ok())
             .collect();
-        assert_eq!(n.len(), 10, "{line}");
+        assert_eq!(n.len(), 12, "{line}");
         let c = RigCounters {
             received: n[2],
             sent: n[3],
@@ -160,6 +160,8 @@ impl Served {
             old_sequence: n[7],
             stranger: n[8],
             other: n[9],
+            out_of_window: n[10],
+            unauthenticated: n[11],
         };
         Served {
             sessions: n[0],
