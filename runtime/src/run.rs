@@ -412,6 +412,70 @@ mod tests {
         assert_eq!(h.count(), 1000);
         assert_eq!(StepTimes::default().quantile(0.5), 0.0);
     }
+
+    /// The events of a limited set-point say which: a position step on a
+    /// rig without force channels is no force set-point.
+    #[test]
+    fn a_limited_set_point_names_its_channel_in_the_events() {
+        use super::{Pacing, rig_events};
+        use crate::record::{RecorderConfig, read_recording, start};
+        use crate::rig::coupling::{Coupling, Limits, RigBinding, Sequence, rig_flags};
+        use crate::rig::{
+            Channel, Command, Exchange, Measurement, Rig, RigError, RigSetup, StopCode,
+        };
+        struct Still;
+        impl Rig for Still {
+            fn name(&self) -> String {
+                "still".into()
+            }
+            fn connect(&mut self, _: &RigSetup) -> Result<(), RigError> {
+                Ok(())
+            }
+            fn exchange(&mut self, _: &Command, _: &mut Measurement) -> Exchange {
+                Exchange::Fresh
+            }
+            fn disconnect(&mut self, _: StopCode) {}
+        }
+        let binding = RigBinding {
+            setup: RigSetup {
+                cycle: 0.004,
+                position: vec![Channel::new("knee_flexion", "rad")],
+                force: vec![],
+                torque_feedback: false,
+            },
+            position: vec![0],
+            force: vec![],
+            dislocation: None,
+            limits: Limits::default(),
+            sequence: Sequence::immediate(),
+            step: 0.004,
+            real_time: false,
+        };
+        let mut c = Coupling::connect(Box::new(Still), binding, 1, 0).unwrap();
+        let path = std::env::temp_dir().join(format!("hilc-limited-{}.mcap", std::process::id()));
+        let (recorder, mut sink) = start(&path, vec![], vec![], RecorderConfig::default()).unwrap();
+        let mut before = 0;
+        for (k, q) in [0.0, 0.5].into_iter().enumerate() {
+            c.exchange(k as f64 * 0.004, &[q], &[0.0], &[]).unwrap();
+            rig_events(&mut sink, Pacing::Offline, k as u64, &c, c.flags(), before);
+            before = c.flags();
+        }
+        assert_ne!(before & rig_flags::POSITION_RATE_LIMITED, 0);
+        drop(sink);
+        recorder.finish().unwrap();
+        let events: Vec<String> = read_recording(&path)
+            .unwrap()
+            .events
+            .into_iter()
+            .map(|e| e.text)
+            .collect();
+        let _ = std::fs::remove_file(&path);
+        assert_eq!(
+            events,
+            ["cycle 2: position step rate-limited (`knee_flexion`)"],
+            "{events:?}"
+        );
+    }
 }
 
 /// What a run did.

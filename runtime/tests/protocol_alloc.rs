@@ -1,10 +1,13 @@
 //! The real-time paths of the protocol allocate nothing: encoding and
-//! decoding commands and measurements, `UdpRig::exchange` over loopback
-//! (fresh, late and lost cycles), and `serve` per command (a session of
-//! 1000 commands allocates exactly as much as one of 10). A counting global
-//! allocator (for this test binary only) watches the calling thread.
+//! decoding commands and measurements, signing and verifying their tags,
+//! `UdpRig::exchange` over loopback (fresh, late and lost cycles, with and
+//! without a key), `serve` per command (a session of 1000 commands
+//! allocates exactly as much as one of 10, with and without a key), and
+//! the coupling's cycle with stale answers. A counting global allocator
+//! (for this test binary only) watches the calling thread.
 
-use hilc_runtime::rig::protocol::{self, Envelope};
+use hilc_runtime::rig::coupling::{Coupling, Limits, RigBinding, Sequence};
+use hilc_runtime::rig::protocol::{self, Envelope, Key};
 use hilc_runtime::rig::udp::{ServeOptions, UdpRig, UdpRigOptions, serve};
 use hilc_runtime::rig::{
     Channel, Command, Exchange, Measurement, Rig, RigError, RigSetup, StopCode,
@@ -60,8 +63,11 @@ fn setup() -> RigSetup {
 #[test]
 fn the_real_time_paths_allocate_nothing() {
     encoding_and_decoding_allocate_nothing();
-    exchange_allocates_nothing();
-    serving_a_command_allocates_nothing();
+    exchange_allocates_nothing(None);
+    exchange_allocates_nothing(Some(Key::new(&[5; 32]).unwrap()));
+    serving_a_command_allocates_nothing(None);
+    serving_a_command_allocates_nothing(Some(Key::new(&[6; 40]).unwrap()));
+    a_stale_cycle_allocates_nothing();
 }
 
 fn encoding_and_decoding_allocate_nothing() {
@@ -69,6 +75,7 @@ fn encoding_and_decoding_allocate_nothing() {
     let mut c = Command::new(&s);
     let mut m = Measurement::new(&s);
     let mut buf = [0u8; 512];
+    let key = Key::new(&[3; 32]).unwrap();
     let n = allocations_in(|| {
         for tick in 0..1000u64 {
             c.tick = tick;
@@ -80,6 +87,8 @@ fn encoding_and_decoding_allocate_nothing() {
                 timestamp_ns: tick,
             };
             let len = protocol::encode_command(&mut buf, &env, &c).unwrap();
+            protocol::sign(&mut buf[..len], &key);
+            assert!(protocol::authentic(&buf[..len], &key));
             let p = protocol::decode_packet(&buf[..len]).unwrap();
             protocol::decode_command(&p, &mut c).unwrap();
             let len = protocol::encode_measurement(&mut buf, &env, &m).unwrap();
@@ -94,13 +103,15 @@ fn encoding_and_decoding_allocate_nothing() {
     assert_eq!(n, 0);
 }
 
-fn exchange_allocates_nothing() {
+fn exchange_allocates_nothing(key: Option<Key>) {
     let socket = UdpSocket::bind("127.0.0.1:0").unwrap();
     let addr = socket.local_addr().unwrap();
+    let served_key = key.clone();
     let server = std::thread::spawn(move || {
         let stop = AtomicBool::new(false);
         let options = ServeOptions {
             max_sessions: Some(1),
+            key: served_key,
             ..ServeOptions::default()
         };
         serve(socket, Box::new(Echo), options, &stop)
@@ -108,6 +119,7 @@ fn exchange_allocates_nothing() {
     let options = UdpRigOptions {
         reply_timeout: Some(Duration::from_millis(2)),
         lost_after: Duration::from_millis(100),
+        key,
         ..UdpRigOptions::default()
     };
     let mut rig = UdpRig::new(addr, options);
@@ -144,13 +156,15 @@ fn exchange_allocates_nothing() {
 
 /// Allocations of `serve` on its thread for one session of `commands`
 /// commands.
-fn serve_allocations(commands: u64) -> u64 {
+fn serve_allocations(commands: u64, key: Option<Key>) -> u64 {
     let socket = UdpSocket::bind("127.0.0.1:0").unwrap();
     let addr = socket.local_addr().unwrap();
+    let served_key = key.clone();
     let server = std::thread::spawn(move || {
         let stop = AtomicBool::new(false);
         let options = ServeOptions {
             max_sessions: Some(1),
+            key: served_key,
             ..ServeOptions::default()
         };
         let rig: Box<dyn Rig> = Box::new(Echo);
@@ -162,6 +176,7 @@ fn serve_allocations(commands: u64) -> u64 {
         addr,
         UdpRigOptions {
             reply_timeout: Some(Duration::from_millis(2)),
+            key,
             ..UdpRigOptions::default()
         },
     );
@@ -176,8 +191,50 @@ fn serve_allocations(commands: u64) -> u64 {
     server.join().unwrap()
 }
 
-fn serving_a_command_allocates_nothing() {
-    let short = serve_allocations(10);
-    let long = serve_allocations(1000);
+fn serving_a_command_allocates_nothing(key: Option<Key>) {
+    let short = serve_allocations(10, key.clone());
+    let long = serve_allocations(1000, key);
     assert_eq!(short, long, "allocations grow with the commands served");
+}
+
+/// Answers the command three cycles back: stale under the default limit.
+struct Behind;
+
+impl Rig for Behind {
+    fn name(&self) -> String {
+        "behind".into()
+    }
+    fn connect(&mut self, _: &RigSetup) -> Result<(), RigError> {
+        Ok(())
+    }
+    fn exchange(&mut self, c: &Command, m: &mut Measurement) -> Exchange {
+        m.answers = c.tick.saturating_sub(3);
+        m.tick_echo = m.answers;
+        Exchange::Fresh
+    }
+    fn disconnect(&mut self, _: StopCode) {}
+}
+
+fn a_stale_cycle_allocates_nothing() {
+    let mut limits = Limits::default();
+    limits.late_stop = 10_000;
+    let binding = RigBinding {
+        setup: setup(),
+        position: vec![0, 1, 2],
+        force: vec![0, 1, 2],
+        dislocation: None,
+        limits,
+        sequence: Sequence::immediate(),
+        step: 0.001,
+        real_time: false,
+    };
+    let mut c = Coupling::connect(Box::new(Behind), binding, 3, 3).unwrap();
+    let n = allocations_in(|| {
+        for k in 0..1000 {
+            c.exchange(k as f64 * 1e-3, &[0.1; 3], &[0.0; 3], &[10.0; 3])
+                .unwrap();
+        }
+    });
+    assert_eq!(n, 0, "allocations in 1000 cycles");
+    assert_eq!(c.stats().stale, 997);
 }

@@ -1127,3 +1127,392 @@ fn garbage_does_not_stop_the_server() {
         "{c:?}"
     );
 }
+
+// ------------------------------------------------------------- forgeries
+
+/// `p` with its sequence number moved by `ahead`, re-sealed (a forger who
+/// sniffed the session: the right session id and CRC, no key).
+fn forged(p: &[u8], ahead: u64) -> Vec<u8> {
+    let mut q = p.to_vec();
+    let seq = u64::from_le_bytes(q[16..24].try_into().unwrap());
+    q[16..24].copy_from_slice(&seq.wrapping_add(ahead).to_le_bytes());
+    // other values, so that an applied forgery would show
+    let at = protocol::HEADER_LEN + 12;
+    q[at..at + 8].copy_from_slice(&0.5f64.to_bits().to_le_bytes());
+    reseal(&mut q);
+    q
+}
+
+/// Passes every packet and, after the one of tick `at`, sends `forge` of it.
+fn inject(at: u64, forge: fn(&[u8]) -> Vec<u8>) -> Fault {
+    Box::new(move |p| {
+        let mut out = vec![(Duration::ZERO, p.clone())];
+        if tick_of(&p) == Some(at) {
+            out.push((Duration::ZERO, forge(&p)));
+        }
+        out
+    })
+}
+
+/// A packet on the session's path with a sniffed session id and a sequence
+/// number 10⁹ ahead is dropped as beyond the window on either side: the
+/// rig applies every real command and no forged one, the model takes every
+/// measurement.
+#[test]
+fn a_forged_packet_far_ahead_is_dropped_and_the_session_goes_on() {
+    let calls = Arc::new(AtomicU64::new(0));
+    let server = Server::start(
+        EchoRig {
+            calls: calls.clone(),
+            ..EchoRig::default()
+        },
+        serve_options(),
+    );
+    let proxy = Proxy::start(
+        server.addr,
+        inject(50, |p| forged(p, 1_000_000_000)),
+        inject(100, |p| forged(p, 1_000_000_000)),
+    );
+    let mut rig = client(proxy.addr, 50);
+    let cycles = run(&mut rig, 0..200);
+    let counters = rig.counters();
+    rig.disconnect(StopCode::Completed);
+    std::thread::sleep(Duration::from_millis(30));
+    proxy.close();
+    let summary = server.finish();
+
+    check_invariants(&cycles);
+    let on_time = cycles.iter().filter(|cy| fresh_on_time(cy)).count();
+    assert!(on_time >= 195, "{on_time} of 200 cycles on time");
+    assert_eq!(
+        calls.load(Ordering::Relaxed),
+        200,
+        "every real command applied once"
+    );
+    assert_eq!(summary.commands, 200);
+    assert_eq!(
+        (
+            summary.counters.out_of_window,
+            summary.counters.old_sequence
+        ),
+        (1, 0),
+        "{summary:?}"
+    );
+    assert_eq!(
+        (counters.out_of_window, counters.old_sequence),
+        (1, 0),
+        "{counters:?}"
+    );
+}
+
+/// The edge of the window: a packet exactly SEQUENCE_WINDOW ahead of the
+/// last one applied is taken, one more is not.
+#[test]
+fn the_window_takes_a_gap_of_1024_and_no_more() {
+    let server = Server::start(EchoRig::default(), serve_options());
+    let model = UdpSocket::bind("127.0.0.1:0").unwrap();
+    model
+        .set_read_timeout(Some(Duration::from_millis(500)))
+        .unwrap();
+    let mut buf = vec![0u8; 4096];
+    let env = |sequence| protocol::Envelope {
+        session: 77,
+        sequence,
+        model_time: 0.0,
+        timestamp_ns: 0,
+    };
+    let n = protocol::encode_hello(&mut buf, &env(1), &setup()).unwrap();
+    model.send_to(&buf[..n], server.addr).unwrap();
+    let (len, _) = model.recv_from(&mut buf).expect("the accept");
+    let kind = protocol::decode_packet(&buf[..len]).unwrap().header.kind;
+    assert_eq!(kind, MessageType::Accept);
+    let mut c = Command::new(&setup());
+    // 1 + 1024 is taken (answered), then 1025 + 1025 is not
+    for (seq, taken) in [
+        (1 + protocol::SEQUENCE_WINDOW, true),
+        (2 + 2 * protocol::SEQUENCE_WINDOW, false),
+    ] {
+        command_for(seq, &mut c);
+        let n = protocol::encode_command(&mut buf, &env(seq), &c).unwrap();
+        model.send_to(&buf[..n], server.addr).unwrap();
+        let answer = model.recv_from(&mut buf);
+        assert_eq!(answer.is_ok(), taken, "sequence {seq}");
+    }
+    let summary = server.finish();
+    assert_eq!(summary.commands, 1);
+    assert_eq!(summary.counters.out_of_window, 1, "{summary:?}");
+}
+
+fn key(byte: u8) -> protocol::Key {
+    protocol::Key::new(&[byte; 32]).unwrap()
+}
+
+fn keyed_client(addr: SocketAddr, key: protocol::Key) -> UdpRig {
+    UdpRig::new(
+        addr,
+        UdpRigOptions {
+            reply_timeout: Some(Duration::from_millis(50)),
+            lost_after: Duration::from_secs(2),
+            connect_timeout: Duration::from_millis(300),
+            hello_interval: Duration::from_millis(20),
+            key: Some(key),
+            ..UdpRigOptions::default()
+        },
+    )
+}
+
+/// `p` with its tag zeroed and something changed, CRC renewed: a packet
+/// made without the key.
+fn untagged(p: &[u8]) -> Vec<u8> {
+    let mut q = forged(p, 1);
+    let end = q.len() - protocol::CRC_LEN;
+    q[end - protocol::TAG_LEN..end].fill(0);
+    reseal(&mut q);
+    q
+}
+
+/// With a key on both sides the session runs as without; a packet without
+/// a valid tag, on the session's path with the next sequence number, is
+/// dropped and counted on either side and never answered; a model with
+/// another key gets no session and no answer at all.
+#[test]
+fn with_a_key_only_authentic_packets_are_taken_and_others_are_never_answered() {
+    let calls = Arc::new(AtomicU64::new(0));
+    let options = ServeOptions {
+        key: Some(key(1)),
+        ..serve_options()
+    };
+    let server = Server::start(
+        EchoRig {
+            calls: calls.clone(),
+            ..EchoRig::default()
+        },
+        options,
+    );
+    let proxy = Proxy::start(server.addr, inject(30, untagged), inject(60, untagged));
+    let mut rig = keyed_client(proxy.addr, key(1));
+    rig.connect(&setup())
+        .expect("the same key opens the session");
+    let cycles = run(&mut rig, 0..100);
+    let counters = rig.counters();
+    rig.disconnect(StopCode::Completed);
+    std::thread::sleep(Duration::from_millis(30));
+    proxy.close();
+    check_invariants(&cycles);
+    let on_time = cycles.iter().filter(|cy| fresh_on_time(cy)).count();
+    assert!(on_time >= 97, "{on_time} of 100 cycles on time");
+    assert_eq!(calls.load(Ordering::Relaxed), 100);
+    assert_eq!(counters.unauthenticated, 1, "{counters:?}");
+
+    // another key: nothing comes back, and the model says why it may be
+    let mut wrong = keyed_client(server.addr, key(2));
+    let err = wrong.connect(&setup()).expect_err("no session");
+    assert!(
+        err.message.contains("no answer") && err.message.contains("same key"),
+        "{err}"
+    );
+    // no key: the hello is not answered either, not even with a reject
+    let stranger = UdpSocket::bind("127.0.0.1:0").unwrap();
+    stranger
+        .set_read_timeout(Some(Duration::from_millis(300)))
+        .unwrap();
+    let mut buf = vec![0u8; 4096];
+    let env = protocol::Envelope {
+        session: 9,
+        sequence: 1,
+        model_time: 0.0,
+        timestamp_ns: 0,
+    };
+    let n = protocol::encode_hello(&mut buf, &env, &setup()).unwrap();
+    stranger.send_to(&buf[..n], server.addr).unwrap();
+    assert!(
+        stranger.recv_from(&mut buf).is_err(),
+        "an answer to a hello without the key"
+    );
+    let summary = server.finish();
+    assert_eq!(summary.sessions, 1, "{summary:?}");
+    assert_eq!(summary.commands, 100);
+    // the forged command, the wrong key's hellos, the stranger's hello
+    assert!(summary.counters.unauthenticated >= 3, "{summary:?}");
+    assert_eq!(
+        summary.counters.other + summary.counters.stranger,
+        0,
+        "{summary:?}"
+    );
+}
+
+/// Both sides number their packets 1, 2, 3, … in each session, the second
+/// session of the same server too.
+#[test]
+fn each_side_numbers_its_packets_from_1_in_every_session() {
+    type Seen = Arc<Mutex<Vec<(u64, u64)>>>;
+    fn record(seen: Seen) -> Fault {
+        Box::new(move |p| {
+            if let Ok(packet) = protocol::decode_packet(&p) {
+                let e = packet.header.envelope;
+                seen.lock().unwrap().push((e.session, e.sequence));
+            }
+            vec![(Duration::ZERO, p)]
+        })
+    }
+    let (up, down) = (Seen::default(), Seen::default());
+    let server = Server::start(EchoRig::default(), serve_options());
+    let proxy = Proxy::start(server.addr, record(up.clone()), record(down.clone()));
+    let mut sessions = Vec::new();
+    for _ in 0..2 {
+        let mut rig = client(proxy.addr, 50);
+        sessions.push(rig.session());
+        run(&mut rig, 0..10);
+        rig.disconnect(StopCode::Completed);
+        std::thread::sleep(Duration::from_millis(30));
+    }
+    proxy.close();
+    server.finish();
+    for (side, seen) in [("model", up), ("rig", down)] {
+        let seen = seen.lock().unwrap();
+        for &id in &sessions {
+            let seqs: Vec<u64> = seen
+                .iter()
+                .filter(|(s, _)| *s == id)
+                .map(|(_, q)| *q)
+                .collect();
+            let want: Vec<u64> = (1..=seqs.len() as u64).collect();
+            assert!(seqs.len() >= 11, "{side}: {seqs:?}");
+            assert_eq!(seqs, want, "{side}, session {id:#x}");
+        }
+    }
+}
+
+// ------------------------------------------------------------- the coupling over the link
+
+use hilc_runtime::rig::coupling::{Coupling, Limits, RigBinding, RigStop, Sequence, rig_flags};
+
+fn binding(limits: Limits) -> RigBinding {
+    RigBinding {
+        setup: setup(),
+        position: vec![0, 1, 2],
+        force: vec![0, 1, 2],
+        dislocation: None,
+        limits,
+        sequence: Sequence::immediate(),
+        step: 0.002,
+        real_time: false,
+    }
+}
+
+/// Runs the coupling for `cycles` cycles with the force of channel 0 equal
+/// to the tick (so that each measurement, an echo of a command, tells which
+/// one); returns, per cycle, (tick, flags, the tick of the command whose
+/// echo the model was given) and how the run ended.
+fn couple(c: &mut Coupling, cycles: u64) -> (Vec<(u64, u32, u64)>, Result<(), RigStop>) {
+    let mut seen = Vec::new();
+    for tick in 0..cycles {
+        let reaction = [tick as f64, 0.0, 0.0];
+        let r = c.exchange(tick as f64 * 0.002, &[0.1; 3], &[0.0; 3], &reaction);
+        let answered = (c.measured()[0] * 1e6).round() as u64;
+        seen.push((tick, c.flags(), answered));
+        if r.is_err() {
+            return (seen, r);
+        }
+    }
+    (seen, Ok(()))
+}
+
+/// With 20 ms of delay on the rig's answers (about 12 cycles here), every
+/// measurement is stale: none drives the model, each is counted, and the
+/// watchdog stops the run as for late ones. With a limit above the delay
+/// the same answers are used — the limit is what decides.
+#[test]
+fn measurements_older_than_max_age_never_drive_the_model() {
+    let delay = Duration::from_millis(20);
+    let delayed = || -> Fault { Box::new(move |p| vec![(delay, p)]) };
+    let options = UdpRigOptions {
+        reply_timeout: Some(Duration::from_micros(1600)),
+        lost_after: Duration::from_secs(2),
+        hello_interval: Duration::from_millis(100),
+        ..UdpRigOptions::default()
+    };
+
+    let server = Server::start(EchoRig::default(), serve_options());
+    let proxy = Proxy::start(server.addr, pass(), delayed());
+    let rig = UdpRig::new(proxy.addr, options.clone());
+    let mut c = Coupling::connect(Box::new(rig), binding(Limits::default()), 3, 3).unwrap();
+    let (seen, end) = couple(&mut c, 200);
+    let stats = c.stats();
+    c.stop(StopCode::Safety, &mut |_, _| {});
+    proxy.close();
+    server.finish();
+    assert_eq!(end, Err(RigStop::Watchdog { late: 26 }), "{stats:?}");
+    assert!(stats.stale >= 5, "{stats:?}");
+    for &(tick, flags, answered) in &seen {
+        assert_ne!(
+            flags & rig_flags::LATE,
+            0,
+            "tick {tick}: a measurement used"
+        );
+        assert_eq!(
+            answered, 0,
+            "tick {tick}: the model saw the answer to {answered}"
+        );
+    }
+    assert!(seen.iter().any(|s| s.1 & rig_flags::STALE != 0));
+
+    let server = Server::start(EchoRig::default(), serve_options());
+    let proxy = Proxy::start(server.addr, pass(), delayed());
+    let rig = UdpRig::new(proxy.addr, options);
+    let mut limits = Limits::default();
+    limits.set("max_age", 40.0).unwrap();
+    limits.set("late_stop", 100.0).unwrap();
+    let mut c = Coupling::connect(Box::new(rig), binding(limits), 3, 3).unwrap();
+    let (seen, end) = couple(&mut c, 80);
+    let stats = c.stats();
+    c.stop(StopCode::Completed, &mut |_, _| {});
+    proxy.close();
+    server.finish();
+    assert_eq!(end, Ok(()));
+    assert_eq!(stats.stale, 0, "{stats:?}");
+    let used: Vec<u64> = seen
+        .iter()
+        .filter(|s| s.1 & rig_flags::LATE == 0)
+        .map(|&(tick, _, answered)| tick - answered)
+        .collect();
+    assert!(used.len() >= 20, "{used:?}");
+    assert!(
+        used.iter().all(|&age| age > 2 && age <= 40),
+        "ages {used:?}"
+    );
+}
+
+/// A rig that ends the session itself (its server stopped) is reported
+/// with its code and reason, not as lost.
+#[test]
+fn the_rigs_own_stop_is_reported_with_its_code_and_reason() {
+    let server = Server::start(EchoRig::default(), serve_options());
+    let rig = UdpRig::new(
+        server.addr,
+        UdpRigOptions {
+            reply_timeout: Some(Duration::from_millis(50)),
+            ..UdpRigOptions::default()
+        },
+    );
+    let mut c = Coupling::connect(Box::new(rig), binding(Limits::default()), 3, 3).unwrap();
+    assert_eq!(couple(&mut c, 20).1, Ok(()));
+    let summary = server.finish();
+    assert_eq!(summary.last_stop, Some(StopCode::Interrupted));
+    let (_, end) = couple(&mut c, 20);
+    assert_eq!(end, Err(RigStop::Lost));
+    let stop = c.explain(RigStop::Lost);
+    assert_eq!(
+        stop,
+        RigStop::RigStopped {
+            code: StopCode::Interrupted,
+            reason: "the rig's server was stopped".into()
+        }
+    );
+    assert_eq!(
+        stop.to_string(),
+        "the rig ended the session with code 1 (Interrupted): the rig's server was stopped"
+    );
+    // other stops are left as they are
+    assert_eq!(c.explain(RigStop::RigFault), RigStop::RigFault);
+}

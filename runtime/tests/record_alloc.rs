@@ -1,6 +1,6 @@
 //! Pushing a record allocates nothing: a counting global allocator (for this
 //! test binary only) watches the pushing thread over 10 000 pushes of
-//! 100-field records, events, refused and dropped pushes, while the writer
+//! 100-field records, events (a 2 KiB one too), refused and dropped pushes, while the writer
 //! thread runs (and allocates as it likes) next to it.
 
 use hilc_runtime::record::{self, RecorderConfig, Topic, TopicId};
@@ -30,6 +30,7 @@ fn push_allocates_nothing() {
     .unwrap();
     let mut values = [0.0f64; 100];
     let mut accepted = 0u64;
+    let long = "é".repeat(record::EVENT_TEXT_CAPACITY / 2);
     let n = allocations_in(|| {
         for i in 0..10_000u64 {
             values[(i % 100) as usize] = i as f64;
@@ -45,6 +46,8 @@ fn push_allocates_nothing() {
                     1,
                     "watchdog: step 2 ms late, dislocation risk high",
                 );
+                // an event as long as the longest hilc writes
+                sink.push_event(i * 1_000_000, 2, &long);
                 sink.push(TopicId(1), 0, &values); // refused: wrong width
             }
         }
@@ -54,6 +57,16 @@ fn push_allocates_nothing() {
     assert_eq!(sink.rejected(), 10);
     let stats = recorder.finish().unwrap();
     assert_eq!(stats.records, 20_000);
+    assert_eq!(stats.events, 20);
+    let events = record::read_recording(&dir.join("alloc.mcap"))
+        .unwrap()
+        .events;
+    assert!(
+        events
+            .iter()
+            .filter(|e| e.code == 2)
+            .all(|e| e.text == long)
+    );
 
     // a tiny queue with a stalled writer: almost every push is dropped
     let cfg = RecorderConfig {

@@ -1818,4 +1818,130 @@ mod tests {
             assert!(c.measured().iter().all(|z| z.is_finite()));
         }
     }
+
+    #[test]
+    fn a_failed_tare_names_the_channel_and_what_it_read() {
+        // every tare answer carries a NaN torque
+        let log = Arc::new(Mutex::new(Log {
+            torque: f64::NAN,
+            ..Log::default()
+        }));
+        let seq = Sequence {
+            tare: 4,
+            ..Sequence::immediate()
+        };
+        let mut c = coupled(seq.clone(), &log);
+        let s = c
+            .start(&[0.2], &[100.0], &mut |_, _| {})
+            .expect_err("no tare");
+        assert_eq!(
+            s.to_string(),
+            "safety stop: start-up failed: the tare took no usable measurement in its 4 cycles (0 late, 0 stale, 4 not finite; the last non-finite one measured the torque about `flex` as NaN)"
+        );
+        assert_eq!(s.code(), StopCode::Safety);
+        // no answer at all: how many were late, no channel to name
+        let answers = (0..4).map(|k| (k, Exchange::Late)).collect();
+        let log = Arc::new(Mutex::new(Log {
+            answers,
+            ..Log::default()
+        }));
+        let mut c = coupled(seq, &log);
+        let s = c
+            .start(&[0.2], &[100.0], &mut |_, _| {})
+            .expect_err("no tare");
+        assert_eq!(
+            s.to_string(),
+            "safety stop: start-up failed: the tare took no usable measurement in its 4 cycles (4 late, 0 stale, 0 not finite)"
+        );
+    }
+
+    #[test]
+    fn a_limited_position_step_is_told_from_a_limited_force() {
+        let log = Arc::new(Mutex::new(Log::default()));
+        let mut c = coupled(Sequence::immediate(), &log);
+        c.exchange(0.0, &[0.1], &[0.0], &[100.0]).expect("first");
+        // a step of 0.2 rad in one 4 ms cycle: beyond 6 rad/s · 4 ms
+        c.exchange(0.001, &[0.3], &[0.0], &[100.0])
+            .expect("limited");
+        assert_ne!(c.flags() & rig_flags::POSITION_RATE_LIMITED, 0);
+        assert_eq!(
+            c.flags() & rig_flags::RATE_LIMITED,
+            0,
+            "no force was limited"
+        );
+        assert_eq!(
+            c.limited(),
+            Limited {
+                position: Some(0),
+                ..Limited::default()
+            }
+        );
+        // a force step beyond 60 kN/s · 4 ms
+        c.exchange(0.002, &[0.3], &[0.0], &[1000.0])
+            .expect("limited");
+        assert_ne!(c.flags() & rig_flags::RATE_LIMITED, 0);
+        assert_eq!(c.limited().force_rate, Some(0));
+        // the next cycle within the limits clears them
+        let last = sent(&log).last().unwrap().clone();
+        c.exchange(0.003, &last.positions, &[0.0], &last.forces)
+            .expect("clean");
+        assert_eq!(c.limited(), Limited::default());
+    }
+
+    #[test]
+    fn an_answer_older_than_max_age_is_stale_and_held_as_a_late_one() {
+        struct Old(u64);
+        impl Rig for Old {
+            fn name(&self) -> String {
+                "old".into()
+            }
+            fn connect(&mut self, _: &RigSetup) -> Result<(), RigError> {
+                Ok(())
+            }
+            fn exchange(&mut self, command: &Command, m: &mut Measurement) -> Exchange {
+                // answers the command `self.0` cycles back, its value the tick
+                m.answers = command.tick.saturating_sub(self.0);
+                m.tick_echo = m.answers;
+                m.displacements.fill(m.answers as f64 * 1e-6);
+                Exchange::Fresh
+            }
+            fn disconnect(&mut self, _: StopCode) {}
+        }
+        let binding = |age: u64| {
+            let log = Arc::new(Mutex::new(Log::default()));
+            let mut b = coupled(Sequence::immediate(), &log).b;
+            b.limits.late_stop = 5;
+            (Box::new(Old(age)), b)
+        };
+        // two cycles old: used
+        let (rig, b) = binding(2);
+        let mut c = Coupling::connect(rig, b, 1, 1).unwrap();
+        for k in 0..10 {
+            c.exchange(0.0, &[0.1], &[0.0], &[100.0])
+                .expect("fresh enough");
+            assert_eq!(c.flags() & rig_flags::LATE, 0);
+            assert_eq!(c.measured()[0], (k as u64).saturating_sub(2) as f64 * 1e-6);
+        }
+        assert_eq!(c.stats().stale, 0);
+        // three: stale from the 4th cycle on, the last good value held, the
+        // robot told to hold, then the watchdog
+        let (rig, b) = binding(3);
+        let mut c = Coupling::connect(rig, b, 1, 1).unwrap();
+        let mut k = 0;
+        let stop = loop {
+            match c.exchange(0.0, &[0.1], &[0.0], &[100.0]) {
+                Ok(()) => {}
+                Err(s) => break s,
+            }
+            if k >= 3 {
+                assert_ne!(c.flags() & rig_flags::STALE, 0, "cycle {k}");
+                assert_ne!(c.flags() & rig_flags::LATE, 0, "cycle {k}");
+                assert_eq!(c.measured()[0], 0.0, "cycle {k}: the answer to tick 0 held");
+            }
+            k += 1;
+        };
+        assert_eq!(stop, RigStop::Watchdog { late: 6 });
+        let s = c.stats();
+        assert_eq!((s.stale, s.late), (6, 0), "{s:?}");
+    }
 }
