@@ -895,6 +895,11 @@ fn temp_dir(name: &str) -> PathBuf {
 /// `hilc run models/thr_hip.hil --scenario walk_single_support --rig
 /// udp://ADDR --out DIR/run.mcap`, its output into files of `dir`.
 fn start_run(addr: SocketAddr, dir: &Path) -> Proc {
+    start_run_with(addr, dir, &[])
+}
+
+/// [`start_run`] with more arguments.
+fn start_run_with(addr: SocketAddr, dir: &Path, extra: &[&str]) -> Proc {
     let child = Process::new(HILC)
         .arg("run")
         .arg(models().join("thr_hip.hil"))
@@ -906,6 +911,7 @@ fn start_run(addr: SocketAddr, dir: &Path) -> Proc {
             "--out",
         ])
         .arg(dir.join("run.mcap"))
+        .args(extra)
         .stdin(Stdio::null())
         .stdout(File::create(dir.join("stdout")).unwrap())
         .stderr(File::create(dir.join("stderr")).unwrap())
@@ -1102,4 +1108,49 @@ fn a_rig_killed_during_the_run_ends_it_with_a_complete_recording() {
     // every step's cycle, and the cycle that found the rig gone
     assert_eq!(rows(&csv.join("rig.csv")), steps as usize + 1, "{out}");
     let _ = std::fs::remove_dir_all(csv.parent().unwrap());
+}
+
+/// A rig stopped by its operator (Ctrl-C on `hilc rig serve`) during an
+/// authenticated run ends the run with the rig's own code and reason, in
+/// the summary and in the recording, whose end-of-run link summary is
+/// recorded whole.
+#[test]
+fn a_rig_stopped_during_the_run_is_reported_with_its_code_and_reason() {
+    use std::os::unix::fs::PermissionsExt;
+    let dir = temp_dir("rig-stop");
+    let key = dir.join("rig.key");
+    std::fs::write(&key, [0x5a; 48]).unwrap();
+    std::fs::set_permissions(&key, std::fs::Permissions::from_mode(0o600)).unwrap();
+    let key = key.display().to_string();
+    let server = Server::start(&["--key", &key]);
+    let mut run = start_run_with(server.addr, &dir, &["--key", &key]);
+    wait_for_recording(&mut run, &dir, Duration::from_secs(30), |csv: &Path| {
+        rows_if_any(&csv.join("rig.csv")) >= 50
+    });
+    let sent = Process::new("kill")
+        .args(["-INT", &server.proc.0.id().to_string()])
+        .status()
+        .expect("kill runs");
+    assert!(sent.success());
+    let served = server.finish();
+    let (status, _) = run.wait(Duration::from_secs(10));
+    let out = read(&dir.join("stdout"));
+    let err = read(&dir.join("stderr"));
+    assert_eq!(status, 1, "{out}\n{err}");
+    let reason = "stopped: the rig ended the session with code 1 (Interrupted): the rig's server was stopped";
+    assert!(out.contains(reason), "{out}");
+    assert!(!out.contains("rig lost"), "{out}");
+    assert_eq!(served.c.unauthenticated, 0, "{served:?}");
+    let csv = export(&dir);
+    let events = read(&csv.join("events.csv"));
+    assert!(events.contains(reason), "{events}");
+    let link = events
+        .lines()
+        .find(|l| l.contains("rig link: "))
+        .unwrap_or_else(|| panic!("no link summary in {events}"));
+    assert!(
+        link.len() > 200 && link.contains("unauthenticated") && link.contains("deadlines missed"),
+        "the link summary is cut: {link}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -514,3 +514,130 @@ fn a_run_over_the_protocol_records_what_the_in_process_rig_records() {
     }
     assert!(compared >= 10, "only {compared} CSV files");
 }
+
+/// A key file in the test's temporary directory with `bytes` and `mode`.
+fn key_file(name: &str, bytes: &[u8], mode: u32) -> std::path::PathBuf {
+    use std::os::unix::fs::PermissionsExt;
+    let dir = std::env::temp_dir().join(format!("hilc-keys-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join(name);
+    std::fs::write(&path, bytes).unwrap();
+    std::fs::set_permissions(&path, std::fs::Permissions::from_mode(mode)).unwrap();
+    path
+}
+
+#[test]
+fn beyond_loopback_a_key_is_needed_and_a_key_file_must_be_private_and_long_enough() {
+    let err = usage_error(&[
+        "rig",
+        "serve",
+        "--sim",
+        "thr",
+        "--listen",
+        "0.0.0.0:0",
+        "--allow-remote",
+    ]);
+    assert!(
+        err.contains("beyond loopback, needs a key") && err.contains("--key FILE"),
+        "{err}"
+    );
+    // every refusal of a key file, checked on loopback
+    let open = key_file("open.key", &[7; 32], 0o644);
+    let shown = open.display().to_string();
+    let serve_with = |key: &str| {
+        usage_error(&[
+            "rig",
+            "serve",
+            "--sim",
+            "thr",
+            "--listen",
+            "127.0.0.1:0",
+            "--key",
+            key,
+        ])
+    };
+    let err = serve_with(&shown);
+    assert!(
+        err.contains("is open to its group or others (mode 644)")
+            && err.contains(&format!("hint: `chmod 600 {shown}`")),
+        "{err}"
+    );
+    let group = key_file("group.key", &[7; 32], 0o640);
+    assert!(serve_with(&group.display().to_string()).contains("mode 640"));
+    let short = key_file("short.key", b"0123456789", 0o600);
+    let err = serve_with(&short.display().to_string());
+    assert!(
+        err.contains("has 10 bytes, expected at least 32") && err.contains("/dev/urandom"),
+        "{err}"
+    );
+    let missing = open.with_file_name("missing.key");
+    let err = serve_with(&missing.display().to_string());
+    assert!(err.contains("cannot read the key file"), "{err}");
+    // the model side checks its key file alike, before anything else
+    let model = concat!(env!("CARGO_MANIFEST_DIR"), "/../models/thr_hip.hil");
+    let err = usage_error(&[
+        "run",
+        model,
+        "--scenario",
+        "walk_single_support",
+        "--rig",
+        "udp://127.0.0.1:9",
+        "--key",
+        &shown,
+    ]);
+    assert!(err.contains(&format!("`chmod 600 {shown}`")), "{err}");
+}
+
+#[test]
+fn a_keyed_server_serves_a_model_with_its_key_and_nothing_else() {
+    let bytes = b"a key of more than thirty-two bytes, with its newline\n";
+    let path = key_file("good.key", bytes, 0o600);
+    let server = Server::start(&[
+        "--sim",
+        "oscillator",
+        "--sessions",
+        "1",
+        "--key",
+        &path.display().to_string(),
+    ]);
+    // without the key: no session, and a hint at the key
+    let mut stranger = UdpRig::new(
+        server.addr,
+        UdpRigOptions {
+            connect_timeout: Duration::from_millis(300),
+            ..UdpRigOptions::default()
+        },
+    );
+    let err = stranger.connect(&oscillator()).expect_err("no session");
+    assert!(err.message.contains("--key FILE"), "{err}");
+    // with it: the session runs
+    let key = hilc_runtime::rig::protocol::Key::new(bytes).unwrap();
+    let mut rig = UdpRig::new(
+        server.addr,
+        UdpRigOptions {
+            reply_timeout: Some(Duration::from_millis(100)),
+            key: Some(key),
+            ..UdpRigOptions::default()
+        },
+    );
+    rig.connect(&oscillator()).expect("the session opens");
+    let (mut c, mut m) = (Command::new(&oscillator()), Measurement::new(&oscillator()));
+    for tick in 0..20 {
+        command_for(tick, 0.001, &mut c);
+        assert_eq!(rig.exchange(&c, &mut m), Exchange::Fresh, "tick {tick}");
+    }
+    rig.disconnect(StopCode::Completed);
+    let (status, err) = server.wait();
+    assert_eq!(status, 0, "{err}");
+    assert!(err.contains("packets authenticated with the key"), "{err}");
+    assert!(err.contains("served 1 session(s), 20 command(s)"), "{err}");
+    // the stranger's hellos were counted, never answered
+    let unauthenticated: u64 = err
+        .lines()
+        .find(|l| l.starts_with("served "))
+        .and_then(|l| l.strip_suffix(" unauthenticated"))
+        .and_then(|l| l.rsplit(' ').next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("{err}"));
+    assert!(unauthenticated >= 1, "{err}");
+}
