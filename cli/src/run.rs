@@ -422,7 +422,7 @@ fn rig_plan(
     for (key, value) in &rig.limits {
         // The dimension each limit is given in.
         let want = match key.as_str() {
-            "max_angle" | "late_hold" | "late_stop" | "bad_stop" => Some(Dim::NONE),
+            "max_angle" | "late_hold" | "max_age" | "late_stop" | "bad_stop" => Some(Dim::NONE),
             "max_translation" => Some(Dim::LENGTH),
             "max_angular_rate" => Some(Dim::FREQUENCY),
             "max_linear_rate" => Some(Dim::VELOCITY),
@@ -446,7 +446,7 @@ fn rig_plan(
                 .label(format!("the rig limit `{key}`"))
                 .hint(match key.as_str() {
                     "max_angle" => "an angle, e.g. `max_angle 150 deg;`".to_string(),
-                    "late_hold" | "late_stop" | "bad_stop" => {
+                    "late_hold" | "max_age" | "late_stop" | "bad_stop" => {
                         format!("a count of cycles, e.g. `{key} 5;`")
                     }
                     _ => format!("a value in a unit of {}", want.name()),
