@@ -811,7 +811,8 @@ fn clip(s: &str) -> &str {
 /// `options.session_timeout`, or the stop flag (the model is then sent a
 /// stop with [`StopCode::Interrupted`]). With `options.key`, a packet whose
 /// tag does not verify is counted and dropped without an answer, whatever
-/// it is. Fails only if the socket does.
+/// it is. Refuses a socket bound beyond loopback without a key; otherwise
+/// fails only if the socket does.
 pub fn serve(
     socket: UdpSocket,
     mut rig: Box<dyn Rig>,
@@ -824,6 +825,11 @@ pub fn serve(
     let io = |what: &str, e: std::io::Error| {
         RigError::new(format!("serve on {local}: cannot {what}: {e}"))
     };
+    if !local.ip().is_loopback() && options.key.is_none() {
+        return Err(RigError::new(format!(
+            "serve on {local}: beyond loopback every packet must be authenticated\n  = hint: give `ServeOptions::key` (`hilc rig serve --key FILE`)"
+        )));
+    }
     socket
         .set_nonblocking(false)
         .map_err(|e| io("make the socket blocking", e))?;
