@@ -8,9 +8,11 @@
 //! by the runtime rather than hidden.
 
 pub mod eval;
+mod key;
 mod output;
 mod rig;
 pub mod run;
+mod verdict;
 
 use clap::{Parser, Subcommand};
 use std::ffi::OsString;
@@ -140,6 +142,18 @@ enum Command {
         /// SCHED_FIFO on a CPU of its own, `short` otherwise.
         #[arg(long, value_enum, default_value = "auto")]
         spin: run::SpinChoice,
+        /// The pre-shared key of a rig across the protocol (`--rig
+        /// udp://…`): every packet is authenticated with it (HMAC-SHA-256,
+        /// `docs/protocol.md` §6). A file of at least 32 bytes that only
+        /// its owner may read; the rig (`hilc rig serve --key`) uses the
+        /// same file.
+        #[arg(long, value_name = "FILE")]
+        key: Option<PathBuf>,
+        /// Fail the run (exit 3) if it earned any warning: loop
+        /// violations, reserves, solver limits, late, stale or limited rig
+        /// cycles, dropped packets or records.
+        #[arg(long)]
+        strict: bool,
     },
     /// Put a simulated rig behind the UDP robot protocol (`docs/protocol.md`).
     Rig {
@@ -283,9 +297,12 @@ fn run(cli: Cli) -> Result<(), Failure> {
             priority,
             cpu,
             spin,
+            key,
+            strict,
         } => {
             let rig_sets = parse_numbers(&parse_sets(&rig_sets)?)?;
             let sets = parse_sets(&sets)?;
+            let key = key.as_deref().map(key::read_key).transpose()?;
             let options = run::RunOptions {
                 scenario: scenario.as_deref(),
                 out: out.as_deref(),
@@ -299,6 +316,8 @@ fn run(cli: Cli) -> Result<(), Failure> {
                 priority,
                 cpu,
                 spin: spin.into(),
+                rig_key: key.as_ref(),
+                strict,
             };
             run::run(&file, &options)
         }

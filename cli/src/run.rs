@@ -11,6 +11,7 @@ use hilc_runtime::record::{
     ExportOptions, RecordStats, RecorderConfig, export_csv, start_deriving,
 };
 use hilc_runtime::rig::coupling::RigStop;
+use hilc_runtime::rig::protocol::Key;
 use hilc_runtime::run::{
     ForwardRun, Pacing, Progress, RunSummary, StopReason, rig_topics, run_forward_coupled,
 };
@@ -135,6 +136,10 @@ pub struct RunOptions<'a> {
     pub cpu: Option<usize>,
     /// How a real-time loop waits for its cycles.
     pub spin: SpinMode,
+    /// `--key`: the key of a rig across the protocol.
+    pub rig_key: Option<&'a Key>,
+    /// `--strict`: any warning fails the run (exit 3).
+    pub strict: bool,
 }
 
 /// `hilc run FILE --scenario NAME --out RUN.mcap [--rig …]`.
@@ -152,6 +157,8 @@ pub fn run(file: &Path, options: &RunOptions) -> Result<(), Failure> {
         priority,
         cpu,
         spin,
+        rig_key,
+        strict,
     } = options;
     let choice = RigChoice::parse(rig)?;
     let prepared = prepare(file, scenario, sets)?;
@@ -165,7 +172,7 @@ pub fn run(file: &Path, options: &RunOptions) -> Result<(), Failure> {
     } else {
         None
     };
-    let mut coupling = open_rig(&prepared, choice, seed, rig_sets)?;
+    let mut coupling = open_rig(&prepared, choice, seed, rig_sets, rig_key)?;
     let stop = Arc::new(AtomicBool::new(false));
     {
         let stop = Arc::clone(&stop);
@@ -288,12 +295,15 @@ pub fn run(file: &Path, options: &RunOptions) -> Result<(), Failure> {
         let _ = p.join();
     }
     let mut report = summarise(&prepared, &summary, wall);
+    let warnings = crate::verdict::warnings(&summary);
+    let mut recorder_dropped = 0;
     report += rt_report.as_deref().unwrap_or_default();
     if let (Some((recorder, sink)), Some(target)) = (recorder, &target) {
         drop(sink);
         let path: PathBuf = recorder.path().to_path_buf();
         match recorder.finish() {
             Ok(stats) => {
+                recorder_dropped = stats.dropped;
                 target.complete()?;
                 report += &format!("\n{}", recording_report(&stats, &target.destination));
             }
@@ -310,16 +320,32 @@ pub fn run(file: &Path, options: &RunOptions) -> Result<(), Failure> {
     } else {
         report += "\nnot recorded (--no-record)";
     }
+    for w in &warnings {
+        report += &format!("\n{w}");
+    }
     print_out(&report)?;
     match summary.reason {
-        StopReason::Completed | StopReason::Interrupted => Ok(()),
+        StopReason::Completed | StopReason::Interrupted => {}
         // A dislocation is a result of the test, not a failure of the tool.
-        StopReason::Rig(RigStop::Dislocation { .. }) => Ok(()),
-        StopReason::DynamicsFailed(_) | StopReason::Rig(_) => Err(Failure {
-            message: String::new(),
-            status: 1,
-        }),
+        StopReason::Rig(RigStop::Dislocation { .. }) => {}
+        StopReason::DynamicsFailed(_) | StopReason::Rig(_) => {
+            return Err(Failure {
+                message: String::new(),
+                status: 1,
+            });
+        }
     }
+    let warned = warnings.len() + usize::from(recorder_dropped > 0);
+    if strict && warned > 0 {
+        return Err(Failure {
+            message: format!(
+                "error: the run earned {warned} kind{} of warning, and `--strict` fails it",
+                if warned == 1 { "" } else { "s" }
+            ),
+            status: 3,
+        });
+    }
+    Ok(())
 }
 
 /// What `hilc run` says about a finished recording: its size and, if the
@@ -382,9 +408,10 @@ fn summarise(p: &Prepared, s: &RunSummary, wall: Duration) -> String {
     }
     if let Some(r) = &s.rig {
         text += &format!(
-            "\nrig: {} cycles, {} late, {} held, {} saturated, {} rate-limited, {} non-finite commands held back; latency up to {} cycles, round trip up to {:.1} µs",
+            "\nrig: {} cycles, {} late, {} stale, {} held, {} saturated, {} rate-limited, {} non-finite commands held back; latency up to {} cycles, round trip up to {:.1} µs",
             r.cycles,
             r.late,
+            r.stale,
             r.held,
             r.saturated,
             r.rate_limited,
@@ -400,12 +427,18 @@ fn summarise(p: &Prepared, s: &RunSummary, wall: Duration) -> String {
             );
         }
         let l = &r.link;
-        let dropped =
-            l.bad_crc + l.bad_length + l.wrong_session + l.old_sequence + l.stranger + l.other;
+        let dropped = l.dropped();
         if dropped > 0 {
             text += &format!(
-                "\nrig link: {dropped} packets dropped ({} bad CRC, {} bad length, {} wrong session, {} old, {} from strangers, {} other)",
-                l.bad_crc, l.bad_length, l.wrong_session, l.old_sequence, l.stranger, l.other
+                "\nrig link: {dropped} packets dropped ({} bad CRC, {} bad length, {} wrong session, {} old, {} beyond the window, {} unauthenticated, {} from strangers, {} other)",
+                l.bad_crc,
+                l.bad_length,
+                l.wrong_session,
+                l.old_sequence,
+                l.out_of_window,
+                l.unauthenticated,
+                l.stranger,
+                l.other
             );
         }
     }

@@ -6,3 +6,4 @@ mod check;
 mod cli;
 mod outputs;
 mod recording;
+mod verdict;

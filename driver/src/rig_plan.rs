@@ -8,6 +8,7 @@ use crate::{Failure, LoadedModel};
 use hilc_lang::diag::{Diagnostic, codes};
 use hilc_lang::model::Value;
 use hilc_runtime::rig::coupling::{Coupling, Limits, RigBinding, Sequence};
+use hilc_runtime::rig::protocol::Key;
 use hilc_runtime::rig::sim::{self, SimKind, SimOptions};
 use hilc_runtime::rig::udp::{UdpRig, UdpRigOptions};
 use hilc_runtime::rig::{Channel, Rig, RigSetup};
@@ -175,7 +176,7 @@ impl RigChoice {
 /// The rig `hilc run` uses by default: the simulated rig the scenario's rig
 /// block names, seed 0 (`None` for a scenario without a rig).
 pub fn default_coupling(prepared: &Prepared) -> Result<Option<Coupling>, Failure> {
-    open_rig(prepared, RigChoice::Sim(None), 0, &[])
+    open_rig(prepared, RigChoice::Sim(None), 0, &[], None)
 }
 
 /// Opens the scenario's rig as `--rig` asks (`None`: run the model alone).
@@ -184,6 +185,7 @@ pub fn open_rig(
     choice: RigChoice,
     seed: u64,
     rig_sets: &[(String, f64)],
+    key: Option<&Key>,
 ) -> Result<Option<Coupling>, Failure> {
     let Some(plan) = &prepared.rig else {
         return match choice {
@@ -232,7 +234,13 @@ pub fn open_rig(
         }
         RigChoice::Udp(addr) => {
             binding.real_time = true;
-            Box::new(UdpRig::new(addr, UdpRigOptions::default()))
+            Box::new(UdpRig::new(
+                addr,
+                UdpRigOptions {
+                    key: key.cloned(),
+                    ..UdpRigOptions::default()
+                },
+            ))
         }
     };
     let f = prepared.compiled.free_count();

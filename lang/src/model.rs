@@ -565,6 +565,9 @@ pub enum RigLimit {
     MaxTorqueRate,
     /// Late measurements in a row before the robot holds (a count).
     LateHold,
+    /// Cycles a measurement may lag the command it answers before it is
+    /// stale (a count).
+    MaxAge,
     /// … and before the run stops (a count).
     LateStop,
     /// Non-finite commands in a row before the run stops (a count).
@@ -572,7 +575,7 @@ pub enum RigLimit {
 }
 
 impl RigLimit {
-    pub const ALL: [RigLimit; 11] = [
+    pub const ALL: [RigLimit; 12] = [
         RigLimit::MaxAngle,
         RigLimit::MaxTranslation,
         RigLimit::MaxAngularRate,
@@ -582,6 +585,7 @@ impl RigLimit {
         RigLimit::MaxForceRate,
         RigLimit::MaxTorqueRate,
         RigLimit::LateHold,
+        RigLimit::MaxAge,
         RigLimit::LateStop,
         RigLimit::BadStop,
     ];
@@ -598,6 +602,7 @@ impl RigLimit {
             RigLimit::MaxForceRate => "max_force_rate",
             RigLimit::MaxTorqueRate => "max_torque_rate",
             RigLimit::LateHold => "late_hold",
+            RigLimit::MaxAge => "max_age",
             RigLimit::LateStop => "late_stop",
             RigLimit::BadStop => "bad_stop",
         }
@@ -615,6 +620,7 @@ impl RigLimit {
             RigLimit::MaxForceRate => "the rig limit `max_force_rate`",
             RigLimit::MaxTorqueRate => "the rig limit `max_torque_rate`",
             RigLimit::LateHold => "the rig limit `late_hold`",
+            RigLimit::MaxAge => "the rig limit `max_age`",
             RigLimit::LateStop => "the rig limit `late_stop`",
             RigLimit::BadStop => "the rig limit `bad_stop`",
         }
@@ -627,9 +633,11 @@ impl RigLimit {
     /// The dimension its value has.
     pub fn dim(self) -> Dim {
         match self {
-            RigLimit::MaxAngle | RigLimit::LateHold | RigLimit::LateStop | RigLimit::BadStop => {
-                Dim::NONE
-            }
+            RigLimit::MaxAngle
+            | RigLimit::LateHold
+            | RigLimit::MaxAge
+            | RigLimit::LateStop
+            | RigLimit::BadStop => Dim::NONE,
             RigLimit::MaxTranslation => Dim::LENGTH,
             RigLimit::MaxAngularRate => Dim::FREQUENCY,
             RigLimit::MaxLinearRate => Dim::VELOCITY,

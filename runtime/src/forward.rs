@@ -53,7 +53,22 @@ pub enum DynamicsError {
     /// Linear-implicit integration needs the force Jacobians, which the
     /// model was compiled without (`CompileOptions::force_jacobians`).
     NoForceJacobians,
+    /// A coordinate or its rate left the sanity bound
+    /// ([`STATE_BOUND`], [`RATE_BOUND`]): the integration diverges.
+    OutOfBounds {
+        /// The free coordinate's index.
+        coordinate: usize,
+        /// Its rate (`true`) or its value.
+        rate: bool,
+        value: f64,
+    },
 }
+
+/// Largest |q| of a forward run, m or rad: ten kilometres or 1600 turns is
+/// no joint of a patient or a rig; beyond it the state is diverging.
+pub const STATE_BOUND: f64 = 1e4;
+/// Largest |q̇| of a forward run, m/s or rad/s (some 160 turns per second).
+pub const RATE_BOUND: f64 = 1e3;
 
 impl fmt::Display for DynamicsError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
@@ -71,6 +86,16 @@ impl fmt::Display for DynamicsError {
                 )
             }
             DynamicsError::NotFinite => write!(f, "the accelerations are not finite"),
+            DynamicsError::OutOfBounds {
+                coordinate,
+                rate,
+                value,
+            } => write!(
+                f,
+                "free coordinate {coordinate}'s {} reached {value:e}, beyond the sanity bound {:e} (SI): the integration diverges",
+                if *rate { "rate" } else { "value" },
+                if *rate { RATE_BOUND } else { STATE_BOUND }
+            ),
             DynamicsError::NoForceJacobians => {
                 write!(
                     f,

@@ -10,7 +10,9 @@
 //! [`Simulation::new`] allocates every buffer; [`Simulation::step`]
 //! allocates nothing.
 
-use crate::forward::{Baumgarte, DynamicsError, Evaluator, ForwardDynamics, Projection};
+use crate::forward::{
+    Baumgarte, DynamicsError, Evaluator, ForwardDynamics, Projection, RATE_BOUND, STATE_BOUND,
+};
 use hilc_compiler::{CompiledModel, Data, Stage};
 
 /// Fixed-step schemes.
@@ -293,6 +295,18 @@ impl<'m> Simulation<'m> {
         if self.model.constraint_count() > 0 {
             self.state.q.copy_from_slice(self.data.q());
             self.state.qd.copy_from_slice(self.data.qd());
+        }
+        // A diverging run stops here, not first when it overflows.
+        for (coordinate, (&q, &qd)) in self.state.q.iter().zip(&self.state.qd).enumerate() {
+            for (rate, value, bound) in [(false, q, STATE_BOUND), (true, qd, RATE_BOUND)] {
+                if !(value.abs() <= bound) {
+                    return Err(DynamicsError::OutOfBounds {
+                        coordinate,
+                        rate,
+                        value,
+                    });
+                }
+            }
         }
         Ok(())
     }

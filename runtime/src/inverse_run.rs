@@ -668,6 +668,7 @@ pub fn run_inverse_coupled(
             }
             if !(constraint_error <= run.loop_tolerance) {
                 step_flags |= flags::LOOP_VIOLATED;
+                tally.loop_violations += 1;
             }
             // The recording's own work: the outputs, which nothing else needs
             // (unless the writer derives them), and the records.
@@ -788,6 +789,7 @@ pub fn run_inverse_coupled(
             progress.set(steps, t);
         }
     };
+    let reason = crate::run::explained(reason, coupling.as_deref());
     let dropped_records = sink.as_deref().map_or(0, RecordSink::dropped);
     stop_event(&mut sink, t - time_origin, &reason);
     if let Some(c) = coupling.as_deref_mut() {
