@@ -1334,7 +1334,14 @@ impl Conv {
     }
 
     fn primary(&self, p: Pair<Rule>) -> Expr {
-        let span = self.span(&p);
+        let mut span = self.span(&p);
+        // Without its optional unit, a quantity, list or call ends at its last
+        // character, not after the blanks the parser skipped looking for one.
+        let (text, lo, file) = (p.as_str(), span.lo as usize, self.file);
+        let closing = |close: char| {
+            let end = text.rfind(close).map_or(text.len(), |i| i + 1);
+            Span::new(file, lo, lo + end)
+        };
         let kind = match p.as_rule() {
             Rule::quantity => {
                 let mut it = p.into_inner();
@@ -1345,6 +1352,9 @@ impl Conv {
                 // by the checker as not finite.
                 let value = text.parse::<f64>().unwrap_or(f64::INFINITY);
                 let unit = it.next().map(|u| self.unit(u));
+                if unit.is_none() {
+                    span = self.span(&num);
+                }
                 ExprKind::Number { value, text, unit }
             }
             Rule::bool_lit => ExprKind::Bool(p.as_str() == "true"),
@@ -1362,6 +1372,9 @@ impl Conv {
                         _ => {}
                     }
                 }
+                if unit.is_none() {
+                    span = closing(']');
+                }
                 ExprKind::List { items, unit }
             }
             Rule::call => {
@@ -1375,6 +1388,9 @@ impl Conv {
                         Rule::unit => unit = Some(self.unit(q)),
                         _ => {}
                     }
+                }
+                if unit.is_none() {
+                    span = closing(')');
                 }
                 ExprKind::Call { func, args, unit }
             }
