@@ -8,7 +8,7 @@ use hilc_lang::diag::{Diagnostic, codes, render};
 use hilc_lang::eval::eval;
 use hilc_lang::model::MotionFile;
 use hilc_lang::model::{Integrator as ModelIntegrator, Model, ScenarioKind, Value};
-use hilc_lang::units::Dim;
+use hilc_lang::units::{Dim, si_unit_of};
 use hilc_lang::{SourceMap, Span};
 use hilc_runtime::integrate::{Integrator, State};
 use hilc_runtime::inverse_run::{
@@ -304,7 +304,7 @@ pub fn prepare(
             .join(" ");
         metadata.push((
             format!("param.{}", p.name),
-            format!("{v} {}", p.ty.dim.si_unit()),
+            format!("{v} {}", si_unit_of(p.ty.dim, p.angle)),
         ));
     }
     if let Some(rig) = sc.rig {

@@ -257,3 +257,32 @@ fn compile_errors_without_a_place_in_the_model_stay_plain() {
     assert!(text.contains(" --> m.hil:1:1\n"), "{text}");
     assert!(text.contains("hint: this is a bug in hilc"), "{text}");
 }
+
+#[test]
+fn a_bare_number_for_an_angle_parameter_is_refused_with_its_unit_proposed() {
+    let thr = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/thr_hip.hil");
+    let thr = thr.to_string_lossy();
+    for (set, hint) in [
+        ("ccd=135", "did you mean `--set ccd=135 deg`?"),
+        (
+            "cup_inclination=50",
+            "did you mean `--set cup_inclination=50 deg`?",
+        ),
+    ] {
+        let out = hilc(&["check", &thr, "--set", set]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "--set {set}: {err}");
+        assert!(
+            err.contains("expected an angle, found a number without a unit") && err.contains(hint),
+            "--set {set}: {err}"
+        );
+    }
+    for set in ["ccd=135deg", "cup_inclination=0.8 rad"] {
+        let out = hilc(&["check", &thr, "--set", set]);
+        assert!(
+            out.status.success(),
+            "--set {set}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+}

@@ -808,6 +808,63 @@ fn a_hilc_run_file_names_its_model_source_version_parameters_and_scenario() {
 }
 
 #[test]
+fn angles_are_labelled_rad_in_the_metadata_and_the_csv_files() {
+    let dir = temp_dir("angle-units");
+    let text = std::fs::read_to_string(model("pendulum.hil"))
+        .expect("model")
+        .replace(
+            "param rod_length = 1 m;",
+            "param rod_length = 1 m;\n  param tilt = 30 deg;\n  param gain = 2;",
+        )
+        .replace(
+            "output angle = theta;",
+            "output angle = theta;\n  output swing = [theta, tilt, 0 rad];\n  output sine = gain * sin(theta);",
+        );
+    let file = dir.join("pendulum.hil");
+    std::fs::write(&file, text).expect("write");
+    let mcap = dir.join("run.mcap");
+    let out = hilc(&[
+        "run",
+        file.to_str().expect("path"),
+        "--out",
+        mcap.to_str().expect("path"),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let meta = metadata(&mcap);
+    assert_eq!(meta["param.tilt"], format!("{:e} rad", 30f64.to_radians()));
+    assert_eq!(meta["param.gain"], "2e0 1");
+    let csv_dir = dir.join("csv");
+    let out = hilc(&[
+        "export",
+        mcap.to_str().expect("path"),
+        "--csv",
+        csv_dir.to_str().expect("path"),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let (header, rows) = csv(&csv_dir.join("outputs.csv"));
+    assert_eq!(
+        header,
+        [
+            "t [s]",
+            "angle [rad]",
+            "swing_x [rad]",
+            "swing_y [rad]",
+            "swing_z [rad]",
+            "sine [1]"
+        ]
+    );
+    assert!((rows[0][1] - 30f64.to_radians()).abs() < 1e-15);
+}
+
+#[test]
 fn a_real_time_run_whose_writer_falls_behind_drops_counts_flags_and_says_so() {
     let dir = temp_dir("drops");
     let path = dir.join("behind.mcap");

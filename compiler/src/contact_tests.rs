@@ -232,8 +232,8 @@ model table {
   gravity [0, -9.81, 0] m/s^2;
   body table { mass 3 kg; com [0.3, 0, 0] m; inertia diag(0.02, 0.03, 0.04) kg*m^2; }
   body ball { mass 0.5 kg; com [0, 0, 0] m; inertia diag(0.001, 0.001, 0.001) kg*m^2; marker tip [0.02, -0.05, 0.01] m; }
-  joint hinge: ground -> table { translate [0.1, 1, 0] free lift = 0 m; rotate z free tilt = 0.1; }
-  joint free_ball: ground -> ball { translate x free x = 0.4 m; translate y free y = 0.2 m; rotate [0.2, 0.3, 1] free spin = 0.3; }
+  joint hinge: ground -> table { translate [0.1, 1, 0] free lift = 0 m; rotate z free tilt = 0.1 rad; }
+  joint free_ball: ground -> ball { translate x free x = 0.4 m; translate y free y = 0.2 m; rotate [0.2, 0.3, 1] free spin = 0.3 rad; }
   contact top: ball.tip on plane table [0.5, 0.05, 0] m normal [0.2, 1, 0.1] {
     stiffness 2e4 N/m; damping 50 N*s/m; smoothing 2 mm;
   }
@@ -401,7 +401,7 @@ fn models_without_contacts_have_zero_contact_forces() {
 model swing {
   gravity [0, -9.81, 0] m/s^2;
   body bob { mass 1 kg; com [0, -1, 0] m; inertia diag(0, 0, 0) kg*m^2; }
-  joint pivot: ground -> bob { rotate z free th = 0.5; }
+  joint pivot: ground -> bob { rotate z free th = 0.5 rad; }
 }
 "#;
     let cm = compile_text(text);

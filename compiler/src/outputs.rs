@@ -47,6 +47,7 @@ use crate::layout::{OutputSource, RuntimeQuantity, SlotRange};
 use crate::lower::{Lowered, Lowering, QueryValues};
 use crate::paths::{LigamentTerms, MuscleTerms};
 use hilc_lang::model::{Ex, FrameRef, JointId, Model, Query, Shape};
+use hilc_lang::units::si_unit_of;
 
 /// Name, number of slots, SI unit and source of every output, from the
 /// checked types alone (the layout is made before anything is lowered).
@@ -81,7 +82,7 @@ pub(crate) fn describe(model: &Model) -> Vec<(String, usize, String, OutputSourc
                 Ex::Query(Query::ReactionMoment(j)) => reaction(j, true),
                 _ => OutputSource::Compiled,
             };
-            (o.name.clone(), len, ty.dim.si_unit(), source)
+            (o.name.clone(), len, si_unit_of(ty.dim, o.angle), source)
         })
         .collect()
 }

@@ -82,20 +82,20 @@ model spring_chain {
   body b { mass 1.5 kg; com [0, -0.25, 0.1] m; inertia diag(0.02, 0.01, 0.02) kg*m^2; }
   body c { mass 0.7 kg; com [0.05, 0.1, 0] m; inertia diag(0.004, 0.003, 0.002) kg*m^2; }
   joint j0: ground -> a {
-    rotate z free q0 = 0.3;
+    rotate z free q0 = 0.3 rad;
     translate [1, 0.2, 0] measured z0;
-    rotate [0.3, 1, 0.5] free q1 = -0.2;
+    rotate [0.3, 1, 0.5] free q1 = -0.2 rad;
   }
   joint j1: a -> b {
     parent at [0.1, -0.5, 0] m;
-    rotate x free q2 = 0.4;
+    rotate x free q2 = 0.4 rad;
     translate y free q3 = 0.05 m;
   }
   joint j2: b -> c {
     parent at [0, -0.4, 0.1] m;
     driven d = 0.3 * sin(2 * t / 1 s);
     rotate y by d;
-    rotate z free q4 = 0.1;
+    rotate z free q4 = 0.1 rad;
   }
   ligament spring {
     path ground [0.2, 0.3, 0.1] m, c [0.05, 0.02, 0] m;
@@ -140,7 +140,7 @@ fn a_bob_hanging_from_a_measured_vertical_translation_is_held_up_with_its_weight
 model hang {
   gravity [0, -9.81, 0] m/s^2;
   body bob { mass 3 kg; com [0, -1, 0] m; inertia diag(0, 0, 0) kg*m^2; }
-  joint rig: ground -> bob { translate y measured z; rotate z free theta = 0; }
+  joint rig: ground -> bob { translate y measured z; rotate z free theta = 0 rad; }
 }
 "#;
     let cm = compile_text(text);
@@ -176,7 +176,7 @@ model slide {
   joint j: ground -> p {
     translate [1, 1, 0] measured za;
     translate z measured zb;
-    rotate y free th = 0.4;
+    rotate y free th = 0.4 rad;
   }
 }
 "#;
@@ -234,7 +234,7 @@ model hip {
   output glmax_length = length(glmax);
   output glmax_force = force(glmax);
   output glmax_act = activation(glmax);
-  output bent = flex > 0.5;
+  output bent = flex > 0.5 rad;
   output pelvis_rot = rotz(hip_flex);
 }
 "#;
@@ -276,6 +276,8 @@ fn outputs_agree_with_the_readers() {
     let layout = cm.layout();
     assert_eq!(layout.outputs[index("hip_force")].unit, "N");
     assert_eq!(layout.outputs[index("trochanter")].unit, "m");
+    assert_eq!(layout.outputs[index("angle_sum")].unit, "rad");
+    assert_eq!(layout.outputs[index("bent")].unit, "1");
     assert_eq!(
         layout.outputs[index("glmax_force")].source,
         OutputSource::Runtime(RuntimeQuantity::MuscleForce(0))

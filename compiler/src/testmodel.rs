@@ -138,6 +138,7 @@ impl ModelBuilder {
             expr,
             value,
             overridden: false,
+            angle: false,
         });
         ParamId(self.m.params.len() as u32 - 1)
     }

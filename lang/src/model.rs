@@ -308,6 +308,9 @@ pub struct Param {
     pub value: Value,
     /// Set with `--set` (its expression is then the override's).
     pub overridden: bool,
+    /// An angle (declared as one or given in `deg`/`rad`): its value is in
+    /// radians, and recordings label it `rad`.
+    pub angle: bool,
 }
 
 #[derive(Clone, Debug)]
@@ -649,6 +652,8 @@ pub struct Output {
     pub expr: ExprId,
     /// Vector outputs are expressed in this frame's axes (default ground).
     pub frame: FrameRef,
+    /// An angle (in radians; recordings label it `rad`).
+    pub angle: bool,
 }
 
 #[derive(Clone, Debug)]

@@ -2,7 +2,11 @@
 //!
 //! Every quantity is stored in SI; a [`Dim`] records its exponents of length,
 //! mass and time. Angles are dimensionless (radians): `deg` is the number
-//! π/180. The unit table is the single place that knows unit words.
+//! π/180. That an angle is an angle is still known: [`angle_power`] says
+//! which unit words carry one, and the checker tells angles from numbers
+//! written without a unit (`check::expr::Kind`), so a bare `135` is never
+//! silently 135 rad. The unit table is the single place that knows unit
+//! words.
 
 use std::fmt;
 
@@ -164,6 +168,31 @@ pub fn lookup_unit(word: &str) -> Option<(f64, Dim)> {
         .map(|(_, f, d)| (*f, *d))
 }
 
+/// The power of the angle in a unit word: 1 for `rad`, `deg` and `rpm`
+/// (revolutions per minute: an angle per time), 0 for every other word.
+pub fn angle_power(word: &str) -> i32 {
+    match word {
+        "rad" | "deg" | "rpm" => 1,
+        _ => 0,
+    }
+}
+
+/// The SI unit of a quantity of dimension `dim` that is an angle (`angle`)
+/// or not, as recordings label it: `rad`, `rad/s` for an angle, else
+/// [`Dim::si_unit`].
+pub fn si_unit_of(dim: Dim, angle: bool) -> String {
+    let unit = dim.si_unit();
+    if !angle {
+        unit
+    } else if dim.is_none() {
+        "rad".to_string()
+    } else if let Some(per) = unit.strip_prefix("1/") {
+        format!("rad/{per}")
+    } else {
+        format!("rad*{unit}")
+    }
+}
+
 /// Every unit word, for suggestions.
 pub fn unit_words() -> impl Iterator<Item = &'static str> {
     UNITS.iter().map(|(w, _, _)| *w)
@@ -223,5 +252,16 @@ mod tests {
         assert!(d.is_none());
         assert_eq!(lookup_unit("MPa").unwrap().0, 1e6);
         assert!(lookup_unit("degs").is_none());
+    }
+
+    #[test]
+    fn angle_units() {
+        assert_eq!(angle_power("deg"), 1);
+        assert_eq!(angle_power("rad"), 1);
+        assert_eq!(angle_power("m"), 0);
+        assert_eq!(si_unit_of(Dim::NONE, true), "rad");
+        assert_eq!(si_unit_of(Dim::NONE, false), "1");
+        assert_eq!(si_unit_of(Dim::FREQUENCY, true), "rad/s");
+        assert_eq!(si_unit_of(Dim::LENGTH, false), "m");
     }
 }

@@ -208,7 +208,7 @@ fn leg_loop_outputs_match_the_readers() {
     let body = |n: &str| BodyId(names.bodies.iter().position(|b| b == n).expect("body") as u32);
     let (femur, pelvis) = (body("femur"), body("pelvis"));
     assert_eq!(cm.layout().outputs[index("hip_force")].unit, "N");
-    assert_eq!(cm.layout().outputs[index("knee_angle")].unit, "1");
+    assert_eq!(cm.layout().outputs[index("knee_angle")].unit, "rad");
     let mut rng = Rng::new(3);
     let mut data = cm.new_data();
     for _ in 0..3 {

@@ -128,7 +128,7 @@ fn a_hanging_bob_is_held_with_its_weight_along_up() {
 model hang {
   gravity [0, -9.81, 0] m/s^2;
   body bob { mass 2.5 kg; com [0, -0.8, 0] m; inertia diag(0.01, 0.01, 0.01) kg*m^2; }
-  joint rig: ground -> bob { translate y measured lift; rotate z free swing = 0; }
+  joint rig: ground -> bob { translate y measured lift; rotate z free swing = 0 rad; }
 }
 "#;
     let (_, out) = check_text("hang.hil", text, &CheckOptions::default());

@@ -9,7 +9,7 @@
 //! never meets a cycle. Graph walks are iterative: a chain of thousands of
 //! parameters is as safe as a short one.
 
-use super::expr::{Ctx, Local, SPLINE};
+use super::expr::{Ctx, Kind, Local, SPLINE, type_is_angle};
 use super::{Checker, Sym, table};
 use crate::ast::{self, ExprKind, TypeName};
 use crate::diag::{Diagnostic, codes, suggest};
@@ -160,7 +160,9 @@ impl<'a> Checker<'a> {
             .iter()
             .map(|(n, t, i)| (n.clone(), *t, i.span))
             .collect();
+        slot.angle_params = def.params.iter().map(|p| type_is_angle(&p.ty)).collect();
         slot.ret = ret;
+        slot.ret_angle = type_is_angle(&def.ret);
         slot.callable = ok;
         let fd = &mut self.fn_defs[f.index()];
         fd.params = params
@@ -214,6 +216,16 @@ impl<'a> Checker<'a> {
         self.tables[t.index()].columns = columns
             .iter()
             .map(|(n, u, _)| (n.clone(), u.map(|(_, ty)| ty.dim)))
+            .collect();
+        self.tables[t.index()].angle_columns = def
+            .columns
+            .iter()
+            .filter(|(name, _)| {
+                columns
+                    .iter()
+                    .any(|(n, _, s)| *n == name.name && *s == name.span)
+            })
+            .map(|(_, ty)| type_is_angle(ty))
             .collect();
         if columns.len() < 2 {
             self.error(
@@ -496,6 +508,23 @@ impl<'a> Checker<'a> {
         {
             id = None;
         }
+        // `param ccd: deg = 135;` is not 135 rad.
+        let angle_type = def.ty.as_ref().is_some_and(type_is_angle);
+        if angle_type
+            && let Some(i) = id
+            && !self.require_angle(
+                i,
+                &def.value,
+                &format!("`{}` is declared as an angle", def.name.name),
+            )
+        {
+            id = None;
+        }
+        let mut kind = match id {
+            _ if angle_type => Kind::Angle,
+            Some(i) => self.kind(i),
+            None => Kind::Other,
+        };
         let Some(ty) = ty else { return };
         let mut overridden = false;
         if let Some(o) = over.and_then(|i| self.prog.overrides.get(i)) {
@@ -551,6 +580,34 @@ impl<'a> Checker<'a> {
             if !self.require_const(ov.id, &format!("`--set {}`", o.name)) {
                 return;
             }
+            if kind == Kind::Angle && self.kind(ov.id) == Kind::Plain {
+                let shown = super::expr::without_parens(self.text(o.span).trim());
+                let hint = if super::expr::is_bare_literal(oe) {
+                    format!("did you mean `--set {}={shown} deg`?", o.name)
+                } else {
+                    format!(
+                        "give the value a unit, `deg` or `rad`, e.g. `--set {}=50deg`",
+                        o.name
+                    )
+                };
+                self.error(
+                    Diagnostic::error(
+                        codes::OVERRIDE,
+                        o.span,
+                        format!(
+                            "`--set {}`: expected an angle, found a number without a unit",
+                            o.name
+                        ),
+                    )
+                    .label(format!("`{}` is an angle", o.name))
+                    .note(def.name.span, "declared here")
+                    .hint(hint),
+                );
+                return;
+            }
+            if self.kind(ov.id) == Kind::Angle {
+                kind = Kind::Angle;
+            }
             id = Some(ov.id);
             overridden = true;
         }
@@ -574,6 +631,7 @@ impl<'a> Checker<'a> {
         slot.expr = id;
         slot.value = value;
         slot.overridden = overridden;
+        slot.kind = kind;
     }
 
     pub(crate) fn param_values(&self) -> Vec<Value> {
@@ -585,14 +643,17 @@ impl<'a> Checker<'a> {
             return;
         }
         let def = self.fns[f.index()].def;
-        let mut locals: Vec<Local> = self.fns[f.index()]
+        let slot = &self.fns[f.index()];
+        let mut locals: Vec<Local> = slot
             .params
             .iter()
+            .zip(&slot.angle_params)
             .enumerate()
-            .map(|(i, (n, t, _))| Local {
+            .map(|(i, ((n, t, _), angle))| Local {
                 name: n.clone(),
                 ty: *t,
                 slot: i as u32,
+                kind: if *angle { Kind::Angle } else { Kind::Other },
             })
             .collect();
         let mut lets = Vec::new();
@@ -627,6 +688,7 @@ impl<'a> Checker<'a> {
                 name: l.name.name.clone(),
                 ty: v.map(|v| v.ty),
                 slot,
+                kind: v.map_or(Kind::Other, |v| self.kind(v.id)),
             });
             match v {
                 Some(v) => {
@@ -654,6 +716,14 @@ impl<'a> Checker<'a> {
             ),
             _ => None,
         };
+        let body = body.filter(|b| {
+            !self.fns[f.index()].ret_angle
+                || self.require_angle(
+                    *b,
+                    &def.body,
+                    &format!("`{}` returns an angle", def.name.name),
+                )
+        });
         let Some(body) = body else {
             self.fns[f.index()].callable = false;
             return;

@@ -13,7 +13,7 @@ use crate::ast::{self, BinaryOp, Expr, ExprKind, Ident, UnaryOp};
 use crate::diag::{Diagnostic, codes, suggest};
 use crate::model::*;
 use crate::source::Span;
-use crate::units::{Dim, lookup_unit, unit_words};
+use crate::units::{Dim, angle_power, lookup_unit, unit_words};
 
 /// Deepest nesting (other than left-leaning operator chains) the checker
 /// follows; deeper expressions are reported.
@@ -24,11 +24,93 @@ pub(crate) const COORD: u8 = 2;
 pub(crate) const SPLINE: u8 = 4;
 pub(crate) const QUERY: u8 = 8;
 
+/// What a dimensionless quantity is known to be. Internally an angle is a
+/// number of radians, so the dimension alone cannot tell `135 deg` from a
+/// bare `135`; the kind can, and where an angle is due a [`Kind::Plain`]
+/// number is an error ([`Checker::require_angle`]) instead of silently
+/// radians. Kinds are tracked for every expression and matter only for
+/// dimensionless ones.
+#[derive(Copy, Clone, PartialEq, Eq, Debug)]
+pub(crate) enum Kind {
+    /// Written without a unit: number literals, `pi`, arithmetic of them
+    /// (not functions of them: `sin(0.5)` is [`Kind::Other`]) and
+    /// parameters defined by such.
+    Plain,
+    /// An angle: a number with `deg` or `rad`, a rotational coordinate, a
+    /// parameter, argument, return value or table column declared as an
+    /// angle, `asin`/`acos`/`atan`/`atan2`, and products of an angle with
+    /// numbers.
+    Angle,
+    /// Anything else (`sin(q)`, a ratio of lengths, a strain, a length, …).
+    Other,
+}
+
+impl Kind {
+    /// The kind of `a + b` (also of `min`, `max`, the branches of `if`, the
+    /// components of a vector). A plain number beside an angle is reported
+    /// where the two meet; the sum is then an angle.
+    pub(crate) fn sum(a: Kind, b: Kind) -> Kind {
+        match (a, b) {
+            _ if a == b => a,
+            (Kind::Angle, _) | (_, Kind::Angle) => Kind::Angle,
+            _ => Kind::Other,
+        }
+    }
+
+    /// The kind of `a * b`: an angle times a number is an angle, an angle
+    /// squared is not.
+    pub(crate) fn product(a: Kind, b: Kind) -> Kind {
+        match (a, b) {
+            (Kind::Angle, Kind::Angle) => Kind::Other,
+            (Kind::Angle, _) | (_, Kind::Angle) => Kind::Angle,
+            (Kind::Plain, Kind::Plain) => Kind::Plain,
+            _ => Kind::Other,
+        }
+    }
+
+    /// The kind of `a / b`.
+    pub(crate) fn quotient(a: Kind, b: Kind) -> Kind {
+        match (a, b) {
+            (Kind::Angle, Kind::Angle) | (_, Kind::Angle) => Kind::Other,
+            (Kind::Angle, _) => Kind::Angle,
+            (Kind::Plain, Kind::Plain) => Kind::Plain,
+            _ => Kind::Other,
+        }
+    }
+
+    /// The kind of a quantity written with `unit`: an angle if the unit holds
+    /// the angle once (`deg`, `rad`, `deg/s`), otherwise [`Kind::Other`].
+    pub(crate) fn of_unit(unit: &ast::Unit) -> Kind {
+        let power: i32 = unit
+            .factors
+            .iter()
+            .map(|f| {
+                let p = angle_power(&f.name) * f.power;
+                if f.divide { -p } else { p }
+            })
+            .sum();
+        if power == 1 { Kind::Angle } else { Kind::Other }
+    }
+}
+
+/// Whether a type name declares an angle (`angle`, `angle3`, `deg`, `rad`).
+pub(crate) fn type_is_angle(t: &ast::TypeName) -> bool {
+    match t {
+        ast::TypeName::One(_) => false,
+        ast::TypeName::Unit(u) => {
+            matches!(u.factors.as_slice(), [f] if f.power == 1 && !f.divide
+                && matches!(f.name.as_str(), "angle" | "angle3" | "deg" | "rad"))
+        }
+    }
+}
+
 /// A function-local name (argument or `let`).
 pub(crate) struct Local {
     pub name: String,
     pub ty: Option<Ty>,
     pub slot: u32,
+    /// Declared as an angle (an argument) or computed as one (a `let`).
+    pub kind: Kind,
 }
 
 /// Where an expression is being checked.
@@ -111,6 +193,45 @@ fn strip_sign(mut e: &Expr) -> &Expr {
     }
 }
 
+/// The text of a bare literal without its parentheses, so that a unit can
+/// follow it: `(135)` → `135`, `-(30)` → `-30`.
+pub(crate) fn without_parens(text: &str) -> String {
+    text.chars().filter(|c| !matches!(c, '(' | ')')).collect()
+}
+
+/// `e` without the parentheses around it.
+fn strip_parens(mut e: &Expr) -> &Expr {
+    while let ExprKind::Paren(inner) = &e.kind {
+        e = inner;
+    }
+    e
+}
+
+/// Whether `e` is written with numbers without units and `pi` alone
+/// (`2 * 67.5`, `pi / 2`): a number that names no unit.
+fn numbers_only(e: &Expr) -> bool {
+    let mut stack = vec![e];
+    while let Some(e) = stack.pop() {
+        match &e.kind {
+            ExprKind::Number { unit: None, .. } => {}
+            ExprKind::Name(n) if n.name == "pi" => {}
+            ExprKind::Unary { operand, .. } | ExprKind::Paren(operand) => stack.push(operand),
+            ExprKind::Binary { op, lhs, rhs }
+                if matches!(
+                    op,
+                    BinaryOp::Add | BinaryOp::Sub | BinaryOp::Mul | BinaryOp::Div | BinaryOp::Pow
+                ) =>
+            {
+                stack.push(lhs);
+                stack.push(rhs);
+            }
+            ExprKind::List { items, unit: None } => stack.extend(items),
+            _ => return false,
+        }
+    }
+    true
+}
+
 /// The integer an exponent literal spells (`2`, `-1`, `(3)`), if any.
 fn int_literal(e: &Expr) -> Option<i32> {
     let mut sign = 1;
@@ -161,9 +282,77 @@ impl<'a> Checker<'a> {
         for o in operands(&ex) {
             f |= self.flags.get(o.index()).copied().unwrap_or(0);
         }
+        let kind = self.node_kind(&ex);
         let id = self.exprs.push(ex, ty, span);
         self.flags.push(f);
+        self.kinds.push(kind);
         id
+    }
+
+    /// The kind of an expression (see [`Kind`]).
+    pub(crate) fn kind(&self, id: ExprId) -> Kind {
+        self.kinds.get(id.index()).copied().unwrap_or(Kind::Other)
+    }
+
+    /// Overrides the kind the node's operands gave it (a literal with a
+    /// unit, a function's local).
+    pub(crate) fn set_kind(&mut self, id: ExprId, kind: Kind) {
+        if let Some(k) = self.kinds.get_mut(id.index()) {
+            *k = kind;
+        }
+    }
+
+    /// The kind of a new node, from its operands' kinds.
+    fn node_kind(&self, ex: &Ex) -> Kind {
+        let k = |id: &ExprId| self.kind(*id);
+        match ex {
+            Ex::Num(_) => Kind::Plain,
+            Ex::Param(p) => self.params.get(p.index()).map_or(Kind::Other, |s| s.kind),
+            Ex::Coord(c) => match self.coords.get(c.index()).and_then(|s| s.dim) {
+                Some(d) if d.is_none() => Kind::Angle,
+                _ => Kind::Other,
+            },
+            Ex::Vec3(c) => Kind::sum(Kind::sum(k(&c[0]), k(&c[1])), k(&c[2])),
+            Ex::Neg(a) => k(a),
+            Ex::Component(a, i) => match self.exprs.get(*a) {
+                Ex::Vec3(c) => c.get(*i as usize).map_or(Kind::Other, k),
+                _ => k(a),
+            },
+            Ex::Bin(op, a, b) => match op {
+                BinOp::Add | BinOp::Sub => Kind::sum(k(a), k(b)),
+                BinOp::Mul => Kind::product(k(a), k(b)),
+                BinOp::Div => Kind::quotient(k(a), k(b)),
+                BinOp::Pow if k(a) == Kind::Plain && k(b) == Kind::Plain => Kind::Plain,
+                _ => Kind::Other,
+            },
+            Ex::PowI(a, 1) => k(a),
+            Ex::PowI(a, _) if k(a) == Kind::Plain => Kind::Plain,
+            Ex::Builtin(b, args) => match b {
+                Builtin::Asin | Builtin::Acos | Builtin::Atan | Builtin::Atan2 => Kind::Angle,
+                Builtin::Abs => args.first().map_or(Kind::Other, k),
+                Builtin::Min | Builtin::Max => {
+                    args.iter().map(k).reduce(Kind::sum).unwrap_or(Kind::Other)
+                }
+                // `sin(30)` may be meant: `sin` takes plain numbers too.
+                _ => Kind::Other,
+            },
+            Ex::Call(f, _) => match self.fns.get(f.index()) {
+                Some(s) if s.ret_angle => Kind::Angle,
+                _ => Kind::Other,
+            },
+            Ex::If(_, a, b) => Kind::sum(k(a), k(b)),
+            Ex::Spline { table, column, .. } => {
+                match self
+                    .tables
+                    .get(table.index())
+                    .and_then(|t| t.angle_columns.get(*column as usize))
+                {
+                    Some(true) => Kind::Angle,
+                    _ => Kind::Other,
+                }
+            }
+            _ => Kind::Other,
+        }
     }
 
     pub(crate) fn te(&mut self, ex: Ex, ty: Ty, span: Span) -> R {
@@ -216,8 +405,9 @@ impl<'a> Checker<'a> {
                 let r = self.call(func, args, e.span, cx, d);
                 match unit {
                     Some(u) => {
+                        let kind = Kind::of_unit(u);
                         let u = self.unit(u);
-                        self.scale(r, u, e.span)
+                        self.scale(r, u, kind, e.span)
                     }
                     None => r,
                 }
@@ -241,7 +431,10 @@ impl<'a> Checker<'a> {
                         }
                         if let Ex::Num(v) = self.exprs.get(r.id) {
                             let v = -*v;
-                            return self.te(Ex::Num(v), r.ty, e.span);
+                            let kind = self.kind(r.id);
+                            let n = self.te(Ex::Num(v), r.ty, e.span)?;
+                            self.set_kind(n.id, kind);
+                            return Some(n);
                         }
                         self.te(Ex::Neg(r.id), r.ty, e.span)
                     }
@@ -269,6 +462,9 @@ impl<'a> Checker<'a> {
                     ));
                     diag = diag.note(then.span, format!("this is {}", a.ty.describe()));
                     self.error(diag);
+                    return None;
+                }
+                if !self.plain_beside_angle(a, then, b, otherwise) {
                     return None;
                 }
                 self.te(Ex::If(c, a.id, b.id), a.ty, e.span)
@@ -343,22 +539,30 @@ impl<'a> Checker<'a> {
             );
             return None;
         }
-        self.te(Ex::Num(v), Ty::scalar(dim), span)
+        let n = self.te(Ex::Num(v), Ty::scalar(dim), span)?;
+        if let Some(u) = unit {
+            self.set_kind(n.id, Kind::of_unit(u));
+        }
+        Some(n)
     }
 
-    /// `r` times a unit (a call's trailing unit, a list's unit).
-    fn scale(&mut self, r: R, u: Option<(f64, Dim)>, span: Span) -> R {
+    /// `r` times a unit of kind `kind` (a call's trailing unit, a list's
+    /// unit).
+    pub(crate) fn scale(&mut self, r: R, u: Option<(f64, Dim)>, kind: Kind, span: Span) -> R {
         let (r, (k, d)) = (r?, u?);
         if let Ex::Num(v) = self.exprs.get(r.id) {
             let v = *v * k;
-            return self.te(
+            let kind = Kind::product(self.kind(r.id), kind);
+            let n = self.te(
                 Ex::Num(v),
                 Ty {
                     shape: r.ty.shape,
                     dim: r.ty.dim.mul(d),
                 },
                 span,
-            );
+            )?;
+            self.set_kind(n.id, kind);
+            return Some(n);
         }
         if r.ty.shape == Shape::Bool {
             self.error(
@@ -368,6 +572,7 @@ impl<'a> Checker<'a> {
             return None;
         }
         let n = self.num(k, d, span);
+        self.set_kind(n, kind);
         self.te(
             Ex::Bin(BinOp::Mul, n, r.id),
             Ty {
@@ -382,7 +587,9 @@ impl<'a> Checker<'a> {
         let name = id.name.as_str();
         if let Some(l) = cx.locals.iter().rev().find(|l| l.name == name) {
             let ty = l.ty?;
-            return self.te(Ex::Local(l.slot), ty, id.span);
+            let r = self.te(Ex::Local(l.slot), ty, id.span)?;
+            self.set_kind(r.id, l.kind);
+            return Some(r);
         }
         match name {
             "t" => {
@@ -545,11 +752,12 @@ impl<'a> Checker<'a> {
             Some(u) => Some(self.unit(u)?),
             None => None,
         };
+        let kind = unit.map_or(Kind::Other, Kind::of_unit);
         let mut comps: Vec<R> = Vec::with_capacity(items.len());
         for it in items {
             let r = self.lower_at(it, cx, d);
             comps.push(match u {
-                Some(u) => self.scale(r, Some(u), it.span),
+                Some(u) => self.scale(r, Some(u), kind, it.span),
                 None => r,
             });
         }
@@ -621,6 +829,19 @@ impl<'a> Checker<'a> {
         if !ok {
             return None;
         }
+        if comps.iter().any(|c| self.kind(c.id) == Kind::Angle) {
+            for (c, it) in comps.iter().zip(items) {
+                if self.kind(c.id) == Kind::Plain {
+                    let d =
+                        self.plain_number(c.id, it, "expected an angle, like the other components");
+                    self.error(d);
+                    ok = false;
+                }
+            }
+            if !ok {
+                return None;
+            }
+        }
         self.te(
             Ex::Vec3([comps[0].id, comps[1].id, comps[2].id]),
             Ty::vec3(want),
@@ -650,7 +871,7 @@ impl<'a> Checker<'a> {
         if got.dim.is_none() && !want.dim.is_none() && is_bare_literal(at) {
             d = d.hint(format!(
                 "did you mean `{} {}`?",
-                self.text(at.span).trim(),
+                without_parens(self.text(at.span).trim()),
                 want.dim.si_unit()
             ));
         } else if let Some(u) = literal_unit(at) {
@@ -712,6 +933,103 @@ impl<'a> Checker<'a> {
         let d = self.mismatch(want, r.ty, at).label(label);
         self.error(d);
         None
+    }
+
+    /// Reports a number written without a unit where an angle is due (a
+    /// `fixed` rotation, an initial value of a rotational coordinate, an
+    /// argument typed `angle`, …): internally an angle is radians, but a
+    /// bare `135` must not silently be 135 rad. `at` is `id` as written;
+    /// `label` says why an angle is due. A vector written as a list is
+    /// checked component by component. True if `id` may stand for an angle.
+    pub(crate) fn require_angle(&mut self, id: ExprId, at: &Expr, label: &str) -> bool {
+        if self.kind(id) == Kind::Plain {
+            let d = self.plain_number(id, at, label);
+            self.error(d);
+            return false;
+        }
+        let mut ok = true;
+        if let ExprKind::List { items, unit: None } = &strip_parens(at).kind
+            && let Ex::Vec3(c) = self.exprs.get(id).clone()
+            && items.len() == c.len()
+        {
+            for (c, it) in c.iter().zip(items) {
+                if self.kind(*c) == Kind::Plain {
+                    let d = self.plain_number(*c, it, label);
+                    self.error(d);
+                    ok = false;
+                }
+            }
+        }
+        ok
+    }
+
+    /// Reports a number without a unit beside an angle (`q + 0.1`,
+    /// `q < 45`, the branches of an `if`, the arguments of `min`): it is
+    /// then an angle too and must say its unit. True if neither is such.
+    pub(crate) fn plain_beside_angle(&mut self, a: TE, a_at: &Expr, b: TE, b_at: &Expr) -> bool {
+        let (plain, at, other) = match (self.kind(a.id), self.kind(b.id)) {
+            (Kind::Plain, Kind::Angle) => (a.id, a_at, b_at),
+            (Kind::Angle, Kind::Plain) => (b.id, b_at, a_at),
+            _ => return true,
+        };
+        let d = self
+            .plain_number(plain, at, "expected an angle, like the other side")
+            .note(other.span, "this is an angle");
+        self.error(d);
+        false
+    }
+
+    /// "expected an angle, found a number without a unit" at `at` (the
+    /// expression as written, of kind [`Kind::Plain`]), with a hint that
+    /// gives it a unit.
+    pub(crate) fn plain_number(&self, id: ExprId, at: &Expr, label: &str) -> Diagnostic {
+        let text = self.text(at.span).trim();
+        let list = matches!(strip_sign(at).kind, ExprKind::List { .. })
+            && self.exprs.ty(id).shape == Shape::Vec3;
+        let message = if list {
+            "expected angles, found numbers without a unit"
+        } else {
+            "expected an angle, found a number without a unit"
+        };
+        let mut d = Diagnostic::error(codes::DIMENSION, at.span, message).label(label);
+        let param = match &strip_parens(at).kind {
+            ExprKind::Name(n) => match self.scope.get(n.name.as_str()).map(|e| e.sym) {
+                Some(Sym::Param(p)) => self.params.get(p.index()).map(|s| s.def),
+                _ => None,
+            },
+            _ => None,
+        };
+        if is_bare_literal(at) {
+            d = d.hint(format!("did you mean `{} deg`?", without_parens(text)));
+        } else if let Some(def) = param {
+            let name = &def.name.name;
+            d = d.note(
+                def.name.span,
+                format!("`{name}` is declared without a unit"),
+            );
+            d = d.hint(if is_bare_literal(&def.value) {
+                format!(
+                    "declare it with its unit: `param {name} = {} deg;`",
+                    self.text(def.value.span).trim()
+                )
+            } else {
+                format!("give `{name}` its unit, `deg` or `rad`, where it is declared")
+            });
+        } else if numbers_only(at) {
+            let shown = match &strip_parens(at).kind {
+                ExprKind::Binary {
+                    op: BinaryOp::Mul | BinaryOp::Div | BinaryOp::Pow,
+                    ..
+                } => text.to_string(),
+                _ => format!("({text})"),
+            };
+            d = d.hint(format!(
+                "give it a unit: `{shown} * 1 deg`, or `* 1 rad` if it is in radians"
+            ));
+        } else {
+            d = d.hint("multiply by `1 deg`, or by `1 rad` if it is in radians");
+        }
+        d
     }
 
     /// Reports an expression that depends on more than `allow` permits.
@@ -910,6 +1228,9 @@ impl<'a> Checker<'a> {
                     self.error(diag);
                     return None;
                 }
+                if !self.plain_beside_angle(l, lhs, r, rhs) {
+                    return None;
+                }
                 let ty = if comparison { Ty::BOOL } else { l.ty };
                 self.te(Ex::Bin(bop, l.id, r.id), ty, span)
             }
@@ -980,6 +1301,9 @@ impl<'a> Checker<'a> {
                         "`{sym}` compares two scalars of one dimension, or two conditions"
                     ));
                     self.error(diag);
+                    return None;
+                }
+                if !self.plain_beside_angle(l, lhs, r, rhs) {
                     return None;
                 }
                 self.te(Ex::Bin(bop, l.id, r.id), Ty::BOOL, span)
@@ -1390,14 +1714,15 @@ impl<'a> Checker<'a> {
                 .get(i)
                 .map(|p| self.text(p.ty.span()))
                 .unwrap_or("");
-            match self.expect_labelled(
-                r,
-                *pty,
-                &a.value,
-                format!("expected {tyname} for `{pname}`"),
-            ) {
-                Some(id) => ids.push(id),
-                None => ok = false,
+            let label = format!("expected {tyname} for `{pname}`");
+            let angle = self.fns[f.index()]
+                .angle_params
+                .get(i)
+                .copied()
+                .unwrap_or(false);
+            match self.expect_labelled(r, *pty, &a.value, label.clone()) {
+                Some(id) if !angle || self.require_angle(id, &a.value, &label) => ids.push(id),
+                _ => ok = false,
             }
         }
         if !ok || !self.fns[f.index()].callable {
@@ -1480,6 +1805,9 @@ impl<'a> Checker<'a> {
                     at(0),
                     format!("`{name}` takes an angle"),
                 )?;
+                if !self.require_angle(a, at(0), &format!("`{name}` takes an angle")) {
+                    return None;
+                }
                 (vec![a], Ty::mat3(Dim::NONE))
             }
             Builtin::Atan2 | Builtin::Min | Builtin::Max => {
@@ -1498,6 +1826,9 @@ impl<'a> Checker<'a> {
                         vals[0].ty.dim.name()
                     ),
                 )?;
+                if b != Builtin::Atan2 && !self.plain_beside_angle(vals[0], at(0), vals[1], at(1)) {
+                    return None;
+                }
                 (
                     vec![a, bb],
                     if b == Builtin::Atan2 {
@@ -1585,6 +1916,9 @@ impl<'a> Checker<'a> {
                     at(1),
                     "the angle of the rotation".into(),
                 )?;
+                if !self.require_angle(a, at(1), "the angle of the rotation") {
+                    return None;
+                }
                 (vec![x, a], Ty::mat3(Dim::NONE))
             }
             Builtin::Transpose => {
@@ -1733,6 +2067,20 @@ impl<'a> Checker<'a> {
                 columns[0].0
             ),
         )?;
+        let angle_x = self
+            .tables
+            .get(table.index())
+            .and_then(|t| t.angle_columns.first().copied())
+            .unwrap_or(false);
+        if angle_x
+            && !self.require_angle(
+                x,
+                &args[1].value,
+                &format!("expected an angle, like the column `{}`", columns[0].0),
+            )
+        {
+            return None;
+        }
         self.te(
             Ex::Spline {
                 table,

@@ -6,7 +6,7 @@
 //! a part that fails is replaced by the error sentinel so the rest of the
 //! item is still checked.
 
-use super::expr::{Allow, Ctx};
+use super::expr::{Allow, Ctx, Kind};
 use super::{Checker, CoordDecl, Deferred, Parts, Sym, motion_dim, motion_word};
 use crate::ast::{self, AxisSpec, ExprKind, JointStmt, ModelItem, Prop, ShArg};
 use crate::diag::{Diagnostic, codes, suggest};
@@ -488,6 +488,16 @@ impl<'a> Checker<'a> {
             }
         );
         let id = self.expect_labelled(r, want, e, label)?;
+        if want.dim.is_none() {
+            let name = &self.coords[i].name.name;
+            let label = match allow {
+                Allow::Const => format!("the initial value of `{name}` is an angle"),
+                _ => format!("`{name}` is an angle"),
+            };
+            if !self.require_angle(id, e, &label) {
+                return None;
+            }
+        }
         self.require(id, allow, what).then_some(id)
     }
 
@@ -641,7 +651,9 @@ impl<'a> Checker<'a> {
                 _ => None,
             })
             .collect();
-        let v = self.value(angles, Ty::vec3(Dim::NONE), Allow::Const, what);
+        let v = self
+            .value(angles, Ty::vec3(Dim::NONE), Allow::Const, what)
+            .filter(|v| self.require_angle(*v, angles, "the orientation is given by angles"));
         if axes.len() != 3 || seq.name.chars().count() != 3 {
             self.error(
                 Diagnostic::error(codes::UNKNOWN_NAME, seq.span, format!("unknown rotation sequence `{}`", seq.name))
@@ -876,12 +888,21 @@ impl<'a> Checker<'a> {
             AmountSrc::Fixed(e) => {
                 let what = format!("a `fixed` {}", motion_word(kind));
                 self.value(e, Ty::scalar(dim), Allow::Const, &what)
+                    .filter(|id| {
+                        kind != ast::MotionKind::Rotate
+                            || self.require_angle(*id, e, "a rotation is by an angle")
+                    })
                     .map(Amount::Fixed)
             }
             AmountSrc::By(e) => {
                 let mark = self.coord_uses.len();
                 let what = format!("the amount of a {}", motion_word(kind));
-                let id = self.value(e, Ty::scalar(dim), Allow::Dynamic, &what);
+                let id = self
+                    .value(e, Ty::scalar(dim), Allow::Dynamic, &what)
+                    .filter(|id| {
+                        kind != ast::MotionKind::Rotate
+                            || self.require_angle(*id, e, "a rotation is by an angle")
+                    });
                 let used: Vec<CoordId> = self.coord_uses.drain(mark..).collect();
                 for c in used {
                     if let Some(slot) = self.coords.get_mut(c.index()) {
@@ -1306,12 +1327,17 @@ impl<'a> Checker<'a> {
                 }
             };
             let target = target.map(|e| {
-                let id = ck.value(
-                    e,
-                    Ty::scalar(motion_dim(kind)),
-                    Allow::Driven,
-                    "the target of a hold",
-                );
+                let id = ck
+                    .value(
+                        e,
+                        Ty::scalar(motion_dim(kind)),
+                        Allow::Driven,
+                        "the target of a hold",
+                    )
+                    .filter(|id| {
+                        kind != ast::MotionKind::Rotate
+                            || ck.require_angle(*id, e, "a held rotation is an angle")
+                    });
                 ck.or_err(id)
             });
             holds.push(Hold {
@@ -1737,6 +1763,19 @@ impl<'a> Checker<'a> {
             let id = self.expect(r, *pty, &a.value, Some(&format!("`{pname}`")));
             let id =
                 id.filter(|id| self.require_const(*id, &format!("the law argument `{pname}`")));
+            let angle = self.fns[f.index()]
+                .angle_params
+                .get(
+                    params
+                        .iter()
+                        .position(|(n, _, _)| n == pname)
+                        .unwrap_or(usize::MAX),
+                )
+                .copied()
+                .unwrap_or(false);
+            let id = id.filter(|id| {
+                !angle || self.require_angle(*id, &a.value, &format!("`{pname}` is an angle"))
+            });
             match id {
                 Some(id) => args.push(id),
                 None => ok = false,
@@ -2070,6 +2109,16 @@ impl<'a> Checker<'a> {
                         Ty::scalar(dim),
                         &format!("the initial value of `{}`", coord.name),
                     );
+                    if dim.is_none()
+                        && id != self.err
+                        && !self.require_angle(
+                            id,
+                            value,
+                            &format!("the initial value of `{}` is an angle", coord.name),
+                        )
+                    {
+                        continue;
+                    }
                     initial.push((c, id));
                 }
                 St::Set { param, value, span } => {
@@ -2093,6 +2142,12 @@ impl<'a> Checker<'a> {
                         continue;
                     };
                     let id = self.constant(value, ty, &format!("the value of `{}`", param.name));
+                    if self.params[p.index()].kind == Kind::Angle
+                        && id != self.err
+                        && !self.require_angle(id, value, &format!("`{}` is an angle", param.name))
+                    {
+                        continue;
+                    }
                     sets.push((p, id));
                 }
                 St::Word { key, value, span } => match key.name.as_str() {
@@ -2252,12 +2307,14 @@ impl<'a> Checker<'a> {
                 Some(f) => self.frame(f).unwrap_or(FrameRef::Ground),
                 None => FrameRef::Ground,
             };
+            let angle = r.is_some_and(|r| self.kind(r.id) == Kind::Angle);
             let expr = self.or_err(r.map(|r| r.id));
             out.push(Output {
                 name: o.name.name.clone(),
                 span: o.span,
                 expr,
                 frame,
+                angle,
             });
         }
         out

@@ -206,12 +206,18 @@ pub(crate) struct ParamSlot<'a> {
     pub expr: ExprId,
     pub value: Value,
     pub overridden: bool,
+    /// An angle (declared so, or its value is one), a plain number, ….
+    pub kind: expr::Kind,
 }
 
 pub(crate) struct FnSlot<'a> {
     pub def: &'a ast::FnDef,
     pub params: Vec<(String, Option<Ty>, Span)>,
+    /// Per parameter: declared as an angle.
+    pub angle_params: Vec<bool>,
     pub ret: Option<Ty>,
+    /// The return type is declared as an angle.
+    pub ret_angle: bool,
     /// Flags ([`expr::SPLINE`]) of its body: a call is as constant as this.
     pub flags: u8,
     /// Signature checked and not part of a cycle: calls may be typed.
@@ -222,6 +228,8 @@ pub(crate) struct TableSlot<'a> {
     pub def: &'a ast::TableDef,
     /// Column names and dimensions as declared (known even if loading failed).
     pub columns: Vec<(String, Option<Dim>)>,
+    /// Per column: declared as an angle (`deg`, `rad`, `angle`).
+    pub angle_columns: Vec<bool>,
 }
 
 pub(crate) struct BodySlot<'a> {
@@ -247,6 +255,8 @@ pub(crate) struct Checker<'a> {
     pub exprs: Exprs,
     /// Per expression: which non-constant things it depends on.
     pub flags: Vec<u8>,
+    /// Per expression: an angle, a plain number or neither ([`expr::Kind`]).
+    pub kinds: Vec<expr::Kind>,
     pub scope: HashMap<&'a str, Entry>,
     pub err: ExprId,
     pub deep_reported: bool,
@@ -340,6 +350,7 @@ impl<'a> Checker<'a> {
             diags,
             exprs,
             flags: vec![0],
+            kinds: vec![expr::Kind::Other],
             scope: HashMap::new(),
             err,
             deep_reported: false,
@@ -545,6 +556,7 @@ impl<'a> Checker<'a> {
             expr: self.err,
             value: Value::Scalar(f64::NAN),
             overridden: false,
+            kind: expr::Kind::Other,
         });
     }
 
@@ -554,7 +566,9 @@ impl<'a> Checker<'a> {
         self.fns.push(FnSlot {
             def: d,
             params: Vec::new(),
+            angle_params: Vec::new(),
             ret: None,
+            ret_angle: false,
             flags: 0,
             callable: false,
         });
@@ -574,6 +588,7 @@ impl<'a> Checker<'a> {
         self.tables.push(TableSlot {
             def: d,
             columns: Vec::new(),
+            angle_columns: Vec::new(),
         });
         self.table_data.push(Table {
             name: d.name.name.clone(),
@@ -866,6 +881,7 @@ impl<'a> Checker<'a> {
                     expr: p.expr,
                     value: p.value,
                     overridden: p.overridden,
+                    angle: p.kind == expr::Kind::Angle,
                 })
                 .collect(),
             fns: std::mem::take(&mut self.fn_defs),

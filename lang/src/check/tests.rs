@@ -571,3 +571,180 @@ fn imports_are_loaded_once_and_libraries_hold_no_model() {
     let (_, out) = run("param a = 1;");
     assert!(out.diagnostics.iter().any(|d| d.code == codes::MODEL_COUNT));
 }
+
+/// A two-body model around `joint`, with `extra` items.
+fn two_bodies(joint: &str, extra: &str) -> String {
+    format!(
+        "model m {{\n  body a {{ mass 1 kg; com [0, -1, 0] m; inertia diag(0, 0, 0) kg*m^2; }}\n  body b {{ mass 1 kg; com [0, -1, 0] m; inertia diag(0, 0, 0) kg*m^2; }}\n  joint ja: ground -> a {{ rotate z free theta = 30 deg; }}\n  joint jb: a -> b {{ {joint} }}\n{extra}\n}}\n"
+    )
+}
+
+#[test]
+fn a_bare_number_where_an_angle_is_due_is_an_error() {
+    // (joint body, extra items, the hint expected)
+    let cases: &[(&str, &str, &str)] = &[
+        (
+            "rotate z free knee_flex = -30;",
+            "",
+            "did you mean `-30 deg`?",
+        ),
+        ("rotate x fixed 135;", "", "did you mean `135 deg`?"),
+        ("rotate x fixed (135);", "", "did you mean `135 deg`?"),
+        (
+            "parent at [0, 0, 0] m orient xyz [0, 0, 90];",
+            "",
+            "did you mean `[0, 0, 90] deg`?",
+        ),
+        (
+            "parent at [0, 0, 0] m orient xyz [0 deg, 0, 90 deg];",
+            "",
+            "did you mean `0 deg`?",
+        ),
+        ("rotate x fixed 2 * 67.5;", "", "`2 * 67.5 * 1 deg`"),
+        ("rotate x fixed pi / 2;", "", "`pi / 2 * 1 deg`"),
+        ("rotate x fixed 90 - 45;", "", "`(90 - 45) * 1 deg`"),
+        ("weld", "param c: deg = 135;", "did you mean `135 deg`?"),
+        ("weld", "param c: angle = 1.2;", "did you mean `1.2 deg`?"),
+        (
+            "rotate x fixed k;",
+            "param k = 0.5;",
+            "`param k = 0.5 deg;`",
+        ),
+        (
+            "weld",
+            "fn f(a: angle) -> 1 { sin(a) }\n  output o = f(135);",
+            "did you mean `135 deg`?",
+        ),
+        (
+            "weld",
+            "fn f() -> angle { 0.5 }\n  output o = f();",
+            "did you mean `0.5 deg`?",
+        ),
+        (
+            "weld",
+            "output o = rotx(0.5) * [1, 0, 0];",
+            "did you mean `0.5 deg`?",
+        ),
+        (
+            "weld",
+            "output o = axis_angle([1, 0, 0], 2) * [1, 0, 0];",
+            "did you mean `2 deg`?",
+        ),
+        (
+            "driven d = 0.3;\n    rotate y d;",
+            "",
+            "did you mean `0.3 deg`?",
+        ),
+        ("rotate y by 0.3;", "", "did you mean `0.3 deg`?"),
+        (
+            "weld",
+            "scenario s { forward for 1 s; initial theta = 0.5; }",
+            "did you mean `0.5 deg`?",
+        ),
+        (
+            "weld",
+            "param tilt = 10 deg;\n  scenario s { forward for 1 s; set tilt = 20; }",
+            "did you mean `20 deg`?",
+        ),
+        ("weld", "output o = theta + 0.1;", "did you mean `0.1 deg`?"),
+        (
+            "weld",
+            "output o = if theta > 0 { 1 } else { 2 };",
+            "did you mean `0 deg`?",
+        ),
+        (
+            "weld",
+            "output o = [theta, 0, theta];",
+            "did you mean `0 deg`?",
+        ),
+        ("weld", "output o = min(theta, 1);", "did you mean `1 deg`?"),
+        (
+            "weld",
+            "output o = if theta > 0 deg { theta } else { 0 };",
+            "did you mean `0 deg`?",
+        ),
+    ];
+    for (joint, extra, hint) in cases {
+        let text = two_bodies(joint, extra);
+        let (sm, out) = run(&text);
+        let e = render_all(&out.diagnostics, &sm);
+        assert!(out.model.is_none(), "{joint} {extra}: accepted");
+        assert!(
+            out.diagnostics.iter().any(|d| d.code == codes::DIMENSION
+                && (d.message == "expected an angle, found a number without a unit"
+                    || d.message == "expected angles, found numbers without a unit")),
+            "{joint} {extra}:\n{e}"
+        );
+        assert!(e.contains(hint), "{joint} {extra}: no `{hint}` in\n{e}");
+    }
+}
+
+#[test]
+fn angles_from_units_coordinates_and_functions_check() {
+    let m = ok(&two_bodies(
+        "parent at [0, 0, 0] m orient xyz [0, 0, 90] deg;\n    rotate x fixed 2 * pi * 1 rad;\n    rotate y fixed acos(0.5);\n    rotate z fixed tilt;\n    rotate x by theta / 2 + asin(0.1);\n    rotate y free q = -0.5 * 60 deg;",
+        "param tilt: deg = 30 deg;\n  param wide: angle = 2 * tilt;\n  param k = 0.5;\n  fn f0(x: 1) -> 1 { sin(x) }\n  fn twice(a: angle) -> angle { 2 * a }\n  output sine = sin(theta) + cos(30 deg) + k;\n  output through = f0(theta) * 1 rad + twice(tilt) + twice(k * 1 rad);\n  output rotated = rotx(theta) * rotz(tilt) * [1, 0, 0];\n  output v = [theta, 0 deg, 1 rad];\n  output near = if theta > 0 deg { theta } else { 0 rad };",
+    ));
+    assert!((param(&m, "wide").scalar() - 60f64.to_radians()).abs() < 1e-15);
+    let q = m.find_coord("q").unwrap();
+    let CoordKind::Free { initial } = m.coord(q).kind else {
+        panic!()
+    };
+    assert!((value_of(&m, initial).scalar() + 30f64.to_radians()).abs() < 1e-15);
+}
+
+#[test]
+fn the_model_says_which_parameters_and_outputs_are_angles() {
+    let m = ok(&with(
+        "param tilt = 30 deg; param typed: angle = asin(0.5); param k = 0.5; param l = 2 m;\n  output a = theta; output b = sin(theta); output c = theta * 1 m; output d = tilt / 2;",
+    ));
+    let angle = |n: &str| m.params[m.find_param(n).unwrap().index()].angle;
+    assert!(angle("tilt") && angle("typed"));
+    assert!(!angle("k") && !angle("l"));
+    let outputs: Vec<(&str, bool)> = m
+        .outputs
+        .iter()
+        .map(|o| (o.name.as_str(), o.angle))
+        .collect();
+    assert_eq!(
+        outputs,
+        [("a", true), ("b", false), ("c", true), ("d", true)]
+    );
+}
+
+#[test]
+fn an_override_of_an_angle_needs_a_unit() {
+    let text = "model m { param ccd = 130 deg; param k = 2; body b { mass 1 kg; inertia diag(0,0,0) kg*m^2; } joint j: ground -> b = revolute(z, q = ccd); }";
+    let set = |name: &str, value: &str| {
+        let opts = CheckOptions {
+            overrides: vec![(name.into(), value.into())],
+        };
+        let (sm, out) = check_text("t.hil", text, &opts);
+        (render_all(&out.diagnostics, &sm), out.model)
+    };
+    for (value, hint) in [
+        ("135", "did you mean `--set ccd=135 deg`?"),
+        ("-2.5", "did you mean `--set ccd=-2.5 deg`?"),
+        ("2 * 60", "e.g. `--set ccd=50deg`"),
+    ] {
+        let (e, m) = set("ccd", value);
+        assert!(m.is_none(), "ccd={value} accepted");
+        assert!(
+            e.contains("`--set ccd`: expected an angle, found a number without a unit")
+                && e.contains(hint),
+            "ccd={value}:\n{e}"
+        );
+    }
+    for (value, degrees) in [
+        ("135deg", 135.0),
+        ("135 deg", 135.0),
+        ("1 rad", 1f64.to_degrees()),
+    ] {
+        let (e, m) = set("ccd", value);
+        let m = m.unwrap_or_else(|| panic!("ccd={value}:\n{e}"));
+        assert!((param(&m, "ccd").scalar() - degrees.to_radians()).abs() < 1e-12);
+    }
+    // A plain number stays one.
+    let (e, m) = set("k", "3");
+    assert!(m.is_some(), "{e}");
+}
