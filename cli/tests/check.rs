@@ -286,3 +286,19 @@ fn a_bare_number_for_an_angle_parameter_is_refused_with_its_unit_proposed() {
         );
     }
 }
+
+#[test]
+fn a_file_saved_with_a_byte_order_mark_checks() {
+    let dir = temp_dir("bom");
+    let text = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/pendulum.hil"),
+    )
+    .expect("model");
+    let file = write(&dir, "pendulum.hil", &format!("\u{feff}{text}"));
+    let out = hilc(&["check", &file]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}

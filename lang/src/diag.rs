@@ -38,6 +38,8 @@ pub mod codes {
     pub const NOT_IN_LIBRARY: &str = "E0004";
     /// A file holds no model, or more than one.
     pub const MODEL_COUNT: &str = "E0005";
+    /// An identifier holds a character other than an ASCII letter, digit or `_`.
+    pub const IDENTIFIER: &str = "E0006";
     /// A word used as a unit is not a known unit.
     pub const UNKNOWN_UNIT: &str = "E0101";
     /// A name refers to nothing in scope.

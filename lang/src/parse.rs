@@ -22,7 +22,11 @@ struct HilParser;
 /// so that no input can exhaust the stack.
 pub const MAX_NESTING: usize = 96;
 
+/// The UTF-8 byte-order mark some editors write at the start of a file.
+pub const BOM: char = '\u{feff}';
+
 /// Parses one file. Never fails: returns what parsed and the diagnostics.
+/// A byte-order mark at the start of the text is skipped.
 pub fn parse_file(file: FileId, text: &str) -> (File, Vec<Diagnostic>) {
     pest::set_error_detail(true);
     let mut p = ItemParser {
@@ -213,7 +217,12 @@ impl<'t> ItemParser<'t> {
 
     fn top_items(&mut self) -> Vec<Item> {
         let mut items = Vec::new();
-        let mut pos = self.skip_trivia(0);
+        let start = if self.text.starts_with(BOM) {
+            BOM.len_utf8()
+        } else {
+            0
+        };
+        let mut pos = self.skip_trivia(start);
         while pos < self.text.len() {
             let rest = &self.text[pos..];
             match HilParser::parse(Rule::top_item, rest) {
@@ -240,8 +249,8 @@ impl<'t> ItemParser<'t> {
                     pos = self.skip_trivia(end);
                 }
                 Err(e) => {
-                    self.diags.push(self.syntax_error(pos, &e));
                     let next = self.recover(pos, true);
+                    self.item_error(pos, next, &e);
                     pos = self.skip_trivia(next);
                 }
             }
@@ -283,8 +292,9 @@ impl<'t> ItemParser<'t> {
                     pos = self.skip_trivia(end);
                 }
                 Err(e) => {
-                    self.diags.push(self.syntax_error(pos, &e));
-                    pos = self.skip_trivia(self.recover(pos, false));
+                    let next = self.recover(pos, false);
+                    self.item_error(pos, next, &e);
+                    pos = self.skip_trivia(next);
                 }
             }
         }
@@ -348,6 +358,19 @@ impl<'t> ItemParser<'t> {
         bytes.len()
     }
 
+    /// Reports the broken item `lo..hi`: its names that are not ASCII if it
+    /// has such (the grammar's own message would be about the character
+    /// after the first ASCII letters), else the grammar's error.
+    fn item_error(&mut self, lo: usize, hi: usize, e: &pest::error::Error<Rule>) {
+        let names = non_ascii_names(self.file, self.text, lo, hi.max(lo));
+        if names.is_empty() {
+            let d = self.syntax_error(lo, e);
+            self.diags.push(d);
+        } else {
+            self.diags.extend(names);
+        }
+    }
+
     fn syntax_error(&self, base: usize, e: &pest::error::Error<Rule>) -> Diagnostic {
         let at = base
             + match e.location {
@@ -406,6 +429,128 @@ impl<'t> ItemParser<'t> {
     }
 }
 
+/// A diagnostic for every word in `text[lo..hi]` (outside comments and
+/// strings) that would be a name but holds a character that is not ASCII
+/// (`fémur`, `θ`, `5 µm`).
+fn non_ascii_names(file: FileId, text: &str, lo: usize, hi: usize) -> Vec<Diagnostic> {
+    let mut out = Vec::new();
+    let Some(part) = text.get(lo..hi) else {
+        return out;
+    };
+    let word_char = |c: char| c.is_alphanumeric() || c == '_';
+    let mut chars = part.char_indices().peekable();
+    while let Some((i, c)) = chars.next() {
+        let next = chars.peek().map(|&(_, n)| n);
+        if c == '/' && next == Some('/') {
+            while chars.next_if(|&(_, n)| n != '\n').is_some() {}
+        } else if c == '/' && next == Some('*') {
+            chars.next();
+            while let Some((_, n)) = chars.next() {
+                if n == '*' && chars.next_if(|&(_, m)| m == '/').is_some() {
+                    break;
+                }
+            }
+        } else if c == '"' {
+            while chars.next_if(|&(_, n)| n != '"' && n != '\n').is_some() {}
+            chars.next_if(|&(_, n)| n == '"');
+        } else if word_char(c) {
+            let mut end = i + c.len_utf8();
+            while let Some((j, n)) = chars.next_if(|&(_, n)| word_char(n)) {
+                end = j + n.len_utf8();
+            }
+            // `5µm`: the number is not part of the name.
+            let word = part[i..end].trim_start_matches(|d: char| d.is_ascii_digit());
+            let start = lo + end - word.len();
+            if let Some(bad) = word.chars().find(|c| !c.is_ascii()) {
+                out.push(
+                    Diagnostic::error(
+                        codes::IDENTIFIER,
+                        Span::new(file, start, lo + end),
+                        format!("expected an ASCII identifier, found `{word}`"),
+                    )
+                    .label(format!("`{bad}` is not ASCII"))
+                    .hint(format!(
+                        "identifiers are ASCII letters, digits and `_`; try `{}`",
+                        ascii_spelling(word)
+                    )),
+                );
+            }
+        }
+    }
+    out
+}
+
+/// `word` spelt in ASCII letters, digits and `_`: accents dropped
+/// (`fémur` → `femur`), ligatures and Greek letters written out (`æ` →
+/// `ae`, `θ` → `theta`), anything else `_`.
+pub fn ascii_spelling(word: &str) -> String {
+    let mut out = String::new();
+    for c in word.chars() {
+        if c.is_ascii_alphanumeric() || c == '_' {
+            out.push(c);
+            continue;
+        }
+        let lower = c.to_lowercase().next().unwrap_or(c);
+        let s = match lower {
+            'à' | 'á' | 'â' | 'ã' | 'ä' | 'å' | 'ā' | 'ă' | 'ą' => "a",
+            'æ' => "ae",
+            'ç' | 'ć' | 'č' => "c",
+            'ď' | 'đ' | 'ð' => "d",
+            'è' | 'é' | 'ê' | 'ë' | 'ē' | 'ė' | 'ę' | 'ě' => "e",
+            'ğ' => "g",
+            'ì' | 'í' | 'î' | 'ï' | 'ī' | 'į' | 'ı' => "i",
+            'ł' | 'ľ' | 'ĺ' => "l",
+            'ñ' | 'ń' | 'ň' => "n",
+            'ò' | 'ó' | 'ô' | 'õ' | 'ö' | 'ø' | 'ō' | 'ő' => "o",
+            'œ' => "oe",
+            'ř' | 'ŕ' => "r",
+            'ś' | 'š' | 'ş' => "s",
+            'ß' => "ss",
+            'ť' | 'ţ' => "t",
+            'þ' => "th",
+            'ù' | 'ú' | 'û' | 'ü' | 'ū' | 'ů' | 'ű' | 'ų' => "u",
+            'ý' | 'ÿ' => "y",
+            'ź' | 'ż' | 'ž' => "z",
+            'µ' => "u",
+            'α' => "alpha",
+            'β' => "beta",
+            'γ' => "gamma",
+            'δ' => "delta",
+            'ε' => "epsilon",
+            'ζ' => "zeta",
+            'η' => "eta",
+            'θ' => "theta",
+            'ι' => "iota",
+            'κ' => "kappa",
+            'λ' => "lambda",
+            'μ' => "mu",
+            'ν' => "nu",
+            'ξ' => "xi",
+            'π' => "pi",
+            'ρ' => "rho",
+            'σ' | 'ς' => "sigma",
+            'τ' => "tau",
+            'υ' => "upsilon",
+            'φ' => "phi",
+            'χ' => "chi",
+            'ψ' => "psi",
+            'ω' => "omega",
+            _ => "_",
+        };
+        if c.is_uppercase() && s != "_" {
+            let mut it = s.chars();
+            out.extend(it.next().map(|f| f.to_ascii_uppercase()));
+            out.extend(it);
+        } else {
+            out.push_str(s);
+        }
+    }
+    if out.starts_with(|c: char| c.is_ascii_digit()) {
+        out.insert(0, '_');
+    }
+    out
+}
+
 fn push_unique(v: &mut Vec<String>, s: String) {
     if !v.contains(&s) {
         v.push(s);
@@ -453,6 +598,9 @@ fn syntax_hint(expected: &[String], rest: &str, before: &str) -> Option<String> 
         if !prev_line_end.ends_with(';') && before.ends_with('\n') || rest.starts_with('}') {
             return Some("statements end with `;`".to_string());
         }
+    }
+    if rest.starts_with('°') {
+        return Some("write degrees as the unit `deg`, e.g. `45 deg`".to_string());
     }
     if !word.is_empty() && is_keyword(&word) && expected.iter().any(|e| e == "a name") {
         return Some(format!("`{word}` is a keyword; try `{word}_`"));
@@ -1708,6 +1856,72 @@ model pendulum {
                 ..
             })
         ));
+    }
+
+    #[test]
+    fn a_byte_order_mark_at_the_start_is_skipped() {
+        let text = "\u{feff}model m {\n  body a { mass 1 kg; }\n}\n";
+        let (file, diags, _) = parse(text);
+        assert!(diags.is_empty(), "{diags:?}");
+        assert!(matches!(&file.items[..], [Item::Model(m)] if m.name.name == "m"));
+        // A mistake on the first line is located as if the mark were not there.
+        let text = "\u{feff}param p = 1 +;";
+        let (_, diags, sm) = parse(text);
+        let rendered = crate::diag::render_all(&diags, &sm);
+        assert!(rendered.contains(" --> t.hil:1:14\n"), "{rendered}");
+        assert!(rendered.contains("1 | param p = 1 +;\n"), "{rendered}");
+        // Elsewhere it is not whitespace.
+        let (_, diags, _) = parse("param p = 1;\n\u{feff}param q = 2;");
+        assert_eq!(diags.len(), 1);
+    }
+
+    #[test]
+    fn a_name_that_is_not_ascii_is_reported_at_the_name() {
+        let text = "model m {\n  body fémur { mass 1 kg; } // café\n  param s = 5 µm;\n}\n";
+        let (_, diags, sm) = parse(text);
+        let found: Vec<(&str, &str, &str)> = diags
+            .iter()
+            .map(|d| {
+                (
+                    d.code,
+                    sm.text(d.span),
+                    d.hints.first().map(String::as_str).unwrap_or(""),
+                )
+            })
+            .collect();
+        assert_eq!(
+            found,
+            [
+                (
+                    codes::IDENTIFIER,
+                    "fémur",
+                    "identifiers are ASCII letters, digits and `_`; try `femur`"
+                ),
+                (
+                    codes::IDENTIFIER,
+                    "µm",
+                    "identifiers are ASCII letters, digits and `_`; try `um`"
+                ),
+            ]
+        );
+        assert_eq!(
+            diags[0].message,
+            "expected an ASCII identifier, found `fémur`"
+        );
+        // Inside a string or a comment anything goes.
+        let (_, diags, _) = parse("import \"café.hil\"; /* ü */ // ß\n");
+        assert!(diags.is_empty(), "{diags:?}");
+    }
+
+    #[test]
+    fn ascii_spellings() {
+        assert_eq!(ascii_spelling("fémur"), "femur");
+        assert_eq!(ascii_spelling("Übergang"), "Ubergang");
+        assert_eq!(ascii_spelling("straße"), "strasse");
+        assert_eq!(ascii_spelling("θ_knee"), "theta_knee");
+        assert_eq!(ascii_spelling("Ωx"), "Omegax");
+        assert_eq!(ascii_spelling("a→b"), "a_b");
+        assert_eq!(ascii_spelling("²x"), "_x");
     }
 
     #[test]

@@ -72,16 +72,25 @@ impl SourceFile {
             Ok(i) => i,
             Err(i) => i - 1,
         };
-        let start = self.line_starts[line];
-        let col = self.text[start..floor_char_boundary(&self.text, offset)]
+        let start = self.line_start(line);
+        let col = self.text[start.min(offset)..floor_char_boundary(&self.text, offset)]
             .chars()
             .count();
         (line + 1, col + 1)
     }
 
+    /// Where 0-based `line` starts; a byte-order mark at the start of the
+    /// file is not part of the first line.
+    fn line_start(&self, line: usize) -> usize {
+        match self.line_starts[line] {
+            0 if self.text.starts_with(crate::parse::BOM) => crate::parse::BOM.len_utf8(),
+            start => start,
+        }
+    }
+
     /// The text of a 1-based line, without its line break.
     pub fn line_text(&self, line: usize) -> &str {
-        let start = self.line_starts[line - 1];
+        let start = self.line_start(line - 1);
         let end = self
             .line_starts
             .get(line)

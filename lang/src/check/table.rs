@@ -38,6 +38,8 @@ pub(crate) fn parse(
     text: &str,
     declared: &[(String, f64, Dim)],
 ) -> Result<Vec<Column>, TableError> {
+    // Spreadsheets often begin a CSV file with a byte-order mark.
+    let text = text.strip_prefix(crate::parse::BOM).unwrap_or(text);
     let mut rows = text
         .lines()
         .enumerate()

@@ -463,6 +463,18 @@ fn tables_are_read_through_the_loader() {
     )]);
     let out = check(&mut sm, root, &mut files, &CheckOptions::default());
     assert!(render_all(&out.diagnostics, &sm).contains("line 3: expected `flex` to increase"));
+    // A spreadsheet's byte-order mark before the header is not part of it.
+    let mut sm = SourceMap::new();
+    let root = sm.add("models/m.hil", text);
+    let mut files = MemFiles(vec![(
+        "models/data/t.csv".into(),
+        "\u{feff}flex,y\n0,0\n90,10\n".into(),
+    )]);
+    let out = check(&mut sm, root, &mut files, &CheckOptions::default());
+    let m = out
+        .model
+        .unwrap_or_else(|| panic!("{}", render_all(&out.diagnostics, &sm)));
+    assert_eq!(m.tables[0].columns[1].values, vec![0.0, 0.01]);
 }
 
 #[test]
