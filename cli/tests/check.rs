@@ -302,3 +302,44 @@ fn a_file_saved_with_a_byte_order_mark_checks() {
         String::from_utf8_lossy(&out.stderr)
     );
 }
+
+#[test]
+fn calls_that_double_eighty_deep_check_and_compile_in_moments() {
+    // f79(θ) = f78(θ) + f78(θ) = … : 2^79 paths through 80 functions.
+    let mut text = String::from("fn f0(x: 1) -> 1 { sin(x) }\n");
+    for i in 1..80 {
+        text.push_str(&format!(
+            "fn f{i}(x: 1) -> 1 {{ f{}(x) + f{}(x) }}\n",
+            i - 1,
+            i - 1
+        ));
+    }
+    text.push_str(&MODEL.replace(
+        "OUTPUT",
+        "param p = f79(0.5);\n  output a = f79(hip_flex) * 1 rad;",
+    ));
+    let dir = temp_dir("doubling-calls");
+    let file = write(&dir, "chain.hil", &text);
+    for command in ["check", "compile"] {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_hilc"))
+            .args([command, &file])
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .expect("the hilc binary runs");
+        let start = std::time::Instant::now();
+        while child.try_wait().expect("waits").is_none() {
+            if start.elapsed() > std::time::Duration::from_secs(10) {
+                let _ = child.kill();
+                panic!("hilc {command} takes longer than 10 s");
+            }
+            std::thread::sleep(std::time::Duration::from_millis(20));
+        }
+        let out = child.wait_with_output().expect("output");
+        assert!(
+            out.status.success(),
+            "hilc {command}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+}

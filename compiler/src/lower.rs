@@ -11,7 +11,10 @@
 //! - a driven coordinate is inlined as its value expression (of `t` and
 //!   parameters) wherever it appears;
 //! - `fn` calls are inlined: arguments and `let`s become the local frame of
-//!   the body, which is lowered in place;
+//!   the body, which is lowered in place — once per function and lowered
+//!   arguments: a call whose arguments are nodes already seen with that
+//!   function returns the nodes of the first, so `f(x) + f(x)` nested 80
+//!   deep lowers 80 bodies, not 2^80;
 //! - a table column is a natural cubic spline over the table's first
 //!   column;
 //! - vectors and matrices are lowered component-wise ([`Lowered`]).
@@ -106,6 +109,10 @@ pub(crate) struct Lowering<'m> {
     /// Parameters and driven coordinates being lowered (cycle detection).
     in_progress: FxHashSet<(bool, u32)>,
     memo: FxHashMap<m::ExprId, Lowered>,
+    /// Lowered calls by function and argument nodes. A function body sees
+    /// only its arguments and parameters (no coordinates, time or queries),
+    /// so its value is a function of those alone.
+    calls: FxHashMap<(FnId, Vec<u32>), Lowered>,
     splines: FxHashMap<(TableId, u32), SplineId>,
     call_depth: usize,
     /// Values of queries; `None` outside outputs.
@@ -201,6 +208,7 @@ impl<'m> Lowering<'m> {
             driven_memo: vec![None; model.coords.len()],
             in_progress: FxHashSet::default(),
             memo: FxHashMap::default(),
+            calls: FxHashMap::default(),
             splines: FxHashMap::default(),
             state,
             call_depth: 0,
@@ -326,7 +334,8 @@ impl<'m> Lowering<'m> {
         }
     }
 
-    /// Inlines `func(args…)`.
+    /// Inlines `func(args…)`, or returns the nodes of an earlier call of
+    /// `func` with the same argument nodes.
     pub fn call(
         &mut self,
         func: FnId,
@@ -351,6 +360,10 @@ impl<'m> Lowering<'m> {
                 span,
             ));
         }
+        let key = (func, call_key(&args));
+        if let Some(&v) = self.calls.get(&key) {
+            return Ok(v);
+        }
         if self.call_depth >= MAX_CALL_DEPTH {
             return Err(CompileError::malformed(
                 format!(
@@ -370,6 +383,9 @@ impl<'m> Lowering<'m> {
             self.lower_in(def.body, Some(&frame))
         })();
         self.call_depth -= 1;
+        if let Ok(v) = result {
+            self.calls.insert(key, v);
+        }
         result
     }
 
@@ -830,6 +846,22 @@ impl<'m> Lowering<'m> {
             _ => return Err(bad()),
         })
     }
+}
+
+/// The graph nodes of a call's arguments, each tagged with its shape.
+fn call_key(args: &[Lowered]) -> Vec<u32> {
+    let mut key = Vec::new();
+    for a in args {
+        let (tag, ids): (u32, &[ExprId]) = match a {
+            Lowered::Scalar(x) => (0, std::slice::from_ref(x)),
+            Lowered::Vector(v) => (1, v),
+            Lowered::Matrix(m) => (2, m),
+            Lowered::Bool(b) => (3, std::slice::from_ref(b)),
+        };
+        key.push(tag);
+        key.extend(ids.iter().map(|e| e.0));
+    }
+    key
 }
 
 fn diagonal(g: &mut Graph, d: Vec3) -> Mat3 {

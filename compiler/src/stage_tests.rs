@@ -604,3 +604,71 @@ fn muscle_arms_and_loop_jacobian_along_measured_coordinates_match_central_differ
         }
     }
 }
+
+/// `work` on a thread of its own, failing if it takes longer than `limit`
+/// (the thread is left behind then, so a regression fails instead of
+/// hanging the suite).
+fn within<T: Send + 'static>(
+    limit: std::time::Duration,
+    work: impl FnOnce() -> T + Send + 'static,
+) -> T {
+    let (send, receive) = std::sync::mpsc::channel();
+    std::thread::Builder::new()
+        .stack_size(64 << 20)
+        .spawn(move || {
+            let _ = send.send(work());
+        })
+        .expect("a thread");
+    receive
+        .recv_timeout(limit)
+        .unwrap_or_else(|_| panic!("not done within {limit:?}"))
+}
+
+#[test]
+fn calls_that_double_eighty_deep_are_lowered_once_each() {
+    // f79(θ) = f78(θ) + f78(θ) = … = 2^79 sin θ: 2^79 paths through 80 bodies.
+    let mut text = String::from("fn f0(x: 1) -> 1 { sin(x) }\n");
+    for i in 1..80 {
+        text.push_str(&format!(
+            "fn f{i}(x: 1) -> 1 {{ f{}(x) + f{}(x) }}\n",
+            i - 1,
+            i - 1
+        ));
+    }
+    text.push_str(
+        "model chain {
+  body bob { mass 1 kg; com [0, -1, 0] m; inertia diag(0, 0, 0) kg*m^2; }
+  joint pivot: ground -> bob { rotate z free theta = 30 deg; }
+  output a = f79(theta) * 1 rad;
+}
+",
+    );
+    let cm = within(std::time::Duration::from_secs(10), move || {
+        compile_text(&text)
+    });
+    // The 80 sums share their operands: a graph of the order of 80 nodes.
+    assert!(cm.stats().dag_nodes < 1000, "{:?}", cm.stats());
+    let mut d = cm.new_data();
+    let mut interp = cm.interpreter();
+    let stages = [
+        Stage::Position,
+        Stage::Velocity,
+        Stage::Acceleration,
+        Stage::Outputs,
+    ];
+    for theta in [0.3, -1.1] {
+        d.set_q(&[theta]);
+        let want = 2f64.powi(79) * f64::sin(theta);
+        for s in stages {
+            cm.run_stage(s, &mut d, Engine::Jit);
+        }
+        let jit = cm.output(&d, 0)[0];
+        for s in stages {
+            cm.run_stage(s, &mut d, Engine::Interpreter(&mut interp));
+        }
+        let interpreted = cm.output(&d, 0)[0];
+        for got in [jit, interpreted] {
+            assert!((got - want).abs() <= 1e-12 * want.abs(), "{got} vs {want}");
+        }
+    }
+}

@@ -5,9 +5,12 @@
 //! time, splines and queries are not constant and make evaluation fail with
 //! [`EvalError::NotConstant`]; the checker only evaluates expressions it has
 //! already classified as constant. Evaluation is iterative: no expression
-//! depth or chain of calls can overflow the stack.
+//! depth or chain of calls can overflow the stack. A function is evaluated
+//! once per list of argument values, so calls repeated with the same values
+//! (`f(x) + f(x)`, nested 80 deep) cost the distinct calls, not the paths
+//! through them.
 
-use crate::model::{BinOp, Builtin, Ex, ExprId, Exprs, FnDef, Value};
+use crate::model::{BinOp, Builtin, Ex, ExprId, Exprs, FnDef, FnId, Value};
 use std::collections::HashMap;
 
 #[derive(Clone, Debug, PartialEq)]
@@ -20,7 +23,8 @@ pub enum EvalError {
 ///
 /// The walk is iterative (an explicit stack per function call, and a stack
 /// of calls), so arbitrarily deep expressions and long call chains cannot
-/// exhaust the thread's stack; shared operands are evaluated once per call.
+/// exhaust the thread's stack; shared operands are evaluated once per call,
+/// and a call once per function and argument values.
 pub fn eval(
     exprs: &Exprs,
     fns: &[FnDef],
@@ -48,6 +52,31 @@ struct Frame<'a> {
     stack: Vec<(ExprId, bool)>,
     /// The call node in the caller that waits for this frame's result.
     call: Option<ExprId>,
+    /// The function and argument values this frame evaluates (the key of
+    /// its result among the calls already evaluated).
+    key: Option<CallKey>,
+}
+
+/// A function and the bits of its argument values.
+type CallKey = (u32, Vec<u64>);
+
+fn call_key(f: FnId, args: &[Value]) -> CallKey {
+    let mut bits = Vec::new();
+    for a in args {
+        match a {
+            Value::Scalar(x) => bits.extend([0, x.to_bits()]),
+            Value::Vec3(v) => {
+                bits.push(1);
+                bits.extend(v.iter().map(|x| x.to_bits()));
+            }
+            Value::Mat3(m) => {
+                bits.push(2);
+                bits.extend(m.iter().map(|x| x.to_bits()));
+            }
+            Value::Bool(b) => bits.extend([3, u64::from(*b)]),
+        }
+    }
+    (f.0, bits)
 }
 
 impl<'a> Frame<'a> {
@@ -56,6 +85,7 @@ impl<'a> Frame<'a> {
         locals: Vec<Value>,
         root: ExprId,
         call: Option<ExprId>,
+        key: Option<CallKey>,
     ) -> Frame<'a> {
         let next = 0;
         let root = match func {
@@ -70,6 +100,7 @@ impl<'a> Frame<'a> {
             memo: HashMap::new(),
             stack: vec![(root, false)],
             call,
+            key,
         }
     }
 }
@@ -135,7 +166,8 @@ impl<'a> Evaluator<'a> {
     }
 
     fn run(&self, root: ExprId) -> Result<Value, EvalError> {
-        let mut frames: Vec<Frame<'a>> = vec![Frame::new(None, Vec::new(), root, None)];
+        let mut frames: Vec<Frame<'a>> = vec![Frame::new(None, Vec::new(), root, None, None)];
+        let mut calls: HashMap<CallKey, Value> = HashMap::new();
         loop {
             let depth = frames.len();
             let Some(f) = frames.last_mut() else {
@@ -163,10 +195,15 @@ impl<'a> Evaluator<'a> {
                             .get(fid.index())
                             .ok_or(EvalError::NotConstant(id))?;
                         let locals = args.iter().map(arg).collect::<Result<Vec<_>, _>>()?;
+                        let key = call_key(*fid, &locals);
+                        if let Some(&v) = calls.get(&key) {
+                            f.memo.insert(id.0, v);
+                            continue;
+                        }
                         if depth >= MAX_CALLS {
                             return Err(EvalError::NotConstant(id));
                         }
-                        frames.push(Frame::new(Some(def), locals, def.body, Some(id)));
+                        frames.push(Frame::new(Some(def), locals, def.body, Some(id), Some(key)));
                         continue;
                     }
                     _ => self.apply(id, ex, &f.locals, &arg)?,
@@ -190,6 +227,9 @@ impl<'a> Evaluator<'a> {
                 }
                 Some(_) => {
                     let call = f.call;
+                    if let Some(key) = f.key.take() {
+                        calls.insert(key, v);
+                    }
                     frames.pop();
                     match (frames.last_mut(), call) {
                         (Some(parent), Some(c)) => {

@@ -760,3 +760,48 @@ fn an_override_of_an_angle_needs_a_unit() {
     let (e, m) = set("k", "3");
     assert!(m.is_some(), "{e}");
 }
+
+/// `f0(x) = sin(x)` and `f_i(x) = f_{i-1}(x) + f_{i-1}(x)` for i < `levels`:
+/// `f_{levels-1}` has 2^(levels-1) paths through `levels` functions.
+fn doubling_calls(levels: usize) -> String {
+    let mut fns = String::from("fn f0(x: 1) -> 1 { sin(x) }\n");
+    for i in 1..levels {
+        fns.push_str(&format!(
+            "fn f{i}(x: 1) -> 1 {{ f{}(x) + f{}(x) }}\n",
+            i - 1,
+            i - 1
+        ));
+    }
+    fns
+}
+
+/// `work` on a thread of its own, failing if it takes longer than `limit`
+/// (the thread is left behind then, so a regression fails instead of
+/// hanging the suite).
+fn within<T: Send + 'static>(
+    limit: std::time::Duration,
+    work: impl FnOnce() -> T + Send + 'static,
+) -> T {
+    let (send, receive) = std::sync::mpsc::channel();
+    std::thread::Builder::new()
+        .stack_size(64 << 20)
+        .spawn(move || {
+            let _ = send.send(work());
+        })
+        .expect("a thread");
+    receive
+        .recv_timeout(limit)
+        .unwrap_or_else(|_| panic!("not done within {limit:?}"))
+}
+
+#[test]
+fn calls_that_double_eighty_deep_are_checked_and_evaluated_once_each() {
+    let text = with(&format!(
+        "{}  param deep = f79(0.5);\n  output a = f79(theta) * 1 rad;",
+        doubling_calls(80)
+    ));
+    let m = within(std::time::Duration::from_secs(10), move || ok(&text));
+    let want = 2f64.powi(79) * 0.5f64.sin();
+    let got = param(&m, "deep").scalar();
+    assert!((got - want).abs() <= 1e-12 * want, "{got} vs {want}");
+}
