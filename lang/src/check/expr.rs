@@ -312,7 +312,8 @@ impl<'a> Checker<'a> {
                 Some(d) if d.is_none() => Kind::Angle,
                 _ => Kind::Other,
             },
-            Ex::Vec3(c) => Kind::sum(Kind::sum(k(&c[0]), k(&c[1])), k(&c[2])),
+            // A vector is an angle (or plain) only if all of it is.
+            Ex::Vec3(c) if k(&c[0]) == k(&c[1]) && k(&c[1]) == k(&c[2]) => k(&c[0]),
             Ex::Neg(a) => k(a),
             Ex::Component(a, i) => match self.exprs.get(*a) {
                 Ex::Vec3(c) => c.get(*i as usize).map_or(Kind::Other, k),

@@ -708,7 +708,7 @@ fn angles_from_units_coordinates_and_functions_check() {
 #[test]
 fn the_model_says_which_parameters_and_outputs_are_angles() {
     let m = ok(&with(
-        "param tilt = 30 deg; param typed: angle = asin(0.5); param k = 0.5; param l = 2 m;\n  output a = theta; output b = sin(theta); output c = theta * 1 m; output d = tilt / 2;",
+        "param tilt = 30 deg; param typed: angle = asin(0.5); param k = 0.5; param l = 2 m;\n  output a = theta; output b = sin(theta); output c = theta * 1 m; output d = tilt / 2;\n  output e = [theta, tilt, 0 rad]; output f = [theta, sin(theta), 0 rad];",
     ));
     let angle = |n: &str| m.params[m.find_param(n).unwrap().index()].angle;
     assert!(angle("tilt") && angle("typed"));
@@ -720,7 +720,14 @@ fn the_model_says_which_parameters_and_outputs_are_angles() {
         .collect();
     assert_eq!(
         outputs,
-        [("a", true), ("b", false), ("c", true), ("d", true)]
+        [
+            ("a", true),
+            ("b", false),
+            ("c", true),
+            ("d", true),
+            ("e", true),
+            ("f", false)
+        ]
     );
 }
 
