@@ -1024,9 +1024,14 @@ impl<'a> Checker<'a> {
                 } => text.to_string(),
                 _ => format!("({text})"),
             };
-            d = d.hint(format!(
-                "give it a unit: `{shown} * 1 deg`, or `* 1 rad` if it is in radians"
-            ));
+            let mut names = Vec::new();
+            super::defs::collect_names(at, &mut names);
+            d = d.hint(if names.iter().any(|n| n.name == "pi") {
+                // Written with `pi`, it is meant in radians.
+                format!("give it a unit: `{shown} * 1 rad`")
+            } else {
+                format!("give it a unit: `{shown} * 1 deg`, or `* 1 rad` if it is in radians")
+            });
         } else {
             d = d.hint("multiply by `1 deg`, or by `1 rad` if it is in radians");
         }

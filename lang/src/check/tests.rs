@@ -613,7 +613,11 @@ fn a_bare_number_where_an_angle_is_due_is_an_error() {
             "did you mean `0 deg`?",
         ),
         ("rotate x fixed 2 * 67.5;", "", "`2 * 67.5 * 1 deg`"),
-        ("rotate x fixed pi / 2;", "", "`pi / 2 * 1 deg`"),
+        (
+            "rotate x fixed pi / 2;",
+            "",
+            "give it a unit: `pi / 2 * 1 rad`",
+        ),
         ("rotate x fixed 90 - 45;", "", "`(90 - 45) * 1 deg`"),
         ("weld", "param c: deg = 135;", "did you mean `135 deg`?"),
         ("weld", "param c: angle = 1.2;", "did you mean `1.2 deg`?"),
