@@ -365,3 +365,89 @@ fn check_reads_every_file_a_scenario_names_and_binds_its_rig() {
     assert!(err.contains("did you mean `hip_flexion_r`?"), "{err}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn a_bare_number_for_an_angle_parameter_is_refused_with_its_unit_proposed() {
+    let thr = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/thr_hip.hil");
+    let thr = thr.to_string_lossy();
+    for (set, hint) in [
+        ("ccd=135", "did you mean `--set ccd=135 deg`?"),
+        (
+            "cup_inclination=50",
+            "did you mean `--set cup_inclination=50 deg`?",
+        ),
+    ] {
+        let out = hilc(&["check", &thr, "--set", set]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "--set {set}: {err}");
+        assert!(
+            err.contains("expected an angle, found a number without a unit") && err.contains(hint),
+            "--set {set}: {err}"
+        );
+    }
+    for set in ["ccd=135deg", "cup_inclination=0.8 rad"] {
+        let out = hilc(&["check", &thr, "--set", set]);
+        assert!(
+            out.status.success(),
+            "--set {set}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+}
+
+#[test]
+fn a_file_saved_with_a_byte_order_mark_checks() {
+    let dir = temp_dir("bom");
+    let text = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/pendulum.hil"),
+    )
+    .expect("model");
+    let file = write(&dir, "pendulum.hil", &format!("\u{feff}{text}"));
+    let out = hilc(&["check", &file]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+#[test]
+fn calls_that_double_eighty_deep_check_and_compile_in_moments() {
+    // f79(θ) = f78(θ) + f78(θ) = … : 2^79 paths through 80 functions.
+    let mut text = String::from("fn f0(x: 1) -> 1 { sin(x) }\n");
+    for i in 1..80 {
+        text.push_str(&format!(
+            "fn f{i}(x: 1) -> 1 {{ f{}(x) + f{}(x) }}\n",
+            i - 1,
+            i - 1
+        ));
+    }
+    text.push_str(&MODEL.replace(
+        "OUTPUT",
+        "param p = f79(0.5);\n  output a = f79(hip_flex) * 1 rad;",
+    ));
+    let dir = temp_dir("doubling-calls");
+    let file = write(&dir, "chain.hil", &text);
+    for command in ["check", "compile"] {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_hilc"))
+            .args([command, &file])
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .expect("the hilc binary runs");
+        let start = std::time::Instant::now();
+        while child.try_wait().expect("waits").is_none() {
+            if start.elapsed() > std::time::Duration::from_secs(10) {
+                let _ = child.kill();
+                panic!("hilc {command} takes longer than 10 s");
+            }
+            std::thread::sleep(std::time::Duration::from_millis(20));
+        }
+        let out = child.wait_with_output().expect("output");
+        assert!(
+            out.status.success(),
+            "hilc {command}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+}

@@ -82,20 +82,20 @@ model spring_chain {
   body b { mass 1.5 kg; com [0, -0.25, 0.1] m; inertia diag(0.02, 0.01, 0.02) kg*m^2; }
   body c { mass 0.7 kg; com [0.05, 0.1, 0] m; inertia diag(0.004, 0.003, 0.002) kg*m^2; }
   joint j0: ground -> a {
-    rotate z free q0 = 0.3;
+    rotate z free q0 = 0.3 rad;
     translate [1, 0.2, 0] measured z0;
-    rotate [0.3, 1, 0.5] free q1 = -0.2;
+    rotate [0.3, 1, 0.5] free q1 = -0.2 rad;
   }
   joint j1: a -> b {
     parent at [0.1, -0.5, 0] m;
-    rotate x free q2 = 0.4;
+    rotate x free q2 = 0.4 rad;
     translate y free q3 = 0.05 m;
   }
   joint j2: b -> c {
     parent at [0, -0.4, 0.1] m;
     driven d = 0.3 * sin(2 * t / 1 s);
     rotate y by d;
-    rotate z free q4 = 0.1;
+    rotate z free q4 = 0.1 rad;
   }
   ligament spring {
     path ground [0.2, 0.3, 0.1] m, c [0.05, 0.02, 0] m;
@@ -140,7 +140,7 @@ fn a_bob_hanging_from_a_measured_vertical_translation_is_held_up_with_its_weight
 model hang {
   gravity [0, -9.81, 0] m/s^2;
   body bob { mass 3 kg; com [0, -1, 0] m; inertia diag(0, 0, 0) kg*m^2; }
-  joint rig: ground -> bob { translate y measured z; rotate z free theta = 0; }
+  joint rig: ground -> bob { translate y measured z; rotate z free theta = 0 rad; }
 }
 "#;
     let cm = compile_text(text);
@@ -176,7 +176,7 @@ model slide {
   joint j: ground -> p {
     translate [1, 1, 0] measured za;
     translate z measured zb;
-    rotate y free th = 0.4;
+    rotate y free th = 0.4 rad;
   }
 }
 "#;
@@ -234,7 +234,7 @@ model hip {
   output glmax_length = length(glmax);
   output glmax_force = force(glmax);
   output glmax_act = activation(glmax);
-  output bent = flex > 0.5;
+  output bent = flex > 0.5 rad;
   output pelvis_rot = rotz(hip_flex);
 }
 "#;
@@ -276,6 +276,8 @@ fn outputs_agree_with_the_readers() {
     let layout = cm.layout();
     assert_eq!(layout.outputs[index("hip_force")].unit, "N");
     assert_eq!(layout.outputs[index("trochanter")].unit, "m");
+    assert_eq!(layout.outputs[index("angle_sum")].unit, "rad");
+    assert_eq!(layout.outputs[index("bent")].unit, "1");
     assert_eq!(
         layout.outputs[index("glmax_force")].source,
         OutputSource::Runtime(RuntimeQuantity::MuscleForce(0))
@@ -599,6 +601,74 @@ fn muscle_arms_and_loop_jacobian_along_measured_coordinates_match_central_differ
             let dg = central(&cm, at, |d| cm.loop_residual(d).to_vec(), H);
             let column: Vec<f64> = (0..bc).map(|r| gz[r * bz + k]).collect();
             assert_close("∂g/∂z", &column, &dg, FD_TOL);
+        }
+    }
+}
+
+/// `work` on a thread of its own, failing if it takes longer than `limit`
+/// (the thread is left behind then, so a regression fails instead of
+/// hanging the suite).
+fn within<T: Send + 'static>(
+    limit: std::time::Duration,
+    work: impl FnOnce() -> T + Send + 'static,
+) -> T {
+    let (send, receive) = std::sync::mpsc::channel();
+    std::thread::Builder::new()
+        .stack_size(64 << 20)
+        .spawn(move || {
+            let _ = send.send(work());
+        })
+        .expect("a thread");
+    receive
+        .recv_timeout(limit)
+        .unwrap_or_else(|_| panic!("not done within {limit:?}"))
+}
+
+#[test]
+fn calls_that_double_eighty_deep_are_lowered_once_each() {
+    // f79(θ) = f78(θ) + f78(θ) = … = 2^79 sin θ: 2^79 paths through 80 bodies.
+    let mut text = String::from("fn f0(x: 1) -> 1 { sin(x) }\n");
+    for i in 1..80 {
+        text.push_str(&format!(
+            "fn f{i}(x: 1) -> 1 {{ f{}(x) + f{}(x) }}\n",
+            i - 1,
+            i - 1
+        ));
+    }
+    text.push_str(
+        "model chain {
+  body bob { mass 1 kg; com [0, -1, 0] m; inertia diag(0, 0, 0) kg*m^2; }
+  joint pivot: ground -> bob { rotate z free theta = 30 deg; }
+  output a = f79(theta) * 1 rad;
+}
+",
+    );
+    let cm = within(std::time::Duration::from_secs(10), move || {
+        compile_text(&text)
+    });
+    // The 80 sums share their operands: a graph of the order of 80 nodes.
+    assert!(cm.stats().dag_nodes < 1000, "{:?}", cm.stats());
+    let mut d = cm.new_data();
+    let mut interp = cm.interpreter();
+    let stages = [
+        Stage::Position,
+        Stage::Velocity,
+        Stage::Acceleration,
+        Stage::Outputs,
+    ];
+    for theta in [0.3, -1.1] {
+        d.set_q(&[theta]);
+        let want = 2f64.powi(79) * f64::sin(theta);
+        for s in stages {
+            cm.run_stage(s, &mut d, Engine::Jit);
+        }
+        let jit = cm.output(&d, 0)[0];
+        for s in stages {
+            cm.run_stage(s, &mut d, Engine::Interpreter(&mut interp));
+        }
+        let interpreted = cm.output(&d, 0)[0];
+        for got in [jit, interpreted] {
+            assert!((got - want).abs() <= 1e-12 * want.abs(), "{got} vs {want}");
         }
     }
 }

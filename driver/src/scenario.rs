@@ -11,7 +11,7 @@ use hilc_compiler::{CompileOptions, CompiledModel};
 use hilc_lang::diag::{Diagnostic, codes, suggest};
 use hilc_lang::eval::eval;
 use hilc_lang::model::{Integrator as ModelIntegrator, Model, ScenarioId, ScenarioKind, Value};
-use hilc_lang::units::Dim;
+use hilc_lang::units::{Dim, si_unit_of};
 use hilc_runtime::integrate::{Integrator, State};
 use hilc_runtime::inverse_run::{InverseRun, inverse_topics_with_loops, step_records};
 use hilc_runtime::run::{ChannelUnits, ForwardRun, Pacing, RecordSteps, topics_with_loops};
@@ -274,7 +274,7 @@ pub fn prepare(
             .join(" ");
         metadata.push((
             format!("param.{}", p.name),
-            format!("{v} {}", p.ty.dim.si_unit()),
+            format!("{v} {}", si_unit_of(p.ty.dim, p.angle)),
         ));
     }
     if let Some(rig) = sc.rig {
