@@ -328,7 +328,7 @@ pub fn run(file: &Path, options: &RunOptions) -> Result<(), Failure> {
         StopReason::Completed | StopReason::Interrupted => {}
         // A dislocation is a result of the test, not a failure of the tool.
         StopReason::Rig(RigStop::Dislocation { .. }) => {}
-        StopReason::DynamicsFailed(_) | StopReason::Rig(_) => {
+        StopReason::DynamicsFailed(_) | StopReason::Rig(_) | StopReason::RecordingFailed => {
             return Err(Failure {
                 message: String::new(),
                 status: 1,

@@ -316,3 +316,46 @@ fn export_never_mixes_its_files_with_another_recordings() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn a_recording_that_fails_mid_run_stops_the_run_and_says_so() {
+    let dir = temp_dir("full");
+    let thr = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/thr_hip.hil");
+    // A file-size limit of 300 KiB stands in for a full disk: the
+    // recorder's write fails part-way through the run.
+    let out = Command::new("bash")
+        .arg("-c")
+        .arg(format!(
+            "ulimit -f 300; exec '{}' run '{}' --scenario walk_single_support --out run.mcap",
+            env!("CARGO_BIN_EXE_hilc"),
+            thr.display()
+        ))
+        .current_dir(&dir)
+        .output()
+        .expect("bash runs");
+    let (text, err) = (
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr),
+    );
+    assert_eq!(out.status.code(), Some(2), "{text}{err}");
+    // The run stopped early, through its stop sequence, and said why ...
+    assert!(
+        text.contains("stopped: the recording failed after"),
+        "{text}"
+    );
+    assert!(
+        !text.contains("after 401 steps"),
+        "it did not run to the end: {text}"
+    );
+    assert!(
+        text.contains("\nrig: "),
+        "the rig's statistics are there: {text}"
+    );
+    // ... and the partial file is kept, under its partial name.
+    assert!(
+        err.contains("the recording `") && err.contains(".partial-"),
+        "{err}"
+    );
+    assert!(!dir.join("run.mcap").exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}

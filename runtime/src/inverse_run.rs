@@ -572,6 +572,9 @@ pub fn run_inverse_coupled(
             if stop.load(Ordering::Relaxed) {
                 break StopReason::Interrupted;
             }
+            if sink.as_deref().is_some_and(RecordSink::writer_failed) {
+                break StopReason::RecordingFailed;
+            }
             let record = run.record_steps.records(steps);
             if let Some(c) = coupling.as_deref_mut() {
                 // While the loop spins on the deadline: the compiled model runs

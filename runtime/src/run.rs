@@ -174,6 +174,10 @@ pub enum StopReason {
     DynamicsFailed(DynamicsError),
     /// The rig coupling stopped the run (dislocation, safety, rig lost).
     Rig(RigStop),
+    /// The recording's writer failed (a full disk, an I/O error): a run
+    /// that cannot be documented stops within a step of the writer's
+    /// failing, through the rig's stop sequence.
+    RecordingFailed,
 }
 
 impl StopReason {
@@ -184,6 +188,7 @@ impl StopReason {
             StopReason::Interrupted => StopCode::Interrupted,
             StopReason::DynamicsFailed(_) => StopCode::ModelFailed,
             StopReason::Rig(s) => s.code(),
+            StopReason::RecordingFailed => StopCode::Safety,
         }
     }
 }
@@ -195,6 +200,7 @@ impl std::fmt::Display for StopReason {
             StopReason::Interrupted => write!(f, "interrupted"),
             StopReason::DynamicsFailed(e) => write!(f, "stopped: {e}"),
             StopReason::Rig(s) => write!(f, "stopped: {s}"),
+            StopReason::RecordingFailed => write!(f, "stopped: the recording failed"),
         }
     }
 }
@@ -1250,6 +1256,9 @@ pub fn run_forward_coupled(
             }
             if stop.load(Ordering::Relaxed) {
                 break StopReason::Interrupted;
+            }
+            if sink.as_deref().is_some_and(RecordSink::writer_failed) {
+                break StopReason::RecordingFailed;
             }
             if let Err(e) = sim.advance(run.step) {
                 break StopReason::DynamicsFailed(e);
