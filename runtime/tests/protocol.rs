@@ -818,8 +818,8 @@ fn bits(v: &[f64]) -> Vec<u64> {
 }
 
 #[test]
-fn the_crc_table_matches_the_bitwise_definition() {
-    // bit-by-bit CRC-32 as the reference for the table-driven one
+fn the_crc_matches_the_bitwise_definition() {
+    // bit-by-bit CRC-32 as the reference for the library's
     fn bitwise(bytes: &[u8]) -> u32 {
         let mut c = 0xFFFF_FFFFu32;
         for &b in bytes {

@@ -264,35 +264,12 @@ impl std::error::Error for EncodeError {}
 
 // ---------------------------------------------------------------- CRC-32
 
-/// The table of the reflected IEEE 802.3 polynomial 0xEDB88320.
-const CRC_TABLE: [u32; 256] = {
-    let mut table = [0u32; 256];
-    let mut i = 0;
-    while i < 256 {
-        let mut c = i as u32;
-        let mut k = 0;
-        while k < 8 {
-            c = if c & 1 != 0 {
-                0xEDB8_8320 ^ (c >> 1)
-            } else {
-                c >> 1
-            };
-            k += 1;
-        }
-        table[i] = c;
-        i += 1;
-    }
-    table
-};
-
 /// CRC-32 (IEEE 802.3, as in Ethernet, zlib and PNG): reflected, initial
 /// value and final XOR 0xFFFFFFFF. `crc32(b"123456789") == 0xCBF43926`.
+/// `crc32fast` (already in the build for the recorder's compressors):
+/// table-driven or SIMD, allocation-free, so fit for the real-time step.
 pub fn crc32(bytes: &[u8]) -> u32 {
-    let mut c = 0xFFFF_FFFFu32;
-    for &b in bytes {
-        c = CRC_TABLE[((c ^ u32::from(b)) & 0xFF) as usize] ^ (c >> 8);
-    }
-    c ^ 0xFFFF_FFFF
+    crc32fast::hash(bytes)
 }
 
 // ---------------------------------------------------------------- sizes
