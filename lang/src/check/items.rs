@@ -217,6 +217,28 @@ impl<'a> Checker<'a> {
                 _ => (Ty::scalar(Dim::NONE), "a weight"),
             };
             let id = self.constant(&s.value, want, what);
+            // Accepted by the grammar but not (yet) by static optimisation:
+            // refused, never silently left at 1.
+            let ignored = match key {
+                "loop_weight" => Some(
+                    "static optimisation weighs loop forces and joint torques alike (P = E, docs/theory.md §6.2); a weight of its own is not supported yet",
+                ),
+                "activation_weight" => Some(
+                    "one weight for every activation does not change which activations static optimisation finds (docs/theory.md §6.3)",
+                ),
+                _ => None,
+            };
+            if let Some(why) = ignored {
+                self.error(
+                    Diagnostic::error(
+                        codes::UNSUPPORTED,
+                        s.key.span,
+                        format!("`{key}` has no effect: {why}"),
+                    )
+                    .label("not used")
+                    .hint(format!("remove `{key}`")),
+                );
+            }
             if key == "muscle_stress" {
                 self.deferred
                     .push((id, Deferred::Positive("the muscle stress", Dim::PRESSURE)));

@@ -860,3 +860,24 @@ fn calls_that_double_eighty_deep_are_checked_and_evaluated_once_each() {
     let got = param(&m, "deep").scalar();
     assert!((got - want).abs() <= 1e-12 * want, "{got} vs {want}");
 }
+
+#[test]
+fn optimisation_weights_that_would_be_ignored_are_refused() {
+    let model = "model m {
+      SETTING
+      body f { mass 8 kg; inertia diag(0.1, 0.02, 0.1) kg*m^2; }
+      joint hip: ground -> f { rotate z free flex; }
+    }";
+    for (setting, why) in [
+        ("loop_weight 2;", "a weight of its own is not supported yet"),
+        ("activation_weight 2;", "does not change which activations"),
+    ] {
+        let e = errs(&model.replace("SETTING", setting));
+        assert!(
+            e.contains("has no effect") && e.contains(why),
+            "{setting}: {e}"
+        );
+        assert!(e.contains("hint: remove"), "{e}");
+    }
+    ok(&model.replace("SETTING", "muscle_stress 0.5 MPa;"));
+}
