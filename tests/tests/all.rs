@@ -7,6 +7,7 @@
 #[global_allocator]
 static GLOBAL: hilc_tests::alloc::Counting = hilc_tests::alloc::Counting;
 
+mod architecture;
 mod contact;
 mod far_from_origin;
 mod forward_dynamics;
