@@ -223,9 +223,6 @@ impl<'a> Checker<'a> {
                 "loop_weight" => Some(
                     "static optimisation weighs loop forces and joint torques alike (P = E, docs/theory.md §6.2); a weight of its own is not supported yet",
                 ),
-                "activation_weight" => Some(
-                    "one weight for every activation does not change which activations static optimisation finds (docs/theory.md §6.3)",
-                ),
                 _ => None,
             };
             if let Some(why) = ignored {
@@ -242,6 +239,12 @@ impl<'a> Checker<'a> {
             if key == "muscle_stress" {
                 self.deferred
                     .push((id, Deferred::Positive("the muscle stress", Dim::PRESSURE)));
+            }
+            if key == "activation_weight" {
+                // The weight of every muscle that names none: stage 2
+                // divides by it.
+                self.deferred
+                    .push((id, Deferred::Positive("the activation weight", Dim::NONE)));
             }
             got.insert(key, (s.key.span, id));
         }
@@ -1640,7 +1643,13 @@ impl<'a> Checker<'a> {
             }
         };
         let weight = match props.get("weight") {
-            Some(p) => self.constant(&p.value, Ty::scalar(Dim::NONE), "a muscle's weight"),
+            Some(p) => {
+                let id = self.constant(&p.value, Ty::scalar(Dim::NONE), "a muscle's weight");
+                // Stage 2 divides by it: zero, negative or NaN has no meaning.
+                self.deferred
+                    .push((id, Deferred::Positive("a muscle's weight", Dim::NONE)));
+                id
+            }
             None => default_weight,
         };
         Muscle {

@@ -862,16 +862,13 @@ fn calls_that_double_eighty_deep_are_checked_and_evaluated_once_each() {
 }
 
 #[test]
-fn optimisation_weights_that_would_be_ignored_are_refused() {
+fn optimisation_weights_are_used_or_refused() {
     let model = "model m {
       SETTING
       body f { mass 8 kg; inertia diag(0.1, 0.02, 0.1) kg*m^2; }
       joint hip: ground -> f { rotate z free flex; }
     }";
-    for (setting, why) in [
-        ("loop_weight 2;", "a weight of its own is not supported yet"),
-        ("activation_weight 2;", "does not change which activations"),
-    ] {
+    for (setting, why) in [("loop_weight 2;", "a weight of its own is not supported yet")] {
         let e = errs(&model.replace("SETTING", setting));
         assert!(
             e.contains("has no effect") && e.contains(why),
@@ -880,4 +877,14 @@ fn optimisation_weights_that_would_be_ignored_are_refused() {
         assert!(e.contains("hint: remove"), "{e}");
     }
     ok(&model.replace("SETTING", "muscle_stress 0.5 MPa;"));
+    // The activation weight is the weight of every muscle without its own.
+    ok(&model.replace("SETTING", "activation_weight 2;"));
+    let e = errs(&model.replace("SETTING", "activation_weight -1;"));
+    assert!(e.contains("the activation weight must be positive"), "{e}");
+    // A muscle's own weight is used, so it must mean something.
+    let muscle =
+        "muscle m1 { path ground [0, 0.1, 0] m, f [0, -0.1, 0] m; max_force 100 N; weight W; }";
+    ok(&model.replace("SETTING", &muscle.replace("W", "2")));
+    let e = errs(&model.replace("SETTING", &muscle.replace("W", "0")));
+    assert!(e.contains("a muscle's weight must be positive"), "{e}");
 }
