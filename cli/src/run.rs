@@ -402,8 +402,13 @@ fn summarise(p: &Prepared, s: &RunSummary, wall: Duration) -> String {
     }
     if let Some(inv) = &s.inverse {
         text += &format!(
-            "\nstatic optimisation: {} steps solved, {} with reserves (largest ‖r‖ {:.3e} N·m), {} at the iteration limit; largest KKT residual {:.3e}",
-            inv.solved, inv.with_reserves, inv.max_reserve_norm, inv.iteration_limit, inv.max_kkt
+            "\nstatic optimisation: {} steps solved, {} with reserves (largest ‖r‖ {:.3e} N·m), {} at the iteration limit, {} failed numerically; largest KKT residual {:.3e}",
+            inv.solved,
+            inv.with_reserves,
+            inv.max_reserve_norm,
+            inv.iteration_limit,
+            inv.numerical_failures,
+            inv.max_kkt
         );
     }
     if let Some(r) = &s.rig {

@@ -32,6 +32,12 @@ pub fn warnings(s: &RunSummary) -> Vec<String> {
                 flags::RESERVES_USED
             ));
         }
+        if inv.numerical_failures > 0 {
+            warn(format!(
+                "{} of {steps} steps: the muscle solver failed numerically (`/status` solver 3); their activations are not to be used",
+                inv.numerical_failures
+            ));
+        }
         if inv.iteration_limit > 0 {
             warn(format!(
                 "{} of {steps} steps stopped at the solver's iteration limit (`/status` flag {})",

@@ -238,7 +238,9 @@ fn run_records_and_export_writes_csv() {
 fn spawn_long_run(dir: &Path, out: Option<&Path>, extra: &[&str]) -> std::process::Child {
     let text = std::fs::read_to_string(models().join("pendulum.hil"))
         .expect("model")
-        .replace("forward for 10 s;", "forward for 86400 s;");
+        // Long enough to be interrupted; bounded (some 3.6 million steps)
+        // should a failed test leave it running.
+        .replace("forward for 10 s;", "forward for 3600 s;");
     let file = dir.join("long.hil");
     std::fs::write(&file, text).expect("write");
     let mut args = vec!["run".to_string(), file.to_string_lossy().into_owned()];
@@ -264,14 +266,16 @@ fn partial_of(out: &Path, child: &std::process::Child) -> PathBuf {
 
 /// [`spawn_long_run`] recording to `out`, once the recording holds `bytes`.
 fn start_long_run(dir: &Path, out: &Path, bytes: u64) -> std::process::Child {
-    let child = spawn_long_run(dir, Some(out), &[]);
+    let mut child = spawn_long_run(dir, Some(out), &[]);
     let partial = partial_of(out, &child);
     let started = std::time::Instant::now();
     while std::fs::metadata(&partial).map_or(0, |m| m.len()) < bytes {
-        assert!(
-            started.elapsed().as_secs() < 60,
-            "the recording did not grow"
-        );
+        if started.elapsed().as_secs() >= 60 {
+            // Never leave the run behind a failed test: it would fill the disk.
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("the recording did not grow");
+        }
         std::thread::sleep(std::time::Duration::from_millis(20));
     }
     child

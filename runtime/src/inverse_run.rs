@@ -658,7 +658,7 @@ pub fn run_inverse_coupled(
                 MuscleStatus::Solved => tally.solved += 1,
                 MuscleStatus::InfeasibleWithReserves => tally.with_reserves += 1,
                 MuscleStatus::IterationLimit => tally.iteration_limit += 1,
-                MuscleStatus::NumericalFailure => {}
+                MuscleStatus::NumericalFailure => tally.numerical_failures += 1,
             }
             tally.max_kkt = tally.max_kkt.max(r.kkt.max());
             tally.max_reserve_norm = tally.max_reserve_norm.max(r.reserve_norm);

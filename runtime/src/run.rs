@@ -538,6 +538,9 @@ pub struct InverseSummary {
     /// Steps whose motion violates the loop constraints beyond the run's
     /// tolerance ([`flags::LOOP_VIOLATED`]).
     pub loop_violations: u64,
+    /// Steps whose muscle solver failed numerically (solver status 3):
+    /// their activations are not to be used.
+    pub numerical_failures: u64,
 }
 
 /// The topics a forward run records, in [`TopicId`] order, with the loop

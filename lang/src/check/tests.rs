@@ -868,14 +868,12 @@ fn optimisation_weights_are_used_or_refused() {
       body f { mass 8 kg; inertia diag(0.1, 0.02, 0.1) kg*m^2; }
       joint hip: ground -> f { rotate z free flex; }
     }";
-    for (setting, why) in [("loop_weight 2;", "a weight of its own is not supported yet")] {
-        let e = errs(&model.replace("SETTING", setting));
-        assert!(
-            e.contains("has no effect") && e.contains(why),
-            "{setting}: {e}"
-        );
-        assert!(e.contains("hint: remove"), "{e}");
-    }
+    let e = errs(&model.replace("SETTING", "loop_weight 2;"));
+    assert!(
+        e.contains("has no effect") && e.contains("a weight of its own is not supported yet"),
+        "{e}"
+    );
+    assert!(e.contains("hint: remove"), "{e}");
     ok(&model.replace("SETTING", "muscle_stress 0.5 MPa;"));
     // The activation weight is the weight of every muscle without its own.
     ok(&model.replace("SETTING", "activation_weight 2;"));
