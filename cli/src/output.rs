@@ -31,7 +31,7 @@ impl RecordingTarget {
     ) -> Result<RecordingTarget, Failure> {
         let destination = match out {
             Some(path) => path.to_path_buf(),
-            None => default_name(&prepared.loaded.model.name, &prepared.scenario)?,
+            None => default_name(&prepared.loaded.model.name, &prepared.scenario),
         };
         if let Some(input) = prepared
             .input_files()
@@ -159,16 +159,16 @@ fn suggestion(path: &Path) -> PathBuf {
 
 /// `MODEL_SCENARIO_YYYYMMDDTHHMMSSZ.mcap` in the working directory, with
 /// `-2`, `-3`, … if that exists.
-fn default_name(model: &str, scenario: &str) -> Result<PathBuf, Failure> {
+fn default_name(model: &str, scenario: &str) -> PathBuf {
     let secs = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .map_or(0, |d| d.as_secs());
     let base = PathBuf::from(format!("{model}_{scenario}_{}.mcap", utc_stamp(secs)));
-    Ok(if base.exists() {
+    if base.exists() {
         suggestion(&base)
     } else {
         base
-    })
+    }
 }
 
 /// `YYYYMMDDTHHMMSSZ` of a Unix time (the civil-from-days algorithm of

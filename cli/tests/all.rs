@@ -6,4 +6,5 @@ mod check;
 mod cli;
 mod outputs;
 mod recording;
+mod support;
 mod verdict;

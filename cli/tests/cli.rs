@@ -4,23 +4,9 @@
 //! `mutations.rs`.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Command;
 
-fn hilc(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_hilc"))
-        .args(args)
-        .current_dir(scratch_cwd())
-        .output()
-        .expect("the hilc binary runs")
-}
-
-/// The working directory of the commands, where a run without `--out`
-/// records.
-fn scratch_cwd() -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("hilc-cwd-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).expect("scratch dir");
-    dir
-}
+use crate::support::hilc;
 
 fn models() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../models")

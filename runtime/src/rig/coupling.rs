@@ -616,6 +616,17 @@ impl Coupling {
         self.wait_for_cycle_then(|| {});
     }
 
+    /// Puts the last measurement that was used back in place of one that
+    /// is not (stale or unusable); copies, allocates nothing.
+    fn restore_last_measurement(&mut self) {
+        self.measurement
+            .displacements
+            .copy_from_slice(&self.last_measurement.displacements);
+        self.measurement
+            .torques
+            .copy_from_slice(&self.last_measurement.torques);
+    }
+
     /// How long before each cycle's deadline [`Self::wait_for_cycle`]
     /// stops sleeping and spins (from [`crate::realtime::RealTime::spin`];
     /// [`SHORT_SPIN`] unless set).
@@ -744,12 +755,7 @@ impl Coupling {
                 }
                 if finite && age > u64::from(self.b.limits.max_age) {
                     // An answer to an old command: not used, as a late one.
-                    self.measurement
-                        .displacements
-                        .copy_from_slice(&self.last_measurement.displacements);
-                    self.measurement
-                        .torques
-                        .copy_from_slice(&self.last_measurement.torques);
+                    self.restore_last_measurement();
                     self.stats.stale += 1;
                     self.flags |= rig_flags::STALE | rig_flags::LATE;
                     self.late_in_row += 1;
@@ -769,12 +775,7 @@ impl Coupling {
                     Ok(Exchange::Fresh)
                 } else {
                     // Not used: the last good one is put back.
-                    self.measurement
-                        .displacements
-                        .copy_from_slice(&self.last_measurement.displacements);
-                    self.measurement
-                        .torques
-                        .copy_from_slice(&self.last_measurement.torques);
+                    self.restore_last_measurement();
                     self.stats.bad_measurements += 1;
                     self.flags |= rig_flags::BAD_MEASUREMENT | rig_flags::LATE;
                     self.late_in_row += 1;
