@@ -3,5 +3,5 @@
 //! tier, where there is one, is tests/slow.rs.
 
 mod diagnostics;
-mod examples;
+mod docs;
 mod mutations;
