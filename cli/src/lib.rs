@@ -37,24 +37,57 @@ struct Cli {
 #[derive(Subcommand, Debug)]
 enum Command {
     /// Parse, check and compile a model; print every diagnostic.
+    ///
+    /// Checks the model file and everything it imports and reads, and
+    /// prepares every scenario as `hilc run` would (motion files read and
+    /// mapped, rigs bound), so a model `check` accepts is one `run`
+    /// accepts. Exit status 0 when there is no error (warnings are
+    /// printed), 1 with the located diagnostics on stderr.
+    #[command(
+        after_help = "Examples:\n  hilc check models/pendulum.hil\n  hilc check models/leg_loop.hil --set ccd=135deg --set body_mass=80kg"
+    )]
     Check {
+        /// The model file (`.hil`).
         file: PathBuf,
         /// Override a parameter: `--set cup_inclination=50deg`.
         #[arg(long = "set", value_name = "NAME=VALUE")]
         sets: Vec<String>,
     },
     /// Compile a model to native code and report stages, graph sizes and times.
+    ///
+    /// Derives the kinematics and dynamics symbolically, shares common
+    /// subexpressions and compiles each stage with Cranelift; prints per
+    /// stage the expression-graph sizes before and after sharing and the
+    /// time each part took.
+    #[command(
+        after_help = "Examples:\n  hilc compile models/leg_loop.hil\n  hilc compile models/thr_hip.hil --set ccd=135deg"
+    )]
     Compile {
+        /// The model file (`.hil`).
         file: PathBuf,
+        /// Override a parameter, with its unit: `--set ccd=135deg`.
         #[arg(long = "set", value_name = "NAME=VALUE")]
         sets: Vec<String>,
     },
     /// Evaluate the compiled kinematics and dynamics at one state; print JSON.
+    ///
+    /// The output is in SI units and radians: `coords`, `M`, `tau_c`,
+    /// `tau_g`, `tau_l`, `bodies` (`r`, `R`, `J_T`, `J_R` per body), `G`
+    /// for loops, `muscles` (`length`, `JtB`), with
+    /// `M q̈ + tau_c = tau_g + tau_l + …`.
+    #[command(
+        after_help = "Examples:\n  hilc eval models/double_pendulum.hil\n  hilc eval models/double_pendulum.hil --state state.json --interpret\n\nwith state.json: {\"t\": 0, \"q\": {\"phi1\": 0.3}, \"qd\": {\"phi2\": 1.0}, \"z\": {}}"
+    )]
     Eval {
+        /// The model file (`.hil`).
         file: PathBuf,
-        /// `{"t": 0, "q": {NAME: v}, "qd": {NAME: v}, "z": {NAME: v}}`; without it, the initial state.
+        /// A JSON file with the state, SI units and radians: `{"t": 0, "q":
+        /// {NAME: v}, "qd": {NAME: v}, "z": {NAME: v}}`; a missing entry is
+        /// the initial value (q) or zero (qd, z). Without it, the initial
+        /// state.
         #[arg(long)]
         state: Option<PathBuf>,
+        /// Override a parameter, with its unit: `--set rod_length=2m`.
         #[arg(long = "set", value_name = "NAME=VALUE")]
         sets: Vec<String>,
         /// Evaluate with the reference interpreter instead of the native code.
@@ -80,7 +113,11 @@ enum Command {
     /// real-time run that plus what its queue still held; `hilc export`
     /// reads such a file. `docs/recording.md` describes what a recording
     /// holds.
+    #[command(
+        after_help = "Examples:\n  hilc run models/pendulum.hil --out swing.mcap\n  hilc run models/thr_hip.hil --scenario walk_single_support --set ccd=135deg\n  hilc run models/oscillator_hil.hil --rig-set dead_time=4\n  hilc run models/thr_lever_out.hil --rig udp://127.0.0.1:5005 --strict\n  hilc run models/thr_hip.hil --scenario stand --rig none --no-record"
+    )]
     Run {
+        /// The model file (`.hil`).
         file: PathBuf,
         /// The scenario to run (may be left out when the model has one).
         #[arg(long)]
@@ -156,12 +193,23 @@ enum Command {
         strict: bool,
     },
     /// Put a simulated rig behind the UDP robot protocol (`docs/protocol.md`).
+    #[command(after_help = "Examples:\n  hilc rig serve --sim thr --listen 127.0.0.1:5005")]
     Rig {
         #[command(subcommand)]
         command: rig::RigCommand,
     },
     /// Export a recording: one CSV per channel, `t` first, SI units.
+    ///
+    /// One CSV file per topic of the recording (`state.csv`,
+    /// `outputs.csv`, …), a header row of channel names with their units.
+    /// A recording that is still being written (`NAME.partial-PID.mcap`)
+    /// or was cut short by a killed run is read up to its last complete
+    /// chunk.
+    #[command(
+        after_help = "Examples:\n  hilc export swing.mcap --csv swing/\n  hilc export swing.mcap --csv swing/ --force\n  hilc export killed.partial-4242.mcap --csv killed/ --salvage"
+    )]
     Export {
+        /// The recording (`.mcap`) a `hilc run` wrote.
         recording: PathBuf,
         /// The directory to write the CSV files into: a new or empty one.
         #[arg(long)]

@@ -21,6 +21,13 @@ use std::sync::atomic::{AtomicBool, Ordering};
 #[derive(Subcommand, Debug)]
 pub enum RigCommand {
     /// Serve a simulated rig over UDP until Ctrl-C.
+    ///
+    /// The first line on stdout is `listening on ADDR`, the bound address
+    /// (`--listen 127.0.0.1:0` picks a free port); a model drives the rig
+    /// with `hilc run MODEL --rig udp://ADDR`.
+    #[command(
+        after_help = "Examples:\n  hilc rig serve --sim oscillator --listen 127.0.0.1:5005 --sessions 1\n  hilc rig serve --sim thr --set head_diameter=0.032\n  hilc rig serve --sim thr --listen 192.0.2.10:5005 --allow-remote --key rig.key"
+    )]
     Serve(ServeArgs),
 }
 

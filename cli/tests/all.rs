@@ -4,7 +4,10 @@
 
 mod check;
 mod cli;
+mod help;
 mod outputs;
 mod recording;
 mod support;
+mod tutorial;
+mod tutorial_steps;
 mod verdict;

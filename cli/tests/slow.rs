@@ -1,7 +1,9 @@
-//! The slow tier of this crate's integration tests (wall-clock runs against rigs across UDP, and the large fuzz run of the binary): one
+//! The slow tier of this crate's integration tests (wall-clock runs against rigs across UDP, and the large fuzz run of the binary, the tutorial's rig step): one
 //! binary, built and run with `--features slow-tests` (the README's test
 //! command passes `--all-features`); `cargo test --workspace` leaves it out.
 
 mod mutations;
 mod rig_faults;
 mod rig_protocol;
+mod tutorial_rig;
+mod tutorial_steps;

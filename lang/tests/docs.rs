@@ -91,7 +91,9 @@ struct Doc {
 }
 
 fn doc(name: &'static str) -> Doc {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs").join(name);
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../docs")
+        .join(name);
     let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{name}: {e}"));
     let blocks = blocks(&text);
     let mut files = HashMap::new();
@@ -301,10 +303,9 @@ fn every_code_is_documented_with_a_broken_and_a_fixed_example() {
 fn reference_lists_every_unit_type_rig_limit_and_integrator() {
     use hilc_lang::model::{Integrator, RigLimit};
     use hilc_lang::units::{NAMED_DIMS, TYPE_ALIASES, unit_words};
-    let text = std::fs::read_to_string(
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/language.md"),
-    )
-    .unwrap();
+    let text =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/language.md"))
+            .unwrap();
     let mut words: Vec<String> = unit_words().map(String::from).collect();
     words.extend(
         NAMED_DIMS
