@@ -1,0 +1,275 @@
+//! Scenarios: a forward or inverse run with its step, cycle, rig,
+//! integrator, initial state and parameter settings.
+
+use crate::ast::{self};
+use crate::check::expr::Kind;
+use crate::check::{Checker, CoordDecl, Deferred, Sym};
+use crate::diag::{Diagnostic, codes, suggest};
+use crate::model::*;
+use crate::source::Span;
+use crate::units::Dim;
+
+impl<'a> Checker<'a> {
+    pub(super) fn scenario(&mut self, s: &'a ast::ScenarioDef, model_span: Span) -> Scenario {
+        use ast::ScenarioStmt as St;
+        let owner = format!("scenario `{}`", s.name.name);
+        let mut kind: Option<(ScenarioKind, Span)> = None;
+        let mut step: Option<(ExprId, Span)> = None;
+        let mut cycle: Option<(ExprId, Span)> = None;
+        let mut rig: Option<(RigId, Span)> = None;
+        let mut integrator: Option<(Integrator, Span)> = None;
+        let mut initial: Vec<(CoordId, ExprId)> = Vec::new();
+        let mut sets: Vec<(ParamId, ExprId)> = Vec::new();
+        let once = |ck: &mut Checker<'a>, first: Option<Span>, span: Span, what: &str| -> bool {
+            if let Some(first) = first {
+                ck.error(
+                    Diagnostic::error(
+                        codes::STATEMENT,
+                        span,
+                        format!("{what} is given twice in {owner}"),
+                    )
+                    .label("second time")
+                    .note(first, "first given here"),
+                );
+                return false;
+            }
+            true
+        };
+        for st in &s.stmts {
+            match st {
+                St::Forward { span, .. } | St::Inverse { span, .. } if kind.is_some() => {
+                    once(
+                        self,
+                        kind.as_ref().map(|k| k.1),
+                        *span,
+                        "the analysis (`forward` or `inverse`)",
+                    );
+                }
+                St::Forward { duration, span } => {
+                    let id =
+                        self.constant(duration, Ty::scalar(Dim::TIME), "a scenario's duration");
+                    self.deferred
+                        .push((id, Deferred::Positive("a scenario's duration", Dim::TIME)));
+                    kind = Some((ScenarioKind::Forward { duration: id }, *span));
+                }
+                St::Inverse { motion, span } => {
+                    let m = self.lookup_kind(motion, "motion", |x| {
+                        if let Sym::Motion(m) = x {
+                            Some(m)
+                        } else {
+                            None
+                        }
+                    });
+                    let m = m.unwrap_or_else(|| {
+                        self.err_uses += 1;
+                        MotionId(u32::MAX)
+                    });
+                    kind = Some((ScenarioKind::Inverse { motion: m }, *span));
+                }
+                St::Initial { coord, value, span } => {
+                    let Some(c) = self.lookup_kind(coord, "coordinate", |x| {
+                        if let Sym::Coord(c) = x { Some(c) } else { None }
+                    }) else {
+                        continue;
+                    };
+                    if !matches!(self.coords[c.index()].decl, CoordDecl::Free(_)) {
+                        self.error(
+                            Diagnostic::error(
+                                codes::SCENARIO,
+                                coord.span,
+                                format!("expected a free coordinate, found `{}`", coord.name),
+                            )
+                            .label("only free coordinates have initial values")
+                            .note(self.coords[c.index()].name.span, "declared here"),
+                        );
+                        continue;
+                    }
+                    if let Some((_, _)) = initial.iter().find(|(x, _)| *x == c) {
+                        self.error(
+                            Diagnostic::error(
+                                codes::STATEMENT,
+                                *span,
+                                format!("`initial {}` is given twice in {owner}", coord.name),
+                            )
+                            .label("second time"),
+                        );
+                        continue;
+                    }
+                    let dim = self.coords[c.index()].dim.unwrap_or(Dim::NONE);
+                    let id = self.constant(
+                        value,
+                        Ty::scalar(dim),
+                        &format!("the initial value of `{}`", coord.name),
+                    );
+                    if dim.is_none()
+                        && id != self.err
+                        && !self.require_angle(
+                            id,
+                            value,
+                            &format!("the initial value of `{}` is an angle", coord.name),
+                        )
+                    {
+                        continue;
+                    }
+                    initial.push((c, id));
+                }
+                St::Set { param, value, span } => {
+                    let Some(p) = self.lookup_kind(param, "parameter", |x| {
+                        if let Sym::Param(p) = x { Some(p) } else { None }
+                    }) else {
+                        continue;
+                    };
+                    if sets.iter().any(|(x, _)| *x == p) {
+                        self.error(
+                            Diagnostic::error(
+                                codes::STATEMENT,
+                                *span,
+                                format!("`set {}` is given twice in {owner}", param.name),
+                            )
+                            .label("second time"),
+                        );
+                        continue;
+                    }
+                    let Some(ty) = self.params[p.index()].ty else {
+                        continue;
+                    };
+                    let id = self.constant(value, ty, &format!("the value of `{}`", param.name));
+                    if self.params[p.index()].kind == Kind::Angle
+                        && id != self.err
+                        && !self.require_angle(id, value, &format!("`{}` is an angle", param.name))
+                    {
+                        continue;
+                    }
+                    sets.push((p, id));
+                }
+                St::Word { key, value, span } => match key.name.as_str() {
+                    "rig" => {
+                        if !once(self, rig.map(|r| r.1), *span, "`rig`") {
+                            continue;
+                        }
+                        if let Some(r) = self.lookup_kind(value, "rig", |x| {
+                            if let Sym::Rig(r) = x { Some(r) } else { None }
+                        }) {
+                            rig = Some((r, *span));
+                        }
+                    }
+                    _ => {
+                        if !once(self, integrator.map(|i| i.1), *span, "`integrator`") {
+                            continue;
+                        }
+                        match Integrator::from_name(&value.name) {
+                            Some(i) => integrator = Some((i, *span)),
+                            None => {
+                                let mut d = Diagnostic::error(
+                                    codes::SCENARIO,
+                                    value.span,
+                                    format!("unknown integrator `{}`", value.name),
+                                )
+                                .label("not an integrator");
+                                d = match suggest(&value.name, Integrator::NAMES.iter().copied()) {
+                                    Some(x) => d.hint(format!("did you mean `{x}`?")),
+                                    None => d.hint(format!(
+                                        "integrators: {}",
+                                        Integrator::NAMES
+                                            .iter()
+                                            .map(|n| format!("`{n}`"))
+                                            .collect::<Vec<_>>()
+                                            .join(", ")
+                                    )),
+                                };
+                                self.error(d);
+                            }
+                        }
+                    }
+                },
+                St::Value { key, value, span } => match key.name.as_str() {
+                    "step" | "cycle" => {
+                        let slot = if key.name == "step" { &step } else { &cycle };
+                        if !once(self, slot.map(|x| x.1), *span, &format!("`{}`", key.name)) {
+                            continue;
+                        }
+                        let id = self.constant(
+                            value,
+                            Ty::scalar(Dim::TIME),
+                            &format!(
+                                "the {}",
+                                if key.name == "step" {
+                                    "model step"
+                                } else {
+                                    "control cycle"
+                                }
+                            ),
+                        );
+                        if key.name == "step" {
+                            step = Some((id, value.span));
+                        } else {
+                            cycle = Some((id, value.span));
+                        }
+                    }
+                    other => {
+                        let mut d = Diagnostic::error(
+                            codes::STATEMENT,
+                            key.span,
+                            format!("unknown scenario statement `{other}`"),
+                        )
+                        .label("not a scenario statement");
+                        let words = [
+                            "step",
+                            "cycle",
+                            "rig",
+                            "integrator",
+                            "initial",
+                            "set",
+                            "forward",
+                            "inverse",
+                        ];
+                        d = match suggest(other, words) {
+                            Some(x) => d.hint(format!("did you mean `{x}`?")),
+                            None => d.hint("a scenario takes `forward for T;` or `inverse motion M;`, `step`, `cycle`, `rig`, `integrator`, `initial` and `set`"),
+                        };
+                        self.error(d);
+                    }
+                },
+            }
+        }
+        let kind = match kind {
+            Some((k, _)) => k,
+            None => {
+                self.error(
+                    Diagnostic::error(
+                        codes::STATEMENT,
+                        s.name.span,
+                        format!("{owner} says neither `forward` nor `inverse`"),
+                    )
+                    .label("analysis missing")
+                    .hint("add `forward for 10 s;` or `inverse motion NAME;`"),
+                );
+                ScenarioKind::Forward { duration: self.err }
+            }
+        };
+        let step_id = match step {
+            Some((id, _)) => id,
+            None => self.num(1e-3, Dim::TIME, model_span),
+        };
+        let cycle_id = cycle.map_or(step_id, |c| c.0);
+        self.deferred
+            .push((step_id, Deferred::Positive("the model step", Dim::TIME)));
+        if let Some((c, span)) = cycle {
+            self.deferred
+                .push((c, Deferred::Positive("the control cycle", Dim::TIME)));
+            self.step_cycle.push((step_id, c, span, step.map(|s| s.1)));
+        }
+        Scenario {
+            name: s.name.name.clone(),
+            span: s.span,
+            kind,
+            step: step_id,
+            cycle: cycle_id,
+            rig: rig.map(|r| r.0),
+            // Explicit Euler is the default: the scheme the reference results used.
+            integrator: integrator.map_or(Integrator::Euler, |i| i.0),
+            initial,
+            sets,
+        }
+    }
+}
