@@ -39,12 +39,18 @@ pub enum UnaryOp {
     Not,
 }
 
-#[derive(Copy, Clone, Debug, PartialEq, Eq)]
-pub enum BinaryOp {
+/// A binary operator, as written and as the checked model keeps it
+/// ([`crate::model::Ex::Bin`]). There, the shapes of the operands (see
+/// [`crate::model::Exprs::ty`]) say whether `Mul` is scalar·scalar,
+/// matrix·vector, ….
+#[derive(Copy, Clone, PartialEq, Eq, Hash, Debug)]
+pub enum BinOp {
     Add,
     Sub,
     Mul,
     Div,
+    /// `^`; in the model, a real power of dimensionless operands (an
+    /// integer exponent becomes [`crate::model::Ex::PowI`]).
     Pow,
     Lt,
     Le,
@@ -56,22 +62,22 @@ pub enum BinaryOp {
     Or,
 }
 
-impl BinaryOp {
+impl BinOp {
     pub fn symbol(self) -> &'static str {
         match self {
-            BinaryOp::Add => "+",
-            BinaryOp::Sub => "-",
-            BinaryOp::Mul => "*",
-            BinaryOp::Div => "/",
-            BinaryOp::Pow => "^",
-            BinaryOp::Lt => "<",
-            BinaryOp::Le => "<=",
-            BinaryOp::Gt => ">",
-            BinaryOp::Ge => ">=",
-            BinaryOp::Eq => "==",
-            BinaryOp::Ne => "!=",
-            BinaryOp::And => "and",
-            BinaryOp::Or => "or",
+            BinOp::Add => "+",
+            BinOp::Sub => "-",
+            BinOp::Mul => "*",
+            BinOp::Div => "/",
+            BinOp::Pow => "^",
+            BinOp::Lt => "<",
+            BinOp::Le => "<=",
+            BinOp::Gt => ">",
+            BinOp::Ge => ">=",
+            BinOp::Eq => "==",
+            BinOp::Ne => "!=",
+            BinOp::And => "and",
+            BinOp::Or => "or",
         }
     }
 }
@@ -113,7 +119,7 @@ pub enum ExprKind {
         operand: Box<Expr>,
     },
     Binary {
-        op: BinaryOp,
+        op: BinOp,
         lhs: Box<Expr>,
         rhs: Box<Expr>,
     },

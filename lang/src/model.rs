@@ -105,25 +105,7 @@ impl Ty {
     }
 }
 
-/// Operators, typed by the checker; the shapes of the operands (see
-/// [`Exprs::ty`]) say whether `Mul` is scalar·scalar, matrix·vector, ….
-#[derive(Copy, Clone, PartialEq, Eq, Hash, Debug)]
-pub enum BinOp {
-    Add,
-    Sub,
-    Mul,
-    Div,
-    /// Real power of dimensionless operands.
-    Pow,
-    Lt,
-    Le,
-    Gt,
-    Ge,
-    Eq,
-    Ne,
-    And,
-    Or,
-}
+pub use crate::ast::BinOp;
 
 #[derive(Copy, Clone, PartialEq, Eq, Hash, Debug)]
 pub enum Builtin {
@@ -191,6 +173,8 @@ pub enum Ex {
     Mat3([ExprId; 9]),
     Neg(ExprId),
     Not(ExprId),
+    /// Typed by the checker: the operands' shapes say what the operator is
+    /// (`Mul` of a matrix and a vector, …).
     Bin(BinOp, ExprId, ExprId),
     /// Integer power (the exponent is a constant integer, so dimensions follow).
     PowI(ExprId, i32),

@@ -2,7 +2,7 @@
 //! the errors and hints where a plain number stands for an angle.
 
 use super::literals::{is_bare_literal, numbers_only, strip_parens, strip_sign, without_parens};
-use crate::ast::{self, BinaryOp, Expr, ExprKind};
+use crate::ast::{self, BinOp, Expr, ExprKind};
 use crate::check::{Checker, Sym, TE};
 use crate::diag::{Diagnostic, codes};
 use crate::model::*;
@@ -226,7 +226,7 @@ impl<'a> Checker<'a> {
         } else if numbers_only(at) {
             let shown = match &strip_parens(at).kind {
                 ExprKind::Binary {
-                    op: BinaryOp::Mul | BinaryOp::Div | BinaryOp::Pow,
+                    op: BinOp::Mul | BinOp::Div | BinOp::Pow,
                     ..
                 } => text.to_string(),
                 _ => format!("({text})"),

@@ -2,7 +2,7 @@
 //! spelt (for the hints that propose a unit).
 
 use super::Kind;
-use crate::ast::{self, BinaryOp, Expr, ExprKind, UnaryOp};
+use crate::ast::{self, BinOp, Expr, ExprKind, UnaryOp};
 use crate::check::{Checker, R};
 use crate::diag::{Diagnostic, codes, suggest};
 use crate::model::*;
@@ -63,7 +63,7 @@ pub(super) fn numbers_only(e: &Expr) -> bool {
             ExprKind::Name(n) if n.name == "pi" => {}
             ExprKind::Unary { operand, .. } | ExprKind::Paren(operand) => stack.push(operand),
             ExprKind::Binary {
-                op: BinaryOp::Add | BinaryOp::Sub | BinaryOp::Mul | BinaryOp::Div | BinaryOp::Pow,
+                op: BinOp::Add | BinOp::Sub | BinOp::Mul | BinOp::Div | BinOp::Pow,
                 lhs,
                 rhs,
             } => {

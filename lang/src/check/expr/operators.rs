@@ -3,7 +3,7 @@
 
 use super::Ctx;
 use super::literals::{int_literal, is_bare_literal};
-use crate::ast::{BinaryOp, Expr, ExprKind};
+use crate::ast::{BinOp, Expr, ExprKind};
 use crate::check::{Checker, R};
 use crate::diag::{Diagnostic, codes};
 use crate::model::*;
@@ -41,7 +41,7 @@ impl<'a> Checker<'a> {
     #[allow(clippy::too_many_arguments)]
     fn binary(
         &mut self,
-        op: BinaryOp,
+        op: BinOp,
         l: R,
         lhs: &'a Expr,
         rhs: &'a Expr,
@@ -49,36 +49,16 @@ impl<'a> Checker<'a> {
         cx: &Ctx,
         d: usize,
     ) -> R {
-        if op == BinaryOp::Pow {
+        if op == BinOp::Pow {
             return self.power(l, lhs, rhs, span, cx, d);
         }
         let r = self.lower_at(rhs, cx, d);
         let (l, r) = (l?, r?);
         let num = |t: Ty| t.shape != Shape::Bool;
-        let bop = match op {
-            BinaryOp::Add => BinOp::Add,
-            BinaryOp::Sub => BinOp::Sub,
-            BinaryOp::Mul => BinOp::Mul,
-            BinaryOp::Div => BinOp::Div,
-            BinaryOp::Pow => BinOp::Pow,
-            BinaryOp::Lt => BinOp::Lt,
-            BinaryOp::Le => BinOp::Le,
-            BinaryOp::Gt => BinOp::Gt,
-            BinaryOp::Ge => BinOp::Ge,
-            BinaryOp::Eq => BinOp::Eq,
-            BinaryOp::Ne => BinOp::Ne,
-            BinaryOp::And => BinOp::And,
-            BinaryOp::Or => BinOp::Or,
-        };
         let sym = op.symbol();
         match op {
-            BinaryOp::Add
-            | BinaryOp::Sub
-            | BinaryOp::Lt
-            | BinaryOp::Le
-            | BinaryOp::Gt
-            | BinaryOp::Ge => {
-                let comparison = !matches!(op, BinaryOp::Add | BinaryOp::Sub);
+            BinOp::Add | BinOp::Sub | BinOp::Lt | BinOp::Le | BinOp::Gt | BinOp::Ge => {
+                let comparison = !matches!(op, BinOp::Add | BinOp::Sub);
                 for (t, at) in [(l.ty, lhs), (r.ty, rhs)] {
                     if !num(t) || (comparison && t.shape != Shape::Scalar) {
                         self.error(
@@ -139,9 +119,9 @@ impl<'a> Checker<'a> {
                     return None;
                 }
                 let ty = if comparison { Ty::BOOL } else { l.ty };
-                self.te(Ex::Bin(bop, l.id, r.id), ty, span)
+                self.te(Ex::Bin(op, l.id, r.id), ty, span)
             }
-            BinaryOp::Mul => {
+            BinOp::Mul => {
                 use Shape::*;
                 let shape = match (l.ty.shape, r.ty.shape) {
                     (Scalar, s) | (s, Scalar) if s != Bool => Some(s),
@@ -177,7 +157,7 @@ impl<'a> Checker<'a> {
                     span,
                 )
             }
-            BinaryOp::Div => {
+            BinOp::Div => {
                 if r.ty.shape != Shape::Scalar || !num(l.ty) {
                     let diag = Diagnostic::error(
                         codes::SHAPE,
@@ -201,7 +181,7 @@ impl<'a> Checker<'a> {
                     span,
                 )
             }
-            BinaryOp::Eq | BinaryOp::Ne => {
+            BinOp::Eq | BinOp::Ne => {
                 let ok = l.ty == r.ty && matches!(l.ty.shape, Shape::Scalar | Shape::Bool);
                 if !ok {
                     let diag = self.mismatch(l.ty, r.ty, rhs).label(format!(
@@ -213,15 +193,15 @@ impl<'a> Checker<'a> {
                 if !self.plain_beside_angle(l, lhs, r, rhs) {
                     return None;
                 }
-                self.te(Ex::Bin(bop, l.id, r.id), Ty::BOOL, span)
+                self.te(Ex::Bin(op, l.id, r.id), Ty::BOOL, span)
             }
-            BinaryOp::And | BinaryOp::Or => {
+            BinOp::And | BinOp::Or => {
                 let a = self.expect(Some(l), Ty::BOOL, lhs, None);
                 let b = self.expect(Some(r), Ty::BOOL, rhs, None);
                 let (a, b) = (a?, b?);
-                self.te(Ex::Bin(bop, a, b), Ty::BOOL, span)
+                self.te(Ex::Bin(op, a, b), Ty::BOOL, span)
             }
-            BinaryOp::Pow => None,
+            BinOp::Pow => None,
         }
     }
 
