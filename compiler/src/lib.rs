@@ -49,6 +49,9 @@ pub use compiled::{
     Engine, LigamentState, MusclePath, Names, Stage, compile, compile_with,
 };
 pub use error::CompileError;
+/// A scenario's fixed-step scheme, for the runtime, which depends on the
+/// compiler and not on `hilc-lang`.
+pub use hilc_lang::model::Integrator;
 pub use layout::{
     BodySlots, ContactSlots, JointReactionSlots, Layout, LigamentSlots, LoopRows, MuscleSlots,
     OutputSlots, OutputSource, ParamSlots, RuntimeQuantity, SlotRange,

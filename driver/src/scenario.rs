@@ -10,7 +10,7 @@ use crate::{Failure, LoadedModel, compile_model, load_model};
 use hilc_compiler::{CompileOptions, CompiledModel};
 use hilc_lang::diag::{Diagnostic, codes, suggest};
 use hilc_lang::eval::eval;
-use hilc_lang::model::{Integrator as ModelIntegrator, Model, ScenarioId, ScenarioKind, Value};
+use hilc_lang::model::{Model, ScenarioId, ScenarioKind, Value};
 use hilc_lang::units::{Dim, si_unit_of};
 use hilc_runtime::integrate::{Integrator, State};
 use hilc_runtime::inverse_run::{InverseRun, inverse_topics_with_loops, step_records};
@@ -183,12 +183,7 @@ pub fn prepare(
         ScenarioKind::Forward { duration } => constant(model, *duration)?.scalar(),
         ScenarioKind::Inverse { .. } => 0.0,
     };
-    let integrator = match sc.integrator {
-        ModelIntegrator::Euler => Integrator::Euler,
-        ModelIntegrator::SemiImplicitEuler => Integrator::SemiImplicitEuler,
-        ModelIntegrator::Rk4 => Integrator::Rk4,
-        ModelIntegrator::LinearImplicitEuler => Integrator::LinearImplicitEuler,
-    };
+    let integrator = sc.integrator;
     let step = constant(model, sc.step)?.scalar();
     if !(step > 0.0 && step.is_finite() && duration >= 0.0 && duration.is_finite()) {
         return Err(Failure::model(format!(

@@ -679,11 +679,23 @@ pub enum ScenarioKind {
     Inverse { motion: MotionId },
 }
 
+/// A scenario's fixed-step scheme (`integrator NAME;`), which the runtime
+/// runs: the one enum from the language to the loop (the compiler
+/// re-exports it, so the runtime need not depend on this crate).
 #[derive(Copy, Clone, PartialEq, Eq, Debug)]
 pub enum Integrator {
+    /// Explicit Euler: `q ← q + h q̇`, `q̇ ← q̇ + h q̈(q, q̇)` (the reference
+    /// results' scheme, docs/theory.md §7.2, and the default; first order, gains energy).
     Euler,
+    /// Semi-implicit (symplectic) Euler: `q̇ ← q̇ + h q̈`, then `q ← q + h q̇`
+    /// with the new q̇ (first order, bounded energy error).
     SemiImplicitEuler,
+    /// The classical fourth-order Runge–Kutta scheme (four evaluations).
     Rk4,
+    /// Linear-implicit Euler for stiff passive elements: the forces are
+    /// linearised over the step with their symbolic Jacobians (the
+    /// compiler's force-Jacobian stage); first order, stable where explicit
+    /// schemes need a much smaller step.
     LinearImplicitEuler,
 }
 

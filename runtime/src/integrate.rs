@@ -15,34 +15,10 @@ use crate::forward::{
 };
 use hilc_compiler::{CompiledModel, Data, Stage};
 
-/// Fixed-step schemes.
-#[derive(Copy, Clone, Debug, PartialEq, Eq)]
-pub enum Integrator {
-    /// Explicit Euler: `q ← q + h q̇`, `q̇ ← q̇ + h q̈(q, q̇)` (the reference
-    /// results' scheme, docs/theory.md §7.2, and the default; first order, gains energy).
-    Euler,
-    /// Semi-implicit (symplectic) Euler: `q̇ ← q̇ + h q̈`, then `q ← q + h q̇`
-    /// with the new q̇ (first order, bounded energy error).
-    SemiImplicitEuler,
-    /// The classical fourth-order Runge–Kutta scheme (four evaluations).
-    Rk4,
-    /// Linear-implicit Euler for stiff passive elements: the forces are
-    /// linearised over the step with their symbolic Jacobians
-    /// ([`ForwardDynamics::linear_implicit_accelerations`]); first order,
-    /// stable where explicit schemes need a much smaller step.
-    LinearImplicitEuler,
-}
-
-impl Integrator {
-    pub fn name(self) -> &'static str {
-        match self {
-            Integrator::Euler => "euler",
-            Integrator::SemiImplicitEuler => "semi_implicit_euler",
-            Integrator::Rk4 => "rk4",
-            Integrator::LinearImplicitEuler => "linear_implicit_euler",
-        }
-    }
-}
+/// The fixed-step schemes, as a scenario names them (defined with the
+/// model; `LinearImplicitEuler` uses
+/// [`ForwardDynamics::linear_implicit_accelerations`]).
+pub use hilc_compiler::Integrator;
 
 /// The small, recordable state of a run.
 #[derive(Clone, Debug, PartialEq)]
