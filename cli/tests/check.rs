@@ -429,25 +429,54 @@ fn calls_that_double_eighty_deep_check_and_compile_in_moments() {
     let dir = temp_dir("doubling-calls");
     let file = write(&dir, "chain.hil", &text);
     for command in ["check", "compile"] {
-        let mut child = Command::new(env!("CARGO_BIN_EXE_hilc"))
-            .args([command, &file])
-            .stdout(std::process::Stdio::piped())
-            .stderr(std::process::Stdio::piped())
-            .spawn()
-            .expect("the hilc binary runs");
-        let start = std::time::Instant::now();
-        while child.try_wait().expect("waits").is_none() {
-            if start.elapsed() > std::time::Duration::from_secs(10) {
-                let _ = child.kill();
-                panic!("hilc {command} takes longer than 10 s");
-            }
-            std::thread::sleep(std::time::Duration::from_millis(20));
-        }
-        let out = child.wait_with_output().expect("output");
+        let out = hilc_within_10_s(command, &file);
         assert!(
             out.status.success(),
             "hilc {command}: {}",
             String::from_utf8_lossy(&out.stderr)
         );
     }
+}
+
+#[test]
+fn calls_that_double_with_new_arguments_forty_deep_are_refused_in_moments() {
+    // f39(θ) = f38(θ + 1) + f38(2θ) = … : 2^39 distinct calls, none shared.
+    let mut text = String::from("fn f0(x: 1) -> 1 { sin(x) }\n");
+    for i in 1..40 {
+        let p = i - 1;
+        text.push_str(&format!(
+            "fn f{i}(x: 1) -> 1 {{ f{p}(x + 1) + f{p}(2 * x) }}\n"
+        ));
+    }
+    text.push_str(&MODEL.replace("OUTPUT", "output a = f39(hip_flex) * 1 rad;"));
+    let dir = temp_dir("doubling-new-arguments");
+    let file = write(&dir, "chain.hil", &text);
+    for command in ["check", "compile"] {
+        let out = hilc_within_10_s(command, &file);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "hilc {command}: {stderr}");
+        assert!(
+            stderr.starts_with(&format!("error[{}]", codes::EXPANSION)),
+            "hilc {command}: {stderr}"
+        );
+    }
+}
+
+/// `hilc COMMAND FILE`, killed and failed if it takes longer than 10 s.
+fn hilc_within_10_s(command: &str, file: &str) -> Output {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_hilc"))
+        .args([command, file])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("the hilc binary runs");
+    let start = std::time::Instant::now();
+    while child.try_wait().expect("waits").is_none() {
+        if start.elapsed() > std::time::Duration::from_secs(10) {
+            let _ = child.kill();
+            panic!("hilc {command} takes longer than 10 s");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    child.wait_with_output().expect("output")
 }

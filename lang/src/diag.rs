@@ -64,6 +64,10 @@ pub mod codes {
     pub const CYCLE: &str = "E0206";
     /// A value is out of its allowed range.
     pub const RANGE: &str = "E0207";
+    /// Calls would expand past [`crate::check::MAX_INLINED_NODES`] nodes once
+    /// inlined (a function calling another with different arguments, level
+    /// after level).
+    pub const EXPANSION: &str = "E0208";
     /// A body is not reached from `ground` by exactly one joint.
     pub const TOPOLOGY: &str = "E0301";
     /// A body's mass or inertia is physically impossible.

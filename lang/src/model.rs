@@ -13,7 +13,9 @@
 //!   they appear in the source;
 //! - an expression's operands have smaller ids than the expression itself
 //!   (a function body may be anywhere), so one forward pass over the arena
-//!   visits operands before their users.
+//!   visits operands before their users;
+//! - inlining every call, each once per distinct list of arguments, creates
+//!   at most [`crate::check::MAX_INLINED_NODES`] nodes.
 //!
 //! Expressions live in one arena ([`Exprs`]) and refer to each other by
 //! [`ExprId`]; functions are kept as definitions with [`Ex::Local`] slots and

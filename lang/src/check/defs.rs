@@ -742,6 +742,7 @@ impl<'a> Checker<'a> {
         let fd = &mut self.fn_defs[f.index()];
         fd.lets = lets;
         fd.body = body;
+        self.size_fn(f);
     }
 }
 

@@ -24,6 +24,9 @@
 //! model item, built on `expr`), `topology` (tree and physical checks).
 
 mod defs;
+mod expansion;
+#[cfg(test)]
+mod expansion_tests;
 mod expr;
 mod files;
 mod items;
@@ -40,6 +43,7 @@ use crate::units::Dim;
 use files::Program;
 use std::collections::HashMap;
 
+pub use expansion::MAX_INLINED_NODES;
 pub use expr::MAX_DEPTH;
 
 /// Reads imported files and table files. `path` is resolved by the checker:
@@ -234,6 +238,10 @@ pub(crate) struct FnSlot<'a> {
     pub flags: u8,
     /// Signature checked and not part of a cycle: calls may be typed.
     pub callable: bool,
+    /// Nodes one inlined call creates (`expansion`), once the body is lowered.
+    pub inlined_size: u64,
+    /// The callee that inlines most, if it calls any.
+    pub heaviest: Option<FnId>,
 }
 
 pub(crate) struct TableSlot<'a> {
@@ -302,6 +310,8 @@ pub(crate) struct Checker<'a> {
     /// How often the error sentinel stood in for a part of the model; with
     /// no error reported this must be zero.
     pub err_uses: usize,
+    /// Nodes that inlining the calls outside functions creates (`expansion`).
+    pub inlined_nodes: u64,
 }
 
 /// A physical check on a constant, run after lowering.
@@ -388,6 +398,7 @@ impl<'a> Checker<'a> {
             step_cycle: Vec::new(),
             coord_kinds: Vec::new(),
             err_uses: 0,
+            inlined_nodes: 0,
         }
     }
 
@@ -583,6 +594,8 @@ impl<'a> Checker<'a> {
             ret_angle: false,
             flags: 0,
             callable: false,
+            inlined_size: 0,
+            heaviest: None,
         });
         self.fn_defs.push(FnDef {
             name: d.name.name.clone(),

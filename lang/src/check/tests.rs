@@ -833,7 +833,7 @@ fn doubling_calls(levels: usize) -> String {
 /// `work` on a thread of its own, failing if it takes longer than `limit`
 /// (the thread is left behind then, so a regression fails instead of
 /// hanging the suite).
-fn within<T: Send + 'static>(
+pub(super) fn within<T: Send + 'static>(
     limit: std::time::Duration,
     work: impl FnOnce() -> T + Send + 'static,
 ) -> T {

@@ -265,6 +265,10 @@ impl<'a> Checker<'a> {
             return None;
         }
         let ret = self.fns[f.index()].ret?;
+        // A call inside a function counts towards that function's size.
+        if !cx.in_fn && !self.charge_call(f, span) {
+            return None;
+        }
         self.te(Ex::Call(f, ids), ret, span)
     }
 }

@@ -364,7 +364,8 @@ impl<'a> Checker<'a> {
             );
             ok = false;
         }
-        (ok && self.fns[f.index()].callable).then_some(Law {
+        // The compiler inlines the law once per ligament.
+        (ok && self.fns[f.index()].callable && self.charge_call(f, call.span)).then_some(Law {
             func: f,
             inputs,
             args,
