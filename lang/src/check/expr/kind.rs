@@ -3,6 +3,7 @@
 
 use super::literals::{is_bare_literal, numbers_only, strip_parens, strip_sign, without_parens};
 use crate::ast::{self, BinOp, Expr, ExprKind};
+use crate::check::defs::collect_names;
 use crate::check::{Checker, Sym, TE};
 use crate::diag::{Diagnostic, codes};
 use crate::model::*;
@@ -232,7 +233,7 @@ impl<'a> Checker<'a> {
                 _ => format!("({text})"),
             };
             let mut names = Vec::new();
-            crate::check::defs::collect_names(at, &mut names);
+            collect_names(at, &mut names);
             d = d.hint(if names.iter().any(|n| n.name == "pi") {
                 // Written with `pi`, it is meant in radians.
                 format!("give it a unit: `{shown} * 1 rad`")

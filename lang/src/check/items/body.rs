@@ -2,7 +2,7 @@
 
 use crate::ast::{self, ExprKind};
 use crate::check::expr::{Allow, Ctx};
-use crate::check::{Checker, Deferred};
+use crate::check::{Checker, Deferred, TE};
 use crate::diag::{Diagnostic, codes};
 use crate::model::*;
 use crate::units::Dim;
@@ -33,7 +33,7 @@ impl<'a> Checker<'a> {
             }
             let what = format!("marker `{}.{}`", def.name.name, mk.name.name);
             let id = self.value(&mk.location, Ty::vec3(Dim::LENGTH), Allow::Const, &what);
-            let r = id.map(|id| crate::check::TE {
+            let r = id.map(|id| TE {
                 id,
                 ty: Ty::vec3(Dim::LENGTH),
             });

@@ -1,6 +1,6 @@
 //! Muscles and ligaments: their paths, properties and force laws.
 
-use crate::ast::{self};
+use crate::ast;
 use crate::check::expr::{Allow, Ctx};
 use crate::check::{Checker, Deferred, Sym};
 use crate::diag::{Diagnostic, codes};

@@ -1,7 +1,8 @@
 //! Motion files: the recorded motions an `inverse motion` scenario reads.
 
-use crate::ast::{self};
-use crate::check::{Checker, CoordDecl, Deferred, Sym};
+use crate::ast;
+use crate::check::files::{dir_of, join};
+use crate::check::{Checker, CoordDecl, Deferred, Sym, dim_word};
 use crate::diag::{Diagnostic, codes};
 use crate::model::*;
 use crate::units::Dim;
@@ -9,8 +10,8 @@ use crate::units::Dim;
 impl<'a> Checker<'a> {
     pub(super) fn motion_file(&mut self, mo: &'a ast::MotionDef) -> MotionFile {
         let owner = format!("motion `{}`", mo.name.name);
-        let dir = crate::check::files::dir_of(&self.src.file(mo.span.file).name).to_string();
-        let resolved_path = crate::check::files::join(&dir, &mo.path.value);
+        let dir = dir_of(&self.src.file(mo.span.file).name).to_string();
+        let resolved_path = join(&dir, &mo.path.value);
         let mut maps: Vec<ColumnMap> = Vec::new();
         for m in &mo.maps {
             let Some(c) = self.lookup_kind(&m.coord, "coordinate", |s| {
@@ -68,11 +69,7 @@ impl<'a> Checker<'a> {
                         m.unit.as_ref().map_or(m.span, |u| u.span),
                         format!("expected {}, found {}", dim.name(), udim.name()),
                     )
-                    .label(format!(
-                        "`{}` is {}",
-                        m.coord.name,
-                        crate::check::dim_word(dim)
-                    ))
+                    .label(format!("`{}` is {}", m.coord.name, dim_word(dim)))
                     .hint(format!(
                         "`{shown}` is a unit of {}; use e.g. `{}`",
                         udim.name(),

@@ -2,7 +2,7 @@
 
 use crate::ast::{self, ModelItem};
 use crate::check::Checker;
-use crate::check::expr::{Ctx, Kind};
+use crate::check::expr::{Ctx, Kind, QUERY};
 use crate::diag::{Diagnostic, codes};
 use crate::model::*;
 use crate::source::Span;
@@ -68,11 +68,8 @@ impl<'a> Checker<'a> {
         if runtime(self.exprs.get(root)) {
             return true;
         }
-        let has_query = |c: &Checker, id: ExprId| {
-            c.flags
-                .get(id.index())
-                .is_some_and(|f| f & crate::check::expr::QUERY != 0)
-        };
+        let has_query =
+            |c: &Checker, id: ExprId| c.flags.get(id.index()).is_some_and(|f| f & QUERY != 0);
         let mut stack = vec![root];
         let mut seen = vec![false; self.exprs.len()];
         while let Some(id) = stack.pop() {

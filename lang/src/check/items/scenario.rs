@@ -1,7 +1,7 @@
 //! Scenarios: a forward or inverse run with its step, cycle, rig,
 //! integrator, initial state and parameter settings.
 
-use crate::ast::{self};
+use crate::ast;
 use crate::check::expr::Kind;
 use crate::check::{Checker, CoordDecl, Deferred, Sym};
 use crate::diag::{Diagnostic, codes, suggest};
