@@ -13,7 +13,9 @@
 //!   they appear in the source;
 //! - an expression's operands have smaller ids than the expression itself
 //!   (a function body may be anywhere), so one forward pass over the arena
-//!   visits operands before their users.
+//!   visits operands before their users;
+//! - inlining every call, each once per distinct list of arguments, creates
+//!   at most [`crate::check::MAX_INLINED_NODES`] nodes.
 //!
 //! Expressions live in one arena ([`Exprs`]) and refer to each other by
 //! [`ExprId`]; functions are kept as definitions with [`Ex::Local`] slots and
@@ -105,25 +107,7 @@ impl Ty {
     }
 }
 
-/// Operators, typed by the checker; the shapes of the operands (see
-/// [`Exprs::ty`]) say whether `Mul` is scalar·scalar, matrix·vector, ….
-#[derive(Copy, Clone, PartialEq, Eq, Hash, Debug)]
-pub enum BinOp {
-    Add,
-    Sub,
-    Mul,
-    Div,
-    /// Real power of dimensionless operands.
-    Pow,
-    Lt,
-    Le,
-    Gt,
-    Ge,
-    Eq,
-    Ne,
-    And,
-    Or,
-}
+pub use crate::ast::BinOp;
 
 #[derive(Copy, Clone, PartialEq, Eq, Hash, Debug)]
 pub enum Builtin {
@@ -191,6 +175,8 @@ pub enum Ex {
     Mat3([ExprId; 9]),
     Neg(ExprId),
     Not(ExprId),
+    /// Typed by the checker: the operands' shapes say what the operator is
+    /// (`Mul` of a matrix and a vector, …).
     Bin(BinOp, ExprId, ExprId),
     /// Integer power (the exponent is a constant integer, so dimensions follow).
     PowI(ExprId, i32),
@@ -695,11 +681,23 @@ pub enum ScenarioKind {
     Inverse { motion: MotionId },
 }
 
+/// A scenario's fixed-step scheme (`integrator NAME;`), which the runtime
+/// runs: the one enum from the language to the loop (the compiler
+/// re-exports it, so the runtime need not depend on this crate).
 #[derive(Copy, Clone, PartialEq, Eq, Debug)]
 pub enum Integrator {
+    /// Explicit Euler: `q ← q + h q̇`, `q̇ ← q̇ + h q̈(q, q̇)` (the reference
+    /// results' scheme, docs/theory.md §7.2, and the default; first order, gains energy).
     Euler,
+    /// Semi-implicit (symplectic) Euler: `q̇ ← q̇ + h q̈`, then `q ← q + h q̇`
+    /// with the new q̇ (first order, bounded energy error).
     SemiImplicitEuler,
+    /// The classical fourth-order Runge–Kutta scheme (four evaluations).
     Rk4,
+    /// Linear-implicit Euler for stiff passive elements: the forces are
+    /// linearised over the step with their symbolic Jacobians (the
+    /// compiler's force-Jacobian stage); first order, stable where explicit
+    /// schemes need a much smaller step.
     LinearImplicitEuler,
 }
 
