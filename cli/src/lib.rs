@@ -8,6 +8,7 @@
 //! by the runtime rather than hidden.
 
 pub mod eval;
+mod import;
 mod key;
 mod output;
 mod rig;
@@ -154,6 +155,27 @@ enum Command {
         /// cycles, dropped packets or records.
         #[arg(long)]
         strict: bool,
+    },
+    /// Import an OpenSim model (`.osim`, OpenSim 4.x) as `.hil`, with the
+    /// tables of its splines in `OUT_tables/` next to it (docs/import.md).
+    Import {
+        model: PathBuf,
+        /// The `.hil` file to write.
+        #[arg(long)]
+        out: PathBuf,
+        /// Replace an existing `--out` file and its tables.
+        #[arg(long)]
+        force: bool,
+        /// Keep only these bodies (OpenSim names, comma-separated).
+        #[arg(long, value_delimiter = ',')]
+        bodies: Option<Vec<String>>,
+        /// Keep only these muscles (OpenSim names, comma-separated).
+        #[arg(long, value_delimiter = ',')]
+        muscles: Option<Vec<String>>,
+        /// Keep one side, `r` or `l`: leave out bodies, muscles and
+        /// ligaments named with the other side's suffix (`_l`, `_r`).
+        #[arg(long)]
+        side: Option<String>,
     },
     /// Put a simulated rig behind the UDP robot protocol (`docs/protocol.md`).
     Rig {
@@ -328,5 +350,20 @@ fn run(cli: Cli) -> Result<(), Failure> {
             salvage,
         } => run::export(&recording, &csv, ExportOptions { salvage, force }),
         Command::Rig { command } => rig::rig(command),
+        Command::Import {
+            model,
+            out,
+            force,
+            bodies,
+            muscles,
+            side,
+        } => import::run(&import::ImportArgs {
+            model,
+            out,
+            force,
+            bodies,
+            muscles,
+            side,
+        }),
     }
 }

@@ -1,0 +1,169 @@
+//! `hilc import MODEL.osim --out MODEL.hil`: an OpenSim model as `.hil`,
+//! with the CSV tables of its splines in `MODEL_tables/` next to it.
+//!
+//! Guarantees: an existing output (the model or its tables' folder) is
+//! replaced only with `--force`, and never the input; the written model is
+//! checked at once, so an import that succeeds gives a model `hilc check`
+//! accepts. Exit 1 with located diagnostics when the `.osim` file cannot be
+//! imported, 2 for a usage or I/O problem.
+
+use crate::{Failure, print_out};
+use hilc_import::{ImportError, ImportOptions, Side, import};
+use hilc_lang::SourceMap;
+use hilc_lang::diag::render_all;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// Largest `.osim` file read (as for models: a guard against reading
+/// something that is not one).
+const MAX_FILE_BYTES: u64 = 64 << 20;
+
+/// The options of `hilc import`.
+#[derive(Debug)]
+pub struct ImportArgs {
+    pub model: PathBuf,
+    pub out: PathBuf,
+    pub force: bool,
+    pub bodies: Option<Vec<String>>,
+    pub muscles: Option<Vec<String>>,
+    /// `r` or `l`.
+    pub side: Option<String>,
+}
+
+fn read(path: &Path) -> Result<String, Failure> {
+    let fail = |why: String| Failure::usage(format!("error: cannot read `{}`: {why}", path.display()));
+    let meta = std::fs::metadata(path).map_err(|e| fail(e.to_string()))?;
+    if !meta.is_file() {
+        return Err(fail("it is not a regular file".into()));
+    }
+    if meta.len() > MAX_FILE_BYTES {
+        return Err(fail(format!("it is larger than {} MiB", MAX_FILE_BYTES >> 20)));
+    }
+    let bytes = std::fs::read(path).map_err(|e| fail(e.to_string()))?;
+    String::from_utf8(bytes).map_err(|_| fail("it is not UTF-8 text".into()))
+}
+
+/// Writes `text` to `path`: a new file, or any file with `force`.
+fn write(path: &Path, text: &str, force: bool) -> Result<(), Failure> {
+    let mut options = std::fs::OpenOptions::new();
+    options.write(true);
+    if force {
+        options.create(true).truncate(true);
+    } else {
+        options.create_new(true);
+    }
+    let fail = |e: std::io::Error| {
+        let hint = if e.kind() == std::io::ErrorKind::AlreadyExists {
+            "; give --force to replace it"
+        } else {
+            ""
+        };
+        Failure::usage(format!("error: cannot write `{}`: {e}{hint}", path.display()))
+    };
+    let mut file = options.open(path).map_err(fail)?;
+    file.write_all(text.as_bytes()).map_err(fail)
+}
+
+fn same_file(a: &Path, b: &Path) -> bool {
+    match (a.canonicalize(), b.canonicalize()) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => false,
+    }
+}
+
+pub fn run(args: &ImportArgs) -> Result<(), Failure> {
+    let side = match args.side.as_deref() {
+        None => None,
+        Some("r") => Some(Side::Right),
+        Some("l") => Some(Side::Left),
+        Some(other) => {
+            return Err(Failure::usage(format!(
+                "error: `--side {other}`: expected `r` or `l`"
+            )));
+        }
+    };
+    if same_file(&args.model, &args.out) {
+        return Err(Failure::usage(format!(
+            "error: `--out {}` is the model being imported",
+            args.out.display()
+        )));
+    }
+    if args.out.exists() && !args.force {
+        return Err(Failure::usage(format!(
+            "error: `{}` exists; give --force to replace it",
+            args.out.display()
+        )));
+    }
+    let stem = args
+        .out
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "model".into());
+    let tables_dir = format!("{stem}_tables");
+    let dir = args.out.parent().unwrap_or(Path::new("")).join(&tables_dir);
+    let text = read(&args.model)?;
+    let mut sources = SourceMap::new();
+    let file = sources.add(args.model.to_string_lossy().into_owned(), text);
+    let options = ImportOptions {
+        bodies: args.bodies.clone(),
+        muscles: args.muscles.clone(),
+        side,
+        tables_dir: tables_dir.clone(),
+        model_name: stem.clone(),
+        source_name: args
+            .model
+            .file_name()
+            .map_or_else(String::new, |n| n.to_string_lossy().into_owned()),
+    };
+    let imported = match import(&sources, file, &options) {
+        Ok(i) => i,
+        Err(ImportError::Model(diags)) => {
+            return Err(Failure::model(render_all(&diags, &sources).trim_end()));
+        }
+        Err(ImportError::Selection(why)) => return Err(Failure::usage(format!("error: {why}"))),
+    };
+    if !imported.warnings.is_empty() {
+        eprint!("{}", render_all(&imported.warnings, &sources));
+    }
+    if !imported.tables.is_empty() {
+        if dir.exists() && !args.force {
+            return Err(Failure::usage(format!(
+                "error: `{}` exists; give --force to replace its tables",
+                dir.display()
+            )));
+        }
+        std::fs::create_dir_all(&dir).map_err(|e| {
+            Failure::usage(format!("error: cannot create `{}`: {e}", dir.display()))
+        })?;
+        let base = args.out.parent().unwrap_or(Path::new(""));
+        for t in &imported.tables {
+            write(&base.join(&t.path), &t.text, args.force)?;
+        }
+    }
+    write(&args.out, &imported.hil, args.force)?;
+    // What was written must check: otherwise the import has a bug.
+    if let Err(f) = hilc_driver::load_model(&args.out, &[]) {
+        return Err(Failure {
+            message: format!(
+                "{}\nerror: the imported model does not check (a bug in hilc import); please report it with the .osim file",
+                f.message
+            ),
+            status: 101,
+        });
+    }
+    let s = imported.summary;
+    let tables = if imported.tables.is_empty() {
+        String::new()
+    } else {
+        format!(", {} tables in {}", imported.tables.len(), dir.display())
+    };
+    print_out(&format!(
+        "wrote {} ({} bodies, {} joints, {} free coordinates, {} muscles, {} ligaments{tables})",
+        args.out.display(),
+        s.bodies,
+        s.joints,
+        s.coordinates,
+        s.muscles,
+        s.ligaments
+    ))
+}

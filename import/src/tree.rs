@@ -1,0 +1,197 @@
+//! The kinematic tree of an OpenSim model: each joint's parent and child
+//! body with the placements of the joint frames in them, ordered from the
+//! ground outwards, and the choice of which bodies to keep.
+//!
+//! Guarantee: every body is reached from the ground by exactly one joint,
+//! or there is an error at the joint or body that breaks it.
+
+use crate::codes;
+use crate::frames::{Located, resolve};
+use crate::osim::{Joint, OsimModel};
+use hilc_lang::Diagnostic;
+use std::collections::{HashMap, HashSet};
+
+/// A joint with its resolved frames.
+#[derive(Clone, Debug)]
+pub struct TreeJoint<'m> {
+    pub joint: &'m Joint,
+    pub parent: Located,
+    pub child: Located,
+}
+
+/// The joints ordered from the ground outwards (a parent's joint before
+/// its children's), or the errors that make the model no tree.
+pub fn tree(model: &OsimModel) -> Result<Vec<TreeJoint<'_>>, Vec<Diagnostic>> {
+    let mut errors = Vec::new();
+    let mut resolved = Vec::new();
+    for j in &model.joints {
+        let at = |path: &str, what: &str| {
+            resolve(model, path, Some(&j.name)).map_err(|why| {
+                Diagnostic::error(
+                    codes::REFERENCE,
+                    j.span,
+                    format!("the {what} frame `{path}` of joint `{}`: {why}", j.name),
+                )
+            })
+        };
+        match (at(&j.parent_frame, "parent"), at(&j.child_frame, "child")) {
+            (Ok(parent), Ok(child)) => {
+                if child.body == "ground" || parent.body == child.body {
+                    errors.push(
+                        Diagnostic::error(
+                            codes::UNSUPPORTED,
+                            j.span,
+                            format!(
+                                "joint `{}` moves `{}` relative to `{}`: hilc imports joints whose child frame is on a body other than the parent's, away from the ground",
+                                j.name, child.body, parent.body
+                            ),
+                        )
+                        .hint("a reversed joint (child toward the ground) is not imported; reverse it in OpenSim"),
+                    );
+                } else {
+                    resolved.push(TreeJoint {
+                        joint: j,
+                        parent,
+                        child,
+                    });
+                }
+            }
+            (p, c) => errors.extend([p.err(), c.err()].into_iter().flatten()),
+        }
+    }
+    let mut by_child: HashMap<&str, Vec<usize>> = HashMap::new();
+    for (i, t) in resolved.iter().enumerate() {
+        by_child.entry(t.child.body.as_str()).or_default().push(i);
+    }
+    for b in &model.bodies {
+        match by_child.get(b.name.as_str()).map(Vec::len).unwrap_or(0) {
+            1 => {}
+            0 => errors.push(Diagnostic::error(
+                codes::REFERENCE,
+                b.span,
+                format!("body `{}` is the child of no joint", b.name),
+            )),
+            n => {
+                let mut d = Diagnostic::error(
+                    codes::UNSUPPORTED,
+                    b.span,
+                    format!(
+                        "body `{}` is the child of {n} joints: a closed loop, which hilc does not import from OpenSim",
+                        b.name
+                    ),
+                );
+                for &i in &by_child[b.name.as_str()] {
+                    d = d.note(resolved[i].joint.span, "a joint moving it");
+                }
+                errors.push(d);
+            }
+        }
+    }
+    for t in &resolved {
+        if t.parent.body != "ground" && model.body(&t.parent.body).is_none() {
+            errors.push(Diagnostic::error(
+                codes::REFERENCE,
+                t.joint.span,
+                format!(
+                    "joint `{}` hangs on `{}`, which is no body",
+                    t.joint.name, t.parent.body
+                ),
+            ));
+        }
+    }
+    if !errors.is_empty() {
+        return Err(errors);
+    }
+    // Breadth first from the ground.
+    let mut order = Vec::with_capacity(resolved.len());
+    let mut reached: HashSet<String> = HashSet::from(["ground".to_string()]);
+    let mut frontier = vec!["ground".to_string()];
+    while let Some(body) = frontier.pop() {
+        for t in resolved.iter().filter(|t| t.parent.body == body) {
+            if reached.insert(t.child.body.clone()) {
+                frontier.insert(0, t.child.body.clone());
+                order.push(t.clone());
+            }
+        }
+    }
+    for t in &resolved {
+        if !reached.contains(&t.child.body) {
+            errors.push(Diagnostic::error(
+                codes::UNSUPPORTED,
+                t.joint.span,
+                format!(
+                    "body `{}` is not reached from the ground through joints",
+                    t.child.body
+                ),
+            ));
+        }
+    }
+    if errors.is_empty() {
+        Ok(order)
+    } else {
+        Err(errors)
+    }
+}
+
+/// Which side a `--side` keeps: OpenSim names a body, muscle or ligament of
+/// one side with the suffix `_r` or `_l`.
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub enum Side {
+    Right,
+    Left,
+}
+
+impl Side {
+    /// Whether an element named `name` belongs to this side or to none.
+    pub fn keeps(self, name: &str) -> bool {
+        match self {
+            Side::Right => !name.ends_with("_l"),
+            Side::Left => !name.ends_with("_r"),
+        }
+    }
+}
+
+/// The bodies kept by `--bodies` and `--side`, or why the selection is
+/// unusable (a usage error: it names the option's values, not the file).
+pub fn kept_bodies(
+    model: &OsimModel,
+    tree: &[TreeJoint],
+    bodies: Option<&[String]>,
+    side: Option<Side>,
+) -> Result<HashSet<String>, String> {
+    let mut kept: HashSet<String> = match bodies {
+        Some(list) => {
+            let mut kept = HashSet::new();
+            for b in list {
+                if model.body(b).is_none() {
+                    let known: Vec<&str> = model.bodies.iter().map(|b| b.name.as_str()).collect();
+                    return Err(format!(
+                        "`--bodies`: the model has no body `{b}` (it has {})",
+                        known.join(", ")
+                    ));
+                }
+                kept.insert(b.clone());
+            }
+            kept
+        }
+        None => model.bodies.iter().map(|b| b.name.clone()).collect(),
+    };
+    if let Some(side) = side {
+        kept.retain(|b| side.keeps(b));
+    }
+    for t in tree {
+        if kept.contains(&t.child.body)
+            && t.parent.body != "ground"
+            && !kept.contains(&t.parent.body)
+        {
+            return Err(format!(
+                "body `{}` is kept but `{}`, which it hangs on (joint `{}`), is not: keep it too",
+                t.child.body, t.parent.body, t.joint.name
+            ));
+        }
+    }
+    if kept.is_empty() {
+        return Err("the selection keeps no body".to_string());
+    }
+    Ok(kept)
+}
