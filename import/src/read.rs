@@ -238,10 +238,13 @@ impl<'t> Reader<'t> {
     }
 
     fn model(&mut self, m: Node) -> Option<OsimModel> {
-        for (tag, unit) in [("length_units", "meters"), ("force_units", "N")] {
+        for (tag, unit, spellings) in [
+            ("length_units", "metres", &["meters", "m", "metres"][..]),
+            ("force_units", "newtons", &["N", "newtons"][..]),
+        ] {
             if let Some(c) = child(m, tag) {
                 let t = c.text().unwrap_or("").trim();
-                if !t.is_empty() && t != unit {
+                if !t.is_empty() && !spellings.contains(&t) {
                     self.error(
                         c,
                         codes::UNSUPPORTED,

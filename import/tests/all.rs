@@ -1,1 +1,6 @@
 //! The integration tests of hilc-import, one binary.
+
+mod diagnostics;
+mod opensim_reference;
+mod shared_models;
+mod support;

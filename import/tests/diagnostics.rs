@@ -1,0 +1,1 @@
+//! Located diagnostics for what cannot be imported.
