@@ -443,7 +443,7 @@ impl<'m> Emitter<'m> {
         }
         let _ = writeln!(
             out,
-            "\n  // Coordinates locked in OpenSim, at their default values (`--set` unlocks none;\n  // it moves the lock)."
+            "\n  // Coordinates locked in OpenSim: constants at their default values\n  // (`--set NAME=VALUE` moves one)."
         );
         for c in locked {
             let _ = writeln!(

@@ -136,8 +136,8 @@ impl Function {
         if let Some(c) = self.constant() {
             return quantity(c, yu);
         }
-        // An argument that is more than a name is parenthesised once.
-        let a = if arg.chars().all(|c| c.is_ascii_alphanumeric() || c == '_') {
+        // An argument that is more than a name or a call is parenthesised once.
+        let a = if is_atomic(arg) {
             arg.to_string()
         } else {
             format!("({arg})")
@@ -245,6 +245,35 @@ impl Function {
     }
 }
 
+/// Whether `e` is a name or a call `f(…)` whose first parenthesis closes at
+/// its end: something an operator may be applied to as it is.
+fn is_atomic(e: &str) -> bool {
+    let ident = |s: &str| !s.is_empty() && s.chars().all(|c| c.is_ascii_alphanumeric() || c == '_');
+    if ident(e) {
+        return true;
+    }
+    let Some(open) = e.find('(') else {
+        return false;
+    };
+    if !ident(&e[..open]) || !e.ends_with(')') {
+        return false;
+    }
+    let mut depth = 0;
+    for (i, c) in e.char_indices().skip(open) {
+        match c {
+            '(' => depth += 1,
+            ')' => {
+                depth -= 1;
+                if depth == 0 {
+                    return i == e.len() - 1;
+                }
+            }
+            _ => {}
+        }
+    }
+    false
+}
+
 /// A natural cubic spline's value (for `NaturalCubicSpline`), linear beyond
 /// the ends with the end slope.
 fn natural_value(xs: &[f64], ys: &[f64], x: f64) -> f64 {
@@ -344,6 +373,12 @@ mod tests {
             function: Box::new(Function::Constant(0.25)),
         };
         assert_eq!(expr(&scaled, Unit::M, Unit::M), "0.5 m");
+    }
+
+    #[test]
+    fn calls_and_names_need_no_parentheses() {
+        assert!(is_atomic("knee_angle_r") && is_atomic("beta(q)") && is_atomic("min(max(q, 1 rad), 2 rad)"));
+        assert!(!is_atomic("f(q) + g(q)") && !is_atomic("-q") && !is_atomic("(a) * (b)"));
     }
 
     #[test]
