@@ -4,6 +4,7 @@
 
 mod check;
 mod cli;
+mod import;
 mod outputs;
 mod recording;
 mod support;
