@@ -31,13 +31,17 @@ pub struct ImportArgs {
 }
 
 fn read(path: &Path) -> Result<String, Failure> {
-    let fail = |why: String| Failure::usage(format!("error: cannot read `{}`: {why}", path.display()));
+    let fail =
+        |why: String| Failure::usage(format!("error: cannot read `{}`: {why}", path.display()));
     let meta = std::fs::metadata(path).map_err(|e| fail(e.to_string()))?;
     if !meta.is_file() {
         return Err(fail("it is not a regular file".into()));
     }
     if meta.len() > MAX_FILE_BYTES {
-        return Err(fail(format!("it is larger than {} MiB", MAX_FILE_BYTES >> 20)));
+        return Err(fail(format!(
+            "it is larger than {} MiB",
+            MAX_FILE_BYTES >> 20
+        )));
     }
     let bytes = std::fs::read(path).map_err(|e| fail(e.to_string()))?;
     String::from_utf8(bytes).map_err(|_| fail("it is not UTF-8 text".into()))
@@ -58,7 +62,10 @@ fn write(path: &Path, text: &str, force: bool) -> Result<(), Failure> {
         } else {
             ""
         };
-        Failure::usage(format!("error: cannot write `{}`: {e}{hint}", path.display()))
+        Failure::usage(format!(
+            "error: cannot write `{}`: {e}{hint}",
+            path.display()
+        ))
     };
     let mut file = options.open(path).map_err(fail)?;
     file.write_all(text.as_bytes()).map_err(fail)

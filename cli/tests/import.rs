@@ -33,12 +33,25 @@ fn import_writes_a_model_that_checks_and_keeps_an_existing_one() {
     let osim = dir.join("small.osim");
     std::fs::write(&osim, SMALL).expect("the model");
     let out = dir.join("small.hil");
-    let (osim, out_s) = (osim.to_str().expect("a path"), out.to_str().expect("a path"));
+    let (osim, out_s) = (
+        osim.to_str().expect("a path"),
+        out.to_str().expect("a path"),
+    );
     let first = hilc(&["import", osim, "--out", out_s]);
-    assert_eq!(first.status.code(), Some(0), "{}", String::from_utf8_lossy(&first.stderr));
+    assert_eq!(
+        first.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&first.stderr)
+    );
     assert!(String::from_utf8_lossy(&first.stdout).contains("1 free coordinates"));
     let check = hilc(&["check", out_s]);
-    assert_eq!(check.status.code(), Some(0), "{}", String::from_utf8_lossy(&check.stderr));
+    assert_eq!(
+        check.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&check.stderr)
+    );
 
     std::fs::write(&out, "// mine\n").expect("an edit");
     let again = hilc(&["import", osim, "--out", out_s]);
@@ -46,8 +59,17 @@ fn import_writes_a_model_that_checks_and_keeps_an_existing_one() {
     assert!(String::from_utf8_lossy(&again.stderr).contains("give --force to replace it"));
     assert_eq!(std::fs::read_to_string(&out).expect("kept"), "// mine\n");
     let forced = hilc(&["import", osim, "--out", out_s, "--force"]);
-    assert_eq!(forced.status.code(), Some(0), "{}", String::from_utf8_lossy(&forced.stderr));
-    assert!(std::fs::read_to_string(&out).expect("replaced").contains("joint hip_r: ground -> thigh_r"));
+    assert_eq!(
+        forced.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&forced.stderr)
+    );
+    assert!(
+        std::fs::read_to_string(&out)
+            .expect("replaced")
+            .contains("joint hip_r: ground -> thigh_r")
+    );
 
     let onto_itself = hilc(&["import", osim, "--out", osim, "--force"]);
     assert_eq!(onto_itself.status.code(), Some(2));
@@ -60,13 +82,26 @@ fn import_writes_a_model_that_checks_and_keeps_an_existing_one() {
 fn a_file_that_cannot_be_imported_fails_at_its_line() {
     let dir = folder("fails");
     let osim = dir.join("broken.osim");
-    std::fs::write(&osim, SMALL.replace("<PinJoint", "<EllipsoidJoint").replace("</PinJoint>", "</EllipsoidJoint>"))
-        .expect("the model");
+    std::fs::write(
+        &osim,
+        SMALL
+            .replace("<PinJoint", "<EllipsoidJoint")
+            .replace("</PinJoint>", "</EllipsoidJoint>"),
+    )
+    .expect("the model");
     let out = dir.join("broken.hil");
-    let r = hilc(&["import", osim.to_str().expect("a path"), "--out", out.to_str().expect("a path")]);
+    let r = hilc(&[
+        "import",
+        osim.to_str().expect("a path"),
+        "--out",
+        out.to_str().expect("a path"),
+    ]);
     assert_eq!(r.status.code(), Some(1));
     let err = String::from_utf8_lossy(&r.stderr);
-    assert!(err.contains("broken.osim:8:7") && err.contains("`EllipsoidJoint`"), "{err}");
+    assert!(
+        err.contains("broken.osim:8:7") && err.contains("`EllipsoidJoint`"),
+        "{err}"
+    );
     assert!(!out.exists());
     let _ = std::fs::remove_dir_all(dir);
 }

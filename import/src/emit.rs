@@ -37,7 +37,9 @@ enum Role {
     /// Locked in OpenSim: a `param` at its default value.
     Locked,
     /// `CoordinateCouplerConstraint`: a `fn` of the independent coordinate.
-    Dependent { independent: String },
+    Dependent {
+        independent: String,
+    },
 }
 
 #[derive(Clone, Debug)]
@@ -56,6 +58,14 @@ pub struct Emitted {
     pub warnings: Vec<Diagnostic>,
     pub errors: Vec<Diagnostic>,
     pub counts: crate::Summary,
+}
+
+/// Where a spline table comes from: the name it is given after, the name
+/// of its abscissa column and the element, for the file's header.
+struct TableOrigin {
+    owner: String,
+    abscissa: String,
+    source: String,
 }
 
 struct Table {
@@ -306,21 +316,18 @@ impl<'m> Emitter<'m> {
         &mut self,
         function: &Function,
         arg: &str,
-        abscissa: &str,
-        xu: Unit,
-        yu: Unit,
-        owner: &str,
-        source: &str,
+        (xu, yu): (Unit, Unit),
+        origin: TableOrigin,
     ) -> String {
         let names = &mut self.names;
         let tables = &mut self.tables;
         function.expression(arg, xu, yu, &mut |table| {
-            let name = names.claim(owner);
+            let name = names.claim(&origin.owner);
             tables.push(Table {
                 name: name.clone(),
                 table,
-                abscissa: abscissa.to_string(),
-                source: source.to_string(),
+                abscissa: origin.abscissa.clone(),
+                source: origin.source.clone(),
             });
             name
         })
@@ -474,18 +481,20 @@ impl<'m> Emitter<'m> {
                 continue;
             };
             let coupler = self.couplers[&dep];
-            let body = self.function_expression(
-                &coupler.function,
-                &ind.name,
-                &ind.name,
-                ind.unit,
-                info.unit,
-                &coupler.name,
-                &format!(
+            let origin = TableOrigin {
+                owner: coupler.name.clone(),
+                abscissa: ind.name.clone(),
+                source: format!(
                     "`coupled_coordinates_function` of CoordinateCouplerConstraint `{}` (line {})",
                     coupler.name,
                     self.line(coupler.span)
                 ),
+            };
+            let body = self.function_expression(
+                &coupler.function,
+                &ind.name,
+                (ind.unit, info.unit),
+                origin,
             );
             let _ = writeln!(
                 out,
@@ -654,7 +663,11 @@ impl<'m> Emitter<'m> {
             let v = m.function.value(0.0);
             if v != 0.0 {
                 if m.axis == [0.0; 3] {
-                    self.error(codes::VALUE, m.span, format!("the axis of {source} is zero"));
+                    self.error(
+                        codes::VALUE,
+                        m.span,
+                        format!("the axis of {source} is zero"),
+                    );
                 }
                 let _ = writeln!(
                     out,
@@ -667,7 +680,11 @@ impl<'m> Emitter<'m> {
             return;
         };
         if m.axis == [0.0; 3] {
-            self.error(codes::VALUE, m.span, format!("the axis of {source} is zero"));
+            self.error(
+                codes::VALUE,
+                m.span,
+                format!("the axis of {source} is zero"),
+            );
             return;
         }
         let axis = Self::axis_text(m.axis);
@@ -678,16 +695,17 @@ impl<'m> Emitter<'m> {
         let amount = match info.role {
             Role::Free if m.function.is_identity() && xu == yu => info.name.clone(),
             _ => {
-                let owner = format!("{}_{}", j.name, m.source.trim_start_matches("TransformAxis "));
-                let e = self.function_expression(
-                    &m.function,
-                    &arg,
-                    &info.name,
-                    xu,
-                    yu,
-                    &owner,
-                    &format!("The `function` of {source} (line {})", self.line(m.span)),
+                let owner = format!(
+                    "{}_{}",
+                    j.name,
+                    m.source.trim_start_matches("TransformAxis ")
                 );
+                let origin = TableOrigin {
+                    owner,
+                    abscissa: info.name.clone(),
+                    source: format!("The `function` of {source} (line {})", self.line(m.span)),
+                };
+                let e = self.function_expression(&m.function, &arg, (xu, yu), origin);
                 if matches!(info.role, Role::Locked) {
                     format!("fixed {e}")
                 } else {
@@ -707,7 +725,10 @@ impl<'m> Emitter<'m> {
             let at = crate::frames::resolve(self.model, &p.frame, None)
                 .map_err(|why| format!("point `{}`: {why}", p.name))?;
             if at.body != "ground" && !self.kept.contains(&at.body) {
-                return Err(format!("point `{}` is on `{}`, which is not kept", p.name, at.body));
+                return Err(format!(
+                    "point `{}` is on `{}`, which is not kept",
+                    p.name, at.body
+                ));
             }
             bodies.insert(at.body.clone());
             let body = self.bodies[&at.body].clone();
@@ -722,7 +743,10 @@ impl<'m> Emitter<'m> {
                     range,
                 } => {
                     let (q, unit) = self.coordinate_expression(coordinate).ok_or_else(|| {
-                        format!("point `{}` depends on `{coordinate}`, which is not kept", p.name)
+                        format!(
+                            "point `{}` depends on `{coordinate}`, which is not kept",
+                            p.name
+                        )
                     })?;
                     // OpenSim's `ConditionalPathPoint::isActive` widens the range by 1e-5.
                     let (lo, hi) = (range[0] - 1e-5, range[1] + 1e-5);
@@ -742,27 +766,31 @@ impl<'m> Emitter<'m> {
                             (None, None) => format!("{} m", num(part.function.value(0.0))),
                             (Some(c), None) => {
                                 let (q, unit) = self.coordinate_expression(c).ok_or_else(|| {
-                                    format!("point `{}` moves with `{c}`, which is not kept", p.name)
+                                    format!(
+                                        "point `{}` moves with `{c}`, which is not kept",
+                                        p.name
+                                    )
                                 })?;
                                 let info = &self.coords[c];
                                 let (lo, hi) = (info.coordinate.range[0], info.coordinate.range[1]);
                                 let u = unit.word();
                                 // OpenSim clamps the coordinate to its range.
-                                let clamped = format!("min(max({q}, {} {u}), {} {u})", num(lo), num(hi));
-                                let tname = format!("{}_{axis}", p.name);
-                                let abscissa = self.coords[c].name.clone();
-                                self.function_expression(
-                                    &part.function,
-                                    &clamped,
-                                    &abscissa,
-                                    unit,
-                                    Unit::M,
-                                    &tname,
-                                    &format!(
+                                let clamped =
+                                    format!("min(max({q}, {} {u}), {} {u})", num(lo), num(hi));
+                                let origin = TableOrigin {
+                                    owner: format!("{}_{axis}", p.name),
+                                    abscissa: self.coords[c].name.clone(),
+                                    source: format!(
                                         "`{axis}_location` of MovingPathPoint `{}` of `{owner}` (line {})",
                                         p.name,
                                         self.line(p.span)
                                     ),
+                                };
+                                self.function_expression(
+                                    &part.function,
+                                    &clamped,
+                                    (unit, Unit::M),
+                                    origin,
                                 )
                             }
                         };
@@ -858,14 +886,21 @@ impl<'m> Emitter<'m> {
                 mu.class,
                 mu.name,
                 self.line(mu.span),
-                if props.is_empty() { String::new() } else { ":" .to_string() }
+                if props.is_empty() {
+                    String::new()
+                } else {
+                    ":".to_string()
+                }
             );
             if !props.is_empty() {
                 comment_block(out, "  ", &format!("{}.", props.join(", ")));
             }
             if !mu.wraps.is_empty() {
-                let objects: Vec<String> =
-                    mu.wraps.iter().map(|w| format!("`{}`", w.wrap_object)).collect();
+                let objects: Vec<String> = mu
+                    .wraps
+                    .iter()
+                    .map(|w| format!("`{}`", w.wrap_object))
+                    .collect();
                 comment_block(
                     out,
                     "  ",
@@ -938,7 +973,11 @@ impl<'m> Emitter<'m> {
                 }
             };
             if !(l.slack_length > 0.0) {
-                left_out.push((l.name.clone(), l.span, "its slack length is not positive".into()));
+                left_out.push((
+                    l.name.clone(),
+                    l.span,
+                    "its slack length is not positive".into(),
+                ));
                 continue;
             }
             self.counts.ligaments += 1;
@@ -958,8 +997,11 @@ impl<'m> Emitter<'m> {
                 num(l.damping_coefficient)
             );
             if !l.wraps.is_empty() {
-                let objects: Vec<String> =
-                    l.wraps.iter().map(|w| format!("`{}`", w.wrap_object)).collect();
+                let objects: Vec<String> = l
+                    .wraps
+                    .iter()
+                    .map(|w| format!("`{}`", w.wrap_object))
+                    .collect();
                 comment_block(
                     out,
                     "  ",
@@ -1038,7 +1080,10 @@ impl<'m> Emitter<'m> {
         for (object, users) in by_object {
             let wrap = self.model.wrap_objects.iter().find(|w| w.name == object);
             let (span, what) = match wrap {
-                Some(w) => (w.span, format!("`{}` (a `{}` on `{}`)", w.name, w.class, w.body)),
+                Some(w) => (
+                    w.span,
+                    format!("`{}` (a `{}` on `{}`)", w.name, w.class, w.body),
+                ),
                 None => (users[0].1, format!("`{object}`")),
             };
             let names: Vec<String> = users.iter().map(|(n, _)| format!("`{n}`")).collect();

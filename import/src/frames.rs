@@ -232,7 +232,11 @@ mod tests {
     fn rotations_apply_about_the_moving_axes() {
         // Rx(90°)·Ry(90°) x = Rx(90°) (−z) = y: Ry turns about the y axis
         // Rx has already moved.
-        let r = body_fixed_xyz([std::f64::consts::FRAC_PI_2, std::f64::consts::FRAC_PI_2, 0.0]);
+        let r = body_fixed_xyz([
+            std::f64::consts::FRAC_PI_2,
+            std::f64::consts::FRAC_PI_2,
+            0.0,
+        ]);
         let x = apply(&r, [1.0, 0.0, 0.0]);
         assert!((x[0]).abs() < 1e-15 && (x[1] - 1.0).abs() < 1e-15 && x[2].abs() < 1e-15);
     }

@@ -49,7 +49,11 @@ pub struct SplineTable {
 /// A number as `.hil` writes it: the shortest text that reads back as the
 /// same `f64` (never an exponent, never `-0`).
 pub fn num(v: f64) -> String {
-    if v == 0.0 { "0".to_string() } else { format!("{v}") }
+    if v == 0.0 {
+        "0".to_string()
+    } else {
+        format!("{v}")
+    }
 }
 
 /// A constant `v` in unit `u`.
@@ -197,7 +201,7 @@ impl Function {
                 let n = x.len();
                 let piece = |k: usize| {
                     let slope = (y[k + 1] - y[k]) / (x[k + 1] - x[k]);
-                    let shift = plus(&a, format!("{}", quantity(-x[k], xu)));
+                    let shift = plus(&a, quantity(-x[k], xu));
                     plus(
                         &quantity(y[k], yu),
                         format!("{} * ({shift})", coefficient(slope, 1, xu, yu)),
@@ -205,14 +209,15 @@ impl Function {
                 };
                 let mut out = String::new();
                 for k in 0..n - 2 {
-                    let _ = write!(out, "if {a} < {} {{ {} }} else ", quantity(x[k + 1], xu), piece(k));
+                    let _ = write!(
+                        out,
+                        "if {a} < {} {{ {} }} else ",
+                        quantity(x[k + 1], xu),
+                        piece(k)
+                    );
                 }
                 let _ = write!(out, "{{ {} }}", piece(n - 2));
-                if n == 2 {
-                    piece(0)
-                } else {
-                    out
-                }
+                if n == 2 { piece(0) } else { out }
             }
             Function::Polynomial(c) => {
                 let degree = c.len() - 1;
@@ -377,7 +382,11 @@ mod tests {
 
     #[test]
     fn calls_and_names_need_no_parentheses() {
-        assert!(is_atomic("knee_angle_r") && is_atomic("beta(q)") && is_atomic("min(max(q, 1 rad), 2 rad)"));
+        assert!(
+            is_atomic("knee_angle_r")
+                && is_atomic("beta(q)")
+                && is_atomic("min(max(q, 1 rad), 2 rad)")
+        );
         assert!(!is_atomic("f(q) + g(q)") && !is_atomic("-q") && !is_atomic("(a) * (b)"));
     }
 

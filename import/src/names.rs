@@ -7,12 +7,65 @@ use std::collections::HashSet;
 /// Words a hilc name may not be: keywords, the statement words that end an
 /// expression, the time, π, the ground and the builtin functions.
 const RESERVED: &[&str] = &[
-    "model", "body", "joint", "param", "fn", "import", "let", "if", "else", "and", "or", "not",
-    "in", "on", "true", "false", "when", "orient", "normal", "for", "free", "measured", "driven",
-    "fixed", "by", "plane", "t", "pi", "ground", "sin", "cos", "tan", "asin", "acos", "atan",
-    "atan2", "sqrt", "exp", "log", "abs", "min", "max", "dot", "cross", "norm", "unit", "rotx",
-    "roty", "rotz", "axis_angle", "transpose", "diag", "spline", "reaction", "reaction_moment",
-    "position", "force", "length", "activation",
+    "model",
+    "body",
+    "joint",
+    "param",
+    "fn",
+    "import",
+    "let",
+    "if",
+    "else",
+    "and",
+    "or",
+    "not",
+    "in",
+    "on",
+    "true",
+    "false",
+    "when",
+    "orient",
+    "normal",
+    "for",
+    "free",
+    "measured",
+    "driven",
+    "fixed",
+    "by",
+    "plane",
+    "t",
+    "pi",
+    "ground",
+    "sin",
+    "cos",
+    "tan",
+    "asin",
+    "acos",
+    "atan",
+    "atan2",
+    "sqrt",
+    "exp",
+    "log",
+    "abs",
+    "min",
+    "max",
+    "dot",
+    "cross",
+    "norm",
+    "unit",
+    "rotx",
+    "roty",
+    "rotz",
+    "axis_angle",
+    "transpose",
+    "diag",
+    "spline",
+    "reaction",
+    "reaction_moment",
+    "position",
+    "force",
+    "length",
+    "activation",
 ];
 
 /// `raw` with every character that cannot be in an identifier made `_`, a
@@ -20,7 +73,13 @@ const RESERVED: &[&str] = &[
 pub fn identifier(raw: &str) -> String {
     let mut s: String = raw
         .chars()
-        .map(|c| if c.is_ascii_alphanumeric() || c == '_' { c } else { '_' })
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '_' {
+                c
+            } else {
+                '_'
+            }
+        })
         .collect();
     if s.is_empty() || s.starts_with(|c: char| c.is_ascii_digit()) {
         s.insert(0, '_');

@@ -66,7 +66,10 @@ const KNOWN_FORCES: &[(&str, &str)] = &[
     ("SpringGeneralizedForce", "a spring on a coordinate"),
     ("CoordinateLimitForce", "a limit on a coordinate"),
     ("ExpressionBasedCoordinateForce", "a force on a coordinate"),
-    ("Smith2018ArticularContactForce", "a contact force between meshes"),
+    (
+        "Smith2018ArticularContactForce",
+        "a contact force between meshes",
+    ),
     ("HuntCrossleyForce", "a contact force"),
     ("ElasticFoundationForce", "a contact force"),
     ("SmoothSphereHalfSpaceForce", "a contact force"),
@@ -231,7 +234,11 @@ impl<'t> Reader<'t> {
             return None;
         }
         let Some(model) = child(root, "Model") else {
-            self.error(root, codes::NOT_OSIM, "the document holds no `<Model>`".into());
+            self.error(
+                root,
+                codes::NOT_OSIM,
+                "the document holds no `<Model>`".into(),
+            );
             return None;
         };
         self.model(model)
@@ -504,16 +511,12 @@ impl<'t> Reader<'t> {
             "SliderJoint" if need(1, self) => vec![trans(X, &names[0])],
             "WeldJoint" if need(0, self) => vec![],
             "UniversalJoint" if need(2, self) => vec![rot(X, &names[0]), rot(Y, &names[1])],
-            "BallJoint" | "GimbalJoint" if need(3, self) => vec![
-                rot(X, &names[0]),
-                rot(Y, &names[1]),
-                rot(Z, &names[2]),
-            ],
-            "PlanarJoint" if need(3, self) => vec![
-                trans(X, &names[1]),
-                trans(Y, &names[2]),
-                rot(Z, &names[0]),
-            ],
+            "BallJoint" | "GimbalJoint" if need(3, self) => {
+                vec![rot(X, &names[0]), rot(Y, &names[1]), rot(Z, &names[2])]
+            }
+            "PlanarJoint" if need(3, self) => {
+                vec![trans(X, &names[1]), trans(Y, &names[2]), rot(Z, &names[0])]
+            }
             "FreeJoint" if need(6, self) => vec![
                 trans(X, &names[3]),
                 trans(Y, &names[4]),
@@ -555,7 +558,11 @@ impl<'t> Reader<'t> {
         what: &str,
     ) -> Option<Vec<AxisMotion>> {
         let Some(st) = child(j, "SpatialTransform") else {
-            self.error(j, codes::VALUE, format!("{what} has no `<SpatialTransform>`"));
+            self.error(
+                j,
+                codes::VALUE,
+                format!("{what} has no `<SpatialTransform>`"),
+            );
             return None;
         };
         let mut rotations = Vec::new();
@@ -758,7 +765,11 @@ impl<'t> Reader<'t> {
         }
         let what = format!("constraint `{name}`");
         let Some(dependent) = Self::text_of(c, "dependent_coordinate_name") else {
-            self.error(c, codes::VALUE, format!("{what} names no dependent coordinate"));
+            self.error(
+                c,
+                codes::VALUE,
+                format!("{what} names no dependent coordinate"),
+            );
             return;
         };
         let independent: Vec<String> = Self::text_of(c, "independent_coordinate_names")
@@ -803,7 +814,9 @@ impl<'t> Reader<'t> {
         } else if class == "CoordinateActuator" {
             let what = format!("actuator `{name}`");
             let coordinate = Self::text_of(f, "coordinate").unwrap_or_default();
-            let optimal_force = self.number_or(f, "optimal_force", &what, 1.0).unwrap_or(1.0);
+            let optimal_force = self
+                .number_or(f, "optimal_force", &what, 1.0)
+                .unwrap_or(1.0);
             out.actuators.push(Actuator {
                 name,
                 span: self.span(f),
@@ -825,7 +838,10 @@ impl<'t> Reader<'t> {
 
     /// A path (`GeometryPath`) inside `n`: its points and wraps.
     fn path(&mut self, n: Node, what: &str) -> Option<(Vec<PathPoint>, Vec<PathWrap>)> {
-        let gp = elements(n).find(|c| c.tag_name().name().ends_with("GeometryPath") || c.tag_name().name() == "FunctionBasedPath");
+        let gp = elements(n).find(|c| {
+            c.tag_name().name().ends_with("GeometryPath")
+                || c.tag_name().name() == "FunctionBasedPath"
+        });
         let Some(gp) = gp else {
             self.error(n, codes::VALUE, format!("{what} has no `<GeometryPath>`"));
             return None;
@@ -857,7 +873,11 @@ impl<'t> Reader<'t> {
                     span: self.span(w),
                 }),
                 None => {
-                    self.error(w, codes::VALUE, format!("a `PathWrap` of {what} names no `<wrap_object>`"));
+                    self.error(
+                        w,
+                        codes::VALUE,
+                        format!("a `PathWrap` of {what} names no `<wrap_object>`"),
+                    );
                     ok = false;
                 }
             }
@@ -871,7 +891,11 @@ impl<'t> Reader<'t> {
         let what = format!("path point `{name}` of {owner}");
         let frame = Self::text_of(p, "socket_parent_frame").or_else(|| Self::text_of(p, "body"));
         let Some(frame) = frame else {
-            self.error(p, codes::VALUE, format!("{what} has no `<socket_parent_frame>`"));
+            self.error(
+                p,
+                codes::VALUE,
+                format!("{what} has no `<socket_parent_frame>`"),
+            );
             return None;
         };
         let kind = match class {
@@ -939,7 +963,11 @@ impl<'t> Reader<'t> {
             return;
         };
         if max_isometric_force.is_nan() {
-            self.error(f, codes::VALUE, format!("{what} has no `<max_isometric_force>`"));
+            self.error(
+                f,
+                codes::VALUE,
+                format!("{what} has no `<max_isometric_force>`"),
+            );
             return;
         }
         let optional = |this: &mut Self, tag: &str| -> Option<f64> {
@@ -1002,8 +1030,14 @@ impl<'t> Reader<'t> {
     fn marker(&mut self, k: Node, out: &mut OsimModel) {
         let name = name_of(k);
         let what = format!("marker `{name}`");
-        let Some(frame) = Self::text_of(k, "socket_parent_frame").or_else(|| Self::text_of(k, "body")) else {
-            self.error(k, codes::VALUE, format!("{what} has no `<socket_parent_frame>`"));
+        let Some(frame) =
+            Self::text_of(k, "socket_parent_frame").or_else(|| Self::text_of(k, "body"))
+        else {
+            self.error(
+                k,
+                codes::VALUE,
+                format!("{what} has no `<socket_parent_frame>`"),
+            );
             return;
         };
         if let Some(location) = self.fixed_or::<3>(k, "location", &what, [0.0; 3]) {

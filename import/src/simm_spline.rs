@@ -124,7 +124,10 @@ impl SimmSpline {
             return y[n - 1];
         }
         // The segment [x_k, x_{k+1}] holding `at` (`at` lies within the knots).
-        let k = x.partition_point(|&xi| xi <= at).saturating_sub(1).min(n - 2);
+        let k = x
+            .partition_point(|&xi| xi <= at)
+            .saturating_sub(1)
+            .min(n - 2);
         let t = at - x[k];
         y[k] + t * (self.b[k] + t * (self.c[k] + t * self.d[k]))
     }
@@ -151,8 +154,7 @@ impl SimmSpline {
         let h0 = x[1] - x[0];
         let hn = x[n - 1] - x[n - 2];
         let (ha, hb) = (PAD * h0, PAD * hn);
-        let before = y[0]
-            - ha * ((y[1] - y[0]) / h0 - (2.0 * (ha + h0) * m[0] + h0 * m[1]) / 6.0);
+        let before = y[0] - ha * ((y[1] - y[0]) / h0 - (2.0 * (ha + h0) * m[0] + h0 * m[1]) / 6.0);
         let after = y[n - 1]
             + hb * ((y[n - 1] - y[n - 2]) / hn
                 + (hn * m[n - 2] + 2.0 * (hn + hb) * m[n - 1]) / 6.0);
@@ -212,7 +214,9 @@ mod tests {
             + (ys[k + 1] / hk - m[k + 1] * hk / 6.0) * t
     }
 
-    // Gait2392's knee translation along x over the knee angle.
+    // Gait2392's knee translation along x over the knee angle (OpenSim's
+    // knots, which only look like fractions of π).
+    #[allow(clippy::approx_constant)]
     const KX: [f64; 12] = [
         -2.0944, -1.74533, -1.39626, -1.0472, -0.698132, -0.349066, -0.174533, 0.197344, 0.337395,
         0.490178, 1.52146, 2.0944,

@@ -20,19 +20,14 @@ pub struct TreeJoint<'m> {
 }
 
 /// The joints ordered from the ground outwards (a parent's joint before
-/// its children's), or the errors that make the model no tree.
+/// its children's, depth first), or the errors that make the model no tree.
 pub fn tree(model: &OsimModel) -> Result<Vec<TreeJoint<'_>>, Vec<Diagnostic>> {
     let mut errors = Vec::new();
     let mut resolved = Vec::new();
     for j in &model.joints {
         let at = |path: &str, what: &str| {
-            resolve(model, path, Some(&j.name)).map_err(|why| {
-                Diagnostic::error(
-                    codes::REFERENCE,
-                    j.span,
-                    format!("the {what} frame `{path}` of joint `{}`: {why}", j.name),
-                )
-            })
+            resolve(model, path, Some(&j.name))
+                .map_err(|why| format!("the {what} frame `{path}` of joint `{}`: {why}", j.name))
         };
         match (at(&j.parent_frame, "parent"), at(&j.child_frame, "child")) {
             (Ok(parent), Ok(child)) => {
@@ -56,7 +51,12 @@ pub fn tree(model: &OsimModel) -> Result<Vec<TreeJoint<'_>>, Vec<Diagnostic>> {
                     });
                 }
             }
-            (p, c) => errors.extend([p.err(), c.err()].into_iter().flatten()),
+            (p, c) => errors.extend(
+                [p.err(), c.err()]
+                    .into_iter()
+                    .flatten()
+                    .map(|why| Diagnostic::error(codes::REFERENCE, j.span, why)),
+            ),
         }
     }
     let mut by_child: HashMap<&str, Vec<usize>> = HashMap::new();
@@ -102,16 +102,20 @@ pub fn tree(model: &OsimModel) -> Result<Vec<TreeJoint<'_>>, Vec<Diagnostic>> {
     if !errors.is_empty() {
         return Err(errors);
     }
-    // Breadth first from the ground.
+    // Depth first from the ground, children in the file's order, so that a
+    // limb's joints follow one another.
     let mut order = Vec::with_capacity(resolved.len());
     let mut reached: HashSet<String> = HashSet::from(["ground".to_string()]);
-    let mut frontier = vec!["ground".to_string()];
-    while let Some(body) = frontier.pop() {
-        for t in resolved.iter().filter(|t| t.parent.body == body) {
+    let mut stack = vec!["ground".to_string()];
+    while let Some(body) = stack.pop() {
+        let children: Vec<&TreeJoint> = resolved.iter().filter(|t| t.parent.body == body).collect();
+        for t in children.into_iter().rev() {
             if reached.insert(t.child.body.clone()) {
-                frontier.insert(0, t.child.body.clone());
-                order.push(t.clone());
+                stack.push(t.child.body.clone());
             }
+        }
+        if let Some(t) = resolved.iter().find(|t| t.child.body == body) {
+            order.push(t.clone());
         }
     }
     for t in &resolved {

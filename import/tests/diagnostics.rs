@@ -71,7 +71,11 @@ fn muscle(name: &str, a: &str, b: &str, wrap: &str) -> String {
 fn two_links(forces: &str, extra: &str) -> String {
     osim(
         &[body("thigh_r"), body("shank_r")].join("\n"),
-        &[pin("hip_r", "ground", "thigh_r", "hip_flexion_r"), pin("knee_r", "thigh_r", "shank_r", "knee_angle_r")].join("\n"),
+        &[
+            pin("hip_r", "ground", "thigh_r", "hip_flexion_r"),
+            pin("knee_r", "thigh_r", "shank_r", "knee_angle_r"),
+        ]
+        .join("\n"),
         forces,
         extra,
     )
@@ -87,14 +91,21 @@ fn fails(text: &str) -> String {
 #[test]
 fn a_pin_chain_keeps_names_frames_and_signs() {
     let text = two_links(&muscle("vas_r", "thigh_r", "shank_r", ""), "");
-    let imported = import_text("small.osim", &text, &options("small", None)).unwrap_or_else(|e| panic!("{e}"));
+    let imported =
+        import_text("small.osim", &text, &options("small", None)).unwrap_or_else(|e| panic!("{e}"));
     let hil = &imported.hil;
     assert!(hil.contains("joint knee_r: thigh_r -> shank_r {"), "{hil}");
-    assert!(hil.contains("parent at [0, -0.4, 0] m orient xyz [0, 0, 0.3] rad;"), "{hil}");
+    assert!(
+        hil.contains("parent at [0, -0.4, 0] m orient xyz [0, 0, 0.3] rad;"),
+        "{hil}"
+    );
     assert!(hil.contains("free knee_angle_r = 0.1 rad;"), "{hil}");
     assert!(hil.contains("rotate z knee_angle_r;"), "{hil}");
     assert!(hil.contains("child at [0, 0.05, 0] m;"), "{hil}");
-    assert!(hil.contains("optimal_fiber_length 0.1 m, tendon_slack_length 0.2 m"), "{hil}");
+    assert!(
+        hil.contains("optimal_fiber_length 0.1 m, tendon_slack_length 0.2 m"),
+        "{hil}"
+    );
     // Compiled, the shank origin sits where the two pins put it: hand
     // computed with both angles at their defaults (0.1 rad each) and the
     // parent frames turned by 0.3 rad about z.
@@ -104,9 +115,19 @@ fn a_pin_chain_keeps_names_frames_and_signs() {
     let mut data = compiled.new_data();
     data.set_q(compiled.initial_q());
     compiled.run(&mut data, Engine::Jit);
-    let shank = compiled.names().bodies.iter().position(|b| b == "shank_r").expect("shank");
+    let shank = compiled
+        .names()
+        .bodies
+        .iter()
+        .position(|b| b == "shank_r")
+        .expect("shank");
     let kin = compiled.body(&data, hilc_lang::model::BodyId(shank as u32));
-    let rz = |a: f64, v: [f64; 2]| [a.cos() * v[0] - a.sin() * v[1], a.sin() * v[0] + a.cos() * v[1]];
+    let rz = |a: f64, v: [f64; 2]| {
+        [
+            a.cos() * v[0] - a.sin() * v[1],
+            a.sin() * v[0] + a.cos() * v[1],
+        ]
+    };
     // thigh frame: at [0,-0.4] in ground, turned 0.3 + 0.1; its child frame
     // point [0,0.05] is the thigh origin, so the thigh origin is the hip
     // joint frame origin less R·[0,0.05].
@@ -123,14 +144,24 @@ fn a_pin_chain_keeps_names_frames_and_signs() {
     let shank_origin = [knee[0] - off[0], knee[1] - off[1]];
     let com = rz(a2, [0.0, -0.2]);
     let expected = [shank_origin[0] + com[0], shank_origin[1] + com[1]];
-    assert!((kin.com_position[0] - expected[0]).abs() < 1e-12, "{:?} vs {expected:?}", kin.com_position);
-    assert!((kin.com_position[1] - expected[1]).abs() < 1e-12, "{:?} vs {expected:?}", kin.com_position);
+    assert!(
+        (kin.com_position[0] - expected[0]).abs() < 1e-12,
+        "{:?} vs {expected:?}",
+        kin.com_position
+    );
+    assert!(
+        (kin.com_position[1] - expected[1]).abs() < 1e-12,
+        "{:?} vs {expected:?}",
+        kin.com_position
+    );
     let _ = std::fs::remove_dir_all(dir);
 }
 
 #[test]
 fn broken_xml_is_located() {
-    let e = fails("<OpenSimDocument Version=\"40000\">\n  <Model name=\"x\">\n    <BodySet>\n  </Model>\n");
+    let e = fails(
+        "<OpenSimDocument Version=\"40000\">\n  <Model name=\"x\">\n    <BodySet>\n  </Model>\n",
+    );
     assert!(e.contains("error[E0601]: not well-formed XML"), "{e}");
     assert!(e.contains("small.osim:4:"), "{e}");
 }
@@ -138,8 +169,14 @@ fn broken_xml_is_located() {
 #[test]
 fn an_opensim_3_file_is_refused_with_how_to_convert_it() {
     let e = fails("<OpenSimDocument Version=\"30000\"><Model name=\"x\"/></OpenSimDocument>");
-    assert!(e.contains("error[E0602]") && e.contains("version 30000"), "{e}");
-    assert!(e.contains("hint: open the model in OpenSim 4 and save it again"), "{e}");
+    assert!(
+        e.contains("error[E0602]") && e.contains("version 30000"),
+        "{e}"
+    );
+    assert!(
+        e.contains("hint: open the model in OpenSim 4 and save it again"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -156,9 +193,19 @@ fn an_unsupported_joint_function_and_constraint_are_each_located() {
     let constraint = r#"    <ConstraintSet name="constraintset"><objects>
       <WeldConstraint name="glue"><socket_frame1>/bodyset/thigh_r</socket_frame1></WeldConstraint>
     </objects></ConstraintSet>"#;
-    let text = osim(&[body("thigh_r"), body("shank_r")].join("\n"), &joints, "", constraint);
+    let text = osim(
+        &[body("thigh_r"), body("shank_r")].join("\n"),
+        &joints,
+        "",
+        constraint,
+    );
     let e = fails(&text);
-    let line = |needle: &str| text[..text.find(needle).expect(needle)].matches('\n').count() + 1;
+    let line = |needle: &str| {
+        text[..text.find(needle).expect(needle)]
+            .matches('\n')
+            .count()
+            + 1
+    };
     assert!(
         e.contains("joint `odd` is a `EllipsoidJoint`, which hilc cannot import")
             && e.contains(&format!("small.osim:{}:", line("<EllipsoidJoint"))),
@@ -184,8 +231,14 @@ fn a_function_hilc_cannot_write_is_located() {
       </CustomJoint>"#;
     let text = osim(&body("thigh_r"), custom, "", "");
     let e = fails(&text);
-    let line = text[..text.find("<GCVSpline").expect("the spline")].matches('\n').count() + 1;
-    assert!(e.contains("is a `GCVSpline`, which hilc cannot import"), "{e}");
+    let line = text[..text.find("<GCVSpline").expect("the spline")]
+        .matches('\n')
+        .count()
+        + 1;
+    assert!(
+        e.contains("is a `GCVSpline`, which hilc cannot import"),
+        "{e}"
+    );
     assert!(e.contains(&format!("small.osim:{line}:")), "{e}");
 }
 
@@ -202,7 +255,8 @@ fn a_wrapping_muscle_warns_naming_the_object_and_every_muscle() {
         r#"<Body name="thigh_r">"#,
         r#"<Body name="thigh_r"><WrapObjectSet><objects><WrapCylinder name="knee_cyl"><radius>0.02</radius></WrapCylinder></objects></WrapObjectSet>"#,
     );
-    let imported = import_text("small.osim", &text, &options("small", None)).unwrap_or_else(|e| panic!("{e}"));
+    let imported =
+        import_text("small.osim", &text, &options("small", None)).unwrap_or_else(|e| panic!("{e}"));
     let rendered = super::support::render_warnings("small.osim", &text, &imported);
     assert!(
         rendered.contains("warning[E0607]: wrapping over `knee_cyl` (a `WrapCylinder` on `thigh_r`) is not imported: `vas_r`, `rf_r` take a straight path"),
@@ -210,12 +264,20 @@ fn a_wrapping_muscle_warns_naming_the_object_and_every_muscle() {
     );
     assert_eq!(rendered.matches("wraps here").count(), 2, "{rendered}");
     assert_eq!(imported.summary.muscles, 3);
-    assert!(imported.hil.contains("Straight path: its wrapping over `knee_cyl` is not imported."));
+    assert!(
+        imported
+            .hil
+            .contains("Straight path: its wrapping over `knee_cyl` is not imported.")
+    );
 }
 
 #[test]
 fn a_selection_keeps_parents_and_names_what_it_drops() {
-    let forces = [muscle("vas_r", "thigh_r", "shank_r", ""), muscle("vas_l", "thigh_r", "shank_r", "")].join("\n");
+    let forces = [
+        muscle("vas_r", "thigh_r", "shank_r", ""),
+        muscle("vas_l", "thigh_r", "shank_r", ""),
+    ]
+    .join("\n");
     let text = two_links(&forces, "");
     let only_shank = ImportOptions {
         bodies: Some(vec!["shank_r".into()]),
@@ -230,8 +292,12 @@ fn a_selection_keeps_parents_and_names_what_it_drops() {
     let imported = import_text("small.osim", &text, &thigh).unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(imported.summary.muscles, 0);
     let rendered = super::support::render_warnings("small.osim", &text, &imported);
-    assert!(rendered.contains("2 muscles are not imported: `vas_r`, `vas_l`"), "{rendered}");
-    let right = import_text("small.osim", &text, &options("small", Some(Side::Right))).unwrap_or_else(|e| panic!("{e}"));
+    assert!(
+        rendered.contains("2 muscles are not imported: `vas_r`, `vas_l`"),
+        "{rendered}"
+    );
+    let right = import_text("small.osim", &text, &options("small", Some(Side::Right)))
+        .unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(right.summary.muscles, 1);
     assert!(right.hil.contains("muscle vas_r {") && !right.hil.contains("vas_l"));
 }
@@ -246,12 +312,21 @@ fn a_locked_coordinate_is_a_param_and_a_coupled_one_a_function() {
       </CoordinateCouplerConstraint>
     </objects></ConstraintSet>"#)
     .replacen("<Coordinate name=\"hip_flexion_r\"><default_value>0.1</default_value>", "<Coordinate name=\"hip_flexion_r\"><default_value>0.1</default_value><locked>true</locked>", 1);
-    let imported = import_text("small.osim", &text, &options("small", None)).unwrap_or_else(|e| panic!("{e}"));
+    let imported =
+        import_text("small.osim", &text, &options("small", None)).unwrap_or_else(|e| panic!("{e}"));
     let hil = &imported.hil;
     assert!(hil.contains("param hip_flexion_r = 0.1 rad;"), "{hil}");
     assert!(hil.contains("rotate z fixed hip_flexion_r;"), "{hil}");
-    assert!(hil.contains("fn knee_angle_r(hip_flexion_r: angle) -> angle { 0.5 * hip_flexion_r + 0.02 rad }"), "{hil}");
-    assert!(hil.contains("rotate z by knee_angle_r(hip_flexion_r);"), "{hil}");
+    assert!(
+        hil.contains(
+            "fn knee_angle_r(hip_flexion_r: angle) -> angle { 0.5 * hip_flexion_r + 0.02 rad }"
+        ),
+        "{hil}"
+    );
+    assert!(
+        hil.contains("rotate z by knee_angle_r(hip_flexion_r);"),
+        "{hil}"
+    );
     assert_eq!(imported.summary.coordinates, 0);
     let dir = fresh_dir("locked-coupled");
     load_and_compile(&write(&dir, "small", &imported));

@@ -6,12 +6,12 @@
 //! arms about every coordinate within 0.1 mm median and 0.5 mm worst.
 //! The per-muscle table it prints is the one in docs/import.md.
 
-use super::support::{data, import_text, load_and_compile, options, write, fresh_dir};
+use super::support::{data, fresh_dir, import_text, load_and_compile, options, write};
 use hilc_compiler::Engine;
 use hilc_import::Side;
 use hilc_import::read::read_osim;
-use hilc_lang::model::{BodyId, MuscleId};
 use hilc_lang::FileId;
+use hilc_lang::model::{BodyId, MuscleId};
 use serde_json::Value;
 use std::collections::HashMap;
 
@@ -26,7 +26,11 @@ fn numbers(v: &Value) -> Vec<f64> {
 fn median(v: &mut [f64]) -> f64 {
     v.sort_by(f64::total_cmp);
     let n = v.len();
-    if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) }
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
 }
 
 #[test]
@@ -93,7 +97,8 @@ fn gait2392_agrees_with_opensim() {
             let expected = numbers(&bodies[name][k]);
             for i in 0..3 {
                 // The body origin: the centre of mass less its offset in ground axes.
-                let origin = kin.com_position[i] - (0..3).map(|j| r[3 * i + j] * com[j]).sum::<f64>();
+                let origin =
+                    kin.com_position[i] - (0..3).map(|j| r[3 * i + j] * com[j]).sum::<f64>();
                 let d = (origin - expected[i]).abs();
                 if d >= worst_position.0 {
                     worst_position = (d, format!("`{name}` at pose {k}"));
@@ -110,7 +115,10 @@ fn gait2392_agrees_with_opensim() {
             let path = compiled.muscle(&data, MuscleId(m as u32));
             let reference = &muscles[name];
             let l = numbers(&reference["length"])[k];
-            length_err.entry(name.clone()).or_default().push((path.length - l).abs());
+            length_err
+                .entry(name.clone())
+                .or_default()
+                .push((path.length - l).abs());
             let arms = reference["moment_arms"].as_object().expect("moment arms");
             for (c, free) in names.free_coords.iter().enumerate() {
                 match arms.get(free) {
@@ -137,7 +145,9 @@ fn gait2392_agrees_with_opensim() {
         "moment arms OpenSim finds zero: worst {:.1e} m ({})",
         worst_other.0, worst_other.1
     );
-    println!("| muscle | coordinates | length, median | length, worst | moment arms, median | moment arms, worst |");
+    println!(
+        "| muscle | coordinates | length, median | length, worst | moment arms, median | moment arms, worst |"
+    );
     println!("|---|---|---|---|---|---|");
     let mut failures = Vec::new();
     for name in &names.muscles {
@@ -148,7 +158,9 @@ fn gait2392_agrees_with_opensim() {
             a.iter().copied().fold(0.0, f64::max),
         );
         let (lmed, amed) = (median(&mut l), median(&mut a));
-        let spanned = muscles[name]["moment_arms"].as_object().map_or(0, |a| a.len());
+        let spanned = muscles[name]["moment_arms"]
+            .as_object()
+            .map_or(0, |a| a.len());
         println!(
             "| `{name}` | {spanned} | {:.1e} mm | {:.1e} mm | {:.1e} mm | {:.1e} mm |",
             lmed * 1e3,
@@ -168,7 +180,10 @@ fn gait2392_agrees_with_opensim() {
         worst_rotation.0,
         worst_rotation.1
     );
-    assert!(failures.is_empty(), "muscles beyond 0.1 mm median / 0.5 mm worst: {failures:?}");
+    assert!(
+        failures.is_empty(),
+        "muscles beyond 0.1 mm median / 0.5 mm worst: {failures:?}"
+    );
     assert!(
         worst_other.0 <= 5e-4,
         "a moment arm OpenSim finds zero is {:e} m ({})",

@@ -39,10 +39,13 @@ fn imports_naming(file: &str, stem: &str, unsupported: &[&str]) -> String {
         let found = elements_of(&text, class);
         assert!(!found.is_empty(), "{file} has a `{class}`");
         for (name, line) in found {
-            let located = rendered
-                .split("\nwarning")
-                .any(|w| w.contains(&format!("`{name}`")) && w.contains(&format!("{file}:{line}:")));
-            assert!(located, "`{name}` (`{class}`, line {line}) is not named where it is:\n{rendered}");
+            let located = rendered.split("\nwarning").any(|w| {
+                w.contains(&format!("`{name}`")) && w.contains(&format!("{file}:{line}:"))
+            });
+            assert!(
+                located,
+                "`{name}` (`{class}`, line {line}) is not named where it is:\n{rendered}"
+            );
         }
     }
     assert_eq!(
@@ -51,7 +54,10 @@ fn imports_naming(file: &str, stem: &str, unsupported: &[&str]) -> String {
         "one warning per wrap object used:\n{rendered}"
     );
     for object in used {
-        assert!(rendered.contains(&format!("wrapping over `{object}`")), "{object}");
+        assert!(
+            rendered.contains(&format!("wrapping over `{object}`")),
+            "{object}"
+        );
     }
     let dir = fresh_dir(stem);
     let hil = write(&dir, stem, &imported);
@@ -72,7 +78,11 @@ fn lenhart2015_imports_naming_contacts_springs_and_meshes() {
     imports_naming(
         "lenhart2015_trimmed.osim",
         "lenhart2015",
-        &["SpringGeneralizedForce", "Smith2018ArticularContactForce", "Smith2018ContactMesh"],
+        &[
+            "SpringGeneralizedForce",
+            "Smith2018ArticularContactForce",
+            "Smith2018ContactMesh",
+        ],
     );
 }
 
@@ -81,7 +91,11 @@ fn dm_tka_imports_naming_contacts_springs_and_meshes() {
     imports_naming(
         "DM_tka_grand_challenge_trimmed.osim",
         "dm_tka",
-        &["SpringGeneralizedForce", "Smith2018ArticularContactForce", "Smith2018ContactMesh"],
+        &[
+            "SpringGeneralizedForce",
+            "Smith2018ArticularContactForce",
+            "Smith2018ContactMesh",
+        ],
     );
 }
 

@@ -9,7 +9,9 @@ use hilc_lang::diag::render_all;
 use std::path::{Path, PathBuf};
 
 pub fn data(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data").join(name)
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data")
+        .join(name)
 }
 
 /// Options for importing `file` as model `stem`.
