@@ -106,7 +106,8 @@ pub fn run(args: &ImportArgs) -> Result<(), Failure> {
         .file_stem()
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_else(|| "model".into());
-    let tables_dir = format!("{stem}_tables");
+    // An identifier, so the folder's name needs no quoting in the model.
+    let tables_dir = format!("{}_tables", hilc_import::names::identifier(&stem));
     let dir = args.out.parent().unwrap_or(Path::new("")).join(&tables_dir);
     let text = read(&args.model)?;
     let mut sources = SourceMap::new();
@@ -117,10 +118,12 @@ pub fn run(args: &ImportArgs) -> Result<(), Failure> {
         side,
         tables_dir: tables_dir.clone(),
         model_name: stem.clone(),
+        // Written into a comment: one line.
         source_name: args
             .model
             .file_name()
-            .map_or_else(String::new, |n| n.to_string_lossy().into_owned()),
+            .map_or_else(String::new, |n| n.to_string_lossy().into_owned())
+            .replace(char::is_control, " "),
     };
     let imported = match import(&sources, file, &options) {
         Ok(i) => i,

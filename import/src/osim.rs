@@ -253,6 +253,65 @@ pub struct Marker {
     pub location: Vec3,
 }
 
+impl Body {
+    /// The principal moments of inertia, ascending: the eigenvalues of the
+    /// symmetric inertia matrix by the trigonometric solution of its
+    /// characteristic cubic (Smith 1961, Comm. ACM 4:168).
+    pub fn principal_moments(&self) -> [f64; 3] {
+        let [xx, yy, zz, xy, xz, yz] = self.inertia;
+        let p1 = xy * xy + xz * xz + yz * yz;
+        if p1 == 0.0 {
+            let mut d = [xx, yy, zz];
+            d.sort_by(f64::total_cmp);
+            return d;
+        }
+        let q = (xx + yy + zz) / 3.0;
+        let p2 = (xx - q).powi(2) + (yy - q).powi(2) + (zz - q).powi(2) + 2.0 * p1;
+        let p = (p2 / 6.0).sqrt();
+        let b = [
+            [(xx - q) / p, xy / p, xz / p],
+            [xy / p, (yy - q) / p, yz / p],
+            [xz / p, yz / p, (zz - q) / p],
+        ];
+        let det = b[0][0] * (b[1][1] * b[2][2] - b[1][2] * b[2][1])
+            - b[0][1] * (b[1][0] * b[2][2] - b[1][2] * b[2][0])
+            + b[0][2] * (b[1][0] * b[2][1] - b[1][1] * b[2][0]);
+        let phi = (det / 2.0).clamp(-1.0, 1.0).acos() / 3.0;
+        let largest = q + 2.0 * p * phi.cos();
+        let smallest = q + 2.0 * p * (phi + 2.0 * std::f64::consts::PI / 3.0).cos();
+        [smallest, 3.0 * q - largest - smallest, largest]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn principal_moments_of_a_rotated_box() {
+        // diag(1, 2, 3) turned by 30° about z: Ixx, Iyy mix, Izz stays.
+        let (s, c) = (30f64.to_radians().sin(), 30f64.to_radians().cos());
+        let body = Body {
+            name: "b".into(),
+            span: Span::default(),
+            mass: 1.0,
+            mass_center: [0.0; 3],
+            inertia: [
+                c * c + 2.0 * s * s,
+                s * s + 2.0 * c * c,
+                3.0,
+                (2.0 - 1.0) * s * c,
+                0.0,
+                0.0,
+            ],
+        };
+        let e = body.principal_moments();
+        for (got, want) in e.iter().zip([1.0, 2.0, 3.0]) {
+            assert!((got - want).abs() < 1e-12, "{e:?}");
+        }
+    }
+}
+
 impl OsimModel {
     pub fn body(&self, name: &str) -> Option<&Body> {
         self.bodies.iter().find(|b| b.name == name)

@@ -376,13 +376,46 @@ impl<'t> Reader<'t> {
         self.wrap_objects(b, &name, out);
         self.components(b, FrameOwner::Body(name.clone()), out);
         if let (Some(mass), Some(mass_center), Some(inertia)) = (mass, com, inertia) {
-            out.bodies.push(Body {
+            let body = Body {
                 name,
                 span: self.span(b),
                 mass,
                 mass_center,
                 inertia,
-            });
+            };
+            self.physical(b, &body);
+            out.bodies.push(body);
+        }
+    }
+
+    /// What hilc requires of a body (the checker's rules, reported here
+    /// against the `.osim` file): a positive mass, an inertia with
+    /// non-negative principal moments that satisfy the triangle inequality.
+    fn physical(&mut self, n: Node, b: &Body) {
+        if !(b.mass > 0.0) {
+            self.error(
+                n,
+                codes::VALUE,
+                format!(
+                    "body `{}` has mass {}: hilc needs a positive mass",
+                    b.name, b.mass
+                ),
+            )
+            .hints
+            .push("give it a small mass in OpenSim, or weld it to its parent".into());
+            return;
+        }
+        let e = b.principal_moments();
+        let tol = 1e-9 * b.inertia.iter().fold(0.0f64, |a, x| a.max(x.abs()));
+        if e[0] < -tol || e[0] + e[1] < e[2] - tol {
+            self.error(
+                n,
+                codes::VALUE,
+                format!(
+                    "the inertia of body `{}` is impossible: principal moments {}, {}, {} kg*m^2 (negative, or one larger than the other two together)",
+                    b.name, e[0], e[1], e[2]
+                ),
+            );
         }
     }
 
