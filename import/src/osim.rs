@@ -283,6 +283,23 @@ impl Body {
     }
 }
 
+impl OsimModel {
+    pub fn body(&self, name: &str) -> Option<&Body> {
+        self.bodies.iter().find(|b| b.name == name)
+    }
+
+    /// Every coordinate with the joint it belongs to.
+    pub fn coordinates(&self) -> impl Iterator<Item = (&Joint, &Coordinate)> {
+        self.joints
+            .iter()
+            .flat_map(|j| j.coordinates.iter().map(move |c| (j, c)))
+    }
+
+    pub fn coordinate(&self, name: &str) -> Option<&Coordinate> {
+        self.coordinates().map(|(_, c)| c).find(|c| c.name == name)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -309,22 +326,5 @@ mod tests {
         for (got, want) in e.iter().zip([1.0, 2.0, 3.0]) {
             assert!((got - want).abs() < 1e-12, "{e:?}");
         }
-    }
-}
-
-impl OsimModel {
-    pub fn body(&self, name: &str) -> Option<&Body> {
-        self.bodies.iter().find(|b| b.name == name)
-    }
-
-    /// Every coordinate with the joint it belongs to.
-    pub fn coordinates(&self) -> impl Iterator<Item = (&Joint, &Coordinate)> {
-        self.joints
-            .iter()
-            .flat_map(|j| j.coordinates.iter().map(move |c| (j, c)))
-    }
-
-    pub fn coordinate(&self, name: &str) -> Option<&Coordinate> {
-        self.coordinates().map(|(_, c)| c).find(|c| c.name == name)
     }
 }
