@@ -8,6 +8,7 @@
 //! by the runtime rather than hidden.
 
 pub mod eval;
+mod import;
 mod key;
 mod output;
 mod rig;
@@ -191,6 +192,35 @@ enum Command {
         /// cycles, dropped packets or records.
         #[arg(long)]
         strict: bool,
+    },
+    /// Import an OpenSim model (`.osim`, OpenSim 4.x) as `.hil`, with the
+    /// tables of its splines in `OUT_tables/` next to it (docs/import.md).
+    ///
+    /// Bodies, joints, coordinates, muscles and ligaments keep their
+    /// OpenSim names and sign conventions; what cannot be imported is a
+    /// diagnostic at its line in the `.osim`, never dropped silently.
+    #[command(
+        after_help = "Examples:\n  hilc import gait2392.osim --out leg.hil --side r\n  hilc import model.osim --out model.hil --bodies pelvis,femur_r --force"
+    )]
+    Import {
+        /// The OpenSim model to read (`.osim`).
+        model: PathBuf,
+        /// The `.hil` file to write.
+        #[arg(long)]
+        out: PathBuf,
+        /// Replace an existing `--out` file and its tables.
+        #[arg(long)]
+        force: bool,
+        /// Keep only these bodies (OpenSim names, comma-separated).
+        #[arg(long, value_delimiter = ',')]
+        bodies: Option<Vec<String>>,
+        /// Keep only these muscles (OpenSim names, comma-separated).
+        #[arg(long, value_delimiter = ',')]
+        muscles: Option<Vec<String>>,
+        /// Keep one side, `r` or `l`: leave out bodies, muscles and
+        /// ligaments named with the other side's suffix (`_l`, `_r`).
+        #[arg(long)]
+        side: Option<String>,
     },
     /// Put a simulated rig behind the UDP robot protocol (`docs/protocol.md`).
     #[command(after_help = "Examples:\n  hilc rig serve --sim thr --listen 127.0.0.1:5005")]
@@ -376,5 +406,20 @@ fn run(cli: Cli) -> Result<(), Failure> {
             salvage,
         } => run::export(&recording, &csv, ExportOptions { salvage, force }),
         Command::Rig { command } => rig::rig(command),
+        Command::Import {
+            model,
+            out,
+            force,
+            bodies,
+            muscles,
+            side,
+        } => import::run(&import::ImportArgs {
+            model,
+            out,
+            force,
+            bodies,
+            muscles,
+            side,
+        }),
     }
 }

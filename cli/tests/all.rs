@@ -5,6 +5,7 @@
 mod check;
 mod cli;
 mod help;
+mod import;
 mod outputs;
 mod recording;
 mod support;

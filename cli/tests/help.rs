@@ -65,6 +65,10 @@ fn every_subcommand_describes_its_arguments_with_an_example() {
             &["<RECORDING>", "--csv", "--force", "--salvage"],
         ),
         (
+            &["import"],
+            &["<MODEL>", "--out", "--force", "--bodies", "--muscles", "--side"],
+        ),
+        (
             &["rig", "serve"],
             &[
                 "--sim",
