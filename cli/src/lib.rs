@@ -10,6 +10,7 @@
 pub mod eval;
 mod key;
 mod output;
+mod plot;
 mod rig;
 pub mod run;
 mod verdict;
@@ -223,6 +224,19 @@ enum Command {
         #[arg(long)]
         salvage: bool,
     },
+    /// Plot recordings: chosen channels or a preset, as SVG or PNG.
+    ///
+    /// Channels over time, over the run as one cycle (0–100 %) or over
+    /// another channel; axes labelled with the units the recording gives
+    /// (angles in degrees with `--deg`), one panel per unit, a legend
+    /// beside each. Several recordings are overlaid, each run with a
+    /// marker of its own. A damaged recording is refused as `hilc export`
+    /// refuses it; a killed run's is plotted up to its last complete
+    /// chunk. `docs/plot.md` shows the common figures.
+    #[command(
+        after_help = "Examples:\n  hilc plot swing.mcap --list\n  hilc plot swing.mcap --y /state.theta,/state.theta_rate --deg --out swing.svg\n  hilc plot walk.mcap --y /outputs.hip_force_x,/outputs.hip_force_y,/outputs.hip_force_z --x cycle --out hip_force.png\n  hilc plot walk.mcap --preset joints --deg --out joints.svg\n  hilc plot stiff.mcap soft.mcap --preset reactions --x cycle --out study.svg\n  hilc plot flexion.mcap --preset ligaments --x /state.knee_flex --deg --out ligaments.svg"
+    )]
+    Plot(plot::PlotArgs),
 }
 
 /// Prints `text` and a newline to stdout. A closed pipe (`hilc eval … |
@@ -376,5 +390,6 @@ fn run(cli: Cli) -> Result<(), Failure> {
             salvage,
         } => run::export(&recording, &csv, ExportOptions { salvage, force }),
         Command::Rig { command } => rig::rig(command),
+        Command::Plot(args) => plot::plot(&args),
     }
 }

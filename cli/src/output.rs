@@ -144,7 +144,7 @@ fn partial_name(destination: &Path) -> PathBuf {
 }
 
 /// A free name next to `path`: `walk-2.mcap`, `walk-3.mcap`, …
-fn suggestion(path: &Path) -> PathBuf {
+pub(crate) fn suggestion(path: &Path) -> PathBuf {
     let stem = path
         .file_stem()
         .map_or_else(|| "run".into(), |s| s.to_string_lossy().into_owned());
