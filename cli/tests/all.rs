@@ -6,6 +6,7 @@ mod check;
 mod cli;
 mod help;
 mod outputs;
+mod plot;
 mod recording;
 mod support;
 mod tutorial;

@@ -65,6 +65,21 @@ fn every_subcommand_describes_its_arguments_with_an_example() {
             &["<RECORDING>", "--csv", "--force", "--salvage"],
         ),
         (
+            &["plot"],
+            &[
+                "<RECORDING>",
+                "--out",
+                "--y",
+                "--x",
+                "--preset",
+                "--deg",
+                "--title",
+                "--size",
+                "--force",
+                "--list",
+            ],
+        ),
+        (
             &["rig", "serve"],
             &[
                 "--sim",

@@ -139,9 +139,21 @@ pub fn plot(args: &PlotArgs) -> Result<(), Failure> {
     let title = args.title.clone().unwrap_or_else(|| default_title(&runs));
     let fig = figure::build(&choices, args.deg, title);
     if fig.points() == 0 {
-        return Err(Failure::usage(
-            "error: nothing to draw: the chosen channels hold no finite value",
-        ));
+        let samples: usize = choices
+            .iter()
+            .flat_map(|c| c.y.iter().map(|ch| c.recording.topics[ch.topic].len()))
+            .sum();
+        let why = if samples == 0 {
+            "the chosen channels have no samples"
+        } else {
+            "the chosen channels hold no finite value"
+        };
+        let mut text = format!("error: nothing to draw: {why}");
+        for note in &notes {
+            text += "\n";
+            text += note;
+        }
+        return Err(Failure::usage(text));
     }
     let size = size.unwrap_or((1200, (110 + 330 * fig.panels.len() as u32).min(8000)));
     font::register().map_err(|e| Failure::usage(format!("error: {e}")))?;
