@@ -234,7 +234,7 @@ enum Command {
     /// refuses it; a killed run's is plotted up to its last complete
     /// chunk. `docs/plot.md` shows the common figures.
     #[command(
-        after_help = "Examples:\n  hilc plot swing.mcap --list\n  hilc plot swing.mcap --y /state.theta,/state.theta_rate --deg --out swing.svg\n  hilc plot walk.mcap --y /outputs.hip_force_x,/outputs.hip_force_y,/outputs.hip_force_z --x cycle --out hip_force.png\n  hilc plot walk.mcap --preset joints --deg --out joints.svg\n  hilc plot stiff.mcap soft.mcap --preset reactions --x cycle --out study.svg\n  hilc plot flexion.mcap --preset ligaments --x /state.knee_flex --deg --out ligaments.svg"
+        after_help = "Examples:\n  hilc plot swing.mcap --list\n  hilc plot swing.mcap --y /state.theta,/state.theta_rate --deg --out swing.svg\n  hilc plot walk.mcap --y /outputs.hip_force_x,/outputs.hip_force_y,/outputs.hip_force_z --x cycle --out hip_force.png\n  hilc plot walk.mcap --preset joints --deg --out joints.svg\n  hilc plot stiff.mcap soft.mcap --preset reactions --x cycle --out study.svg\n  hilc plot flexion.mcap --y pcl_al_force,mcl_deep_force,lcl_force --x /state.knee_flex --deg --out ligaments.svg"
     )]
     Plot(plot::PlotArgs),
 }

@@ -67,7 +67,7 @@ fn every_subcommand_describes_its_arguments_with_an_example() {
         (
             &["plot"],
             &[
-                "<RECORDING>",
+                "<RECORDING>...",
                 "--out",
                 "--y",
                 "--x",

@@ -583,3 +583,64 @@ fn the_readme_headline_run_plots_as_png_and_svg() {
     let first = pixels[0];
     assert!(pixels.iter().any(|p| *p != first), "not blank");
 }
+
+/// Every `sh tested` block of docs/plot.md, run with `sh -e` in a scratch
+/// directory that sees the repository's `models/`, with `hilc` on the
+/// `PATH`: each must exit 0 and each `--out` it names must be written.
+#[test]
+fn the_commands_of_docs_plot_run_as_written() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let doc = std::fs::read_to_string(root.join("docs/plot.md")).expect("docs/plot.md");
+    let dir = scratch("docs");
+    #[cfg(unix)]
+    std::os::unix::fs::symlink(root.join("models"), dir.join("models")).expect("models linked");
+    let bin = Path::new(env!("CARGO_BIN_EXE_hilc"))
+        .parent()
+        .expect("the binary's directory")
+        .to_path_buf();
+    let path = std::env::join_paths(std::iter::once(bin).chain(std::env::split_paths(
+        &std::env::var_os("PATH").unwrap_or_default(),
+    )))
+    .expect("PATH");
+    let mut blocks = Vec::new();
+    let mut open: Option<String> = None;
+    for line in doc.lines() {
+        match (&mut open, line.trim_start().strip_prefix("```")) {
+            (None, Some("sh tested")) => open = Some(String::new()),
+            (None, Some(other)) if other.starts_with("sh") => {
+                panic!("docs/plot.md: a `{other}` block is not run")
+            }
+            (Some(block), Some("")) => {
+                blocks.push(std::mem::take(block));
+                open = None;
+            }
+            (Some(block), None) => {
+                block.push_str(line);
+                block.push('\n');
+            }
+            _ => {}
+        }
+    }
+    assert!(blocks.len() >= 2, "{} blocks", blocks.len());
+    for script in &blocks {
+        let out = std::process::Command::new("sh")
+            .args(["-e", "-c", script])
+            .current_dir(&dir)
+            .env("PATH", &path)
+            .output()
+            .expect("sh runs");
+        ok(&out);
+        let written: Vec<&str> = script
+            .lines()
+            .filter_map(|l| l.split("--out ").nth(1))
+            .filter_map(|rest| rest.split_whitespace().next())
+            .collect();
+        for file in written {
+            let size = std::fs::metadata(dir.join(file)).map_or(0, |m| m.len());
+            assert!(
+                size > 1000,
+                "docs/plot.md: `{file}` not written ({size} bytes)"
+            );
+        }
+    }
+}
