@@ -356,6 +356,52 @@ mod tests {
         }
     }
 
+    /// A figure of one panel over `x` and `y` with a line through them.
+    fn figure(x: (f64, f64), y: (f64, f64), series: usize) -> Figure {
+        use super::super::figure::Series;
+        Figure {
+            title: "t".into(),
+            x_label: "t [s]".into(),
+            x_range: x,
+            panels: vec![Panel {
+                y_label: "[1]".into(),
+                y_range: y,
+                series: (0..series)
+                    .map(|i| Series {
+                        label: format!("/s.f{i}"),
+                        run: i,
+                        colour: i,
+                        lines: vec![vec![(x.0, y.0), (x.1, y.1)]],
+                    })
+                    .collect(),
+            }],
+            runs: series,
+            left_out: 0,
+            empty: vec![],
+        }
+    }
+
+    #[test]
+    fn extreme_ranges_and_crowded_legends_draw() {
+        super::super::font::register().expect("the bundled font");
+        let cases = [
+            ((0.0, 1.0), (1e-200, 1.000_000_000_1e-200), 1),
+            ((-1e200, 1e200), (-1e200, 1e200), 2),
+            ((0.0, 1e-9), (-5.0, 5.0), 60),
+        ];
+        for (x, y, n) in cases {
+            let fig = figure(x, y, n);
+            let svg = svg(&fig, (400, 300)).expect("an SVG");
+            assert!(svg.contains("</svg>"));
+            png(&fig, (400, 300)).expect("a PNG");
+        }
+        let crowded = svg(&figure((0.0, 1.0), (0.0, 1.0), 60), (400, 300)).expect("an SVG");
+        assert!(
+            crowded.contains("more"),
+            "the legend sums up what does not fit"
+        );
+    }
+
     #[test]
     fn averaging_down_halves_each_side() {
         // 4×2 drawn at 2× → 2×1: a white block and a half-black block.
