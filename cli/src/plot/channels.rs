@@ -8,6 +8,7 @@
 //! topic alone (`/outputs`) stands for all its fields. Neither a topic nor
 //! a field name holds a `.`, so the last `.` separates them.
 
+use hilc_lang::diag::edit_distance;
 use hilc_runtime::record::Recording;
 
 /// Field `field` of topic `topic` (indices into [`Recording::topics`]).
@@ -101,7 +102,8 @@ pub fn find(rec: &Recording, spelled: &str) -> Result<Vec<Channel>, NotFound> {
     })
 }
 
-/// The `n` channel names nearest to `spelled` by edit distance, compared
+/// The `n` channel names nearest to `spelled` by the checker's edit
+/// distance (a swap of neighbours is one edit), compared
 /// as a whole name and by field alone; ties in recording order.
 pub fn closest(rec: &Recording, spelled: &str, n: usize) -> Vec<String> {
     // A name longer than any channel's says nothing more past this.
@@ -123,22 +125,6 @@ pub fn closest(rec: &Recording, spelled: &str, n: usize) -> Vec<String> {
         .take(n)
         .map(|(_, _, name)| name)
         .collect()
-}
-
-/// Levenshtein distance between `a` and `b`, in characters.
-fn edit_distance(a: &str, b: &str) -> usize {
-    let b: Vec<char> = b.chars().collect();
-    let mut previous: Vec<usize> = (0..=b.len()).collect();
-    let mut current = vec![0; b.len() + 1];
-    for (i, ca) in a.chars().enumerate() {
-        current[0] = i + 1;
-        for (j, &cb) in b.iter().enumerate() {
-            let substitute = previous[j] + usize::from(ca != cb);
-            current[j + 1] = substitute.min(previous[j + 1] + 1).min(current[j] + 1);
-        }
-        std::mem::swap(&mut previous, &mut current);
-    }
-    previous[b.len()]
 }
 
 /// What `--list` prints: every topic with its sample count, then each of
@@ -231,13 +217,5 @@ mod tests {
             panic!("a typo is missing")
         };
         assert_eq!(closest[0], "/outputs.angle");
-    }
-
-    #[test]
-    fn edit_distances_are_levenshtein() {
-        assert_eq!(edit_distance("kitten", "sitting"), 3);
-        assert_eq!(edit_distance("", "abc"), 3);
-        assert_eq!(edit_distance("flaw", "lawn"), 2);
-        assert_eq!(edit_distance("same", "same"), 0);
     }
 }
