@@ -510,6 +510,44 @@ fn an_unreadable_or_damaged_recording_is_refused_as_export_refuses_it() {
     }
 }
 
+#[test]
+fn a_killed_runs_recording_is_plotted_up_to_its_last_chunk_with_a_note() {
+    let dir = scratch("killed");
+    let run = record(&dir, "swing", &model("pendulum.hil"), &[]);
+    let bytes = std::fs::read(&run).expect("read");
+    // What a killed writer leaves: the file's first part, no footer.
+    let killed = dir.join("killed.mcap");
+    std::fs::write(&killed, &bytes[..bytes.len() * 3 / 5]).expect("written");
+    let held = read_recording(&killed).expect("a valid prefix");
+    assert!(!held.complete);
+    let samples = held.topics[0].len();
+    assert!(samples > 100, "{samples} samples before the cut");
+    let out = dir.join("killed.svg");
+    let said = ok(&hilc(&[
+        "plot",
+        &text(&killed),
+        "--y",
+        "theta_rate",
+        "--out",
+        &text(&out),
+    ]));
+    assert!(
+        said.contains("was not closed (the run was killed); plotted what it holds"),
+        "{said}"
+    );
+    // The line ends where the recording does: at its last sample's time,
+    // the right end of the time axis.
+    let svg = std::fs::read_to_string(&out).expect("the SVG");
+    let last_t = held.topics[0].time_ns[samples - 1] as f64 * 1e-9;
+    assert!(last_t < 10.0 * 0.7, "cut before the end: {last_t} s");
+    let ticks: Vec<f64> = texts(&svg)
+        .iter()
+        .filter_map(|t| t.content.parse::<f64>().ok())
+        .collect();
+    let widest = ticks.iter().copied().fold(f64::MIN, f64::max);
+    assert!(widest <= last_t, "ticks up to {widest} s of {last_t} s");
+}
+
 /// The README's first command (`hilc run models/thr_hip.hil --scenario
 /// walk_single_support`), its run plotted as the validation figures are:
 /// the hip reaction components over the cycle, as PNG and SVG.
