@@ -7,6 +7,7 @@ mod cli;
 mod help;
 mod import;
 mod outputs;
+mod plot;
 mod recording;
 mod support;
 mod tutorial;

@@ -69,6 +69,21 @@ fn every_subcommand_describes_its_arguments_with_an_example() {
             &["<MODEL>", "--out", "--force", "--bodies", "--muscles", "--side"],
         ),
         (
+            &["plot"],
+            &[
+                "<RECORDING>...",
+                "--out",
+                "--y",
+                "--x",
+                "--preset",
+                "--deg",
+                "--title",
+                "--size",
+                "--force",
+                "--list",
+            ],
+        ),
+        (
             &["rig", "serve"],
             &[
                 "--sim",
