@@ -19,14 +19,14 @@
 //!   `Σ_k q̇_k ∂e/∂q_k` would be), and the result of every node is memoised
 //!   for the life of the [`TimeDerivative`], so `D` of many roots sharing
 //!   subexpressions (all bodies of a chain) only does new work.
-//! - The rules are those of [`Graph::diff`] (same node reuse: `d√a =
-//!   da/(2√a)`, `d(a/b) = (da − (a/b) db)/b`, …), with the input slots
-//!   weighted by their rates; a select is differentiated piecewise and
-//!   booleans have derivative 0.
+//! - The rules are those of [`Graph::diff`], both being the one table of
+//!   [`rules`] with a different seed: here each input slot's derivative is
+//!   its rate; a select is differentiated piecewise and booleans have
+//!   derivative 0.
 //! - Iterative, never recursive: arbitrarily deep graphs do not overflow
 //!   the stack.
 
-use crate::expr::{BinaryOp, ExprId, Graph, Node, UnaryOp};
+use crate::expr::{ExprId, Graph, Node, rules};
 use rustc_hash::{FxHashMap, FxHashSet};
 
 /// The operator `D` for one assignment of rates to input slots.
@@ -75,149 +75,21 @@ impl TimeDerivative {
         e.map(|x| self.apply(g, x))
     }
 
+    /// The rule of [`rules`] with each input slot seeded by its rate.
     fn node_derivative(&mut self, g: &mut Graph, n: ExprId) -> ExprId {
-        let node = *g.node(n);
-        if g.is_bool(n) {
-            return g.constant(0.0);
-        }
-        // Operands are already in the memo (they have smaller ids).
-        let d = |x: ExprId| self.memo[&x];
-        let zero = |g: &Graph, x: ExprId| g.as_const(x) == Some(0.0);
-        match node {
-            Node::Const(_) | Node::Cmp(..) | Node::And(..) | Node::Or(..) | Node::Not(..) => {
-                g.constant(0.0)
-            }
-            Node::Input(s) => match self.rates.get(&s) {
+        if let Node::Input(s) = *g.node(n) {
+            return match self.rates.get(&s) {
                 Some(&r) => r,
                 None => g.constant(0.0),
-            },
-            Node::Unary(op, a) => {
-                let da = d(a);
-                if zero(g, da) {
-                    return da;
-                }
-                match op {
-                    UnaryOp::Neg => g.neg(da),
-                    UnaryOp::Sqrt => {
-                        let two = g.constant(2.0);
-                        let den = g.mul(two, n);
-                        g.div(da, den)
-                    }
-                    UnaryOp::Sin => {
-                        let c = g.cos(a);
-                        g.mul(c, da)
-                    }
-                    UnaryOp::Cos => {
-                        let s = g.sin(a);
-                        let m = g.mul(s, da);
-                        g.neg(m)
-                    }
-                    UnaryOp::Tan => {
-                        let one = g.constant(1.0);
-                        let t2 = g.powi(n, 2);
-                        let f = g.add(one, t2);
-                        g.mul(f, da)
-                    }
-                    UnaryOp::Asin | UnaryOp::Acos => {
-                        let one = g.constant(1.0);
-                        let a2 = g.powi(a, 2);
-                        let r = g.sub(one, a2);
-                        let s = g.sqrt(r);
-                        let q = g.div(da, s);
-                        if op == UnaryOp::Asin { q } else { g.neg(q) }
-                    }
-                    UnaryOp::Atan => {
-                        let one = g.constant(1.0);
-                        let a2 = g.powi(a, 2);
-                        let den = g.add(one, a2);
-                        g.div(da, den)
-                    }
-                    UnaryOp::Exp => g.mul(n, da),
-                    UnaryOp::Log => g.div(da, a),
-                    UnaryOp::Abs => {
-                        let z = g.constant(0.0);
-                        let c = g.lt(a, z);
-                        let nda = g.neg(da);
-                        g.select(c, nda, da)
-                    }
-                }
-            }
-            Node::Binary(op, a, b) => {
-                let (da, db) = (d(a), d(b));
-                if zero(g, da) && zero(g, db) {
-                    return da;
-                }
-                match op {
-                    BinaryOp::Add => g.add(da, db),
-                    BinaryOp::Sub => g.sub(da, db),
-                    BinaryOp::Mul => {
-                        let l = g.mul(da, b);
-                        let r = g.mul(a, db);
-                        g.add(l, r)
-                    }
-                    BinaryOp::Div => {
-                        let q = g.mul(n, db);
-                        let num = g.sub(da, q);
-                        g.div(num, b)
-                    }
-                    BinaryOp::PowF => {
-                        if let Some(c) = g.as_const(b) {
-                            let cm1 = g.constant(c - 1.0);
-                            let p = g.powf(a, cm1);
-                            let k = g.constant(c);
-                            let kp = g.mul(k, p);
-                            g.mul(kp, da)
-                        } else {
-                            let la = g.log(a);
-                            let t1 = g.mul(db, la);
-                            let bda = g.mul(b, da);
-                            let t2 = g.div(bda, a);
-                            let s = g.add(t1, t2);
-                            g.mul(n, s)
-                        }
-                    }
-                    BinaryOp::Atan2 => {
-                        let l = g.mul(b, da);
-                        let r = g.mul(a, db);
-                        let num = g.sub(l, r);
-                        let x2 = g.powi(b, 2);
-                        let y2 = g.powi(a, 2);
-                        let den = g.add(x2, y2);
-                        g.div(num, den)
-                    }
-                    BinaryOp::Min => {
-                        let c = g.lt(a, b);
-                        g.select(c, da, db)
-                    }
-                    BinaryOp::Max => {
-                        let c = g.gt(a, b);
-                        g.select(c, da, db)
-                    }
-                }
-            }
-            Node::PowI(a, k) => {
-                let da = d(a);
-                if zero(g, da) {
-                    return da;
-                }
-                let p = g.powi(a, k.wrapping_sub(1));
-                let kc = g.constant(f64::from(k));
-                let kp = g.mul(kc, p);
-                g.mul(kp, da)
-            }
-            Node::Select(c, a, b) => {
-                let (da, db) = (d(a), d(b));
-                g.select(c, da, db)
-            }
-            Node::Spline { spline, deriv, x } => {
-                let dx = d(x);
-                if zero(g, dx) {
-                    return dx;
-                }
-                let s = g.spline(spline, x, deriv.saturating_add(1));
-                g.mul(s, dx)
-            }
+            };
         }
+        // Operands are already in the memo (they have smaller ids).
+        let zero = g.constant(0.0);
+        let mut d = [zero; 3];
+        for (i, o) in g.node(n).operands().enumerate() {
+            d[i] = self.memo[&o];
+        }
+        rules::chain(g, n, d)
     }
 }
 

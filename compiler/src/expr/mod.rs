@@ -24,6 +24,7 @@
 //!   boolean is true when non-zero, and folded comparisons yield 1.0/0.0.
 
 pub mod num;
+pub(crate) mod rules;
 
 use crate::spline::Spline;
 use rustc_hash::{FxHashMap, FxHashSet};
@@ -841,137 +842,17 @@ impl Graph {
     }
 
     /// The derivative of one node, all of whose operands' derivatives are
-    /// known.
+    /// known: the rule of [`rules`] with the slot `wrt` seeded 1.
     fn diff_node(&mut self, n: ExprId, wrt: u32, mask: SlotMask) -> ExprId {
-        let node = self.nodes[n.0 as usize];
-        let d = |g: &mut Graph, x: ExprId| g.known_derivative(x, wrt, mask);
-        match node {
-            Node::Const(_) | Node::Cmp(..) | Node::And(..) | Node::Or(..) | Node::Not(..) => {
-                self.constant(0.0)
-            }
-            Node::Input(s) => self.constant(if s == wrt { 1.0 } else { 0.0 }),
-            Node::Unary(op, a) => {
-                let da = d(self, a);
-                match op {
-                    UnaryOp::Neg => self.neg(da),
-                    UnaryOp::Sqrt => {
-                        // d√a = da / (2√a), reusing the node itself.
-                        let two = self.constant(2.0);
-                        let den = self.mul(two, n);
-                        self.div(da, den)
-                    }
-                    UnaryOp::Sin => {
-                        let c = self.cos(a);
-                        self.mul(c, da)
-                    }
-                    UnaryOp::Cos => {
-                        let s = self.sin(a);
-                        let m = self.mul(s, da);
-                        self.neg(m)
-                    }
-                    UnaryOp::Tan => {
-                        // d tan a = (1 + tan² a) da.
-                        let one = self.constant(1.0);
-                        let t2 = self.powi(n, 2);
-                        let f = self.add(one, t2);
-                        self.mul(f, da)
-                    }
-                    UnaryOp::Asin | UnaryOp::Acos => {
-                        let one = self.constant(1.0);
-                        let a2 = self.powi(a, 2);
-                        let r = self.sub(one, a2);
-                        let s = self.sqrt(r);
-                        let q = self.div(da, s);
-                        if op == UnaryOp::Asin { q } else { self.neg(q) }
-                    }
-                    UnaryOp::Atan => {
-                        let one = self.constant(1.0);
-                        let a2 = self.powi(a, 2);
-                        let den = self.add(one, a2);
-                        self.div(da, den)
-                    }
-                    UnaryOp::Exp => self.mul(n, da),
-                    UnaryOp::Log => self.div(da, a),
-                    UnaryOp::Abs => {
-                        let zero = self.constant(0.0);
-                        let c = self.lt(a, zero);
-                        let nda = self.neg(da);
-                        self.select(c, nda, da)
-                    }
-                }
-            }
-            Node::Binary(op, a, b) => {
-                let da = d(self, a);
-                let db = d(self, b);
-                match op {
-                    BinaryOp::Add => self.add(da, db),
-                    BinaryOp::Sub => self.sub(da, db),
-                    BinaryOp::Mul => {
-                        let l = self.mul(da, b);
-                        let r = self.mul(a, db);
-                        self.add(l, r)
-                    }
-                    BinaryOp::Div => {
-                        // d(a/b) = (da − (a/b) db) / b, reusing the quotient.
-                        let q = self.mul(n, db);
-                        let num = self.sub(da, q);
-                        self.div(num, b)
-                    }
-                    BinaryOp::PowF => {
-                        if let Some(c) = self.as_const(b) {
-                            let cm1 = self.constant(c - 1.0);
-                            let p = self.powf(a, cm1);
-                            let k = self.constant(c);
-                            let kp = self.mul(k, p);
-                            self.mul(kp, da)
-                        } else {
-                            // d a^b = a^b (db ln a + b da / a).
-                            let la = self.log(a);
-                            let t1 = self.mul(db, la);
-                            let bda = self.mul(b, da);
-                            let t2 = self.div(bda, a);
-                            let s = self.add(t1, t2);
-                            self.mul(n, s)
-                        }
-                    }
-                    BinaryOp::Atan2 => {
-                        // a = y, b = x: (x dy − y dx) / (x² + y²).
-                        let l = self.mul(b, da);
-                        let r = self.mul(a, db);
-                        let num = self.sub(l, r);
-                        let x2 = self.powi(b, 2);
-                        let y2 = self.powi(a, 2);
-                        let den = self.add(x2, y2);
-                        self.div(num, den)
-                    }
-                    BinaryOp::Min => {
-                        let c = self.lt(a, b);
-                        self.select(c, da, db)
-                    }
-                    BinaryOp::Max => {
-                        let c = self.gt(a, b);
-                        self.select(c, da, db)
-                    }
-                }
-            }
-            Node::PowI(a, k) => {
-                let da = d(self, a);
-                let p = self.powi(a, k.wrapping_sub(1));
-                let kc = self.constant(f64::from(k));
-                let kp = self.mul(kc, p);
-                self.mul(kp, da)
-            }
-            Node::Select(c, a, b) => {
-                let da = d(self, a);
-                let db = d(self, b);
-                self.select(c, da, db)
-            }
-            Node::Spline { spline, deriv, x } => {
-                let dx = d(self, x);
-                let s = self.spline(spline, x, deriv.saturating_add(1));
-                self.mul(s, dx)
-            }
+        if let Node::Input(s) = self.nodes[n.0 as usize] {
+            return self.constant(if s == wrt { 1.0 } else { 0.0 });
         }
+        let zero = self.constant(0.0);
+        let mut d = [zero; 3];
+        for (i, o) in self.nodes[n.0 as usize].operands().enumerate() {
+            d[i] = self.known_derivative(o, wrt, mask);
+        }
+        rules::chain(self, n, d)
     }
 
     /// `e` with every `Input(slot)` in `map` replaced by `map[slot]`,
