@@ -23,26 +23,20 @@
 //! ([`CompiledModel::output`]) and [`Stage::ForceJacobians`]
 //! ([`CompiledModel::force_stiffness`], [`CompiledModel::force_damping`]).
 
+mod backend;
 pub mod compiled;
-pub mod contacts;
-pub mod derivative;
-pub mod dynamics;
+mod derive;
 pub mod error;
-pub mod expr;
-pub mod force_jacobians;
-pub mod geometry;
-pub mod interp;
-pub mod jit;
-pub mod joint_reactions;
-pub mod kinematics;
-pub mod layout;
-pub mod loops;
-pub mod lower;
-pub mod outputs;
-pub mod paths;
-pub mod reactions;
+mod ir;
 pub mod spline;
-pub mod tape;
+
+// The moved modules under their former paths.
+pub use backend::{interp, jit};
+pub use derive::{
+    contacts, derivative, dynamics, force_jacobians, geometry, joint_reactions, kinematics, loops,
+    lower, outputs, paths, reactions,
+};
+pub use ir::{expr, layout, tape};
 
 pub use compiled::{
     BodyKinematics, CompileOptions, CompileStats, CompiledModel, ContactState, Data, DataError,
@@ -55,10 +49,6 @@ pub use layout::{
 };
 
 #[cfg(test)]
-mod compiled_tests;
+mod tests;
 #[cfg(test)]
-mod contact_tests;
-#[cfg(test)]
-mod stage_tests;
-#[cfg(test)]
-mod testmodel;
+use tests::model as testmodel;

@@ -1,0 +1,6 @@
+//! Unit tests of the whole compiler on hand-built and parsed models.
+
+mod compiled;
+mod contacts;
+pub(crate) mod model;
+mod stages;
