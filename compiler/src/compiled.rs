@@ -21,28 +21,28 @@
 //!   last changed. The JIT and the interpreter compute bit-identical
 //!   results.
 //!
-//! Compilation: lowering and symbolic derivation ([`crate::lower`],
-//! [`crate::kinematics`], [`crate::dynamics`], [`crate::loops`],
-//! [`crate::paths`], [`crate::contacts`], [`crate::reactions`],
-//! [`crate::outputs`], [`crate::force_jacobians`]) →
-//! [`crate::tape::schedule_with_reuse`] → [`JitProgram::compile`].
+//! Compilation: lowering and symbolic derivation ([`crate::derive::lower`],
+//! [`crate::derive::kinematics`], [`crate::derive::dynamics`], [`crate::derive::loops`],
+//! [`crate::derive::paths`], [`crate::derive::contacts`], [`crate::derive::reactions`],
+//! [`crate::derive::outputs`], [`crate::derive::force_jacobians`]) →
+//! [`crate::ir::tape::schedule_with_reuse`] → [`JitProgram::compile`].
 
-use crate::contacts;
-use crate::dynamics;
+use crate::backend::interp::Interpreter;
+use crate::backend::jit::JitProgram;
+use crate::derive::contacts;
+use crate::derive::dynamics;
+use crate::derive::force_jacobians;
+use crate::derive::joint_reactions;
+use crate::derive::kinematics;
+use crate::derive::loops;
+use crate::derive::lower::{Lowering, StateSlots, input_params};
+use crate::derive::outputs;
+use crate::derive::paths;
+use crate::derive::reactions;
 use crate::error::CompileError;
-use crate::expr::ExprId;
-use crate::force_jacobians;
-use crate::interp::Interpreter;
-use crate::jit::JitProgram;
-use crate::joint_reactions;
-use crate::kinematics;
-use crate::layout::{Layout, LayoutSizes, OutputSource, RuntimeQuantity, SlotRange};
-use crate::loops;
-use crate::lower::{Lowering, StateSlots, input_params};
-use crate::outputs;
-use crate::paths;
-use crate::reactions;
-use crate::tape::{Program, StageReuse, StageSpec, schedule_with_reuse};
+use crate::ir::expr::ExprId;
+use crate::ir::layout::{Layout, LayoutSizes, OutputSource, RuntimeQuantity, SlotRange};
+use crate::ir::tape::{Program, StageReuse, StageSpec, schedule_with_reuse};
 use hilc_lang::model::{BodyId, ContactId, LigamentId, Model, MuscleId, Shape};
 use std::fmt;
 use std::sync::Arc;
@@ -58,15 +58,15 @@ pub enum Stage {
     /// contact rates and forces, τ_contact.
     Velocity = 1,
     /// On demand, after velocity; also q̈ → the reactions Q_z along the
-    /// measured coordinates ([`crate::reactions`]) and the joint-reaction
+    /// measured coordinates ([`crate::derive::reactions`]) and the joint-reaction
     /// terms. Loads values position and velocity computed (they store them
     /// for it).
     Acceleration = 2,
     /// On demand, after acceleration: the model's `output` items
-    /// ([`crate::outputs`]).
+    /// ([`crate::derive::outputs`]).
     Outputs = 3,
     /// On demand, right after velocity (acceleration and outputs need not
-    /// have run): K = ∂τ/∂q, D = ∂τ/∂q̇ ([`crate::force_jacobians`]).
+    /// have run): K = ∂τ/∂q, D = ∂τ/∂q̇ ([`crate::derive::force_jacobians`]).
     ForceJacobians = 4,
 }
 
@@ -226,7 +226,7 @@ pub struct LigamentState<'d> {
 }
 
 /// The state of one contact (after the velocity stage; see
-/// [`crate::contacts`]).
+/// [`crate::derive::contacts`]).
 #[derive(Copy, Clone, Debug, PartialEq)]
 pub struct ContactState {
     /// δ, m: depth of the point behind the plane (negative while apart).
@@ -408,7 +408,7 @@ impl fmt::Debug for CompiledModel {
 /// into the [`Stage`]s and JIT-compiled.
 ///
 /// Not yet compiled (an [`CompileError::Unsupported`] if present): the
-/// outputs [`crate::outputs`] lists as unsupported.
+/// outputs [`crate::derive::outputs`] lists as unsupported.
 /// Outputs of muscle forces and activations are left to the runtime
 /// ([`OutputSource::Runtime`]).
 pub fn compile(model: &Model) -> Result<CompiledModel, CompileError> {
@@ -880,7 +880,7 @@ impl CompiledModel {
     }
 
     /// τ_contact = − Σ F_c ∂δ_c/∂q (f), right-hand side (see
-    /// [`crate::contacts`]; zeros for a model without contacts).
+    /// [`crate::derive::contacts`]; zeros for a model without contacts).
     pub fn tau_contact<'d>(&self, data: &'d Data) -> &'d [f64] {
         data.slice(self.layout.tau_contact)
     }
@@ -899,7 +899,7 @@ impl CompiledModel {
 
     /// Q_z (b_z, measured-coordinate order; after [`Stage::Acceleration`]):
     /// the generalised force the rig exerts on the model along each
-    /// measured coordinate, N or N·m (see [`crate::reactions`]).
+    /// measured coordinate, N or N·m (see [`crate::derive::reactions`]).
     pub fn reaction<'d>(&self, data: &'d Data) -> &'d [f64] {
         data.slice(self.layout.reaction)
     }

@@ -5,7 +5,7 @@
 //! error carries the span of the model element concerned, so the CLI can
 //! render it like a diagnostic.
 
-use crate::jit::JitError;
+use crate::backend::jit::JitError;
 use crate::spline::SplineError;
 use hilc_lang::Span;
 use std::fmt;

@@ -1,17 +1,21 @@
 //! hilc-compiler: from a checked `.hil` model to native code.
 //!
-//! Pipeline: checked model (from `hilc-lang`) → [`lower`] (expressions into
-//! the hash-consed [`expr::Graph`], parameters as inputs, functions and
-//! driven coordinates inlined) → [`kinematics`] (poses, Jacobians, ā, ᾱ),
-//! [`dynamics`] (M, τc, τg), [`loops`] (g, G, η̄) and [`paths`] (muscle and
-//! ligament lengths, moment arms, ligament forces), [`contacts`]
-//! (point–plane penetrations, normal forces, τ_contact), [`reactions`] (Q_z
-//! along the measured coordinates), [`outputs`] (the model's `output`
-//! items) and [`force_jacobians`] (∂τ/∂q, ∂τ/∂q̇), derived symbolically
-//! with shared subexpressions → [`tape::schedule_with_reuse`] into
-//! one tape per [`Stage`] over a flat buffer described by [`Layout`] →
-//! Cranelift ([`jit`]) or the reference [`interp`]reter. Knows nothing of
-//! rigs, networks, files or clocks.
+//! Pipeline: checked model (from `hilc-lang`) → `derive::lower`
+//! (expressions into the hash-consed [`expr::Graph`], parameters as inputs,
+//! functions and driven coordinates inlined) → `derive::kinematics` (poses,
+//! Jacobians, ā, ᾱ), `dynamics` (M, τc, τg), `loops` (g, G, η̄) and `paths`
+//! (muscle and ligament lengths, moment arms, ligament forces), `contacts`
+//! (point–plane penetrations, normal forces, τ_contact), `reactions` (Q_z
+//! along the measured coordinates), `outputs` (the model's `output` items)
+//! and `force_jacobians` (∂τ/∂q, ∂τ/∂q̇), derived symbolically with shared
+//! subexpressions → [`tape::schedule_with_reuse`] into one tape per
+//! [`Stage`] over a flat buffer described by [`Layout`] → Cranelift
+//! ([`jit`]) or the reference [`interp`]reter. Knows nothing of rigs,
+//! networks, files or clocks.
+//!
+//! The source is grouped by role: `ir/` (the DAG, tapes, layout),
+//! `derive/` (lowering and every derivation), `backend/` (JIT and
+//! interpreter); `compiled.rs` runs the pipeline.
 //!
 //! Entry point: [`compile`] (or [`compile_with`] to leave out the force
 //! Jacobians, the largest stage) → [`CompiledModel`]; per run:
@@ -24,31 +28,26 @@
 //! ([`CompiledModel::force_stiffness`], [`CompiledModel::force_damping`]).
 
 mod backend;
-pub mod compiled;
+mod compiled;
 mod derive;
-pub mod error;
+mod error;
 mod ir;
 pub mod spline;
 
-// The moved modules under their former paths.
+// The layers below `compile` that tests, benches and the runtime drive
+// directly: the DAG, its tapes and their two evaluators.
 pub use backend::{interp, jit};
-pub use derive::{
-    contacts, derivative, dynamics, force_jacobians, geometry, joint_reactions, kinematics, loops,
-    lower, outputs, paths, reactions,
-};
-pub use ir::{expr, layout, tape};
+pub use ir::{expr, tape};
 
 pub use compiled::{
     BodyKinematics, CompileOptions, CompileStats, CompiledModel, ContactState, Data, DataError,
     Engine, LigamentState, MusclePath, Names, Stage, compile, compile_with,
 };
 pub use error::CompileError;
-pub use layout::{
+pub use ir::layout::{
     BodySlots, ContactSlots, JointReactionSlots, Layout, LigamentSlots, LoopRows, MuscleSlots,
     OutputSlots, OutputSource, ParamSlots, RuntimeQuantity, SlotRange,
 };
 
 #[cfg(test)]
 mod tests;
-#[cfg(test)]
-use tests::model as testmodel;

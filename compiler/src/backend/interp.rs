@@ -1,14 +1,14 @@
 //! The reference interpreter of a scheduled [`Program`].
 //!
 //! Guarantee: it executes each tape instruction with the functions of
-//! [`crate::expr::num`], exactly as constant folding does and as the JIT
+//! [`crate::ir::expr::num`], exactly as constant folding does and as the JIT
 //! emits them, so its results are the yardstick the JIT is tested against
 //! (bit for bit). It is deliberately a plain `match` loop; booleans live in
 //! the f64 register file as 1.0/0.0.
 
-use crate::expr::num;
+use crate::ir::expr::num;
+use crate::ir::tape::{Inst, Program, Tape};
 use crate::spline::Spline;
-use crate::tape::{Inst, Program, Tape};
 use std::sync::Arc;
 
 /// Runs the stages of a program on a caller-owned data buffer.

@@ -9,7 +9,7 @@
 //!
 //! ```text
 //! δ   = n_w · (o_w − p_w)                 penetration, m (> 0 behind the plane)
-//! δ̇   = D δ                               its rate, m/s (D of crate::derivative)
+//! δ̇   = D δ                               its rate, m/s (D of crate::derive::derivative)
 //! F_e = 0                  for δ ≤ 0
 //!       k δ² / (2 s)       for 0 < δ ≤ s  (toe region)
 //!       k (δ − s/2)        for δ > s      (linear)
@@ -36,14 +36,14 @@
 //! - Out of contact (δ ≤ 0) F, and so τ_contact, are exactly 0.
 //!
 //! The measured coordinates contribute `−τ_contact,z = + F ∂δ/∂z̄` to the
-//! reactions Q_z of [`crate::reactions`], and τ_contact is part of the τ
-//! whose Jacobians [`crate::force_jacobians`] derives.
+//! reactions Q_z of [`crate::derive::reactions`], and τ_contact is part of the τ
+//! whose Jacobians [`crate::derive::force_jacobians`] derives.
 
+use crate::derive::geometry;
+use crate::derive::kinematics::Frames;
+use crate::derive::lower::Lowering;
 use crate::error::CompileError;
-use crate::expr::ExprId;
-use crate::geometry;
-use crate::kinematics::Frames;
-use crate::lower::Lowering;
+use crate::ir::expr::ExprId;
 
 /// The symbolic terms of one contact (SI).
 pub(crate) struct ContactTerms {

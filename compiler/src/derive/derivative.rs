@@ -26,7 +26,7 @@
 //! - Iterative, never recursive: arbitrarily deep graphs do not overflow
 //!   the stack.
 
-use crate::expr::{ExprId, Graph, Node, rules};
+use crate::ir::expr::{ExprId, Graph, Node, rules};
 use rustc_hash::{FxHashMap, FxHashSet};
 
 /// The operator `D` for one assignment of rates to input slots.

@@ -35,11 +35,11 @@
 //! positions alone. Only the upper triangle of M is built; the lower one
 //! is the same nodes.
 
+use crate::derive::geometry::{self, Mat3, Vec3};
+use crate::derive::kinematics::{BodyMotion, Frames, Twist};
+use crate::derive::lower::Lowering;
 use crate::error::CompileError;
-use crate::expr::{ExprId, Graph};
-use crate::geometry::{self, Mat3, Vec3};
-use crate::kinematics::{BodyMotion, Frames, Twist};
-use crate::lower::Lowering;
+use crate::ir::expr::{ExprId, Graph};
 use hilc_lang::model::FrameRef;
 
 /// Symbolic dynamics terms.

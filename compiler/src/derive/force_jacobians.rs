@@ -23,8 +23,8 @@
 //! compiled τ (tested in `compiled_tests.rs`); they are computed in their own
 //! on-demand stage, so a run that does not ask for them pays nothing.
 
-use crate::expr::ExprId;
-use crate::lower::Lowering;
+use crate::derive::lower::Lowering;
+use crate::ir::expr::ExprId;
 
 /// K and D, row-major f×f.
 pub(crate) struct ForceJacobians {

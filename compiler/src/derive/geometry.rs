@@ -7,7 +7,7 @@
 //! of the sums is fixed (left to right), so the same formula always yields
 //! the same nodes.
 
-use crate::expr::{ExprId, Graph};
+use crate::ir::expr::{ExprId, Graph};
 
 /// A symbolic 3-vector.
 pub type Vec3 = [ExprId; 3];

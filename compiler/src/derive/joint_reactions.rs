@@ -11,7 +11,7 @@
 //! ```
 //!
 //! for every point x of the subtree. As for the measured coordinates of
-//! [`crate::reactions`], the generalised force along ε at ε = 0 is the
+//! [`crate::derive::reactions`], the generalised force along ε at ε = 0 is the
 //! wrench w = (force in A_J axes, moment about p_J in A_J axes) that holds
 //! the subtree on its motion:
 //!
@@ -44,14 +44,14 @@
 //! momentum balance is `Σ_i f_i` over all bodies, with moment
 //! `Σ_i r_i × f_i + n_i` about the ground origin: compiled whole.
 
-use crate::contacts::{self, ContactTerms};
+use crate::derive::contacts::{self, ContactTerms};
+use crate::derive::geometry::{self, Mat3, Vec3};
+use crate::derive::kinematics::{BodyMotion, Frames, Pose};
+use crate::derive::loops;
+use crate::derive::lower::Lowering;
+use crate::derive::paths::{LigamentTerms, MuscleTerms, Pull};
 use crate::error::CompileError;
-use crate::expr::{ExprId, Graph};
-use crate::geometry::{self, Mat3, Vec3};
-use crate::kinematics::{BodyMotion, Frames, Pose};
-use crate::loops;
-use crate::lower::Lowering;
-use crate::paths::{LigamentTerms, MuscleTerms, Pull};
+use crate::ir::expr::{ExprId, Graph};
 use hilc_lang::model::{Ex, FrameRef, JointId, Model, Query};
 use std::collections::HashMap;
 

@@ -14,7 +14,7 @@
 //! the frame moved so far, by its amount (a coordinate, a constant, or an
 //! expression of coordinates, time and parameters).
 //!
-//! Per body i, with the total time derivative D of [`crate::derivative`]:
+//! Per body i, with the total time derivative D of [`crate::derive::derivative`]:
 //! - `r_i = o_i + S_i · com_i` (m), `S_i` body → ground;
 //! - `J_Ti = ∂r_i/∂q` (3×f) and `J_Ri = ∂ω_i/∂q̇` from the axes of the
 //!   motions that move the body (`Frames::motions`): column k is
@@ -32,14 +32,14 @@
 //!   coordinates).
 //!
 //! Along the measured coordinates (for the reactions of
-//! [`crate::reactions`], which treat z̄ as coordinates): `∂r_i/∂z̄` by
+//! [`crate::derive::reactions`], which treat z̄ as coordinates): `∂r_i/∂z̄` by
 //! differentiation, and `∂ω_i/∂ż̄_k = Σ_rotations (S_before · u) ·
 //! ∂amount/∂z̄_k`, accumulated like ω itself (`Frames::measured_rate_jacobians`).
 
+use crate::derive::geometry::{self, Mat3, Vec3};
+use crate::derive::lower::Lowering;
 use crate::error::CompileError;
-use crate::expr::ExprId;
-use crate::geometry::{self, Mat3, Vec3};
-use crate::lower::Lowering;
+use crate::ir::expr::ExprId;
 use hilc_lang::model::{Amount, FrameRef, MotionKind};
 
 /// A frame in ground: `x_ground = rotation · x_frame + origin`.
@@ -82,7 +82,7 @@ pub(crate) struct Twist {
 
 impl Twist {
     /// `self + s · other` (both at the same point).
-    pub fn add_scaled(&self, g: &mut crate::expr::Graph, s: ExprId, other: &Twist) -> Twist {
+    pub fn add_scaled(&self, g: &mut crate::ir::expr::Graph, s: ExprId, other: &Twist) -> Twist {
         let w = geometry::scale(g, s, other.w);
         let v = geometry::scale(g, s, other.v);
         Twist {
@@ -92,7 +92,7 @@ impl Twist {
     }
 
     /// `self + other` (both at the same point).
-    pub fn add(&self, g: &mut crate::expr::Graph, other: &Twist) -> Twist {
+    pub fn add(&self, g: &mut crate::ir::expr::Graph, other: &Twist) -> Twist {
         Twist {
             w: geometry::add(g, self.w, other.w),
             v: geometry::add(g, self.v, other.v),
@@ -101,7 +101,7 @@ impl Twist {
 
     /// `sᵀ f` of a twist and a force system taken at the same point: the
     /// power of the forces.
-    pub fn dot(&self, g: &mut crate::expr::Graph, f: &Twist) -> ExprId {
+    pub fn dot(&self, g: &mut crate::ir::expr::Graph, f: &Twist) -> ExprId {
         let a = geometry::dot(g, self.w, f.w);
         let b = geometry::dot(g, self.v, f.v);
         g.add(a, b)
@@ -109,7 +109,7 @@ impl Twist {
 
     /// A force system `(n, f)` taken at Q, taken at P instead: `(n + (Q −
     /// P) × f, f)`, with `d = Q − P`.
-    pub fn force_moved(&self, g: &mut crate::expr::Graph, d: Vec3) -> Twist {
+    pub fn force_moved(&self, g: &mut crate::ir::expr::Graph, d: Vec3) -> Twist {
         let m = geometry::cross(g, d, self.v);
         Twist {
             w: geometry::add(g, self.w, m),
@@ -145,7 +145,7 @@ impl MotionAxis {
     /// The rigid velocity a unit rate of the amount gives what it moves,
     /// taken at `p`: `(a, a × (p − c))` for a rotation, `(0, a)` for a
     /// translation.
-    pub fn twist_at(&self, g: &mut crate::expr::Graph, p: Vec3) -> Twist {
+    pub fn twist_at(&self, g: &mut crate::ir::expr::Graph, p: Vec3) -> Twist {
         if self.rotation {
             let r = geometry::sub(g, p, self.point);
             Twist {

@@ -19,18 +19,18 @@
 //! (for a rotation by φ about n it is sin φ · n). A rotate target is thus
 //! an angle about u measured from A's axes.
 //!
-//! Derivatives, with the total derivative D of [`crate::derivative`]:
+//! Derivatives, with the total derivative D of [`crate::derive::derivative`]:
 //! `G = ∂g/∂q` (b_c × f), `ġ = D g = G q̇ + ∂g/∂t`, and
 //! `η̄ = D(D g)` at q̈ = 0. Sign convention: the acceleration-level
 //! constraint is `d²g/dt² = G q̈ + η̄ = 0`, i.e. η̄ sits on the same side as
 //! G q̈ (η̄ = Ġ q̇ for scleronomic loops, plus the ∂/∂t terms of driven
 //! coordinates).
 
+use crate::derive::geometry;
+use crate::derive::kinematics::Frames;
+use crate::derive::lower::Lowering;
 use crate::error::CompileError;
-use crate::expr::ExprId;
-use crate::geometry;
-use crate::kinematics::Frames;
-use crate::lower::Lowering;
+use crate::ir::expr::ExprId;
 use hilc_lang::model::MotionKind;
 use std::collections::HashMap;
 

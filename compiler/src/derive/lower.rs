@@ -24,15 +24,15 @@
 //! shape mismatch, a cyclic definition) is a [`CompileError::Malformed`].
 //! Queries (`position`, `force`, `length`, `reaction`, which only outputs
 //! may use) take their values from `QueryValues`, installed by
-//! [`crate::outputs`] before it lowers the outputs; without them, or for a
+//! [`crate::derive::outputs`] before it lowers the outputs; without them, or for a
 //! query they have no value for, lowering is a [`CompileError::Unsupported`]. Lowering a context-free expression twice
 //! returns the same nodes (it is memoised, and the graph hash-conses).
 
-use crate::derivative::TimeDerivative;
+use crate::derive::derivative::TimeDerivative;
+use crate::derive::geometry::{self, Mat3, Vec3};
 use crate::error::CompileError;
-use crate::expr::{ExprId, Graph, SplineId};
-use crate::geometry::{self, Mat3, Vec3};
-use crate::layout::SlotRange;
+use crate::ir::expr::{ExprId, Graph, SplineId};
+use crate::ir::layout::SlotRange;
 use crate::spline::Spline;
 use hilc_lang::Span;
 use hilc_lang::model::{
@@ -74,7 +74,7 @@ pub(crate) struct StateSlots {
     pub z: Vec<u32>,
 }
 
-/// What the queries of outputs evaluate to (see [`crate::outputs`]).
+/// What the queries of outputs evaluate to (see [`crate::derive::outputs`]).
 #[derive(Clone, Debug, Default)]
 pub(crate) struct QueryValues {
     /// Origin and rotation (body → ground) of every body, by `BodyId`, for
@@ -93,7 +93,7 @@ enum CoordSource {
 }
 
 /// The symbolic context of one compilation: the graph, the input slots and
-/// the time-derivative operator `D` (see [`crate::derivative`]).
+/// the time-derivative operator `D` (see [`crate::derive::derivative`]).
 pub(crate) struct Lowering<'m> {
     pub model: &'m Model,
     pub graph: Graph,

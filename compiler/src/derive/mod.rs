@@ -2,15 +2,15 @@
 //! kinematics, dynamics, loops, paths, contacts, reactions, outputs and
 //! force Jacobians built from it.
 
-pub mod contacts;
-pub mod derivative;
-pub mod dynamics;
-pub mod force_jacobians;
-pub mod geometry;
-pub mod joint_reactions;
-pub mod kinematics;
-pub mod loops;
-pub mod lower;
-pub mod outputs;
-pub mod paths;
-pub mod reactions;
+pub(crate) mod contacts;
+pub(crate) mod derivative;
+pub(crate) mod dynamics;
+pub(crate) mod force_jacobians;
+pub(crate) mod geometry;
+pub(crate) mod joint_reactions;
+pub(crate) mod kinematics;
+pub(crate) mod loops;
+pub(crate) mod lower;
+pub(crate) mod outputs;
+pub(crate) mod paths;
+pub(crate) mod reactions;

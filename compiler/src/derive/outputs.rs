@@ -8,8 +8,8 @@
 //! position(B, v)      o_B + S_B v            (a point fixed in body B, m)
 //! length(muscle|lig)  L                      (path length, m)
 //! force(ligament)     F                      (tension from the law, N)
-//! force(contact)      F                      (normal force, N; crate::contacts)
-//! reaction(ground)    Σ_i m_i (v̇_i − g)      (crate::joint_reactions)
+//! force(contact)      F                      (normal force, N; crate::derive::contacts)
+//! reaction(ground)    Σ_i m_i (v̇_i − g)      (crate::derive::joint_reactions)
 //! reaction_moment(ground)  Σ_i r_i × m_i (v̇_i − g) + I_i ω̇_i + ω_i × I_i ω_i
 //! ```
 //!
@@ -17,7 +17,7 @@
 //! moment about the joint point, that J's parent exerts on everything J
 //! carries — need the muscle tensions and loop forces a runtime finds, so
 //! they are completed by the runtime ([`RuntimeQuantity::JointReaction`]):
-//! the compiled part is the wrench W of [`crate::joint_reactions`] and the
+//! the compiled part is the wrench W of [`crate::derive::joint_reactions`] and the
 //! 3×3 map from the joint axes to the output's frame.
 //!
 //! Shapes: a scalar is 1 slot, a condition 1 slot (1.0/0.0), a vector 3, a
@@ -37,22 +37,22 @@
 //! larger expression) is a [`CompileError::Unsupported`] with the output's
 //! span, at compile time.
 
-use crate::contacts::ContactTerms;
+use crate::derive::contacts::ContactTerms;
+use crate::derive::geometry::{self, Vec3};
+use crate::derive::joint_reactions::JointReactionTerms;
+use crate::derive::kinematics::Frames;
+use crate::derive::lower::{Lowered, Lowering, QueryValues};
+use crate::derive::paths::{LigamentTerms, MuscleTerms};
 use crate::error::CompileError;
-use crate::expr::ExprId;
-use crate::geometry::{self, Vec3};
-use crate::joint_reactions::JointReactionTerms;
-use crate::kinematics::Frames;
-use crate::layout::{OutputSource, RuntimeQuantity, SlotRange};
-use crate::lower::{Lowered, Lowering, QueryValues};
-use crate::paths::{LigamentTerms, MuscleTerms};
+use crate::ir::expr::ExprId;
+use crate::ir::layout::{OutputSource, RuntimeQuantity, SlotRange};
 use hilc_lang::model::{Ex, FrameRef, JointId, Model, Query, Shape};
 use hilc_lang::units::si_unit_of;
 
 /// Name, number of slots, SI unit and source of every output, from the
 /// checked types alone (the layout is made before anything is lowered).
 pub(crate) fn describe(model: &Model) -> Vec<(String, usize, String, OutputSource)> {
-    let joints = crate::joint_reactions::reaction_joints(model);
+    let joints = crate::derive::joint_reactions::reaction_joints(model);
     model
         .outputs
         .iter()
@@ -88,7 +88,7 @@ pub(crate) fn describe(model: &Model) -> Vec<(String, usize, String, OutputSourc
 }
 
 /// Lowers every output (see the module docs). `reaction` is Q_z of
-/// [`crate::reactions::measured_reactions`]. Per output (in [`describe`]
+/// [`crate::derive::reactions::measured_reactions`]. Per output (in [`describe`]
 /// order) its component expressions; empty for one the runtime fills.
 pub(crate) fn outputs(
     lw: &mut Lowering,

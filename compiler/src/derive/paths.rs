@@ -27,11 +27,11 @@
 //! law's leading inputs supplied by name, and the generalised force
 //! `τl = Σ F · (−∂L/∂q)`.
 
+use crate::derive::geometry::{self, Vec3};
+use crate::derive::kinematics::{Frames, Twist};
+use crate::derive::lower::{Lowered, Lowering};
 use crate::error::CompileError;
-use crate::expr::{ExprId, Graph};
-use crate::geometry::{self, Vec3};
-use crate::kinematics::{Frames, Twist};
-use crate::lower::{Lowered, Lowering};
+use crate::ir::expr::{ExprId, Graph};
 use hilc_lang::model::{FrameRef, LawInput, PathPoint, SlackSpec};
 use std::collections::HashMap;
 

@@ -16,8 +16,8 @@
 //!
 //! (the `− g` term is `− τg,zk = − Σ_i J_Ti,zkᵀ m_i g`), with I_i the
 //! inertia about the centre of mass in ground axes and ā_i, ᾱ_i of
-//! [`crate::kinematics`] (driven coordinates included). The contact forces
-//! F_c and penetrations δ_c are those of [`crate::contacts`] (with ż̄ = 0 in
+//! [`crate::derive::kinematics`] (driven coordinates included). The contact forces
+//! F_c and penetrations δ_c are those of [`crate::derive::contacts`] (with ż̄ = 0 in
 //! δ̇), so a plane carried by the rig pressing on a body adds the contact
 //! force projected on z̄.
 //!
@@ -43,13 +43,13 @@
 //! into free ones, evaluated at q̇_z = q̈_z = 0 (tested in
 //! `tests/tests/reactions.rs`).
 
-use crate::contacts::ContactTerms;
+use crate::derive::contacts::ContactTerms;
+use crate::derive::geometry::{self, Mat3, Vec3};
+use crate::derive::kinematics::{BodyMotion, Frames};
+use crate::derive::lower::Lowering;
+use crate::derive::paths::{LigamentTerms, MuscleTerms};
 use crate::error::CompileError;
-use crate::expr::ExprId;
-use crate::geometry::{self, Mat3, Vec3};
-use crate::kinematics::{BodyMotion, Frames};
-use crate::lower::Lowering;
-use crate::paths::{LigamentTerms, MuscleTerms};
+use crate::ir::expr::ExprId;
 
 /// `−∂L_j/∂z̄` of every muscle (b_z each) and `G_z = ∂g/∂z̄` (b_c×b_z,
 /// row-major) for the loop residuals `residual`: the muscle and loop terms
@@ -141,8 +141,9 @@ pub(crate) fn measured_reactions(
             .map(|&s| motion.com.map(|c| g.diff(c, s)))
             .collect();
         let jr_z = &frames.measured_rate_jacobians[i];
-        let moves =
-            |v: &[ExprId; 3], g: &crate::expr::Graph| v.iter().any(|&x| g.as_const(x) != Some(0.0));
+        let moves = |v: &[ExprId; 3], g: &crate::ir::expr::Graph| {
+            v.iter().any(|&x| g.as_const(x) != Some(0.0))
+        };
         if !jt_z.iter().chain(jr_z).any(|v| moves(v, g)) {
             continue;
         }

@@ -3,5 +3,5 @@
 //! buffer they read and write.
 
 pub mod expr;
-pub mod layout;
+pub(crate) mod layout;
 pub mod tape;

@@ -28,7 +28,7 @@
 //!   the buffer as 1.0/0.0 and a carried boolean is reloaded as
 //!   `data[slot] != 0`.
 
-use crate::expr::{BinaryOp, CmpOp, ExprId, Graph, Node, UnaryOp, num};
+use crate::ir::expr::{BinaryOp, CmpOp, ExprId, Graph, Node, UnaryOp, num};
 use crate::spline::Spline;
 use rustc_hash::FxHashMap;
 use std::sync::Arc;
@@ -600,8 +600,8 @@ impl Emitter<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::expr::testgen::{Ops, Rng, grow, test_spline};
-    use crate::interp::Interpreter;
+    use crate::backend::interp::Interpreter;
+    use crate::ir::expr::testgen::{Ops, Rng, grow, test_spline};
 
     fn stage(name: &str, outputs: Vec<(ExprId, u32)>) -> StageSpec {
         StageSpec {

@@ -3,8 +3,8 @@
 //! interpreter.
 
 use crate::compiled::{CompiledModel, Data, Engine, Stage};
-use crate::expr::testgen::Rng;
-use crate::testmodel::*;
+use crate::ir::expr::testgen::Rng;
+use crate::tests::model::*;
 use hilc_lang::model::*;
 
 const G: f64 = 9.81;
@@ -132,7 +132,7 @@ fn body_vec(
     cm: &CompiledModel,
     d: &Data,
     i: usize,
-    pick: impl Fn(&crate::layout::BodySlots) -> crate::layout::SlotRange,
+    pick: impl Fn(&crate::ir::layout::BodySlots) -> crate::ir::layout::SlotRange,
 ) -> Vec<f64> {
     d.slice(pick(&cm.layout().bodies[i])).to_vec()
 }

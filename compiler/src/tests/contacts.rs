@@ -1,4 +1,4 @@
-//! Tests of point–plane contacts ([`crate::contacts`]): the law at
+//! Tests of point–plane contacts ([`crate::derive::contacts`]): the law at
 //! hand-computed penetrations in all three regions, its continuity (value
 //! and slope at 0 and at s, by finite differences), damping only in
 //! contact, no pulling, τ_contact = −F ∂δ/∂q, a plane carried by moving
@@ -9,9 +9,9 @@
 use crate::compiled::{
     CompileOptions, CompiledModel, ContactState, Data, Engine, Stage, compile_with,
 };
-use crate::expr::testgen::Rng;
-use crate::layout::OutputSource;
-use crate::testmodel::*;
+use crate::ir::expr::testgen::Rng;
+use crate::ir::layout::OutputSource;
+use crate::tests::model::*;
 use hilc_lang::check::{CheckOptions, check_text};
 use hilc_lang::model::*;
 

@@ -379,7 +379,7 @@ pub struct State {
 }
 
 impl State {
-    pub fn random(cm: &CompiledModel, rng: &mut crate::expr::testgen::Rng) -> State {
+    pub fn random(cm: &CompiledModel, rng: &mut crate::ir::expr::testgen::Rng) -> State {
         let l = cm.layout();
         State {
             t: rng.range(0.0, 2.0),

@@ -5,9 +5,9 @@
 
 use crate::compiled::{CompileOptions, CompiledModel, Data, Engine, Stage, compile, compile_with};
 use crate::error::CompileError;
-use crate::expr::testgen::Rng;
-use crate::layout::{OutputSource, RuntimeQuantity};
-use crate::testmodel::*;
+use crate::ir::expr::testgen::Rng;
+use crate::ir::layout::{OutputSource, RuntimeQuantity};
+use crate::tests::model::*;
 use hilc_lang::check::{CheckOptions, check_text};
 use hilc_lang::model::*;
 

@@ -3,7 +3,7 @@
 //!
 //! Guarantees:
 //! - Each stage becomes native code callable as `extern "C" fn(data: *mut
-//!   f64)` that computes bit-for-bit what [`crate::interp::Interpreter`]
+//!   f64)` that computes bit-for-bit what [`crate::backend::interp::Interpreter`]
 //!   computes: arithmetic maps to single IEEE instructions (`fadd`, `fsub`,
 //!   `fmul`, `fdiv`, `sqrt`, `fabs`, `fneg`; Cranelift never fuses them),
 //!   `powi` emits the multiplication schedule of [`num::powi_steps`],
@@ -28,10 +28,10 @@
 //! (stored right after definition, loaded at first use), so the caller's
 //! data layout is unaffected and concurrent calls stay independent.
 
-use crate::expr::num::{self, PowiStep};
-use crate::expr::{BinaryOp, CmpOp, UnaryOp};
+use crate::ir::expr::num::{self, PowiStep};
+use crate::ir::expr::{BinaryOp, CmpOp, UnaryOp};
+use crate::ir::tape::{Inst, Program, Reg, Tape};
 use crate::spline::{Spline, hilc_spline_eval};
-use crate::tape::{Inst, Program, Reg, Tape};
 use cranelift_codegen::Context;
 use cranelift_codegen::control::ControlPlane;
 use cranelift_codegen::ir::condcodes::FloatCC;
@@ -981,10 +981,10 @@ impl JitProgram {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::expr::testgen::{Ops, Rng, grow, test_spline};
-    use crate::expr::{ExprId, Graph};
-    use crate::interp::Interpreter;
-    use crate::tape::{StageSpec, schedule};
+    use crate::backend::interp::Interpreter;
+    use crate::ir::expr::testgen::{Ops, Rng, grow, test_spline};
+    use crate::ir::expr::{ExprId, Graph};
+    use crate::ir::tape::{StageSpec, schedule};
     use std::time::Instant;
 
     const _: () = {

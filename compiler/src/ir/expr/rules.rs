@@ -4,7 +4,7 @@
 //!
 //! Both differentiations of the compiler are this rule with a different
 //! seed: [`Graph::diff`] (∂/∂ one input slot: the slot's derivative is 1)
-//! and [`crate::derivative::TimeDerivative`] (the total time derivative:
+//! and [`crate::derive::derivative::TimeDerivative`] (the total time derivative:
 //! each moving slot's derivative is its rate). Leaves and booleans are
 //! theirs to seed; everything with operands goes through [`chain`].
 //!
@@ -268,9 +268,9 @@ pub(crate) fn chain(g: &mut Graph, n: ExprId, operand_derivatives: [ExprId; 3]) 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::derivative::TimeDerivative;
-    use crate::expr::SplineId;
-    use crate::expr::testgen::{Rng, test_spline};
+    use crate::derive::derivative::TimeDerivative;
+    use crate::ir::expr::SplineId;
+    use crate::ir::expr::testgen::{Rng, test_spline};
 
     /// One operation applied to the inputs `x[0..arity]`, with a sampler
     /// of points inside its domain and away from its kinks.
