@@ -103,16 +103,6 @@ pub fn transpose(a: &Mat3) -> Mat3 {
     [a[0], a[3], a[6], a[1], a[4], a[7], a[2], a[5], a[8]]
 }
 
-/// `A + B`, entrywise.
-pub fn mat_add(g: &mut Graph, a: &Mat3, b: &Mat3) -> Mat3 {
-    std::array::from_fn(|i| g.add(a[i], b[i]))
-}
-
-/// `A − B`, entrywise.
-pub fn mat_sub(g: &mut Graph, a: &Mat3, b: &Mat3) -> Mat3 {
-    std::array::from_fn(|i| g.sub(a[i], b[i]))
-}
-
 /// `s · A`, entrywise.
 pub fn mat_scale(g: &mut Graph, s: ExprId, a: &Mat3) -> Mat3 {
     a.map(|x| g.mul(s, x))
