@@ -21,10 +21,10 @@
 //!   last changed. The JIT and the interpreter compute bit-identical
 //!   results.
 //!
-//! Compilation: lowering and symbolic derivation ([`crate::derive::lower`],
-//! [`crate::derive::kinematics`], [`crate::derive::dynamics`], [`crate::derive::loops`],
-//! [`crate::derive::paths`], [`crate::derive::contacts`], [`crate::derive::reactions`],
-//! [`crate::derive::outputs`], [`crate::derive::force_jacobians`]) →
+//! Compilation: lowering and symbolic derivation (`derive/lower.rs`,
+//! `derive/kinematics.rs`, `derive/dynamics.rs`, `derive/loops.rs`,
+//! `derive/paths.rs`, `derive/contacts.rs`, `derive/reactions.rs`,
+//! `derive/outputs.rs`, `derive/force_jacobians.rs`) →
 //! [`crate::ir::tape::schedule_with_reuse`] → [`JitProgram::compile`].
 
 use crate::backend::interp::Interpreter;
@@ -58,15 +58,15 @@ pub enum Stage {
     /// contact rates and forces, τ_contact.
     Velocity = 1,
     /// On demand, after velocity; also q̈ → the reactions Q_z along the
-    /// measured coordinates ([`crate::derive::reactions`]) and the joint-reaction
+    /// measured coordinates (`derive/reactions.rs`) and the joint-reaction
     /// terms. Loads values position and velocity computed (they store them
     /// for it).
     Acceleration = 2,
     /// On demand, after acceleration: the model's `output` items
-    /// ([`crate::derive::outputs`]).
+    /// (`derive/outputs.rs`).
     Outputs = 3,
     /// On demand, right after velocity (acceleration and outputs need not
-    /// have run): K = ∂τ/∂q, D = ∂τ/∂q̇ ([`crate::derive::force_jacobians`]).
+    /// have run): K = ∂τ/∂q, D = ∂τ/∂q̇ (`derive/force_jacobians.rs`).
     ForceJacobians = 4,
 }
 
@@ -226,7 +226,7 @@ pub struct LigamentState<'d> {
 }
 
 /// The state of one contact (after the velocity stage; see
-/// [`crate::derive::contacts`]).
+/// `derive/contacts.rs`).
 #[derive(Copy, Clone, Debug, PartialEq)]
 pub struct ContactState {
     /// δ, m: depth of the point behind the plane (negative while apart).
@@ -408,7 +408,7 @@ impl fmt::Debug for CompiledModel {
 /// into the [`Stage`]s and JIT-compiled.
 ///
 /// Not yet compiled (an [`CompileError::Unsupported`] if present): the
-/// outputs [`crate::derive::outputs`] lists as unsupported.
+/// outputs `derive/outputs.rs` lists as unsupported.
 /// Outputs of muscle forces and activations are left to the runtime
 /// ([`OutputSource::Runtime`]).
 pub fn compile(model: &Model) -> Result<CompiledModel, CompileError> {
@@ -880,7 +880,7 @@ impl CompiledModel {
     }
 
     /// τ_contact = − Σ F_c ∂δ_c/∂q (f), right-hand side (see
-    /// [`crate::derive::contacts`]; zeros for a model without contacts).
+    /// `derive/contacts.rs`; zeros for a model without contacts).
     pub fn tau_contact<'d>(&self, data: &'d Data) -> &'d [f64] {
         data.slice(self.layout.tau_contact)
     }
@@ -899,7 +899,7 @@ impl CompiledModel {
 
     /// Q_z (b_z, measured-coordinate order; after [`Stage::Acceleration`]):
     /// the generalised force the rig exerts on the model along each
-    /// measured coordinate, N or N·m (see [`crate::derive::reactions`]).
+    /// measured coordinate, N or N·m (see `derive/reactions.rs`).
     pub fn reaction<'d>(&self, data: &'d Data) -> &'d [f64] {
         data.slice(self.layout.reaction)
     }

@@ -106,7 +106,7 @@ pub struct MuscleSlots {
     pub length_rate: SlotRange,
     /// **acceleration**: −∂L/∂z̄, the generalised force along the measured
     /// coordinates per newton of tension (b_z), for the muscle term of the
-    /// complete reaction (see [`crate::derive::reactions`]).
+    /// complete reaction (see `derive/reactions.rs`).
     pub measured_moment_arms: SlotRange,
 }
 
@@ -129,7 +129,7 @@ pub struct LigamentSlots {
     pub force: SlotRange,
 }
 
-/// Outputs of one contact (see [`crate::derive::contacts`]).
+/// Outputs of one contact (see `derive/contacts.rs`).
 #[derive(Copy, Clone, PartialEq, Eq, Debug, Default)]
 pub struct ContactSlots {
     /// **position**: penetration δ = n_w · (o_w − p_w) of the point behind
@@ -245,7 +245,7 @@ pub struct Layout {
     /// side.
     pub tau_l: SlotRange,
     /// **velocity**: τ_contact = − Σ F_c ∂δ_c/∂q over contacts (f),
-    /// right-hand side (see [`crate::derive::contacts`]).
+    /// right-hand side (see `derive/contacts.rs`).
     pub tau_contact: SlotRange,
     pub bodies: Vec<BodySlots>,
     /// **position**: loop-closure residuals g (b_c); 0 on the constraint.
@@ -264,7 +264,7 @@ pub struct Layout {
     pub contacts: Vec<ContactSlots>,
     /// **acceleration**: Q_z (b_z), the generalised force the rig exerts on
     /// the model along each measured coordinate so that z̄ stays at rest
-    /// (see [`crate::derive::reactions`]), N for translations, N·m for rotations.
+    /// (see `derive/reactions.rs`), N for translations, N·m for rotations.
     pub reaction: SlotRange,
     /// **acceleration**: G_z = ∂g/∂z̄, b_c×b_z row-major, for the loop term
     /// of the complete reaction.
@@ -278,7 +278,7 @@ pub struct Layout {
     pub all_outputs: SlotRange,
     /// **force Jacobians**: K = ∂τ/∂q with τ = τg + τl + τ_contact − τc,
     /// f×f row-major (row: component of τ, column: coordinate), see
-    /// [`crate::derive::force_jacobians`].
+    /// `derive/force_jacobians.rs`.
     pub force_stiffness: SlotRange,
     /// **force Jacobians**: D = ∂τ/∂q̇, f×f row-major.
     pub force_damping: SlotRange,

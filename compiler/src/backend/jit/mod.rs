@@ -6,7 +6,7 @@
 //!   f64)` that computes bit-for-bit what [`crate::backend::interp::Interpreter`]
 //!   computes: arithmetic maps to single IEEE instructions (`fadd`, `fsub`,
 //!   `fmul`, `fdiv`, `sqrt`, `fabs`, `fneg`; Cranelift never fuses them),
-//!   `powi` emits the multiplication schedule of [`num::powi_steps`],
+//!   `powi` emits the multiplication schedule of [`crate::expr::num::powi_steps`],
 //!   `min`/`max` are `fcmp` + `select`, and transcendental functions and
 //!   splines are calls to the very `extern "C"` functions the interpreter
 //!   uses.
