@@ -7,7 +7,7 @@
 //! of the sums is fixed (left to right), so the same formula always yields
 //! the same nodes.
 
-use crate::expr::{ExprId, Graph};
+use crate::ir::expr::{ExprId, Graph};
 
 /// A symbolic 3-vector.
 pub type Vec3 = [ExprId; 3];
@@ -101,16 +101,6 @@ pub fn mat_mul(g: &mut Graph, a: &Mat3, b: &Mat3) -> Mat3 {
 /// `Aᵀ`.
 pub fn transpose(a: &Mat3) -> Mat3 {
     [a[0], a[3], a[6], a[1], a[4], a[7], a[2], a[5], a[8]]
-}
-
-/// `A + B`, entrywise.
-pub fn mat_add(g: &mut Graph, a: &Mat3, b: &Mat3) -> Mat3 {
-    std::array::from_fn(|i| g.add(a[i], b[i]))
-}
-
-/// `A − B`, entrywise.
-pub fn mat_sub(g: &mut Graph, a: &Mat3, b: &Mat3) -> Mat3 {
-    std::array::from_fn(|i| g.sub(a[i], b[i]))
 }
 
 /// `s · A`, entrywise.
