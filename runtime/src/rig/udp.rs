@@ -424,6 +424,15 @@ impl Rig for UdpRig {
                 self.addr, setup.cycle
             )));
         }
+        // As `serve` refuses to listen beyond loopback without a key, the
+        // model refuses to command a rig there unauthenticated: before any
+        // socket is opened, so no packet leaves.
+        if !self.addr.ip().is_loopback() && self.options.key.is_none() {
+            return Err(RigError::new(format!(
+                "rig `udp://{}`: beyond loopback every packet must be authenticated, and no key is given\n  = hint: give the key the rig uses (`hilc run --key FILE`, `UdpRigOptions::key`); make one with `head -c 32 /dev/urandom > rig.key && chmod 600 rig.key` and give the rig the same file",
+                self.addr
+            )));
+        }
         let socket = UdpSocket::bind(self.bind_addr())
             .map_err(|e| self.io_error("bind a local socket", e))?;
         // connecting filters datagrams from other addresses in the kernel
@@ -1165,4 +1174,52 @@ fn open_session(
         |b, e| protocol::encode_accept(b, e, &accept),
     );
     Some(session)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rig::Channel;
+
+    fn setup() -> RigSetup {
+        RigSetup {
+            cycle: 0.004,
+            position: vec![Channel::new("flex", "rad")],
+            force: vec![],
+            torque_feedback: false,
+        }
+    }
+
+    /// A rig beyond loopback without a key is refused before a socket is
+    /// opened (TEST-NET-1 addresses: nothing answers there anyway).
+    #[test]
+    fn a_remote_rig_without_a_key_is_refused_before_any_packet() {
+        for addr in ["192.0.2.10:5005", "[2001:db8::1]:5005"] {
+            let mut rig = UdpRig::new(addr.parse().unwrap(), UdpRigOptions::default());
+            let e = rig.connect(&setup()).expect_err("refused").to_string();
+            assert!(
+                e.contains("must be authenticated") && e.contains("--key FILE"),
+                "{e}"
+            );
+            assert_eq!(rig.counters().sent, 0, "{addr}: a packet was sent");
+            assert!(rig.local_addr().is_none(), "{addr}: a socket was opened");
+        }
+    }
+
+    /// On loopback no key is needed: the refusal is for remote rigs only
+    /// (nothing listens on the port, so the handshake fails later, for
+    /// another reason).
+    #[test]
+    fn a_loopback_rig_needs_no_key() {
+        let options = UdpRigOptions {
+            connect_timeout: Duration::from_millis(50),
+            ..UdpRigOptions::default()
+        };
+        let mut rig = UdpRig::new("127.0.0.1:9".parse().unwrap(), options);
+        let e = rig
+            .connect(&setup())
+            .expect_err("no rig listens")
+            .to_string();
+        assert!(!e.contains("must be authenticated"), "{e}");
+    }
 }
