@@ -3,8 +3,10 @@
 //! `/state` becomes `state.csv`, `/rig/forces` becomes `rig.forces.csv`
 //! (`.` cannot occur in a topic name, so names never collide), events go to
 //! `events.csv`. The header row is `t [s]` then each field with its unit,
-//! `hip_flex [rad]`; each row is a sample's time in seconds, written
-//! exactly from the nanoseconds (`0.001000000`), then its values in the
+//! `hip_flex [rad]`; each row is the run's time t of a sample in seconds,
+//! written exactly from the nanoseconds (`0.001000000`; the record's time
+//! less the recording's time offset, so `-0.250000000` for a start-up
+//! cycle before the run, see [`super::EVENT_TIME_OFFSET`]), then its values in the
 //! shortest form that reads back to the same float64 (`{:e}`: `1.5e0`,
 //! `-2.5e-7`, `NaN`, `inf`). Events: `t [s],code,text`, the text quoted.
 //!
@@ -23,7 +25,7 @@ use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
 use super::read::{self, Visit};
-use super::{EVENTS_TOPIC, Event, RecordError, Topic};
+use super::{EVENT_TIME_OFFSET, EVENTS_TOPIC, Event, RecordError, Topic, parse_time_offset};
 
 /// What [`export_csv`] wrote.
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
@@ -117,6 +119,7 @@ pub fn export_csv(
         events: None,
         stats: ExportStats::default(),
         line: String::new(),
+        time_offset_ns: 0,
     };
     let end = read::scan(recording, &mut export)?;
     for (_, (path, w)) in std::mem::take(&mut export.topics) {
@@ -144,6 +147,8 @@ struct Export<'a> {
     events: Option<(PathBuf, BufWriter<File>)>,
     stats: ExportStats,
     line: String,
+    /// The recording's time offset (its first event), ns.
+    time_offset_ns: u64,
 }
 
 fn io_err(path: &Path) -> impl Fn(std::io::Error) -> RecordError + '_ {
@@ -173,14 +178,20 @@ fn finish_file(path: PathBuf, mut w: BufWriter<File>) -> Result<(), RecordError>
     w.flush().map_err(io_err(&path))
 }
 
-/// Appends `time_ns` in seconds, exactly: whole seconds, `.`, nine digits.
-fn push_seconds(line: &mut String, time_ns: u64) {
+/// Appends `time_ns − offset_ns` in seconds, exactly: a sign if negative,
+/// whole seconds, `.`, nine digits.
+fn push_seconds(line: &mut String, time_ns: u64, offset_ns: u64) {
     use std::fmt::Write as _;
+    let (sign, ns) = if time_ns >= offset_ns {
+        ("", time_ns - offset_ns)
+    } else {
+        ("-", offset_ns - time_ns)
+    };
     let _ = write!(
         line,
-        "{}.{:09}",
-        time_ns / 1_000_000_000,
-        time_ns % 1_000_000_000
+        "{sign}{}.{:09}",
+        ns / 1_000_000_000,
+        ns % 1_000_000_000
     );
 }
 
@@ -202,7 +213,7 @@ impl Visit for Export<'_> {
             return Ok(());
         };
         self.line.clear();
-        push_seconds(&mut self.line, time_ns);
+        push_seconds(&mut self.line, time_ns, self.time_offset_ns);
         for v in values {
             let _ = write!(self.line, ",{v:e}");
         }
@@ -218,11 +229,14 @@ impl Visit for Export<'_> {
             self.stats.files.push(path.clone());
             self.events = Some((path, w));
         }
+        if event.code == EVENT_TIME_OFFSET {
+            self.time_offset_ns = parse_time_offset(&event.text).unwrap_or(0);
+        }
         let Some((path, w)) = self.events.as_mut() else {
             return Ok(());
         };
         self.line.clear();
-        push_seconds(&mut self.line, event.time_ns);
+        push_seconds(&mut self.line, event.time_ns, self.time_offset_ns);
         self.line.push_str(&format!(
             ",{},\"{}\"\n",
             event.code,
@@ -245,11 +259,18 @@ mod tests {
         assert_eq!(file_name("/state"), "state.csv");
         assert_eq!(file_name("/rig/forces"), "rig.forces.csv");
         let mut s = String::new();
-        push_seconds(&mut s, 1_000_000);
+        push_seconds(&mut s, 1_000_000, 0);
         assert_eq!(s, "0.001000000");
         s.clear();
-        push_seconds(&mut s, 61_234_567_891);
+        push_seconds(&mut s, 61_234_567_891, 0);
         assert_eq!(s, "61.234567891");
+        // Less an offset, before and after the run's time 0.
+        s.clear();
+        push_seconds(&mut s, 250_000_000, 1_750_000_001);
+        assert_eq!(s, "-1.500000001");
+        s.clear();
+        push_seconds(&mut s, 2_000_000_000, 1_750_000_000);
+        assert_eq!(s, "0.250000000");
         // the value format reads back exactly
         for v in [0.1, -2.5e-7, 1e300, f64::MIN_POSITIVE, 1.0 / 3.0] {
             assert_eq!(

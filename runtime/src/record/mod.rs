@@ -78,11 +78,21 @@
 //!
 //! # Time
 //!
-//! Every record carries `time_ns`, nanoseconds on the run's clock
-//! (simulation time `t`), as the message's log and publish time; the CSV
-//! export writes it as `t [s]`. Viewers read MCAP times as nanoseconds
-//! since the Unix epoch, so a run starting at 0 shows as 1970-01-01; a
-//! caller who wants wall-clock dates adds the start time itself.
+//! Every record carries `time_ns`, nanoseconds on the recording's one
+//! clock, as the message's log and publish time: the run's time t plus
+//! the recording's time offset, `time_ns = (t + offset) · 10⁹`. MCAP times
+//! are unsigned, and a run records what comes before its first step — a
+//! rig's start-up (`/rig_sequence`, its events), one model step per rig
+//! cycle, ending before the run's first step — and may start at a
+//! negative t (an inverse motion). The offset is the least that puts all
+//! of it at or after 0, so that no viewer shows the start-up over the run;
+//! it is 0 for a run that starts at t ≥ 0 without a rig. A recording with
+//! an offset says so in its first event ([`EVENT_TIME_OFFSET`], at 0);
+//! [`read_recording`] gives it as [`Recording::time_offset_ns`] and the
+//! CSV export writes the run's own t, `t [s]` = `time_ns` less the offset
+//! (negative for the start-up). Viewers read MCAP times as nanoseconds
+//! since the Unix epoch, so a recording starts at 1970-01-01; a caller who
+//! wants wall-clock dates adds the start time itself.
 //!
 //! # What a run records
 //!
@@ -152,6 +162,32 @@ pub const EVENT_TEXT_CAPACITY: usize = 2048;
 /// because the queue was full; the text says how many. Codes from
 /// `0x8000_0000` up are reserved for the recorder.
 pub const EVENT_RECORDS_DROPPED: u32 = 0x8000_0001;
+
+/// Event code of a recording's time offset (see "Time" in the module
+/// docs): the first event of a recording whose log times are its run's
+/// time t plus an offset, at log time 0, with the text
+/// [`time_offset_text`]. [`read_recording`] ([`Recording::time_offset_ns`])
+/// and [`export_csv`] take the offset from it.
+pub const EVENT_TIME_OFFSET: u32 = 0x8000_0002;
+
+/// The text of an [`EVENT_TIME_OFFSET`] event: `time offset N ns: …`, N
+/// the offset in nanoseconds, then what it means in words.
+pub fn time_offset_text(offset_ns: u64) -> String {
+    format!(
+        "time offset {offset_ns} ns: the run's time t is the recording's time less {}.{:09} s",
+        offset_ns / 1_000_000_000,
+        offset_ns % 1_000_000_000
+    )
+}
+
+/// The offset an [`EVENT_TIME_OFFSET`] event's text names, ns.
+pub(crate) fn parse_time_offset(text: &str) -> Option<u64> {
+    text.strip_prefix("time offset ")?
+        .split_once(" ns")?
+        .0
+        .parse()
+        .ok()
+}
 
 /// One float64 channel of a topic: a name and its unit.
 #[derive(Clone, Debug, PartialEq, Eq)]

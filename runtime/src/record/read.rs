@@ -39,6 +39,17 @@ pub struct Recording {
     /// Records dropped for a full queue, as the closing metadata says
     /// (`None` if the file has none).
     pub dropped: Option<u64>,
+    /// The recording's time offset, ns: a record's `time_ns` is its run's
+    /// time t plus this ([`super::EVENT_TIME_OFFSET`]; 0 without one).
+    pub time_offset_ns: u64,
+}
+
+impl Recording {
+    /// The run's time t of a record at `time_ns`, s (negative for what a
+    /// run records before its time 0, a rig's start-up).
+    pub fn run_time(&self, time_ns: u64) -> f64 {
+        (i128::from(time_ns) - i128::from(self.time_offset_ns)) as f64 * 1e-9
+    }
 }
 
 /// One topic's samples, row-major.
@@ -343,6 +354,9 @@ impl Visit for Collect {
     }
 
     fn event(&mut self, event: Event) -> Result<(), RecordError> {
+        if event.code == super::EVENT_TIME_OFFSET {
+            self.recording.time_offset_ns = super::parse_time_offset(&event.text).unwrap_or(0);
+        }
         self.recording.events.push(event);
         Ok(())
     }
