@@ -56,17 +56,14 @@ use hilc_compiler::{CompileOptions, CompiledModel, compile_with};
 use hilc_driver::load_model;
 use hilc_driver::{Job, Prepared, default_coupling, prepare};
 use hilc_lang::model::ScenarioKind;
-use hilc_runtime::forward::Evaluator;
+use hilc_runtime::forward::{Evaluator, ForwardRun, run_forward_coupled};
 use hilc_runtime::integrate::{Integrator, Simulation};
-use hilc_runtime::inverse_run::{InverseRun, inverse_topics, run_inverse_coupled};
+use hilc_runtime::inverse::{InverseRun, run_inverse_coupled};
 use hilc_runtime::motion::Table;
 use hilc_runtime::realtime::{CpuSetAside, DEFAULT_PRIORITY, RealTime, SpinMode};
 use hilc_runtime::record::{Compression, RecorderConfig, start_deriving};
 use hilc_runtime::rig::coupling::{Coupling, Sequence};
-use hilc_runtime::run::{
-    ForwardRun, Pacing, Progress, RecordSteps, RunSummary, StepTimes, StopReason, rig_topics,
-    run_forward_coupled, topics,
-};
+use hilc_runtime::run::{Pacing, Progress, RecordSteps, RunSummary, StepTimes, StopReason};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::atomic::AtomicBool;
@@ -350,13 +347,7 @@ fn real_run_counted(
         None
     };
     let mut coupling = default_coupling(p).unwrap_or_else(|f| panic!("{}", f.message));
-    let mut topics = match job {
-        Job::Forward(_) => topics(&p.compiled, &p.units),
-        Job::Inverse(_) => inverse_topics(&p.compiled, &p.units),
-    };
-    if let Some(c) = &coupling {
-        topics.extend(rig_topics(c));
-    }
+    let topics = p.topics(coupling.as_ref().map(|c| &c.binding().setup));
     // `/rig_sequence` is written only during start-up and stop.
     let width = topics
         .iter()

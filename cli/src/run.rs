@@ -5,16 +5,15 @@
 use crate::output::RecordingTarget;
 use crate::print_out;
 use hilc_driver::{Failure, Job, Prepared, RigChoice, open_rig, prepare};
-use hilc_runtime::inverse_run::{InverseRun, run_inverse_coupled};
+use hilc_runtime::forward::{ForwardRun, run_forward_coupled};
+use hilc_runtime::inverse::{InverseRun, run_inverse_coupled};
 use hilc_runtime::realtime::{CpuSetAside, RealTime, SpinMode};
 use hilc_runtime::record::{
     ExportOptions, RecordStats, RecorderConfig, export_csv, start_deriving,
 };
 use hilc_runtime::rig::coupling::RigStop;
 use hilc_runtime::rig::protocol::Key;
-use hilc_runtime::run::{
-    ForwardRun, Pacing, Progress, RunSummary, StopReason, rig_topics, run_forward_coupled,
-};
+use hilc_runtime::run::{Pacing, Progress, RunSummary, StopReason};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -180,10 +179,9 @@ pub fn run(file: &Path, options: &RunOptions) -> Result<(), Failure> {
         // the run then simply cannot be interrupted by Ctrl-C.
         let _ = ctrlc::set_handler(move || stop.store(true, Ordering::Relaxed));
     }
-    let mut topics = prepared.topics();
+    let topics = prepared.topics(coupling.as_ref().map(|c| &c.binding().setup));
     let mut metadata = prepared.metadata.clone();
     if let Some(c) = &coupling {
-        topics.extend(rig_topics(c));
         metadata.push(("rig_link".to_string(), c.rig_name()));
         metadata.push((
             "cycle".to_string(),

@@ -6,5 +6,6 @@ mod check;
 mod cli;
 mod outputs;
 mod recording;
+mod remote_rig;
 mod support;
 mod verdict;

@@ -9,17 +9,15 @@
 use hilc_cli::run::recording_report;
 use hilc_driver::{Job, Prepared, default_coupling, prepare};
 use hilc_runtime::forward::Evaluator;
+use hilc_runtime::forward::{ForwardRun, run_forward, run_forward_coupled};
 use hilc_runtime::integrate::Simulation;
-use hilc_runtime::inverse_run::{InverseRun, run_inverse_coupled};
+use hilc_runtime::inverse::{InverseRun, run_inverse_coupled};
 use hilc_runtime::reactions::Reactions;
 use hilc_runtime::record::{self, EVENT_RECORDS_DROPPED, RecorderConfig, Recording, TopicData};
 use hilc_runtime::rig::coupling::{Coupling, Sequence};
 use hilc_runtime::rig::sim::{self, SimKind, SimOptions};
 use hilc_runtime::rig::{self as rigs, Exchange, Measurement, Rig, RigError, RigSetup, StopCode};
-use hilc_runtime::run::{
-    ForwardRun, Pacing, Progress, RecordSteps, RunSummary, StopReason, flags, rig_topics,
-    run_forward, run_forward_coupled,
-};
+use hilc_runtime::run::{Pacing, Progress, RecordSteps, RunSummary, StopReason, flags};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
@@ -60,7 +58,7 @@ fn record_run(
     // The recorder only ever creates a file.
     let _ = std::fs::remove_file(path);
     let (recorder, mut sink) =
-        record::start(path, p.topics(), p.metadata.clone(), cfg).expect("recorder");
+        record::start(path, p.topics(None), p.metadata.clone(), cfg).expect("recorder");
     let summary = run_forward(
         &p.compiled,
         run,
@@ -161,7 +159,7 @@ fn a_recorded_run_reads_back_bit_for_bit_against_a_simulation_stepped_alongside(
         let rec = record::read_recording(&path).expect("reads");
         assert!(rec.complete);
         // The schemas carry the topics' field names and units.
-        let topics = p.topics();
+        let topics = p.topics(None);
         assert_eq!(
             rec.topics.iter().map(|t| &t.topic).collect::<Vec<_>>(),
             topics.iter().collect::<Vec<_>>(),
@@ -354,11 +352,9 @@ fn a_paced_run_computes_and_records_what_an_unpaced_run_does() {
         plan.binding.sequence = Sequence::immediate();
         let record = |p: &Prepared, pacing: Pacing, out: &Path| -> RunSummary {
             let mut coupling = default_coupling(p).unwrap_or_else(|f| panic!("{}", f.message));
-            let topics = [
-                p.topics(),
-                rig_topics(coupling.as_ref().expect("a coupling")),
-            ]
-            .concat();
+            let topics = p.topics(Some(
+                &coupling.as_ref().expect("a coupling").binding().setup,
+            ));
             let _ = std::fs::remove_file(out);
             let (recorder, mut sink) =
                 record::start(out, topics, Vec::new(), RecorderConfig::default())
@@ -551,11 +547,7 @@ fn an_inverse_run_derives_its_outputs_on_the_writer_thread_bit_for_bit() {
         };
         let record = |derive: bool, out: &Path| -> (RunSummary, record::RecordStats) {
             let mut coupling = default_coupling(&p).unwrap_or_else(|f| panic!("{}", f.message));
-            let topics = [
-                p.topics(),
-                coupling.as_ref().map(rig_topics).unwrap_or_default(),
-            ]
-            .concat();
+            let topics = p.topics(coupling.as_ref().map(|c| &c.binding().setup));
             let derived = if derive { p.derive() } else { None };
             assert_eq!(
                 derived.is_some(),
@@ -687,7 +679,7 @@ fn an_inverse_run_derives_its_outputs_on_the_writer_thread_bit_for_bit() {
 #[test]
 fn loop_rows_carry_newtons_or_newton_metres_and_their_residuals_metres_or_radians() {
     let unit_of = |p: &Prepared, topic: &str, field: &str| -> String {
-        let topics = p.topics();
+        let topics = p.topics(None);
         let t = topics
             .iter()
             .find(|t| t.name == topic)
@@ -699,38 +691,39 @@ fn loop_rows_carry_newtons_or_newton_metres_and_their_residuals_metres_or_radian
             .unit
             .clone()
     };
-    // The four-bar's pin holds two translations.
+    // The four-bar's pin holds two translations; a row is named by its
+    // loop and its place among the loop's holds.
     let p = prepared(&model("fourbar.hil"), "swing");
-    assert_eq!(p.loop_units, ["m", "m"]);
+    assert_eq!(p.units.loops, ["m", "m"]);
     for k in 0..2 {
-        assert_eq!(unit_of(&p, "/loops", &format!("lambda_{k}")), "N");
-        assert_eq!(unit_of(&p, "/loops", &format!("residual_{k}")), "m");
+        assert_eq!(unit_of(&p, "/loops", &format!("lambda_pin_{k}")), "N");
+        assert_eq!(unit_of(&p, "/loops", &format!("residual_pin_{k}")), "m");
     }
     assert_eq!(unit_of(&p, "/status", "constraint_error"), "m");
     // The leg's sagittal loop (`planar(z)`) mixes a translation with
     // rotations: each λ in its own unit, the norm says it mixes them.
     let p = prepared(&model("leg_loop.hil"), "stand");
     assert!(
-        p.loop_units.contains(&"m".to_string()) && p.loop_units.contains(&"rad".to_string()),
+        p.units.loops.contains(&"m".to_string()) && p.units.loops.contains(&"rad".to_string()),
         "{:?}",
-        p.loop_units
+        p.units.loops
     );
-    for (k, u) in p.loop_units.iter().enumerate() {
+    for (k, u) in p.units.loops.iter().enumerate() {
         let want = if u == "m" { "N" } else { "N*m" };
         assert_eq!(
-            unit_of(&p, "/loops", &format!("lambda_{k}")),
+            unit_of(&p, "/loops", &format!("lambda_sagittal_{k}")),
             want,
             "row {k}"
         );
         assert_eq!(
-            &unit_of(&p, "/loops", &format!("residual_{k}")),
+            &unit_of(&p, "/loops", &format!("residual_sagittal_{k}")),
             u,
             "row {k}"
         );
     }
     assert_eq!(unit_of(&p, "/status", "constraint_error"), "m and rad");
     let units: Vec<String> = p
-        .topics()
+        .topics(None)
         .iter()
         .flat_map(|t| t.fields.iter().map(|f| f.unit.clone()))
         .collect();
@@ -1227,7 +1220,7 @@ fn a_step_whose_dynamics_fail_after_the_exchange_still_records_its_rig_row() {
         let mut coupling =
             Coupling::connect(Box::new(rig), plan.binding.clone(), f, bz).expect("connects");
         let out = dir.join(format!("{scenario}.mcap"));
-        let topics = [p.topics(), rig_topics(&coupling)].concat();
+        let topics = p.topics(Some(&coupling.binding().setup));
         let (recorder, mut sink) =
             record::start(&out, topics, Vec::new(), RecorderConfig::default()).expect("recorder");
         let stop = AtomicBool::new(false);

@@ -18,8 +18,7 @@
 use hilc_compiler::{CompiledModel, Stage};
 use hilc_driver::{Job, prepare};
 use hilc_runtime::forward::Evaluator;
-use hilc_runtime::inverse::InverseDynamics;
-use hilc_runtime::inverse_run::InverseRun;
+use hilc_runtime::inverse::{InverseDynamics, InverseRun};
 use hilc_runtime::optimize::{ClarabelReference, MuscleModel, MuscleSolution};
 use hilc_runtime::reactions::Reactions;
 use std::path::{Path, PathBuf};

@@ -11,7 +11,7 @@ use hilc_lang::diag::{Diagnostic, codes, render, suggest};
 use hilc_lang::model::MotionFile;
 use hilc_lang::{SourceMap, Span};
 use hilc_runtime::integrate::State;
-use hilc_runtime::inverse_run::{InverseRun, worst_loop_violation};
+use hilc_runtime::inverse::{InverseRun, worst_loop_violation};
 use hilc_runtime::motion::{ColumnMap, MotionError, Smoothing, Table, Trajectory};
 use hilc_runtime::run::{Pacing, RecordSteps};
 

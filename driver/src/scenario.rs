@@ -12,9 +12,11 @@ use hilc_lang::diag::{Diagnostic, codes, suggest};
 use hilc_lang::eval::eval;
 use hilc_lang::model::{Integrator as ModelIntegrator, Model, ScenarioId, ScenarioKind, Value};
 use hilc_lang::units::{Dim, si_unit_of};
+use hilc_runtime::forward::ForwardRun;
 use hilc_runtime::integrate::{Integrator, State};
-use hilc_runtime::inverse_run::{InverseRun, inverse_topics_with_loops, step_records};
-use hilc_runtime::run::{ChannelUnits, ForwardRun, Pacing, RecordSteps, topics_with_loops};
+use hilc_runtime::inverse::{InverseRun, step_records};
+use hilc_runtime::rig::RigSetup;
+use hilc_runtime::run::{ChannelUnits, Pacing, RecordSteps};
 use std::path::Path;
 use std::sync::Arc;
 
@@ -61,10 +63,8 @@ pub struct Prepared {
     pub compiled: Arc<CompiledModel>,
     pub scenario: String,
     pub job: Job,
+    /// Units of the recorded coordinates and loop rows.
     pub units: ChannelUnits,
-    /// Unit of each loop-constraint row's residual (`m` for a `hold
-    /// translate`, `rad` for a `hold rotate`), in the compiled order.
-    pub loop_units: Vec<String>,
     /// Key/value metadata for the recording.
     pub metadata: Vec<(String, String)>,
 }
@@ -249,8 +249,8 @@ pub fn prepare(
             .iter()
             .map(|c| unit_of(model.coord(*c).dim))
             .collect(),
+        loops: loop_units(model),
     };
-    let loop_units = loop_units(model);
     let mut metadata = vec![
         (
             "hilc_version".to_string(),
@@ -311,7 +311,6 @@ pub fn prepare(
         scenario,
         job,
         units,
-        loop_units,
         metadata,
         loaded,
     })
@@ -355,13 +354,12 @@ impl Prepared {
         files
     }
 
-    /// The topics a run of this scenario records (before a rig's).
-    pub fn topics(&self) -> Vec<hilc_runtime::record::Topic> {
+    /// The topics a run of this scenario records, with a rig of `rig`'s
+    /// setup (the coupling's, `Coupling::binding`) if it runs on one.
+    pub fn topics(&self, rig: Option<&RigSetup>) -> Vec<hilc_runtime::record::Topic> {
         match &self.job {
-            Job::Forward(_) => topics_with_loops(&self.compiled, &self.units, &self.loop_units),
-            Job::Inverse(_) => {
-                inverse_topics_with_loops(&self.compiled, &self.units, &self.loop_units)
-            }
+            Job::Forward(_) => hilc_runtime::forward::topics(&self.compiled, &self.units, rig).0,
+            Job::Inverse(_) => hilc_runtime::inverse::topics(&self.compiled, &self.units, rig).0,
         }
     }
 

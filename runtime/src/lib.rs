@@ -1,9 +1,10 @@
 //! hilc-runtime: the fixed-step loop over a compiled model.
 //!
-//! - [`forward`]: accelerations from the equations of motion, loops included.
+//! - [`forward`]: forward dynamics (accelerations, loops included) and the
+//!   run of a forward-dynamics scenario.
 //! - [`integrate`]: fixed-step integrators over the forward dynamics.
-//! - [`inverse`]: one inverse-dynamics step: both static-optimisation stages and the reactions.
-//! - [`inverse_run`]: the fixed-step loop of an inverse-dynamics scenario.
+//! - [`inverse`]: inverse dynamics with both static-optimisation stages and
+//!   the reactions, and the run of an inverse-dynamics scenario.
 //! - [`linalg`]: small allocation-free dense solves.
 //! - [`motion`]: measured motions (OpenSim `.mot`/`.sto`, CSV) smoothed and
 //!   differentiated into q, q̇, q̈ on the model's step.
@@ -12,12 +13,12 @@
 //! - [`reactions`]: reactions completed with muscle and loop forces; the outputs the runtime owns.
 //! - [`record`]: every step of a run to an MCAP file, read back, CSV export.
 //! - [`rig`]: the HiL exchange with a robot, simulated rigs, the UDP protocol.
-//! - [`run`]: the fixed-step loop of a forward-dynamics scenario.
+//! - [`run`]: what both run loops share: pacing, progress, stop reasons,
+//!   summaries, the recording's layout and clock, the rig exchange.
 
 pub mod forward;
 pub mod integrate;
 pub mod inverse;
-pub mod inverse_run;
 pub mod linalg;
 pub mod motion;
 pub mod optimize;

@@ -14,9 +14,10 @@
 //! golden`; say in the commit why the trajectory changed.
 
 use hilc_driver::{Job, default_coupling, prepare};
-use hilc_runtime::inverse_run::run_inverse_coupled;
+use hilc_runtime::forward::run_forward_coupled;
+use hilc_runtime::inverse::run_inverse_coupled;
 use hilc_runtime::record::{RecorderConfig, read_recording, start};
-use hilc_runtime::run::{Progress, StopReason, rig_topics, run_forward_coupled};
+use hilc_runtime::run::{Progress, StopReason};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 
@@ -41,7 +42,6 @@ fn run_scenario(model: &Path, scenario: &str) -> Trajectory {
     std::fs::create_dir_all(&dir).expect("temp dir");
     let file = dir.join(format!("{}-{scenario}.mcap", prepared.loaded.model.name));
     // The topics `hilc run` records (each loop row in its own unit).
-    let mut topics = prepared.topics();
     let compared = match &prepared.job {
         Job::Forward(_) => &["/state"][..],
         Job::Inverse(_) => &["/net_torques", "/reactions", "/activations"][..],
@@ -49,9 +49,7 @@ fn run_scenario(model: &Path, scenario: &str) -> Trajectory {
     // As `hilc run` runs it: against the simulated rig the scenario names.
     let mut coupling = default_coupling(&prepared)
         .unwrap_or_else(|f| panic!("{}: {}", model.display(), f.message));
-    if let Some(c) = &coupling {
-        topics.extend(rig_topics(c));
-    }
+    let topics = prepared.topics(coupling.as_ref().map(|c| &c.binding().setup));
     let (recorder, mut sink) = start(
         &file,
         topics,
@@ -127,7 +125,7 @@ fn run_scenario(model: &Path, scenario: &str) -> Trajectory {
     let rows = (0..n)
         .filter(|i| i % every == 0 || *i == n - 1)
         .map(|i| {
-            let mut row = vec![chosen[0].time_ns[i] as f64 * 1e-9];
+            let mut row = vec![recording.run_time(chosen[0].time_ns[i])];
             for t in &chosen {
                 row.extend_from_slice(t.row(i));
             }

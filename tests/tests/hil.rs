@@ -12,12 +12,13 @@
 
 use hilc_driver::{Job, Prepared, prepare};
 use hilc_runtime::forward::Evaluator;
+use hilc_runtime::forward::run_forward_coupled;
 use hilc_runtime::integrate::{Integrator, Simulation};
-use hilc_runtime::inverse_run::run_inverse_coupled;
+use hilc_runtime::inverse::run_inverse_coupled;
 use hilc_runtime::record::{RecorderConfig, Recording, read_recording, start};
 use hilc_runtime::rig::coupling::Coupling;
 use hilc_runtime::rig::sim::{self, RobotConfig, SimKind, SimOptions};
-use hilc_runtime::run::{Progress, StopReason, rig_topics, run_forward_coupled};
+use hilc_runtime::run::{Progress, StopReason};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 
@@ -60,8 +61,7 @@ fn run_coupled(
     .expect("connects");
     let file = std::env::temp_dir().join(format!("hilc-hil-{}-{label}.mcap", std::process::id()));
     // As `hilc run` records it: the scenario's topics, then the rig's.
-    let mut topics = prepared.topics();
-    topics.extend(rig_topics(&coupling));
+    let topics = prepared.topics(Some(&coupling.binding().setup));
     let (recorder, mut sink) =
         start(&file, topics, Vec::new(), RecorderConfig::default()).expect("recorder");
     let (stop, progress) = (AtomicBool::new(false), Progress::default());
@@ -352,7 +352,7 @@ fn a_maneuver_past_impingement_levers_the_head_out_and_stops_on_dislocation() {
     // Until impingement the head stays seated; then it levers out against
     // a resisting torque far above friction.
     let r = topic(&rec, "/rig");
-    let t: Vec<f64> = r.rows().map(|(ns, _)| ns as f64 * 1e-9).collect();
+    let t: Vec<f64> = r.rows().map(|(ns, _)| rec.run_time(ns)).collect();
     let z = |i: usize| {
         let v = [
             column(r, "z1_measured")[i],

@@ -22,16 +22,14 @@ use hilc_driver::{Job, Prepared, default_coupling, prepare};
 
 use hilc_compiler::CompiledModel;
 use hilc_lang::model::ScenarioKind;
-use hilc_runtime::forward::Evaluator;
+use hilc_runtime::forward::{Evaluator, ForwardRun, run_forward_coupled};
 use hilc_runtime::integrate::{Integrator, Simulation, State};
-use hilc_runtime::inverse_run::{InverseRun, run_inverse_coupled};
+use hilc_runtime::inverse::{InverseRun, run_inverse_coupled};
 use hilc_runtime::motion::Motion;
 use hilc_runtime::record::{RecorderConfig, Topic, TopicId, start, start_deriving};
 use hilc_runtime::rig::coupling::Coupling;
-use hilc_runtime::run::{
-    ChannelUnits, ForwardRun, Pacing, Progress, RecordSteps, RunSummary, StopReason, rig_topics,
-    run_forward_coupled, topics_with_loops,
-};
+use hilc_runtime::run::topics::{RigTopics, TopicList};
+use hilc_runtime::run::{ChannelUnits, Pacing, Progress, RecordSteps, RunSummary, StopReason};
 use hilc_tests::alloc::allocations_in;
 use hilc_tests::shipped_models;
 use std::path::Path;
@@ -47,9 +45,16 @@ const INTEGRATORS: [Integrator; 4] = [
 /// The units `hilc run` records the channels of `path` in (free and
 /// measured coordinates, each loop row's residual), as it prepares
 /// `scenario`: they are the model's, whichever scenario runs.
-fn recorded_units(path: &Path, scenario: &str) -> (ChannelUnits, Vec<String>) {
+fn recorded_units(path: &Path, scenario: &str) -> ChannelUnits {
     let prepared = prepare(path, Some(scenario), &[]).unwrap_or_else(|f| panic!("{}", f.message));
-    (prepared.units, prepared.loop_units)
+    prepared.units
+}
+
+/// The topics a coupled run adds after the model's.
+fn rig_topics(c: &Coupling) -> Vec<Topic> {
+    let mut list = TopicList::new();
+    RigTopics::add(&mut list, &c.binding().setup);
+    list.into_topics()
 }
 
 /// One recorded run of `run` through the runtime's run loop, as `hilc run`
@@ -144,8 +149,8 @@ fn the_run_loop_allocates_the_same_over_n_and_2n_steps() {
         }
         // The units `hilc run` records in; a model run alone takes them from
         // any of its scenarios.
-        let (units, loop_units) = match cases.iter().find_map(|c| c.3.as_ref()) {
-            Some(p) => (p.units.clone(), p.loop_units.clone()),
+        let units = match cases.iter().find_map(|c| c.3.as_ref()) {
+            Some(p) => p.units.clone(),
             None => recorded_units(
                 &path,
                 &loaded.model.scenarios.first().expect("a scenario").name,
@@ -155,7 +160,7 @@ fn the_run_loop_allocates_the_same_over_n_and_2n_steps() {
             // What `Prepared::topics` gives a forward run, for this
             // compilation of the model (with the force Jacobians every
             // integrator can use).
-            let model_topics = topics_with_loops(cm, &units, &loop_units);
+            let model_topics = hilc_runtime::forward::topics(cm, &units, None).0;
             for integrator in INTEGRATORS {
                 let counted = |steps: u64| {
                     let coupling = prepared.as_ref().map(|p| {
@@ -292,7 +297,7 @@ fn counted_inverse_run(
     mut coupling: Option<Coupling>,
     out: &Path,
 ) -> (u64, RunSummary, u64) {
-    let mut topics = prepared.topics();
+    let mut topics = prepared.topics(None);
     let model_topics = topics.len() as u64;
     if let Some(c) = &coupling {
         topics.extend(rig_topics(c));
@@ -464,14 +469,14 @@ fn steps_of_every_model_and_integrator_allocate_nothing() {
         )
         .expect("compiles");
         let f = cm.free_count();
-        let (units, loop_units) = recorded_units(
+        let units = recorded_units(
             path,
             &loaded.model.scenarios.first().expect("a scenario").name,
         );
         let _ = std::fs::remove_file(&out);
         let (recorder, mut sink) = start(
             &out,
-            topics_with_loops(&cm, &units, &loop_units),
+            hilc_runtime::forward::topics(&cm, &units, None).0,
             Vec::new(),
             RecorderConfig::default(),
         )

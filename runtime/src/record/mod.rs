@@ -99,12 +99,13 @@
 //! The recorder is generic over topics; the runtime records, per step, the
 //! state (`t` is the message time; each coordinate with q̇ and q̈, z̄), the
 //! measured torques τ̄f, the reaction forces f^r, the user `output`s, the
-//! loops' multipliers λ (N or N·m by the row's `hold`) and residuals g (m
-//! or rad), the step compute time, ‖g‖ and status flags (as float64
+//! loops' multipliers λ and residuals g (`lambda_<loop>_<row>` in `N` or
+//! `N*m`, `residual_<loop>_<row>` in `m` or `rad`: each column in its own
+//! unit), the step compute time, ‖g‖ and status flags (as float64
 //! values, exact up to 2^53), each group on its own topic (`/state`,
 //! `/outputs`, `/loops`, `/status`, …), and discrete events (dislocation,
 //! watchdog, stop reason) on the built-in [`EVENTS_TOPIC`].
-//! `crate::run::topics_with_loops` and `crate::inverse_run` list the
+//! `crate::forward::topics` and `crate::inverse::topics` list the
 //! fields; the `step_time` in a forward run's record at t_k is the compute
 //! time of the step k−1 → k that produced the state (0 at t_0), in an
 //! inverse run the step's own up to its recording.
@@ -119,7 +120,7 @@
 //! time. An inverse run pushes one such sample per step, everything the
 //! step computed side by side, and its derivation writes the run's
 //! topics from it, `/outputs` and `/ligament_forces` computed there
-//! (`crate::inverse_run::step_records`): one push in the step instead of
+//! (`crate::inverse::step_records`): one push in the step instead of
 //! a dozen, and no work in it only the recording needs.
 //!
 //! # Files

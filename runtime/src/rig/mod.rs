@@ -20,9 +20,12 @@
 //! the generalised torque the implant exerts on the child body about +q_i
 //! (friction opposes the motion, so it is negative for a positive rate).
 //!
-//! Timing: before each control cycle the runtime sends the command computed
-//! at the end of the last cycle and takes the newest measurement; model
-//! steps between two exchanges hold the measurement.
+//! Timing: every model step is one control cycle with one exchange (the
+//! model step is the robot's cycle divided by the scaling factor). The
+//! command carries the state the step starts from and the reaction the
+//! last step computed; the newest measurement it takes back enters this
+//! step's equations (a late or stale one leaves the last good one in place,
+//! `coupling`).
 
 pub mod coupling;
 pub mod protocol;

@@ -27,7 +27,7 @@ pub struct Limits {
     pub late_hold: u32,
     /// Most cycles a measurement may lag the command just sent — the tick
     /// of that command less the tick the measurement answers
-    /// ([`Measurement::answers`]) — to be used; an older one is stale and
+    /// ([`crate::rig::Measurement::answers`]) — to be used; an older one is stale and
     /// handled as a late one.
     pub max_age: u32,
     /// … and before the run stops (watchdog).
