@@ -386,3 +386,70 @@ fn a_maneuver_past_impingement_levers_the_head_out_and_stops_on_dislocation() {
         "resisting torque {late} N·m after impingement, {early} N·m before"
     );
 }
+
+/// One clock: the start-up lies before the run's first step and the stop
+/// after its last, so no viewer overlays them; the run keeps its own t,
+/// given back through the recording's time offset (its first event) where
+/// the start-up needs room before 0 — a forward run from 0 — and 0 where it
+/// has room — the walking motion starts after the start-up's span.
+#[test]
+fn the_start_up_is_recorded_before_the_run_and_the_run_keeps_its_time() {
+    use hilc_driver::Job;
+    use hilc_runtime::record::EVENT_TIME_OFFSET;
+    for (file, scenario, kind, offset) in [
+        ("thr_lever_out.hil", "lever_out", SimKind::Thr, true),
+        ("thr_hip.hil", "walk_single_support", SimKind::Thr, false),
+    ] {
+        let prepared =
+            prepare(&model(file), Some(scenario), &[]).unwrap_or_else(|f| panic!("{}", f.message));
+        let (first_t, step) = match &prepared.job {
+            Job::Inverse(run) => (
+                run.motion.time(0),
+                run.motion.uniform_step().expect("a uniform step"),
+            ),
+            Job::Forward(run) => (0.0, run.step),
+        };
+        let (_, rec) = run_coupled(&prepared, kind, &SimOptions::default(), scenario);
+        assert_eq!(rec.time_offset_ns > 0, offset, "{scenario}");
+        assert_eq!(
+            rec.events[0].code == EVENT_TIME_OFFSET,
+            offset,
+            "{scenario}: {:?}",
+            rec.events[0]
+        );
+        let state = topic(&rec, "/state");
+        let (first, last) = (state.time_ns[0], *state.time_ns.last().expect("rows"));
+        assert!(
+            (rec.run_time(first) - first_t).abs() < 1e-9,
+            "{scenario}: the run's t"
+        );
+        let sequence = topic(&rec, "/rig_sequence");
+        let phase = column(sequence, "phase");
+        // Phases 1–4 are the start-up's, 5 and 6 the stop's.
+        let (start_up, stop): (Vec<_>, Vec<_>) = sequence
+            .time_ns
+            .iter()
+            .zip(&phase)
+            .partition(|(_, p)| **p < 5.0);
+        assert!(!start_up.is_empty() && !stop.is_empty(), "{scenario}");
+        assert!(
+            start_up.iter().all(|(ns, _)| **ns < first),
+            "{scenario}: start-up over the run"
+        );
+        assert!(
+            stop.iter().all(|(ns, _)| **ns > last),
+            "{scenario}: stop over the run"
+        );
+        // One model step per cycle, ending before the run's first step.
+        let step_ns = (step * 1e9).round() as u64;
+        for w in start_up.windows(2) {
+            assert_eq!(w[1].0 - w[0].0, step_ns, "{scenario}");
+        }
+        assert!(
+            *start_up.last().expect("a cycle").0 + step_ns <= first,
+            "{scenario}"
+        );
+        // With an offset, the start-up begins at the recording's 0.
+        assert_eq!(*start_up[0].0 == 0, offset, "{scenario}");
+    }
+}
