@@ -65,6 +65,8 @@ fn record_all(
         compression,
         ..Default::default()
     };
+    // The recorder only creates files: each compression's run replaces the last.
+    let _ = std::fs::remove_file(path);
     let (recorder, mut sink) = record::start(path, vec![topic()], Vec::new(), cfg).unwrap();
     let mut row = [0.0; WIDTH];
     let started = Instant::now();
