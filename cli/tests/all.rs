@@ -9,6 +9,7 @@ mod import;
 mod outputs;
 mod plot;
 mod recording;
+mod remote_rig;
 mod support;
 mod tutorial;
 mod tutorial_steps;

@@ -12,12 +12,13 @@
 
 use hilc_driver::{Job, Prepared, prepare};
 use hilc_runtime::forward::Evaluator;
+use hilc_runtime::forward::run_forward_coupled;
 use hilc_runtime::integrate::{Integrator, Simulation};
-use hilc_runtime::inverse_run::run_inverse_coupled;
+use hilc_runtime::inverse::run_inverse_coupled;
 use hilc_runtime::record::{RecorderConfig, Recording, read_recording, start};
 use hilc_runtime::rig::coupling::Coupling;
 use hilc_runtime::rig::sim::{self, RobotConfig, SimKind, SimOptions};
-use hilc_runtime::run::{Progress, StopReason, rig_topics, run_forward_coupled};
+use hilc_runtime::run::{Progress, StopReason};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 
@@ -60,8 +61,7 @@ fn run_coupled(
     .expect("connects");
     let file = std::env::temp_dir().join(format!("hilc-hil-{}-{label}.mcap", std::process::id()));
     // As `hilc run` records it: the scenario's topics, then the rig's.
-    let mut topics = prepared.topics();
-    topics.extend(rig_topics(&coupling));
+    let topics = prepared.topics(Some(&coupling.binding().setup));
     let (recorder, mut sink) =
         start(&file, topics, Vec::new(), RecorderConfig::default()).expect("recorder");
     let (stop, progress) = (AtomicBool::new(false), Progress::default());
@@ -352,7 +352,7 @@ fn a_maneuver_past_impingement_levers_the_head_out_and_stops_on_dislocation() {
     // Until impingement the head stays seated; then it levers out against
     // a resisting torque far above friction.
     let r = topic(&rec, "/rig");
-    let t: Vec<f64> = r.rows().map(|(ns, _)| ns as f64 * 1e-9).collect();
+    let t: Vec<f64> = r.rows().map(|(ns, _)| rec.run_time(ns)).collect();
     let z = |i: usize| {
         let v = [
             column(r, "z1_measured")[i],
@@ -385,4 +385,71 @@ fn a_maneuver_past_impingement_levers_the_head_out_and_stops_on_dislocation() {
         late > 3.0 * early.max(0.1),
         "resisting torque {late} N·m after impingement, {early} N·m before"
     );
+}
+
+/// One clock: the start-up lies before the run's first step and the stop
+/// after its last, so no viewer overlays them; the run keeps its own t,
+/// given back through the recording's time offset (its first event) where
+/// the start-up needs room before 0 — a forward run from 0 — and 0 where it
+/// has room — the walking motion starts after the start-up's span.
+#[test]
+fn the_start_up_is_recorded_before_the_run_and_the_run_keeps_its_time() {
+    use hilc_driver::Job;
+    use hilc_runtime::record::EVENT_TIME_OFFSET;
+    for (file, scenario, kind, offset) in [
+        ("thr_lever_out.hil", "lever_out", SimKind::Thr, true),
+        ("thr_hip.hil", "walk_single_support", SimKind::Thr, false),
+    ] {
+        let prepared =
+            prepare(&model(file), Some(scenario), &[]).unwrap_or_else(|f| panic!("{}", f.message));
+        let (first_t, step) = match &prepared.job {
+            Job::Inverse(run) => (
+                run.motion.time(0),
+                run.motion.uniform_step().expect("a uniform step"),
+            ),
+            Job::Forward(run) => (0.0, run.step),
+        };
+        let (_, rec) = run_coupled(&prepared, kind, &SimOptions::default(), scenario);
+        assert_eq!(rec.time_offset_ns > 0, offset, "{scenario}");
+        assert_eq!(
+            rec.events[0].code == EVENT_TIME_OFFSET,
+            offset,
+            "{scenario}: {:?}",
+            rec.events[0]
+        );
+        let state = topic(&rec, "/state");
+        let (first, last) = (state.time_ns[0], *state.time_ns.last().expect("rows"));
+        assert!(
+            (rec.run_time(first) - first_t).abs() < 1e-9,
+            "{scenario}: the run's t"
+        );
+        let sequence = topic(&rec, "/rig_sequence");
+        let phase = column(sequence, "phase");
+        // Phases 1–4 are the start-up's, 5 and 6 the stop's.
+        let (start_up, stop): (Vec<_>, Vec<_>) = sequence
+            .time_ns
+            .iter()
+            .zip(&phase)
+            .partition(|(_, p)| **p < 5.0);
+        assert!(!start_up.is_empty() && !stop.is_empty(), "{scenario}");
+        assert!(
+            start_up.iter().all(|(ns, _)| **ns < first),
+            "{scenario}: start-up over the run"
+        );
+        assert!(
+            stop.iter().all(|(ns, _)| **ns > last),
+            "{scenario}: stop over the run"
+        );
+        // One model step per cycle, ending before the run's first step.
+        let step_ns = (step * 1e9).round() as u64;
+        for w in start_up.windows(2) {
+            assert_eq!(w[1].0 - w[0].0, step_ns, "{scenario}");
+        }
+        assert!(
+            *start_up.last().expect("a cycle").0 + step_ns <= first,
+            "{scenario}"
+        );
+        // With an offset, the start-up begins at the recording's 0.
+        assert_eq!(*start_up[0].0 == 0, offset, "{scenario}");
+    }
 }
