@@ -6,5 +6,6 @@ mod check;
 mod cli;
 mod outputs;
 mod recording;
+mod recording_support;
 mod support;
 mod verdict;
