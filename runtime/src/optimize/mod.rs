@@ -11,7 +11,8 @@
 //!   both stage-2 solvers.
 //! - [`active_set`]: the real-time stage-2 solver (a warm-started
 //!   primal–dual active-set method, Newton on the dual).
-//! - [`mod@reference`]: stage 2 through Clarabel's interior-point method, the
+//! - `reference` (feature `reference-qp`, which the tests and benches
+//!   enable): stage 2 through Clarabel's interior-point method, the
 //!   reference the real-time solver is tested against; allocates.
 //!
 //! Guarantees: [`LoopRedundancy::solve`] and [`ActiveSetSolver::solve`]
@@ -22,11 +23,13 @@
 pub mod active_set;
 pub mod loop_redundancy;
 pub mod muscle;
+#[cfg(feature = "reference-qp")]
 pub mod reference;
 
 pub use active_set::{ActiveSetSettings, ActiveSetSolver};
 pub use loop_redundancy::LoopRedundancy;
 pub use muscle::{KktResidual, MuscleModel, MuscleSolution, MuscleStatus, kkt_residual};
+#[cfg(feature = "reference-qp")]
 pub use reference::ClarabelReference;
 
 /// A weight vector or dimension handed to a constructor is unusable.
