@@ -67,6 +67,7 @@ use hilc_runtime::run::{
     ForwardRun, Pacing, Progress, RecordSteps, RunSummary, StepTimes, StopReason, rig_topics,
     run_forward_coupled, topics,
 };
+use hilc_tests::rng::Rng;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::atomic::AtomicBool;
@@ -528,18 +529,6 @@ fn pooled_p99<'a>(runs: impl Iterator<Item = &'a Vec<f64>>) -> f64 {
     quantiles(runs.flatten().copied().collect()).1
 }
 
-/// A small deterministic generator (xorshift64*) for the bootstrap.
-struct Draw(u64);
-
-impl Draw {
-    fn below(&mut self, n: usize) -> usize {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        (self.0.wrapping_mul(0x2545_F491_4F6C_DD1D) >> 11) as usize % n
-    }
-}
-
 /// The ratio of the pooled p99 of `on` to that of `off` (the k-th runs of
 /// both alternated, so they form pairs) and a 90 % interval for it from
 /// resampling the pairs (a bootstrap over runs: a load that lasts a run or
@@ -550,7 +539,7 @@ fn p99_ratio(off: &[Vec<f64>], on: &[Vec<f64>]) -> (f64, f64, f64) {
     if n < 2 {
         return (ratio, f64::NAN, f64::NAN);
     }
-    let mut draw = Draw(0x9E37_79B9_7F4A_7C15);
+    let mut draw = Rng::new(0x9E37_79B9_7F4A_7C15);
     let mut ratios: Vec<f64> = (0..400)
         .map(|_| {
             let picks: Vec<usize> = (0..n).map(|_| draw.below(n)).collect();

@@ -36,14 +36,14 @@ fn pendulum(m: f64, l: f64, izz: f64) -> ModelBuilder {
 fn inertia(rng: &mut Rng) -> [f64; 9] {
     // A diagonal-dominant symmetric tensor with the triangle inequality.
     let (a, b, c) = (
-        rng.range(0.01, 0.05),
-        rng.range(0.01, 0.05),
-        rng.range(0.01, 0.05),
+        rng.uniform(0.01, 0.05),
+        rng.uniform(0.01, 0.05),
+        rng.uniform(0.01, 0.05),
     );
     let (xy, xz, yz) = (
-        rng.range(-0.003, 0.003),
-        rng.range(-0.003, 0.003),
-        rng.range(-0.003, 0.003),
+        rng.uniform(-0.003, 0.003),
+        rng.uniform(-0.003, 0.003),
+        rng.uniform(-0.003, 0.003),
     );
     [b + c, xy, xz, xy, a + c, yz, xz, yz, a + b]
 }
@@ -825,12 +825,12 @@ fn long_chain(n: usize) -> ModelBuilder {
     ];
     let mut parent = FrameRef::Ground;
     for i in 0..n {
-        let mass = b.num(rng.range(0.5, 3.0));
+        let mass = b.num(rng.uniform(0.5, 3.0));
         let r = |rng: &mut Rng| {
             [
-                rng.range(-0.3, 0.3),
-                rng.range(-0.3, 0.3),
-                rng.range(-0.3, 0.3),
+                rng.uniform(-0.3, 0.3),
+                rng.uniform(-0.3, 0.3),
+                rng.uniform(-0.3, 0.3),
             ]
         };
         let body = b.body(&format!("b{i}"), mass, r(&mut rng), inertia(&mut rng));

@@ -135,7 +135,7 @@ fn damping_acts_only_in_contact_and_the_contact_never_pulls() {
     // Every state: F ≥ 0, and 0 while apart.
     let mut rng = Rng::new(7);
     for _ in 0..200 {
-        let (delta, rate) = (rng.range(-0.01, 0.01), rng.range(-2.0, 2.0));
+        let (delta, rate) = (rng.uniform(-0.01, 0.01), rng.uniform(-2.0, 2.0));
         let (c, _) = drop_at(&cm, delta, rate);
         assert!(c.force >= 0.0, "F = {} at δ = {delta}, δ̇ = {rate}", c.force);
         if delta <= 0.0 {
@@ -247,8 +247,8 @@ const Y: usize = 3;
 /// affine in y: one Newton step is exact up to round-off).
 fn table_state(cm: &CompiledModel, rng: &mut Rng, delta: f64) -> State {
     let mut s = State::random(cm, rng);
-    s.q[1] = rng.range(0.3, 0.6);
-    s.q[2] = rng.range(0.2, 0.7);
+    s.q[1] = rng.uniform(0.3, 0.6);
+    s.q[2] = rng.uniform(0.2, 0.7);
     // Slow enough that the damping never outweighs the spring (F > 0 away
     // from the clipping kink).
     for v in &mut s.qd {

@@ -1045,7 +1045,7 @@ mod tests {
     fn random_inputs(rng: &mut Rng, data_len: u32, n_inputs: usize) -> Vec<f64> {
         let mut data = vec![0.0; data_len as usize];
         for v in data.iter_mut().take(n_inputs) {
-            *v = rng.range(-2.0, 2.0);
+            *v = rng.uniform(-2.0, 2.0);
         }
         data
     }

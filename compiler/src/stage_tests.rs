@@ -245,7 +245,9 @@ fn random_state(cm: &CompiledModel, d: &mut Data, rng: &mut Rng) {
     d.set_q(&s.q);
     d.set_qd(&s.qd);
     d.set_z(&s.z);
-    let qdd: Vec<f64> = (0..cm.free_count()).map(|_| rng.range(-3.0, 3.0)).collect();
+    let qdd: Vec<f64> = (0..cm.free_count())
+        .map(|_| rng.uniform(-3.0, 3.0))
+        .collect();
     d.set_qdd(&qdd);
 }
 

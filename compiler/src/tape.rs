@@ -944,7 +944,7 @@ mod tests {
             }
             let mut data = vec![0.0; p.data_len as usize];
             for v in data.iter_mut().take(9) {
-                *v = rng.range(-2.0, 2.0);
+                *v = rng.uniform(-2.0, 2.0);
             }
             let inputs = data.clone();
             Interpreter::new(&p).run_all(&mut data);

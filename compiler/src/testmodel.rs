@@ -382,10 +382,10 @@ impl State {
     pub fn random(cm: &CompiledModel, rng: &mut crate::expr::testgen::Rng) -> State {
         let l = cm.layout();
         State {
-            t: rng.range(0.0, 2.0),
-            q: (0..l.q.len).map(|_| rng.range(-1.5, 1.5)).collect(),
-            qd: (0..l.qd.len).map(|_| rng.range(-2.0, 2.0)).collect(),
-            z: (0..l.z.len).map(|_| rng.range(-0.05, 0.05)).collect(),
+            t: rng.uniform(0.0, 2.0),
+            q: (0..l.q.len).map(|_| rng.uniform(-1.5, 1.5)).collect(),
+            qd: (0..l.qd.len).map(|_| rng.uniform(-2.0, 2.0)).collect(),
+            z: (0..l.z.len).map(|_| rng.uniform(-0.05, 0.05)).collect(),
         }
     }
 

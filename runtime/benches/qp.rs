@@ -13,6 +13,7 @@
 //! the active-set solver, interior-point steps for Clarabel). Not run by
 //! `cargo test`; the numbers depend on the machine.
 
+use hilc_tests::rng::Rng;
 use std::hint::black_box;
 use std::time::Instant;
 
@@ -24,20 +25,6 @@ use hilc_runtime::optimize::{
 const F: usize = 8;
 const N: usize = 70;
 const STEPS: usize = 5000;
-
-/// splitmix64.
-struct Rng(u64);
-
-impl Rng {
-    fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
-        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^= z >> 31;
-        lo + (hi - lo) * (z >> 11) as f64 / (1u64 << 53) as f64
-    }
-}
 
 /// The steps of the motion: (R, τm) per millisecond.
 fn motion(rng: &mut Rng) -> Vec<(Vec<f64>, Vec<f64>)> {
@@ -117,7 +104,7 @@ impl Stats {
 }
 
 fn main() {
-    let mut rng = Rng(2024);
+    let mut rng = Rng::new(2024);
     let steps = motion(&mut rng);
     let weights: Vec<f64> = (0..N).map(|_| rng.uniform(0.5, 2.0)).collect();
     let model = MuscleModel::new(F, N, &weights, None).unwrap();

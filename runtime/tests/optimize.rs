@@ -11,27 +11,8 @@ use hilc_runtime::optimize::{
     ActiveSetSettings, ActiveSetSolver, ClarabelReference, LoopRedundancy, MuscleModel,
     MuscleSolution, MuscleStatus, kkt_residual,
 };
+use hilc_tests::rng::Rng;
 use nalgebra::{DMatrix, DVector};
-
-/// splitmix64: a small, reproducible generator.
-struct Rng(u64);
-
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^ (z >> 31)
-    }
-    /// Uniform in [lo, hi).
-    fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * (self.next() >> 11) as f64 / (1u64 << 53) as f64
-    }
-    fn index(&mut self, lo: usize, hi_inclusive: usize) -> usize {
-        lo + (self.next() % (hi_inclusive - lo + 1) as u64) as usize
-    }
-}
 
 fn cases() -> usize {
     std::env::var("HILC_QP_CASES")
@@ -66,10 +47,10 @@ fn stage1_reference(
 
 #[test]
 fn loop_redundancy_matches_the_pseudo_inverse() {
-    let mut rng = Rng(1);
+    let mut rng = Rng::new(1);
     for case in 0..500 {
-        let f = rng.index(1, 12);
-        let b = rng.index(0, 6.min(f));
+        let f = rng.range(1, 12);
+        let b = rng.range(0, 6.min(f));
         let weighted = case % 2 == 1;
         let p_tau: Vec<f64> = (0..f)
             .map(|_| {
@@ -169,8 +150,8 @@ fn random_r(rng: &mut Rng, f: usize, n: usize, sparse: bool) -> Vec<f64> {
     for j in 0..n {
         let force = rng.uniform(200.0, 2500.0);
         let (first, span) = if sparse {
-            let span = rng.index(1, 3.min(f));
-            (rng.index(0, f - span), span)
+            let span = rng.range(1, 3.min(f));
+            (rng.range(0, f - span), span)
         } else {
             (0, f)
         };
@@ -188,7 +169,7 @@ fn random_r(rng: &mut Rng, f: usize, n: usize, sparse: bool) -> Vec<f64> {
     for i in 0..f {
         let row = &r[i * n..(i + 1) * n];
         if !row.iter().any(|v| *v > 0.0) || !row.iter().any(|v| *v < 0.0) {
-            let j = rng.index(0, n - 1);
+            let j = rng.range(0, n - 1);
             let sign = if row.iter().any(|v| *v > 0.0) {
                 -1.0
             } else {
@@ -342,10 +323,10 @@ fn compare(
 
 #[test]
 fn bounds_inactive_give_the_minimum_norm_solution() {
-    let mut rng = Rng(2);
+    let mut rng = Rng::new(2);
     for case in 0..200 {
-        let f = rng.index(5, 9);
-        let n = rng.index(10, 70);
+        let f = rng.range(5, 9);
+        let n = rng.range(10, 70);
         let o = random_weights(&mut rng, n, case % 3 == 0);
         let mut r = random_r(&mut rng, f, n, false);
         // make a chosen interior point a_c = O⁻¹Rᵀv/2 the minimum-norm one:
@@ -399,12 +380,12 @@ fn bounds_inactive_give_the_minimum_norm_solution() {
 
 #[test]
 fn active_bounds_match_clarabel() {
-    let mut rng = Rng(3);
+    let mut rng = Rng::new(3);
     let (mut with_upper, mut with_lower, mut most_iterations, mut loose_cases) = (0, 0, 0, 0);
     let count = cases();
     for case in 0..count {
-        let f = rng.index(5, 9);
-        let n = rng.index(10, 70);
+        let f = rng.range(5, 9);
+        let n = rng.range(10, 70);
         let o = random_weights(&mut rng, n, case % 4 == 0);
         let r = random_r(&mut rng, f, n, case % 2 == 0);
         let tau = demanding_torques(&mut rng, &r, f, n);
@@ -479,7 +460,7 @@ fn drifting_sequence(
 
 #[test]
 fn warm_started_motions_match_clarabel() {
-    let mut rng = Rng(4);
+    let mut rng = Rng::new(4);
     let sequences = (cases() / 200).max(5);
     for seq in 0..sequences {
         let f = 5 + seq % 5;
@@ -511,10 +492,10 @@ fn warm_started_motions_match_clarabel() {
 
 #[test]
 fn infeasible_steps_use_reserves_in_both_solvers() {
-    let mut rng = Rng(5);
+    let mut rng = Rng::new(5);
     for case in 0..200 {
-        let f = rng.index(5, 9);
-        let n = rng.index(10, 70);
+        let f = rng.range(5, 9);
+        let n = rng.range(10, 70);
         let o = random_weights(&mut rng, n, case % 2 == 0);
         let r = random_r(&mut rng, f, n, case % 2 == 1);
         // beyond the support point in direction v: outside the reach
@@ -576,7 +557,7 @@ fn one_short_coordinate_is_named() {
 
 #[test]
 fn drifting_into_and_out_of_infeasibility() {
-    let mut rng = Rng(6);
+    let mut rng = Rng::new(6);
     let (f, n) = (8, 70);
     let o = random_weights(&mut rng, n, false);
     let model = MuscleModel::new(f, n, &o, None).unwrap();
@@ -670,7 +651,7 @@ fn defined_failures() {
     assert_eq!(fast.solve(&r, &[0.5, 0.2], &mut sol), MuscleStatus::Solved);
 
     // no face solve allowed: the iteration bound is reported
-    let mut rng = Rng(7);
+    let mut rng = Rng::new(7);
     let (f, n) = (8, 70);
     let r = random_r(&mut rng, f, n, true);
     let tau = demanding_torques(&mut rng, &r, f, n);

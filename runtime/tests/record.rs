@@ -15,6 +15,7 @@ use hilc_runtime::record::{
     self, Compression, EVENT_RECORDS_DROPPED, EVENTS_TOPIC, Event, RecordError, RecorderConfig,
     Topic, TopicId,
 };
+use hilc_tests::rng::Rng;
 
 /// A fresh, empty scratch directory for one test.
 fn scratch(name: &str) -> PathBuf {
@@ -52,15 +53,15 @@ fn metadata() -> Vec<(String, String)> {
 /// A deterministic stream of awkward float64 bit patterns: random bits
 /// (NaNs with payloads, subnormals, huge and tiny values) mixed with the
 /// special values.
-struct Values(u64);
+struct Values(Rng);
 
 impl Values {
+    fn new(seed: u64) -> Values {
+        Values(Rng::new(seed))
+    }
+
     fn next(&mut self) -> f64 {
-        // xorshift64*
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        let bits = self.0.wrapping_mul(0x2545_f491_4f6c_dd1d);
+        let bits = self.0.next_u64();
         match bits % 11 {
             0 => f64::NAN,
             1 => -0.0,
@@ -92,7 +93,7 @@ fn round_trip_is_bit_identical_with_names_units_and_metadata() {
         };
         let (recorder, mut sink) = record::start(&path, topics(), metadata(), cfg).unwrap();
         assert_eq!(recorder.topic_id("/rig/forces"), Some(TopicId(1)));
-        let mut values = Values(0x9e37_79b9_7f4a_7c15);
+        let mut values = Values::new(0x9e37_79b9_7f4a_7c15);
         let mut written: Vec<Vec<(u64, Vec<f64>)>> = vec![Vec::new(), Vec::new()];
         for i in 0..3000u64 {
             let t = i * 1_000_000 + 7;
@@ -519,7 +520,7 @@ fn records_derived_on_the_writer_thread_follow_their_inputs_and_private_inputs_s
     let private = sink.private_topic(0).expect("the private input");
     assert_eq!((private, sink.width(private)), (TopicId(2), Some(4)));
     assert_eq!(sink.private_topic(1), None);
-    let mut values = Values(7);
+    let mut values = Values::new(7);
     let (mut states, mut forces) = (Vec::new(), Vec::new());
     let pair = record::sample_message_bytes(3) + record::sample_message_bytes(2);
     let mut most = 0;

@@ -1,10 +1,13 @@
-//! Tiny deterministic pseudo-random generator (SplitMix64) for test-case
-//! generation.
+//! Tiny deterministic pseudo-random generator (SplitMix64): the one behind
+//! every random test case and bench of the workspace.
 //!
 //! The test suite must be reproducible from a seed alone and must not depend
 //! on the `rand` crate's stream stability across versions, so the generator
 //! lives here: SplitMix64 (Steele, Lea & Flood 2014) is a few lines, passes
 //! BigCrush for this use, and any 64-bit seed (including 0) is a valid state.
+//! (The simulated rigs' sensor noise, needed at run time, has its own in
+//! `hilc_runtime::rig::sim::rng`; this crate is what every crate can take as
+//! a dev-dependency, the runtime is not.)
 
 use nalgebra::{Matrix3, UnitQuaternion, Vector3, Vector4};
 use std::f64::consts::PI;

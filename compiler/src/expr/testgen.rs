@@ -1,6 +1,6 @@
-//! Test support (compiled only for tests): a tiny deterministic PRNG and a
-//! generator of random expression DAGs that use every operation while
-//! keeping arguments inside their domains.
+//! Test support (compiled only for tests): the test suite's seeded
+//! generator (`hilc_tests::rng`) and a generator of random expression DAGs
+//! that use every operation while keeping arguments inside their domains.
 //!
 //! Guarantee: generated expressions take finite values for inputs in
 //! [−2, 2] (domain guards such as `log(x² + ½)` and the smooth squashing
@@ -10,41 +10,8 @@
 use super::{CmpOp, ExprId, Graph, SplineId};
 use crate::spline::Spline;
 
-/// splitmix64 (Steele, Lea & Flood), enough for reproducible test data.
-pub struct Rng(u64);
-
-impl Rng {
-    pub fn new(seed: u64) -> Rng {
-        Rng(seed)
-    }
-
-    pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-
-    /// Uniform in [0, 1).
-    pub fn unit(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
-    }
-
-    /// Uniform in [lo, hi).
-    pub fn range(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * self.unit()
-    }
-
-    /// Uniform in 0..n (n > 0).
-    pub fn below(&mut self, n: usize) -> usize {
-        (self.next_u64() % n as u64) as usize
-    }
-
-    pub fn chance(&mut self, p: f64) -> bool {
-        self.unit() < p
-    }
-}
+/// The test suite's one seeded generator.
+pub use hilc_tests::rng::Rng;
 
 /// A smooth map onto (−1, 1): `x / √(1 + x²)`.
 pub fn squash(g: &mut Graph, x: ExprId) -> ExprId {
@@ -65,7 +32,7 @@ fn positive(g: &mut Graph, x: ExprId) -> ExprId {
 /// Registers a small spline with `g`.
 pub fn test_spline(g: &mut Graph, rng: &mut Rng) -> SplineId {
     let xs: Vec<f64> = (0..6).map(|i| -1.5 + 0.6 * i as f64).collect();
-    let ys: Vec<f64> = xs.iter().map(|_| rng.range(-1.0, 1.0)).collect();
+    let ys: Vec<f64> = xs.iter().map(|_| rng.uniform(-1.0, 1.0)).collect();
     let s = Spline::natural(&xs, &ys).expect("valid test table");
     g.add_spline(s)
 }
@@ -154,7 +121,7 @@ pub fn grow(
             }
             14 => {
                 let base = positive(g, a);
-                let c = g.constant(rng.range(-1.5, 2.5));
+                let c = g.constant(rng.uniform(-1.5, 2.5));
                 g.powf(base, c)
             }
             15 => {

@@ -36,7 +36,7 @@ fn every_op_differentiates_like_finite_differences() {
         let s = test_spline(&mut g, &mut rng);
         let x = g.input(0);
         let y = g.input(1);
-        let pt = [rng.range(-1.2, 1.2), rng.range(0.3, 1.5)];
+        let pt = [rng.uniform(-1.2, 1.2), rng.uniform(0.3, 1.5)];
         // Each entry is an expression in (x, y) with arguments in domain at
         // the sampled point (y > 0.3, |x| ≤ 1.2).
         let half = g.constant(0.5);
@@ -100,7 +100,7 @@ fn piecewise_ops_differentiate_away_from_kinks() {
     ];
     let mut rng = Rng::new(11);
     for _ in 0..50 {
-        let pt = [rng.range(-2.0, 2.0), rng.range(-2.0, 2.0)];
+        let pt = [rng.uniform(-2.0, 2.0), rng.uniform(-2.0, 2.0)];
         // Skip points within 1e-3 of a kink: |sin x| = 0, sin x = cos y,
         // x = y.
         let (a, b) = (pt[0].sin(), pt[1].cos());
@@ -133,7 +133,7 @@ fn random_chains_differentiate_like_finite_differences() {
             },
         );
         let root = *pool.last().unwrap();
-        let pt: Vec<f64> = (0..3).map(|_| rng.range(-1.0, 1.0)).collect();
+        let pt: Vec<f64> = (0..3).map(|_| rng.uniform(-1.0, 1.0)).collect();
         // With kinks a finite difference can straddle a switch; such a
         // point is detected by a large disagreement of the two one-sided
         // differences and skipped.
@@ -232,8 +232,8 @@ fn booleans_and_select_conditions_have_no_derivative() {
 fn constant_folding_equals_direct_f64_evaluation() {
     let mut rng = Rng::new(99);
     for _ in 0..50 {
-        let a = rng.range(-3.0, 3.0);
-        let b = rng.range(0.1, 3.0);
+        let a = rng.uniform(-3.0, 3.0);
+        let b = rng.uniform(0.1, 3.0);
         let mut g = Graph::new();
         let ca = g.constant(a);
         let cb = g.constant(b);
@@ -413,7 +413,7 @@ fn simplified_expressions_evaluate_like_the_originals() {
     let e4 = g.add(nx, y); // y − x
     let mut rng = Rng::new(5);
     for _ in 0..100 {
-        let (a, b) = (rng.range(-5.0, 5.0), rng.range(-5.0, 5.0));
+        let (a, b) = (rng.uniform(-5.0, 5.0), rng.uniform(-5.0, 5.0));
         let v = g.eval(&[e1, e2, e3, e4], &[a, b]);
         assert_eq!(v[0].to_bits(), ((-a) * b).to_bits());
         assert_eq!(v[1].to_bits(), (a / (-b)).to_bits());
