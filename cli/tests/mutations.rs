@@ -12,9 +12,12 @@
 //! The front end's own mutation test (`lang/tests/mutations.rs`) covers far
 //! more cases in-process; this one is sized to finish within about a minute
 //! on two cores. `HILC_FUZZ_CASES=N` runs N/10 cases here (and N there).
-//! The generator is a fixed-seed xorshift: a failure names its case and
-//! prints the mutated text.
+//! The mutations (`hilc_tests::mutate`, shared with the front end's test)
+//! come from a fixed seed: a failure names its case and prints the mutated
+//! text.
 
+use hilc_tests::mutate::mutate;
+use hilc_tests::rng::Rng;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -43,123 +46,6 @@ fn copy_dir(from: &Path, to: &Path) {
             std::fs::copy(&path, &target).expect("copy a data file");
         }
     }
-}
-
-struct Rng(u64);
-
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        self.0
-    }
-    fn below(&mut self, n: usize) -> usize {
-        if n == 0 {
-            0
-        } else {
-            (self.next() % n as u64) as usize
-        }
-    }
-}
-
-/// Splits text into tokens, keeping whitespace and comments as tokens so
-/// that joining them gives the text back.
-fn tokens(text: &str) -> Vec<String> {
-    let chars: Vec<char> = text.chars().collect();
-    let word = |c: char, next: Option<&char>| {
-        c.is_alphanumeric() || c == '_' || c == '.' && next.is_some_and(|d| d.is_ascii_digit())
-    };
-    let mut out = Vec::new();
-    let mut i = 0;
-    while i < chars.len() {
-        let start = i;
-        if chars[i].is_whitespace() {
-            while i < chars.len() && chars[i].is_whitespace() {
-                i += 1;
-            }
-        } else if chars[i] == '/' && chars.get(i + 1) == Some(&'/') {
-            while i < chars.len() && chars[i] != '\n' {
-                i += 1;
-            }
-        } else if word(chars[i], chars.get(i + 1)) {
-            while i < chars.len() && word(chars[i], chars.get(i + 1)) {
-                i += 1;
-            }
-        } else {
-            i += 1;
-        }
-        out.push(chars[start..i].iter().collect());
-    }
-    out
-}
-
-const NUMBERS: &[&str] = &[
-    "0", "-1", "2", "0.5", "1e-9", "1e308", "1e400", "-0", "64", "nan",
-];
-const UNITS: &[&str] = &["m", "mm", "kg", "s", "deg", "rad", "N", "Nm", "Hz", "m/s^2"];
-const PUNCT: &[&str] = &[
-    "", "[", "]", "(", ")", ";", "{", "}", ",", "^", "*", "-", "/", "->",
-];
-
-const FACTORS: &[f64] = &[2.0, 0.5, 10.0, 0.1, -1.0, 0.0, 1e6, 1e-6];
-
-/// Half the mutants get one or two numbers scaled: they mostly stay valid,
-/// so that compilation and evaluation see unusual values and not only the
-/// checker broken text. The other half get one to three structural edits
-/// (tokens deleted, doubled, swapped or replaced).
-fn mutate(text: &str, rng: &mut Rng) -> String {
-    let mut toks = tokens(text);
-    let sig: Vec<usize> = toks
-        .iter()
-        .enumerate()
-        .filter(|(_, t)| !t.trim().is_empty() && !t.starts_with("//"))
-        .map(|(i, _)| i)
-        .collect();
-    let numbers: Vec<usize> = sig
-        .iter()
-        .copied()
-        .filter(|&i| toks[i].parse::<f64>().is_ok())
-        .collect();
-    let idents: Vec<String> = sig
-        .iter()
-        .map(|&i| toks[i].clone())
-        .filter(|t| t.starts_with(|c: char| c.is_alphabetic() || c == '_'))
-        .collect();
-    if sig.is_empty() {
-        return text.to_string();
-    }
-    if !numbers.is_empty() && rng.below(2) == 0 {
-        for _ in 0..1 + rng.below(2) {
-            let n = numbers[rng.below(numbers.len())];
-            let v: f64 = toks[n].parse().unwrap_or(1.0);
-            toks[n] = format!("{}", v * FACTORS[rng.below(FACTORS.len())]);
-        }
-        return toks.concat();
-    }
-    for _ in 0..1 + rng.below(3) {
-        let i = sig[rng.below(sig.len())];
-        match rng.below(8) {
-            0 if !numbers.is_empty() => {
-                let n = numbers[rng.below(numbers.len())];
-                toks[n] = NUMBERS[rng.below(NUMBERS.len())].to_string();
-            }
-            1 => toks[i].clear(),
-            2 => {
-                let t = toks[i].clone();
-                toks[i].push(' ');
-                toks[i].push_str(&t);
-            }
-            3 => {
-                let j = sig[rng.below(sig.len())];
-                toks.swap(i, j);
-            }
-            4 if !idents.is_empty() => toks[i] = idents[rng.below(idents.len())].clone(),
-            5 => toks[i] = UNITS[rng.below(UNITS.len())].to_string(),
-            _ => toks[i] = PUNCT[rng.below(PUNCT.len())].to_string(),
-        }
-    }
-    toks.concat()
 }
 
 /// Why `stderr` of an exit 1 is not a set of located diagnostics, if it is
@@ -245,7 +131,7 @@ fn mutated_models_never_crash_the_binary() {
         "expected every shipped model, found {}",
         inputs.len()
     );
-    let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
+    let mut rng = Rng::new(0x9e37_79b9_7f4a_7c15);
     let (mut accepted, mut rejected) = (vec![0usize; inputs.len()], 0);
     for case in 0..cases {
         let m = case % inputs.len();

@@ -29,15 +29,16 @@ use hilc_runtime::rig::udp::{UdpRig, UdpRigOptions};
 use hilc_runtime::rig::{
     Channel, Command, Exchange, Measurement, Rig, RigCounters, RigSetup, StopCode,
 };
+use hilc_tests::rng::Rng;
+use hilc_tests::udp_proxy::{
+    Fault, Proxy, Ticks, lose, on_ticks, pass, reorder, reseal, taken, tick_of, twice,
+};
 use std::collections::HashSet;
 use std::fs::File;
 use std::io::{BufRead, BufReader, Read};
 use std::net::{SocketAddr, UdpSocket};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command as Process, Stdio};
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{Arc, Mutex};
-use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 const HILC: &str = env!("CARGO_BIN_EXE_hilc");
@@ -386,155 +387,6 @@ fn clean_session_then_finish(server: Server) -> Served {
 
 // ------------------------------------------------------------- the proxy
 
-/// What the proxy does with one packet: the packets that go on for it, each
-/// after its delay (none: dropped).
-type Fault = Box<dyn FnMut(Vec<u8>) -> Vec<(Duration, Vec<u8>)> + Send>;
-
-fn pass() -> Fault {
-    Box::new(|p| vec![(Duration::ZERO, p)])
-}
-
-/// The tick of a command, the tick echo of a measurement.
-fn tick_of(p: &[u8]) -> Option<u64> {
-    let kind = u16::from_le_bytes([*p.get(6)?, *p.get(7)?]);
-    if kind != MessageType::Command as u16 && kind != MessageType::Measurement as u16 {
-        return None;
-    }
-    Some(u64::from_le_bytes(p.get(44..52)?.try_into().ok()?))
-}
-
-fn reseal(p: &mut [u8]) {
-    let end = p.len() - 4;
-    let crc = protocol::crc32(&p[..end]);
-    p[end..].copy_from_slice(&crc.to_le_bytes());
-}
-
-/// A UDP proxy on loopback: the model talks to `addr`, the proxy to the
-/// server from one socket of its own; each direction runs its fault.
-struct Proxy {
-    addr: SocketAddr,
-    stop: Arc<AtomicBool>,
-    threads: Vec<JoinHandle<()>>,
-}
-
-impl Proxy {
-    fn start(server: SocketAddr, to_server: Fault, to_client: Fault) -> Proxy {
-        let front = UdpSocket::bind("127.0.0.1:0").unwrap();
-        let back = UdpSocket::bind("127.0.0.1:0").unwrap();
-        let addr = front.local_addr().unwrap();
-        let stop = Arc::new(AtomicBool::new(false));
-        let client: Arc<Mutex<Option<SocketAddr>>> = Arc::default();
-        let (rx, tx, s, cl) = (
-            front.try_clone().unwrap(),
-            back.try_clone().unwrap(),
-            stop.clone(),
-            client.clone(),
-        );
-        let up = std::thread::spawn(move || {
-            forward(rx, tx, s, to_server, move |from| {
-                *cl.lock().unwrap() = Some(from);
-                Some(server)
-            })
-        });
-        let s = stop.clone();
-        let down = std::thread::spawn(move || {
-            forward(back, front, s, to_client, move |_| *client.lock().unwrap())
-        });
-        Proxy {
-            addr,
-            stop,
-            threads: vec![up, down],
-        }
-    }
-
-    /// Stops forwarding (what is still delayed is dropped).
-    fn close(self) {
-        self.stop.store(true, Ordering::Relaxed);
-        for t in self.threads {
-            t.join().expect("the proxy does not panic");
-        }
-    }
-}
-
-fn forward(
-    rx: UdpSocket,
-    tx: UdpSocket,
-    stop: Arc<AtomicBool>,
-    mut fault: Fault,
-    mut dest: impl FnMut(SocketAddr) -> Option<SocketAddr>,
-) {
-    let mut pending: Vec<(Instant, Vec<u8>, SocketAddr)> = Vec::new();
-    let mut buf = vec![0u8; 65_536];
-    rx.set_read_timeout(Some(Duration::from_millis(1))).unwrap();
-    while !stop.load(Ordering::Relaxed) {
-        let now = Instant::now();
-        pending.retain(|(due, bytes, to)| {
-            let due = *due <= now;
-            if due {
-                let _ = tx.send_to(bytes, to);
-            }
-            !due
-        });
-        let Ok((len, from)) = rx.recv_from(&mut buf) else {
-            continue;
-        };
-        let Some(to) = dest(from) else { continue };
-        for (delay, packet) in fault(buf[..len].to_vec()) {
-            if delay.is_zero() {
-                let _ = tx.send_to(&packet, to);
-            } else {
-                pending.push((Instant::now() + delay, packet, to));
-            }
-        }
-    }
-}
-
-/// A seeded generator (splitmix64).
-struct Rng(u64);
-
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    fn chance(&mut self, p: f64) -> bool {
-        (self.next() >> 11) as f64 / (1u64 << 53) as f64 <= p
-    }
-}
-
-type Ticks = Arc<Mutex<HashSet<u64>>>;
-
-fn set(t: &Ticks) -> HashSet<u64> {
-    t.lock().unwrap().clone()
-}
-
-/// Applies `change` to the packets of the ticks `pick` selects (returning
-/// false drops the packet) and records those ticks.
-fn on_ticks(
-    hit: Ticks,
-    mut pick: impl FnMut(u64) -> bool + Send + 'static,
-    mut change: impl FnMut(&mut Vec<u8>) -> bool + Send + 'static,
-) -> Fault {
-    Box::new(move |mut p| match tick_of(&p) {
-        Some(t) if pick(t) => {
-            hit.lock().unwrap().insert(t);
-            if change(&mut p) {
-                vec![(Duration::ZERO, p)]
-            } else {
-                vec![]
-            }
-        }
-        _ => vec![(Duration::ZERO, p)],
-    })
-}
-
-fn lose(hit: Ticks, pick: impl FnMut(u64) -> bool + Send + 'static) -> Fault {
-    on_ticks(hit, pick, |_| false)
-}
-
 /// One faulted session through the proxy, then a clean one: the cycles of
 /// the faulted session, this side's counters and the server's report.
 fn through_proxy(
@@ -563,13 +415,13 @@ fn union(a: &HashSet<u64>, b: &HashSet<u64>) -> HashSet<u64> {
 #[test]
 fn random_loss_makes_exactly_the_lost_cycles_late() {
     let (up, down) = (Ticks::default(), Ticks::default());
-    let (mut r_up, mut r_down) = (Rng(7), Rng(11));
+    let (mut r_up, mut r_down) = (Rng::new(7), Rng::new(11));
     let (cycles, counters, served) = through_proxy(
         lose(up.clone(), move |_| r_up.chance(0.04)),
         lose(down.clone(), move |_| r_down.chance(0.04)),
         300,
     );
-    let (up, down) = (set(&up), set(&down));
+    let (up, down) = (taken(&up), taken(&down));
     assert!(
         up.len() >= 4 && down.len() >= 4,
         "the seeds lose something: {} {}",
@@ -592,7 +444,7 @@ fn a_burst_of_loss_is_late_throughout_then_recovers() {
         lose(down.clone(), |t| (60..90).contains(&t)),
         250,
     );
-    let (up, down) = (set(&up), set(&down));
+    let (up, down) = (taken(&up), taken(&down));
     assert_eq!((up.len(), down.len()), (10, 30));
     check(&cycles, &up);
     late_exactly_on(&cycles, &union(&up, &down));
@@ -654,24 +506,6 @@ fn delayed_measurements_are_taken_later_in_order_and_overtaken_ones_dropped_as_o
     assert_eq!(served.commands, 210 + CLEAN);
 }
 
-/// Holds the packet of a tick `pick` selects and sends it right after the
-/// next packet; records the held ticks.
-fn reorder(held_ticks: Ticks, pick: fn(u64) -> bool) -> Fault {
-    let mut held: Option<Vec<u8>> = None;
-    Box::new(move |p| match tick_of(&p) {
-        Some(t) if pick(t) && held.is_none() => {
-            held_ticks.lock().unwrap().insert(t);
-            held = Some(p);
-            vec![]
-        }
-        _ => {
-            let mut out = vec![(Duration::ZERO, p)];
-            out.extend(held.take().map(|h| (Duration::ZERO, h)));
-            out
-        }
-    })
-}
-
 #[test]
 fn reordered_packets_are_never_applied_after_newer_ones() {
     let (up, down) = (Ticks::default(), Ticks::default());
@@ -680,7 +514,7 @@ fn reordered_packets_are_never_applied_after_newer_ones() {
         reorder(down.clone(), |t| t % 10 == 7),
         202,
     );
-    let (up, down) = (set(&up), set(&down));
+    let (up, down) = (taken(&up), taken(&down));
     assert_eq!((up.len(), down.len()), (20, 20));
     check(&cycles, &up);
     late_exactly_on(&cycles, &union(&up, &down));
@@ -696,9 +530,6 @@ fn reordered_packets_are_never_applied_after_newer_ones() {
 
 #[test]
 fn duplicates_are_dropped_on_both_sides_and_never_applied_twice() {
-    let twice = || -> Fault {
-        Box::new(|p: Vec<u8>| vec![(Duration::ZERO, p.clone()), (Duration::ZERO, p)])
-    };
     let (cycles, counters, served) = through_proxy(twice(), twice(), 200);
     // each command applied once (`check`)
     check(&cycles, &HashSet::new());
@@ -730,10 +561,10 @@ fn a_corrupted_byte_fails_the_crc_and_its_cycle_is_late() {
     let (up, down) = (Ticks::default(), Ticks::default());
     // one seeded byte of the payload or the CRC, flipped by a seeded mask
     let flip = |seed| {
-        let mut rng = Rng(seed);
+        let mut rng = Rng::new(seed);
         move |p: &mut Vec<u8>| {
-            let at = 44 + (rng.next() as usize) % (p.len() - 44);
-            p[at] ^= (rng.next() as u8) | 1;
+            let at = 44 + (rng.next_u64() as usize) % (p.len() - 44);
+            p[at] ^= (rng.next_u64() as u8) | 1;
             true
         }
     };
@@ -742,7 +573,7 @@ fn a_corrupted_byte_fails_the_crc_and_its_cycle_is_late() {
         on_ticks(down.clone(), |t| t % 9 == 4, flip(5)),
         200,
     );
-    let (up, down) = (set(&up), set(&down));
+    let (up, down) = (taken(&up), taken(&down));
     check(&cycles, &up);
     late_exactly_on(&cycles, &union(&up, &down));
     let (n_up, n_down) = counts(&up, &down);
@@ -774,7 +605,7 @@ fn truncated_packets_are_refused_for_their_length() {
         on_ticks(down.clone(), |t| t % 8 == 3, cut),
         200,
     );
-    let (up, down) = (set(&up), set(&down));
+    let (up, down) = (taken(&up), taken(&down));
     check(&cycles, &up);
     late_exactly_on(&cycles, &union(&up, &down));
     let (n_up, n_down) = counts(&up, &down);
@@ -797,7 +628,7 @@ fn packets_with_another_session_id_are_dropped() {
         on_ticks(down.clone(), |t| t % 10 == 7, other),
         200,
     );
-    let (up, down) = (set(&up), set(&down));
+    let (up, down) = (taken(&up), taken(&down));
     check(&cycles, &up);
     late_exactly_on(&cycles, &union(&up, &down));
     let (n_up, n_down) = counts(&up, &down);
@@ -820,7 +651,7 @@ fn a_strangers_packets_are_dropped_and_its_hello_is_told_busy() {
     let (mut c, mut fake) = (Command::new(&s), Measurement::new(&s));
     let mut buf = vec![0u8; 4096];
     let mut cycles = Vec::new();
-    let mut garbage = Rng(42);
+    let mut garbage = Rng::new(42);
     let mut sent = 0;
     for tick in 0..150 {
         // well-formed and "newer" packets of the session, from elsewhere: a
@@ -837,8 +668,10 @@ fn a_strangers_packets_are_dropped_and_its_hello_is_told_busy() {
         fake.tick_echo = tick + 1;
         let n = protocol::encode_measurement(&mut buf, &env, &fake).unwrap();
         stranger.send_to(&buf[..n], model).unwrap();
-        let n = 1 + (garbage.next() % 200) as usize;
-        buf[..n].iter_mut().for_each(|b| *b = garbage.next() as u8);
+        let n = 1 + (garbage.next_u64() % 200) as usize;
+        buf[..n]
+            .iter_mut()
+            .for_each(|b| *b = garbage.next_u64() as u8);
         stranger.send_to(&buf[..n], server.addr).unwrap();
         sent += 2;
         cycles.extend(run(&mut rig, tick..tick + 1));

@@ -7,15 +7,18 @@
 //!
 //! Half the mutants get numbers scaled, so that many still check and the
 //! assembly of the model (topology, physics, scenarios) is fuzzed too; the
-//! others get structural edits. Most cases pass no overrides; one in five
+//! others get structural edits (`hilc_tests::mutate`). Most cases pass no overrides; one in five
 //! passes unusable ones (`body_mass=-1 kg`, `nope=1 +`).
 //!
 //! The default number of cases keeps the test to a few seconds; set
-//! `HILC_FUZZ_CASES=N` for a longer run. The generator is a fixed-seed
-//! xorshift, so a failure is reproducible; it prints the mutated text.
+//! `HILC_FUZZ_CASES=N` for a longer run. The mutations
+//! (`hilc_tests::mutate`) come from a fixed seed, so a failure is
+//! reproducible; it prints the mutated text.
 
 use hilc_lang::diag::render_all;
 use hilc_lang::{CheckOptions, LoadError, Loader, SourceMap, check};
+use hilc_tests::mutate::mutate;
+use hilc_tests::rng::Rng;
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::path::{Path, PathBuf};
 
@@ -30,148 +33,6 @@ impl Loader for Dir {
             Err(LoadError::NotFound)
         }
     }
-}
-
-struct Rng(u64);
-
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        self.0
-    }
-    fn below(&mut self, n: usize) -> usize {
-        if n == 0 {
-            0
-        } else {
-            (self.next() % n as u64) as usize
-        }
-    }
-}
-
-/// Splits text into tokens, keeping whitespace and comments as tokens so
-/// that joining them gives the text back.
-fn tokens(text: &str) -> Vec<String> {
-    let chars: Vec<char> = text.chars().collect();
-    let mut out = Vec::new();
-    let mut i = 0;
-    while i < chars.len() {
-        let c = chars[i];
-        let start = i;
-        if c.is_whitespace() {
-            while i < chars.len() && chars[i].is_whitespace() {
-                i += 1;
-            }
-        } else if c == '/' && chars.get(i + 1) == Some(&'/') {
-            while i < chars.len() && chars[i] != '\n' {
-                i += 1;
-            }
-        } else if c.is_alphanumeric()
-            || c == '_'
-            || c == '.' && chars.get(i + 1).is_some_and(|d| d.is_ascii_digit())
-        {
-            while i < chars.len()
-                && (chars[i].is_alphanumeric()
-                    || chars[i] == '_'
-                    || chars[i] == '.' && chars.get(i + 1).is_some_and(|d| d.is_ascii_digit()))
-            {
-                i += 1;
-            }
-        } else {
-            i += 1;
-        }
-        out.push(chars[start..i].iter().collect());
-    }
-    out
-}
-
-const UNITS: &[&str] = &[
-    "m", "mm", "kg", "s", "ms", "N", "Nm", "deg", "rad", "Hz", "MPa", "kgs", "N*s/m", "m/s^2",
-    "cm^2", "m^127", "degs",
-];
-const NUMBERS: &[&str] = &[
-    "0", "-1", "1e308", "1e400", "3.5", "-0", "1e-320", "64", "127", "2", "0.0",
-];
-const WORDS: &[&str] = &[
-    "ground", "t", "pi", "free", "measured", "driven", "fixed", "by", "x", "model", "body",
-    "joint", "param", "weld", "planar", "spline", "reaction", "if", "true",
-];
-
-fn significant(toks: &[String]) -> Vec<usize> {
-    toks.iter()
-        .enumerate()
-        .filter(|(_, t)| !t.trim().is_empty() && !t.starts_with("//"))
-        .map(|(i, _)| i)
-        .collect()
-}
-
-const FACTORS: &[f64] = &[2.0, 0.5, 10.0, 0.1, -1.0, 0.0, 1e6, 1e-6];
-
-/// Half the time one or two numbers scaled (the text mostly stays a valid
-/// model), otherwise one to three structural edits.
-fn mutate(text: &str, rng: &mut Rng) -> String {
-    let mut toks = tokens(text);
-    let numbers: Vec<usize> = significant(&toks)
-        .into_iter()
-        .filter(|&i| toks[i].parse::<f64>().is_ok())
-        .collect();
-    if !numbers.is_empty() && rng.below(2) == 0 {
-        for _ in 0..1 + rng.below(2) {
-            let i = numbers[rng.below(numbers.len())];
-            let v: f64 = toks[i].parse().unwrap_or(1.0);
-            toks[i] = format!("{}", v * FACTORS[rng.below(FACTORS.len())]);
-        }
-        return toks.concat();
-    }
-    let n = 1 + rng.below(3);
-    for _ in 0..n {
-        let sig = significant(&toks);
-        if sig.is_empty() {
-            break;
-        }
-        let i = sig[rng.below(sig.len())];
-        let idents: Vec<String> = sig
-            .iter()
-            .map(|&k| toks[k].clone())
-            .filter(|t| {
-                t.chars()
-                    .next()
-                    .is_some_and(|c| c.is_alphabetic() || c == '_')
-            })
-            .collect();
-        match rng.below(8) {
-            0 => toks[i].clear(),
-            1 => {
-                let t = toks[i].clone();
-                toks.insert(i, t);
-            }
-            2 => {
-                if let Some(&j) = sig.iter().find(|&&k| k > i) {
-                    toks.swap(i, j);
-                }
-            }
-            3 => toks[i] = NUMBERS[rng.below(NUMBERS.len())].to_string(),
-            4 => toks[i] = UNITS[rng.below(UNITS.len())].to_string(),
-            5 => {
-                if !idents.is_empty() {
-                    toks[i] = idents[rng.below(idents.len())].clone();
-                }
-            }
-            6 => toks[i] = WORDS[rng.below(WORDS.len())].to_string(),
-            _ => {
-                // Delete a unit or number right after a number.
-                if toks[i].chars().next().is_some_and(|c| c.is_ascii_digit()) {
-                    if let Some(&j) = sig.iter().find(|&&k| k > i) {
-                        toks[j].clear();
-                    }
-                } else {
-                    toks[i].push_str("_x");
-                }
-            }
-        }
-    }
-    toks.concat()
 }
 
 fn inputs() -> Vec<(String, String, PathBuf)> {
@@ -280,7 +141,7 @@ fn mutated_models_never_panic() {
         .iter()
         .map(|(name, text, dir)| check_one(name, text, dir, Vec::new()) == Ok(true))
         .collect();
-    let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
+    let mut rng = Rng::new(0x9e37_79b9_7f4a_7c15);
     let (mut plain, mut models) = (0, 0);
     for k in 0..cases {
         let (name, text, dir) = &inputs[k % inputs.len()];

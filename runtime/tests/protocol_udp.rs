@@ -16,7 +16,10 @@ use hilc_runtime::rig::{
     Channel, Command, Exchange, Measurement, Rig, RigCounters, RigError, RigSetup, StopCode,
     rig_status,
 };
-use std::collections::HashSet;
+use hilc_tests::rng::Rng;
+use hilc_tests::udp_proxy::{
+    Fault, Proxy, Ticks, lose, on_ticks, pass, reorder, reseal, taken, tick_of, twice,
+};
 use std::net::{SocketAddr, UdpSocket};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
@@ -242,148 +245,6 @@ fn fresh_on_time(cy: &Cycle) -> bool {
     cy.result == Exchange::Fresh && cy.measurement.tick_echo == cy.tick
 }
 
-// ------------------------------------------------------------- the proxy
-
-/// What the proxy does with one packet: the packets that go on for it,
-/// each after its delay (none: dropped).
-type Fault = Box<dyn FnMut(Vec<u8>) -> Vec<(Duration, Vec<u8>)> + Send>;
-
-fn pass() -> Fault {
-    Box::new(|p| vec![(Duration::ZERO, p)])
-}
-
-/// The tick of a command or measurement packet.
-fn tick_of(p: &[u8]) -> Option<u64> {
-    let kind = u16::from_le_bytes([*p.get(6)?, *p.get(7)?]);
-    if kind != MessageType::Command as u16 && kind != MessageType::Measurement as u16 {
-        return None;
-    }
-    Some(u64::from_le_bytes(p.get(44..52)?.try_into().ok()?))
-}
-
-fn reseal(p: &mut [u8]) {
-    let end = p.len() - 4;
-    let crc = protocol::crc32(&p[..end]);
-    p[end..].copy_from_slice(&crc.to_le_bytes());
-}
-
-/// A UDP proxy on loopback: the client talks to `addr`, the proxy to the
-/// server; each direction runs its fault on every packet.
-struct Proxy {
-    addr: SocketAddr,
-    stop: Arc<AtomicBool>,
-    threads: Vec<JoinHandle<()>>,
-}
-
-impl Proxy {
-    fn start(server: SocketAddr, to_server: Fault, to_client: Fault) -> Proxy {
-        let front = UdpSocket::bind("127.0.0.1:0").unwrap();
-        let back = UdpSocket::bind("127.0.0.1:0").unwrap();
-        let addr = front.local_addr().unwrap();
-        let stop = Arc::new(AtomicBool::new(false));
-        let client: Arc<Mutex<Option<SocketAddr>>> = Arc::default();
-        let t1 = {
-            let (rx, tx, stop, client) = (
-                front.try_clone().unwrap(),
-                back.try_clone().unwrap(),
-                stop.clone(),
-                client.clone(),
-            );
-            std::thread::spawn(move || {
-                forward(rx, tx, stop, to_server, move |from| {
-                    *client.lock().unwrap() = Some(from);
-                    Some(server)
-                })
-            })
-        };
-        let t2 = {
-            let (stop, client) = (stop.clone(), client.clone());
-            std::thread::spawn(move || {
-                forward(back, front, stop, to_client, move |_| {
-                    *client.lock().unwrap()
-                })
-            })
-        };
-        Proxy {
-            addr,
-            stop,
-            threads: vec![t1, t2],
-        }
-    }
-
-    /// Stops forwarding and closes both sockets.
-    fn close(self) {
-        self.stop.store(true, Ordering::Relaxed);
-        for t in self.threads {
-            t.join().expect("the proxy does not panic");
-        }
-    }
-}
-
-fn forward(
-    rx: UdpSocket,
-    tx: UdpSocket,
-    stop: Arc<AtomicBool>,
-    mut fault: Fault,
-    mut dest: impl FnMut(SocketAddr) -> Option<SocketAddr>,
-) {
-    let mut pending: Vec<(Instant, Vec<u8>, SocketAddr)> = Vec::new();
-    let mut buf = vec![0u8; 65_536];
-    rx.set_read_timeout(Some(Duration::from_millis(1))).unwrap();
-    while !stop.load(Ordering::Relaxed) {
-        let now = Instant::now();
-        pending.retain(|(due, bytes, to)| {
-            if *due <= now {
-                let _ = tx.send_to(bytes, to);
-                false
-            } else {
-                true
-            }
-        });
-        let Ok((len, from)) = rx.recv_from(&mut buf) else {
-            continue;
-        };
-        let Some(to) = dest(from) else { continue };
-        for (delay, packet) in fault(buf[..len].to_vec()) {
-            if delay.is_zero() {
-                let _ = tx.send_to(&packet, to);
-            } else {
-                pending.push((Instant::now() + delay, packet, to));
-            }
-        }
-    }
-}
-
-/// A seeded generator for random faults (splitmix64).
-struct Rng(u64);
-
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    fn chance(&mut self, p: f64) -> bool {
-        (self.next() >> 11) as f64 / (1u64 << 53) as f64 <= p
-    }
-}
-
-/// Drops packets of the ticks `pick` selects and records the ticks.
-fn drop_ticks(
-    dropped: Arc<Mutex<HashSet<u64>>>,
-    mut pick: impl FnMut(u64) -> bool + Send + 'static,
-) -> Fault {
-    Box::new(move |p| match tick_of(&p) {
-        Some(t) if pick(t) => {
-            dropped.lock().unwrap().insert(t);
-            vec![]
-        }
-        _ => vec![(Duration::ZERO, p)],
-    })
-}
-
 fn drops_only(counters: &RigCounters) -> bool {
     counters.bad_crc == 0
         && counters.bad_length == 0
@@ -455,18 +316,18 @@ fn a_clean_link_is_bit_identical_to_the_rig_in_process() {
 #[test]
 fn random_loss_makes_exactly_the_lost_cycles_late() {
     let server = Server::start(EchoRig::default(), serve_options());
-    let dropped = Arc::new(Mutex::new(HashSet::new()));
-    let mut up = Rng(7);
-    let mut down = Rng(11);
+    let dropped = Ticks::default();
+    let mut up = Rng::new(7);
+    let mut down = Rng::new(11);
     let proxy = Proxy::start(
         server.addr,
-        drop_ticks(dropped.clone(), move |_| up.chance(0.08)),
-        drop_ticks(dropped.clone(), move |_| down.chance(0.08)),
+        lose(dropped.clone(), move |_| up.chance(0.08)),
+        lose(dropped.clone(), move |_| down.chance(0.08)),
     );
     let mut rig = client(proxy.addr, 20);
     let cycles = run(&mut rig, 0..150);
     check_invariants(&cycles);
-    let dropped = dropped.lock().unwrap().clone();
+    let dropped = taken(&dropped);
     assert!(dropped.len() >= 5, "the seeds drop something");
     for cy in &cycles {
         if dropped.contains(&cy.tick) {
@@ -489,11 +350,10 @@ fn random_loss_makes_exactly_the_lost_cycles_late() {
 #[test]
 fn a_burst_of_loss_is_late_then_recovers() {
     let server = Server::start(EchoRig::default(), serve_options());
-    let dropped = Arc::new(Mutex::new(HashSet::new()));
     let proxy = Proxy::start(
         server.addr,
         pass(),
-        drop_ticks(dropped.clone(), |t| (40..60).contains(&t)),
+        lose(Ticks::default(), |t| (40..60).contains(&t)),
     );
     let mut rig = client(proxy.addr, 10);
     let cycles = run(&mut rig, 0..100);
@@ -557,23 +417,6 @@ fn delayed_measurements_are_applied_late_and_in_order_then_dropped_as_old() {
     server.finish();
 }
 
-/// Holds the packet of a tick `pick` selects and sends it right after the
-/// next packet.
-fn reorder(pick: fn(u64) -> bool) -> Fault {
-    let mut held: Option<Vec<u8>> = None;
-    Box::new(move |p| match tick_of(&p) {
-        Some(t) if pick(t) && held.is_none() => {
-            held = Some(p);
-            vec![]
-        }
-        _ => {
-            let mut out = vec![(Duration::ZERO, p)];
-            out.extend(held.take().map(|h| (Duration::ZERO, h)));
-            out
-        }
-    })
-}
-
 #[test]
 fn reordered_packets_are_never_applied_after_newer_ones() {
     let calls = Arc::new(AtomicU64::new(0));
@@ -586,8 +429,8 @@ fn reordered_packets_are_never_applied_after_newer_ones() {
     );
     let proxy = Proxy::start(
         server.addr,
-        reorder(|t| t % 10 == 3),
-        reorder(|t| t % 10 == 7),
+        reorder(Ticks::default(), |t| t % 10 == 3),
+        reorder(Ticks::default(), |t| t % 10 == 7),
     );
     let mut rig = client(proxy.addr, 10);
     let cycles = run(&mut rig, 0..100);
@@ -631,9 +474,6 @@ fn duplicates_are_dropped_on_both_sides_and_never_applied_twice() {
         },
         serve_options(),
     );
-    let twice = || -> Fault {
-        Box::new(|p: Vec<u8>| vec![(Duration::ZERO, p.clone()), (Duration::ZERO, p)])
-    };
     let proxy = Proxy::start(server.addr, twice(), twice());
     let mut rig = client(proxy.addr, 20);
     let cycles = run(&mut rig, 0..120);
@@ -670,11 +510,9 @@ fn duplicates_are_dropped_on_both_sides_and_never_applied_twice() {
 
 /// Applies `change` to the packets of the ticks `pick` selects.
 fn mangle(pick: fn(u64) -> bool, change: fn(&mut Vec<u8>)) -> Fault {
-    Box::new(move |mut p| {
-        if tick_of(&p).is_some_and(pick) {
-            change(&mut p);
-        }
-        vec![(Duration::ZERO, p)]
+    on_ticks(Ticks::default(), pick, move |p| {
+        change(p);
+        true
     })
 }
 
@@ -895,7 +733,7 @@ fn stopping_the_server_stops_the_session() {
 fn silence_is_lost_after_the_configured_time() {
     let server = Server::start(EchoRig::default(), serve_options());
     let silent: fn(u64) -> bool = |t| t >= 30;
-    let proxy = Proxy::start(server.addr, pass(), drop_ticks(Arc::default(), silent));
+    let proxy = Proxy::start(server.addr, pass(), lose(Ticks::default(), silent));
     let lost_after = Duration::from_millis(100);
     let mut rig = UdpRig::new(
         proxy.addr,
@@ -1050,7 +888,7 @@ fn sessions_follow_one_another_and_a_late_accept_is_repeated() {
 fn garbage_does_not_stop_the_server() {
     let server = Server::start(EchoRig::default(), serve_options());
     let noise = UdpSocket::bind("127.0.0.1:0").unwrap();
-    let mut rng = Rng(99);
+    let mut rng = Rng::new(99);
     let mut buf = vec![0u8; 4096];
     let mut hello = vec![0u8; 4096];
     let env = protocol::Envelope {
@@ -1064,16 +902,16 @@ fn garbage_does_not_stop_the_server() {
     let mut valid = Vec::new();
     for i in 0..2000 {
         let packet: &[u8] = if i % 2 == 0 {
-            let len = (rng.next() % 300) as usize;
+            let len = (rng.next_u64() % 300) as usize;
             for b in &mut buf[..len] {
-                *b = rng.next() as u8;
+                *b = rng.next_u64() as u8;
             }
             &buf[..len]
         } else {
             // a hello with one byte changed, re-sealed half of the time
             buf[..hello_len].copy_from_slice(&hello[..hello_len]);
-            let at = (rng.next() as usize) % hello_len;
-            buf[at] ^= (rng.next() as u8) | 1;
+            let at = (rng.next_u64() as usize) % hello_len;
+            buf[at] ^= (rng.next_u64() as u8) | 1;
             if i % 4 == 1 {
                 reseal(&mut buf[..hello_len]);
             }
