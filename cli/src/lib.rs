@@ -74,11 +74,8 @@ enum Command {
     ///
     /// The recording is complete after a normal end and after Ctrl-C. If
     /// `hilc run` is killed (`kill -9`), the partial file
-    /// (`NAME.partial-PID.mcap`) keeps all but its last
-    /// records: an offline run loses less than one chunk (128 KiB of
-    /// uncompressed messages, a few hundred steps of a small model), a
-    /// real-time run that plus what its queue still held; `hilc export`
-    /// reads such a file. `docs/recording.md` describes what a recording
+    /// (`NAME.partial-PID.mcap`) keeps all but its last records
+    /// (docs/recording.md says how many); `hilc export` reads such a file. `docs/recording.md` describes what a recording
     /// holds.
     Run {
         file: PathBuf,

@@ -337,8 +337,9 @@ fn a_killed_run_loses_at_most_one_chunk() {
     assert!(!recording.complete, "no summary after SIGKILL");
     let rows = check_rows(&recording) as u64;
 
-    // What may be lost: fewer than chunk_size + one message bytes of the
-    // messages queued last (`record` module docs). A message is 31 bytes of
+    // What may be lost: the bound of docs/recording.md ("However the run
+    // ends"), fewer than chunk_size + one message bytes of the messages
+    // queued last. A message is 31 bytes of
     // record, 4 of CDR header and 8 per field; a step is one message per
     // topic.
     let message = |width: usize| 31 + 4 + 8 * width as u64;

@@ -116,7 +116,7 @@ pub enum Pacing {
     /// worth more than speed, so the loop waits for the writer
     /// ([`RecordSink::push_waiting`]) instead of dropping — and waits, too,
     /// while a chunk's worth of records has not reached the operating
-    /// system, so that a SIGKILL loses less than one chunk plus one message
+    /// system, which bounds what a SIGKILL loses as docs/recording.md states
     /// (see [`crate::record`]).
     Offline,
     /// Against a clock (a robot): the loop never waits; a record that finds

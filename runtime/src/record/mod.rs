@@ -37,26 +37,9 @@
 //!   read back bit for bit, NaN and infinities included.
 //! - **A recording is readable however the run ends.** After
 //!   [`Recorder::finish`] and after the [`Recorder`] is dropped the file is
-//!   complete (summary, footer, end magic). If the process dies (SIGKILL,
-//!   power loss of the process — not of the machine), the file holds every
-//!   chunk completed before: the writer closes a chunk as soon as its
-//!   messages reach [`RecorderConfig::chunk_size`] bytes (uncompressed, as
-//!   counted by [`sample_message_bytes`] and [`event_message_bytes`]) or
-//!   it has been open for [`RecorderConfig::flush_interval`], and hands it
-//!   to the operating system at once. What is lost is the open chunk and
-//!   the records still in the queue:
-//!   - with [`RecordSink::push_waiting`] (offline runs) a record is queued
-//!     only while less than `chunk_size` bytes of queued messages are
-//!     unflushed, so the loss is **less than `chunk_size` plus one message
-//!     bytes** — never more than one full chunk's worth of messages, and
-//!     every record pushed before that is in the file, in order;
-//!   - with [`RecordSink::push`] (real-time runs) the queue is not held
-//!     back: the loss is the open chunk plus whatever the writer has not yet
-//!     taken from the queue — next to nothing while it keeps up (it polls
-//!     every [`RecorderConfig::poll_interval`]), at most
-//!     [`RecorderConfig::queue_capacity`] records when it has fallen behind,
-//!     which the run then reports as drops.
-//!
+//!   complete (summary, footer, end magic). If the process dies, the file
+//!   holds every chunk completed before; what it loses is bounded in
+//!   docs/recording.md ("However the run ends").
 //!   Such a file has no summary; [`read_recording`] reads its valid prefix
 //!   (and says so in [`Recording::complete`]), and Foxglove Studio and
 //!   Lichtblick open it too — without a summary they scan the file from

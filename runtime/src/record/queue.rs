@@ -23,8 +23,8 @@
 //! [`event_message_bytes`]): the sink counts what it queued, the writer
 //! what it has handed to the operating system in closed chunks. Their
 //! difference is what a SIGKILL would lose; the waiting pushes of an
-//! offline run ([`RecordSink::push_waiting`]) keep it below one chunk plus
-//! one message.
+//! offline run ([`RecordSink::push_waiting`]) bound it (docs/recording.md,
+//! "However the run ends").
 
 use std::mem::MaybeUninit;
 use std::sync::Arc;
@@ -264,8 +264,8 @@ impl RecordSink {
 
     /// Queues a sample like [`Self::push`], waiting for as long as
     /// [`Self::try_push`] refuses — for an offline run, which has no
-    /// deadline and wants every record: what a SIGKILL can lose then stays
-    /// below one chunk plus one message ([`Self::unflushed_bytes`]). Gives
+    /// deadline and wants every record, and while [`Self::unflushed_bytes`]
+    /// has reached a chunk (the bound of docs/recording.md). Gives
     /// up waiting if the writer has stopped or failed (the record is then
     /// pushed, or dropped and counted if the ring is full). Returns whether
     /// the record was queued.
