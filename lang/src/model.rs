@@ -797,12 +797,6 @@ impl Model {
     pub fn coord(&self, id: CoordId) -> &Coord {
         &self.coords[id.index()]
     }
-    pub fn frame_name(&self, f: FrameRef) -> &str {
-        match f {
-            FrameRef::Ground => "ground",
-            FrameRef::Body(b) => &self.bodies[b.index()].name,
-        }
-    }
     fn coords_where(&self, pred: impl Fn(&CoordKind) -> bool) -> Vec<CoordId> {
         (0..self.coords.len() as u32)
             .map(CoordId)

@@ -179,10 +179,6 @@ impl<'m> Simulation<'m> {
         self.constraint_error
     }
 
-    pub fn integrator(&self) -> Integrator {
-        self.integrator
-    }
-
     /// The Baumgarte gains of the loop constraints (α, β in 1/s), to change
     /// before a step (`α = β = 0` turns them off).
     pub fn baumgarte_mut(&mut self) -> &mut Baumgarte {

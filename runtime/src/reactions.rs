@@ -213,12 +213,6 @@ impl Reactions {
     pub fn measured(&self) -> &[f64] {
         &self.measured
     }
-
-    /// The completed wrench of entry `r` of `Layout::joint_reactions`:
-    /// force (N) then moment about the joint point (N·m), joint axes.
-    pub fn wrench(&self, r: usize) -> &[f64] {
-        &self.wrenches[6 * r..6 * r + 6]
-    }
 }
 
 /// Whether any muscle pulls: without tension (a forward run's passive

@@ -103,11 +103,6 @@ impl Butterworth {
         })
     }
 
-    /// Cut-off, Hz (−3 dB per pass, −6 dB forward and backward).
-    pub fn cutoff_hz(&self) -> f64 {
-        self.cutoff_hz
-    }
-
     /// Sample rate, Hz.
     pub fn sample_rate_hz(&self) -> f64 {
         self.sample_rate_hz

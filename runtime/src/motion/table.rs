@@ -155,12 +155,6 @@ impl Table {
         self.name.as_deref()
     }
 
-    /// The header's `key=value` pairs in file order (keys and values
-    /// trimmed). Empty for CSV.
-    pub fn header(&self) -> &[(String, String)] {
-        &self.header
-    }
-
     /// The value of header key `key` (compared case-insensitively).
     pub fn header_value(&self, key: &str) -> Option<&str> {
         self.header

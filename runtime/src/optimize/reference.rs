@@ -64,11 +64,6 @@ impl ClarabelReference {
             .tol_ktratio(1e-10)
             .build()
             .expect("valid Clarabel settings");
-        Self::with_settings(model, settings)
-    }
-
-    /// Reference with caller-chosen Clarabel settings.
-    pub fn with_settings(model: &MuscleModel, settings: DefaultSettings<f64>) -> Self {
         Self {
             model: model.clone(),
             settings,
