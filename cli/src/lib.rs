@@ -109,11 +109,8 @@ enum Command {
     ///
     /// The recording is complete after a normal end and after Ctrl-C. If
     /// `hilc run` is killed (`kill -9`), the partial file
-    /// (`NAME.partial-PID.mcap`) keeps all but its last
-    /// records: an offline run loses less than one chunk (128 KiB of
-    /// uncompressed messages, a few hundred steps of a small model), a
-    /// real-time run that plus what its queue still held; `hilc export`
-    /// reads such a file. `docs/recording.md` describes what a recording
+    /// (`NAME.partial-PID.mcap`) keeps all but its last records
+    /// (docs/recording.md says how many); `hilc export` reads such a file. `docs/recording.md` describes what a recording
     /// holds.
     #[command(
         after_help = "Examples:\n  hilc run models/pendulum.hil --out swing.mcap\n  hilc run models/thr_hip.hil --scenario walk_single_support --set ccd=135deg\n  hilc run models/oscillator_hil.hil --rig-set dead_time=4\n  hilc run models/thr_lever_out.hil --rig udp://127.0.0.1:5005 --strict\n  hilc run models/thr_hip.hil --scenario stand --rig none --no-record"

@@ -9,6 +9,7 @@ mod import;
 mod outputs;
 mod plot;
 mod recording;
+mod recording_support;
 mod remote_rig;
 mod support;
 mod tutorial;

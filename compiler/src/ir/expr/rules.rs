@@ -283,26 +283,26 @@ mod tests {
     }
 
     fn any(rng: &mut Rng) -> [f64; 3] {
-        [0; 3].map(|_| rng.range(-2.0, 2.0))
+        [0; 3].map(|_| rng.uniform(-2.0, 2.0))
     }
     fn positive(rng: &mut Rng) -> [f64; 3] {
-        [rng.range(0.3, 2.0), rng.range(0.3, 2.0), 0.0]
+        [rng.uniform(0.3, 2.0), rng.uniform(0.3, 2.0), 0.0]
     }
     fn unit(rng: &mut Rng) -> [f64; 3] {
-        [rng.range(-0.9, 0.9), rng.range(-0.9, 0.9), 0.0]
+        [rng.uniform(-0.9, 0.9), rng.uniform(-0.9, 0.9), 0.0]
     }
     /// Operands away from 0 and at least 0.1 apart (the kinks of abs, min
     /// and max), and a select condition of either sign.
     fn apart(rng: &mut Rng) -> [f64; 3] {
         let sign = |rng: &mut Rng| if rng.chance(0.5) { 1.0 } else { -1.0 };
-        let a = rng.range(0.1, 2.0) * sign(rng);
-        let b = a + rng.range(0.1, 1.0) * sign(rng);
-        [a, b, rng.range(-2.0, 2.0)]
+        let a = rng.uniform(0.1, 2.0) * sign(rng);
+        let b = a + rng.uniform(0.1, 1.0) * sign(rng);
+        [a, b, rng.uniform(-2.0, 2.0)]
     }
     /// Away from the test spline's knots (−1.5 + 0.6 i), inside and beyond.
     fn off_knots(rng: &mut Rng) -> [f64; 3] {
         let x = [-2.2, -1.2, -0.61, 0.05, 0.62, 1.31, 2.4][rng.below(7)];
-        [x + rng.range(-0.05, 0.05), 0.0, 0.0]
+        [x + rng.uniform(-0.05, 0.05), 0.0, 0.0]
     }
 
     fn cases() -> Vec<Case> {
