@@ -66,7 +66,14 @@ fn every_subcommand_describes_its_arguments_with_an_example() {
         ),
         (
             &["import"],
-            &["<MODEL>", "--out", "--force", "--bodies", "--muscles", "--side"],
+            &[
+                "<MODEL>",
+                "--out",
+                "--force",
+                "--bodies",
+                "--muscles",
+                "--side",
+            ],
         ),
         (
             &["rig", "serve"],

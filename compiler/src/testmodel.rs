@@ -263,6 +263,7 @@ impl ModelBuilder {
             path,
             max_force,
             weight,
+            fibre: Default::default(),
         });
         MuscleId(self.m.muscles.len() as u32 - 1)
     }

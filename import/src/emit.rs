@@ -870,30 +870,29 @@ impl<'m> Emitter<'m> {
                     format!("muscle `{}` is named `{name}` in hilc", mu.name),
                 );
             }
-            let mut props = Vec::new();
-            if let Some(v) = mu.optimal_fiber_length {
-                props.push(format!("optimal_fiber_length {} m", num(v)));
-            }
-            if let Some(v) = mu.tendon_slack_length {
-                props.push(format!("tendon_slack_length {} m", num(v)));
-            }
-            if let Some(v) = mu.pennation_angle_at_optimal {
-                props.push(format!("pennation_angle_at_optimal {} rad", num(v)));
-            }
+            let (props, refused) = fibre_properties(mu);
             let _ = writeln!(
                 out,
-                "\n  // {} `{}` (line {}){}",
+                "\n  // {} `{}` (line {})",
                 mu.class,
                 mu.name,
-                self.line(mu.span),
-                if props.is_empty() {
-                    String::new()
-                } else {
-                    ":".to_string()
-                }
+                self.line(mu.span)
             );
-            if !props.is_empty() {
-                comment_block(out, "  ", &format!("{}.", props.join(", ")));
+            if !refused.is_empty() {
+                self.warn(
+                    codes::VALUE,
+                    mu.span,
+                    format!(
+                        "muscle `{}`: {} left out (kept in its comment)",
+                        mu.name,
+                        refused.join(", ")
+                    ),
+                );
+                comment_block(
+                    out,
+                    "  ",
+                    &format!("Out of range, not written: {}.", refused.join(", ")),
+                );
             }
             if !mu.wraps.is_empty() {
                 let objects: Vec<String> = mu
@@ -916,6 +915,9 @@ impl<'m> Emitter<'m> {
             let _ = writeln!(out, "  muscle {name} {{");
             Self::write_path(out, &points);
             let _ = writeln!(out, "    max_force {} N;", num(mu.max_isometric_force));
+            for p in props {
+                let _ = writeln!(out, "    {p};");
+            }
             let _ = writeln!(out, "  }}");
         }
         if let Some(list) = &self.options.muscles {
@@ -1103,6 +1105,48 @@ impl<'m> Emitter<'m> {
             self.warnings.push(d);
         }
     }
+}
+
+/// A muscle's fibre and tendon properties as `.hil` statements, and those
+/// the language would refuse (a length not positive, a pennation outside
+/// [0, π/2)) as text for a warning: the written model must check.
+fn fibre_properties(mu: &Muscle) -> (Vec<String>, Vec<String>) {
+    let mut written = Vec::new();
+    let mut refused = Vec::new();
+    let entries = [
+        (
+            "optimal_fiber_length",
+            "optimal_fiber_length",
+            mu.optimal_fiber_length,
+            "m",
+        ),
+        (
+            "tendon_slack_length",
+            "tendon_slack_length",
+            mu.tendon_slack_length,
+            "m",
+        ),
+        (
+            "pennation_angle_at_optimal",
+            "pennation_angle",
+            mu.pennation_angle_at_optimal,
+            "rad",
+        ),
+    ];
+    for (osim, hil, value, unit) in entries {
+        let Some(v) = value else { continue };
+        let ok = if unit == "m" {
+            v > 0.0 && v.is_finite()
+        } else {
+            (0.0..std::f64::consts::FRAC_PI_2).contains(&v)
+        };
+        if ok {
+            written.push(format!("{hil} {} {unit}", num(v)));
+        } else {
+            refused.push(format!("`{osim}` {} {unit}", num(v)));
+        }
+    }
+    (written, refused)
 }
 
 fn vector_plain(v: Vec3) -> String {

@@ -103,7 +103,9 @@ fn a_pin_chain_keeps_names_frames_and_signs() {
     assert!(hil.contains("rotate z knee_angle_r;"), "{hil}");
     assert!(hil.contains("child at [0, 0.05, 0] m;"), "{hil}");
     assert!(
-        hil.contains("optimal_fiber_length 0.1 m, tendon_slack_length 0.2 m"),
+        hil.contains(
+            "    max_force 500 N;\n    optimal_fiber_length 0.1 m;\n    tendon_slack_length 0.2 m;\n    pennation_angle 0.1 rad;\n"
+        ),
         "{hil}"
     );
     // Compiled, the shank origin sits where the two pins put it: hand
@@ -111,7 +113,19 @@ fn a_pin_chain_keeps_names_frames_and_signs() {
     // parent frames turned by 0.3 rad about z.
     let dir = fresh_dir("pin-chain");
     let path = write(&dir, "small", &imported);
-    let (_, compiled) = load_and_compile(&path);
+    let (loaded, compiled) = load_and_compile(&path);
+    // The fibre properties reach the checked model as the .osim gives them.
+    let m = &loaded.model;
+    let fibre = m.muscles[0].fibre;
+    let value = |id: Option<hilc_lang::model::ExprId>| {
+        let params: Vec<_> = m.params.iter().map(|p| p.value).collect();
+        hilc_lang::eval::eval(&m.exprs, &m.fns, &params, id.expect("written"))
+            .expect("a constant")
+            .scalar()
+    };
+    assert_eq!(value(fibre.optimal_fiber_length), 0.1);
+    assert_eq!(value(fibre.tendon_slack_length), 0.2);
+    assert_eq!(value(fibre.pennation_angle), 0.1);
     let mut data = compiled.new_data();
     data.set_q(compiled.initial_q());
     compiled.run(&mut data, Engine::Jit);
@@ -269,6 +283,29 @@ fn a_wrapping_muscle_warns_naming_the_object_and_every_muscle() {
             .hil
             .contains("Straight path: its wrapping over `knee_cyl` is not imported.")
     );
+}
+
+#[test]
+fn fibre_properties_the_language_refuses_are_named_and_left_out() {
+    // A pennation of 1.6 rad is past 90 deg and a fibre of zero length has
+    // no meaning: the muscle is written without them and still checks.
+    let text = two_links(&muscle("vas_r", "thigh_r", "shank_r", ""), "")
+        .replace(
+            "<pennation_angle_at_optimal>0.1<",
+            "<pennation_angle_at_optimal>1.6<",
+        )
+        .replace("<optimal_fiber_length>0.1<", "<optimal_fiber_length>0<");
+    let imported =
+        import_text("small.osim", &text, &options("small", None)).unwrap_or_else(|e| panic!("{e}"));
+    let rendered = super::support::render_warnings("small.osim", &text, &imported);
+    assert!(
+        rendered.contains("warning[E0603]: muscle `vas_r`: `optimal_fiber_length` 0 m, `pennation_angle_at_optimal` 1.6 rad left out"),
+        "{rendered}"
+    );
+    assert!(imported.hil.contains("    tendon_slack_length 0.2 m;\n"));
+    assert!(!imported.hil.contains("    pennation_angle"));
+    let dir = fresh_dir("refused-fibre");
+    load_and_compile(&write(&dir, "small", &imported));
 }
 
 #[test]

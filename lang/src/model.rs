@@ -441,6 +441,21 @@ pub struct Muscle {
     pub max_force: ExprId,
     /// Weight of a_j² in the recruitment cost (dimensionless, default 1).
     pub weight: ExprId,
+    /// Fibre and tendon properties, when the model gives them.
+    pub fibre: FibreProperties,
+}
+
+/// A muscle's fibre and tendon properties as a Hill-type model (OpenSim's)
+/// states them. Informational: the isometric model (force a·F) does not
+/// use them; they travel with the model so that an imported one keeps them.
+#[derive(Copy, Clone, Debug, Default, PartialEq)]
+pub struct FibreProperties {
+    /// Optimal fibre length, m (constant, positive).
+    pub optimal_fiber_length: Option<ExprId>,
+    /// Tendon slack length, m (constant, positive).
+    pub tendon_slack_length: Option<ExprId>,
+    /// Pennation angle at the optimal fibre length, rad (constant, in [0, π/2)).
+    pub pennation_angle: Option<ExprId>,
 }
 
 /// Which state quantity the compiler passes for a law's leading parameter.

@@ -321,6 +321,8 @@ pub(crate) enum Deferred {
     Inertia(BodyId),
     Axis,
     Positive(&'static str, Dim),
+    /// A pennation angle: in [0, π/2).
+    Pennation,
 }
 
 pub(crate) fn builtin_names() -> &'static [&'static str] {

@@ -886,3 +886,16 @@ fn optimisation_weights_are_used_or_refused() {
     let e = errs(&model.replace("SETTING", &muscle.replace("W", "0")));
     assert!(e.contains("a muscle's weight must be positive"), "{e}");
 }
+
+#[test]
+fn muscle_fibre_properties_are_kept_in_si_units() {
+    let m = ok(&with(
+        "  param l0 = 52 cm;\n  muscle m1 { path ground [0, 0.1, 0] m, bob [0, -0.1, 0] m; max_force 100 N;\n    optimal_fiber_length l0; tendon_slack_length 40 mm; pennation_angle 5 deg; }\n  muscle m2 { path ground [0, 0.1, 0] m, bob [0, -0.1, 0] m; max_force 100 N; }",
+    ));
+    let f = m.muscles[0].fibre;
+    let get = |id: Option<ExprId>| value_of(&m, id.expect("given")).scalar();
+    assert_eq!(get(f.optimal_fiber_length), 0.52);
+    assert_eq!(get(f.tendon_slack_length), 0.04);
+    assert!((get(f.pennation_angle) - 5.0 * std::f64::consts::PI / 180.0).abs() < 1e-15);
+    assert_eq!(m.muscles[1].fibre, FibreProperties::default());
+}

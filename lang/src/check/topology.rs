@@ -263,6 +263,23 @@ impl<'a> Checker<'a> {
                         );
                     }
                 }
+                Deferred::Pennation => {
+                    let x = v.scalar();
+                    if !((0.0..std::f64::consts::FRAC_PI_2).contains(&x)) {
+                        self.error(
+                            Diagnostic::error(
+                                codes::RANGE,
+                                span,
+                                format!(
+                                    "a pennation angle must lie in [0, 90) deg, found {} deg",
+                                    fmt_num(x.to_degrees())
+                                ),
+                            )
+                            .label("out of range")
+                            .hint("the angle between the fibres and the tendon; fibres along the tendon are `0 deg`"),
+                        );
+                    }
+                }
             }
         }
         for (step, cycle, span, _) in std::mem::take(&mut self.step_cycle) {

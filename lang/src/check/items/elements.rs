@@ -111,7 +111,18 @@ impl<'a> Checker<'a> {
                 .hint("give `pcsa` or `max_force`; `law` is for ligaments"),
             );
         }
-        let props = self.props(&el.props, &["pcsa", "max_force", "weight"], &owner);
+        let props = self.props(
+            &el.props,
+            &[
+                "pcsa",
+                "max_force",
+                "weight",
+                "optimal_fiber_length",
+                "tendon_slack_length",
+                "pennation_angle",
+            ],
+            &owner,
+        );
         let max_force = match (props.get("pcsa"), props.get("max_force")) {
             (Some(p), None) => {
                 let a = self.constant(
@@ -171,12 +182,40 @@ impl<'a> Checker<'a> {
             }
             None => default_weight,
         };
+        let length = |ck: &mut Self, key: &str, what: &'static str| {
+            props.get(key).map(|p| {
+                let id = ck.constant(&p.value, Ty::scalar(Dim::LENGTH), what);
+                ck.deferred
+                    .push((id, Deferred::Positive(what, Dim::LENGTH)));
+                id
+            })
+        };
+        let optimal_fiber_length = length(self, "optimal_fiber_length", "an optimal fibre length");
+        let tendon_slack_length = length(self, "tendon_slack_length", "a tendon slack length");
+        let pennation_angle = props.get("pennation_angle").map(|p| {
+            let id = self
+                .value(
+                    &p.value,
+                    Ty::scalar(Dim::NONE),
+                    Allow::Const,
+                    "a pennation angle",
+                )
+                .filter(|id| self.require_angle(*id, &p.value, "a pennation angle is an angle"));
+            let id = self.or_err(id);
+            self.deferred.push((id, Deferred::Pennation));
+            id
+        });
         Muscle {
             name: el.name.name.clone(),
             span: el.span,
             path,
             max_force,
             weight,
+            fibre: FibreProperties {
+                optimal_fiber_length,
+                tendon_slack_length,
+                pennation_angle,
+            },
         }
     }
 
