@@ -17,7 +17,6 @@
 //! why), and the text written passes `hilc check` whenever the import
 //! succeeds without errors.
 
-use crate::codes;
 use crate::frames::Located;
 use crate::function::{SplineTable, Unit, num};
 use crate::names::Names;
@@ -25,6 +24,7 @@ use crate::osim::*;
 use crate::read::last_segment;
 use crate::tree::{Side, TreeJoint};
 use crate::{ImportOptions, TableFile};
+use hilc_lang::diag::codes;
 use hilc_lang::source::SourceFile;
 use hilc_lang::{Diagnostic, Span};
 use std::collections::{BTreeMap, HashMap, HashSet};
@@ -236,7 +236,7 @@ impl<'m> Emitter<'m> {
                 let name = self.names.claim(&c.name);
                 if name != c.name {
                     self.warn(
-                        codes::NAME,
+                        codes::OSIM_NAME,
                         c.span,
                         format!(
                             "coordinate `{}` is named `{name}` in hilc: a motion file's column `{}` needs a mapping",
@@ -246,7 +246,7 @@ impl<'m> Emitter<'m> {
                 }
                 if c.prescribed {
                     self.warn(
-                        codes::UNSUPPORTED,
+                        codes::OSIM_UNSUPPORTED,
                         c.span,
                         format!(
                             "coordinate `{}` is prescribed in OpenSim; its prescribed function is not imported and it is free",
@@ -279,7 +279,7 @@ impl<'m> Emitter<'m> {
             if !ok {
                 let span = self.couplers[&dep].span;
                 self.error(
-                    codes::UNSUPPORTED,
+                    codes::OSIM_UNSUPPORTED,
                     span,
                     format!(
                         "coordinate `{dep}` follows `{ind}`, which is {}",
@@ -515,6 +515,16 @@ impl<'m> Emitter<'m> {
     }
 
     fn write_bodies(&mut self, out: &mut String) {
+        // A marker on no frame would otherwise vanish with no word.
+        for k in &self.model.markers {
+            if let Err(why) = crate::frames::resolve(self.model, &k.frame, None) {
+                self.warn(
+                    codes::OSIM_REFERENCE,
+                    k.span,
+                    format!("marker `{}` is left out: {why}", k.name),
+                );
+            }
+        }
         let tree = self.tree.clone();
         for t in &tree {
             let Some(b) = self.model.body(&t.child.body) else {
@@ -664,7 +674,7 @@ impl<'m> Emitter<'m> {
             if v != 0.0 {
                 if m.axis == [0.0; 3] {
                     self.error(
-                        codes::VALUE,
+                        codes::OSIM_VALUE,
                         m.span,
                         format!("the axis of {source} is zero"),
                     );
@@ -681,7 +691,7 @@ impl<'m> Emitter<'m> {
         };
         if m.axis == [0.0; 3] {
             self.error(
-                codes::VALUE,
+                codes::OSIM_VALUE,
                 m.span,
                 format!("the axis of {source} is zero"),
             );
@@ -865,7 +875,7 @@ impl<'m> Emitter<'m> {
             let name = self.names.claim(&mu.name);
             if name != mu.name {
                 self.warn(
-                    codes::NAME,
+                    codes::OSIM_NAME,
                     mu.span,
                     format!("muscle `{}` is named `{name}` in hilc", mu.name),
                 );
@@ -880,7 +890,7 @@ impl<'m> Emitter<'m> {
             );
             if !refused.is_empty() {
                 self.warn(
-                    codes::VALUE,
+                    codes::OSIM_VALUE,
                     mu.span,
                     format!(
                         "muscle `{}`: {} left out (kept in its comment)",
@@ -924,7 +934,7 @@ impl<'m> Emitter<'m> {
             for wanted in list {
                 if let Some((_, span, why)) = left_out.iter().find(|(n, _, _)| n == wanted) {
                     self.errors.push(Diagnostic::error(
-                        codes::LEFT_OUT,
+                        codes::OSIM_LEFT_OUT,
                         *span,
                         format!("muscle `{wanted}` (`--muscles`) cannot be imported: {why}"),
                     ));
@@ -942,7 +952,7 @@ impl<'m> Emitter<'m> {
         }
         let names: Vec<String> = left_out.iter().map(|(n, _, _)| format!("`{n}`")).collect();
         let mut d = Diagnostic::warning(
-            codes::LEFT_OUT,
+            codes::OSIM_LEFT_OUT,
             left_out[0].1,
             format!(
                 "{} {kind}{} not imported: {}",
@@ -1090,7 +1100,7 @@ impl<'m> Emitter<'m> {
             };
             let names: Vec<String> = users.iter().map(|(n, _)| format!("`{n}`")).collect();
             let mut d = Diagnostic::warning(
-                codes::WRAP,
+                codes::OSIM_WRAP,
                 span,
                 format!(
                     "wrapping over {what} is not imported: {} take{} a straight path",

@@ -10,7 +10,6 @@
 //!
 //! Entry point: [`import`].
 
-pub mod codes;
 pub mod emit;
 pub mod frames;
 pub mod function;

@@ -6,8 +6,8 @@
 //! (`file:line:col`), naming the element and why. Elements that only
 //! display the model (geometry, appearance) are skipped. Never panics.
 
-use crate::codes;
 use crate::osim::*;
+use hilc_lang::diag::codes;
 use hilc_lang::{Diagnostic, FileId, Span};
 use roxmltree::{Document, Node, ParsingOptions};
 
@@ -24,7 +24,7 @@ pub fn read_osim(file: FileId, text: &str) -> (Option<OsimModel>, Vec<Diagnostic
             let pos = e.pos();
             let at = offset_of(text, pos.row as usize, pos.col as usize);
             let d = Diagnostic::error(
-                codes::XML,
+                codes::OSIM_XML,
                 Span::new(file, at, at),
                 format!("not well-formed XML: {e}"),
             )
@@ -132,7 +132,7 @@ impl<'t> Reader<'t> {
     /// numbers.
     fn numbers(&mut self, n: Node, tag: &str, what: &str) -> Option<Vec<f64>> {
         let Some(c) = child(n, tag) else {
-            self.error(n, codes::VALUE, format!("{what} has no `<{tag}>`"));
+            self.error(n, codes::OSIM_VALUE, format!("{what} has no `<{tag}>`"));
             return None;
         };
         let text = c.text().unwrap_or("");
@@ -143,7 +143,7 @@ impl<'t> Reader<'t> {
                 _ => {
                     self.error(
                         c,
-                        codes::VALUE,
+                        codes::OSIM_VALUE,
                         format!("`<{tag}>` of {what}: expected numbers, found `{word}`"),
                     );
                     return None;
@@ -162,7 +162,7 @@ impl<'t> Reader<'t> {
                 let c = child(n, tag).unwrap_or(n);
                 self.error(
                     c,
-                    codes::VALUE,
+                    codes::OSIM_VALUE,
                     format!(
                         "`<{tag}>` of {what}: expected {N} numbers, found {}",
                         v.len()
@@ -211,7 +211,7 @@ impl<'t> Reader<'t> {
         if root.tag_name().name() != "OpenSimDocument" {
             self.error(
                 root,
-                codes::NOT_OSIM,
+                codes::OSIM_NOT_MODEL,
                 format!(
                     "expected an `<OpenSimDocument>`, found `<{}>`",
                     root.tag_name().name()
@@ -226,7 +226,7 @@ impl<'t> Reader<'t> {
         if version < 40000 {
             self.error(
                 root,
-                codes::NOT_OSIM,
+                codes::OSIM_NOT_MODEL,
                 format!("an OpenSim document of version {version}: hilc imports OpenSim 4.x models (version 40000 or later)"),
             )
             .hints
@@ -236,7 +236,7 @@ impl<'t> Reader<'t> {
         let Some(model) = child(root, "Model") else {
             self.error(
                 root,
-                codes::NOT_OSIM,
+                codes::OSIM_NOT_MODEL,
                 "the document holds no `<Model>`".into(),
             );
             return None;
@@ -254,7 +254,7 @@ impl<'t> Reader<'t> {
                 if !t.is_empty() && !spellings.contains(&t) {
                     self.error(
                         c,
-                        codes::UNSUPPORTED,
+                        codes::OSIM_UNSUPPORTED,
                         format!("`<{tag}>` is `{t}`: hilc imports models in {unit}"),
                     );
                 }
@@ -306,7 +306,7 @@ impl<'t> Reader<'t> {
             for o in objects(child(m, set)) {
                 self.warning(
                     o,
-                    codes::UNSUPPORTED,
+                    codes::OSIM_UNSUPPORTED,
                     format!(
                         "{what} `{}` (`{}`) is not imported",
                         name_of(o),
@@ -331,7 +331,7 @@ impl<'t> Reader<'t> {
             } else {
                 self.warning(
                     c,
-                    codes::UNSUPPORTED,
+                    codes::OSIM_UNSUPPORTED,
                     format!(
                         "component `{}` (`{}`) is not imported",
                         name_of(c),
@@ -361,7 +361,7 @@ impl<'t> Reader<'t> {
         if b.tag_name().name() != "Body" {
             self.error(
                 b,
-                codes::UNSUPPORTED,
+                codes::OSIM_UNSUPPORTED,
                 format!(
                     "`{}` `{name}` is not a `Body`: hilc imports rigid bodies only",
                     b.tag_name().name()
@@ -395,7 +395,7 @@ impl<'t> Reader<'t> {
         if !(b.mass > 0.0) {
             self.error(
                 n,
-                codes::VALUE,
+                codes::OSIM_VALUE,
                 format!(
                     "body `{}` has mass {}: hilc needs a positive mass",
                     b.name, b.mass
@@ -410,7 +410,7 @@ impl<'t> Reader<'t> {
         if e[0] < -tol || e[0] + e[1] < e[2] - tol {
             self.error(
                 n,
-                codes::VALUE,
+                codes::OSIM_VALUE,
                 format!(
                     "the inertia of body `{}` is impossible: principal moments {}, {}, {} kg*m^2 (negative, or one larger than the other two together)",
                     b.name, e[0], e[1], e[2]
@@ -423,7 +423,11 @@ impl<'t> Reader<'t> {
         let name = name_of(f);
         let what = format!("frame `{name}`");
         let Some(parent) = Self::text_of(f, "socket_parent") else {
-            self.error(f, codes::VALUE, format!("{what} has no `<socket_parent>`"));
+            self.error(
+                f,
+                codes::OSIM_VALUE,
+                format!("{what} has no `<socket_parent>`"),
+            );
             return;
         };
         let t = self.fixed_or::<3>(f, "translation", &what, [0.0; 3]);
@@ -467,7 +471,7 @@ impl<'t> Reader<'t> {
                 } else {
                     self.error(
                         f,
-                        codes::UNSUPPORTED,
+                        codes::OSIM_UNSUPPORTED,
                         format!(
                             "frame `{}` of {what} is a `{}`: hilc imports `PhysicalOffsetFrame`s",
                             name_of(f),
@@ -483,7 +487,7 @@ impl<'t> Reader<'t> {
         ) else {
             self.error(
                 j,
-                codes::VALUE,
+                codes::OSIM_VALUE,
                 format!("{what} needs `<socket_parent_frame>` and `<socket_child_frame>`"),
             );
             return;
@@ -526,7 +530,7 @@ impl<'t> Reader<'t> {
             } else {
                 this.error(
                     j,
-                    codes::VALUE,
+                    codes::OSIM_VALUE,
                     format!(
                         "{what} (`{class}`) needs {n} coordinates, found {}",
                         names.len()
@@ -563,7 +567,7 @@ impl<'t> Reader<'t> {
             _ => {
                 self.error(
                     j,
-                    codes::UNSUPPORTED,
+                    codes::OSIM_UNSUPPORTED,
                     format!("{what} is a `{class}`, which hilc cannot import"),
                 )
                 .hints
@@ -593,7 +597,7 @@ impl<'t> Reader<'t> {
         let Some(st) = child(j, "SpatialTransform") else {
             self.error(
                 j,
-                codes::VALUE,
+                codes::OSIM_VALUE,
                 format!("{what} has no `<SpatialTransform>`"),
             );
             return None;
@@ -609,7 +613,7 @@ impl<'t> Reader<'t> {
                 other => {
                     self.error(
                         ta,
-                        codes::VALUE,
+                        codes::OSIM_VALUE,
                         format!("`TransformAxis` `{other}` of {what}: expected rotation1-3 or translation1-3"),
                     );
                     ok = false;
@@ -631,7 +635,7 @@ impl<'t> Reader<'t> {
                 if !coordinates.contains(c) {
                     self.error(
                         ta,
-                        codes::REFERENCE,
+                        codes::OSIM_REFERENCE,
                         format!("{here} reads coordinate `{c}`, which {what} does not declare"),
                     );
                     ok = false;
@@ -649,7 +653,7 @@ impl<'t> Reader<'t> {
                     _ => {
                         self.error(
                             ta,
-                            codes::VALUE,
+                            codes::OSIM_VALUE,
                             format!("{here} reads several coordinates but has no function"),
                         );
                         ok = false;
@@ -664,7 +668,7 @@ impl<'t> Reader<'t> {
             if coords.len() > 1 {
                 self.error(
                     ta,
-                    codes::UNSUPPORTED,
+                    codes::OSIM_UNSUPPORTED,
                     format!(
                         "{here} is a function of {} coordinates: hilc imports functions of one",
                         coords.len()
@@ -720,7 +724,7 @@ impl<'t> Reader<'t> {
             if x.len() != y.len() || x.len() < 2 || !increasing {
                 this.error(
                     f,
-                    codes::VALUE,
+                    codes::OSIM_VALUE,
                     format!("{here} needs two or more points with increasing x and one y each ({} x, {} y)", x.len(), y.len()),
                 );
                 return None;
@@ -742,7 +746,7 @@ impl<'t> Reader<'t> {
             "PolynomialFunction" => {
                 let c = self.numbers(f, "coefficients", &here)?;
                 if c.is_empty() {
-                    self.error(f, codes::VALUE, format!("{here} has no coefficients"));
+                    self.error(f, codes::OSIM_VALUE, format!("{here} has no coefficients"));
                     return None;
                 }
                 Some(Function::Polynomial(c))
@@ -757,7 +761,7 @@ impl<'t> Reader<'t> {
                         function: Box::new(g),
                     }),
                     None => {
-                        self.error(f, codes::VALUE, format!("{here} wraps no function"));
+                        self.error(f, codes::OSIM_VALUE, format!("{here} wraps no function"));
                         None
                     }
                 }
@@ -765,7 +769,7 @@ impl<'t> Reader<'t> {
             other => {
                 self.error(
                     f,
-                    codes::UNSUPPORTED,
+                    codes::OSIM_UNSUPPORTED,
                     format!("{what} is a `{other}`, which hilc cannot import"),
                 )
                 .hints
@@ -781,7 +785,7 @@ impl<'t> Reader<'t> {
         if !Self::flag(c, "isEnforced", true) {
             self.warning(
                 c,
-                codes::UNSUPPORTED,
+                codes::OSIM_UNSUPPORTED,
                 format!("constraint `{name}` is not enforced in OpenSim and is not imported"),
             );
             return;
@@ -789,7 +793,7 @@ impl<'t> Reader<'t> {
         if class != "CoordinateCouplerConstraint" {
             self.error(
                 c,
-                codes::UNSUPPORTED,
+                codes::OSIM_UNSUPPORTED,
                 format!("constraint `{name}` is a `{class}`, which hilc cannot import"),
             )
             .hints
@@ -800,7 +804,7 @@ impl<'t> Reader<'t> {
         let Some(dependent) = Self::text_of(c, "dependent_coordinate_name") else {
             self.error(
                 c,
-                codes::VALUE,
+                codes::OSIM_VALUE,
                 format!("{what} names no dependent coordinate"),
             );
             return;
@@ -813,7 +817,7 @@ impl<'t> Reader<'t> {
         if independent.len() != 1 {
             self.error(
                 c,
-                codes::UNSUPPORTED,
+                codes::OSIM_UNSUPPORTED,
                 format!(
                     "{what} couples `{dependent}` to {} coordinates: hilc imports couplers of one",
                     independent.len()
@@ -831,7 +835,11 @@ impl<'t> Reader<'t> {
                 function,
             }),
             Some(None) => {
-                self.error(c, codes::VALUE, format!("{what} has no coupling function"));
+                self.error(
+                    c,
+                    codes::OSIM_VALUE,
+                    format!("{what} has no coupling function"),
+                );
             }
             None => {}
         }
@@ -863,7 +871,7 @@ impl<'t> Reader<'t> {
                 .map_or("a force", |(_, d)| d);
             self.warning(
                 f,
-                codes::UNSUPPORTED,
+                codes::OSIM_UNSUPPORTED,
                 format!("force `{name}` (`{class}`, {does}) is not imported"),
             );
         }
@@ -876,13 +884,17 @@ impl<'t> Reader<'t> {
                 || c.tag_name().name() == "FunctionBasedPath"
         });
         let Some(gp) = gp else {
-            self.error(n, codes::VALUE, format!("{what} has no `<GeometryPath>`"));
+            self.error(
+                n,
+                codes::OSIM_VALUE,
+                format!("{what} has no `<GeometryPath>`"),
+            );
             return None;
         };
         if gp.tag_name().name() != "GeometryPath" {
             self.error(
                 gp,
-                codes::UNSUPPORTED,
+                codes::OSIM_UNSUPPORTED,
                 format!(
                     "the path of {what} is a `{}`: hilc imports `GeometryPath`s",
                     gp.tag_name().name()
@@ -908,7 +920,7 @@ impl<'t> Reader<'t> {
                 None => {
                     self.error(
                         w,
-                        codes::VALUE,
+                        codes::OSIM_VALUE,
                         format!("a `PathWrap` of {what} names no `<wrap_object>`"),
                     );
                     ok = false;
@@ -926,7 +938,7 @@ impl<'t> Reader<'t> {
         let Some(frame) = frame else {
             self.error(
                 p,
-                codes::VALUE,
+                codes::OSIM_VALUE,
                 format!("{what} has no `<socket_parent_frame>`"),
             );
             return None;
@@ -939,7 +951,7 @@ impl<'t> Reader<'t> {
                 let Some(coordinate) = Self::text_of(p, "socket_coordinate")
                     .or_else(|| Self::text_of(p, "coordinate"))
                 else {
-                    self.error(p, codes::VALUE, format!("{what} names no coordinate"));
+                    self.error(p, codes::OSIM_VALUE, format!("{what} names no coordinate"));
                     return None;
                 };
                 PointKind::Conditional {
@@ -973,7 +985,7 @@ impl<'t> Reader<'t> {
             other => {
                 self.error(
                     p,
-                    codes::UNSUPPORTED,
+                    codes::OSIM_UNSUPPORTED,
                     format!("{what} is a `{other}`, which hilc cannot import"),
                 );
                 return None;
@@ -998,7 +1010,7 @@ impl<'t> Reader<'t> {
         if max_isometric_force.is_nan() {
             self.error(
                 f,
-                codes::VALUE,
+                codes::OSIM_VALUE,
                 format!("{what} has no `<max_isometric_force>`"),
             );
             return;
@@ -1040,7 +1052,7 @@ impl<'t> Reader<'t> {
         if k.is_nan() || l0.is_nan() {
             self.error(
                 f,
-                codes::VALUE,
+                codes::OSIM_VALUE,
                 format!("{what} needs `<linear_stiffness>` and `<slack_length>`"),
             );
             return;
@@ -1068,7 +1080,7 @@ impl<'t> Reader<'t> {
         else {
             self.error(
                 k,
-                codes::VALUE,
+                codes::OSIM_VALUE,
                 format!("{what} has no `<socket_parent_frame>`"),
             );
             return;

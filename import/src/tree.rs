@@ -5,10 +5,10 @@
 //! Guarantee: every body is reached from the ground by exactly one joint,
 //! or there is an error at the joint or body that breaks it.
 
-use crate::codes;
 use crate::frames::{Located, resolve};
 use crate::osim::{Joint, OsimModel};
 use hilc_lang::Diagnostic;
+use hilc_lang::diag::codes;
 use std::collections::{HashMap, HashSet};
 
 /// A joint with its resolved frames.
@@ -34,7 +34,7 @@ pub fn tree(model: &OsimModel) -> Result<Vec<TreeJoint<'_>>, Vec<Diagnostic>> {
                 if child.body == "ground" || parent.body == child.body {
                     errors.push(
                         Diagnostic::error(
-                            codes::UNSUPPORTED,
+                            codes::OSIM_UNSUPPORTED,
                             j.span,
                             format!(
                                 "joint `{}` moves `{}` relative to `{}`: hilc imports joints whose child frame is on a body other than the parent's, away from the ground",
@@ -55,7 +55,7 @@ pub fn tree(model: &OsimModel) -> Result<Vec<TreeJoint<'_>>, Vec<Diagnostic>> {
                 [p.err(), c.err()]
                     .into_iter()
                     .flatten()
-                    .map(|why| Diagnostic::error(codes::REFERENCE, j.span, why)),
+                    .map(|why| Diagnostic::error(codes::OSIM_REFERENCE, j.span, why)),
             ),
         }
     }
@@ -67,13 +67,13 @@ pub fn tree(model: &OsimModel) -> Result<Vec<TreeJoint<'_>>, Vec<Diagnostic>> {
         match by_child.get(b.name.as_str()).map(Vec::len).unwrap_or(0) {
             1 => {}
             0 => errors.push(Diagnostic::error(
-                codes::REFERENCE,
+                codes::OSIM_REFERENCE,
                 b.span,
                 format!("body `{}` is the child of no joint", b.name),
             )),
             n => {
                 let mut d = Diagnostic::error(
-                    codes::UNSUPPORTED,
+                    codes::OSIM_UNSUPPORTED,
                     b.span,
                     format!(
                         "body `{}` is the child of {n} joints: a closed loop, which hilc does not import from OpenSim",
@@ -90,7 +90,7 @@ pub fn tree(model: &OsimModel) -> Result<Vec<TreeJoint<'_>>, Vec<Diagnostic>> {
     for t in &resolved {
         if t.parent.body != "ground" && model.body(&t.parent.body).is_none() {
             errors.push(Diagnostic::error(
-                codes::REFERENCE,
+                codes::OSIM_REFERENCE,
                 t.joint.span,
                 format!(
                     "joint `{}` hangs on `{}`, which is no body",
@@ -121,7 +121,7 @@ pub fn tree(model: &OsimModel) -> Result<Vec<TreeJoint<'_>>, Vec<Diagnostic>> {
     for t in &resolved {
         if !reached.contains(&t.child.body) {
             errors.push(Diagnostic::error(
-                codes::UNSUPPORTED,
+                codes::OSIM_UNSUPPORTED,
                 t.joint.span,
                 format!(
                     "body `{}` is not reached from the ground through joints",

@@ -1,6 +1,7 @@
 //! The integration tests of hilc-import, one binary.
 
 mod diagnostics;
+mod docs;
 mod mutations;
 mod opensim_reference;
 mod shared_models;

@@ -69,3 +69,28 @@ pub fn load_and_compile(hil: &Path) -> (LoadedModel, CompiledModel) {
         .unwrap_or_else(|f| panic!("{}", f.message));
     (loaded, compiled)
 }
+
+/// Every diagnostic an import of `text` gives, errors and warnings alike.
+pub struct Diagnosed {
+    pub codes: Vec<&'static str>,
+    pub rendered: String,
+}
+
+pub fn import_diagnostics(name: &str, text: &str) -> Diagnosed {
+    let mut sources = SourceMap::new();
+    let file = sources.add(name, text);
+    let diagnostics = match import(&sources, file, &options("example", None)) {
+        Ok(i) => i.warnings,
+        Err(ImportError::Model(d)) => d,
+        Err(ImportError::Selection(s)) => {
+            return Diagnosed {
+                codes: Vec::new(),
+                rendered: format!("selection: {s}"),
+            };
+        }
+    };
+    Diagnosed {
+        codes: diagnostics.iter().map(|d| d.code).collect(),
+        rendered: render_all(&diagnostics, &sources),
+    }
+}

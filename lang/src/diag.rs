@@ -92,6 +92,32 @@ pub mod codes {
     pub const UNSUPPORTED: &str = "E0501";
     /// The compiler found the checked model inconsistent: a bug in hilc.
     pub const INTERNAL: &str = "E0901";
+
+    // `hilc import` (E06xx, located in the `.osim` file; documented with
+    // `.osim` examples in docs/import.md). Errors stop the import; the same
+    // codes as warnings name what was left out or changed.
+
+    /// The `.osim` file is not well-formed XML.
+    pub const OSIM_XML: &str = "E0601";
+    /// The XML is not an OpenSim 4.x model document.
+    pub const OSIM_NOT_MODEL: &str = "E0602";
+    /// A value the import needs is missing or is not a number, or one it
+    /// would write is out of the language's range (then left out).
+    pub const OSIM_VALUE: &str = "E0603";
+    /// An element hilc cannot import: an error where the model would be
+    /// wrong without it (a joint type, a constraint), a warning where it is
+    /// left out (a force, a contact geometry).
+    pub const OSIM_UNSUPPORTED: &str = "E0604";
+    /// A frame, body or coordinate path refers to nothing in the model.
+    pub const OSIM_REFERENCE: &str = "E0605";
+    /// A name is not a hilc identifier and was changed.
+    pub const OSIM_NAME: &str = "E0606";
+    /// A path wraps over a surface hilc does not wrap over yet: it takes its
+    /// straight path.
+    pub const OSIM_WRAP: &str = "E0607";
+    /// An element left out by the selection (`--bodies`, `--muscles`,
+    /// `--side`) or because what is kept cannot carry it.
+    pub const OSIM_LEFT_OUT: &str = "E0608";
 }
 
 #[derive(Clone, Debug, PartialEq)]

@@ -14,8 +14,9 @@
 //! - `file=PATH` (any language) — not an example: a file the examples of
 //!   the document can import or read as a table.
 //!
-//! And every code of the catalogue in `src/diag.rs` has its section in
-//! `docs/diagnostics.md` with a broken and a fixed example.
+//! And every code of the catalogue in `src/diag.rs` has its section with a
+//! broken and a fixed example: in `docs/diagnostics.md`, or for the
+//! import's codes (E06xx, `.osim` examples) in `docs/import.md`.
 
 use hilc_lang::diag::{Diagnostic, render_all};
 use hilc_lang::{CheckOptions, LoadError, Loader, SourceMap, check};
@@ -231,17 +232,28 @@ fn catalogue() -> Vec<(String, String)> {
 /// broken example to show.
 const NO_INPUT_GIVES: &[&str] = &["E0901"];
 
-#[test]
-fn every_code_is_documented_with_a_broken_and_a_fixed_example() {
-    let codes = catalogue();
-    assert!(codes.len() >= 30, "found {} codes in diag.rs", codes.len());
-    let doc = doc("diagnostics.md");
+/// The page that documents a code, and the language of its examples: the
+/// import's codes (E06xx) are located in `.osim` files, so their sections
+/// are in `docs/import.md` with `.osim` examples, run by
+/// `import/tests/docs.rs`.
+fn catalogue_page(code: &str) -> (&'static str, &'static str) {
+    if code.starts_with("E06") {
+        ("import.md", "osim")
+    } else {
+        ("diagnostics.md", "hil")
+    }
+}
+
+/// The `### CODE …` sections of a page: code → (first line, line after),
+/// each up to the next heading of level 2 or 3.
+fn sections(name: &str, codes: &[(String, String)]) -> HashMap<String, (usize, usize)> {
     let text = std::fs::read_to_string(
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/diagnostics.md"),
+        Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../docs")
+            .join(name),
     )
     .unwrap();
-    // Sections: `### E0201 …` up to the next heading of level 2 or 3.
-    let mut sections: HashMap<String, (usize, usize)> = HashMap::new();
+    let mut sections = HashMap::new();
     let mut current: Option<(String, usize)> = None;
     let mut in_fence = false;
     for (i, line) in text.lines().enumerate() {
@@ -257,14 +269,17 @@ fn every_code_is_documented_with_a_broken_and_a_fixed_example() {
         }
         if let Some(rest) = line.strip_prefix("### ") {
             let code: String = rest.chars().take(5).collect();
+            if name == "import.md" && !code.starts_with("E06") {
+                continue;
+            }
             assert!(
-                codes.iter().any(|(_, c)| *c == code),
-                "diagnostics.md:{}: `{code}` is not a code of diag.rs",
+                codes.iter().any(|(_, c)| *c == code) && catalogue_page(&code).0 == name,
+                "{name}:{}: `{code}` is not a code of diag.rs documented here",
                 i + 1
             );
             assert!(
                 !sections.contains_key(&code),
-                "diagnostics.md:{}: {code} has two sections",
+                "{name}:{}: {code} has two sections",
                 i + 1
             );
             current = Some((code, i + 1));
@@ -273,10 +288,26 @@ fn every_code_is_documented_with_a_broken_and_a_fixed_example() {
     if let Some((code, start)) = current {
         sections.insert(code, (start, usize::MAX));
     }
+    sections
+}
+
+#[test]
+fn every_code_is_documented_with_a_broken_and_a_fixed_example() {
+    let codes = catalogue();
+    assert!(codes.len() >= 30, "found {} codes in diag.rs", codes.len());
+    let pages: HashMap<&str, (Doc, HashMap<String, (usize, usize)>)> =
+        ["diagnostics.md", "import.md"]
+            .into_iter()
+            .map(|name| (name, (doc(name), sections(name, &codes))))
+            .collect();
     let mut missing = Vec::new();
     for (name, code) in &codes {
+        let (page, lang) = catalogue_page(code);
+        let (doc, sections) = &pages[page];
         let Some(&(start, end)) = sections.get(code) else {
-            missing.push(format!("{code} ({name}): no `### {code}` section"));
+            missing.push(format!(
+                "{code} ({name}): no `### {code}` section in {page}"
+            ));
             continue;
         };
         if NO_INPUT_GIVES.contains(&code.as_str()) {
@@ -285,13 +316,22 @@ fn every_code_is_documented_with_a_broken_and_a_fixed_example() {
         let inside: Vec<&Block> = doc
             .blocks
             .iter()
-            .filter(|b| b.is_example() && b.line > start && b.line < end)
+            .filter(|b| {
+                b.lang == lang
+                    && b.values("file").next().is_none()
+                    && b.line > start
+                    && b.line < end
+            })
             .collect();
         if !inside.iter().any(|b| b.broken() == Some(code.as_str())) {
-            missing.push(format!("{code} ({name}): no `hil broken {code}` example"));
+            missing.push(format!(
+                "{code} ({name}): no `{lang} broken {code}` example in {page}"
+            ));
         }
         if !inside.iter().any(|b| b.has("fixed")) {
-            missing.push(format!("{code} ({name}): no `hil fixed` example"));
+            missing.push(format!(
+                "{code} ({name}): no `{lang} fixed` example in {page}"
+            ));
         }
     }
     assert!(missing.is_empty(), "{}", missing.join("\n"));
