@@ -28,6 +28,27 @@ pub struct ImportArgs {
     pub muscles: Option<Vec<String>>,
     /// `r` or `l`.
     pub side: Option<String>,
+    /// The body fixed to the ground.
+    pub root: Option<String>,
+    /// `BODY=SHARE` entries.
+    pub split_mass: Option<Vec<String>>,
+}
+
+/// `BODY=SHARE` entries as (body, share); the range is checked by the import.
+fn mass_shares(entries: &[String]) -> Result<Vec<(String, f64)>, Failure> {
+    entries
+        .iter()
+        .map(|e| {
+            let parsed = e
+                .split_once('=')
+                .and_then(|(b, k)| Some((b.trim().to_string(), k.trim().parse::<f64>().ok()?)));
+            parsed.ok_or_else(|| {
+                Failure::usage(format!(
+                    "error: `--split-mass {e}`: expected `BODY=SHARE`, e.g. `pelvis=0.5`"
+                ))
+            })
+        })
+        .collect()
 }
 
 fn read(path: &Path) -> Result<String, Failure> {
@@ -119,6 +140,8 @@ pub fn run(args: &ImportArgs) -> Result<(), Failure> {
         tables_dir: tables_dir.clone(),
         model_name: stem.clone(),
         // Written into a comment: one line.
+        root: args.root.clone(),
+        mass_factors: mass_shares(args.split_mass.as_deref().unwrap_or(&[]))?,
         source_name: args
             .model
             .file_name()

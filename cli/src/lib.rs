@@ -200,7 +200,7 @@ enum Command {
     /// OpenSim names and sign conventions; what cannot be imported is a
     /// diagnostic at its line in the `.osim`, never dropped silently.
     #[command(
-        after_help = "Examples:\n  hilc import gait2392.osim --out leg.hil --side r\n  hilc import model.osim --out model.hil --bodies pelvis,femur_r --force"
+        after_help = "Examples:\n  hilc import gait2392.osim --out leg.hil --side r\n  hilc import model.osim --out model.hil --bodies pelvis,femur_r --force\n  hilc import gait2392.osim --out thr.hil --side r --root calcn_r --split-mass pelvis=0.5,torso=0.5"
     )]
     Import {
         /// The OpenSim model to read (`.osim`).
@@ -221,6 +221,15 @@ enum Command {
         /// ligaments named with the other side's suffix (`_l`, `_r`).
         #[arg(long)]
         side: Option<String>,
+        /// Fix this body to the ground (its frame becomes the ground's) and
+        /// reverse the joints from it up to the pelvis, e.g. `calcn_r` for
+        /// the THR configuration on a ground-fixed foot.
+        #[arg(long)]
+        root: Option<String>,
+        /// Keep a share of some bodies' mass and inertia, `BODY=SHARE,…`
+        /// with shares in (0, 1], e.g. `pelvis=0.5,torso=0.5` for one side.
+        #[arg(long, value_delimiter = ',')]
+        split_mass: Option<Vec<String>>,
     },
     /// Put a simulated rig behind the UDP robot protocol (`docs/protocol.md`).
     #[command(after_help = "Examples:\n  hilc rig serve --sim thr --listen 127.0.0.1:5005")]
@@ -413,6 +422,8 @@ fn run(cli: Cli) -> Result<(), Failure> {
             bodies,
             muscles,
             side,
+            root,
+            split_mass,
         } => import::run(&import::ImportArgs {
             model,
             out,
@@ -420,6 +431,8 @@ fn run(cli: Cli) -> Result<(), Failure> {
             bodies,
             muscles,
             side,
+            root,
+            split_mass,
         }),
     }
 }

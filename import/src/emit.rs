@@ -139,7 +139,10 @@ pub fn emit(
             .map(|c| (c.dependent.clone(), c))
             .collect(),
         names: Names::default(),
-        bodies: HashMap::from([("ground".to_string(), "ground".to_string())]),
+        bodies: std::iter::once("ground")
+            .chain(options.root.as_deref())
+            .map(|b| (b.to_string(), "ground".to_string()))
+            .collect(),
         tables: Vec::new(),
         written: HashSet::new(),
         warnings: Vec::new(),
@@ -532,11 +535,27 @@ impl<'m> Emitter<'m> {
             };
             self.counts.bodies += 1;
             let name = self.bodies[&b.name].clone();
-            let _ = writeln!(out, "\n  // Body `{}` (line {})", b.name, self.line(b.span));
+            let share = self
+                .options
+                .mass_factors
+                .iter()
+                .find(|(n, _)| *n == b.name)
+                .map(|(_, k)| *k);
+            let _ = writeln!(
+                out,
+                "\n  // Body `{}` (line {}){}",
+                b.name,
+                self.line(b.span),
+                share.map_or_else(String::new, |k| format!(
+                    ": {} of its mass and inertia (`--split-mass`)",
+                    num(k)
+                ))
+            );
+            let k = share.unwrap_or(1.0);
             let _ = writeln!(out, "  body {name} {{");
-            let _ = writeln!(out, "    mass {} kg;", num(b.mass));
+            let _ = writeln!(out, "    mass {} kg;", num(k * b.mass));
             let _ = writeln!(out, "    com {};", vector(b.mass_center, "m"));
-            let i = b.inertia;
+            let i = b.inertia.map(|x| k * x);
             let _ = writeln!(
                 out,
                 "    inertia [{}, {}, {}, {}, {}, {}] kg*m^2;",
@@ -613,15 +632,26 @@ impl<'m> Emitter<'m> {
         let child = self.bodies[&t.child.body].clone();
         let _ = writeln!(
             out,
-            "\n  // {} `{}` (line {}): `{}` on `{}`",
+            "\n  // {} `{}` (line {}): `{}` on `{}`{}",
             j.class,
             j.name,
             self.line(j.span),
             t.child.body,
-            t.parent.body
+            t.parent.body,
+            if t.reversed {
+                ", reversed (`--root`): OpenSim's child frame first, the motions inverted in reverse order"
+            } else {
+                ""
+            }
         );
         let _ = writeln!(out, "  joint {joint_name}: {parent} -> {child} {{");
-        self.placement(out, "parent", &t.parent, &j.parent_frame);
+        // Reversed, the joint runs from OpenSim's child frame to its parent frame.
+        let (parent_frame, child_frame) = if t.reversed {
+            (&j.child_frame, &j.parent_frame)
+        } else {
+            (&j.parent_frame, &j.child_frame)
+        };
+        self.placement(out, "parent", &t.parent, parent_frame);
         for c in &j.coordinates {
             let info = self.coords[&c.name].clone();
             let range = format!(
@@ -654,10 +684,22 @@ impl<'m> Emitter<'m> {
                 }
             }
         }
-        for m in &j.motions {
-            self.write_motion(out, j, m);
+        // (M₁·…·Mₙ)⁻¹ = Mₙ⁻¹·…·M₁⁻¹, and a motion's inverse is the same
+        // amount about or along the opposite axis.
+        if t.reversed {
+            for m in j.motions.iter().rev() {
+                let inverse = AxisMotion {
+                    axis: m.axis.map(|a| -a),
+                    ..m.clone()
+                };
+                self.write_motion(out, j, &inverse);
+            }
+        } else {
+            for m in &j.motions {
+                self.write_motion(out, j, m);
+            }
         }
-        self.placement(out, "child", &t.child, &j.child_frame);
+        self.placement(out, "child", &t.child, child_frame);
         let _ = writeln!(out, "  }}");
     }
 
@@ -734,6 +776,12 @@ impl<'m> Emitter<'m> {
         for p in path {
             let at = crate::frames::resolve(self.model, &p.frame, None)
                 .map_err(|why| format!("point `{}`: {why}", p.name))?;
+            if at.body == "ground" && self.options.root.is_some() {
+                return Err(format!(
+                    "point `{}` is on the ground, which `--root` makes another body's frame",
+                    p.name
+                ));
+            }
             if at.body != "ground" && !self.kept.contains(&at.body) {
                 return Err(format!(
                     "point `{}` is on `{}`, which is not kept",

@@ -40,6 +40,13 @@ pub struct ImportOptions {
     pub model_name: String,
     /// The `.osim` file's name, for the header comment.
     pub source_name: String,
+    /// Fix this body to the ground (`--root`): its frame is the ground's,
+    /// the joints from it up to OpenSim's ground joint are reversed and
+    /// that joint is left out ([`tree::reroot`]).
+    pub root: Option<String>,
+    /// Bodies whose mass and inertia are multiplied by a factor in (0, 1]
+    /// (`--split-mass pelvis=0.5`: half a body shared by two sides).
+    pub mass_factors: Vec<(String, f64)>,
 }
 
 /// A CSV table the `.hil` model reads.
@@ -107,8 +114,31 @@ pub fn import(
             return Err(ImportError::Model(diagnostics));
         }
     };
+    let tree = match &options.root {
+        Some(root) => tree::reroot(tree, root).map_err(ImportError::Selection)?,
+        None => tree,
+    };
+    for (body, factor) in &options.mass_factors {
+        if model.body(body).is_none() {
+            return Err(ImportError::Selection(format!(
+                "`--split-mass`: the model has no body `{body}`"
+            )));
+        }
+        if !(*factor > 0.0 && *factor <= 1.0) {
+            return Err(ImportError::Selection(format!(
+                "`--split-mass {body}={factor}`: expected a share in (0, 1]"
+            )));
+        }
+    }
     let kept = tree::kept_bodies(&model, &tree, options.bodies.as_deref(), options.side)
         .map_err(ImportError::Selection)?;
+    if let Some(root) = &options.root
+        && !kept.contains(root)
+    {
+        return Err(ImportError::Selection(format!(
+            "`--root {root}`: the selection leaves it out"
+        )));
+    }
     let out = emit::emit(&model, source, tree, kept, options);
     diagnostics.extend(out.warnings);
     if !out.errors.is_empty() {

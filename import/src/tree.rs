@@ -17,6 +17,9 @@ pub struct TreeJoint<'m> {
     pub joint: &'m Joint,
     pub parent: Located,
     pub child: Located,
+    /// Written from OpenSim's child to its parent (`--root`): `parent` is
+    /// then the OpenSim child frame and the motions are inverted.
+    pub reversed: bool,
 }
 
 /// The joints ordered from the ground outwards (a parent's joint before
@@ -48,6 +51,7 @@ pub fn tree(model: &OsimModel) -> Result<Vec<TreeJoint<'_>>, Vec<Diagnostic>> {
                         joint: j,
                         parent,
                         child,
+                        reversed: false,
                     });
                 }
             }
@@ -198,4 +202,64 @@ pub fn kept_bodies(
         return Err("the selection keeps no body".to_string());
     }
     Ok(kept)
+}
+
+/// The tree hung from `root` instead of the ground (`--root`): `root` is
+/// fixed to the ground in its pose at the ground (its frame is the ground's),
+/// the joints from it up to the ground's joint are reversed, and the
+/// ground's joint is dropped with its coordinates. Every other joint keeps
+/// its direction. `Err` says why not (a usage error).
+pub fn reroot<'m>(tree: Vec<TreeJoint<'m>>, root: &str) -> Result<Vec<TreeJoint<'m>>, String> {
+    let joint_of = |body: &str| tree.iter().position(|t| t.child.body == body);
+    let Some(mut at) = joint_of(root) else {
+        return Err(format!(
+            "`--root`: the model has no body `{root}` moved by a joint"
+        ));
+    };
+    // The joints from `root` to the ground, root's first.
+    let mut path = vec![at];
+    while tree[at].parent.body != "ground" {
+        at = joint_of(&tree[at].parent.body)
+            .ok_or("`--root`: the tree does not reach the ground")?;
+        path.push(at);
+    }
+    let dropped = at;
+    if let Some(other) = tree
+        .iter()
+        .enumerate()
+        .find(|(i, t)| *i != dropped && t.parent.body == "ground")
+    {
+        return Err(format!(
+            "`--root {root}`: joint `{}` also hangs `{}` on the ground, which would then be `{root}`",
+            other.1.joint.name, other.1.child.body
+        ));
+    }
+    let mut joints: Vec<TreeJoint<'m>> = Vec::with_capacity(tree.len() - 1);
+    for (i, t) in tree.into_iter().enumerate() {
+        if i == dropped {
+            continue;
+        }
+        if path.contains(&i) {
+            joints.push(TreeJoint {
+                joint: t.joint,
+                parent: t.child,
+                child: t.parent,
+                reversed: true,
+            });
+        } else {
+            joints.push(t);
+        }
+    }
+    // Depth first from the root, as `tree` orders from the ground.
+    let mut order = Vec::with_capacity(joints.len());
+    let mut stack = vec![root.to_string()];
+    while let Some(body) = stack.pop() {
+        for t in joints.iter().filter(|t| t.parent.body == body).rev() {
+            stack.push(t.child.body.clone());
+        }
+        if let Some(t) = joints.iter().find(|t| t.child.body == body) {
+            order.push(t.clone());
+        }
+    }
+    Ok(order)
 }

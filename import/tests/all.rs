@@ -6,3 +6,4 @@ mod mutations;
 mod opensim_reference;
 mod shared_models;
 mod support;
+mod thr_configuration;
