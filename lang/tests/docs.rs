@@ -244,9 +244,12 @@ fn catalogue_page(code: &str) -> (&'static str, &'static str) {
     }
 }
 
-/// The `### CODE …` sections of a page: code → (first line, line after),
-/// each up to the next heading of level 2 or 3.
-fn sections(name: &str, codes: &[(String, String)]) -> HashMap<String, (usize, usize)> {
+/// Code → (first line, line after) of its section.
+type Sections = HashMap<String, (usize, usize)>;
+
+/// The `### CODE …` sections of a page, each up to the next heading of
+/// level 2 or 3.
+fn sections(name: &str, codes: &[(String, String)]) -> Sections {
     let text = std::fs::read_to_string(
         Path::new(env!("CARGO_MANIFEST_DIR"))
             .join("../docs")
@@ -295,11 +298,10 @@ fn sections(name: &str, codes: &[(String, String)]) -> HashMap<String, (usize, u
 fn every_code_is_documented_with_a_broken_and_a_fixed_example() {
     let codes = catalogue();
     assert!(codes.len() >= 30, "found {} codes in diag.rs", codes.len());
-    let pages: HashMap<&str, (Doc, HashMap<String, (usize, usize)>)> =
-        ["diagnostics.md", "import.md"]
-            .into_iter()
-            .map(|name| (name, (doc(name), sections(name, &codes))))
-            .collect();
+    let pages: HashMap<&str, (Doc, Sections)> = ["diagnostics.md", "import.md"]
+        .into_iter()
+        .map(|name| (name, (doc(name), sections(name, &codes))))
+        .collect();
     let mut missing = Vec::new();
     for (name, code) in &codes {
         let (page, lang) = catalogue_page(code);
