@@ -17,7 +17,6 @@
 //! why), and the text written passes `hilc check` whenever the import
 //! succeeds without errors.
 
-use crate::codes;
 use crate::frames::Located;
 use crate::function::{SplineTable, Unit, num};
 use crate::names::Names;
@@ -25,6 +24,7 @@ use crate::osim::*;
 use crate::read::last_segment;
 use crate::tree::{Side, TreeJoint};
 use crate::{ImportOptions, TableFile};
+use hilc_lang::diag::codes;
 use hilc_lang::source::SourceFile;
 use hilc_lang::{Diagnostic, Span};
 use std::collections::{BTreeMap, HashMap, HashSet};
@@ -139,7 +139,10 @@ pub fn emit(
             .map(|c| (c.dependent.clone(), c))
             .collect(),
         names: Names::default(),
-        bodies: HashMap::from([("ground".to_string(), "ground".to_string())]),
+        bodies: std::iter::once("ground")
+            .chain(options.root.as_deref())
+            .map(|b| (b.to_string(), "ground".to_string()))
+            .collect(),
         tables: Vec::new(),
         written: HashSet::new(),
         warnings: Vec::new(),
@@ -236,7 +239,7 @@ impl<'m> Emitter<'m> {
                 let name = self.names.claim(&c.name);
                 if name != c.name {
                     self.warn(
-                        codes::NAME,
+                        codes::OSIM_NAME,
                         c.span,
                         format!(
                             "coordinate `{}` is named `{name}` in hilc: a motion file's column `{}` needs a mapping",
@@ -246,7 +249,7 @@ impl<'m> Emitter<'m> {
                 }
                 if c.prescribed {
                     self.warn(
-                        codes::UNSUPPORTED,
+                        codes::OSIM_UNSUPPORTED,
                         c.span,
                         format!(
                             "coordinate `{}` is prescribed in OpenSim; its prescribed function is not imported and it is free",
@@ -279,7 +282,7 @@ impl<'m> Emitter<'m> {
             if !ok {
                 let span = self.couplers[&dep].span;
                 self.error(
-                    codes::UNSUPPORTED,
+                    codes::OSIM_UNSUPPORTED,
                     span,
                     format!(
                         "coordinate `{dep}` follows `{ind}`, which is {}",
@@ -515,6 +518,16 @@ impl<'m> Emitter<'m> {
     }
 
     fn write_bodies(&mut self, out: &mut String) {
+        // A marker on no frame would otherwise vanish with no word.
+        for k in &self.model.markers {
+            if let Err(why) = crate::frames::resolve(self.model, &k.frame, None) {
+                self.warn(
+                    codes::OSIM_REFERENCE,
+                    k.span,
+                    format!("marker `{}` is left out: {why}", k.name),
+                );
+            }
+        }
         let tree = self.tree.clone();
         for t in &tree {
             let Some(b) = self.model.body(&t.child.body) else {
@@ -522,11 +535,27 @@ impl<'m> Emitter<'m> {
             };
             self.counts.bodies += 1;
             let name = self.bodies[&b.name].clone();
-            let _ = writeln!(out, "\n  // Body `{}` (line {})", b.name, self.line(b.span));
+            let share = self
+                .options
+                .mass_factors
+                .iter()
+                .find(|(n, _)| *n == b.name)
+                .map(|(_, k)| *k);
+            let _ = writeln!(
+                out,
+                "\n  // Body `{}` (line {}){}",
+                b.name,
+                self.line(b.span),
+                share.map_or_else(String::new, |k| format!(
+                    ": {} of its mass and inertia (`--split-mass`)",
+                    num(k)
+                ))
+            );
+            let k = share.unwrap_or(1.0);
             let _ = writeln!(out, "  body {name} {{");
-            let _ = writeln!(out, "    mass {} kg;", num(b.mass));
+            let _ = writeln!(out, "    mass {} kg;", num(k * b.mass));
             let _ = writeln!(out, "    com {};", vector(b.mass_center, "m"));
-            let i = b.inertia;
+            let i = b.inertia.map(|x| k * x);
             let _ = writeln!(
                 out,
                 "    inertia [{}, {}, {}, {}, {}, {}] kg*m^2;",
@@ -603,15 +632,26 @@ impl<'m> Emitter<'m> {
         let child = self.bodies[&t.child.body].clone();
         let _ = writeln!(
             out,
-            "\n  // {} `{}` (line {}): `{}` on `{}`",
+            "\n  // {} `{}` (line {}): `{}` on `{}`{}",
             j.class,
             j.name,
             self.line(j.span),
             t.child.body,
-            t.parent.body
+            t.parent.body,
+            if t.reversed {
+                ", reversed (`--root`): OpenSim's child frame first, the motions inverted in reverse order"
+            } else {
+                ""
+            }
         );
         let _ = writeln!(out, "  joint {joint_name}: {parent} -> {child} {{");
-        self.placement(out, "parent", &t.parent, &j.parent_frame);
+        // Reversed, the joint runs from OpenSim's child frame to its parent frame.
+        let (parent_frame, child_frame) = if t.reversed {
+            (&j.child_frame, &j.parent_frame)
+        } else {
+            (&j.parent_frame, &j.child_frame)
+        };
+        self.placement(out, "parent", &t.parent, parent_frame);
         for c in &j.coordinates {
             let info = self.coords[&c.name].clone();
             let range = format!(
@@ -644,10 +684,22 @@ impl<'m> Emitter<'m> {
                 }
             }
         }
-        for m in &j.motions {
-            self.write_motion(out, j, m);
+        // (M₁·…·Mₙ)⁻¹ = Mₙ⁻¹·…·M₁⁻¹, and a motion's inverse is the same
+        // amount about or along the opposite axis.
+        if t.reversed {
+            for m in j.motions.iter().rev() {
+                let inverse = AxisMotion {
+                    axis: m.axis.map(|a| -a),
+                    ..m.clone()
+                };
+                self.write_motion(out, j, &inverse);
+            }
+        } else {
+            for m in &j.motions {
+                self.write_motion(out, j, m);
+            }
         }
-        self.placement(out, "child", &t.child, &j.child_frame);
+        self.placement(out, "child", &t.child, child_frame);
         let _ = writeln!(out, "  }}");
     }
 
@@ -664,7 +716,7 @@ impl<'m> Emitter<'m> {
             if v != 0.0 {
                 if m.axis == [0.0; 3] {
                     self.error(
-                        codes::VALUE,
+                        codes::OSIM_VALUE,
                         m.span,
                         format!("the axis of {source} is zero"),
                     );
@@ -681,7 +733,7 @@ impl<'m> Emitter<'m> {
         };
         if m.axis == [0.0; 3] {
             self.error(
-                codes::VALUE,
+                codes::OSIM_VALUE,
                 m.span,
                 format!("the axis of {source} is zero"),
             );
@@ -724,6 +776,12 @@ impl<'m> Emitter<'m> {
         for p in path {
             let at = crate::frames::resolve(self.model, &p.frame, None)
                 .map_err(|why| format!("point `{}`: {why}", p.name))?;
+            if at.body == "ground" && self.options.root.is_some() {
+                return Err(format!(
+                    "point `{}` is on the ground, which `--root` makes another body's frame",
+                    p.name
+                ));
+            }
             if at.body != "ground" && !self.kept.contains(&at.body) {
                 return Err(format!(
                     "point `{}` is on `{}`, which is not kept",
@@ -865,35 +923,34 @@ impl<'m> Emitter<'m> {
             let name = self.names.claim(&mu.name);
             if name != mu.name {
                 self.warn(
-                    codes::NAME,
+                    codes::OSIM_NAME,
                     mu.span,
                     format!("muscle `{}` is named `{name}` in hilc", mu.name),
                 );
             }
-            let mut props = Vec::new();
-            if let Some(v) = mu.optimal_fiber_length {
-                props.push(format!("optimal_fiber_length {} m", num(v)));
-            }
-            if let Some(v) = mu.tendon_slack_length {
-                props.push(format!("tendon_slack_length {} m", num(v)));
-            }
-            if let Some(v) = mu.pennation_angle_at_optimal {
-                props.push(format!("pennation_angle_at_optimal {} rad", num(v)));
-            }
+            let (props, refused) = fibre_properties(mu);
             let _ = writeln!(
                 out,
-                "\n  // {} `{}` (line {}){}",
+                "\n  // {} `{}` (line {})",
                 mu.class,
                 mu.name,
-                self.line(mu.span),
-                if props.is_empty() {
-                    String::new()
-                } else {
-                    ":".to_string()
-                }
+                self.line(mu.span)
             );
-            if !props.is_empty() {
-                comment_block(out, "  ", &format!("{}.", props.join(", ")));
+            if !refused.is_empty() {
+                self.warn(
+                    codes::OSIM_VALUE,
+                    mu.span,
+                    format!(
+                        "muscle `{}`: {} left out (kept in its comment)",
+                        mu.name,
+                        refused.join(", ")
+                    ),
+                );
+                comment_block(
+                    out,
+                    "  ",
+                    &format!("Out of range, not written: {}.", refused.join(", ")),
+                );
             }
             if !mu.wraps.is_empty() {
                 let objects: Vec<String> = mu
@@ -916,13 +973,16 @@ impl<'m> Emitter<'m> {
             let _ = writeln!(out, "  muscle {name} {{");
             Self::write_path(out, &points);
             let _ = writeln!(out, "    max_force {} N;", num(mu.max_isometric_force));
+            for p in props {
+                let _ = writeln!(out, "    {p};");
+            }
             let _ = writeln!(out, "  }}");
         }
         if let Some(list) = &self.options.muscles {
             for wanted in list {
                 if let Some((_, span, why)) = left_out.iter().find(|(n, _, _)| n == wanted) {
                     self.errors.push(Diagnostic::error(
-                        codes::LEFT_OUT,
+                        codes::OSIM_LEFT_OUT,
                         *span,
                         format!("muscle `{wanted}` (`--muscles`) cannot be imported: {why}"),
                     ));
@@ -940,7 +1000,7 @@ impl<'m> Emitter<'m> {
         }
         let names: Vec<String> = left_out.iter().map(|(n, _, _)| format!("`{n}`")).collect();
         let mut d = Diagnostic::warning(
-            codes::LEFT_OUT,
+            codes::OSIM_LEFT_OUT,
             left_out[0].1,
             format!(
                 "{} {kind}{} not imported: {}",
@@ -1088,7 +1148,7 @@ impl<'m> Emitter<'m> {
             };
             let names: Vec<String> = users.iter().map(|(n, _)| format!("`{n}`")).collect();
             let mut d = Diagnostic::warning(
-                codes::WRAP,
+                codes::OSIM_WRAP,
                 span,
                 format!(
                     "wrapping over {what} is not imported: {} take{} a straight path",
@@ -1103,6 +1163,48 @@ impl<'m> Emitter<'m> {
             self.warnings.push(d);
         }
     }
+}
+
+/// A muscle's fibre and tendon properties as `.hil` statements, and those
+/// the language would refuse (a length not positive, a pennation outside
+/// [0, π/2)) as text for a warning: the written model must check.
+fn fibre_properties(mu: &Muscle) -> (Vec<String>, Vec<String>) {
+    let mut written = Vec::new();
+    let mut refused = Vec::new();
+    let entries = [
+        (
+            "optimal_fiber_length",
+            "optimal_fiber_length",
+            mu.optimal_fiber_length,
+            "m",
+        ),
+        (
+            "tendon_slack_length",
+            "tendon_slack_length",
+            mu.tendon_slack_length,
+            "m",
+        ),
+        (
+            "pennation_angle_at_optimal",
+            "pennation_angle",
+            mu.pennation_angle_at_optimal,
+            "rad",
+        ),
+    ];
+    for (osim, hil, value, unit) in entries {
+        let Some(v) = value else { continue };
+        let ok = if unit == "m" {
+            v > 0.0 && v.is_finite()
+        } else {
+            (0.0..std::f64::consts::FRAC_PI_2).contains(&v)
+        };
+        if ok {
+            written.push(format!("{hil} {} {unit}", num(v)));
+        } else {
+            refused.push(format!("`{osim}` {} {unit}", num(v)));
+        }
+    }
+    (written, refused)
 }
 
 fn vector_plain(v: Vec3) -> String {

@@ -5,10 +5,10 @@
 //! Guarantee: every body is reached from the ground by exactly one joint,
 //! or there is an error at the joint or body that breaks it.
 
-use crate::codes;
 use crate::frames::{Located, resolve};
 use crate::osim::{Joint, OsimModel};
 use hilc_lang::Diagnostic;
+use hilc_lang::diag::codes;
 use std::collections::{HashMap, HashSet};
 
 /// A joint with its resolved frames.
@@ -17,6 +17,9 @@ pub struct TreeJoint<'m> {
     pub joint: &'m Joint,
     pub parent: Located,
     pub child: Located,
+    /// Written from OpenSim's child to its parent (`--root`): `parent` is
+    /// then the OpenSim child frame and the motions are inverted.
+    pub reversed: bool,
 }
 
 /// The joints ordered from the ground outwards (a parent's joint before
@@ -34,7 +37,7 @@ pub fn tree(model: &OsimModel) -> Result<Vec<TreeJoint<'_>>, Vec<Diagnostic>> {
                 if child.body == "ground" || parent.body == child.body {
                     errors.push(
                         Diagnostic::error(
-                            codes::UNSUPPORTED,
+                            codes::OSIM_UNSUPPORTED,
                             j.span,
                             format!(
                                 "joint `{}` moves `{}` relative to `{}`: hilc imports joints whose child frame is on a body other than the parent's, away from the ground",
@@ -48,6 +51,7 @@ pub fn tree(model: &OsimModel) -> Result<Vec<TreeJoint<'_>>, Vec<Diagnostic>> {
                         joint: j,
                         parent,
                         child,
+                        reversed: false,
                     });
                 }
             }
@@ -55,7 +59,7 @@ pub fn tree(model: &OsimModel) -> Result<Vec<TreeJoint<'_>>, Vec<Diagnostic>> {
                 [p.err(), c.err()]
                     .into_iter()
                     .flatten()
-                    .map(|why| Diagnostic::error(codes::REFERENCE, j.span, why)),
+                    .map(|why| Diagnostic::error(codes::OSIM_REFERENCE, j.span, why)),
             ),
         }
     }
@@ -67,13 +71,13 @@ pub fn tree(model: &OsimModel) -> Result<Vec<TreeJoint<'_>>, Vec<Diagnostic>> {
         match by_child.get(b.name.as_str()).map(Vec::len).unwrap_or(0) {
             1 => {}
             0 => errors.push(Diagnostic::error(
-                codes::REFERENCE,
+                codes::OSIM_REFERENCE,
                 b.span,
                 format!("body `{}` is the child of no joint", b.name),
             )),
             n => {
                 let mut d = Diagnostic::error(
-                    codes::UNSUPPORTED,
+                    codes::OSIM_UNSUPPORTED,
                     b.span,
                     format!(
                         "body `{}` is the child of {n} joints: a closed loop, which hilc does not import from OpenSim",
@@ -90,7 +94,7 @@ pub fn tree(model: &OsimModel) -> Result<Vec<TreeJoint<'_>>, Vec<Diagnostic>> {
     for t in &resolved {
         if t.parent.body != "ground" && model.body(&t.parent.body).is_none() {
             errors.push(Diagnostic::error(
-                codes::REFERENCE,
+                codes::OSIM_REFERENCE,
                 t.joint.span,
                 format!(
                     "joint `{}` hangs on `{}`, which is no body",
@@ -121,7 +125,7 @@ pub fn tree(model: &OsimModel) -> Result<Vec<TreeJoint<'_>>, Vec<Diagnostic>> {
     for t in &resolved {
         if !reached.contains(&t.child.body) {
             errors.push(Diagnostic::error(
-                codes::UNSUPPORTED,
+                codes::OSIM_UNSUPPORTED,
                 t.joint.span,
                 format!(
                     "body `{}` is not reached from the ground through joints",
@@ -198,4 +202,64 @@ pub fn kept_bodies(
         return Err("the selection keeps no body".to_string());
     }
     Ok(kept)
+}
+
+/// The tree hung from `root` instead of the ground (`--root`): `root` is
+/// fixed to the ground in its pose at the ground (its frame is the ground's),
+/// the joints from it up to the ground's joint are reversed, and the
+/// ground's joint is dropped with its coordinates. Every other joint keeps
+/// its direction. `Err` says why not (a usage error).
+pub fn reroot<'m>(tree: Vec<TreeJoint<'m>>, root: &str) -> Result<Vec<TreeJoint<'m>>, String> {
+    let joint_of = |body: &str| tree.iter().position(|t| t.child.body == body);
+    let Some(mut at) = joint_of(root) else {
+        return Err(format!(
+            "`--root`: the model has no body `{root}` moved by a joint"
+        ));
+    };
+    // The joints from `root` to the ground, root's first.
+    let mut path = vec![at];
+    while tree[at].parent.body != "ground" {
+        at = joint_of(&tree[at].parent.body)
+            .ok_or("`--root`: the tree does not reach the ground")?;
+        path.push(at);
+    }
+    let dropped = at;
+    if let Some(other) = tree
+        .iter()
+        .enumerate()
+        .find(|(i, t)| *i != dropped && t.parent.body == "ground")
+    {
+        return Err(format!(
+            "`--root {root}`: joint `{}` also hangs `{}` on the ground, which would then be `{root}`",
+            other.1.joint.name, other.1.child.body
+        ));
+    }
+    let mut joints: Vec<TreeJoint<'m>> = Vec::with_capacity(tree.len() - 1);
+    for (i, t) in tree.into_iter().enumerate() {
+        if i == dropped {
+            continue;
+        }
+        if path.contains(&i) {
+            joints.push(TreeJoint {
+                joint: t.joint,
+                parent: t.child,
+                child: t.parent,
+                reversed: true,
+            });
+        } else {
+            joints.push(t);
+        }
+    }
+    // Depth first from the root, as `tree` orders from the ground.
+    let mut order = Vec::with_capacity(joints.len());
+    let mut stack = vec![root.to_string()];
+    while let Some(body) = stack.pop() {
+        for t in joints.iter().filter(|t| t.parent.body == body).rev() {
+            stack.push(t.child.body.clone());
+        }
+        if let Some(t) = joints.iter().find(|t| t.child.body == body) {
+            order.push(t.clone());
+        }
+    }
+    Ok(order)
 }

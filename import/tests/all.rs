@@ -1,7 +1,9 @@
 //! The integration tests of hilc-import, one binary.
 
 mod diagnostics;
+mod docs;
 mod mutations;
 mod opensim_reference;
 mod shared_models;
 mod support;
+mod thr_configuration;
