@@ -8,6 +8,7 @@
 
 use hilc_driver::{Job, Prepared, default_coupling};
 use hilc_runtime::forward::Evaluator;
+use hilc_runtime::forward::{ForwardRun, run_forward_coupled};
 use hilc_runtime::integrate::Simulation;
 use hilc_runtime::inverse::{InverseRun, run_inverse_coupled};
 use hilc_runtime::reactions::Reactions;
@@ -15,7 +16,6 @@ use hilc_runtime::record::{self, RecorderConfig, Recording};
 use hilc_runtime::rig::coupling::{Coupling, Sequence};
 use hilc_runtime::rig::sim::{self, SimKind, SimOptions};
 use hilc_runtime::rig::{self as rigs, Exchange, Measurement, Rig, RigError, RigSetup, StopCode};
-use hilc_runtime::forward::{ForwardRun, run_forward_coupled};
 use hilc_runtime::run::{Progress, RecordSteps, RunSummary, StopReason};
 use std::collections::BTreeMap;
 use std::path::Path;

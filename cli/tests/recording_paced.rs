@@ -6,10 +6,10 @@
 use crate::recording_support::{forward_run, model, prepared, record_run, temp_dir, topic};
 use hilc_cli::run::recording_report;
 use hilc_driver::{Job, Prepared, default_coupling};
+use hilc_runtime::forward::{ForwardRun, run_forward_coupled};
 use hilc_runtime::inverse::{InverseRun, run_inverse_coupled};
 use hilc_runtime::record::{self, EVENT_RECORDS_DROPPED, RecorderConfig};
 use hilc_runtime::rig::coupling::Sequence;
-use hilc_runtime::forward::{ForwardRun, run_forward_coupled};
 use hilc_runtime::run::{Pacing, Progress, RunSummary, StopReason, flags};
 use std::path::Path;
 use std::sync::atomic::AtomicBool;

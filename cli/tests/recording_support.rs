@@ -2,8 +2,8 @@
 //! scratch directory per test, a prepared scenario and a recorded run.
 
 use hilc_driver::{Job, Prepared, prepare};
-use hilc_runtime::record::{self, RecorderConfig, Recording, TopicData};
 use hilc_runtime::forward::{ForwardRun, run_forward};
+use hilc_runtime::record::{self, RecorderConfig, Recording, TopicData};
 use hilc_runtime::run::{Progress, RunSummary};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
