@@ -143,6 +143,34 @@ fn an_unsorted_table_is_located_by_check_and_eval() {
     }
 }
 
+/// A run too long for its step (a step mistyped by orders of magnitude)
+/// is refused at the scenario's duration, with the range code, by `check`
+/// as by `run`.
+#[test]
+fn a_scenario_of_too_many_steps_is_located_by_check_and_run() {
+    let dir = temp_dir("steps");
+    let file = write(
+        &dir,
+        "pendulum.hil",
+        "model p {\n  body bob { mass 1 kg; com [0, -1, 0] m; inertia diag(0.1, 0.1, 0.1) kg*m^2; }\n  joint pivot: ground -> bob { rotate z free theta = 30 deg; }\n  scenario swing { forward for 1e7 s; step 1 ms; }\n}\n",
+    );
+    for command in ["check", "run"] {
+        let out = hilc(&[command, &file, "--no-record"][..if command == "run" { 3 } else { 2 }]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "hilc {command}: {err}");
+        assert!(err.contains("error[E0207]"), "{command}: {err}");
+        assert!(
+            err.contains("scenario `swing` would take 1.000e10 steps; at most 1e8"),
+            "{command}: {err}"
+        );
+        assert!(err.contains("pendulum.hil:4:32"), "{command}: {err}");
+        assert!(
+            err.contains("hint: a longer step or a shorter duration"),
+            "{command}: {err}"
+        );
+    }
+}
+
 /// A checked model and its sources, as `hilc` loads them.
 fn loaded(text: &str) -> LoadedModel {
     let (sources, out) = check_text("m.hil", text, &CheckOptions::default());

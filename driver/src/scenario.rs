@@ -185,14 +185,29 @@ pub fn prepare(
     };
     let integrator = sc.integrator;
     let step = constant(model, sc.step)?.scalar();
+    let span = |e: hilc_lang::model::ExprId| model.exprs.span(e);
+    // The span of the duration, or of the step for an inverse scenario.
+    let duration_span = match &sc.kind {
+        ScenarioKind::Forward { duration } => span(*duration),
+        ScenarioKind::Inverse { .. } => span(sc.step),
+    };
     if !(step > 0.0 && step.is_finite() && duration >= 0.0 && duration.is_finite()) {
-        return Err(Failure::model(format!(
-            "error: scenario `{}` needs a positive step and a non-negative duration",
-            sc.name
-        )));
+        let (at, what) = if step > 0.0 && step.is_finite() {
+            (duration_span, "a non-negative, finite duration")
+        } else {
+            (span(sc.step), "a positive, finite step")
+        };
+        return Err(diagnostic(
+            &loaded,
+            Diagnostic::error(
+                codes::RANGE,
+                at,
+                format!("scenario `{}` needs {what}", sc.name),
+            )
+            .label(what.to_string()),
+        ));
     }
     let cycle = constant(model, sc.cycle)?.scalar();
-    let span = |e: hilc_lang::model::ExprId| model.exprs.span(e);
     for (what, value, id, lo, hi) in [
         ("model step", step, sc.step, 1e-7, 10.0),
         ("control cycle", cycle, sc.cycle, 1e-6, 10.0),
@@ -212,11 +227,20 @@ pub fn prepare(
     }
     // At most 10⁸ steps: a run, not a number the step was mistyped into.
     if duration / step > 1e8 {
-        return Err(Failure::model(format!(
-            "error: scenario `{}` would take {:.3e} steps; at most 1e8\n  = hint: a longer step or a shorter duration",
-            sc.name,
-            duration / step
-        )));
+        return Err(diagnostic(
+            &loaded,
+            Diagnostic::error(
+                codes::RANGE,
+                duration_span,
+                format!(
+                    "scenario `{}` would take {:.3e} steps; at most 1e8",
+                    sc.name,
+                    duration / step
+                ),
+            )
+            .label("this duration at this step")
+            .hint("a longer step or a shorter duration"),
+        ));
     }
     // The force Jacobians only for the scheme that uses them: they are the
     // largest part of the code.
