@@ -4,68 +4,12 @@
 
 use std::collections::HashSet;
 
-/// Words a hilc name may not be: keywords, the statement words that end an
-/// expression, the time, π, the ground and the builtin functions.
-const RESERVED: &[&str] = &[
-    "model",
-    "body",
-    "joint",
-    "param",
-    "fn",
-    "import",
-    "let",
-    "if",
-    "else",
-    "and",
-    "or",
-    "not",
-    "in",
-    "on",
-    "true",
-    "false",
-    "when",
-    "orient",
-    "normal",
-    "for",
-    "free",
-    "measured",
-    "driven",
-    "fixed",
-    "by",
-    "plane",
-    "t",
-    "pi",
-    "ground",
-    "sin",
-    "cos",
-    "tan",
-    "asin",
-    "acos",
-    "atan",
-    "atan2",
-    "sqrt",
-    "exp",
-    "log",
-    "abs",
-    "min",
-    "max",
-    "dot",
-    "cross",
-    "norm",
-    "unit",
-    "rotx",
-    "roty",
-    "rotz",
-    "axis_angle",
-    "transpose",
-    "diag",
-    "spline",
-    "reaction",
-    "reaction_moment",
-    "position",
-    "force",
-    "length",
-    "activation",
+/// Statement words that end an expression: the language allows them as
+/// names, but a name spelt like one reads badly in `rotate z free q` or
+/// `path … when`, so the import avoids them too. Everything the language
+/// itself refuses is `hilc_lang::check::is_reserved_name`.
+const STATEMENT_WORDS: &[&str] = &[
+    "when", "orient", "normal", "for", "free", "measured", "driven", "fixed", "by", "plane",
 ];
 
 /// `raw` with every character that cannot be in an identifier made `_`, a
@@ -84,7 +28,7 @@ pub fn identifier(raw: &str) -> String {
     if s.is_empty() || s.starts_with(|c: char| c.is_ascii_digit()) {
         s.insert(0, '_');
     }
-    if RESERVED.contains(&s.as_str()) {
+    if hilc_lang::check::is_reserved_name(&s) || STATEMENT_WORDS.contains(&s.as_str()) {
         s.push('_');
     }
     s

@@ -354,6 +354,16 @@ pub(crate) fn builtin_names() -> &'static [&'static str] {
     ]
 }
 
+/// Whether no definition may be named `name`: a keyword, `ground`, `t`,
+/// `pi`, a builtin function or an output query. Tools that write `.hil`
+/// (the OpenSim import) ask here rather than keep a list of their own.
+pub fn is_reserved_name(name: &str) -> bool {
+    crate::parse::is_keyword(name)
+        || RESERVED.iter().any(|(n, _)| *n == name)
+        || builtin_names().contains(&name)
+        || QUERIES.contains(&name)
+}
+
 /// Functions available in `output`s only.
 pub(crate) const QUERIES: &[&str] = &[
     "reaction",

@@ -32,6 +32,7 @@ use pest::pratt_parser::{Assoc, Op, PrattParser};
 use std::sync::OnceLock;
 
 pub use ascii::ascii_spelling;
+pub(crate) use syntax_error::is_keyword;
 
 #[derive(pest_derive::Parser)]
 #[grammar = "grammar.pest"]

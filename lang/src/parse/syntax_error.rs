@@ -123,7 +123,7 @@ pub(super) fn syntax_hint(expected: &[String], rest: &str, before: &str) -> Opti
     None
 }
 
-pub(super) fn is_keyword(w: &str) -> bool {
+pub(crate) fn is_keyword(w: &str) -> bool {
     matches!(
         w,
         "model"
